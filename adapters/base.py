@@ -1,0 +1,119 @@
+"""One interface for every engine, split ASE-style into a stateless template and a profile.
+
+- :class:`EngineProfile` knows the machine: which binary, which launcher, which version.
+- :class:`Engine` is the template: ``write_input`` → ``execute`` → ``read_results`` over a work directory,
+  glued by :meth:`Engine.run`.  The reference engine runs in-process but offers the same ``run``.
+"""
+from __future__ import annotations
+
+import abc
+import logging
+import shutil
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import EngineError, EngineUnavailable
+from .result import Result
+from .scene import Scene
+
+log = logging.getLogger(__name__)
+
+__all__ = ["EngineInfo", "EngineProfile", "Engine", "run_logged", "tail"]
+
+
+@dataclass(frozen=True)
+class EngineInfo:
+    name: str
+    available: bool
+    version: str = ""
+    reason: str = ""                               #: why it is unavailable, with the install command
+    precisions: tuple[str, ...] = ()               #: precision builds found (e.g. double, longdouble)
+
+
+@dataclass(frozen=True)
+class EngineProfile:
+    """Machine-specific facts: the binary (argv prefix), an optional MPI launcher, environment additions."""
+    binary: str
+    launcher: tuple[str, ...] = ()
+    env: dict = field(default_factory=dict)
+
+    def command(self, *args: str) -> list[str]:
+        return [*self.launcher, self.binary, *args]
+
+    def found(self) -> bool:
+        return shutil.which(self.binary) is not None
+
+
+def tail(text: str, lines: int = 40) -> str:
+    return "\n".join(text.splitlines()[-lines:])
+
+
+def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
+               env: dict | None = None) -> float:
+    """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
+
+    Raises EngineError (keeping the directory) on a non-zero exit or a timeout.
+    """
+    import os
+
+    logfile = workdir / log_name
+    start = time.perf_counter()
+    full_env = {**os.environ, **(env or {})}
+    with open(logfile, "w") as fh:
+        try:
+            proc = subprocess.run(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, timeout=timeout,
+                                  env=full_env, stdin=subprocess.DEVNULL)
+        except subprocess.TimeoutExpired:
+            raise EngineError(f"{argv[0]} timed out after {timeout} s", workdir,
+                              tail(logfile.read_text(errors="replace"))) from None
+        except FileNotFoundError as exc:
+            raise EngineUnavailable(f"{argv[0]} not found: {exc}") from None
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise EngineError(f"{' '.join(argv[:3])} exited with status {proc.returncode}", workdir,
+                          tail(logfile.read_text(errors="replace")))
+    return wall
+
+
+class Engine(abc.ABC):
+    """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy)."""
+
+    name: str = "engine"
+
+    @abc.abstractmethod
+    def info(self) -> EngineInfo:
+        """Availability, version and precision builds."""
+
+    def available(self) -> EngineInfo:
+        return self.info()
+
+    def check(self, scene: Scene) -> None:
+        """Raise before anything runs if this engine cannot hold or realize the scene."""
+
+    @abc.abstractmethod
+    def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
+        """Write everything the engine needs into ``workdir``; return the files written."""
+
+    @abc.abstractmethod
+    def execute(self, scene: Scene, workdir: Path) -> float:
+        """Run the engine in ``workdir``; return wall time in seconds."""
+
+    @abc.abstractmethod
+    def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
+        """Parse the engine's outputs into a Result; raise EngineError for an unfinished run."""
+
+    def run(self, scene: Scene, workdir: str | Path) -> Result:
+        info = self.info()
+        if not info.available:
+            raise EngineUnavailable(f"{self.name} is not available: {info.reason}")
+        self.check(scene)
+        workdir = Path(workdir)
+        workdir.mkdir(parents=True, exist_ok=True)
+        scene.save(workdir / "scene")
+        files = self.write_input(scene, workdir)
+        log.info("%s: running %s (%d particles, %d steps) in %s", self.name, scene.name,
+                 scene.particles.count, scene.n_steps, workdir)
+        wall = self.execute(scene, workdir)
+        return self.read_results(scene, workdir, wall, files)

@@ -1,0 +1,35 @@
+"""Typed errors shared by every engine adapter."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class EngineUnavailable(RuntimeError):
+    """The engine's binary is missing or unusable; the message says how to install it."""
+
+
+class EngineError(RuntimeError):
+    """The engine ran but failed: non-zero exit, crash, or output that shows an unfinished run.
+
+    The work directory with the inputs and the log is kept; ``log_tail`` holds the last lines.
+    """
+
+    def __init__(self, message: str, workdir: str | Path | None = None, log_tail: str = ""):
+        self.workdir = Path(workdir) if workdir is not None else None
+        self.log_tail = log_tail
+        where = f" (inputs and log kept in {self.workdir})" if self.workdir else ""
+        tail = f"\n--- log tail ---\n{log_tail}" if log_tail else ""
+        super().__init__(f"{message}{where}{tail}")
+
+
+class UnrealizableOption(ValueError):
+    """The engine cannot realize a scene option exactly (and closest-option fallback was not requested)."""
+
+    def __init__(self, engine: str, option: str, requested, realizable: str):
+        self.engine, self.option, self.requested, self.realizable = engine, option, requested, realizable
+        super().__init__(f"{engine} cannot realize {option} = {requested!r}: {realizable} "
+                         "(pass allow_closest=True / --closest to run the closest option and record the difference)")
+
+
+class SceneNotSupported(ValueError):
+    """A valid scene this particular engine cannot hold (e.g. a body wider than half YADE's periodic cell)."""

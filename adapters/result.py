@@ -1,0 +1,87 @@
+"""Result: what every engine returns — a time-series DataFrame plus metadata.
+
+Time-series columns (one row per sample):
+  ``time`` [s]; ``kinetic_energy`` [J] (free grains, translational + rotational) when recorded;
+  ``coordination`` (mean contacts per free grain) when recorded; and for each recorded body ``b``:
+  ``fx_b, fy_b, fz_b`` [N] (sum of contact forces on it, gravity excluded), ``contacts_b``, and with
+  ``body_states`` ``x_b, y_b, z_b, vx_b, vy_b, vz_b, wx_b, wy_b, wz_b``.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .scene import atomic_write_bytes
+
+__all__ = ["Result", "body_columns"]
+
+
+def body_columns(body: int, states: bool) -> list[str]:
+    cols = [f"fx_{body}", f"fy_{body}", f"fz_{body}", f"contacts_{body}"]
+    if states:
+        cols += [f"{q}_{body}" for q in ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")]
+    return cols
+
+
+@dataclass
+class Result:
+    """One finished engine run.
+
+    metadata keys (all engines): engine, version, precision, wall_time (s), steps, particle_count,
+    scene_hash, contact_model (the options the engine actually realized), deviations (list of
+    differences from the requested scene when the closest realizable option was run), input_files.
+    """
+    timeseries: pd.DataFrame
+    metadata: dict
+    snapshots: dict[str, np.ndarray] = field(default_factory=dict)  #: e.g. "positions" (S, N, 3), "times" (S,)
+
+    @property
+    def engine(self) -> str:
+        return self.metadata.get("engine", "?")
+
+    def body_force(self, body: int) -> np.ndarray:
+        """(S, 3) force samples on one recorded body."""
+        return self.timeseries[[f"fx_{body}", f"fy_{body}", f"fz_{body}"]].to_numpy()
+
+    def save(self, directory: str | os.PathLike) -> Path:
+        """Write timeseries.csv, snapshots.npz and metadata.json atomically; metadata last marks completion."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(directory / "timeseries.csv", self.timeseries.to_csv(index=False).encode())
+        if self.snapshots:
+            import io
+            buf = io.BytesIO()
+            np.savez_compressed(buf, **self.snapshots)
+            atomic_write_bytes(directory / "snapshots.npz", buf.getvalue())
+        atomic_write_bytes(directory / "metadata.json", json.dumps(_jsonable(self.metadata), indent=2).encode())
+        return directory
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> "Result":
+        directory = Path(directory)
+        metadata = json.loads((directory / "metadata.json").read_text())
+        timeseries = pd.read_csv(directory / "timeseries.csv")
+        snapshots = {}
+        if (directory / "snapshots.npz").exists():
+            with np.load(directory / "snapshots.npz") as z:
+                snapshots = {k: z[k] for k in z.files}
+        return cls(timeseries, metadata, snapshots)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj

@@ -1,0 +1,557 @@
+"""The Scene: one frozen, validated description of a DEM simulation in SI units.
+
+Every engine (reference, YADE, LIGGGHTS) consumes the same Scene.  It holds the materials, the exact
+particle table, optional rigid planes, the domain and its periodic axes, gravity, the time step and
+duration, the contact-model options that Hilton & Tordesillas (PRE 88, 062203, 2013) leave open, and
+what to record.  ``scene.effects`` derives the set of physics the scene needs, so that engines simulate
+only those.
+
+Validation happens on construction: a bad value raises :class:`SceneError` with one line naming the
+field, the value and what is allowed, before anything runs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+__all__ = [
+    "SceneError", "Material", "ContactModel", "Plane", "Domain", "Particles", "Recording", "Scene",
+    "Effect", "Role", "pwave_time_step", "rayleigh_time_step",
+]
+
+SCENE_FORMAT_VERSION = 1
+
+
+class SceneError(ValueError):
+    """Invalid scene input; the message names the field, the value and what is allowed."""
+
+    def __init__(self, field_name: str, value, allowed: str):
+        self.field_name, self.value, self.allowed = field_name, value, allowed
+        super().__init__(f"{field_name} = {_short(value)}: {allowed}")
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class Role(enum.IntEnum):
+    """How a particle moves: integrated, held fixed, or moved at its imposed constant velocity."""
+    FREE = 0
+    FROZEN = 1
+    KINEMATIC = 2
+
+
+class Effect(str, enum.Enum):
+    """Physics a scene may need.  Engines build only the terms a scene's ``effects`` contain."""
+    GRAVITY = "gravity"
+    NORMAL_DAMPING = "normal_damping"
+    FRICTION = "friction"                       # Coulomb friction with tangential spring history
+    TANGENTIAL_DAMPING = "tangential_damping"
+    ROTATION = "rotation"
+    PERIODIC = "periodic"
+    PLANES = "planes"
+    FROZEN = "frozen"
+    KINEMATIC = "kinematic"
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise SceneError(name, value, "must be a real number") from None
+    if not math.isfinite(value):
+        raise SceneError(name, value, "must be finite")
+    return value
+
+
+def _positive(name: str, value: float) -> float:
+    value = _finite(name, value)
+    if value <= 0:
+        raise SceneError(name, value, "must be > 0")
+    return value
+
+
+def _vector3(name: str, value) -> tuple[float, float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        raise SceneError(name, value, "must be a 3-vector")
+    if not np.all(np.isfinite(arr)):
+        raise SceneError(name, value, "must be finite")
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Elastic and dissipative constants of one grain material (SI units)."""
+    young: float                 #: Young's modulus E [Pa], > 0
+    poisson: float               #: Poisson's ratio ν, in (-1, 0.5)
+    density: float               #: ρ [kg/m³], > 0
+    restitution: float = 1.0     #: normal coefficient of restitution e, in (0, 1]
+    friction_angle: float = 0.0  #: interparticle friction angle θ [degrees], in [0, 90); μ = tan θ
+    name: str = "grain"
+
+    def __post_init__(self):
+        _positive("material.young", self.young)
+        nu = _finite("material.poisson", self.poisson)
+        if not -1.0 < nu < 0.5:
+            raise SceneError("material.poisson", self.poisson, "allowed range is (-1, 0.5)")
+        _positive("material.density", self.density)
+        e = _finite("material.restitution", self.restitution)
+        if not 0.0 < e <= 1.0:
+            raise SceneError("material.restitution", self.restitution, "allowed range is (0, 1]")
+        theta = _finite("material.friction_angle", self.friction_angle)
+        if not 0.0 <= theta < 90.0:
+            raise SceneError("material.friction_angle", self.friction_angle, "allowed range is [0, 90) degrees")
+
+    @property
+    def friction(self) -> float:
+        """Coulomb coefficient μ = tan θ."""
+        return math.tan(math.radians(self.friction_angle))
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.young / (2.0 * (1.0 + self.poisson))
+
+
+DAMPING_END_RULES = ("clamped", "free")
+TANGENTIAL_SPRINGS = ("incremental", "total")
+COULOMB_CAPS = ("elastic", "total")
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """Hertz–Mindlin options the paper leaves open (see README, "Contact model").
+
+    damping_end: ``clamped`` sets the total normal force to max(F_n, 0) (YADE; LIGGGHTS limitForce on);
+        ``free`` lets the damped force turn attractive near the end of contact (LIGGGHTS default).
+    tangential_spring: ``incremental`` — ΔF_t = -k_t(δ) v_t Δt (YADE, LAMMPS mindlin/force);
+        ``total`` — F_t = -k_t(δ) ξ with ξ the accumulated tangential displacement (LIGGGHTS).
+    coulomb_cap: ``elastic`` caps only the elastic tangential part, with no viscous part while sliding
+        (YADE, LIGGGHTS); ``total`` caps elastic + viscous (LAMMPS granular).
+    tangential_damping_ratio: C_t / C_n.  1 is the paper's C_t = C_n; YADE and LIGGGHTS realize
+        √(2(1-ν)/(2-ν)) (0.9075 at ν = 0.3); 0 turns tangential damping off.
+    """
+    damping_end: str = "clamped"
+    tangential_spring: str = "incremental"
+    coulomb_cap: str = "elastic"
+    tangential_damping_ratio: float = 1.0
+
+    def __post_init__(self):
+        for name, allowed in (("damping_end", DAMPING_END_RULES), ("tangential_spring", TANGENTIAL_SPRINGS),
+                              ("coulomb_cap", COULOMB_CAPS)):
+            if getattr(self, name) not in allowed:
+                raise SceneError(f"contact_model.{name}", getattr(self, name), f"allowed: {', '.join(allowed)}")
+        ratio = _finite("contact_model.tangential_damping_ratio", self.tangential_damping_ratio)
+        if ratio < 0:
+            raise SceneError("contact_model.tangential_damping_ratio", ratio, "must be >= 0")
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A rigid, fixed, infinite plane through ``point`` with unit outward ``normal`` (towards the grains)."""
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    material: int = 0
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", _vector3("plane.point", self.point))
+        n = np.asarray(_vector3("plane.normal", self.normal))
+        norm = float(np.linalg.norm(n))
+        if norm == 0.0:
+            raise SceneError("plane.normal", self.normal, "must be a non-zero vector")
+        object.__setattr__(self, "normal", tuple(float(x) for x in n / norm))
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Axis-aligned box [lower, upper] and which axes are periodic.  Non-periodic axes are open."""
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+    periodic: tuple[bool, bool, bool] = (False, False, False)
+
+    def __post_init__(self):
+        lo = _vector3("domain.lower", self.lower)
+        hi = _vector3("domain.upper", self.upper)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        if len(self.periodic) != 3:
+            raise SceneError("domain.periodic", self.periodic, "must name 3 axes")
+        object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))
+        for axis in range(3):
+            if hi[axis] <= lo[axis]:
+                raise SceneError(f"domain.upper[{axis}]", hi[axis], f"must exceed domain.lower[{axis}] = {lo[axis]}")
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return np.asarray(self.upper) - np.asarray(self.lower)
+
+
+def _frozen_array(name: str, value, dtype, shape_tail: tuple[int, ...]) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=dtype, copy=True)
+    except (TypeError, ValueError):
+        raise SceneError(name, value, f"must be an array of {np.dtype(dtype).name}") from None
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
+        raise SceneError(f"{name}.shape", arr.shape, f"must be (N, {', '.join(map(str, shape_tail))})"
+                         if shape_tail else "must be (N,)")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise SceneError(f"{name}[{', '.join(map(str, bad))}]", arr[tuple(bad)], "must be finite")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Particles:
+    """The exact particle table.  Kinematic particles keep their initial (linear and angular) velocity."""
+    positions: np.ndarray                    #: (N, 3) centres [m]
+    radii: np.ndarray                        #: (N,) [m], > 0
+    material: np.ndarray | None = None       #: (N,) index into Scene.materials (default 0)
+    role: np.ndarray | None = None           #: (N,) Role values (default FREE)
+    velocities: np.ndarray | None = None     #: (N, 3) [m/s]
+    angular_velocities: np.ndarray | None = None  #: (N, 3) [rad/s]
+
+    def __post_init__(self):
+        pos = _frozen_array("particles.positions", self.positions, np.float64, (3,))
+        n = len(pos)
+        if n == 0:
+            raise SceneError("particles.positions", "[]", "needs at least one particle")
+        radii = _frozen_array("particles.radii", self.radii, np.float64, ())
+        if len(radii) != n:
+            raise SceneError("particles.radii.shape", radii.shape, f"must be ({n},) like positions")
+        if np.any(radii <= 0):
+            i = int(np.argmax(radii <= 0))
+            raise SceneError(f"particles.radii[{i}]", float(radii[i]), "must be > 0")
+        fields = {"positions": pos, "radii": radii}
+        defaults = {"material": (np.zeros(n, np.int64), np.int64, ()),
+                    "role": (np.full(n, Role.FREE, np.int64), np.int64, ()),
+                    "velocities": (np.zeros((n, 3)), np.float64, (3,)),
+                    "angular_velocities": (np.zeros((n, 3)), np.float64, (3,))}
+        for name, (default, dtype, tail) in defaults.items():
+            value = getattr(self, name)
+            arr = _frozen_array(f"particles.{name}", default if value is None else value, dtype, tail)
+            if len(arr) != n:
+                raise SceneError(f"particles.{name}.shape", arr.shape, f"must have N = {n} rows like positions")
+            fields[name] = arr
+        bad_roles = ~np.isin(fields["role"], [r.value for r in Role])
+        if np.any(bad_roles):
+            i = int(np.argmax(bad_roles))
+            raise SceneError(f"particles.role[{i}]", int(fields["role"][i]), "allowed: 0 free, 1 frozen, 2 kinematic")
+        for name, arr in fields.items():
+            object.__setattr__(self, name, arr)
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    @property
+    def count(self) -> int:
+        return len(self.radii)
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What to record, every ``sample_interval`` seconds (rounded to a whole number of steps)."""
+    bodies: tuple[int, ...] = ()          #: particle indices whose contact force and contact count are recorded
+    body_states: bool = False             #: also record position, velocity and angular velocity of those bodies
+    kinetic_energy: bool = True
+    coordination: bool = True             #: mean contacts per free grain
+    sample_interval: float = 0.0          #: 0 means every step
+    snapshot_interval: float = 0.0        #: 0 means no snapshots
+
+    def __post_init__(self):
+        object.__setattr__(self, "bodies", tuple(int(b) for b in self.bodies))
+        if _finite("recording.sample_interval", self.sample_interval) < 0:
+            raise SceneError("recording.sample_interval", self.sample_interval, "must be >= 0")
+        if _finite("recording.snapshot_interval", self.snapshot_interval) < 0:
+            raise SceneError("recording.snapshot_interval", self.snapshot_interval, "must be >= 0")
+
+
+def pwave_time_step(materials: Iterable[Material], radii: np.ndarray, material_index: np.ndarray) -> float:
+    """The paper's stability bound Δt < r_min / c_P with c_P = √(E(1−ν)/(ρ(1+ν)(1−2ν)))."""
+    best = math.inf
+    for k, mat in enumerate(materials):
+        mask = material_index == k
+        if not np.any(mask):
+            continue
+        c_p = math.sqrt(mat.young * (1 - mat.poisson) / (mat.density * (1 + mat.poisson) * (1 - 2 * mat.poisson)))
+        best = min(best, float(np.min(radii[mask])) / c_p)
+    return best
+
+
+def rayleigh_time_step(materials: Iterable[Material], radii: np.ndarray, material_index: np.ndarray) -> float:
+    """Rayleigh-wave step π r √(ρ/G) / (0.1631 ν + 0.8766), minimised over particles (YADE, LIGGGHTS)."""
+    best = math.inf
+    for k, mat in enumerate(materials):
+        mask = material_index == k
+        if not np.any(mask):
+            continue
+        t = math.pi * float(np.min(radii[mask])) * math.sqrt(mat.density / mat.shear_modulus) / (
+            0.1631 * mat.poisson + 0.8766)
+        best = min(best, t)
+    return best
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """One simulation, in SI units: the contract between every layer of dragbench."""
+    materials: tuple[Material, ...]
+    particles: Particles
+    domain: Domain
+    dt: float                                    #: time step [s]
+    duration: float                              #: simulated time [s]
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    planes: tuple[Plane, ...] = ()
+    contact_model: ContactModel = field(default_factory=ContactModel)
+    recording: Recording = field(default_factory=Recording)
+    allow_unstable_dt: bool = False              #: permit dt above the p-wave bound (for stability studies)
+    max_initial_overlap: float = 0.01            #: largest initial overlap allowed, as a fraction of the smaller radius
+    name: str = "scene"
+
+    def __post_init__(self):
+        mats = tuple(self.materials) if not isinstance(self.materials, Material) else (self.materials,)
+        if not mats or not all(isinstance(m, Material) for m in mats):
+            raise SceneError("materials", self.materials, "must be a non-empty sequence of Material")
+        object.__setattr__(self, "materials", mats)
+        object.__setattr__(self, "gravity", _vector3("gravity", self.gravity))
+        object.__setattr__(self, "planes", tuple(self.planes))
+        _positive("dt", self.dt)
+        _positive("duration", self.duration)
+        if self.duration < self.dt:
+            raise SceneError("duration", self.duration, f"must be at least one time step (dt = {self.dt})")
+        tol = _finite("max_initial_overlap", self.max_initial_overlap)
+        if not 0 <= tol < 1:
+            raise SceneError("max_initial_overlap", tol, "allowed range is [0, 1) (fraction of the smaller radius)")
+        p = self.particles
+        if np.any(p.material >= len(mats)) or np.any(p.material < 0):
+            i = int(np.argmax((p.material >= len(mats)) | (p.material < 0)))
+            raise SceneError(f"particles.material[{i}]", int(p.material[i]), f"must index materials (0..{len(mats) - 1})")
+        for k, plane in enumerate(self.planes):
+            if not 0 <= plane.material < len(mats):
+                raise SceneError(f"planes[{k}].material", plane.material, f"must index materials (0..{len(mats) - 1})")
+        for b in self.recording.bodies:
+            if not 0 <= b < p.count:
+                raise SceneError("recording.bodies", b, f"must be particle indices 0..{p.count - 1}")
+        self._check_domain()
+        self._check_time_step()
+        self._check_overlaps()
+
+    # ----------------------------------------------------------------------------------------- checks
+    def _check_domain(self):
+        lengths = self.domain.lengths
+        p = self.particles
+        for axis in range(3):
+            if not self.domain.periodic[axis]:
+                continue
+            diam = 2.0 * p.radii
+            i = int(np.argmax(diam))
+            if diam[i] >= 0.5 * lengths[axis]:
+                role = Role(int(p.role[i])).name.lower()
+                raise SceneError(f"particles.radii[{i}]", float(p.radii[i]),
+                                 f"a {role} body must be narrower than half the periodic length "
+                                 f"{lengths[axis]:.6g} m along axis {'xyz'[axis]} (diameter < {0.5 * lengths[axis]:.6g} m)")
+
+    def _check_time_step(self):
+        bound = self.stability_time_step
+        if self.dt > bound and not self.allow_unstable_dt:
+            raise SceneError("dt", self.dt, f"exceeds the p-wave stability bound r_min/c_P = {bound:.4g} s "
+                             "(set allow_unstable_dt=True to run it anyway)")
+
+    def _check_overlaps(self):
+        from scipy.spatial import cKDTree
+
+        p = self.particles
+        if p.count < 2:
+            return
+        pos, box = self._tree_coordinates()
+        tree = cKDTree(pos, boxsize=box)
+        pairs = tree.query_pairs(2.0 * float(np.max(p.radii)), output_type="ndarray")
+        if len(pairs) == 0:
+            return
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = pos[j] - pos[i]
+        for axis in range(3):
+            if self.domain.periodic[axis]:
+                d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
+        dist = np.linalg.norm(d, axis=1)
+        rmin = np.minimum(p.radii[i], p.radii[j])
+        coincident = dist <= 1e-9 * rmin
+        if np.any(coincident):
+            k = int(np.argmax(coincident))
+            raise SceneError(f"particles.positions[{int(j[k])}]", p.positions[j[k]].tolist(),
+                             f"coincides with the centre of particle {int(i[k])}; centres must be distinct")
+        overlap = (p.radii[i] + p.radii[j] - dist) / rmin
+        fixed = (p.role[i] != Role.FREE) & (p.role[j] != Role.FREE)  # fixed–fixed overlaps exert no force
+        overlap[fixed] = 0.0
+        k = int(np.argmax(overlap))
+        if overlap[k] > self.max_initial_overlap:
+            raise SceneError(f"particles.positions[{int(i[k])}],[{int(j[k])}]", f"overlap {overlap[k]:.4g} r_min",
+                             f"initial overlaps must not exceed max_initial_overlap = {self.max_initial_overlap} r_min")
+
+    def _tree_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Coordinates inside a box suitable for cKDTree: wrapped on periodic axes, padded on the others."""
+        pos = self.particles.positions.copy()
+        lo = np.asarray(self.domain.lower)
+        lengths = self.domain.lengths
+        box = np.empty(3)
+        for axis in range(3):
+            if self.domain.periodic[axis]:
+                pos[:, axis] = np.mod(pos[:, axis] - lo[axis], lengths[axis])
+                box[axis] = lengths[axis]
+            else:
+                span_lo = pos[:, axis].min()
+                span = pos[:, axis].max() - span_lo
+                pad = 4.0 * float(np.max(self.particles.radii)) + span
+                pos[:, axis] = pos[:, axis] - span_lo + pad
+                box[axis] = 2 * pad + span + 1.0
+        return pos, box
+
+    # ----------------------------------------------------------------------------------------- derived
+    @property
+    def stability_time_step(self) -> float:
+        """The p-wave bound r_min/c_P (the paper's criterion); dt above it is refused unless allowed."""
+        return pwave_time_step(self.materials, self.particles.radii, self.particles.material)
+
+    @property
+    def rayleigh_time_step(self) -> float:
+        return rayleigh_time_step(self.materials, self.particles.radii, self.particles.material)
+
+    @property
+    def n_steps(self) -> int:
+        return max(1, int(round(self.duration / self.dt)))
+
+    @property
+    def sample_every(self) -> int:
+        return max(1, int(round(self.recording.sample_interval / self.dt)))
+
+    @property
+    def effects(self) -> frozenset[Effect]:
+        """The set of physics this scene calls for; engines simulate only these."""
+        p = self.particles
+        effects: set[Effect] = set()
+        if any(g != 0.0 for g in self.gravity) and np.any(p.role == Role.FREE):
+            effects.add(Effect.GRAVITY)
+        used = set(np.unique(p.material).tolist()) | {pl.material for pl in self.planes}
+        mats = [self.materials[k] for k in sorted(used)]
+        if any(m.restitution < 1.0 for m in mats):
+            effects.add(Effect.NORMAL_DAMPING)
+        if any(m.friction_angle > 0.0 for m in mats):
+            effects.add(Effect.FRICTION)
+            effects.add(Effect.ROTATION)
+            if Effect.NORMAL_DAMPING in effects and self.contact_model.tangential_damping_ratio > 0:
+                effects.add(Effect.TANGENTIAL_DAMPING)
+        if np.any(p.angular_velocities[p.role != Role.FROZEN] != 0.0):
+            effects.add(Effect.ROTATION)
+        if any(self.domain.periodic):
+            effects.add(Effect.PERIODIC)
+        if self.planes:
+            effects.add(Effect.PLANES)
+        if np.any(p.role == Role.FROZEN):
+            effects.add(Effect.FROZEN)
+        if np.any(p.role == Role.KINEMATIC):
+            effects.add(Effect.KINEMATIC)
+        return frozenset(effects)
+
+    def with_changes(self, **changes) -> "Scene":
+        """A new validated Scene with some fields replaced (Scenes are immutable)."""
+        return dataclasses.replace(self, **changes)
+
+    # ----------------------------------------------------------------------------------------- files
+    def to_dict(self) -> dict:
+        """The scalar part of the scene (everything except the particle arrays)."""
+        return {
+            "format_version": SCENE_FORMAT_VERSION,
+            "name": self.name,
+            "materials": [dataclasses.asdict(m) for m in self.materials],
+            "domain": {"lower": list(self.domain.lower), "upper": list(self.domain.upper),
+                       "periodic": list(self.domain.periodic)},
+            "dt": self.dt, "duration": self.duration, "gravity": list(self.gravity),
+            "planes": [{"point": list(pl.point), "normal": list(pl.normal), "material": pl.material}
+                       for pl in self.planes],
+            "contact_model": dataclasses.asdict(self.contact_model),
+            "recording": {**dataclasses.asdict(self.recording), "bodies": list(self.recording.bodies)},
+            "allow_unstable_dt": self.allow_unstable_dt,
+            "max_initial_overlap": self.max_initial_overlap,
+            "particle_count": self.particles.count,
+        }
+
+    def particle_arrays(self) -> dict[str, np.ndarray]:
+        p = self.particles
+        return {"positions": p.positions, "radii": p.radii, "material": p.material, "role": p.role,
+                "velocities": p.velocities, "angular_velocities": p.angular_velocities}
+
+    @property
+    def content_hash(self) -> str:
+        """A stable SHA-256 of everything that affects the simulation (the name excluded)."""
+        h = hashlib.sha256()
+        meta = self.to_dict()
+        meta.pop("name")
+        h.update(json.dumps(meta, sort_keys=True, separators=(",", ":")).encode())
+        for key, arr in sorted(self.particle_arrays().items()):
+            h.update(key.encode())
+            h.update(np.ascontiguousarray(arr, dtype="<f8" if arr.dtype.kind == "f" else "<i8").tobytes())
+        return h.hexdigest()
+
+    def save(self, directory: str | os.PathLike) -> Path:
+        """Write ``scene.json`` and ``particles.npz`` into ``directory`` (each atomically)."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(directory / "particles.npz", _npz_bytes(self.particle_arrays()))
+        atomic_write_bytes(directory / "scene.json", json.dumps(self.to_dict(), indent=2).encode())
+        return directory
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> "Scene":
+        directory = Path(directory)
+        meta = json.loads((directory / "scene.json").read_text())
+        if meta.get("format_version") != SCENE_FORMAT_VERSION:
+            raise SceneError("format_version", meta.get("format_version"), f"this dragbench reads {SCENE_FORMAT_VERSION}")
+        with np.load(directory / "particles.npz") as arrays:
+            particles = Particles(**{k: arrays[k] for k in arrays.files})
+        return cls(
+            name=meta["name"],
+            materials=tuple(Material(**m) for m in meta["materials"]),
+            particles=particles,
+            domain=Domain(tuple(meta["domain"]["lower"]), tuple(meta["domain"]["upper"]),
+                          tuple(meta["domain"]["periodic"])),
+            dt=meta["dt"], duration=meta["duration"], gravity=tuple(meta["gravity"]),
+            planes=tuple(Plane(tuple(pl["point"]), tuple(pl["normal"]), pl["material"]) for pl in meta["planes"]),
+            contact_model=ContactModel(**meta["contact_model"]),
+            recording=Recording(**{**meta["recording"], "bodies": tuple(meta["recording"]["bodies"])}),
+            allow_unstable_dt=meta["allow_unstable_dt"], max_initial_overlap=meta["max_initial_overlap"],
+        )
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and rename, so readers never see half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

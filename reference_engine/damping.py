@@ -1,0 +1,80 @@
+"""The Tsuji damping constant α as an exact function of the restitution e and the end-of-contact rule.
+
+With F_n = K_n δ^{3/2} + α √(m* K_n) δ^{1/4} (−δ̇) the scaled equation X'' = −X^{3/2} − α X^{1/4} X' has a
+restitution that depends on α alone (not on v, E, R or m).  It also depends on when a contact ends:
+
+- ``free`` (attraction allowed, the contact ends at δ = 0): α = √5 β′, β′ = −ln e / √(ln² e + π²).
+  That closed form is what LIGGGHTS uses; it reproduces the damped-Hertz restitution to ~1e-5.
+  Here we solve the ODE exactly so both rules come from one function.
+- ``clamped`` (force ≥ 0, the bodies separate force-free when the damped force reaches 0): the root of
+  e(α) = e_target, solved numerically once and cached.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+__all__ = ["restitution_from_alpha", "alpha_from_restitution", "alpha_free_closed_form"]
+
+
+def _rhs(alpha):
+    def f(_t, y):
+        x, v = y
+        xp = max(x, 0.0)
+        return [v, -xp ** 1.5 - alpha * xp ** 0.25 * v]
+    return f
+
+
+def restitution_from_alpha(alpha: float, end_rule: str) -> float:
+    """Normal restitution of the scaled damped Hertz contact with constant α under ``end_rule``."""
+    if alpha == 0.0:
+        return 1.0
+    if end_rule not in ("free", "clamped"):
+        raise ValueError(f"end_rule = {end_rule!r}: allowed: clamped, free")
+
+    def overlap_zero(_t, y):
+        return y[0]
+    overlap_zero.terminal, overlap_zero.direction = True, -1
+
+    def force_zero(_t, y):
+        x, v = y
+        if x <= 0:
+            return -1.0
+        return x ** 1.25 + alpha * v  # F / X^{1/4}; its sign is the force's sign
+    force_zero.terminal, force_zero.direction = True, -1
+
+    events = [overlap_zero] if end_rule == "free" else [overlap_zero, force_zero]
+    # Start slightly inside the contact to avoid the X^{1/4} singularity at X = 0: X ≈ t, X' ≈ 1.
+    t0 = 1e-9
+    sol = solve_ivp(_rhs(alpha), (t0, 50.0), [t0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                    events=events)
+    if sol.status != 1:
+        return 0.0  # over-damped: the bodies never separate within the window, no rebound
+    v_end = sol.y_events[0][0][1] if sol.t_events[0].size else sol.y_events[1][0][1]
+    return float(-v_end)
+
+
+def alpha_free_closed_form(e: float) -> float:
+    """√5 · (−ln e)/√(ln² e + π²)  — LIGGGHTS' map, exact to ~1e-5 for the ``free`` rule."""
+    if e >= 1.0:
+        return 0.0
+    le = math.log(e)
+    return math.sqrt(5.0) * (-le) / math.sqrt(le * le + math.pi ** 2)
+
+
+@functools.lru_cache(maxsize=256)
+def alpha_from_restitution(e: float, end_rule: str = "clamped") -> float:
+    """α such that a damped Hertz contact under ``end_rule`` rebounds with restitution ``e``."""
+    if not 0.0 < e <= 1.0:
+        raise ValueError(f"restitution = {e}: allowed range is (0, 1]")
+    if e == 1.0:
+        return 0.0
+    guess = alpha_free_closed_form(e)
+    lo, hi = 0.5 * guess, 1.5 * guess + 0.05
+    while restitution_from_alpha(hi, end_rule) > e:
+        hi *= 2.0
+    return float(brentq(lambda a: restitution_from_alpha(a, end_rule) - e, lo, hi, xtol=1e-13, rtol=1e-12))
