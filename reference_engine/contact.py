@@ -12,7 +12,7 @@ import math
 
 import numba as nb
 
-_jit = nb.njit(cache=True, inline="always", fastmath=False)
+_jit = nb.njit(cache=True)
 
 
 @_jit
@@ -88,3 +88,13 @@ def total_normal_force(elastic, damping_force, clamp):
 def coulomb_limit(mu, normal_force):
     """Largest tangential force magnitude μ |F_n|  (Eq. 4, μ = tan θ)."""
     return mu * abs(normal_force)
+
+
+def pair_restitution(e_a: float, e_b: float) -> float:
+    """Restitution of a contact between two materials: the arithmetic mean (identical materials: e)."""
+    return 0.5 * (e_a + e_b)
+
+
+def pair_friction(mu_a: float, mu_b: float) -> float:
+    """Friction coefficient of a contact between two materials: the smaller one (YADE's rule)."""
+    return min(mu_a, mu_b)

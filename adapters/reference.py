@@ -1,0 +1,116 @@
+"""The reference engine behind the common Engine interface: translates a Scene into plain arrays.
+
+Runs in-process; ``precision`` is ``float64`` (default) or ``float32``.  Only the scene's effects are
+compiled in (see ``reference_engine.forces``).
+"""
+from __future__ import annotations
+
+import logging
+import platform
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reference_engine import contact
+from reference_engine.damping import alpha_from_restitution
+from reference_engine.simulation import make_system, simulate
+
+from .base import Engine, EngineInfo
+from .result import Result
+from .scene import Effect, Scene
+
+log = logging.getLogger(__name__)
+
+PRECISIONS = {"float64": np.float64, "float32": np.float32}
+
+
+def material_tables(scene: Scene) -> dict[str, np.ndarray]:
+    """(nmat, nmat) tables of E*, G*, α (exact for the scene's end rule) and μ."""
+    mats = scene.materials
+    k = len(mats)
+    e_star, g_star, alpha, mu = (np.zeros((k, k)) for _ in range(4))
+    for a, ma in enumerate(mats):
+        for b, mb in enumerate(mats):
+            e_star[a, b] = contact.effective_young(ma.young, ma.poisson, mb.young, mb.poisson)
+            g_star[a, b] = contact.effective_shear(ma.young, ma.poisson, mb.young, mb.poisson)
+            alpha[a, b] = alpha_from_restitution(contact.pair_restitution(ma.restitution, mb.restitution),
+                                                 scene.contact_model.damping_end)
+            mu[a, b] = contact.pair_friction(ma.friction, mb.friction)
+    return {"e_star": e_star, "g_star": g_star, "alpha": alpha, "mu": mu}
+
+
+def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None):
+    """The reference-engine System for ``scene`` with only the scene's effects switched on."""
+    effects = scene.effects
+    tables = material_tables(scene)
+    p = scene.particles
+    cm = scene.contact_model
+    planes = scene.planes
+    return make_system(
+        p.positions, p.radii, p.velocities, p.angular_velocities, p.role, p.material,
+        [m.density for m in scene.materials], tables["e_star"], tables["g_star"],
+        tables["alpha"] if Effect.NORMAL_DAMPING in effects else None,
+        tables["mu"] if Effect.FRICTION in effects else np.zeros_like(tables["mu"]),
+        gravity=scene.gravity if Effect.GRAVITY in effects else None,
+        ct_ratio=cm.tangential_damping_ratio if Effect.TANGENTIAL_DAMPING in effects else None,
+        lower=scene.domain.lower, upper=scene.domain.upper, periodic=scene.domain.periodic,
+        plane_point=[pl.point for pl in planes] if planes else None,
+        plane_normal=[pl.normal for pl in planes] if planes else None,
+        plane_material=[pl.material for pl in planes] if planes else None,
+        clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
+        cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=skin,
+        rotation=Effect.ROTATION in effects, dtype=dtype)
+
+
+class ReferenceEngine(Engine):
+    """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
+
+    name = "reference"
+
+    def __init__(self, precision: str = "float64", skin: float | None = None, progress: bool | None = None,
+                 stop_if=None):
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
+        if skin is not None and not (np.isfinite(skin) and skin >= 0):
+            raise ValueError(f"skin = {skin!r}: must be a finite length >= 0 [m]")
+        self.precision, self.skin, self.progress, self.stop_if = precision, skin, progress, stop_if
+
+    def info(self) -> EngineInfo:
+        import numba
+        from importlib.metadata import PackageNotFoundError, version
+        try:
+            own = version("dragbench")
+        except PackageNotFoundError:
+            own = "source"
+        return EngineInfo("reference", True, f"dragbench {own} (numba {numba.__version__}, "
+                          f"python {platform.python_version()})", precisions=tuple(PRECISIONS))
+
+    def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
+        return [workdir / "scene" / "scene.json", workdir / "scene" / "particles.npz"]
+
+    def execute(self, scene: Scene, workdir: Path) -> float:
+        system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
+        snapshot_every = int(round(scene.recording.snapshot_interval / scene.dt)) if scene.recording.snapshot_interval else 0
+        rec = scene.recording
+        rows, snaps, stats = simulate(system, scene.n_steps, scene.sample_every, rec.bodies, rec.body_states,
+                                      rec.kinetic_energy, rec.coordination, snapshot_every, self.progress,
+                                      self.stop_if)
+        self._last = (rows, snaps, stats)
+        return stats["wall_time"]
+
+    def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
+        rows, snaps, stats = self._last
+        del self._last
+        cm = scene.contact_model
+        metadata = {
+            "engine": self.name, "version": self.info().version, "precision": self.precision,
+            "wall_time": wall_time, "steps": stats["steps"], "particle_count": scene.particles.count,
+            "scene_hash": scene.content_hash, "scene_name": scene.name,
+            "contact_model": {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
+                              "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio},
+            "effects": sorted(e.value for e in scene.effects), "deviations": [],
+            "neighbour_rebuilds": stats["rebuilds"], "stopped": stats["stopped"],
+            "complete": stats["steps"] == scene.n_steps, "input_files": [str(p) for p in input_files],
+        }
+        return Result(pd.DataFrame(rows), metadata, snaps)

@@ -1,0 +1,196 @@
+"""Verlet pair lists built with cell lists (periodic or open axes), plus the rebuild criterion.
+
+A pair (i, j), i < j, is listed when |x_j − x_i| < r_i + r_j + skin (minimum image on periodic axes).  The
+list stays valid until some particle has moved more than skin/2 since it was built.
+
+Cells are sized for the "small" grains only; the few large bodies (an intruder several grain diameters
+wide) are paired with every particle directly, so one big body does not blow up every cell.
+Pairs between two non-free bodies (frozen or kinematic) are left out: they cannot change the dynamics.
+"""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "minimum_image", "split_small_large"]
+
+
+@nb.njit(cache=True)
+def minimum_image(d, lengths, periodic):
+    """Wrap one separation component into [−L/2, L/2] on a periodic axis."""
+    if periodic:
+        d -= lengths * np.round(d / lengths)
+    return d
+
+
+def split_small_large(radii: np.ndarray) -> np.ndarray:
+    """Boolean mask of large bodies: radius above 2.5× the median (e.g. the intruder)."""
+    return radii > 2.5 * np.median(radii)
+
+
+@nb.njit(cache=True)
+def _axis_cells(n_cells, periodic):
+    """Distinct neighbour offsets along one axis (avoids double counting when a periodic axis has < 3 cells)."""
+    if n_cells >= 3 or not periodic:
+        return np.array([-1, 0, 1])
+    if n_cells == 2:
+        return np.array([0, 1])
+    return np.array([0])
+
+
+@nb.njit(cache=True)
+def _within(pos, radius, i, j, lengths, periodic, skin):
+    d2 = 0.0
+    for a in range(3):
+        d = minimum_image(pos[j, a] - pos[i, a], lengths[a], periodic[a])
+        d2 += d * d
+    cut = radius[i] + radius[j] + skin
+    return d2 < cut * cut
+
+
+@nb.njit(cache=True)
+def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
+    """Return (pair_i, pair_j) sorted by key i·N + j for all listed pairs.
+
+    pos (N,3), radius (N,), movable (N,) bool (free grain), large (N,) bool, lengths/lower (3,) box on the
+    periodic axes (ignored on open axes), periodic (3,) bool, skin ≥ 0.
+    """
+    n = pos.shape[0]
+    small_r = 0.0
+    for i in range(n):
+        if not large[i] and radius[i] > small_r:
+            small_r = radius[i]
+    cell = 2.0 * small_r + skin
+    origin = np.empty(3)
+    span = np.empty(3)
+    ncell = np.empty(3, np.int64)
+    for a in range(3):
+        if periodic[a]:
+            origin[a] = lower[a]
+            span[a] = lengths[a]
+        else:
+            lo = np.inf
+            hi = -np.inf
+            for i in range(n):
+                lo = min(lo, pos[i, a])
+                hi = max(hi, pos[i, a])
+            origin[a] = lo
+            span[a] = hi - lo + 1e-12 * (1.0 + abs(hi))
+        ncell[a] = max(1, int(span[a] / cell))
+        if ncell[a] > 1024:
+            ncell[a] = 1024
+    total_cells = ncell[0] * ncell[1] * ncell[2]
+    cell_of = np.empty(n, np.int64)
+    head = np.full(total_cells, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    cidx = np.empty((n, 3), np.int64)
+    for i in range(n):
+        if large[i]:
+            continue
+        for a in range(3):
+            x = pos[i, a] - origin[a]
+            if periodic[a]:
+                x -= span[a] * np.floor(x / span[a])
+            c = int(x / span[a] * ncell[a])
+            if c >= ncell[a]:
+                c = ncell[a] - 1
+            if c < 0:
+                c = 0
+            cidx[i, a] = c
+        cell_of[i] = (cidx[i, 0] * ncell[1] + cidx[i, 1]) * ncell[2] + cidx[i, 2]
+        nxt[i] = head[cell_of[i]]
+        head[cell_of[i]] = i
+    ox = _axis_cells(ncell[0], periodic[0])
+    oy = _axis_cells(ncell[1], periodic[1])
+    oz = _axis_cells(ncell[2], periodic[2])
+
+    capacity = 16 * n + 64
+    pi = np.empty(capacity, np.int64)
+    pj = np.empty(capacity, np.int64)
+    count = 0
+    for i in range(n):
+        if large[i]:
+            continue
+        for dx in ox:
+            cx = cidx[i, 0] + dx
+            if periodic[0]:
+                cx %= ncell[0]
+            elif cx < 0 or cx >= ncell[0]:
+                continue
+            for dy in oy:
+                cy = cidx[i, 1] + dy
+                if periodic[1]:
+                    cy %= ncell[1]
+                elif cy < 0 or cy >= ncell[1]:
+                    continue
+                for dz in oz:
+                    cz = cidx[i, 2] + dz
+                    if periodic[2]:
+                        cz %= ncell[2]
+                    elif cz < 0 or cz >= ncell[2]:
+                        continue
+                    j = head[(cx * ncell[1] + cy) * ncell[2] + cz]
+                    while j >= 0:
+                        if j > i and (movable[i] or movable[j]) and _within(pos, radius, i, j, lengths, periodic, skin):
+                            if count == capacity:
+                                capacity *= 2
+                                pi = _grow(pi, capacity)
+                                pj = _grow(pj, capacity)
+                            pi[count] = i
+                            pj[count] = j
+                            count += 1
+                        j = nxt[j]
+    # large bodies against everything (both orders handled by keeping i < j)
+    for b in range(n):
+        if not large[b]:
+            continue
+        for k in range(n):
+            if k == b or (large[k] and k < b):
+                continue
+            if not (movable[b] or movable[k]):
+                continue
+            if _within(pos, radius, b, k, lengths, periodic, skin):
+                if count == capacity:
+                    capacity *= 2
+                    pi = _grow(pi, capacity)
+                    pj = _grow(pj, capacity)
+                pi[count] = min(b, k)
+                pj[count] = max(b, k)
+                count += 1
+    keys = pi[:count] * n + pj[:count]
+    order = np.argsort(keys)
+    return pi[:count][order].copy(), pj[:count][order].copy()
+
+
+@nb.njit(cache=True)
+def _grow(arr, capacity):
+    out = np.empty(capacity, arr.dtype)
+    out[: arr.shape[0]] = arr
+    return out
+
+
+@nb.njit(cache=True)
+def needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
+    """True once any particle has moved more than skin/2 since the list was built."""
+    limit = 0.25 * skin * skin
+    for i in range(pos.shape[0]):
+        d2 = 0.0
+        for a in range(3):
+            d = minimum_image(pos[i, a] - pos_at_build[i, a], lengths[a], periodic[a])
+            d2 += d * d
+        if d2 > limit:
+            return True
+    return False
+
+
+def brute_force_pairs(pos, radius, movable, lengths, periodic, skin):
+    """The obvious O(N²) NumPy twin of :func:`build_pairs` (for tests)."""
+    n = len(pos)
+    i, j = np.triu_indices(n, k=1)
+    d = pos[j] - pos[i]
+    for a in range(3):
+        if periodic[a]:
+            d[:, a] -= lengths[a] * np.round(d[:, a] / lengths[a])
+    dist2 = np.einsum("ij,ij->i", d, d)
+    keep = (dist2 < (radius[i] + radius[j] + skin) ** 2) & (movable[i] | movable[j])
+    return i[keep], j[keep]

@@ -1,0 +1,1 @@
+"""Validation: builds scenes, runs them on engines, compares results with theory, the paper and each other."""
