@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# One-shot set-up on a fresh Debian/Ubuntu machine: engines from apt, dragbench into .venv.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+need=""
+command -v yade >/dev/null 2>&1 || need="$need yade"
+command -v liggghts >/dev/null 2>&1 || need="$need liggghts"
+command -v mpirun >/dev/null 2>&1 || need="$need openmpi-bin"
+if [ -n "$need" ]; then
+  echo "setup: installing$need with apt" >&2
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $need >/dev/null
+fi
+PY="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+.venv/bin/python -m pip install -q -e ".[test,distributed,parquet]"
+echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts))" >&2

@@ -1,0 +1,205 @@
+"""Two-body collisions: build the scene, run it on any engine, measure what theory predicts.
+
+Geometry: body 0 (radius r₁) approaches along +x at speed V cos θ with tangential speed V sin θ along +y;
+body 1 is a sphere of radius r₂ at rest, or a rigid plane x = const facing −x.  No gravity.  The time step is
+the elastic Hertz contact time at the normal speed divided by ``steps_per_contact`` (or an explicit dt).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+from reference_engine.contact import effective_young
+
+from .theory import hertz_impact
+
+__all__ = ["CollisionSpec", "CollisionOutcome", "collision_scene", "analyse_collision", "run_collision"]
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """One binary impact.  Angles in degrees; ``radius2 = None`` with ``plane`` means a sphere–plane impact."""
+    young: float = 1e9
+    poisson: float = 0.3
+    density: float = 2700.0
+    radius: float = 0.025
+    radius2: float | None = None          #: None: equal spheres (unless plane)
+    plane: bool = False
+    frozen_partner: bool = False          #: the second sphere is a frozen grain
+    speed: float = 0.5
+    angle: float = 0.0                    #: impact angle from the line of centres
+    restitution: float = 1.0
+    friction_angle: float = 0.0
+    damping_end: str = "clamped"
+    tangential_spring: str = "incremental"
+    coulomb_cap: str = "elastic"
+    tangential_damping_ratio: float = 1.0
+    steps_per_contact: float = 200.0
+    dt: float | None = None
+
+    def __post_init__(self):
+        from adapters.scene import SceneError
+
+        if not (math.isfinite(self.speed) and self.speed > 0):
+            raise SceneError("speed", self.speed, "must be a finite speed > 0 [m/s]")
+        if not (math.isfinite(self.angle) and 0 <= self.angle < 90):
+            raise SceneError("angle", self.angle, "allowed range is [0, 90) degrees from the line of centres")
+        if self.dt is None and not (math.isfinite(self.steps_per_contact) and self.steps_per_contact >= 5):
+            raise SceneError("steps_per_contact", self.steps_per_contact, "must be >= 5")
+        if self.plane and self.radius2 is not None:
+            raise SceneError("radius2", self.radius2, "give either a second radius or a plane, not both")
+        if self.radius2 is not None and not (math.isfinite(self.radius2) and self.radius2 > 0):
+            raise SceneError("radius2", self.radius2, "must be > 0 [m]")
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise SceneError("radius", self.radius, "must be > 0 [m]")
+
+    @property
+    def material(self) -> Material:
+        return Material(self.young, self.poisson, self.density, self.restitution, self.friction_angle)
+
+    @property
+    def r2(self) -> float:
+        return self.radius if self.radius2 is None else self.radius2
+
+    def reduced(self) -> tuple[float, float, float]:
+        """(E*, R*, m*) of the contact, the plane being rigid-body but elastic like the grain material."""
+        mat = self.material
+        m1 = 4 / 3 * math.pi * self.radius ** 3 * mat.density
+        e_star = effective_young(mat.young, mat.poisson, mat.young, mat.poisson)
+        if self.plane:
+            return e_star, self.radius, m1
+        m2 = 4 / 3 * math.pi * self.r2 ** 3 * mat.density
+        m_star = m1 if self.frozen_partner else m1 * m2 / (m1 + m2)
+        return e_star, self.radius * self.r2 / (self.radius + self.r2), m_star
+
+    @property
+    def normal_speed(self) -> float:
+        return self.speed * math.cos(math.radians(self.angle))
+
+    @property
+    def tangential_speed(self) -> float:
+        return self.speed * math.sin(math.radians(self.angle))
+
+    def hertz(self):
+        return hertz_impact(*self.reduced(), self.normal_speed)
+
+    @property
+    def time_step(self) -> float:
+        return self.dt if self.dt is not None else self.hertz().contact_time / self.steps_per_contact
+
+
+def collision_scene(spec: CollisionSpec) -> Scene:
+    """The Scene of ``spec``: bodies just apart (two steps of travel), run until well after separation."""
+    dt = spec.time_step
+    r1, r2 = spec.radius, spec.r2
+    gap = 2.0 * spec.normal_speed * dt
+    t_c = spec.hertz().contact_time
+    duration = gap / spec.normal_speed + 2.5 * t_c + 10 * dt   # damped contacts last up to ~1.3 t_c
+    vel = [[spec.normal_speed, spec.tangential_speed, 0.0]]
+    big = max(r1, r2)
+    travel = spec.speed * duration
+    lower = (-r1 - travel - 4 * big, -travel - 4 * big, -4 * big)
+    upper = (r1 + 2 * r2 + gap + travel + 4 * big, travel + 4 * big, 4 * big)
+    if spec.plane:
+        particles = Particles([[0.0, 0.0, 0.0]], [r1], velocities=vel)
+        planes = (Plane((r1 + gap, 0.0, 0.0), (-1.0, 0.0, 0.0)),)
+        bodies = (0,)
+    else:
+        role = [Role.FREE, Role.FROZEN if spec.frozen_partner else Role.FREE]
+        particles = Particles([[0.0, 0.0, 0.0], [r1 + r2 + gap, 0.0, 0.0]], [r1, r2], role=role,
+                              velocities=vel + [[0.0, 0.0, 0.0]])
+        planes = ()
+        bodies = (0, 1)
+    return Scene(
+        materials=(spec.material,), particles=particles, domain=Domain(lower, upper), dt=dt, duration=duration,
+        planes=planes, name="collision",
+        contact_model=ContactModel(spec.damping_end, spec.tangential_spring, spec.coulomb_cap,
+                                   spec.tangential_damping_ratio),
+        recording=Recording(bodies=bodies, body_states=True, kinetic_energy=True, coordination=False),
+        allow_unstable_dt=spec.dt is not None,
+    )
+
+
+@dataclass(frozen=True)
+class CollisionOutcome:
+    peak_force: float            #: N, largest normal contact force
+    max_overlap: float           #: m
+    contact_time: float          #: s, while the overlap is positive
+    restitution: float           #: normal coefficient of restitution
+    tangential_restitution: float | None = None
+    angular_velocity: float | None = None   #: rad/s, z-spin of body 0 after the impact
+    rebound_angle: float | None = None      #: deg, of the relative centre velocity after the impact
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+
+def _parabolic_peak(t: np.ndarray, y: np.ndarray) -> float:
+    """Peak of a sampled smooth curve, refined by a parabola through the largest sample and its neighbours."""
+    k = int(np.argmax(y))
+    if 0 < k < len(y) - 1:
+        y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+        denom = y0 - 2 * y1 + y2
+        if denom < 0:
+            return float(y1 - 0.125 * (y2 - y0) ** 2 / denom)
+    return float(y[k])
+
+
+def _zero_crossings(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """First upward and last downward zero crossing of y(t), linearly interpolated."""
+    pos = np.flatnonzero(y > 0)
+    if len(pos) == 0:
+        return math.nan, math.nan
+    a, b = pos[0], pos[-1]
+    t_in = t[a] if a == 0 else t[a - 1] + (t[a] - t[a - 1]) * (-y[a - 1]) / (y[a] - y[a - 1])
+    t_out = t[b] if b == len(y) - 1 else t[b] + (t[b + 1] - t[b]) * y[b] / (y[b] - y[b + 1])
+    return float(t_in), float(t_out)
+
+
+def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: pd.DataFrame) -> CollisionOutcome:
+    """Peak force, max overlap, contact time and restitutions from the recorded body states."""
+    ts = timeseries
+    t = np.concatenate([[0.0], ts["time"].to_numpy()])
+    x0 = np.concatenate([[scene.particles.positions[0, 0]], ts["x_0"].to_numpy()])
+    if spec.plane:
+        wall = scene.planes[0].point[0]
+        overlap = spec.radius - (wall - x0)
+        v_rel_n_after = -ts["vx_0"].iloc[-1]
+        v_rel_t_after = ts["vy_0"].iloc[-1]
+    else:
+        x1 = np.concatenate([[scene.particles.positions[1, 0]], ts["x_1"].to_numpy()])
+        y0 = np.concatenate([[0.0], ts["y_0"].to_numpy()])
+        y1 = np.concatenate([[0.0], ts["y_1"].to_numpy()])
+        dist = np.hypot(x1 - x0, y1 - y0)
+        overlap = spec.radius + spec.r2 - dist
+        v_rel_n_after = ts["vx_1"].iloc[-1] - ts["vx_0"].iloc[-1]
+        v_rel_t_after = ts["vy_0"].iloc[-1] - ts["vy_1"].iloc[-1]
+    # normal force on body 0 is along −x (away from the partner)
+    normal_force = np.concatenate([[0.0], -ts["fx_0"].to_numpy()])
+    t_in, t_out = _zero_crossings(t, overlap)
+    if not math.isfinite(t_in) or overlap[-1] > 0:
+        from adapters.errors import EngineError
+        raise EngineError("the bodies did not separate within the simulated time: no complete impact recorded")
+    restitution = float(v_rel_n_after / spec.normal_speed)
+    oblique = spec.angle > 0
+    return CollisionOutcome(
+        peak_force=_parabolic_peak(t, normal_force),
+        max_overlap=_parabolic_peak(t, overlap),
+        contact_time=t_out - t_in,
+        restitution=restitution,
+        tangential_restitution=float(v_rel_t_after / spec.tangential_speed) if oblique else None,
+        angular_velocity=float(ts["wz_0"].iloc[-1]) if oblique else None,
+        rebound_angle=float(math.degrees(math.atan2(v_rel_t_after, v_rel_n_after))) if oblique else None,
+    )
+
+
+def run_collision(spec: CollisionSpec, engine, workdir: str | Path):
+    """Run ``spec`` on ``engine``; return (outcome, result)."""
+    scene = collision_scene(spec)
+    result = engine.run(scene, Path(workdir))
+    return analyse_collision(spec, scene, result.timeseries), result
