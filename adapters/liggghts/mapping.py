@@ -1,0 +1,300 @@
+"""Scene → LIGGGHTS 3.8.0 parameter mapping, as pure functions (no LIGGGHTS needed).
+
+LIGGGHTS' ``pair_style gran model hertz tangential history`` (and ``fix wall/gran`` with the same models)
+computes, for a contact with overlap δ, effective radius R*, effective mass m*, Y* and G* (standard mixed
+forms; R* = r for a wall, m* = the other mass when one partner is in the ``fix freeze`` group):
+
+    S_n = 2 Y* √(R* δ),   F_n = (4/3) Y* √R* δ^{3/2} − γ_n v_n,   γ_n = 2√(5/6) |β(e_L)| √(S_n m*)
+    S_t = 8 G* √(R* δ),   F_t = −S_t ξ − γ_t v_t,                 γ_t = 2√(5/6) |β(e_L)| √(S_t m*)
+    β(e) = ln e / √(ln² e + π²)
+
+so, written as the reference engine's c_n = α √(m* K_n) δ^{1/4} with K_n = (4/3) E* √R*,
+
+    α_L = √5 |β(e_L)|,     C_t / C_n = √(S_t / S_n) = √(4 G* / Y*)  (= √(2(1−ν)/(2−ν)) for one material).
+
+The reference law asks for α = alpha_from_restitution(e, rule).  For rule ``free`` (LIGGGHTS' default,
+``limitForce off``) α is √5|β(e)| itself, so e_L = e.  For ``clamped`` (``limitForce on``) we invert:
+β = α/√5, e_L = exp(−π β/√(1 − β²)).  LIGGGHTS accepts only 0.05 < e_L ≤ 1.
+
+LIGGGHTS cannot change its tangential law: the spring is total-displacement (``total``), the Coulomb cap
+acts on the elastic part only (``elastic``), and C_t/C_n is either √(4G*/Y*) (``tangential_damping on``)
+or 0 (``off``).  :func:`unrealizable` lists what a scene asks for beyond that, as :class:`Deviation`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+
+import numpy as np
+
+from adapters.errors import SceneNotSupported
+from adapters.scene import ContactModel, Effect, Material, Role, Scene
+from reference_engine.damping import alpha_from_restitution
+
+__all__ = [
+    "ENGINE", "CAPABILITIES", "RESTITUTION_MIN", "YOUNG_HARD", "YOUNG_SOFT", "HEAVY_DENSITY_FACTOR",
+    "RATIO_TOLERANCE", "Deviation", "beta", "alpha_liggghts", "restitution_for_alpha", "liggghts_restitution",
+    "effective_young", "effective_shear", "natural_damping_ratio", "pair_restitution", "pair_friction",
+    "used_material_pairs", "unrealizable", "closest_contact_model", "realized_contact_model", "model_settings", "particle_flags",
+    "processor_grid", "check_supported",
+]
+
+ENGINE = "liggghts"
+RESTITUTION_MIN = 0.05          #: LIGGGHTS refuses coefficientRestitution <= 0.05 (global_properties.cpp)
+YOUNG_HARD = 1e9                #: above this LIGGGHTS needs ``hard_particles yes``
+YOUNG_SOFT = 5e6                #: below this LIGGGHTS needs ``soft_particles yes``
+HEAVY_DENSITY_FACTOR = 1e12     #: kinematic bodies get ρ × this so that m* = m_grain (to 1e-12) in their contacts
+RATIO_TOLERANCE = 1e-4          #: |requested − realizable| C_t/C_n accepted as exact
+
+#: What LIGGGHTS can realize for each ContactModel option (machine-readable).
+CAPABILITIES = {
+    "damping_end": ("clamped", "free"),
+    "tangential_spring": ("total",),
+    "coulomb_cap": ("elastic",),
+    "tangential_damping_ratio": "sqrt(4 G*/Y*) per material pair (sqrt(2(1-nu)/(2-nu)) for one material) or 0",
+}
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """One ContactModel option LIGGGHTS cannot realize exactly, and the closest it can."""
+    option: str
+    requested: object
+    closest: object
+    reason: str
+
+    def describe(self) -> str:
+        return f"contact_model.{self.option}: requested {self.requested!r}, LIGGGHTS ran {self.closest!r} ({self.reason})"
+
+
+# ----------------------------------------------------------------------------------------- damping
+def beta(e: float) -> float:
+    """β(e) = ln e / √(ln² e + π²)  (≤ 0; LIGGGHTS' damping ratio parameter)."""
+    if not 0.0 < e <= 1.0:
+        raise ValueError(f"restitution = {e}: allowed range is (0, 1]")
+    le = math.log(e)
+    return le / math.sqrt(le * le + math.pi ** 2)
+
+
+def alpha_liggghts(e_l: float) -> float:
+    """α_L = √5 |β(e_L)|: LIGGGHTS' damping in the form c_n = α √(m* K_n) δ^{1/4}."""
+    return math.sqrt(5.0) * abs(beta(e_l))
+
+
+def restitution_for_alpha(alpha: float) -> float:
+    """The coefficientRestitution e_L with √5|β(e_L)| = α: β = α/√5, e_L = exp(−π β/√(1−β²)); 0 if α ≥ √5."""
+    if alpha < 0:
+        raise ValueError(f"alpha = {alpha}: must be >= 0")
+    b = alpha / math.sqrt(5.0)
+    if b >= 1.0:
+        return 0.0
+    return math.exp(-math.pi * b / math.sqrt(1.0 - b * b))
+
+
+def liggghts_restitution(e: float, end_rule: str) -> float:
+    """e_L that makes LIGGGHTS realize α = alpha_from_restitution(e, end_rule) (free: e itself).
+
+    Raises SceneNotSupported when e_L falls outside LIGGGHTS' range (0.05, 1].
+    """
+    if end_rule == "free":
+        e_l = float(e)
+    elif end_rule == "clamped":
+        e_l = restitution_for_alpha(alpha_from_restitution(float(e), "clamped")) if e < 1.0 else 1.0
+    else:
+        raise ValueError(f"contact_model.damping_end = {end_rule!r}: allowed: clamped, free")
+    if not RESTITUTION_MIN < e_l <= 1.0:
+        raise SceneNotSupported(f"material restitution = {e} with damping_end = {end_rule!r} needs LIGGGHTS "
+                                f"coefficientRestitution {e_l:.4g}: LIGGGHTS allows only (0.05, 1]")
+    return e_l
+
+
+# ----------------------------------------------------------------------------------------- moduli
+def effective_young(a: Material, b: Material) -> float:
+    """Y* = 1 / ((1−ν_a²)/Y_a + (1−ν_b²)/Y_b)."""
+    return 1.0 / ((1.0 - a.poisson ** 2) / a.young + (1.0 - b.poisson ** 2) / b.young)
+
+
+def effective_shear(a: Material, b: Material) -> float:
+    """G* = 1 / (2(2−ν_a)(1+ν_a)/Y_a + 2(2−ν_b)(1+ν_b)/Y_b)."""
+    return 1.0 / (2.0 * (2.0 - a.poisson) * (1.0 + a.poisson) / a.young
+                  + 2.0 * (2.0 - b.poisson) * (1.0 + b.poisson) / b.young)
+
+
+def natural_damping_ratio(a: Material, b: Material) -> float:
+    """LIGGGHTS' C_t/C_n = √(S_t/S_n) = √(8G*/(2Y*)); for a = b it is √(2(1−ν)/(2−ν)) (0.9075 at ν = 0.3)."""
+    return math.sqrt(4.0 * effective_shear(a, b) / effective_young(a, b))
+
+
+# ----------------------------------------------------------------------------------------- pair values
+def pair_restitution(a: Material, b: Material) -> float:
+    """Restitution of an a–b contact: the smaller of the two (identical materials: e)."""
+    return min(a.restitution, b.restitution)
+
+
+def pair_friction(a: Material, b: Material) -> float:
+    """Coulomb μ of an a–b contact: tan of the smaller friction angle (YADE's rule; identical: tan θ)."""
+    return math.tan(math.radians(min(a.friction_angle, b.friction_angle)))
+
+
+def used_material_pairs(scene: Scene) -> list[tuple[int, int]]:
+    """Material index pairs that can touch: particle–particle among used materials, and particle–plane."""
+    used = sorted(set(np.unique(scene.particles.material).tolist()))
+    pairs = set(combinations_with_replacement(used, 2))
+    for plane in scene.planes:
+        pairs |= {tuple(sorted((m, plane.material))) for m in used}
+    return sorted(pairs)
+
+
+# ----------------------------------------------------------------------------------------- options
+def _exercised(scene: Scene) -> dict[str, bool]:
+    """Which ContactModel options the scene's physics actually exercises."""
+    fx = scene.effects
+    return {
+        "damping_end": Effect.NORMAL_DAMPING in fx,
+        "tangential_spring": Effect.FRICTION in fx,
+        "coulomb_cap": Effect.FRICTION in fx,
+        "tangential_damping_ratio": Effect.TANGENTIAL_DAMPING in fx,
+    }
+
+
+def _natural_ratios(scene: Scene) -> list[float]:
+    mats = scene.materials
+    return sorted({round(natural_damping_ratio(mats[i], mats[j]), 12) for i, j in used_material_pairs(scene)})
+
+
+def unrealizable(scene: Scene) -> list[Deviation]:
+    """The ContactModel options of ``scene`` that LIGGGHTS cannot realize exactly (options the scene's
+    physics does not exercise are never listed)."""
+    cm = scene.contact_model
+    active = _exercised(scene)
+    out: list[Deviation] = []
+    if active["tangential_spring"] and cm.tangential_spring != "total":
+        out.append(Deviation("tangential_spring", cm.tangential_spring, "total",
+                             "LIGGGHTS' history model is total-displacement: F_t = -k_t(delta) xi"))
+    if active["coulomb_cap"] and cm.coulomb_cap != "elastic":
+        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "elastic",
+                             "LIGGGHTS caps only the elastic tangential force"))
+    if active["tangential_damping_ratio"]:
+        ratio = cm.tangential_damping_ratio
+        natural = _natural_ratios(scene)
+        exact = ratio == 0.0 or (len(natural) == 1 and abs(ratio - natural[0]) <= RATIO_TOLERANCE)
+        if not exact:
+            closest = min([0.0, *natural], key=lambda r: abs(r - ratio))
+            allowed = " or ".join(f"{r:.6g}" for r in natural)
+            out.append(Deviation("tangential_damping_ratio", ratio, closest,
+                                 f"LIGGGHTS realizes C_t/C_n = sqrt(4G*/Y*) = {allowed} "
+                                 "(tangential_damping on) or 0 (off)"))
+    return out
+
+
+def closest_contact_model(scene: Scene) -> ContactModel:
+    """The ContactModel LIGGGHTS runs: exercised options set to what LIGGGHTS realizes (the exact
+    C_t/C_n = √(4G*/Y*) or 0, 'total', 'elastic'); options the scene does not exercise kept as requested."""
+    cm = scene.contact_model
+    active = _exercised(scene)
+    ratio = cm.tangential_damping_ratio
+    if active["tangential_damping_ratio"]:
+        natural = _natural_ratios(scene)
+        ratio = min([0.0, *natural], key=lambda r: abs(r - cm.tangential_damping_ratio))
+    return ContactModel(damping_end=cm.damping_end,
+                        tangential_spring="total" if active["tangential_spring"] else cm.tangential_spring,
+                        coulomb_cap="elastic" if active["coulomb_cap"] else cm.coulomb_cap,
+                        tangential_damping_ratio=ratio)
+
+
+def realized_contact_model(scene: Scene) -> dict:
+    """metadata['contact_model']: the ContactModel fields LIGGGHTS realized (see closest_contact_model)."""
+    cm = closest_contact_model(scene)
+    return {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
+            "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio}
+
+
+def model_settings(scene: Scene) -> dict[str, str]:
+    """The pair_style / wall settings keywords: limitForce (clamped) and tangential_damping (ratio > 0)."""
+    cm = closest_contact_model(scene)
+    return {"limitForce": "on" if cm.damping_end == "clamped" else "off",
+            "tangential_damping": "on" if cm.tangential_damping_ratio > 0 else "off"}
+
+
+def particle_flags(scene: Scene) -> list[str]:
+    """Global LIGGGHTS commands the materials need: ``hard_particles yes`` (Y > 1e9), ``soft_particles yes`` (Y < 5e6)."""
+    used = {m for pair in used_material_pairs(scene) for m in pair}
+    youngs = [scene.materials[m].young for m in used]
+    flags = []
+    if max(youngs) > YOUNG_HARD:
+        flags.append("hard_particles yes")
+    if min(youngs) < YOUNG_SOFT:
+        flags.append("soft_particles yes")
+    return flags
+
+
+# ----------------------------------------------------------------------------------------- support
+_AXES = "xyz"
+
+
+def plane_axis(normal: tuple[float, float, float]) -> int:
+    """Index of the axis an axis-aligned plane normal points along; SceneNotSupported otherwise."""
+    n = np.asarray(normal, dtype=float)
+    k = int(np.argmax(np.abs(n)))
+    if abs(abs(n[k]) - 1.0) > 1e-12:
+        raise SceneNotSupported(f"plane normal = {tuple(normal)}: LIGGGHTS primitive walls need an axis-aligned "
+                                "normal (±x, ±y or ±z)")
+    return k
+
+
+def check_supported(scene: Scene) -> None:
+    """Raise SceneNotSupported (one line) for what LIGGGHTS cannot hold; restitutions are checked too."""
+    used = sorted({m for pair in used_material_pairs(scene) for m in pair})
+    for m in used:
+        mat = scene.materials[m]
+        if mat.poisson < 0.0:
+            raise SceneNotSupported(f"materials[{m}].poisson = {mat.poisson}: LIGGGHTS allows only [0, 0.5]")
+    for i, j in used_material_pairs(scene):
+        liggghts_restitution(pair_restitution(scene.materials[i], scene.materials[j]),
+                             scene.contact_model.damping_end)
+    for k, plane in enumerate(scene.planes):
+        axis = plane_axis(plane.normal)
+        if scene.domain.periodic[axis]:
+            raise SceneNotSupported(f"planes[{k}].normal = {plane.normal}: a plane across periodic axis "
+                                    f"{_AXES[axis]} is not supported")
+    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
+    pos = scene.particles.positions
+    for axis in range(3):
+        if scene.domain.periodic[axis]:
+            continue
+        outside = (pos[:, axis] < lo[axis]) | (pos[:, axis] > hi[axis])
+        if np.any(outside):
+            i = int(np.argmax(outside))
+            raise SceneNotSupported(f"particles.positions[{i}] = {pos[i].tolist()}: centre outside the domain "
+                                    f"[{lo[axis]}, {hi[axis]}] along non-periodic axis {_AXES[axis]}")
+
+
+def processor_grid(scene: Scene, ranks: int) -> tuple[int, int, int]:
+    """MPI grid: all ``ranks`` along the longest periodic axis (else the longest axis not along gravity)."""
+    if ranks < 1:
+        raise ValueError(f"mpi_ranks = {ranks}: must be >= 1")
+    lengths = scene.domain.lengths
+    candidates = [a for a in range(3) if scene.domain.periodic[a]]
+    if not candidates:
+        g = np.abs(np.asarray(scene.gravity))
+        down = int(np.argmax(g)) if g.max() > 0 else 2
+        candidates = [a for a in range(3) if a != down]
+    axis = max(candidates, key=lambda a: lengths[a])
+    grid = [1, 1, 1]
+    grid[axis] = ranks
+    return tuple(grid)
+
+
+def kinematic_roles(scene: Scene) -> np.ndarray:
+    """Per particle: how LIGGGHTS holds it — 'free' (nve/sphere), 'frozen' (fix freeze) or 'moved'
+    (fix move linear: kinematic bodies, and frozen bodies whose force is recorded, which move at zero
+    velocity because fix freeze would zero their force before output)."""
+    role = scene.particles.role
+    out = np.full(len(role), "free", dtype=object)
+    out[role == Role.FROZEN] = "frozen"
+    out[role == Role.KINEMATIC] = "moved"
+    for b in scene.recording.bodies:
+        if role[b] == Role.FROZEN:
+            out[b] = "moved"
+    return out
