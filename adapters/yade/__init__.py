@@ -1,0 +1,164 @@
+"""The YADE 2023.02a adapter: a Scene run through Debian's ``yade`` (or its higher-precision builds).
+
+Layers (ASE-style): :class:`YadeEngine` is the stateless template (``write_input`` → ``execute`` →
+``read_results``); the profile is the precision build's binary.  The work directory holds
+
+- ``particles.npz``  the scene's exact particle table (float64; read by the driver with numpy),
+- ``params.json``    everything else the driver needs (materials, per-pair β_n, β_s, friction, walls, cell),
+- ``driver.py``      the static driver shipped with this package (runs in YADE's own Python),
+- ``yade.log``, ``timeseries.csv``, ``contacts.json`` and the ``DONE <steps>`` marker after a run.
+
+Physics (see :mod:`adapters.yade.mapping`): Hertz–Mindlin with ``betan = α/√6`` (α the clamped Tsuji
+constant of e) and ``betas`` for the requested C_t/C_n; NewtonIntegrator damping 0; Ig2
+``avoidGranularRatcheting=False`` (contact-point arms r − δ/2); frozen and kinematic bodies have all DOFs
+blocked (non-dynamic, so their contacts use m̄ = the free body's mass); planes are axis-aligned YADE walls
+whose own material compensates YADE's R = r/2; periodic scenes use YADE's periodic cell (periodic in all
+three axes: a non-periodic axis gets a cell much longer than the bed).
+
+Time and velocity conventions: YADE is leap-frog — ``state.vel`` is v(t + dt/2) after a step.  The
+driver starts from the scene's v(0) (it sets v(−dt/2) = v(0) − a(0) dt/2 after a force-only pre-step),
+samples x_s and F(x_s) between YADE's InteractionLoop and NewtonIntegrator, and reports velocities
+synchronised to t = s·dt (v_s = v(s dt − dt/2) + a_s dt/2).  The damping force at step s uses YADE's
+v(s dt − dt/2), so damped contacts differ from velocity Verlet at O(dt).  Recorded positions are not
+wrapped into the periodic cell.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from ..base import Engine, EngineInfo, EngineProfile, run_logged, tail
+from ..errors import EngineError, EngineUnavailable
+from ..result import Result
+from ..scene import Scene, atomic_write_bytes
+from . import mapping, parse
+from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
+from .params import FILES, build_params
+
+log = logging.getLogger(__name__)
+
+__all__ = ["YadeEngine", "CAPABILITIES", "PRECISIONS", "Deviation", "unrealizable", "yade_version"]
+
+DRIVER = Path(__file__).with_name("driver.py")
+
+
+@functools.lru_cache(maxsize=8)
+def yade_version(binary: str) -> str:
+    """Version reported by ``<binary> --version`` (cached per binary); '' if it cannot be read."""
+    path = shutil.which(binary)
+    if path is None:
+        return ""
+    try:
+        out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60,
+                             stdin=subprocess.DEVNULL)
+        return parse.parse_version(out.stdout + out.stderr)
+    except (OSError, subprocess.TimeoutExpired, parse.ParseError) as exc:
+        log.warning("could not read the version of %s: %s", binary, exc)
+        return ""
+
+
+class YadeEngine(Engine):
+    """Run a Scene in YADE.
+
+    precision: ``double`` (``yade``), ``longdouble``, ``float128`` or ``mpfr150`` (``yade-<precision>``).
+    allow_closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
+        and record every difference in ``metadata["deviations"]``.
+    timeout: seconds before the YADE process is killed (EngineError, work directory kept).
+    threads: OpenMP threads (``-j``).
+    """
+
+    name = "yade"
+
+    def __init__(self, precision: str = "double", allow_closest: bool = False, timeout: float | None = None,
+                 threads: int = 1):
+        binary = mapping.binary_for(precision)
+        if not isinstance(threads, int) or threads < 1:
+            raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
+        if timeout is not None and not timeout > 0:
+            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        self.precision = precision
+        self.allow_closest = bool(allow_closest)
+        self.timeout = timeout
+        self.threads = threads
+        self.profile = EngineProfile(binary=binary, env={"OMP_NUM_THREADS": str(threads)})
+
+    def __repr__(self) -> str:
+        return (f"YadeEngine(precision={self.precision!r}, allow_closest={self.allow_closest}, "
+                f"timeout={self.timeout}, threads={self.threads})")
+
+    # ------------------------------------------------------------------------------------ profile
+    def info(self) -> EngineInfo:
+        found = tuple(p for p, b in PRECISIONS.items() if shutil.which(b))
+        if not self.profile.found():
+            return EngineInfo(self.name, False, reason=f"yade binary not found ({self.profile.binary}): install with "
+                              f"apt-get install -y yade", precisions=found)
+        version = yade_version(self.profile.binary)
+        if not version:
+            return EngineInfo(self.name, False, reason=f"{self.profile.binary} --version printed no version; "
+                              "reinstall with apt-get install -y yade", precisions=found)
+        return EngineInfo(self.name, True, version=version, precisions=found)
+
+    # ------------------------------------------------------------------------------------ template
+    def check(self, scene: Scene) -> None:
+        """UnrealizableOption / SceneNotSupported before anything runs."""
+        build_params(scene, self.allow_closest)
+
+    def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
+        workdir = Path(workdir)
+        params, realized, devs = build_params(scene, self.allow_closest)
+        params["engine"] = {"realized_contact_model": realized, "deviations": [str(d) for d in devs],
+                            "precision": self.precision}
+        import io
+        buf = io.BytesIO()
+        np.savez(buf, **scene.particle_arrays())
+        files = [workdir / FILES["particles"], workdir / FILES["params"], workdir / FILES["driver"]]
+        atomic_write_bytes(files[0], buf.getvalue())
+        atomic_write_bytes(files[1], json.dumps(params, indent=1).encode())
+        atomic_write_bytes(files[2], DRIVER.read_bytes())
+        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"]):
+            (workdir / stale).unlink(missing_ok=True)
+        return files
+
+    def command(self) -> list[str]:
+        return self.profile.command("-j", str(self.threads), "-n", "-x", FILES["driver"], FILES["params"])
+
+    def execute(self, scene: Scene, workdir: Path) -> float:
+        if not self.profile.found():
+            raise EngineUnavailable(f"yade binary not found ({self.profile.binary}): install with apt-get install -y yade")
+        return run_logged(self.command(), Path(workdir), FILES["log"], timeout=self.timeout, env=self.profile.env)
+
+    def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
+        workdir = Path(workdir)
+        log_text = (workdir / FILES["log"]).read_text(errors="replace") if (workdir / FILES["log"]).exists() else ""
+        try:
+            steps = parse.parse_done(parse.read_text(workdir / FILES["done"]))
+            if steps != scene.n_steps:
+                raise parse.ParseError(f"DONE marker says {steps} steps, the scene has {scene.n_steps}")
+            ts = parse.parse_timeseries(parse.read_text(workdir / FILES["timeseries"]), scene.dt, scene.n_steps,
+                                        scene.sample_every)
+            contacts = parse.parse_contacts(parse.read_text(workdir / FILES["contacts"]))
+            params = json.loads(parse.read_text(workdir / FILES["params"]))
+        except parse.ParseError as exc:
+            raise EngineError(f"yade run did not finish: {exc}", workdir, tail(log_text)) from None
+        engine_meta = params.get("engine", {})
+        metadata = {
+            "engine": self.name,
+            "version": yade_version(self.profile.binary),
+            "precision": self.precision,
+            "wall_time": wall_time,
+            "steps": steps,
+            "particle_count": scene.particles.count,
+            "scene_hash": scene.content_hash,
+            "contact_model": engine_meta.get("realized_contact_model", {}),
+            "deviations": engine_meta.get("deviations", []),
+            "input_files": [str(p) for p in input_files],
+            "realized_contacts": contacts,
+            "threads": self.threads,
+        }
+        return Result(ts, metadata)

@@ -1,0 +1,237 @@
+# dragbench YADE driver (package data; copied into each work directory and run by YADE, not by dragbench).
+#
+#   yade[-longdouble|-float128|-mpfr150] -n -x [-j N] driver.py params.json
+#
+# Runs in YADE's own Python (Debian /usr/bin/python3, which has numpy); it must not import dragbench.
+# It reads params.json (written by adapters/yade/params.py) and particles.npz (the scene's exact table),
+# builds the scene, runs exactly n_steps integrator steps and writes
+#   timeseries.csv  one row per sample (step, kinetic_energy, coordination, per-body columns), flushed as it goes
+#   contacts.json   the contact constants YADE realized, one entry per material pair seen in contact
+#   DONE            "DONE <n_steps>", written last; its absence means the run did not finish
+#
+# Time convention.  YADE integrates with leap-frog: within step k the InteractionLoop computes F(x_k)
+# from positions x_k and velocities v_{k-1/2}, then NewtonIntegrator sets v_{k+1/2} and x_{k+1}.  The
+# sampler runs between the two, so a sample at step s sees x_s and F(x_s); it reports velocities
+# synchronised to t = s dt as v_s = v_{s-1/2} + dt/2 a_s (exact for velocity Verlet).  To start from the
+# scene's v(0) rather than v(-dt/2), a force-only pre-step computes a_0 and sets v_{-1/2} = v_0 - dt/2 a_0
+# (shear-spring history created by the pre-step is cleared).  After n_steps steps one force-only step
+# evaluates F(x_n) for the last sample.  O.iter therefore runs one ahead of the scene's step count.
+import json
+import math
+import os
+import sys
+import traceback
+
+
+def log(msg):
+    print("dragbench-driver: " + msg)
+    sys.stdout.flush()
+
+
+def build(params, arrays):
+    from yade import O, utils
+    from yade.wrapper import (FrictMat, ForceResetter, InsertionSortCollider, Bo1_Sphere_Aabb, Bo1_Wall_Aabb,
+                              InteractionLoop, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
+                              Ip2_FrictMat_FrictMat_MindlinPhys, Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker,
+                              NewtonIntegrator, PyRunner)
+    from yade.minieigenHP import Vector3
+
+    if params["cell"] is not None:
+        O.periodic = True
+        O.cell.setBox(*params["cell"])
+    for m in params["materials"]:
+        O.materials.append(FrictMat(young=m["young"], poisson=m["poisson"], density=m["density"],
+                                    frictionAngle=m["friction_angle_rad"], label=m["label"]))
+    pos, radii, mat, role = arrays["positions"], arrays["radii"], arrays["material"], arrays["role"]
+    vel, angvel = arrays["velocities"], arrays["angular_velocities"]
+    for i in range(len(radii)):
+        b = utils.sphere(Vector3(*[float(c) for c in pos[i]]), float(radii[i]), material=int(mat[i]))
+        bid = O.bodies.append(b)
+        if bid != i:
+            raise RuntimeError("body id %d != particle index %d" % (bid, i))
+        st = O.bodies[bid].state
+        if int(role[i]) == 1:        # frozen
+            st.blockedDOFs = "xyzXYZ"
+            st.vel = Vector3(0, 0, 0)
+            st.angVel = Vector3(0, 0, 0)
+        else:                         # free, or kinematic (blocked; NewtonIntegrator moves it at its velocity)
+            if int(role[i]) == 2:
+                st.blockedDOFs = "xyzXYZ"
+            st.vel = Vector3(*[float(c) for c in vel[i]])
+            st.angVel = Vector3(*[float(c) for c in angvel[i]])
+    for w in params["walls"]:
+        O.bodies.append(utils.wall(w["position"], axis=w["axis"], sense=w["sense"], material=w["material"]))
+
+    pairs = params["pairs"]
+    betan = MatchMaker(matches=[(p["a"], p["b"], p["betan"]) for p in pairs])
+    betas = MatchMaker(matches=[(p["a"], p["b"], p["betas"]) for p in pairs])
+    frict = MatchMaker(matches=[(p["a"], p["b"], p["friction_angle_rad"]) for p in pairs])
+    ip2 = Ip2_FrictMat_FrictMat_MindlinPhys(betan=betan, betas=betas, frictAngle=frict)
+    bo1 = [Bo1_Sphere_Aabb()] + ([Bo1_Wall_Aabb()] if params["walls"] else [])
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider(bo1, verletDist=params["verlet_dist"]),
+        InteractionLoop([Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), Ig2_Wall_Sphere_ScGeom()],
+                        [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),
+        PyRunner(iterPeriod=params["sample_every"], command="_dragbench_sample()", label="sampler"),
+        NewtonIntegrator(damping=0.0, gravity=Vector3(*params["gravity"]), label="newton"),
+    ]
+    O.dt = params["dt"]
+    return O
+
+
+class Sampler:
+    """Records one CSV row per call; called by the PyRunner between InteractionLoop and NewtonIntegrator."""
+
+    def __init__(self, O, params, roles, out):
+        from yade.minieigenHP import Vector3
+        self.O, self.params, self.out = O, params, out
+        self.roles = [int(r) for r in roles]
+        self.free = [i for i, r in enumerate(self.roles) if r == 0]
+        self.n = len(self.roles)
+        rec = params["recording"]
+        self.bodies, self.states = rec["bodies"], rec["body_states"]
+        self.ke, self.coord = rec["kinetic_energy"], rec["coordination"]
+        self.g = Vector3(*params["gravity"])
+        self.offset = 1          # O.iter of scene step 0 (the pre-step took one iteration)
+        self.rows = 0
+        self.contacts = {}
+        cols = ["step"]
+        if self.ke:
+            cols.append("kinetic_energy")
+        if self.coord:
+            cols.append("coordination")
+        for b in self.bodies:
+            cols += ["fx_%d" % b, "fy_%d" % b, "fz_%d" % b, "contacts_%d" % b]
+            if self.states:
+                cols += ["%s_%d" % (q, b) for q in ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")]
+        out.write(",".join(cols) + "\n")
+        out.flush()
+
+    def synced(self, i):
+        """(v_s, ω_s) of body i at the sample time: half a kick past the leap-frog v_{s-1/2}."""
+        O, st = self.O, self.O.bodies[i].state
+        if self.roles[i] != 0:
+            return st.vel, st.angVel
+        h = 0.5 * O.dt
+        f, t = O.forces.f(i), O.forces.t(i)
+        v = st.vel + f * (h / st.mass) + self.g * h
+        inertia = st.inertia
+        w = st.angVel + type(st.angVel)(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
+        return v, w
+
+    def __call__(self):
+        O = self.O
+        step = O.iter - self.offset
+        if step <= 0 or step > self.params["n_steps"]:
+            return
+        counts = [0] * self.n
+        for I in O.interactions:
+            if not I.isReal or I.geom.penetrationDepth <= 0:
+                continue
+            for k in (I.id1, I.id2):
+                if k < self.n:
+                    counts[k] += 1
+            key = "%d-%d" % tuple(sorted((O.bodies[I.id1].material.id, O.bodies[I.id2].material.id)))
+            if key not in self.contacts:
+                p = I.phys
+                self.contacts[key] = {"ids": [I.id1, I.id2], "kno": float(p.kno), "kso": float(p.kso),
+                                      "betan": float(p.betan), "betas": float(p.betas),
+                                      "tan_phi": float(p.tangensOfFrictionAngle),
+                                      "refR1": float(I.geom.refR1), "refR2": float(I.geom.refR2)}
+        row = [str(step)]
+        if self.ke:
+            ke = 0.0
+            for i in self.free:
+                st = O.bodies[i].state
+                v, w = self.synced(i)
+                inertia = st.inertia
+                ke += 0.5 * float(st.mass) * float(v.squaredNorm()) + 0.5 * sum(
+                    float(inertia[k]) * float(w[k]) ** 2 for k in range(3))
+            row.append(repr(ke))
+        if self.coord:
+            zsum = sum(counts[i] for i in self.free)
+            row.append(repr(zsum / len(self.free)) if self.free else "nan")
+        for b in self.bodies:
+            f = O.forces.f(b)
+            row += [repr(float(f[0])), repr(float(f[1])), repr(float(f[2])), str(counts[b])]
+            if self.states:
+                st = O.bodies[b].state
+                v, w = self.synced(b)
+                row += [repr(float(c)) for c in (st.pos[0], st.pos[1], st.pos[2], v[0], v[1], v[2], w[0], w[1], w[2])]
+        self.out.write(",".join(row) + "\n")
+        self.out.flush()
+        self.rows += 1
+
+
+def pre_step(O, roles):
+    """Force-only step at x_0; then v_{-1/2} = v_0 - dt/2 a_0 for free bodies and shear history cleared."""
+    from yade.minieigenHP import Vector3
+    newton = O.engines[-1]
+    newton.dead = True
+    O.step()
+    newton.dead = False
+    h = 0.5 * O.dt
+    g = newton.gravity
+    for i, r in enumerate(roles):
+        if int(r) != 0:
+            continue
+        st = O.bodies[i].state
+        f, t = O.forces.f(i), O.forces.t(i)
+        st.vel = st.vel - f * (h / st.mass) - g * h
+        inertia = st.inertia
+        st.angVel = st.angVel - Vector3(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
+    for I in O.interactions:
+        if I.isReal:
+            I.phys.shearElastic = Vector3(0, 0, 0)
+            I.phys.shearForce = Vector3(0, 0, 0)
+
+
+def main(argv):
+    import numpy as np
+    import __main__
+
+    if len(argv) != 1:
+        raise SystemExit("usage: yade -n -x driver.py params.json")
+    with open(argv[0]) as fh:
+        params = json.load(fh)
+    files = params["files"]
+    with np.load(files["particles"]) as z:
+        arrays = {k: z[k] for k in z.files}
+    for stale in (files["done"], files["timeseries"], files["contacts"]):
+        if os.path.exists(stale):
+            os.unlink(stale)
+    O = build(params, arrays)
+    n_steps = int(params["n_steps"])
+    log("built %d spheres, %d walls, periodic=%s, dt=%r, n_steps=%d"
+        % (len(arrays["radii"]), len(params["walls"]), params["cell"] is not None, params["dt"], n_steps))
+    with open(files["timeseries"], "w") as out:
+        sampler = Sampler(O, params, arrays["role"], out)
+        __main__._dragbench_sample = sampler
+        pre_step(O, arrays["role"])
+        runner = O.engines[3]
+        runner.iterLast = O.iter      # sample every sample_every steps counted from scene step 0
+        O.run(n_steps, True)
+        O.engines[-1].dead = True     # one force-only step: F(x_n) for the last sample, no integration
+        O.step()
+    with open(files["contacts"], "w") as fh:
+        json.dump(sampler.contacts, fh, indent=1, sort_keys=True)
+    expected = n_steps // int(params["sample_every"])
+    if sampler.rows != expected:
+        raise RuntimeError("recorded %d samples, expected %d" % (sampler.rows, expected))
+    with open(files["done"], "w") as fh:
+        fh.write("DONE %d\n" % n_steps)
+    log("DONE %d steps, %d samples" % (n_steps, sampler.rows))
+
+
+if __name__ == "__main__":
+    try:
+        main(sys.argv[1:])
+    except SystemExit:
+        raise
+    except BaseException:
+        traceback.print_exc()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(3)
+    sys.stdout.flush()

@@ -1,0 +1,90 @@
+"""Parsers for YADE's outputs: the version banner, the driver's time series, its DONE marker and contacts.
+
+Each takes text (or a path) and returns plain values; they are unit-tested on small stored outputs in
+tests/adapters/data/yade/.
+"""
+from __future__ import annotations
+
+import io
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["parse_version", "parse_done", "parse_timeseries", "parse_contacts", "expected_steps", "ParseError"]
+
+_VERSION = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)
+_DONE = re.compile(r"^DONE (\d+)\s*$")
+
+
+class ParseError(ValueError):
+    """An output file is missing, truncated or malformed; the message says which and why."""
+
+
+def parse_version(text: str) -> str:
+    """'2023.02a' from the output of ``yade --version`` ("Yade version: 2023.02a")."""
+    m = _VERSION.search(text)
+    if not m:
+        raise ParseError(f"no 'Yade version:' line in version output {text[:80]!r}")
+    return m.group(1)
+
+
+def parse_done(text: str) -> int:
+    """Steps run, from the driver's marker file ("DONE <steps>")."""
+    m = _DONE.match(text.strip())
+    if not m:
+        raise ParseError(f"DONE marker malformed: {text[:60]!r} (expected 'DONE <steps>')")
+    return int(m.group(1))
+
+
+def expected_steps(n_steps: int, sample_every: int) -> np.ndarray:
+    """Sample steps m, 2m, ... <= n_steps."""
+    return np.arange(sample_every, n_steps + 1, sample_every, dtype=np.int64)
+
+
+def parse_timeseries(text: str, dt: float, n_steps: int, sample_every: int) -> pd.DataFrame:
+    """The driver's CSV → Result time series: ``step`` replaced by ``time`` = step·dt.
+
+    Raises ParseError unless the rows are exactly the steps m, 2m, ... <= n_steps (a truncated file from a
+    killed run, or a run of a different length, never passes).
+    """
+    try:
+        df = pd.read_csv(io.StringIO(text))
+    except (pd.errors.EmptyDataError, pd.errors.ParserError) as exc:
+        raise ParseError(f"time series unreadable: {exc}") from None
+    if "step" not in df.columns:
+        raise ParseError(f"time series has no 'step' column (columns: {list(df.columns)[:6]})")
+    want = expected_steps(n_steps, sample_every)
+    steps = df["step"].to_numpy()
+    if len(steps) != len(want) or not np.array_equal(steps, want):
+        raise ParseError(f"time series has {len(steps)} samples (last step {steps[-1] if len(steps) else None}); "
+                         f"expected {len(want)} at steps {sample_every}, {2 * sample_every}, ... <= {n_steps}")
+    bad = [c for c in df.columns[df.isna().any()] if c != "coordination"]  # no free grains: coordination NaN
+    if bad:
+        raise ParseError(f"time series has missing values in {bad}")
+    for col in df.columns:
+        if col.startswith("contacts_"):
+            df[col] = df[col].astype(np.int64)
+    df.insert(0, "time", steps * dt)
+    return df.drop(columns=["step"])
+
+
+def parse_contacts(text: str) -> dict:
+    """contacts.json → {"i-j": {kno, kso, betan, betas, tan_phi, refR1, refR2, ids}} keyed by YADE material pair."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParseError(f"contacts.json unreadable: {exc}") from None
+    if not isinstance(data, dict):
+        raise ParseError("contacts.json must hold an object keyed by material pair")
+    return data
+
+
+def read_text(path: Path) -> str:
+    """File contents, or ParseError naming the missing file."""
+    try:
+        return Path(path).read_text()
+    except FileNotFoundError:
+        raise ParseError(f"{Path(path).name} missing") from None
