@@ -208,7 +208,7 @@ def _plane_contact_expr(scene: Scene, atom: str | None) -> str:
         axis = mapping.plane_axis(plane.normal)
         q = f"{_AXES[axis]}[{atom}]" if atom else _AXES[axis]
         r = f"c_rad[{atom}]" if atom else "c_rad"
-        terms.append(f"(abs({q}-{_g(plane.point[axis])})<{r})")
+        terms.append(f"(abs({q}-({_g(plane.point[axis])}))<{r})")
     return "+".join(terms)
 
 

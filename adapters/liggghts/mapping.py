@@ -30,6 +30,7 @@ import numpy as np
 
 from adapters.errors import SceneNotSupported
 from adapters.scene import ContactModel, Effect, Material, Role, Scene
+from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
 
 __all__ = [
@@ -128,13 +129,13 @@ def natural_damping_ratio(a: Material, b: Material) -> float:
 
 # ----------------------------------------------------------------------------------------- pair values
 def pair_restitution(a: Material, b: Material) -> float:
-    """Restitution of an a–b contact: the smaller of the two (identical materials: e)."""
-    return min(a.restitution, b.restitution)
+    """Restitution of an a–b contact, by the reference engine's rule (reference_engine.contact.pair_restitution)."""
+    return float(contact.pair_restitution(a.restitution, b.restitution))
 
 
 def pair_friction(a: Material, b: Material) -> float:
-    """Coulomb μ of an a–b contact: tan of the smaller friction angle (YADE's rule; identical: tan θ)."""
-    return math.tan(math.radians(min(a.friction_angle, b.friction_angle)))
+    """Coulomb μ of an a–b contact, by the reference engine's rule (reference_engine.contact.pair_friction)."""
+    return float(contact.pair_friction(a.friction, b.friction))
 
 
 def used_material_pairs(scene: Scene) -> list[tuple[int, int]]:
