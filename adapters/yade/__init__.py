@@ -159,6 +159,7 @@ class YadeEngine(Engine):
             "deviations": engine_meta.get("deviations", []),
             "input_files": [str(p) for p in input_files],
             "realized_contacts": contacts,
+            "known_differences": mapping.known_differences(scene),
             "threads": self.threads,
         }
         return Result(ts, metadata)

@@ -71,7 +71,8 @@ def build(params, arrays):
     O.engines = [
         ForceResetter(),
         InsertionSortCollider(bo1, verletDist=params["verlet_dist"]),
-        InteractionLoop([Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), Ig2_Wall_Sphere_ScGeom()],
+        InteractionLoop([Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), Ig2_Wall_Sphere_ScGeom(
+                            hertzian=params["wall_hertzian"])],   # noRatch stays True (measured closer, see mapping)
                         [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(iterPeriod=params["sample_every"], command="_dragbench_sample()", label="sampler"),
         NewtonIntegrator(damping=0.0, gravity=Vector3(*params["gravity"]), label="newton"),

@@ -15,7 +15,15 @@ The reference engine uses c_n = α √(m K_n) δ^{1/4} with the same m rule, so
 
 Sphere–wall contacts in YADE use R = r/2 (both reference radii are the sphere's), while the reference
 engine's plane uses R = r.  :func:`wall_material` solves for the wall's own (E_w, ν_w) that make YADE's
-E*, G* equal √2 times the target ones, so kno = 4/3 E*_t √r and kso = 8 G*_t √r exactly.
+E*, G* equal √2 times the target ones, so kno = 4/3 E*_t √r and kso = 8 G*_t √r exactly.  Where no such
+material exists (a plane much stiffer than the grains) the walls keep the plane's material and use
+``Ig2_Wall_Sphere_ScGeom(hertzian=True)`` (wall radius 1e8 r, so R = r(1 − 1e-8): K_n, K_t low by 5e-9).
+
+Known difference that no input can remove (:func:`known_differences`): YADE's sphere–wall contact point
+is the sphere centre projected on the wall, so the wall force's torque arm is r − δ (reference r − δ/2), and
+the tangential velocity uses arm r (``noRatch``; with ``noRatch=False`` it is r − δ and the two errors add).
+Oblique sphere–plane impacts therefore differ from the reference by ~1e-3 in spin and ~3e-4 in tangential
+restitution (measured at 200 steps per contact); normal quantities agree to round-off.
 """
 from __future__ import annotations
 
@@ -24,13 +32,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reference_engine import contact
+
 from ..errors import SceneNotSupported, UnrealizableOption
 from ..scene import Effect, Material, Role, Scene
 
 __all__ = [
     "PRECISIONS", "CAPABILITIES", "Deviation", "binary_for", "effective_young", "effective_shear", "betan_for",
     "betas_for", "pair_restitution", "pair_friction_angle", "wall_material", "plane_axis", "unrealizable",
-    "realized_contact_model", "verlet_distance", "cell_lengths", "check_cell", "pair_table", "YadeMaterial",
+    "realized_contact_model", "known_differences", "verlet_distance", "cell_lengths", "check_cell", "pair_table", "YadeMaterial",
 ]
 
 #: precision name → YADE binary (Debian 2023.02a packages)
@@ -120,26 +130,13 @@ def betas_for(betan: float, ratio: float, e_star: float, g_star: float) -> float
 
 
 def pair_restitution(scene: Scene, i: int, j: int) -> float:
-    """Restitution of a contact between materials i and j.
-
-    The Scene contract gives e per material and defines no pair rule, so unequal values are refused.
-    """
-    ei, ej = scene.materials[i].restitution, scene.materials[j].restitution
-    if ei != ej:
-        raise SceneNotSupported(
-            f"materials[{i}].restitution = {ei} and materials[{j}].restitution = {ej} meet: the scene defines no "
-            "pair rule for restitution; give touching materials the same restitution")
-    return ei
+    """Restitution of a contact between materials i and j: the reference engine's rule (the arithmetic mean)."""
+    return float(contact.pair_restitution(scene.materials[i].restitution, scene.materials[j].restitution))
 
 
 def pair_friction_angle(scene: Scene, i: int, j: int) -> float:
-    """Friction angle [degrees] of a contact between materials i and j (unequal values are refused, as for e)."""
-    ti, tj = scene.materials[i].friction_angle, scene.materials[j].friction_angle
-    if ti != tj:
-        raise SceneNotSupported(
-            f"materials[{i}].friction_angle = {ti} and materials[{j}].friction_angle = {tj} meet: the scene defines "
-            "no pair rule for friction; give touching materials the same friction angle")
-    return ti
+    """Friction angle [radians] of an i–j contact: atan of the reference engine's pair μ (the smaller one)."""
+    return math.atan(float(contact.pair_friction(scene.materials[i].friction, scene.materials[j].friction)))
 
 
 def wall_material(sphere: Material, plane: Material) -> tuple[float, float]:
@@ -214,6 +211,16 @@ def realized_contact_model(scene: Scene, allow_closest: bool) -> tuple[dict, lis
     return realized, devs
 
 
+def known_differences(scene: Scene) -> list[str]:
+    """Differences from the reference engine that YADE cannot remove for this scene (reported in metadata)."""
+    out = []
+    if scene.planes and Effect.FRICTION in scene.effects:
+        out.append("sphere-plane contacts: YADE's wall contact point is the sphere centre projected on the wall "
+                   "(torque arm r - delta, reference r - delta/2) and the tangential velocity uses arm r; "
+                   "oblique sphere-plane spin differs by ~1e-3 relative")
+    return out
+
+
 def verlet_distance(scene: Scene) -> float:
     """Verlet margin given to InsertionSortCollider: 0.5 r_min (YADE's default, made explicit)."""
     return 0.5 * float(np.min(scene.particles.radii))
@@ -275,11 +282,10 @@ def pair_table(scene: Scene, wall_materials: dict[int, int], alpha_of) -> list[d
 
     def row(a_id, b_id, mat_a, mat_b):
         e = pair_restitution(scene, mat_a, mat_b)
-        theta = pair_friction_angle(scene, mat_a, mat_b)
         betan = betan_for(alpha_of(e))
         ma, mb = scene.materials[mat_a], scene.materials[mat_b]
         betas = betas_for(betan, ratio, effective_young(ma, mb), effective_shear(ma, mb))
-        rows.append({"a": a_id, "b": b_id, "betan": betan, "betas": betas, "friction_angle_rad": math.radians(theta),
+        rows.append({"a": a_id, "b": b_id, "betan": betan, "betas": betas, "friction_angle_rad": pair_friction_angle(scene, mat_a, mat_b),
                      "restitution": e})
 
     for x, i in enumerate(used):

@@ -5,6 +5,7 @@ never imports dragbench).  Particle arrays travel separately in ``particles.npz`
 """
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -14,6 +15,8 @@ from reference_engine.damping import alpha_from_restitution
 from ..errors import SceneNotSupported
 from ..scene import Scene
 from . import mapping
+
+log = logging.getLogger(__name__)
 
 __all__ = ["PARAMS_FORMAT", "FILES", "build_params", "wall_materials"]
 
@@ -35,29 +38,45 @@ def _clamped_alpha(e: float) -> float:
     return alpha_from_restitution(float(e), "clamped")
 
 
-def wall_materials(scene: Scene) -> tuple[list[mapping.YadeMaterial], list[dict]]:
-    """One YADE FrictMat and one wall per scene plane (ids follow the scene materials).
+def wall_materials(scene: Scene) -> tuple[list[mapping.YadeMaterial], list[dict], bool]:
+    """YADE FrictMats and walls for the scene's planes (material ids follow the scene materials), and whether
+    the walls need Ig2_Wall_Sphere_ScGeom(hertzian=True).
 
-    A wall's (E_w, ν_w) depends on the sphere material it meets; every sphere material used must give the
-    same wall material, otherwise SceneNotSupported.
+    Exact mode (hertzian False): each plane gets its own wall material from :func:`mapping.wall_material`,
+    which turns YADE's R = r/2 into the reference K_n, K_t exactly.  It needs one solution valid for every
+    sphere material used, and a plane not much stiffer than the spheres.  Otherwise every wall keeps its
+    plane's scene material and YADE's ``hertzian`` wall radius 1e8·r is used: R = r(1 − 1e-8), so K_n and
+    K_t are low by 5e-9 (relative).
     """
     used = sorted(set(np.unique(scene.particles.material).tolist()))
-    mats, walls = [], []
+    axes = [mapping.plane_axis(plane.normal, k) for k, plane in enumerate(scene.planes)]
+    exact: list[mapping.YadeMaterial] | None = []
     for k, plane in enumerate(scene.planes):
-        axis, sense = mapping.plane_axis(plane.normal, k)
         target = scene.materials[plane.material]
-        sols = [mapping.wall_material(scene.materials[i], target) for i in used]
+        try:
+            sols = [mapping.wall_material(scene.materials[i], target) for i in used]
+        except SceneNotSupported as exc:
+            log.info("planes[%d]: %s; using YADE's hertzian wall radius instead", k, str(exc).split(";")[0])
+            exact = None
+            break
         e_w, nu_w = sols[0]
-        for (e2, nu2), i in zip(sols[1:], used[1:]):
-            if not (math.isclose(e2, e_w, rel_tol=1e-12) and math.isclose(nu2, nu_w, rel_tol=1e-12, abs_tol=1e-15)):
-                raise SceneNotSupported(
-                    f"planes[{k}]: sphere materials {used[0]} and {i} need different YADE wall materials "
-                    "(YADE walls use R = r/2 and carry one material); use one sphere material or frozen spheres")
-        mats.append(mapping.YadeMaterial(e_w, nu_w, target.density, math.radians(target.friction_angle),
-                                         f"plane{k}:{target.name}"))
-        walls.append({"axis": axis, "sense": sense, "position": float(plane.point[axis]),
-                      "material": len(scene.materials) + k, "scene_material": plane.material})
-    return mats, walls
+        if not all(math.isclose(e2, e_w, rel_tol=1e-12) and math.isclose(nu2, nu_w, rel_tol=1e-12, abs_tol=1e-15)
+                   for e2, nu2 in sols[1:]):
+            log.info("planes[%d]: sphere materials need different wall materials; using YADE's hertzian wall radius", k)
+            exact = None
+            break
+        exact.append(mapping.YadeMaterial(e_w, nu_w, target.density, math.radians(target.friction_angle),
+                                          f"plane{k}:{target.name}"))
+    hertzian = exact is None
+    mats = exact if exact is not None else [
+        mapping.YadeMaterial(scene.materials[pl.material].young, scene.materials[pl.material].poisson,
+                             scene.materials[pl.material].density,
+                             math.radians(scene.materials[pl.material].friction_angle), f"plane{k}:{scene.materials[pl.material].name}")
+        for k, pl in enumerate(scene.planes)]
+    walls = [{"axis": axis, "sense": sense, "position": float(plane.point[axis]),
+              "material": len(scene.materials) + k, "scene_material": plane.material}
+             for k, (plane, (axis, sense)) in enumerate(zip(scene.planes, axes))]
+    return mats, walls, hertzian
 
 
 def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict, list[mapping.Deviation]]:
@@ -67,7 +86,7 @@ def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict,
     """
     realized, devs = mapping.realized_contact_model(scene, allow_closest)
     mapping.check_cell(scene)
-    extra_mats, walls = wall_materials(scene)
+    extra_mats, walls, wall_hertzian = wall_materials(scene)
     yade_mats = [mapping.YadeMaterial(m.young, m.poisson, m.density, math.radians(m.friction_angle), m.name)
                  for m in scene.materials] + extra_mats
     pairs = mapping.pair_table(scene, {w["material"]: w["scene_material"] for w in walls}, _clamped_alpha)
@@ -84,6 +103,7 @@ def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict,
         "materials": [{"young": m.young, "poisson": m.poisson, "density": m.density,
                        "friction_angle_rad": m.friction_angle_rad, "label": m.label} for m in yade_mats],
         "walls": walls,
+        "wall_hertzian": wall_hertzian,
         "pairs": pairs,
         "recording": {"bodies": list(rec.bodies), "body_states": rec.body_states,
                       "kinetic_energy": rec.kinetic_energy, "coordination": rec.coordination},
