@@ -1,0 +1,142 @@
+"""LIGGGHTS output parsers and result assembly on stored outputs (tests/adapters/data/liggghts/, made by
+regenerate.py there from real LIGGGHTS 3.8.0 runs).  No LIGGGHTS needed."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from adapters.errors import EngineError
+from adapters.liggghts import LOG_NAME, LiggghtsEngine, inputs, parse
+from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Scene
+
+DATA = Path(__file__).parent / "data" / "liggghts"
+MARKER = inputs.MARKER
+
+
+def text(name: str) -> str:
+    return (DATA / name).read_text(errors="replace")   # LIGGGHTS writes stray bytes after an ERROR line
+
+
+def stored_scene(n_steps=40) -> Scene:
+    """The scene regenerate.py ran: a clamped e = 0.5 pair, 40 steps, body 1 recorded every 4 steps."""
+    r, dt = 0.025, 1e-5
+    return Scene(materials=(Material(1e9, 0.3, 2700.0, restitution=0.5),),
+                 particles=Particles(np.array([[-r - 1e-6, 0, 0], [r + 1e-6, 0, 0]]), np.array([r, r]),
+                                     velocities=np.array([[0.25, 0, 0], [-0.25, 0, 0]])),
+                 domain=Domain((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1)), dt=dt, duration=n_steps * dt,
+                 contact_model=ContactModel("clamped", "total", "elastic", 0.9075),
+                 recording=Recording(bodies=(1,), body_states=True, sample_interval=4 * dt))
+
+
+# ----------------------------------------------------------------------------------------- log
+def test_version_from_header():
+    assert parse.parse_version(text("collision.log")) == "3.8.0"
+    assert parse.parse_version("LAMMPS (29 Sep 2021)\n") is None
+
+
+def test_completed_run_log():
+    log = text("collision.log")
+    assert parse.log_errors(log) == []
+    assert parse.completed_steps(log, MARKER) == 40
+    assert parse.atom_count(log) == 2
+    assert parse.dangerous_builds(log) == 0
+    seconds, procs, steps = parse.loop_time(log)
+    assert procs == 1 and steps == 40 and seconds > 0
+
+
+def test_marker_in_the_echoed_input_does_not_count():
+    echoed = 'print "DRAGBENCH_DONE steps ${st}"\n'
+    assert parse.completed_steps(echoed, MARKER) is None
+    assert parse.completed_steps(echoed + "DRAGBENCH_DONE steps 12\n", MARKER) == 12
+
+
+def test_error_log():
+    log = text("error.log")
+    errors = parse.log_errors(log)
+    assert len(errors) == 1 and errors[0].startswith("ERROR: Invalid fix style")
+    assert parse.completed_steps(log, MARKER) is None
+
+
+def test_lost_atoms_log():
+    errors = parse.log_errors(text("lost_atoms.log"))
+    assert any("Lost atoms" in e for e in errors)
+
+
+def test_unfinished_log_shows_fewer_steps():
+    assert parse.completed_steps(text("unfinished.log"), MARKER) == 20
+
+
+def test_mpi_log_reports_two_procs():
+    log = text("collision_np2.log")
+    assert parse.loop_time(log)[1] == 2
+    assert "1 by 2 by 1" not in log and "2 by 1 by 1 MPI processor grid" in log
+
+
+def test_warnings_deduplicated():
+    log = "WARNING: a\nx\nWARNING: a\nWARNING: b (file.cpp:1)\n"
+    assert parse.log_warnings(log) == ["WARNING: a", "WARNING: b (file.cpp:1)"]
+
+
+# ----------------------------------------------------------------------------------------- tables
+def test_print_table_parsed_with_full_precision():
+    cols = inputs.body_file_columns(stored_scene(), 1)
+    frame = parse.parse_print_table(text("collision_body_1.txt"), cols)
+    assert list(frame.columns) == cols and len(frame) == 10
+    assert frame["step"].tolist() == list(range(4, 41, 4)) and frame["step"].dtype == np.int64
+    assert frame["fx_1"].iloc[0] == 54.55255689538
+
+
+@pytest.mark.parametrize("bad,match", [
+    ("step a\n1 2 3\n", "fields"),
+    ("step a\n1 x\n", "non-numeric"),
+    ("other a\n1 2\n", "title"),
+    ("", "empty"),
+])
+def test_malformed_tables_raise(bad, match):
+    with pytest.raises(parse.ParseError, match=match):
+        parse.parse_print_table(bad, ["step", "a"])
+
+
+# ----------------------------------------------------------------------------------------- assembly
+def workdir_from(tmp_path: Path, log: str, body: str) -> Path:
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(DATA / log, work / LOG_NAME)
+    shutil.copy(DATA / "collision_global.txt", work / inputs.GLOBAL_OUTPUT)
+    shutil.copy(DATA / body, work / inputs.body_output_name(1))
+    return work
+
+
+def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
+    scene = stored_scene()
+    work = workdir_from(tmp_path, "collision.log", "collision_body_1.txt")
+    result = LiggghtsEngine().read_results(scene, work, 0.5, [work / inputs.INPUT_NAME])
+    expected = pd.read_csv(DATA / "collision_expected.csv")
+    pd.testing.assert_frame_equal(result.timeseries, expected, check_dtype=False, rtol=1e-14)
+    meta = result.metadata
+    assert meta["version"] == "3.8.0" and meta["steps"] == 40 and meta["wall_time"] == 0.5
+    assert meta["contact_model"]["damping_end"] == "clamped"
+    assert result.timeseries["contacts_1"].dtype == np.int64
+
+
+def test_read_results_refuses_a_truncated_table(tmp_path):
+    work = workdir_from(tmp_path, "collision.log", "unfinished_body_1.txt")
+    with pytest.raises(EngineError, match="samples"):
+        LiggghtsEngine().read_results(stored_scene(), work, 0.5, [])
+
+
+def test_read_results_refuses_an_unfinished_log(tmp_path):
+    work = workdir_from(tmp_path, "unfinished.log", "unfinished_body_1.txt")
+    with pytest.raises(EngineError, match="did not finish") as err:
+        LiggghtsEngine().read_results(stored_scene(), work, 0.5, [])
+    assert err.value.workdir == work
+
+
+def test_read_results_refuses_an_error_log(tmp_path):
+    work = workdir_from(tmp_path, "error.log", "collision_body_1.txt")
+    with pytest.raises(EngineError, match="Invalid fix style"):
+        LiggghtsEngine().read_results(stored_scene(), work, 0.5, [])
