@@ -1,0 +1,176 @@
+"""compute_forces against its obvious O(N²) twin (tests/reference_engine/naive.py), option by option."""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from reference_engine.forces import compute_forces
+from reference_engine.neighbours import brute_force_pairs
+
+from naive import naive_forces
+from packings import SPACING, lattice_packing, masses, material_tables, random_motion
+
+RTOL = 1e-10
+# (name, lattice cells per axis, periodic axes, big body, planes on the open axes)
+GEOMETRIES = {
+    "open": ((3, 3, 2), (False, False, False), False, False),
+    "open-planes": ((3, 2, 3), (False, False, False), False, True),
+    "open-big-body": ((3, 3, 3), (False, False, False), True, True),
+    "periodic-x": ((3, 2, 2), (True, False, False), False, True),
+    "periodic-xy": ((3, 4, 2), (True, True, False), False, True),
+    "periodic-xyz": ((3, 3, 3), (True, True, True), False, False),
+}
+
+
+def planes_for(rng, periodic):
+    """A floor z = c (normal +z) and a tilted wall near x = 0 on whichever of those axes is open."""
+    a = SPACING
+    point, normal = [], []
+    if not periodic[2]:
+        point.append([0.0, 0.0, rng.uniform(0.0, 0.1 * a)])
+        normal.append([0.0, 0.0, 1.0])
+    if not periodic[0]:
+        nrm = np.array([1.0, rng.uniform(0, 0.2), rng.uniform(0, 0.2)])
+        point.append([rng.uniform(0.0, 0.1 * a), 0.0, 0.0])
+        normal.append(nrm / np.linalg.norm(nrm))
+    return np.array(point, float).reshape(-1, 3), np.array(normal, float).reshape(-1, 3)
+
+
+def make_case(seed, geometry, n_mat, damping, friction, rotation, ct_choice, non_free, spring_total):
+    """All inputs of one compute_forces call, with random pre-set tangential history on every listed pair."""
+    rng = np.random.default_rng(seed)
+    cells, periodic, big, with_planes = GEOMETRIES[geometry]
+    pk = lattice_packing(rng, cells, periodic, big_body=big, non_free_fraction=non_free)
+    n = len(pk["radius"])
+    tables = material_tables(rng, n_mat)
+    mat = rng.integers(0, n_mat, n)
+    mass = masses(pk["radius"], tables["density"][mat], pk["role"])
+    vel, omega = random_motion(rng, n, pk["role"])
+    pair_i, pair_j = brute_force_pairs(pk["pos"], pk["radius"], pk["role"] == 0, pk["lengths"], pk["periodic"],
+                                       0.2 * SPACING)
+    plane_point, plane_normal = planes_for(rng, periodic) if with_planes else (np.zeros((0, 3)), None)
+    if plane_normal is not None and len(plane_normal) == 0:
+        plane_normal = None
+    n_planes = 0 if plane_normal is None else len(plane_normal)
+    plane_mat = rng.integers(0, n_mat, n_planes)
+    # history magnitudes from 0 to 2× a typical Coulomb limit, so both sticking and sliding contacts occur
+    typical_force = 4 / 3 * np.mean(tables["e_star"]) * math.sqrt(0.25 * SPACING) * (0.05 * SPACING) ** 1.5
+    typical_kt = 8 * np.mean(tables["g_star"]) * math.sqrt(0.25 * SPACING * 0.05 * SPACING)
+    unit = typical_force * np.mean(tables["mu"]) / (typical_kt if spring_total else 1.0)
+
+    def random_history(rows):
+        vec = rng.normal(size=(rows, 3))
+        return vec / np.linalg.norm(vec, axis=1, keepdims=True) * rng.uniform(0, 2, (rows, 1)) * unit
+
+    history = random_history(len(pair_i)) if friction else None
+    plane_history = random_history(n * n_planes) if (friction and n_planes) else None
+    ct_ratio = {"none": None, "zero": 0.0, "random": float(rng.uniform(0.1, 1.5))}[ct_choice]
+    return dict(pos=pk["pos"], vel=vel, omega=omega if rotation else None, radius=pk["radius"], mass=mass, mat=mat,
+                pair_i=pair_i, pair_j=pair_j, history=history, e_star=tables["e_star"], g_star=tables["g_star"],
+                alpha=tables["alpha"] if damping else None, mu=tables["mu"], ct_ratio=ct_ratio,
+                lengths=pk["lengths"], periodic=pk["periodic"], plane_point=plane_point, plane_normal=plane_normal,
+                plane_mat=plane_mat, plane_history=plane_history, dt=1e-6)
+
+
+def run_kernel(case, clamp, spring_total, cap_total):
+    """compute_forces on copies of the case arrays; returns (force, torque, contacts, history, plane_history)."""
+    n = len(case["radius"])
+    force = np.full((n, 3), np.nan)          # the kernel must overwrite these
+    torque = np.full((n, 3), np.nan) if case["omega"] is not None else None
+    contacts = np.full(n, -7, np.int64)
+    history = None if case["history"] is None else case["history"].copy()
+    plane_history = None if case["plane_history"] is None else case["plane_history"].copy()
+    compute_forces(case["pos"], case["vel"], case["omega"], case["radius"], case["mass"], case["mat"],
+                   case["pair_i"], case["pair_j"], history, case["e_star"], case["g_star"], case["alpha"], case["mu"],
+                   case["ct_ratio"], case["lengths"], case["periodic"], case["plane_point"], case["plane_normal"],
+                   case["plane_mat"], plane_history, clamp, spring_total, cap_total, case["dt"], force, torque,
+                   contacts)
+    return force, torque, contacts, history, plane_history
+
+
+def run_naive(case, clamp, spring_total, cap_total):
+    n_planes = 0 if case["plane_normal"] is None else len(case["plane_normal"])
+    history = plane_history = None
+    if case["history"] is not None:
+        history = {(int(i), int(j)): case["history"][k] for k, (i, j) in enumerate(zip(case["pair_i"], case["pair_j"]))}
+        plane_history = {}
+        if n_planes:
+            plane_history = {(i, q): case["plane_history"][i * n_planes + q]
+                             for i in range(len(case["radius"])) for q in range(n_planes)}
+    return naive_forces(case["pos"], case["vel"], case["omega"], case["radius"], case["mass"], case["mat"], history,
+                        case["e_star"], case["g_star"], case["alpha"], case["mu"], case["ct_ratio"], case["lengths"],
+                        case["periodic"], case["plane_point"], case["plane_normal"], case["plane_mat"], plane_history,
+                        clamp, spring_total, cap_total, case["dt"])
+
+
+def assert_matches_naive(case, clamp, spring_total, cap_total):
+    force, torque, contacts, history, plane_history = run_kernel(case, clamp, spring_total, cap_total)
+    ref = run_naive(case, clamp, spring_total, cap_total)
+    assert ref["contacts"].sum() > 0, "the generated packing has no contact"
+    np.testing.assert_array_equal(contacts, ref["contacts"])
+    scale = ref["scale"][:, None] + 1e-300
+    err = np.abs(force - ref["force"])
+    assert np.all(err <= RTOL * scale), f"force: worst relative error {np.max(err / scale):.3g}"
+    if torque is not None:
+        tscale = scale * case["radius"][:, None]
+        err = np.abs(torque - ref["torque"])
+        assert np.all(err <= RTOL * tscale), f"torque: worst relative error {np.max(err / tscale):.3g}"
+    if history is not None:
+        expected = np.array([ref["history"].get((int(i), int(j)), np.zeros(3))
+                             for i, j in zip(case["pair_i"], case["pair_j"])]).reshape(-1, 3)
+        hs = np.max(np.abs(case["history"])) + 1e-300
+        np.testing.assert_allclose(history, expected, rtol=RTOL, atol=RTOL * hs, err_msg="pair history")
+        if plane_history is not None:
+            n_planes = len(case["plane_normal"])
+            free = np.flatnonzero(np.isfinite(case["mass"]))
+            rows = [i * n_planes + q for i in free for q in range(n_planes)]
+            expected = np.array([ref["plane_history"].get((i, q), np.zeros(3)) for i in free for q in range(n_planes)])
+            np.testing.assert_allclose(plane_history[rows], expected, rtol=RTOL, atol=RTOL * hs,
+                                       err_msg="plane history")
+    return ref
+
+
+OPTION_COMBINATIONS = list(itertools.product((True, False), repeat=3))
+
+
+@pytest.mark.parametrize("clamp,spring_total,cap_total", OPTION_COMBINATIONS,
+                         ids=[f"{'clamped' if c else 'free'}-{'total' if s else 'incr'}-cap_{'total' if t else 'elastic'}"
+                              for c, s, t in OPTION_COMBINATIONS])
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), geometry=st.sampled_from(sorted(GEOMETRIES)), n_mat=st.integers(1, 2),
+       damping=st.booleans(), friction=st.booleans(), rotation=st.booleans(),
+       ct_choice=st.sampled_from(["none", "zero", "random"]), non_free=st.sampled_from([0.0, 0.3]))
+def test_kernel_matches_naive_twin(clamp, spring_total, cap_total, seed, geometry, n_mat, damping, friction, rotation,
+                                   ct_choice, non_free):
+    case = make_case(seed, geometry, n_mat, damping, friction, rotation, ct_choice, non_free, spring_total)
+    assert_matches_naive(case, clamp, spring_total, cap_total)
+
+
+@pytest.mark.parametrize("spring_total", [False, True])
+@pytest.mark.parametrize("cap_total", [False, True])
+def test_twin_comparison_exercises_sticking_and_sliding(spring_total, cap_total):
+    """The random cases above reach both branches of the Coulomb cap (otherwise they would prove little)."""
+    sliding = sticking = 0
+    for seed in range(6):
+        case = make_case(seed, "open-planes", 2, True, True, True, "random", 0.3, spring_total)
+        ref = assert_matches_naive(case, True, spring_total, cap_total)
+        sliding += ref["sliding"]
+        sticking += ref["contacts"].sum() // 2 - ref["sliding"]
+    assert sliding > 5 and sticking > 5
+
+
+def test_listed_pairs_out_of_contact_get_zero_force_and_zero_history():
+    rng = np.random.default_rng(3)
+    case = make_case(11, "open", 1, True, True, True, "random", 0.0, False)
+    pos, radius = case["pos"], case["radius"]
+    apart = np.linalg.norm(pos[case["pair_j"]] - pos[case["pair_i"]], axis=1) >= radius[case["pair_i"]] + radius[case["pair_j"]]
+    assert apart.any() and (~apart).any()
+    case["history"] = rng.normal(size=case["history"].shape)
+    _, _, _, history, _ = run_kernel(case, True, False, False)
+    np.testing.assert_array_equal(history[apart], 0.0)
+    assert np.all(np.any(history[~apart] != 0.0, axis=1))
