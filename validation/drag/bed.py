@@ -1,0 +1,286 @@
+"""The settled granular bed: seeded non-overlapping insertion, settling under gravity, a content-hash cache.
+
+The bed is prepared as the paper does: "a set of nonoverlapping particles" is created with the intruder
+already in place (held still: KINEMATIC with zero velocity) and left "to settle around the intruder under
+gravity" with the reference engine, until the kinetic energy per free grain falls below
+``setup.ke_threshold · m̄ g r̄`` (checked every 0.01 s, never before half the free-fall time of the
+insertion column) or ``setup.bed_settle_time`` has passed.  The settled state — positions, velocities and
+spins — is one :class:`~adapters.scene.Scene`, saved with ``Scene.save``; every engine's drag run starts
+from that same Scene.
+
+Cache layout: ``<cache>/beds/<key>/scene/`` plus ``bed.json`` (surface height, intruder depth, settling
+time, KE), written into a temporary directory and moved into place with ``os.replace``, so a reader never
+sees half a bed.  ``key`` hashes :meth:`DragSetup.bed_key` and :data:`BED_FORMAT`.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from adapters.scene import Domain, Material, Particles, Recording, Role, Scene
+
+from .presets import DragSetup
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene",
+           "settle", "prepare_bed", "load_bed", "drag_scene", "free_surface_height", "atomic_directory"]
+
+BED_FORMAT = 1
+LATTICE_GAP = 1.08          #: insertion lattice spacing as a multiple of the largest grain diameter
+
+
+@dataclass(frozen=True)
+class Bed:
+    """A settled bed: the Scene (intruder at rest) and what was measured while preparing it."""
+    scene: Scene
+    intruder: int            #: particle index of the intruder
+    info: dict               #: surface_height, intruder_depth, settle_time, ke_per_grain, counts, wall_time, key
+
+    @property
+    def key(self) -> str:
+        return self.info["key"]
+
+
+def bed_cache_key(setup: DragSetup) -> str:
+    """SHA-256 (first 20 hex digits) of the bed-defining fields and the bed format."""
+    text = json.dumps({"format": BED_FORMAT, **setup.bed_key()}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def base_lattice(setup: DragSetup) -> np.ndarray:
+    """(M, 3) centres of the frozen base: a square lattice of spacing 2r̄ at z = r̄ filling the periodic box."""
+    s = 2.0 * setup.grain_radius
+    nx, ny = int(round(setup.box_x / s)), int(round(setup.box_y / s))
+    gx, gy = np.meshgrid((np.arange(nx) + 0.5) * s, (np.arange(ny) + 0.5) * s, indexing="ij")
+    return np.column_stack([gx.ravel(), gy.ravel(), np.full(nx * ny, setup.grain_radius)])
+
+
+def target_grain_count(setup: DragSetup) -> int:
+    """N = φ (L_x L_y (H − 2r̄) − (4/3)πR³) / ((4/3)π r̄³ (1 + spread²/3)), φ = setup.packing_guess.
+
+    (1 + spread²/3) is ⟨r³⟩/r̄³ to second order for radii uniform in r̄(1 ± spread).
+    """
+    v_bed = setup.box_x * setup.box_y * (setup.bed_height - 2 * setup.grain_radius)
+    v_bed -= 4.0 / 3.0 * math.pi * setup.intruder_radius ** 3
+    v_grain = 4.0 / 3.0 * math.pi * setup.grain_radius ** 3 * (1 + setup.radius_spread ** 2)
+    return int(round(setup.packing_guess * v_bed / v_grain))
+
+
+def intruder_position(setup: DragSetup) -> np.ndarray:
+    """Intruder centre: a quarter of the way along x, centred in y, ``intruder_height`` above z = 0."""
+    return np.array([0.25 * setup.box_x, 0.5 * setup.box_y, setup.intruder_height])
+
+
+def insert_grains(setup: DragSetup, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded non-overlapping insertion: (positions (N,3), radii (N,)) above the base, clear of the intruder.
+
+    Sites are a simple cubic lattice of spacing ≥ LATTICE_GAP · 2 r_max (a whole number of sites per
+    periodic length), each jittered uniformly by ± (s_a − 2 r_max)/2 per axis, so no two grains can overlap;
+    sites closer than R + r_max + 0.1 r̄ to the intruder centre are dropped.  Radii are uniform in
+    r̄ (1 ± spread); the last layer is a random subset so exactly ``target_grain_count`` grains are placed.
+    """
+    r_max = setup.grain_radius * (1 + setup.radius_spread)
+    s_min = LATTICE_GAP * 2 * r_max
+    nx, ny = int(setup.box_x // s_min), int(setup.box_y // s_min)
+    sx, sy, sz = setup.box_x / nx, setup.box_y / ny, s_min
+    n_target = target_grain_count(setup)
+    z0 = 2.0 * setup.grain_radius + r_max + 0.1 * setup.grain_radius
+    centre = intruder_position(setup)
+    clear = setup.intruder_radius + r_max + 0.1 * setup.grain_radius
+    sites = []
+    layer = 0
+    while sum(len(s) for s in sites) < n_target:
+        gx, gy = np.meshgrid((np.arange(nx) + 0.5) * sx, (np.arange(ny) + 0.5) * sy, indexing="ij")
+        pts = np.column_stack([gx.ravel(), gy.ravel(), np.full(nx * ny, z0 + layer * sz)])
+        pts = pts[np.linalg.norm(pts - centre, axis=1) >= clear]
+        sites.append(pts)
+        layer += 1
+    sites = np.concatenate(sites)
+    full, last = sites[: len(sites) - len(sites[sites[:, 2] == sites[-1, 2]])], sites[sites[:, 2] == sites[-1, 2]]
+    need = n_target - len(full)
+    last = last[np.sort(rng.choice(len(last), size=need, replace=False))]
+    pos = np.concatenate([full, last])
+    jitter = np.array([sx - 2 * r_max, sy - 2 * r_max, sz - 2 * r_max]) / 2.0
+    pos = pos + rng.uniform(-1.0, 1.0, size=pos.shape) * jitter
+    radii = setup.grain_radius * (1.0 + rng.uniform(-setup.radius_spread, setup.radius_spread, size=len(pos)))
+    # keep jittered grains clear of the intruder and the base
+    d = np.linalg.norm(pos - centre, axis=1)
+    keep = d > setup.intruder_radius + radii
+    return pos[keep], radii[keep]
+
+
+def material(setup: DragSetup) -> Material:
+    return Material(young=setup.young, poisson=setup.poisson, density=setup.density,
+                    restitution=setup.restitution, friction_angle=setup.friction_angle, name="grain")
+
+
+def loose_scene(setup: DragSetup) -> tuple[Scene, int]:
+    """The unsettled scene (grains at rest in the insertion lattice) and the intruder's index (the last)."""
+    rng = np.random.default_rng(setup.seed)
+    base = base_lattice(setup)
+    pos, radii = insert_grains(setup, rng)
+    positions = np.concatenate([base, pos, intruder_position(setup)[None, :]])
+    all_radii = np.concatenate([np.full(len(base), setup.grain_radius), radii, [setup.intruder_radius]])
+    role = np.concatenate([np.full(len(base), Role.FROZEN), np.full(len(pos), Role.FREE), [Role.KINEMATIC]])
+    top = float(positions[:, 2].max() + 4 * setup.grain_radius)
+    scene = Scene(
+        materials=(material(setup),),
+        particles=Particles(positions, all_radii, role=role),
+        domain=Domain((0.0, 0.0, 0.0), (setup.box_x, setup.box_y, max(top, setup.bed_height * 1.5)),
+                      (True, True, False)),
+        dt=setup.dt, duration=setup.bed_settle_time, gravity=(0.0, 0.0, -setup.gravity),
+        contact_model=setup.contact_model,
+        recording=Recording(bodies=(len(positions) - 1,), kinetic_energy=True, coordination=True,
+                            sample_interval=0.01),
+        max_initial_overlap=0.05, name=f"{setup.name}-bed",
+    )
+    return scene, len(positions) - 1
+
+
+def free_surface_height(positions: np.ndarray, radii: np.ndarray, role: np.ndarray, box_x: float,
+                        box_y: float, cell: float) -> float:
+    """Mean over (cell × cell) columns of the highest free grain's top z + r (empty columns skipped) [m]."""
+    free = role == Role.FREE
+    p, r = positions[free], radii[free]
+    ix = np.floor(np.mod(p[:, 0], box_x) / cell).astype(int)
+    iy = np.floor(np.mod(p[:, 1], box_y) / cell).astype(int)
+    nx, ny = int(math.ceil(box_x / cell)), int(math.ceil(box_y / cell))
+    top = np.full(nx * ny, -np.inf)
+    np.maximum.at(top, np.minimum(ix, nx - 1) * ny + np.minimum(iy, ny - 1), p[:, 2] + r)
+    return float(np.mean(top[np.isfinite(top)]))
+
+
+def settle(scene: Scene, setup: DragSetup, engine=None):
+    """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
+
+    Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 H_col / g) with H_col the
+    insertion column height, or at ``scene.duration``.
+    """
+    from adapters.reference import ReferenceEngine
+    from reference_engine.simulation import kinetic_energy
+
+    threshold = setup.ke_threshold * setup.grain_mass * setup.gravity * setup.grain_radius
+    z = scene.particles.positions[:, 2]
+    t_min = 0.5 * math.sqrt(2.0 * float(z.max()) / setup.gravity)
+    every = scene.sample_every * scene.dt
+    state = {"samples": 0, "ke": math.inf}
+
+    def stop_if(system):
+        state["samples"] += 1
+        n_free = len(system.free_index)
+        state["ke"] = kinetic_energy(system) / max(n_free, 1)
+        if state["samples"] * every >= t_min and state["ke"] < threshold:
+            return f"KE per grain {state['ke']:.3g} J < {threshold:.3g} J"
+        return ""
+
+    engine = engine or ReferenceEngine(stop_if=stop_if)
+    system_holder = {}
+    from adapters.reference import system_from_scene
+    from reference_engine.simulation import simulate
+
+    system = system_from_scene(scene)
+    rows, _, stats = simulate(system, scene.n_steps, scene.sample_every, (), False, True, True, 0, None, stop_if)
+    system_holder["system"] = system
+    p = scene.particles
+    role = p.role
+    vel = system.vel.astype(float).copy()
+    omega = system.omega.astype(float).copy() if system.omega is not None else np.zeros_like(vel)
+    vel[role != Role.FREE] = 0.0
+    omega[role != Role.FREE] = 0.0
+    pos = system.pos.astype(float).copy()
+    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
+    for axis in (0, 1):
+        pos[:, axis] = lo[axis] + np.mod(pos[:, axis] - lo[axis], hi[axis] - lo[axis])
+    # grains that left the box through the open top or bottom are dropped (none expected)
+    inside = (pos[:, 2] > lo[2]) & (pos[:, 2] < hi[2])
+    if not np.all(inside):
+        log.warning("bed: %d grains left the box while settling; dropped", int(np.sum(~inside)))
+    settled = Particles(pos[inside], p.radii[inside], p.material[inside], role[inside], vel[inside], omega[inside])
+    new = scene.with_changes(particles=settled, name=f"{setup.name}-settled-bed")
+    surface = free_surface_height(pos[inside], p.radii[inside], role[inside], setup.box_x, setup.box_y,
+                                  4 * setup.grain_radius)
+    info = {
+        "settle_time": stats["steps"] * scene.dt, "stopped": stats["stopped"], "ke_per_grain": state["ke"],
+        "ke_threshold": threshold, "wall_time": stats["wall_time"], "steps": stats["steps"],
+        "surface_height": surface, "intruder_depth": surface - setup.intruder_height,
+        "free_grains": int(np.sum(role[inside] == Role.FREE)), "frozen_grains": int(np.sum(role == Role.FROZEN)),
+        "coordination": rows[-1]["coordination"] if rows else float("nan"),
+    }
+    if abs(info["intruder_depth"] - setup.intruder_depth) > 2 * setup.grain_radius:
+        log.warning("bed: intruder depth %.3f m differs from the intended %.3f m by more than a grain diameter",
+                    info["intruder_depth"], setup.intruder_depth)
+    return new, info
+
+
+def atomic_directory(final: Path, fill) -> Path:
+    """Create ``final`` atomically: ``fill(tmp)`` writes into a sibling temp dir, then os.replace.
+
+    If another process finished ``final`` first, the temporary copy is discarded and ``final`` kept.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    try:
+        fill(tmp)
+        try:
+            os.replace(tmp, final)
+        except OSError:
+            if not final.exists():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def load_bed(directory: Path) -> Bed:
+    info = json.loads((Path(directory) / "bed.json").read_text())
+    return Bed(Scene.load(Path(directory) / "scene"), info["intruder"], info)
+
+
+def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
+    """The settled bed for ``setup`` from ``<cache_dir>/beds/<key>``, settling it first when absent."""
+    key = bed_cache_key(setup)
+    final = Path(cache_dir) / "beds" / key
+    if (final / "bed.json").exists():
+        log.info("bed %s: cached", key)
+        return load_bed(final)
+    scene, intruder = loose_scene(setup)
+    log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
+    settled, info = settle(scene, setup)
+    info.update({"key": key, "intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
+                 "particle_count": settled.particles.count})
+
+    def fill(tmp: Path):
+        settled.save(tmp / "scene")
+        (tmp / "bed.json").write_text(json.dumps(info, indent=2, default=str))
+
+    atomic_directory(final, fill)
+    return load_bed(final)
+
+
+def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
+    """The drag run: the settled bed with the intruder moving at ``setup.speed`` along +x.
+
+    Duration = setup.duration (transient + averaging window); x-force, contacts and state of the intruder,
+    KE and coordination sampled every ``setup.sample_interval``.
+    """
+    p = bed.scene.particles
+    vel = np.array(p.velocities)
+    vel[bed.intruder] = (setup.speed, 0.0, 0.0)
+    particles = Particles(p.positions, p.radii, p.material, p.role, vel, p.angular_velocities)
+    return bed.scene.with_changes(
+        particles=particles, duration=setup.duration,
+        recording=Recording(bodies=(bed.intruder,), body_states=False, kinetic_energy=True, coordination=True,
+                            sample_interval=setup.sample_interval),
+        name=f"{setup.name}-R{setup.intruder_radius:g}-v{setup.speed:g}-th{setup.friction_angle:g}")

@@ -1,0 +1,180 @@
+"""The intruder-drag scene's parameters (Hilton & Tordesillas, PRE 88, 062203 (2013), Table I) and presets.
+
+Axes: the intruder moves along +x; y is the horizontal transverse axis; gravity is along −z (the paper
+uses y as vertical and z as transverse).  x and y are periodic, z is open above a base layer of FROZEN
+grains on a square lattice.  Heights are measured from z = 0, the bottom of the frozen layer.
+
+Presets
+-------
+``paper``
+    The paper's set-up: 2 × 2 m box, bed about 1.3 m deep (≈ 50 000 grains), intruder centred 0.6 m above
+    the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging up to 10 s.
+    At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see the README of validation/drag).
+``paper-mini``
+    Keeps the grains (r̄ = 25 mm ± 10 %, E, ν, e, ρ, θ), g, Δt = 1e-5 s and the intruder radius
+    (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
+    intruder 0.3 m above the base and ≈ 0.35 m below the surface (≈ 3 300 grains), the transient to 0.2 s
+    and the averaging window so that the whole travel stays below 0.9 Lx (the intruder never
+    re-enters its own furrow), between 0.3 s and 1.2 s (at the fastest speeds the 0.3 s floor wins).  The transverse period 0.5 m is 3.3 intruder diameters at
+    R = 75 mm: the intruder's surface is 0.35 m from its periodic image's (≥ 14 grain diameters);
+    :meth:`DragSetup.periodic_clearance` reports that gap and :meth:`DragSetup.validate` refuses
+    a gap below 4 grain diameters.  Shallower depth means less overburden, so absolute drag is
+    smaller than the paper's; the trends are what it tests.
+``ci-tiny``
+    Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 300 grains), R = 50 mm, settling capped at 0.5 s,
+    0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from adapters.scene import ContactModel
+
+__all__ = ["DragSetup", "PRESETS", "preset", "froude"]
+
+
+def froude(speed: float, intruder_radius: float, gravity: float = 9.8) -> float:
+    """Fr = 2 v / √(g R) (the paper's τ_p/τ_i with τ_p = 2√(R/g), τ_i = R/v)."""
+    return 2.0 * speed / math.sqrt(gravity * intruder_radius)
+
+
+@dataclass(frozen=True)
+class DragSetup:
+    """Everything that defines one drag run (SI units, angles in degrees)."""
+    name: str = "paper"
+    box_x: float = 2.0                     #: periodic length along the drag direction [m]
+    box_y: float = 2.0                     #: periodic transverse length [m]
+    intruder_height: float = 0.6           #: intruder centre above z = 0 (bottom of the frozen base) [m]
+    intruder_depth: float = 0.7            #: intended intruder centre below the free surface [m]
+    grain_radius: float = 0.025            #: mean grain radius r̄ [m]
+    radius_spread: float = 0.10            #: radii uniform in r̄ (1 ± spread)
+    young: float = 1e9                     #: E [Pa]
+    poisson: float = 0.3
+    restitution: float = 0.5
+    density: float = 2700.0                #: ρ [kg/m³]
+    friction_angle: float = 15.0           #: θ [deg]
+    intruder_radius: float = 0.1           #: R [m]
+    speed: float = 1.0                     #: intruder speed v along +x [m/s]
+    gravity: float = 9.8                   #: g [m/s²], along −z
+    dt: float = 1e-5                       #: time step [s]
+    settle_time: float = 1.0               #: transient after the intruder starts, excluded from averages [s]
+    total_time: float = 10.0               #: drag run duration (averages over [settle_time, total_time]) [s]
+    max_travel_fraction: float = 0.0       #: > 0: cap the whole travel v·(transient + T_avg) at this fraction of box_x
+    min_average_time: float = 0.0          #: lower bound on the averaging window when travel-capped [s]
+    sample_interval: float = 1e-3          #: force sampling interval [s]
+    bed_settle_time: float = 1.5           #: longest bed-settling run [s]
+    ke_threshold: float = 1e-4             #: settling stops when KE per grain < ke_threshold · m̄ g r̄
+    packing_guess: float = 0.60            #: settled packing fraction used to choose the grain count
+    seed: int = 20131210                   #: numpy RNG seed for radii and insertion
+    contact_model: ContactModel = ContactModel()
+
+    # ------------------------------------------------------------------------------------ derived
+    @property
+    def bed_height(self) -> float:
+        """Intended free-surface height above z = 0: intruder_height + intruder_depth."""
+        return self.intruder_height + self.intruder_depth
+
+    @property
+    def froude(self) -> float:
+        return froude(self.speed, self.intruder_radius, self.gravity)
+
+    @property
+    def grain_mass(self) -> float:
+        """Mean grain mass m̄ = (4/3)π r̄³ ρ."""
+        return 4.0 / 3.0 * math.pi * self.grain_radius ** 3 * self.density
+
+    @property
+    def grain_weight(self) -> float:
+        """Mean grain weight m̄ g = (4/3)π r̄³ ρ g [N], the drag normalisation."""
+        return self.grain_mass * self.gravity
+
+    @property
+    def average_time(self) -> float:
+        """Length of the averaging window [s]: total_time − settle_time, or with a travel cap
+        min(that, max(min_average_time, f L_x / v − settle_time))."""
+        window = self.total_time - self.settle_time
+        if self.max_travel_fraction > 0 and self.speed > 0:
+            capped = self.max_travel_fraction * self.box_x / self.speed - self.settle_time
+            window = min(window, max(self.min_average_time, capped))
+        return window
+
+    @property
+    def duration(self) -> float:
+        """Drag-run duration: transient plus averaging window."""
+        return self.settle_time + self.average_time
+
+    def periodic_clearance(self) -> float:
+        """Gap between the intruder's surface and its nearest periodic image's along y: L_y − 2·2R [m]."""
+        return self.box_y - 4.0 * self.intruder_radius
+
+    def with_(self, **changes) -> "DragSetup":
+        return dataclasses.replace(self, **changes)
+
+    def bed_key(self) -> dict:
+        """The fields that define the settled bed (speed and run times excluded)."""
+        skip = {"name", "speed", "settle_time", "total_time", "max_travel_fraction", "min_average_time",
+                "sample_interval"}
+        out = {}
+        for f in dataclasses.fields(self):
+            if f.name in skip:
+                continue
+            v = getattr(self, f.name)
+            out[f.name] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+        return out
+
+    def validate(self) -> "DragSetup":
+        """Raise ValueError (one line: field, value, what is allowed) for an unusable set-up."""
+        positive = ("box_x", "box_y", "intruder_height", "intruder_depth", "grain_radius", "density",
+                    "intruder_radius", "gravity", "dt", "total_time", "sample_interval", "bed_settle_time")
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} = {v!r}: must be a finite number > 0")
+        if not 0 <= self.radius_spread < 0.5:
+            raise ValueError(f"radius_spread = {self.radius_spread!r}: allowed range is [0, 0.5)")
+        if not (math.isfinite(self.speed) and self.speed >= 0):
+            raise ValueError(f"speed = {self.speed!r}: must be >= 0 m/s")
+        if not 0 <= self.settle_time < self.total_time:
+            raise ValueError(f"settle_time = {self.settle_time!r}: must be in [0, total_time = {self.total_time})")
+        if self.average_time < self.sample_interval * 4:
+            raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
+                             f"{self.sample_interval} s")
+        gap = self.periodic_clearance()
+        if gap < 8.0 * self.grain_radius * (1 - 1e-9):
+            raise ValueError(f"box_y = {self.box_y!r}: the intruder (R = {self.intruder_radius}) must clear its "
+                             f"periodic image by >= 4 grain diameters (gap {gap:.3g} m < {8 * self.grain_radius:.3g} m)")
+        if self.box_x - 4.0 * self.intruder_radius < 8.0 * self.grain_radius * (1 - 1e-9):
+            raise ValueError(f"box_x = {self.box_x!r}: the intruder (R = {self.intruder_radius}) must clear its "
+                             f"periodic image along x by >= 4 grain diameters")
+        if self.intruder_height - self.intruder_radius < 4.0 * self.grain_radius * (1 - 1e-9):
+            raise ValueError(f"intruder_height = {self.intruder_height!r}: the intruder must sit >= 2 grain "
+                             f"diameters above the frozen base (R = {self.intruder_radius})")
+        spacing = 2.0 * self.grain_radius
+        for name in ("box_x", "box_y"):
+            cells = getattr(self, name) / spacing
+            if abs(cells - round(cells)) > 1e-6:
+                raise ValueError(f"{name} = {getattr(self, name)!r}: must be a whole number of base-lattice "
+                                 f"spacings 2 r̄ = {spacing} m")
+        return self
+
+
+PRESETS: dict[str, DragSetup] = {
+    "paper": DragSetup(name="paper"),
+    "paper-mini": DragSetup(
+        name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
+        intruder_radius=0.075, settle_time=0.2, total_time=1.4, max_travel_fraction=0.9, min_average_time=0.3,
+        sample_interval=1e-3, bed_settle_time=1.2),
+    "ci-tiny": DragSetup(
+        name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.15, intruder_depth=0.15,
+        intruder_radius=0.05, speed=0.5, settle_time=0.02, total_time=0.07, sample_interval=5e-4,
+        bed_settle_time=0.5, ke_threshold=1e-2),
+}
+
+
+def preset(name: str, **changes) -> DragSetup:
+    """A named preset with some fields replaced, validated."""
+    if name not in PRESETS:
+        raise ValueError(f"preset = {name!r}: allowed: {', '.join(PRESETS)}")
+    return PRESETS[name].with_(**changes).validate()
