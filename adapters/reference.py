@@ -96,6 +96,12 @@ class ReferenceEngine(Engine):
         rows, snaps, stats = simulate(system, scene.n_steps, scene.sample_every, rec.bodies, rec.body_states,
                                       rec.kinetic_energy, rec.coordination, snapshot_every, self.progress,
                                       self.stop_if)
+        # the final state travels with the result, so a run can be continued (e.g. a settled bed)
+        snaps = dict(snaps)
+        snaps["final_positions"] = system.pos.astype(np.float64)
+        snaps["final_velocities"] = system.vel.astype(np.float64)
+        snaps["final_angular_velocities"] = (system.omega.astype(np.float64) if system.omega is not None
+                                             else np.array(scene.particles.angular_velocities))
         self._last = (rows, snaps, stats)
         return stats["wall_time"]
 
@@ -114,3 +120,20 @@ class ReferenceEngine(Engine):
             "complete": stats["steps"] == scene.n_steps, "input_files": [str(p) for p in input_files],
         }
         return Result(pd.DataFrame(rows), metadata, snaps)
+
+
+def continued_scene(scene: Scene, result: Result, **changes) -> Scene:
+    """``scene`` with its particles moved to the final state of a reference-engine ``result``.
+
+    Kinematic bodies keep their imposed velocities; ``changes`` replace other Scene fields.
+    """
+    from .scene import Particles, Role
+
+    p = scene.particles
+    vel = result.snapshots["final_velocities"].copy()
+    omega = result.snapshots["final_angular_velocities"].copy()
+    kin = p.role == Role.KINEMATIC
+    vel[kin] = p.velocities[kin]
+    omega[kin] = p.angular_velocities[kin]
+    particles = Particles(result.snapshots["final_positions"], p.radii, p.material, p.role, vel, omega)
+    return scene.with_changes(particles=particles, **changes)

@@ -21,49 +21,42 @@ import numpy as np
 from .contact import (coulomb_limit, effective_mass, effective_radius, hertz_normal_force, hertz_prefactor,
                       mindlin_prefactor, mindlin_tangential_stiffness, normal_damping_coefficient,
                       total_normal_force)
-from .neighbours import minimum_image
+from .neighbours import nearest_image
 
-__all__ = ["compute_forces"]
+__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces", "plane_forces",
+           "clear"]
 
 
 @nb.njit(cache=True)
-def _pair_force(k, i, j, nx, ny, nz, delta, arm_i, arm_j, vjx, vjy, vjz, wjx, wjy, wjz,
-                vel, omega, m_i, m_j, r_i, r_j, ma, mb, e_star, g_star, alpha, mu, ct_ratio,
-                clamp, spring_total, cap_total, dt, history, force, torque, two_sided):
-    """Force on j from i (applied +to j, −to i when ``two_sided``); returns the normal force magnitude."""
-    # relative velocity of j's contact point with respect to i's
-    rvx = vjx - vel[i, 0]
-    rvy = vjy - vel[i, 1]
-    rvz = vjz - vel[i, 2]
-    if omega is not None:
-        # ω × (arm n): contact point of i at +arm_i n, of j at −arm_j n
-        wix, wiy, wiz = omega[i, 0], omega[i, 1], omega[i, 2]
-        rvx += -arm_j * (wjy * nz - wjz * ny) - arm_i * (wiy * nz - wiz * ny)
-        rvy += -arm_j * (wjz * nx - wjx * nz) - arm_i * (wiz * nx - wix * nz)
-        rvz += -arm_j * (wjx * ny - wjy * nx) - arm_i * (wix * ny - wiy * nx)
+def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
+                  clamp, spring_total, cap_total, dt, history, row):
+    """Force on body j of one contact; updates the contact's tangential state ``history[row]``.
+
+    n: unit normal i → j; rv: velocity of j's contact point relative to i's; k_n: Hertz prefactor K_n;
+    kt_prefactor: 8 G* √R*; damping: (P,) values of α √(m* K_n), None when elastic; ct_ratio: C_t/C_n
+    (None: no tangential damping); history: (P, 3) tangential states, None without friction; row: this
+    contact's row in ``damping`` and ``history``.
+    Returns (F_x, F_y, F_z, Ft_x, Ft_y, Ft_z): the total force on j and its tangential part.
+    """
     vn = rvx * nx + rvy * ny + rvz * nz          # > 0 separating
-    r_star = effective_radius(r_i, r_j)
-    k_n = hertz_prefactor(e_star[ma, mb], r_star)
     fn = hertz_normal_force(k_n, delta)
     c_n = 0.0
-    if alpha is not None:
-        c_n = normal_damping_coefficient(alpha[ma, mb], effective_mass(m_i, m_j), k_n, delta)
+    if damping is not None:
+        c_n = damping[row] * math.sqrt(math.sqrt(delta))   # C_n = α √(m* K_n) δ^{1/4}  (Eq. 3)
         fn = total_normal_force(fn, -c_n * vn, clamp)
-    fx = fn * nx
-    fy = fn * ny
-    fz = fn * nz
+    tx = ty = tz = 0.0
     if history is not None:
         vtx = rvx - vn * nx
         vty = rvy - vn * ny
         vtz = rvz - vn * nz
-        hx, hy, hz = history[k, 0], history[k, 1], history[k, 2]
+        hx, hy, hz = history[row, 0], history[row, 1], history[row, 2]
         # carry the stored state into the current tangent plane
         hn = hx * nx + hy * ny + hz * nz
         old = math.sqrt(hx * hx + hy * hy + hz * hz)
         hx -= hn * nx
         hy -= hn * ny
         hz -= hn * nz
-        k_t = mindlin_tangential_stiffness(mindlin_prefactor(g_star[ma, mb], r_star), delta)
+        k_t = mindlin_tangential_stiffness(kt_prefactor, delta)
         if spring_total:
             # ξ ← ξ_projected + v_t Δt ; F_el = −k_t ξ  (LIGGGHTS)
             hx += vtx * dt
@@ -71,7 +64,7 @@ def _pair_force(k, i, j, nx, ny, nz, delta, arm_i, arm_j, vjx, vjy, vjz, wjx, wj
             hz += vtz * dt
             sx, sy, sz = -k_t * hx, -k_t * hy, -k_t * hz
         else:
-            # F_el ← rotate(F_el) − k_t v_t Δt (YADE); keep |F_el| through the rotation
+            # F_el ← rotate(F_el) − k_t v_t Δt (YADE); the rotation keeps |F_el|
             new = math.sqrt(hx * hx + hy * hy + hz * hz)
             if new > 0.0:
                 scale = old / new
@@ -84,20 +77,20 @@ def _pair_force(k, i, j, nx, ny, nz, delta, arm_i, arm_j, vjx, vjy, vjz, wjx, wj
         c_t = 0.0
         if ct_ratio is not None:
             c_t = ct_ratio * c_n
-        limit = coulomb_limit(mu[ma, mb], fn)
-        s_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
+        limit = coulomb_limit(mu, fn)
         if cap_total:
             tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
             t_mag = math.sqrt(tx * tx + ty * ty + tz * tz)
             if t_mag > limit:
-                scale = limit / t_mag if t_mag > 0.0 else 0.0
+                scale = limit / t_mag
                 tx *= scale
                 ty *= scale
                 tz *= scale
                 sx, sy, sz = tx + c_t * vtx, ty + c_t * vty, tz + c_t * vtz  # elastic part consistent with the cap
         else:
+            s_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
             if s_mag > limit:
-                scale = limit / s_mag if s_mag > 0.0 else 0.0
+                scale = limit / s_mag
                 sx *= scale
                 sy *= scale
                 sz *= scale
@@ -106,104 +99,213 @@ def _pair_force(k, i, j, nx, ny, nz, delta, arm_i, arm_j, vjx, vjy, vjz, wjx, wj
                 tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
         if spring_total:
             if k_t > 0.0:
-                history[k, 0], history[k, 1], history[k, 2] = -sx / k_t, -sy / k_t, -sz / k_t
-        else:
-            history[k, 0], history[k, 1], history[k, 2] = sx, sy, sz
-        fx += tx
-        fy += ty
-        fz += tz
-        if torque is not None:
-            # torque on i: (arm_i n) × (−F_t); on j: (−arm_j n) × F_t
-            cx = ny * tz - nz * ty
-            cy = nz * tx - nx * tz
-            cz = nx * ty - ny * tx
-            torque[i, 0] -= arm_i * cx
-            torque[i, 1] -= arm_i * cy
-            torque[i, 2] -= arm_i * cz
-            if two_sided:
-                torque[j, 0] -= arm_j * cx
-                torque[j, 1] -= arm_j * cy
-                torque[j, 2] -= arm_j * cz
-    force[i, 0] -= fx
-    force[i, 1] -= fy
-    force[i, 2] -= fz
-    if two_sided:
-        force[j, 0] += fx
-        force[j, 1] += fy
-        force[j, 2] += fz
-    return fn
+                sx, sy, sz = -sx / k_t, -sy / k_t, -sz / k_t
+            else:
+                sx = sy = sz = 0.0
+        history[row, 0] = sx
+        history[row, 1] = sy
+        history[row, 2] = sz
+    return fn * nx + tx, fn * ny + ty, fn * nz + tz, tx, ty, tz
 
 
 @nb.njit(cache=True)
+def _relative_velocity(vel, omega, i, j, nx, ny, nz, arm_i, arm_j):
+    """Velocity of j's contact point (at −arm_j n from j) relative to i's (at +arm_i n from i); j < 0: at rest."""
+    rvx = -vel[i, 0]
+    rvy = -vel[i, 1]
+    rvz = -vel[i, 2]
+    if j >= 0:
+        rvx += vel[j, 0]
+        rvy += vel[j, 1]
+        rvz += vel[j, 2]
+    if omega is not None:
+        wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
+        rvx -= arm_i * (wy * nz - wz * ny)
+        rvy -= arm_i * (wz * nx - wx * nz)
+        rvz -= arm_i * (wx * ny - wy * nx)
+        if j >= 0:
+            wx, wy, wz = omega[j, 0], omega[j, 1], omega[j, 2]
+            rvx -= arm_j * (wy * nz - wz * ny)
+            rvy -= arm_j * (wz * nx - wx * nz)
+            rvz -= arm_j * (wx * ny - wy * nx)
+    return rvx, rvy, rvz
+
+
+@nb.njit(cache=True)
+def _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j):
+    """+F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j (j < 0: a plane)."""
+    force[i, 0] -= fx
+    force[i, 1] -= fy
+    force[i, 2] -= fz
+    if j >= 0:
+        force[j, 0] += fx
+        force[j, 1] += fy
+        force[j, 2] += fz
+    if torque is not None:
+        cx = ny * tz - nz * ty
+        cy = nz * tx - nx * tz
+        cz = nx * ty - ny * tx
+        torque[i, 0] -= arm_i * cx
+        torque[i, 1] -= arm_i * cy
+        torque[i, 2] -= arm_i * cz
+        if j >= 0:
+            torque[j, 0] -= arm_j * cx
+            torque[j, 1] -= arm_j * cy
+            torque[j, 2] -= arm_j * cz
+
+
+@nb.njit(cache=True)
+def _store(history, k, hx, hy, hz):
+    if history is not None:
+        history[k, 0] = hx
+        history[k, 1] = hy
+        history[k, 2] = hz
+
+
+@nb.njit(cache=True)
+def _pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu):
+    p = pair_i.shape[0]
+    kn = np.empty(p, radius.dtype)
+    kt = np.empty(p, radius.dtype)
+    cn = np.empty(p, radius.dtype)
+    mu_p = np.empty(p, radius.dtype)
+    for k in range(p):
+        i = pair_i[k]
+        j = pair_j[k]
+        a, b = mat[i], mat[j]
+        r_star = effective_radius(radius[i], radius[j])
+        kn[k] = hertz_prefactor(e_star[a, b], r_star)
+        kt[k] = mindlin_prefactor(g_star[a, b], r_star)
+        cn[k] = alpha[a, b] * math.sqrt(effective_mass(mass[i], mass[j]) * kn[k])
+        mu_p[k] = mu[a, b]
+    return kn, kt, cn, mu_p
+
+
+def pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu):
+    """Per-pair constants of a Verlet list, computed once per rebuild.
+
+    Returns K_n = (4/3)E*√R* (Eq. 2), 8G*√R* (Eq. 5), α√(m* K_n) (the damping coefficient without its
+    δ^{1/4}, Eq. 3; None when ``alpha`` is None: elastic) and μ, each of shape (P,).
+    """
+    kn, kt, cn, mu_p = _pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star,
+                                       np.zeros_like(e_star) if alpha is None else alpha, mu)
+    return kn, kt, (None if alpha is None else cn), mu_p
+
+
+@nb.njit(cache=True)
+def _plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
+    n, q = radius.shape[0], plane_mat.shape[0]
+    kn = np.empty(n * q, radius.dtype)
+    kt = np.empty(n * q, radius.dtype)
+    cn = np.empty(n * q, radius.dtype)
+    mu_p = np.empty(n * q, radius.dtype)
+    for i in range(n):
+        for p in range(q):
+            row = i * q + p
+            a, b = mat[i], plane_mat[p]
+            kn[row] = hertz_prefactor(e_star[a, b], radius[i])          # R* = r against a plane
+            kt[row] = mindlin_prefactor(g_star[a, b], radius[i])
+            cn[row] = alpha[a, b] * math.sqrt(mass[i] * kn[row]) if math.isfinite(mass[i]) else 0.0
+            mu_p[row] = mu[a, b]
+    return kn, kt, cn, mu_p
+
+
+def plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
+    """Per (particle, plane) constants, rows i·Q + q: K_n and 8G*√R* with R* = r, α√(m K_n) (or None), μ."""
+    kn, kt, cn, mu_p = _plane_constants(radius, mass, mat, plane_mat, e_star, g_star,
+                                        np.zeros_like(e_star) if alpha is None else alpha, mu)
+    return kn, kt, (None if alpha is None else cn), mu_p
+
+
+@nb.njit(cache=True)
+def pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
+                clamp, spring_total, cap_total, dt, force, torque, contacts):
+    """Add the forces of every listed pair in contact (constants from :func:`pair_constants`).
+
+    Positions on periodic axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild).
+    """
+    half = 0.5 * lengths
+    for k in range(pair_i.shape[0]):
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])
+        dy = nearest_image(pos[j, 1] - pos[i, 1], lengths[1], half[1], periodic[1])
+        dz = nearest_image(pos[j, 2] - pos[i, 2], lengths[2], half[2], periodic[2])
+        dist2 = dx * dx + dy * dy + dz * dz
+        rsum = radius[i] + radius[j]
+        if dist2 >= rsum * rsum:
+            _store(history, k, 0.0, 0.0, 0.0)
+            continue
+        dist = math.sqrt(dist2)
+        delta = rsum - dist
+        inv = 1.0 / dist
+        nx, ny, nz = dx * inv, dy * inv, dz * inv
+        arm_i = radius[i] - 0.5 * delta
+        arm_j = radius[j] - 0.5 * delta
+        rvx, rvy, rvz = _relative_velocity(vel, omega, i, j, nx, ny, nz, arm_i, arm_j)
+        fx, fy, fz, tx, ty, tz = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k],
+                                               cn, mu_p[k], ct_ratio,
+                                               clamp, spring_total, cap_total, dt, history, k)
+        _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j)
+        contacts[i] += 1
+        contacts[j] += 1
+
+
+@nb.njit(cache=True)
+def plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
+                 plane_history, ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts):
+    """Add sphere–plane forces: the plane plays j, at rest, with R* = r and m* = m (free grains only)."""
+    if plane_normal is None:
+        return
+    nplanes = plane_normal.shape[0]
+    for i in range(pos.shape[0]):
+        if not math.isfinite(mass[i]):
+            continue          # frozen and kinematic bodies do not interact with fixed planes
+        for q in range(nplanes):
+            nx, ny, nz = -plane_normal[q, 0], -plane_normal[q, 1], -plane_normal[q, 2]
+            gap = -((pos[i, 0] - plane_point[q, 0]) * nx + (pos[i, 1] - plane_point[q, 1]) * ny
+                    + (pos[i, 2] - plane_point[q, 2]) * nz)
+            delta = radius[i] - gap
+            row = i * nplanes + q
+            if delta <= 0.0:
+                _store(plane_history, row, 0.0, 0.0, 0.0)
+                continue
+            arm_i = radius[i] - 0.5 * delta
+            rvx, rvy, rvz = _relative_velocity(vel, omega, i, -1, nx, ny, nz, arm_i, 0.0)
+            fx, fy, fz, tx, ty, tz = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, plane_kn[row], plane_kt[row],
+                                                   plane_cn, plane_mu[row],
+                                                   ct_ratio, clamp, spring_total, cap_total, dt, plane_history, row)
+            _apply(force, torque, i, -1, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, 0.0)
+            contacts[i] += 1
+
+
+@nb.njit(cache=True)
+def clear(force, torque, contacts):
+    force[:, :] = 0.0
+    contacts[:] = 0
+    if torque is not None:
+        torque[:, :] = 0.0
+
+
 def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
                    e_star, g_star, alpha, mu, ct_ratio, lengths, periodic,
                    plane_point, plane_normal, plane_mat, plane_history,
                    clamp, spring_total, cap_total, dt, force, torque, contacts):
     """Zero and fill ``force`` (and ``torque``, ``contacts``) with all contact forces; gravity is not included.
 
+    The one-call form of the constants + :func:`pair_forces` + :func:`plane_forces` (the integrator keeps
+    the constants between list rebuilds instead).
     mass: per-particle mass, +inf for frozen and kinematic bodies (so m* is the free body's mass).
     e_star, g_star, mu (nmat, nmat) and alpha (nmat, nmat) or None: material-pair tables.
     history (P, 3) or None: tangential state per listed pair (reset to 0 when a contact opens).
     plane_point (Q,3), plane_normal (Q,3) or None, plane_mat (Q,), plane_history (N·Q, 3) or None
     (row i·Q + q; None whenever ``history`` is None).
     """
-    n = pos.shape[0]
-    for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
-        force[i, 2] = 0.0
-        contacts[i] = 0
-        if torque is not None:
-            torque[i, 0] = 0.0
-            torque[i, 1] = 0.0
-            torque[i, 2] = 0.0
-    for k in range(pair_i.shape[0]):
-        i = pair_i[k]
-        j = pair_j[k]
-        dx = minimum_image(pos[j, 0] - pos[i, 0], lengths[0], periodic[0])
-        dy = minimum_image(pos[j, 1] - pos[i, 1], lengths[1], periodic[1])
-        dz = minimum_image(pos[j, 2] - pos[i, 2], lengths[2], periodic[2])
-        dist2 = dx * dx + dy * dy + dz * dz
-        rsum = radius[i] + radius[j]
-        if dist2 >= rsum * rsum:
-            if history is not None:
-                history[k, 0] = 0.0
-                history[k, 1] = 0.0
-                history[k, 2] = 0.0
-            continue
-        dist = math.sqrt(dist2)
-        delta = rsum - dist
-        inv = 1.0 / dist
-        nx, ny, nz = dx * inv, dy * inv, dz * inv
-        wjx = wjy = wjz = 0.0
-        if omega is not None:
-            wjx, wjy, wjz = omega[j, 0], omega[j, 1], omega[j, 2]
-        _pair_force(k, i, j, nx, ny, nz, delta, radius[i] - 0.5 * delta, radius[j] - 0.5 * delta,
-                    vel[j, 0], vel[j, 1], vel[j, 2], wjx, wjy, wjz, vel, omega,
-                    mass[i], mass[j], radius[i], radius[j], mat[i], mat[j], e_star, g_star, alpha, mu, ct_ratio,
-                    clamp, spring_total, cap_total, dt, history, force, torque, True)
-        contacts[i] += 1
-        contacts[j] += 1
+    clear(force, torque, contacts)
+    kn, kt, cn, mu_p = pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
+    pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
+                clamp, spring_total, cap_total, dt, force, torque, contacts)
     if plane_normal is not None:
-        nplanes = plane_normal.shape[0]
-        for i in range(n):
-            if not math.isfinite(mass[i]):
-                continue
-            for q in range(nplanes):
-                px, py, pz = plane_normal[q, 0], plane_normal[q, 1], plane_normal[q, 2]
-                gap = ((pos[i, 0] - plane_point[q, 0]) * px + (pos[i, 1] - plane_point[q, 1]) * py
-                       + (pos[i, 2] - plane_point[q, 2]) * pz)
-                delta = radius[i] - gap
-                if delta <= 0.0:
-                    if plane_history is not None:
-                        row = i * nplanes + q
-                        plane_history[row, 0] = 0.0
-                        plane_history[row, 1] = 0.0
-                        plane_history[row, 2] = 0.0
-                    continue
-                # the plane plays j: n from the sphere towards the plane, infinite radius and mass, at rest
-                _pair_force(i * nplanes + q, i, i, -px, -py, -pz, delta, radius[i] - 0.5 * delta, 0.0,
-                            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, vel, omega,
-                            mass[i], np.inf, radius[i], np.inf, mat[i], plane_mat[q], e_star, g_star, alpha, mu,
-                            ct_ratio, clamp, spring_total, cap_total, dt, plane_history, force, torque, False)
-                contacts[i] += 1
+        pkn, pkt, pcn, pmu = plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu)
+        plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, pkn, pkt, pcn, pmu, plane_history,
+                     ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .forces import compute_forces
+from .forces import clear, pair_forces, plane_forces
 from .neighbours import needs_rebuild
 
 __all__ = ["run_steps", "finish_step", "transfer_history", "half_kick", "drift"]
@@ -59,21 +59,24 @@ def drift(pos, vel, moving_index, dt):
 
 
 @nb.njit(cache=True)
-def finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia, mat,
-                free_index, gravity, pair_i, pair_j, history, lengths, periodic, e_star, g_star, alpha, mu,
-                ct_ratio, plane_point, plane_normal, plane_mat, plane_history, clamp, spring_total, cap_total):
+def finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
+                free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
+                plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
+                clamp, spring_total, cap_total):
     """Second half of a step: contact forces at the new positions, then the closing half kick."""
-    compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history, e_star, g_star, alpha, mu,
-                   ct_ratio, lengths, periodic, plane_point, plane_normal, plane_mat, plane_history,
-                   clamp, spring_total, cap_total, dt, force, torque, contacts)
+    clear(force, torque, contacts)
+    pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
+                clamp, spring_total, cap_total, dt, force, torque, contacts)
+    plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
+                 plane_history, ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts)
     half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, 0.5 * dt)
 
 
 @nb.njit(cache=True)
-def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia, mat,
-              free_index, moving_index, gravity, pair_i, pair_j, history, pos_at_build, skin, lengths, periodic,
-              e_star, g_star, alpha, mu, ct_ratio, plane_point, plane_normal, plane_mat, plane_history,
-              clamp, spring_total, cap_total):
+def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
+              free_index, moving_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, pos_at_build, skin,
+              lengths, periodic, ct_ratio, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
+              plane_history, clamp, spring_total, cap_total):
     """Advance up to ``n_steps`` whole steps.  Returns (steps completed, rebuild_needed).
 
     When the pair list goes stale after a drift, the step is left half done (kicked and drifted) and
@@ -86,7 +89,8 @@ def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mas
         drift(pos, vel, moving_index, dt)
         if needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
             return s, True
-        finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia, mat,
-                    free_index, gravity, pair_i, pair_j, history, lengths, periodic, e_star, g_star, alpha, mu,
-                    ct_ratio, plane_point, plane_normal, plane_mat, plane_history, clamp, spring_total, cap_total)
+        finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
+                    free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
+                    plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
+                    clamp, spring_total, cap_total)
     return n_steps, False

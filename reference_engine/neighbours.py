@@ -12,7 +12,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "minimum_image", "split_small_large"]
+__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "minimum_image", "nearest_image", "wrap_positions",
+           "split_small_large"]
 
 
 @nb.njit(cache=True)
@@ -26,6 +27,29 @@ def minimum_image(d, lengths, periodic):
 def split_small_large(radii: np.ndarray) -> np.ndarray:
     """Boolean mask of large bodies: radius above 2.5× the median (e.g. the intruder)."""
     return radii > 2.5 * np.median(radii)
+
+
+@nb.njit(cache=True)
+def nearest_image(d, length, half_length, periodic):
+    """Nearest periodic image of a separation already within (−1.5 L, 1.5 L) (positions wrapped at rebuild)."""
+    if periodic:
+        if d > half_length:
+            d -= length
+        elif d < -half_length:
+            d += length
+    return d
+
+
+@nb.njit(cache=True)
+def wrap_positions(pos, lower, lengths, periodic):
+    """Move every centre into [lower, lower + L) on the periodic axes (done at each list rebuild)."""
+    for a in range(3):
+        if not periodic[a]:
+            continue
+        for i in range(pos.shape[0]):
+            x = pos[i, a] - lower[a]
+            if x < 0.0 or x >= lengths[a]:
+                pos[i, a] = lower[a] + x - lengths[a] * np.floor(x / lengths[a])
 
 
 @nb.njit(cache=True)

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .integrate import finish_step, run_steps, transfer_history
-from .neighbours import build_pairs, split_small_large
-from .forces import compute_forces
+from .neighbours import build_pairs, split_small_large, wrap_positions
+from .forces import compute_forces, pair_constants, plane_constants
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +172,7 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     force = np.zeros((n, 3), dtype)
     torque = np.zeros((n, 3), dtype) if system.omega is not None else None
     contacts = np.zeros(n, np.int64)
+    wrap_positions(system.pos, system.lower, system.lengths, system.periodic)
     pair_i, pair_j = build_pairs(system.pos, system.radius, system.movable, system.large, system.lengths,
                                  system.lower, system.periodic, dtype.type(system.skin))
     history = np.zeros((len(pair_i), 3), dtype) if system.friction else None
@@ -199,31 +200,37 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=n_steps, unit="step", desc="reference", leave=False)
+    constants = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
+                               system.g_star, system.alpha, system.mu)
+    common = (system.radius, system.mass_eff, system.inv_mass, system.inv_inertia)
+    planes = (system.ct_ratio, system.plane_point, system.plane_normal,
+              *plane_constants(system.radius, system.mass_eff, system.mat, system.plane_mat, system.e_star,
+                               system.g_star, system.alpha, system.mu))
     try:
         while done < n_steps:
             steps = min(chunk, n_steps - done)
-            common = (system.radius, system.mass_eff, system.inv_mass, system.inv_inertia, system.mat)
-            tables = (system.e_star, system.g_star, system.alpha, system.mu, system.ct_ratio, system.plane_point,
-                      system.plane_normal, system.plane_mat)
             flags = (system.clamp, system.spring_total, system.cap_total)
             left = steps
             while left:
                 completed, stale = run_steps(
                     left, dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
-                    system.free_index, system.moving_index, system.gravity, pair_i, pair_j, history, pos_at_build,
-                    skin, system.lengths, system.periodic, *tables, plane_history, *flags)
+                    system.free_index, system.moving_index, system.gravity, pair_i, pair_j, *constants, history,
+                    pos_at_build, skin, system.lengths, system.periodic, *planes, plane_history, *flags)
                 left -= completed
                 if stale:
+                    wrap_positions(system.pos, system.lower, system.lengths, system.periodic)
                     new_i, new_j = build_pairs(system.pos, system.radius, system.movable, system.large,
                                                system.lengths, system.lower, system.periodic, skin)
                     if history is not None:
                         history = transfer_history(pair_i, pair_j, history, new_i, new_j, n)
                     pair_i, pair_j = new_i, new_j
+                    constants = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat,
+                                               system.e_star, system.g_star, system.alpha, system.mu)
                     pos_at_build[:] = system.pos
                     rebuilds += 1
                     finish_step(dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
-                                system.free_index, system.gravity, pair_i, pair_j, history, system.lengths,
-                                system.periodic, *tables, plane_history, *flags)
+                                system.free_index, system.gravity, pair_i, pair_j, *constants, history,
+                                system.lengths, system.periodic, *planes, plane_history, *flags)
                     left -= 1
             done += steps
             if bar is not None:
