@@ -101,7 +101,9 @@ class LiggghtsEngine(Engine):
         script = workdir / inputs.INPUT_NAME
         data.write_text(inputs.data_file_text(scene, plan))
         script.write_text(inputs.input_script(scene, plan))
-        for name in [inputs.GLOBAL_OUTPUT] + [inputs.body_output_name(b) for b in scene.recording.bodies]:
+        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT] + [inputs.body_output_name(b)
+                                                                    for b in scene.recording.bodies]
+        for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
         return [script, data]
 
@@ -133,7 +135,7 @@ class LiggghtsEngine(Engine):
         }
         if deviations:
             log.warning("liggghts ran the closest contact model: %s", "; ".join(deviations))
-        return Result(frame, metadata)
+        return Result(frame, metadata, _snapshots(scene, workdir, text))
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -191,3 +193,31 @@ def _timeseries(scene: Scene, workdir: Path, text: str) -> pd.DataFrame:
         frame[f"contacts_{b}"] = frame[f"contacts_{b}"].round().astype(np.int64)
     frame.insert(0, "time", expected * scene.dt)
     return frame.reset_index(drop=True)
+
+
+def _snapshots(scene: Scene, workdir: Path, text: str) -> dict[str, np.ndarray]:
+    """{"times", "positions", "velocities"} at steps k·snapshot_every (k ≥ 1), as the reference engine."""
+    every = inputs.snapshot_every(scene)
+    if not every:
+        return {}
+    path = workdir / inputs.SNAPSHOT_OUTPUT
+    if not path.exists():
+        raise EngineError(f"liggghts wrote no {inputs.SNAPSHOT_OUTPUT}", workdir, tail(text))
+    try:
+        frames = parse.parse_dump(path.read_text(errors="replace"), ["id", "xu", "yu", "zu", "vx", "vy", "vz"])
+    except parse.ParseError as exc:
+        raise EngineError(f"{inputs.SNAPSHOT_OUTPUT}: {exc}", workdir, tail(text)) from None
+    frames = [(s, d) for s, d in frames if s > 0]
+    expected = list(range(every, scene.n_steps + 1, every))
+    n = scene.particles.count
+    if [s for s, _ in frames] != expected or any(len(d) != n for _, d in frames):
+        raise EngineError(f"{inputs.SNAPSHOT_OUTPUT}: snapshots at steps {[s for s, _ in frames][:3]}..., expected "
+                          f"{len(expected)} of {n} atoms at {expected[:3]}...", workdir, tail(text))
+    ordered = []
+    for _, d in frames:
+        if np.any(d[:, 0] != np.arange(1, n + 1)):
+            raise EngineError(f"{inputs.SNAPSHOT_OUTPUT}: atom ids not 1..{n} in order", workdir, tail(text))
+        ordered.append(d[:, 1:])
+    stack = np.asarray(ordered)
+    return {"times": np.asarray(expected, float) * scene.dt, "positions": stack[:, :, :3],
+            "velocities": stack[:, :, 3:]}

@@ -13,6 +13,8 @@ Layout of the run:
 - output every ``sample_every`` steps with ``fix print`` (15 significant digits): one global file (kinetic
   energy, coordination) and one file per recorded body (force = fx[ID] − m g for a free body, contact count
   from ``compute contact/atom`` plus the planes it touches, unwrapped position, velocity, ω);
+- snapshots (``recording.snapshot_interval``): ``dump custom`` of id, unwrapped position and velocity, sorted
+  by id, 17 significant digits;
 - after ``run n_steps`` the script prints the completion marker ``DRAGBENCH_DONE steps <n>``.
 """
 from __future__ import annotations
@@ -27,12 +29,13 @@ from adapters.scene import Scene
 
 from . import mapping
 
-__all__ = ["INPUT_NAME", "DATA_NAME", "GLOBAL_OUTPUT", "MARKER", "Plan", "make_plan", "data_file_text",
+__all__ = ["INPUT_NAME", "DATA_NAME", "GLOBAL_OUTPUT", "SNAPSHOT_OUTPUT", "MARKER", "snapshot_every", "Plan", "make_plan", "data_file_text",
            "input_script", "body_output_name", "global_columns", "body_file_columns"]
 
 INPUT_NAME = "in.dragbench"
 DATA_NAME = "particles.data"
 GLOBAL_OUTPUT = "dragbench_global.txt"
+SNAPSHOT_OUTPUT = "dragbench_snapshots.dump"
 MARKER = "DRAGBENCH_DONE"
 MAX_MOVE_GROUPS = 20          # LIGGGHTS allows 32 groups in all
 _AXES = "xyz"
@@ -41,6 +44,12 @@ _AXES = "xyz"
 def _g(x: float) -> str:
     """A float written so LIGGGHTS reads back the same double."""
     return repr(float(x))
+
+
+def snapshot_every(scene: Scene) -> int:
+    """Steps between snapshots (0: none), rounded as the reference engine rounds it."""
+    interval = scene.recording.snapshot_interval
+    return int(round(interval / scene.dt)) if interval else 0
 
 
 def body_output_name(body: int) -> str:
@@ -295,6 +304,10 @@ def input_script(scene: Scene, plan: Plan) -> str:
         cols = body_file_columns(scene, b)
         lines.append(f'fix outb{b} all print {every} "${{st}} {" ".join(vals)}" file {body_output_name(b)} '
                      f'screen no title "{" ".join(cols)}"')
+    snap = snapshot_every(scene)
+    if snap:
+        lines += [f"dump snap all custom {snap} {SNAPSHOT_OUTPUT} id xu yu zu vx vy vz",
+                  'dump_modify snap sort id format "%d' + " %.17g" * 6 + '"']
     n = scene.n_steps
     thermo_every = max(1, n // 10)
     lines += ["thermo_style custom step atoms v_ke", f"thermo {thermo_every}", "thermo_modify lost error norm no",

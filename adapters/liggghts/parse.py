@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["ParseError", "parse_version", "log_errors", "log_warnings", "completed_steps", "atom_count",
-           "dangerous_builds", "loop_time", "parse_print_table"]
+           "dangerous_builds", "loop_time", "parse_print_table", "parse_dump"]
 
 _VERSION = re.compile(r"^LIGGGHTS \(Version LIGGGHTS-(\w+) ([0-9][0-9.]*)", re.M)
 _ERROR = re.compile(r"^(ERROR.*)$", re.M)
@@ -99,3 +99,39 @@ def parse_print_table(text: str, columns: list[str]) -> pd.DataFrame:
     frame["step"] = frame["step"].astype(np.int64)
     return frame
 
+
+
+def parse_dump(text: str, columns: list[str]) -> list[tuple[int, np.ndarray]]:
+    """A ``dump custom`` file: [(step, (N, len(columns)) array)] in file order, rows as written.
+
+    Raises ParseError when the ATOMS header differs from ``columns`` or a frame is short.
+    """
+    lines = text.splitlines()
+    frames = []
+    k = 0
+    while k < len(lines):
+        if not lines[k].startswith("ITEM: TIMESTEP"):
+            if lines[k].strip():
+                raise ParseError(f"line {k + 1}: expected 'ITEM: TIMESTEP', got {lines[k][:60]!r}")
+            k += 1
+            continue
+        try:
+            step = int(lines[k + 1])
+            count = int(lines[k + 3])
+            header = lines[k + 8].split()
+        except (IndexError, ValueError):
+            raise ParseError(f"line {k + 1}: truncated or malformed dump frame header") from None
+        if header[:2] != ["ITEM:", "ATOMS"] or header[2:] != columns:
+            raise ParseError(f"line {k + 9}: dump columns {header[2:]} do not match {columns}")
+        body = lines[k + 9:k + 9 + count]
+        if len(body) != count:
+            raise ParseError(f"frame at step {step}: {len(body)} atom lines, expected {count}")
+        try:
+            data = np.array([[float(x) for x in row.split()] for row in body], dtype=float)
+        except ValueError:
+            raise ParseError(f"frame at step {step}: non-numeric value") from None
+        if data.shape != (count, len(columns)):
+            raise ParseError(f"frame at step {step}: rows must have {len(columns)} fields")
+        frames.append((step, data))
+        k += 9 + count
+    return frames

@@ -191,9 +191,15 @@ def test_kinematic_body_moves_at_its_velocity_and_pushes_a_grain(tmp_path):
                                                         velocities=np.array([vk, [0, 0, 0]]),
                                                         angular_velocities=np.array([wk, [0, 0, 0]])),
                   domain=Domain((-0.2, -0.1, -0.1), (0.3, 0.1, 0.1)), dt=dt, duration=1.5 * t_c,
-                  contact_model=NATIVE, recording=Recording(bodies=(0, 1), body_states=True, sample_interval=dt))
-    ts = run(scene, tmp_path).timeseries
+                  contact_model=NATIVE, recording=Recording(bodies=(0, 1), body_states=True, sample_interval=dt,
+                                                            snapshot_interval=10 * dt))
+    result = run(scene, tmp_path)
+    ts = result.timeseries
     t = ts["time"].to_numpy()
+    snaps = result.snapshots
+    np.testing.assert_allclose(snaps["times"], dt * np.arange(10, scene.n_steps + 1, 10), rtol=1e-14)
+    np.testing.assert_allclose(snaps["positions"][:, 0, 0], x0[0, 0] + v * snaps["times"], atol=1e-14)
+    np.testing.assert_array_equal(snaps["velocities"][:, 0], np.tile(vk, (len(snaps["times"]), 1)))
     np.testing.assert_allclose(ts["x_0"], x0[0, 0] + v * t, atol=1e-14)
     np.testing.assert_array_equal(ts["vx_0"], v)
     np.testing.assert_array_equal(ts[["wx_0", "wy_0", "wz_0"]].to_numpy(), np.tile(wk, (len(ts), 1)))
@@ -220,6 +226,52 @@ def test_periodic_contact_across_the_boundary(tmp_path):
     assert (ts["vx_0"].iloc[-1], ts["vx_1"].iloc[-1]) == pytest.approx((-v / 2, v / 2), rel=1e-3)
     overlap = 2 * r - (ts["x_1"] + 0.2 - ts["x_0"])  # unwrapped positions: body 1 sits one cell to the right
     assert peak(overlap) == pytest.approx(d_max, rel=1e-3)
+
+
+def small_bed(duration=0.02):
+    """Frozen floor, 48 free frictional grains with random spins, a kinematic intruder, gravity, a lid plane;
+    periodic in x and y.  The ContactModel is LIGGGHTS' own, so both engines run the same law."""
+    rng = np.random.default_rng(10007)
+    mat = Material(1e8, 0.3, 2500.0, restitution=0.6, friction_angle=25.0)
+    r = 0.01
+    floor = np.array([[(i + 0.5) * 0.025, (j + 0.5) * 0.025, r] for i in range(8) for j in range(3)])
+    grid = np.array([[x, y, z] for x in range(8) for y in range(3) for z in range(2)], float)
+    grains = (grid + 0.5) * 0.025 + rng.uniform(-0.001, 0.001, grid.shape) + [0, 0, 0.02]
+    pos = np.vstack([floor, grains, [[0.1, 0.0375, 0.09]]])
+    n = len(pos)
+    radii = np.full(n, r)
+    radii[-1] = 0.015
+    role = np.array([Role.FROZEN] * len(floor) + [Role.FREE] * len(grains) + [Role.KINEMATIC])
+    vel = np.zeros((n, 3))
+    vel[len(floor):-1] = rng.normal(0, 0.3, (len(grains), 3))
+    vel[-1] = [0.2, 0, -0.3]
+    spin = np.zeros((n, 3))
+    spin[len(floor):-1] = rng.normal(0, 5, (len(grains), 3))
+    return Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel, angular_velocities=spin),
+                 domain=Domain((0, 0, 0), (0.2, 0.075, 0.15), (True, True, False)), dt=2e-6, duration=duration,
+                 gravity=(0, 0, -9.81), planes=(Plane((0, 0, 0.15), (0, 0, -1)),), contact_model=NATIVE,
+                 recording=Recording(bodies=(n - 1, 30, 3), body_states=True, sample_interval=2e-5,
+                                     snapshot_interval=2e-3))
+
+
+def test_small_bed_agrees_with_the_reference_engine(tmp_path):
+    from adapters.reference import ReferenceEngine
+
+    scene = small_bed()
+    lig = run(scene, tmp_path)
+    ref = ReferenceEngine().run(scene, tmp_path / "reference")
+    a, b = lig.timeseries, ref.timeseries
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    intruder = scene.particles.count - 1
+    assert a[f"contacts_{intruder}"].max() >= 1 and a["coordination"].max() > 0
+    for col in a.columns:
+        if col.startswith("contacts_") or col == "coordination":
+            assert np.mean(np.abs(a[col] - b[col]) > 1e-9) <= 0.01, col
+        else:
+            scale = max(float(b[col].abs().max()), 1e-12)
+            np.testing.assert_allclose(a[col], b[col], atol=1e-4 * scale, err_msg=col)
+    for key in ("times", "positions", "velocities"):
+        np.testing.assert_allclose(lig.snapshots[key], ref.snapshots[key], atol=1e-4 * np.abs(ref.snapshots[key]).max())
 
 
 # ----------------------------------------------------------------------------------------- options
@@ -267,7 +319,7 @@ def test_failing_run_raises_and_keeps_workdir_with_log(tmp_path):
         engine.execute(scene, work)
     assert err.value.workdir == work and "ERROR" in err.value.log_tail
     assert script.exists() and (work / inputs.DATA_NAME).exists()
-    assert "ERROR" in (work / LOG_NAME).read_text()
+    assert "ERROR" in (work / LOG_NAME).read_text(errors="replace")
     assert files == [script, work / inputs.DATA_NAME]
 
 

@@ -22,14 +22,16 @@ def text(name: str) -> str:
 
 
 def stored_scene(n_steps=40) -> Scene:
-    """The scene regenerate.py ran: a clamped e = 0.5 pair, 40 steps, body 1 recorded every 4 steps."""
+    """The scene regenerate.py ran: a clamped e = 0.5 pair, 40 steps, body 1 recorded every 4 steps,
+    snapshots every 20."""
     r, dt = 0.025, 1e-5
     return Scene(materials=(Material(1e9, 0.3, 2700.0, restitution=0.5),),
                  particles=Particles(np.array([[-r - 1e-6, 0, 0], [r + 1e-6, 0, 0]]), np.array([r, r]),
                                      velocities=np.array([[0.25, 0, 0], [-0.25, 0, 0]])),
                  domain=Domain((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1)), dt=dt, duration=n_steps * dt,
                  contact_model=ContactModel("clamped", "total", "elastic", 0.9075),
-                 recording=Recording(bodies=(1,), body_states=True, sample_interval=4 * dt))
+                 recording=Recording(bodies=(1,), body_states=True, sample_interval=4 * dt,
+                                     snapshot_interval=20 * dt))
 
 
 # ----------------------------------------------------------------------------------------- log
@@ -101,6 +103,25 @@ def test_malformed_tables_raise(bad, match):
         parse.parse_print_table(bad, ["step", "a"])
 
 
+DUMP_COLUMNS = ["id", "xu", "yu", "zu", "vx", "vy", "vz"]
+
+
+def test_dump_frames_parsed_with_full_precision():
+    frames = parse.parse_dump(text("collision_snapshots.dump"), DUMP_COLUMNS)
+    assert [s for s, _ in frames] == [0, 20, 40]
+    step0 = frames[0][1]
+    assert step0.shape == (2, 7) and step0[:, 0].tolist() == [1, 2]
+    assert step0[0, 1] == -0.025001000000000002 and step0[1, 4] == -0.25
+
+
+def test_truncated_or_mislabelled_dump_raises():
+    dump = text("collision_snapshots.dump")
+    with pytest.raises(parse.ParseError, match="atom lines"):
+        parse.parse_dump(dump.rstrip().rsplit("\n", 1)[0], DUMP_COLUMNS)
+    with pytest.raises(parse.ParseError, match="columns"):
+        parse.parse_dump(dump, ["id", "x", "y", "z", "vx", "vy", "vz"])
+
+
 # ----------------------------------------------------------------------------------------- assembly
 def workdir_from(tmp_path: Path, log: str, body: str) -> Path:
     work = tmp_path / "work"
@@ -108,6 +129,7 @@ def workdir_from(tmp_path: Path, log: str, body: str) -> Path:
     shutil.copy(DATA / log, work / LOG_NAME)
     shutil.copy(DATA / "collision_global.txt", work / inputs.GLOBAL_OUTPUT)
     shutil.copy(DATA / body, work / inputs.body_output_name(1))
+    shutil.copy(DATA / "collision_snapshots.dump", work / inputs.SNAPSHOT_OUTPUT)
     return work
 
 
@@ -121,6 +143,10 @@ def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
     assert meta["version"] == "3.8.0" and meta["steps"] == 40 and meta["wall_time"] == 0.5
     assert meta["contact_model"]["damping_end"] == "clamped"
     assert result.timeseries["contacts_1"].dtype == np.int64
+    snaps = result.snapshots
+    np.testing.assert_allclose(snaps["times"], [2e-4, 4e-4], rtol=1e-15)
+    assert snaps["positions"].shape == (2, 2, 3) and snaps["velocities"].shape == (2, 2, 3)
+    assert snaps["positions"][1, 1, 0] == pytest.approx(result.timeseries["x_1"].iloc[-1], rel=1e-14)
 
 
 def test_read_results_refuses_a_truncated_table(tmp_path):

@@ -18,7 +18,7 @@ def scene(n=40):
     return Scene(materials=(mat,), particles=Particles(np.array([[-r-1e-6,0,0],[r+1e-6,0,0]]), np.array([r,r]),
         velocities=np.array([[0.25,0,0],[-0.25,0,0]])), domain=Domain((-0.1,-0.1,-0.1),(0.1,0.1,0.1)),
         dt=dt, duration=n*dt, contact_model=ContactModel("clamped","total","elastic",0.9075),
-        recording=Recording(bodies=(1,), body_states=True, sample_interval=4*dt))
+        recording=Recording(bodies=(1,), body_states=True, sample_interval=4*dt, snapshot_interval=20*dt))
 eng = LiggghtsEngine()
 w = Path(TMP, "gen_ok"); shutil.rmtree(w, ignore_errors=True)
 res = eng.run(scene(), w)
@@ -26,6 +26,7 @@ shutil.copy(w/LOG_NAME, out/"collision.log")
 shutil.copy(w/inputs.GLOBAL_OUTPUT, out/"collision_global.txt")
 shutil.copy(w/inputs.body_output_name(1), out/"collision_body_1.txt")
 res.timeseries.to_csv(out/"collision_expected.csv", index=False)
+shutil.copy(w/inputs.SNAPSHOT_OUTPUT, out/"collision_snapshots.dump")
 # failing: unknown fix style
 w = Path(TMP, "gen_err"); shutil.rmtree(w, ignore_errors=True); w.mkdir()
 eng.write_input(scene(), w)
