@@ -254,11 +254,19 @@ def check_supported(scene: Scene) -> None:
     for i, j in used_material_pairs(scene):
         liggghts_restitution(pair_restitution(scene.materials[i], scene.materials[j]),
                              scene.contact_model.damping_end)
+    free = scene.particles.role == Role.FREE
     for k, plane in enumerate(scene.planes):
         axis = plane_axis(plane.normal)
         if scene.domain.periodic[axis]:
             raise SceneNotSupported(f"planes[{k}].normal = {plane.normal}: a plane across periodic axis "
                                     f"{_AXES[axis]} is not supported")
+        gap = (scene.particles.positions[:, axis] - plane.point[axis]) * plane.normal[axis]
+        behind = free & (gap <= 0)
+        if np.any(behind):
+            i = int(np.argmax(behind))
+            raise SceneNotSupported(f"particles.positions[{i}] = {scene.particles.positions[i].tolist()}: centre "
+                                    f"behind planes[{k}] (LIGGGHTS walls push from both sides, the reference "
+                                    "engine from the normal side only)")
     lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
     pos = scene.particles.positions
     for axis in range(3):

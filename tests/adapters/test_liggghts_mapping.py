@@ -220,3 +220,23 @@ def test_too_many_kinematic_velocities_refused():
                   domain=Domain((-1, -1, -1), (3, 1, 1)), dt=1e-6, duration=1e-5)
     with pytest.raises(SceneNotSupported, match="fix move"):
         inputs.make_plan(scene)
+
+
+def test_grain_behind_a_plane_is_refused():
+    scene = native(planes=(Plane((0, 0, 0.1), (0, 0, 1)),), bodies=())
+    with pytest.raises(SceneNotSupported, match=r"behind planes\[0\]"):
+        mapping.check_supported(scene)
+
+
+def test_plane_material_without_particles_gets_its_own_type():
+    wall = Material(7e10, 0.25, 7800.0, restitution=0.9, friction_angle=10.0, name="steel")
+    scene = native(materials=(GLASS, wall), planes=(Plane((0, 0, -0.1), (0, 0, 1), material=1),), bodies=())
+    plan = inputs.make_plan(scene)
+    assert plan.type_holding == ["free", "plane"] and plan.plane_type == [2]
+    e_pair = 0.5 * (0.5 + 0.9)
+    assert plan.restitution[0, 1] == pytest.approx(mapping.liggghts_restitution(e_pair, "clamped"))
+    assert plan.friction[0, 1] == pytest.approx(math.tan(math.radians(10.0)))
+    script = inputs.input_script(scene, plan)
+    assert "youngsModulus peratomtype 1000000000.0 70000000000.0" in script
+    assert "hard_particles yes" in script
+    assert "primitive type 2 zplane -0.1" in script
