@@ -340,17 +340,19 @@ def test_unfinished_run_never_looks_complete(tmp_path):
 
 # ----------------------------------------------------------------------------------------- MPI
 def small_periodic_bed():
+    """48 frictional grains 0.5 mm apart with random velocities between two planes, periodic in x and y;
+    the 2-rank split (x at 0.082 m, and the periodic seam) cuts through it."""
     rng = np.random.default_rng(10007)
     mat = Material(1e8, 0.3, 2500.0, restitution=0.6, friction_angle=25.0)
-    r = 0.01
+    r, a = 0.01, 0.0205
     grid = np.array([[x, y, z] for x in range(8) for y in range(3) for z in range(2)], float)
-    pos = (grid + 0.5) * 0.025 + rng.uniform(-0.001, 0.001, grid.shape)
+    pos = (grid + 0.5) * a + rng.uniform(-0.0002, 0.0002, grid.shape)
     vel = rng.normal(0.0, 0.3, grid.shape)
     n = len(pos)
     return Scene(materials=(mat,), particles=Particles(pos, np.full(n, r), velocities=vel),
-                 domain=Domain((0, 0, 0), (0.2, 0.075, 0.05), (True, True, False)), dt=2e-6, duration=4e-3,
-                 contact_model=NATIVE, planes=(Plane((0, 0, 0), (0, 0, 1)), Plane((0, 0, 0.05), (0, 0, -1))),
-                 recording=Recording(bodies=(0, 17), body_states=True, sample_interval=2e-5))
+                 domain=Domain((0, 0, 0), (8 * a, 3 * a, 2 * a), (True, True, False)), dt=2e-6, duration=6e-3,
+                 contact_model=NATIVE, planes=(Plane((0, 0, 0), (0, 0, 1)), Plane((0, 0, 2 * a), (0, 0, -1))),
+                 recording=Recording(bodies=(0, 18, 24, 46), body_states=True, sample_interval=2e-5))
 
 
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found: install with apt-get install -y openmpi-bin")
@@ -360,9 +362,11 @@ def test_two_rank_mpi_matches_serial(tmp_path):
     parallel = LiggghtsEngine(mpi_ranks=2).run(scene, tmp_path / "np2")
     assert parallel.metadata["processors"] == [2, 1, 1] and parallel.metadata["mpi_ranks"] == 2
     a, b = serial.timeseries, parallel.timeseries
-    assert a["contacts_0"].sum() + a["contacts_17"].sum() > 0 and a["fx_0"].abs().max() > 0
-    for col in ("fx_0", "fy_0", "fz_0", "fx_17", "fy_17", "fz_17"):
-        scale = max(a[col].abs().max(), 1e-12)
-        np.testing.assert_allclose(b[col], a[col], atol=1e-6 * scale, err_msg=col)
+    assert sum(a[f"contacts_{k}"].sum() > 0 for k in scene.recording.bodies) >= 3
+    for col in a.columns:
+        if col[:2] in ("fx", "fy", "fz"):
+            scale = max(a[col].abs().max(), 1e-12)
+            np.testing.assert_allclose(b[col], a[col], atol=1e-6 * scale, err_msg=col)
+        elif col.startswith("contacts_"):
+            np.testing.assert_array_equal(b[col], a[col], err_msg=col)
     np.testing.assert_allclose(b["kinetic_energy"], a["kinetic_energy"], rtol=1e-6)
-    np.testing.assert_array_equal(b["contacts_0"], a["contacts_0"])
