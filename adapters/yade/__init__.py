@@ -19,8 +19,10 @@ Time and velocity conventions: YADE is leap-frog — ``state.vel`` is v(t + dt/2
 driver starts from the scene's v(0) (it sets v(−dt/2) = v(0) − a(0) dt/2 after a force-only pre-step),
 samples x_s and F(x_s) between YADE's InteractionLoop and NewtonIntegrator, and reports velocities
 synchronised to t = s·dt (v_s = v(s dt − dt/2) + a_s dt/2).  The damping force at step s uses YADE's
-v(s dt − dt/2), so damped contacts differ from velocity Verlet at O(dt).  Recorded positions are not
-wrapped into the periodic cell.
+v(s dt − dt/2).  Positions (body states, snapshots, final state) are wrapped into the scene's domain on
+its periodic axes, as the reference engine reports them.  ``Result.snapshots`` holds ``times``,
+``positions`` and ``velocities`` every ``round(snapshot_interval/dt)`` steps when asked, and always the
+``final_positions``, ``final_velocities`` and ``final_angular_velocities``.
 """
 from __future__ import annotations
 
@@ -39,7 +41,7 @@ from ..result import Result
 from ..scene import Scene, atomic_write_bytes
 from . import mapping, parse
 from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
-from .params import FILES, build_params
+from .params import FILES, build_params, snapshot_every
 
 log = logging.getLogger(__name__)
 
@@ -121,7 +123,7 @@ class YadeEngine(Engine):
         atomic_write_bytes(files[0], buf.getvalue())
         atomic_write_bytes(files[1], json.dumps(params, indent=1).encode())
         atomic_write_bytes(files[2], DRIVER.read_bytes())
-        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"]):
+        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"]):
             (workdir / stale).unlink(missing_ok=True)
         return files
 
@@ -144,6 +146,8 @@ class YadeEngine(Engine):
                                         scene.sample_every)
             contacts = parse.parse_contacts(parse.read_text(workdir / FILES["contacts"]))
             params = json.loads(parse.read_text(workdir / FILES["params"]))
+            snapshots = parse.parse_snapshots(workdir / FILES["snapshots"], scene.particles.count, scene.n_steps,
+                                              snapshot_every(scene), scene.dt)
         except parse.ParseError as exc:
             raise EngineError(f"yade run did not finish: {exc}", workdir, tail(log_text)) from None
         engine_meta = params.get("engine", {})
@@ -155,6 +159,9 @@ class YadeEngine(Engine):
             "steps": steps,
             "particle_count": scene.particles.count,
             "scene_hash": scene.content_hash,
+            "scene_name": scene.name,
+            "effects": sorted(e.value for e in scene.effects),
+            "complete": True,
             "contact_model": engine_meta.get("realized_contact_model", {}),
             "deviations": engine_meta.get("deviations", []),
             "input_files": [str(p) for p in input_files],
@@ -162,4 +169,4 @@ class YadeEngine(Engine):
             "known_differences": mapping.known_differences(scene),
             "threads": self.threads,
         }
-        return Result(ts, metadata)
+        return Result(ts, metadata, snapshots)

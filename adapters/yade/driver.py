@@ -7,6 +7,7 @@
 # builds the scene, runs exactly n_steps integrator steps and writes
 #   timeseries.csv  one row per sample (step, kinetic_energy, coordination, per-body columns), flushed as it goes
 #   contacts.json   the contact constants YADE realized, one entry per material pair seen in contact
+#   snapshots.npz   times/positions/velocities every snapshot_every steps (if asked) and the final state
 #   DONE            "DONE <n_steps>", written last; its absence means the run did not finish
 #
 # Time convention.  YADE integrates with leap-frog: within step k the InteractionLoop computes F(x_k)
@@ -16,6 +17,7 @@
 # scene's v(0) rather than v(-dt/2), a force-only pre-step computes a_0 and sets v_{-1/2} = v_0 - dt/2 a_0
 # (shear-spring history created by the pre-step is cleared).  After n_steps steps one force-only step
 # evaluates F(x_n) for the last sample.  O.iter therefore runs one ahead of the scene's step count.
+# Reported positions are wrapped into the scene's domain on its periodic axes (YADE keeps them unwrapped).
 import json
 import math
 import os
@@ -74,11 +76,30 @@ def build(params, arrays):
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), Ig2_Wall_Sphere_ScGeom(
                             hertzian=params["wall_hertzian"])],   # noRatch stays True (measured closer, see mapping)
                         [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),
-        PyRunner(iterPeriod=params["sample_every"], command="_dragbench_sample()", label="sampler"),
+        PyRunner(iterPeriod=runner_period(params), command="_dragbench_sample()", label="sampler"),
         NewtonIntegrator(damping=0.0, gravity=Vector3(*params["gravity"]), label="newton"),
     ]
     O.dt = params["dt"]
     return O
+
+
+def runner_period(params):
+    """Steps between sampler calls: the sample period, or its gcd with the snapshot period."""
+    m, k = int(params["sample_every"]), int(params["snapshot_every"])
+    return math.gcd(m, k) if k else m
+
+
+def wrapper(params):
+    """x -> x wrapped into [lower, upper) on the scene's periodic axes (as the reference engine reports)."""
+    lower, lengths, periodic = params["domain_lower"], params["domain_lengths"], params["periodic"]
+
+    def wrap(pos):
+        out = [float(pos[0]), float(pos[1]), float(pos[2])]
+        for a in range(3):
+            if periodic[a]:
+                out[a] = lower[a] + (out[a] - lower[a]) % lengths[a]
+        return out
+    return wrap
 
 
 class Sampler:
@@ -96,6 +117,9 @@ class Sampler:
         self.g = Vector3(*params["gravity"])
         self.offset = 1          # O.iter of scene step 0 (the pre-step took one iteration)
         self.rows = 0
+        self.every, self.snap_every = int(params["sample_every"]), int(params["snapshot_every"])
+        self.wrap = wrapper(params)
+        self.snapshots = {"times": [], "positions": [], "velocities": []}
         self.contacts = {}
         cols = ["step"]
         if self.ke:
@@ -121,11 +145,31 @@ class Sampler:
         w = st.angVel + type(st.angVel)(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
         return v, w
 
+    def state(self):
+        """(positions wrapped, synchronised velocities, synchronised angular velocities) of every sphere."""
+        pos, vel, ang = [], [], []
+        for i in range(self.n):
+            v, w = self.synced(i)
+            pos.append(self.wrap(self.O.bodies[i].state.pos))
+            vel.append([float(v[0]), float(v[1]), float(v[2])])
+            ang.append([float(w[0]), float(w[1]), float(w[2])])
+        return pos, vel, ang
+
     def __call__(self):
         O = self.O
         step = O.iter - self.offset
         if step <= 0 or step > self.params["n_steps"]:
             return
+        if self.snap_every and step % self.snap_every == 0:
+            pos, vel, _ = self.state()
+            self.snapshots["times"].append(step * float(O.dt))
+            self.snapshots["positions"].append(pos)
+            self.snapshots["velocities"].append(vel)
+        if step % self.every == 0:
+            self.record(step)
+
+    def record(self, step):
+        O = self.O
         counts = [0] * self.n
         for I in O.interactions:
             if not I.isReal or I.geom.penetrationDepth <= 0:
@@ -159,7 +203,7 @@ class Sampler:
             if self.states:
                 st = O.bodies[b].state
                 v, w = self.synced(b)
-                row += [repr(float(c)) for c in (st.pos[0], st.pos[1], st.pos[2], v[0], v[1], v[2], w[0], w[1], w[2])]
+                row += [repr(float(c)) for c in self.wrap(st.pos) + [v[0], v[1], v[2], w[0], w[1], w[2]]]
         self.out.write(",".join(row) + "\n")
         self.out.flush()
         self.rows += 1
@@ -199,7 +243,7 @@ def main(argv):
     files = params["files"]
     with np.load(files["particles"]) as z:
         arrays = {k: z[k] for k in z.files}
-    for stale in (files["done"], files["timeseries"], files["contacts"]):
+    for stale in (files["done"], files["timeseries"], files["contacts"], files["snapshots"]):
         if os.path.exists(stale):
             os.unlink(stale)
     O = build(params, arrays)
@@ -215,6 +259,11 @@ def main(argv):
         O.run(n_steps, True)
         O.engines[-1].dead = True     # one force-only step: F(x_n) for the last sample, no integration
         O.step()
+        final = sampler.state()
+    arrays_out = {k: np.asarray(v, dtype=float) for k, v in sampler.snapshots.items() if sampler.snapshots["times"]}
+    for key, value in zip(("final_positions", "final_velocities", "final_angular_velocities"), final):
+        arrays_out[key] = np.asarray(value, dtype=float).reshape(-1, 3)
+    np.savez(files["snapshots"], **arrays_out)
     with open(files["contacts"], "w") as fh:
         json.dump(sampler.contacts, fh, indent=1, sort_keys=True)
     expected = n_steps // int(params["sample_every"])

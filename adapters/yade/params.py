@@ -18,7 +18,7 @@ from . import mapping
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PARAMS_FORMAT", "FILES", "build_params", "wall_materials"]
+__all__ = ["PARAMS_FORMAT", "FILES", "build_params", "wall_materials", "snapshot_every"]
 
 PARAMS_FORMAT = 1
 
@@ -30,6 +30,7 @@ FILES = {
     "timeseries": "timeseries.csv",
     "done": "DONE",
     "contacts": "contacts.json",
+    "snapshots": "snapshots.npz",
     "log": "yade.log",
 }
 
@@ -79,6 +80,12 @@ def wall_materials(scene: Scene) -> tuple[list[mapping.YadeMaterial], list[dict]
     return mats, walls, hertzian
 
 
+def snapshot_every(scene: Scene) -> int:
+    """Steps between snapshots (0: none), rounded like the reference engine: round(snapshot_interval / dt)."""
+    interval = scene.recording.snapshot_interval
+    return int(round(interval / scene.dt)) if interval else 0
+
+
 def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict, list[mapping.Deviation]]:
     """(params JSON dict, realized contact model, deviations) for ``scene``.
 
@@ -97,6 +104,10 @@ def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict,
         "dt": scene.dt,
         "n_steps": scene.n_steps,
         "sample_every": scene.sample_every,
+        "snapshot_every": snapshot_every(scene),
+        "domain_lower": list(scene.domain.lower),
+        "domain_lengths": [float(x) for x in scene.domain.lengths],
+        "periodic": list(scene.domain.periodic),
         "gravity": list(scene.gravity),
         "cell": mapping.cell_lengths(scene),
         "verlet_dist": mapping.verlet_distance(scene),
@@ -107,6 +118,6 @@ def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict,
         "pairs": pairs,
         "recording": {"bodies": list(rec.bodies), "body_states": rec.body_states,
                       "kinetic_energy": rec.kinetic_energy, "coordination": rec.coordination},
-        "files": {k: v for k, v in FILES.items() if k in ("particles", "timeseries", "done", "contacts")},
+        "files": {k: v for k, v in FILES.items() if k in ("particles", "timeseries", "done", "contacts", "snapshots")},
     }
     return params, realized, devs

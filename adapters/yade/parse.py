@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["parse_version", "parse_done", "parse_timeseries", "parse_contacts", "expected_steps", "ParseError"]
+__all__ = ["parse_version", "parse_done", "parse_timeseries", "parse_contacts", "parse_snapshots", "expected_steps", "ParseError"]
 
 _VERSION = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)
 _DONE = re.compile(r"^DONE (\d+)\s*$")
@@ -79,6 +79,38 @@ def parse_contacts(text: str) -> dict:
         raise ParseError(f"contacts.json unreadable: {exc}") from None
     if not isinstance(data, dict):
         raise ParseError("contacts.json must hold an object keyed by material pair")
+    return data
+
+
+def parse_snapshots(path: Path, n_particles: int, n_steps: int, snapshot_every: int, dt: float) -> dict:
+    """snapshots.npz → {"times", "positions", "velocities"} (when asked) plus the ``final_*`` state arrays.
+
+    ParseError unless there are exactly floor(n_steps / snapshot_every) frames of n_particles rows and the
+    final state has one row per particle.
+    """
+    try:
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise ParseError(f"{Path(path).name} missing") from None
+    except (ValueError, OSError) as exc:
+        raise ParseError(f"{Path(path).name} unreadable: {exc}") from None
+    for key in ("final_positions", "final_velocities", "final_angular_velocities"):
+        if key not in data or data[key].shape != (n_particles, 3):
+            raise ParseError(f"{Path(path).name}: {key} missing or not ({n_particles}, 3)")
+    frames = n_steps // snapshot_every if snapshot_every else 0
+    if frames:
+        want_t = np.arange(1, frames + 1) * snapshot_every * dt
+        if ("times" not in data or len(data["times"]) != frames
+                or not np.allclose(data["times"], want_t, rtol=1e-12, atol=0)):
+            got = len(data.get("times", []))
+            raise ParseError(f"{Path(path).name}: {got} snapshots, expected {frames} every {snapshot_every} steps")
+        for key in ("positions", "velocities"):
+            if data.get(key) is None or data[key].shape != (frames, n_particles, 3):
+                raise ParseError(f"{Path(path).name}: {key} not ({frames}, {n_particles}, 3)")
+        data["times"] = want_t    # exact step·dt, like the time series
+    elif "times" in data:
+        raise ParseError(f"{Path(path).name}: snapshots present but none were asked for")
     return data
 
 

@@ -118,3 +118,28 @@ def test_read_results_with_truncated_series_is_engine_error(tmp_path, scene):
     (work / "timeseries.csv").write_text("".join(lines[:-1]))
     with pytest.raises(EngineError, match="has 14 samples"):
         YadeEngine().read_results(scene, work, 1.0, [])
+
+
+def test_parse_snapshots_final_state(scene):
+    snaps = parse.parse_snapshots(RUN / "snapshots.npz", 2, scene.n_steps, 0, scene.dt)
+    assert set(snaps) == {"final_positions", "final_velocities", "final_angular_velocities"}
+    ts = parse.parse_timeseries((RUN / "timeseries.csv").read_text(), scene.dt, scene.n_steps, scene.sample_every)
+    # the last sample is at the final step, so the final state equals it
+    np.testing.assert_array_equal(snaps["final_positions"][1], ts[["x_1", "y_1", "z_1"]].iloc[-1])
+    np.testing.assert_array_equal(snaps["final_velocities"][0], ts[["vx_0", "vy_0", "vz_0"]].iloc[-1])
+
+
+def test_parse_snapshots_refuses_missing_frames(tmp_path, scene):
+    with pytest.raises(parse.ParseError, match="0 snapshots, expected 3 every 50 steps"):
+        parse.parse_snapshots(RUN / "snapshots.npz", 2, scene.n_steps, 50, scene.dt)
+    with pytest.raises(parse.ParseError, match="final_positions missing or not \\(3, 3\\)"):
+        parse.parse_snapshots(RUN / "snapshots.npz", 3, scene.n_steps, 0, scene.dt)
+    with pytest.raises(parse.ParseError, match="snapshots.npz missing"):
+        parse.parse_snapshots(tmp_path / "snapshots.npz", 2, scene.n_steps, 0, scene.dt)
+
+
+def test_read_results_without_snapshots_file_is_engine_error(tmp_path, scene):
+    work = _copy_run(tmp_path)
+    (work / "snapshots.npz").unlink()
+    with pytest.raises(EngineError, match="snapshots.npz missing"):
+        YadeEngine().read_results(scene, work, 1.0, [])
