@@ -165,7 +165,7 @@ PRESETS: dict[str, DragSetup] = {
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
         intruder_radius=0.075, settle_time=0.2, total_time=1.4, max_travel_fraction=0.9, min_average_time=0.3,
-        sample_interval=1e-3, bed_settle_time=1.2),
+        sample_interval=1e-3, bed_settle_time=2.5),
     "ci-tiny": DragSetup(
         name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.15, intruder_depth=0.15,
         intruder_radius=0.05, speed=0.5, settle_time=0.02, total_time=0.07, sample_interval=5e-4,

@@ -1,0 +1,96 @@
+"""Insertion, settling, the bed cache and atomic directories."""
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from adapters.scene import Role
+from validation.drag import bed as bedmod
+from validation.drag.bed import (atomic_directory, base_lattice, bed_cache_key, drag_scene, insert_grains,
+                                 load_bed, loose_scene, prepare_bed, target_grain_count)
+from validation.drag.presets import preset
+
+
+def _min_gap(pos, radii, box):
+    """Smallest surface gap between any two spheres, periodic in x and y."""
+    p = pos.copy()
+    p[:, 0] %= box[0]
+    p[:, 1] %= box[1]
+    tree = cKDTree(p, boxsize=[box[0], box[1], 1e6])
+    pairs = tree.query_pairs(3 * radii.max(), output_type="ndarray")
+    d = p[pairs[:, 1]] - p[pairs[:, 0]]
+    for a in (0, 1):
+        d[:, a] -= box[a] * np.round(d[:, a] / box[a])
+    return float(np.min(np.linalg.norm(d, axis=1) - radii[pairs[:, 0]] - radii[pairs[:, 1]]))
+
+
+@pytest.mark.parametrize("name", ["ci-tiny", "paper-mini"])
+def test_insertion_is_seeded_non_overlapping_and_clear_of_the_intruder(name):
+    s = preset(name)
+    pos, radii = insert_grains(s, np.random.default_rng(s.seed))
+    pos2, radii2 = insert_grains(s, np.random.default_rng(s.seed))
+    np.testing.assert_array_equal(pos, pos2)
+    assert abs(len(pos) - target_grain_count(s)) <= 3
+    assert _min_gap(pos, radii, (s.box_x, s.box_y)) > 0
+    assert np.all((radii >= 0.9 * s.grain_radius) & (radii <= 1.1 * s.grain_radius))
+    centre = bedmod.intruder_position(s)
+    assert np.all(np.linalg.norm(pos - centre, axis=1) > s.intruder_radius + radii)
+    assert pos[:, 2].min() - radii.max() > 2 * s.grain_radius      # above the frozen base
+    assert not np.array_equal(insert_grains(s, np.random.default_rng(s.seed + 1))[0], pos)
+
+
+def test_base_is_a_touching_square_lattice_filling_the_period():
+    s = preset("ci-tiny")
+    base = base_lattice(s)
+    assert len(base) == (s.box_x / 0.05) * (s.box_y / 0.05)
+    assert np.all(base[:, 2] == s.grain_radius)
+
+
+def test_loose_scene_roles_and_domain():
+    s = preset("ci-tiny")
+    scene, intruder = loose_scene(s)
+    role = scene.particles.role
+    assert role[intruder] == Role.KINEMATIC and np.all(scene.particles.velocities[intruder] == 0)
+    assert np.sum(role == Role.FROZEN) == len(base_lattice(s))
+    assert scene.domain.periodic == (True, True, False)
+    assert scene.gravity == (0.0, 0.0, -9.8)
+
+
+def test_bed_cache_key_depends_on_bed_fields_only():
+    s = preset("ci-tiny")
+    assert bed_cache_key(s) == bed_cache_key(s.with_(speed=3.0, total_time=1.0))
+    assert bed_cache_key(s) != bed_cache_key(s.with_(seed=1))
+
+
+def test_settled_bed_is_cached_and_loaded_identically(tiny_cache, monkeypatch):
+    s = preset("ci-tiny")
+    key = bed_cache_key(s)
+    bed = load_bed(tiny_cache / "beds" / key)
+    assert bed.info["steps"] > 0 and bed.info["free_grains"] > 300
+    assert bed.info["surface_height"] > s.intruder_height + s.intruder_radius
+    monkeypatch.setattr(bedmod, "settle", lambda *a, **k: pytest.fail("cached bed was settled again"))
+    again = prepare_bed(s, tiny_cache)
+    assert again.scene.content_hash == bed.scene.content_hash
+    scene = drag_scene(again, s)
+    assert tuple(scene.particles.velocities[again.intruder]) == (s.speed, 0.0, 0.0)
+    assert scene.recording.bodies == (again.intruder,)
+    assert scene.duration == pytest.approx(s.duration)
+    assert not list((tiny_cache / "beds").glob(".*.tmp"))      # no temp directories left behind
+
+
+def test_atomic_directory_leaves_nothing_when_filling_fails(tmp_path):
+    final = tmp_path / "jobs" / "abc"
+
+    def boom(tmp):
+        (tmp / "half.txt").write_text("half")
+        raise RuntimeError("killed")
+
+    with pytest.raises(RuntimeError, match="killed"):
+        atomic_directory(final, boom)
+    assert not final.exists() and list((tmp_path / "jobs").iterdir()) == []
+    atomic_directory(final, lambda tmp: (tmp / "ok.json").write_text(json.dumps(1)))
+    assert (final / "ok.json").read_text() == "1"
+    # a second writer that finds the directory finished keeps the first copy
+    atomic_directory(final, lambda tmp: (tmp / "other.json").write_text("2"))
+    assert (final / "ok.json").exists()

@@ -1,0 +1,120 @@
+"""Block averaging, normalisations, κ and the per-run measurement."""
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from validation.drag.measure import (block_average, block_levels, cumulative_average, froude, grain_weight, kappa,
+                                     measure_run, normalised_force, power_per_contact, static_contacts)
+
+
+def ar1(phi: float, n: int, rng) -> np.ndarray:
+    """x_t = φ x_{t−1} + ε_t, ε ~ N(0, 1), started in the stationary distribution."""
+    eps = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = eps[0] / math.sqrt(1 - phi ** 2)
+    for t in range(1, n):
+        x[t] = phi * x[t - 1] + eps[t]
+    return x
+
+
+def ar1_stderr(phi: float, n: int) -> float:
+    """Exact standard error of the mean of n stationary AR(1) samples with unit innovations."""
+    var_x = 1 / (1 - phi ** 2)
+    k = np.arange(1, n)
+    s = 1 + 2 * np.sum((1 - k / n) * phi ** k)
+    return math.sqrt(var_x * s / n)
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.9, 0.98])
+def test_block_average_recovers_the_known_stderr_of_ar1(phi):
+    rng = np.random.default_rng(7)
+    n = 2 ** 16
+    exact = ar1_stderr(phi, n)
+    est = block_average(ar1(phi, n, rng))
+    assert est.converged
+    assert est.stderr == pytest.approx(exact, rel=0.25)
+    if phi >= 0.9:  # std/√N is wrong by the factor √((1+φ)/(1−φ)) for correlated data
+        assert est.naive_stderr < 0.4 * exact
+        assert est.inefficiency > 5
+
+
+def test_block_average_interval_covers_the_true_mean_most_of_the_time():
+    rng = np.random.default_rng(11)
+    covered = 0
+    trials = 40
+    for _ in range(trials):
+        x = ar1(0.95, 8192, rng) + 3.0
+        est = block_average(x)
+        covered += abs(est.mean - 3.0) <= est.ci95
+    assert covered >= 0.8 * trials
+
+
+def test_block_levels_halve_and_the_first_level_is_the_naive_error():
+    x = np.arange(10.0)
+    levels = block_levels(x)
+    assert [lv[0] for lv in levels] == [1, 2, 4]      # stops while at least 2 blocks remain
+    assert [lv[1] for lv in levels] == [10, 5, 2]
+    assert levels[0][2] == pytest.approx(np.std(x) / math.sqrt(9))
+
+
+def test_block_average_refuses_one_sample():
+    with pytest.raises(ValueError, match="at least 2 samples"):
+        block_average([1.0])
+
+
+def test_cumulative_average_starts_after_the_transient():
+    t = np.arange(1, 11) * 0.1
+    f = np.where(t <= 0.5, 100.0, 2.0)
+    tc, fc = cumulative_average(t, f, 0.5)
+    assert tc[0] == pytest.approx(0.6)
+    np.testing.assert_allclose(fc, 2.0)
+
+
+def test_normalisation_is_by_the_mean_grain_weight():
+    w = grain_weight(0.025, 2700.0, 9.8)
+    assert w == pytest.approx(4 / 3 * math.pi * 0.025 ** 3 * 2700 * 9.8)
+    assert normalised_force(10 * w, 0.025, 2700.0, 9.8) == pytest.approx(10.0)
+    # the paper's printed F/(4πρr²) would give a different number (and has units m²/s²)
+    assert normalised_force(w, 0.025, 2700.0, 9.8) != pytest.approx(w / (4 * math.pi * 2700 * 0.025 ** 2))
+
+
+def test_froude_number():
+    assert froude(1.0, 0.1, 9.8) == pytest.approx(2 / math.sqrt(0.98))
+
+
+def test_kappa_is_one_in_the_papers_static_limit_and_rises_as_contacts_fall():
+    z, big_r, r = 4.5, 0.1, 0.025
+    n0 = static_contacts(z, big_r, r)
+    assert n0 == pytest.approx(z * 0.125 ** 2 / (2 * math.sqrt(3) * 0.025 ** 2))
+    assert kappa(n0, z, big_r, r) == pytest.approx(1.0)
+    assert kappa(n0 / 2, z, big_r, r) == pytest.approx(2.0)
+    assert kappa(0, z, big_r, r) == math.inf
+
+
+def test_power_per_contact():
+    assert power_per_contact(100.0, 4.0, 0.1, 9.8) == pytest.approx(100 * math.sqrt(0.98) / 4)
+
+
+def test_measure_run_takes_drag_as_minus_fx_after_the_transient():
+    rng = np.random.default_rng(3)
+    t = np.arange(1, 4001) * 1e-3
+    fx = np.where(t <= 1.0, 5000.0, -(200.0 + 20 * ar1(0.9, len(t), rng)))
+    df = pd.DataFrame({"time": t, "fx_7": fx, "fy_7": 0.0, "fz_7": 0.0, "contacts_7": np.where(t > 1, 6, 0),
+                       "coordination": 4.0})
+    m = measure_run(df, 7, t_start=1.0, intruder_radius=0.1, speed=0.5, grain_radius=0.025, density=2700.0,
+                    gravity=9.8)
+    assert m.mean_force == pytest.approx(200.0, abs=3 * m.stderr + 1e-9)
+    assert 0 < m.mean_force_ci < 10
+    assert m.contacts == 6 and m.coordination == 4.0
+    assert m.normalised_force == pytest.approx(m.mean_force / grain_weight(0.025, 2700, 9.8))
+    assert m.kappa == pytest.approx(static_contacts(4.0, 0.1, 0.025) / 6)
+    assert m.samples == 3000 and m.window == pytest.approx(3.0)
+
+
+def test_measure_run_needs_samples_after_the_transient():
+    df = pd.DataFrame({"time": [0.1, 0.2], "fx_0": [1, 2], "contacts_0": [1, 1], "coordination": [1, 1]})
+    with pytest.raises(ValueError, match="samples after t_start"):
+        measure_run(df, 0, t_start=0.15, intruder_radius=0.1, speed=1, grain_radius=0.025, density=2700,
+                    gravity=9.8)

@@ -1,0 +1,119 @@
+"""Sweeps: a real ci-tiny sweep on the reference engine, resume after failures and interruptions, Dask, CLI."""
+import argparse
+import json
+import math
+
+import pandas as pd
+import pytest
+
+from validation import drag_cli
+from validation.drag import sweep as sweepmod
+from validation.drag.presets import preset
+from validation.drag.report import build_report
+from validation.drag.sweep import grid, load_rows, run_sweep
+
+SPEEDS = [0.5, 1.0]
+
+
+def tiny_setups():
+    return grid(preset("ci-tiny"), [0.05], SPEEDS, [15.0])
+
+
+def test_ci_tiny_sweep_on_the_reference_engine(tiny_cache, tmp_path):
+    out = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert not out.failed and len(out.rows) == 2 and len(out.ran) == 2
+    for r in out.rows:
+        assert math.isfinite(r["mean_force"]) and r["mean_force"] > 0
+        assert r["contacts"] > 0 and r["coordination"] > 0 and math.isfinite(r["kappa"])
+        assert r["mean_force_ci"] > 0
+    report = build_report(tmp_path)
+    text = report.read_text()
+    assert "## Paper claims" in text and "reference" in text
+    table = pd.read_csv(tmp_path / "report" / "results.csv")
+    assert len(table) == 2 and set(table["speed"]) == set(SPEEDS)
+    assert (tmp_path / "report" / "fig4_force_frictional.png").stat().st_size > 1000
+    assert (tmp_path / "report" / "fig3_force_history.png").exists()
+    # a finished sweep is not rerun
+    again = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert again.ran == [] and len(again.cached) == 2
+
+
+class FailingEngine:
+    """Wraps the reference engine and raises for one speed: a crashed job."""
+
+    def __init__(self, inner, bad_speed):
+        self.inner, self.bad_speed = inner, bad_speed
+
+    def info(self):
+        return self.inner.info()
+
+    def run(self, scene, workdir):
+        if abs(scene.particles.velocities[scene.recording.bodies[0]][0] - self.bad_speed) < 1e-12:
+            (workdir / "partial.log").parent.mkdir(parents=True, exist_ok=True)
+            (workdir / "partial.log").write_text("engine crashed half way")
+            raise RuntimeError("simulated crash")
+        return self.inner.run(scene, workdir)
+
+
+def test_failed_job_is_recorded_and_only_missing_or_failed_jobs_rerun(tiny_cache, tmp_path, monkeypatch):
+    real = sweepmod.make_engine
+    monkeypatch.setattr(sweepmod, "make_engine", lambda name, opts: FailingEngine(real(name, opts), 1.0))
+    first = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert len(first.rows) == 1 and len(first.failed) == 1
+    record = json.loads(next((tmp_path / "failed").glob("*.json")).read_text())
+    assert "simulated crash" in record["error"]
+    assert (tmp_path / "work" / record["key"] / "partial.log").exists()     # the workdir is kept
+    # an interrupted writer leaves only a temporary directory, which never counts as finished
+    (tmp_path / "jobs" / f".{record['key']}.x.tmp").mkdir()
+    monkeypatch.setattr(sweepmod, "make_engine", real)
+    second = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert second.ran == [record["key"]] and len(second.cached) == 1
+    assert len(second.rows) == 2 and not second.failed
+    assert not (tmp_path / "failed" / f"{record['key']}.json").exists()
+    assert len(load_rows(tmp_path)) == 2
+
+
+def test_sweep_on_a_dask_local_cluster(tiny_cache, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=":0") as cluster:
+        out = run_sweep(tiny_setups()[:1], ["reference"], tmp_path, scheduler=cluster.scheduler_address,
+                        cache_dir=tiny_cache)
+    assert not out.failed and len(out.rows) == 1 and out.rows[0]["mean_force"] > 0
+
+
+def test_process_pool_sweep(tiny_cache, tmp_path):
+    out = run_sweep(tiny_setups()[:1], ["reference"], tmp_path, workers=1, cache_dir=tiny_cache)
+    assert not out.failed and out.rows[0]["contacts"] > 0
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    return parser
+
+
+def test_cli_json_lists_one_object_per_job_and_report_rebuilds(tiny_cache, tmp_path, capsys):
+    args = _parser().parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference", "--radii", "0.05",
+                                 "--speeds", "0.5", "--friction", "15", "--workers", "0", "--out", str(tmp_path),
+                                 "--cache", str(tiny_cache), "--json"])
+    assert args.func(args) == 0
+    jobs = json.loads(capsys.readouterr().out)
+    assert len(jobs) == 1
+    assert set(jobs[0]) >= {"engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci",
+                            "contacts", "coordination", "kappa"}
+    assert jobs[0]["mean_force"] > 0
+    (tmp_path / "report" / "report.md").unlink()
+    rep = _parser().parse_args(["report", str(tmp_path)])
+    assert rep.func(rep) == 0 and (tmp_path / "report" / "report.md").exists()
+
+
+def test_cli_froude_flag_sets_speeds_per_radius():
+    args = _parser().parse_args(["drag", "--preset", "ci-tiny", "--radii", "0.05", "--froude", "1,2"])
+    setups = drag_cli.setups_from_args(args)
+    assert [round(s.froude, 9) for s in setups] == [1.0, 2.0]
+
+
+def test_cli_rejects_unknown_engine():
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["drag", "--engines", "lammps"])

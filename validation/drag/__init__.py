@@ -1,0 +1,1 @@
+"""The intruder-drag experiment (Hilton & Tordesillas 2013): presets, bed, measurements, sweeps, analysis, report."""

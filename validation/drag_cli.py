@@ -1,0 +1,122 @@
+"""``dragbench drag`` (run a sweep) and ``dragbench report`` (rebuild the report from cached results).
+
+Register with ``validation.cli`` by adding ``"validation.drag_cli"`` to ``COMMAND_MODULES``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from adapters import ENGINE_NAMES
+
+from .drag.presets import PRESETS, preset
+
+DEFAULT_OUT = Path("dragbench-out") / "drag"
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
+    if not values:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected at least one number")
+    return values
+
+
+def _engines(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [n for n in names if n not in ENGINE_NAMES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"engines = {text!r}: allowed: {', '.join(ENGINE_NAMES)}")
+    return names
+
+
+def register(sub) -> None:
+    p = sub.add_parser("drag", help="intruder-drag sweep over engines × R × v × θ (cached, resumable)")
+    p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS))
+    p.add_argument("--engines", type=_engines, default=["reference"], help="comma-separated: reference,yade,liggghts")
+    p.add_argument("--radii", type=_floats, help="intruder radii R [m] (default: the preset's)")
+    p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (default: the preset's)")
+    p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2")
+    p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (default: the preset's)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there")
+    p.add_argument("--mpi", type=int, help="LIGGGHTS MPI ranks per run")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
+    p.add_argument("--cache", type=Path, help="bed cache directory (default OUT/cache)")
+    p.add_argument("--no-report", action="store_true", help="do not rebuild the report after the sweep")
+    p.add_argument("--json", action="store_true", help="print one JSON object per job")
+    p.set_defaults(func=drag)
+
+    r = sub.add_parser("report", help="rebuild a drag sweep's figures, table and report from cached results")
+    r.add_argument("dir", type=Path, help="the sweep's output directory (--out of dragbench drag)")
+    r.set_defaults(func=report)
+
+
+def setups_from_args(args):
+    """The set-ups named by the CLI flags (speeds from --speeds, or from --froude per radius)."""
+    from .drag.presets import froude as froude_number
+    from .drag.sweep import grid
+
+    base = preset(args.preset)
+    radii = args.radii or [base.intruder_radius]
+    frictions = args.friction or [base.friction_angle]
+    if args.froude and args.speeds:
+        raise ValueError("--froude and --speeds: give one of them")
+    setups = []
+    for radius in radii:
+        if args.froude:
+            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in args.froude]
+        else:
+            speeds = args.speeds or [base.speed]
+        setups += grid(base, [radius], speeds, frictions)
+    assert all(froude_number(s.speed, s.intruder_radius, s.gravity) > 0 or s.speed == 0 for s in setups)
+    return setups
+
+
+def job_summary(row: dict) -> dict:
+    """The --json object for one job."""
+    keys = ("engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
+            "coordination", "kappa")
+    if row.get("status") == "failed":
+        return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
+    return {**{k: row[k] for k in keys}, "status": "done"}
+
+
+def drag(args) -> int:
+    from .drag.report import build_report
+    from .drag.sweep import run_sweep
+
+    setups = setups_from_args(args)
+    outcome = run_sweep(setups, args.engines, args.out, workers=args.workers, scheduler=args.scheduler,
+                        mpi=args.mpi, cache_dir=args.cache)
+    if not args.no_report:
+        build_report(args.out)
+    rows = outcome.rows + outcome.failed
+    if args.json:
+        print(json.dumps([job_summary(r) for r in rows], indent=2))
+    else:
+        for r in outcome.rows:
+            print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
+                  f"Fr={r['froude']:.3g}  drag={r['mean_force']:.4g} ± {r['mean_force_ci']:.2g} N  "
+                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}")
+        for r in outcome.failed:
+            print(f"FAILED {r['engine']} R={r['radius']:g} v={r['speed']:g} θ={r['friction_angle']:g}: "
+                  f"{r['error'].splitlines()[0]}", file=sys.stderr)
+        print(f"{len(outcome.ran)} run, {len(outcome.cached)} cached, {len(outcome.failed)} failed; output in {args.out}",
+              file=sys.stderr)
+    return 1 if outcome.failed else 0
+
+
+def report(args) -> int:
+    from .drag.report import build_report
+
+    if not (args.dir / "jobs").exists():
+        raise ValueError(f"dir = {str(args.dir)!r}: no jobs/ directory (not a drag sweep output)")
+    path = build_report(args.dir)
+    print(path)
+    return 0
