@@ -90,3 +90,34 @@ def random_rotation(rng) -> np.ndarray:
     if np.linalg.det(q) < 0:
         q[:, 0] = -q[:, 0]
     return q
+
+
+def gas(rng: np.random.Generator, n_axis=(3, 3, 3), speed=0.5):
+    """Grains apart on a jittered lattice (radii 0.3a–0.44a, no initial contact) with random velocities."""
+    a = SPACING
+    n_axis = np.asarray(n_axis)
+    idx = np.stack(np.meshgrid(*[np.arange(k) for k in n_axis], indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx + 0.5) * a + rng.uniform(-0.05 * a, 0.05 * a, idx.shape)
+    radius = rng.uniform(0.3 * a, 0.44 * a, len(pos))
+    vel = rng.uniform(-speed, speed, pos.shape)
+    vel -= vel.mean(axis=0)
+    return {"pos": pos, "radius": radius, "vel": vel, "lower": np.zeros(3), "upper": (n_axis * a).astype(float)}
+
+
+def elastic_energy(pos, radius, e_star, mat, lengths, periodic):
+    """Σ over overlapping pairs of the Hertz potential (2/5) K_n δ^{5/2}, K_n = (4/3)E*√R* (minimum image)."""
+    n = len(pos)
+    total = 0.0
+    for i in range(n):
+        d = pos[i + 1:] - pos[i]
+        for ax in range(3):
+            if periodic[ax]:
+                d[:, ax] -= lengths[ax] * np.round(d[:, ax] / lengths[ax])
+        dist = np.linalg.norm(d, axis=1)
+        rj = radius[i + 1:]
+        delta = radius[i] + rj - dist
+        hit = delta > 0
+        r_star = radius[i] * rj[hit] / (radius[i] + rj[hit])
+        k_n = 4.0 / 3.0 * e_star[mat[i], mat[i + 1:][hit]] * np.sqrt(r_star)
+        total += float(np.sum(0.4 * k_n * delta[hit] ** 2.5))
+    return total
