@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from adapters.errors import SceneNotSupported
-from adapters.scene import Scene
+from adapters.scene import Role, Scene
 
 from . import mapping
 
@@ -124,7 +124,7 @@ def make_plan(scene: Scene, processors: tuple[int, int, int] | None = None) -> P
             mu[a, b] = mapping.pair_friction(ma, mb)
     groups: dict[tuple[float, float, float], list[int]] = {}
     for i in np.flatnonzero(holding == "moved"):
-        v = (0.0, 0.0, 0.0) if p.role[i] != 2 else tuple(float(x) for x in p.velocities[i])
+        v = tuple(float(x) for x in p.velocities[i]) if p.role[i] == Role.KINEMATIC else (0.0, 0.0, 0.0)
         groups.setdefault(v, []).append(int(i))
     if len(groups) > MAX_MOVE_GROUPS:
         raise SceneNotSupported(f"kinematic velocities: {len(groups)} distinct vectors, LIGGGHTS input allows "
@@ -133,7 +133,7 @@ def make_plan(scene: Scene, processors: tuple[int, int, int] | None = None) -> P
     if np.any(holding == "moved"):
         notes.append(f"kinematic bodies (and recorded frozen bodies) moved by fix move linear with density x "
                      f"{mapping.HEAVY_DENSITY_FACTOR:g}, so m* = m_grain to 1e-12 in their contacts")
-    recorded_frozen = [b for b in scene.recording.bodies if p.role[b] == 1]
+    recorded_frozen = [b for b in scene.recording.bodies if p.role[b] == Role.FROZEN]
     if recorded_frozen:
         notes.append(f"recorded frozen bodies {recorded_frozen} held by fix move linear 0 0 0 (not fix freeze, "
                      "which zeroes forces before output)")
@@ -175,7 +175,7 @@ def data_file_text(scene: Scene, plan: Plan) -> str:
                      f"{_g(x[0])} {_g(x[1])} {_g(x[2])} {image[0]} {image[1]} {image[2]}")
     lines += ["", "Velocities", ""]
     for i in range(p.count):
-        if plan.holding[i] == "frozen" or (plan.holding[i] == "moved" and p.role[i] == 1):
+        if p.role[i] == Role.FROZEN:
             v = w = (0.0, 0.0, 0.0)
         else:
             v, w = p.velocities[i], p.angular_velocities[i]

@@ -338,6 +338,12 @@ def test_unfinished_run_never_looks_complete(tmp_path):
     assert (work / LOG_NAME).exists()
 
 
+def test_timeout_raises_and_keeps_workdir(tmp_path):
+    with pytest.raises(EngineError, match="timed out") as err:
+        LiggghtsEngine(timeout=0.05).run(small_bed(duration=0.2), tmp_path / "slow")
+    assert (err.value.workdir / inputs.INPUT_NAME).exists() and (err.value.workdir / LOG_NAME).exists()
+
+
 # ----------------------------------------------------------------------------------------- MPI
 def small_periodic_bed():
     """48 frictional grains 0.5 mm apart with random velocities between two planes, periodic in x and y;
