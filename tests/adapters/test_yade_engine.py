@@ -346,3 +346,37 @@ def test_precision_builds_agree_with_double(tmp_path, precision):
     assert res.metadata["precision"] == precision
     np.testing.assert_allclose(res.timeseries["fx_0"], ref["fx_0"], rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(res.timeseries["x_0"], ref["x_0"], rtol=0, atol=1e-14)
+
+
+# --------------------------------------------------------------------------------------------- vs reference
+def mini_bed(seed=7) -> Scene:
+    """16 frictional, damped grains dropped on a frozen 4×4 floor, periodic in x and y, under gravity."""
+    rng = np.random.default_rng(seed)
+    g = (np.arange(4) + 0.5) * 0.05
+    fx, fy = np.meshgrid(g, g, indexing="ij")
+    floor = np.column_stack([fx.ravel(), fy.ravel(), np.zeros(fx.size)])
+    gx, gy, gz = np.meshgrid(g, g, np.arange(2), indexing="ij")
+    grains = np.column_stack([gx.ravel(), gy.ravel(), 0.09 + 0.07 * gz.ravel()])
+    grains += rng.uniform(-0.002, 0.002, grains.shape)
+    radii = np.concatenate([np.full(len(floor), 0.025), rng.uniform(0.018, 0.0225, len(grains))])
+    vel = np.zeros((len(radii), 3))
+    vel[len(floor):, :2] = rng.uniform(-0.1, 0.1, (len(grains), 2))
+    role = [Role.FROZEN] * len(floor) + [Role.FREE] * len(grains)
+    return Scene((grain(0.5, 20.0),), Particles(np.vstack([floor, grains]), radii, role=role, velocities=vel),
+                 Domain((0, 0, -0.025), (0.2, 0.2, 1.0), (True, True, False)), dt=1e-5, duration=0.15,
+                 gravity=(0, 0, -9.81), recording=Recording(bodies=(5,), sample_interval=2e-3))
+
+
+def test_small_bed_agrees_with_reference_engine(engine, tmp_path):
+    from adapters.reference import ReferenceEngine
+
+    scene = mini_bed()
+    ref = ReferenceEngine().run(scene, tmp_path / "reference").timeseries
+    got = engine.run(scene, tmp_path / "yade").timeseries
+    np.testing.assert_array_equal(got["time"], ref["time"])
+    ke_err = np.abs(got["kinetic_energy"] - ref["kinetic_energy"]).max() / ref["kinetic_energy"].max()
+    assert ke_err < 1e-3                                            # measured 4e-5 (chaotic growth after impacts)
+    assert ref["coordination"].max() > 0.1                          # the grains did land on the floor and each other
+    early = ref["time"] <= 0.12      # contacts made and broken identically until chaos amplifies round-off
+    np.testing.assert_array_equal(got.loc[early, "coordination"], ref.loc[early, "coordination"])
+    assert np.abs(got["coordination"] - ref["coordination"]).mean() < 0.01
