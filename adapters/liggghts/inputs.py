@@ -94,7 +94,7 @@ class Plan:
 def make_plan(scene: Scene, processors: tuple[int, int, int] | None = None) -> Plan:
     mapping.check_supported(scene)
     p = scene.particles
-    holding = mapping.kinematic_roles(scene)
+    holding = mapping.holding_modes(scene)
     keys: list[tuple[int, str]] = []
     atom_type = np.empty(p.count, dtype=np.int64)
     for i in range(p.count):

@@ -38,7 +38,7 @@ __all__ = [
     "RATIO_TOLERANCE", "Deviation", "beta", "alpha_liggghts", "restitution_for_alpha", "liggghts_restitution",
     "effective_young", "effective_shear", "natural_damping_ratio", "pair_restitution", "pair_friction",
     "used_material_pairs", "unrealizable", "closest_contact_model", "realized_contact_model", "model_settings", "particle_flags",
-    "processor_grid", "check_supported",
+    "processor_grid", "check_supported", "plane_axis", "holding_modes",
 ]
 
 ENGINE = "liggghts"
@@ -295,7 +295,7 @@ def processor_grid(scene: Scene, ranks: int) -> tuple[int, int, int]:
     return tuple(grid)
 
 
-def kinematic_roles(scene: Scene) -> np.ndarray:
+def holding_modes(scene: Scene) -> np.ndarray:
     """Per particle: how LIGGGHTS holds it — 'free' (nve/sphere), 'frozen' (fix freeze) or 'moved'
     (fix move linear: kinematic bodies, and frozen bodies whose force is recorded, which move at zero
     velocity because fix freeze would zero their force before output)."""
