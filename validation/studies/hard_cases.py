@@ -1,0 +1,510 @@
+"""Hard cases every engine must survive, each a Scene plus the checks its outcome must pass.
+
+A case is a :class:`HardCase`: a validated Scene, a one-line statement of what is hard about it, and
+``check(result) -> list[str]`` returning the failed expectations (empty when the case passes).  The same
+case runs on every engine (``run_case``); an engine that cannot hold a scene says so with
+SceneNotSupported before anything runs (e.g. LIGGGHTS refuses e = 0.05: its coefficientRestitution must
+lie in (0.05, 1], see :data:`adapters.liggghts.mapping.RESTITUTION_MIN`).
+
+Cases (sizes chosen so that one run takes about a second on any engine):
+
+- ``stiff``: E = 2e11 Pa head-on impact, Hertz closed form within 1 %, e = 1 within 1e-3.
+- ``high_speed``: 10 m/s impact of r = 25 mm grains, δ_max ≈ 7 % of r (above 5 %); closed form within 1 %.
+- ``low_restitution``: e = 0.05 (clamped end rule): measured e within 5e-3 of 0.05.
+- ``mu_one``: μ = 1 (θ = 45°) sphere–sphere impact at 85° from the normal, in gross sliding throughout:
+  tangential restitution and spin from rigid-body impulse theory within 1 %; and a 30° impact must not gain
+  kinetic energy by more than 1e-3 (see shared notes §6 on total-spring energy injection).
+- ``polydisperse``: radii 1:5 head-on impact; closed form within 1 %.
+- ``resting_packing``: an HCP stack (frozen base, free layers, periodic x, y) at zero initial overlap under
+  gravity, damped and frictional, left to rest; KE decays below 1e-6 of the grains' m g r̄ scale, the top
+  grains do not creep (height change over the last half below 1e-4 r̄) and KE never exceeds the potential
+  energy released by the static compression bound.
+- ``fast_intruder``: a kinematic intruder at the paper's highest speed (2.5 m/s) through an HCP bed; finite,
+  drag resists the motion, no grain overlaps the intruder by more than 25 % of r̄ (the jammed HCP crystal
+  reaches 0.134 r̄ at t_c/30, t_c/60 and t_c/120 alike: physical, not a time-step artefact) and the grains'
+  KE stays below 1.5 × the work done by the intruder.
+- ``grazing``: an elastic frictionless pass with impact parameter 0.999 (r₁ + r₂): KE conserved to 1e-4,
+  momentum to 1e-9.
+- ``periodic_contact``: a head-on impact across the periodic x boundary; closed form within 1 %.
+- ``zero_overlap``: two grains touching at exactly zero overlap, at rest, frictional and damped: nothing
+  moves, all forces zero.
+- ``dt_near_critical``: the resting packing at 0.9 × a measured critical time step (see stability.py).
+
+Rejected at input (never propagated): coincident centres and NaN inputs raise SceneError on construction
+(:func:`rejected_inputs` lists the attempts and the field each error names).
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from adapters.result import Result
+from adapters.scene import (ContactModel, Domain, Material, Particles, Recording, Role, Scene, SceneError)
+from validation.collisions import CollisionSpec, analyse_collision, collision_scene
+from validation.theory import hertz_impact, sliding_spin, sliding_tangential_restitution
+
+log = logging.getLogger(__name__)
+
+__all__ = ["HardCase", "PAPER_MATERIAL", "hcp_packing", "collision_case", "stiff", "high_speed",
+           "low_restitution", "mu_one_sliding", "mu_one_energy", "polydisperse", "resting_packing",
+           "fast_intruder", "grazing", "periodic_contact", "zero_overlap", "packing_at", "rejected_inputs",
+           "CASES", "run_case", "finite_failures", "PAPER_HIGHEST_SPEED"]
+
+PAPER_MATERIAL = dict(young=1e9, poisson=0.3, density=2700.0)
+PAPER_HIGHEST_SPEED = 2.5          #: m/s, the fastest intruder of Hilton & Tordesillas (Fr = 7.1 at R = 50 mm)
+GRAIN_RADIUS = 0.025
+
+
+@dataclass(frozen=True)
+class HardCase:
+    """One hard case: the scene, why it is hard, and the checks its Result must pass."""
+    name: str
+    scene: Scene
+    hard_because: str
+    check: Callable[[Result], list[str]] = field(repr=False)
+
+
+def finite_failures(result: Result) -> list[str]:
+    """Non-finite values anywhere in the time series or the snapshots, as failure lines."""
+    out = []
+    ts = result.timeseries.select_dtypes(include=[np.number])
+    bad = ~np.isfinite(ts.to_numpy(float))
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        out.append(f"non-finite {ts.columns[col]} at sample {row}")
+    for key, arr in result.snapshots.items():
+        arr = np.asarray(arr)
+        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+            out.append(f"non-finite values in snapshot {key}")
+    return out
+
+
+def _rel(measured: float, expected: float) -> float:
+    return abs(measured - expected) / abs(expected)
+
+
+def _within(name: str, measured: float, expected: float, tol: float, relative: bool = True) -> list[str]:
+    err = _rel(measured, expected) if relative else abs(measured - expected)
+    if not math.isfinite(err) or err > tol:
+        kind = "relative" if relative else "absolute"
+        return [f"{name} = {measured:.6g}, expected {expected:.6g} ({kind} error {err:.3g} > {tol:g})"]
+    return []
+
+
+# ------------------------------------------------------------------------------------------- collisions
+def collision_case(name: str, spec: CollisionSpec, hard_because: str, *, hertz_tol: float | None = 1e-2,
+                   e_target: float | None = None, e_tol: float = 1e-3, extra=None) -> HardCase:
+    """A binary impact checked against the elastic Hertz closed form and/or a target restitution."""
+    scene = collision_scene(spec)
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        out = analyse_collision(spec, scene, result.timeseries)
+        if hertz_tol is not None:
+            h = spec.hertz()
+            fails += _within("peak_force", out.peak_force, h.peak_force, hertz_tol)
+            fails += _within("max_overlap", out.max_overlap, h.max_overlap, hertz_tol)
+            fails += _within("contact_time", out.contact_time, h.contact_time, hertz_tol)
+        if e_target is not None:
+            fails += _within("restitution", out.restitution, e_target, e_tol, relative=False)
+        if extra is not None:
+            fails += extra(out, result)
+        return fails
+
+    return HardCase(name, scene.with_changes(name=name), hard_because, check)
+
+
+def stiff(steps_per_contact: float = 100.0) -> HardCase:
+    spec = CollisionSpec(young=2e11, speed=0.5, steps_per_contact=steps_per_contact)
+    return collision_case("stiff", spec, "E = 2e11 Pa: contact time 1/8 of the paper grains', stiffness ×200",
+                          e_target=1.0)
+
+
+def high_speed(speed: float = 10.0, steps_per_contact: float = 100.0) -> HardCase:
+    spec = CollisionSpec(**PAPER_MATERIAL, speed=speed, steps_per_contact=steps_per_contact)
+    frac = spec.hertz().max_overlap / spec.radius
+    return collision_case("high_speed", spec, f"{speed} m/s impact: max overlap {100 * frac:.1f} % of r",
+                          e_target=1.0)
+
+
+def low_restitution(e: float = 0.05, end_rule: str = "clamped", steps_per_contact: float = 200.0) -> HardCase:
+    spec = CollisionSpec(**PAPER_MATERIAL, restitution=e, damping_end=end_rule, steps_per_contact=steps_per_contact)
+    return collision_case("low_restitution", spec, f"e = {e}: damping α far above the paper's (clamped end: "
+                          "nearly critically damped)", hertz_tol=None, e_target=e, e_tol=5e-3)
+
+
+def mu_one_sliding(angle: float = 85.0, steps_per_contact: float = 200.0,
+                   tangential_spring: str = "incremental") -> HardCase:
+    """μ = 1 oblique sphere–plane impact in gross sliding (tan θ = 11.4 > 3.5 μ (1+e) = 7).
+
+    A plane keeps the contact normal fixed; between two spheres at 85° the line of centres turns by ~1° during
+    the contact, enough to change the normal speed by 20 % and void the impulse-theory comparison.
+    """
+    spec = CollisionSpec(**PAPER_MATERIAL, plane=True, friction_angle=45.0, angle=angle, speed=0.5,
+                         steps_per_contact=steps_per_contact, tangential_spring=tangential_spring,
+                         tangential_damping_ratio=0.0)
+    mu, e = 1.0, 1.0
+    e_t = sliding_tangential_restitution(mu, e, angle)
+    spin = sliding_spin(mu, e, spec.normal_speed, spec.radius, 1.0)     # R ω = 2.5 μ (1+e) V_n on a plane
+
+    def extra(out, result):
+        return (_within("tangential_restitution", out.tangential_restitution, e_t, 1e-2)
+                + _within("|angular_velocity|", abs(out.angular_velocity), spin, 1e-2))
+
+    return collision_case("mu_one", spec, "μ = 1: the largest friction the paper's parameters allow; gross "
+                          "sliding must follow rigid-body impulse theory", hertz_tol=None, e_target=1.0,
+                          e_tol=2e-3, extra=extra)
+
+
+def mu_one_energy(angle: float = 30.0, steps_per_contact: float = 200.0,
+                  tangential_spring: str = "incremental") -> HardCase:
+    """μ = 1 elastic impact partly in stick: the kinetic energy must not grow by more than 1e-3."""
+    spec = CollisionSpec(**PAPER_MATERIAL, friction_angle=45.0, angle=angle, speed=0.5,
+                         steps_per_contact=steps_per_contact, tangential_spring=tangential_spring,
+                         tangential_damping_ratio=0.0)
+    scene = collision_scene(spec)
+    ke0 = _kinetic_energy(scene)
+
+    def extra(out, result):
+        ke = float(result.timeseries["kinetic_energy"].iloc[-1])
+        if ke > ke0 * (1 + 1e-3):
+            return [f"kinetic energy grew by {ke / ke0 - 1:.3g} (> 1e-3) in a μ = 1 stick–slip impact"]
+        return []
+
+    return collision_case("mu_one_energy", spec, "μ = 1 stick–slip: tangential springs can inject energy",
+                          hertz_tol=None, extra=extra)
+
+
+def polydisperse(ratio: float = 5.0, steps_per_contact: float = 200.0) -> HardCase:
+    spec = CollisionSpec(**PAPER_MATERIAL, radius=GRAIN_RADIUS, radius2=ratio * GRAIN_RADIUS, speed=0.5,
+                         steps_per_contact=steps_per_contact)
+    return collision_case("polydisperse", spec, f"radii 1:{ratio:g}: mass ratio {ratio ** 3:g}, neighbour "
+                          "binning must see both sizes", e_target=1.0)
+
+
+def _kinetic_energy(scene: Scene) -> float:
+    p = scene.particles
+    rho = np.array([m.density for m in scene.materials])[p.material]
+    m = 4.0 / 3.0 * math.pi * p.radii ** 3 * rho
+    free = p.role == Role.FREE
+    v2 = np.einsum("ij,ij->i", p.velocities, p.velocities)
+    w2 = np.einsum("ij,ij->i", p.angular_velocities, p.angular_velocities)
+    return float(np.sum((0.5 * m * v2 + 0.5 * 0.4 * m * p.radii ** 2 * w2)[free]))
+
+
+# ------------------------------------------------------------------------------------------- packings
+def hcp_packing(nx: int = 4, ny: int = 4, layers: int = 4, radius: float = GRAIN_RADIUS) -> tuple[np.ndarray, Domain]:
+    """(positions (nx·ny·layers, 3), periodic Domain) of an HCP stack of touching spheres of one radius.
+
+    Layer k is a triangular lattice of spacing d = 2r (rows d√3/2 apart, every other row shifted by d/2),
+    shifted by (d/2, d√3/6) on odd layers, at height r + k d √(2/3): each sphere rests in a pocket of three.
+    ``ny`` must be even so that the lattice is periodic in y.  Layer 0 is meant to be FROZEN.
+    """
+    if ny % 2:
+        raise ValueError(f"ny = {ny}: must be even (the triangular lattice repeats every 2 rows)")
+    if nx < 3 or ny < 4 or layers < 2:
+        raise ValueError(f"nx, ny, layers = {nx}, {ny}, {layers}: need nx >= 3, ny >= 4, layers >= 2")
+    d = 2.0 * radius
+    row = d * math.sqrt(3.0) / 2.0
+    dz = d * math.sqrt(2.0 / 3.0)
+    pts = []
+    for k in range(layers):
+        ox, oy = (0.5 * d, d * math.sqrt(3.0) / 6.0) if k % 2 else (0.0, 0.0)
+        for j in range(ny):
+            for i in range(nx):
+                pts.append((ox + (i + 0.5 * (j % 2)) * d, oy + j * row, radius + k * dz))
+    pos = np.array(pts)
+    lx, ly = nx * d, ny * row
+    top = radius + (layers - 1) * dz
+    domain = Domain((0.0, 0.0, -2 * d), (lx, ly, top + 20 * d), (True, True, False))
+    return pos, domain
+
+
+def packing_scene(dt: float | None = None, duration: float = 0.2, *, nx: int = 4, ny: int = 4, layers: int = 4,
+                  restitution: float = 0.5, friction_angle: float = 15.0, young: float = 1e9,
+                  bodies: tuple[int, ...] | None = None, allow_unstable_dt: bool = False,
+                  sample_interval: float | None = None, name: str = "hcp-packing") -> Scene:
+    """The HCP stack at rest under gravity (−z), base layer frozen; dt defaults to 0.1 × Rayleigh."""
+    pos, domain = hcp_packing(nx, ny, layers)
+    n_layer = nx * ny
+    role = np.full(len(pos), Role.FREE)
+    role[:n_layer] = Role.FROZEN
+    mat = Material(young, 0.3, 2700.0, restitution, friction_angle)
+    radii = np.full(len(pos), GRAIN_RADIUS)
+    if dt is None:
+        from adapters.scene import rayleigh_time_step
+        dt = 0.1 * rayleigh_time_step([mat], radii, np.zeros(len(pos), int))
+    top = tuple(range(len(pos) - n_layer, len(pos), max(1, n_layer // 4))) if bodies is None else bodies
+    if sample_interval is None:
+        sample_interval = duration / 200
+    return Scene(materials=(mat,), particles=Particles(pos, radii, role=role), domain=domain, dt=dt,
+                 duration=duration, gravity=(0.0, 0.0, -9.81),
+                 recording=Recording(bodies=top, body_states=True, kinetic_energy=True, coordination=True,
+                                     sample_interval=sample_interval),
+                 allow_unstable_dt=allow_unstable_dt, name=name)
+
+
+def packing_energy_scale(scene: Scene) -> float:
+    """N_free m̄ g r̄: the kinetic energy at which the grains could jump a radius (blow-up scale) [J]."""
+    p = scene.particles
+    free = p.role == Role.FREE
+    m = 4.0 / 3.0 * math.pi * p.radii[free] ** 3 * scene.materials[0].density
+    return float(np.sum(m) * abs(scene.gravity[2]) * np.mean(p.radii[free]))
+
+
+def resting_packing(duration: float = 0.4, dt: float | None = None, **kw) -> HardCase:
+    scene = packing_scene(dt, duration, **kw).with_changes(name="resting_packing")
+    scale = packing_energy_scale(scene)
+    r = GRAIN_RADIUS
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ts = result.timeseries
+        ke = ts["kinetic_energy"].to_numpy(float)
+        # released potential energy is bounded by N m g δ_static per layer, far below m g r
+        if ke.max() > 1e-2 * scale:
+            fails.append(f"kinetic energy peaked at {ke.max():.3g} J > 1e-2 N m g r = {1e-2 * scale:.3g} J")
+        if ke[-1] > 1e-6 * scale:
+            fails.append(f"final kinetic energy {ke[-1]:.3g} J > 1e-6 N m g r = {1e-6 * scale:.3g} J (not at rest)")
+        half = len(ts) // 2
+        for b in scene.recording.bodies:
+            z = ts[f"z_{b}"].to_numpy(float)
+            creep = float(np.max(np.abs(z[half:] - z[half])))
+            if creep > 1e-4 * r:
+                fails.append(f"grain {b} moved {creep:.3g} m (> 1e-4 r) in the second half: creep")
+            sink = scene.particles.positions[b, 2] - z[-1]
+            if not 0 <= sink < 0.01 * r:
+                fails.append(f"grain {b} sank {sink:.3g} m: outside [0, 0.01 r) for a Hertz stack at rest")
+        return fails
+
+    return HardCase("resting_packing", scene, "a dense packing resting for a long time: no creep, no energy "
+                    "drift, zero initial overlap", check)
+
+
+def packing_at(dt: float, duration_steps: int = 4000, name: str = "dt_near_critical", **kw) -> HardCase:
+    """The resting packing at an explicit dt (e.g. 0.9 × measured critical): it must stay bounded."""
+    scene = packing_scene(dt, duration_steps * dt, allow_unstable_dt=True, **kw).with_changes(name=name)
+    scale = packing_energy_scale(scene)
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ke = result.timeseries["kinetic_energy"].to_numpy(float)
+        if ke.max() > scale:
+            fails.append(f"kinetic energy reached {ke.max():.3g} J > N m g r = {scale:.3g} J: blew up")
+        return fails
+
+    return HardCase(name, scene, f"dt = {dt:.3g} s, just below the critical step", check)
+
+
+def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.05, nx: int = 8, ny: int = 8,
+                  layers: int = 6, intruder_radius: float = 0.05, steps_per_collision: float = 60.0) -> HardCase:
+    """A kinematic intruder (R = 50 mm) driven at ``speed`` through an HCP bed, its hole carved out."""
+    pos, domain = hcp_packing(nx, ny, layers)
+    n_layer = nx * ny
+    r = GRAIN_RADIUS
+    lx, ly = domain.lengths[0], domain.lengths[1]
+    centre = np.array([0.3 * lx, 0.5 * ly, r + 0.5 * (layers - 1) * 2 * r * math.sqrt(2 / 3)])
+    keep = np.linalg.norm(pos - centre, axis=1) > intruder_radius + r * 1.02
+    keep[:n_layer] = True
+    pos = pos[keep]
+    role = np.full(len(pos), Role.FREE)
+    role[:n_layer] = Role.FROZEN
+    pos = np.vstack([pos, centre])
+    radii = np.append(np.full(len(pos) - 1, r), intruder_radius)
+    role = np.append(role, Role.KINEMATIC)
+    vel = np.zeros((len(pos), 3))
+    vel[-1] = (speed, 0.0, 0.0)
+    mat = Material(1e9, 0.3, 2700.0, 0.5, 15.0)
+    # the intruder–grain collision at `speed`, grain mass (kinematic partner): t_c / steps_per_collision
+    h = hertz_impact(mat.young / (2 * (1 - mat.poisson ** 2)), r * intruder_radius / (r + intruder_radius),
+                     4 / 3 * math.pi * r ** 3 * mat.density, speed)
+    dt = h.contact_time / steps_per_collision
+    duration = travel / speed
+    intruder = len(pos) - 1
+    scene = Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel), domain=domain,
+                  dt=dt, duration=duration, gravity=(0.0, 0.0, -9.81),
+                  recording=Recording(bodies=(intruder,), body_states=True, kinetic_energy=True, coordination=True,
+                                      sample_interval=duration / 100, snapshot_interval=duration / 10),
+                  name="fast_intruder")
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ts = result.timeseries
+        drag = -ts[f"fx_{intruder}"].to_numpy(float)
+        if not np.mean(drag[len(drag) // 2:]) > 0:
+            fails.append(f"mean drag over the second half {np.mean(drag[len(drag) // 2:]):.3g} N: must resist motion")
+        work = float(np.sum(np.clip(drag, 0, None)) * speed * duration / len(drag))
+        ke = ts["kinetic_energy"].to_numpy(float)
+        if ke.max() > max(work, 1e-12) * 1.5:
+            fails.append(f"grain kinetic energy {ke.max():.3g} J exceeds 1.5 × the intruder's work {work:.3g} J")
+        x = ts[f"x_{intruder}"].to_numpy(float)
+        if np.any(np.diff(np.unwrap(x, period=lx)) <= 0):
+            fails.append("the kinematic intruder did not move steadily along +x")
+        if "positions" in result.snapshots:
+            for frame in np.asarray(result.snapshots["positions"]):
+                d = frame[:-1] - frame[-1]
+                for axis in (0, 1):
+                    d[:, axis] -= domain.lengths[axis] * np.round(d[:, axis] / domain.lengths[axis])
+                overlap = intruder_radius + r - np.linalg.norm(d, axis=1)
+                if overlap.max() > 0.25 * r:
+                    fails.append(f"a grain overlaps the intruder by {overlap.max() / r:.3g} r (> 0.25 r)")
+                    break
+        return fails
+
+    return HardCase("fast_intruder", scene, f"intruder at {speed} m/s (the paper's highest speed) through a bed",
+                    check)
+
+
+# ------------------------------------------------------------------------------------------- geometry
+def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float = 200.0) -> HardCase:
+    """Elastic frictionless pass with impact parameter ``offset`` (r₁ + r₂): a barely-touching contact."""
+    r = GRAIN_RADIUS
+    b = offset * 2 * r
+    mat = Material(1e9, 0.3, 2700.0)
+    m = 4 / 3 * math.pi * r ** 3 * mat.density
+    # normal approach speed at first touch: v cos φ with sin φ = offset
+    vn = speed * math.sqrt(1 - offset ** 2)
+    h = hertz_impact(mat.young / (2 * (1 - mat.poisson ** 2)), r / 2, m / 2, vn)
+    dt = h.contact_time / steps_per_contact
+    x_gap = math.sqrt((2 * r) ** 2 - b ** 2)
+    start = 4 * speed * dt
+    duration = (start + 4 * r) / speed
+    pos = [[-x_gap - start, 0.0, 0.0], [0.0, b, 0.0]]
+    span = speed * duration + 8 * r
+    scene = Scene(materials=(mat,), particles=Particles(pos, [r, r], velocities=[[speed, 0, 0], [0, 0, 0]]),
+                  domain=Domain((-span, -span, -span), (span, span, span)), dt=dt, duration=duration,
+                  recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=True, coordination=False,
+                                      sample_interval=0.0), name="grazing")
+    ke0 = 0.5 * m * speed ** 2
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ts = result.timeseries
+        if ts["contacts_0"].max() < 1:
+            fails.append("the grazing pair never touched")
+        fails += _within("final kinetic energy", float(ts["kinetic_energy"].iloc[-1]), ke0, 1e-4)
+        p = np.array([ts[f"v{q}_0"].iloc[-1] + ts[f"v{q}_1"].iloc[-1] for q in "xyz"]) * m
+        if np.linalg.norm(p - np.array([m * speed, 0, 0])) > 1e-9 * m * speed:
+            fails.append(f"momentum changed by {np.linalg.norm(p - [m * speed, 0, 0]) / (m * speed):.3g} (relative)")
+        return fails
+
+    return HardCase("grazing", scene, f"impact parameter {offset} (r1 + r2): the overlap stays "
+                    f"{h.max_overlap / r:.2g} r", check)
+
+
+def periodic_contact(speed: float = 0.5, steps_per_contact: float = 200.0) -> HardCase:
+    """A head-on impact whose contact straddles the periodic x boundary."""
+    spec = CollisionSpec(**PAPER_MATERIAL, speed=speed, steps_per_contact=steps_per_contact)
+    h = spec.hertz()
+    r = spec.radius
+    dt = spec.time_step
+    gap = 2 * speed * dt
+    length = 12 * r
+    pos = [[length - r - 0.5 * gap, 0.0, 0.0], [r + 0.5 * gap, 0.0, 0.0]]   # images touch across x = L ≡ 0
+    duration = gap / speed + 2.5 * h.contact_time + 10 * dt
+    scene = Scene(materials=(spec.material,),
+                  particles=Particles(pos, [r, r], velocities=[[speed, 0, 0], [0, 0, 0]]),
+                  domain=Domain((0.0, -4 * r, -4 * r), (length, 4 * r, 4 * r), (True, False, False)), dt=dt,
+                  duration=duration, recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=True,
+                                                         coordination=False), name="periodic_contact")
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ts = result.timeseries
+        t = np.concatenate([[0.0], ts["time"].to_numpy(float)])
+        f = np.concatenate([[0.0], -ts["fx_0"].to_numpy(float)])
+        from validation.collisions import _parabolic_peak
+        fails += _within("peak_force", _parabolic_peak(t, f), h.peak_force, 1e-2)
+        steps = int(np.sum(ts["contacts_0"].to_numpy() > 0))
+        fails += _within("contact_time", steps * dt, h.contact_time, 2e-2)
+        e = (ts["vx_1"].iloc[-1] - ts["vx_0"].iloc[-1]) / speed
+        fails += _within("restitution", float(e), 1.0, 1e-3, relative=False)
+        return fails
+
+    return HardCase("periodic_contact", scene, "the contact is across the periodic x boundary", check)
+
+
+def zero_overlap(duration_steps: int = 200) -> HardCase:
+    """Two grains at rest touching at exactly zero overlap (frictional, damped): nothing may move."""
+    r = GRAIN_RADIUS
+    mat = Material(1e9, 0.3, 2700.0, 0.5, 30.0)
+    pos = [[0.0, 0.0, 0.0], [2 * r, 0.0, 0.0]]
+    probe = Scene(materials=(mat,), particles=Particles(pos, [r, r]), domain=Domain((-4 * r,) * 3, (6 * r,) * 3),
+                  dt=1e-6, duration=1e-6)
+    dt = 0.1 * probe.rayleigh_time_step
+    scene = probe.with_changes(dt=dt, duration=duration_steps * dt, name="zero_overlap",
+                               recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=True,
+                                                   coordination=True))
+
+    def check(result: Result) -> list[str]:
+        fails = finite_failures(result)
+        if fails:
+            return fails
+        ts = result.timeseries
+        forces = ts[[f"f{q}_{b}" for q in "xyz" for b in (0, 1)]].to_numpy(float)
+        if np.abs(forces).max() > 0:
+            fails.append(f"a contact at zero overlap exerted {np.abs(forces).max():.3g} N")
+        moved = max(abs(ts["x_0"].iloc[-1] - 0.0), abs(ts["x_1"].iloc[-1] - 2 * r))
+        if moved > 0:
+            fails.append(f"a grain touching at zero overlap moved {moved:.3g} m")
+        if ts["kinetic_energy"].max() > 0:
+            fails.append(f"kinetic energy {ts['kinetic_energy'].max():.3g} J from nothing")
+        return fails
+
+    return HardCase("zero_overlap", scene, "δ = 0 exactly: δ^{1/4} damping and √δ stiffness at their root",
+                    check)
+
+
+# ------------------------------------------------------------------------------------------- rejected
+def rejected_inputs() -> list[tuple[str, Callable[[], object], str]]:
+    """(what, build, field named in the SceneError) for inputs that must be refused on construction."""
+    r = GRAIN_RADIUS
+    mat = Material(1e9, 0.3, 2700.0)
+    dom = Domain((-1, -1, -1), (1, 1, 1))
+    nan = float("nan")
+    return [
+        ("coincident centres", lambda: Scene((mat,), Particles([[0, 0, 0], [0, 0, 0]], [r, r]), dom, 1e-6, 1e-5),
+         "particles.positions[1]"),
+        ("NaN position", lambda: Particles([[0, 0, nan]], [r]), "particles.positions[0, 2]"),
+        ("NaN radius", lambda: Particles([[0, 0, 0]], [nan]), "particles.radii[0]"),
+        ("NaN velocity", lambda: Particles([[0, 0, 0]], [r], velocities=[[nan, 0, 0]]), "particles.velocities[0, 0]"),
+        ("inf spin", lambda: Particles([[0, 0, 0]], [r], angular_velocities=[[0, float("inf"), 0]]),
+         "particles.angular_velocities[0, 1]"),
+        ("NaN Young's modulus", lambda: Material(nan, 0.3, 2700.0), "material.young"),
+        ("NaN restitution", lambda: Material(1e9, 0.3, 2700.0, nan), "material.restitution"),
+        ("NaN time step", lambda: Scene((mat,), Particles([[0, 0, 0]], [r]), dom, nan, 1e-5), "dt"),
+        ("NaN gravity", lambda: Scene((mat,), Particles([[0, 0, 0]], [r]), dom, 1e-6, 1e-5, gravity=(0, 0, nan)),
+         "gravity"),
+        ("NaN impact speed", lambda: CollisionSpec(speed=nan), "speed"),
+    ]
+
+
+CASES: dict[str, Callable[[], HardCase]] = {
+    "stiff": stiff, "high_speed": high_speed, "low_restitution": low_restitution, "mu_one": mu_one_sliding,
+    "mu_one_energy": mu_one_energy, "polydisperse": polydisperse, "resting_packing": resting_packing,
+    "fast_intruder": fast_intruder, "grazing": grazing, "periodic_contact": periodic_contact,
+    "zero_overlap": zero_overlap,
+}
+
+
+def run_case(case: HardCase, engine, workdir: str | Path) -> tuple[Result, list[str]]:
+    """Run ``case`` on ``engine`` in ``workdir``; return (result, failures)."""
+    result = engine.run(case.scene, Path(workdir))
+    return result, case.check(result)
