@@ -120,3 +120,20 @@ def report(args) -> int:
     path = build_report(args.dir)
     print(path)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone entry (``python -m validation.drag_cli drag ...``) until the main CLI registers this module."""
+    import logging
+
+    parser = argparse.ArgumentParser(prog="dragbench")
+    parser.add_argument("-v", "--verbose", action="count", default=0)
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -15,7 +15,7 @@ Presets
     (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
     intruder 0.3 m above the base and ≈ 0.35 m below the surface (≈ 3 300 grains), the transient to 0.2 s
     and the averaging window so that the whole travel stays below 0.9 Lx (the intruder never
-    re-enters its own furrow), between 0.3 s and 1.2 s (at the fastest speeds the 0.3 s floor wins).  The transverse period 0.5 m is 3.3 intruder diameters at
+    re-enters its own furrow), between 0.3 s and 2.0 s (at the fastest speeds the 0.3 s floor wins).  The transverse period 0.5 m is 3.3 intruder diameters at
     R = 75 mm: the intruder's surface is 0.35 m from its periodic image's (≥ 14 grain diameters);
     :meth:`DragSetup.periodic_clearance` reports that gap and :meth:`DragSetup.validate` refuses
     a gap below 4 grain diameters.  Shallower depth means less overburden, so absolute drag is
@@ -164,7 +164,7 @@ PRESETS: dict[str, DragSetup] = {
     "paper": DragSetup(name="paper"),
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
-        intruder_radius=0.075, settle_time=0.2, total_time=1.4, max_travel_fraction=0.9, min_average_time=0.3,
+        intruder_radius=0.075, settle_time=0.2, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,
         sample_interval=1e-3, bed_settle_time=2.5),
     "ci-tiny": DragSetup(
         name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.15, intruder_depth=0.15,

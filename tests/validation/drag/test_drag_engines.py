@@ -1,0 +1,46 @@
+"""The ci-tiny sweep on YADE and LIGGGHTS, on the same settled bed as the reference engine.
+
+Skipped only when the engine's binary is absent or its adapter package cannot be imported yet.
+"""
+import importlib
+import math
+import shutil
+
+import pytest
+
+from validation.drag.analysis import cross_engine
+from validation.drag.presets import preset
+from validation.drag.report import build_report, results_table
+from validation.drag.sweep import grid, run_sweep
+
+INSTALL = {"yade": "apt-get install -y yade", "liggghts": "apt-get install -y liggghts"}
+
+
+def need(engine: str):
+    if shutil.which(engine) is None:
+        pytest.skip(f"{engine} binary not found: install with {INSTALL[engine]}")
+    try:
+        importlib.import_module(f"adapters.{engine}")
+    except ImportError as exc:
+        pytest.skip(f"adapters.{engine} is not importable yet: {exc}")
+
+
+@pytest.mark.parametrize("engine", [pytest.param("yade", marks=pytest.mark.yade),
+                                    pytest.param("liggghts", marks=pytest.mark.liggghts)])
+def test_ci_tiny_sweep_matches_the_reference_on_the_same_bed(engine, tiny_cache, tmp_path):
+    need(engine)
+    setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
+    out = run_sweep(setups, ["reference", engine], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert not out.failed, out.failed
+    rows = {r["engine"]: r for r in out.rows}
+    assert rows[engine]["bed_key"] == rows["reference"]["bed_key"]
+    assert rows[engine]["scene_hash"] == rows["reference"]["scene_hash"]     # the identical scene
+    r = rows[engine]
+    assert math.isfinite(r["mean_force"]) and r["mean_force"] > 0 and r["contacts"] > 0
+    cross = cross_engine(results_table(tmp_path))
+    assert len(cross) == 1
+    # same bed, same parameters: the engines must agree within their intervals (drag) and closely (contacts)
+    assert bool(cross["overlap"].iloc[0]), cross.to_dict("records")
+    assert r["contacts"] == pytest.approx(rows["reference"]["contacts"], rel=0.25)
+    text = build_report(tmp_path).read_text()
+    assert "## Cross-engine comparison" in text and engine in text
