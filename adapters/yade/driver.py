@@ -30,6 +30,12 @@ def log(msg):
     sys.stdout.flush()
 
 
+# Collision masks: bodies interact when their masks share a bit, except two bodies with the same mask that
+# has a bit of avoidSelfInteractionMask.  So free–free and free–fixed pairs interact, fixed–fixed pairs
+# (frozen, kinematic, walls) never do: they exert no force on each other, as in the reference engine.
+FREE_MASK, FIXED_MASK, AVOID_MASK = 0b01, 0b11, 0b10
+
+
 def build(params, arrays):
     from yade import O, utils
     from yade.wrapper import (FrictMat, ForceResetter, InsertionSortCollider, Bo1_Sphere_Aabb, Bo1_Wall_Aabb,
@@ -51,6 +57,7 @@ def build(params, arrays):
         bid = O.bodies.append(b)
         if bid != i:
             raise RuntimeError("body id %d != particle index %d" % (bid, i))
+        O.bodies[bid].groupMask = FREE_MASK if int(role[i]) == 0 else FIXED_MASK
         st = O.bodies[bid].state
         if int(role[i]) == 1:        # frozen
             st.blockedDOFs = "xyzXYZ"
@@ -62,7 +69,8 @@ def build(params, arrays):
             st.vel = Vector3(*[float(c) for c in vel[i]])
             st.angVel = Vector3(*[float(c) for c in angvel[i]])
     for w in params["walls"]:
-        O.bodies.append(utils.wall(w["position"], axis=w["axis"], sense=w["sense"], material=w["material"]))
+        wid = O.bodies.append(utils.wall(w["position"], axis=w["axis"], sense=w["sense"], material=w["material"]))
+        O.bodies[wid].groupMask = FIXED_MASK
 
     pairs = params["pairs"]
     betan = MatchMaker(matches=[(p["a"], p["b"], p["betan"]) for p in pairs])
@@ -72,7 +80,7 @@ def build(params, arrays):
     bo1 = [Bo1_Sphere_Aabb()] + ([Bo1_Wall_Aabb()] if params["walls"] else [])
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider(bo1, verletDist=params["verlet_dist"]),
+        InsertionSortCollider(bo1, verletDist=params["verlet_dist"], avoidSelfInteractionMask=AVOID_MASK),
         InteractionLoop([Ig2_Sphere_Sphere_ScGeom(avoidGranularRatcheting=False), Ig2_Wall_Sphere_ScGeom(
                             hertzian=params["wall_hertzian"])],   # noRatch stays True (measured closer, see mapping)
                         [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),

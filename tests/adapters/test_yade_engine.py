@@ -228,6 +228,20 @@ def test_kinematic_body_keeps_velocity_through_a_contact(engine, tmp_path):
     assert ts["vx_1"].iloc[-1] == pytest.approx(2 * V, rel=1e-3)
 
 
+def test_fixed_bodies_exert_no_force_on_each_other(engine, tmp_path):
+    # frozen 0 overlaps kinematic 1, which then drives through frozen 3; free 2 is far away
+    p = Particles([[0, 0, 0], [2 * R - 1e-3, 0, 0], [0.5, 0.5, 0.5], [0.2, 0, 0]], [R] * 4,
+                  role=[Role.FROZEN, Role.KINEMATIC, Role.FREE, Role.FROZEN], velocities=[[0, 0, 0], [0.5, 0, 0],
+                                                                                     [0, 0, 0], [0, 0, 0]])
+    scene = Scene((grain(0.5),), p, Domain((-1, -1, -1), (1, 1, 1)), dt=1e-5, duration=0.3,
+                  recording=Recording(bodies=(0, 1, 3), body_states=True, sample_interval=1e-3))
+    ts = engine.run(scene, tmp_path).timeseries
+    assert ts["x_1"].iloc[-1] == pytest.approx(2 * R - 1e-3 + 0.15, abs=1e-12)   # it did pass body 3 at x = 0.2
+    for b in (0, 1, 3):
+        np.testing.assert_array_equal(ts[[f"fx_{b}", f"fy_{b}", f"fz_{b}", f"contacts_{b}"]], 0)
+    np.testing.assert_array_equal(ts["coordination"], 0)
+
+
 def test_periodic_contact_across_the_boundary(engine, tmp_path):
     d_max, f_max, t_c = hertz(E / (2 * (1 - NU ** 2)), R / 2, MASS / 2, V)
     dt = t_c / 60
