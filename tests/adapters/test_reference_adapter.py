@@ -1,0 +1,172 @@
+"""ReferenceEngine.run: the documented Result columns and metadata, float32 runs, Result files."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from adapters import get_engine
+from adapters.reference import ReferenceEngine
+from adapters.result import Result, body_columns
+from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+
+DT = 2e-6
+N_STEPS = 52
+EVERY = 5
+R = 1e-3
+
+
+def bed_scene(bodies=None, snapshot_every=10, name="bed"):
+    """Eight grains settling on a floor in a box periodic in x and y, plus a frozen and a kinematic sphere."""
+    rng = np.random.default_rng(0)
+    radii = R * rng.uniform(0.9, 1.0, 10)
+    radii[[7, 8]] = R                                    # the frozen sphere 8 rests on grain 7 (0.25 % overlap)
+    radii[[3, 9]] = 0.95 * R                             # the kinematic sphere 9 starts 10 µm above grain 3
+    grid = np.array([[i, j, k] for i in range(2) for j in range(2) for k in range(2)], float)
+    pos = 0.0012 + 0.001995 * grid                       # neighbours touch or overlap by < 0.5 % of r
+    pos[:, 2] = 0.999 * radii[:8] + 0.001995 * grid[:, 2]  # bottom layer pressed 0.1 % into the floor z = 0
+    pos = np.vstack([pos, [[pos[7, 0], pos[7, 1], pos[7, 2] + 0.001995], [pos[3, 0], pos[3, 1], pos[3, 2] + 0.00191]]])
+    n = len(pos)
+    role = [Role.FREE] * 8 + [Role.FROZEN, Role.KINEMATIC]
+    vel = rng.uniform(-0.2, 0.2, (n, 3))
+    vel[8] = 0.0
+    vel[9] = [0.05, 0.0, -0.4]
+    spin = rng.uniform(-50, 50, (n, 3))
+    spin[8] = 0.0
+    bodies = tuple(range(n)) if bodies is None else bodies
+    return Scene(materials=(Material(1e7, 0.3, 2500.0, 0.6, 25.0),),
+                 particles=Particles(pos, radii, role=role, velocities=vel,
+                                     angular_velocities=spin),
+                 domain=Domain((0, 0, -0.001), (0.005, 0.005, 0.01), (True, True, False)), dt=DT,
+                 duration=N_STEPS * DT, gravity=(0, 0, -9.81), planes=(Plane((0, 0, 0), (0, 0, 1)),),
+                 contact_model=ContactModel("clamped", "incremental", "elastic", 0.9),
+                 recording=Recording(bodies=bodies, body_states=True, sample_interval=EVERY * DT,
+                                     snapshot_interval=snapshot_every * DT), name=name)
+
+
+@pytest.fixture(scope="module")
+def bed_run(tmp_path_factory):
+    scene = bed_scene()
+    workdir = tmp_path_factory.mktemp("reference-run")
+    return scene, ReferenceEngine().run(scene, workdir), workdir
+
+
+def test_result_has_the_documented_columns(bed_run):
+    scene, result, _ = bed_run
+    ts = result.timeseries
+    expected = ["time", "kinetic_energy", "coordination"]
+    for b in scene.recording.bodies:
+        expected += body_columns(b, True)
+    assert list(ts.columns) == expected
+    steps = np.arange(EVERY, N_STEPS + 1, EVERY)
+    assert len(ts) == len(steps) == N_STEPS // EVERY
+    np.testing.assert_allclose(ts["time"].to_numpy(), steps * DT, rtol=1e-14)
+    assert ts.notna().all().all()
+
+
+def test_result_metadata(bed_run):
+    scene, result, workdir = bed_run
+    md = result.metadata
+    for key in ("engine", "version", "precision", "wall_time", "steps", "particle_count", "scene_hash",
+                "contact_model", "deviations", "input_files"):
+        assert key in md, key
+    assert md["engine"] == "reference" and result.engine == "reference"
+    assert md["precision"] == "float64"
+    assert md["steps"] == N_STEPS and md["complete"] is True and md["stopped"] == ""
+    assert md["particle_count"] == 10
+    assert md["scene_hash"] == scene.content_hash
+    assert md["contact_model"] == dataclasses.asdict(scene.contact_model)
+    assert md["deviations"] == []
+    assert md["wall_time"] > 0
+    assert set(md["effects"]) == {e.value for e in scene.effects}
+    assert Scene.load(workdir / "scene").content_hash == scene.content_hash
+    assert all((workdir / "scene" / f).exists() for f in ("scene.json", "particles.npz"))
+
+
+def test_recorded_quantities_are_consistent(bed_run):
+    """KE and coordination columns agree with the recorded body states; fixed bodies move as imposed."""
+    scene, result, _ = bed_run
+    ts = result.timeseries
+    p = scene.particles
+    m = 4 / 3 * np.pi * p.radii ** 3 * 2500.0
+    inertia = 0.4 * m * p.radii ** 2
+    free = np.flatnonzero(p.role == Role.FREE)
+    ke = sum(0.5 * m[b] * sum(ts[f"v{a}_{b}"] ** 2 for a in "xyz") + 0.5 * inertia[b] * sum(ts[f"w{a}_{b}"] ** 2 for a in "xyz")
+             for b in free)
+    np.testing.assert_allclose(ts["kinetic_energy"], ke, rtol=1e-12)
+    coordination = sum(ts[f"contacts_{b}"] for b in free) / len(free)
+    np.testing.assert_allclose(ts["coordination"], coordination, rtol=1e-14)
+    assert ts["coordination"].max() > 0, "the bed must have contacts"
+    t = ts["time"].to_numpy()
+    for a, axis in enumerate("xyz"):
+        np.testing.assert_allclose(ts[f"{axis}_9"], p.positions[9, a] + p.velocities[9, a] * t, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ts[f"v{axis}_9"], p.velocities[9, a], rtol=0, atol=0)
+        np.testing.assert_array_equal(ts[f"{axis}_8"], p.positions[8, a])
+    assert ts["contacts_9"].max() > 0 and ts["contacts_8"].max() > 0
+    # the recorded force is the sum of contact forces: gravity excluded (a grain out of contact feels none)
+    for b in free:
+        idle = ts[f"contacts_{b}"] == 0
+        assert (ts.loc[idle, [f"fx_{b}", f"fy_{b}", f"fz_{b}"]] == 0).all().all()
+
+
+def test_snapshots(bed_run):
+    _, result, _ = bed_run
+    snaps = result.snapshots
+    np.testing.assert_allclose(snaps["times"], np.arange(10, N_STEPS + 1, 10) * DT, rtol=1e-14)
+    assert snaps["positions"].shape == (5, 10, 3) and snaps["velocities"].shape == (5, 10, 3)
+    last = len(result.timeseries) - 1                    # step 50: both a sample and a snapshot
+    np.testing.assert_array_equal(snaps["positions"][-1][:, 0], result.timeseries.iloc[last][[f"x_{b}" for b in range(10)]])
+
+
+def test_result_save_load_round_trip(bed_run, tmp_path):
+    _, result, _ = bed_run
+    result.save(tmp_path / "result")
+    back = Result.load(tmp_path / "result")
+    pd.testing.assert_frame_equal(back.timeseries, result.timeseries, check_dtype=False, rtol=0, atol=0)
+    assert back.metadata == result.metadata
+    assert set(back.snapshots) == set(result.snapshots)
+    for key, arr in result.snapshots.items():
+        np.testing.assert_array_equal(back.snapshots[key], arr)
+
+
+def test_float32_run_is_float32_and_close_to_float64(bed_run, tmp_path):
+    scene, result64, _ = bed_run
+    result32 = get_engine("reference", precision="float32").run(scene, tmp_path)
+    assert result32.metadata["precision"] == "float32" and result32.metadata["complete"]
+    ts32, ts64 = result32.timeseries, result64.timeseries
+    assert list(ts32.columns) == list(ts64.columns)
+    pos_cols = [f"{a}_{b}" for b in range(8) for a in "xyz"]
+    err = np.abs(ts32[pos_cols].to_numpy() - ts64[pos_cols].to_numpy()).max()
+    assert 0 < err < 1e-4 * R, f"float32 positions differ by {err:.3g} m"   # different, but close
+    np.testing.assert_allclose(ts32["kinetic_energy"], ts64["kinetic_energy"], rtol=1e-3)
+
+
+def test_a_stopped_run_is_marked_incomplete(tmp_path):
+    scene = bed_scene(bodies=(0,))
+    result = ReferenceEngine(stop_if=lambda system: "stop requested").run(scene, tmp_path)
+    assert result.metadata["complete"] is False
+    assert result.metadata["stopped"] == "stop requested"
+    assert result.metadata["steps"] == EVERY < scene.n_steps
+    assert len(result.timeseries) == 1
+
+
+def test_unsampled_tail_steps_are_run_but_not_recorded(tmp_path):
+    """n_steps = 52, every 5: the last two steps run (steps = 52) and the last sample is at step 50."""
+    result = ReferenceEngine().run(bed_scene(bodies=(0,), snapshot_every=0), tmp_path)
+    assert result.metadata["steps"] == N_STEPS
+    assert result.timeseries["time"].iloc[-1] == pytest.approx(50 * DT, rel=1e-14)
+
+
+@pytest.mark.parametrize("kwargs,word", [(dict(precision="float16"), "precision"), (dict(skin=-1.0), "skin"),
+                                         (dict(skin=float("nan")), "skin")])
+def test_bad_engine_options_are_refused(kwargs, word):
+    with pytest.raises(ValueError, match=f"^{word} = "):
+        ReferenceEngine(**kwargs)
+
+
+def test_info():
+    info = ReferenceEngine().info()
+    assert info.available and info.name == "reference"
+    assert info.precisions == ("float64", "float32")
