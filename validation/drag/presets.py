@@ -9,19 +9,20 @@ Presets
 ``paper``
     The paper's set-up: 2 × 2 m box, bed about 1.3 m deep (≈ 50 000 grains), intruder centred 0.6 m above
     the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging up to 10 s.
-    At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see the README of validation/drag).
+    At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see validation/drag/README.md).
 ``paper-mini``
     Keeps the grains (r̄ = 25 mm ± 10 %, E, ν, e, ρ, θ), g, Δt = 1e-5 s and the intruder radius
     (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
-    intruder 0.3 m above the base and ≈ 0.35 m below the surface (≈ 3 300 grains), the transient to 0.2 s
-    and the averaging window so that the whole travel stays below 0.9 Lx (the intruder never
-    re-enters its own furrow), between 0.3 s and 2.0 s (at the fastest speeds the 0.3 s floor wins).  The transverse period 0.5 m is 3.3 intruder diameters at
-    R = 75 mm: the intruder's surface is 0.35 m from its periodic image's (≥ 14 grain diameters);
-    :meth:`DragSetup.periodic_clearance` reports that gap and :meth:`DragSetup.validate` refuses
-    a gap below 4 grain diameters.  Shallower depth means less overburden, so absolute drag is
+    intruder 0.3 m above the base and ≈ 0.35 m below the surface (≈ 2 700 free grains), the transient to
+    0.2 s and the averaging window so that the whole travel stays below 0.9 L_x (the intruder never
+    re-enters its own furrow), between 0.3 s and 2.0 s (at the fastest speeds the 0.3 s floor wins).
+    The transverse period 0.5 m is 3.3 intruder diameters at R = 75 mm: the surface-to-surface gap to its periodic image is L_y − 2R = 0.35 m (7 grain diameters).
+    :meth:`DragSetup.periodic_clearance` reports that gap and :meth:`DragSetup.validate` refuses a gap
+    below 2R + 4 grain diameters (room for each intruder's disturbed layer, about R thick, plus a buffer),
+    so R = 0.1 m is refused in this box.  Shallower depth means less overburden, so absolute drag is
     smaller than the paper's; the trends are what it tests.
 ``ci-tiny``
-    Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 300 grains), R = 50 mm, settling capped at 0.5 s,
+    Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 360 grains), R = 50 mm, settling capped at 0.5 s,
     0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics.
 """
 from __future__ import annotations
@@ -106,8 +107,8 @@ class DragSetup:
         return self.settle_time + self.average_time
 
     def periodic_clearance(self) -> float:
-        """Gap between the intruder's surface and its nearest periodic image's along y: L_y − 2·2R [m]."""
-        return self.box_y - 4.0 * self.intruder_radius
+        """Surface-to-surface gap between the intruder and its nearest periodic image: min(L_x, L_y) − 2R [m]."""
+        return min(self.box_x, self.box_y) - 2.0 * self.intruder_radius
 
     def with_(self, **changes) -> "DragSetup":
         return dataclasses.replace(self, **changes)
@@ -141,13 +142,12 @@ class DragSetup:
         if self.average_time < self.sample_interval * 4:
             raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
                              f"{self.sample_interval} s")
-        gap = self.periodic_clearance()
-        if gap < 8.0 * self.grain_radius * (1 - 1e-9):
-            raise ValueError(f"box_y = {self.box_y!r}: the intruder (R = {self.intruder_radius}) must clear its "
-                             f"periodic image by >= 4 grain diameters (gap {gap:.3g} m < {8 * self.grain_radius:.3g} m)")
-        if self.box_x - 4.0 * self.intruder_radius < 8.0 * self.grain_radius * (1 - 1e-9):
-            raise ValueError(f"box_x = {self.box_x!r}: the intruder (R = {self.intruder_radius}) must clear its "
-                             f"periodic image along x by >= 4 grain diameters")
+        need = 2.0 * self.intruder_radius + 8.0 * self.grain_radius
+        for name in ("box_y", "box_x"):
+            gap = getattr(self, name) - 2.0 * self.intruder_radius
+            if gap < need * (1 - 1e-9):
+                raise ValueError(f"{name} = {getattr(self, name)!r}: the intruder (R = {self.intruder_radius}) must "
+                                 f"clear its periodic image by 2R + 4 grain diameters = {need:.3g} m (gap {gap:.3g} m)")
         if self.intruder_height - self.intruder_radius < 4.0 * self.grain_radius * (1 - 1e-9):
             raise ValueError(f"intruder_height = {self.intruder_height!r}: the intruder must sit >= 2 grain "
                              f"diameters above the frozen base (R = {self.intruder_radius})")

@@ -17,7 +17,7 @@ def test_paper_preset_is_table_one():
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_every_preset_validates_and_clears_its_periodic_image(name):
     p = preset(name)
-    assert p.periodic_clearance() >= 8 * p.grain_radius * (1 - 1e-9)
+    assert p.periodic_clearance() >= (2 * p.intruder_radius + 8 * p.grain_radius) * (1 - 1e-9)
 
 
 def test_paper_mini_caps_travel_below_the_box_length():
