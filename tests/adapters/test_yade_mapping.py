@@ -246,3 +246,22 @@ def test_build_params_is_json_serialisable():
     again = json.loads(json.dumps(params))
     assert again == params
     assert np.isclose(again["verlet_dist"], 0.5 * R)
+
+
+# ------------------------------------------------------------------------------------------- profile
+def test_missing_binary_reports_install_command(monkeypatch, tmp_path):
+    from adapters.errors import EngineUnavailable
+
+    monkeypatch.setenv("PATH", str(tmp_path))          # no yade on this PATH
+    engine = YadeEngine(precision="longdouble")
+    info = engine.info()
+    assert not info.available and info.precisions == ()
+    assert "yade-longdouble" in info.reason and "apt-get install -y yade" in info.reason
+    with pytest.raises(EngineUnavailable, match="apt-get install -y yade"):
+        engine.run(pair_scene(), tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+def test_command_line():
+    assert YadeEngine(precision="mpfr150", threads=2).command() == [
+        "yade-mpfr150", "-j", "2", "-n", "-x", "driver.py", "params.json"]
