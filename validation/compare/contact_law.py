@@ -1,0 +1,534 @@
+"""One contact driven through prescribed kinematics in every engine, against closed forms, term by term.
+
+Realization (and why).  A kinematic–frozen pair is no good: the reference engine leaves pairs of two non-free
+bodies out of its pair list (they cannot change the dynamics), and LIGGGHTS excludes them from its neighbour
+list too.  A kinematic driver and a free, very heavy receiver is no good either: a kinematic body moves at one
+constant velocity per Scene, so a load–unload–reverse cycle would need several Scenes, and every engine starts
+a Scene with an empty tangential history.  Instead the contact is driven by **gravity**:
+
+- body 0, the *driver*, is a FREE sphere of huge density; gravity (which acts on free grains only, in every
+  engine) gives it the constant acceleration a, so its path is the parabola p(t) = p₀ + v₀t + ½at², which turns
+  round by itself: v₀ against a gives a load–unload ramp in one Scene;
+- body 1, the *probe*, is a FROZEN sphere at the origin whose contact force is recorded (m* = m_driver in every
+  engine: reference and YADE use the free body's mass against a fixed partner; LIGGGHTS freezes it);
+- the driver's mass is chosen so that the contact force changes its acceleration by a fraction
+  ``perturbation`` ε = F/(m|a|) only (1e-7), so the overlap follows the prescribed ramp to ~ε; the recorded
+  driver position checks that (quantity ``trajectory``).
+
+Cases (probe at the origin, driver on the −x side, n = +x from driver to probe):
+
+- ``normal-elastic``: touching at t = 0, v₀ = 4δ_max/T along +x, a = −8δ_max/T²: δ(t) = v₀t − ½|a|t² rises to
+  δ_max at T/2 and returns to 0 at T.  Closed form F_n = K_n δ^{3/2}, K_n = (4/3)E*√R*.
+- ``normal-damped`` (per end rule): the same ramp with e < 1 chosen so that the damping force is
+  ``damping_ratio`` × the elastic force halfway up the ramp (e is within 1e-3 of 1: the driver is heavy);
+  F_n = K_n δ^{3/2} − α√(m K_n) δ^{1/4} v_n, clamped at 0 (``clamped``) or allowed to attract (``free``).
+- ``tangential-cycle`` (per tangential family): overlap δ₀ held (initial overlap, no normal velocity), the driver
+  moves along +y and gravity −y brings it back: ξ = y rises to A = ``tangential_amplitude``·δ₀, returns and
+  reverses to −A.  With μ = tan θ the spring sticks, slides at the Coulomb cap μF_n, unloads, reverses and slides
+  again.  At fixed overlap the incremental and total springs coincide: F_t = k_t ξ until the cap, k_t = 8G*√(R*δ).
+- ``oblique-ramp`` (per family): the normal ramp with a tangential parabola that turns round at T/3, so k_t(δ)
+  changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
+  total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
+
+The closed forms are evaluated on the prescribed kinematics, step by step, by :func:`contact_history` (a small
+pure-Python integrator of the Mindlin spring with Coulomb cap, for both families); at step k it sees the
+positions at t_k and the mean velocity over the step, (x_k − x_{k−1})/Δt, which is what every engine's
+velocity-Verlet or leap-frog force evaluation sees.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adapters.errors import SceneNotSupported, UnrealizableOption
+from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TIDY_COLUMNS", "ContactLawSpec", "LawCase", "Kinematics", "CASES", "law_cases", "kinematics", "engine_curve", "family_rows",
+           "law_scene", "contact_history", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
+           "TOLERANCES", "row", "FAMILIES"]
+
+TIDY_COLUMNS = ["engine", "case", "quantity", "value", "reference", "rel_error", "tolerance", "passed", "model",
+                "note"]
+
+#: which reference-engine tangential family each engine realizes
+FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "reference": ("incremental", "total")}
+
+#: per-term tolerances on max |engine − closed form| / scale (see :func:`compare_law_run`)
+TOLERANCES = {
+    "normal_elastic": 1e-4,
+    "normal_damping": 1e-3,
+    "initial_stick": 1e-3,
+    "tangential_stick": 1e-3,
+    "coulomb_cap": 1e-3,
+    "tangential_varying_overlap": 1e-3,
+    "trajectory": 1e-5,
+}
+
+
+def row(engine: str, case: str, quantity: str, value: float, reference: float, tolerance: float | None,
+        model: str = "", note: str = "", rel_error: float | None = None, passed: bool | None = None) -> dict:
+    """One tidy row; rel_error = |value − reference|/|reference| unless given, passed = rel_error <= tolerance
+    (None when there is no tolerance: an informative row)."""
+    if rel_error is None:
+        rel_error = abs(value - reference) / abs(reference) if reference not in (0, 0.0) else abs(value - reference)
+    if passed is None and tolerance is not None and math.isfinite(tolerance):
+        passed = bool(np.isfinite(rel_error) and rel_error <= tolerance)
+    return {"engine": engine, "case": case, "quantity": quantity, "value": float(value),
+            "reference": float(reference), "rel_error": float(rel_error),
+            "tolerance": float("nan") if tolerance is None else float(tolerance), "passed": passed,
+            "model": model, "note": note}
+
+
+# ----------------------------------------------------------------------------------------- specification
+@dataclass(frozen=True)
+class ContactLawSpec:
+    """Material, overlap scale, time scale and numerical choices of the contact-law curves (SI, angles in deg)."""
+    young: float = 1e9
+    poisson: float = 0.3
+    radius: float = 0.01
+    overlap: float = 1e-4                 #: δ_max of the normal ramps, δ₀ of the tangential cycle [m]
+    duration: float = 1e-3                #: T of each ramp or cycle [s]
+    friction_angle: float = math.degrees(math.atan(0.3))          #: cycle: μ = 0.3
+    oblique_friction_angle: float = math.degrees(math.atan(0.5))  #: oblique ramp: μ = 0.5
+    tangential_amplitude: float = 0.5     #: A/δ₀ of the cycle (the cap is reached at ≈ 0.24 δ₀ for μ = 0.3)
+    oblique_amplitude: float = 0.3        #: tangential excursion / δ_max of the oblique ramp
+    damping_ratio: float = 0.5            #: damping / elastic normal force halfway up the damped ramp
+    perturbation: float = 1e-7            #: ε = contact force / (driver mass × imposed acceleration)
+    steps: int = 4000
+    samples: int = 400
+
+    def __post_init__(self):
+        from adapters.scene import SceneError
+        for name in ("young", "radius", "overlap", "duration", "damping_ratio", "perturbation",
+                     "tangential_amplitude", "oblique_amplitude"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise SceneError(name, v, "must be a finite number > 0")
+        if self.overlap >= 0.05 * self.radius:
+            raise SceneError("overlap", self.overlap, f"must be below 0.05 radius = {0.05 * self.radius:g} m")
+        if self.steps < 100 or self.samples < 10 or self.steps % self.samples:
+            raise SceneError("steps", (self.steps, self.samples),
+                             "need steps >= 100, samples >= 10 and steps a multiple of samples")
+
+    @property
+    def dt(self) -> float:
+        return self.duration / self.steps
+
+    @property
+    def e_star(self) -> float:
+        """E* = E/(2(1−ν²)) for two spheres of one material."""
+        return self.young / (2.0 * (1.0 - self.poisson ** 2))
+
+    @property
+    def g_star(self) -> float:
+        """G* = E/(4(2−ν)(1+ν))."""
+        return self.young / (4.0 * (2.0 - self.poisson) * (1.0 + self.poisson))
+
+    @property
+    def r_star(self) -> float:
+        return 0.5 * self.radius
+
+    @property
+    def k_n(self) -> float:
+        """K_n = (4/3)E*√R*."""
+        return 4.0 / 3.0 * self.e_star * math.sqrt(self.r_star)
+
+    @property
+    def kt_prefactor(self) -> float:
+        """k_t/√δ = 8G*√R*."""
+        return 8.0 * self.g_star * math.sqrt(self.r_star)
+
+    @property
+    def force_scale(self) -> float:
+        """K_n δ^{3/2} at the spec's overlap."""
+        return self.k_n * self.overlap ** 1.5
+
+
+@dataclass(frozen=True)
+class LawCase:
+    """One contact-law scene: its kind, the normal end rule and the tangential family it runs with."""
+    kind: str                     #: normal-elastic | normal-damped | tangential-cycle | oblique-ramp
+    damping_end: str = "clamped"
+    tangential_spring: str = "incremental"
+
+    @property
+    def name(self) -> str:
+        if self.kind == "normal-damped":
+            return f"{self.kind}/{self.damping_end}"
+        if self.kind in ("tangential-cycle", "oblique-ramp"):
+            return f"{self.kind}/{self.tangential_spring}"
+        return self.kind
+
+    @property
+    def model(self) -> str:
+        if not self.frictional:
+            return self.damping_end
+        return f"{self.damping_end}/{self.tangential_spring}/elastic-cap"
+
+    @property
+    def frictional(self) -> bool:
+        return self.kind in ("tangential-cycle", "oblique-ramp")
+
+
+CASES = (
+    LawCase("normal-elastic"),
+    LawCase("normal-damped", "clamped"),
+    LawCase("normal-damped", "free"),
+    LawCase("tangential-cycle", tangential_spring="incremental"),
+    LawCase("tangential-cycle", tangential_spring="total"),
+    LawCase("oblique-ramp", tangential_spring="incremental"),
+    LawCase("oblique-ramp", tangential_spring="total"),
+)
+
+
+def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
+    """All cases; ``quick`` drops the oblique ramps and the free-rule damped ramp."""
+    if quick:
+        return tuple(c for c in CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped")
+    return CASES
+
+
+# ----------------------------------------------------------------------------------------- kinematics
+@dataclass(frozen=True)
+class Kinematics:
+    """Driver path p(t) = p0 + v0 t + ½ a t² (probe at the origin), its friction and restitution."""
+    p0: tuple[float, float, float]
+    v0: tuple[float, float, float]
+    a: tuple[float, float, float]
+    mu: float
+    restitution: float
+    mass: float
+
+    def position(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)[:, None]
+        return np.asarray(self.p0) + np.asarray(self.v0) * t + 0.5 * np.asarray(self.a) * t * t
+
+    def velocity(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)[:, None]
+        return np.asarray(self.v0) + np.asarray(self.a) * t
+
+
+def _damped_restitution(spec: ContactLawSpec, mass: float, vn: float, end_rule: str) -> float:
+    """e whose α makes damping = spec.damping_ratio × elastic at δ = δ_max/2 on loading (speed v₀/√2):
+    α = D K_n δ_m^{3/2} / (√(m K_n) δ_m^{1/4} v_m)."""
+    from reference_engine.damping import restitution_from_alpha
+
+    d_m, v_m = 0.5 * spec.overlap, vn / math.sqrt(2.0)
+    alpha = spec.damping_ratio * spec.k_n * d_m ** 1.25 / (math.sqrt(mass * spec.k_n) * v_m)
+    return restitution_from_alpha(alpha, end_rule)
+
+
+def kinematics(spec: ContactLawSpec, case: LawCase) -> Kinematics:
+    """The imposed driver path of ``case`` (see the module docstring)."""
+    r, d, T = spec.radius, spec.overlap, spec.duration
+    vn, gn = 4.0 * d / T, 8.0 * d / T ** 2
+    if case.kind in ("normal-elastic", "normal-damped"):
+        p0, v0, a, mu = (-2.0 * r, 0.0, 0.0), (vn, 0.0, 0.0), (-gn, 0.0, 0.0), 0.0
+    elif case.kind == "tangential-cycle":
+        t1 = T / (1.0 + math.sqrt(2.0))                   # turn-round time: y(t1) = A, y(T) = −A
+        vt = 2.0 * spec.tangential_amplitude * d / t1
+        p0, v0, a = (-(2.0 * r - d), 0.0, 0.0), (0.0, vt, 0.0), (0.0, -vt / t1, 0.0)
+        mu = math.tan(math.radians(spec.friction_angle))
+    elif case.kind == "oblique-ramp":
+        t1 = T / 3.0
+        vt = 2.0 * spec.oblique_amplitude * d / t1
+        p0, v0, a = (-2.0 * r, 0.0, 0.0), (vn, vt, 0.0), (-gn, -vt / t1, 0.0)
+        mu = math.tan(math.radians(spec.oblique_friction_angle))
+    else:
+        raise ValueError(f"case.kind = {case.kind!r}: allowed: normal-elastic, normal-damped, tangential-cycle, "
+                         "oblique-ramp")
+    acc = float(np.linalg.norm(a))
+    mass = spec.force_scale / (spec.perturbation * acc)
+    e = _damped_restitution(spec, mass, vn, case.damping_end) if case.kind == "normal-damped" else 1.0
+    return Kinematics(p0, v0, a, mu, e, mass)
+
+
+def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
+    """The Scene of ``case``: heavy free driver (body 0) under gravity, frozen probe (body 1) at the origin."""
+    kin = kinematics(spec, case)
+    r = spec.radius
+    density = kin.mass / (4.0 / 3.0 * math.pi * r ** 3)
+    theta = math.degrees(math.atan(kin.mu))
+    mat = Material(spec.young, spec.poisson, density, restitution=kin.restitution, friction_angle=theta,
+                   name="driver-probe")
+    particles = Particles([list(kin.p0), [0.0, 0.0, 0.0]], [r, r], role=[Role.FREE, Role.FROZEN],
+                          velocities=[list(kin.v0), [0.0, 0.0, 0.0]])
+    every = spec.steps // spec.samples
+    return Scene(
+        materials=(mat,), particles=particles, domain=Domain((-8 * r, -4 * r, -4 * r), (4 * r, 4 * r, 4 * r)),
+        dt=spec.dt, duration=spec.dt * spec.steps, gravity=kin.a,
+        contact_model=ContactModel(case.damping_end, case.tangential_spring, "elastic", 0.0),
+        recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=False, coordination=False,
+                            sample_interval=every * spec.dt),
+        max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=f"contact-law {case.name}")
+
+
+# ----------------------------------------------------------------------------------------- closed forms
+def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt):
+    n_steps = len(delta)
+    fn_el = np.zeros(n_steps)
+    fn_d = np.zeros(n_steps)
+    fn = np.zeros(n_steps)
+    ft = np.zeros((n_steps, 3))
+    xi_out = np.zeros((n_steps, 3))
+    sliding = np.zeros(n_steps, bool)
+    h = [0.0, 0.0, 0.0]          # elastic force (incremental) or ξ (total)
+    total = spring == "total"
+    for k in range(n_steps):
+        dl = float(delta[k])
+        if dl <= 0.0:
+            h = [0.0, 0.0, 0.0]
+            continue
+        nx, ny, nz = (float(c) for c in normal[k])
+        rx, ry, rz = (float(c) for c in rv[k])
+        vn = rx * nx + ry * ny + rz * nz
+        el = k_n * dl ** 1.5
+        c = damping * dl ** 0.25
+        damp = -c * vn
+        f = el + damp
+        if clamp and f < 0.0:
+            f = 0.0
+        fn_el[k], fn_d[k], fn[k] = el, damp, f
+        vt = (rx - vn * nx, ry - vn * ny, rz - vn * nz)
+        kt = kt_prefactor * math.sqrt(dl)
+        old = math.sqrt(sum(x * x for x in h))
+        hn = h[0] * nx + h[1] * ny + h[2] * nz
+        h = [h[0] - hn * nx, h[1] - hn * ny, h[2] - hn * nz]
+        if total:
+            h = [h[i] + vt[i] * dt for i in range(3)]
+            s = [-kt * x for x in h]
+        else:
+            new = math.sqrt(sum(x * x for x in h))
+            if new > 0.0:
+                h = [x * old / new for x in h]
+            s = [h[i] - kt * vt[i] * dt for i in range(3)]
+        ct = ct_ratio * c
+        limit = mu * abs(f)
+        if cap == "total":
+            t = [s[i] - ct * vt[i] for i in range(3)]
+            tm = math.sqrt(sum(x * x for x in t))
+            if tm > limit:
+                t = [x * limit / tm for x in t]
+                s = [t[i] + ct * vt[i] for i in range(3)]
+                sliding[k] = True
+        else:
+            sm = math.sqrt(sum(x * x for x in s))
+            if sm > limit:
+                s = [x * limit / sm for x in s]
+                t = list(s)
+                sliding[k] = True
+            else:
+                t = [s[i] - ct * vt[i] for i in range(3)]
+        ft[k] = t
+        if total:
+            h = [-x / kt for x in s] if kt > 0 else [0.0, 0.0, 0.0]
+            xi_out[k] = h
+        else:
+            h = s
+            xi_out[k] = [-x / kt for x in s] if kt > 0 else [0.0, 0.0, 0.0]
+    return {"delta": np.asarray(delta, float), "fn_elastic": fn_el, "fn_damping": fn_d, "fn": fn, "ft": ft,
+            "sliding": sliding, "xi": xi_out}
+
+
+def contact_history(delta: np.ndarray, normal: np.ndarray, rv: np.ndarray, k_n: float, kt_prefactor: float,
+                    damping: float = 0.0, mu: float = 0.0, ct_ratio: float = 0.0, clamp: bool = True,
+                    spring: str = "incremental", cap: str = "elastic", dt: float = 1.0) -> dict[str, np.ndarray]:
+    """Force on body j of one contact along a prescribed path, step by step (pure Python, no engine code).
+
+    delta (N,): overlap at steps 1..N; normal (N, 3): unit normal from i to j; rv (N, 3): velocity of j's contact
+    point relative to i's over each step.  Per step, with v_n = rv·n and v_t = rv − v_n n:
+
+      F_n = K_n δ^{3/2} − c v_n,  c = damping·δ^{1/4}  (clamp: F_n ← max(F_n, 0))
+      incremental: F_el ← R(F_el) − k_t v_t Δt, R rotating F_el into the new tangent plane keeping |F_el|
+      total:       ξ ← P(ξ) + v_t Δt,  F_el = −k_t ξ, P projecting on the tangent plane (no rescaling)
+      k_t = kt_prefactor √δ;  cap 'elastic': |F_el| ≤ μ|F_n| with no viscous part while sliding, otherwise
+      F_t = F_el − C_t v_t (C_t = ct_ratio·c);  cap 'total': |F_el − C_t v_t| ≤ μ|F_n|.
+    A step with δ ≤ 0 has no force and clears the tangential state.
+
+    Returns arrays delta, fn_elastic, fn_damping (−c v_n), fn (total after the clamp), ft (N, 3: tangential force
+    on j), sliding (bool: the cap was active) and xi (N, 3: the spring's displacement, −F_el/k_t).
+    """
+    if spring not in ("incremental", "total"):
+        raise ValueError(f"spring = {spring!r}: allowed: incremental, total")
+    if cap not in ("elastic", "total"):
+        raise ValueError(f"cap = {cap!r}: allowed: elastic, total")
+    delta = np.asarray(delta, float)
+    normal = np.asarray(normal, float).reshape(len(delta), 3)
+    rv = np.asarray(rv, float).reshape(len(delta), 3)
+    return _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt)
+
+
+def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) -> pd.DataFrame:
+    """Closed-form force on the probe at every step 1..N of ``case`` along the prescribed path.
+
+    Columns: step, time, delta, xi_y (driver's y displacement), fn_elastic (K_n δ^{3/2}), fn_damping, fn, ft_x,
+    ft_y, ft_z, sliding, n_x, n_y, n_z.  ``spring`` overrides the case's tangential family.
+    """
+    from reference_engine.damping import alpha_from_restitution
+
+    kin = kinematics(spec, case)
+    steps = np.arange(1, spec.steps + 1)
+    t = steps * spec.dt
+    pos = kin.position(t)
+    vel_mid = kin.velocity(t - 0.5 * spec.dt)            # (x_k − x_{k−1})/Δt exactly, for a parabola
+    d = -pos                                             # probe centre minus driver centre
+    dist = np.linalg.norm(d, axis=1)
+    normal = d / dist[:, None]
+    delta = 2.0 * spec.radius - dist
+    alpha = alpha_from_restitution(kin.restitution, case.damping_end) if kin.restitution < 1.0 else 0.0
+    damping = alpha * math.sqrt(kin.mass * spec.k_n)
+    hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu, 0.0,
+                           case.damping_end == "clamped", spring or case.tangential_spring, "elastic", spec.dt)
+    frame = pd.DataFrame({"step": steps, "time": t, "delta": delta, "xi_y": pos[:, 1] - kin.p0[1],
+                          "fn_elastic": hist["fn_elastic"], "fn_damping": hist["fn_damping"], "fn": hist["fn"],
+                          "ft_x": hist["ft"][:, 0], "ft_y": hist["ft"][:, 1], "ft_z": hist["ft"][:, 2],
+                          "sliding": hist["sliding"], "n_x": normal[:, 0], "n_y": normal[:, 1],
+                          "n_z": normal[:, 2]})
+    frame.attrs["mu"] = kin.mu
+    frame.attrs["alpha"] = alpha
+    return frame
+
+
+# ----------------------------------------------------------------------------------------- comparison
+def engine_curve(spec: ContactLawSpec, case: LawCase, timeseries: pd.DataFrame, cf: pd.DataFrame) -> pd.DataFrame:
+    """The engine's probe force split along the closed-form normal, beside the closed form at the same steps.
+
+    Raises EngineError when the samples do not cover the whole run (an unfinished run must not compare)."""
+    from adapters.errors import EngineError
+
+    ts = timeseries
+    steps = np.rint(ts["time"].to_numpy() / spec.dt).astype(int)
+    expected = np.arange(1, spec.samples + 1) * (spec.steps // spec.samples)
+    if len(steps) != len(expected) or not np.array_equal(steps, expected):
+        raise EngineError(f"{len(steps)} samples at steps {steps[:3].tolist()}..., expected {len(expected)} "
+                          f"at steps {expected[:3].tolist()}...: the run is incomplete or misaligned")
+    ref = cf.set_index("step").loc[steps]
+    n = ref[["n_x", "n_y", "n_z"]].to_numpy()
+    force = ts[["fx_1", "fy_1", "fz_1"]].to_numpy()
+    fn = np.einsum("ij,ij->i", force, n)
+    ft = force - fn[:, None] * n
+    driver = ts[["x_0", "y_0", "z_0"]].to_numpy()
+    delta_rec = 2.0 * spec.radius - np.linalg.norm(driver, axis=1)
+    return pd.DataFrame({
+        "step": steps, "time": ts["time"].to_numpy(), "delta": ref["delta"].to_numpy(), "delta_recorded": delta_rec,
+        "xi_y": ref["xi_y"].to_numpy(), "fn": fn, "ft_x": ft[:, 0], "ft_y": ft[:, 1], "ft_z": ft[:, 2],
+        "fn_cf": ref["fn"].to_numpy(), "fn_elastic_cf": ref["fn_elastic"].to_numpy(),
+        "fn_damping_cf": ref["fn_damping"].to_numpy(), "ft_x_cf": ref["ft_x"].to_numpy(),
+        "ft_y_cf": ref["ft_y"].to_numpy(), "ft_z_cf": ref["ft_z"].to_numpy(), "sliding_cf": ref["sliding"].to_numpy(),
+    })
+
+
+def compare_law_run(engine: str, spec: ContactLawSpec, case: LawCase, curve: pd.DataFrame,
+                    mu: float) -> list[dict]:
+    """Per-term rows (max |engine − closed form| over the relevant samples / the term's scale):
+
+    normal_elastic: F_n against K_n δ^{3/2}, scale max F_n;  normal_damping: F_n against the damped (clamped or
+    free) closed form, scale max |damping force|;  initial_stick / tangential_stick / coulomb_cap: |ΔF_t| on the
+    samples where the closed form sticks before its first slide / sticks afterwards (unload, reverse) / slides,
+    scale μ max F_n;  tangential_varying_overlap: |ΔF_t| on all samples, scale
+    max |F_t|;  trajectory: max |δ_recorded − δ_prescribed| / δ scale (checks the heavy-driver realization).
+    """
+    rows = []
+    model, name = case.model, case.name
+    dfn = np.abs(curve["fn"] - curve["fn_cf"]).to_numpy()
+    dft = np.linalg.norm(curve[["ft_x", "ft_y", "ft_z"]].to_numpy()
+                         - curve[["ft_x_cf", "ft_y_cf", "ft_z_cf"]].to_numpy(), axis=1)
+
+    def add(quantity, diffs, scale, note):
+        value = float(np.max(diffs)) if len(diffs) else float("nan")
+        rows.append(row(engine, name, quantity, value, scale, TOLERANCES[quantity], model, note,
+                        rel_error=value / scale))
+
+    if case.kind == "normal-elastic":
+        add("normal_elastic", dfn, float(curve["fn_cf"].max()), "max |F_n - K_n delta^1.5| [N] / max F_n")
+    elif case.kind == "normal-damped":
+        add("normal_damping", dfn, float(np.max(np.abs(curve["fn_damping_cf"]))),
+            f"max |F_n - closed form ({case.damping_end})| [N] / max |damping force|")
+    elif case.kind == "tangential-cycle":
+        slide = curve["sliding_cf"].to_numpy(bool)
+        first = int(np.argmax(slide)) if slide.any() else len(slide)
+        later = np.arange(len(slide)) >= first
+        scale = mu * float(curve["fn_cf"].max())
+        add("initial_stick", dft[:first], scale,
+            "max |F_t - k_t xi| before the first slide [N] / mu F_n (how the history of a contact present at t = 0 "
+            "starts: one spurious increment is k_t v_t dt)")
+        add("tangential_stick", dft[later & ~slide], scale,
+            "max |F_t - closed form| while sticking after the first slide (unload, reverse) [N] / mu F_n")
+        add("coulomb_cap", dft[slide], scale, "max |F_t - mu F_n| while sliding [N] / mu F_n")
+    elif case.kind == "oblique-ramp":
+        scale = float(np.max(np.linalg.norm(curve[["ft_x_cf", "ft_y_cf", "ft_z_cf"]].to_numpy(), axis=1)))
+        add("tangential_varying_overlap", dft, scale,
+            f"max |F_t - closed form ({case.tangential_spring} spring)| [N] / max |F_t|")
+    ddelta = np.abs(curve["delta_recorded"] - curve["delta"]).to_numpy()
+    add("trajectory", ddelta, spec.overlap, "max |delta recorded - prescribed| [m] / overlap scale")
+    return rows
+
+
+@dataclass
+class ContactLawOutcome:
+    """The tidy table and, per (engine, case name), the engine-vs-closed-form curve."""
+    table: pd.DataFrame
+    curves: dict[tuple[str, str], pd.DataFrame] = field(default_factory=dict)
+    closed_forms: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        checks = self.table["passed"].dropna()
+        return bool(len(checks)) and bool(checks.astype(bool).all())
+
+
+def family_rows(spec: ContactLawSpec, cases) -> tuple[list[dict], dict[str, pd.DataFrame]]:
+    """Closed forms of every case, and informative rows: how far the incremental and total springs differ."""
+    forms, rows = {}, []
+    for case in cases:
+        forms[case.name] = closed_form(spec, case)
+    for kind in ("tangential-cycle", "oblique-ramp"):
+        inc, tot = forms.get(f"{kind}/incremental"), forms.get(f"{kind}/total")
+        if inc is None or tot is None:
+            continue
+        ft_i, ft_t = inc[["ft_x", "ft_y", "ft_z"]].to_numpy(), tot[["ft_x", "ft_y", "ft_z"]].to_numpy()
+        scale = float(np.max(np.linalg.norm(ft_i, axis=1)))
+        value = float(np.max(np.linalg.norm(ft_i - ft_t, axis=1)))
+        rows.append(row("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
+                        "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
+                        rel_error=value / scale))
+    return rows, forms
+
+
+def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: str | Path = "contact-law",
+                    quick: bool = False) -> ContactLawOutcome:
+    """Run every case on every engine (``engines``: name → Engine) that realizes its family; tabulate.
+
+    An engine that cannot realize a case's options gives one row with quantity ``run``, ``passed`` None and the
+    engine's reason in ``note`` ('not realizable: ...').  YADE runs only the incremental family and LIGGGHTS
+    only the total one (the reference engine both), so each is compared with its own family's closed form.
+    """
+    spec = spec or ContactLawSpec()
+    cases = law_cases(quick)
+    rows, forms = family_rows(spec, cases)
+    curves = {}
+    workdir = Path(workdir)
+    for name, engine in engines.items():
+        for case in cases:
+            if case.frictional and case.tangential_spring not in FAMILIES.get(name, ("incremental", "total")):
+                continue          # compared in its own family instead
+            scene = law_scene(spec, case)
+            try:
+                result = engine.run(scene, workdir / name / case.name.replace("/", "-"))
+            except (UnrealizableOption, SceneNotSupported) as exc:
+                rows.append(row(name, case.name, "run", float("nan"), float("nan"), None, case.model,
+                                f"not realizable: {str(exc).splitlines()[0]}", rel_error=float("nan")))
+                continue
+            curve = engine_curve(spec, case, result.timeseries, forms[case.name])
+            curves[(name, case.name)] = curve
+            rows.extend(compare_law_run(name, spec, case, curve, forms[case.name].attrs["mu"]))
+            log.info("contact law %s on %s: done", case.name, name)
+    table = pd.DataFrame(rows, columns=TIDY_COLUMNS)
+    return ContactLawOutcome(table, curves, forms)
