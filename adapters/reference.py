@@ -17,7 +17,7 @@ from reference_engine.damping import alpha_from_restitution
 from reference_engine.simulation import make_system, simulate
 
 from .base import Engine, EngineInfo
-from .result import Result
+from .result import Result, body_columns
 from .scene import Effect, Scene
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,15 @@ def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None)
         rotation=Effect.ROTATION in effects, dtype=dtype)
 
 
+def timeseries_columns(scene: Scene) -> list[str]:
+    """The Result columns ``scene.recording`` asks for, in order (so an empty run still has them)."""
+    rec = scene.recording
+    cols = ["time"] + (["kinetic_energy"] if rec.kinetic_energy else []) + (["coordination"] if rec.coordination else [])
+    for b in rec.bodies:
+        cols += body_columns(b, rec.body_states)
+    return cols
+
+
 class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
 
@@ -98,7 +107,7 @@ class ReferenceEngine(Engine):
                                       self.stop_if)
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
         snaps = dict(snaps)
-        snaps["final_positions"] = system.pos.astype(np.float64)
+        snaps["final_positions"] = system.unwrapped_positions()
         snaps["final_velocities"] = system.vel.astype(np.float64)
         snaps["final_angular_velocities"] = (system.omega.astype(np.float64) if system.omega is not None
                                              else np.array(scene.particles.angular_velocities))
@@ -119,7 +128,7 @@ class ReferenceEngine(Engine):
             "neighbour_rebuilds": stats["rebuilds"], "stopped": stats["stopped"],
             "complete": stats["steps"] == scene.n_steps, "input_files": [str(p) for p in input_files],
         }
-        return Result(pd.DataFrame(rows), metadata, snaps)
+        return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
 
 
 def continued_scene(scene: Scene, result: Result, **changes) -> Scene:

@@ -343,6 +343,7 @@ class Scene:
             if not 0 <= b < p.count:
                 raise SceneError("recording.bodies", b, f"must be particle indices 0..{p.count - 1}")
         self._check_domain()
+        self._check_planes()
         self._check_time_step()
         self._check_overlaps()
 
@@ -360,6 +361,16 @@ class Scene:
                 raise SceneError(f"particles.radii[{i}]", float(p.radii[i]),
                                  f"a {role} body must be narrower than half the periodic length "
                                  f"{lengths[axis]:.6g} m along axis {'xyz'[axis]} (diameter < {0.5 * lengths[axis]:.6g} m)")
+
+    def _check_planes(self):
+        p = self.particles
+        for k, plane in enumerate(self.planes):
+            gap = (p.positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+            behind = (gap < 0) & (p.role == Role.FREE)
+            if np.any(behind):
+                i = int(np.argmax(behind))
+                raise SceneError(f"particles.positions[{i}]", p.positions[i].tolist(),
+                                 f"lies behind planes[{k}] (centres must be on the side its normal points to)")
 
     def _check_time_step(self):
         bound = self.stability_time_step

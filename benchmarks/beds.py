@@ -60,3 +60,29 @@ def settled_bed(n_target: int = 5000, settle_time: float = 0.4, **kw) -> Scene:
                                                            role=settled.particles.role))
         settled.save(path)
     return settled
+
+
+def liggghts_compatible(scene: Scene) -> Scene:
+    """The same scene with the contact-model options LIGGGHTS 3.8.0 realizes exactly (total-displacement
+    spring, elastic Coulomb cap, C_t/C_n = √(2(1−ν)/(2−ν))), so both engines run identical physics."""
+    from adapters.scene import ContactModel
+
+    nu = scene.materials[0].poisson
+    return scene.with_changes(contact_model=ContactModel("clamped", "total", "elastic",
+                                                         ((2 * (1 - nu)) / (2 - nu)) ** 0.5))
+
+
+def with_intruder(bed: Scene, radius: float = 0.1, speed: float = 1.0) -> Scene:
+    """Insert a kinematic intruder at mid-depth (grains in its volume removed), moving along +x."""
+    p = bed.particles
+    free = p.role == Role.FREE
+    top = float(np.max(p.positions[free, 2] + p.radii[free]))
+    centre = np.array([0.5 * bed.domain.lengths[0], 0.5 * bed.domain.lengths[1], 0.5 * top])
+    keep = np.linalg.norm(p.positions - centre, axis=1) > radius + p.radii
+    pos = np.vstack([p.positions[keep], centre])
+    radii = np.concatenate([p.radii[keep], [radius]])
+    role = np.concatenate([p.role[keep], [Role.KINEMATIC]])
+    vel = np.vstack([np.zeros((int(keep.sum()), 3)), [[speed, 0.0, 0.0]]])
+    n = len(radii)
+    return bed.with_changes(particles=Particles(pos, radii, role=role, velocities=vel),
+                            recording=Recording(bodies=(n - 1,), sample_interval=1e-3), name="benchmark-intruder")

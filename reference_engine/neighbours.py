@@ -41,15 +41,20 @@ def nearest_image(d, length, half_length, periodic):
 
 
 @nb.njit(cache=True)
-def wrap_positions(pos, lower, lengths, periodic):
-    """Move every centre into [lower, lower + L) on the periodic axes (done at each list rebuild)."""
+def wrap_positions(pos, lower, lengths, periodic, images):
+    """Move every centre into [lower, lower + L) on the periodic axes (done at each list rebuild).
+
+    ``images`` (N, 3) int counts the box lengths removed, so pos + images·L is the unwrapped position.
+    """
     for a in range(3):
         if not periodic[a]:
             continue
         for i in range(pos.shape[0]):
             x = pos[i, a] - lower[a]
             if x < 0.0 or x >= lengths[a]:
-                pos[i, a] = lower[a] + x - lengths[a] * np.floor(x / lengths[a])
+                shift = np.floor(x / lengths[a])
+                pos[i, a] = lower[a] + x - lengths[a] * shift
+                images[i, a] += int(shift)
 
 
 @nb.njit(cache=True)

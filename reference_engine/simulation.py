@@ -60,12 +60,18 @@ class System:
     moving_index: np.ndarray = field(init=False)
     movable: np.ndarray = field(init=False)
     large: np.ndarray = field(init=False)
+    images: np.ndarray = field(init=False)   # periodic images removed by wrapping (see ``unwrapped_positions``)
 
     def __post_init__(self):
         self.free_index = np.flatnonzero(self.role == FREE).astype(np.int64)
         self.moving_index = np.flatnonzero(self.role != FROZEN).astype(np.int64)
         self.movable = self.role == FREE
         self.large = split_small_large(self.radius)
+        self.images = np.zeros((len(self.radius), 3), np.int64)
+
+    def unwrapped_positions(self) -> np.ndarray:
+        """Centres with periodic wrapping undone (continuous trajectories), float64."""
+        return self.pos.astype(np.float64) + self.images * self.lengths.astype(np.float64)
 
     @property
     def dtype(self):
@@ -151,7 +157,8 @@ class Recorder:
             row[f"fx_{b}"], row[f"fy_{b}"], row[f"fz_{b}"] = (float(x) for x in force[b])
             row[f"contacts_{b}"] = int(contacts[b])
             if self.body_states:
-                row[f"x_{b}"], row[f"y_{b}"], row[f"z_{b}"] = (float(x) for x in system.pos[b])
+                row[f"x_{b}"], row[f"y_{b}"], row[f"z_{b}"] = (
+                    float(x) for x in system.pos[b] + system.images[b] * system.lengths)
                 row[f"vx_{b}"], row[f"vy_{b}"], row[f"vz_{b}"] = (float(x) for x in system.vel[b])
                 w = system.omega[b] if system.omega is not None else np.zeros(3)
                 row[f"wx_{b}"], row[f"wy_{b}"], row[f"wz_{b}"] = (float(x) for x in w)
@@ -172,7 +179,7 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     force = np.zeros((n, 3), dtype)
     torque = np.zeros((n, 3), dtype) if system.omega is not None else None
     contacts = np.zeros(n, np.int64)
-    wrap_positions(system.pos, system.lower, system.lengths, system.periodic)
+    wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
     pair_i, pair_j = build_pairs(system.pos, system.radius, system.movable, system.large, system.lengths,
                                  system.lower, system.periodic, dtype.type(system.skin))
     history = np.zeros((len(pair_i), 3), dtype) if system.friction else None
@@ -218,7 +225,7 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
                     pos_at_build, skin, system.lengths, system.periodic, *planes, plane_history, *flags)
                 left -= completed
                 if stale:
-                    wrap_positions(system.pos, system.lower, system.lengths, system.periodic)
+                    wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
                     new_i, new_j = build_pairs(system.pos, system.radius, system.movable, system.large,
                                                system.lengths, system.lower, system.periodic, skin)
                     if history is not None:
@@ -243,7 +250,7 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
                         break
             if snapshot_every and done % snapshot_every == 0:
                 snapshots["times"].append(done * system.dt)
-                snapshots["positions"].append(system.pos.copy())
+                snapshots["positions"].append(system.unwrapped_positions())
                 snapshots["velocities"].append(system.vel.copy())
     finally:
         if bar is not None:

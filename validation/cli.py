@@ -12,6 +12,7 @@ import sys
 
 COMMAND_MODULES = (
     "validation.collide_cli",
+    "validation.drag_cli",
 )
 
 

@@ -223,9 +223,10 @@ def test_too_many_kinematic_velocities_refused():
 
 
 def test_grain_behind_a_plane_is_refused():
-    scene = native(planes=(Plane((0, 0, 0.1), (0, 0, 1)),), bodies=())
-    with pytest.raises(SceneNotSupported, match=r"behind planes\[0\]"):
-        mapping.check_supported(scene)
+    # the Scene itself refuses it now, before any engine sees it
+    from adapters.scene import SceneError
+    with pytest.raises(SceneError, match=r"behind planes\[0\]"):
+        native(planes=(Plane((0, 0, 0.1), (0, 0, 1)),), bodies=())
 
 
 def test_plane_material_without_particles_gets_its_own_type():
