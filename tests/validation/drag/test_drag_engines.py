@@ -44,3 +44,27 @@ def test_ci_tiny_sweep_matches_the_reference_on_the_same_bed(engine, tiny_cache,
     assert r["contacts"] == pytest.approx(rows["reference"]["contacts"], rel=0.25)
     text = build_report(tmp_path).read_text()
     assert "## Cross-engine comparison" in text and engine in text
+
+
+@pytest.mark.liggghts
+def test_mpi_flag_runs_liggghts_on_two_ranks(tiny_cache, tmp_path, capsys):
+    need("liggghts")
+    if shutil.which("mpirun") is None:
+        pytest.skip("mpirun not found: install with apt-get install -y openmpi-bin")
+    import argparse
+    import json
+
+    from validation import drag_cli
+
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference,liggghts", "--mpi", "2",
+                              "--radii", "0.05", "--speeds", "0.5", "--friction", "15", "--workers", "0",
+                              "--out", str(tmp_path), "--cache", str(tiny_cache), "--no-report", "--json"])
+    assert args.func(args) == 0
+    jobs = {j["engine"]: j for j in json.loads(capsys.readouterr().out)}
+    metas = [json.loads(p.read_text()) for p in (tmp_path / "jobs").glob("*/job.json")]
+    assert {m["engine"]: m["options"].get("mpi_ranks") for m in metas}["liggghts"] == 2
+    ref, lig = jobs["reference"], jobs["liggghts"]
+    assert lig["mean_force"] > 0
+    assert abs(lig["mean_force"] - ref["mean_force"]) <= lig["mean_force_ci"] + ref["mean_force_ci"]

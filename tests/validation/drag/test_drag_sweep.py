@@ -117,3 +117,14 @@ def test_cli_froude_flag_sets_speeds_per_radius():
 def test_cli_rejects_unknown_engine():
     with pytest.raises(SystemExit):
         _parser().parse_args(["drag", "--engines", "lammps"])
+
+
+def test_engine_options_per_engine():
+    from validation.drag.sweep import engine_options
+
+    assert engine_options("reference") == {"progress": False}
+    assert engine_options("yade") == {"allow_closest": True}
+    assert engine_options("liggghts", 4) == {"allow_closest": True, "mpi_ranks": 4}
+    assert "mpi_ranks" not in engine_options("liggghts", 1)
+    with pytest.raises(ValueError, match="engine = 'lammps'"):
+        engine_options("lammps")
