@@ -1,0 +1,202 @@
+"""Chung & Ooi (2011) tests 1–4 and 7 as suite cases; inputs and expected values from validation/data.
+
+- T1: two identical spheres head-on, elastic (glass, limestone): peak force, max overlap, contact time.
+- T2: sphere on a rigid plane, elastic (Al alloy, Mg alloy): the same quantities.
+- T3: sphere on a rigid plane, restitution swept (Al oxide: clamped and free rules; cast iron: clamped): e_out = e_in.
+- T4: oblique impact of an Al-oxide sphere on a rigid plane, |V| = 3.9 m/s, μ = 0.092, e = 0.98: in gross sliding
+  (θ > 32.5°) impulse theory e_t = 1 − μ(1+e)/tan θ and Rω = −2.5 μ(1+e)V_n; below, engine against reference
+  engine of the same tangential family.
+- T7: two identical spheres head-on with opposite spins whose surfaces move together at the contact: no slip,
+  so ω' = ω and V'_t = 0.
+
+The "rigid" plane is a plane material ``rigid_plane_young_factor`` (1e6) times stiffer than the sphere, so E* is
+within ~1e-6 of E/(1−ν²).  A plane, not a frozen grain, because the tests are defined on a plane; YADE's wall
+radius (R = r/2) is handled by its adapter.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adapters.scene import Material, Particles, Plane, Scene
+
+from ..collisions import CollisionSpec, analyse_collision, collision_scene
+from ..theory import hertz_impact, sliding_spin, sliding_tangential_restitution
+from .suite import HERTZ_TOL, RESTITUTION_TOL, Check, SuiteCase
+
+__all__ = ["DATA_FILE", "load_data", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
+           "analyse_spin", "chung_ooi_cases", "expected_t1_t3"]
+
+DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "chung_ooi_2011.yaml"
+
+
+def load_data(path: str | Path | None = None) -> dict:
+    """The Chung & Ooi inputs, expected values and tolerances (YAML)."""
+    import yaml
+
+    with open(path or DATA_FILE) as fh:
+        return yaml.safe_load(fh)
+
+
+def material_spec(data: dict, key: str, **changes) -> CollisionSpec:
+    """A CollisionSpec with the elastic constants and density of material ``key``."""
+    m = data["materials"][key]
+    return CollisionSpec(young=float(m["young"]), poisson=float(m["poisson"]), density=float(m["density"]), **changes)
+
+
+def rigid_e_star(spec: CollisionSpec, factor: float) -> float:
+    """E* of the sphere against a plane of the same ν and ``factor`` × E: 1/((1−ν²)/E (1 + 1/factor))."""
+    return 1.0 / ((1.0 - spec.poisson ** 2) / spec.young * (1.0 + 1.0 / factor))
+
+
+def plane_builder(factor: float):
+    """Scene builder: ``collision_scene`` with the plane given its own, ``factor`` times stiffer material."""
+    def build(spec: CollisionSpec) -> Scene:
+        scene = collision_scene(spec)
+        grain = spec.material
+        rigid = dataclasses.replace(grain, young=grain.young * factor, name="rigid plane")
+        plane = scene.planes[0]
+        return scene.with_changes(materials=(grain, rigid), planes=(Plane(plane.point, plane.normal, 1),))
+    return build
+
+
+def _plane_spec(data, key, steps, factor, speed, radius, **changes) -> CollisionSpec:
+    spec = material_spec(data, key, radius=radius, speed=speed, plane=True, **changes)
+    e_star = rigid_e_star(spec, factor)
+    mass = 4.0 / 3.0 * math.pi * radius ** 3 * spec.density
+    t_c = hertz_impact(e_star, radius, mass, spec.normal_speed).contact_time
+    return dataclasses.replace(spec, dt=t_c / steps)
+
+
+def spin_builder(omega: float):
+    """Scene builder: the two-sphere collision with spins +ω and −ω about z (surfaces move together at contact)."""
+    def build(spec: CollisionSpec) -> Scene:
+        scene = collision_scene(spec)
+        p = scene.particles
+        particles = Particles(p.positions, p.radii, p.material, p.role, p.velocities,
+                              [[0.0, 0.0, omega], [0.0, 0.0, -omega]])
+        return scene.with_changes(particles=particles)
+    return build
+
+
+def analyse_spin(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[str, float]:
+    """Restitution plus the spins after the impact and the relative tangential centre velocity."""
+    out = analyse_collision(spec, scene, ts).to_dict()
+    out["spin_0"] = float(ts["wz_0"].iloc[-1])
+    out["spin_1"] = float(ts["wz_1"].iloc[-1])
+    out["tangential_velocity"] = float(ts["vy_0"].iloc[-1] - ts["vy_1"].iloc[-1])
+    return out
+
+
+def _hertz_checks(expected: dict, tol: float, basis: str) -> dict[str, Check]:
+    return {q: Check(float(expected[q]), tol, basis=basis) for q in ("peak_force", "max_overlap", "contact_time")}
+
+
+def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None) -> list[SuiteCase]:
+    """Suite cases of tests 1–4 and 7 (``quick``: one case per test)."""
+    tol = data["tolerances"]
+    steps = float(steps or data["steps_per_contact"])
+    factor = float(data["rigid_plane_young_factor"])
+    tests = data["tests"]
+    cases: list[SuiteCase] = []
+    e_ok = Check(1.0, tol["restitution"], absolute=True, basis="elastic: e_out = 1")
+
+    t1 = tests[1]
+    for key in (["glass"] if quick else list(t1["expected"])):
+        spec = material_spec(data, key, radius=t1["radius"], speed=t1["relative_speed"], steps_per_contact=steps)
+        checks = _hertz_checks(t1["expected"][key], tol["hertz"], "Chung & Ooi T1, Hertz closed form (data file)")
+        cases.append(SuiteCase(f"co-t1/{key}", spec, {**checks, "restitution": e_ok}, group="t1",
+                               params={"material": key}))
+
+    t2 = tests[2]
+    for key in ([] if quick else list(t2["expected"])):
+        spec = _plane_spec(data, key, steps, factor, t2["speed"], t2["radius"])
+        checks = _hertz_checks(t2["expected"][key], tol["hertz"], "Chung & Ooi T2, rigid plane (data file)")
+        cases.append(SuiteCase(f"co-t2/{key}", spec, {**checks, "restitution": e_ok}, build=plane_builder(factor),
+                               group="t2", params={"material": key}))
+
+    t3 = tests[3]
+    for key in (["al_oxide"] if quick else list(t3["expected"])):
+        inputs = t3["quick_restitution_inputs"] if quick else t3["restitution_inputs"][key]
+        rules = ("clamped", "free") if key == "al_oxide" and not quick else ("clamped",)
+        for rule in rules:
+            for e in inputs:
+                if e == 1.0 and rule == "free":
+                    continue
+                spec = _plane_spec(data, key, steps, factor, t3["speed"], t3["radius"], restitution=float(e),
+                                   damping_end=rule)
+                checks = {"restitution": Check(float(e), tol["restitution"], absolute=True,
+                                               basis="Chung & Ooi T3: e_out = e_in")}
+                if e == 1.0:
+                    checks.update(_hertz_checks(t3["expected"][key], tol["hertz"], "Chung & Ooi T3 elastic (data file)"))
+                name = f"co-t3/{key}/e={e:g}" + ("" if e == 1.0 else f"/{rule}")
+                cases.append(SuiteCase(name, spec, checks, build=plane_builder(factor), group="t3",
+                                       params={"material": key, "e_in": float(e), "rule": rule}))
+
+    t4 = tests[4]
+    mu, e4 = float(t4["friction"]), float(t4["restitution"])
+    theta_f = math.degrees(math.atan(mu))
+    sliding = t4["quick_angles"] if quick else t4["gross_sliding_angles"]
+    partial = [] if quick else t4["partial_slip_angles"]
+    for angle in sorted([*sliding, *partial]):
+        spec = _plane_spec(data, t4["material"], steps, factor, t4["speed"], t4["radius"], angle=float(angle),
+                           restitution=e4, friction_angle=theta_f,
+                           tangential_damping_ratio=float(t4["tangential_damping_ratio"]))
+        checks = {"restitution": Check(e4, tol["restitution"], absolute=True, basis="e_out = e_in")}
+        if angle in sliding:
+            et = sliding_tangential_restitution(mu, e4, angle)
+            w = -sliding_spin(mu, e4, spec.normal_speed, spec.radius)
+            checks["tangential_restitution"] = Check(et, tol["gross_sliding"], basis="impulse theory, gross sliding")
+            checks["angular_velocity"] = Check(w, tol["gross_sliding"], basis="impulse theory, gross sliding")
+        cases.append(SuiteCase(f"co-t4/theta={angle:g}", spec, checks, build=plane_builder(factor), frictional=True,
+                               cross_engine=("tangential_restitution", "angular_velocity"),
+                               cross_tolerance=float(tol["cross_engine"]), group="t4",
+                               params={"angle": float(angle), "sliding": angle in sliding}))
+
+    t7 = tests[7]
+    spins = t7["quick_spins"] if quick else t7["spins"]
+    keys = t7["materials"][:1] if quick else t7["materials"]
+    theta7 = math.degrees(math.atan(float(t7["friction"])))
+    for key in keys:
+        for omega in spins:
+            spec = material_spec(data, key, radius=t7["radius"], speed=2.0 * float(t7["normal_speed"]),
+                                 restitution=float(t7["restitution"]), friction_angle=theta7,
+                                 tangential_damping_ratio=0.0, steps_per_contact=steps)
+            s = float(tol["symmetric_spin"])
+            checks = {"spin_0": Check(float(omega), s, basis="symmetry: omega' = omega"),
+                      "spin_1": Check(-float(omega), s, basis="symmetry: omega' = omega"),
+                      "tangential_velocity": Check(0.0, s * float(omega) * spec.radius, absolute=True,
+                                                   basis="symmetry: V_t' = 0 [m/s]"),
+                      "restitution": Check(float(t7["restitution"]), tol["restitution"], absolute=True,
+                                           basis="e_out = e_in")}
+            cases.append(SuiteCase(f"co-t7/{key}/omega={omega:g}", spec, checks, build=spin_builder(float(omega)),
+                                   analyse=analyse_spin, frictional=True, group="t7",
+                                   params={"material": key, "omega": float(omega)}))
+    return cases
+
+
+def expected_t1_t3(data: dict) -> pd.DataFrame:
+    """Closed-form Hertz values of T1–T3 recomputed from the data file's inputs beside the tabulated ones."""
+    rows = []
+    factor = float(data["rigid_plane_young_factor"])
+    for test in (1, 2, 3):
+        t = data["tests"][test]
+        for key, exp in t["expected"].items():
+            m = data["materials"][key]
+            mass = 4.0 / 3.0 * math.pi * t["radius"] ** 3 * m["density"]
+            if t["geometry"] == "sphere-sphere":
+                e_star = m["young"] / (2.0 * (1.0 - m["poisson"] ** 2))
+                h = hertz_impact(e_star, 0.5 * t["radius"], 0.5 * mass, t["relative_speed"])
+            else:
+                spec = material_spec(data, key, radius=t["radius"], speed=t["speed"], plane=True)
+                h = hertz_impact(rigid_e_star(spec, factor), t["radius"], mass, t["speed"])
+            for q in ("peak_force", "max_overlap", "contact_time"):
+                rows.append({"test": test, "material": key, "quantity": q, "tabulated": float(exp[q]),
+                             "closed_form": float(getattr(h, q))})
+    frame = pd.DataFrame(rows)
+    frame["rel_error"] = np.abs(frame["closed_form"] - frame["tabulated"]) / frame["tabulated"]
+    return frame
