@@ -160,14 +160,16 @@ def free_surface_height(positions: np.ndarray, radii: np.ndarray, role: np.ndarr
     return float(np.mean(top[np.isfinite(top)]))
 
 
-def settle(scene: Scene, setup: DragSetup, engine=None):
+def settle(scene: Scene, setup: DragSetup):
     """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
 
-    Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 H_col / g) with H_col the
-    insertion column height, or at ``scene.duration``.
+    Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 z_top / g) with z_top the
+    top of the insertion column, or at ``scene.duration``.  It calls the reference engine's ``simulate``
+    (the loop behind ``ReferenceEngine``, with the same ``stop_if`` hook) directly, because the settled bed
+    needs the final positions, velocities and spins of every grain, which a Result does not carry.
     """
-    from adapters.reference import ReferenceEngine
-    from reference_engine.simulation import kinetic_energy
+    from adapters.reference import system_from_scene
+    from reference_engine.simulation import kinetic_energy, simulate
 
     threshold = setup.ke_threshold * setup.grain_mass * setup.gravity * setup.grain_radius
     z = scene.particles.positions[:, 2]
@@ -183,14 +185,8 @@ def settle(scene: Scene, setup: DragSetup, engine=None):
             return f"KE per grain {state['ke']:.3g} J < {threshold:.3g} J"
         return ""
 
-    engine = engine or ReferenceEngine(stop_if=stop_if)
-    system_holder = {}
-    from adapters.reference import system_from_scene
-    from reference_engine.simulation import simulate
-
     system = system_from_scene(scene)
     rows, _, stats = simulate(system, scene.n_steps, scene.sample_every, (), False, True, True, 0, None, stop_if)
-    system_holder["system"] = system
     p = scene.particles
     role = p.role
     vel = system.vel.astype(float).copy()
