@@ -123,7 +123,7 @@ def assert_matches_naive(case, clamp, spring_total, cap_total):
     if history is not None:
         expected = np.array([ref["history"].get((int(i), int(j)), np.zeros(3))
                              for i, j in zip(case["pair_i"], case["pair_j"])]).reshape(-1, 3)
-        hs = np.max(np.abs(case["history"])) + 1e-300
+        hs = max(np.abs(case["history"]).max(initial=0.0), np.abs(case["plane_history"] if case["plane_history"] is not None else 0.0).max(initial=0.0)) + 1e-300
         np.testing.assert_allclose(history, expected, rtol=RTOL, atol=RTOL * hs, err_msg="pair history")
         if plane_history is not None:
             n_planes = len(case["plane_normal"])

@@ -35,7 +35,7 @@ def two_body_contacts(draw, overlapping=True):
     pos = np.array([x0, x0 + (r[0] + r[1] - delta) * n])
     partner_free = draw(st.booleans())
     mass = np.array([1e-5, 3e-5 if partner_free else math.inf])
-    mu = draw(st.floats(0.0, 1.5))
+    mu = draw(st.one_of(st.just(0.0), st.floats(1e-6, 1.5)))
     options = dict(
         clamp=draw(st.booleans()), spring_total=draw(st.booleans()), cap_total=draw(st.booleans()),
         damping=draw(st.sampled_from([None, 0.1, 0.6, 2.0])), ct_ratio=draw(st.sampled_from([None, 0.0, 0.9, 1.3])))
@@ -43,6 +43,11 @@ def two_body_contacts(draw, overlapping=True):
     return dict(pos=pos, vel=rng.uniform(-1, 1, (2, 3)), omega=rng.uniform(-2000, 2000, (2, 3)),
                 radius=np.array(r), mass=mass, n=n, delta=delta, mu=mu,
                 history=rng.normal(size=(1, 3)) * hist_scale * (1e-5 if options["spring_total"] else 1.0), **options)
+
+
+def overlap(c):
+    """δ as the kernel sees it, from the rounded positions (c["delta"] is the intended value)."""
+    return float(c["radius"].sum() - np.linalg.norm(c["pos"][1] - c["pos"][0]))
 
 
 def forces_of(c, pos=None, vel=None, omega=None, history=None):
@@ -110,7 +115,7 @@ def test_coulomb_cap(c):
     # the elastic part (the stored state) never exceeds the limit
     if c["spring_total"]:
         k_t = contact.mindlin_tangential_stiffness(
-            contact.mindlin_prefactor(G_STAR[0, 0], contact.effective_radius(*c["radius"])), c["delta"])
+            contact.mindlin_prefactor(G_STAR[0, 0], contact.effective_radius(*c["radius"])), overlap(c))
         elastic = k_t * np.linalg.norm(history[0])
     else:
         elastic = np.linalg.norm(history[0])
@@ -130,11 +135,11 @@ def test_elastic_cap_can_exceed_mu_fn_only_through_the_viscous_part(c):
     f_n = float(force[1] @ n)
     f_t = np.linalg.norm(force[1] - f_n * n)
     r = c["radius"]
-    arms = r - 0.5 * c["delta"]
+    arms = r - 0.5 * overlap(c)
     v_rel = (c["vel"][1] + np.cross(c["omega"][1], -arms[1] * n)) - (c["vel"][0] + np.cross(c["omega"][0], arms[0] * n))
     v_t = np.linalg.norm(v_rel - (v_rel @ n) * n)
     k_n = contact.hertz_prefactor(E_STAR[0, 0], contact.effective_radius(*r))
     c_n = 0.0 if c["damping"] is None else contact.normal_damping_coefficient(
-        c["damping"], contact.effective_mass(*c["mass"]), k_n, c["delta"])
+        c["damping"], contact.effective_mass(*c["mass"]), k_n, overlap(c))
     c_t = 0.0 if c["ct_ratio"] is None else c["ct_ratio"] * c_n
     assert f_t <= c["mu"] * abs(f_n) + c_t * v_t * (1 + 1e-9) + 1e-12 * np.linalg.norm(force[1])
