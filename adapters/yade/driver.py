@@ -14,8 +14,9 @@
 # from positions x_k and velocities v_{k-1/2}, then NewtonIntegrator sets v_{k+1/2} and x_{k+1}.  The
 # sampler runs between the two, so a sample at step s sees x_s and F(x_s); it reports velocities
 # synchronised to t = s dt as v_s = v_{s-1/2} + dt/2 a_s (exact for velocity Verlet).  To start from the
-# scene's v(0) rather than v(-dt/2), a force-only pre-step computes a_0 and sets v_{-1/2} = v_0 - dt/2 a_0
-# (shear-spring history created by the pre-step is cleared).  After n_steps steps one force-only step
+# scene's v(0) rather than v(-dt/2), a force-only pre-step computes a_0 and sets v_{-1/2} = v_0 - dt/2 a_0;
+# contacts present at t = 0 get their shear history preset so that their first increment is taken with
+# v_0, as in the reference engine (see pre_step).  After n_steps steps one force-only step
 # evaluates F(x_n) for the last sample.  O.iter therefore runs one ahead of the scene's step count.
 # Reported positions are wrapped into the scene's domain on its periodic axes (YADE keeps them unwrapped).
 import json
@@ -123,7 +124,9 @@ class Sampler:
         self.bodies, self.states = rec["bodies"], rec["body_states"]
         self.ke, self.coord = rec["kinetic_energy"], rec["coordination"]
         self.g = Vector3(*params["gravity"])
-        self.offset = 1          # O.iter of scene step 0 (the pre-step took one iteration)
+        self.offset = None       # O.iter of scene step 0, set after the pre-steps
+        self.final_step = None   # set for the extra step after the run
+        self.final = None
         self.rows = 0
         self.every, self.snap_every = int(params["sample_every"]), int(params["snapshot_every"])
         self.wrap = wrapper(params)
@@ -165,9 +168,15 @@ class Sampler:
 
     def __call__(self):
         O = self.O
+        if self.offset is None:      # a pre-step
+            return
         step = O.iter - self.offset
         if step <= 0 or step > self.params["n_steps"]:
             return
+        if self.final_step is not None and step != self.final_step:
+            return
+        if step == self.final_step:
+            self.final = self.state()
         if self.snap_every and step % self.snap_every == 0:
             pos, vel, _ = self.state()
             self.snapshots["times"].append(step * float(O.dt))
@@ -217,15 +226,47 @@ class Sampler:
         self.rows += 1
 
 
-def pre_step(O, roles):
-    """Force-only step at x_0; then v_{-1/2} = v_0 - dt/2 a_0 for free bodies and shear history cleared."""
-    from yade.minieigenHP import Vector3
-    newton = O.engines[-1]
-    newton.dead = True
+def save_state(O):
+    """Copies of (pos, ori, vel, angVel) of every body, to undo a step's integration (the attributes are
+    live references into the state, so they are copied)."""
+    out = []
+    for b in O.bodies:
+        st = b.state
+        out.append(tuple(type(x)(x) for x in (st.pos, st.ori, st.vel, st.angVel)))
+    return out
+
+
+def restore_state(O, saved):
+    for b, (pos, ori, vel, ang) in zip(O.bodies, saved):
+        b.state.pos, b.state.ori, b.state.vel, b.state.angVel = pos, ori, vel, ang
+
+
+def force_only_step(O):
+    """One step whose integration is undone: the forces (and contact histories) of the current positions.
+
+    NewtonIntegrator stays alive (with it dead, YADE 2023.02a keeps accumulating the per-thread force
+    buffers from step to step, measured); the positions and velocities it wrote are restored.
+    """
+    saved = save_state(O)
     O.step()
-    newton.dead = False
+    restore_state(O, saved)
+
+
+def pre_step(O, roles):
+    """Start the leap-frog from the scene's v(0): returns O.iter of scene step 0.
+
+    1. A force-only step at x_0 gives a_0 (and S_1, the shear spring force of contacts present at t = 0
+       after their first increment, taken with v_0 as the reference engine's initial force evaluation does);
+       free bodies then get v_{-1/2} = v_0 - dt/2 a_0.
+    2. Scene step 0 will add the increment S_2 = -k_s Δu(v_{-1/2}) to those contacts instead of
+       -k_s Δu(v_0).  A second force-only step from zero history measures S_2, and the history is preset to
+       S_1 - S_2, so after step 0 it holds exactly S_1 (up to YADE's second-order twist rotation).
+    """
+    from yade.minieigenHP import Vector3
+    force_only_step(O)
+    s1 = {(I.id1, I.id2): type(I.phys.shearElastic)(I.phys.shearElastic) for I in O.interactions if I.isReal}
     h = 0.5 * O.dt
-    g = newton.gravity
+    g = O.engines[-1].gravity
     for i, r in enumerate(roles):
         if int(r) != 0:
             continue
@@ -234,10 +275,15 @@ def pre_step(O, roles):
         st.vel = st.vel - f * (h / st.mass) - g * h
         inertia = st.inertia
         st.angVel = st.angVel - Vector3(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
-    for I in O.interactions:
-        if I.isReal:
-            I.phys.shearElastic = Vector3(0, 0, 0)
-            I.phys.shearForce = Vector3(0, 0, 0)
+    if s1:
+        for I in O.interactions:
+            if I.isReal:
+                I.phys.shearElastic = Vector3(0, 0, 0)
+        force_only_step(O)
+        for I in O.interactions:
+            if I.isReal:
+                I.phys.shearElastic = s1.get((I.id1, I.id2), Vector3(0, 0, 0)) - I.phys.shearElastic
+    return O.iter
 
 
 def main(argv):
@@ -261,13 +307,15 @@ def main(argv):
     with open(files["timeseries"], "w") as out:
         sampler = Sampler(O, params, arrays["role"], out)
         __main__._dragbench_sample = sampler
-        pre_step(O, arrays["role"])
+        sampler.offset = pre_step(O, arrays["role"])
         runner = O.engines[3]
         runner.iterLast = O.iter      # sample every sample_every steps counted from scene step 0
         O.run(n_steps, True)
-        O.engines[-1].dead = True     # one force-only step: F(x_n) for the last sample, no integration
-        O.step()
-        final = sampler.state()
+        # one more step whose sampler call sees x_n and F(x_n): the last sample (if due) and the final state
+        runner.iterPeriod, runner.iterLast = 1, O.iter - 1
+        sampler.final_step = n_steps
+        force_only_step(O)
+        final = sampler.final
     arrays_out = {k: np.asarray(v, dtype=float) for k, v in sampler.snapshots.items() if sampler.snapshots["times"]}
     for key, value in zip(("final_positions", "final_velocities", "final_angular_velocities"), final):
         arrays_out[key] = np.asarray(value, dtype=float).reshape(-1, 3)

@@ -394,3 +394,18 @@ def test_small_bed_agrees_with_reference_engine(engine, tmp_path):
     early = ref["time"] <= 0.12      # contacts made and broken identically until chaos amplifies round-off
     np.testing.assert_array_equal(got.loc[early, "coordination"], ref.loc[early, "coordination"])
     assert np.abs(got["coordination"] - ref["coordination"]).mean() < 0.01
+
+
+def test_contact_present_at_start_matches_reference_engine(engine, tmp_path):
+    """Two spheres overlapping at t = 0 and sliding past each other: the leap-frog start (v(-dt/2) from a_0)
+    and the preset shear history make YADE's first steps those of the reference engine."""
+    from adapters.reference import ReferenceEngine
+
+    p = Particles([[0, 0, 0], [2 * R - 0.002 * R, 0, 0]], [R, R], velocities=[[0, 0.2, 0], [0, -0.2, 0]])
+    scene = Scene((grain(0.5, 30.0),), p, Domain((-1, -1, -1), (1, 1, 1)), dt=1e-6, duration=2e-4,
+                  gravity=(0, 0, -9.81), recording=Recording(bodies=(0, 1), body_states=True))
+    ref = ReferenceEngine().run(scene, tmp_path / "reference").timeseries
+    got = engine.run(scene, tmp_path / "yade").timeseries
+    for col in ("fx_0", "fy_0", "vy_0", "wz_0", "x_1"):
+        err = np.abs(got[col] - ref[col]).max() / np.abs(ref[col]).max()
+        assert err < 1e-4, (col, err)        # measured ≤ 3e-5 (wz), 1e-6 (fx)
