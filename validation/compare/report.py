@@ -1,0 +1,241 @@
+"""Reports of the comparisons: tidy CSV, a Markdown table and PNG figures (matplotlib, Agg backend)."""
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adapters.scene import atomic_write_bytes
+
+log = logging.getLogger(__name__)
+
+__all__ = ["summary", "markdown_table", "write_tables", "collision_figures", "contact_law_figures",
+           "write_collision_report", "write_contact_law_report"]
+
+ENGINE_STYLE = {"reference": dict(color="k", ls="-", lw=1.2), "yade": dict(color="tab:blue", ls="--", lw=1.5),
+                "liggghts": dict(color="tab:red", ls=":", lw=2.0)}
+
+
+def _style(engine: str) -> dict:
+    return ENGINE_STYLE.get(engine, dict(color="tab:green", ls="-."))
+
+
+def summary(table: pd.DataFrame) -> dict:
+    """Counts of checks passed, failed, informative rows and not-realizable combinations."""
+    checks = table["passed"].dropna().astype(bool)
+    return {"checks": int(len(checks)), "passed": int(checks.sum()), "failed": int((~checks).sum()),
+            "not_realizable": int((table["quantity"] == "run").sum()),
+            "informative": int(table["passed"].isna().sum() - (table["quantity"] == "run").sum())}
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "**NO**"
+    if isinstance(v, (float, np.floating)):
+        return f"{v:.6g}"
+    return str(v).replace("|", "\\|")
+
+
+def markdown_table(table: pd.DataFrame, title: str) -> str:
+    """A Markdown document: title, pass/fail counts, then one row per table row (all columns)."""
+    s = summary(table)
+    lines = [f"# {title}", "",
+             f"{s['checks']} checks: {s['passed']} passed, {s['failed']} failed; "
+             f"{s['not_realizable']} combinations not realizable; {s['informative']} informative rows.", ""]
+    failed = table[table["passed"].eq(False)]
+    if len(failed):
+        lines += ["## Failed checks", ""] + _md_rows(failed) + [""]
+    lines += ["## All rows", ""] + _md_rows(table) + [""]
+    return "\n".join(lines)
+
+
+def _md_rows(table: pd.DataFrame) -> list[str]:
+    cols = list(table.columns)
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for rec in table.to_dict("records"):
+        out.append("| " + " | ".join(_fmt(rec[c]) for c in cols) + " |")
+    return out
+
+
+def write_tables(table: pd.DataFrame, out: Path, stem: str, title: str) -> list[Path]:
+    """``stem``.csv (tidy) and ``stem``.md in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    csv, md = out / f"{stem}.csv", out / f"{stem}.md"
+    atomic_write_bytes(csv, table.to_csv(index=False).encode())
+    atomic_write_bytes(md, markdown_table(table, title).encode())
+    return [csv, md]
+
+
+def _figure(rows: int, cols: int, size=(4.2, 3.2)):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows), squeeze=False)
+    return plt, fig, axes
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _contact_start(curve: pd.DataFrame) -> float:
+    """Time of the first upward zero crossing of the overlap (linear interpolation)."""
+    t, d = curve["time"].to_numpy(), curve["overlap"].to_numpy()
+    k = int(np.argmax(d > 0))
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (t[k] - t[k - 1]) * -d[k - 1] / (d[k] - d[k - 1]))
+
+
+# ----------------------------------------------------------------------------------------- collisions
+def collision_figures(outcome, out: Path) -> list[Path]:
+    """force_time.png, force_overlap.png (head-on cases with the closed form), restitution.png (Chung & Ooi T3:
+    e_out against e_in) and oblique.png (T4: e_t and ω against the impact angle, with impulse theory)."""
+    from reference_engine.damping import alpha_from_restitution
+
+    from .suite import damped_hertz_curve
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    cases = {c.name: c for c in outcome.cases}
+    headon = [c for c in outcome.cases if c.group in ("headon", "t1", "t2")]
+    if headon:
+        ncol = min(3, len(headon))
+        nrow = math.ceil(len(headon) / ncol)
+        for kind in ("time", "overlap"):
+            plt, fig, axes = _figure(nrow, ncol)
+            for ax, case in zip(axes.flat, headon):
+                spec = case.spec
+                e_star, r_star, m_star = spec.reduced()
+                if case.build is not None:          # rigid plane
+                    from .chung_ooi import rigid_e_star
+                    from .chung_ooi import load_data
+                    e_star = rigid_e_star(spec, float(load_data()["rigid_plane_young_factor"]))
+                alpha = alpha_from_restitution(spec.restitution, spec.damping_end) if spec.restitution < 1 else 0.0
+                cf = damped_hertz_curve(e_star, r_star, m_star, spec.normal_speed, alpha, spec.damping_end)
+                x = cf["time"] * 1e3 if kind == "time" else cf["overlap"] * 1e6
+                ax.plot(x, cf["force"], color="0.6", lw=5, alpha=0.5, label="closed form")
+                for (engine, name, _family), curve in outcome.curves.items():
+                    if name != case.name:
+                        continue
+                    t0 = _contact_start(curve)
+                    x = (curve["time"] - t0) * 1e3 if kind == "time" else curve["overlap"] * 1e6
+                    ax.plot(x, curve["force"], label=engine, **_style(engine))
+                ax.set_title(case.name, fontsize=9)
+                ax.set_xlabel("time since contact [ms]" if kind == "time" else "overlap [µm]")
+                ax.set_ylabel("normal force [N]")
+                if kind == "time":
+                    ax.set_xlim(left=-0.05 * float(cf["time"].max()) * 1e3, right=1.1 * float(cf["time"].max()) * 1e3)
+                else:
+                    ax.set_xlim(left=0)
+                ax.legend(fontsize=7)
+            for ax in list(axes.flat)[len(headon):]:
+                ax.set_visible(False)
+            files.append(_save(plt, fig, out / f"force_{kind}.png"))
+    t3 = [(k, v) for k, v in outcome.measured.items() if cases[k[1]].group == "t3"]
+    if t3:
+        plt, fig, axes = _figure(1, 1, (5.0, 4.0))
+        ax = axes[0, 0]
+        ax.plot([0, 1], [0, 1], color="0.6", lw=4, alpha=0.5, label="e_out = e_in")
+        series = {}
+        for (engine, name, _f), (_spec, values) in t3:
+            p = cases[name].params
+            series.setdefault((engine, p["rule"], p["material"]), []).append((p["e_in"], values["restitution"]))
+        markers = {"clamped": "o", "free": "s"}
+        for (engine, rule, material), pts in sorted(series.items()):
+            pts.sort()
+            st = _style(engine)
+            ax.plot(*zip(*pts), marker=markers.get(rule, "^"), color=st["color"], ls="none", mfc="none",
+                    label=f"{engine} {rule} ({material})")
+        ax.set_xlabel("e_in")
+        ax.set_ylabel("e_out")
+        ax.set_title("Chung & Ooi test 3: restitution")
+        ax.legend(fontsize=7)
+        files.append(_save(plt, fig, out / "restitution.png"))
+    t4 = [(k, v) for k, v in outcome.measured.items() if cases[k[1]].group == "t4"]
+    if t4:
+        from ..theory import sliding_spin, sliding_tangential_restitution
+        plt, fig, axes = _figure(1, 2, (5.0, 4.0))
+        any_spec = t4[0][1][0]
+        mu, e = math.tan(math.radians(any_spec.friction_angle)), any_spec.restitution
+        theta = np.linspace(33.0, 89.0, 100)
+        vn = any_spec.speed * np.cos(np.radians(theta))
+        axes[0, 0].plot(theta, [sliding_tangential_restitution(mu, e, a) for a in theta], color="0.6", lw=4,
+                        alpha=0.5, label="gross sliding theory")
+        axes[0, 1].plot(theta, [-sliding_spin(mu, e, v, any_spec.radius) for v in vn], color="0.6", lw=4,
+                        alpha=0.5, label="gross sliding theory")
+        series = {}
+        for (engine, name, family), (_spec, values) in t4:
+            series.setdefault((engine, family), []).append(
+                (cases[name].params["angle"], values["tangential_restitution"], values["angular_velocity"]))
+        markers = {"incremental": "o", "total": "s"}
+        for (engine, family), pts in sorted(series.items()):
+            pts.sort()
+            a, et, w = zip(*pts)
+            st = _style(engine)
+            kw = dict(marker=markers.get(family, "^"), color=st["color"], ls=st["ls"], mfc="none",
+                      label=f"{engine} ({family})")
+            axes[0, 0].plot(a, et, **kw)
+            axes[0, 1].plot(a, w, **kw)
+        axes[0, 0].set_ylabel("tangential restitution e_t")
+        axes[0, 1].set_ylabel("angular velocity after impact [rad/s]")
+        for ax in axes.flat:
+            ax.set_xlabel("impact angle from the normal [deg]")
+            ax.legend(fontsize=7)
+        fig.suptitle("Chung & Ooi test 4: oblique impact on a rigid plane")
+        files.append(_save(plt, fig, out / "oblique.png"))
+    return files
+
+
+# ----------------------------------------------------------------------------------------- contact law
+def contact_law_figures(outcome, out: Path) -> list[Path]:
+    """normal_force_overlap.png (elastic and damped ramps), tangential_cycle.png (F_t against ξ) and
+    oblique_ramp.png (F_t against time), each engine over its family's closed form."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    groups = [("normal_force_overlap", [n for n in outcome.closed_forms if n.startswith("normal")], "delta", "fn"),
+              ("tangential_cycle", [n for n in outcome.closed_forms if n.startswith("tangential-cycle")], "xi_y", "ft_y"),
+              ("oblique_ramp", [n for n in outcome.closed_forms if n.startswith("oblique-ramp")], "time", "ft_y")]
+    scale = {"delta": (1e6, "overlap [µm]"), "xi_y": (1e6, "tangential displacement [µm]"),
+             "time": (1e3, "time [ms]")}
+    for stem, names, xcol, ycol in groups:
+        if not names:
+            continue
+        plt, fig, axes = _figure(1, len(names))
+        k, xlabel = scale[xcol]
+        for ax, name in zip(axes.flat, names):
+            cf = outcome.closed_forms[name]
+            ax.plot(cf[xcol] * k, cf[ycol], color="0.6", lw=5, alpha=0.5, label="closed form")
+            for (engine, case_name), curve in outcome.curves.items():
+                if case_name == name:
+                    ax.plot(curve[xcol] * k, curve[ycol if ycol != "fn" else "fn"], label=engine, **_style(engine))
+            ax.set_title(name, fontsize=9)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("normal force on probe [N]" if ycol == "fn" else "tangential force on probe [N]")
+            ax.legend(fontsize=7)
+        files.append(_save(plt, fig, out / f"{stem}.png"))
+    return files
+
+
+def write_collision_report(outcome, out: str | Path) -> list[Path]:
+    out = Path(out)
+    files = write_tables(outcome.table, out, "collisions", "dragbench compare collisions")
+    files += collision_figures(outcome, out)
+    log.info("collision report: %s", ", ".join(str(f) for f in files))
+    return files
+
+
+def write_contact_law_report(outcome, out: str | Path) -> list[Path]:
+    out = Path(out)
+    files = write_tables(outcome.table, out, "contact_law", "dragbench compare contact-law")
+    files += contact_law_figures(outcome, out)
+    log.info("contact-law report: %s", ", ".join(str(f) for f in files))
+    return files
