@@ -4,8 +4,7 @@ Every fit returns its parameters with 95 % confidence intervals (Student t on th
 freedom), so the report can say whether a paper claim holds within this sweep's uncertainty:
 
 - :func:`linear_fit` — F̄ = a + b Fr above Fr = 1 (paper: R² > 0.99 for frictional beds);
-- :func:`plateau_test` — below Fr = 1 the slope is consistent with zero (frictional beds) and flatter than
-  above;
+- :func:`plateau_test` — below Fr = 1 the slope is demonstrably flatter than above (frictional beds);
 - :func:`sqrt_fit` — F̄ = c + a √Fr (frictionless beds), compared with a straight line in Fr;
 - :func:`kappa_fit` — κ = a + b Fr against the paper's κ = 1 + Fr/5;
 - :func:`power_fit` — F √(gR)/n = α + β v per friction angle (Eq. 7);
@@ -60,28 +59,32 @@ def linear_fit(x, y) -> LineFit:
     return LineFit(float(res.slope), float(s_ci), float(res.intercept), float(i_ci), float(res.rvalue ** 2), n)
 
 
-def plateau_test(froude, force, fr_split: float = 1.0) -> dict:
+def plateau_test(froude, force, fr_split: float = 1.0, flatness: float = 0.5) -> dict:
     """Is F̄(Fr) flat below ``fr_split``?
 
-    Fits lines below and above the split.  ``plateau`` is True when the slope below is consistent with 0
-    (its 95 % interval contains 0) and is smaller than the slope above (when that exists).  Needs ≥ 2
-    points below; with exactly 2 the slope's interval is infinite and only the ratio is reported.
+    Fits lines below and above the split.  With a line above, ``plateau`` is True when the slope below is
+    demonstrably flatter: |b_below| + ci_below < flatness · |b_above| (ci the 95 % half-width); False
+    otherwise.  Without points above, True when the slope below is consistent with 0.  With exactly 2
+    points below the interval is infinite and ``plateau`` is None (inconclusive).
     """
     fr, f = np.asarray(froude, float), np.asarray(force, float)
     below, above = fr < fr_split, fr >= fr_split
-    out = {"points_below": int(below.sum()), "points_above": int(above.sum())}
-    if below.sum() < 2:
+    out = {"points_below": int(below.sum()), "points_above": int(above.sum()), "flatness": flatness}
+    if below.sum() < 2 or np.ptp(fr[below]) == 0:
         out.update(plateau=None, reason="fewer than 2 points below the split")
         return out
     lo = linear_fit(fr[below], f[below])
     out["below"] = lo.to_dict()
-    hi = linear_fit(fr[above], f[above]) if above.sum() >= 2 else None
+    if not math.isfinite(lo.slope_ci):
+        out.update(plateau=None, reason="2 points below the split: no interval on the slope")
+        return out
+    hi = linear_fit(fr[above], f[above]) if above.sum() >= 2 and np.ptp(fr[above]) > 0 else None
     if hi is not None:
         out["above"] = hi.to_dict()
         out["slope_ratio"] = lo.slope / hi.slope if hi.slope != 0 else math.nan
-    consistent = lo.contains_slope(0.0) and math.isfinite(lo.slope_ci)
-    flatter = hi is None or abs(lo.slope) < abs(hi.slope)
-    out["plateau"] = bool(consistent and flatter)
+        out["plateau"] = bool(abs(lo.slope) + lo.slope_ci < flatness * abs(hi.slope))
+    else:
+        out["plateau"] = bool(lo.contains_slope(0.0))
     return out
 
 

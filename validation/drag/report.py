@@ -200,10 +200,11 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
                          + (f" vs above {_fmt(g['plateau']['above']['slope'])}" if "above" in g["plateau"] else "")
                          for g in pl)
-        out.append(("Frictional beds: plateau (slope ≈ 0) below Fr = 1", "reproduced" if len(ok) == len(pl)
+        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "reproduced" if len(ok) == len(pl)
                     else ("partly" if ok else "not reproduced"), nums))
     else:
-        out.append(("Frictional beds: plateau (slope ≈ 0) below Fr = 1", "not tested", "fewer than 2 points below Fr = 1"))
+        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "not tested",
+                    "fewer than 3 points below Fr = 1 (no interval on the slope)"))
     # 3. frictionless: no plateau, sqrt form
     sq = [g for g in fl_groups if g.get("sqrt") and "sqrt" in g["sqrt"]]
     if sq:
@@ -212,7 +213,7 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          f"{g['sqrt']['sqrt']['r2']:.4f} (straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f});"
                          f" plateau below Fr = 1: {g['plateau'].get('plateau')}" for g in sq)
         good = [g for g in sq if g["sqrt"]["sqrt"]["r2"] > 0.95 and g["sqrt"]["sqrt"]["slope"] > 0
-                and not g["plateau"].get("plateau")]
+                and g["plateau"].get("plateau") is False]
         out.append(("Frictionless bed: no plateau; F̄ − c ∝ √Fr", "reproduced" if len(good) == len(sq)
                     else ("partly" if good else "not reproduced"), nums))
     else:

@@ -1,0 +1,53 @@
+"""The report's verdicts on synthetic tables that do and do not follow the paper."""
+import numpy as np
+import pandas as pd
+
+from validation.drag.analysis import analyse
+from validation.drag.report import claims
+
+
+def paper_like(noise: float = 0.0, seed: int = 0) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    rows = []
+    fr = np.array([0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0])
+    for th in (0.0, 15.0):
+        if th > 0:
+            f = np.where(fr < 1, 60.0, 60 + 15 * (fr - 1))
+        else:
+            f = 20 + 25 * np.sqrt(fr)
+        f = f + rng.normal(0, noise, len(fr))
+        v = fr * np.sqrt(9.8 * 0.075) / 2
+        for k in range(len(fr)):
+            rows.append({"engine": "reference", "friction_angle": th, "radius": 0.075, "froude": fr[k], "speed": v[k],
+                         "normalised_force": f[k], "kappa": 1 + fr[k] / 5, "power_per_contact": 2 + 3 * v[k],
+                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "contacts": 5.0,
+                         "wall_time": 1.0, "converged": True})
+    return pd.DataFrame(rows)
+
+
+def verdicts(df):
+    return {c: v for c, v, _ in claims(df, analyse(df))}
+
+
+def test_a_paper_like_table_reproduces_every_claim():
+    v = verdicts(paper_like(noise=0.05))
+    assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "reproduced"
+    assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "reproduced"
+    assert v["Frictionless bed: no plateau; F̄ − c ∝ √Fr"] == "reproduced"
+    assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "reproduced"
+    assert v["F√(gR)/n = α + βv, α > 0 and β > 0 for every θ (θ = 0 included)"] == "reproduced"
+    assert v["Nonzero drag as Fr → 0 (fitted intercept > 0)"] == "reproduced"
+
+
+def test_a_table_against_the_paper_is_reported_as_not_reproduced():
+    df = paper_like()
+    fr = df["froude"].to_numpy()
+    frictional = df["friction_angle"] > 0
+    df.loc[frictional, "normalised_force"] = 10 + 30 * fr[frictional] ** 2       # curved, no plateau
+    df["kappa"] = 2.0 - 0.3 * fr                                                  # falling κ
+    df.loc[~frictional, "normalised_force"] = 80 - 5 * fr[~frictional]            # falling drag
+    v = verdicts(df)
+    assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "not reproduced"
+    assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
+    assert v["Frictionless bed: no plateau; F̄ − c ∝ √Fr"] == "not reproduced"
+    assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "not reproduced"
