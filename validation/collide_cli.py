@@ -12,14 +12,29 @@ from adapters import ENGINE_NAMES, get_engine
 from .collisions import CollisionSpec, run_collision
 
 
+#: constructor options each engine takes (the reference engine realizes every contact option exactly)
+ENGINE_OPTIONS = {"reference": {"precision"}, "yade": {"precision", "allow_closest"},
+                  "liggghts": {"allow_closest", "mpi_ranks"}}
+
+
 def engine_options(args) -> dict:
-    """Engine constructor options from the shared CLI flags (only those the chosen engine takes)."""
+    """Engine constructor options from the shared CLI flags (only those the chosen engine takes).
+
+    ``--closest`` is dropped for an engine that needs no fallback; ``--precision``/``--mpi`` for an engine
+    without that option is refused (ValueError naming the flag).
+    """
+    engine = getattr(args, "engine", "reference")
+    takes = ENGINE_OPTIONS.get(engine, set())
     opts = {}
     if getattr(args, "precision", None):
+        if "precision" not in takes:
+            raise ValueError(f"precision = {args.precision!r}: the {engine} engine has no precision option")
         opts["precision"] = args.precision
-    if getattr(args, "closest", False):
+    if getattr(args, "closest", False) and "allow_closest" in takes:
         opts["allow_closest"] = True
     if getattr(args, "mpi", None):
+        if "mpi_ranks" not in takes:
+            raise ValueError(f"mpi = {args.mpi!r}: the {engine} engine does not run under MPI")
         opts["mpi_ranks"] = args.mpi
     return opts
 

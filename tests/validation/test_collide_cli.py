@@ -91,3 +91,17 @@ def test_engines_json_lists_the_reference_engine(capsys):
     ref = rows["reference"]
     assert ref["available"] is True and ref["precisions"] == ["float64", "float32"] and ref["version"]
     assert rc == (0 if all(r["available"] for r in rows.values()) else 1)
+
+
+def test_closest_is_accepted_by_the_reference_engine(capsys):
+    """The reference engine realizes every option exactly, so --closest changes nothing (it used to crash)."""
+    rc, out, err = run_cli(capsys, "collide", "--json", "--closest", "--steps-per-contact", "50")
+    assert rc == 0, err
+    assert json.loads(out)["restitution"] == pytest.approx(1.0, abs=5e-4)
+
+
+def test_an_option_the_engine_does_not_take_is_one_line_exit_2(capsys):
+    rc, out, err = run_cli(capsys, "collide", "--json", "--engine", "liggghts", "--precision", "float32")
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "precision = 'float32'" in lines[0], err
