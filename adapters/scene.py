@@ -417,7 +417,9 @@ class Scene:
         box = np.empty(3)
         for axis in range(3):
             if self.domain.periodic[axis]:
-                pos[:, axis] = np.mod(pos[:, axis] - lo[axis], lengths[axis])
+                wrapped = np.mod(pos[:, axis] - lo[axis], lengths[axis])
+                wrapped[wrapped >= lengths[axis]] = 0.0   # mod(−1e-20, L) rounds to L; the tree needs [0, L)
+                pos[:, axis] = wrapped
                 box[axis] = lengths[axis]
             else:
                 span_lo = pos[:, axis].min()

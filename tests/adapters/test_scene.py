@@ -265,3 +265,16 @@ def test_derived_step_counts():
     assert s.n_steps == 100
     assert s.sample_every == 2            # 2.5 steps rounds (to even) to 2
     assert scene(recording=Recording()).sample_every == 1
+
+
+@pytest.mark.parametrize("x", [-1e-20, -1e-17, 0.02, 0.04 - 1e-19, -0.02])
+def test_centres_on_or_just_outside_a_periodic_face_are_accepted(x):
+    """np.mod(-1e-20, L) rounds to L, which the periodic k-d tree used to refuse with a bare ValueError."""
+    s = Scene(materials=(Material(1e8, 0.3, 2500),),
+              particles=Particles([[x, 0.01, 0.01], [0.005, 0.01, 0.01]], [1e-3, 1e-3]),
+              domain=Domain((0, 0, 0), (0.02, 0.02, 0.02), (True, False, False)), dt=1e-7, duration=1e-6)
+    assert s.particles.count == 2
+    with pytest.raises(SceneError, match=r"^particles.positions\[0\],\[1\]"):
+        Scene(materials=(Material(1e8, 0.3, 2500),),
+              particles=Particles([[x, 0.01, 0.01], [0.0199, 0.01, 0.01]], [1e-3, 1e-3]),
+              domain=Domain((0, 0, 0), (0.02, 0.02, 0.02), (True, False, False)), dt=1e-7, duration=1e-6)
