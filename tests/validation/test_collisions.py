@@ -128,3 +128,12 @@ def test_bad_collision_spec_names_the_field(kwargs, field_name):
     with pytest.raises(SceneError) as info:
         CollisionSpec(**kwargs)
     assert info.value.field_name == field_name
+
+
+@pytest.mark.parametrize("rule", ["clamped", "free"])
+@pytest.mark.parametrize("geometry", sorted(GEOMETRIES))
+def test_restitution_uses_the_right_mass_in_every_geometry(geometry, rule, tmp_path):
+    """C_n = α√(m* K_n)δ^{1/4} with m* the reduced mass, or the free body's mass against a plane or frozen sphere."""
+    spec = CollisionSpec(restitution=0.5, damping_end=rule, steps_per_contact=100, **GEOMETRIES[geometry])
+    outcome, _ = run_collision(spec, ENGINE, tmp_path)
+    assert outcome.restitution == pytest.approx(0.5, abs=2e-3)
