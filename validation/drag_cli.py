@@ -54,6 +54,7 @@ def register(sub) -> None:
 
     r = sub.add_parser("report", help="rebuild a drag sweep's figures, table and report from cached results")
     r.add_argument("dir", type=Path, help="the sweep's output directory (--out of dragbench drag)")
+    r.add_argument("--cache", type=Path, help="bed cache directory (default DIR/cache)")
     r.set_defaults(func=report)
 
 
@@ -95,7 +96,7 @@ def drag(args) -> int:
     outcome = run_sweep(setups, args.engines, args.out, workers=args.workers, scheduler=args.scheduler,
                         mpi=args.mpi, cache_dir=args.cache)
     if not args.no_report:
-        build_report(args.out)
+        build_report(args.out, args.cache)
     rows = outcome.rows + outcome.failed
     if args.json:
         print(json.dumps([job_summary(r) for r in rows], indent=2))
@@ -117,7 +118,7 @@ def report(args) -> int:
 
     if not (args.dir / "jobs").exists():
         raise ValueError(f"dir = {str(args.dir)!r}: no jobs/ directory (not a drag sweep output)")
-    path = build_report(args.dir)
+    path = build_report(args.dir, args.cache)
     print(path)
     return 0
 

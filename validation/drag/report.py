@@ -255,9 +255,26 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
     return out
 
 
-def build_report(out: str | os.PathLike) -> Path:
-    """Rebuild ``out/report`` from the finished jobs; return the report.md path."""
+def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
+    """Markdown rows describing each bed used (settling outcome, surface, intruder depth)."""
+    lines = []
+    for key in sorted(df["bed_key"].unique()):
+        path = cache_dir / "beds" / key / "bed.json"
+        if not path.exists():
+            lines.append(f"| {key} | (bed not in {cache_dir}) | | | | | | |")
+            continue
+        b = json.loads(path.read_text())
+        met = "yes" if b.get("stopped") else "no (time cap)"
+        lines.append(f"| {key} | {b['setup']['friction_angle']:g} | {b['setup']['intruder_radius']:g} | "
+                     f"{b['free_grains']} | {b['settle_time']:.3g} | {b['ke_per_grain']:.2g} / {b['ke_threshold']:.2g} "
+                     f"({met}) | {b['surface_height']:.3f} | {b['intruder_depth']:.3f} | {b['coordination']:.3g} |")
+    return lines
+
+
+def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Rebuild ``out/report`` from the finished jobs (beds described from ``cache_dir``, default out/cache)."""
     out = Path(out)
+    cache_dir = Path(cache_dir) if cache_dir else out / "cache"
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
     df = results_table(out)
@@ -312,6 +329,9 @@ def build_report(out: str | os.PathLike) -> Path:
                          f"{_fmt(r.normalised_force, r.normalised_force_ci)} | {r.contacts:.3g} | {r.coordination:.3g} | "
                          f"{r.kappa:.3g} | {r.power_per_contact:.3g} | {'yes' if r.converged else 'no'} | "
                          f"{r.first_half_force:.4g} / {r.second_half_force:.4g} | {r.window:.3g} | {r.wall_time:.0f} |")
+        lines += ["", "## Beds", "", "| bed key | θ [°] | R [m] | free grains | settled for [s] | KE per grain / "
+                  "threshold [J] (met) | surface z [m] | intruder depth [m] | Z at end |",
+                  "|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir)
         devs = sorted({d for d in df.get("deviations", pd.Series(dtype=str)).fillna("") if d})
         if devs:
             lines += ["", "## Contact-model deviations (closest realizable option)", ""] + [f"- {d}" for d in devs]
