@@ -174,3 +174,19 @@ def test_listed_pairs_out_of_contact_get_zero_force_and_zero_history():
     _, _, _, history, _ = run_kernel(case, True, False, False)
     np.testing.assert_array_equal(history[apart], 0.0)
     assert np.all(np.any(history[~apart] != 0.0, axis=1))
+
+
+ELIDED_TERMS = list(itertools.product((False, True), repeat=4))   # damping, friction, rotation, tangential damping
+
+
+@pytest.mark.parametrize("damping,friction,rotation,ct", ELIDED_TERMS,
+                         ids=["-".join(name if on else f"no_{name}" for name, on in
+                                       zip(("damping", "friction", "rotation", "ct"), flags)) for flags in ELIDED_TERMS])
+@pytest.mark.parametrize("geometry", ["open-planes", "periodic-xyz"])
+def test_every_compiled_variant_matches_the_twin(damping, friction, rotation, ct, geometry):
+    """Each of the 2⁵ None/array signatures the kernel compiles, under all 8 flag combinations (fixed seeds)."""
+    for k, (clamp, spring_total, cap_total) in enumerate(OPTION_COMBINATIONS):
+        case = make_case(1000 + k, geometry, 2, damping, friction, rotation, "random" if ct else "none", 0.3,
+                         spring_total)
+        assert (case["plane_normal"] is None) == (geometry == "periodic-xyz")
+        assert_matches_naive(case, clamp, spring_total, cap_total)
