@@ -503,15 +503,15 @@ def family_rows(spec: ContactLawSpec, cases) -> tuple[list[dict], dict[str, pd.D
 
 
 def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: str | Path = "contact-law",
-                    quick: bool = False) -> ContactLawOutcome:
+                    quick: bool = False, cases: tuple[LawCase, ...] | None = None) -> ContactLawOutcome:
     """Run every case on every engine (``engines``: name → Engine) that realizes its family; tabulate.
 
     An engine that cannot realize a case's options gives one row with quantity ``run``, ``passed`` None and the
-    engine's reason in ``note`` ('not realizable: ...').  YADE runs only the incremental family and LIGGGHTS
+    engine's reason in ``note`` ('not realizable: ...').  ``cases`` overrides the (``quick``) case list.  YADE runs only the incremental family and LIGGGHTS
     only the total one (the reference engine both), so each is compared with its own family's closed form.
     """
     spec = spec or ContactLawSpec()
-    cases = law_cases(quick)
+    cases = tuple(cases) if cases is not None else law_cases(quick)
     rows, forms = family_rows(spec, cases)
     curves = {}
     workdir = Path(workdir)
