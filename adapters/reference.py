@@ -78,12 +78,15 @@ class ReferenceEngine(Engine):
     name = "reference"
 
     def __init__(self, precision: str = "float64", skin: float | None = None, progress: bool | None = None,
-                 stop_if=None):
+                 stop_if=None, threads: int = 1):
         if precision not in PRECISIONS:
             raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
         if skin is not None and not (np.isfinite(skin) and skin >= 0):
             raise ValueError(f"skin = {skin!r}: must be a finite length >= 0 [m]")
+        if int(threads) != threads or threads < 1:
+            raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
         self.precision, self.skin, self.progress, self.stop_if = precision, skin, progress, stop_if
+        self.threads = int(threads)
 
     def info(self) -> EngineInfo:
         import numba
@@ -104,7 +107,7 @@ class ReferenceEngine(Engine):
         rec = scene.recording
         rows, snaps, stats = simulate(system, scene.n_steps, scene.sample_every, rec.bodies, rec.body_states,
                                       rec.kinetic_energy, rec.coordination, snapshot_every, self.progress,
-                                      self.stop_if)
+                                      self.stop_if, self.threads)
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
         snaps = dict(snaps)
         snaps["final_positions"] = system.unwrapped_positions()
@@ -120,7 +123,7 @@ class ReferenceEngine(Engine):
         cm = scene.contact_model
         metadata = {
             "engine": self.name, "version": self.info().version, "precision": self.precision,
-            "wall_time": wall_time, "steps": stats["steps"], "particle_count": scene.particles.count,
+            "wall_time": wall_time, "steps": stats["steps"], "threads": self.threads, "particle_count": scene.particles.count,
             "scene_hash": scene.content_hash, "scene_name": scene.name,
             "contact_model": {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
                               "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio},

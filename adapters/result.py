@@ -5,8 +5,10 @@ Time-series columns (one row per sample):
   ``coordination`` (mean contacts per free grain) when recorded; and for each recorded body ``b``:
   ``fx_b, fy_b, fz_b`` [N] (sum of contact forces on it, gravity excluded), ``contacts_b``, and with
   ``body_states`` ``x_b, y_b, z_b, vx_b, vy_b, vz_b, wx_b, wy_b, wz_b``.
-  Positions are unwrapped (continuous across periodic boundaries); ``contacts_b`` and ``coordination`` count
-  plane contacts too.  Snapshot positions are unwrapped as well.
+  Positions are unwrapped (continuous across periodic boundaries); velocities are at t = s·dt (YADE's
+  leap-frog half-step velocities are synchronised by its driver); ``contacts_b`` and ``coordination``
+  count plane contacts too.  Snapshot positions are unwrapped as well.  Engines may add metadata keys
+  (YADE: ``realized_contacts``, ``known_differences``; LIGGGHTS: ``notes``).
 """
 from __future__ import annotations
 

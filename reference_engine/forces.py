@@ -23,8 +23,8 @@ from .contact import (coulomb_limit, effective_mass, effective_radius, hertz_nor
                       total_normal_force)
 from .neighbours import nearest_image
 
-__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces", "plane_forces",
-           "clear"]
+__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces",
+           "pair_forces_threaded", "pair_forces_range", "plane_forces", "clear"]
 
 
 @nb.njit(cache=True)
@@ -224,8 +224,51 @@ def pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, histo
 
     Positions on periodic axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild).
     """
+    pair_forces_range(0, pair_i.shape[0], pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
+                      ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force, torque, contacts)
+
+
+@nb.njit(cache=True, parallel=True)
+def pair_forces_threaded(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths,
+                         periodic, clamp, spring_total, cap_total, dt, force, torque, contacts,
+                         force_buf, torque_buf, contact_buf):
+    """:func:`pair_forces` split over T threads: each thread owns a block of pairs and its own accumulation
+    buffers (``force_buf`` (T, N, 3), ``torque_buf`` (T, N, 3) or None, ``contact_buf`` (T, N)), which are
+    then summed, so no two threads ever write the same memory.  Histories are per pair, hence disjoint."""
+    n_threads = force_buf.shape[0]
+    n_pairs = pair_i.shape[0]
+    for t in nb.prange(n_threads):
+        force_buf[t] = 0.0
+        contact_buf[t] = 0
+        first = t * n_pairs // n_threads
+        last = (t + 1) * n_pairs // n_threads
+        if torque_buf is None:
+            pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
+                              ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force_buf[t], None,
+                              contact_buf[t])
+        else:
+            torque_buf[t] = 0.0
+            pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
+                              ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force_buf[t],
+                              torque_buf[t], contact_buf[t])
+    for i in nb.prange(pos.shape[0]):
+        for t in range(n_threads):
+            force[i, 0] += force_buf[t, i, 0]
+            force[i, 1] += force_buf[t, i, 1]
+            force[i, 2] += force_buf[t, i, 2]
+            contacts[i] += contact_buf[t, i]
+            if torque is not None:
+                torque[i, 0] += torque_buf[t, i, 0]
+                torque[i, 1] += torque_buf[t, i, 1]
+                torque[i, 2] += torque_buf[t, i, 2]
+
+
+@nb.njit(cache=True)
+def pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio,
+                      lengths, periodic, clamp, spring_total, cap_total, dt, force, torque, contacts):
+    """The pair loop over list entries ``first`` ≤ k < ``last``."""
     half = 0.5 * lengths
-    for k in range(pair_i.shape[0]):
+    for k in range(first, last):
         i = pair_i[k]
         j = pair_j[k]
         dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])

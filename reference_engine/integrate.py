@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .forces import clear, pair_forces, plane_forces
+from .forces import clear, pair_forces, pair_forces_threaded, plane_forces
 from .neighbours import needs_rebuild
 
 __all__ = ["run_steps", "finish_step", "transfer_history", "half_kick", "drift"]
@@ -62,11 +62,19 @@ def drift(pos, vel, moving_index, dt):
 def finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
                 free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
                 plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
-                clamp, spring_total, cap_total):
-    """Second half of a step: contact forces at the new positions, then the closing half kick."""
+                clamp, spring_total, cap_total, buffers):
+    """Second half of a step: contact forces at the new positions, then the closing half kick.
+
+    ``buffers`` None: one thread; else (force_buf, torque_buf, contact_buf) for the threaded pair loop.
+    """
     clear(force, torque, contacts)
-    pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
-                clamp, spring_total, cap_total, dt, force, torque, contacts)
+    if buffers is None:
+        pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
+                    clamp, spring_total, cap_total, dt, force, torque, contacts)
+    else:
+        pair_forces_threaded(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths,
+                             periodic, clamp, spring_total, cap_total, dt, force, torque, contacts,
+                             buffers[0], buffers[1], buffers[2])
     plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
                  plane_history, ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts)
     half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, 0.5 * dt)
@@ -76,7 +84,7 @@ def finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_
 def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
               free_index, moving_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, pos_at_build, skin,
               lengths, periodic, ct_ratio, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
-              plane_history, clamp, spring_total, cap_total):
+              plane_history, clamp, spring_total, cap_total, buffers):
     """Advance up to ``n_steps`` whole steps.  Returns (steps completed, rebuild_needed).
 
     When the pair list goes stale after a drift, the step is left half done (kicked and drifted) and
@@ -92,5 +100,5 @@ def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mas
         finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
                     free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
                     plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
-                    clamp, spring_total, cap_total)
+                    clamp, spring_total, cap_total, buffers)
     return n_steps, False

@@ -167,11 +167,12 @@ class Recorder:
 
 def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), body_states=False,
              record_ke=True, record_coordination=True, snapshot_every: int = 0, progress: bool | None = None,
-             stop_if=None):
+             stop_if=None, threads: int = 1):
     """Run ``n_steps`` steps; return (rows, snapshots, stats).
 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
-    ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``stop_if(system)`` (called at every sample)
+    ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``threads`` > 1 splits the pair loop over
+    that many Numba threads (each with its own force buffers).  ``stop_if(system)`` (called at every sample)
     returning a reason string ends the run early; the reason is reported in stats["stopped"].
     """
     dtype = system.dtype
@@ -213,16 +214,23 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     planes = (system.ct_ratio, system.plane_point, system.plane_normal,
               *plane_constants(system.radius, system.mass_eff, system.mat, system.plane_mat, system.e_star,
                                system.g_star, system.alpha, system.mu))
+    buffers = None
+    if threads > 1:
+        import numba
+        threads = min(threads, numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(threads)
+        buffers = (np.zeros((threads, n, 3), dtype), np.zeros((threads, n, 3), dtype) if torque is not None else None,
+                   np.zeros((threads, n), np.int64))
+    flags = (system.clamp, system.spring_total, system.cap_total)
     try:
         while done < n_steps:
             steps = min(chunk, n_steps - done)
-            flags = (system.clamp, system.spring_total, system.cap_total)
             left = steps
             while left:
                 completed, stale = run_steps(
                     left, dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
                     system.free_index, system.moving_index, system.gravity, pair_i, pair_j, *constants, history,
-                    pos_at_build, skin, system.lengths, system.periodic, *planes, plane_history, *flags)
+                    pos_at_build, skin, system.lengths, system.periodic, *planes, plane_history, *flags, buffers)
                 left -= completed
                 if stale:
                     wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
@@ -237,7 +245,7 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
                     rebuilds += 1
                     finish_step(dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
                                 system.free_index, system.gravity, pair_i, pair_j, *constants, history,
-                                system.lengths, system.periodic, *planes, plane_history, *flags)
+                                system.lengths, system.periodic, *planes, plane_history, *flags, buffers)
                     left -= 1
             done += steps
             if bar is not None:

@@ -19,8 +19,8 @@ Time and velocity conventions: YADE is leap-frog — ``state.vel`` is v(t + dt/2
 driver starts from the scene's v(0) (it sets v(−dt/2) = v(0) − a(0) dt/2 after a force-only pre-step),
 samples x_s and F(x_s) between YADE's InteractionLoop and NewtonIntegrator, and reports velocities
 synchronised to t = s·dt (v_s = v(s dt − dt/2) + a_s dt/2).  The damping force at step s uses YADE's
-v(s dt − dt/2).  Positions (body states, snapshots, final state) are wrapped into the scene's domain on
-its periodic axes, as the reference engine reports them.  ``Result.snapshots`` holds ``times``,
+v(s dt − dt/2).  Positions (body states, snapshots, final state) are unwrapped on periodic axes, as every
+engine reports them.  ``Result.snapshots`` holds ``times``,
 ``positions`` and ``velocities`` every ``round(snapshot_interval/dt)`` steps when asked, and always the
 ``final_positions``, ``final_velocities`` and ``final_angular_velocities``.
 """

@@ -18,7 +18,8 @@
 # contacts present at t = 0 get their shear history preset so that their first increment is taken with
 # v_0, as in the reference engine (see pre_step).  After n_steps steps one force-only step
 # evaluates F(x_n) for the last sample.  O.iter therefore runs one ahead of the scene's step count.
-# Reported positions are wrapped into the scene's domain on its periodic axes (YADE keeps them unwrapped).
+# Reported positions are unwrapped (continuous across periodic boundaries), as YADE keeps them and as the
+# other engines report them.
 import json
 import math
 import os
@@ -99,15 +100,10 @@ def runner_period(params):
 
 
 def wrapper(params):
-    """x -> x wrapped into [lower, upper) on the scene's periodic axes (as the reference engine reports)."""
-    lower, lengths, periodic = params["domain_lower"], params["domain_lengths"], params["periodic"]
-
+    """x -> the reported position: YADE's own unwrapped centre, as plain floats (all engines report
+    unwrapped positions; see adapters/result.py)."""
     def wrap(pos):
-        out = [float(pos[0]), float(pos[1]), float(pos[2])]
-        for a in range(3):
-            if periodic[a]:
-                out[a] = lower[a] + (out[a] - lower[a]) % lengths[a]
-        return out
+        return [float(pos[0]), float(pos[1]), float(pos[2])]
     return wrap
 
 
@@ -157,7 +153,7 @@ class Sampler:
         return v, w
 
     def state(self):
-        """(positions wrapped, synchronised velocities, synchronised angular velocities) of every sphere."""
+        """(unwrapped positions, synchronised velocities, synchronised angular velocities) of every sphere."""
         pos, vel, ang = [], [], []
         for i in range(self.n):
             v, w = self.synced(i)

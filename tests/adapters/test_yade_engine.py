@@ -259,7 +259,7 @@ def test_periodic_contact_across_the_boundary(engine, tmp_path):
     assert (ts["vx_1"].iloc[-1] - ts["vx_0"].iloc[-1]) / V == pytest.approx(0.5, abs=3e-3)
 
 
-def test_periodic_positions_wrapped_and_snapshots(engine, tmp_path):
+def test_periodic_positions_unwrapped_and_snapshots(engine, tmp_path):
     length, v, dt = 0.2, 2.0, 1e-5
     p = Particles([[0.15, 0.0, 0.0], [0.05, 0.3, 0.0]], [R, R], velocities=[[v, 0, 0], [0, 0, 0]])
     scene = Scene(materials=(grain(),), particles=p, domain=Domain((0, -0.5, -0.5), (length, 0.5, 0.5),
@@ -269,13 +269,12 @@ def test_periodic_positions_wrapped_and_snapshots(engine, tmp_path):
     res = engine.run(scene, tmp_path)
     ts, snaps = res.timeseries, res.snapshots
     x = ts["x_0"].to_numpy()
-    assert np.all((x >= 0) & (x < length)) and np.any(x < 0.1)          # crossed x = L and was wrapped
-    wrapped_error = np.mod(x - (0.15 + v * ts["time"].to_numpy()) + length / 2, length) - length / 2
-    np.testing.assert_allclose(wrapped_error, 0.0, rtol=0, atol=1e-12)
+    assert x.max() > length                                   # crossed x = L and stayed continuous (unwrapped)
+    np.testing.assert_allclose(x, 0.15 + v * ts["time"].to_numpy(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(snaps["times"], [0.01, 0.02, 0.03, 0.04, 0.05], rtol=1e-12)
     assert snaps["positions"].shape == (5, 2, 3) and snaps["velocities"].shape == (5, 2, 3)
-    np.testing.assert_allclose(snaps["positions"][:, 0, 0], np.mod(0.15 + v * snaps["times"], length), atol=1e-12)
-    np.testing.assert_allclose(snaps["final_positions"][0], [np.mod(0.15 + v * 0.05, length), 0, 0], atol=1e-12)
+    np.testing.assert_allclose(snaps["positions"][:, 0, 0], 0.15 + v * snaps["times"], atol=1e-12)
+    np.testing.assert_allclose(snaps["final_positions"][0], [0.15 + v * 0.05, 0, 0], atol=1e-12)
     np.testing.assert_allclose(snaps["final_velocities"][0], [v, 0, 0], rtol=1e-14)
 
 
