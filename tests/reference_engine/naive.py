@@ -182,3 +182,41 @@ def naive_forces(pos, vel, omega, radius, mass, mat, history, e_star, g_star, al
                     new_plane_history[(i, q)] = h
     return {"force": force, "torque": torque, "contacts": contacts, "history": new_history,
             "plane_history": new_plane_history, "scale": scale, "sliding": sliding}
+
+
+def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gravity, tables, lengths, periodic,
+              plane_point, plane_normal, plane_mat, clamp, spring_total, cap_total, friction, rotation):
+    """Velocity Verlet with :func:`naive_forces` (history kept per pair in dicts, never dropped while in contact).
+
+    v += ½Δt(F/m + g), ω += ½Δt T/I (free); x += Δt v (free and kinematic); forces; v, ω += ½Δt … again.
+    Returns (pos, vel, omega) after ``n_steps``; frozen bodies never move, kinematic ones keep their velocity.
+    """
+    pos, vel = np.array(pos, float), np.array(vel, float)
+    omega = np.array(omega, float) if rotation else None
+    free = np.asarray(role) == 0
+    moving = np.asarray(role) != 1
+    g = np.zeros(3) if gravity is None else np.asarray(gravity, float)
+    hist, plane_hist = ({}, {}) if friction else (None, None)
+    m_eff = np.where(free, mass, np.inf)
+
+    def forces():
+        nonlocal hist, plane_hist
+        out = naive_forces(pos, vel, omega, radius, m_eff, mat, hist, tables["e_star"], tables["g_star"],
+                           tables["alpha"], tables["mu"], tables["ct_ratio"], lengths, periodic, plane_point,
+                           plane_normal, plane_mat, plane_hist, clamp, spring_total, cap_total, dt)
+        if friction:
+            hist, plane_hist = out["history"], out["plane_history"]
+        return out["force"], out["torque"]
+
+    def kick(f, t):
+        vel[free] += 0.5 * dt * (f[free] / mass[free, None] + g)
+        if omega is not None:
+            omega[free] += 0.5 * dt * t[free] / inertia[free, None]
+
+    f, t = forces()
+    for _ in range(n_steps):
+        kick(f, t)
+        pos[moving] += dt * vel[moving]
+        f, t = forces()
+        kick(f, t)
+    return pos, vel, omega
