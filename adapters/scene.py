@@ -159,7 +159,11 @@ class ContactModel:
 
 @dataclass(frozen=True)
 class Plane:
-    """A rigid, fixed, infinite plane through ``point`` with unit outward ``normal`` (towards the grains)."""
+    """A rigid, fixed, infinite plane through ``point`` with unit outward ``normal`` (towards the grains).
+
+    Contacts use R* = r and the free grain's mass.  Engines differ: YADE cannot hold a wall in a periodic cell
+    (use a frozen-grain floor there) and LIGGGHTS takes axis-aligned planes only; both refuse clearly.
+    """
     point: tuple[float, float, float]
     normal: tuple[float, float, float]
     material: int = 0
@@ -277,29 +281,28 @@ class Recording:
             raise SceneError("recording.snapshot_interval", self.snapshot_interval, "must be >= 0")
 
 
-def pwave_time_step(materials: Iterable[Material], radii: np.ndarray, material_index: np.ndarray) -> float:
-    """The paper's stability bound Δt < r_min / c_P with c_P = √(E(1−ν)/(ρ(1+ν)(1−2ν)))."""
+def _min_over_materials(step_of, materials, radii, material_index) -> float:
+    """min over materials k of step_of(material_k, smallest radius of material k)."""
     best = math.inf
     for k, mat in enumerate(materials):
         mask = material_index == k
-        if not np.any(mask):
-            continue
-        c_p = math.sqrt(mat.young * (1 - mat.poisson) / (mat.density * (1 + mat.poisson) * (1 - 2 * mat.poisson)))
-        best = min(best, float(np.min(radii[mask])) / c_p)
+        if np.any(mask):
+            best = min(best, step_of(mat, float(np.min(radii[mask]))))
     return best
+
+
+def pwave_time_step(materials: Iterable[Material], radii: np.ndarray, material_index: np.ndarray) -> float:
+    """The paper's stability bound Δt < r_min / c_P with c_P = √(E(1−ν)/(ρ(1+ν)(1−2ν)))."""
+    def step(mat, r):
+        return r / math.sqrt(mat.young * (1 - mat.poisson) / (mat.density * (1 + mat.poisson) * (1 - 2 * mat.poisson)))
+    return _min_over_materials(step, materials, radii, material_index)
 
 
 def rayleigh_time_step(materials: Iterable[Material], radii: np.ndarray, material_index: np.ndarray) -> float:
     """Rayleigh-wave step π r √(ρ/G) / (0.1631 ν + 0.8766), minimised over particles (YADE, LIGGGHTS)."""
-    best = math.inf
-    for k, mat in enumerate(materials):
-        mask = material_index == k
-        if not np.any(mask):
-            continue
-        t = math.pi * float(np.min(radii[mask])) * math.sqrt(mat.density / mat.shear_modulus) / (
-            0.1631 * mat.poisson + 0.8766)
-        best = min(best, t)
-    return best
+    def step(mat, r):
+        return math.pi * r * math.sqrt(mat.density / mat.shear_modulus) / (0.1631 * mat.poisson + 0.8766)
+    return _min_over_materials(step, materials, radii, material_index)
 
 
 @dataclass(frozen=True, eq=False)

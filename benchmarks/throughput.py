@@ -2,6 +2,8 @@
 
 Run:  python -m benchmarks.throughput [--grains 5000] [--steps 2000] [--out benchmarks/results]
 
+Measures the reference engine on one thread and on two (threaded pair loop), LIGGGHTS on 1 and 2 MPI ranks.
+
 Both engines run the identical scene (bed of ~5 000 grains r = 25 mm ± 10 %, E = 1e9 Pa, ν = 0.3, e = 0.5,
 θ = 15°, Δt = 1e-5 s, intruder R = 0.1 m at 1 m/s) with the contact options LIGGGHTS realizes exactly. Each
 throughput is a difference of two run lengths (N and N/5 steps), so start-up, input writing and JIT do not
@@ -80,6 +82,9 @@ def main(argv=None) -> int:
         ref = get_engine("reference", progress=False)
         timed_run(ref, scene, 50, tmp / "warmup")            # JIT outside the measurement
         report["reference_pst"] = throughput(ref, scene, args.steps, tmp / "ref")
+        ref2 = get_engine("reference", progress=False, threads=2)
+        timed_run(ref2, scene, 50, tmp / "warmup2")
+        report["reference_2threads_pst"] = throughput(ref2, scene, args.steps, tmp / "ref2threads")
         if not args.skip_liggghts:
             lig = get_engine("liggghts")
             if lig.info().available:
@@ -90,6 +95,8 @@ def main(argv=None) -> int:
                 ref_pst = 0.5 * (report["reference_pst"] + report["reference_pst_again"])
                 report["ratio_reference_to_liggghts_1rank"] = ref_pst / report["liggghts_1rank_pst"]
                 report["ratio_reference_to_liggghts_2rank"] = ref_pst / report["liggghts_2rank_pst"]
+                report["ratio_reference_2threads_to_liggghts_2rank"] = (report["reference_2threads_pst"]
+                                                                        / report["liggghts_2rank_pst"])
     report.update(startup_times())
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"throughput-{time.strftime('%Y%m%d-%H%M%S')}.json"
