@@ -308,8 +308,13 @@ def packing_at(dt: float, duration_steps: int = 4000, name: str = "dt_near_criti
 
 
 def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.05, nx: int = 8, ny: int = 8,
-                  layers: int = 6, intruder_radius: float = 0.05, steps_per_collision: float = 60.0) -> HardCase:
-    """A kinematic intruder (R = 50 mm) driven at ``speed`` through an HCP bed, its hole carved out."""
+                  layers: int = 6, intruder_radius: float = 0.05, steps_per_collision: float = 60.0,
+                  dt: float | None = None, n_steps: int | None = None) -> HardCase:
+    """A kinematic intruder (R = 50 mm) driven at ``speed`` through an HCP bed, its hole carved out.
+
+    dt defaults to the intruder–grain Hertz contact time at ``speed`` over ``steps_per_collision``; the run
+    lasts ``travel / speed`` or, given ``n_steps``, n_steps · dt (dt above the p-wave bound then allowed).
+    """
     pos, domain = hcp_packing(nx, ny, layers)
     n_layer = nx * ny
     r = GRAIN_RADIUS
@@ -329,14 +334,15 @@ def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.05, nx: 
     # the intruder–grain collision at `speed`, grain mass (kinematic partner): t_c / steps_per_collision
     h = hertz_impact(mat.young / (2 * (1 - mat.poisson ** 2)), r * intruder_radius / (r + intruder_radius),
                      4 / 3 * math.pi * r ** 3 * mat.density, speed)
-    dt = h.contact_time / steps_per_collision
-    duration = travel / speed
+    explicit = dt is not None
+    dt = h.contact_time / steps_per_collision if dt is None else dt
+    duration = travel / speed if n_steps is None else n_steps * dt
     intruder = len(pos) - 1
     scene = Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel), domain=domain,
                   dt=dt, duration=duration, gravity=(0.0, 0.0, -9.81),
                   recording=Recording(bodies=(intruder,), body_states=True, kinetic_energy=True, coordination=True,
                                       sample_interval=duration / 100, snapshot_interval=duration / 10),
-                  name="fast_intruder")
+                  allow_unstable_dt=explicit, name="fast_intruder")
 
     def check(result: Result) -> list[str]:
         fails = finite_failures(result)
@@ -381,7 +387,7 @@ def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float 
     dt = h.contact_time / steps_per_contact
     x_gap = math.sqrt((2 * r) ** 2 - b ** 2)
     start = 4 * speed * dt
-    duration = (start + 4 * r) / speed
+    duration = start / speed + 2.5 * h.contact_time
     pos = [[-x_gap - start, 0.0, 0.0], [0.0, b, 0.0]]
     span = speed * duration + 8 * r
     scene = Scene(materials=(mat,), particles=Particles(pos, [r, r], velocities=[[speed, 0, 0], [0, 0, 0]]),
@@ -397,6 +403,8 @@ def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float 
         ts = result.timeseries
         if ts["contacts_0"].max() < 1:
             fails.append("the grazing pair never touched")
+        if ts["contacts_0"].iloc[-1] != 0:
+            fails.append("the grazing pair had not separated at the end of the run")
         fails += _within("final kinetic energy", float(ts["kinetic_energy"].iloc[-1]), ke0, 1e-4)
         p = np.array([ts[f"v{q}_0"].iloc[-1] + ts[f"v{q}_1"].iloc[-1] for q in "xyz"]) * m
         if np.linalg.norm(p - np.array([m * speed, 0, 0])) > 1e-9 * m * speed:
