@@ -137,3 +137,18 @@ def test_restitution_uses_the_right_mass_in_every_geometry(geometry, rule, tmp_p
     spec = CollisionSpec(restitution=0.5, damping_end=rule, steps_per_contact=100, **GEOMETRIES[geometry])
     outcome, _ = run_collision(spec, ENGINE, tmp_path)
     assert outcome.restitution == pytest.approx(0.5, abs=2e-3)
+
+
+@pytest.mark.parametrize("geometry", ["equal spheres", "unequal spheres", "sphere on a frozen sphere"])
+@pytest.mark.parametrize("e", [1.0, 0.5])
+def test_oblique_gross_sliding_between_spheres(geometry, e, tmp_path):
+    """Same impulse theory for two spheres, with Rω scaled by m*/m₁.  E = 100 GPa: the line of centres turns by
+    ~V_t t_c/(r₁+r₂) during the contact (not in the theory), 1.5 % off at 1 GPa, < 0.5 % here."""
+    spec = CollisionSpec(young=1e11, angle=60.0, restitution=e, friction_angle=math.degrees(math.atan(MU)),
+                         tangential_damping_ratio=0.0, steps_per_contact=100, **GEOMETRIES[geometry])
+    outcome, _ = run_collision(spec, ENGINE, tmp_path)
+    _, _, m_star = spec.reduced()
+    m1 = 4 / 3 * math.pi * spec.radius ** 3 * spec.density
+    assert outcome.tangential_restitution == pytest.approx(sliding_tangential_restitution(MU, e, 60.0), rel=1e-2)
+    assert -outcome.angular_velocity == pytest.approx(
+        sliding_spin(MU, e, spec.normal_speed, spec.radius, mass_ratio=m_star / m1), rel=1e-2)
