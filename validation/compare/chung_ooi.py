@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.scene import Material, Particles, Plane, Scene
+from adapters.scene import Particles, Plane, Scene
 
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
 from ..theory import hertz_impact, sliding_spin, sliding_tangential_restitution
-from .suite import HERTZ_TOL, RESTITUTION_TOL, Check, SuiteCase
+from .suite import Check, SuiteCase
 
 __all__ = ["DATA_FILE", "load_data", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
            "analyse_spin", "chung_ooi_cases", "expected_t1_t3"]

@@ -2,8 +2,6 @@
 engine result fails), and a quick suite on the reference engine."""
 from __future__ import annotations
 
-import dataclasses
-import math
 
 import pytest
 
