@@ -1,0 +1,466 @@
+"""What accuracy costs: one knob varied at a time, per engine, error against a stated reference vs wall time.
+
+Every measurement is one engine run, cached by content hash (scene hash, engine name/version/options, what is
+measured) under ``<out>/cache`` and written atomically; rerunning a study reuses finished runs.  A study
+returns tidy rows (:data:`COLUMNS`): one per (engine, setting, quantity), with the error, the reference it
+is measured against, the wall time of the run and, where it matters, the neighbour-pair count (memory).
+
+Studies (``run_study(name, ...)``):
+
+``dt``
+    Collisions (paper grains r = 25 mm, E = 1e9 Pa, ν = 0.3, ρ = 2700 kg/m³, 0.5 m/s head-on): Δt a
+    fraction of the Rayleigh and of the p-wave bound; elastic peak force, max overlap and contact time
+    against the Hertz closed form, restitution (elastic, and e = 0.5 with the clamped end rule) against its
+    target.  Mean drag on ``ci-tiny`` against the run at the smallest Δt of the sweep (a converged
+    small-Δt run), with the block-averaging interval of that reference beside it.
+``precision``
+    The same collisions at t_c/200 on reference float32/float64 and YADE double/longdouble/float128/mpfr150:
+    error against closed form, and against the engine's most precise build at the same Δt (round-off alone).
+``stiffness``
+    E, E/10, E/100 with Δt scaled by (E₀/E)^{2/5} (the Hertz contact time's scaling): collision quantities
+    against the closed form at the *true* E (what softening changes), and mean drag on ``ci-tiny`` (each
+    softness with its own settled bed) against the true-E run.
+``size``
+    The interval on mean drag (95 % half-width / mean, block averaging) against the simulated averaging
+    window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
+    (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).
+``effects``
+    Reference engine only, the same settled ``ci-tiny`` bed and intruder: wall time per step with friction
+    history, normal damping, rotation each switched off, and the neighbour-list skin from 0.05 to 0.8 r̄;
+    the change in mean drag against the full-physics run is the "error" of dropping the effect.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from adapters.scene import Scene
+from validation.collisions import CollisionSpec, analyse_collision, collision_scene
+
+from .cache import MeasurementCache, cache_key
+
+log = logging.getLogger(__name__)
+
+__all__ = ["COLUMNS", "STUDIES", "TARGETS", "run_study", "engine_version", "collision_errors",
+           "drag_measurement", "windowed_intervals", "effect_timings", "cheapest"]
+
+COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "value", "error", "reference",
+           "wall_time", "steps", "particles", "pairs", "notes"]
+
+#: target error per quantity for the "cheapest setting" summary
+TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
+           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
+
+PAPER = dict(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5)
+STUDIES = ("dt", "precision", "stiffness", "size", "effects")
+PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),
+              "liggghts": ("double",)}
+
+
+def engine_version(name: str, **options) -> str:
+    from adapters import get_engine
+
+    return get_engine(name, **options).info().version
+
+
+def _engine(name: str, precision: str | None = None, **options):
+    from adapters import get_engine
+
+    opts = dict(options)
+    if precision is not None and name != "liggghts":
+        opts["precision"] = precision
+    if name == "reference":
+        opts.setdefault("progress", False)
+    else:
+        opts.setdefault("allow_closest", True)
+    return get_engine(name, **opts)
+
+
+def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, engine_name: str, measure,
+                precision: str | None = None, options: dict | None = None) -> dict:
+    """Run ``scene`` once (cached): ``measure(result) -> dict`` plus wall_time, steps, particles, pairs."""
+    options = dict(options or {})
+    engine = _engine(engine_name, precision, **options)
+    info = engine.info()
+    if not info.available:
+        from adapters.errors import EngineUnavailable
+        raise EngineUnavailable(f"{engine_name}: {info.reason}")
+    key = cache_key(kind=kind, scene=scene.content_hash, engine=engine_name, version=info.version,
+                    precision=precision, options=options)
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    workdir = work / key
+    if workdir.exists():
+        shutil.rmtree(workdir)
+    start = time.perf_counter()
+    result = engine.run(scene, workdir)
+    elapsed = time.perf_counter() - start
+    expected = scene.n_steps // scene.sample_every
+    if len(result.timeseries) != expected or result.metadata.get("complete") is False:
+        from adapters.errors import EngineError
+        raise EngineError(f"{engine_name}: run incomplete: {len(result.timeseries)} of {expected} samples", workdir)
+    out = dict(measure(result))
+    out.update(wall_time=float(result.metadata.get("wall_time") or elapsed), steps=int(scene.n_steps),
+               particles=int(scene.particles.count), pairs=result.metadata.get("pairs"),
+               rebuilds=result.metadata.get("neighbour_rebuilds"), version=info.version)
+    shutil.rmtree(workdir, ignore_errors=True)
+    return cache.put(key, out)
+
+
+# ------------------------------------------------------------------------------------------- collisions
+def collision_errors(spec: CollisionSpec, timeseries: pd.DataFrame, scene: Scene, truth=None) -> dict:
+    """Measured collision quantities and their errors against the closed form (``truth``: another spec's
+    Hertz result, e.g. the unsoftened material; default the spec's own)."""
+    out = analyse_collision(spec, scene, timeseries)
+    h = (truth or spec).hertz()
+    res = {"peak_force": out.peak_force, "max_overlap": out.max_overlap, "contact_time": out.contact_time,
+           "restitution": out.restitution}
+    if spec.restitution == 1.0:
+        res["err_peak_force"] = abs(out.peak_force / h.peak_force - 1)
+        res["err_max_overlap"] = abs(out.max_overlap / h.max_overlap - 1)
+        res["err_contact_time"] = abs(out.contact_time / h.contact_time - 1)
+    res["err_restitution"] = abs(out.restitution - spec.restitution)
+    return res
+
+
+def _collision_rows(study, engine, knob, setting, value, spec, meas, notes="", reference=None) -> list[dict]:
+    rows = []
+    common = dict(study=study, engine=engine, knob=knob, setting=setting, knob_value=value,
+                  wall_time=meas["wall_time"], steps=meas["steps"], particles=meas["particles"],
+                  pairs=meas.get("pairs"), notes=notes)
+    if spec.restitution == 1.0:
+        for q in ("peak_force", "max_overlap", "contact_time"):
+            rows.append({**common, "quantity": q, "value": meas[q], "error": meas[f"err_{q}"],
+                         "reference": reference or "Hertz closed form (relative error)"})
+        rows.append({**common, "quantity": "restitution_elastic", "value": meas["restitution"],
+                     "error": meas["err_restitution"], "reference": "e = 1 (absolute error)"})
+    else:
+        rows.append({**common, "quantity": "restitution_damped", "value": meas["restitution"],
+                     "error": meas["err_restitution"], "reference": f"e = {spec.restitution} target (absolute error)"})
+    return rows
+
+
+def _collision(cache, work, spec: CollisionSpec, engine: str, precision=None, truth=None) -> dict:
+    scene = collision_scene(spec)
+    return _run_cached(cache, work, "collision", scene, engine,
+                       lambda r: collision_errors(spec, r.timeseries, scene, truth), precision)
+
+
+# ------------------------------------------------------------------------------------------- drag
+def _bed(setup, cache_dir: Path):
+    from validation.drag.bed import prepare_bed
+
+    return prepare_bed(setup, cache_dir)
+
+
+def drag_measurement(timeseries: pd.DataFrame, intruder: int, setup) -> dict:
+    """Mean drag and its 95 % interval (block averaging) after the transient, as plain numbers."""
+    from validation.drag.measure import measure_run
+
+    m = measure_run(timeseries, intruder, t_start=setup.settle_time, intruder_radius=setup.intruder_radius,
+                    speed=setup.speed, grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
+    return {"mean_drag": m.mean_force, "ci95": m.mean_force_ci, "samples": m.samples, "window": m.window}
+
+
+def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = None, precision=None) -> dict:
+    from validation.drag.bed import drag_scene
+
+    bed = _bed(setup, bed_dir)
+    scene = drag_scene(bed, setup)
+    if dt is not None and dt != scene.dt:
+        scene = scene.with_changes(dt=dt, allow_unstable_dt=True)
+    keep_ts = {}
+
+    def measure(result):
+        d = drag_measurement(result.timeseries, bed.intruder, setup)
+        keep_ts["ts"] = result.timeseries
+        return {**d, "drag_series": (-result.timeseries[f"fx_{bed.intruder}"]).tolist(),
+                "time_series": result.timeseries["time"].tolist()}
+
+    return _run_cached(cache, work, "drag", scene, engine, measure, precision)
+
+
+def _drag_setup(quick: bool, **changes):
+    from validation.drag.presets import preset
+
+    base = {"total_time": 0.07} if quick else {"total_time": 0.22}
+    return preset("ci-tiny", **{**base, **changes})
+
+
+def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> dict:
+    err = abs(meas["mean_drag"] / ref["mean_drag"] - 1) if ref["mean_drag"] else math.nan
+    return dict(study=study, engine=engine, knob=knob, setting=setting, knob_value=value, quantity="mean_drag",
+                value=meas["mean_drag"], error=err,
+                reference=f"{ref['label']} (relative error; reference 95 % interval ±{ref['ci95'] / ref['mean_drag']:.2%})",
+                wall_time=meas["wall_time"], steps=meas["steps"], particles=meas["particles"], pairs=meas.get("pairs"),
+                notes=notes + f"; this run ±{meas['ci95'] / meas['mean_drag']:.2%}" if meas["mean_drag"] else notes)
+
+
+# ------------------------------------------------------------------------------------------- studies
+def study_dt(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    rows = []
+    base = CollisionSpec(**PAPER)
+    tc = base.hertz().contact_time
+    probe = collision_scene(base)
+    bounds = {"rayleigh": probe.rayleigh_time_step, "pwave": probe.stability_time_step}
+    fractions = {"rayleigh": (0.05, 0.1, 0.2, 0.4, 0.8) if not quick else (0.1, 0.4),
+                 "pwave": (0.5, 1.0, 2.0, 4.0) if not quick else (1.0, 4.0)}
+    for engine in engines:
+        for bound, fracs in fractions.items():
+            for f in fracs:
+                dt = f * bounds[bound]
+                for e in (1.0, 0.5):
+                    spec = dataclasses.replace(base, restitution=e, dt=dt)
+                    meas = _collision(cache, work, spec, engine)
+                    rows += _collision_rows("dt", engine, f"dt/{bound}", f"{f:g} x {bound}", dt, spec, meas,
+                                            notes=f"{tc / dt:.1f} steps per contact")
+    # mean drag vs a converged small-dt run (ci-tiny)
+    setup = _drag_setup(quick)
+    ray = bounds["rayleigh"]
+    fracs = (0.0125, 0.025, 0.05, 0.1, 0.2) if not quick else (0.025, 0.05, 0.1)
+    for engine in engines:
+        runs = {f: _drag(cache, work, bed_dir, setup, engine, dt=f * ray) for f in fracs}
+        ref = {**runs[fracs[0]], "label": f"{engine} ci-tiny at dt = {fracs[0]:g} x Rayleigh"}
+        for f in fracs[1:]:
+            rows.append(_drag_rows("dt", engine, "dt/rayleigh", f"{f:g} x rayleigh", f * ray, runs[f], ref,
+                                   notes=f"ci-tiny, window {setup.average_time:g} s"))
+    return rows
+
+
+def study_precision(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    rows = []
+    for engine in engines:
+        precisions = PRECISIONS.get(engine, ())
+        if len(precisions) < 2:
+            log.info("precision: %s has one precision build (%s); skipped", engine, ", ".join(precisions))
+            continue
+        available = _available_precisions(engine)
+        for e in (1.0, 0.5):
+            spec = CollisionSpec(**PAPER, restitution=e, steps_per_contact=200.0)
+            meas = {p: _collision(cache, work, spec, engine, precision=p) for p in precisions if p in available}
+            best = _most_precise(engine, list(meas))
+            for p, m in meas.items():
+                rows += _collision_rows("precision", engine, "precision", p, _bits(p), spec, m, notes="t_c/200")
+                if best is not None and p != best:
+                    key = "restitution"
+                    rows.append(dict(study="precision", engine=engine, knob="precision", setting=p, knob_value=_bits(p),
+                                     quantity=f"roundoff_{'elastic' if e == 1 else 'damped'}", value=m[key],
+                                     error=abs(m[key] - meas[best][key]),
+                                     reference=f"{engine} {best} at the same dt (absolute difference in e)",
+                                     wall_time=m["wall_time"], steps=m["steps"], particles=m["particles"],
+                                     pairs=m.get("pairs"), notes="round-off alone"))
+    if "reference" in engines:
+        setup = _drag_setup(True)
+        runs = {p: _drag(cache, work, bed_dir, setup, "reference", precision=p) for p in ("float64", "float32")}
+        ref = {**runs["float64"], "label": "reference float64 ci-tiny"}
+        rows.append(_drag_rows("precision", "reference", "precision", "float32", 24, runs["float32"], ref,
+                               notes="ci-tiny"))
+    return rows
+
+
+def _available_precisions(engine: str) -> tuple[str, ...]:
+    if engine == "reference":
+        return PRECISIONS["reference"]
+    from adapters import get_engine
+    return get_engine(engine).info().precisions or ("double",)
+
+
+def _bits(precision: str) -> int:
+    """Mantissa bits of each precision build."""
+    return {"float32": 24, "float64": 53, "double": 53, "longdouble": 64, "float128": 113, "mpfr150": 150}[precision]
+
+
+def _most_precise(engine: str, available: list[str]) -> str | None:
+    return max(available, key=_bits) if available else None
+
+
+def study_stiffness(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    rows = []
+    softening = (1, 10, 100)
+    for engine in engines:
+        for e in (1.0, 0.5):
+            true = CollisionSpec(**PAPER, restitution=e, steps_per_contact=100.0)
+            for s in softening:
+                spec = dataclasses.replace(true, young=true.young / s)     # steps per contact fixed: dt ∝ E^{-2/5}
+                meas = _collision(cache, work, spec, engine, truth=true)
+                rows += _collision_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, spec, meas,
+                                        notes=f"dt = {spec.time_step:.3g} s (x{s ** 0.4:.2f})",
+                                        reference="Hertz closed form at the true E (relative error)")
+    setup0 = _drag_setup(quick)
+    for engine in engines:
+        runs = {}
+        for s in softening:
+            setup = setup0.with_(young=setup0.young / s, dt=setup0.dt * s ** 0.4).validate()
+            runs[s] = _drag(cache, work, bed_dir, setup, engine)
+        ref = {**runs[1], "label": f"{engine} ci-tiny at the true E"}
+        for s in softening[1:]:
+            rows.append(_drag_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, runs[s], ref,
+                                   notes=f"own settled bed, dt x{s ** 0.4:.2f}"))
+    return rows
+
+
+def windowed_intervals(time: np.ndarray, drag: np.ndarray, t_start: float, windows) -> list[dict]:
+    """For each window T: mean drag over (t_start, t_start + T] and its 95 % half-width (block averaging)."""
+    from validation.drag.measure import block_average
+
+    time, drag = np.asarray(time, float), np.asarray(drag, float)
+    out = []
+    for w in windows:
+        keep = (time > t_start) & (time <= t_start + w + 1e-12)
+        if np.count_nonzero(keep) < 8:
+            continue
+        est = block_average(drag[keep])
+        out.append({"window": float(w), "mean": est.mean, "ci95": est.ci95, "samples": int(np.count_nonzero(keep)),
+                    "converged": est.converged})
+    return out
+
+
+def study_size(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    rows = []
+    boxes = (0.4,) if quick else (0.4, 0.6)
+    total = 0.22 if quick else 0.52
+    for engine in engines:
+        for box in boxes:
+            setup = _drag_setup(quick, total_time=total, box_x=box, box_y=box)
+            meas = _drag(cache, work, bed_dir, setup, engine)
+            t = np.asarray(meas["time_series"])
+            windows = [w for w in (0.025, 0.05, 0.1, 0.2, 0.5) if w <= setup.average_time + 1e-9]
+            per_step = meas["wall_time"] / meas["steps"]
+            for iv in windows_intervals(t, np.asarray(meas["drag_series"]), setup.settle_time, windows):
+                steps = int(round((setup.settle_time + iv["window"]) / setup.dt))
+                rows.append(dict(study="size", engine=engine, knob="window", setting=f"box {box:g} m, T = {iv['window']:g} s",
+                                 knob_value=iv["window"], quantity="drag_interval", value=iv["mean"],
+                                 error=iv["ci95"] / abs(iv["mean"]) if iv["mean"] else math.nan,
+                                 reference="95 % half-width / mean drag (block averaging)",
+                                 wall_time=per_step * steps, steps=steps, particles=meas["particles"],
+                                 pairs=meas.get("pairs"),
+                                 notes=f"box {box:g} m; {iv['samples']} samples; blocking "
+                                       f"{'converged' if iv['converged'] else 'not converged (interval a lower bound)'}; "
+                                       "wall time pro rata of one long run"))
+    return rows
+
+
+windows_intervals = windowed_intervals
+
+
+def effect_timings(scene: Scene, steps: int, variants: dict[str, dict]) -> dict[str, dict]:
+    """Wall time per step of ``scene`` on the reference engine for each variant (make_system overrides).
+
+    A variant maps to keyword overrides of the reference System: ``mu_zero`` (no friction history),
+    ``alpha_none`` (no damping), ``rotation`` (False: no rotational degrees of freedom), ``skin`` [m].
+    Each variant is compiled and warmed up on 10 steps first, so compile time is excluded.
+    """
+    from adapters.reference import material_tables
+    from reference_engine.simulation import make_system, simulate
+
+    from adapters.scene import Effect
+
+    out = {}
+    for name, ov in variants.items():
+        def build():
+            eff = scene.effects
+            tables = material_tables(scene)
+            p, cm, planes = scene.particles, scene.contact_model, scene.planes
+            friction = Effect.FRICTION in eff and not ov.get("mu_zero", False)
+            damping = Effect.NORMAL_DAMPING in eff and not ov.get("alpha_none", False)
+            rotation = ov.get("rotation", Effect.ROTATION in eff) and (friction or Effect.ROTATION in eff)
+            return make_system(
+                p.positions, p.radii, p.velocities, p.angular_velocities, p.role, p.material,
+                [m.density for m in scene.materials], tables["e_star"], tables["g_star"],
+                tables["alpha"] if damping else None, tables["mu"] if friction else np.zeros_like(tables["mu"]),
+                gravity=scene.gravity if Effect.GRAVITY in eff else None,
+                ct_ratio=cm.tangential_damping_ratio if (damping and friction and Effect.TANGENTIAL_DAMPING in eff) else None,
+                lower=scene.domain.lower, upper=scene.domain.upper, periodic=scene.domain.periodic,
+                plane_point=[pl.point for pl in planes] if planes else None,
+                plane_normal=[pl.normal for pl in planes] if planes else None,
+                plane_material=[pl.material for pl in planes] if planes else None,
+                clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
+                cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=ov.get("skin"), rotation=rotation)
+
+        simulate(build(), 10, 10, (), False, False, False, 0, False)       # compile + warm up
+        system = build()
+        bodies = scene.recording.bodies
+        rows, _, stats = simulate(system, steps, scene.sample_every, bodies, False, False, False, 0, False)
+        b = bodies[0]
+        out[name] = {"wall_per_step": stats["wall_time"] / steps, "wall_time": stats["wall_time"],
+                     "steps": steps, "pairs": stats["pairs"], "rebuilds": stats["rebuilds"],
+                     "mean_drag": float(-np.mean([r[f"fx_{b}"] for r in rows[len(rows) // 4:]])),
+                     "particles": int(scene.particles.count)}
+    return out
+
+
+def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    from validation.drag.bed import drag_scene
+
+    if "reference" not in engines:
+        log.info("effects: the effect switches exist on the reference engine only; skipped for %s", engines)
+        return []
+    setup = _drag_setup(True)
+    bed = _bed(setup, bed_dir)
+    scene = drag_scene(bed, setup)
+    r_med = float(np.median(scene.particles.radii))
+    steps = 1000 if quick else 3000
+    variants = {"all effects": {}, "no friction history": {"mu_zero": True}, "no damping": {"alpha_none": True},
+                "no rotation": {"rotation": False}}
+    for f in (0.05, 0.1, 0.2, 0.4, 0.8):
+        variants[f"skin {f:g} r"] = {"skin": f * r_med}
+    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants,
+                    version=engine_version("reference"))
+    timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants))
+    base = timings["all effects"]
+    rows = []
+    for name, t in timings.items():
+        err = abs(t["mean_drag"] / base["mean_drag"] - 1) if base["mean_drag"] else math.nan
+        rows.append(dict(study="effects", engine="reference", knob="effect" if not name.startswith("skin") else "skin",
+                         setting=name, knob_value=variants[name].get("skin", math.nan),
+                         quantity="wall_per_step", value=t["wall_per_step"], error=err,
+                         reference="mean drag change vs all effects (relative; skin must give 0)",
+                         wall_time=t["wall_time"], steps=t["steps"], particles=t["particles"], pairs=t["pairs"],
+                         notes=f"{t['rebuilds']} neighbour rebuilds; {t['pairs']} pairs listed; "
+                               f"{t['wall_per_step'] * 1e6:.1f} us/step"))
+    return rows
+
+
+_RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_stiffness, "size": study_size,
+            "effects": study_effects}
+
+
+def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.DataFrame:
+    """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``)."""
+    if name not in _RUNNERS:
+        raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
+    out = Path(out)
+    cache = MeasurementCache(out / "cache" / "measurements")
+    work = out / "work"
+    rows = _RUNNERS[name](list(engines), cache, work, out / "cache", quick)
+    frame = pd.DataFrame(rows, columns=COLUMNS)
+    return frame
+
+
+def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
+    """Per (study, engine, quantity): the setting with the least wall time whose error meets the target."""
+    targets = {**TARGETS, **(targets or {})}
+    out = []
+    for (study, engine, quantity), g in frame.groupby(["study", "engine", "quantity"], sort=True):
+        target = targets.get(quantity)
+        if quantity.startswith("roundoff"):
+            target = 1e-6
+        if target is None:
+            continue
+        ok = g[g["error"] <= target]
+        best = ok.sort_values("wall_time").iloc[0] if len(ok) else None
+        out.append({"study": study, "engine": engine, "quantity": quantity, "target": target,
+                    "cheapest_setting": best["setting"] if best is not None else "none met",
+                    "error": best["error"] if best is not None else float(g["error"].min()),
+                    "wall_time": best["wall_time"] if best is not None else math.nan,
+                    "settings_tried": len(g)})
+    return pd.DataFrame(out)
