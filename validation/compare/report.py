@@ -106,7 +106,7 @@ def collision_figures(outcome, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = []
     cases = {c.name: c for c in outcome.cases}
-    headon = [c for c in outcome.cases if c.group in ("headon", "t1", "t2")]
+    headon = [c for c in outcome.cases if c.group in ("headon", "layer", "t1", "t2")]
     if headon:
         ncol = min(3, len(headon))
         nrow = math.ceil(len(headon) / ncol)
@@ -120,7 +120,12 @@ def collision_figures(outcome, out: Path) -> list[Path]:
                     from .chung_ooi import load_data
                     e_star = rigid_e_star(spec, float(load_data()["rigid_plane_young_factor"]))
                 alpha = alpha_from_restitution(spec.restitution, spec.damping_end) if spec.restitution < 1 else 0.0
-                cf = damped_hertz_curve(e_star, r_star, m_star, spec.normal_speed, alpha, spec.damping_end)
+                if case.group == "layer":       # four contacts at 45°: m/2, v/√2, √2 α; vertical force 2√2 F
+                    cf = damped_hertz_curve(e_star, r_star, 0.5 * m_star, spec.speed / math.sqrt(2.0),
+                                            alpha * math.sqrt(2.0), spec.damping_end)
+                    cf["force"] *= 2.0 * math.sqrt(2.0)
+                else:
+                    cf = damped_hertz_curve(e_star, r_star, m_star, spec.normal_speed, alpha, spec.damping_end)
                 x = cf["time"] * 1e3 if kind == "time" else cf["overlap"] * 1e6
                 ax.plot(x, cf["force"], color="0.6", lw=5, alpha=0.5, label="closed form")
                 for (engine, name, _family), curve in outcome.curves.items():

@@ -34,7 +34,7 @@ from .contact_law import FAMILIES, TIDY_COLUMNS, row
 log = logging.getLogger(__name__)
 
 __all__ = ["Check", "SuiteCase", "SuiteOutcome", "DampedHertz", "damped_hertz", "damped_hertz_curve",
-           "headon_cases", "suite_cases", "run_case", "run_suite", "impact_curve", "case_rows", "cross_engine_rows",
+           "headon_cases", "layer_cases", "layer_reference", "layer_scene", "analyse_layer", "suite_cases", "run_case", "run_suite", "impact_curve", "case_rows", "cross_engine_rows",
            "HERTZ_TOL", "RESTITUTION_TOL", "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL"]
 
 HERTZ_TOL = 1e-3           #: normal impact quantities at >= 50 steps per contact (issue 3, validation notes H1)
@@ -43,6 +43,7 @@ HERTZ_TOL = 1e-3           #: normal impact quantities at >= 50 steps per contac
 DAMPED_STEPS_PER_CONTACT = 1000.0
 RESTITUTION_TOL = 3e-3     #: |e_out − e_in| (H3)
 CROSS_HEADON_TOL = 1e-4    #: head-on impacts, engine against the reference engine at the same dt
+LAYER_TOL = 2e-3           #: frozen layer against its 1-D reduction (neglects O(δ/r) geometry; see layer_cases)
 
 
 # ----------------------------------------------------------------------------------------- closed forms
@@ -173,6 +174,7 @@ class SuiteCase:
     cross_tolerance: float = 5e-3
     group: str = ""                         #: for figures: headon, t3, t4, ...
     params: dict = field(default_factory=dict)
+    curve: Callable[[CollisionSpec, Scene, pd.DataFrame], pd.DataFrame] | None = None   #: default impact_curve
 
     def scene(self, spec: CollisionSpec | None = None) -> Scene:
         spec = spec or self.spec
@@ -214,13 +216,107 @@ def headon_cases(steps_per_contact: float = 100.0, quick: bool = False) -> list[
     return cases
 
 
+# A sphere falling (no gravity, speed v along −z) into the hollow of a 2×2 square layer of touching frozen grains
+# of its own radius r: four contacts at φ = 45° from the vertical (cos φ = 1/√2).  With δ ≈ Δ cos φ (Δ the
+# sphere's penetration along z; geometric terms of order δ/r are neglected) the four contacts give
+#   m δ̈ = −4 cos²φ (K δ^{3/2} + α √(m K) δ^{1/4} δ̇)   (each contact damps with the free sphere's mass m),
+# the damped-Hertz impact with m_eff = m/(4cos²φ) = m/2, approach speed v cos φ and α_eff = α √(m/m_eff) = √2 α.
+# So the layer's restitution is that of √2 α, not e: a check of the mass each engine puts in the damping.
+LAYER_SPEED = 0.05         #: m/s; small so that δ/r ~ 1e-3 and the neglected geometric terms stay ~1e-4
+
+
+def layer_reference(spec: CollisionSpec) -> dict[str, float]:
+    """Peak vertical force on the sphere, max overlap of each contact, contact time and restitution (above)."""
+    e_star, r_star, _ = spec.reduced()
+    m = 4.0 / 3.0 * math.pi * spec.radius ** 3 * spec.density
+    k = 4.0 / 3.0 * e_star * math.sqrt(r_star)
+    cos_phi = 1.0 / math.sqrt(2.0)
+    m_eff, v_n = m / (4.0 * cos_phi ** 2), spec.speed * cos_phi
+    alpha = alpha_from_restitution(spec.restitution, spec.damping_end) if spec.restitution < 1 else 0.0
+    s = damped_hertz(alpha * math.sqrt(m / m_eff), spec.damping_end)
+    x0 = (m_eff * v_n ** 2 / k) ** 0.4
+    return {"peak_force": 4.0 * cos_phi * s.peak_force * k * x0 ** 1.5, "max_overlap": s.max_overlap * x0,
+            "contact_time": s.contact_time * x0 / v_n, "restitution": s.restitution}
+
+
+def layer_scene(spec: CollisionSpec) -> Scene:
+    """Sphere 0 above the hollow of four frozen grains (1–4) at (±r, ±r, 0), two steps of travel from contact."""
+    from adapters.scene import ContactModel, Domain, Particles, Recording, Role
+
+    r, v, dt = spec.radius, spec.speed, spec.time_step
+    z_c = r * math.sqrt(2.0)
+    t_c = layer_reference(spec)["contact_time"]
+    gap = 2.0 * v * dt
+    pos = [[0.0, 0.0, z_c + gap]] + [[sx * r, sy * r, 0.0] for sx in (-1, 1) for sy in (-1, 1)]
+    particles = Particles(pos, [r] * 5, role=[Role.FREE] + [Role.FROZEN] * 4,
+                          velocities=[[0.0, 0.0, -v]] + [[0.0, 0.0, 0.0]] * 4)
+    return Scene(materials=(spec.material,), particles=particles,
+                 domain=Domain((-4 * r, -4 * r, -4 * r), (4 * r, 4 * r, 6 * r)), dt=dt,
+                 duration=gap / v + 1.5 * t_c + 10 * dt, name="frozen-layer",
+                 contact_model=ContactModel(spec.damping_end, spec.tangential_spring, spec.coulomb_cap,
+                                            spec.tangential_damping_ratio),
+                 recording=Recording(bodies=(0,), body_states=True, kinetic_energy=False, coordination=False),
+                 allow_unstable_dt=spec.dt is not None)
+
+
+def analyse_layer(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[str, float]:
+    """Peak vertical force on the sphere, max overlap with one grain, overlap time and −v_z(end)/v."""
+    from ..collisions import _parabolic_peak, _zero_crossings
+    from adapters.errors import EngineError
+
+    r = spec.radius
+    t = np.concatenate([[0.0], ts["time"].to_numpy()])
+    centre = np.stack([np.concatenate([[scene.particles.positions[0, a]], ts[f"{q}_0"].to_numpy()])
+                       for a, q in enumerate("xyz")], axis=1)
+    overlap = 2.0 * r - np.linalg.norm(centre - scene.particles.positions[1], axis=1)
+    t_in, t_out = _zero_crossings(t, overlap)
+    if not math.isfinite(t_in) or overlap[-1] > 0:
+        raise EngineError("the sphere did not leave the layer within the simulated time: no complete impact")
+    force = np.concatenate([[0.0], ts["fz_0"].to_numpy()])
+    return {"peak_force": _parabolic_peak(t, force), "max_overlap": _parabolic_peak(t, overlap),
+            "contact_time": t_out - t_in, "restitution": float(ts["vz_0"].iloc[-1] / spec.speed)}
+
+
+def layer_curve(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> pd.DataFrame:
+    """time, overlap with one grain and the vertical force on the sphere, for figures."""
+    centre = ts[["x_0", "y_0", "z_0"]].to_numpy()
+    overlap = 2.0 * spec.radius - np.linalg.norm(centre - scene.particles.positions[1], axis=1)
+    return pd.DataFrame({"time": ts["time"].to_numpy(), "overlap": overlap, "force": ts["fz_0"].to_numpy(),
+                         "tangential_force": np.zeros(len(ts))})
+
+
+def layer_cases(steps_per_contact: float = 1000.0, quick: bool = False) -> list[SuiteCase]:
+    """The sphere on a frozen grain layer, elastic and e = 0.5 (clamped; free unless ``quick``)."""
+    variants = [("frozen-layer/elastic", 1.0, "clamped"), ("frozen-layer/clamped", 0.5, "clamped"),
+                ("frozen-layer/free", 0.5, "free")]
+    if quick:
+        variants = variants[1:2]
+    cases = []
+    for name, e, rule in variants:
+        probe = CollisionSpec(speed=LAYER_SPEED, restitution=e, damping_end=rule)
+        t_c = layer_reference(probe)["contact_time"]
+        spec = dataclasses.replace(probe, dt=t_c / max(steps_per_contact, DAMPED_STEPS_PER_CONTACT))
+        ref = layer_reference(spec)
+        basis = (f"four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha ({rule}); "
+                 f"{max(steps_per_contact, DAMPED_STEPS_PER_CONTACT):g} steps per contact")
+        checks = {q: Check(ref[q], LAYER_TOL, basis=basis) for q in ("peak_force", "max_overlap", "contact_time")}
+        checks["restitution"] = Check(ref["restitution"], RESTITUTION_TOL, absolute=True,
+                                      basis=f"restitution of sqrt(2) alpha ({rule}), e_in = {e:g}")
+        cases.append(SuiteCase(name, spec, checks, build=layer_scene, analyse=analyse_layer, curve=layer_curve,
+                               group="layer",
+                               cross_engine=("peak_force", "max_overlap", "contact_time", "restitution"),
+                               cross_tolerance=CROSS_HEADON_TOL, params={"e_in": e, "rule": rule}))
+    return cases
+
+
 def suite_cases(quick: bool = False, steps_per_contact: float | None = None) -> list[SuiteCase]:
-    """Every suite case: head-on, frozen grain and Chung & Ooi tests 1–4 and 7 (``quick``: a CI subset)."""
+    """Every suite case: head-on, frozen grain, frozen grain layer and Chung & Ooi tests 1–4 and 7 (``quick``:
+    a CI subset)."""
     from .chung_ooi import chung_ooi_cases, load_data
 
     data = load_data()
     n = float(steps_per_contact or data["steps_per_contact"])
-    return headon_cases(n, quick) + chung_ooi_cases(data, quick, n)
+    return headon_cases(n, quick) + layer_cases(n, quick) + chung_ooi_cases(data, quick, n)
 
 
 # ----------------------------------------------------------------------------------------- running
@@ -265,7 +361,7 @@ def run_case(engine, case: SuiteCase, family: str, workdir: Path) -> tuple[Colli
     except (UnrealizableOption, SceneNotSupported) as exc:
         return spec, f"not realizable: {str(exc).splitlines()[0]}", None
     values = case.measure(spec, scene, result.timeseries)
-    return spec, values, impact_curve(spec, scene, result.timeseries)
+    return spec, values, (case.curve or impact_curve)(spec, scene, result.timeseries)
 
 
 def cross_engine_rows(measured: dict, cases: list[SuiteCase]) -> list[dict]:

@@ -30,8 +30,8 @@ def failed(table):
 @pytest.mark.yade
 def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
     need("yade")
-    cases = subset("headon-damped/clamped", "headon-damped/free", "co-t3/al_oxide/e=0.5/clamped",
-                   "co-t4/theta=20")
+    cases = subset("headon-damped/clamped", "headon-damped/free", "frozen-layer/clamped",
+                   "co-t3/al_oxide/e=0.5/clamped", "co-t4/theta=20")
     out = run_suite({"reference": get_engine("reference"), "yade": get_engine("yade")}, tmp_path, cases=cases)
     t = out.table
     assert failed(t).empty, failed(t).to_string()
@@ -40,7 +40,7 @@ def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
     assert list(refused["case"]) == ["headon-damped/free"]
     assert "not realizable: yade cannot realize contact_model.damping_end" in refused["note"].iloc[0]
     cross = yade[yade.quantity.str.endswith("(vs reference)")]
-    assert len(cross) == 4 + 2 and cross["passed"].all()     # head-on clamped (4) and T4 at 20 deg (2)
+    assert len(cross) == 4 + 4 + 2 and cross["passed"].all()   # head-on and layer (4 each), T4 at 20 deg (2)
 
 
 @pytest.mark.yade
@@ -69,8 +69,8 @@ def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
 @pytest.mark.liggghts
 def test_liggghts_quick_suite_agrees_and_refuses_an_out_of_range_restitution(tmp_path):
     need("liggghts")
-    cases = subset("headon-damped/free", "co-t3/al_oxide/e=0.1/clamped", "co-t3/al_oxide/e=0.1/free",
-                   "co-t4/theta=60")
+    cases = subset("headon-damped/free", "frozen-layer/free", "co-t3/al_oxide/e=0.1/clamped",
+                   "co-t3/al_oxide/e=0.1/free", "co-t4/theta=60")
     out = run_suite({"reference": get_engine("reference"), "liggghts": get_engine("liggghts")}, tmp_path,
                     cases=cases)
     t = out.table

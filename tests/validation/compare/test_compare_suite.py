@@ -70,7 +70,7 @@ def test_chung_ooi_cases_cover_tests_1_to_4_and_7():
     assert sliding and all("angular_velocity" in c.checks for c in sliding)
     assert all(c.frictional and c.cross_engine for c in t4)
     quick = suite_cases(quick=True)
-    assert len(quick) < len(suite_cases()) and {c.group for c in quick} >= {"headon", "t1", "t3", "t4", "t7"}
+    assert len(quick) < len(suite_cases()) and {c.group for c in quick} >= {"headon", "layer", "t1", "t3", "t4", "t7"}
 
 
 def test_rigid_plane_scene_uses_a_stiff_plane_material():
@@ -78,6 +78,24 @@ def test_rigid_plane_scene_uses_a_stiff_plane_material():
     scene = case.scene()
     assert len(scene.materials) == 2 and scene.planes[0].material == 1
     assert scene.materials[1].young == pytest.approx(1e6 * scene.materials[0].young)
+
+
+def test_frozen_layer_reduces_to_a_damped_hertz_impact_with_half_mass_and_root2_alpha():
+    from validation.compare.suite import layer_cases, layer_reference
+    from reference_engine.damping import restitution_from_alpha
+    spec = CollisionSpec(speed=0.05, restitution=0.5)
+    ref = layer_reference(spec)
+    assert ref["restitution"] == pytest.approx(restitution_from_alpha(2 ** 0.5 * alpha_from_restitution(0.5, "clamped"),
+                                                                      "clamped"), abs=1e-9)
+    assert ref["restitution"] < 0.45                    # the layer damps more than one contact of e = 0.5
+    elastic = layer_reference(CollisionSpec(speed=0.05))
+    e_star, r_star, m = CollisionSpec(speed=0.05, frozen_partner=True).reduced()
+    from validation.theory import hertz_impact
+    h = hertz_impact(e_star, r_star, m / 2, 0.05 / 2 ** 0.5)
+    assert elastic["max_overlap"] == pytest.approx(h.max_overlap, rel=1e-9)
+    assert elastic["peak_force"] == pytest.approx(2 * 2 ** 0.5 * h.peak_force, rel=1e-9)
+    scene = layer_cases()[0].scene()
+    assert scene.particles.count == 5 and list(scene.particles.role) == [0, 1, 1, 1, 1]
 
 
 # ----------------------------------------------------------------------------------------- check logic
@@ -143,4 +161,4 @@ def test_quick_suite_on_the_reference_engine_passes(tmp_path):
     failed = out.table[out.table["passed"].eq(False)]
     assert failed.empty, failed.to_string()
     assert out.passed and len(out.table) >= 25
-    assert set(out.table["case"]) >= {"headon-elastic", "co-t1/glass", "co-t4/theta=60"}
+    assert set(out.table["case"]) >= {"headon-elastic", "frozen-layer/clamped", "co-t1/glass", "co-t4/theta=60"}
