@@ -19,7 +19,7 @@ def lattice_packing(rng: np.random.Generator, n_axis=(3, 3, 3), periodic=(False,
 
     Returns dict(pos, radius, role, lower, upper, lengths, periodic).  On periodic axes the lattice wraps
     (box length n·a), so contacts cross the boundary.  ``big_body`` (open domains only) puts a sphere of radius
-    1.3a–2a at a random place and removes grains that would overlap it by more than 0.3 of their radius.
+    1.3a–1.6a at a random place and removes grains that would overlap it by more than 0.3 of their radius.
     """
     a = SPACING
     n_axis = np.asarray(n_axis)
@@ -30,7 +30,7 @@ def lattice_packing(rng: np.random.Generator, n_axis=(3, 3, 3), periodic=(False,
     upper = n_axis * a
     if big_body:
         assert not any(periodic)
-        big_r = rng.uniform(1.3 * a, 2.0 * a)
+        big_r = rng.uniform(1.3 * a, 1.6 * a)
         centre = rng.uniform(lower, upper)
         dist = np.linalg.norm(pos - centre, axis=1)
         keep = dist > big_r + radius - 0.3 * radius

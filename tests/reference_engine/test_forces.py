@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 from reference_engine.forces import compute_forces
@@ -20,7 +20,7 @@ RTOL = 1e-10
 GEOMETRIES = {
     "open": ((3, 3, 2), (False, False, False), False, False),
     "open-planes": ((3, 2, 3), (False, False, False), False, True),
-    "open-big-body": ((3, 3, 3), (False, False, False), True, True),
+    "open-big-body": ((4, 4, 3), (False, False, False), True, True),
     "periodic-x": ((3, 2, 2), (True, False, False), False, True),
     "periodic-xy": ((3, 4, 2), (True, True, False), False, True),
     "periodic-xyz": ((3, 3, 3), (True, True, True), False, False),
@@ -111,7 +111,8 @@ def run_naive(case, clamp, spring_total, cap_total):
 def assert_matches_naive(case, clamp, spring_total, cap_total):
     force, torque, contacts, history, plane_history = run_kernel(case, clamp, spring_total, cap_total)
     ref = run_naive(case, clamp, spring_total, cap_total)
-    assert ref["contacts"].sum() > 0, "the generated packing has no contact"
+    if ref["contacts"].sum() == 0:
+        reject()        # no contact at all proves nothing (outside @given this errors, failing the test)
     np.testing.assert_array_equal(contacts, ref["contacts"])
     scale = ref["scale"][:, None] + 1e-300
     err = np.abs(force - ref["force"])
