@@ -52,7 +52,7 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
         hx, hy, hz = history[row, 0], history[row, 1], history[row, 2]
         # carry the stored state into the current tangent plane
         hn = hx * nx + hy * ny + hz * nz
-        old = math.sqrt(hx * hx + hy * hy + hz * hz)
+        old2 = hx * hx + hy * hy + hz * hz
         hx -= hn * nx
         hy -= hn * ny
         hz -= hn * nz
@@ -65,9 +65,9 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
             sx, sy, sz = -k_t * hx, -k_t * hy, -k_t * hz
         else:
             # F_el ← rotate(F_el) − k_t v_t Δt (YADE); the rotation keeps |F_el|
-            new = math.sqrt(hx * hx + hy * hy + hz * hz)
-            if new > 0.0:
-                scale = old / new
+            new2 = hx * hx + hy * hy + hz * hz
+            if new2 > 0.0 and new2 != old2:
+                scale = math.sqrt(old2 / new2)
                 hx *= scale
                 hy *= scale
                 hz *= scale
@@ -80,17 +80,17 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
         limit = coulomb_limit(mu, fn)
         if cap_total:
             tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
-            t_mag = math.sqrt(tx * tx + ty * ty + tz * tz)
-            if t_mag > limit:
-                scale = limit / t_mag
+            t2 = tx * tx + ty * ty + tz * tz
+            if t2 > limit * limit:        # compare squares: no square root for sticking contacts
+                scale = limit / math.sqrt(t2)
                 tx *= scale
                 ty *= scale
                 tz *= scale
                 sx, sy, sz = tx + c_t * vtx, ty + c_t * vty, tz + c_t * vtz  # elastic part consistent with the cap
         else:
-            s_mag = math.sqrt(sx * sx + sy * sy + sz * sz)
-            if s_mag > limit:
-                scale = limit / s_mag
+            s2 = sx * sx + sy * sy + sz * sz
+            if s2 > limit * limit:
+                scale = limit / math.sqrt(s2)
                 sx *= scale
                 sy *= scale
                 sz *= scale
@@ -155,11 +155,13 @@ def _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j
 
 
 @nb.njit(cache=True)
-def _store(history, k, hx, hy, hz):
+def _forget(history, k):
+    """An open contact loses its tangential state (written only when there is one, to spare memory traffic)."""
     if history is not None:
-        history[k, 0] = hx
-        history[k, 1] = hy
-        history[k, 2] = hz
+        if history[k, 0] != 0.0 or history[k, 1] != 0.0 or history[k, 2] != 0.0:
+            history[k, 0] = 0.0
+            history[k, 1] = 0.0
+            history[k, 2] = 0.0
 
 
 @nb.njit(cache=True)
@@ -277,7 +279,7 @@ def pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, 
         dist2 = dx * dx + dy * dy + dz * dz
         rsum = radius[i] + radius[j]
         if dist2 >= rsum * rsum:
-            _store(history, k, 0.0, 0.0, 0.0)
+            _forget(history, k)
             continue
         dist = math.sqrt(dist2)
         delta = rsum - dist
@@ -311,7 +313,7 @@ def plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane
             delta = radius[i] - gap
             row = i * nplanes + q
             if delta <= 0.0:
-                _store(plane_history, row, 0.0, 0.0, 0.0)
+                _forget(plane_history, row)
                 continue
             arm_i = radius[i] - 0.5 * delta
             rvx, rvy, rvz = _relative_velocity(vel, omega, i, -1, nx, ny, nz, arm_i, 0.0)

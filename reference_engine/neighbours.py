@@ -200,14 +200,17 @@ def _grow(arr, capacity):
 
 @nb.njit(cache=True)
 def needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
-    """True once any particle has moved more than skin/2 since the list was built."""
+    """True once any particle has moved more than skin/2 since the list was built.
+
+    Positions are wrapped only at a rebuild, so the displacement since then is a plain difference.
+    (``lengths`` and ``periodic`` are kept in the signature for callers that wrap more often.)
+    """
     limit = 0.25 * skin * skin
     for i in range(pos.shape[0]):
-        d2 = 0.0
-        for a in range(3):
-            d = minimum_image(pos[i, a] - pos_at_build[i, a], lengths[a], periodic[a])
-            d2 += d * d
-        if d2 > limit:
+        dx = pos[i, 0] - pos_at_build[i, 0]
+        dy = pos[i, 1] - pos_at_build[i, 1]
+        dz = pos[i, 2] - pos_at_build[i, 2]
+        if dx * dx + dy * dy + dz * dz > limit:
             return True
     return False
 

@@ -116,7 +116,8 @@ def test_needs_rebuild_at_half_the_skin():
     moved[2] += [0.06, 0.06, 0.06]            # |d| = 0.104 > 0.1
     assert needs_rebuild(moved, base, lengths, periodic, skin)
     moved = base.copy()
-    moved[0, 0] += 10.0 + 0.05                # one box length plus a little on the periodic axis
-    assert not needs_rebuild(moved, base, lengths, periodic, skin)
+    # positions are wrapped only at a rebuild, so between rebuilds the displacement is the plain difference
+    moved[0, 0] += 10.0 + 0.05                # travelled a box length on the periodic axis: a real move
+    assert needs_rebuild(moved, base, lengths, periodic, skin)
     moved[0, 1] += 10.0                       # a box length on an open axis is a real move
     assert needs_rebuild(moved, base, lengths, periodic, skin)
