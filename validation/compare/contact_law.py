@@ -10,7 +10,8 @@ a Scene with an empty tangential history.  Instead the contact is driven by **gr
   engine) gives it the constant acceleration a, so its path is the parabola p(t) = p₀ + v₀t + ½at², which turns
   round by itself: v₀ against a gives a load–unload ramp in one Scene;
 - body 1, the *probe*, is a FROZEN sphere at the origin whose contact force is recorded (m* = m_driver in every
-  engine: reference and YADE use the free body's mass against a fixed partner; LIGGGHTS freezes it);
+  engine: reference and YADE use the free body's mass against a fixed partner; LIGGGHTS holds the recorded probe
+  with ``fix move`` at zero velocity and 1e12 × its density, so m* = m_driver to ~1e-12);
 - the driver's mass is chosen so that the contact force changes its acceleration by a fraction
   ``perturbation`` ε = F/(m|a|) only (1e-7), so the overlap follows the prescribed ramp to ~ε; the recorded
   driver position checks that (quantity ``trajectory``).
