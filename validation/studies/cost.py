@@ -18,8 +18,9 @@ Studies (``run_study(name, ...)``):
     error against closed form, and against the engine's most precise build at the same Δt (round-off alone).
 ``stiffness``
     E, E/10, E/100 with Δt scaled by (E₀/E)^{2/5} (the Hertz contact time's scaling): collision quantities
-    against the closed form at the *true* E (what softening changes), and mean drag on ``ci-tiny`` (each
-    softness with its own settled bed) against the true-E run.
+    against the closed form at the *true* E (what softening changes), and mean drag on ``ci-tiny`` at E/10 and
+    E/30 (each with its own settled bed; E/100 beds settle with 7 % overlaps, above the bed builder's 5 %
+    limit) against the true-E run.
 ``size``
     The interval on mean drag (95 % half-width / mean, block averaging) against the simulated averaging
     window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
@@ -57,10 +58,11 @@ COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "valu
 
 #: target error per quantity for the "cheapest setting" summary
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
-           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
+           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2, "wall_per_step": 2e-2}
 
 PAPER = dict(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5)
 STUDIES = ("dt", "precision", "stiffness", "size", "effects")
+DRAG_SOFTENING = (1, 10, 30)
 PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),
               "liggghts": ("double",)}
 
@@ -296,13 +298,15 @@ def study_stiffness(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
                                         notes=f"dt = {spec.time_step:.3g} s (x{s ** 0.4:.2f})",
                                         reference="Hertz closed form at the true E (relative error)")
     setup0 = _drag_setup(quick)
+    # E/100 beds settle with overlaps of ~7 % r (static overlap ∝ E^{-2/3}), above the 5 % the bed builder
+    # allows, so the drag part softens to E/10 and E/30 only
     for engine in engines:
         runs = {}
-        for s in softening:
+        for s in DRAG_SOFTENING:
             setup = setup0.with_(young=setup0.young / s, dt=setup0.dt * s ** 0.4).validate()
             runs[s] = _drag(cache, work, bed_dir, setup, engine)
         ref = {**runs[1], "label": f"{engine} ci-tiny at the true E"}
-        for s in softening[1:]:
+        for s in DRAG_SOFTENING[1:]:
             rows.append(_drag_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, runs[s], ref,
                                    notes=f"own settled bed, dt x{s ** 0.4:.2f}"))
     return rows
@@ -352,20 +356,20 @@ def study_size(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
 windows_intervals = windowed_intervals
 
 
-def effect_timings(scene: Scene, steps: int, variants: dict[str, dict]) -> dict[str, dict]:
+def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats: int = 3) -> dict[str, dict]:
     """Wall time per step of ``scene`` on the reference engine for each variant (make_system overrides).
 
     A variant maps to keyword overrides of the reference System: ``mu_zero`` (no friction history),
     ``alpha_none`` (no damping), ``rotation`` (False: no rotational degrees of freedom), ``skin`` [m].
-    Each variant is compiled and warmed up on 10 steps first, so compile time is excluded.
+    Each variant is compiled and warmed up on 10 steps first, so compile time is excluded; then every variant
+    runs ``repeats`` times, round robin, and the fastest run counts (the usual estimator on a shared machine).
     """
     from adapters.reference import material_tables
     from reference_engine.simulation import make_system, simulate
 
     from adapters.scene import Effect
 
-    out = {}
-    for name, ov in variants.items():
+    def builder(ov):
         def build():
             eff = scene.effects
             tables = material_tables(scene)
@@ -385,16 +389,22 @@ def effect_timings(scene: Scene, steps: int, variants: dict[str, dict]) -> dict[
                 plane_material=[pl.material for pl in planes] if planes else None,
                 clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
                 cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=ov.get("skin"), rotation=rotation)
+        return build
 
-        simulate(build(), 10, 10, (), False, False, False, 0, False)       # compile + warm up
-        system = build()
-        bodies = scene.recording.bodies
-        rows, _, stats = simulate(system, steps, scene.sample_every, bodies, False, False, False, 0, False)
-        b = bodies[0]
-        out[name] = {"wall_per_step": stats["wall_time"] / steps, "wall_time": stats["wall_time"],
+    bodies = scene.recording.bodies
+    b = bodies[0]
+    for ov in variants.values():
+        simulate(builder(ov)(), 10, 10, (), False, False, False, 0, False)       # compile + warm up
+    out: dict[str, dict] = {}
+    for _ in range(repeats):          # round robin, so that load on a shared machine hits every variant alike
+        for name, ov in variants.items():
+            rows, _, stats = simulate(builder(ov)(), steps, scene.sample_every, bodies, False, False, False, 0, False)
+            entry = {"wall_per_step": stats["wall_time"] / steps, "wall_time": stats["wall_time"],
                      "steps": steps, "pairs": stats["pairs"], "rebuilds": stats["rebuilds"],
                      "mean_drag": float(-np.mean([r[f"fx_{b}"] for r in rows[len(rows) // 4:]])),
-                     "particles": int(scene.particles.count)}
+                     "particles": int(scene.particles.count), "repeats": repeats}
+            if name not in out or entry["wall_time"] < out[name]["wall_time"]:
+                out[name] = entry
     return out
 
 
@@ -413,9 +423,9 @@ def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
                 "no rotation": {"rotation": False}}
     for f in (0.05, 0.1, 0.2, 0.4, 0.8):
         variants[f"skin {f:g} r"] = {"skin": f * r_med}
-    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants,
+    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants, repeats=3,
                     version=engine_version("reference"))
-    timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants))
+    timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=3))
     base = timings["all effects"]
     rows = []
     for name, t in timings.items():
