@@ -1,0 +1,149 @@
+"""The cost-study runner: collision errors shrink with Δt, caching reuses runs, windowed intervals, the
+cheapest-setting rule, the Pareto front, the report files and the ``dragbench cost`` command."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from adapters import get_engine
+from validation import cost_cli
+from validation.collisions import CollisionSpec, collision_scene
+from validation.studies import cost
+from validation.studies.cache import MeasurementCache, cache_key
+from validation.studies.report import pareto_front, write_cost_report
+
+PAPER = CollisionSpec(**cost.PAPER)
+
+
+def _errors(spec, engine="reference", precision=None, tmp=None):
+    scene = collision_scene(spec)
+    res = cost._engine(engine, precision).run(scene, tmp)
+    return cost.collision_errors(spec, res.timeseries, scene)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_collision_errors_shrink_with_dt(tmp_path, precision):
+    coarse = _errors(dataclasses.replace(PAPER, dt=PAPER.hertz().contact_time / 10), precision=precision, tmp=tmp_path / "c")
+    fine = _errors(dataclasses.replace(PAPER, steps_per_contact=200), precision=precision, tmp=tmp_path / "f")
+    for q in ("err_peak_force", "err_contact_time", "err_restitution"):
+        assert fine[q] < coarse[q], q
+    assert fine["err_peak_force"] < 1e-3 and coarse["err_peak_force"] > 1e-3
+
+
+def test_softened_collision_measured_against_the_true_material(tmp_path):
+    soft = dataclasses.replace(PAPER, young=PAPER.young / 10, steps_per_contact=100)
+    scene = collision_scene(soft)
+    res = get_engine("reference").run(scene, tmp_path)
+    own = cost.collision_errors(soft, res.timeseries, scene)
+    true = cost.collision_errors(soft, res.timeseries, scene, truth=PAPER)
+    # Hertz: t_c ∝ E^{-2/5}, so E/10 lengthens the contact by 10^{0.4} = 2.51
+    assert own["err_contact_time"] < 1e-3
+    assert true["err_contact_time"] == pytest.approx(10 ** 0.4 - 1, rel=1e-2)
+    assert true["err_restitution"] < 1e-3           # e does not depend on E
+
+
+def test_run_cached_reuses_the_measurement(tmp_path, monkeypatch):
+    cache = MeasurementCache(tmp_path / "cache")
+    spec = dataclasses.replace(PAPER, steps_per_contact=50)
+    first = cost._collision(cache, tmp_path / "work", spec, "reference")
+    assert first["wall_time"] > 0 and first["steps"] == collision_scene(spec).n_steps
+
+    def boom(*a, **k):
+        raise AssertionError("ran the engine although the measurement was cached")
+
+    from adapters.reference import ReferenceEngine
+    monkeypatch.setattr(ReferenceEngine, "run", boom)
+    assert cost._collision(cache, tmp_path / "work", spec, "reference") == first
+    with pytest.raises(AssertionError, match="cached"):
+        cost._collision(cache, tmp_path / "work", dataclasses.replace(spec, steps_per_contact=51), "reference")
+
+
+def test_cache_key_depends_on_every_part():
+    a = cache_key(scene="s", engine="yade", version="1")
+    assert a == cache_key(engine="yade", version="1", scene="s")
+    assert a != cache_key(scene="s", engine="yade", version="2")
+
+
+def test_windowed_intervals_shrink_like_one_over_root_t():
+    rng = np.random.default_rng(5)
+    t = np.arange(1, 40001) * 1e-4
+    drag = 10 + rng.normal(0, 1, len(t))
+    ivs = cost.windowed_intervals(t, drag, 0.0, [0.25, 1.0, 4.0])
+    ci = np.array([iv["ci95"] for iv in ivs])
+    assert np.all(np.diff(ci) < 0)
+    assert ci[0] / ci[2] == pytest.approx(4.0, rel=0.3)       # 16× the window: a quarter of the interval
+    assert all(abs(iv["mean"] - 10) < 3 * iv["ci95"] for iv in ivs)
+
+
+def _frame(rows):
+    return pd.DataFrame([{**{c: None for c in cost.COLUMNS}, **r} for r in rows], columns=cost.COLUMNS)
+
+
+def test_cheapest_picks_the_least_time_within_target():
+    f = _frame([
+        dict(study="dt", engine="reference", quantity="mean_drag", setting="a", error=0.03, wall_time=1.0),
+        dict(study="dt", engine="reference", quantity="mean_drag", setting="b", error=0.01, wall_time=3.0),
+        dict(study="dt", engine="reference", quantity="mean_drag", setting="c", error=0.001, wall_time=9.0),
+        dict(study="dt", engine="yade", quantity="restitution_damped", setting="x", error=0.01, wall_time=1.0),
+    ])
+    best = cost.cheapest(f).set_index(["engine", "quantity"])
+    assert best.loc[("reference", "mean_drag"), "cheapest_setting"] == "b"
+    assert best.loc[("yade", "restitution_damped"), "cheapest_setting"] == "none met"
+
+
+def test_pareto_front():
+    costs = np.array([1.0, 2.0, 3.0, 4.0, 2.5])
+    errs = np.array([1.0, 0.5, 0.6, 0.1, 0.5])
+    assert pareto_front(costs, errs).tolist() == [0, 1, 3]
+
+
+def test_write_cost_report(tmp_path):
+    f = _frame([
+        dict(study="dt", engine="reference", knob="dt", quantity="peak_force", setting=s, error=e, wall_time=w,
+             value=1.0, reference="closed form", steps=10, notes="")
+        for s, e, w in (("0.1", 1e-4, 2.0), ("0.4", 5e-3, 1.0), ("0.8", 3e-2, 0.5))])
+    paths = write_cost_report(f, "dt", tmp_path, "dragbench cost --study dt")
+    assert pd.read_csv(paths["csv"]).shape[0] == 3
+    text = paths["summary"].read_text()
+    assert "| reference | peak_force | 0.01 | 0.4 |" in text
+    assert len(paths["plots"]) == 1 and paths["plots"][0].read_bytes()[:4] == b"\x89PNG"
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="dragbench")
+    sub = p.add_subparsers(dest="command", required=True)
+    cost_cli.register(sub)
+    return p
+
+
+def test_cost_cli_parses():
+    args = _parser().parse_args(["cost", "--study", "precision", "--engines", "reference,yade", "--quick"])
+    assert args.study == "precision" and args.engines == ["reference", "yade"] and args.quick
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["cost", "--study", "colour"])
+    with pytest.raises(SystemExit):
+        _parser().parse_args(["cost", "--study", "dt", "--engines", "abaqus"])
+
+
+def test_cost_cli_effects_end_to_end(tmp_path, capsys):
+    """Effect cost on the reference engine: real timings on the settled ci-tiny bed (about 20 s)."""
+    args = _parser().parse_args(["cost", "--study", "effects", "--engines", "reference", "--quick", "--out",
+                                 str(tmp_path), "--json"])
+    assert args.func(args) == 0
+    table = pd.read_csv(tmp_path / "cost_effects.csv")
+    per = table.set_index("setting")["value"]
+    assert {"all effects", "no friction history", "no damping", "no rotation", "skin 0.2 r"} <= set(per.index)
+    assert (per > 0).all()
+    # a neighbour-list skin changes the cost, never the physics
+    skins = table[table["knob"] == "skin"]
+    assert skins["error"].max() < 1e-9
+    # the pair list grows with the skin; rebuilds get rarer
+    pairs = skins.sort_values("knob_value")["pairs"].to_numpy()
+    assert np.all(np.diff(pairs) > 0)
+    out = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.strip()]
+    assert out and out[0]["quantity"] == "wall_per_step"
