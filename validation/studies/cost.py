@@ -418,14 +418,14 @@ def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     bed = _bed(setup, bed_dir)
     scene = drag_scene(bed, setup)
     r_med = float(np.median(scene.particles.radii))
-    steps = 1000 if quick else 3000
+    steps, repeats = (300, 2) if quick else (3000, 3)
     variants = {"all effects": {}, "no friction history": {"mu_zero": True}, "no damping": {"alpha_none": True},
                 "no rotation": {"rotation": False}}
     for f in (0.05, 0.1, 0.2, 0.4, 0.8):
         variants[f"skin {f:g} r"] = {"skin": f * r_med}
-    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants, repeats=3,
+    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants, repeats=repeats,
                     version=engine_version("reference"))
-    timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=3))
+    timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=repeats))
     base = timings["all effects"]
     rows = []
     for name, t in timings.items():
