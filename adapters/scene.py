@@ -189,8 +189,9 @@ class Domain:
         hi = _vector3("domain.upper", self.upper)
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
-        if len(self.periodic) != 3:
-            raise SceneError("domain.periodic", self.periodic, "must name 3 axes")
+        if isinstance(self.periodic, str) or len(self.periodic) != 3 or not all(
+                isinstance(p, (bool, np.bool_)) for p in self.periodic):
+            raise SceneError("domain.periodic", self.periodic, "must be 3 booleans (x, y, z)")
         object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))
         for axis in range(3):
             if hi[axis] <= lo[axis]:
@@ -203,9 +204,15 @@ class Domain:
 
 def _frozen_array(name: str, value, dtype, shape_tail: tuple[int, ...]) -> np.ndarray:
     try:
+        raw = np.asarray(value)
         arr = np.array(value, dtype=dtype, copy=True)
     except (TypeError, ValueError):
         raise SceneError(name, value, f"must be an array of {np.dtype(dtype).name}") from None
+    if np.dtype(dtype).kind == "i" and raw.dtype.kind not in "iub" and raw.size:
+        exact = np.isfinite(raw.astype(float)) & (raw.astype(float) == arr)
+        if not np.all(exact):
+            bad = np.argwhere(~exact)[0]
+            raise SceneError(f"{name}[{', '.join(map(str, bad))}]", raw[tuple(bad)].item(), "must be a whole number")
     if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
         raise SceneError(f"{name}.shape", arr.shape, f"must be (N, {', '.join(map(str, shape_tail))})"
                          if shape_tail else "must be (N,)")
@@ -274,6 +281,9 @@ class Recording:
     snapshot_interval: float = 0.0        #: 0 means no snapshots
 
     def __post_init__(self):
+        for b in self.bodies:
+            if isinstance(b, bool) or not float(b).is_integer():
+                raise SceneError("recording.bodies", b, "must be whole particle indices")
         object.__setattr__(self, "bodies", tuple(int(b) for b in self.bodies))
         if _finite("recording.sample_interval", self.sample_interval) < 0:
             raise SceneError("recording.sample_interval", self.sample_interval, "must be >= 0")
@@ -374,6 +384,11 @@ class Scene:
                 i = int(np.argmax(behind))
                 raise SceneError(f"particles.positions[{i}]", p.positions[i].tolist(),
                                  f"lies behind planes[{k}] (centres must be on the side its normal points to)")
+            overlap = np.where(p.role == Role.FREE, (p.radii - gap) / p.radii, 0.0)
+            i = int(np.argmax(overlap))
+            if overlap[i] > self.max_initial_overlap:
+                raise SceneError(f"particles.positions[{i}]", f"overlap {overlap[i]:.4g} r with planes[{k}]",
+                                 f"initial overlaps must not exceed max_initial_overlap = {self.max_initial_overlap} r")
 
     def _check_time_step(self):
         bound = self.stability_time_step

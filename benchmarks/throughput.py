@@ -36,22 +36,34 @@ STARTUP_SNIPPET = (
 )
 
 
-def timed_run(engine, scene, steps: int, workdir: Path) -> float:
+def _cpu_seconds() -> float:
+    """CPU time of this process (all its threads) plus its finished children (engine subprocesses)."""
+    import resource
+
+    child = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + child.ru_utime + child.ru_stime
+
+
+def timed_run(engine, scene, steps: int, workdir: Path) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of one run of ``steps`` steps."""
     s = scene.with_changes(duration=steps * scene.dt)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _cpu_seconds()
     engine.run(s, workdir)
-    return time.perf_counter() - t
+    return time.perf_counter() - t, _cpu_seconds() - c
 
 
-def throughput(engine, scene, steps: int, workdir: Path, repeats: int = 2) -> float:
-    """Particle-steps/s from the difference of a long and a short run (best of ``repeats``)."""
+def throughput(engine, scene, steps: int, workdir: Path, repeats: int = 2) -> tuple[float, float]:
+    """Particle-steps per wall second and per CPU second, from the difference of a long and a short run
+    (best of ``repeats``).  Per CPU second is the fair per-core figure on a shared, oversubscribed machine."""
     n = scene.particles.count
-    best = 0.0
+    best_wall = best_cpu = 0.0
     for r in range(repeats):
         short = timed_run(engine, scene, steps // 5, workdir / f"short{r}")
         long = timed_run(engine, scene, steps, workdir / f"long{r}")
-        best = max(best, n * (steps - steps // 5) / max(long - short, 1e-9))
-    return best
+        work = n * (steps - steps // 5)
+        best_wall = max(best_wall, work / max(long[0] - short[0], 1e-9))
+        best_cpu = max(best_cpu, work / max(long[1] - short[1], 1e-9))
+    return best_wall, best_cpu
 
 
 def startup_times() -> dict:
@@ -79,30 +91,33 @@ def main(argv=None) -> int:
               "date": time.strftime("%Y-%m-%dT%H:%M:%S"), "host_cores": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        ref = get_engine("reference", progress=False)
-        timed_run(ref, scene, 50, tmp / "warmup")            # JIT outside the measurement
-        report["reference_pst"] = throughput(ref, scene, args.steps, tmp / "ref")
-        ref2 = get_engine("reference", progress=False, threads=2)
-        timed_run(ref2, scene, 50, tmp / "warmup2")
-        report["reference_2threads_pst"] = throughput(ref2, scene, args.steps, tmp / "ref2threads")
-        if not args.skip_liggghts:
-            lig = get_engine("liggghts")
-            if lig.info().available:
-                report["liggghts_1rank_pst"] = throughput(lig, scene, args.steps, tmp / "lig1")
-                report["liggghts_2rank_pst"] = throughput(get_engine("liggghts", mpi_ranks=2), scene, args.steps,
-                                                          tmp / "lig2")
-                report["reference_pst_again"] = throughput(ref, scene, args.steps, tmp / "ref2")
-                ref_pst = 0.5 * (report["reference_pst"] + report["reference_pst_again"])
-                report["ratio_reference_to_liggghts_1rank"] = ref_pst / report["liggghts_1rank_pst"]
-                report["ratio_reference_to_liggghts_2rank"] = ref_pst / report["liggghts_2rank_pst"]
-                report["ratio_reference_2threads_to_liggghts_2rank"] = (report["reference_2threads_pst"]
-                                                                        / report["liggghts_2rank_pst"])
+        runs = [("reference_1thread", get_engine("reference", progress=False)),
+                ("reference_2threads", get_engine("reference", progress=False, threads=2))]
+        lig = get_engine("liggghts")
+        if not args.skip_liggghts and lig.info().available:
+            runs += [("liggghts_1rank", lig), ("liggghts_2ranks", get_engine("liggghts", mpi_ranks=2))]
+        for name, engine in runs:
+            timed_run(engine, scene, 50, tmp / f"warmup-{name}")       # JIT and caches outside the measurement
+        # two alternating rounds, so a load spike on the shared machine hits both engines alike
+        for rnd in range(2):
+            for name, engine in runs:
+                wall, cpu = throughput(engine, scene, args.steps, tmp / f"{name}-{rnd}", repeats=1)
+                report[f"{name}_pst_wall"] = max(report.get(f"{name}_pst_wall", 0.0), wall)
+                report[f"{name}_pst_cpu"] = max(report.get(f"{name}_pst_cpu", 0.0), cpu)
+        if "liggghts_1rank_pst_cpu" in report:
+            report["ratio_reference_to_liggghts_per_cpu_second"] = (report["reference_1thread_pst_cpu"]
+                                                                    / report["liggghts_1rank_pst_cpu"])
+            report["ratio_reference_to_liggghts_1thread_vs_1rank_wall"] = (report["reference_1thread_pst_wall"]
+                                                                           / report["liggghts_1rank_pst_wall"])
+            report["ratio_reference_to_liggghts_2threads_vs_2ranks_wall"] = (
+                report["reference_2threads_pst_wall"] / report["liggghts_2ranks_pst_wall"])
+    report["load_average"] = os.getloadavg()[0]
     report.update(startup_times())
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"throughput-{time.strftime('%Y%m%d-%H%M%S')}.json"
     path.write_text(json.dumps(report, indent=2))
     for k, v in report.items():
-        print(f"{k:38s} {v:.4g}" if isinstance(v, float) else f"{k:38s} {v}")
+        print(f"{k:52s} {v:.4g}" if isinstance(v, float) else f"{k:52s} {v}")
     print(f"written {path}")
     return 0
 

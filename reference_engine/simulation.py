@@ -189,9 +189,12 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     pos_at_build = system.pos.copy()
     dt = dtype.type(system.dt)
     skin = dtype.type(system.skin)
+    # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
+    # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
     compute_forces(system.pos, system.vel, system.omega, system.radius, system.mass_eff, system.mat, pair_i, pair_j,
-                   history, system.e_star, system.g_star, system.alpha, system.mu, system.ct_ratio, system.lengths,
-                   system.periodic, system.plane_point, system.plane_normal, system.plane_mat, plane_history,
+                   None if history is None else history.copy(), system.e_star, system.g_star, system.alpha, system.mu,
+                   system.ct_ratio, system.lengths, system.periodic, system.plane_point, system.plane_normal,
+                   system.plane_mat, None if plane_history is None else plane_history.copy(),
                    system.clamp, system.spring_total, system.cap_total, dt, force, torque, contacts)
     recorder = Recorder(tuple(bodies), body_states, record_ke, record_coordination)
     snapshots = {"times": [], "positions": [], "velocities": []}

@@ -13,6 +13,7 @@ import sys
 COMMAND_MODULES = (
     "validation.collide_cli",
     "validation.drag_cli",
+    "validation.compare_cli",
 )
 
 

@@ -251,16 +251,15 @@ def force_only_step(O):
 def pre_step(O, roles):
     """Start the leap-frog from the scene's v(0): returns O.iter of scene step 0.
 
-    1. A force-only step at x_0 gives a_0 (and S_1, the shear spring force of contacts present at t = 0
-       after their first increment, taken with v_0 as the reference engine's initial force evaluation does);
-       free bodies then get v_{-1/2} = v_0 - dt/2 a_0.
-    2. Scene step 0 will add the increment S_2 = -k_s Δu(v_{-1/2}) to those contacts instead of
-       -k_s Δu(v_0).  A second force-only step from zero history measures S_2, and the history is preset to
-       S_1 - S_2, so after step 0 it holds exactly S_1 (up to YADE's second-order twist rotation).
+    1. A force-only step at x_0 gives a_0; free bodies then get v_{-1/2} = v_0 - dt/2 a_0.
+    2. Scene step 0 evaluates forces at x_0 again and would add a shear increment S_2 = -k_s Δu(v_{-1/2}) to
+       contacts present at t = 0.  The other engines' evaluation at t = 0 leaves the springs untouched (as
+       LAMMPS/LIGGGHTS set-up does), so a second force-only step from zero history measures S_2 and the
+       history is preset to -S_2: after step 0's InteractionLoop it is exactly 0, as in the other engines.
     """
     from yade.minieigenHP import Vector3
     force_only_step(O)
-    s1 = {(I.id1, I.id2): type(I.phys.shearElastic)(I.phys.shearElastic) for I in O.interactions if I.isReal}
+    has_contacts = any(I.isReal for I in O.interactions)
     h = 0.5 * O.dt
     g = O.engines[-1].gravity
     for i, r in enumerate(roles):
@@ -271,14 +270,14 @@ def pre_step(O, roles):
         st.vel = st.vel - f * (h / st.mass) - g * h
         inertia = st.inertia
         st.angVel = st.angVel - Vector3(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
-    if s1:
+    if has_contacts:
         for I in O.interactions:
             if I.isReal:
                 I.phys.shearElastic = Vector3(0, 0, 0)
         force_only_step(O)
         for I in O.interactions:
             if I.isReal:
-                I.phys.shearElastic = s1.get((I.id1, I.id2), Vector3(0, 0, 0)) - I.phys.shearElastic
+                I.phys.shearElastic = -I.phys.shearElastic
     return O.iter
 
 

@@ -199,12 +199,12 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
     hist, plane_hist = ({}, {}) if friction else (None, None)
     m_eff = np.where(free, mass, np.inf)
 
-    def forces():
+    def forces(advance_springs=True):
         nonlocal hist, plane_hist
         out = naive_forces(pos, vel, omega, radius, m_eff, mat, hist, tables["e_star"], tables["g_star"],
                            tables["alpha"], tables["mu"], tables["ct_ratio"], lengths, periodic, plane_point,
                            plane_normal, plane_mat, plane_hist, clamp, spring_total, cap_total, dt)
-        if friction:
+        if friction and advance_springs:
             hist, plane_hist = out["history"], out["plane_history"]
         return out["force"], out["torque"]
 
@@ -213,7 +213,7 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
         if omega is not None:
             omega[free] += 0.5 * dt * t[free] / inertia[free, None]
 
-    f, t = forces()
+    f, t = forces(advance_springs=False)     # the t = 0 evaluation leaves the springs as they are
     for _ in range(n_steps):
         kick(f, t)
         pos[moving] += dt * vel[moving]

@@ -60,9 +60,7 @@ def test_contact_law_writes_files_and_its_status_follows_the_checks(tmp_path):
     rc = run(["compare", "contact-law", "--engines", "reference", "--quick", "--out", str(tmp_path)])
     table = pd.read_csv(tmp_path / "contact_law.csv")
     checks = table.dropna(subset=["passed"])
-    assert rc == (0 if checks["passed"].astype(bool).all() else 1)
-    # the only failing term may be the start of a contact present at t = 0 (see the reference-engine xfail test)
-    assert set(checks[~checks["passed"].astype(bool)]["quantity"]) <= {"initial_stick"}
+    assert rc == 0 and checks["passed"].astype(bool).all()
     assert {"normal_elastic", "normal_damping", "tangential_stick", "coulomb_cap"} <= set(checks["quantity"])
     for png in ("normal_force_overlap", "tangential_cycle"):
         assert (tmp_path / f"{png}.png").read_bytes()[:4] == b"\x89PNG"

@@ -239,8 +239,6 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     assert fam["oblique-ramp"] > 0.1 > 1e-3 > fam["tangential-cycle"]   # families differ only with varying overlap
 
 
-@pytest.mark.xfail(strict=True, reason="reference engine: the force evaluation at t = 0 (before the first "
-                   "half kick) advances the tangential history of contacts present at t = 0 by k_t v_t dt")
 def test_reference_engine_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
     case = LawCase("tangential-cycle", tangential_spring="total")
     res = get_engine("reference").run(law_scene(SPEC, case), tmp_path)

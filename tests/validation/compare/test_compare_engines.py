@@ -56,8 +56,6 @@ def test_yade_contact_law_terms(tmp_path):
 
 
 @pytest.mark.yade
-@pytest.mark.xfail(strict=True, reason="YADE adapter: the first InteractionLoop after the force-only pre-step "
-                   "adds a shear increment v_t(-dt/2) dt to contacts present at t = 0")
 def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
     need("yade")
     out = run_contact_law({"yade": get_engine("yade")}, SPEC, tmp_path,
