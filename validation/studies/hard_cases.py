@@ -259,8 +259,10 @@ def packing_energy_scale(scene: Scene) -> float:
     return float(np.sum(m) * abs(scene.gravity[2]) * np.mean(p.radii[free]))
 
 
-def resting_packing(duration: float = 0.4, dt: float | None = None, **kw) -> HardCase:
-    scene = packing_scene(dt, duration, **kw).with_changes(name="resting_packing")
+def resting_packing(duration: float = 0.3, **kw) -> HardCase:
+    """The HCP stack resting for ``duration`` at the p-wave bound r/c_P (its critical Δt is ≈ 11 × that)."""
+    base = packing_scene(None, duration, **kw)
+    scene = packing_scene(base.stability_time_step, duration, **kw).with_changes(name="resting_packing")
     scale = packing_energy_scale(scene)
     r = GRAIN_RADIUS
 
@@ -307,7 +309,7 @@ def packing_at(dt: float, duration_steps: int = 4000, name: str = "dt_near_criti
     return HardCase(name, scene, f"dt = {dt:.3g} s, just below the critical step", check)
 
 
-def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.05, nx: int = 8, ny: int = 8,
+def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.03, nx: int = 8, ny: int = 8,
                   layers: int = 6, intruder_radius: float = 0.05, steps_per_collision: float = 60.0,
                   dt: float | None = None, n_steps: int | None = None) -> HardCase:
     """A kinematic intruder (R = 50 mm) driven at ``speed`` through an HCP bed, its hole carved out.

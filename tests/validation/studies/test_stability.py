@@ -155,13 +155,14 @@ def test_stability_cli_rejects_unknown_case():
 
 # ------------------------------------------------------------------------------------ engines
 def _same_as_reference(engine: str, tmp_path):
-    ref = st.critical_time_step(st.CASES["pair"], "reference", tmp_path / "ref", rel_tol=0.1)
-    res = st.critical_time_step(st.CASES["pair"], engine, tmp_path / engine, rel_tol=0.1)
-    assert res.critical_dt is not None and res.unstable_dt is not None
-    # all three integrate with velocity Verlet: the brackets must overlap
-    assert res.critical_dt < ref.unstable_dt * 1.1 and ref.critical_dt < res.unstable_dt * 1.1, (
-        f"{engine} critical {res.critical_dt:.4g}..{res.unstable_dt:.4g} s, reference "
-        f"{ref.critical_dt:.4g}..{ref.unstable_dt:.4g} s")
+    """The reference engine's bracket holds on ``engine`` too: stable at its critical Δt, blow-up just above
+    its first unstable Δt (all three integrate with velocity Verlet)."""
+    case = st.CASES["pair"]
+    ref = st.critical_time_step(case, "reference", tmp_path / "ref", rel_tol=0.05)
+    below = st.probe(case, engine, ref.critical_dt * 0.97, tmp_path / "below", timeout=60)
+    above = st.probe(case, engine, ref.unstable_dt * 1.03, tmp_path / "above", timeout=60)
+    assert below.stable, f"{engine} blew up at {below.dt:.4g} s where the reference is stable: {below.reason}"
+    assert not above.stable, f"{engine} stable at {above.dt:.4g} s where the reference blows up"
 
 
 @pytest.mark.yade
