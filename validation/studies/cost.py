@@ -456,8 +456,18 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.Da
     return frame
 
 
+#: studies whose knob changes the number of steps at a fixed cost per step: ranked by particle-steps (wall
+#: times of sub-second runs are dominated by process start-up and by the load on a shared machine)
+RANK_BY_WORK = ("dt", "stiffness", "size")
+
+
 def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
-    """Per (study, engine, quantity): the setting with the least wall time whose error meets the target."""
+    """Per (study, engine, quantity): the cheapest setting whose error meets the target.
+
+    Cheapest: fewest particle-steps for the studies in :data:`RANK_BY_WORK`, least wall time otherwise.
+    ``resolved`` is False where the reference's own 95 % interval is wider than the target (the noted
+    ``reference 95 % interval ±x %`` of a drag reference): the comparison cannot resolve the target there.
+    """
     targets = {**TARGETS, **(targets or {})}
     out = []
     for (study, engine, quantity), g in frame.groupby(["study", "engine", "quantity"], sort=True):
@@ -466,11 +476,26 @@ def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
             target = 1e-6
         if target is None:
             continue
-        ok = g[g["error"] <= target]
-        best = ok.sort_values("wall_time").iloc[0] if len(ok) else None
+        g = g.assign(work=g["steps"].astype(float) * g["particles"].astype(float))
+        order = ["work", "wall_time"] if study in RANK_BY_WORK else ["wall_time"]
+        ok = g[g["error"].astype(float) <= target].sort_values(order)
+        best = ok.iloc[0] if len(ok) else None
+        ref_ci = _reference_interval(str(g["reference"].iloc[0]))
         out.append({"study": study, "engine": engine, "quantity": quantity, "target": target,
                     "cheapest_setting": best["setting"] if best is not None else "none met",
                     "error": best["error"] if best is not None else float(g["error"].min()),
                     "wall_time": best["wall_time"] if best is not None else math.nan,
+                    "particle_steps": best["work"] if best is not None else math.nan,
+                    "ranked_by": "particle-steps" if study in RANK_BY_WORK else "wall time",
+                    "reference_interval": ref_ci,
+                    "resolved": not (math.isfinite(ref_ci) and ref_ci > target),
                     "settings_tried": len(g)})
     return pd.DataFrame(out)
+
+
+def _reference_interval(text: str) -> float:
+    """The relative 95 % interval quoted in a reference description ("... interval ±12.5%)"), else nan."""
+    import re
+
+    m = re.search(r"interval ±([0-9.]+)%", text)
+    return float(m.group(1)) / 100 if m else math.nan

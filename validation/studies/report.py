@@ -94,11 +94,17 @@ def cost_summary(frame: pd.DataFrame, study: str, command: str = "") -> str:
     if command:
         lines += [f"Command: `{command}`", ""]
     lines += ["## Cheapest setting within the target error", "",
-              "| engine | quantity | target | cheapest setting | its error | its wall time [s] | settings tried |",
-              "|---|---|---|---|---|---|---|"]
+              "| engine | quantity | target | cheapest setting | its error | its wall time [s] | ranked by | "
+              "resolvable | settings tried |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for _, r in best.iterrows():
+        resolved = "yes" if r["resolved"] else f"no: reference ±{r['reference_interval']:.1%}"
         lines.append(f"| {r['engine']} | {r['quantity']} | {r['target']:g} | {r['cheapest_setting']} | "
-                     f"{_fmt(r['error'])} | {_fmt(r['wall_time'])} | {r['settings_tried']} |")
+                     f"{_fmt(r['error'])} | {_fmt(r['wall_time'])} | {r['ranked_by']} | {resolved} | "
+                     f"{r['settings_tried']} |")
+    lines += ["", "\"Resolvable: no\" marks a comparison whose reference run has a 95 % interval wider than the "
+              "target: the error there is mostly noise (chaotic trajectories), and a longer window or a bigger "
+              "bed is needed before the target can be judged."]
     refs = frame.groupby("quantity")["reference"].first()
     lines += ["", "Errors are measured against:", ""]
     lines += [f"- `{q}`: {ref}" for q, ref in refs.items()]

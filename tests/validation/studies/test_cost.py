@@ -90,10 +90,16 @@ def test_cheapest_picks_the_least_time_within_target():
         dict(study="dt", engine="reference", quantity="mean_drag", setting="b", error=0.01, wall_time=3.0),
         dict(study="dt", engine="reference", quantity="mean_drag", setting="c", error=0.001, wall_time=9.0),
         dict(study="dt", engine="yade", quantity="restitution_damped", setting="x", error=0.01, wall_time=1.0),
+        dict(study="precision", engine="yade", quantity="mean_drag", setting="p", error=0.01, wall_time=1.0,
+             reference="yade run (relative error; reference 95 % interval ±40.00%)"),
     ])
-    best = cost.cheapest(f).set_index(["engine", "quantity"])
-    assert best.loc[("reference", "mean_drag"), "cheapest_setting"] == "b"
-    assert best.loc[("yade", "restitution_damped"), "cheapest_setting"] == "none met"
+    f["steps"], f["particles"] = 100, 10
+    f.loc[f["setting"] == "b", "steps"] = 50       # dt study: ranked by particle-steps, then wall time
+    best = cost.cheapest(f).set_index(["study", "engine", "quantity"])
+    assert best.loc[("dt", "reference", "mean_drag"), "cheapest_setting"] == "b"
+    assert best.loc[("dt", "yade", "restitution_damped"), "cheapest_setting"] == "none met"
+    noisy = best.loc[("precision", "yade", "mean_drag")]
+    assert noisy["reference_interval"] == pytest.approx(0.4) and not noisy["resolved"]
 
 
 def test_pareto_front():
@@ -105,7 +111,7 @@ def test_pareto_front():
 def test_write_cost_report(tmp_path):
     f = _frame([
         dict(study="dt", engine="reference", knob="dt", quantity="peak_force", setting=s, error=e, wall_time=w,
-             value=1.0, reference="closed form", steps=10, notes="")
+             value=1.0, reference="closed form", steps=10, particles=2, notes="")
         for s, e, w in (("0.1", 1e-4, 2.0), ("0.4", 5e-3, 1.0), ("0.8", 3e-2, 0.5))])
     paths = write_cost_report(f, "dt", tmp_path, "dragbench cost --study dt")
     assert pd.read_csv(paths["csv"]).shape[0] == 3
