@@ -477,7 +477,9 @@ def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
         if target is None:
             continue
         g = g.assign(work=g["steps"].astype(float) * g["particles"].astype(float))
-        order = ["work", "wall_time"] if study in RANK_BY_WORK else ["wall_time"]
+        # softening: at equal steps per collision, the softer material is cheaper in a bed of fixed duration
+        order = (["work", "knob_value", "wall_time"] if study == "stiffness" else
+                 ["work", "wall_time"] if study in RANK_BY_WORK else ["wall_time"])
         ok = g[g["error"].astype(float) <= target].sort_values(order)
         best = ok.iloc[0] if len(ok) else None
         ref_ci = _reference_interval(str(g["reference"].iloc[0]))
