@@ -58,7 +58,7 @@ COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "valu
 
 #: target error per quantity for the "cheapest setting" summary
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
-           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2, "wall_per_step": 2e-2}
+           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
 
 PAPER = dict(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5)
 STUDIES = ("dt", "precision", "stiffness", "size", "effects")

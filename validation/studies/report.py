@@ -105,6 +105,18 @@ def cost_summary(frame: pd.DataFrame, study: str, command: str = "") -> str:
     lines += ["", "\"Resolvable: no\" marks a comparison whose reference run has a 95 % interval wider than the "
               "target: the error there is mostly noise (chaotic trajectories), and a longer window or a bigger "
               "bed is needed before the target can be judged."]
+    eff = frame[frame["quantity"] == "wall_per_step"]
+    if len(eff):
+        base = eff[eff["setting"] == "all effects"]
+        t0 = float(base["value"].iloc[0]) if len(base) else math.nan
+        lines += ["", "## Cost per step, relative to all effects on", "",
+                  "| setting | us/step | relative | mean-drag change | neighbour pairs | notes |", "|---|---|---|---|---|---|"]
+        for _, r in eff.iterrows():
+            lines.append(f"| {r['setting']} | {1e6 * float(r['value']):.1f} | {float(r['value']) / t0:.2f} | "
+                         f"{_fmt(r['error'])} | {r['pairs']} | {r['notes']} |")
+        lines += ["", "Dropping an effect changes the physics (the drag change is over a few hundredths of a second "
+                  "only), so no \"cheapest\" effect is named; the default skin (0.2 r) runs the same physics as "
+                  "\"all effects\", and the difference of their timings is the timing noise."]
     refs = frame.groupby("quantity")["reference"].first()
     lines += ["", "Errors are measured against:", ""]
     lines += [f"- `{q}`: {ref}" for q, ref in refs.items()]

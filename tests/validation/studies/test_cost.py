@@ -152,4 +152,5 @@ def test_cost_cli_effects_end_to_end(tmp_path, capsys):
     pairs = skins.sort_values("knob_value")["pairs"].to_numpy()
     assert np.all(np.diff(pairs) > 0)
     out = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.strip()]
-    assert out and out[0]["quantity"] == "wall_per_step"
+    assert out == [], "dropping an effect changes the physics: no cheapest effect may be named"
+    assert "Cost per step, relative to all effects on" in (tmp_path / "cost_effects.md").read_text()
