@@ -17,11 +17,69 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from .contact import (coulomb_limit, effective_mass, effective_radius, hertz_normal_force, hertz_prefactor,
                       mindlin_prefactor, mindlin_tangential_stiffness, normal_damping_coefficient,
                       total_normal_force)
 from .neighbours import nearest_image
+
+def row3(values, k):
+    """Row k of an (M, 3) array as a 3-tuple, or None when the array is None (compile-time choice)."""
+    return None if values is None else (values[k, 0], values[k, 1], values[k, 2])
+
+
+def entry(values, k):
+    """values[k], or None when ``values`` is None (compile-time choice)."""
+    return None if values is None else values[k]
+
+
+def same_kind(h, x, y, z):
+    """(x, y, z) when h is a state, None when h is None (compile-time choice)."""
+    return None if h is None else (x, y, z)
+
+
+def put3(values, k, h):
+    """values[k] = h, nothing when ``values`` is None."""
+    if values is not None:
+        values[k, 0], values[k, 1], values[k, 2] = h
+
+
+# Numba picks these implementations by argument *type*, so an absent term (None) leaves no code behind and
+# present ones return plain values (a Python-level ``x if a is None else y`` would give Optional types).
+@overload(row3, inline="always")
+def _row3(values, k):
+    if isinstance(values, types.NoneType):
+        return lambda values, k: None
+    return lambda values, k: (values[k, 0], values[k, 1], values[k, 2])
+
+
+@overload(entry, inline="always")
+def _entry(values, k):
+    if isinstance(values, types.NoneType):
+        return lambda values, k: None
+    return lambda values, k: values[k]
+
+
+@overload(same_kind, inline="always")
+def _same_kind(h, x, y, z):
+    if isinstance(h, types.NoneType):
+        return lambda h, x, y, z: None
+    return lambda h, x, y, z: (x, y, z)
+
+
+@overload(put3, inline="always")
+def _put3(values, k, h):
+    if isinstance(values, types.NoneType):
+        return lambda values, k, h: None
+
+    def store(values, k, h):
+        values[k, 0] = h[0]
+        values[k, 1] = h[1]
+        values[k, 2] = h[2]
+    return store
+
 
 __all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces",
            "pair_forces_threaded", "pair_forces_range", "plane_forces", "clear"]
@@ -29,27 +87,28 @@ __all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants
 
 @nb.njit(cache=True)
 def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
-                  clamp, spring_total, cap_total, dt, history, row):
-    """Force on body j of one contact; updates the contact's tangential state ``history[row]``.
+                  clamp, spring_total, cap_total, dt, h):
+    """Force on body j of one contact, from scalars only (no arrays: the call stays cheap).
 
     n: unit normal i → j; rv: velocity of j's contact point relative to i's; k_n: Hertz prefactor K_n;
-    kt_prefactor: 8 G* √R*; damping: (P,) values of α √(m* K_n), None when elastic; ct_ratio: C_t/C_n
-    (None: no tangential damping); history: (P, 3) tangential states, None without friction; row: this
-    contact's row in ``damping`` and ``history``.
-    Returns (F_x, F_y, F_z, Ft_x, Ft_y, Ft_z): the total force on j and its tangential part.
+    kt_prefactor: 8 G* √R*; damping: α √(m* K_n), None when elastic; ct_ratio: C_t/C_n (None: no
+    tangential damping); h: the stored tangential state (3-tuple), None without friction.
+    Returns (F_x, F_y, F_z, Ft_x, Ft_y, Ft_z, h_new): the total force on j, its tangential part and the new
+    tangential state (None without friction).
     """
     vn = rvx * nx + rvy * ny + rvz * nz          # > 0 separating
     fn = hertz_normal_force(k_n, delta)
     c_n = 0.0
     if damping is not None:
-        c_n = damping[row] * math.sqrt(math.sqrt(delta))   # C_n = α √(m* K_n) δ^{1/4}  (Eq. 3)
+        c_n = damping * math.sqrt(math.sqrt(delta))   # C_n = α √(m* K_n) δ^{1/4}  (Eq. 3)
         fn = total_normal_force(fn, -c_n * vn, clamp)
     tx = ty = tz = 0.0
-    if history is not None:
+    sx = sy = sz = 0.0
+    if h is not None:
         vtx = rvx - vn * nx
         vty = rvy - vn * ny
         vtz = rvz - vn * nz
-        hx, hy, hz = history[row, 0], history[row, 1], history[row, 2]
+        hx, hy, hz = h
         # carry the stored state into the current tangent plane
         hn = hx * nx + hy * ny + hz * nz
         old2 = hx * hx + hy * hy + hz * hz
@@ -99,39 +158,29 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
                 tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
         if spring_total:
             if k_t > 0.0:
-                sx, sy, sz = -sx / k_t, -sy / k_t, -sz / k_t
+                inv_kt = -1.0 / k_t
+                sx, sy, sz = sx * inv_kt, sy * inv_kt, sz * inv_kt
             else:
                 sx = sy = sz = 0.0
-        history[row, 0] = sx
-        history[row, 1] = sy
-        history[row, 2] = sz
-    return fn * nx + tx, fn * ny + ty, fn * nz + tz, tx, ty, tz
+    return fn * nx + tx, fn * ny + ty, fn * nz + tz, tx, ty, tz, same_kind(h, sx, sy, sz)
 
 
 @nb.njit(cache=True)
-def _relative_velocity(vel, omega, i, j, nx, ny, nz, arm_i, arm_j):
-    """Velocity of j's contact point (at −arm_j n from j) relative to i's (at +arm_i n from i); j < 0: at rest."""
-    rvx = -vel[i, 0]
-    rvy = -vel[i, 1]
-    rvz = -vel[i, 2]
-    if j >= 0:
-        rvx += vel[j, 0]
-        rvy += vel[j, 1]
-        rvz += vel[j, 2]
-    if omega is not None:
-        wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
-        rvx -= arm_i * (wy * nz - wz * ny)
-        rvy -= arm_i * (wz * nx - wx * nz)
-        rvz -= arm_i * (wx * ny - wy * nx)
-        if j >= 0:
-            wx, wy, wz = omega[j, 0], omega[j, 1], omega[j, 2]
-            rvx -= arm_j * (wy * nz - wz * ny)
-            rvy -= arm_j * (wz * nx - wx * nz)
-            rvz -= arm_j * (wx * ny - wy * nx)
+def relative_velocity(vi, vj, wi, wj, nx, ny, nz, arm_i, arm_j):
+    """Velocity of j's contact point (at −arm_j n from j) relative to i's (at +arm_i n from i).
+
+    vi, vj: velocities (3-tuples); wi, wj: angular velocities, or None without rotation."""
+    rvx = vj[0] - vi[0]
+    rvy = vj[1] - vi[1]
+    rvz = vj[2] - vi[2]
+    if wi is not None:
+        rvx -= arm_i * (wi[1] * nz - wi[2] * ny) + arm_j * (wj[1] * nz - wj[2] * ny)
+        rvy -= arm_i * (wi[2] * nx - wi[0] * nz) + arm_j * (wj[2] * nx - wj[0] * nz)
+        rvz -= arm_i * (wi[0] * ny - wi[1] * nx) + arm_j * (wj[0] * ny - wj[1] * nx)
     return rvx, rvy, rvz
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j):
     """+F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j (j < 0: a plane)."""
     force[i, 0] -= fx
@@ -154,7 +203,7 @@ def _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j
             torque[j, 2] -= arm_j * cz
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _forget(history, k):
     """An open contact loses its tangential state (written only when there is one, to spare memory traffic)."""
     if history is not None:
@@ -287,10 +336,12 @@ def pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, 
         nx, ny, nz = dx * inv, dy * inv, dz * inv
         arm_i = radius[i] - 0.5 * delta
         arm_j = radius[j] - 0.5 * delta
-        rvx, rvy, rvz = _relative_velocity(vel, omega, i, j, nx, ny, nz, arm_i, arm_j)
-        fx, fy, fz, tx, ty, tz = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k],
-                                               cn, mu_p[k], ct_ratio,
-                                               clamp, spring_total, cap_total, dt, history, k)
+        rvx, rvy, rvz = relative_velocity(row3(vel, i), row3(vel, j), row3(omega, i), row3(omega, j),
+                                          nx, ny, nz, arm_i, arm_j)
+        fx, fy, fz, tx, ty, tz, h = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k], entry(cn, k),
+                                                  mu_p[k], ct_ratio, clamp, spring_total, cap_total, dt,
+                                                  row3(history, k))
+        put3(history, k, h)
         _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j)
         contacts[i] += 1
         contacts[j] += 1
@@ -316,10 +367,12 @@ def plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane
                 _forget(plane_history, row)
                 continue
             arm_i = radius[i] - 0.5 * delta
-            rvx, rvy, rvz = _relative_velocity(vel, omega, i, -1, nx, ny, nz, arm_i, 0.0)
-            fx, fy, fz, tx, ty, tz = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, plane_kn[row], plane_kt[row],
-                                                   plane_cn, plane_mu[row],
-                                                   ct_ratio, clamp, spring_total, cap_total, dt, plane_history, row)
+            rest = (0.0, 0.0, 0.0)
+            rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, row3(omega, i), rest, nx, ny, nz, arm_i, 0.0)
+            fx, fy, fz, tx, ty, tz, h = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, plane_kn[row],
+                                                      plane_kt[row], entry(plane_cn, row), plane_mu[row], ct_ratio,
+                                                      clamp, spring_total, cap_total, dt, row3(plane_history, row))
+            put3(plane_history, row, h)
             _apply(force, torque, i, -1, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, 0.0)
             contacts[i] += 1
 

@@ -68,10 +68,11 @@ def _axis_cells(n_cells, periodic):
 
 
 @nb.njit(cache=True)
-def _within(pos, radius, i, j, lengths, periodic, skin):
+def _within(pos, radius, i, j, lengths, half, periodic, skin):
+    """|x_j − x_i| < r_i + r_j + skin for centres already wrapped into the box (one image shift at most)."""
     d2 = 0.0
     for a in range(3):
-        d = minimum_image(pos[j, a] - pos[i, a], lengths[a], periodic[a])
+        d = nearest_image(pos[j, a] - pos[i, a], lengths[a], half[a], periodic[a])
         d2 += d * d
     cut = radius[i] + radius[j] + skin
     return d2 < cut * cut
@@ -85,6 +86,10 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
     periodic axes (ignored on open axes), periodic (3,) bool, skin ≥ 0.
     """
     n = pos.shape[0]
+    # a wrapped copy, so every separation needs at most one image shift
+    pos = pos.copy()
+    wrap_positions(pos, lower, lengths, periodic, np.zeros((n, 3), np.int64))
+    half = 0.5 * lengths
     small_r = 0.0
     for i in range(n):
         if not large[i] and radius[i] > small_r:
@@ -160,7 +165,7 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
                         continue
                     j = head[(cx * ncell[1] + cy) * ncell[2] + cz]
                     while j >= 0:
-                        if j > i and (movable[i] or movable[j]) and _within(pos, radius, i, j, lengths, periodic, skin):
+                        if j > i and (movable[i] or movable[j]) and _within(pos, radius, i, j, lengths, half, periodic, skin):
                             if count == capacity:
                                 capacity *= 2
                                 pi = _grow(pi, capacity)
@@ -178,7 +183,7 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
                 continue
             if not (movable[b] or movable[k]):
                 continue
-            if _within(pos, radius, b, k, lengths, periodic, skin):
+            if _within(pos, radius, b, k, lengths, half, periodic, skin):
                 if count == capacity:
                     capacity *= 2
                     pi = _grow(pi, capacity)
