@@ -57,14 +57,23 @@ def _fmt(x, ci=None, digits=3):
 
 
 def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
-    """Fig. 3: instantaneous drag and its cumulative average after the transient, for one job per engine."""
+    """Fig. 3: instantaneous drag and its cumulative average after the transient.
+
+    Shows the (R, v, θ) point run by the most engines (ties: the one closest to the median Fr), once per
+    engine, so engines are compared on the same run.
+    """
     if df.empty:
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
-    target = df["froude"].median()
-    for engine, g in df.groupby("engine"):
-        row = g.iloc[(g["froude"] - target).abs().argsort().iloc[0]]
+    keys = ["radius", "speed", "friction_angle"]
+    counts = df.groupby(keys)["engine"].nunique().rename("engines").reset_index()
+    counts["distance"] = np.abs(df.groupby(keys)["froude"].first().to_numpy() - df["froude"].median())
+    best = counts.sort_values(["engines", "distance"], ascending=[False, True]).iloc[0]
+    chosen = df[(df["radius"] == best["radius"]) & (df["speed"] == best["speed"])
+                & (df["friction_angle"] == best["friction_angle"])]
+    for _, row in chosen.iterrows():
+        engine = row["engine"]
         ts = pd.read_csv(out / "jobs" / row["key"] / "result" / "timeseries.csv")
         t, f = ts["time"].to_numpy(), -ts[f"fx_{int(row['intruder'])}"].to_numpy()
         t0 = t[-1] - float(row["window"])        # the end of the transient
