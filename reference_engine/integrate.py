@@ -37,15 +37,20 @@ def transfer_history(old_i, old_j, old_history, new_i, new_j, n):
 @nb.njit(cache=True)
 def half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, half_dt):
     """v ← v + ½Δt (F/m + g) and ω ← ω + ½Δt T/I for the free grains."""
+    gx = gy = gz = 0.0
+    if gravity is not None:
+        gx, gy, gz = gravity[0], gravity[1], gravity[2]
     for f in range(free_index.shape[0]):
         i = free_index[f]
-        for a in range(3):
-            acc = force[i, a] * inv_mass[i]
-            if gravity is not None:
-                acc += gravity[a]
-            vel[i, a] += half_dt * acc
-            if omega is not None:
-                omega[i, a] += half_dt * torque[i, a] * inv_inertia[i]
+        w = half_dt * inv_mass[i]
+        vel[i, 0] += w * force[i, 0] + half_dt * gx
+        vel[i, 1] += w * force[i, 1] + half_dt * gy
+        vel[i, 2] += w * force[i, 2] + half_dt * gz
+        if omega is not None:
+            u = half_dt * inv_inertia[i]
+            omega[i, 0] += u * torque[i, 0]
+            omega[i, 1] += u * torque[i, 1]
+            omega[i, 2] += u * torque[i, 2]
 
 
 @nb.njit(cache=True)

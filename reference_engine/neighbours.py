@@ -67,7 +67,7 @@ def _axis_cells(n_cells, periodic):
     return np.array([0])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _within(pos, radius, i, j, lengths, half, periodic, skin):
     """|x_j − x_i| < r_i + r_j + skin for centres already wrapped into the box (one image shift at most)."""
     d2 = 0.0
@@ -114,10 +114,9 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
         if ncell[a] > 1024:
             ncell[a] = 1024
     total_cells = ncell[0] * ncell[1] * ncell[2]
-    cell_of = np.empty(n, np.int64)
-    head = np.full(total_cells, -1, np.int64)
-    nxt = np.full(n, -1, np.int64)
-    cidx = np.empty((n, 3), np.int64)
+    cidx = np.zeros((n, 3), np.int64)
+    start = np.zeros(total_cells + 1, np.int64)
+    cell_of = np.full(n, -1, np.int64)
     for i in range(n):
         if large[i]:
             continue
@@ -126,14 +125,25 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
             if periodic[a]:
                 x -= span[a] * np.floor(x / span[a])
             c = int(x / span[a] * ncell[a])
-            if c >= ncell[a]:
-                c = ncell[a] - 1
-            if c < 0:
-                c = 0
-            cidx[i, a] = c
+            cidx[i, a] = min(max(c, 0), ncell[a] - 1)
         cell_of[i] = (cidx[i, 0] * ncell[1] + cidx[i, 1]) * ncell[2] + cidx[i, 2]
-        nxt[i] = head[cell_of[i]]
-        head[cell_of[i]] = i
+        start[cell_of[i] + 1] += 1
+    for c in range(total_cells):
+        start[c + 1] += start[c]
+    # counting sort: each cell's members (index, position, radius) lie contiguously, for cache-friendly scans
+    fill = start[:-1].copy()
+    members = np.empty(start[total_cells], np.int64)
+    for i in range(n):
+        if cell_of[i] >= 0:
+            members[fill[cell_of[i]]] = i
+            fill[cell_of[i]] += 1
+    mpos = np.empty((members.shape[0], 3))
+    mrad = np.empty(members.shape[0])
+    mmov = np.empty(members.shape[0], np.bool_)
+    for m in range(members.shape[0]):
+        mpos[m, 0], mpos[m, 1], mpos[m, 2] = pos[members[m], 0], pos[members[m], 1], pos[members[m], 2]
+        mrad[m] = radius[members[m]]
+        mmov[m] = movable[members[m]]
     ox = _axis_cells(ncell[0], periodic[0])
     oy = _axis_cells(ncell[1], periodic[1])
     oz = _axis_cells(ncell[2], periodic[2])
@@ -142,9 +152,9 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
     pi = np.empty(capacity, np.int64)
     pj = np.empty(capacity, np.int64)
     count = 0
-    for i in range(n):
-        if large[i]:
-            continue
+    for m in range(members.shape[0]):
+        i = members[m]
+        xi, yi, zi, ri, mi = mpos[m, 0], mpos[m, 1], mpos[m, 2], mrad[m], mmov[m]
         for dx in ox:
             cx = cidx[i, 0] + dx
             if periodic[0]:
@@ -163,9 +173,16 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
                         cz %= ncell[2]
                     elif cz < 0 or cz >= ncell[2]:
                         continue
-                    j = head[(cx * ncell[1] + cy) * ncell[2] + cz]
-                    while j >= 0:
-                        if j > i and (movable[i] or movable[j]) and _within(pos, radius, i, j, lengths, half, periodic, skin):
+                    c = (cx * ncell[1] + cy) * ncell[2] + cz
+                    for q in range(start[c], start[c + 1]):
+                        j = members[q]
+                        if j <= i or not (mi or mmov[q]):
+                            continue
+                        ddx = nearest_image(mpos[q, 0] - xi, lengths[0], half[0], periodic[0])
+                        ddy = nearest_image(mpos[q, 1] - yi, lengths[1], half[1], periodic[1])
+                        ddz = nearest_image(mpos[q, 2] - zi, lengths[2], half[2], periodic[2])
+                        cut = ri + mrad[q] + skin
+                        if ddx * ddx + ddy * ddy + ddz * ddz < cut * cut:
                             if count == capacity:
                                 capacity *= 2
                                 pi = _grow(pi, capacity)
@@ -173,7 +190,6 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
                             pi[count] = i
                             pj[count] = j
                             count += 1
-                        j = nxt[j]
     # large bodies against everything (both orders handled by keeping i < j)
     for b in range(n):
         if not large[b]:
