@@ -14,6 +14,8 @@ COMMAND_MODULES = (
     "validation.collide_cli",
     "validation.drag_cli",
     "validation.compare_cli",
+    "validation.cost_cli",
+    "validation.stability_cli",
 )
 
 
