@@ -40,7 +40,7 @@ def contact_states(draw):
     mu = draw(st.floats(0.0, 1.0))
     hist = [draw(st.floats(-1e3, 1e3, **finite)) for _ in range(3)]
     return dict(n=n, delta=delta, rv=rv, k_n=k_n, kt=contact.mindlin_prefactor(g_star, r_star),
-                damping=np.array([alpha * math.sqrt(m_star * k_n)]), mu=mu, hist=np.array([hist]),
+                damping=alpha * math.sqrt(m_star * k_n), mu=mu, hist=tuple(hist),
                 ct=draw(st.sampled_from([0.0, 0.9075, 1.0])), clamp=draw(st.booleans()),
                 total=draw(st.booleans()), cap_total=draw(st.booleans()), dt=draw(st.floats(1e-8, 1e-4)))
 
@@ -48,12 +48,11 @@ def contact_states(draw):
 @FUZZ
 @given(contact_states())
 def test_contact_force_always_finite(s):
-    hist = s["hist"].copy()
     out = contact_force(*s["n"], s["delta"], *s["rv"], s["k_n"], s["kt"], s["damping"], s["mu"], s["ct"], s["clamp"],
-                        s["total"], s["cap_total"], s["dt"], hist, 0)
-    assert np.all(np.isfinite(out)), out
-    assert np.all(np.isfinite(hist))
-    f, ft = np.array(out[:3]), np.array(out[3:])
+                        s["total"], s["cap_total"], s["dt"], s["hist"])
+    assert np.all(np.isfinite(out[:6])), out
+    assert np.all(np.isfinite(out[6])), out[6]
+    f, ft = np.array(out[:3]), np.array(out[3:6])
     fn = float(f @ s["n"]) - float(ft @ s["n"])
     if s["clamp"]:
         assert fn >= -1e-9 * max(1.0, abs(fn)), "clamped normal force turned attractive"
