@@ -14,7 +14,26 @@ from adapters.scene import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["cache_key", "MeasurementCache"]
+__all__ = ["cache_key", "MeasurementCache", "code_fingerprint"]
+
+_SOURCES = {"reference": ("reference_engine", "adapters/reference.py"), "yade": ("adapters/yade",),
+            "liggghts": ("adapters/liggghts",)}
+
+
+def code_fingerprint(engine: str) -> str:
+    """SHA-256 (16 hex digits) of the dragbench sources that shape an engine's results: the reference engine
+    and its adapter, or the YADE / LIGGGHTS adapter (input writers, drivers, parsers).  Part of every cache
+    key, so that a changed kernel or adapter is measured afresh although its version string did not change."""
+    root = Path(__file__).resolve().parents[2]
+    h = hashlib.sha256()
+    for rel in _SOURCES.get(engine, ()) + ("adapters/scene.py", "adapters/base.py"):
+        path = root / rel
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
+        for f in files:
+            if f.exists():
+                h.update(str(f.relative_to(root)).encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def cache_key(**parts) -> str:

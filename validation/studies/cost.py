@@ -46,7 +46,7 @@ import pandas as pd
 from adapters.scene import Scene
 from validation.collisions import CollisionSpec, analyse_collision, collision_scene
 
-from .cache import MeasurementCache, cache_key
+from .cache import MeasurementCache, cache_key, code_fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +96,7 @@ def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, en
         from adapters.errors import EngineUnavailable
         raise EngineUnavailable(f"{engine_name}: {info.reason}")
     key = cache_key(kind=kind, scene=scene.content_hash, engine=engine_name, version=info.version,
-                    precision=precision, options=options)
+                    code=code_fingerprint(engine_name), precision=precision, options=options)
     hit = cache.get(key)
     if hit is not None:
         return hit
@@ -424,7 +424,7 @@ def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     for f in (0.05, 0.1, 0.2, 0.4, 0.8):
         variants[f"skin {f:g} r"] = {"skin": f * r_med}
     key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants, repeats=repeats,
-                    version=engine_version("reference"))
+                    version=engine_version("reference"), code=code_fingerprint("reference"))
     timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=repeats))
     base = timings["all effects"]
     rows = []

@@ -44,7 +44,7 @@ from adapters.scene import Role, Scene
 from validation.collisions import CollisionSpec, collision_scene
 
 from . import hard_cases
-from .cache import MeasurementCache, cache_key
+from .cache import MeasurementCache, cache_key, code_fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -291,6 +291,7 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
     scene = case.build(dt)
     scale = case.energy_scale(scene)
     key = cache_key(kind="stability-probe", scene=scene.content_hash, engine=engine_name, version=version,
+                    code=code_fingerprint(engine_name),
                     options=options, criteria=asdict(case.criteria), scale=scale)
     if cache is not None and (hit := cache.get(key)) is not None:
         return Probe(**{**hit, "evidence": hit["evidence"]})
