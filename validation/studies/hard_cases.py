@@ -11,15 +11,17 @@ Cases (sizes chosen so that one run takes about a second on any engine):
 - ``stiff``: E = 2e11 Pa head-on impact, Hertz closed form within 1 %, e = 1 within 1e-3.
 - ``high_speed``: 10 m/s impact of r = 25 mm grains, δ_max ≈ 7 % of r (above 5 %); closed form within 1 %.
 - ``low_restitution``: e = 0.05 (clamped end rule): measured e within 5e-3 of 0.05.
-- ``mu_one``: μ = 1 (θ = 45°) sphere–sphere impact at 85° from the normal, in gross sliding throughout:
-  tangential restitution and spin from rigid-body impulse theory within 1 %; and a 30° impact must not gain
-  kinetic energy by more than 1e-3 (see shared notes §6 on total-spring energy injection).
+- ``mu_one``: μ = 1 (θ = 45°) sphere–plane impact at 85° from the normal, in gross sliding throughout:
+  tangential restitution and spin from rigid-body impulse theory within 1 %, e within 2e-3;
+  ``mu_one_energy``: a μ = 1 sphere–sphere impact at 30° (stick then slip) must not gain kinetic energy by
+  more than 1e-3 (shared notes §6: total-displacement springs can inject energy).
 - ``polydisperse``: radii 1:5 head-on impact; closed form within 1 %.
-- ``resting_packing``: an HCP stack (frozen base, free layers, periodic x, y) at zero initial overlap under
-  gravity, damped and frictional, left to rest; KE decays below 1e-6 of the grains' m g r̄ scale, the top
-  grains do not creep (height change over the last half below 1e-4 r̄) and KE never exceeds the potential
-  energy released by the static compression bound.
-- ``fast_intruder``: a kinematic intruder at the paper's highest speed (2.5 m/s) through an HCP bed; finite,
+- ``resting_packing``: an HCP stack 4 × 4 × (1 frozen + 3 free) layers, periodic in x and y, at zero initial
+  overlap under gravity, e = 0.5, θ = 15°, resting 0.3 s at Δt = r/c_P; KE never above 1e-2 N m̄ g r̄ and
+  below 1e-6 N m̄ g r̄ at the end, the top grains do not creep (height change over the second half below
+  1e-4 r̄) and sink by less than 0.01 r̄ (Hertz compression of the stack).
+- ``fast_intruder``: a kinematic R = 50 mm intruder at the paper's highest speed (2.5 m/s), 30 mm of travel
+  through an 8 × 8 × 6 HCP bed (hole carved out); finite,
   drag resists the motion, no grain overlaps the intruder by more than 25 % of r̄ (the jammed HCP crystal
   reaches 0.134 r̄ at t_c/30, t_c/60 and t_c/120 alike: physical, not a time-step artefact) and the grains'
   KE stays below 1.5 × the work done by the intruder.
@@ -28,7 +30,8 @@ Cases (sizes chosen so that one run takes about a second on any engine):
 - ``periodic_contact``: a head-on impact across the periodic x boundary; closed form within 1 %.
 - ``zero_overlap``: two grains touching at exactly zero overlap, at rest, frictional and damped: nothing
   moves, all forces zero.
-- ``dt_near_critical``: the resting packing at 0.9 × a measured critical time step (see stability.py).
+- ``dt_near_critical`` (:func:`packing_at`): the packing at 0.9 × its measured critical time step
+  (stability.py) stays bounded, and above the first unstable step the same check reports the blow-up.
 
 Rejected at input (never propagated): coincident centres and NaN inputs raise SceneError on construction
 (:func:`rejected_inputs` lists the attempts and the field each error names).
