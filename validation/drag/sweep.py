@@ -5,7 +5,7 @@ Layout under ``out``::
     cache/beds/<bed key>/            settled beds (see bed.py), shared by every engine
     jobs/<job key>/                  one finished job: job.json, measurement.json, result/ (Result.save)
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
-    work/<job key>/                  an engine's work directory (inputs, logs), removed after success
+    work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
 
 A job's key hashes the drag scene's content hash, the engine's name, version and options, and the
 set-up (which fixes the averaging window).  A finished job's directory is written into a temporary
@@ -26,6 +26,7 @@ import json
 import logging
 import os
 import shutil
+import socket
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -198,11 +199,10 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
     final = out / "jobs" / key
     if (final / "measurement.json").exists():
         return load_row(final)
-    workdir = out / "work" / key
+    # one work directory per attempt, so two sweeps sharing ``out`` never write into each other's runs
+    workdir = out / "work" / f"{key}-{socket.gethostname()}-{os.getpid()}-{time.time_ns() % 10**9}"
     setup = setup_from_dict(job_dict["setup"])
     try:
-        if workdir.exists():
-            shutil.rmtree(workdir)
         bed = load_bed(cache_dir / "beds" / job_dict["bed_key"])
         scene = drag_scene(bed, setup)
         engine = make_engine(job_dict["engine"], job_dict["options"])

@@ -2,6 +2,7 @@
 import argparse
 import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -62,7 +63,8 @@ def test_failed_job_is_recorded_and_only_missing_or_failed_jobs_rerun(tiny_cache
     assert len(first.rows) == 1 and len(first.failed) == 1
     record = json.loads(next((tmp_path / "failed").glob("*.json")).read_text())
     assert "simulated crash" in record["error"]
-    assert (tmp_path / "work" / record["key"] / "partial.log").exists()     # the workdir is kept
+    assert (Path(record["workdir"]) / "partial.log").exists()              # the workdir is kept
+    assert Path(record["workdir"]).parent == tmp_path / "work"
     # an interrupted writer leaves only a temporary directory, which never counts as finished
     (tmp_path / "jobs" / f".{record['key']}.x.tmp").mkdir()
     monkeypatch.setattr(sweepmod, "make_engine", real)
