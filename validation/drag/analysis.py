@@ -44,13 +44,32 @@ class LineFit:
         return abs(self.intercept - value) <= self.intercept_ci
 
 
-def linear_fit(x, y) -> LineFit:
-    """OLS line through (x, y); needs ≥ 2 distinct x.  CIs are t(0.975, n − 2)·SE (infinite for n = 2)."""
+def linear_fit(x, y, sigma=None) -> LineFit:
+    """Least-squares line through (x, y); needs ≥ 2 distinct x.
+
+    Without ``sigma``: ordinary least squares, CIs t(0.975, n − 2)·SE (infinite for n = 2).  With
+    ``sigma`` (the points' standard errors): weighted least squares with those errors taken as known
+    (scipy ``curve_fit(absolute_sigma=True)``), CIs 1.96·SE, finite even for 2 points.  R² is always the
+    unweighted coefficient of determination of the fitted line.
+    """
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 2 or np.ptp(x) == 0:
         raise ValueError(f"points = {len(x)}: a line needs at least 2 distinct x values")
-    res = stats.linregress(x, y)
     n = len(x)
+    if sigma is not None:
+        from scipy.optimize import curve_fit
+
+        sigma = np.asarray(sigma, float)
+        if np.any(~np.isfinite(sigma)) or np.any(sigma <= 0):
+            raise ValueError("sigma: every point needs a finite standard error > 0")
+        (b, a), cov = curve_fit(lambda t, slope, icpt: icpt + slope * t, x, y, p0=(0.0, float(np.mean(y))),
+                                sigma=sigma, absolute_sigma=True)
+        resid = y - (a + b * x)
+        ss_tot = float(np.sum((y - y.mean()) ** 2))
+        r2 = 1.0 - float(np.sum(resid ** 2)) / ss_tot if ss_tot > 0 else 1.0
+        z = float(stats.norm.ppf(0.975))
+        return LineFit(float(b), z * math.sqrt(cov[0, 0]), float(a), z * math.sqrt(cov[1, 1]), r2, n)
+    res = stats.linregress(x, y)
     if n > 2:
         t = float(stats.t.ppf(0.975, n - 2))
         s_ci, i_ci = t * res.stderr, t * res.intercept_stderr
@@ -59,32 +78,42 @@ def linear_fit(x, y) -> LineFit:
     return LineFit(float(res.slope), float(s_ci), float(res.intercept), float(i_ci), float(res.rvalue ** 2), n)
 
 
-def plateau_test(froude, force, fr_split: float = 1.0, flatness: float = 0.5) -> dict:
+def plateau_test(froude, force, fr_split: float = 1.0, flatness: float = 0.5, sigma=None) -> dict:
     """Is F̄(Fr) flat below ``fr_split``?
 
-    Fits lines below and above the split.  With a line above, ``plateau`` is True when the slope below is
-    demonstrably flatter: |b_below| + ci_below < flatness · |b_above| (ci the 95 % half-width); False
-    otherwise.  Without points above, True when the slope below is consistent with 0.  With exactly 2
-    points below the interval is infinite and ``plateau`` is None (inconclusive).
+    Fits lines below and above the split (weighted by ``sigma``, the points' standard errors, when given).
+    With a line above, ``plateau`` is True when the slope below is demonstrably flatter,
+    |b_below| + ci_below < flatness · |b_above|; False when it is demonstrably not,
+    |b_below| − ci_below > flatness · |b_above|; otherwise None (inconclusive).  Without points above,
+    True/None from whether the slope below is consistent with 0.  Needs ≥ 2 points below.
     """
     fr, f = np.asarray(froude, float), np.asarray(force, float)
+    sg = None if sigma is None else np.asarray(sigma, float)
     below, above = fr < fr_split, fr >= fr_split
-    out = {"points_below": int(below.sum()), "points_above": int(above.sum()), "flatness": flatness}
+    out = {"points_below": int(below.sum()), "points_above": int(above.sum()), "flatness": flatness,
+           "weighted": sg is not None}
     if below.sum() < 2 or np.ptp(fr[below]) == 0:
         out.update(plateau=None, reason="fewer than 2 points below the split")
         return out
-    lo = linear_fit(fr[below], f[below])
+    lo = linear_fit(fr[below], f[below], None if sg is None else sg[below])
     out["below"] = lo.to_dict()
     if not math.isfinite(lo.slope_ci):
         out.update(plateau=None, reason="2 points below the split: no interval on the slope")
         return out
-    hi = linear_fit(fr[above], f[above]) if above.sum() >= 2 and np.ptp(fr[above]) > 0 else None
+    hi = (linear_fit(fr[above], f[above], None if sg is None else sg[above])
+          if above.sum() >= 2 and np.ptp(fr[above]) > 0 else None)
     if hi is not None:
         out["above"] = hi.to_dict()
         out["slope_ratio"] = lo.slope / hi.slope if hi.slope != 0 else math.nan
-        out["plateau"] = bool(abs(lo.slope) + lo.slope_ci < flatness * abs(hi.slope))
+        limit = flatness * abs(hi.slope)
+        if abs(lo.slope) + lo.slope_ci < limit:
+            out["plateau"] = True
+        elif abs(lo.slope) - lo.slope_ci > limit:
+            out["plateau"] = False
+        else:
+            out.update(plateau=None, reason="the interval on the slope below straddles the flatness limit")
     else:
-        out["plateau"] = bool(lo.contains_slope(0.0))
+        out["plateau"] = True if lo.contains_slope(0.0) else False
     return out
 
 
@@ -159,7 +188,10 @@ def analyse(table: pd.DataFrame, fr_split: float = 1.0) -> dict:
         entry = {"engine": engine, "friction_angle": theta, "radius": radius, "points": len(g)}
         above = fr >= fr_split
         entry["linear_above"] = _safe(linear_fit, fr[above], f[above]) if above.sum() >= 2 else None
-        entry["plateau"] = plateau_test(fr, f, fr_split)
+        sigma = g["normalised_force_ci"].to_numpy() / 1.96 if "normalised_force_ci" in g else None
+        if sigma is not None and not np.all(np.isfinite(sigma) & (sigma > 0)):
+            sigma = None
+        entry["plateau"] = plateau_test(fr, f, fr_split, sigma=sigma)
         entry["sqrt"] = _safe(sqrt_fit, fr, f) if len(g) >= 2 else None
         out["groups"].append(entry)
     for (engine, theta), g in table.groupby(["engine", "friction_angle"]):

@@ -191,29 +191,35 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
     # 1. linear above Fr = 1, R² > 0.99
     lines = [g for g in fr_groups if g.get("linear_above") and "r2" in g["linear_above"]]
     if lines:
-        ok = [g for g in lines if g["linear_above"]["r2"] > 0.99 and g["linear_above"]["n"] >= 3]
+        decisive = [g for g in lines if g["linear_above"]["n"] >= 3]
+        ok = [g for g in decisive if g["linear_above"]["r2"] > 0.99]
         nums = "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: slope "
                          f"{_fmt(g['linear_above']['slope'], g['linear_above']['slope_ci'])}, intercept "
                          f"{_fmt(g['linear_above']['intercept'], g['linear_above']['intercept_ci'])}, "
                          f"R² = {g['linear_above']['r2']:.4f} (n = {g['linear_above']['n']})" for g in lines)
-        verdict = "reproduced" if len(ok) == len(lines) else ("partly" if ok else "not reproduced")
+        verdict = ("not tested (fewer than 3 points above Fr = 1)" if not decisive else "reproduced"
+                   if len(ok) == len(decisive) else ("partly" if ok else "not reproduced"))
         out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", verdict, nums))
     else:
         out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", "not tested",
                     "fewer than 2 frictional points with Fr ≥ 1"))
     # 2. plateau below Fr = 1 in frictional beds
-    pl = [g for g in fr_groups if g["plateau"].get("plateau") is not None]
+    pl = [g for g in fr_groups if "below" in g["plateau"]]
     if pl:
-        ok = [g for g in pl if g["plateau"]["plateau"]]
+        decided = [g for g in pl if g["plateau"].get("plateau") is not None]
+        ok = [g for g in decided if g["plateau"]["plateau"]]
         nums = "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: slope below "
                          f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
-                         + (f" vs above {_fmt(g['plateau']['above']['slope'])}" if "above" in g["plateau"] else "")
+                         + (f" vs above {_fmt(g['plateau']['above']['slope'], g['plateau']['above']['slope_ci'])}"
+                            if "above" in g["plateau"] else "")
+                         + f" (weighted by the points' intervals; plateau: {g['plateau'].get('plateau')})"
                          for g in pl)
-        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "reproduced" if len(ok) == len(pl)
-                    else ("partly" if ok else "not reproduced"), nums))
+        verdict = ("inconclusive (intervals too wide)" if not decided else "reproduced" if len(ok) == len(decided)
+                   else ("partly" if ok else "not reproduced"))
+        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", verdict, nums))
     else:
         out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "not tested",
-                    "fewer than 3 points below Fr = 1 (no interval on the slope)"))
+                    "fewer than 2 points below Fr = 1"))
     # 3. frictionless: no plateau, sqrt form
     sq = [g for g in fl_groups if g.get("sqrt") and "sqrt" in g["sqrt"]]
     if sq:
@@ -253,8 +259,9 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
     if ps:
         nums = "; ".join(f"{p['engine']} θ={p['friction_angle']:g}°: α = {_fmt(p['fit']['intercept'], p['fit']['intercept_ci'])} W,"
                          f" β = {_fmt(p['fit']['slope'], p['fit']['slope_ci'])} N, R² = {p['fit']['r2']:.4f}" for p in ps)
-        ok = [p for p in ps if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] > 0 and p["fit"]["intercept"] > 0]
-        out.append(("F√(gR)/n = α + βv, α > 0 and β > 0 for every θ (θ = 0 included)",
+        ok = [p for p in ps if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
+              and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
+        out.append(("F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
                     "reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), nums))
     # 7. convergence of the means
     if not df.empty:

@@ -20,7 +20,7 @@ def paper_like(noise: float = 0.0, seed: int = 0) -> pd.DataFrame:
         for k in range(len(fr)):
             rows.append({"engine": "reference", "friction_angle": th, "radius": 0.075, "froude": fr[k], "speed": v[k],
                          "normalised_force": f[k], "kappa": 1 + fr[k] / 5, "power_per_contact": 2 + 3 * v[k],
-                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "contacts": 5.0,
+                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "normalised_force_ci": 1.0, "contacts": 5.0,
                          "wall_time": 1.0, "converged": True})
     return pd.DataFrame(rows)
 
@@ -35,7 +35,7 @@ def test_a_paper_like_table_reproduces_every_claim():
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "reproduced"
     assert v["Frictionless bed: no plateau; F̄ − c ∝ √Fr"] == "reproduced"
     assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "reproduced"
-    assert v["F√(gR)/n = α + βv, α > 0 and β > 0 for every θ (θ = 0 included)"] == "reproduced"
+    assert v["F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)"] == "reproduced"
     assert v["Nonzero drag as Fr → 0 (fitted intercept > 0)"] == "reproduced"
 
 
@@ -43,7 +43,9 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     df = paper_like()
     fr = df["froude"].to_numpy()
     frictional = df["friction_angle"] > 0
-    df.loc[frictional, "normalised_force"] = 10 + 30 * fr[frictional] ** 2       # curved, no plateau
+    wiggle = 15.0 * (-1.0) ** np.arange(frictional.sum())
+    df.loc[frictional, "normalised_force"] = 10 + 30 * fr[frictional] + np.where(fr[frictional] >= 1, wiggle, 0)
+    # ^ no plateau (as steep below Fr = 1 as above) and scattered above Fr = 1
     df["kappa"] = 2.0 - 0.3 * fr                                                  # falling κ
     df.loc[~frictional, "normalised_force"] = 80 - 5 * fr[~frictional]            # falling drag
     v = verdicts(df)
