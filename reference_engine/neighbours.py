@@ -58,6 +58,15 @@ def wrap_positions(pos, lower, lengths, periodic, images):
 
 
 @nb.njit(cache=True)
+def _shift_cell(c, offset, n_cells, periodic):
+    """Index of the neighbour cell ``offset`` away along one axis; −1 past an open boundary."""
+    c += offset
+    if periodic:
+        return c % n_cells
+    return c if 0 <= c < n_cells else -1
+
+
+@nb.njit(cache=True)
 def _axis_cells(n_cells, periodic):
     """Distinct neighbour offsets along one axis (avoids double counting when a periodic axis has < 3 cells)."""
     if n_cells >= 3 or not periodic:
@@ -156,22 +165,16 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
         i = members[m]
         xi, yi, zi, ri, mi = mpos[m, 0], mpos[m, 1], mpos[m, 2], mrad[m], mmov[m]
         for dx in ox:
-            cx = cidx[i, 0] + dx
-            if periodic[0]:
-                cx %= ncell[0]
-            elif cx < 0 or cx >= ncell[0]:
+            cx = _shift_cell(cidx[i, 0], dx, ncell[0], periodic[0])
+            if cx < 0:
                 continue
             for dy in oy:
-                cy = cidx[i, 1] + dy
-                if periodic[1]:
-                    cy %= ncell[1]
-                elif cy < 0 or cy >= ncell[1]:
+                cy = _shift_cell(cidx[i, 1], dy, ncell[1], periodic[1])
+                if cy < 0:
                     continue
                 for dz in oz:
-                    cz = cidx[i, 2] + dz
-                    if periodic[2]:
-                        cz %= ncell[2]
-                    elif cz < 0 or cz >= ncell[2]:
+                    cz = _shift_cell(cidx[i, 2], dz, ncell[2], periodic[2])
+                    if cz < 0:
                         continue
                     c = (cx * ncell[1] + cy) * ncell[2] + cz
                     for q in range(start[c], start[c + 1]):
