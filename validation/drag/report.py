@@ -223,16 +223,28 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
     # 3. frictionless: no plateau, sqrt form
     sq = [g for g in fl_groups if g.get("sqrt") and "sqrt" in g["sqrt"]]
     if sq:
+        nums = "; ".join(f"{g['engine']} R={g['radius']:g}: slope below Fr = 1 "
+                         + (f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
+                            if "below" in g["plateau"] else "n/a")
+                         + (f" vs above {_fmt(g['plateau']['above']['slope'], g['plateau']['above']['slope_ci'])}"
+                            if "above" in g["plateau"] else "")
+                         + f" (plateau: {g['plateau'].get('plateau')})" for g in sq)
+        decided = [g for g in sq if g["plateau"].get("plateau") is not None]
+        ok = [g for g in decided if g["plateau"]["plateau"] is False]
+        out.append(("Frictionless bed: no plateau below Fr = 1", "inconclusive" if not decided else
+                    "reproduced" if len(ok) == len(decided) else ("partly" if ok else "not reproduced"), nums))
         nums = "; ".join(f"{g['engine']} R={g['radius']:g}: F̄ = {_fmt(g['sqrt']['sqrt']['intercept'])} + "
                          f"{_fmt(g['sqrt']['sqrt']['slope'], g['sqrt']['sqrt']['slope_ci'])}·√Fr, R² = "
-                         f"{g['sqrt']['sqrt']['r2']:.4f} (straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f});"
-                         f" plateau below Fr = 1: {g['plateau'].get('plateau')}" for g in sq)
-        good = [g for g in sq if g["sqrt"]["sqrt"]["r2"] > 0.95 and g["sqrt"]["sqrt"]["slope"] > 0
-                and g["plateau"].get("plateau") is False]
-        out.append(("Frictionless bed: no plateau; F̄ − c ∝ √Fr", "reproduced" if len(good) == len(sq)
-                    else ("partly" if good else "not reproduced"), nums))
+                         f"{g['sqrt']['sqrt']['r2']:.4f}; straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f}"
+                         for g in sq)
+        fits = [g for g in sq if g["sqrt"]["sqrt"]["r2"] > 0.95 and g["sqrt"]["sqrt"]["slope"] > 0]
+        better = [g for g in fits if g["sqrt"]["sqrt_better"]]
+        verdict = ("reproduced" if len(better) == len(sq) else
+                   "partly (the √Fr form fits, but a straight line in Fr fits better)" if fits else "not reproduced")
+        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", verdict, nums))
     else:
-        out.append(("Frictionless bed: no plateau; F̄ − c ∝ √Fr", "not tested", "no frictionless points"))
+        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", "not tested",
+                    "no frictionless points"))
     # 4. nonzero drag as Fr → 0
     ints = [(g, g["sqrt"]["sqrt"]["intercept"] if g["friction_angle"] == 0 else
              (g["linear_above"] or {}).get("intercept")) for g in analysis["groups"]

@@ -33,7 +33,8 @@ def test_a_paper_like_table_reproduces_every_claim():
     v = verdicts(paper_like(noise=0.05))
     assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "reproduced"
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "reproduced"
-    assert v["Frictionless bed: no plateau; F̄ − c ∝ √Fr"] == "reproduced"
+    assert v["Frictionless bed: no plateau below Fr = 1"] == "reproduced"
+    assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "reproduced"
     assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "reproduced"
     assert v["F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)"] == "reproduced"
     assert v["Nonzero drag as Fr → 0 (fitted intercept > 0)"] == "reproduced"
@@ -51,5 +52,5 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     v = verdicts(df)
     assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "not reproduced"
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
-    assert v["Frictionless bed: no plateau; F̄ − c ∝ √Fr"] == "not reproduced"
+    assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "not reproduced"
     assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "not reproduced"
