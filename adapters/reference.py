@@ -72,6 +72,19 @@ def timeseries_columns(scene: Scene) -> list[str]:
     return cols
 
 
+def kernel_fingerprint() -> str:
+    """First 12 hex digits of a SHA-256 over the reference engine's sources (and this adapter), so the
+    version string — and every cache key built from it — changes whenever the physics code does."""
+    import hashlib
+    import reference_engine
+
+    h = hashlib.sha256()
+    for path in sorted(Path(reference_engine.__file__).parent.glob("*.py")) + [Path(__file__)]:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:12]
+
+
 class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
 
@@ -95,8 +108,8 @@ class ReferenceEngine(Engine):
             own = version("dragbench")
         except PackageNotFoundError:
             own = "source"
-        return EngineInfo("reference", True, f"dragbench {own} (numba {numba.__version__}, "
-                          f"python {platform.python_version()})", precisions=tuple(PRECISIONS))
+        return EngineInfo("reference", True, f"dragbench {own} (kernel {kernel_fingerprint()}, numba "
+                          f"{numba.__version__}, python {platform.python_version()})", precisions=tuple(PRECISIONS))
 
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         return [workdir / "scene" / "scene.json", workdir / "scene" / "particles.npz"]
