@@ -12,16 +12,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "minimum_image", "nearest_image", "wrap_positions",
+__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "nearest_image", "wrap_positions",
            "split_small_large"]
-
-
-@nb.njit(cache=True)
-def minimum_image(d, lengths, periodic):
-    """Wrap one separation component into [−L/2, L/2] on a periodic axis."""
-    if periodic:
-        d -= lengths * np.round(d / lengths)
-    return d
 
 
 def split_small_large(radii: np.ndarray) -> np.ndarray:
