@@ -20,7 +20,28 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EngineInfo", "EngineProfile", "Engine", "run_logged", "tail"]
+__all__ = ["EngineInfo", "EngineProfile", "Engine", "Deviation", "run_logged", "tail"]
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """One ContactModel option an engine cannot realize exactly: what was asked, what it runs instead, why."""
+    option: str
+    requested: object
+    closest: object
+    reason: str
+    engine: str = ""          #: named in the description when given ("LIGGGHTS ran ...")
+
+    @property
+    def realized(self):
+        """What the engine runs instead (the same as ``closest``)."""
+        return self.closest
+
+    def describe(self) -> str:
+        who = f"{self.engine} ran" if self.engine else "ran"
+        return f"contact_model.{self.option}: requested {self.requested!r}, {who} {self.closest!r} ({self.reason})"
+
+    __str__ = describe
 
 
 @dataclass(frozen=True)

@@ -23,11 +23,11 @@ or 0 (``off``).  :func:`unrealizable` lists what a scene asks for beyond that, a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from itertools import combinations_with_replacement
 
 import numpy as np
 
+from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
 from adapters.scene import ContactModel, Effect, Material, Role, Scene
 from reference_engine import contact
@@ -55,18 +55,6 @@ CAPABILITIES = {
     "coulomb_cap": ("elastic",),
     "tangential_damping_ratio": "sqrt(4 G*/Y*) per material pair (sqrt(2(1-nu)/(2-nu)) for one material) or 0",
 }
-
-
-@dataclass(frozen=True)
-class Deviation:
-    """One ContactModel option LIGGGHTS cannot realize exactly, and the closest it can."""
-    option: str
-    requested: object
-    closest: object
-    reason: str
-
-    def describe(self) -> str:
-        return f"contact_model.{self.option}: requested {self.requested!r}, LIGGGHTS ran {self.closest!r} ({self.reason})"
 
 
 # ----------------------------------------------------------------------------------------- damping
@@ -172,10 +160,10 @@ def unrealizable(scene: Scene) -> list[Deviation]:
     out: list[Deviation] = []
     if active["tangential_spring"] and cm.tangential_spring != "total":
         out.append(Deviation("tangential_spring", cm.tangential_spring, "total",
-                             "LIGGGHTS' history model is total-displacement: F_t = -k_t(delta) xi"))
+                             "LIGGGHTS' history model is total-displacement: F_t = -k_t(delta) xi", "LIGGGHTS"))
     if active["coulomb_cap"] and cm.coulomb_cap != "elastic":
         out.append(Deviation("coulomb_cap", cm.coulomb_cap, "elastic",
-                             "LIGGGHTS caps only the elastic tangential force"))
+                             "LIGGGHTS caps only the elastic tangential force", "LIGGGHTS"))
     if active["tangential_damping_ratio"]:
         ratio = cm.tangential_damping_ratio
         natural = _natural_ratios(scene)
@@ -185,7 +173,7 @@ def unrealizable(scene: Scene) -> list[Deviation]:
             allowed = " or ".join(f"{r:.6g}" for r in natural)
             out.append(Deviation("tangential_damping_ratio", ratio, closest,
                                  f"LIGGGHTS realizes C_t/C_n = sqrt(4G*/Y*) = {allowed} "
-                                 "(tangential_damping on) or 0 (off)"))
+                                 "(tangential_damping on) or 0 (off)", "LIGGGHTS"))
     return out
 
 

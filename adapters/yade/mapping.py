@@ -34,6 +34,7 @@ import numpy as np
 
 from reference_engine import contact
 
+from ..base import Deviation
 from ..errors import SceneNotSupported, UnrealizableOption
 from ..scene import Effect, Material, Role, Scene
 
@@ -72,18 +73,6 @@ _RELEVANT = {
     "tangential_spring": Effect.FRICTION,
     "coulomb_cap": Effect.TANGENTIAL_DAMPING,
 }
-
-
-@dataclass(frozen=True)
-class Deviation:
-    """One ContactModel option YADE cannot realize: what was asked, what YADE runs instead and why."""
-    option: str
-    requested: str
-    realized: str
-    reason: str
-
-    def __str__(self) -> str:
-        return f"contact_model.{self.option}: requested {self.requested!r}, ran {self.realized!r} ({self.reason})"
 
 
 @dataclass(frozen=True)
