@@ -86,7 +86,13 @@ def total_normal_force(elastic, damping_force, clamp):
 
 @_jit
 def coulomb_limit(mu, normal_force):
-    """Largest tangential force magnitude μ |F_n|  (Eq. 4, μ = tan θ)."""
+    """Largest tangential force magnitude μ |F_n|  (Eq. 4, μ = tan θ).
+
+    The absolute value matters only when F_n < 0: an unclamped ("free" end) damped contact that is
+    separating fast enough pulls.  The cap is then μ|F_n|, not μ·max(F_n, 0), as in LIGGGHTS 3.8
+    (``src/tangential_model_history.h``: ``Ft_friction = xmu * fabs(cdata.Fn)``), so the reference engine
+    and LIGGGHTS agree on the same scene; with the clamped end F_n ≥ 0 and both rules coincide.
+    """
     return mu * abs(normal_force)
 
 

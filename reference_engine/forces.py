@@ -126,7 +126,9 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
             # F_el ← rotate(F_el) − k_t v_t Δt (YADE); the rotation keeps |F_el|
             new2 = hx * hx + hy * hy + hz * hz
             if new2 > 0.0 and new2 != old2:
-                scale = math.sqrt(old2 / new2)
+                # √old2/√new2, not √(old2/new2): a state almost along n leaves new2 ~1e-162·old2, whose
+                # quotient overflows to inf (→ NaN force); the two roots stay finite for any finite state
+                scale = math.sqrt(old2) / math.sqrt(new2)
                 hx *= scale
                 hy *= scale
                 hz *= scale

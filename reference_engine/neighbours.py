@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["build_pairs", "brute_force_pairs", "needs_rebuild", "nearest_image", "wrap_positions",
+__all__ = ["build_pairs", "needs_rebuild", "nearest_image", "wrap_positions",
            "split_small_large"]
 
 
@@ -229,16 +229,3 @@ def needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
         if dx * dx + dy * dy + dz * dz > limit:
             return True
     return False
-
-
-def brute_force_pairs(pos, radius, movable, lengths, periodic, skin):
-    """The obvious O(N²) NumPy twin of :func:`build_pairs` (for tests)."""
-    n = len(pos)
-    i, j = np.triu_indices(n, k=1)
-    d = pos[j] - pos[i]
-    for a in range(3):
-        if periodic[a]:
-            d[:, a] -= lengths[a] * np.round(d[:, a] / lengths[a])
-    dist2 = np.einsum("ij,ij->i", d, d)
-    keep = (dist2 < (radius[i] + radius[j] + skin) ** 2) & (movable[i] | movable[j])
-    return i[keep], j[keep]

@@ -50,6 +50,20 @@ def minimum_image_vector(d: np.ndarray, lengths, periodic) -> np.ndarray:
     return best
 
 
+def brute_force_pairs(pos, radius, movable, lengths, periodic, skin):
+    """Every pair i < j with |x_j − x_i| < r_i + r_j + skin (minimum image) and at least one free body:
+    the obvious O(N²) twin of :func:`reference_engine.neighbours.build_pairs`."""
+    n = len(pos)
+    i, j = np.triu_indices(n, k=1)
+    d = pos[j] - pos[i]
+    for a in range(3):
+        if periodic[a]:
+            d[:, a] -= lengths[a] * np.round(d[:, a] / lengths[a])
+    dist2 = np.einsum("ij,ij->i", d, d)
+    keep = (dist2 < (radius[i] + radius[j] + skin) ** 2) & (movable[i] | movable[j])
+    return i[keep], j[keep]
+
+
 def contact_force(n, delta, r_i, r_j, m_i, m_j, v_i, v_j, w_i, w_j, h, *, e_star, g_star, alpha, mu, ct_ratio,
                   clamp, spring_total, cap_total, dt, friction):
     """One contact.  Returns (F on j, torque on i, torque on j, new state h, capped?, |F_n| + |F_t|)."""

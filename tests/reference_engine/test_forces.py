@@ -10,9 +10,8 @@ from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 from reference_engine.forces import compute_forces
-from reference_engine.neighbours import brute_force_pairs
 
-from naive import naive_forces
+from naive import brute_force_pairs, naive_forces
 from packings import SPACING, lattice_packing, masses, material_tables, random_motion
 
 RTOL = 1e-10

@@ -6,7 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from reference_engine.neighbours import brute_force_pairs, build_pairs, needs_rebuild, split_small_large
+from reference_engine.neighbours import build_pairs, needs_rebuild, split_small_large
+
+from naive import brute_force_pairs
 
 
 def random_cloud(seed, n, periodic, n_large, cells_per_axis, with_frozen):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from adapters import get_engine
@@ -45,8 +45,23 @@ def contact_states(draw):
                 total=draw(st.booleans()), cap_total=draw(st.booleans()), dt=draw(st.floats(1e-8, 1e-4)))
 
 
+def _state(**changes):
+    """A sticking steel-like contact (r = 10 mm, δ = 0.1 mm), with ``changes`` applied."""
+    e_star = contact.effective_young(2e11, 0.3, 2e11, 0.3)
+    k_n = contact.hertz_prefactor(e_star, 0.005)
+    base = dict(n=np.array([1.0, 0.0, 0.0]), delta=1e-4, rv=[0.0, 0.01, 0.0], k_n=k_n,
+                kt=contact.mindlin_prefactor(contact.effective_shear(2e11, 0.3, 2e11, 0.3), 0.005),
+                damping=0.5 * math.sqrt(0.005 * k_n), mu=0.5, hist=(0.0, 0.0, 0.0), ct=0.0, clamp=True,
+                total=False, cap_total=False, dt=1e-6)
+    return {**base, **changes}
+
+
 @FUZZ
 @given(contact_states())
+# stored elastic force almost along the normal: its projection is ~1e-163 of it, and √(old²/new²) overflowed
+@example(_state(hist=(1e3, 1e-160, 0.0)))
+# separating fast without the clamp: F_n < 0, the cap is μ|F_n|
+@example(_state(rv=[50.0, 3.0, 0.0], clamp=False, cap_total=True, ct=1.0))
 def test_contact_force_always_finite(s):
     out = contact_force(*s["n"], s["delta"], *s["rv"], s["k_n"], s["kt"], s["damping"], s["mu"], s["ct"], s["clamp"],
                         s["total"], s["cap_total"], s["dt"], s["hist"])
@@ -57,7 +72,9 @@ def test_contact_force_always_finite(s):
     if s["clamp"]:
         assert fn >= -1e-9 * max(1.0, abs(fn)), "clamped normal force turned attractive"
     if s["cap_total"] and s["mu"] > 0:
-        assert np.linalg.norm(ft) <= s["mu"] * max(fn, 0.0) * (1 + 1e-9) + 1e-12
+        # the cap is μ|F_n| (LIGGGHTS' rule, see reference_engine.contact.coulomb_limit), also when an
+        # unclamped damped contact pulls (F_n < 0)
+        assert np.linalg.norm(ft) <= s["mu"] * abs(fn) * (1 + 1e-9) + 1e-12
 
 
 @st.composite

@@ -1,6 +1,6 @@
 """pytest-benchmark: reference-engine cost per step with each effect on/off and per neighbour-list skin.
 
-Run: ``python -m pytest benchmarks/cost_effects.py --benchmark-only`` (not collected by the test suite:
+Run: ``python -m pytest benchmarks/test_cost_effects.py --benchmark-only`` (not collected by the test suite:
 ``testpaths = tests``).  The scene is the hard-case intruder bed (361 grains, HCP, kinematic intruder at
 2.5 m/s; no settling needed), so the numbers compare like with like; ``dragbench cost --study effects``
 measures the same switches on the settled ci-tiny bed.

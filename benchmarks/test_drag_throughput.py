@@ -2,8 +2,8 @@
 
 Run explicitly (not part of the test suite)::
 
-    python -m pytest benchmarks/drag_throughput.py --benchmark-only --benchmark-json dragbench-out/drag-bench.json
-    DRAG_BENCH_PRESET=paper-mini python -m pytest benchmarks/drag_throughput.py --benchmark-only
+    python -m pytest benchmarks/test_drag_throughput.py --benchmark-only --benchmark-json dragbench-out/drag-bench.json
+    DRAG_BENCH_PRESET=paper-mini python -m pytest benchmarks/test_drag_throughput.py --benchmark-only
 
 The scene is the settled bed of ``DRAG_BENCH_PRESET`` (default ci-tiny; beds cached in
 ``dragbench-out/cache``) with the intruder moving at 1 m/s for ``DRAG_BENCH_STEPS`` steps (default 2000).
