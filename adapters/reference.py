@@ -14,9 +14,10 @@ import pandas as pd
 
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
-from reference_engine.simulation import make_system, simulate
+from reference_engine.simulation import BlowUp, make_system, simulate
 
 from .base import Engine, EngineInfo
+from .errors import EngineError
 from .result import Result, body_columns
 from .scene import Effect, Scene
 
@@ -118,9 +119,13 @@ class ReferenceEngine(Engine):
         system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
         snapshot_every = int(round(scene.recording.snapshot_interval / scene.dt)) if scene.recording.snapshot_interval else 0
         rec = scene.recording
-        rows, snaps, stats = simulate(system, scene.n_steps, scene.sample_every, rec.bodies, rec.body_states,
-                                      rec.kinetic_energy, rec.coordination, snapshot_every, self.progress,
-                                      self.stop_if, self.threads)
+        try:
+            rows, snaps, stats = simulate(system, scene.n_steps, sample_every=scene.sample_every, bodies=rec.bodies,
+                                          body_states=rec.body_states, record_ke=rec.kinetic_energy,
+                                          record_coordination=rec.coordination, snapshot_every=snapshot_every,
+                                          progress=self.progress, stop_if=self.stop_if, threads=self.threads)
+        except BlowUp as exc:
+            raise EngineError(f"{scene.name or 'scene'}: {exc}", workdir) from exc
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
         snaps = dict(snaps)
         snaps["final_positions"] = system.unwrapped_positions()

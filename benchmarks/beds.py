@@ -62,6 +62,22 @@ def settled_bed(n_target: int = 5000, settle_time: float = 0.4, **kw) -> Scene:
     return settled
 
 
+def tiled(bed: Scene, kx: int, ky: int) -> Scene:
+    """The periodic ``bed`` repeated kx × ky times in x and y (seamless, since the bed is periodic there):
+    a large settled bed without settling one from scratch (the paper's bed is ~50 000 grains)."""
+    p = bed.particles
+    lengths = np.asarray(bed.domain.upper, float) - np.asarray(bed.domain.lower, float)
+    offsets = [np.array([a * lengths[0], b * lengths[1], 0.0]) for a in range(kx) for b in range(ky)]
+    pos = np.vstack([p.positions + o for o in offsets])
+    rep = len(offsets)
+    upper = (bed.domain.lower[0] + kx * lengths[0], bed.domain.lower[1] + ky * lengths[1], bed.domain.upper[2])
+    return bed.with_changes(
+        particles=Particles(pos, np.tile(p.radii, rep), material=np.tile(p.material, rep), role=np.tile(p.role, rep),
+                            velocities=np.tile(p.velocities, (rep, 1)),
+                            angular_velocities=np.tile(p.angular_velocities, (rep, 1))),
+        domain=Domain(bed.domain.lower, upper, bed.domain.periodic), name=f"{bed.name}-tiled-{kx}x{ky}")
+
+
 def liggghts_compatible(scene: Scene) -> Scene:
     """The same scene with the contact-model options LIGGGHTS 3.8.0 realizes exactly (total-displacement
     spring, elastic Coulomb cap, C_t/C_n = √(2(1−ν)/(2−ν))), so both engines run identical physics."""

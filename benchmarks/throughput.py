@@ -1,30 +1,34 @@
-"""Particle-steps per second of the reference engine and LIGGGHTS on the same settled bed (issue 'Foundation' §6).
+"""Particle-steps per second of the reference engine, LIGGGHTS (and YADE) on the same settled beds.
 
-Run:  python -m benchmarks.throughput [--grains 5000] [--steps 2000] [--out benchmarks/results]
+Run:  python -m benchmarks.throughput [--grains 5000,20000,50000] [--friction-angle 0] [--steps 1000]
+                                       [--rounds 2] [--yade] [--startup] [--out benchmarks/results]
 
-Measures the reference engine on one thread and on two (threaded pair loop), LIGGGHTS on 1 and 2 MPI ranks.
+Every engine runs the identical scene: a settled bed (grains r = 25 mm ± 10 %, E = 1e9 Pa, ν = 0.3, e = 0.5,
+θ = 15° or ``--friction-angle``, Δt = 1e-5 s) periodic in x and y, with a kinematic intruder R = 0.1 m at
+1 m/s, and the contact options LIGGGHTS realizes exactly (``benchmarks.beds.liggghts_compatible``).  Beds
+of ~20k and ~50k grains are the settled ~5.7k bed tiled k × k (periodic, so seamless), as the paper-size bed.
 
-Both engines run the identical scene (bed of ~5 000 grains r = 25 mm ± 10 %, E = 1e9 Pa, ν = 0.3, e = 0.5,
-θ = 15°, Δt = 1e-5 s, intruder R = 0.1 m at 1 m/s) with the contact options LIGGGHTS realizes exactly. Each
-throughput is a difference of two run lengths (N and N/5 steps), so start-up, input writing and JIT do not
-count; the two engines alternate within one process run, and the report gives their ratio, because the machine
-is shared and noisy and only ratios measured together are meaningful.  Cold-JIT and warm-cache start-up of the
-reference engine are measured in fresh subprocesses with an empty and a populated NUMBA_CACHE_DIR.
+Each measurement runs in a fresh subprocess, so its peak RSS is its own; its throughput is the difference of
+a run of ``--steps`` and one of ``--steps``/5 (start-up, input writing and JIT do not count).  The
+configurations alternate within each round and the best of ``--rounds`` counts, because the machine is
+shared: every measurement records the load average and the CPU that *other* processes used meanwhile
+(``foreign_cores``, from /proc/stat), and ratios are only meaningful between figures taken together.
+Writes ``throughput-<date>.json`` and ``.md`` (the table) into ``--out``.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from adapters import get_engine
-
-from .beds import liggghts_compatible, settled_bed, with_intruder
+PAPER_PARTICLE_STEPS = 5e4 * 1e6          # one paper run: ~50k grains, 10 s at Δt = 1e-5 s
 
 STARTUP_SNIPPET = (
     "import time; t=time.perf_counter();"
@@ -35,38 +39,107 @@ STARTUP_SNIPPET = (
     "print(time.perf_counter()-t)"
 )
 
-
-def _cpu_seconds() -> float:
-    """CPU time of this process (all its threads) plus its finished children (engine subprocesses)."""
-    import resource
-
-    child = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + child.ru_utime + child.ru_stime
-
-
-def timed_run(engine, scene, steps: int, workdir: Path) -> tuple[float, float]:
-    """(wall seconds, CPU seconds) of one run of ``steps`` steps."""
-    s = scene.with_changes(duration=steps * scene.dt)
-    t, c = time.perf_counter(), _cpu_seconds()
-    engine.run(s, workdir)
-    return time.perf_counter() - t, _cpu_seconds() - c
+# (label, engine name, options)
+CONFIGS = {
+    "reference_1thread": ("reference", {"threads": 1}),
+    "reference_2threads": ("reference", {"threads": 2}),
+    "liggghts_1rank": ("liggghts", {}),
+    "liggghts_2ranks": ("liggghts", {"mpi_ranks": 2}),
+    "yade_1thread": ("yade", {}),
+}
 
 
-def throughput(engine, scene, steps: int, workdir: Path, repeats: int = 2) -> tuple[float, float]:
-    """Particle-steps per wall second and per CPU second, from the difference of a long and a short run
-    (best of ``repeats``).  Per CPU second is the fair per-core figure on a shared, oversubscribed machine."""
+def busy_seconds() -> float:
+    """CPU-busy seconds of the whole machine since boot (user + nice + system + irq + softirq + steal)."""
+    with open("/proc/stat") as fh:
+        fields = fh.readline().split()[1:]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def own_seconds() -> float:
+    """CPU seconds of this process (all threads) and its finished children (engine subprocesses)."""
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+def bench_scene(grains: int, friction_angle: float):
+    """The benchmark scene with ~``grains`` bodies (the settled bed tiled k × k) and its geometric contacts."""
+    import numpy as np
+
+    from adapters.scene import Material
+
+    from .beds import liggghts_compatible, settled_bed, tiled, with_intruder
+
+    bed = settled_bed(5000)
+    k = max(1, round(math.sqrt(grains / bed.particles.count)))
+    scene = liggghts_compatible(with_intruder(tiled(bed, k, k) if k > 1 else bed))
+    m = scene.materials[0]
+    if friction_angle != m.friction_angle:
+        scene = scene.with_changes(materials=(Material(m.young, m.poisson, m.density, m.restitution,
+                                                       friction_angle),))
+    return scene, contact_count(scene, np)
+
+
+def contact_count(scene, np) -> int:
+    """Overlapping pairs with at least one free body (what the pair loop computes forces for)."""
+    from reference_engine.neighbours import build_pairs, split_small_large
+
+    p = scene.particles
+    d = scene.domain
+    lower, lengths = np.asarray(d.lower, float), np.asarray(d.upper, float) - np.asarray(d.lower, float)
+    pi, pj = build_pairs(np.array(p.positions, float), np.array(p.radii, float), p.role == 0,
+                         split_small_large(p.radii), lengths, lower, np.asarray(d.periodic, bool), 0.0)
+    return int(len(pi))
+
+
+def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
+    """One configuration in this (fresh) process: throughput, CPU, foreign load, peak RSS."""
+    from adapters import get_engine
+
+    name, options = CONFIGS[label]
+    scene, contacts = bench_scene(grains, friction_angle)
+    engine = get_engine(name, **({"progress": False} if name == "reference" else {}), **options)
     n = scene.particles.count
-    best_wall = best_cpu = 0.0
-    for r in range(repeats):
-        short = timed_run(engine, scene, steps // 5, workdir / f"short{r}")
-        long = timed_run(engine, scene, steps, workdir / f"long{r}")
-        work = n * (steps - steps // 5)
-        best_wall = max(best_wall, work / max(long[0] - short[0], 1e-9))
-        best_cpu = max(best_cpu, work / max(long[1] - short[1], 1e-9))
-    return best_wall, best_cpu
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp:
+        tmp = Path(tmp)
+
+        def timed(k, tag):
+            s = scene.with_changes(duration=k * scene.dt)
+            busy0, own0, t0 = busy_seconds(), own_seconds(), time.perf_counter()
+            engine.run(s, tmp / tag)
+            wall = time.perf_counter() - t0
+            own = own_seconds() - own0
+            return wall, own, max(0.0, busy_seconds() - busy0 - own)
+
+        timed(20, "warmup")                          # JIT, caches and file system outside the measurement
+        short = timed(steps // 5, "short")
+        long = timed(steps, "long")
+    work = n * (steps - steps // 5)
+    wall, cpu = long[0] - short[0], long[1] - short[1]
+    self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    child_rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
+    peak = self_rss if name == "reference" else child_rss       # LIGGGHTS/YADE: the largest engine process
+    return {"config": label, "engine": name, "particles": n, "contacts": contacts, "steps": steps,
+            "pst_wall": work / max(wall, 1e-9), "pst_cpu": work / max(cpu, 1e-9),
+            "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1),
+            "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
+            "load_average": os.getloadavg()[0], "peak_rss_bytes": peak, "python_rss_before_bytes": rss_before * 1024,
+            "friction_angle": friction_angle}
+
+
+def run_worker(label, grains, friction_angle, steps) -> dict:
+    cmd = [sys.executable, "-m", "benchmarks.throughput", "--worker", label, "--grains", str(grains),
+           "--friction-angle", str(friction_angle), "--steps", str(steps)]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        return {"config": label, "error": res.stderr.strip().splitlines()[-1] if res.stderr.strip() else "failed"}
+    return json.loads(res.stdout.strip().splitlines()[-1])
 
 
 def startup_times() -> dict:
+    """Whole-process seconds of one collision run with a cold (empty) and a warm Numba cache."""
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         out = {}
@@ -79,46 +152,129 @@ def startup_times() -> dict:
         return out
 
 
+def available(name: str) -> bool:
+    from adapters import get_engine
+
+    return name == "reference" or get_engine(name).info().available
+
+
+def summarize(best: dict[tuple[int, str], dict]) -> dict:
+    """Ratios and projections per bed size from the best measurement of each configuration."""
+    out = {}
+    for grains in sorted({g for g, _ in best}):
+        row = {c: best[(grains, c)] for c in CONFIGS if (grains, c) in best and "error" not in best[(grains, c)]}
+        s = {}
+        r1, r2 = row.get("reference_1thread"), row.get("reference_2threads")
+        l1, l2 = row.get("liggghts_1rank"), row.get("liggghts_2ranks")
+        if r1 and l1:
+            s["reference_1thread_over_liggghts_1rank"] = r1["pst_wall"] / l1["pst_wall"]
+            s["reference_over_liggghts_per_cpu_second"] = r1["pst_cpu"] / l1["pst_cpu"]
+        if r2 and l2:
+            s["reference_2threads_over_liggghts_2ranks"] = r2["pst_wall"] / l2["pst_wall"]
+        if r1 and r2:
+            s["reference_parallel_efficiency"] = r2["pst_wall"] / (2 * r1["pst_wall"])
+        if r2:
+            s["paper_run_projected_minutes_2threads"] = PAPER_PARTICLE_STEPS / r2["pst_wall"] / 60
+        if r1 and l1:
+            s["reference_rss_over_liggghts"] = r1["peak_rss_bytes"] / l1["peak_rss_bytes"]
+        out[grains] = s
+    sizes = sorted(out)
+    if len(sizes) > 1:
+        for c in ("reference_1thread", "reference_2threads", "liggghts_1rank"):
+            lo, hi = best.get((sizes[0], c)), best.get((sizes[-1], c))
+            if lo and hi and "error" not in lo and "error" not in hi:
+                out.setdefault("scaling", {})[f"{c}_largest_over_smallest"] = hi["pst_wall"] / lo["pst_wall"]
+                # bytes per particle at the margin: what each extra grain costs, without the process baseline
+                out["scaling"][f"{c}_marginal_rss_bytes_per_particle"] = (
+                    (hi["peak_rss_bytes"] - lo["peak_rss_bytes"]) / max(hi["particles"] - lo["particles"], 1))
+    return out
+
+
+def markdown(report: dict) -> str:
+    lines = [f"# Throughput, {report['date']} (θ = {report['friction_angle']:g}°, {report['steps']} steps, "
+             f"best of {report['rounds']} rounds, host {report['host_cores']} cores)", "",
+             "| bed | configuration | particle-steps/s (wall) | per CPU s | ns per contact-step | peak RSS MB | "
+             "RSS bytes/particle | contacts/particle | foreign cores | load |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for m in report["measurements"]:
+        if "error" in m:
+            lines.append(f"| {m.get('particles', '?')} | {m['config']} | failed: {m['error']} |||||||| ")
+            continue
+        lines.append(f"| {m['particles']} | {m['config']} | {m['pst_wall']:.3g} | {m['pst_cpu']:.3g} | "
+                     f"{m['ns_per_contact_step']:.0f} | {m['peak_rss_bytes'] / 2**20:.0f} | "
+                     f"{m['peak_rss_bytes'] / m['particles']:.0f} | {2 * m['contacts'] / m['particles']:.2f} | "
+                     f"{m['foreign_cores']:.2f} | {m['load_average']:.2f} |")
+    lines += ["", "| bed | ratio or projection | value |", "|---|---|---|"]
+    for grains, s in report["summary"].items():
+        for k, v in s.items():
+            lines.append(f"| {grains} | {k} | {v:.3g} |")
+    if "startup" in report:
+        lines += ["", "| start-up | seconds |", "|---|---|"] + [f"| {k} | {v:.2f} |" for k, v in report["startup"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grains", type=int, default=5000)
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    ap.add_argument("--grains", default="5000", help="comma-separated approximate bed sizes (default 5000)")
+    ap.add_argument("--friction-angle", type=float, default=15.0, help="θ in degrees (0: frictionless variant)")
+    ap.add_argument("--steps", type=int, default=1000, help="steps of the long run (the short one is 1/5)")
+    ap.add_argument("--rounds", type=int, default=2, help="alternating rounds; the best counts")
+    ap.add_argument("--yade", action="store_true", help="also YADE -j1 on the largest bed (≈10× slower)")
+    ap.add_argument("--startup", action="store_true", help="also time a cold-cache and a warm-cache collision")
     ap.add_argument("--skip-liggghts", action="store_true")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    scene = liggghts_compatible(with_intruder(settled_bed(args.grains)))
-    report = {"particles": scene.particles.count, "steps": args.steps, "dt": scene.dt,
-              "date": time.strftime("%Y-%m-%dT%H:%M:%S"), "host_cores": os.cpu_count()}
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        runs = [("reference_1thread", get_engine("reference", progress=False)),
-                ("reference_2threads", get_engine("reference", progress=False, threads=2))]
-        lig = get_engine("liggghts")
-        if not args.skip_liggghts and lig.info().available:
-            runs += [("liggghts_1rank", lig), ("liggghts_2ranks", get_engine("liggghts", mpi_ranks=2))]
-        for name, engine in runs:
-            timed_run(engine, scene, 50, tmp / f"warmup-{name}")       # JIT and caches outside the measurement
-        # two alternating rounds, so a load spike on the shared machine hits both engines alike
-        for rnd in range(2):
-            for name, engine in runs:
-                wall, cpu = throughput(engine, scene, args.steps, tmp / f"{name}-{rnd}", repeats=1)
-                report[f"{name}_pst_wall"] = max(report.get(f"{name}_pst_wall", 0.0), wall)
-                report[f"{name}_pst_cpu"] = max(report.get(f"{name}_pst_cpu", 0.0), cpu)
-        if "liggghts_1rank_pst_cpu" in report:
-            report["ratio_reference_to_liggghts_per_cpu_second"] = (report["reference_1thread_pst_cpu"]
-                                                                    / report["liggghts_1rank_pst_cpu"])
-            report["ratio_reference_to_liggghts_1thread_vs_1rank_wall"] = (report["reference_1thread_pst_wall"]
-                                                                           / report["liggghts_1rank_pst_wall"])
-            report["ratio_reference_to_liggghts_2threads_vs_2ranks_wall"] = (
-                report["reference_2threads_pst_wall"] / report["liggghts_2ranks_pst_wall"])
-    report["load_average"] = os.getloadavg()[0]
-    report.update(startup_times())
+    try:
+        sizes = [int(float(g)) for g in args.grains.split(",")]
+    except ValueError:
+        ap.error(f"--grains {args.grains!r}: expected comma-separated whole numbers, e.g. 5000,20000,50000")
+    if any(g < 100 for g in sizes) or args.steps < 10 or args.rounds < 1:
+        ap.error("--grains must be >= 100 each, --steps >= 10, --rounds >= 1")
+    if args.worker:
+        print(json.dumps(measure(args.worker, sizes[0], args.friction_angle, args.steps)))
+        return 0
+    for g in sizes:
+        bench_scene(g, args.friction_angle)          # settle and cache the beds before any timing
+    configs = ["reference_1thread", "reference_2threads"]
+    if not args.skip_liggghts and available("liggghts"):
+        configs += ["liggghts_1rank", "liggghts_2ranks"]
+    measurements, best = [], {}
+    for rnd in range(args.rounds):
+        for g in sizes:
+            todo = configs + (["yade_1thread"] if args.yade and g == max(sizes) and rnd == 0 and available("yade")
+                              else [])
+            for label in todo:
+                steps = args.steps if not label.startswith("yade") else max(10, args.steps // 10)
+                m = run_worker(label, g, args.friction_angle, steps)
+                m.setdefault("particles", g)
+                m["round"] = rnd
+                measurements.append(m)
+                print(json.dumps(m), flush=True)
+                key = (g, label)
+                if "error" not in m and (key not in best or m["pst_wall"] > best[key]["pst_wall"]):
+                    best[key] = m
+                elif key not in best:
+                    best[key] = m
+    report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "host_cores": os.cpu_count(), "steps": args.steps,
+              "rounds": args.rounds, "friction_angle": args.friction_angle, "grains": sizes,
+              "measurements": measurements,
+              "best": {f"{g}:{c}": m for (g, c), m in sorted(best.items())},
+              "summary": {str(k): v for k, v in summarize(best).items()}}
+    if args.startup:
+        report["startup"] = startup_times()
     args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"throughput-{time.strftime('%Y%m%d-%H%M%S')}.json"
-    path.write_text(json.dumps(report, indent=2))
-    for k, v in report.items():
-        print(f"{k:52s} {v:.4g}" if isinstance(v, float) else f"{k:52s} {v}")
-    print(f"written {path}")
+    stem = args.out / f"throughput-{time.strftime('%Y%m%d-%H%M%S')}-theta{args.friction_angle:g}"
+    atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
+    atomic_write(stem.with_suffix(".md"), markdown(report))
+    print(markdown(report))
+    print(f"written {stem}.json and .md")
     return 0
 
 

@@ -12,7 +12,7 @@ import math
 
 import numba as nb
 
-_jit = nb.njit(cache=True)
+_jit = nb.njit(cache=True, error_model="numpy")   # IEEE results (inf, nan) instead of a zero check per division
 
 
 @_jit
@@ -58,9 +58,21 @@ def hertz_normal_force(k_n, delta):
 
 
 @_jit
+def damping_prefactor(alpha, m_star, k_n):
+    """α √(m* K_n): the part of C_n (Eq. 3) fixed for a pair, computed once per list rebuild."""
+    return alpha * math.sqrt(m_star * k_n)
+
+
+@_jit
+def damping_at_overlap(prefactor, delta):
+    """C_n = prefactor · δ^{1/4}, with prefactor = α √(m* K_n) from :func:`damping_prefactor` (Eq. 3)."""
+    return prefactor * math.sqrt(math.sqrt(delta))
+
+
+@_jit
 def normal_damping_coefficient(alpha, m_star, k_n, delta):
     """C_n = α √(m* K_n) δ^{1/4}  (Tsuji form, Eq. 3)."""
-    return alpha * math.sqrt(m_star * k_n) * math.sqrt(math.sqrt(delta))
+    return damping_at_overlap(damping_prefactor(alpha, m_star, k_n), delta)
 
 
 @_jit

@@ -6,7 +6,8 @@ machine code of a scene contains only the terms it needs —
   ``history`` None           → no friction (no tangential spring, no history arrays at all);
   ``alpha`` None             → elastic (no damping term);
   ``ct_ratio`` None          → no tangential damping;
-  ``plane_normal`` None      → no planes.
+  ``planes`` None            → no planes.
+The state travels in the named structures of :mod:`reference_engine.state` (Bodies, Pairs, Planes, Law, Box).
 Sign conventions: n points from i to j; δ = r_i + r_j − |x_j − x_i|; the relative velocity is that of j's contact
 point relative to i's; the stored tangential state (elastic force for the incremental spring, displacement ξ
 for the total spring) belongs to j, and i receives the opposite.
@@ -20,10 +21,15 @@ import numpy as np
 from numba.core import types
 from numba.extending import overload
 
-from .contact import (coulomb_limit, effective_mass, effective_radius, hertz_normal_force, hertz_prefactor,
-                      mindlin_prefactor, mindlin_tangential_stiffness, normal_damping_coefficient,
+from .contact import (coulomb_limit, damping_at_overlap, damping_prefactor, effective_mass, effective_radius,
+                      hertz_normal_force, hertz_prefactor, mindlin_prefactor, mindlin_tangential_stiffness,
                       total_normal_force)
 from .neighbours import nearest_image
+from .state import Box, Law
+
+# error_model="numpy": a division follows IEEE rules (inf, nan) instead of testing for zero and raising, which
+# costs a branch per division in the inner loop (a non-finite state is caught by the blow-up check instead)
+JIT = dict(cache=True, error_model="numpy")
 
 def row3(values, k):
     """Row k of an (M, 3) array as a 3-tuple, or None when the array is None (compile-time choice)."""
@@ -81,11 +87,104 @@ def _put3(values, k, h):
     return store
 
 
-__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces",
-           "pair_forces_threaded", "pair_forces_range", "plane_forces", "clear"]
+__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces", "pair_block",
+           "plane_forces_on", "max_overlap_ratio", "JIT"]
 
 
-@nb.njit(cache=True)
+def _contact_force_body(damped, friction, viscous_t):
+    """The body of :func:`contact_force` with the present terms fixed: ``damped`` (damping not None),
+    ``friction`` (h not None), ``viscous_t`` (ct_ratio not None).  Numba prunes the ``if`` on these
+    closure constants before typing, so an absent term leaves no code and its None is never touched."""
+
+    def contact_force_impl(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
+                           clamp, spring_total, cap_total, dt, h):
+        vn = rvx * nx + rvy * ny + rvz * nz          # > 0 separating
+        fn = hertz_normal_force(k_n, delta)
+        c_n = 0.0
+        if damped:
+            c_n = damping_at_overlap(damping, delta)
+            fn = total_normal_force(fn, -c_n * vn, clamp)
+        tx = ty = tz = 0.0
+        sx = sy = sz = 0.0
+        if friction:
+            vtx = rvx - vn * nx
+            vty = rvy - vn * ny
+            vtz = rvz - vn * nz
+            hx, hy, hz = h
+            # carry the stored state into the current tangent plane
+            hn = hx * nx + hy * ny + hz * nz
+            old2 = hx * hx + hy * hy + hz * hz
+            hx -= hn * nx
+            hy -= hn * ny
+            hz -= hn * nz
+            k_t = mindlin_tangential_stiffness(kt_prefactor, delta)
+            if spring_total:
+                # ξ ← ξ_projected + v_t Δt ; F_el = −k_t ξ  (LIGGGHTS)
+                hx += vtx * dt
+                hy += vty * dt
+                hz += vtz * dt
+                sx, sy, sz = -k_t * hx, -k_t * hy, -k_t * hz
+            else:
+                # F_el ← rotate(F_el) − k_t v_t Δt (YADE); the rotation keeps |F_el|
+                new2 = hx * hx + hy * hy + hz * hz
+                if new2 > 0.0 and new2 != old2:
+                    # √old2/√new2, not √(old2/new2): a state almost along n leaves new2 ~1e-162·old2, whose
+                    # quotient overflows to inf (→ NaN force); the two roots stay finite for any finite state
+                    scale = math.sqrt(old2) / math.sqrt(new2)
+                    hx *= scale
+                    hy *= scale
+                    hz *= scale
+                sx = hx - k_t * vtx * dt
+                sy = hy - k_t * vty * dt
+                sz = hz - k_t * vtz * dt
+            c_t = 0.0
+            if viscous_t:
+                c_t = ct_ratio * c_n
+            limit = coulomb_limit(mu, fn)
+            if cap_total:
+                tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
+                t2 = tx * tx + ty * ty + tz * tz
+                if t2 > limit * limit:        # compare squares: no square root for sticking contacts
+                    scale = limit / math.sqrt(t2)
+                    tx *= scale
+                    ty *= scale
+                    tz *= scale
+                    sx, sy, sz = tx + c_t * vtx, ty + c_t * vty, tz + c_t * vtz  # elastic part consistent with the cap
+            else:
+                s2 = sx * sx + sy * sy + sz * sz
+                if s2 > limit * limit:
+                    scale = limit / math.sqrt(s2)
+                    sx *= scale
+                    sy *= scale
+                    sz *= scale
+                    tx, ty, tz = sx, sy, sz                      # sliding: no viscous part
+                else:
+                    tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
+            if spring_total:
+                if k_t > 0.0:
+                    inv_kt = -1.0 / k_t
+                    sx, sy, sz = sx * inv_kt, sy * inv_kt, sz * inv_kt
+                else:
+                    sx = sy = sz = 0.0
+        return fn * nx + tx, fn * ny + ty, fn * nz + tz, tx, ty, tz, same_kind(h, sx, sy, sz)
+    return contact_force_impl
+
+
+def contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
+                         spring_total, cap_total, dt, h):
+    """:func:`contact_force`, inlined into the compiled loops (see the overload below)."""
+
+
+# inlined at Numba IR level: as an ordinary njit call LLVM keeps it out of line (it is large), so the pair loop
+# paid a call with 17 arguments and 7 results per contact; the argument types fix which terms exist
+@overload(contact_force_inline, inline="always", jit_options={"error_model": "numpy"})
+def _contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
+                          spring_total, cap_total, dt, h):
+    return _contact_force_body(not isinstance(damping, types.NoneType), not isinstance(h, types.NoneType),
+                               not isinstance(ct_ratio, types.NoneType))
+
+
+@nb.njit(**JIT)
 def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
                   clamp, spring_total, cap_total, dt, h):
     """Force on body j of one contact, from scalars only (no arrays: the call stays cheap).
@@ -96,78 +195,11 @@ def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, 
     Returns (F_x, F_y, F_z, Ft_x, Ft_y, Ft_z, h_new): the total force on j, its tangential part and the new
     tangential state (None without friction).
     """
-    vn = rvx * nx + rvy * ny + rvz * nz          # > 0 separating
-    fn = hertz_normal_force(k_n, delta)
-    c_n = 0.0
-    if damping is not None:
-        c_n = damping * math.sqrt(math.sqrt(delta))   # C_n = α √(m* K_n) δ^{1/4}  (Eq. 3)
-        fn = total_normal_force(fn, -c_n * vn, clamp)
-    tx = ty = tz = 0.0
-    sx = sy = sz = 0.0
-    if h is not None:
-        vtx = rvx - vn * nx
-        vty = rvy - vn * ny
-        vtz = rvz - vn * nz
-        hx, hy, hz = h
-        # carry the stored state into the current tangent plane
-        hn = hx * nx + hy * ny + hz * nz
-        old2 = hx * hx + hy * hy + hz * hz
-        hx -= hn * nx
-        hy -= hn * ny
-        hz -= hn * nz
-        k_t = mindlin_tangential_stiffness(kt_prefactor, delta)
-        if spring_total:
-            # ξ ← ξ_projected + v_t Δt ; F_el = −k_t ξ  (LIGGGHTS)
-            hx += vtx * dt
-            hy += vty * dt
-            hz += vtz * dt
-            sx, sy, sz = -k_t * hx, -k_t * hy, -k_t * hz
-        else:
-            # F_el ← rotate(F_el) − k_t v_t Δt (YADE); the rotation keeps |F_el|
-            new2 = hx * hx + hy * hy + hz * hz
-            if new2 > 0.0 and new2 != old2:
-                # √old2/√new2, not √(old2/new2): a state almost along n leaves new2 ~1e-162·old2, whose
-                # quotient overflows to inf (→ NaN force); the two roots stay finite for any finite state
-                scale = math.sqrt(old2) / math.sqrt(new2)
-                hx *= scale
-                hy *= scale
-                hz *= scale
-            sx = hx - k_t * vtx * dt
-            sy = hy - k_t * vty * dt
-            sz = hz - k_t * vtz * dt
-        c_t = 0.0
-        if ct_ratio is not None:
-            c_t = ct_ratio * c_n
-        limit = coulomb_limit(mu, fn)
-        if cap_total:
-            tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
-            t2 = tx * tx + ty * ty + tz * tz
-            if t2 > limit * limit:        # compare squares: no square root for sticking contacts
-                scale = limit / math.sqrt(t2)
-                tx *= scale
-                ty *= scale
-                tz *= scale
-                sx, sy, sz = tx + c_t * vtx, ty + c_t * vty, tz + c_t * vtz  # elastic part consistent with the cap
-        else:
-            s2 = sx * sx + sy * sy + sz * sz
-            if s2 > limit * limit:
-                scale = limit / math.sqrt(s2)
-                sx *= scale
-                sy *= scale
-                sz *= scale
-                tx, ty, tz = sx, sy, sz                      # sliding: no viscous part
-            else:
-                tx, ty, tz = sx - c_t * vtx, sy - c_t * vty, sz - c_t * vtz
-        if spring_total:
-            if k_t > 0.0:
-                inv_kt = -1.0 / k_t
-                sx, sy, sz = sx * inv_kt, sy * inv_kt, sz * inv_kt
-            else:
-                sx = sy = sz = 0.0
-    return fn * nx + tx, fn * ny + ty, fn * nz + tz, tx, ty, tz, same_kind(h, sx, sy, sz)
+    return contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
+                                spring_total, cap_total, dt, h)
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def relative_velocity(vi, vj, wi, wj, nx, ny, nz, arm_i, arm_j):
     """Velocity of j's contact point (at −arm_j n from j) relative to i's (at +arm_i n from i).
 
@@ -182,30 +214,16 @@ def relative_velocity(vi, vj, wi, wj, nx, ny, nz, arm_i, arm_j):
     return rvx, rvy, rvz
 
 
-@nb.njit(cache=True, inline="always")
-def _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j):
-    """+F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j (j < 0: a plane)."""
-    force[i, 0] -= fx
-    force[i, 1] -= fy
-    force[i, 2] -= fz
-    if j >= 0:
-        force[j, 0] += fx
-        force[j, 1] += fy
-        force[j, 2] += fz
-    if torque is not None:
-        cx = ny * tz - nz * ty
-        cy = nz * tx - nx * tz
-        cz = nx * ty - ny * tx
-        torque[i, 0] -= arm_i * cx
-        torque[i, 1] -= arm_i * cy
-        torque[i, 2] -= arm_i * cz
-        if j >= 0:
-            torque[j, 0] -= arm_j * cx
-            torque[j, 1] -= arm_j * cy
-            torque[j, 2] -= arm_j * cz
+@nb.njit(**JIT)
+def _add3(values, k, x, y, z):
+    """values[k] += (x, y, z); nothing when ``values`` is None (no rotation: no torque array)."""
+    if values is not None:
+        values[k, 0] += x
+        values[k, 1] += y
+        values[k, 2] += z
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(**JIT)
 def _forget(history, k):
     """An open contact loses its tangential state (written only when there is one, to spare memory traffic)."""
     if history is not None:
@@ -215,7 +233,7 @@ def _forget(history, k):
             history[k, 2] = 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu):
     p = pair_i.shape[0]
     kn = np.empty(p, radius.dtype)
@@ -229,7 +247,7 @@ def _pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu
         r_star = effective_radius(radius[i], radius[j])
         kn[k] = hertz_prefactor(e_star[a, b], r_star)
         kt[k] = mindlin_prefactor(g_star[a, b], r_star)
-        cn[k] = alpha[a, b] * math.sqrt(effective_mass(mass[i], mass[j]) * kn[k])
+        cn[k] = damping_prefactor(alpha[a, b], effective_mass(mass[i], mass[j]), kn[k])
         mu_p[k] = mu[a, b]
     return kn, kt, cn, mu_p
 
@@ -245,7 +263,7 @@ def pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
     return kn, kt, (None if alpha is None else cn), mu_p
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def _plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
     n, q = radius.shape[0], plane_mat.shape[0]
     kn = np.empty(n * q, radius.dtype)
@@ -258,7 +276,7 @@ def _plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
             a, b = mat[i], plane_mat[p]
             kn[row] = hertz_prefactor(e_star[a, b], radius[i])          # R* = r against a plane
             kt[row] = mindlin_prefactor(g_star[a, b], radius[i])
-            cn[row] = alpha[a, b] * math.sqrt(mass[i] * kn[row]) if math.isfinite(mass[i]) else 0.0
+            cn[row] = damping_prefactor(alpha[a, b], mass[i], kn[row]) if math.isfinite(mass[i]) else 0.0
             mu_p[row] = mu[a, b]
     return kn, kt, cn, mu_p
 
@@ -270,59 +288,35 @@ def plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
     return kn, kt, (None if alpha is None else cn), mu_p
 
 
-@nb.njit(cache=True)
-def pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
-                clamp, spring_total, cap_total, dt, force, torque, contacts):
-    """Add the forces of every listed pair in contact (constants from :func:`pair_constants`).
+@nb.njit(**JIT)
+def pair_block(first, last, bodies, pairs, law, box):
+    """Add the forces of list entries ``first`` ≤ k < ``last`` that are in contact.
 
-    Positions on periodic axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild).
+    The list is sorted by i, so i's share (−F on i, its torque, its contact count) is summed in registers
+    over its run of entries and written once; j's share goes straight to memory.  Positions on periodic
+    axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild).
     """
-    pair_forces_range(0, pair_i.shape[0], pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
-                      ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force, torque, contacts)
-
-
-@nb.njit(cache=True, parallel=True)
-def pair_forces_threaded(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths,
-                         periodic, clamp, spring_total, cap_total, dt, force, torque, contacts,
-                         force_buf, torque_buf, contact_buf):
-    """:func:`pair_forces` split over T threads: each thread owns a block of pairs and its own accumulation
-    buffers (``force_buf`` (T, N, 3), ``torque_buf`` (T, N, 3) or None, ``contact_buf`` (T, N)), which are
-    then summed, so no two threads ever write the same memory.  Histories are per pair, hence disjoint."""
-    n_threads = force_buf.shape[0]
-    n_pairs = pair_i.shape[0]
-    for t in nb.prange(n_threads):
-        force_buf[t] = 0.0
-        contact_buf[t] = 0
-        first = t * n_pairs // n_threads
-        last = (t + 1) * n_pairs // n_threads
-        if torque_buf is None:
-            pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
-                              ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force_buf[t], None,
-                              contact_buf[t])
-        else:
-            torque_buf[t] = 0.0
-            pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history,
-                              ct_ratio, lengths, periodic, clamp, spring_total, cap_total, dt, force_buf[t],
-                              torque_buf[t], contact_buf[t])
-    for i in nb.prange(pos.shape[0]):
-        for t in range(n_threads):
-            force[i, 0] += force_buf[t, i, 0]
-            force[i, 1] += force_buf[t, i, 1]
-            force[i, 2] += force_buf[t, i, 2]
-            contacts[i] += contact_buf[t, i]
-            if torque is not None:
-                torque[i, 0] += torque_buf[t, i, 0]
-                torque[i, 1] += torque_buf[t, i, 1]
-                torque[i, 2] += torque_buf[t, i, 2]
-
-
-@nb.njit(cache=True)
-def pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio,
-                      lengths, periodic, clamp, spring_total, cap_total, dt, force, torque, contacts):
-    """The pair loop over list entries ``first`` ≤ k < ``last``."""
+    pos, vel, omega, radius = bodies.pos, bodies.vel, bodies.omega, bodies.radius
+    force, torque, contacts = bodies.force, bodies.torque, bodies.contacts
+    pair_i, pair_j, kn, kt, cn, mu, history = pairs.i, pairs.j, pairs.kn, pairs.kt, pairs.cn, pairs.mu, pairs.history
+    lengths, periodic = box.lengths, box.periodic
     half = 0.5 * lengths
+    zero = law.dt * 0.0                         # 0 in the state's precision (float32 runs sum in float32)
+    cur = -1
+    fix = fiy = fiz = tix = tiy = tiz = zero
+    ci = 0
     for k in range(first, last):
         i = pair_i[k]
+        if i != cur:
+            if cur >= 0:
+                force[cur, 0] += fix
+                force[cur, 1] += fiy
+                force[cur, 2] += fiz
+                _add3(torque, cur, tix, tiy, tiz)
+                contacts[cur] += ci
+            cur = i
+            fix = fiy = fiz = tix = tiy = tiz = zero
+            ci = 0
         j = pair_j[k]
         dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])
         dy = nearest_image(pos[j, 1] - pos[i, 1], lengths[1], half[1], periodic[1])
@@ -340,51 +334,113 @@ def pair_forces_range(first, last, pos, vel, omega, radius, pair_i, pair_j, kn, 
         arm_j = radius[j] - 0.5 * delta
         rvx, rvy, rvz = relative_velocity(row3(vel, i), row3(vel, j), row3(omega, i), row3(omega, j),
                                           nx, ny, nz, arm_i, arm_j)
-        fx, fy, fz, tx, ty, tz, h = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k], entry(cn, k),
-                                                  mu_p[k], ct_ratio, clamp, spring_total, cap_total, dt,
-                                                  row3(history, k))
+        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k],
+                                                         entry(cn, k), mu[k], law.ct_ratio, law.clamp,
+                                                         law.spring_total, law.cap_total, law.dt, row3(history, k))
         put3(history, k, h)
-        _apply(force, torque, i, j, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, arm_j)
-        contacts[i] += 1
+        # +F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j
+        fix -= fx
+        fiy -= fy
+        fiz -= fz
+        force[j, 0] += fx
+        force[j, 1] += fy
+        force[j, 2] += fz
+        cx = ny * tz - nz * ty
+        cy = nz * tx - nx * tz
+        cz = nx * ty - ny * tx
+        tix -= arm_i * cx
+        tiy -= arm_i * cy
+        tiz -= arm_i * cz
+        _add3(torque, j, -arm_j * cx, -arm_j * cy, -arm_j * cz)
+        ci += 1
         contacts[j] += 1
+    if cur >= 0:
+        force[cur, 0] += fix
+        force[cur, 1] += fiy
+        force[cur, 2] += fiz
+        _add3(torque, cur, tix, tiy, tiz)
+        contacts[cur] += ci
 
 
-@nb.njit(cache=True)
-def plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
-                 plane_history, ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts):
-    """Add sphere–plane forces: the plane plays j, at rest, with R* = r and m* = m (free grains only)."""
-    if plane_normal is None:
-        return
-    nplanes = plane_normal.shape[0]
-    for i in range(pos.shape[0]):
-        if not math.isfinite(mass[i]):
-            continue          # frozen and kinematic bodies do not interact with fixed planes
-        for q in range(nplanes):
-            nx, ny, nz = -plane_normal[q, 0], -plane_normal[q, 1], -plane_normal[q, 2]
-            gap = -((pos[i, 0] - plane_point[q, 0]) * nx + (pos[i, 1] - plane_point[q, 1]) * ny
-                    + (pos[i, 2] - plane_point[q, 2]) * nz)
-            delta = radius[i] - gap
-            row = i * nplanes + q
-            if delta <= 0.0:
-                _forget(plane_history, row)
-                continue
-            arm_i = radius[i] - 0.5 * delta
-            rest = (0.0, 0.0, 0.0)
-            rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, row3(omega, i), rest, nx, ny, nz, arm_i, 0.0)
-            fx, fy, fz, tx, ty, tz, h = contact_force(nx, ny, nz, delta, rvx, rvy, rvz, plane_kn[row],
-                                                      plane_kt[row], entry(plane_cn, row), plane_mu[row], ct_ratio,
-                                                      clamp, spring_total, cap_total, dt, row3(plane_history, row))
-            put3(plane_history, row, h)
-            _apply(force, torque, i, -1, fx, fy, fz, tx, ty, tz, nx, ny, nz, arm_i, 0.0)
-            contacts[i] += 1
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _slab_blocks(bodies, pairs, law, box):
+    n_threads = pairs.blocks.shape[0] - 2
+    for t in nb.prange(n_threads):
+        pair_block(pairs.blocks[t], pairs.blocks[t + 1], bodies, pairs, law, box)
 
 
-@nb.njit(cache=True)
-def clear(force, torque, contacts):
-    force[:, :] = 0.0
-    contacts[:] = 0
-    if torque is not None:
-        torque[:, :] = 0.0
+@nb.njit(**JIT)
+def pair_forces(bodies, pairs, law, box):
+    """Add the forces of every listed pair in contact (onto zeroed or partial accumulators).
+
+    With T > 1 slabs (``pairs.blocks``), T threads each take the pairs inside one slab — they touch disjoint
+    bodies, so no two threads write the same memory and no per-thread copies of the force arrays are
+    needed — and the pairs across slabs follow on one thread.  The sums are then in a fixed order for a
+    given T (bit-reproducible), but a different order than with another T.
+    """
+    n_threads = pairs.blocks.shape[0] - 2
+    if n_threads == 1:
+        pair_block(0, pairs.i.shape[0], bodies, pairs, law, box)
+    else:
+        _slab_blocks(bodies, pairs, law, box)
+        pair_block(pairs.blocks[n_threads], pairs.blocks[n_threads + 1], bodies, pairs, law, box)
+
+
+@nb.njit(**JIT)
+def plane_forces_on(i, bodies, planes, law):
+    """Add the sphere–plane forces on body ``i`` (free grains only): the plane plays j, at rest, R* = r, m* = m."""
+    pos, vel, omega, radius = bodies.pos, bodies.vel, bodies.omega, bodies.radius
+    normal, point, history = planes.normal, planes.point, planes.history
+    nplanes = normal.shape[0]
+    for q in range(nplanes):
+        nx, ny, nz = -normal[q, 0], -normal[q, 1], -normal[q, 2]
+        gap = -((pos[i, 0] - point[q, 0]) * nx + (pos[i, 1] - point[q, 1]) * ny + (pos[i, 2] - point[q, 2]) * nz)
+        delta = radius[i] - gap
+        row = i * nplanes + q
+        if delta <= 0.0:
+            _forget(history, row)
+            continue
+        arm_i = radius[i] - 0.5 * delta
+        rest = (0.0, 0.0, 0.0)
+        rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, row3(omega, i), rest, nx, ny, nz, arm_i, 0.0)
+        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, planes.kn[row], planes.kt[row],
+                                                  entry(planes.cn, row), planes.mu[row], law.ct_ratio, law.clamp,
+                                                  law.spring_total, law.cap_total, law.dt, row3(history, row))
+        put3(history, row, h)
+        bodies.force[i, 0] -= fx
+        bodies.force[i, 1] -= fy
+        bodies.force[i, 2] -= fz
+        cx = ny * tz - nz * ty
+        cy = nz * tx - nx * tz
+        cz = nx * ty - ny * tx
+        _add3(bodies.torque, i, -arm_i * cx, -arm_i * cy, -arm_i * cz)
+        bodies.contacts[i] += 1
+
+
+@nb.njit(**JIT)
+def all_plane_forces(bodies, planes, law):
+    """:func:`plane_forces_on` for every free body (frozen and kinematic ones ignore fixed planes)."""
+    for i in range(bodies.pos.shape[0]):
+        if bodies.role[i] == 0:
+            plane_forces_on(i, bodies, planes, law)
+
+
+@nb.njit(**JIT)
+def max_overlap_ratio(bodies, pairs, box):
+    """max over listed pairs in contact of δ / min(r_i, r_j) (0 without contacts): the blow-up check's overlap."""
+    pos, radius, lengths, periodic = bodies.pos, bodies.radius, box.lengths, box.periodic
+    half = 0.5 * lengths
+    worst = 0.0
+    for k in range(pairs.i.shape[0]):
+        i, j = pairs.i[k], pairs.j[k]
+        d2 = 0.0
+        for a in range(3):
+            d = nearest_image(pos[j, a] - pos[i, a], lengths[a], half[a], periodic[a])
+            d2 += d * d
+        delta = radius[i] + radius[j] - math.sqrt(d2)
+        if delta > 0.0:
+            worst = max(worst, delta / min(radius[i], radius[j]))
+    return worst
 
 
 def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
@@ -393,19 +449,33 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
                    clamp, spring_total, cap_total, dt, force, torque, contacts):
     """Zero and fill ``force`` (and ``torque``, ``contacts``) with all contact forces; gravity is not included.
 
-    The one-call form of the constants + :func:`pair_forces` + :func:`plane_forces` (the integrator keeps
-    the constants between list rebuilds instead).
+    The one-call form of the constants + :func:`pair_forces` + :func:`plane_forces_on` (the integrator keeps
+    the constants between list rebuilds instead).  ``pair_i`` must be sorted (ascending i).
     mass: per-particle mass, +inf for frozen and kinematic bodies (so m* is the free body's mass).
     e_star, g_star, mu (nmat, nmat) and alpha (nmat, nmat) or None: material-pair tables.
     history (P, 3) or None: tangential state per listed pair (reset to 0 when a contact opens).
     plane_point (Q,3), plane_normal (Q,3) or None, plane_mat (Q,), plane_history (N·Q, 3) or None
     (row i·Q + q; None whenever ``history`` is None).
     """
-    clear(force, torque, contacts)
+    from .state import Bodies, Pairs, Planes
+
+    force[:] = 0.0
+    contacts[:] = 0
+    if torque is not None:
+        torque[:] = 0.0
+    dtype = pos.dtype.type
+    role = np.where(np.isfinite(mass), 0, 1).astype(np.int64)
+    bodies = Bodies(pos, vel, omega, radius, mass, None, None, role, force, torque, contacts, None)
+    box = Box(np.asarray(lengths, pos.dtype), np.asarray(periodic, np.bool_))
+    law = Law(None if ct_ratio is None else dtype(ct_ratio), bool(clamp), bool(spring_total), bool(cap_total),
+              dtype(dt))
+    pair_i = np.asarray(pair_i, np.int32)
+    pair_j = np.asarray(pair_j, np.int32)
     kn, kt, cn, mu_p = pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
-    pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
-                clamp, spring_total, cap_total, dt, force, torque, contacts)
+    pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, history, np.array([0, len(pair_i), len(pair_i)], np.int64),
+                  pos, dtype(0.0))
+    pair_forces(bodies, pairs, law, box)
     if plane_normal is not None:
         pkn, pkt, pcn, pmu = plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu)
-        plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, pkn, pkt, pcn, pmu, plane_history,
-                     ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts)
+        all_plane_forces(bodies, Planes(np.asarray(plane_point, pos.dtype), np.asarray(plane_normal, pos.dtype),
+                                        pkn, pkt, pcn, pmu, plane_history), law)

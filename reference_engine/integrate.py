@@ -6,104 +6,159 @@ One step (LIGGGHTS/LAMMPS ordering; contact forces see the half-step velocity):
   rebuild the pair list if some particle moved more than skin/2, carrying tangential history over
   F, T ← contact forces at the new positions
   v ← v + ½Δt (F/m + g);  ω ← ω + ½Δt T/I
+Body updates are independent per body, so they give the same bits on any number of threads; only the pair
+sums' order depends on the thread count (see :func:`reference_engine.forces.pair_forces`).
 """
 from __future__ import annotations
 
 import numba as nb
 import numpy as np
 
-from .forces import clear, pair_forces, pair_forces_threaded, plane_forces
-from .neighbours import needs_rebuild
+from .forces import JIT, pair_forces, plane_forces_on
 
-__all__ = ["run_steps", "finish_step", "transfer_history", "half_kick", "drift"]
+__all__ = ["run_steps", "finish_step", "transfer_history", "kick", "body_pass"]
+
+FREE, FROZEN = 0, 1
 
 
-@nb.njit(cache=True)
+@nb.njit(**JIT)
 def transfer_history(old_i, old_j, old_history, new_i, new_j, n):
-    """Tangential state of the new pair list, copied from the old one where a pair persists (keys sorted)."""
+    """Tangential state of the new pair list, copied from the old one where a pair (key i·N + j) persists.
+
+    Neither list needs to be in key order (the old keys are sorted here)."""
     new_history = np.zeros((new_i.shape[0], 3), old_history.dtype)
-    old_keys = old_i * n + old_j
+    old_keys = old_i.astype(np.int64) * n + old_j
+    order = np.argsort(old_keys)
+    sorted_keys = old_keys[order]
     m = old_keys.shape[0]
     for k in range(new_i.shape[0]):
-        key = new_i[k] * n + new_j[k]
-        p = np.searchsorted(old_keys, key)
-        if p < m and old_keys[p] == key:
-            new_history[k, 0] = old_history[p, 0]
-            new_history[k, 1] = old_history[p, 1]
-            new_history[k, 2] = old_history[p, 2]
+        key = np.int64(new_i[k]) * n + new_j[k]
+        p = np.searchsorted(sorted_keys, key)
+        if p < m and sorted_keys[p] == key:
+            q = order[p]
+            new_history[k, 0] = old_history[q, 0]
+            new_history[k, 1] = old_history[q, 1]
+            new_history[k, 2] = old_history[q, 2]
     return new_history
 
 
-@nb.njit(cache=True)
-def half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, half_dt):
-    """v ← v + ½Δt (F/m + g) and ω ← ω + ½Δt T/I for the free grains."""
-    gx = gy = gz = 0.0
-    if gravity is not None:
-        gx, gy, gz = gravity[0], gravity[1], gravity[2]
-    for f in range(free_index.shape[0]):
-        i = free_index[f]
-        w = half_dt * inv_mass[i]
-        vel[i, 0] += w * force[i, 0] + half_dt * gx
-        vel[i, 1] += w * force[i, 1] + half_dt * gy
-        vel[i, 2] += w * force[i, 2] + half_dt * gz
-        if omega is not None:
-            u = half_dt * inv_inertia[i]
-            omega[i, 0] += u * torque[i, 0]
-            omega[i, 1] += u * torque[i, 1]
-            omega[i, 2] += u * torque[i, 2]
+@nb.njit(**JIT)
+def _spin(omega, torque, i, u):
+    """ω_i ← ω_i + u T_i (u = ½Δt/I); nothing without rotation."""
+    if omega is not None:
+        omega[i, 0] += u * torque[i, 0]
+        omega[i, 1] += u * torque[i, 1]
+        omega[i, 2] += u * torque[i, 2]
 
 
-@nb.njit(cache=True)
-def drift(pos, vel, moving_index, dt):
-    """x ← x + Δt v for free grains and kinematic bodies."""
-    for f in range(moving_index.shape[0]):
-        i = moving_index[f]
-        pos[i, 0] += dt * vel[i, 0]
-        pos[i, 1] += dt * vel[i, 1]
-        pos[i, 2] += dt * vel[i, 2]
+@nb.njit(**JIT)
+def _gravity(gravity):
+    if gravity is None:
+        return 0.0, 0.0, 0.0
+    return gravity[0], gravity[1], gravity[2]
 
 
-@nb.njit(cache=True)
-def finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
-                free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
-                plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
-                clamp, spring_total, cap_total, buffers):
-    """Second half of a step: contact forces at the new positions, then the closing half kick.
-
-    ``buffers`` None: one thread; else (force_buf, torque_buf, contact_buf) for the threaded pair loop.
-    """
-    clear(force, torque, contacts)
-    if buffers is None:
-        pair_forces(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths, periodic,
-                    clamp, spring_total, cap_total, dt, force, torque, contacts)
-    else:
-        pair_forces_threaded(pos, vel, omega, radius, pair_i, pair_j, kn, kt, cn, mu_p, history, ct_ratio, lengths,
-                             periodic, clamp, spring_total, cap_total, dt, force, torque, contacts,
-                             buffers[0], buffers[1], buffers[2])
-    plane_forces(pos, vel, omega, radius, mass, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
-                 plane_history, ct_ratio, clamp, spring_total, cap_total, dt, force, torque, contacts)
-    half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, 0.5 * dt)
+@nb.njit(**JIT)
+def _zero3(values, i):
+    if values is not None:
+        values[i, 0] = 0.0
+        values[i, 1] = 0.0
+        values[i, 2] = 0.0
 
 
-@nb.njit(cache=True)
-def run_steps(n_steps, dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
-              free_index, moving_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, pos_at_build, skin,
-              lengths, periodic, ct_ratio, plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu,
-              plane_history, clamp, spring_total, cap_total, buffers):
+@nb.njit(**JIT)
+def kick(i, bodies, half_dt):
+    """v ← v + ½Δt (F/m + g) and ω ← ω + ½Δt T/I for body ``i`` (the caller checks it is free)."""
+    gx, gy, gz = _gravity(bodies.gravity)
+    vel, force = bodies.vel, bodies.force
+    w = half_dt * bodies.inv_mass[i]
+    vel[i, 0] += w * force[i, 0] + half_dt * gx
+    vel[i, 1] += w * force[i, 1] + half_dt * gy
+    vel[i, 2] += w * force[i, 2] + half_dt * gz
+    _spin(bodies.omega, bodies.torque, i, half_dt * bodies.inv_inertia[i])
+
+
+@nb.njit(**JIT)
+def _body_range(first, last, bodies, pairs, planes, law, close, open_):
+    """One pass over bodies first ≤ i < last: when ``close``, the plane forces and the closing half kick of
+    the step whose pair forces are summed; when ``open_``, the opening half kick and drift of the next step,
+    with the accumulators cleared.  Returns how many bodies moved more than skin/2 since the list was built.
+    (Fusing the two halves saves a pass over memory per step; each body sees the same operations in the same
+    order as in two passes, so the result is unchanged.)"""
+    pos, vel, role, built = bodies.pos, bodies.vel, bodies.role, pairs.built_at
+    dt = law.dt
+    half_dt = 0.5 * dt
+    limit = 0.25 * pairs.skin * pairs.skin
+    moved = 0
+    for i in range(first, last):
+        r = role[i]
+        if close and r == FREE:
+            if planes is not None:
+                plane_forces_on(i, bodies, planes, law)
+            kick(i, bodies, half_dt)
+        if open_:
+            if r == FREE:
+                kick(i, bodies, half_dt)
+            if r != FROZEN:
+                pos[i, 0] += dt * vel[i, 0]
+                pos[i, 1] += dt * vel[i, 1]
+                pos[i, 2] += dt * vel[i, 2]
+                # positions are wrapped only at a rebuild, so the displacement since then is a plain difference
+                dx = pos[i, 0] - built[i, 0]
+                dy = pos[i, 1] - built[i, 1]
+                dz = pos[i, 2] - built[i, 2]
+                if dx * dx + dy * dy + dz * dz > limit:
+                    moved += 1
+            bodies.force[i, 0] = 0.0
+            bodies.force[i, 1] = 0.0
+            bodies.force[i, 2] = 0.0
+            _zero3(bodies.torque, i)
+            bodies.contacts[i] = 0
+    return moved
+
+
+@nb.njit(cache=True, error_model="numpy", parallel=True)
+def _bodies_threaded(bodies, pairs, planes, law, close, open_, n_threads):
+    n = bodies.pos.shape[0]
+    moved = 0
+    for t in nb.prange(n_threads):
+        moved += _body_range(t * n // n_threads, (t + 1) * n // n_threads, bodies, pairs, planes, law, close, open_)
+    return moved
+
+
+@nb.njit(**JIT)
+def body_pass(bodies, pairs, planes, law, close, open_):
+    """:func:`_body_range` over every body, on the list's thread count; True when the list has gone stale."""
+    n_threads = pairs.blocks.shape[0] - 2
+    if n_threads == 1:
+        return _body_range(0, bodies.pos.shape[0], bodies, pairs, planes, law, close, open_) > 0
+    return _bodies_threaded(bodies, pairs, planes, law, close, open_, n_threads) > 0
+
+
+@nb.njit(**JIT)
+def finish_step(bodies, pairs, planes, law, box):
+    """Second half of a step: contact forces at the new positions (accumulators cleared by the opening half),
+    then the plane forces and the closing half kick."""
+    pair_forces(bodies, pairs, law, box)
+    body_pass(bodies, pairs, planes, law, True, False)
+
+
+@nb.njit(**JIT)
+def run_steps(n_steps, bodies, pairs, planes, law, box):
     """Advance up to ``n_steps`` whole steps.  Returns (steps completed, rebuild_needed).
 
-    When the pair list goes stale after a drift, the step is left half done (kicked and drifted) and
-    ``rebuild_needed`` is True: the caller rebuilds the list (carrying history) and calls :func:`finish_step`.
-    ``force``/``torque`` must hold the forces of the current state on entry (they do on exit).
+    When the pair list goes stale after a drift, the step is left half done (kicked and drifted,
+    accumulators cleared) and ``rebuild_needed`` is True: the caller rebuilds the list (carrying history)
+    and calls :func:`finish_step`.  ``bodies.force``/``torque`` must hold the forces of the current state on
+    entry (they do on exit).  The closing half of one step and the opening half of the next share one pass.
     """
-    half_dt = 0.5 * dt
+    if n_steps == 0:
+        return 0, False
+    if body_pass(bodies, pairs, planes, law, False, True):
+        return 0, True
     for s in range(n_steps):
-        half_kick(vel, omega, force, torque, inv_mass, inv_inertia, gravity, free_index, half_dt)
-        drift(pos, vel, moving_index, dt)
-        if needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
-            return s, True
-        finish_step(dt, pos, vel, omega, force, torque, contacts, radius, mass, inv_mass, inv_inertia,
-                    free_index, gravity, pair_i, pair_j, kn, kt, cn, mu_p, history, lengths, periodic, ct_ratio,
-                    plane_point, plane_normal, plane_kn, plane_kt, plane_cn, plane_mu, plane_history,
-                    clamp, spring_total, cap_total, buffers)
+        pair_forces(bodies, pairs, law, box)
+        more = s + 1 < n_steps
+        if body_pass(bodies, pairs, planes, law, True, more):
+            return s + 1, True
     return n_steps, False

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["build_pairs", "needs_rebuild", "nearest_image", "wrap_positions",
+__all__ = ["build_pairs", "slab_order", "needs_rebuild", "nearest_image", "wrap_positions",
            "split_small_large"]
 
 
@@ -21,7 +21,7 @@ def split_small_large(radii: np.ndarray) -> np.ndarray:
     return radii > 2.5 * np.median(radii)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def nearest_image(d, length, half_length, periodic):
     """Nearest periodic image of a separation already within (−1.5 L, 1.5 L) (positions wrapped at rebuild)."""
     if periodic:
@@ -32,7 +32,7 @@ def nearest_image(d, length, half_length, periodic):
     return d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def wrap_positions(pos, lower, lengths, periodic, images):
     """Move every centre into [lower, lower + L) on the periodic axes (done at each list rebuild).
 
@@ -49,7 +49,7 @@ def wrap_positions(pos, lower, lengths, periodic, images):
                 images[i, a] += int(shift)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _shift_cell(c, offset, n_cells, periodic):
     """Index of the neighbour cell ``offset`` away along one axis; −1 past an open boundary."""
     c += offset
@@ -58,7 +58,7 @@ def _shift_cell(c, offset, n_cells, periodic):
     return c if 0 <= c < n_cells else -1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _axis_cells(n_cells, periodic):
     """Distinct neighbour offsets along one axis (avoids double counting when a periodic axis has < 3 cells)."""
     if n_cells >= 3 or not periodic:
@@ -68,7 +68,7 @@ def _axis_cells(n_cells, periodic):
     return np.array([0])
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _within(pos, radius, i, j, lengths, half, periodic, skin):
     """|x_j − x_i| < r_i + r_j + skin for centres already wrapped into the box (one image shift at most)."""
     d2 = 0.0
@@ -79,7 +79,7 @@ def _within(pos, radius, i, j, lengths, half, periodic, skin):
     return d2 < cut * cut
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
     """Return (pair_i, pair_j) sorted by key i·N + j for all listed pairs.
 
@@ -207,14 +207,14 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
     return pi[:count][order].copy(), pj[:count][order].copy()
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _grow(arr, capacity):
     out = np.empty(capacity, arr.dtype)
     out[: arr.shape[0]] = arr
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
     """True once any particle has moved more than skin/2 since the list was built.
 
@@ -229,3 +229,39 @@ def needs_rebuild(pos, pos_at_build, lengths, periodic, skin):
         if dx * dx + dy * dy + dz * dz > limit:
             return True
     return False
+
+
+@nb.njit(cache=True, error_model="numpy")
+def slab_order(pos, pair_i, pair_j, n_slabs):
+    """Split the bodies into ``n_slabs`` slabs along the axis of largest extent and order the pairs by block.
+
+    Block t < T holds the pairs with both bodies in slab t; block T the pairs across slabs.  Returns
+    (order, blocks): the pair permutation (stable, so each block keeps the list's key order) and the T + 2
+    block offsets.  Threads then take one slab block each without ever writing the same body.
+    """
+    n, p = pos.shape[0], pair_i.shape[0]
+    axis, lo, extent = 0, 0.0, -1.0
+    for a in range(3):
+        a_lo, a_hi = np.inf, -np.inf
+        for i in range(n):
+            a_lo = min(a_lo, pos[i, a])
+            a_hi = max(a_hi, pos[i, a])
+        if a_hi - a_lo > extent:
+            axis, lo, extent = a, a_lo, a_hi - a_lo
+    slab = np.zeros(n, np.int64)
+    if extent > 0.0:
+        for i in range(n):
+            slab[i] = min(n_slabs - 1, int((pos[i, axis] - lo) / extent * n_slabs))
+    block = np.empty(p, np.int64)
+    counts = np.zeros(n_slabs + 2, np.int64)
+    for k in range(p):
+        a, b = slab[pair_i[k]], slab[pair_j[k]]
+        block[k] = a if a == b else n_slabs
+        counts[block[k] + 1] += 1
+    blocks = np.cumsum(counts)
+    fill = blocks[:-1].copy()
+    order = np.empty(p, np.int64)
+    for k in range(p):
+        order[fill[block[k]]] = k
+        fill[block[k]] += 1
+    return order, blocks

@@ -1,24 +1,32 @@
 """Arrays in, arrays out: set up a system, step it in compiled chunks, record samples.
 
-:class:`System` is everything the compiled step needs, as plain arrays and scalars.  Optional physics are
-``None`` (see :mod:`reference_engine.forces`), so a frictionless system holds no tangential history at all,
-an elastic one no damping table, a system without gravity no gravity vector.
+:class:`System` is everything a run needs, as plain arrays and scalars.  Optional physics are ``None`` (see
+:mod:`reference_engine.forces`), so a frictionless system holds no tangential history at all, an elastic one
+no damping table, a system without gravity no gravity vector.  :func:`simulate` hands the compiled step the
+named structures of :mod:`reference_engine.state` built from it, and stops a diverging run with
+:class:`BlowUp`.
 """
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_forces, plane_constants
 from .integrate import finish_step, run_steps, transfer_history
-from .neighbours import build_pairs, split_small_large, wrap_positions
-from .forces import compute_forces, pair_constants, plane_constants
+from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
+from .state import Bodies, Box, Law, Pairs, Planes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["System", "make_system", "simulate", "kinetic_energy"]
+__all__ = ["System", "make_system", "simulate", "kinetic_energy", "BlowUp", "kernels_cached",
+           "COMPILE_SECONDS"]
+
+# measured cold compile of one effect combination's step kernel on the 2-core development machine
+COMPILE_SECONDS = 30
 
 FREE, FROZEN, KINEMATIC = 0, 1, 2
 
@@ -89,9 +97,11 @@ def make_system(positions, radii, velocities, angular_velocities, role, material
     unless ``rotation=True`` (e.g. spinning grains must keep spinning).
     """
     dtype = np.dtype(dtype)
-    radii = np.asarray(radii, dtype)
-    role = np.asarray(role, np.int64)
-    material = np.asarray(material, np.int64)
+    # fresh writable copies throughout: Numba's types include the arrays' flags (read-only scene arrays would
+    # give another signature, so a kernel cached by ``reference_engine.warmup`` would not be found)
+    radii = np.array(radii, dtype)
+    role = np.array(role, np.int64)
+    material = np.array(material, np.int64)
     mass = (4.0 / 3.0 * np.pi * radii.astype(np.float64) ** 3 * np.asarray(densities, float)[material]).astype(dtype)
     inertia = (0.4 * mass.astype(np.float64) * radii.astype(np.float64) ** 2).astype(dtype)
     free = role == FREE
@@ -114,14 +124,14 @@ def make_system(positions, radii, velocities, angular_velocities, role, material
     return System(
         pos=np.array(positions, dtype), vel=vel, omega=omega, radius=radii, mass=mass, mass_eff=mass_eff,
         inv_mass=inv_mass, inv_inertia=inv_inertia, inertia=inertia, mat=material, role=role,
-        gravity=None if gravity is None else np.asarray(gravity, dtype),
-        e_star=np.asarray(e_star, dtype), g_star=np.asarray(g_star, dtype),
-        alpha=None if alpha is None else np.asarray(alpha, dtype), mu=np.asarray(mu, dtype),
+        gravity=None if gravity is None else np.array(gravity, dtype),
+        e_star=np.array(e_star, dtype), g_star=np.array(g_star, dtype),
+        alpha=None if alpha is None else np.array(alpha, dtype), mu=np.array(mu, dtype),
         ct_ratio=None if ct_ratio is None else dtype.type(ct_ratio),
-        lengths=lengths.astype(dtype), lower=lower.astype(dtype), periodic=np.asarray(periodic, np.bool_),
-        plane_point=np.asarray(plane_point if has_planes else np.zeros((0, 3)), dtype).reshape(-1, 3),
-        plane_normal=np.asarray(plane_normal, dtype).reshape(-1, 3) if has_planes else None,
-        plane_mat=np.asarray(plane_material if has_planes else np.zeros(0), np.int64),
+        lengths=lengths.astype(dtype), lower=lower.astype(dtype), periodic=np.array(periodic, np.bool_),
+        plane_point=np.array(plane_point if has_planes else np.zeros((0, 3)), dtype).reshape(-1, 3),
+        plane_normal=np.array(plane_normal, dtype).reshape(-1, 3) if has_planes else None,
+        plane_mat=np.array(plane_material if has_planes else np.zeros(0), np.int64),
         clamp=bool(clamp), spring_total=bool(spring_total), cap_total=bool(cap_total), dt=float(dt),
         skin=float(skin), friction=friction,
     )
@@ -136,6 +146,15 @@ def kinetic_energy(system: System) -> float:
         w = system.omega[f].astype(np.float64)
         ke += 0.5 * float(np.sum(system.inertia[f].astype(np.float64) * np.einsum("ij,ij->i", w, w)))
     return ke
+
+
+class BlowUp(RuntimeError):
+    """The run diverged: a non-finite state, kinetic energy far above what the scene can supply, or an overlap
+    beyond a fraction of the smaller radius.  ``step`` is the step at which the check saw it."""
+
+    def __init__(self, step: int, time: float, reason: str):
+        self.step, self.time, self.reason = step, time, reason
+        super().__init__(f"reference engine blew up at step {step} (t = {time:.6g} s): {reason}")
 
 
 @dataclass
@@ -165,18 +184,110 @@ class Recorder:
         self.rows.append(row)
 
 
-def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), body_states=False,
+def _law(system: System) -> Law:
+    t = system.dtype.type
+    return Law(None if system.ct_ratio is None else t(system.ct_ratio), system.clamp, system.spring_total,
+               system.cap_total, t(system.dt))
+
+
+def _bodies(system: System, force, torque, contacts) -> Bodies:
+    return Bodies(system.pos, system.vel, system.omega, system.radius, system.mass_eff, system.inv_mass,
+                  system.inv_inertia, system.role, force, torque, contacts, system.gravity)
+
+
+def _pairs(system: System, pair_i, pair_j, history, n_threads: int, built_at) -> Pairs:
+    """The Pairs structure of a freshly built list: ordered into per-thread slab blocks, constants computed."""
+    if n_threads > 1:
+        order, blocks = slab_order(system.pos, pair_i, pair_j, n_threads)
+        pair_i, pair_j = pair_i[order], pair_j[order]
+        if history is not None:
+            history = history[order]
+    else:
+        blocks = np.array([0, len(pair_i), len(pair_i)], np.int64)
+    pair_i = pair_i.astype(np.int32)
+    pair_j = pair_j.astype(np.int32)
+    kn, kt, cn, mu = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
+                                    system.g_star, system.alpha, system.mu)
+    return Pairs(pair_i, pair_j, kn, kt, cn, mu, history, blocks, built_at, system.dtype.type(system.skin))
+
+
+def _planes(system: System, history) -> Planes | None:
+    if system.plane_normal is None:
+        return None
+    kn, kt, cn, mu = plane_constants(system.radius, system.mass_eff, system.mat, system.plane_mat, system.e_star,
+                                     system.g_star, system.alpha, system.mu)
+    return Planes(system.plane_point, system.plane_normal, kn, kt, cn, mu, history)
+
+
+def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box) -> bool:
+    """True when the step kernel for this effect combination is compiled in this process or in Numba's
+    on-disk cache (so the run starts at once); False on a cold cache, when the first call compiles.
+
+    Looks the signature up in the cache's index (Numba's ``IndexDataCacheFile``) without loading the code."""
+    from numba import typeof
+
+    sig = tuple(typeof(a) for a in (1, bodies, pairs, planes, law, box))
+    if sig in run_steps.overloads:
+        return True
+    try:
+        cache = run_steps._cache
+        key = cache._index_key(sig, run_steps.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:       # another Numba's cache layout: say nothing rather than guess
+        return True
+
+
+def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> float:
+    """An upper bound on the kinetic energy the scene can reach [J], for the blow-up check: the initial
+    kinetic and elastic (2/5 K_n δ^{5/2}, Eq. 1 integrated) energy, the potential energy of falling
+    the whole domain height, and free grains thrown at twice the fastest kinematic body's speed."""
+    e = kinetic_energy(system)
+    free = system.free_index
+    m_free = float(np.sum(system.mass[free].astype(np.float64)))
+    pos = system.pos.astype(np.float64)
+    i, j = pairs.i, pairs.j
+    if len(i):
+        d = pos[j] - pos[i]
+        per = np.asarray(system.periodic)
+        lengths = system.lengths.astype(np.float64)
+        d[:, per] -= lengths[per] * np.round(d[:, per] / lengths[per])
+        delta = np.maximum(system.radius[i] + system.radius[j] - np.linalg.norm(d, axis=1), 0.0)
+        e += float(np.sum(0.4 * pairs.kn.astype(np.float64) * delta ** 2.5))
+    if system.gravity is not None:
+        g = system.gravity.astype(np.float64)
+        gn = float(np.linalg.norm(g))
+        if gn > 0:
+            along = pos @ (g / gn)
+            height = float(np.ptp(along)) + abs(float(system.lengths.astype(np.float64) @ (g / gn)))
+            e += m_free * gn * height
+    kinematic = system.role == KINEMATIC
+    if kinematic.any():
+        v = float(np.max(np.linalg.norm(system.vel[kinematic].astype(np.float64), axis=1)))
+        e += 0.5 * m_free * (2.0 * v) ** 2
+    return e
+
+
+def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), body_states=False,
              record_ke=True, record_coordination=True, snapshot_every: int = 0, progress: bool | None = None,
-             stop_if=None, threads: int = 1):
+             stop_if=None, threads: int = 1, check_every: int = 500, energy_growth: float = 100.0,
+             max_overlap: float = 0.5):
     """Run ``n_steps`` steps; return (rows, snapshots, stats).
 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
-    ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``threads`` > 1 splits the pair loop over
-    that many Numba threads (each with its own force buffers).  ``stop_if(system)`` (called at every sample)
-    returning a reason string ends the run early; the reason is reported in stats["stopped"].
+    ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``threads`` > 1 splits the bodies into that
+    many slabs and the pair loop over that many Numba threads (see ``reference_engine.forces.pair_forces``).
+    ``stop_if(system)`` (called at every sample) returning a reason string ends the run early; the reason is
+    reported in stats["stopped"].
+    Blow-up check, every ``check_every`` steps and at the end: a non-finite position or velocity, a kinetic
+    energy above ``energy_growth`` × :func:`energy_scale`, or an overlap above ``max_overlap`` × the smaller
+    radius raises :class:`BlowUp` (``check_every`` 0 turns it off).
     """
     dtype = system.dtype
     n = len(system.radius)
+    if threads > 1:
+        import numba
+        threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(threads)
     force = np.zeros((n, 3), dtype)
     torque = np.zeros((n, 3), dtype) if system.omega is not None else None
     contacts = np.zeros(n, np.int64)
@@ -186,21 +297,24 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     history = np.zeros((len(pair_i), 3), dtype) if system.friction else None
     n_planes = 0 if system.plane_normal is None else len(system.plane_normal)
     plane_history = np.zeros((n * n_planes, 3), dtype) if (system.friction and n_planes) else None
-    pos_at_build = system.pos.copy()
-    dt = dtype.type(system.dt)
-    skin = dtype.type(system.skin)
+    built_at = system.pos.copy()
+    state = _bodies(system, force, torque, contacts)
+    pairs = _pairs(system, pair_i, pair_j, history, threads, built_at)
+    planes = _planes(system, plane_history)
+    law = _law(system)
+    box = Box(system.lengths, system.periodic)
+    if not kernels_cached(state, pairs, planes, law, box):
+        log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
     # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
     # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
-    compute_forces(system.pos, system.vel, system.omega, system.radius, system.mass_eff, system.mat, pair_i, pair_j,
-                   None if history is None else history.copy(), system.e_star, system.g_star, system.alpha, system.mu,
-                   system.ct_ratio, system.lengths, system.periodic, system.plane_point, system.plane_normal,
-                   system.plane_mat, None if plane_history is None else plane_history.copy(),
-                   system.clamp, system.spring_total, system.cap_total, dt, force, torque, contacts)
+    pair_forces(state, pairs._replace(history=None if history is None else history.copy()), law, box)
+    if planes is not None:
+        all_plane_forces(state, planes._replace(history=None if plane_history is None else plane_history.copy()),
+                         law)
+    limit_ke = energy_growth * energy_scale(system, state, pairs, box) if check_every else math.inf
     recorder = Recorder(tuple(bodies), body_states, record_ke, record_coordination)
     snapshots = {"times": [], "positions": [], "velocities": []}
-    chunk = max(1, int(sample_every))
-    if snapshot_every:
-        chunk = int(np.gcd(chunk, int(snapshot_every)))
+    sample_every = max(1, int(sample_every))
     start = time.perf_counter()
     rebuilds = 0
     done = 0
@@ -211,48 +325,37 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=n_steps, unit="step", desc="reference", leave=False)
-    constants = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
-                               system.g_star, system.alpha, system.mu)
-    common = (system.radius, system.mass_eff, system.inv_mass, system.inv_inertia)
-    planes = (system.ct_ratio, system.plane_point, system.plane_normal,
-              *plane_constants(system.radius, system.mass_eff, system.mat, system.plane_mat, system.e_star,
-                               system.g_star, system.alpha, system.mu))
-    buffers = None
-    if threads > 1:
-        import numba
-        threads = min(threads, numba.config.NUMBA_NUM_THREADS)
-        numba.set_num_threads(threads)
-        buffers = (np.zeros((threads, n, 3), dtype), np.zeros((threads, n, 3), dtype) if torque is not None else None,
-                   np.zeros((threads, n), np.int64))
-    flags = (system.clamp, system.spring_total, system.cap_total)
+
+    def next_multiple(every):
+        return (done // every + 1) * every if every else n_steps
+
     try:
         while done < n_steps:
-            steps = min(chunk, n_steps - done)
-            left = steps
+            target = min(n_steps, next_multiple(sample_every), next_multiple(snapshot_every),
+                         next_multiple(check_every))
+            left = target - done
             while left:
-                completed, stale = run_steps(
-                    left, dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
-                    system.free_index, system.moving_index, system.gravity, pair_i, pair_j, *constants, history,
-                    pos_at_build, skin, system.lengths, system.periodic, *planes, plane_history, *flags, buffers)
+                completed, stale = run_steps(left, state, pairs, planes, law, box)
                 left -= completed
                 if stale:
                     wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
                     new_i, new_j = build_pairs(system.pos, system.radius, system.movable, system.large,
-                                               system.lengths, system.lower, system.periodic, skin)
-                    if history is not None:
-                        history = transfer_history(pair_i, pair_j, history, new_i, new_j, n)
-                    pair_i, pair_j = new_i, new_j
-                    constants = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat,
-                                               system.e_star, system.g_star, system.alpha, system.mu)
-                    pos_at_build[:] = system.pos
+                                               system.lengths, system.lower, system.periodic, pairs.skin)
+                    new_history = None
+                    if pairs.history is not None:
+                        new_history = transfer_history(pairs.i, pairs.j, pairs.history, new_i, new_j, n)
+                    built_at[:] = system.pos
+                    pairs = _pairs(system, new_i, new_j, new_history, threads, built_at)
                     rebuilds += 1
-                    finish_step(dt, system.pos, system.vel, system.omega, force, torque, contacts, *common,
-                                system.free_index, system.gravity, pair_i, pair_j, *constants, history,
-                                system.lengths, system.periodic, *planes, plane_history, *flags, buffers)
+                    finish_step(state, pairs, planes, law, box)
                     left -= 1
-            done += steps
             if bar is not None:
-                bar.update(steps)
+                bar.update(target - done)
+            done = target
+            if check_every and (done % check_every == 0 or done == n_steps):
+                reason = blow_up_reason(system, state, pairs, box, limit_ke, max_overlap)
+                if reason:
+                    raise BlowUp(done, done * system.dt, reason)
             if done % sample_every == 0:
                 recorder.sample(done * system.dt, system, force, contacts)
                 if stop_if is not None:
@@ -270,4 +373,20 @@ def simulate(system: System, n_steps: int, sample_every: int = 1, bodies=(), bod
     log.debug("reference: %d steps, %d particles, %.3f s, %d rebuilds", done, n, wall, rebuilds)
     snaps = {k: np.asarray(v) for k, v in snapshots.items()} if snapshots["times"] else {}
     return recorder.rows, snaps, {"wall_time": wall, "rebuilds": rebuilds, "steps": done, "stopped": stopped,
-                                  "pairs": int(len(pair_i))}
+                                  "pairs": int(len(pairs.i)), "threads": threads}
+
+
+def blow_up_reason(system: System, bodies: Bodies, pairs: Pairs, box: Box, limit_ke: float,
+                   max_overlap: float) -> str:
+    """Why the state has diverged ('' when it has not): the checks :func:`simulate` makes at its cadence."""
+    for name, values in (("position", system.pos), ("velocity", system.vel), ("angular velocity", system.omega)):
+        if values is not None and not np.all(np.isfinite(values)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
+            return f"non-finite {name} of body {bad}"
+    ke = kinetic_energy(system)
+    if ke > limit_ke:
+        return f"kinetic energy {ke:.3g} J above {limit_ke:.3g} J (the scene can supply at most 1/100 of that)"
+    worst = max_overlap_ratio(bodies, pairs, box)
+    if worst > max_overlap:
+        return f"overlap {worst:.3g} × the smaller radius (limit {max_overlap:g})"
+    return ""

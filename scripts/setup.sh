@@ -19,4 +19,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install -q -e ".[test,distributed,parquet]"
+# compile the reference engine's kernels for the main job, collide and the tests into Numba's on-disk
+# cache, so the first run starts at once instead of compiling silently (see reference_engine/warmup.py)
+echo "setup: compiling reference-engine kernels (a few minutes, once)" >&2
+.venv/bin/python -m reference_engine.warmup
 echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts))" >&2

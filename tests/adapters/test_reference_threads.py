@@ -35,3 +35,21 @@ def test_threaded_matches_serial(tmp_path, threads):
 def test_threads_must_be_positive_integer():
     with pytest.raises(ValueError, match="threads"):
         ReferenceEngine(threads=0)
+
+
+def test_a_given_thread_count_is_bit_reproducible(tmp_path):
+    scene = small_bed()
+    a = ReferenceEngine(progress=False, threads=2).run(scene, tmp_path / "a")
+    b = ReferenceEngine(progress=False, threads=2).run(scene, tmp_path / "b")
+    np.testing.assert_array_equal(a.timeseries.to_numpy(), b.timeseries.to_numpy())
+    np.testing.assert_array_equal(a.snapshots["final_positions"], b.snapshots["final_positions"])
+
+
+def test_a_blown_up_run_is_an_engine_error_not_a_result(tmp_path):
+    """The reference engine's BlowUp reaches the caller as the adapters' EngineError (never a Result)."""
+    from adapters.errors import EngineError
+
+    # 28× the p-wave bound r_min/c_P (1.1e-4 s): grains jump deep into each other and fly apart
+    scene = small_bed().with_changes(dt=3e-3, duration=0.3, allow_unstable_dt=True)
+    with pytest.raises(EngineError, match="blew up"):
+        ReferenceEngine(progress=False).run(scene, tmp_path / "blown")

@@ -42,7 +42,7 @@ def box_system(**kw):
 def run(system, force_friction=False):
     if force_friction:
         system.friction = True          # history arrays although μ = 0
-    rows, _, _ = simulate(system, STEPS, 50)
+    rows, _, _ = simulate(system, STEPS, sample_every=50)
     assert sum(r["coordination"] for r in rows) > 0, "no contact happened: the comparison would prove nothing"
     return system
 

@@ -47,7 +47,7 @@ def test_simulate_matches_naive_verlet(spring_total, cap_total, clamp, periodic)
                          b["g_star"], b["alpha"], b["mu"], gravity=(0, 0, -9.81), ct_ratio=0.8, lower=b["lower"],
                          upper=b["upper"], periodic=periodic, clamp=clamp, spring_total=spring_total,
                          cap_total=cap_total, dt=dt, skin=0.01 * SPACING, **planes)
-    rows, _, stats = simulate(system, steps, 10)
+    rows, _, stats = simulate(system, steps, sample_every=10)
     assert stats["rebuilds"] > 0, "the comparison should cross Verlet-list rebuilds"
     assert min(r["coordination"] for r in rows) > 0.5
     mass = 4 / 3 * np.pi * b["radius"] ** 3 * b["density"][b["mat"]]
@@ -68,3 +68,43 @@ def test_simulate_matches_naive_verlet(spring_total, cap_total, clamp, periodic)
     kin = b["role"] == KINEMATIC
     np.testing.assert_array_equal(system.vel[kin], b["vel"][kin])
     np.testing.assert_array_equal(system.pos[b["role"] == FROZEN], b["pos"][b["role"] == FROZEN])
+
+
+def test_adapter_passes_a_tangential_damping_ratio_of_one_half():
+    """An oblique, sticking collision through ReferenceEngine with C_t/C_n = 0.5 against the naive twin with
+    the same ratio; the ratio must matter (1.0 or 0 would give a different rebound spin)."""
+    from adapters.reference import ReferenceEngine, material_tables
+    from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Scene
+    from validation.theory import hertz_impact
+
+    r, rho, young = 1e-3, 2500.0, 1e8
+    material = Material(young, 0.3, rho, restitution=0.5, friction_angle=45.0)
+    m = 4 / 3 * np.pi * r ** 3 * rho
+    t_c = hertz_impact(contact.effective_young(young, 0.3, young, 0.3), r / 2, m / 2, 0.5).contact_time
+    dt = t_c / 200
+    steps = int(1.5 * t_c / dt)
+    pos = np.array([[0.01, 0.01, 0.01], [0.01 + 2.02 * r, 0.01 + 0.3 * r, 0.01]])
+    vel = np.array([[0.5, 0.1, 0.0], [-0.5, -0.1, 0.0]])
+
+    def run(ratio, tmp):
+        scene = Scene((material,), Particles(pos, [r, r], velocities=vel), Domain((0, 0, 0), (0.02, 0.02, 0.02)),
+                      dt, steps * dt, contact_model=ContactModel(tangential_damping_ratio=ratio),
+                      recording=Recording(sample_interval=steps * dt))
+        res = ReferenceEngine(progress=False).run(scene, tmp)
+        return scene, res.snapshots["final_velocities"], res.snapshots["final_angular_velocities"]
+
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        scene, v_half, w_half = run(0.5, f"{tmp}/half")
+        _, v_one, w_one = run(1.0, f"{tmp}/one")
+    tables = {**material_tables(scene), "ct_ratio": 0.5}
+    cm = scene.contact_model
+    _, v_twin, w_twin = naive_run(steps, dt, pos, vel, np.zeros((2, 3)), np.array([r, r]), np.array([m, m]),
+                                  0.4 * m * r ** 2 * np.ones(2), np.zeros(2, int), np.zeros(2, int), None, tables,
+                                  np.ones(3), np.zeros(3, bool), np.zeros((0, 3)), None, np.zeros(0, int),
+                                  cm.damping_end == "clamped", cm.tangential_spring == "total",
+                                  cm.coulomb_cap == "total", True, True)
+    assert np.abs(w_twin).max() > 10.0, "the collision must spin the grains up"
+    np.testing.assert_allclose(v_half, v_twin, rtol=0, atol=1e-9 * np.abs(vel).max())
+    np.testing.assert_allclose(w_half, w_twin, rtol=0, atol=1e-8 * np.abs(w_twin).max())
+    assert np.abs(w_one - w_half).max() > 1e-3 * np.abs(w_twin).max(), "the ratio must change the outcome"

@@ -186,7 +186,7 @@ def settle(scene: Scene, setup: DragSetup):
         return ""
 
     system = system_from_scene(scene)
-    rows, _, stats = simulate(system, scene.n_steps, scene.sample_every, (), False, True, True, 0, None, stop_if)
+    rows, _, stats = simulate(system, scene.n_steps, sample_every=scene.sample_every, stop_if=stop_if)
     p = scene.particles
     role = p.role
     vel = system.vel.astype(float).copy()

@@ -394,11 +394,13 @@ def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats:
     bodies = scene.recording.bodies
     b = bodies[0]
     for ov in variants.values():
-        simulate(builder(ov)(), 10, 10, (), False, False, False, 0, False)       # compile + warm up
+        simulate(builder(ov)(), 10, sample_every=10, record_ke=False, record_coordination=False,
+                 progress=False)       # compile + warm up
     out: dict[str, dict] = {}
     for _ in range(repeats):          # round robin, so that load on a shared machine hits every variant alike
         for name, ov in variants.items():
-            rows, _, stats = simulate(builder(ov)(), steps, scene.sample_every, bodies, False, False, False, 0, False)
+            rows, _, stats = simulate(builder(ov)(), steps, sample_every=scene.sample_every, bodies=bodies,
+                                      record_ke=False, record_coordination=False, progress=False)
             entry = {"wall_per_step": stats["wall_time"] / steps, "wall_time": stats["wall_time"],
                      "steps": steps, "pairs": stats["pairs"], "rebuilds": stats["rebuilds"],
                      "mean_drag": float(-np.mean([r[f"fx_{b}"] for r in rows[len(rows) // 4:]])),

@@ -1,0 +1,43 @@
+"""The named structures the compiled kernel passes around, instead of dozens of positional arrays.
+
+Each is a ``namedtuple`` (Numba passes them by value; the arrays inside are shared, so the kernel updates
+them in place).  An absent physical term is a ``None`` field: Numba types the structure with that field as
+``none``, and the kernel's small helpers (``reference_engine.forces.row3`` and friends) pick their
+implementation by that type, so no code for the term is generated.  Adding a term means adding a field here
+and reading it where it acts.
+
+Fields, all SI:
+
+``Bodies`` — one row per body
+    pos, vel (N, 3); omega (N, 3) or None (no rotation); radius (N,); mass (N,) true mass where free,
+    +inf for frozen and kinematic bodies (so m* against them is the free body's mass); inv_mass,
+    inv_inertia (N,) 0 where not free; role (N,) 0 free, 1 frozen, 2 kinematic; force (N, 3), torque (N, 3)
+    or None (no rotation), contacts (N,) int: the accumulators of the current state; gravity (3,) or None.
+``Pairs`` — the Verlet list and what each entry carries
+    i, j (P,) int32 with i < j; kn (P,) K_n = (4/3)E*√R* (Eq. 2); kt (P,) 8G*√R* (Eq. 5); cn (P,) α√(m*K_n)
+    (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); history (P, 3) tangential state or None (no
+    friction); blocks (T + 2,) int64: entries blocks[t] ≤ k < blocks[t + 1] touch only bodies of slab t
+    (t < T, one per thread), blocks[T] ≤ k < blocks[T + 1] are the pairs across slabs; built_at (N, 3)
+    positions at the last rebuild; skin: the list's margin [m].
+``Planes`` — fixed planes (or the whole structure None: no planes)
+    point, normal (Q, 3); kn, kt, cn (or None), mu (N·Q,) per (body, plane) row i·Q + q with R* = r and
+    m* = m; history (N·Q, 3) or None (no friction).
+``Law`` — the contact law's switches
+    ct_ratio C_t/C_n or None (no tangential damping); clamp (F_n ≥ 0); spring_total (LIGGGHTS' total
+    displacement spring, else YADE's incremental one); cap_total (Coulomb cap on elastic + viscous force,
+    else on the elastic part); dt [s].
+``Box`` — the periodic cell
+    lengths (3,), periodic (3,) bool.
+"""
+from __future__ import annotations
+
+from collections import namedtuple
+
+__all__ = ["Bodies", "Pairs", "Planes", "Law", "Box"]
+
+Bodies = namedtuple("Bodies", ["pos", "vel", "omega", "radius", "mass", "inv_mass", "inv_inertia", "role",
+                               "force", "torque", "contacts", "gravity"])
+Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "blocks", "built_at", "skin"])
+Planes = namedtuple("Planes", ["point", "normal", "kn", "kt", "cn", "mu", "history"])
+Law = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "dt"])
+Box = namedtuple("Box", ["lengths", "periodic"])
