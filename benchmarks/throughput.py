@@ -63,6 +63,67 @@ def own_seconds() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
+def vm_hwm(pid: int | str = "self") -> int:
+    """Peak resident set of one process in bytes (VmHWM of /proc/<pid>/status; 0 if it is gone).
+
+    Not ``getrusage``: Linux carries a parent's high-water mark into a forked child across exec, so the
+    children's ``ru_maxrss`` would report the Python process that launched the engine, not the engine."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+class DescendantPeak:
+    """Polls the peak RSS (VmHWM) of this process's descendants — the engine and its MPI ranks — in a thread."""
+
+    def __init__(self, every: float = 0.1):
+        import threading
+
+        self.peaks: dict[str, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, args=(every,), daemon=True)
+
+    def _descendants(self) -> list[str]:
+        parent = {}
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat") as fh:
+                        parent[entry] = fh.read().rsplit(")", 1)[1].split()[1]
+                except OSError:
+                    continue
+        mine, frontier = [], [str(os.getpid())]
+        while frontier:
+            p = frontier.pop()
+            kids = [c for c, pp in parent.items() if pp == p]
+            mine += kids
+            frontier += kids
+        return mine
+
+    def _poll(self, every):
+        while not self._stop.is_set():
+            for pid in self._descendants():
+                self.peaks[pid] = max(self.peaks.get(pid, 0), vm_hwm(pid))
+            self._stop.wait(every)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+    @property
+    def largest(self) -> int:
+        return max(self.peaks.values(), default=0)
+
+
 def bench_scene(grains: int, friction_angle: float):
     """The benchmark scene with ~``grains`` bodies (the settled bed tiled k × k) and its geometric contacts."""
     import numpy as np
@@ -101,8 +162,8 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
     scene, contacts = bench_scene(grains, friction_angle)
     engine = get_engine(name, **({"progress": False} if name == "reference" else {}), **options)
     n = scene.particles.count
-    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp:
+    rss_before = vm_hwm()
+    with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp, DescendantPeak() as children:
         tmp = Path(tmp)
 
         def timed(k, tag):
@@ -118,14 +179,13 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
         long = timed(steps, "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
-    self_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    child_rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
-    peak = self_rss if name == "reference" else child_rss       # LIGGGHTS/YADE: the largest engine process
+    # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest)
+    peak = vm_hwm() if name == "reference" else children.largest
     return {"config": label, "engine": name, "particles": n, "contacts": contacts, "steps": steps,
             "pst_wall": work / max(wall, 1e-9), "pst_cpu": work / max(cpu, 1e-9),
             "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1),
             "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
-            "load_average": os.getloadavg()[0], "peak_rss_bytes": peak, "python_rss_before_bytes": rss_before * 1024,
+            "load_average": os.getloadavg()[0], "peak_rss_bytes": peak, "python_rss_before_bytes": rss_before,
             "friction_angle": friction_angle}
 
 

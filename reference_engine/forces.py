@@ -87,7 +87,8 @@ def _put3(values, k, h):
     return store
 
 
-__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces", "pair_block",
+__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces",
+           "pair_forces_threaded", "pair_block",
            "plane_forces_on", "max_overlap_ratio", "JIT"]
 
 
@@ -362,28 +363,25 @@ def pair_block(first, last, bodies, pairs, law, box):
         contacts[cur] += ci
 
 
+@nb.njit(**JIT)
+def pair_forces(bodies, pairs, law, box):
+    """Add the forces of every listed pair in contact (onto zeroed or partial accumulators), on one thread."""
+    pair_block(0, pairs.i.shape[0], bodies, pairs, law, box)
+
+
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def _slab_blocks(bodies, pairs, law, box):
+def pair_forces_threaded(bodies, pairs, law, box):
+    """:func:`pair_forces` on T threads, T slabs (``pairs.blocks``, see ``neighbours.slab_order``).
+
+    Each thread takes the pairs inside one slab — they touch disjoint bodies, so no two threads write the
+    same memory and no per-thread copies of the force arrays are needed — then one thread the pairs across
+    slabs.  The sums are in a fixed order for a given T (bit-reproducible), another order than with another T.
+    A separate function, so that single-thread runs never compile the threaded code.
+    """
     n_threads = pairs.blocks.shape[0] - 2
     for t in nb.prange(n_threads):
         pair_block(pairs.blocks[t], pairs.blocks[t + 1], bodies, pairs, law, box)
-
-
-@nb.njit(**JIT)
-def pair_forces(bodies, pairs, law, box):
-    """Add the forces of every listed pair in contact (onto zeroed or partial accumulators).
-
-    With T > 1 slabs (``pairs.blocks``), T threads each take the pairs inside one slab — they touch disjoint
-    bodies, so no two threads write the same memory and no per-thread copies of the force arrays are
-    needed — and the pairs across slabs follow on one thread.  The sums are then in a fixed order for a
-    given T (bit-reproducible), but a different order than with another T.
-    """
-    n_threads = pairs.blocks.shape[0] - 2
-    if n_threads == 1:
-        pair_block(0, pairs.i.shape[0], bodies, pairs, law, box)
-    else:
-        _slab_blocks(bodies, pairs, law, box)
-        pair_block(pairs.blocks[n_threads], pairs.blocks[n_threads + 1], bodies, pairs, law, box)
+    pair_block(pairs.blocks[n_threads], pairs.blocks[n_threads + 1], bodies, pairs, law, box)
 
 
 @nb.njit(**JIT)

@@ -14,9 +14,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .forces import JIT, pair_forces, plane_forces_on
+from .forces import JIT, pair_forces, pair_forces_threaded, plane_forces_on
 
-__all__ = ["run_steps", "finish_step", "transfer_history", "kick", "body_pass"]
+__all__ = ["run_steps", "finish_step", "run_steps_threaded", "finish_step_threaded", "transfer_history", "kick",
+           "body_pass", "body_pass_threaded"]
 
 FREE, FROZEN = 0, 1
 
@@ -117,22 +118,21 @@ def _body_range(first, last, bodies, pairs, planes, law, close, open_):
     return moved
 
 
+@nb.njit(**JIT)
+def body_pass(bodies, pairs, planes, law, close, open_):
+    """:func:`_body_range` over every body on one thread; True when the pair list has gone stale."""
+    return _body_range(0, bodies.pos.shape[0], bodies, pairs, planes, law, close, open_) > 0
+
+
 @nb.njit(cache=True, error_model="numpy", parallel=True)
-def _bodies_threaded(bodies, pairs, planes, law, close, open_, n_threads):
+def body_pass_threaded(bodies, pairs, planes, law, close, open_):
+    """:func:`body_pass` with the bodies split into as many contiguous ranges as the list has threads."""
+    n_threads = pairs.blocks.shape[0] - 2
     n = bodies.pos.shape[0]
     moved = 0
     for t in nb.prange(n_threads):
         moved += _body_range(t * n // n_threads, (t + 1) * n // n_threads, bodies, pairs, planes, law, close, open_)
-    return moved
-
-
-@nb.njit(**JIT)
-def body_pass(bodies, pairs, planes, law, close, open_):
-    """:func:`_body_range` over every body, on the list's thread count; True when the list has gone stale."""
-    n_threads = pairs.blocks.shape[0] - 2
-    if n_threads == 1:
-        return _body_range(0, bodies.pos.shape[0], bodies, pairs, planes, law, close, open_) > 0
-    return _bodies_threaded(bodies, pairs, planes, law, close, open_, n_threads) > 0
+    return moved > 0
 
 
 @nb.njit(**JIT)
@@ -158,7 +158,29 @@ def run_steps(n_steps, bodies, pairs, planes, law, box):
         return 0, True
     for s in range(n_steps):
         pair_forces(bodies, pairs, law, box)
-        more = s + 1 < n_steps
-        if body_pass(bodies, pairs, planes, law, True, more):
+        if body_pass(bodies, pairs, planes, law, True, s + 1 < n_steps):
+            return s + 1, True
+    return n_steps, False
+
+
+# The same two drivers on T threads (``pairs.blocks``); separate functions, so that single-thread runs never
+# compile the threaded code (parallel loops take long to compile).
+@nb.njit(**JIT)
+def finish_step_threaded(bodies, pairs, planes, law, box):
+    """:func:`finish_step` on the list's threads."""
+    pair_forces_threaded(bodies, pairs, law, box)
+    body_pass_threaded(bodies, pairs, planes, law, True, False)
+
+
+@nb.njit(**JIT)
+def run_steps_threaded(n_steps, bodies, pairs, planes, law, box):
+    """:func:`run_steps` on the list's threads."""
+    if n_steps == 0:
+        return 0, False
+    if body_pass_threaded(bodies, pairs, planes, law, False, True):
+        return 0, True
+    for s in range(n_steps):
+        pair_forces_threaded(bodies, pairs, law, box)
+        if body_pass_threaded(bodies, pairs, planes, law, True, s + 1 < n_steps):
             return s + 1, True
     return n_steps, False

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_forces, plane_constants
-from .integrate import finish_step, run_steps, transfer_history
+from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
 from .state import Bodies, Box, Law, Pairs, Planes
 
@@ -219,19 +219,20 @@ def _planes(system: System, history) -> Planes | None:
     return Planes(system.plane_point, system.plane_normal, kn, kt, cn, mu, history)
 
 
-def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box) -> bool:
+def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box, threaded: bool = False) -> bool:
     """True when the step kernel for this effect combination is compiled in this process or in Numba's
     on-disk cache (so the run starts at once); False on a cold cache, when the first call compiles.
 
     Looks the signature up in the cache's index (Numba's ``IndexDataCacheFile``) without loading the code."""
     from numba import typeof
 
+    kernel = run_steps_threaded if threaded else run_steps
     sig = tuple(typeof(a) for a in (1, bodies, pairs, planes, law, box))
-    if sig in run_steps.overloads:
+    if sig in kernel.overloads:
         return True
     try:
-        cache = run_steps._cache
-        key = cache._index_key(sig, run_steps.targetctx.codegen())
+        cache = kernel._cache
+        key = cache._index_key(sig, kernel.targetctx.codegen())
         return key in cache._cache_file._load_index()
     except Exception:       # another Numba's cache layout: say nothing rather than guess
         return True
@@ -275,7 +276,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
     ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``threads`` > 1 splits the bodies into that
-    many slabs and the pair loop over that many Numba threads (see ``reference_engine.forces.pair_forces``).
+    many slabs and the pair loop over that many Numba threads (``reference_engine.forces.pair_forces_threaded``).
     ``stop_if(system)`` (called at every sample) returning a reason string ends the run early; the reason is
     reported in stats["stopped"].
     Blow-up check, every ``check_every`` steps and at the end: a non-finite position or velocity, a kinetic
@@ -303,7 +304,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     planes = _planes(system, plane_history)
     law = _law(system)
     box = Box(system.lengths, system.periodic)
-    if not kernels_cached(state, pairs, planes, law, box):
+    step, finish = (run_steps_threaded, finish_step_threaded) if threads > 1 else (run_steps, finish_step)
+    if not kernels_cached(state, pairs, planes, law, box, threads > 1):
         log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
     # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
     # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
@@ -335,7 +337,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                          next_multiple(check_every))
             left = target - done
             while left:
-                completed, stale = run_steps(left, state, pairs, planes, law, box)
+                completed, stale = step(left, state, pairs, planes, law, box)
                 left -= completed
                 if stale:
                     wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
@@ -347,7 +349,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                     built_at[:] = system.pos
                     pairs = _pairs(system, new_i, new_j, new_history, threads, built_at)
                     rebuilds += 1
-                    finish_step(state, pairs, planes, law, box)
+                    finish(state, pairs, planes, law, box)
                     left -= 1
             if bar is not None:
                 bar.update(target - done)

@@ -35,16 +35,19 @@ class Combination(NamedTuple):
     gravity: bool
     planes: bool
     dtype: str = "float64"
+    threads: int = 1        # > 1: the threaded drivers (``integrate.run_steps_threaded``) instead
 
     @property
     def label(self) -> str:
         on = [name for name in ("friction", "rotation", "damping", "tangential_damping", "gravity", "planes")
               if getattr(self, name)]
-        return f"{'+'.join(on) or 'elastic frictionless'} ({self.dtype})"
+        threads = f", {self.threads} threads" if self.threads > 1 else ""
+        return f"{'+'.join(on) or 'elastic frictionless'} ({self.dtype}{threads})"
 
 
 MAIN = (
     Combination(True, True, True, True, True, False),       # drag: bed settling and the intruder run
+    Combination(True, True, True, True, True, False, "float64", 2),     # the same on two threads
     Combination(True, True, True, True, False, False),      # dragbench collide, compare suite
     Combination(True, True, True, True, False, True),       # collide --plane
     Combination(True, True, True, False, False, False),     # tangential damping ratio 0
@@ -93,7 +96,7 @@ def warm(combinations) -> list[tuple[str, float]]:
         t = time.perf_counter()
         system = tiny_system(c)
         system.skin = 0.0       # every step rebuilds: the rebuild path compiles too
-        simulate(system, 20, sample_every=10, progress=False)
+        simulate(system, 20, sample_every=10, progress=False, threads=c.threads)
         out.append((c.label, time.perf_counter() - t))
         log.info("warm: %s in %.1f s", c.label, out[-1][1])
     return out

@@ -1,0 +1,95 @@
+"""Where a reference-engine step spends its time, phase by phase, on a benchmark bed (CPU seconds).
+
+Run:  python -m benchmarks.profile_step [--grains 5000] [--friction-angle 15] [--repeats 200]
+
+Phases: the pair loop (``forces.pair_forces``), the body pass (plane forces, half kicks, drift, rebuild
+check: ``integrate.body_pass``), and one list rebuild (``neighbours.build_pairs``, ``transfer_history``, the
+slab order and per-pair constants), which a full run amortises over its steps between rebuilds.  Each is
+timed on the bed after 300 steps (so the tangential springs carry history), with and without friction and
+rotation, to show what each term costs per contact.  CPU time, so a loaded machine distorts it less than
+wall time would; run it on a quiet one anyway.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def cpu_us(fn, repeats: int) -> float:
+    fn()
+    t = time.process_time()
+    for _ in range(repeats):
+        fn()
+    return (time.process_time() - t) / repeats * 1e6
+
+
+def profile(grains: int, friction_angle: float, repeats: int) -> dict:
+    from adapters.reference import system_from_scene
+    from reference_engine import integrate, neighbours
+    from reference_engine import simulation as sim
+    from reference_engine.forces import pair_forces
+    from reference_engine.state import Box
+
+    from .throughput import bench_scene
+
+    scene, contacts = bench_scene(grains, friction_angle)
+    s = system_from_scene(scene)
+    rows, _, stats = sim.simulate(s, 300, sample_every=300, progress=False)
+    n = len(s.radius)
+    force, contacts_n = np.zeros((n, 3), s.dtype), np.zeros(n, np.int64)
+    torque = np.zeros((n, 3), s.dtype) if s.omega is not None else None
+    pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)
+    history = np.zeros((len(pi), 3), s.dtype) if s.friction else None
+    bodies = sim._bodies(s, force, torque, contacts_n)
+    pairs = sim._pairs(s, pi, pj, history, 1, s.pos.copy())
+    planes = sim._planes(s, None)
+    law, box = sim._law(s), Box(s.lengths, s.periodic)
+    pair_forces(bodies, pairs, law, box)
+    in_contact = int(contacts_n.sum() - (0 if planes is None else 0)) // 2
+    out = {"particles": n, "listed_pairs": int(len(pi)), "contacts": in_contact, "friction_angle": friction_angle,
+           "rebuild_every_steps": 300 / max(stats["rebuilds"], 1)}
+    out["pair_loop_us"] = cpu_us(lambda: pair_forces(bodies, pairs, law, box), repeats)
+    if s.friction:
+        out["pair_loop_without_history_us"] = cpu_us(
+            lambda: pair_forces(bodies, pairs._replace(history=None), law, box), repeats)
+        b0 = bodies._replace(omega=None, torque=None)
+        out["pair_loop_without_history_and_rotation_us"] = cpu_us(
+            lambda: pair_forces(b0, pairs._replace(history=None), law, box), repeats)
+    saved = (s.pos.copy(), s.vel.copy(), None if s.omega is None else s.omega.copy())
+    out["body_pass_us"] = cpu_us(lambda: integrate.body_pass(bodies, pairs, planes, law, True, True), repeats)
+    s.pos[:], s.vel[:] = saved[0], saved[1]
+    if saved[2] is not None:
+        s.omega[:] = saved[2]
+    few = max(3, repeats // 40)
+    out["rebuild_build_pairs_us"] = cpu_us(lambda: neighbours.build_pairs(
+        s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin), few)
+    if history is not None:
+        out["rebuild_transfer_history_us"] = cpu_us(
+            lambda: integrate.transfer_history(pairs.i, pairs.j, history, pi, pj, n), few)
+    out["rebuild_constants_us"] = cpu_us(lambda: sim._pairs(s, pi, pj, history, 2, s.pos), few)
+    rebuild = sum(v for k, v in out.items() if k.startswith("rebuild_") and k.endswith("_us"))
+    out["step_us"] = out["pair_loop_us"] + out["body_pass_us"] + rebuild / out["rebuild_every_steps"]
+    out["ns_per_contact_pair_loop"] = 1e3 * out["pair_loop_us"] / max(in_contact, 1)
+    out["particle_steps_per_cpu_s"] = n / (out["step_us"] * 1e-6)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grains", type=int, default=5000)
+    ap.add_argument("--friction-angle", type=float, default=15.0)
+    ap.add_argument("--repeats", type=int, default=200)
+    args = ap.parse_args(argv)
+    out = profile(args.grains, args.friction_angle, args.repeats)
+    for k, v in out.items():
+        print(f"{k:45s} {v:.4g}" if isinstance(v, float) else f"{k:45s} {v}")
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
