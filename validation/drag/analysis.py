@@ -13,6 +13,7 @@ freedom), so the report can say whether a paper claim holds within this sweep's 
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass
 
@@ -20,8 +21,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-__all__ = ["LineFit", "linear_fit", "plateau_test", "sqrt_fit", "kappa_fit", "power_fit", "cross_engine",
-           "analyse"]
+from .statistics import t_halfwidth
+
+__all__ = ["LineFit", "linear_fit", "birge_scale", "intervals_overlap", "plateau_test", "sqrt_fit", "kappa_fit",
+           "power_fit", "unpaired_ratio", "cross_engine", "analyse", "PAIRED_FIELDS"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,7 @@ class LineFit:
     intercept_ci: float
     r2: float
     n: int
+    chi2_red: float = math.nan    #: reduced χ² of a weighted fit (NaN for ordinary least squares)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -48,9 +52,12 @@ def linear_fit(x, y, sigma=None) -> LineFit:
     """Least-squares line through (x, y); needs ≥ 2 distinct x.
 
     Without ``sigma``: ordinary least squares, CIs t(0.975, n − 2)·SE (infinite for n = 2).  With
-    ``sigma`` (the points' standard errors): weighted least squares with those errors taken as known
-    (scipy ``curve_fit(absolute_sigma=True)``), CIs 1.96·SE, finite even for 2 points.  R² is always the
-    unweighted coefficient of determination of the fitted line.
+    ``sigma`` (the points' standard errors): weighted least squares, parameter covariance from those
+    errors scaled by max(1, χ²_red), χ²_red = Σ((y − ŷ)/σ)²/(n − 2) — the errors are not trusted to be
+    exact when the points scatter more than they say (Press et al., Numerical Recipes, §15.1; the
+    Birge ratio).  CIs are t(0.975, n − 2)·SE when the scatter decided the scale, z(0.975)·SE when the
+    points' own errors did (also for n = 2, where χ² = 0).  R² is always the unweighted coefficient of
+    determination of the fitted line.
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 2 or np.ptp(x) == 0:
@@ -67,8 +74,11 @@ def linear_fit(x, y, sigma=None) -> LineFit:
         resid = y - (a + b * x)
         ss_tot = float(np.sum((y - y.mean()) ** 2))
         r2 = 1.0 - float(np.sum(resid ** 2)) / ss_tot if ss_tot > 0 else 1.0
-        z = float(stats.norm.ppf(0.975))
-        return LineFit(float(b), z * math.sqrt(cov[0, 0]), float(a), z * math.sqrt(cov[1, 1]), r2, n)
+        chi2_red = float(np.sum((resid / sigma) ** 2)) / (n - 2) if n > 2 else 0.0
+        scale = birge_scale(chi2_red)
+        q = float(stats.t.ppf(0.975, n - 2)) if scale > 1 else float(stats.norm.ppf(0.975))
+        return LineFit(float(b), q * scale * math.sqrt(cov[0, 0]), float(a), q * scale * math.sqrt(cov[1, 1]),
+                       r2, n, chi2_red)
     res = stats.linregress(x, y)
     if n > 2:
         t = float(stats.t.ppf(0.975, n - 2))
@@ -76,6 +86,16 @@ def linear_fit(x, y, sigma=None) -> LineFit:
     else:
         s_ci = i_ci = math.inf
     return LineFit(float(res.slope), float(s_ci), float(res.intercept), float(i_ci), float(res.rvalue ** 2), n)
+
+
+def birge_scale(chi2_red: float) -> float:
+    """Factor on a weighted fit's parameter errors: max(1, √χ²_red) (NaN χ² → 1)."""
+    return max(1.0, math.sqrt(chi2_red)) if math.isfinite(chi2_red) and chi2_red > 0 else 1.0
+
+
+def intervals_overlap(a: float, a_ci: float, b: float, b_ci: float) -> bool:
+    """Do the intervals a ± a_ci and b ± b_ci overlap, |a − b| ≤ a_ci + b_ci?"""
+    return bool(abs(a - b) <= a_ci + b_ci)
 
 
 def plateau_test(froude, force, fr_split: float = 1.0, flatness: float = 0.5, sigma=None) -> dict:
@@ -139,33 +159,60 @@ def power_fit(speed, power) -> LineFit:
     return linear_fit(speed, power)
 
 
-def cross_engine(table: pd.DataFrame, reference: str = "reference") -> pd.DataFrame:
-    """One row per (bed, R, v, θ, engine ≠ reference) present for both engines.
+def unpaired_ratio(a: float, se_a: float, dof_a: float, b: float, se_b: float, dof_b: float) -> tuple[float, float]:
+    """(a/b, 95 % half-width) of independent means: se = |a/b| √((se_a/a)² + (se_b/b)²) (delta method),
+    Student t with the Welch–Satterthwaite ν = (u_a + u_b)² / (u_a²/ν_a + u_b²/ν_b), u = (se/mean)²."""
+    if a == 0 or b == 0:
+        return (a / b if b else math.nan), math.inf
+    ratio = a / b
+    ua, ub = (se_a / a) ** 2, (se_b / b) ** 2
+    den = ua ** 2 / dof_a + ub ** 2 / dof_b
+    nu = (ua + ub) ** 2 / den if den > 0 else 1.0
+    return ratio, t_halfwidth(abs(ratio) * math.sqrt(ua + ub), nu)
 
-    ratio = F_engine / F_reference with 95 % half-width ratio·√((ci_e/F_e)² + (ci_r/F_r)²);
-    ``overlap``: |F_e − F_r| ≤ ci_e + ci_r.
+
+def cross_engine(table: pd.DataFrame, reference: str = "reference", paired: list[dict] | None = None) -> pd.DataFrame:
+    """One row per engine pair that ran the same (bed, R, v, θ); the reference engine is the denominator.
+
+    Unpaired: ``ratio`` ± ``ratio_ci`` from the two independent means (:func:`unpaired_ratio`),
+    ``overlap`` = :func:`intervals_overlap` of the two 95 % intervals.  Paired (when ``paired`` records
+    from :func:`validation.drag.paired.paired_table` are given, matched on the two job keys):
+    ``paired_ratio``, ``paired_ratio_ci``, ``paired_difference`` (± ci), ``trace_correlation``,
+    ``rms_difference``, ``decorrelation_time``, ``decorrelated``, and ``interval_gain`` = ratio_ci /
+    paired_ratio_ci.  ``converged`` is False when either mean is unconverged.
     """
-    keys = ["bed_key", "radius", "speed", "friction_angle"]
+    from .paired import PAIR_KEYS, _order
+
+    keys = list(PAIR_KEYS)
+    by_keys = {(p["key"], p["reference_key"]): p for p in (paired or [])}
     rows = []
     for k, grp in table.groupby(keys):
         by = {r.engine: r for r in grp.itertuples()}
-        if reference not in by:
-            continue
-        ref = by[reference]
-        for name, r in by.items():
-            if name == reference:
-                continue
-            ratio = r.mean_force / ref.mean_force if ref.mean_force else math.nan
-            rel = math.hypot(r.mean_force_ci / r.mean_force if r.mean_force else math.inf,
-                             ref.mean_force_ci / ref.mean_force if ref.mean_force else math.inf)
-            rows.append({**dict(zip(keys, k)), "engine": name, "reference": reference,
-                         "froude": ref.froude, "force": r.mean_force, "force_ci": r.mean_force_ci,
-                         "reference_force": ref.mean_force, "reference_force_ci": ref.mean_force_ci,
-                         "ratio": ratio, "ratio_ci": abs(ratio) * rel,
-                         "overlap": bool(abs(r.mean_force - ref.mean_force) <= r.mean_force_ci + ref.mean_force_ci),
-                         "contacts": r.contacts, "reference_contacts": ref.contacts,
-                         "wall_time": r.wall_time, "reference_wall_time": ref.wall_time})
+        for x, y in itertools.combinations(sorted(by), 2):
+            num, den = _order(x, y, reference)
+            r, ref = by[num], by[den]
+            ratio, ratio_ci = unpaired_ratio(r.mean_force, r.stderr, r.dof, ref.mean_force, ref.stderr, ref.dof)
+            row = {**dict(zip(keys, k)), "engine": num, "reference": den,
+                   "froude": ref.froude, "force": r.mean_force, "force_ci": r.mean_force_ci,
+                   "reference_force": ref.mean_force, "reference_force_ci": ref.mean_force_ci,
+                   "ratio": ratio, "ratio_ci": ratio_ci,
+                   "overlap": intervals_overlap(r.mean_force, r.mean_force_ci, ref.mean_force, ref.mean_force_ci),
+                   "converged": bool(r.converged and ref.converged),
+                   "contacts": r.contacts, "reference_contacts": ref.contacts,
+                   "wall_time": r.wall_time, "reference_wall_time": ref.wall_time}
+            p = by_keys.get((getattr(r, "key", None), getattr(ref, "key", None)))
+            if p is not None:
+                row.update({f: p[f] for f in PAIRED_FIELDS})
+                row["interval_gain"] = (ratio_ci / p["paired_ratio_ci"] if p["paired_ratio_ci"] > 0
+                                        else math.inf)
+            rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: the paired fields a cross-engine row carries (see validation/drag/paired.py)
+PAIRED_FIELDS = ("paired_ratio", "paired_ratio_ci", "paired_difference", "paired_difference_ci",
+                 "paired_difference_converged", "trace_correlation", "rms_difference", "decorrelation_time",
+                 "decorrelated", "run_length", "samples")
 
 
 def _safe(fn, *args):
@@ -176,8 +223,21 @@ def _safe(fn, *args):
         return {"error": str(exc)}
 
 
-def analyse(table: pd.DataFrame, fr_split: float = 1.0) -> dict:
-    """All fits per engine × θ (× R for the force curves), plus the cross-engine table (as records)."""
+def unsettled(g: pd.DataFrame) -> dict:
+    """Points of a group whose mean a verdict cannot rest on: ``unconverged`` (the window holds fewer
+    than 30 autocorrelation times) and ``drifting`` (the window's halves differ beyond their error)."""
+    unconv = int((~g["converged"].astype(bool)).sum()) if "converged" in g else 0
+    drift = int(g["drifting"].astype(bool).sum()) if "drifting" in g else 0
+    return {"unconverged": unconv, "drifting": drift}
+
+
+def analyse(table: pd.DataFrame, fr_split: float = 1.0, paired: list[dict] | None = None) -> dict:
+    """All fits per engine × θ (× R for the force curves), plus the cross-engine table (as records).
+
+    Every fit entry carries :func:`unsettled` counts, from which the report calls a verdict resting on
+    such a point ``inconclusive``.  ``paired``: records from validation.drag.paired.paired_table, merged
+    into the cross-engine rows.
+    """
     out = {"groups": [], "power": [], "kappa": []}
     if table.empty:
         out["cross_engine"] = []
@@ -185,21 +245,22 @@ def analyse(table: pd.DataFrame, fr_split: float = 1.0) -> dict:
     for (engine, theta, radius), g in table.groupby(["engine", "friction_angle", "radius"]):
         g = g.sort_values("froude")
         fr, f = g["froude"].to_numpy(), g["normalised_force"].to_numpy()
-        entry = {"engine": engine, "friction_angle": theta, "radius": radius, "points": len(g)}
+        entry = {"engine": engine, "friction_angle": theta, "radius": radius, "points": len(g), **unsettled(g)}
         above = fr >= fr_split
         entry["linear_above"] = _safe(linear_fit, fr[above], f[above]) if above.sum() >= 2 else None
-        sigma = g["normalised_force_ci"].to_numpy() / 1.96 if "normalised_force_ci" in g else None
+        # the points' own standard errors (not a 95 % half-width divided by 1.96: those are Student t)
+        sigma = g["normalised_stderr"].to_numpy() if "normalised_stderr" in g else None
         if sigma is not None and not np.all(np.isfinite(sigma) & (sigma > 0)):
             sigma = None
         entry["plateau"] = plateau_test(fr, f, fr_split, sigma=sigma)
         entry["sqrt"] = _safe(sqrt_fit, fr, f) if len(g) >= 2 else None
         out["groups"].append(entry)
     for (engine, theta), g in table.groupby(["engine", "friction_angle"]):
-        out["power"].append({"engine": engine, "friction_angle": theta, "points": len(g),
+        out["power"].append({"engine": engine, "friction_angle": theta, "points": len(g), **unsettled(g),
                              "fit": _safe(power_fit, g["speed"].to_numpy(), g["power_per_contact"].to_numpy())
                              if g["speed"].nunique() >= 2 else None})
-        out["kappa"].append({"engine": engine, "friction_angle": theta, "points": len(g),
+        out["kappa"].append({"engine": engine, "friction_angle": theta, "points": len(g), **unsettled(g),
                              "fit": _safe(kappa_fit, g["froude"].to_numpy(), g["kappa"].to_numpy())
                              if g["froude"].nunique() >= 2 else None})
-    out["cross_engine"] = cross_engine(table).to_dict("records")
+    out["cross_engine"] = cross_engine(table, paired=paired).to_dict("records")
     return out

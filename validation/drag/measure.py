@@ -5,9 +5,11 @@ prints F̄ = F/(4πρr²), whose units are (kg m s⁻²)/(kg m⁻³ m²) = m² s
 weight.  Here F̄ = F / (m̄ g) with m̄ g = (4/3) π r̄³ ρ g, the mean grain weight the text describes.
 
 Uncertainty.  Drag samples are strongly correlated (stick–slip cycles span many samples), so std/√N
-understates the error.  :func:`block_average` uses Flyvbjerg–Petersen blocking (J. Chem. Phys. 91, 461
-(1989)) with the block-size rule of Lee et al. (PRE 83, 066706 (2011)): the smallest block B with
-B³ > 2 N (σ_B/σ_1)⁴, where σ_B is the standard error estimated from blocks of B samples.
+understates the error.  :func:`validation.drag.statistics.estimate_mean` gives each mean the more
+conservative of Flyvbjerg–Petersen blocking and Sokal's integrated autocorrelation time, with its standard
+error and Student-t degrees of freedom, and flags it ``unconverged`` when the window holds fewer than 30
+autocorrelation times.  Every run also reports its first- and second-half means and is ``drifting`` when
+they differ by more than their combined 95 % error (:func:`validation.drag.statistics.drift_check`).
 
 κ (paper Eq. 6).  The text defines κ as n/Z times (R + r)²/(2√3 r²) — but then κ = 1 at Fr = 0 would mean
 n = Z·2√3 r²/(R + r)², contradicting the stated static limit n = Z (R + r)²/(2√3 r²).  The printed
@@ -20,77 +22,13 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import stats
+
+from .presets import froude
+from .statistics import BlockEstimate, block_average, block_levels, drift_check, estimate_mean
 
 __all__ = ["BlockEstimate", "block_levels", "block_average", "cumulative_average", "grain_weight",
            "normalised_force", "froude", "static_contacts", "kappa", "power_per_contact", "DragMeasurement",
            "measure_run", "averaging_window"]
-
-
-@dataclass(frozen=True)
-class BlockEstimate:
-    """Mean of correlated samples with its standard error from block averaging."""
-    mean: float
-    stderr: float          #: standard error of the mean at the chosen block size
-    ci95: float            #: half-width of the 95 % interval, Student t with (blocks − 1) degrees of freedom
-    block_size: int        #: samples per block at the chosen level
-    blocks: int            #: number of blocks at that level
-    naive_stderr: float    #: std/√N, for comparison only
-    converged: bool        #: whether the Lee et al. criterion found a plateau level
-    samples: int
-
-    @property
-    def inefficiency(self) -> float:
-        """Statistical inefficiency s = (σ_B/σ_1)²: samples per independent sample."""
-        return (self.stderr / self.naive_stderr) ** 2 if self.naive_stderr > 0 else float("nan")
-
-
-def block_levels(x: np.ndarray) -> list[tuple[int, int, float, float]]:
-    """Flyvbjerg–Petersen levels: (block size B, blocks n_B, σ_B, error of σ_B) while n_B ≥ 2.
-
-    σ_B² = var_B / (n_B − 1) with var_B the (biased) variance of the n_B block means; its relative error
-    is 1/√(2 (n_B − 1)).  Each level halves the data by averaging neighbouring blocks (an odd last block is
-    dropped).
-    """
-    x = np.asarray(x, dtype=float)
-    out = []
-    size = 1
-    while len(x) >= 2:
-        n = len(x)
-        var = float(np.var(x))
-        se = math.sqrt(var / (n - 1))
-        out.append((size, n, se, se / math.sqrt(2.0 * (n - 1))))
-        m = n // 2
-        x = 0.5 * (x[0:2 * m:2] + x[1:2 * m:2])
-        size *= 2
-    return out
-
-
-def block_average(x, min_blocks: int = 8) -> BlockEstimate:
-    """Mean and standard error of correlated samples ``x`` (see the module docstring for the rule).
-
-    Only levels with at least ``min_blocks`` blocks are eligible; when none passes the criterion the
-    largest standard error among them is returned with ``converged=False``.
-    """
-    x = np.asarray(x, dtype=float)
-    n = len(x)
-    if n < 2:
-        raise ValueError(f"samples = {n}: block averaging needs at least 2 samples")
-    levels = block_levels(x)
-    sigma1 = levels[0][2]
-    eligible = [lv for lv in levels if lv[1] >= min_blocks] or levels[:1]
-    chosen, converged = None, False
-    if sigma1 > 0:
-        for lv in eligible:
-            size, _, se, _ = lv
-            if size ** 3 > 2.0 * n * (se / sigma1) ** 4:
-                chosen, converged = lv, True
-                break
-    if chosen is None:
-        chosen = max(eligible, key=lambda lv: lv[2])
-    size, blocks, se, _ = chosen
-    t = float(stats.t.ppf(0.975, max(blocks - 1, 1)))
-    return BlockEstimate(float(np.mean(x)), se, t * se, size, blocks, sigma1, converged, n)
 
 
 def cumulative_average(time: np.ndarray, force: np.ndarray, t_start: float) -> tuple[np.ndarray, np.ndarray]:
@@ -109,11 +47,6 @@ def grain_weight(grain_radius: float, density: float, gravity: float) -> float:
 def normalised_force(force: float, grain_radius: float, density: float, gravity: float) -> float:
     """F̄ = F / ((4/3) π r̄³ ρ g), dimensionless (the paper's printed F/(4πρr²) is not; see module doc)."""
     return force / grain_weight(grain_radius, density, gravity)
-
-
-def froude(speed: float, intruder_radius: float, gravity: float) -> float:
-    """Fr = 2 v / √(g R)."""
-    return 2.0 * speed / math.sqrt(gravity * intruder_radius)
 
 
 def static_contacts(coordination: float, intruder_radius: float, grain_radius: float) -> float:
@@ -144,13 +77,17 @@ def averaging_window(time: np.ndarray, t_start: float) -> np.ndarray:
 class DragMeasurement:
     """Everything measured on one drag run (forces in N unless marked normalised)."""
     mean_force: float              #: mean drag −⟨F_x⟩ on the intruder over the window [N] (> 0 resists motion)
-    mean_force_ci: float           #: 95 % half-width (block averaging) [N]
-    stderr: float
+    mean_force_ci: float           #: 95 % half-width, t_{0.975, dof} · stderr [N]
+    stderr: float                  #: standard error of mean_force (the more conservative method) [N]
+    dof: float                     #: Student-t degrees of freedom of stderr
     naive_stderr: float
+    tau: float                     #: autocorrelation time of the drag series [samples]
+    error_method: str              #: "blocking" or "autocorrelation"
     block_size: int
-    converged: bool
+    converged: bool                #: the window holds ≥ 30 autocorrelation times (see statistics.py)
     normalised_force: float        #: F̄ = F / (m̄ g)
     normalised_force_ci: float
+    normalised_stderr: float
     froude: float
     contacts: float                #: n, time-averaged grains touching the intruder
     contacts_ci: float
@@ -158,9 +95,15 @@ class DragMeasurement:
     kappa: float
     power_per_contact: float       #: F √(gR) / n [W]
     first_half_force: float        #: drift check: mean over the first and second halves of the window
+    first_half_ci: float
     second_half_force: float
+    second_half_ci: float
+    drift_ci: float                #: 95 % half-width of second − first
+    drifting: bool                 #: |second − first| > drift_ci
     samples: int
     window: float                  #: averaging window length [s]
+    transient: float               #: start of the averaging window [s]
+    transient_travel: float        #: intruder travel when averaging starts, v·transient [m]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -179,19 +122,22 @@ def measure_run(timeseries, intruder: int, *, t_start: float, intruder_radius: f
     fx = -timeseries[f"fx_{intruder}"].to_numpy(float)[keep]   # drag: the force opposing motion along +x
     n_c = timeseries[f"contacts_{intruder}"].to_numpy(float)[keep]
     z = timeseries["coordination"].to_numpy(float)[keep]
-    est = block_average(fx)
-    n_est = block_average(n_c)
+    est = estimate_mean(fx)
+    n_est = estimate_mean(n_c)
+    drift = drift_check(fx)
     weight = grain_weight(grain_radius, density, gravity)
     n_mean, z_mean = float(np.mean(n_c)), float(np.mean(z))
-    half = len(fx) // 2
     tw = t[keep]
     return DragMeasurement(
-        mean_force=est.mean, mean_force_ci=est.ci95, stderr=est.stderr, naive_stderr=est.naive_stderr,
-        block_size=est.block_size, converged=est.converged, normalised_force=est.mean / weight,
-        normalised_force_ci=est.ci95 / weight, froude=froude(speed, intruder_radius, gravity),
+        mean_force=est.mean, mean_force_ci=est.ci95, stderr=est.stderr, dof=est.dof,
+        naive_stderr=est.naive_stderr, tau=est.tau, error_method=est.method, block_size=est.block_size,
+        converged=est.converged, normalised_force=est.mean / weight, normalised_force_ci=est.ci95 / weight,
+        normalised_stderr=est.stderr / weight, froude=froude(speed, intruder_radius, gravity),
         contacts=n_mean, contacts_ci=n_est.ci95, coordination=z_mean,
         kappa=kappa(n_mean, z_mean, intruder_radius, grain_radius),
         power_per_contact=power_per_contact(est.mean, n_mean, intruder_radius, gravity),
-        first_half_force=float(np.mean(fx[:half])), second_half_force=float(np.mean(fx[half:])),
-        samples=int(len(fx)), window=float(tw[-1] - t_start),
+        first_half_force=drift.first, first_half_ci=drift.first_ci, second_half_force=drift.second,
+        second_half_ci=drift.second_ci, drift_ci=drift.combined_ci, drifting=drift.drifting,
+        samples=int(len(fx)), window=float(tw[-1] - t_start), transient=float(t_start),
+        transient_travel=float(speed * t_start),
     )

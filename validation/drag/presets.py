@@ -8,13 +8,14 @@ Presets
 -------
 ``paper``
     The paper's set-up: 2 × 2 m box, bed about 1.3 m deep (≈ 50 000 grains), intruder centred 0.6 m above
-    the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging up to 10 s.
+    the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging for 9 s;
+    the transient lasts longer where the intruder needs more than 1 s to travel 4 grain diameters (0.2 m).
     At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see validation/drag/README.md).
 ``paper-mini``
     Keeps the grains (r̄ = 25 mm ± 10 %, E, ν, e, ρ, θ), g, Δt = 1e-5 s and the intruder radius
     (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
     intruder 0.3 m above the base and ≈ 0.35 m below the surface (≈ 2 700 free grains), the transient to
-    0.2 s and the averaging window so that the whole travel stays below 0.9 L_x (the intruder never
+    0.2 s or the time to travel 4 grain diameters (0.2 m ≥ R), whichever is longer, and the averaging window so that the whole travel stays below 0.9 L_x (the intruder never
     re-enters its own furrow), between 0.3 s and 2.0 s (at the fastest speeds the 0.3 s floor wins).
     The transverse period 0.5 m is 3.3 intruder diameters at R = 75 mm: the surface-to-surface gap to its periodic image is L_y − 2R = 0.35 m (7 grain diameters).
     :meth:`DragSetup.periodic_clearance` reports that gap and :meth:`DragSetup.validate` refuses a gap
@@ -23,7 +24,9 @@ Presets
     smaller than the paper's; the trends are what it tests.
 ``ci-tiny``
     Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 360 grains), R = 50 mm, settling capped at 0.5 s,
-    0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics.
+    0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics; no
+    travel rule (1 cm of travel), because this preset compares engines on one trajectory, and pairing is
+    sharpest before the engines' trajectories decorrelate (≈ 0.15 s), not in a steady state.
 """
 from __future__ import annotations
 
@@ -60,8 +63,10 @@ class DragSetup:
     speed: float = 1.0                     #: intruder speed v along +x [m/s]
     gravity: float = 9.8                   #: g [m/s²], along −z
     dt: float = 1e-5                       #: time step [s]
-    settle_time: float = 1.0               #: transient after the intruder starts, excluded from averages [s]
-    total_time: float = 10.0               #: drag run duration (averages over [settle_time, total_time]) [s]
+    settle_time: float = 1.0               #: shortest transient after the intruder starts, excluded from averages [s]
+    transient_diameters: float = 0.0       #: > 0: the transient also lasts until the intruder has travelled
+    #:                                        max(this many grain diameters, R) (see :attr:`transient`)
+    total_time: float = 10.0               #: settle_time + the longest averaging window [s]
     max_travel_fraction: float = 0.0       #: > 0: cap the whole travel v·(transient + T_avg) at this fraction of box_x
     min_average_time: float = 0.0          #: lower bound on the averaging window when travel-capped [s]
     sample_interval: float = 1e-3          #: force sampling interval [s]
@@ -92,19 +97,35 @@ class DragSetup:
         return self.grain_mass * self.gravity
 
     @property
+    def transient_travel(self) -> float:
+        """Distance the intruder must travel before averaging starts [m]: max(k · 2r̄, R) for
+        k = transient_diameters > 0, else 0.  A fixed time is not enough: at Fr = 0.25 in paper-mini the
+        intruder has moved 2 cm (under half a grain diameter) after 0.2 s, and its furrow has not formed."""
+        if self.transient_diameters <= 0:
+            return 0.0
+        return max(self.transient_diameters * 2.0 * self.grain_radius, self.intruder_radius)
+
+    @property
+    def transient(self) -> float:
+        """Start of the averaging window [s]: max(settle_time, transient_travel / v)."""
+        if self.speed > 0 and self.transient_travel > 0:
+            return max(self.settle_time, self.transient_travel / self.speed)
+        return self.settle_time
+
+    @property
     def average_time(self) -> float:
         """Length of the averaging window [s]: total_time − settle_time, or with a travel cap
-        min(that, max(min_average_time, f L_x / v − settle_time))."""
+        min(that, max(min_average_time, f L_x / v − transient))."""
         window = self.total_time - self.settle_time
         if self.max_travel_fraction > 0 and self.speed > 0:
-            capped = self.max_travel_fraction * self.box_x / self.speed - self.settle_time
+            capped = self.max_travel_fraction * self.box_x / self.speed - self.transient
             window = min(window, max(self.min_average_time, capped))
         return window
 
     @property
     def duration(self) -> float:
         """Drag-run duration: transient plus averaging window."""
-        return self.settle_time + self.average_time
+        return self.transient + self.average_time
 
     def periodic_clearance(self) -> float:
         """Surface-to-surface gap between the intruder and its nearest periodic image: min(L_x, L_y) − 2R [m]."""
@@ -115,7 +136,7 @@ class DragSetup:
 
     def bed_key(self) -> dict:
         """The fields that define the settled bed (speed and run times excluded)."""
-        skip = {"name", "speed", "settle_time", "total_time", "max_travel_fraction", "min_average_time",
+        skip = {"name", "speed", "settle_time", "transient_diameters", "total_time", "max_travel_fraction", "min_average_time",
                 "sample_interval"}
         out = {}
         for f in dataclasses.fields(self):
@@ -139,6 +160,8 @@ class DragSetup:
             raise ValueError(f"speed = {self.speed!r}: must be >= 0 m/s")
         if not 0 <= self.settle_time < self.total_time:
             raise ValueError(f"settle_time = {self.settle_time!r}: must be in [0, total_time = {self.total_time})")
+        if not (math.isfinite(self.transient_diameters) and self.transient_diameters >= 0):
+            raise ValueError(f"transient_diameters = {self.transient_diameters!r}: must be a finite number >= 0")
         if self.average_time < self.sample_interval * 4:
             raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
                              f"{self.sample_interval} s")
@@ -161,10 +184,10 @@ class DragSetup:
 
 
 PRESETS: dict[str, DragSetup] = {
-    "paper": DragSetup(name="paper"),
+    "paper": DragSetup(name="paper", transient_diameters=4.0),
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
-        intruder_radius=0.075, settle_time=0.2, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,
+        intruder_radius=0.075, settle_time=0.2, transient_diameters=4.0, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,
         sample_interval=1e-3, bed_settle_time=2.5),
     "ci-tiny": DragSetup(
         name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.15, intruder_depth=0.15,

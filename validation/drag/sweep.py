@@ -210,7 +210,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
         result = engine.run(scene, workdir)
         elapsed = time.perf_counter() - start
         check_complete(result, scene)
-        m = measure_run(result.timeseries, bed.intruder, t_start=setup.settle_time,
+        m = measure_run(result.timeseries, bed.intruder, t_start=setup.transient,
                         intruder_radius=setup.intruder_radius, speed=setup.speed,
                         grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
         row = {

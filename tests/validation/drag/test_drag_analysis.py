@@ -4,9 +4,11 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
-from validation.drag.analysis import (analyse, cross_engine, kappa_fit, linear_fit, plateau_test, power_fit,
-                                      sqrt_fit)
+from validation.drag.analysis import (analyse, cross_engine, intervals_overlap, kappa_fit, linear_fit, plateau_test,
+                                      power_fit, sqrt_fit, unpaired_ratio)
+from validation.drag.statistics import t_halfwidth
 
 
 def test_linear_fit_recovers_slope_intercept_with_intervals():
@@ -62,19 +64,67 @@ def test_power_fit_alpha_beta():
     assert fit.intercept == pytest.approx(3) and fit.slope == pytest.approx(7)
 
 
-def _row(engine, force, ci, speed=1.0):
-    return {"engine": engine, "bed_key": "b", "radius": 0.1, "speed": speed, "friction_angle": 15.0,
-            "mean_force": force, "mean_force_ci": ci, "froude": 2.0, "contacts": 5.0, "wall_time": 1.0}
+def _row(engine, force, se, speed=1.0, dof=1e6, converged=True):
+    return {"engine": engine, "key": f"{engine}-{speed}", "bed_key": "b", "radius": 0.1, "speed": speed,
+            "friction_angle": 15.0, "mean_force": force, "stderr": se, "dof": dof,
+            "mean_force_ci": t_halfwidth(se, dof), "converged": converged, "froude": 2.0, "contacts": 5.0,
+            "wall_time": 1.0}
 
 
-def test_cross_engine_ratio_interval_and_overlap():
-    table = pd.DataFrame([_row("reference", 100, 10), _row("yade", 110, 5), _row("liggghts", 150, 10),
+def test_cross_engine_every_pair_with_the_delta_method_ratio():
+    table = pd.DataFrame([_row("reference", 100, 5), _row("yade", 110, 2.5), _row("liggghts", 150, 5),
                           _row("yade", 100, 1, speed=2.0)])
-    cross = cross_engine(table).set_index("engine")
-    assert len(cross) == 2                              # the v = 2 point has no reference partner
-    assert cross.loc["yade", "ratio"] == pytest.approx(1.1)
-    assert cross.loc["yade", "ratio_ci"] == pytest.approx(1.1 * math.hypot(5 / 110, 10 / 100))
-    assert bool(cross.loc["yade", "overlap"]) and not bool(cross.loc["liggghts", "overlap"])
+    cross = cross_engine(table).set_index(["engine", "reference"])
+    assert len(cross) == 3                              # the v = 2 point has no partner
+    assert ("yade", "liggghts") in cross.index          # pairs without the reference engine too
+    yade = cross.loc[("yade", "reference")]
+    assert yade["ratio"] == pytest.approx(1.1)
+    assert yade["ratio_ci"] == pytest.approx(1.96 * 1.1 * math.hypot(2.5 / 110, 5 / 100), rel=1e-4)
+    assert bool(yade["overlap"]) and not bool(cross.loc[("liggghts", "reference"), "overlap"])
+
+
+def test_unpaired_ratio_uses_welch_dof():
+    r, ci = unpaired_ratio(110, 2.5, 3, 100, 5, 3)
+    ua, ub = (2.5 / 110) ** 2, (5 / 100) ** 2
+    nu = (ua + ub) ** 2 / (ua ** 2 / 3 + ub ** 2 / 3)
+    assert ci == pytest.approx(stats.t.ppf(0.975, nu) * 1.1 * math.sqrt(ua + ub))
+
+
+@pytest.mark.parametrize("factor, expected", [(0.98, True), (1.02, False)])
+def test_overlap_verdict_just_inside_and_just_outside_the_combined_interval(factor, expected):
+    # |F_e − F_r| at 98 % / 102 % of ci_e + ci_r: a verdict that accepted twice the combined interval
+    # (or only one of them) would get one of these wrong
+    ci_r, ci_e = 4.0, 6.0
+    gap = factor * (ci_r + ci_e)
+    assert intervals_overlap(100 + gap, ci_e, 100, ci_r) is expected
+    assert intervals_overlap(100 - gap, ci_e, 100, ci_r) is expected
+    se_r, se_e = ci_r / t_halfwidth(1.0, 1e6), ci_e / t_halfwidth(1.0, 1e6)
+    table = pd.DataFrame([_row("reference", 100, se_r), _row("yade", 100 + gap, se_e)])
+    assert bool(cross_engine(table)["overlap"].iloc[0]) is expected
+
+
+def test_cross_engine_merges_paired_records_by_job_keys():
+    table = pd.DataFrame([_row("reference", 100, 5), _row("yade", 101, 5)])
+    paired = [{"key": "yade-1.0", "reference_key": "reference-1.0", "paired_ratio": 1.01, "paired_ratio_ci": 0.002,
+               "paired_difference": 1.0, "paired_difference_ci": 0.2, "paired_difference_converged": True,
+               "trace_correlation": 0.999, "rms_difference": 0.5, "decorrelation_time": 0.05,
+               "decorrelated": False, "run_length": 0.05, "samples": 100}]
+    row = cross_engine(table, paired=paired).iloc[0]
+    assert row["paired_ratio"] == 1.01 and row["decorrelated"] == False  # noqa: E712
+    assert row["interval_gain"] == pytest.approx(row["ratio_ci"] / 0.002)
+
+
+def test_weighted_fit_scales_errors_by_the_birge_ratio():
+    x = np.arange(6.0)
+    scatter = np.array([0.3, -0.3, 0.3, -0.3, 0.3, -0.3])
+    sigma = np.full(6, 0.01)                            # claims 30× smaller errors than the scatter
+    fit = linear_fit(x, 1 + 2 * x + scatter, sigma)
+    ols = linear_fit(x, 1 + 2 * x + scatter)
+    assert fit.chi2_red > 100
+    assert fit.slope_ci == pytest.approx(ols.slope_ci, rel=1e-6)   # equal weights: scaled WLS = OLS
+    honest = linear_fit(x, 1 + 2 * x + scatter, np.full(6, 1.0))   # errors larger than the scatter: kept
+    assert honest.chi2_red < 1
+    assert honest.slope_ci == pytest.approx(stats.norm.ppf(0.975) * 1.0 / math.sqrt(np.sum((x - x.mean()) ** 2)))
 
 
 def test_analyse_runs_every_fit_on_a_small_table():
@@ -84,8 +134,9 @@ def test_analyse_runs_every_fit_on_a_small_table():
             rows.append({"engine": "reference", "friction_angle": th, "radius": 0.1, "froude": fr, "speed": fr / 2,
                          "normalised_force": 40 + 10 * fr, "kappa": 1 + fr / 5, "power_per_contact": 2 + fr,
                          "bed_key": f"b{th}", "mean_force": 1.0, "mean_force_ci": 0.1, "contacts": 5.0,
-                         "wall_time": 1.0})
+                         "wall_time": 1.0, "converged": fr > 0.5, "drifting": False})
     out = analyse(pd.DataFrame(rows))
     assert len(out["groups"]) == 2 and len(out["power"]) == 2 and len(out["kappa"]) == 2
     assert out["groups"][1]["linear_above"]["slope"] == pytest.approx(10)
     assert out["cross_engine"] == []
+    assert out["groups"][0]["unconverged"] == 1 and out["groups"][0]["drifting"] == 0

@@ -53,3 +53,37 @@ def test_bed_key_ignores_speed_but_not_friction():
     a = preset("ci-tiny")
     assert a.bed_key() == a.with_(speed=2.0).bed_key()
     assert a.bed_key() != a.with_(friction_angle=0.0).bed_key()
+
+
+def test_transient_lasts_until_the_intruder_has_travelled_several_grain_diameters_and_r():
+    slow = preset("paper-mini", speed=froude_speed(0.25, 0.075))
+    assert slow.transient_travel == pytest.approx(max(4 * 2 * slow.grain_radius, slow.intruder_radius))
+    assert slow.transient_travel >= slow.intruder_radius and slow.transient_travel >= 3 * 2 * slow.grain_radius
+    assert slow.transient == pytest.approx(slow.transient_travel / slow.speed)
+    assert slow.transient > slow.settle_time
+    assert slow.duration == pytest.approx(slow.transient + slow.average_time)
+    fast = preset("paper-mini", speed=3.0)             # 0.2 m in 0.067 s: the 0.2 s minimum wins
+    assert fast.transient == fast.settle_time == 0.2
+
+
+def test_paper_keeps_its_one_second_where_that_is_longer():
+    p = preset("paper")                                # v = 1 m/s: 0.2 m of travel takes 0.2 s < 1 s
+    assert p.transient == 1.0
+    slow = preset("paper", speed=0.1)
+    assert slow.transient == pytest.approx(0.2 / 0.1)
+
+
+def test_transient_rule_off_and_bad_values():
+    p = preset("ci-tiny")
+    assert p.transient_travel == 0.0 and p.transient == p.settle_time
+    with pytest.raises(ValueError, match="transient_diameters = -1"):
+        preset("paper-mini", transient_diameters=-1.0)
+
+
+def test_bed_key_ignores_the_transient():
+    a = preset("paper-mini")
+    assert a.bed_key() == a.with_(transient_diameters=10.0).bed_key()
+
+
+def froude_speed(fr: float, radius: float, g: float = 9.8) -> float:
+    return fr * math.sqrt(g * radius) / 2
