@@ -21,11 +21,18 @@ from adapters.scene import atomic_write_bytes
 
 from .analysis import analyse
 from .measure import cumulative_average
+from .paired import load_drag_series, paired_table
 from .sweep import load_rows
 
 log = logging.getLogger(__name__)
 
-__all__ = ["results_table", "build_report", "claims"]
+__all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JSON_KEYS", "two_sig"]
+
+#: per engine pair, the keys a --json consumer gets (unpaired and paired side by side)
+PAIR_JSON_KEYS = ("engine", "reference", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
+                  "ratio_ci", "overlap", "converged", "paired_ratio", "paired_ratio_ci", "paired_difference",
+                  "paired_difference_ci", "trace_correlation", "decorrelation_time", "decorrelated",
+                  "rms_difference", "interval_gain")
 
 MARKERS = "osD^vP*X"
 
@@ -48,6 +55,19 @@ def _plt():
     return plt
 
 
+def two_sig(x) -> str:
+    """A positive quantity to two significant figures without exponent notation (wall times: 0.031, 1.5, 120)."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    return f"{float(f'{x:.2g}'):g}" if abs(x) >= 1e-4 or x == 0 else f"{x:.2g}"
+
+
+def _legend(ax):
+    """Legend outside the axes (right), so it never covers data."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
 def _fmt(x, ci=None, digits=3):
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "n/a"
@@ -65,7 +85,7 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     if df.empty:
         return None
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(9, 4))
     keys = ["radius", "speed", "friction_angle"]
     counts = df.groupby(keys)["engine"].nunique().rename("engines").reset_index()
     counts["distance"] = np.abs(df.groupby(keys)["froude"].first().to_numpy() - df["froude"].median())
@@ -74,16 +94,15 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
                 & (df["friction_angle"] == best["friction_angle"])]
     for _, row in chosen.iterrows():
         engine = row["engine"]
-        ts = pd.read_csv(out / "jobs" / row["key"] / "result" / "timeseries.csv")
-        t, f = ts["time"].to_numpy(), -ts[f"fx_{int(row['intruder'])}"].to_numpy()
-        t0 = t[-1] - float(row["window"])        # the end of the transient
+        t, f = load_drag_series(out, row)
         ax.plot(t, f, lw=0.5, alpha=0.5, label=f"{engine}: instantaneous")
-        tc, fc = cumulative_average(t, f, t0)
-        ax.plot(tc, fc, lw=2, label=f"{engine}: cumulative average (R={row['radius']:g} m, v={row['speed']:g} m/s, "
-                f"θ={row['friction_angle']:g}°)")
+        tc, fc = cumulative_average(t, f, float(row["transient"]))
+        ax.plot(tc, fc, lw=2, label=f"{engine}: cumulative average")
+    ax.axvline(float(chosen["transient"].max()), color="k", lw=0.6, ls=":", label="end of transient")
+    ax.set_title(f"R = {best['radius']:g} m, v = {best['speed']:g} m/s, θ = {best['friction_angle']:g}°", fontsize=9)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("drag −F_x [N]")
-    ax.legend(fontsize=7)
+    _legend(ax)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -91,54 +110,68 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
 
 
 def _force_panels(df, analysis, path, frictional: bool):
+    """Figs. 4/5: F̄ vs Fr with 95 % error bars, one panel per θ holding every engine and R (a panel with a
+    single point is not drawn), and the fitted line (Fig. 4) or √Fr form (Fig. 5) per engine and R."""
     plt = _plt()
     sub = df[(df["friction_angle"] > 0) == frictional]
-    if sub.empty:
+    thetas = [th for th in sorted(sub["friction_angle"].unique()) if (sub["friction_angle"] == th).sum() >= 2]
+    if not thetas:
         return None
-    thetas = sorted(sub["friction_angle"].unique())
-    engines = sorted(sub["engine"].unique())
-    fig, axes = plt.subplots(len(thetas), len(engines), figsize=(5 * len(engines), 3.6 * len(thetas)),
-                             squeeze=False)
+    fig, axes = plt.subplots(len(thetas), 1, figsize=(8, 3.8 * len(thetas)), squeeze=False)
     for i, th in enumerate(thetas):
-        for j, eng in enumerate(engines):
-            ax = axes[i][j]
-            g = sub[(sub["friction_angle"] == th) & (sub["engine"] == eng)]
-            for k, (radius, gr) in enumerate(g.groupby("radius")):
-                gr = gr.sort_values("froude")
-                ax.errorbar(gr["froude"], gr["normalised_force"], yerr=gr["normalised_force_ci"],
-                            fmt=MARKERS[k % len(MARKERS)], ms=4, capsize=2, label=f"R = {radius * 1000:g} mm")
-                entry = next((e for e in analysis["groups"] if e["engine"] == eng and e["friction_angle"] == th
-                              and e["radius"] == radius), None)
-                x = np.linspace(0, gr["froude"].max() * 1.05, 50)
-                if frictional and entry and entry.get("linear_above") and "slope" in entry["linear_above"]:
-                    fit = entry["linear_above"]
-                    ax.plot(x[x >= 1], fit["intercept"] + fit["slope"] * x[x >= 1], "k-", lw=1)
-                    ax.plot(x[x < 1], fit["intercept"] + fit["slope"] * x[x < 1], "k--", lw=1)
-                if not frictional and entry and entry.get("sqrt") and "sqrt" in entry["sqrt"]:
-                    fit = entry["sqrt"]["sqrt"]
-                    ax.plot(x, fit["intercept"] + fit["slope"] * np.sqrt(x), "k-", lw=1)
-            ax.set_title(f"{eng}, θ = {th:g}°", fontsize=9)
-            ax.set_xlabel("Fr = 2v/√(gR)")
-            ax.set_ylabel("F̄ = F / (m̄ g)")
-            ax.legend(fontsize=7)
+        ax = axes[i][0]
+        g = sub[sub["friction_angle"] == th]
+        for k, ((eng, radius), gr) in enumerate(g.groupby(["engine", "radius"])):
+            gr = gr.sort_values("froude")
+            line = ax.errorbar(gr["froude"], gr["normalised_force"], yerr=gr["normalised_force_ci"],
+                               fmt=MARKERS[k % len(MARKERS)], ms=4, capsize=2,
+                               label=f"{eng}, R = {radius * 1000:g} mm")
+            color = line[0].get_color()
+            entry = next((e for e in analysis["groups"] if e["engine"] == eng and e["friction_angle"] == th
+                          and e["radius"] == radius), None)
+            x = np.linspace(0, gr["froude"].max() * 1.05, 50)
+            if frictional and entry and entry.get("linear_above") and "slope" in entry["linear_above"]:
+                fit = entry["linear_above"]
+                ax.plot(x[x >= 1], fit["intercept"] + fit["slope"] * x[x >= 1], "-", color=color, lw=1)
+                ax.plot(x[x < 1], fit["intercept"] + fit["slope"] * x[x < 1], "--", color=color, lw=1)
+            if not frictional and entry and entry.get("sqrt") and "sqrt" in entry["sqrt"]:
+                fit = entry["sqrt"]["sqrt"]
+                ax.plot(x, fit["intercept"] + fit["slope"] * np.sqrt(x), "-", color=color, lw=1)
+        ax.set_title(f"θ = {th:g}° (95 % intervals)", fontsize=9)
+        ax.set_xlabel("Fr = 2v/√(gR)")
+        ax.set_ylabel("F̄ = F / (m̄ g)")
+        _legend(ax)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
 
 
+def kappa_ci(df: pd.DataFrame) -> np.ndarray:
+    """95 % half-width of κ = n₀/n from the interval on n (δκ = κ δn / n); Z's error is neglected."""
+    return (df["kappa"] * df["contacts_ci"] / df["contacts"]).to_numpy(float)
+
+
+def power_ci(df: pd.DataFrame) -> np.ndarray:
+    """95 % half-width of F √(gR)/n from those on F and n, combined in quadrature."""
+    rel = np.hypot(df["mean_force_ci"] / df["mean_force"], df["contacts_ci"] / df["contacts"])
+    return (df["power_per_contact"].abs() * rel).to_numpy(float)
+
+
 def fig_kappa(df, path):
+    """Fig. 6: κ vs Fr with 95 % error bars and the paper's 1 + Fr/5 (not drawn for a single point)."""
     plt = _plt()
-    if df.empty:
+    if len(df) < 2:
         return None
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     for k, ((eng, th), g) in enumerate(df.groupby(["engine", "friction_angle"])):
-        ax.plot(g["froude"], g["kappa"], MARKERS[k % len(MARKERS)], label=f"{eng}, θ = {th:g}°")
+        ax.errorbar(g["froude"], g["kappa"], yerr=kappa_ci(g), fmt=MARKERS[k % len(MARKERS)], capsize=2,
+                    label=f"{eng}, θ = {th:g}°")
     x = np.linspace(0, df["froude"].max() * 1.05, 20)
     ax.plot(x, 1 + x / 5, "k-", label="paper: κ = 1 + Fr/5")
     ax.set_xlabel("Fr")
     ax.set_ylabel("κ = Z (R+r)² / (n 2√3 r²)")
-    ax.legend(fontsize=7)
+    _legend(ax)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -146,19 +179,21 @@ def fig_kappa(df, path):
 
 
 def fig_power(df, analysis, path):
+    """Fig. 7: F √(gR)/n vs v with 95 % error bars and the fitted α + βv (not drawn for a single point)."""
     plt = _plt()
-    if df.empty:
+    if len(df) < 2:
         return None
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     for k, ((eng, th), g) in enumerate(df.groupby(["engine", "friction_angle"])):
-        line = ax.plot(g["speed"], g["power_per_contact"], MARKERS[k % len(MARKERS)], label=f"{eng}, θ = {th:g}°")[0]
+        line = ax.errorbar(g["speed"], g["power_per_contact"], yerr=power_ci(g), fmt=MARKERS[k % len(MARKERS)],
+                           capsize=2, label=f"{eng}, θ = {th:g}°")[0]
         entry = next((e for e in analysis["power"] if e["engine"] == eng and e["friction_angle"] == th), None)
         if entry and entry.get("fit") and "slope" in entry["fit"]:
             x = np.linspace(0, g["speed"].max() * 1.05, 20)
             ax.plot(x, entry["fit"]["intercept"] + entry["fit"]["slope"] * x, "-", color=line.get_color(), lw=1)
     ax.set_xlabel("v [m/s]")
     ax.set_ylabel("F √(gR) / n [W]")
-    ax.legend(fontsize=7)
+    _legend(ax)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -166,21 +201,46 @@ def fig_power(df, analysis, path):
 
 
 def fig_cross(cross: pd.DataFrame, path):
+    """Cross-engine drag ratios per engine pair: the unpaired ratio of means and, beside it (shifted right),
+    the paired ratio, each with its 95 % interval; a second panel shows the paired intervals alone, since
+    they are often too narrow to see on the first panel's scale."""
     if cross.empty:
         return None
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for k, (eng, g) in enumerate(cross.groupby("engine")):
-        ax.errorbar(g["froude"], g["ratio"], yerr=g["ratio_ci"], fmt=MARKERS[k % len(MARKERS)], capsize=3,
-                    label=f"{eng} / {g['reference'].iloc[0]}")
-    ax.axhline(1.0, color="k", lw=0.8)
-    ax.set_xlabel("Fr")
-    ax.set_ylabel("mean drag ratio (95 % interval)")
-    ax.legend(fontsize=7)
+    has_paired = "paired_ratio" in cross and cross["paired_ratio"].notna().any()
+    fig, axes = plt.subplots(1, 2 if has_paired else 1, figsize=(11 if has_paired else 7, 4), squeeze=False)
+    span = float(np.ptp(cross["froude"])) if len(cross) > 1 else 0.0
+    dx = 0.015 * (span or 1.0)
+    for k, ((eng, ref), g) in enumerate(cross.groupby(["engine", "reference"])):
+        off = (k - 0.5 * (cross.groupby(["engine", "reference"]).ngroups - 1)) * 3 * dx
+        line = axes[0][0].errorbar(g["froude"] + off, g["ratio"], yerr=g["ratio_ci"], fmt=MARKERS[k % len(MARKERS)],
+                                   mfc="none", capsize=3, label=f"{eng} / {ref}: unpaired")[0]
+        if has_paired:
+            for ax, lab in ((axes[0][0], ": paired"), (axes[0][1], "")):
+                ax.errorbar(g["froude"] + off + (dx if ax is axes[0][0] else 0), g["paired_ratio"],
+                            yerr=g["paired_ratio_ci"], fmt=MARKERS[k % len(MARKERS)], color=line.get_color(),
+                            capsize=3, label=f"{eng} / {ref}: paired" if lab else f"{eng} / {ref}")
+    for ax, title in zip(axes[0], ("unpaired and paired", "paired only")):
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.set_xlabel("Fr (engine pairs offset for legibility)")
+        ax.set_ylabel("mean drag ratio (95 % interval)")
+        ax.set_title(title, fontsize=9)
+        _legend(ax)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def gate(verdict: str, entries) -> str:
+    """A decided verdict becomes ``inconclusive`` when any fit it rests on holds an unconverged or drifting
+    mean (counts from analysis.unsettled); "not tested" and already-inconclusive verdicts pass through."""
+    unconv = sum(int(e.get("unconverged", 0)) for e in entries)
+    drift = sum(int(e.get("drifting", 0)) for e in entries)
+    if not (unconv or drift) or verdict.startswith(("not tested", "inconclusive")):
+        return verdict
+    parts = [f"{unconv} unconverged" if unconv else "", f"{drift} drifting" if drift else ""]
+    return f"inconclusive (would be '{verdict}'; rests on {' and '.join(p for p in parts if p)} means)"
 
 
 def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
@@ -199,7 +259,7 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          f"R² = {g['linear_above']['r2']:.4f} (n = {g['linear_above']['n']})" for g in lines)
         verdict = ("not tested (fewer than 3 points above Fr = 1)" if not decisive else "reproduced"
                    if len(ok) == len(decisive) else ("partly" if ok else "not reproduced"))
-        out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", verdict, nums))
+        out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", gate(verdict, lines), nums))
     else:
         out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", "not tested",
                     "fewer than 2 frictional points with Fr ≥ 1"))
@@ -216,7 +276,8 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          for g in pl)
         verdict = ("inconclusive (intervals too wide)" if not decided else "reproduced" if len(ok) == len(decided)
                    else ("partly" if ok else "not reproduced"))
-        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", verdict, nums))
+        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", gate(verdict, pl),
+                    nums))
     else:
         out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "not tested",
                     "fewer than 2 points below Fr = 1"))
@@ -231,8 +292,8 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          + f" (plateau: {g['plateau'].get('plateau')})" for g in sq)
         decided = [g for g in sq if g["plateau"].get("plateau") is not None]
         ok = [g for g in decided if g["plateau"]["plateau"] is False]
-        out.append(("Frictionless bed: no plateau below Fr = 1", "inconclusive" if not decided else
-                    "reproduced" if len(ok) == len(decided) else ("partly" if ok else "not reproduced"), nums))
+        out.append(("Frictionless bed: no plateau below Fr = 1", gate("inconclusive" if not decided else
+                    "reproduced" if len(ok) == len(decided) else ("partly" if ok else "not reproduced"), sq), nums))
         nums = "; ".join(f"{g['engine']} R={g['radius']:g}: F̄ = {_fmt(g['sqrt']['sqrt']['intercept'])} + "
                          f"{_fmt(g['sqrt']['sqrt']['slope'], g['sqrt']['sqrt']['slope_ci'])}·√Fr, R² = "
                          f"{g['sqrt']['sqrt']['r2']:.4f}; straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f}"
@@ -241,7 +302,7 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
         better = [g for g in fits if g["sqrt"]["sqrt_better"]]
         verdict = ("reproduced" if len(better) == len(sq) else
                    "partly (the √Fr form fits, but a straight line in Fr fits better)" if fits else "not reproduced")
-        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", verdict, nums))
+        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", gate(verdict, sq), nums))
     else:
         out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", "not tested",
                     "no frictionless points"))
@@ -252,7 +313,7 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
     ints = [(g, c) for g, c in ints if c is not None and math.isfinite(c)]
     if ints:
         out.append(("Nonzero drag as Fr → 0 (fitted intercept > 0)",
-                    "reproduced" if all(c > 0 for _, c in ints) else "not reproduced",
+                    gate("reproduced" if all(c > 0 for _, c in ints) else "not reproduced", [g for g, _ in ints]),
                     "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {c:.3g}" for g, c in ints)))
     # 5. kappa
     ks = [k for k in analysis["kappa"] if k.get("fit") and "fit" in k["fit"]]
@@ -265,7 +326,7 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
               and math.isfinite(k["fit"]["fit"]["slope_ci"])]
         verdict = ("inconclusive (2 points: no interval)" if not math.isfinite(ks[0]["fit"]["fit"]["slope_ci"])
                    else "reproduced" if len(ok) == len(ks) else ("partly" if ok else "not reproduced"))
-        out.append(("κ = 1 + Fr/5 (Eq. 6 as printed)", verdict, nums))
+        out.append(("κ = 1 + Fr/5 (Eq. 6 as printed)", gate(verdict, ks), nums))
     # 6. power per contact
     ps = [p for p in analysis["power"] if p.get("fit") and "slope" in p["fit"]]
     if ps:
@@ -274,13 +335,52 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
         ok = [p for p in ps if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
               and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
         out.append(("F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
-                    "reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), nums))
-    # 7. convergence of the means
+                    gate("reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), ps), nums))
+    # 7. convergence and stationarity of the means
     if not df.empty:
         conv = int(df["converged"].sum())
-        out.append(("(method) block averaging found a plateau for every mean", "yes" if conv == len(df) else "no",
-                    f"{conv} of {len(df)} runs converged; the others report the largest block estimate"))
+        drift = int(df["drifting"].sum()) if "drifting" in df else 0
+        out.append(("(method) every mean converged: window ≥ 30 autocorrelation times",
+                    "yes" if conv == len(df) else "no", f"{conv} of {len(df)} runs converged; verdicts resting on "
+                    "the others are inconclusive"))
+        out.append(("(method) no run drifts: first- and second-half means agree within their combined error",
+                    "yes" if drift == 0 else "no", f"{drift} of {len(df)} runs drifting"))
     return out
+
+
+def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
+    """Markdown: per engine pair, the unpaired ratio of independent means beside the paired statistics."""
+    lines = ["Unpaired: ratio of the two runs' means, each with its own interval (delta method, Welch dof). "
+             "Paired: the same two runs compared sample by sample at matched times over the same window — the "
+             "ratio's interval carries their covariance (validation/drag/paired.py). Pairing is sharp only while "
+             "the trajectories track each other: the decorrelation time is when the running RMS difference first "
+             "exceeds half the drag's standard deviation (\"> T\": never within the run of length T).", "",
+             "| engine / reference | R [m] | v [m/s] | θ [°] | Fr | drag [N] | reference drag [N] | unpaired ratio |"
+             " intervals overlap | paired ratio | paired difference [N] | interval gain | trace correlation |"
+             " RMS difference [N] | decorrelation time [s] | n (engine / ref) | wall s (engine / ref) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in cross.to_dict("records"):
+        paired = "paired_ratio" in r and r["paired_ratio"] is not None and math.isfinite(r["paired_ratio"])
+        if paired:
+            dec = (f"{r['decorrelation_time']:.3g}" if r["decorrelated"] else f"> {r['decorrelation_time']:.3g}")
+            pcols = (f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} | "
+                     f"{_fmt(r['paired_difference'], r['paired_difference_ci'])} | {r['interval_gain']:.3g}× | "
+                     f"{r['trace_correlation']:.4f} | {r['rms_difference']:.3g} | {dec}")
+        else:
+            pcols = "n/a | n/a | n/a | n/a | n/a | n/a"
+        lines.append(f"| {r['engine']} / {r['reference']} | {r['radius']:g} | {r['speed']:g} | {r['friction_angle']:g} | "
+                     f"{r['froude']:.3g} | {_fmt(r['force'], r['force_ci'])} | "
+                     f"{_fmt(r['reference_force'], r['reference_force_ci'])} | {_fmt(r['ratio'], r['ratio_ci'])}"
+                     f"{'' if r['converged'] else ' (unconverged)'} | {'yes' if r['overlap'] else 'no'} | {pcols} | "
+                     f"{r['contacts']:.3g} / {r['reference_contacts']:.3g} | "
+                     f"{two_sig(r['wall_time'])} / {two_sig(r['reference_wall_time'])} |")
+    return lines
+
+
+def pair_summaries(out: str | os.PathLike) -> list[dict]:
+    """Per engine pair, the :data:`PAIR_JSON_KEYS` of ``out/report/analysis.json`` (for ``--json``)."""
+    analysis = json.loads((Path(out) / "report" / "analysis.json").read_text())
+    return [{k: r.get(k) for k in PAIR_JSON_KEYS} for r in analysis.get("cross_engine", [])]
 
 
 def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
@@ -306,12 +406,16 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
     rep = out / "report"
     rep.mkdir(parents=True, exist_ok=True)
     df = results_table(out)
-    analysis = analyse(df)
+    analysis = analyse(df, paired=paired_table(out, df))
     atomic_write_bytes(rep / "results.csv", df.to_csv(index=False).encode())
     try:
+        import io
+
         import pyarrow  # noqa: F401
 
-        df.to_parquet(rep / "results.parquet", index=False)
+        buf = io.BytesIO()
+        df.to_parquet(buf, index=False)
+        atomic_write_bytes(rep / "results.parquet", buf.getvalue())
     except ImportError:
         log.info("report: pyarrow not installed; no Parquet table")
     atomic_write_bytes(rep / "analysis.json", json.dumps(analysis, indent=2, default=float).encode())
@@ -333,7 +437,10 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
                   "",
                   "F̄ = F/(m̄ g) with m̄ g = (4/3)πr̄³ρg, the mean grain weight (the paper prints F/(4πρr²), "
                   "which has units m²/s² and is not dimensionless). Drag = −⟨F_x⟩ over the averaging window; "
-                  "intervals are 95 % from block averaging of the correlated samples. κ uses Eq. 6 as printed, "
+                  "intervals are 95 % Student t, from the more conservative of block averaging and Sokal's "
+                  "integrated autocorrelation time of the correlated samples; a mean is unconverged when its window "
+                  "holds fewer than 30 autocorrelation times τ, and a claim resting on one is inconclusive. "
+                  "κ uses Eq. 6 as printed, "
                   "κ = Z(R+r)²/(n·2√3 r²), which equals 1 in the paper's stated static limit.", "",
                   "## Paper claims", "", "| claim | this sweep | numbers |", "|---|---|---|"]
         for claim, verdict, nums in claims(df, analysis):
@@ -342,21 +449,18 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if cross.empty:
             lines.append("No point was run on more than one engine.")
         else:
-            lines += ["| engine | R [m] | v [m/s] | θ [°] | Fr | drag [N] | reference drag [N] | ratio | intervals overlap |"
-                      " n (engine / ref) | wall s (engine / ref) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-            for r in cross.itertuples():
-                lines.append(f"| {r.engine} | {r.radius:g} | {r.speed:g} | {r.friction_angle:g} | {r.froude:.3g} | "
-                             f"{_fmt(r.force, r.force_ci)} | {_fmt(r.reference_force, r.reference_force_ci)} | "
-                             f"{_fmt(r.ratio, r.ratio_ci)} | {'yes' if r.overlap else 'no'} | "
-                             f"{r.contacts:.3g} / {r.reference_contacts:.3g} | {r.wall_time:.0f} / {r.reference_wall_time:.0f} |")
+            lines += cross_engine_lines(cross)
         lines += ["", "## Runs", "", "| engine | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
-                  " block converged | first/second half drag [N] | window [s] | wall s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"
+                  " window [s] | wall s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in df.itertuples():
             lines.append(f"| {r.engine} | {r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {r.froude:.3g} | "
                          f"{_fmt(r.normalised_force, r.normalised_force_ci)} | {r.contacts:.3g} | {r.coordination:.3g} | "
-                         f"{r.kappa:.3g} | {r.power_per_contact:.3g} | {'yes' if r.converged else 'no'} | "
-                         f"{r.first_half_force:.4g} / {r.second_half_force:.4g} | {r.window:.3g} | {r.wall_time:.0f} |")
+                         f"{r.kappa:.3g} | {r.power_per_contact:.3g} | {r.tau:.3g} | {'yes' if r.converged else 'no'} | "
+                         f"{_fmt(r.first_half_force, r.first_half_ci, 4)} / {_fmt(r.second_half_force, r.second_half_ci, 4)}"
+                         f" | {'yes' if r.drifting else 'no'} (±{r.drift_ci:.2g}) | {r.transient:.3g} "
+                         f"({r.transient_travel:.3g}) | {r.window:.3g} | {two_sig(r.wall_time)} |")
         lines += ["", "## Beds", "", "| bed key | θ [°] | R [m] | free grains | settled for [s] | KE per grain / "
                   "threshold [J] (met) | surface z [m] | intruder depth [m] | Z at end |",
                   "|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir)

@@ -118,3 +118,19 @@ def test_measure_run_needs_samples_after_the_transient():
     with pytest.raises(ValueError, match="samples after t_start"):
         measure_run(df, 0, t_start=0.15, intruder_radius=0.1, speed=1, grain_radius=0.025, density=2700,
                     gravity=9.8)
+
+
+def test_measure_run_reports_both_halves_and_flags_a_drifting_window():
+    rng = np.random.default_rng(5)
+    t = np.arange(1, 4001) * 1e-3
+    noise = 20 * ar1(0.9, len(t), rng)
+    base = {"time": t, "fy_7": 0.0, "fz_7": 0.0, "contacts_7": 6, "coordination": 4.0}
+    kw = dict(intruder_radius=0.1, speed=0.5, grain_radius=0.025, density=2700.0, gravity=9.8)
+    calm = measure_run(pd.DataFrame({**base, "fx_7": -(200.0 + noise)}), 7, t_start=1.0, **kw)
+    window = -(200.0 + noise)[t > 1.0]
+    assert calm.first_half_force == pytest.approx(-np.mean(window[:1500]))
+    assert calm.second_half_force == pytest.approx(-np.mean(window[1500:]))
+    assert not calm.drifting and calm.converged and calm.tau > 5
+    assert calm.transient == 1.0 and calm.transient_travel == pytest.approx(0.5)
+    ramp = measure_run(pd.DataFrame({**base, "fx_7": -(200.0 + 20 * t + noise)}), 7, t_start=1.0, **kw)
+    assert ramp.drifting and ramp.second_half_force - ramp.first_half_force > ramp.drift_ci

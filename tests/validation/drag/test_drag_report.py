@@ -20,7 +20,7 @@ def paper_like(noise: float = 0.0, seed: int = 0) -> pd.DataFrame:
         for k in range(len(fr)):
             rows.append({"engine": "reference", "friction_angle": th, "radius": 0.075, "froude": fr[k], "speed": v[k],
                          "normalised_force": f[k], "kappa": 1 + fr[k] / 5, "power_per_contact": 2 + 3 * v[k],
-                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "normalised_force_ci": 1.0, "contacts": 5.0,
+                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "normalised_force_ci": 1.0, "normalised_stderr": 0.51, "contacts": 5.0,
                          "wall_time": 1.0, "converged": True})
     return pd.DataFrame(rows)
 
@@ -54,3 +54,23 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "not reproduced"
     assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "not reproduced"
+
+
+def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive():
+    df = paper_like(noise=0.05)
+    df.loc[(df["friction_angle"] > 0) & (df["froude"] == 2.0), "converged"] = False
+    df["drifting"] = False
+    df.loc[(df["friction_angle"] == 0) & (df["froude"] == 0.5), "drifting"] = True
+    v = verdicts(df)
+    assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"].startswith("inconclusive")
+    assert "1 unconverged" in v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"]
+    assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"].startswith("inconclusive")
+    assert "1 drifting" in v["Frictionless bed: no plateau below Fr = 1"]
+    assert v["(method) every mean converged: window ≥ 30 autocorrelation times"] == "no"
+    assert v["(method) no run drifts: first- and second-half means agree within their combined error"] == "no"
+
+
+def test_wall_times_have_two_significant_figures():
+    from validation.drag.report import two_sig
+
+    assert [two_sig(x) for x in (0.03137, 1.46, 123.4, 8.0, 12345.0)] == ["0.031", "1.5", "120", "8", "12000"]
