@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from .paired import PAIR_KEYS, pair_order
 from .statistics import t_halfwidth
 
 __all__ = ["LineFit", "linear_fit", "birge_scale", "intervals_overlap", "plateau_test", "sqrt_fit", "kappa_fit",
@@ -181,15 +182,13 @@ def cross_engine(table: pd.DataFrame, reference: str = "reference", paired: list
     ``rms_difference``, ``decorrelation_time``, ``decorrelated``, and ``interval_gain`` = ratio_ci /
     paired_ratio_ci.  ``converged`` is False when either mean is unconverged.
     """
-    from .paired import PAIR_KEYS, _order
-
     keys = list(PAIR_KEYS)
     by_keys = {(p["key"], p["reference_key"]): p for p in (paired or [])}
     rows = []
     for k, grp in table.groupby(keys):
         by = {r.engine: r for r in grp.itertuples()}
         for x, y in itertools.combinations(sorted(by), 2):
-            num, den = _order(x, y, reference)
+            num, den = pair_order(x, y, reference)
             r, ref = by[num], by[den]
             ratio, ratio_ci = unpaired_ratio(r.mean_force, r.stderr, r.dof, ref.mean_force, ref.stderr, ref.dof)
             row = {**dict(zip(keys, k)), "engine": num, "reference": den,

@@ -34,7 +34,7 @@ import pandas as pd
 from .statistics import estimate_mean, t_halfwidth
 
 __all__ = ["PairedComparison", "match_series", "ratio_of_means", "decorrelation_time", "compare_pair",
-           "load_drag_series", "paired_table", "DECORRELATION_FRACTION", "ENVELOPE_SAMPLES", "PAIR_KEYS"]
+           "load_drag_series", "paired_table", "pair_order", "DECORRELATION_FRACTION", "ENVELOPE_SAMPLES", "PAIR_KEYS"]
 
 #: the two trajectories have parted once the running RMS difference exceeds this fraction of σ(F)
 DECORRELATION_FRACTION = 0.5
@@ -127,7 +127,7 @@ def load_drag_series(out: str | Path, row) -> tuple[np.ndarray, np.ndarray]:
     return ts["time"].to_numpy(float), -ts[f"fx_{int(row['intruder'])}"].to_numpy(float)
 
 
-def _order(x: str, y: str, reference: str) -> tuple[str, str]:
+def pair_order(x: str, y: str, reference: str) -> tuple[str, str]:
     """(numerator, denominator) of an engine pair: the reference engine is the denominator when present."""
     if y == reference or (x != reference and y < x):
         return x, y
@@ -148,7 +148,7 @@ def paired_table(out: str | Path, table: pd.DataFrame, reference: str = "referen
     for keys, grp in table.groupby(list(PAIR_KEYS)):
         rows = {r["engine"]: r for _, r in grp.iterrows()}
         for x, y in itertools.combinations(sorted(rows), 2):
-            num, den = _order(x, y, reference)
+            num, den = pair_order(x, y, reference)
             ra, rb = rows[num], rows[den]
             ta, fa = load_drag_series(out, ra)
             tb, fb = load_drag_series(out, rb)

@@ -21,6 +21,7 @@ from adapters.scene import atomic_write_bytes
 
 from .analysis import analyse
 from .measure import cumulative_average
+from .fluctuations import fluctuation_table
 from .paired import load_drag_series, paired_table
 from .sweep import load_rows
 
@@ -76,6 +77,66 @@ def _fmt(x, ci=None, digits=3):
     return f"{x:.{digits}g} ± {ci:.2g}" if math.isfinite(ci) else f"{x:.{digits}g} (± ∞, 2 points)"
 
 
+def showcase_point(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the (R, v, θ) point run by the most engines (ties: the one closest to the median Fr)."""
+    keys = ["radius", "speed", "friction_angle"]
+    counts = df.groupby(keys)["engine"].nunique().rename("engines").reset_index()
+    counts["distance"] = np.abs(df.groupby(keys)["froude"].first().to_numpy() - df["froude"].median())
+    best = counts.sort_values(["engines", "distance"], ascending=[False, True]).iloc[0]
+    return df[(df["radius"] == best["radius"]) & (df["speed"] == best["speed"])
+              & (df["friction_angle"] == best["friction_angle"])]
+
+
+def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
+    """Stick–slip content on the showcase point, per engine: power spectrum (Welch) and the complementary
+    cumulative distribution of force-drop sizes (validation/drag/fluctuations.py)."""
+    from .fluctuations import MIN_DROP_FRACTION, force_drops, power_spectrum
+
+    if df.empty:
+        return None
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    for _, row in showcase_point(df).iterrows():
+        t, f = load_drag_series(out, row)
+        keep = t > float(row["transient"])
+        dt = float(np.median(np.diff(t)))
+        freq, psd = power_spectrum(f[keep], dt)
+        ax1.loglog(freq[1:], psd[1:], label=row["engine"])
+        sizes, _ = force_drops(f[keep], dt, MIN_DROP_FRACTION * float(np.std(f[keep])))
+        if len(sizes):
+            s = np.sort(sizes)[::-1]
+            ax2.loglog(s, np.arange(1, len(s) + 1) / len(s), drawstyle="steps-post", label=row["engine"])
+    ax1.set_xlabel("frequency [Hz]")
+    ax1.set_ylabel("drag PSD [N²/Hz]")
+    ax2.set_xlabel("force-drop size ΔF [N]")
+    ax2.set_ylabel("fraction of drops ≥ ΔF")
+    for ax in (ax1, ax2):
+        _legend(ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def fluctuation_lines(fl: dict) -> list[str]:
+    """Markdown: per-run drop statistics and spectra, then the KS test per engine pair."""
+    lines = ["Force drops are maximal runs of falling samples larger than 5 % of the window's standard deviation; "
+             "spectra are Welch estimates over the averaging window (validation/drag/fluctuations.py). The KS "
+             "p-value assumes independent drops: engines still on one trajectory share their drops.", "",
+             "| engine | R [m] | v [m/s] | θ [°] | drops | per s | mean / median / max drop [N] | mean duration [s] |"
+             " PSD peak [Hz] | spectral centroid [Hz] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in fl["runs"]:
+        lines.append(f"| {r['engine']} | {r['radius']:g} | {r['speed']:g} | {r['friction_angle']:g} | {r['drops']} | "
+                     f"{r['drop_rate']:.3g} | {_fmt(r['mean_drop'])} / {_fmt(r['median_drop'])} / {_fmt(r['max_drop'])} | "
+                     f"{_fmt(r['mean_drop_duration'])} | {_fmt(r['spectral_peak'])} | {_fmt(r['spectral_centroid'])} |")
+    if fl["pairs"]:
+        lines += ["", "| engine / reference | R [m] | v [m/s] | θ [°] | drops | KS D | KS p |", "|---|---|---|---|---|---|---|"]
+        for p in fl["pairs"]:
+            lines.append(f"| {p['engine']} / {p['reference']} | {p['radius']:g} | {p['speed']:g} | {p['friction_angle']:g}"
+                         f" | {p['drops']} / {p['reference_drops']} | {_fmt(p['ks_statistic'])} | {_fmt(p['ks_pvalue'])} |")
+    return lines
+
+
 def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     """Fig. 3: instantaneous drag and its cumulative average after the transient.
 
@@ -86,12 +147,8 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(9, 4))
-    keys = ["radius", "speed", "friction_angle"]
-    counts = df.groupby(keys)["engine"].nunique().rename("engines").reset_index()
-    counts["distance"] = np.abs(df.groupby(keys)["froude"].first().to_numpy() - df["froude"].median())
-    best = counts.sort_values(["engines", "distance"], ascending=[False, True]).iloc[0]
-    chosen = df[(df["radius"] == best["radius"]) & (df["speed"] == best["speed"])
-                & (df["friction_angle"] == best["friction_angle"])]
+    chosen = showcase_point(df)
+    best = chosen.iloc[0]
     for _, row in chosen.iterrows():
         engine = row["engine"]
         t, f = load_drag_series(out, row)
@@ -407,6 +464,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
     rep.mkdir(parents=True, exist_ok=True)
     df = results_table(out)
     analysis = analyse(df, paired=paired_table(out, df))
+    analysis["fluctuations"] = fluctuation_table(out, df)
     atomic_write_bytes(rep / "results.csv", df.to_csv(index=False).encode())
     try:
         import io
@@ -427,6 +485,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         "Fig. 6 — κ vs Fr": fig_kappa(df, rep / "fig6_kappa.png"),
         "Fig. 7 — power per contact vs v": fig_power(df, analysis, rep / "fig7_power.png"),
         "Cross-engine drag ratios": fig_cross(cross, rep / "cross_engine.png"),
+        "Drag fluctuations — spectra and force drops": fig_fluctuations(df, out, rep / "fluctuations.png"),
     }
     lines = ["# Intruder drag: sweep report", ""]
     if df.empty:
@@ -450,6 +509,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
             lines.append("No point was run on more than one engine.")
         else:
             lines += cross_engine_lines(cross)
+        lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
         lines += ["", "## Runs", "", "| engine | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"
                   " window [s] | wall s |",
