@@ -14,6 +14,7 @@ freedom), so the report can say whether a paper claim holds within this sweep's 
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from dataclasses import asdict, dataclass
 
@@ -191,7 +192,7 @@ def cross_engine(table: pd.DataFrame, reference: str = "reference", paired: list
             num, den = pair_order(x, y, reference)
             r, ref = by[num], by[den]
             ratio, ratio_ci = unpaired_ratio(r.mean_force, r.stderr, r.dof, ref.mean_force, ref.stderr, ref.dof)
-            row = {**dict(zip(keys, k)), "engine": num, "reference": den,
+            row = {**dict(zip(keys, k)), "engine": num, "reference": den, "comparison": comparison_kind(r, ref),
                    "froude": ref.froude, "force": r.mean_force, "force_ci": r.mean_force_ci,
                    "reference_force": ref.mean_force, "reference_force_ci": ref.mean_force_ci,
                    "ratio": ratio, "ratio_ci": ratio_ci,
@@ -206,6 +207,35 @@ def cross_engine(table: pd.DataFrame, reference: str = "reference", paired: list
                                         else math.inf)
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def comparison_kind(a, b) -> str:
+    """What differs between two runs of one point: "same model, two codes", "same code, two models",
+    "two codes, two models" (or "same code, same model"), from their ``code`` and ``realized_model``
+    (the ContactModel each engine actually ran, from its Result metadata)."""
+    code_a, code_b = getattr(a, "code", None), getattr(b, "code", None)
+    model_a, model_b = getattr(a, "realized_model", None), getattr(b, "realized_model", None)
+    if code_a is None or model_a is None or code_b is None or model_b is None:
+        return "unknown"
+    same_code, same_model = code_a == code_b, _same_model(model_a, model_b)
+    if same_model:
+        return "same code, same model" if same_code else "same model, two codes"
+    return "same code, two models" if same_code else "two codes, two models"
+
+
+def _same_model(a: str, b: str) -> bool:
+    """Equal realized ContactModels (JSON text), floats compared to 1e-9 relative."""
+    da, db = json.loads(a) if isinstance(a, str) else a, json.loads(b) if isinstance(b, str) else b
+    if set(da) != set(db):
+        return False
+    for k in da:
+        x, y = da[k], db[k]
+        if isinstance(x, float) or isinstance(y, float):
+            if not math.isclose(float(x), float(y), rel_tol=1e-9, abs_tol=1e-12):
+                return False
+        elif x != y:
+            return False
+    return True
 
 
 #: the paired fields a cross-engine row carries (see validation/drag/paired.py)

@@ -128,8 +128,13 @@ def load_drag_series(out: str | Path, row) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pair_order(x: str, y: str, reference: str) -> tuple[str, str]:
-    """(numerator, denominator) of an engine pair: the reference engine is the denominator when present."""
-    if y == reference or (x != reference and y < x):
+    """(numerator, denominator) of an engine pair.  The denominator is the reference engine, else a
+    reference-engine run of another engine's model (label ``reference (<engine> model)``), else the
+    alphabetically first."""
+    def rank(name: str) -> int:
+        return 0 if name == reference else 1 if name.startswith(f"{reference} (") else 2
+
+    if (rank(y), y) < (rank(x), x):
         return x, y
     return y, x
 

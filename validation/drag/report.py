@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 __all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JSON_KEYS", "two_sig"]
 
 #: per engine pair, the keys a --json consumer gets (unpaired and paired side by side)
-PAIR_JSON_KEYS = ("engine", "reference", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
+PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
                   "ratio_ci", "overlap", "converged", "paired_ratio", "paired_ratio_ci", "paired_difference",
                   "paired_difference_ci", "trace_correlation", "decorrelation_time", "decorrelated",
                   "rms_difference", "interval_gain")
@@ -412,10 +412,10 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
              "ratio's interval carries their covariance (validation/drag/paired.py). Pairing is sharp only while "
              "the trajectories track each other: the decorrelation time is when the running RMS difference first "
              "exceeds half the drag's standard deviation (\"> T\": never within the run of length T).", "",
-             "| engine / reference | R [m] | v [m/s] | θ [°] | Fr | drag [N] | reference drag [N] | unpaired ratio |"
+             "| engine / reference | what differs | R [m] | v [m/s] | θ [°] | Fr | drag [N] | reference drag [N] | unpaired ratio |"
              " intervals overlap | paired ratio | paired difference [N] | interval gain | trace correlation |"
              " RMS difference [N] | decorrelation time [s] | n (engine / ref) | wall s (engine / ref) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in cross.to_dict("records"):
         paired = "paired_ratio" in r and r["paired_ratio"] is not None and math.isfinite(r["paired_ratio"])
         if paired:
@@ -425,7 +425,7 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
                      f"{r['trace_correlation']:.4f} | {r['rms_difference']:.3g} | {dec}")
         else:
             pcols = "n/a | n/a | n/a | n/a | n/a | n/a"
-        lines.append(f"| {r['engine']} / {r['reference']} | {r['radius']:g} | {r['speed']:g} | {r['friction_angle']:g} | "
+        lines.append(f"| {r['engine']} / {r['reference']} | {r.get('comparison', 'unknown')} | {r['radius']:g} | {r['speed']:g} | {r['friction_angle']:g} | "
                      f"{r['froude']:.3g} | {_fmt(r['force'], r['force_ci'])} | "
                      f"{_fmt(r['reference_force'], r['reference_force_ci'])} | {_fmt(r['ratio'], r['ratio_ci'])}"
                      f"{'' if r['converged'] else ' (unconverged)'} | {'yes' if r['overlap'] else 'no'} | {pcols} | "

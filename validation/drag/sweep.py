@@ -32,7 +32,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from adapters.scene import atomic_write_bytes
+from adapters.scene import ContactModel, atomic_write_bytes
 
 from .bed import atomic_directory, drag_scene, prepare_bed
 from .measure import measure_run
@@ -79,10 +79,15 @@ class Job:
     version: str = ""
     key: str = ""
     bed_key: str = ""
+    contact_model: dict | None = None   #: like-for-like jobs: the drag run's ContactModel fields (bed unchanged)
+    label: str = ""                     #: the row's engine label when it differs from ``engine``
 
     def to_dict(self) -> dict:
-        return {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
-                "version": self.version, "key": self.key, "bed_key": self.bed_key}
+        d = {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
+             "version": self.version, "key": self.key, "bed_key": self.bed_key}
+        if self.contact_model is not None:
+            d.update(contact_model=self.contact_model, label=self.label)
+        return d
 
 
 def _setup_dict(setup: DragSetup) -> dict:
@@ -98,10 +103,14 @@ def setup_from_dict(d: dict) -> DragSetup:
     return DragSetup(**d)
 
 
-def job_key(scene_hash: str, engine: str, version: str, options: dict, setup: DragSetup) -> str:
-    """SHA-256 (24 hex digits) of scene hash, engine name, version, options and the set-up."""
+def job_key(scene_hash: str, engine: str, version: str, options: dict, setup: DragSetup,
+            contact_model: dict | None = None) -> str:
+    """SHA-256 (24 hex digits) of scene hash, engine name, version, options, the set-up and, for a
+    like-for-like job, the drag run's contact model."""
     payload = {"scene": scene_hash, "engine": engine, "version": version, "options": options,
                "setup": _setup_dict(setup)}
+    if contact_model is not None:
+        payload["contact_model"] = contact_model
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:24]
 
 
@@ -205,6 +214,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
     try:
         bed = load_bed(cache_dir / "beds" / job_dict["bed_key"])
         scene = drag_scene(bed, setup)
+        if job_dict.get("contact_model") is not None:
+            scene = scene.with_changes(contact_model=ContactModel(**job_dict["contact_model"]))
         engine = make_engine(job_dict["engine"], job_dict["options"])
         start = time.perf_counter()
         result = engine.run(scene, workdir)
@@ -214,7 +225,9 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                         intruder_radius=setup.intruder_radius, speed=setup.speed,
                         grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
         row = {
-            "key": key, "engine": job_dict["engine"], "version": result.metadata.get("version", ""),
+            "key": key, "engine": job_dict.get("label") or job_dict["engine"], "code": job_dict["engine"],
+            "realized_model": json.dumps(result.metadata.get("contact_model", {}), sort_keys=True),
+            "version": result.metadata.get("version", ""),
             "preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed,
             "friction_angle": setup.friction_angle, **m.to_dict(),
             "wall_time": float(result.metadata.get("wall_time", elapsed)), "job_time": elapsed,
@@ -266,25 +279,76 @@ class SweepOutcome:
     cached: list[str]         #: keys loaded from earlier runs
 
 
+def like_for_like_jobs(jobs: list[Job], out: Path) -> list[Job]:
+    """Reference-engine jobs that run another engine's *realized* contact model on the same bed.
+
+    For every finished job of an engine that ran a closest model (``deviations`` in its Result metadata),
+    when the reference engine is in the sweep: a reference job on the same bed and set-up whose drag run
+    uses that engine's realized ContactModel (from metadata['contact_model']), labelled
+    ``reference (<engine> model)``.  Pairing it with the engine separates "same model, two codes" from
+    "same code, two models" (the reference job with the requested model).
+    """
+    refs = {(j.bed_key, _setup_json(j.setup)): j for j in jobs if j.engine == "reference" and j.contact_model is None}
+    extra = []
+    for j in jobs:
+        if j.engine == "reference" or j.contact_model is not None:
+            continue
+        ref = refs.get((j.bed_key, _setup_json(j.setup)))
+        meta_path = out / "jobs" / j.key / "result" / "metadata.json"
+        if ref is None or not meta_path.exists():
+            continue
+        meta = json.loads(meta_path.read_text())
+        if not meta.get("deviations") or not meta.get("contact_model"):
+            continue
+        model = dict(meta["contact_model"])
+        scene_hash = json.loads((out / "jobs" / ref.key / "measurement.json").read_text())["scene_hash"]
+        extra.append(dataclasses.replace(ref, contact_model=model, label=f"reference ({j.engine} model)",
+                                         key=job_key(scene_hash, "reference", ref.version, ref.options, ref.setup,
+                                                     model)))
+    unique = {e.key: e for e in extra}
+    return list(unique.values())
+
+
+def _setup_json(setup: DragSetup) -> str:
+    return json.dumps(_setup_dict(setup), sort_keys=True, default=str)
+
+
+def _run_jobs(jobs: list[Job], out: Path, cache_dir: Path, workers: int, scheduler: str | None,
+              desc: str) -> list[dict]:
+    submit, as_completed, close = _submitter(workers, scheduler)
+    results = []
+    try:
+        futures = [submit(run_job, j.to_dict(), str(out), str(cache_dir)) for j in jobs]
+        for fut in _progress(as_completed(futures), len(futures), desc):
+            results.append(fut.result())
+    finally:
+        close()
+    return results
+
+
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
-              cache_dir: str | os.PathLike | None = None) -> SweepOutcome:
-    """Run every (set-up, engine) job not finished yet; return rows, failures and what ran."""
+              cache_dir: str | os.PathLike | None = None, like_for_like: bool = True) -> SweepOutcome:
+    """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
+
+    With ``like_for_like`` (default) a second pass runs :func:`like_for_like_jobs`.
+    """
     out = Path(out)
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler)
     done = {j.key for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()}
     todo = [j for j in jobs if j.key not in done]
     log.info("sweep: %d jobs, %d cached, %d to run", len(jobs), len(done), len(todo))
-    results: list[dict] = []
-    if todo:
-        submit, as_completed, close = _submitter(workers, scheduler)
-        try:
-            futures = [submit(run_job, j.to_dict(), str(out), str(cache_dir)) for j in todo]
-            for fut in _progress(as_completed(futures), len(futures), "drag"):
-                results.append(fut.result())
-        finally:
-            close()
+    results = _run_jobs(todo, out, cache_dir, workers, scheduler, "drag") if todo else []
+    if like_for_like:
+        extra = like_for_like_jobs(jobs, out)
+        more = [j for j in extra if not (out / "jobs" / j.key / "measurement.json").exists()]
+        done |= {j.key for j in extra} - {j.key for j in more}
+        if more:
+            log.info("sweep: %d like-for-like reference jobs", len(more))
+            results += _run_jobs(more, out, cache_dir, workers, scheduler, "like-for-like")
+        jobs = jobs + extra
+        todo = todo + more
     rows = [load_row(out / "jobs" / j.key) for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()]
     failed = [r for r in results if r.get("status") == "failed"]
     return SweepOutcome(rows, failed, [j.key for j in todo], sorted(done))

@@ -1,0 +1,61 @@
+"""Like-for-like: where an engine ran a closest model, the reference engine reruns that model on the same bed."""
+import json
+
+import pandas as pd
+
+from validation.drag import sweep as sweepmod
+from validation.drag.analysis import cross_engine
+from validation.drag.presets import preset
+from validation.drag.sweep import grid, run_sweep
+
+CLOSEST = {"damping_end": "clamped", "tangential_spring": "total", "coulomb_cap": "elastic",
+           "tangential_damping_ratio": 0.5}
+
+
+class ClosestModelEngine:
+    """The reference engine dressed as an engine that could only run ``CLOSEST`` (as its metadata says)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def info(self):
+        return self.inner.info()
+
+    def run(self, scene, workdir):
+        from adapters.scene import ContactModel
+
+        result = self.inner.run(scene.with_changes(contact_model=ContactModel(**CLOSEST)), workdir)
+        result.metadata["contact_model"] = dict(CLOSEST)
+        result.metadata["deviations"] = ["contact_model.tangential_spring: requested 'incremental', ran 'total'"]
+        return result
+
+
+def test_a_closest_model_engine_gets_a_reference_run_of_its_realized_model(tiny_cache, tmp_path, monkeypatch):
+    real = sweepmod.make_engine
+    monkeypatch.setattr(sweepmod, "make_engine",
+                        lambda name, opts: ClosestModelEngine(real("reference", {"progress": False}))
+                        if name == "yade" else real(name, opts))
+    setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
+    out = run_sweep(setups, ["reference", "yade"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert not out.failed and len(out.rows) == 3 and len(out.ran) == 3
+    by = {r["engine"]: r for r in out.rows}
+    lfl = by["reference (yade model)"]
+    assert lfl["code"] == "reference" and lfl["bed_key"] == by["reference"]["bed_key"]
+    assert json.loads(lfl["realized_model"]) == CLOSEST                 # the reference engine ran that model
+    assert json.loads(by["reference"]["realized_model"])["tangential_spring"] == "incremental"
+    # the same model on the same bed in the same code: identical drag; the requested model differs
+    assert lfl["mean_force"] == by["yade"]["mean_force"]
+    assert lfl["mean_force"] != by["reference"]["mean_force"]
+    kinds = {(r["engine"], r["reference"]): r["comparison"] for r in cross_engine(pd.DataFrame(out.rows)).to_dict("records")}
+    # the code is the job's engine name ("yade" here, whatever runs underneath)
+    assert kinds == {("yade", "reference"): "two codes, two models",
+                     ("yade", "reference (yade model)"): "same model, two codes",
+                     ("reference (yade model)", "reference"): "same code, two models"}
+    again = run_sweep(setups, ["reference", "yade"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert again.ran == [] and len(again.rows) == 3                      # the extra job is cached too
+
+
+def test_no_extra_job_without_deviations(tiny_cache, tmp_path):
+    setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
+    out = run_sweep(setups, ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
+    assert [r["engine"] for r in out.rows] == ["reference"]
