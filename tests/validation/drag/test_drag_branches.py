@@ -1,0 +1,53 @@
+"""Paired branches: the branch-level ratio estimator, its shrinkage, and the plumbing on a ci-tiny bed."""
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from validation.drag import sweep as sweepmod
+from validation.drag.branches import compare_branches, paired_branches, shrinkage
+from validation.drag.presets import preset
+
+
+def test_branch_ratio_covers_a_known_ratio_with_k_minus_one_dof():
+    rng = np.random.default_rng(0)
+    true, covered, reps = 0.99, 0, 400
+    for _ in range(reps):
+        b = rng.normal(200, 40, 8)                      # branch-to-branch spread of the steady state
+        a = true * b + rng.normal(0, 0.5, 8)            # paired: tiny per-branch code difference
+        c = compare_branches(a, b)
+        covered += abs(c.ratio - true) <= c.ratio_ci
+        assert c.ratio_ci < 0.05 * c.unpaired_ratio_ci
+    assert covered / reps >= 0.93
+
+
+def test_branch_statistics_formulae():
+    a, b = np.array([101.0, 203.0, 148.0]), np.array([100.0, 200.0, 150.0])
+    c = compare_branches(a, b)
+    r = a.sum() / b.sum()
+    t = stats.t.ppf(0.975, 2)
+    assert c.ratio == pytest.approx(r)
+    assert c.ratio_ci == pytest.approx(t * np.std(a - r * b, ddof=1) / math.sqrt(3) / b.mean())
+    assert c.difference == pytest.approx(np.mean(a - b))
+    assert [s["branches"] for s in shrinkage(a, b)] == [2, 3]
+    with pytest.raises(ValueError, match="at least 2"):
+        compare_branches([1.0], [1.0])
+
+
+def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
+    # a second "engine" that is the reference engine itself: every branch pair is identical, ratio 1 exactly
+    real = sweepmod.make_engine
+    monkeypatch.setattr(sweepmod, "make_engine",
+                        lambda name, opts: real("reference", {"progress": False}) if name == "yade" else real(name, opts))
+    setup = preset("ci-tiny")
+    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], count=3, spacing=0.01, window=0.01)
+    assert out["branch_times"] == pytest.approx([setup.transient, setup.transient + 0.01, setup.transient + 0.02])
+    (c,) = out["comparisons"]
+    assert c["engine"] == "yade" and c["reference"] == "reference" and c["branches"] == 3
+    assert c["ratio"] == pytest.approx(1.0, abs=1e-12) and c["ratio_ci"] == pytest.approx(0.0, abs=1e-9)
+    means = out["branch_means"]["reference"]
+    assert len(set(np.round(means, 6))) == 3               # the branches start from different states
+    assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
+    assert set(out["cpu_time"]) == {"reference", "yade"}
