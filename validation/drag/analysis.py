@@ -26,7 +26,8 @@ from .paired import PAIR_KEYS, pair_order
 from .statistics import t_halfwidth
 
 __all__ = ["LineFit", "linear_fit", "birge_scale", "intervals_overlap", "plateau_test", "sqrt_fit", "kappa_fit",
-           "power_fit", "unpaired_ratio", "cross_engine", "analyse", "PAIRED_FIELDS"]
+           "power_fit", "unpaired_ratio", "cross_engine", "analyse", "PAIRED_FIELDS", "pair_verdict",
+           "DETECTABLE_DIFFERENCE", "comparison_kind"]
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,7 @@ def cross_engine(table: pd.DataFrame, reference: str = "reference", paired: list
                 row.update({f: p[f] for f in PAIRED_FIELDS})
                 row["interval_gain"] = (ratio_ci / p["paired_ratio_ci"] if p["paired_ratio_ci"] > 0
                                         else math.inf)
+                row["verdict"] = pair_verdict(p["paired_ratio"], p["paired_ratio_ci"])
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -236,6 +238,20 @@ def _same_model(a: str, b: str) -> bool:
         elif x != y:
             return False
     return True
+
+
+#: a paired verdict decides only when its 95 % half-width is below this fraction of the ratio
+DETECTABLE_DIFFERENCE = 0.02
+
+
+def pair_verdict(paired_ratio: float, paired_ratio_ci: float, resolution: float = DETECTABLE_DIFFERENCE) -> str:
+    """"same" when the paired ratio's interval contains 1 and is narrower than ± resolution; "different"
+    when it excludes 1; otherwise "undecided" (the interval is too wide to detect a ``resolution`` difference)."""
+    if not (math.isfinite(paired_ratio) and math.isfinite(paired_ratio_ci)):
+        return "undecided"
+    if abs(paired_ratio - 1.0) > paired_ratio_ci:
+        return "different"
+    return "same" if paired_ratio_ci < resolution * abs(paired_ratio) else "undecided"
 
 
 #: the paired fields a cross-engine row carries (see validation/drag/paired.py)

@@ -33,7 +33,7 @@ __all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JS
 PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
                   "ratio_ci", "overlap", "converged", "paired_ratio", "paired_ratio_ci", "paired_difference",
                   "paired_difference_ci", "trace_correlation", "decorrelation_time", "decorrelated",
-                  "rms_difference", "interval_gain")
+                  "rms_difference", "interval_gain", "verdict")
 
 MARKERS = "osD^vP*X"
 
@@ -434,6 +434,22 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
     return lines
 
 
+def verdict_lines(cross: pd.DataFrame) -> list[str]:
+    """Markdown bullets: per engine pair, do the two compute the same drag on this bed (paired, at 2 %)?"""
+    if "verdict" not in cross:
+        return []
+    words = {"same": "the same drag", "different": "different drag", "undecided": "undecided at ± 2 %"}
+    lines = ["Paired verdicts (the paired ratio's 95 % interval must exclude 1 for \"different\", and be narrower "
+             "than ± 2 % and contain 1 for \"the same\"; a paired comparison follows one trajectory from one bed):", ""]
+    for r in cross.to_dict("records"):
+        if not isinstance(r.get("verdict"), str):
+            continue
+        lines.append(f"- {r['engine']} vs {r['reference']} ({r['comparison']}; R = {r['radius']:g} m, v = "
+                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{words[r['verdict']]}** — paired ratio "
+                     f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} (unpaired {_fmt(r['ratio'], r['ratio_ci'])})")
+    return lines + [""]
+
+
 def pair_summaries(out: str | os.PathLike) -> list[dict]:
     """Per engine pair, the :data:`PAIR_JSON_KEYS` of ``out/report/analysis.json`` (for ``--json``)."""
     analysis = json.loads((Path(out) / "report" / "analysis.json").read_text())
@@ -508,7 +524,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if cross.empty:
             lines.append("No point was run on more than one engine.")
         else:
-            lines += cross_engine_lines(cross)
+            lines += verdict_lines(cross) + cross_engine_lines(cross)
         lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
         lines += ["", "## Runs", "", "| engine | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"

@@ -140,3 +140,12 @@ def test_analyse_runs_every_fit_on_a_small_table():
     assert out["groups"][1]["linear_above"]["slope"] == pytest.approx(10)
     assert out["cross_engine"] == []
     assert out["groups"][0]["unconverged"] == 1 and out["groups"][0]["drifting"] == 0
+
+
+@pytest.mark.parametrize("ratio, ci, expected", [(1.001, 0.0046, "same"), (1.009, 0.007, "different"),
+                                                 (1.009, 0.07, "undecided"), (1.0, 0.0201, "undecided"),
+                                                 (1.0, 0.0199, "same"), (1.0201, 0.02, "different")])
+def test_pair_verdict_needs_an_interval_narrow_enough_to_detect_two_percent(ratio, ci, expected):
+    from validation.drag.analysis import pair_verdict
+
+    assert pair_verdict(ratio, ci) == expected
