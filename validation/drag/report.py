@@ -38,9 +38,25 @@ PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "spe
 MARKERS = "osD^vP*X"
 
 
+def remeasure(out: str | os.PathLike, row: dict) -> dict:
+    """A job row written before the current measurement fields (no ``dof``), measured again from its saved
+    drag series with the current statistics, over the window its own set-up defined (job.json)."""
+    from .measure import measure_run
+    from .sweep import setup_from_dict
+
+    job = Path(out) / "jobs" / row["key"]
+    setup = setup_from_dict(json.loads((job / "job.json").read_text())["setup"])
+    ts = pd.read_csv(job / "result" / "timeseries.csv")
+    m = measure_run(ts, int(row["intruder"]), t_start=setup.transient, intruder_radius=setup.intruder_radius,
+                    speed=setup.speed, grain_radius=setup.grain_radius, density=setup.density,
+                    gravity=setup.gravity)
+    log.info("report: job %s measured again with the current statistics", row["key"])
+    return {"code": row["engine"], **row, **m.to_dict()}
+
+
 def results_table(out: str | os.PathLike) -> pd.DataFrame:
-    """The tidy table: one row per finished job, sorted by engine, θ, R, v."""
-    rows = load_rows(out)
+    """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured)."""
+    rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
     if not rows:
         return pd.DataFrame()
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")

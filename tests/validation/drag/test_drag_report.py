@@ -1,6 +1,7 @@
 """The report's verdicts on synthetic tables that do and do not follow the paper."""
 import numpy as np
 import pandas as pd
+import pytest
 
 from validation.drag.analysis import analyse
 from validation.drag.report import claims
@@ -74,3 +75,27 @@ def test_wall_times_have_two_significant_figures():
     from validation.drag.report import two_sig
 
     assert [two_sig(x) for x in (0.03137, 1.46, 123.4, 8.0, 12345.0)] == ["0.031", "1.5", "120", "8", "12000"]
+
+
+def test_rows_from_an_older_measurement_are_measured_again(tmp_path):
+    import dataclasses
+    import json
+
+    from validation.drag.presets import preset
+    from validation.drag.report import results_table
+
+    setup = dataclasses.asdict(preset("ci-tiny"))
+    del setup["transient_diameters"]                      # a job.json written before the travel rule
+    job = tmp_path / "jobs" / "old"
+    (job / "result").mkdir(parents=True)
+    (job / "job.json").write_text(json.dumps({"setup": setup}))
+    t = (np.arange(140) + 1) * 5e-4
+    drag = 100 + 10 * np.sin(t * 600)
+    pd.DataFrame({"time": t, "fx_4": -drag, "contacts_4": 5.0, "coordination": 3.0}).to_csv(
+        job / "result" / "timeseries.csv", index=False)
+    old = {"key": "old", "engine": "reference", "intruder": 4, "friction_angle": 15.0, "radius": 0.05, "speed": 0.5,
+           "mean_force": 1.0, "mean_force_ci": 0.1, "converged": True}
+    (job / "measurement.json").write_text(json.dumps(old))
+    row = results_table(tmp_path).iloc[0]
+    assert row["dof"] > 0 and row["transient"] == 0.02 and row["code"] == "reference"
+    assert row["mean_force"] == pytest.approx(np.mean(drag[t > 0.02]))
