@@ -38,7 +38,9 @@ def test_ci_tiny_sweep_matches_the_reference_on_the_same_bed(engine, tiny_cache,
     r = rows[engine]
     assert math.isfinite(r["mean_force"]) and r["mean_force"] > 0 and r["contacts"] > 0
     cross = cross_engine(results_table(tmp_path))
-    assert len(cross) == 1
+    cross = cross[cross["reference"] == "reference"]    # LIGGGHTS also gets a like-for-like reference run
+    assert len(cross) == (2 if engine == "liggghts" else 1)
+    cross = cross[cross["engine"] == engine]
     # same bed, same parameters: the engines must agree within their intervals (drag) and closely (contacts)
     assert bool(cross["overlap"].iloc[0]), cross.to_dict("records")
     assert r["contacts"] == pytest.approx(rows["reference"]["contacts"], rel=0.25)
