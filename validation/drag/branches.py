@@ -70,21 +70,32 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
     return points
 
 
-def run_branches(points, engines: list[str], window: float, workdir, intruder: int) -> dict[str, list[dict]]:
-    """{engine: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point."""
+def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
+                 models: dict[str, dict] | None = None) -> dict[str, list[dict]]:
+    """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
+
+    ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
+    branch, labelled ``reference (<engine> model)`` (the like-for-like partner, see sweep.like_for_like_jobs).
+    """
+    from adapters.scene import ContactModel
+
     from .sweep import engine_options, make_engine
 
+    runs_for = [(name, name, None) for name in engines]
+    runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
     out = {}
-    for name in engines:
+    for label, name, model in runs_for:
         engine = make_engine(name, engine_options(name))
         runs = []
         for k, (t0, scene) in enumerate(points):
             start = time.perf_counter()
-            res = engine.run(scene.with_changes(duration=window, name=f"{scene.name}-branch{k}"),
-                             Path(workdir) / f"{name}-{k}")
+            branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
+            if model is not None:
+                branch = branch.with_changes(contact_model=model)
+            res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
             wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
             runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
-        out[name] = runs
+        out[label] = runs
     return out
 
 
@@ -127,8 +138,11 @@ def shrinkage(a_means, b_means) -> list[dict]:
 
 
 def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
-                    window: float, skip: float = 0.0, reference: str = "reference") -> dict:
-    """Branch points, every engine on every branch, and per engine ≠ ``reference`` the comparison.
+                    window: float, skip: float = 0.0, reference: str = "reference",
+                    models: dict[str, dict] | None = None) -> dict:
+    """Branch points, every engine on every branch, and per engine ≠ ``reference`` the comparison with the
+    reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
+    running that engine's realized model (like-for-like).
 
     ``skip`` [s] drops the first part of each branch window (the common re-loading transient) from the
     means.  Returns a JSON-ready dict: set-up summary, branch times, per-engine CPU time, comparisons with
@@ -142,7 +156,7 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
     start = time.perf_counter()
     points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder)
+    runs = run_branches(points, engines, window, workdir, bed.intruder, models)
     n_skip = int(round(skip / setup.sample_interval))
     means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
@@ -153,9 +167,11 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
     for e in engines:
         if e == reference:
             continue
-        c = compare_branches(means[e], means[reference])
-        out["comparisons"].append({"engine": e, "reference": reference, **c.to_dict(),
-                                   "shrinkage": shrinkage(means[e], means[reference])})
+        for den in (reference, f"{reference} ({e} model)"):
+            if den in means:
+                c = compare_branches(means[e], means[den])
+                out["comparisons"].append({"engine": e, "reference": den, **c.to_dict(),
+                                           "shrinkage": shrinkage(means[e], means[den])})
     Path(workdir).mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(Path(workdir) / "branches.json", json.dumps(out, indent=2).encode())
     return out

@@ -42,12 +42,16 @@ def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
     monkeypatch.setattr(sweepmod, "make_engine",
                         lambda name, opts: real("reference", {"progress": False}) if name == "yade" else real(name, opts))
     setup = preset("ci-tiny")
-    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], count=3, spacing=0.01, window=0.01)
+    model = {"damping_end": "clamped", "tangential_spring": "total", "coulomb_cap": "elastic",
+             "tangential_damping_ratio": 0.5}
+    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], count=3, spacing=0.01, window=0.01,
+                          models={"yade": model})
     assert out["branch_times"] == pytest.approx([setup.transient, setup.transient + 0.01, setup.transient + 0.02])
-    (c,) = out["comparisons"]
+    c, lfl = out["comparisons"]
     assert c["engine"] == "yade" and c["reference"] == "reference" and c["branches"] == 3
+    assert lfl["reference"] == "reference (yade model)" and lfl["ratio"] != pytest.approx(1.0, abs=1e-9)
     assert c["ratio"] == pytest.approx(1.0, abs=1e-12) and c["ratio_ci"] == pytest.approx(0.0, abs=1e-9)
     means = out["branch_means"]["reference"]
     assert len(set(np.round(means, 6))) == 3               # the branches start from different states
     assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
-    assert set(out["cpu_time"]) == {"reference", "yade"}
+    assert set(out["cpu_time"]) == {"reference", "yade", "reference (yade model)"}
