@@ -24,6 +24,7 @@ Measured on the averaging window of both runs, at matched sample times:
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -32,6 +33,8 @@ import numpy as np
 import pandas as pd
 
 from .statistics import estimate_mean, t_halfwidth
+
+log = logging.getLogger(__name__)
 
 __all__ = ["PairedComparison", "match_series", "ratio_of_means", "decorrelation_time", "compare_pair",
            "load_drag_series", "paired_table", "pair_order", "DECORRELATION_FRACTION", "ENVELOPE_SAMPLES", "PAIR_KEYS"]
@@ -159,7 +162,11 @@ def paired_table(out: str | Path, table: pd.DataFrame, reference: str = "referen
             tb, fb = load_drag_series(out, rb)
             dt = sample_interval if sample_interval else float(np.min(np.diff(ta)))
             t, a, b = match_series(ta, fa, tb, fb, dt)
-            cmp = compare_pair(t, a, b, float(max(ra["transient"], rb["transient"])))
+            try:
+                cmp = compare_pair(t, a, b, float(max(ra["transient"], rb["transient"])))
+            except ValueError as exc:           # e.g. the two runs share too few sample times
+                log.warning("paired %s / %s (jobs %s, %s): %s", num, den, ra["key"], rb["key"], exc)
+                continue
             records.append({**dict(zip(PAIR_KEYS, keys)), "engine": num, "reference": den, "key": ra["key"],
                             "reference_key": rb["key"], **cmp.to_dict()})
     return records

@@ -98,3 +98,10 @@ def test_paired_table_pairs_every_engine_on_the_same_point(tmp_path):
     yade = next(r for r in recs if r["engine"] == "yade" and r["reference"] == "reference")
     assert yade["paired_ratio"] == pytest.approx(1.01) and yade["key"] == "k2" and yade["reference_key"] == "k1"
     assert yade["samples"] == int(np.sum(np.arange(200) * 5e-4 + 5e-4 > 0.01 + 1e-12))
+
+
+def test_paired_table_skips_a_pair_with_too_few_common_samples(tmp_path):
+    rng = np.random.default_rng(5)
+    base = 100 + 10 * ar1(0.9, 200, rng)
+    rows = [_job(tmp_path, "k1", "reference", base), _job(tmp_path, "k2", "yade", base, transient=0.098)]
+    assert paired_table(tmp_path, pd.DataFrame(rows)) == []
