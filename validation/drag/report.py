@@ -124,6 +124,10 @@ def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
             ax2.loglog(s, np.arange(1, len(s) + 1) / len(s), drawstyle="steps-post", label=row["engine"])
     ax1.set_xlabel("frequency [Hz]")
     ax1.set_ylabel("drag PSD [N²/Hz]")
+    from matplotlib.ticker import NullFormatter
+
+    for axis in (ax2.xaxis, ax2.yaxis):        # minor labels of a short log axis overprint each other
+        axis.set_minor_formatter(NullFormatter())
     ax2.set_xlabel("force-drop size ΔF [N]")
     ax2.set_ylabel("fraction of drops ≥ ΔF")
     for ax in (ax1, ax2):
