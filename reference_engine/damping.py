@@ -18,7 +18,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-__all__ = ["restitution_from_alpha", "alpha_from_restitution", "alpha_free_closed_form"]
+__all__ = ["restitution_from_alpha", "alpha_from_restitution", "alpha_free_closed_form", "solve_damped_hertz",
+           "ODE_START"]
 
 
 def _rhs(alpha):
@@ -29,10 +30,22 @@ def _rhs(alpha):
     return f
 
 
-def restitution_from_alpha(alpha: float, end_rule: str) -> float:
-    """Normal restitution of the scaled damped Hertz contact with constant α under ``end_rule``."""
-    if alpha == 0.0:
-        return 1.0
+#: start of the integration, slightly inside the contact to step over the X^{1/4} singularity at X = 0
+#: (X ≈ t, X' ≈ 1 there)
+ODE_START = 1e-9
+
+
+def solve_damped_hertz(alpha: float, end_rule: str, dense_output: bool = False):
+    """Integrate the scaled damped-Hertz impact until the contact ends under ``end_rule``.
+
+    X'' = −X^{3/2} − α X^{1/4} X',  X(t₀) = t₀, X'(t₀) = 1 (t₀ = :data:`ODE_START`), DOP853 with rtol 1e-12,
+    atol 1e-14, up to t = 50.  Lengths are in x₀ = (m* v²/K)^{2/5}, times in x₀/v, forces in K x₀^{3/2}
+    (K = (4/3)E*√R*; Hertz 1882 with the Tsuji et al. 1992 damping term).  The contact ends when X reaches 0
+    (both rules) or, under ``clamped``, when the force F = X^{3/2} + α X^{1/4} X' reaches 0 first (the bodies
+    then separate force-free).  Returns scipy's OdeResult: ``status`` 1 when an end event fired (0: the
+    bodies never separated within the window, over-damped); ``t_events``/``y_events`` in the order
+    [overlap zero, force zero].
+    """
     if end_rule not in ("free", "clamped"):
         raise ValueError(f"end_rule = {end_rule!r}: allowed: clamped, free")
 
@@ -47,11 +60,21 @@ def restitution_from_alpha(alpha: float, end_rule: str) -> float:
         return x ** 1.25 + alpha * v  # F / X^{1/4}; its sign is the force's sign
     force_zero.terminal, force_zero.direction = True, -1
 
-    events = [overlap_zero] if end_rule == "free" else [overlap_zero, force_zero]
-    # Start slightly inside the contact to avoid the X^{1/4} singularity at X = 0: X ≈ t, X' ≈ 1.
-    t0 = 1e-9
-    sol = solve_ivp(_rhs(alpha), (t0, 50.0), [t0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
-                    events=events)
+    events = [overlap_zero] if end_rule == "free" or alpha == 0.0 else [overlap_zero, force_zero]
+    t0 = ODE_START
+    return solve_ivp(_rhs(alpha), (t0, 50.0), [t0, 1.0], method="DOP853", rtol=1e-12, atol=1e-14,
+                     events=events, dense_output=dense_output)
+
+
+def restitution_from_alpha(alpha: float, end_rule: str) -> float:
+    """Normal restitution of the scaled damped Hertz contact with constant α under ``end_rule``.
+
+    e = −X'(end) of :func:`solve_damped_hertz`; 0 when the contact does not end (over-damped)."""
+    if alpha == 0.0:
+        return 1.0
+    if end_rule not in ("free", "clamped"):
+        raise ValueError(f"end_rule = {end_rule!r}: allowed: clamped, free")
+    sol = solve_damped_hertz(alpha, end_rule)
     if sol.status != 1:
         return 0.0  # over-damped: the bodies never separate within the window, no rebound
     v_end = sol.y_events[0][0][1] if sol.t_events[0].size else sol.y_events[1][0][1]

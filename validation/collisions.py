@@ -16,18 +16,20 @@ import pandas as pd
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 from reference_engine.contact import effective_young
 
+from .paper import PAPER
 from .theory import hertz_impact
 
-__all__ = ["CollisionSpec", "CollisionOutcome", "collision_scene", "analyse_collision", "run_collision"]
+__all__ = ["CollisionSpec", "CollisionOutcome", "collision_scene", "analyse_collision", "run_collision",
+           "parabolic_peak", "zero_crossings"]
 
 
 @dataclass(frozen=True)
 class CollisionSpec:
     """One binary impact.  Angles in degrees; ``radius2 = None`` with ``plane`` means a sphere–plane impact."""
-    young: float = 1e9
-    poisson: float = 0.3
-    density: float = 2700.0
-    radius: float = 0.025
+    young: float = PAPER.young            #: defaults: the paper's grains (validation/data/paper_table1.yaml)
+    poisson: float = PAPER.poisson
+    density: float = PAPER.density
+    radius: float = PAPER.grain_radius
     radius2: float | None = None          #: None: equal spheres (unless plane)
     plane: bool = False
     frozen_partner: bool = False          #: the second sphere is a frozen grain
@@ -139,7 +141,7 @@ class CollisionOutcome:
         return {k: v for k, v in asdict(self).items() if v is not None}
 
 
-def _parabolic_peak(t: np.ndarray, y: np.ndarray) -> float:
+def parabolic_peak(t: np.ndarray, y: np.ndarray) -> float:
     """Peak of a sampled smooth curve, refined by a parabola through the largest sample and its neighbours."""
     k = int(np.argmax(y))
     if 0 < k < len(y) - 1:
@@ -150,7 +152,7 @@ def _parabolic_peak(t: np.ndarray, y: np.ndarray) -> float:
     return float(y[k])
 
 
-def _zero_crossings(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+def zero_crossings(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     """First upward and last downward zero crossing of y(t), linearly interpolated."""
     pos = np.flatnonzero(y > 0)
     if len(pos) == 0:
@@ -181,15 +183,15 @@ def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: pd.DataFram
         v_rel_t_after = ts["vy_0"].iloc[-1] - ts["vy_1"].iloc[-1]
     # normal force on body 0 is along −x (away from the partner)
     normal_force = np.concatenate([[0.0], -ts["fx_0"].to_numpy()])
-    t_in, t_out = _zero_crossings(t, overlap)
+    t_in, t_out = zero_crossings(t, overlap)
     if not math.isfinite(t_in) or overlap[-1] > 0:
         from adapters.errors import EngineError
         raise EngineError("the bodies did not separate within the simulated time: no complete impact recorded")
     restitution = float(v_rel_n_after / spec.normal_speed)
     oblique = spec.angle > 0
     return CollisionOutcome(
-        peak_force=_parabolic_peak(t, normal_force),
-        max_overlap=_parabolic_peak(t, overlap),
+        peak_force=parabolic_peak(t, normal_force),
+        max_overlap=parabolic_peak(t, overlap),
         contact_time=t_out - t_in,
         restitution=restitution,
         tangential_restitution=float(v_rel_t_after / spec.tangential_speed) if oblique else None,

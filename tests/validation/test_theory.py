@@ -81,3 +81,82 @@ def test_sliding_formulas_follow_from_the_impulses(mu, e, theta, vn, radius):
     j = m * (1 + e) * vn
     assert sliding_tangential_restitution(mu, e, theta) == pytest.approx((vt - mu * j / m) / vt, rel=1e-9, abs=1e-12)
     assert sliding_spin(mu, e, vn, radius) == pytest.approx(mu * j * radius / (0.4 * m * radius ** 2), rel=1e-12)
+
+
+# ----------------------------------------------------------------------------------------- damped Hertz
+from reference_engine.damping import alpha_from_restitution, restitution_from_alpha  # noqa: E402
+from validation.collisions import CollisionSpec  # noqa: E402
+from validation.theory import (damped_hertz, damped_hertz_curve, headon_reduction,  # noqa: E402
+                               layer_reduction)
+
+
+def test_undamped_ode_is_the_hertz_closed_form():
+    s = damped_hertz(0.0, "clamped")
+    x_max = 1.25 ** 0.4                                # (5/4)^{2/5} in units of (m v²/K)^{2/5}
+    assert s.max_overlap == pytest.approx(x_max, rel=1e-9)
+    assert s.peak_force == pytest.approx(x_max ** 1.5, rel=1e-9)
+    assert s.contact_time == pytest.approx(HERTZ_CONTACT_TIME_CONSTANT * x_max, rel=1e-8)
+    assert s.restitution == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("rule", ["clamped", "free"])
+@pytest.mark.parametrize("e", [0.3, 0.5, 0.9])
+def test_damped_ode_reproduces_the_restitution_of_its_alpha(rule, e):
+    s = damped_hertz(alpha_from_restitution(e, rule), rule)
+    assert s.restitution == pytest.approx(e, abs=1e-8)
+    assert s.peak_force < 1.25 ** 0.6
+
+
+def test_damped_peak_force_ratio_matches_the_measured_engines():
+    """Peak forces measured at dt = 1e-7 s in all three engines (r = 25 mm, E = 1e9 Pa, 0.5 m/s, e = 0.5):
+    125.116 N clamped and 128.337 N free against 169.818 N elastic."""
+    elastic = damped_hertz(0.0).peak_force
+    assert damped_hertz(alpha_from_restitution(0.5, "clamped"), "clamped").peak_force / elastic == \
+        pytest.approx(125.116 / 169.818, rel=1e-4)
+    assert damped_hertz(alpha_from_restitution(0.5, "free"), "free").peak_force / elastic == \
+        pytest.approx(128.337 / 169.818, rel=1e-4)
+
+
+def test_clamped_curve_ends_force_free_and_free_curve_attracts():
+    a = alpha_from_restitution(0.5, "clamped")
+    c = damped_hertz_curve(5.4945e8, 0.0125, 0.0884, 0.5, a, "clamped")
+    assert c["force"].min() == 0.0 and c["overlap"].iloc[-1] == pytest.approx(0.0, abs=1e-12)
+    f = damped_hertz_curve(5.4945e8, 0.0125, 0.0884, 0.5, alpha_from_restitution(0.5, "free"), "free")
+    assert f["force"].min() < -0.05 * f["force"].max()
+
+
+def test_frozen_layer_reduces_to_a_damped_hertz_impact_with_half_mass_and_root2_alpha():
+    spec = CollisionSpec(speed=0.05, restitution=0.5)
+    e_star, r_star, _ = spec.reduced()
+    mass = 4.0 / 3.0 * math.pi * spec.radius ** 3 * spec.density
+    ref = layer_reduction(e_star, r_star, mass, 0.05, 0.5, "clamped").reference()
+    assert ref["restitution"] == pytest.approx(restitution_from_alpha(2 ** 0.5 * alpha_from_restitution(0.5, "clamped"),
+                                                                      "clamped"), abs=1e-9)
+    assert ref["restitution"] < 0.45                    # the layer damps more than one contact of e = 0.5
+    elastic = layer_reduction(e_star, r_star, mass, 0.05).reference()
+    h = hertz_impact(e_star, r_star, mass / 2, 0.05 / 2 ** 0.5)
+    assert elastic["max_overlap"] == pytest.approx(h.max_overlap, rel=1e-9)
+    assert elastic["peak_force"] == pytest.approx(2 * 2 ** 0.5 * h.peak_force, rel=1e-9)
+
+
+@pytest.mark.parametrize("e, rule", [(1.0, "clamped"), (0.5, "clamped"), (0.5, "free")])
+def test_a_reduction_draws_the_curve_its_reference_values_come_from(e, rule):
+    """The figure's closed-form curve and the check's reference values are one reduction: the curve's peak
+    force, peak overlap and duration are the reference's (the layer figure once used m/4 instead of m/2 and
+    peaked 13 % low)."""
+    spec = CollisionSpec(speed=0.05, restitution=e, damping_end=rule)
+    e_star, r_star, _ = spec.reduced()
+    mass = 4.0 / 3.0 * math.pi * spec.radius ** 3 * spec.density
+    for red in (layer_reduction(e_star, r_star, mass, 0.05, e, rule),
+                headon_reduction(e_star, r_star, mass / 2, 0.5, e, rule)):
+        ref, cf = red.reference(), red.curve(points=4000)
+        assert cf["force"].max() == pytest.approx(ref["peak_force"], rel=1e-5)
+        assert cf["overlap"].max() == pytest.approx(ref["max_overlap"], rel=1e-5)
+        assert cf["time"].iloc[-1] == pytest.approx(ref["contact_time"], rel=1e-6)
+
+
+def test_alpha_map_and_reference_share_one_ode_solution():
+    """The restitution that α was solved for is what the reference ODE returns (same solver, same events)."""
+    for rule in ("clamped", "free"):
+        alpha = alpha_from_restitution(0.3, rule)
+        assert damped_hertz(alpha, rule).restitution == pytest.approx(restitution_from_alpha(alpha, rule), abs=1e-12)

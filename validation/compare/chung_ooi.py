@@ -24,12 +24,13 @@ import pandas as pd
 
 from adapters.scene import Particles, Plane, Scene
 
+from ..checks import Expectation
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
-from ..theory import hertz_impact, sliding_spin, sliding_tangential_restitution
-from .suite import Check, SuiteCase
+from ..theory import ImpactReduction, headon_reduction, hertz_impact, sliding_spin, sliding_tangential_restitution
+from .cases import SuiteCase
 
-__all__ = ["DATA_FILE", "load_data", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
-           "analyse_spin", "chung_ooi_cases", "expected_t1_t3"]
+__all__ = ["DATA_FILE", "load_data", "tolerances", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
+           "analyse_spin", "plane_reduction", "chung_ooi_cases", "expected_t1_t3"]
 
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "chung_ooi_2011.yaml"
 
@@ -40,6 +41,12 @@ def load_data(path: str | Path | None = None) -> dict:
 
     with open(path or DATA_FILE) as fh:
         return yaml.safe_load(fh)
+
+
+def tolerances(data: dict | None = None) -> dict[str, float]:
+    """The data file's tolerances (hertz, restitution, gross_sliding, symmetric_spin, cross_engine)."""
+    data = data if data is not None else load_data()
+    return {k: float(v) for k, v in data["tolerances"].items()}
 
 
 def material_spec(data: dict, key: str, **changes) -> CollisionSpec:
@@ -62,6 +69,13 @@ def plane_builder(factor: float):
         plane = scene.planes[0]
         return scene.with_changes(materials=(grain, rigid), planes=(Plane(plane.point, plane.normal, 1),))
     return build
+
+
+def plane_reduction(spec: CollisionSpec, factor: float) -> ImpactReduction:
+    """The sphere–plane impact of ``spec`` against the ``factor`` × stiffer plane: R* = r, m* = m."""
+    mass = 4.0 / 3.0 * math.pi * spec.radius ** 3 * spec.density
+    return headon_reduction(rigid_e_star(spec, factor), spec.radius, mass, spec.normal_speed, spec.restitution,
+                            spec.damping_end, f"rigid plane (E x {factor:g})")
 
 
 def _plane_spec(data, key, steps, factor, speed, radius, **changes) -> CollisionSpec:
@@ -92,32 +106,33 @@ def analyse_spin(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[st
     return out
 
 
-def _hertz_checks(expected: dict, tol: float, basis: str) -> dict[str, Check]:
-    return {q: Check(float(expected[q]), tol, basis=basis) for q in ("peak_force", "max_overlap", "contact_time")}
+def _hertz_checks(expected: dict, tol: float, basis: str) -> dict[str, Expectation]:
+    return {q: Expectation(float(expected[q]), tol, basis=basis) for q in ("peak_force", "max_overlap", "contact_time")}
 
 
 def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None) -> list[SuiteCase]:
     """Suite cases of tests 1–4 and 7 (``quick``: one case per test)."""
-    tol = data["tolerances"]
+    tol = tolerances(data)
     steps = float(steps or data["steps_per_contact"])
     factor = float(data["rigid_plane_young_factor"])
     tests = data["tests"]
     cases: list[SuiteCase] = []
-    e_ok = Check(1.0, tol["restitution"], absolute=True, basis="elastic: e_out = 1")
+    e_ok = Expectation(1.0, tol["restitution"], absolute=True, basis="elastic: e_out = 1")
 
     t1 = tests[1]
     for key in (["glass"] if quick else list(t1["expected"])):
         spec = material_spec(data, key, radius=t1["radius"], speed=t1["relative_speed"], steps_per_contact=steps)
         checks = _hertz_checks(t1["expected"][key], tol["hertz"], "Chung & Ooi T1, Hertz closed form (data file)")
         cases.append(SuiteCase(f"co-t1/{key}", spec, {**checks, "restitution": e_ok}, group="t1",
-                               params={"material": key}))
+                               params={"material": key},
+                               reduction=headon_reduction(*spec.reduced(), spec.normal_speed)))
 
     t2 = tests[2]
     for key in ([] if quick else list(t2["expected"])):
         spec = _plane_spec(data, key, steps, factor, t2["speed"], t2["radius"])
         checks = _hertz_checks(t2["expected"][key], tol["hertz"], "Chung & Ooi T2, rigid plane (data file)")
         cases.append(SuiteCase(f"co-t2/{key}", spec, {**checks, "restitution": e_ok}, build=plane_builder(factor),
-                               group="t2", params={"material": key}))
+                               group="t2", params={"material": key}, reduction=plane_reduction(spec, factor)))
 
     t3 = tests[3]
     for key in (["al_oxide"] if quick else list(t3["expected"])):
@@ -129,13 +144,14 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
                     continue
                 spec = _plane_spec(data, key, steps, factor, t3["speed"], t3["radius"], restitution=float(e),
                                    damping_end=rule)
-                checks = {"restitution": Check(float(e), tol["restitution"], absolute=True,
+                checks = {"restitution": Expectation(float(e), tol["restitution"], absolute=True,
                                                basis="Chung & Ooi T3: e_out = e_in")}
                 if e == 1.0:
                     checks.update(_hertz_checks(t3["expected"][key], tol["hertz"], "Chung & Ooi T3 elastic (data file)"))
                 name = f"co-t3/{key}/e={e:g}" + ("" if e == 1.0 else f"/{rule}")
                 cases.append(SuiteCase(name, spec, checks, build=plane_builder(factor), group="t3",
-                                       params={"material": key, "e_in": float(e), "rule": rule}))
+                                       params={"material": key, "e_in": float(e), "rule": rule},
+                                       reduction=plane_reduction(spec, factor)))
 
     t4 = tests[4]
     mu, e4 = float(t4["friction"]), float(t4["restitution"])
@@ -146,12 +162,12 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
         spec = _plane_spec(data, t4["material"], steps, factor, t4["speed"], t4["radius"], angle=float(angle),
                            restitution=e4, friction_angle=theta_f,
                            tangential_damping_ratio=float(t4["tangential_damping_ratio"]))
-        checks = {"restitution": Check(e4, tol["restitution"], absolute=True, basis="e_out = e_in")}
+        checks = {"restitution": Expectation(e4, tol["restitution"], absolute=True, basis="e_out = e_in")}
         if angle in sliding:
             et = sliding_tangential_restitution(mu, e4, angle)
             w = -sliding_spin(mu, e4, spec.normal_speed, spec.radius)
-            checks["tangential_restitution"] = Check(et, tol["gross_sliding"], basis="impulse theory, gross sliding")
-            checks["angular_velocity"] = Check(w, tol["gross_sliding"], basis="impulse theory, gross sliding")
+            checks["tangential_restitution"] = Expectation(et, tol["gross_sliding"], basis="impulse theory, gross sliding")
+            checks["angular_velocity"] = Expectation(w, tol["gross_sliding"], basis="impulse theory, gross sliding")
         cases.append(SuiteCase(f"co-t4/theta={angle:g}", spec, checks, build=plane_builder(factor), frictional=True,
                                cross_engine=("tangential_restitution", "angular_velocity"),
                                cross_tolerance=float(tol["cross_engine"]), group="t4",
@@ -167,11 +183,11 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
                                  restitution=float(t7["restitution"]), friction_angle=theta7,
                                  tangential_damping_ratio=0.0, steps_per_contact=steps)
             s = float(tol["symmetric_spin"])
-            checks = {"spin_0": Check(float(omega), s, basis="symmetry: omega' = omega"),
-                      "spin_1": Check(-float(omega), s, basis="symmetry: omega' = omega"),
-                      "tangential_velocity": Check(0.0, s * float(omega) * spec.radius, absolute=True,
+            checks = {"spin_0": Expectation(float(omega), s, basis="symmetry: omega' = omega"),
+                      "spin_1": Expectation(-float(omega), s, basis="symmetry: omega' = omega"),
+                      "tangential_velocity": Expectation(0.0, s * float(omega) * spec.radius, absolute=True,
                                                    basis="symmetry: V_t' = 0 [m/s]"),
-                      "restitution": Check(float(t7["restitution"]), tol["restitution"], absolute=True,
+                      "restitution": Expectation(float(t7["restitution"]), tol["restitution"], absolute=True,
                                            basis="e_out = e_in")}
             cases.append(SuiteCase(f"co-t7/{key}/omega={omega:g}", spec, checks, build=spin_builder(float(omega)),
                                    analyse=analyse_spin, frictional=True, group="t7",

@@ -31,7 +31,8 @@ Cases (probe at the origin, driver on the −x side, n = +x from driver to probe
   changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
   total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
 
-The closed forms are evaluated on the prescribed kinematics, step by step, by :func:`contact_history` (a small
+The closed forms are evaluated on the prescribed kinematics, step by step, by
+:func:`validation.theory.contact_history` (a small
 pure-Python integrator of the Mindlin spring with Coulomb cap, for both families); at step k it sees the
 positions at t_k and the mean velocity over the step, (x_k − x_{k−1})/Δt, which is what every engine's
 velocity-Verlet or leap-frog force evaluation sees.
@@ -49,14 +50,15 @@ import pandas as pd
 from adapters.errors import SceneNotSupported, UnrealizableOption
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene
 
+from ..checks import Check, CheckedOutcome, RecordSink, emit
+from ..paper import PAPER
+from ..theory import alpha_for, contact_history
+
 log = logging.getLogger(__name__)
 
-__all__ = ["TIDY_COLUMNS", "ContactLawSpec", "LawCase", "Kinematics", "CASES", "law_cases", "kinematics", "engine_curve", "family_rows",
-           "law_scene", "contact_history", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "row", "FAMILIES"]
-
-TIDY_COLUMNS = ["engine", "case", "quantity", "value", "reference", "rel_error", "tolerance", "passed", "model",
-                "note"]
+__all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
+           "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
+           "TOLERANCES", "FAMILIES"]
 
 #: which reference-engine tangential family each engine realizes
 FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "reference": ("incremental", "total")}
@@ -73,26 +75,12 @@ TOLERANCES = {
 }
 
 
-def row(engine: str, case: str, quantity: str, value: float, reference: float, tolerance: float | None,
-        model: str = "", note: str = "", rel_error: float | None = None, passed: bool | None = None) -> dict:
-    """One tidy row; rel_error = |value − reference|/|reference| unless given, passed = rel_error <= tolerance
-    (None when there is no tolerance: an informative row)."""
-    if rel_error is None:
-        rel_error = abs(value - reference) / abs(reference) if reference not in (0, 0.0) else abs(value - reference)
-    if passed is None and tolerance is not None and math.isfinite(tolerance):
-        passed = bool(np.isfinite(rel_error) and rel_error <= tolerance)
-    return {"engine": engine, "case": case, "quantity": quantity, "value": float(value),
-            "reference": float(reference), "rel_error": float(rel_error),
-            "tolerance": float("nan") if tolerance is None else float(tolerance), "passed": passed,
-            "model": model, "note": note}
-
-
 # ----------------------------------------------------------------------------------------- specification
 @dataclass(frozen=True)
 class ContactLawSpec:
     """Material, overlap scale, time scale and numerical choices of the contact-law curves (SI, angles in deg)."""
-    young: float = 1e9
-    poisson: float = 0.3
+    young: float = PAPER.young            #: the paper's grains (validation/data/paper_table1.yaml)
+    poisson: float = PAPER.poisson
     radius: float = 0.01
     overlap: float = 1e-4                 #: δ_max of the normal ramps, δ₀ of the tangential cycle [m]
     duration: float = 1e-3                #: T of each ramp or cycle [s]
@@ -178,7 +166,7 @@ class LawCase:
         return self.kind in ("tangential-cycle", "oblique-ramp")
 
 
-CASES = (
+LAW_CASES = (
     LawCase("normal-elastic"),
     LawCase("normal-damped", "clamped"),
     LawCase("normal-damped", "free"),
@@ -192,8 +180,8 @@ CASES = (
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
     """All cases; ``quick`` drops the oblique ramps and the free-rule damped ramp."""
     if quick:
-        return tuple(c for c in CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped")
-    return CASES
+        return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped")
+    return LAW_CASES
 
 
 # ----------------------------------------------------------------------------------------- kinematics
@@ -272,108 +260,12 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
 
 
 # ----------------------------------------------------------------------------------------- closed forms
-def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt):
-    n_steps = len(delta)
-    fn_el = np.zeros(n_steps)
-    fn_d = np.zeros(n_steps)
-    fn = np.zeros(n_steps)
-    ft = np.zeros((n_steps, 3))
-    xi_out = np.zeros((n_steps, 3))
-    sliding = np.zeros(n_steps, bool)
-    h = [0.0, 0.0, 0.0]          # elastic force (incremental) or ξ (total)
-    total = spring == "total"
-    for k in range(n_steps):
-        dl = float(delta[k])
-        if dl <= 0.0:
-            h = [0.0, 0.0, 0.0]
-            continue
-        nx, ny, nz = (float(c) for c in normal[k])
-        rx, ry, rz = (float(c) for c in rv[k])
-        vn = rx * nx + ry * ny + rz * nz
-        el = k_n * dl ** 1.5
-        c = damping * dl ** 0.25
-        damp = -c * vn
-        f = el + damp
-        if clamp and f < 0.0:
-            f = 0.0
-        fn_el[k], fn_d[k], fn[k] = el, damp, f
-        vt = (rx - vn * nx, ry - vn * ny, rz - vn * nz)
-        kt = kt_prefactor * math.sqrt(dl)
-        old = math.sqrt(sum(x * x for x in h))
-        hn = h[0] * nx + h[1] * ny + h[2] * nz
-        h = [h[0] - hn * nx, h[1] - hn * ny, h[2] - hn * nz]
-        if total:
-            h = [h[i] + vt[i] * dt for i in range(3)]
-            s = [-kt * x for x in h]
-        else:
-            new = math.sqrt(sum(x * x for x in h))
-            if new > 0.0:
-                h = [x * old / new for x in h]
-            s = [h[i] - kt * vt[i] * dt for i in range(3)]
-        ct = ct_ratio * c
-        limit = mu * abs(f)
-        if cap == "total":
-            t = [s[i] - ct * vt[i] for i in range(3)]
-            tm = math.sqrt(sum(x * x for x in t))
-            if tm > limit:
-                t = [x * limit / tm for x in t]
-                s = [t[i] + ct * vt[i] for i in range(3)]
-                sliding[k] = True
-        else:
-            sm = math.sqrt(sum(x * x for x in s))
-            if sm > limit:
-                s = [x * limit / sm for x in s]
-                t = list(s)
-                sliding[k] = True
-            else:
-                t = [s[i] - ct * vt[i] for i in range(3)]
-        ft[k] = t
-        if total:
-            h = [-x / kt for x in s] if kt > 0 else [0.0, 0.0, 0.0]
-            xi_out[k] = h
-        else:
-            h = s
-            xi_out[k] = [-x / kt for x in s] if kt > 0 else [0.0, 0.0, 0.0]
-    return {"delta": np.asarray(delta, float), "fn_elastic": fn_el, "fn_damping": fn_d, "fn": fn, "ft": ft,
-            "sliding": sliding, "xi": xi_out}
-
-
-def contact_history(delta: np.ndarray, normal: np.ndarray, rv: np.ndarray, k_n: float, kt_prefactor: float,
-                    damping: float = 0.0, mu: float = 0.0, ct_ratio: float = 0.0, clamp: bool = True,
-                    spring: str = "incremental", cap: str = "elastic", dt: float = 1.0) -> dict[str, np.ndarray]:
-    """Force on body j of one contact along a prescribed path, step by step (pure Python, no engine code).
-
-    delta (N,): overlap at steps 1..N; normal (N, 3): unit normal from i to j; rv (N, 3): velocity of j's contact
-    point relative to i's over each step.  Per step, with v_n = rv·n and v_t = rv − v_n n:
-
-      F_n = K_n δ^{3/2} − c v_n,  c = damping·δ^{1/4}  (clamp: F_n ← max(F_n, 0))
-      incremental: F_el ← R(F_el) − k_t v_t Δt, R rotating F_el into the new tangent plane keeping |F_el|
-      total:       ξ ← P(ξ) + v_t Δt,  F_el = −k_t ξ, P projecting on the tangent plane (no rescaling)
-      k_t = kt_prefactor √δ;  cap 'elastic': |F_el| ≤ μ|F_n| with no viscous part while sliding, otherwise
-      F_t = F_el − C_t v_t (C_t = ct_ratio·c);  cap 'total': |F_el − C_t v_t| ≤ μ|F_n|.
-    A step with δ ≤ 0 has no force and clears the tangential state.
-
-    Returns arrays delta, fn_elastic, fn_damping (−c v_n), fn (total after the clamp), ft (N, 3: tangential force
-    on j), sliding (bool: the cap was active) and xi (N, 3: the spring's displacement, −F_el/k_t).
-    """
-    if spring not in ("incremental", "total"):
-        raise ValueError(f"spring = {spring!r}: allowed: incremental, total")
-    if cap not in ("elastic", "total"):
-        raise ValueError(f"cap = {cap!r}: allowed: elastic, total")
-    delta = np.asarray(delta, float)
-    normal = np.asarray(normal, float).reshape(len(delta), 3)
-    rv = np.asarray(rv, float).reshape(len(delta), 3)
-    return _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt)
-
-
 def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) -> pd.DataFrame:
     """Closed-form force on the probe at every step 1..N of ``case`` along the prescribed path.
 
     Columns: step, time, delta, xi_y (driver's y displacement), fn_elastic (K_n δ^{3/2}), fn_damping, fn, ft_x,
     ft_y, ft_z, sliding, n_x, n_y, n_z.  ``spring`` overrides the case's tangential family.
     """
-    from reference_engine.damping import alpha_from_restitution
-
     kin = kinematics(spec, case)
     steps = np.arange(1, spec.steps + 1)
     t = steps * spec.dt
@@ -383,7 +275,7 @@ def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) 
     dist = np.linalg.norm(d, axis=1)
     normal = d / dist[:, None]
     delta = 2.0 * spec.radius - dist
-    alpha = alpha_from_restitution(kin.restitution, case.damping_end) if kin.restitution < 1.0 else 0.0
+    alpha = alpha_for(kin.restitution, case.damping_end)
     damping = alpha * math.sqrt(kin.mass * spec.k_n)
     hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu, 0.0,
                            case.damping_end == "clamped", spring or case.tangential_spring, "elastic", spec.dt)
@@ -427,7 +319,7 @@ def engine_curve(spec: ContactLawSpec, case: LawCase, timeseries: pd.DataFrame, 
 
 
 def compare_law_run(engine: str, spec: ContactLawSpec, case: LawCase, curve: pd.DataFrame,
-                    mu: float) -> list[dict]:
+                    mu: float) -> list[Check]:
     """Per-term rows (max |engine − closed form| over the relevant samples / the term's scale):
 
     normal_elastic: F_n against K_n δ^{3/2}, scale max F_n;  normal_damping: F_n against the damped (clamped or
@@ -444,8 +336,8 @@ def compare_law_run(engine: str, spec: ContactLawSpec, case: LawCase, curve: pd.
 
     def add(quantity, diffs, scale, note):
         value = float(np.max(diffs)) if len(diffs) else float("nan")
-        rows.append(row(engine, name, quantity, value, scale, TOLERANCES[quantity], model, note,
-                        rel_error=value / scale))
+        rows.append(Check.of(engine, name, quantity, value, scale, TOLERANCES[quantity], model, note,
+                             rel_error=value / scale))
 
     if case.kind == "normal-elastic":
         add("normal_elastic", dfn, float(curve["fn_cf"].max()), "max |F_n - K_n delta^1.5| [N] / max F_n")
@@ -473,20 +365,14 @@ def compare_law_run(engine: str, spec: ContactLawSpec, case: LawCase, curve: pd.
 
 
 @dataclass
-class ContactLawOutcome:
-    """The tidy table and, per (engine, case name), the engine-vs-closed-form curve."""
-    table: pd.DataFrame
+class ContactLawOutcome(CheckedOutcome):
+    """The records and, per (engine, case name), the engine-vs-closed-form curve; closed forms per case."""
     curves: dict[tuple[str, str], pd.DataFrame] = field(default_factory=dict)
     closed_forms: dict[str, pd.DataFrame] = field(default_factory=dict)
 
-    @property
-    def passed(self) -> bool:
-        checks = self.table["passed"].dropna()
-        return bool(len(checks)) and bool(checks.astype(bool).all())
 
-
-def family_rows(spec: ContactLawSpec, cases) -> tuple[list[dict], dict[str, pd.DataFrame]]:
-    """Closed forms of every case, and informative rows: how far the incremental and total springs differ."""
+def family_checks(spec: ContactLawSpec, cases) -> tuple[list[Check], dict[str, pd.DataFrame]]:
+    """Closed forms of every case, and informative records: how far the incremental and total springs differ."""
     forms, rows = {}, []
     for case in cases:
         forms[case.name] = closed_form(spec, case)
@@ -497,24 +383,29 @@ def family_rows(spec: ContactLawSpec, cases) -> tuple[list[dict], dict[str, pd.D
         ft_i, ft_t = inc[["ft_x", "ft_y", "ft_z"]].to_numpy(), tot[["ft_x", "ft_y", "ft_z"]].to_numpy()
         scale = float(np.max(np.linalg.norm(ft_i, axis=1)))
         value = float(np.max(np.linalg.norm(ft_i - ft_t, axis=1)))
-        rows.append(row("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
-                        "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
-                        rel_error=value / scale))
+        rows.append(Check.of("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
+                             "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
+                             rel_error=value / scale))
     return rows, forms
 
 
 def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: str | Path = "contact-law",
-                    quick: bool = False, cases: tuple[LawCase, ...] | None = None) -> ContactLawOutcome:
-    """Run every case on every engine (``engines``: name → Engine) that realizes its family; tabulate.
+                    quick: bool = False, cases: tuple[LawCase, ...] | None = None,
+                    on_record: RecordSink | None = None) -> ContactLawOutcome:
+    """Run every case on every engine (``engines``: name → Engine) that realizes its family; each Check goes
+    to ``on_record`` as it is made and into the outcome.
 
-    An engine that cannot realize a case's options gives one row with quantity ``run``, ``passed`` None and the
-    engine's reason in ``note`` ('not realizable: ...').  ``cases`` overrides the (``quick``) case list.  YADE runs only the incremental family and LIGGGHTS
-    only the total one (the reference engine both), so each is compared with its own family's closed form.
+    An engine that cannot realize a case's options gives one record with quantity ``run``, ``passed`` None and
+    the engine's reason in ``note`` ('not realizable: ...').  ``cases`` overrides the (``quick``) case list.
+    YADE runs only the incremental family and LIGGGHTS only the total one (the reference engine both), so each
+    is compared with its own family's closed form.
     """
     spec = spec or ContactLawSpec()
     cases = tuple(cases) if cases is not None else law_cases(quick)
-    rows, forms = family_rows(spec, cases)
-    curves = {}
+    informative, forms = family_checks(spec, cases)
+    outcome = ContactLawOutcome([], {}, forms)
+    for c in informative:
+        emit(c, outcome.records, on_record)
     workdir = Path(workdir)
     for name, engine in engines.items():
         for case in cases:
@@ -524,12 +415,12 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
             try:
                 result = engine.run(scene, workdir / name / case.name.replace("/", "-"))
             except (UnrealizableOption, SceneNotSupported) as exc:
-                rows.append(row(name, case.name, "run", float("nan"), float("nan"), None, case.model,
-                                f"not realizable: {str(exc).splitlines()[0]}", rel_error=float("nan")))
+                emit(Check.not_realizable(name, case.name, case.model, str(exc).splitlines()[0]), outcome.records,
+                     on_record)
                 continue
             curve = engine_curve(spec, case, result.timeseries, forms[case.name])
-            curves[(name, case.name)] = curve
-            rows.extend(compare_law_run(name, spec, case, curve, forms[case.name].attrs["mu"]))
+            outcome.curves[(name, case.name)] = curve
+            for c in compare_law_run(name, spec, case, curve, forms[case.name].attrs["mu"]):
+                emit(c, outcome.records, on_record)
             log.info("contact law %s on %s: done", case.name, name)
-    table = pd.DataFrame(rows, columns=TIDY_COLUMNS)
-    return ContactLawOutcome(table, curves, forms)
+    return outcome

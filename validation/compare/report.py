@@ -12,7 +12,7 @@ from adapters.scene import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["summary", "markdown_table", "write_tables", "collision_figures", "contact_law_figures",
+__all__ = ["reference_curve", "summary", "markdown_table", "write_tables", "collision_figures", "contact_law_figures",
            "write_collision_report", "write_contact_law_report"]
 
 ENGINE_STYLE = {"reference": dict(color="k", ls="-", lw=1.2), "yade": dict(color="tab:blue", ls="--", lw=1.5),
@@ -80,9 +80,13 @@ def _figure(rows: int, cols: int, size=(4.2, 3.2)):
 
 
 def _save(plt, fig, path: Path) -> Path:
+    import io
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -96,36 +100,28 @@ def _contact_start(curve: pd.DataFrame) -> float:
 
 
 # ----------------------------------------------------------------------------------------- collisions
+def reference_curve(case) -> pd.DataFrame:
+    """The closed-form (time, overlap, force) curve a figure draws for ``case``: the curve of the very
+    reduction its checks were computed from (:class:`validation.theory.ImpactReduction`)."""
+    if case.reduction is None:
+        raise ValueError(f"case {case.name!r} has no closed-form reduction to draw")
+    return case.reduction.curve()
+
+
 def collision_figures(outcome, out: Path) -> list[Path]:
     """force_time.png, force_overlap.png (head-on cases with the closed form), restitution.png (Chung & Ooi T3:
     e_out against e_in) and oblique.png (T4: e_t and ω against the impact angle, with impulse theory)."""
-    from reference_engine.damping import alpha_from_restitution
-
-    from .suite import damped_hertz_curve
-
     out.mkdir(parents=True, exist_ok=True)
     files = []
     cases = {c.name: c for c in outcome.cases}
-    headon = [c for c in outcome.cases if c.group in ("headon", "layer", "t1", "t2")]
+    headon = [c for c in outcome.cases if c.group in ("headon", "layer", "t1", "t2") and c.reduction is not None]
     if headon:
         ncol = min(3, len(headon))
         nrow = math.ceil(len(headon) / ncol)
         for kind in ("time", "overlap"):
             plt, fig, axes = _figure(nrow, ncol)
             for ax, case in zip(axes.flat, headon):
-                spec = case.spec
-                e_star, r_star, m_star = spec.reduced()
-                if case.build is not None:          # rigid plane
-                    from .chung_ooi import rigid_e_star
-                    from .chung_ooi import load_data
-                    e_star = rigid_e_star(spec, float(load_data()["rigid_plane_young_factor"]))
-                alpha = alpha_from_restitution(spec.restitution, spec.damping_end) if spec.restitution < 1 else 0.0
-                if case.group == "layer":       # four contacts at 45°: m/2, v/√2, √2 α; vertical force 2√2 F
-                    cf = damped_hertz_curve(e_star, r_star, 0.5 * m_star, spec.speed / math.sqrt(2.0),
-                                            alpha * math.sqrt(2.0), spec.damping_end)
-                    cf["force"] *= 2.0 * math.sqrt(2.0)
-                else:
-                    cf = damped_hertz_curve(e_star, r_star, m_star, spec.normal_speed, alpha, spec.damping_end)
+                cf = reference_curve(case)
                 x = cf["time"] * 1e3 if kind == "time" else cf["overlap"] * 1e6
                 ax.plot(x, cf["force"], color="0.6", lw=5, alpha=0.5, label="closed form")
                 for (engine, name, _family), curve in outcome.curves.items():
@@ -231,6 +227,7 @@ def contact_law_figures(outcome, out: Path) -> list[Path]:
 
 
 def write_collision_report(outcome, out: str | Path) -> list[Path]:
+    """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``."""
     out = Path(out)
     files = write_tables(outcome.table, out, "collisions", "dragbench compare collisions")
     files += collision_figures(outcome, out)
@@ -239,6 +236,7 @@ def write_collision_report(outcome, out: str | Path) -> list[Path]:
 
 
 def write_contact_law_report(outcome, out: str | Path) -> list[Path]:
+    """contact_law.csv, contact_law.md and the contact-law figures of an outcome, in ``out``."""
     out = Path(out)
     files = write_tables(outcome.table, out, "contact_law", "dragbench compare contact-law")
     files += contact_law_figures(outcome, out)

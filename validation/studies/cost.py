@@ -45,6 +45,7 @@ import pandas as pd
 
 from adapters.scene import Scene
 from validation.collisions import CollisionSpec, analyse_collision, collision_scene
+from validation.paper import PAPER as PAPER_TABLE1
 
 from .cache import MeasurementCache, cache_key, code_fingerprint
 
@@ -60,7 +61,7 @@ COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "valu
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
            "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
 
-PAPER = dict(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5)
+PAPER = dict(**PAPER_TABLE1.elastic(), radius=PAPER_TABLE1.grain_radius, speed=0.5)
 STUDIES = ("dt", "precision", "stiffness", "size", "effects")
 DRAG_SOFTENING = (1, 10, 30)
 PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),

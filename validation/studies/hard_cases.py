@@ -48,28 +48,35 @@ import numpy as np
 
 from adapters.result import Result
 from adapters.scene import (ContactModel, Domain, Material, Particles, Recording, Role, Scene, SceneError)
-from validation.collisions import CollisionSpec, analyse_collision, collision_scene
+from validation.checks import Check, RecordSink, emit, failure_lines
+from validation.collisions import CollisionSpec, analyse_collision, collision_scene, parabolic_peak
+from validation.paper import PAPER
 from validation.theory import hertz_impact, sliding_spin, sliding_tangential_restitution
 
 log = logging.getLogger(__name__)
 
-__all__ = ["HardCase", "PAPER_MATERIAL", "hcp_packing", "collision_case", "stiff", "high_speed",
+__all__ = ["HardCase", "hcp_packing", "collision_case", "stiff", "high_speed",
            "low_restitution", "mu_one_sliding", "mu_one_energy", "polydisperse", "resting_packing",
            "fast_intruder", "grazing", "periodic_contact", "zero_overlap", "packing_at", "rejected_inputs",
-           "CASES", "run_case", "finite_failures", "PAPER_HIGHEST_SPEED"]
+           "HARD_CASES", "run_hard_case", "finite_failures", "finite_checks", "kinetic_energy", "packing_scene",
+           "packing_energy_scale", "GRAIN_RADIUS"]
 
-PAPER_MATERIAL = dict(young=1e9, poisson=0.3, density=2700.0)
-PAPER_HIGHEST_SPEED = 2.5          #: m/s, the fastest intruder of Hilton & Tordesillas (Fr = 7.1 at R = 50 mm)
-GRAIN_RADIUS = 0.025
+GRAIN_RADIUS = PAPER.grain_radius  #: the paper's bed grains (validation/data/paper_table1.yaml)
+
+
+def _paper_material(restitution: float = 1.0, friction_angle: float = 0.0) -> Material:
+    """The paper's grain material (E, ν, ρ of Table I) with the given restitution and friction angle."""
+    return Material(PAPER.young, PAPER.poisson, PAPER.density, restitution, friction_angle)
 
 
 @dataclass(frozen=True)
 class HardCase:
-    """One hard case: the scene, why it is hard, and the checks its Result must pass."""
+    """One hard case: the scene, why it is hard, and ``check(result)``: every expectation on its Result as a
+    :class:`~validation.checks.Check` (engine left blank; :func:`run_hard_case` fills it in)."""
     name: str
     scene: Scene
     hard_because: str
-    check: Callable[[Result], list[str]] = field(repr=False)
+    check: Callable[[Result], list[Check]] = field(repr=False)
 
 
 def finite_failures(result: Result) -> list[str]:
@@ -87,58 +94,71 @@ def finite_failures(result: Result) -> list[str]:
     return out
 
 
-def _rel(measured: float, expected: float) -> float:
-    return abs(measured - expected) / abs(expected)
+def finite_checks(case: str, result: Result) -> list[Check]:
+    """One check that every value of the Result is finite (the first non-finite one named when not)."""
+    fails = finite_failures(result)
+    return [Check.requirement("", case, "finite", not fails, fails[0] if fails else "every value finite")]
 
 
-def _within(name: str, measured: float, expected: float, tol: float, relative: bool = True) -> list[str]:
-    err = _rel(measured, expected) if relative else abs(measured - expected)
-    if not math.isfinite(err) or err > tol:
-        kind = "relative" if relative else "absolute"
-        return [f"{name} = {measured:.6g}, expected {expected:.6g} ({kind} error {err:.3g} > {tol:g})"]
-    return []
+def _within(case: str, name: str, measured: float, expected: float, tol: float,
+            relative: bool = True) -> list[Check]:
+    """|measured − expected| (relative to |expected| unless ``relative`` is False) within ``tol``."""
+    basis = "relative" if relative else "absolute"
+    return [Check.of("", case, name, measured, expected, tol, note=f"{basis} error", absolute=not relative)]
+
+
+def _at_most(case: str, name: str, value: float, limit: float, note: str) -> Check:
+    """``value`` ≤ ``limit``: error value/limit against tolerance 1 (value against tolerance 0 when limit = 0)."""
+    value = float(value)
+    if limit == 0.0:
+        return Check.of("", case, name, value, 0.0, 0.0, note=note, rel_error=abs(value) if value > 0 else 0.0)
+    return Check.of("", case, name, value, limit, 1.0, note=note, rel_error=value / limit)
 
 
 # ------------------------------------------------------------------------------------------- collisions
 def collision_case(name: str, spec: CollisionSpec, hard_because: str, *, hertz_tol: float | None = 1e-2,
                    e_target: float | None = None, e_tol: float = 1e-3, extra=None) -> HardCase:
-    """A binary impact checked against the elastic Hertz closed form and/or a target restitution."""
+    """A binary impact checked against the elastic Hertz closed form and/or a target restitution; ``extra(outcome,
+    result)`` adds case-specific checks."""
     scene = collision_scene(spec)
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         out = analyse_collision(spec, scene, result.timeseries)
         if hertz_tol is not None:
             h = spec.hertz()
-            fails += _within("peak_force", out.peak_force, h.peak_force, hertz_tol)
-            fails += _within("max_overlap", out.max_overlap, h.max_overlap, hertz_tol)
-            fails += _within("contact_time", out.contact_time, h.contact_time, hertz_tol)
+            checks += _within(name, "peak_force", out.peak_force, h.peak_force, hertz_tol)
+            checks += _within(name, "max_overlap", out.max_overlap, h.max_overlap, hertz_tol)
+            checks += _within(name, "contact_time", out.contact_time, h.contact_time, hertz_tol)
         if e_target is not None:
-            fails += _within("restitution", out.restitution, e_target, e_tol, relative=False)
+            checks += _within(name, "restitution", out.restitution, e_target, e_tol, relative=False)
         if extra is not None:
-            fails += extra(out, result)
-        return fails
+            checks += extra(out, result)
+        return checks
 
     return HardCase(name, scene.with_changes(name=name), hard_because, check)
 
 
 def stiff(steps_per_contact: float = 100.0) -> HardCase:
+    """E = 2e11 Pa head-on impact: Hertz closed form within 1 %, e = 1 within 1e-3."""
     spec = CollisionSpec(young=2e11, speed=0.5, steps_per_contact=steps_per_contact)
     return collision_case("stiff", spec, "E = 2e11 Pa: contact time 1/8 of the paper grains', stiffness ×200",
                           e_target=1.0)
 
 
 def high_speed(speed: float = 10.0, steps_per_contact: float = 100.0) -> HardCase:
-    spec = CollisionSpec(**PAPER_MATERIAL, speed=speed, steps_per_contact=steps_per_contact)
+    """A ``speed`` impact of the paper's grains, max overlap above 5 % of r: closed form within 1 %."""
+    spec = CollisionSpec(**PAPER.elastic(), speed=speed, steps_per_contact=steps_per_contact)
     frac = spec.hertz().max_overlap / spec.radius
     return collision_case("high_speed", spec, f"{speed} m/s impact: max overlap {100 * frac:.1f} % of r",
                           e_target=1.0)
 
 
 def low_restitution(e: float = 0.05, end_rule: str = "clamped", steps_per_contact: float = 200.0) -> HardCase:
-    spec = CollisionSpec(**PAPER_MATERIAL, restitution=e, damping_end=end_rule, steps_per_contact=steps_per_contact)
+    """Restitution ``e`` (nearly critically damped under the clamped rule): measured e within 5e-3."""
+    spec = CollisionSpec(**PAPER.elastic(), restitution=e, damping_end=end_rule, steps_per_contact=steps_per_contact)
     return collision_case("low_restitution", spec, f"e = {e}: damping α far above the paper's (clamped end: "
                           "nearly critically damped)", hertz_tol=None, e_target=e, e_tol=5e-3)
 
@@ -150,7 +170,7 @@ def mu_one_sliding(angle: float = 85.0, steps_per_contact: float = 200.0,
     A plane keeps the contact normal fixed; between two spheres at 85° the line of centres turns by ~1° during
     the contact, enough to change the normal speed by 20 % and void the impulse-theory comparison.
     """
-    spec = CollisionSpec(**PAPER_MATERIAL, plane=True, friction_angle=45.0, angle=angle, speed=0.5,
+    spec = CollisionSpec(**PAPER.elastic(), plane=True, friction_angle=45.0, angle=angle, speed=0.5,
                          steps_per_contact=steps_per_contact, tangential_spring=tangential_spring,
                          tangential_damping_ratio=0.0)
     mu, e = 1.0, 1.0
@@ -158,8 +178,8 @@ def mu_one_sliding(angle: float = 85.0, steps_per_contact: float = 200.0,
     spin = sliding_spin(mu, e, spec.normal_speed, spec.radius, 1.0)     # R ω = 2.5 μ (1+e) V_n on a plane
 
     def extra(out, result):
-        return (_within("tangential_restitution", out.tangential_restitution, e_t, 1e-2)
-                + _within("|angular_velocity|", abs(out.angular_velocity), spin, 1e-2))
+        return (_within("mu_one", "tangential_restitution", out.tangential_restitution, e_t, 1e-2)
+                + _within("mu_one", "|angular_velocity|", abs(out.angular_velocity), spin, 1e-2))
 
     return collision_case("mu_one", spec, "μ = 1: the largest friction the paper's parameters allow; gross "
                           "sliding must follow rigid-body impulse theory", hertz_tol=None, e_target=1.0,
@@ -169,30 +189,32 @@ def mu_one_sliding(angle: float = 85.0, steps_per_contact: float = 200.0,
 def mu_one_energy(angle: float = 30.0, steps_per_contact: float = 200.0,
                   tangential_spring: str = "incremental") -> HardCase:
     """μ = 1 elastic impact partly in stick: the kinetic energy must not grow by more than 1e-3."""
-    spec = CollisionSpec(**PAPER_MATERIAL, friction_angle=45.0, angle=angle, speed=0.5,
+    spec = CollisionSpec(**PAPER.elastic(), friction_angle=45.0, angle=angle, speed=0.5,
                          steps_per_contact=steps_per_contact, tangential_spring=tangential_spring,
                          tangential_damping_ratio=0.0)
     scene = collision_scene(spec)
-    ke0 = _kinetic_energy(scene)
+    ke0 = kinetic_energy(scene)
 
     def extra(out, result):
         ke = float(result.timeseries["kinetic_energy"].iloc[-1])
-        if ke > ke0 * (1 + 1e-3):
-            return [f"kinetic energy grew by {ke / ke0 - 1:.3g} (> 1e-3) in a μ = 1 stick–slip impact"]
-        return []
+        return [_at_most("mu_one_energy", "kinetic_energy_gain", ke / ke0 - 1.0, 1e-3,
+                         "relative kinetic-energy gain of a mu = 1 stick-slip impact (tangential springs can "
+                         "inject energy)")]
 
     return collision_case("mu_one_energy", spec, "μ = 1 stick–slip: tangential springs can inject energy",
                           hertz_tol=None, extra=extra)
 
 
 def polydisperse(ratio: float = 5.0, steps_per_contact: float = 200.0) -> HardCase:
-    spec = CollisionSpec(**PAPER_MATERIAL, radius=GRAIN_RADIUS, radius2=ratio * GRAIN_RADIUS, speed=0.5,
+    """Radii 1:``ratio`` head-on impact: closed form within 1 %."""
+    spec = CollisionSpec(**PAPER.elastic(), radius=GRAIN_RADIUS, radius2=ratio * GRAIN_RADIUS, speed=0.5,
                          steps_per_contact=steps_per_contact)
     return collision_case("polydisperse", spec, f"radii 1:{ratio:g}: mass ratio {ratio ** 3:g}, neighbour "
                           "binning must see both sizes", e_target=1.0)
 
 
-def _kinetic_energy(scene: Scene) -> float:
+def kinetic_energy(scene: Scene) -> float:
+    """Σ over free bodies of ½ m v² + ½ (2/5) m r² ω² of the Scene's initial state [J]."""
     p = scene.particles
     rho = np.array([m.density for m in scene.materials])[p.material]
     m = 4.0 / 3.0 * math.pi * p.radii ** 3 * rho
@@ -231,7 +253,7 @@ def hcp_packing(nx: int = 4, ny: int = 4, layers: int = 4, radius: float = GRAIN
 
 
 def packing_scene(dt: float | None = None, duration: float = 0.2, *, nx: int = 4, ny: int = 4, layers: int = 4,
-                  restitution: float = 0.5, friction_angle: float = 15.0, young: float = 1e9,
+                  restitution: float = PAPER.restitution, friction_angle: float = 15.0, young: float = PAPER.young,
                   bodies: tuple[int, ...] | None = None, allow_unstable_dt: bool = False,
                   sample_interval: float | None = None, name: str = "hcp-packing") -> Scene:
     """The HCP stack at rest under gravity (−z), base layer frozen; dt defaults to 0.1 × Rayleigh."""
@@ -239,7 +261,7 @@ def packing_scene(dt: float | None = None, duration: float = 0.2, *, nx: int = 4
     n_layer = nx * ny
     role = np.full(len(pos), Role.FREE)
     role[:n_layer] = Role.FROZEN
-    mat = Material(young, 0.3, 2700.0, restitution, friction_angle)
+    mat = Material(young, PAPER.poisson, PAPER.density, restitution, friction_angle)
     radii = np.full(len(pos), GRAIN_RADIUS)
     if dt is None:
         from adapters.scene import rayleigh_time_step
@@ -269,27 +291,29 @@ def resting_packing(duration: float = 0.3, **kw) -> HardCase:
     scale = packing_energy_scale(scene)
     r = GRAIN_RADIUS
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    name = "resting_packing"
+
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ts = result.timeseries
         ke = ts["kinetic_energy"].to_numpy(float)
         # released potential energy is bounded by N m g δ_static per layer, far below m g r
-        if ke.max() > 1e-2 * scale:
-            fails.append(f"kinetic energy peaked at {ke.max():.3g} J > 1e-2 N m g r = {1e-2 * scale:.3g} J")
-        if ke[-1] > 1e-6 * scale:
-            fails.append(f"final kinetic energy {ke[-1]:.3g} J > 1e-6 N m g r = {1e-6 * scale:.3g} J (not at rest)")
+        checks.append(_at_most(name, "peak_kinetic_energy", ke.max(), 1e-2 * scale, "[J], at most 1e-2 N m g r"))
+        checks.append(_at_most(name, "final_kinetic_energy", ke[-1], 1e-6 * scale,
+                               "[J], at most 1e-6 N m g r (at rest)"))
         half = len(ts) // 2
         for b in scene.recording.bodies:
             z = ts[f"z_{b}"].to_numpy(float)
             creep = float(np.max(np.abs(z[half:] - z[half])))
-            if creep > 1e-4 * r:
-                fails.append(f"grain {b} moved {creep:.3g} m (> 1e-4 r) in the second half: creep")
+            checks.append(_at_most(name, f"creep_{b}", creep, 1e-4 * r,
+                                   f"[m] grain {b} moved in the second half: creep above 1e-4 r"))
             sink = scene.particles.positions[b, 2] - z[-1]
-            if not 0 <= sink < 0.01 * r:
-                fails.append(f"grain {b} sank {sink:.3g} m: outside [0, 0.01 r) for a Hertz stack at rest")
-        return fails
+            checks.append(Check.requirement("", name, f"sink_{b}", bool(0 <= sink < 0.01 * r),
+                                            f"grain {b} sank {sink:.3g} m: must lie in [0, 0.01 r) for a Hertz "
+                                            "stack at rest"))
+        return checks
 
     return HardCase("resting_packing", scene, "a dense packing resting for a long time: no creep, no energy "
                     "drift, zero initial overlap", check)
@@ -300,19 +324,18 @@ def packing_at(dt: float, duration_steps: int = 4000, name: str = "dt_near_criti
     scene = packing_scene(dt, duration_steps * dt, allow_unstable_dt=True, **kw).with_changes(name=name)
     scale = packing_energy_scale(scene)
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ke = result.timeseries["kinetic_energy"].to_numpy(float)
-        if ke.max() > scale:
-            fails.append(f"kinetic energy reached {ke.max():.3g} J > N m g r = {scale:.3g} J: blew up")
-        return fails
+        checks.append(_at_most(name, "peak_kinetic_energy", ke.max(), scale, "[J], at most N m g r (else blew up)"))
+        return checks
 
     return HardCase(name, scene, f"dt = {dt:.3g} s, just below the critical step", check)
 
 
-def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.03, nx: int = 8, ny: int = 8,
+def fast_intruder(speed: float = PAPER.highest_speed, travel: float = 0.03, nx: int = 8, ny: int = 8,
                   layers: int = 6, intruder_radius: float = 0.05, steps_per_collision: float = 60.0,
                   dt: float | None = None, n_steps: int | None = None) -> HardCase:
     """A kinematic intruder (R = 50 mm) driven at ``speed`` through an HCP bed, its hole carved out.
@@ -335,7 +358,7 @@ def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.03, nx: 
     role = np.append(role, Role.KINEMATIC)
     vel = np.zeros((len(pos), 3))
     vel[-1] = (speed, 0.0, 0.0)
-    mat = Material(1e9, 0.3, 2700.0, 0.5, 15.0)
+    mat = _paper_material(PAPER.restitution, 15.0)
     # the intruder–grain collision at `speed`, grain mass (kinematic partner): t_c / steps_per_collision
     h = hertz_impact(mat.young / (2 * (1 - mat.poisson ** 2)), r * intruder_radius / (r + intruder_radius),
                      4 / 3 * math.pi * r ** 3 * mat.density, speed)
@@ -349,31 +372,34 @@ def fast_intruder(speed: float = PAPER_HIGHEST_SPEED, travel: float = 0.03, nx: 
                                       sample_interval=duration / 100, snapshot_interval=duration / 10),
                   allow_unstable_dt=explicit, name="fast_intruder")
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    name = "fast_intruder"
+
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ts = result.timeseries
         drag = -ts[f"fx_{intruder}"].to_numpy(float)
-        if not np.mean(drag[len(drag) // 2:]) > 0:
-            fails.append(f"mean drag over the second half {np.mean(drag[len(drag) // 2:]):.3g} N: must resist motion")
+        late = float(np.mean(drag[len(drag) // 2:]))
+        checks.append(Check.requirement("", name, "drag_resists", late > 0,
+                                        f"mean drag over the second half {late:.3g} N: must resist motion (> 0)"))
         work = float(np.sum(np.clip(drag, 0, None)) * speed * duration / len(drag))
         ke = ts["kinetic_energy"].to_numpy(float)
-        if ke.max() > max(work, 1e-12) * 1.5:
-            fails.append(f"grain kinetic energy {ke.max():.3g} J exceeds 1.5 × the intruder's work {work:.3g} J")
+        checks.append(_at_most(name, "grain_kinetic_energy", ke.max(), 1.5 * max(work, 1e-12),
+                               f"[J], at most 1.5 x the intruder's work {work:.3g} J"))
         x = ts[f"x_{intruder}"].to_numpy(float)
-        if np.any(np.diff(np.unwrap(x, period=lx)) <= 0):
-            fails.append("the kinematic intruder did not move steadily along +x")
+        checks.append(Check.requirement("", name, "steady_motion", not np.any(np.diff(np.unwrap(x, period=lx)) <= 0),
+                                        "the kinematic intruder must move steadily along +x"))
         if "positions" in result.snapshots:
+            worst = 0.0
             for frame in np.asarray(result.snapshots["positions"]):
                 d = frame[:-1] - frame[-1]
                 for axis in (0, 1):
                     d[:, axis] -= domain.lengths[axis] * np.round(d[:, axis] / domain.lengths[axis])
-                overlap = intruder_radius + r - np.linalg.norm(d, axis=1)
-                if overlap.max() > 0.25 * r:
-                    fails.append(f"a grain overlaps the intruder by {overlap.max() / r:.3g} r (> 0.25 r)")
-                    break
-        return fails
+                worst = max(worst, float((intruder_radius + r - np.linalg.norm(d, axis=1)).max()))
+            checks.append(_at_most(name, "intruder_overlap", worst / r, 0.25,
+                                   "largest grain-intruder overlap in the snapshots / r, at most 0.25"))
+        return checks
 
     return HardCase("fast_intruder", scene, f"intruder at {speed} m/s (the paper's highest speed) through a bed",
                     check)
@@ -384,7 +410,7 @@ def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float 
     """Elastic frictionless pass with impact parameter ``offset`` (r₁ + r₂): a barely-touching contact."""
     r = GRAIN_RADIUS
     b = offset * 2 * r
-    mat = Material(1e9, 0.3, 2700.0)
+    mat = _paper_material()
     m = 4 / 3 * math.pi * r ** 3 * mat.density
     # normal approach speed at first touch: v cos φ with sin φ = offset
     vn = speed * math.sqrt(1 - offset ** 2)
@@ -401,20 +427,22 @@ def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float 
                                       sample_interval=0.0), name="grazing")
     ke0 = 0.5 * m * speed ** 2
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    name = "grazing"
+
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ts = result.timeseries
-        if ts["contacts_0"].max() < 1:
-            fails.append("the grazing pair never touched")
-        if ts["contacts_0"].iloc[-1] != 0:
-            fails.append("the grazing pair had not separated at the end of the run")
-        fails += _within("final kinetic energy", float(ts["kinetic_energy"].iloc[-1]), ke0, 1e-4)
+        checks.append(Check.requirement("", name, "touched", ts["contacts_0"].max() >= 1,
+                                        "the grazing pair must touch"))
+        checks.append(Check.requirement("", name, "separated", ts["contacts_0"].iloc[-1] == 0,
+                                        "the grazing pair must have separated at the end of the run"))
+        checks += _within(name, "final kinetic energy", float(ts["kinetic_energy"].iloc[-1]), ke0, 1e-4)
         p = np.array([ts[f"v{q}_0"].iloc[-1] + ts[f"v{q}_1"].iloc[-1] for q in "xyz"]) * m
-        if np.linalg.norm(p - np.array([m * speed, 0, 0])) > 1e-9 * m * speed:
-            fails.append(f"momentum changed by {np.linalg.norm(p - [m * speed, 0, 0]) / (m * speed):.3g} (relative)")
-        return fails
+        drift = float(np.linalg.norm(p - np.array([m * speed, 0, 0])) / (m * speed))
+        checks.append(_at_most(name, "momentum_change", drift, 1e-9, "relative change of the total momentum"))
+        return checks
 
     return HardCase("grazing", scene, f"impact parameter {offset} (r1 + r2): the overlap stays "
                     f"{h.max_overlap / r:.2g} r", check)
@@ -422,7 +450,7 @@ def grazing(offset: float = 0.999, speed: float = 0.5, steps_per_contact: float 
 
 def periodic_contact(speed: float = 0.5, steps_per_contact: float = 200.0) -> HardCase:
     """A head-on impact whose contact straddles the periodic x boundary."""
-    spec = CollisionSpec(**PAPER_MATERIAL, speed=speed, steps_per_contact=steps_per_contact)
+    spec = CollisionSpec(**PAPER.elastic(), speed=speed, steps_per_contact=steps_per_contact)
     h = spec.hertz()
     r = spec.radius
     dt = spec.time_step
@@ -436,20 +464,21 @@ def periodic_contact(speed: float = 0.5, steps_per_contact: float = 200.0) -> Ha
                   duration=duration, recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=True,
                                                          coordination=False), name="periodic_contact")
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    name = "periodic_contact"
+
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ts = result.timeseries
         t = np.concatenate([[0.0], ts["time"].to_numpy(float)])
         f = np.concatenate([[0.0], -ts["fx_0"].to_numpy(float)])
-        from validation.collisions import _parabolic_peak
-        fails += _within("peak_force", _parabolic_peak(t, f), h.peak_force, 1e-2)
+        checks += _within(name, "peak_force", parabolic_peak(t, f), h.peak_force, 1e-2)
         steps = int(np.sum(ts["contacts_0"].to_numpy() > 0))
-        fails += _within("contact_time", steps * dt, h.contact_time, 2e-2)
+        checks += _within(name, "contact_time", steps * dt, h.contact_time, 2e-2)
         e = (ts["vx_1"].iloc[-1] - ts["vx_0"].iloc[-1]) / speed
-        fails += _within("restitution", float(e), 1.0, 1e-3, relative=False)
-        return fails
+        checks += _within(name, "restitution", float(e), 1.0, 1e-3, relative=False)
+        return checks
 
     return HardCase("periodic_contact", scene, "the contact is across the periodic x boundary", check)
 
@@ -457,7 +486,7 @@ def periodic_contact(speed: float = 0.5, steps_per_contact: float = 200.0) -> Ha
 def zero_overlap(duration_steps: int = 200) -> HardCase:
     """Two grains at rest touching at exactly zero overlap (frictional, damped): nothing may move."""
     r = GRAIN_RADIUS
-    mat = Material(1e9, 0.3, 2700.0, 0.5, 30.0)
+    mat = _paper_material(PAPER.restitution, 30.0)
     pos = [[0.0, 0.0, 0.0], [2 * r, 0.0, 0.0]]
     probe = Scene(materials=(mat,), particles=Particles(pos, [r, r]), domain=Domain((-4 * r,) * 3, (6 * r,) * 3),
                   dt=1e-6, duration=1e-6)
@@ -466,20 +495,19 @@ def zero_overlap(duration_steps: int = 200) -> HardCase:
                                recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=True,
                                                    coordination=True))
 
-    def check(result: Result) -> list[str]:
-        fails = finite_failures(result)
-        if fails:
-            return fails
+    name = "zero_overlap"
+
+    def check(result: Result) -> list[Check]:
+        checks = finite_checks(name, result)
+        if failure_lines(checks):
+            return checks
         ts = result.timeseries
         forces = ts[[f"f{q}_{b}" for q in "xyz" for b in (0, 1)]].to_numpy(float)
-        if np.abs(forces).max() > 0:
-            fails.append(f"a contact at zero overlap exerted {np.abs(forces).max():.3g} N")
+        checks.append(_at_most(name, "force", np.abs(forces).max(), 0.0, "[N] a contact at zero overlap: none"))
         moved = max(abs(ts["x_0"].iloc[-1] - 0.0), abs(ts["x_1"].iloc[-1] - 2 * r))
-        if moved > 0:
-            fails.append(f"a grain touching at zero overlap moved {moved:.3g} m")
-        if ts["kinetic_energy"].max() > 0:
-            fails.append(f"kinetic energy {ts['kinetic_energy'].max():.3g} J from nothing")
-        return fails
+        checks.append(_at_most(name, "displacement", moved, 0.0, "[m] a grain touching at zero overlap: none"))
+        checks.append(_at_most(name, "kinetic_energy", ts["kinetic_energy"].max(), 0.0, "[J] from nothing: none"))
+        return checks
 
     return HardCase("zero_overlap", scene, "δ = 0 exactly: δ^{1/4} damping and √δ stiffness at their root",
                     check)
@@ -489,7 +517,7 @@ def zero_overlap(duration_steps: int = 200) -> HardCase:
 def rejected_inputs() -> list[tuple[str, Callable[[], object], str]]:
     """(what, build, field named in the SceneError) for inputs that must be refused on construction."""
     r = GRAIN_RADIUS
-    mat = Material(1e9, 0.3, 2700.0)
+    mat = _paper_material()
     dom = Domain((-1, -1, -1), (1, 1, 1))
     nan = float("nan")
     return [
@@ -500,8 +528,8 @@ def rejected_inputs() -> list[tuple[str, Callable[[], object], str]]:
         ("NaN velocity", lambda: Particles([[0, 0, 0]], [r], velocities=[[nan, 0, 0]]), "particles.velocities[0, 0]"),
         ("inf spin", lambda: Particles([[0, 0, 0]], [r], angular_velocities=[[0, float("inf"), 0]]),
          "particles.angular_velocities[0, 1]"),
-        ("NaN Young's modulus", lambda: Material(nan, 0.3, 2700.0), "material.young"),
-        ("NaN restitution", lambda: Material(1e9, 0.3, 2700.0, nan), "material.restitution"),
+        ("NaN Young's modulus", lambda: Material(nan, PAPER.poisson, PAPER.density), "material.young"),
+        ("NaN restitution", lambda: _paper_material(nan), "material.restitution"),
         ("NaN time step", lambda: Scene((mat,), Particles([[0, 0, 0]], [r]), dom, nan, 1e-5), "dt"),
         ("NaN gravity", lambda: Scene((mat,), Particles([[0, 0, 0]], [r]), dom, 1e-6, 1e-5, gravity=(0, 0, nan)),
          "gravity"),
@@ -509,7 +537,8 @@ def rejected_inputs() -> list[tuple[str, Callable[[], object], str]]:
     ]
 
 
-CASES: dict[str, Callable[[], HardCase]] = {
+#: the hard cases by name, each a builder with default arguments
+HARD_CASES: dict[str, Callable[[], HardCase]] = {
     "stiff": stiff, "high_speed": high_speed, "low_restitution": low_restitution, "mu_one": mu_one_sliding,
     "mu_one_energy": mu_one_energy, "polydisperse": polydisperse, "resting_packing": resting_packing,
     "fast_intruder": fast_intruder, "grazing": grazing, "periodic_contact": periodic_contact,
@@ -517,7 +546,14 @@ CASES: dict[str, Callable[[], HardCase]] = {
 }
 
 
-def run_case(case: HardCase, engine, workdir: str | Path) -> tuple[Result, list[str]]:
-    """Run ``case`` on ``engine`` in ``workdir``; return (result, failures)."""
+def run_hard_case(case: HardCase, engine, workdir: str | Path,
+                  on_record: RecordSink | None = None) -> tuple[Result, list[Check]]:
+    """Run ``case`` on ``engine`` in ``workdir``; return (result, checks), each check carrying the engine's
+    name and handed to ``on_record`` as it is made (failures: :func:`validation.checks.failure_lines`)."""
+    import dataclasses
+
     result = engine.run(case.scene, Path(workdir))
-    return result, case.check(result)
+    checks: list[Check] = []
+    for c in case.check(result):
+        emit(dataclasses.replace(c, engine=engine.name, case=c.case or case.name), checks, on_record)
+    return result, checks

@@ -42,6 +42,7 @@ from adapters.errors import EngineError
 from adapters.result import Result
 from adapters.scene import Role, Scene
 from validation.collisions import CollisionSpec, collision_scene
+from validation.paper import PAPER
 
 from . import hard_cases
 from .cache import MeasurementCache, cache_key, code_fingerprint
@@ -106,17 +107,17 @@ class StabilityResult:
 
 # ------------------------------------------------------------------------------------------- cases
 def _pair_scene(dt: float, angle: float = 0.0, friction_angle: float = 0.0) -> Scene:
-    spec = CollisionSpec(**hard_cases.PAPER_MATERIAL, speed=0.5, angle=angle, friction_angle=friction_angle,
+    spec = CollisionSpec(**PAPER.elastic(), speed=0.5, angle=angle, friction_angle=friction_angle,
                          tangential_damping_ratio=0.0, dt=dt)
     return collision_scene(spec).with_changes(name=f"stability-pair-{angle:g}")
 
 
 def _pair_contact_time() -> float:
-    return CollisionSpec(**hard_cases.PAPER_MATERIAL, speed=0.5).hertz().contact_time
+    return CollisionSpec(**PAPER.elastic(), speed=0.5).hertz().contact_time
 
 
 def initial_kinetic_energy(scene: Scene) -> float:
-    return hard_cases._kinetic_energy(scene)
+    return hard_cases.kinetic_energy(scene)
 
 
 def _intruder_scale(scene: Scene) -> float:

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from validation import compare_cli
-from validation.compare import suite
+from validation.compare import chung_ooi
 
 
 def parse(argv):
@@ -49,7 +49,9 @@ def test_collisions_writes_csv_markdown_and_figures_and_exits_zero(tmp_path, cap
 
 
 def test_collisions_exits_non_zero_when_a_check_fails(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(suite, "HERTZ_TOL", 1e-9)           # no engine meets this: the Hertz checks must fail
+    data = chung_ooi.load_data()
+    data["tolerances"]["hertz"] = 1e-9                       # no engine meets this: the Hertz checks must fail
+    monkeypatch.setattr(chung_ooi, "load_data", lambda path=None: data)
     rc = run(["compare", "collisions", "--engines", "reference", "--quick", "--out", str(tmp_path)])
     assert rc == 1
     assert "FAILED reference headon-elastic peak_force" in capsys.readouterr().out

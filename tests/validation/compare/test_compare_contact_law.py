@@ -13,9 +13,10 @@ from adapters import get_engine
 from adapters.errors import EngineError, UnrealizableOption
 from adapters.result import Result
 from adapters.scene import Role
-from validation.compare.contact_law import (CASES, TOLERANCES, ContactLawSpec, LawCase, closed_form,
-                                            compare_law_run, contact_history, engine_curve, kinematics, law_cases,
-                                            law_scene, run_contact_law)
+from validation.compare.contact_law import (LAW_CASES, TOLERANCES, ContactLawSpec, LawCase, closed_form,
+                                            compare_law_run, engine_curve, kinematics, law_cases, law_scene,
+                                            run_contact_law)
+from validation.theory import contact_history
 
 KN, KT = 5.0e7, 6.0e7          # N/m^1.5
 
@@ -133,7 +134,7 @@ def test_cycle_turns_round_and_reverses_to_minus_amplitude():
 
 
 def test_driver_is_so_heavy_that_the_contact_perturbs_it_by_epsilon():
-    for case in CASES:
+    for case in LAW_CASES:
         scene = law_scene(SPEC, case)
         kin = kinematics(SPEC, case)
         assert list(scene.particles.role) == [Role.FREE, Role.FROZEN]
@@ -155,7 +156,7 @@ def test_damped_ramp_has_the_requested_damping_ratio_at_mid_loading():
 
 def test_quick_cases_are_a_subset():
     quick = law_cases(quick=True)
-    assert set(quick) < set(CASES) and {c.kind for c in quick} == {"normal-elastic", "normal-damped",
+    assert set(quick) < set(LAW_CASES) and {c.kind for c in quick} == {"normal-elastic", "normal-damped",
                                                                   "tangential-cycle"}
 
 
@@ -179,11 +180,11 @@ def test_a_perfect_engine_passes_and_a_one_percent_wrong_one_fails(case):
     cf = closed_form(SPEC, case)
     mu = cf.attrs["mu"]
     good = compare_law_run("fake", SPEC, case, engine_curve(SPEC, case, fake_timeseries(SPEC, case), cf), mu)
-    assert all(r["passed"] for r in good)
+    assert all(r.passed for r in good)
     bad = compare_law_run("fake", SPEC, case, engine_curve(SPEC, case, fake_timeseries(SPEC, case, 1.01), cf), mu)
-    force_rows = [r for r in bad if r["quantity"] != "trajectory"]
-    assert force_rows and not any(r["passed"] for r in force_rows)
-    assert all(r["rel_error"] > TOLERANCES[r["quantity"]] for r in force_rows)
+    force_rows = [r for r in bad if r.quantity != "trajectory"]
+    assert force_rows and not any(r.passed for r in force_rows)
+    assert all(r.rel_error > TOLERANCES[r.quantity] for r in force_rows)
 
 
 def test_an_incomplete_run_is_an_error_not_a_comparison():
@@ -232,7 +233,7 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     """Normal elastic, damped (both rules), tangential unload/reverse, Coulomb cap and the oblique ramp."""
     out = run_contact_law({"reference": get_engine("reference")}, SPEC, tmp_path)
     t = out.table[(out.table.engine == "reference") & (out.table.quantity != "initial_stick")]
-    assert len(t) == 2 * len(CASES) + 2            # a term and the trajectory per case; cycles have two terms
+    assert len(t) == 2 * len(LAW_CASES) + 2            # a term and the trajectory per case; cycles have two terms
     bad = t[~t["passed"].astype(bool)]
     assert bad.empty, bad.to_string()
     fam = out.table[out.table.quantity == "family_difference"].set_index("case")["rel_error"]
@@ -244,4 +245,4 @@ def test_reference_engine_starts_a_contact_present_at_t0_with_an_empty_history(t
     res = get_engine("reference").run(law_scene(SPEC, case), tmp_path)
     cf = closed_form(SPEC, case)
     rows = compare_law_run("reference", SPEC, case, engine_curve(SPEC, case, res.timeseries, cf), cf.attrs["mu"])
-    assert {r["quantity"]: r["passed"] for r in rows}["initial_stick"]
+    assert {r.quantity: r.passed for r in rows}["initial_stick"]

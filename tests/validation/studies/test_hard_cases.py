@@ -14,10 +14,11 @@ import pytest
 from adapters import get_engine
 from adapters.errors import SceneNotSupported
 from adapters.scene import SceneError
+from validation.checks import failure_lines
 from validation.studies import hard_cases as hc
 from validation.studies import stability as st
 
-ENGINE_CASES = sorted(hc.CASES)
+ENGINE_CASES = sorted(hc.HARD_CASES)
 
 
 def _need(binary: str, package: str):
@@ -30,7 +31,11 @@ def _engine(name: str):
 
 
 def _run(name: str, case: hc.HardCase, tmp_path):
-    result, fails = hc.run_case(case, _engine(name), tmp_path / name)
+    engine = _engine(name)
+    streamed = []
+    result, checks = hc.run_hard_case(case, engine, tmp_path / name, on_record=streamed.append)
+    assert streamed == checks and checks and all(c.engine == engine.name and c.case for c in checks)
+    fails = failure_lines(checks)
     assert not fails, f"{name} / {case.name}: " + "; ".join(fails)
     return result
 
@@ -38,7 +43,7 @@ def _run(name: str, case: hc.HardCase, tmp_path):
 # ------------------------------------------------------------------------------------ reference engine
 @pytest.mark.parametrize("case", ENGINE_CASES)
 def test_reference_hard_case(case, tmp_path):
-    _run("reference", hc.CASES[case](), tmp_path)
+    _run("reference", hc.HARD_CASES[case](), tmp_path)
 
 
 def test_high_speed_case_is_above_five_percent_overlap():
@@ -62,7 +67,8 @@ def test_checks_catch_a_broken_outcome(tmp_path):
     wrong = hc.collision_case("wrong", hc.CollisionSpec(young=1e9, speed=0.5, steps_per_contact=100),
                               "judged against the wrong modulus", e_target=1.0)
     result = get_engine("reference").run(soft.scene, tmp_path / "w")
-    assert wrong.check(result), "checks passed a 200x stiffer collision as if it were the soft one"
+    fails = failure_lines(wrong.check(result))
+    assert fails and "peak_force" in fails[0], "checks passed a 200x stiffer collision as if it were the soft one"
 
 
 def test_resting_packing_check_detects_creep(tmp_path):
@@ -72,7 +78,7 @@ def test_resting_packing_check_detects_creep(tmp_path):
     ts = result.timeseries.copy()
     ts[f"z_{b}"] = ts[f"z_{b}"] - np.linspace(0, 1e-3, len(ts))      # a slow sink of 1 mm
     result.timeseries = ts
-    assert any("creep" in f for f in case.check(result))
+    assert any("creep" in f for f in failure_lines(case.check(result)))
 
 
 def test_zero_overlap_case_touches_exactly():
@@ -95,7 +101,7 @@ def test_dt_just_below_critical_reference(tmp_path):
     _run("reference", near, tmp_path)
     over = hc.packing_at(1.3 * res.unstable_dt)
     result = get_engine("reference").run(over.scene, tmp_path / "over")
-    assert over.check(result), "the packing above its critical step did not blow up"
+    assert failure_lines(over.check(result)), "the packing above its critical step did not blow up"
 
 
 @pytest.mark.parametrize("what, build, field", hc.rejected_inputs(), ids=[r[0] for r in hc.rejected_inputs()])
@@ -120,7 +126,7 @@ def test_nan_never_reaches_an_engine(tmp_path):
 @pytest.mark.parametrize("case", ENGINE_CASES)
 def test_yade_hard_case(case, tmp_path):
     _need("yade", "yade")
-    _run("yade", hc.CASES[case](), tmp_path)
+    _run("yade", hc.HARD_CASES[case](), tmp_path)
 
 
 @pytest.mark.yade
@@ -138,7 +144,7 @@ LIGGGHTS_CASES = [c for c in ENGINE_CASES if c != "low_restitution"]
 @pytest.mark.parametrize("case", LIGGGHTS_CASES)
 def test_liggghts_hard_case(case, tmp_path):
     _need("liggghts", "liggghts")
-    _run("liggghts", hc.CASES[case](), tmp_path)
+    _run("liggghts", hc.HARD_CASES[case](), tmp_path)
 
 
 @pytest.mark.liggghts
