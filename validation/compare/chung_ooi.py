@@ -128,7 +128,8 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
                                reduction=headon_reduction(*spec.reduced(), spec.normal_speed)))
 
     t2 = tests[2]
-    for key in ([] if quick else list(t2["expected"])):
+    # the quick set keeps one rigid-plane elastic impact: it is the check that the plane's own material is used
+    for key in (list(t2["expected"])[:1] if quick else list(t2["expected"])):
         spec = _plane_spec(data, key, steps, factor, t2["speed"], t2["radius"])
         checks = _hertz_checks(t2["expected"][key], tol["hertz"], "Chung & Ooi T2, rigid plane (data file)")
         cases.append(SuiteCase(f"co-t2/{key}", spec, {**checks, "restitution": e_ok}, build=plane_builder(factor),
@@ -202,17 +203,15 @@ def expected_t1_t3(data: dict) -> pd.DataFrame:
     for test in (1, 2, 3):
         t = data["tests"][test]
         for key, exp in t["expected"].items():
-            m = data["materials"][key]
-            mass = 4.0 / 3.0 * math.pi * t["radius"] ** 3 * m["density"]
             if t["geometry"] == "sphere-sphere":
-                e_star = m["young"] / (2.0 * (1.0 - m["poisson"] ** 2))
-                h = hertz_impact(e_star, 0.5 * t["radius"], 0.5 * mass, t["relative_speed"])
+                spec = material_spec(data, key, radius=t["radius"], speed=t["relative_speed"])
+                h = headon_reduction(*spec.reduced(), spec.normal_speed).reference()
             else:
                 spec = material_spec(data, key, radius=t["radius"], speed=t["speed"], plane=True)
-                h = hertz_impact(rigid_e_star(spec, factor), t["radius"], mass, t["speed"])
+                h = plane_reduction(spec, factor).reference()
             for q in ("peak_force", "max_overlap", "contact_time"):
                 rows.append({"test": test, "material": key, "quantity": q, "tabulated": float(exp[q]),
-                             "closed_form": float(getattr(h, q))})
+                             "closed_form": float(h[q])})
     frame = pd.DataFrame(rows)
     frame["rel_error"] = np.abs(frame["closed_form"] - frame["tabulated"]) / frame["tabulated"]
     return frame

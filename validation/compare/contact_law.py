@@ -108,6 +108,7 @@ class ContactLawSpec:
 
     @property
     def dt(self) -> float:
+        """Δt = T / steps [s]."""
         return self.duration / self.steps
 
     @property
@@ -122,6 +123,7 @@ class ContactLawSpec:
 
     @property
     def r_star(self) -> float:
+        """R* = r/2 for two spheres of one radius."""
         return 0.5 * self.radius
 
     @property
@@ -149,6 +151,7 @@ class LawCase:
 
     @property
     def name(self) -> str:
+        """kind, with the end rule (damped ramp) or the spring family (tangential cases) after a slash."""
         if self.kind == "normal-damped":
             return f"{self.kind}/{self.damping_end}"
         if self.kind in ("tangential-cycle", "oblique-ramp"):
@@ -157,12 +160,14 @@ class LawCase:
 
     @property
     def model(self) -> str:
+        """The model column of the case's records: end rule, and spring family and cap when frictional."""
         if not self.frictional:
             return self.damping_end
         return f"{self.damping_end}/{self.tangential_spring}/elastic-cap"
 
     @property
     def frictional(self) -> bool:
+        """True for the cases with a tangential force (cycle, oblique ramp)."""
         return self.kind in ("tangential-cycle", "oblique-ramp")
 
 
@@ -196,10 +201,12 @@ class Kinematics:
     mass: float
 
     def position(self, t: np.ndarray) -> np.ndarray:
+        """p(t) = p0 + v0 t + ½ a t², shape (len(t), 3)."""
         t = np.asarray(t, float)[:, None]
         return np.asarray(self.p0) + np.asarray(self.v0) * t + 0.5 * np.asarray(self.a) * t * t
 
     def velocity(self, t: np.ndarray) -> np.ndarray:
+        """v(t) = v0 + a t, shape (len(t), 3)."""
         t = np.asarray(t, float)[:, None]
         return np.asarray(self.v0) + np.asarray(self.a) * t
 

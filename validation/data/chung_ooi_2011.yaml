@@ -11,10 +11,12 @@
 #     (E* = E/(1-nu^2), R* = R, m* = m) or two identical spheres (R* = R/2, m* = m/2); test 3 asserts e_out = e_in;
 #     test 4 in gross sliding (theta > 32.52 deg) is rigid-body impulse theory e_t = 1 - mu (1+e)/tan(theta),
 #     R omega = 2.5 mu (1+e) V_n; test 7 (opposite spins, surfaces moving together at the contact) is symmetric:
-#     omega' = omega, V_t' = 0.  Numbers copied from the project's validation notes (section 1, calc-tagged values).
-#   tolerances: Hertz peak quantities 1e-3 relative at >= 50 steps per contact (project issue 3; the notes' H1);
-#     restitution 3e-3 absolute (H3); gross-sliding oblique 1e-2 relative (H6, LAMMPS unittest/granular uses 1 %);
-#     symmetric spin 1e-6 (H11).
+#     omega' = omega, V_t' = 0.  The tabulated values are recomputed from the closed forms above by
+#     validation.compare.chung_ooi.expected_t1_t3 (they agree to the 5 digits given; a test checks it).
+#   tolerances (this project's choices, not the paper's): Hertz peak quantities 1e-3 relative at >= 50 steps per
+#     contact (the time-step error of a velocity-Verlet Hertz impact at that resolution stays below it);
+#     restitution 3e-3 absolute; gross-sliding oblique impacts 1e-2 relative (LAMMPS unittest/granular uses 1 %);
+#     symmetric spin 1e-6 (exact by symmetry, round-off only).
 units: SI
 steps_per_contact: 100
 rigid_plane_young_factor: 1.0e+6   # the "rigid" plane: a plane material this many times stiffer (E* within ~1e-6)
@@ -76,7 +78,7 @@ tests:
     speed: 3.9
     friction: 0.092
     restitution: 0.98
-    tangential_damping_ratio: 0.0   # the notes' model (no tangential damping); realizable in every engine
+    tangential_damping_ratio: 0.0   # no tangential damping, as in the impulse theory; realizable in every engine
     gross_sliding_angles: [40.0, 60.0, 80.0]     # > 32.52 deg: impulse theory holds
     partial_slip_angles: [5.0, 20.0]              # model-specific: engines against the reference engine only
     quick_angles: [60.0]

@@ -14,7 +14,7 @@ Cases (sizes chosen so that one run takes about a second on any engine):
 - ``mu_one``: μ = 1 (θ = 45°) sphere–plane impact at 85° from the normal, in gross sliding throughout:
   tangential restitution and spin from rigid-body impulse theory within 1 %, e within 2e-3;
   ``mu_one_energy``: a μ = 1 sphere–sphere impact at 30° (stick then slip) must not gain kinetic energy by
-  more than 1e-3 (shared notes §6: total-displacement springs can inject energy).
+  more than 1e-3 (a total-displacement spring whose stiffness changes with the overlap can inject energy).
 - ``polydisperse``: radii 1:5 head-on impact; closed form within 1 %.
 - ``resting_packing``: an HCP stack 4 × 4 × (1 frozen + 3 free) layers, periodic in x and y, at zero initial
   overlap under gravity, e = 0.5, θ = 15°, resting 0.3 s at Δt = r/c_P; KE never above 1e-2 N m̄ g r̄ and
@@ -47,7 +47,7 @@ from typing import Callable
 import numpy as np
 
 from adapters.result import Result
-from adapters.scene import (ContactModel, Domain, Material, Particles, Recording, Role, Scene, SceneError)
+from adapters.scene import Domain, Material, Particles, Recording, Role, Scene
 from validation.checks import Check, RecordSink, emit, failure_lines
 from validation.collisions import CollisionSpec, analyse_collision, collision_scene, parabolic_peak
 from validation.paper import PAPER

@@ -37,6 +37,7 @@ def pareto_front(cost: np.ndarray, error: np.ndarray) -> np.ndarray:
 
 
 def write_table(frame: pd.DataFrame, path: Path) -> Path:
+    """``frame`` as CSV at ``path``, written atomically."""
     atomic_write_bytes(path, frame.to_csv(index=False).encode())
     return path
 
@@ -129,6 +130,7 @@ def cost_summary(frame: pd.DataFrame, study: str, command: str = "") -> str:
 
 
 def write_cost_report(frame: pd.DataFrame, study: str, out: Path, command: str = "") -> dict[str, Path]:
+    """cost_<study>.csv, the Pareto plots and the Markdown summary of one cost study in ``out``."""
     out = Path(out)
     csv = write_table(frame, out / f"cost_{study}.csv")
     plots = pareto_plots(frame, out / "plots")
@@ -138,10 +140,12 @@ def write_cost_report(frame: pd.DataFrame, study: str, out: Path, command: str =
 
 
 def stability_table(results) -> pd.DataFrame:
+    """One row per critical-time-step result (probes left out)."""
     return pd.DataFrame([r.to_dict(probes=False) for r in results])
 
 
 def stability_markdown(frame: pd.DataFrame, command: str = "") -> str:
+    """A Markdown table of the critical time step per engine and case, headed by the command that made it."""
     lines = ["# Critical time step per engine and case", ""]
     if command:
         lines += [f"Command: `{command}`", ""]
