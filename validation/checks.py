@@ -82,6 +82,10 @@ class Check:
             out["tolerance"] = float("nan")
         return out
 
+    def to_json(self) -> dict:
+        """The row for JSON output (one JSON Lines object per check): NaN and infinities become None."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.to_row().items()}
+
     def message(self) -> str:
         """One line for a failure report: engine, case, quantity, value against reference and tolerance."""
         if self.tolerance == 0.0 and self.reference == 1.0 and self.value in (0.0, 1.0):

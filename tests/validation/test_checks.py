@@ -49,3 +49,9 @@ def test_emit_streams_each_record_and_the_outcome_judges_them():
     out = CheckedOutcome(into)
     assert not out.passed and len(out.table) == 2
     assert CheckedOutcome(into[:1]).passed
+
+
+def test_json_rows_have_no_nan():
+    import json
+    row = Check.not_realizable("e", "c", "clamped", "no planes").to_json()
+    assert json.loads(json.dumps(row, allow_nan=False)) == row and row["value"] is None and row["passed"] is None

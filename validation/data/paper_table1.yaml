@@ -4,7 +4,7 @@
 #   paper: J. E. Hilton and A. Tordesillas, "Drag force on a spherical intruder in a granular bed at low Froude
 #     number", Phys. Rev. E 88, 062203 (2013), Table I ("Simulation parameters used").
 #   values: copied from Table I as printed; gravity (9.8 m/s^2), the +-10 % diameter spread and the 1 s
-#     transient / 10 s total come from the text of Sec. II, beside the table.
+#     transient / 10 s total come from the text of Sec. II (Methodology), beside the table.
 units: SI
 young: 1.0e+9            # E [Pa]
 poisson: 0.3             # nu

@@ -1,8 +1,9 @@
 """Hard cases every engine must survive, each a Scene plus the checks its outcome must pass.
 
 A case is a :class:`HardCase`: a validated Scene, a one-line statement of what is hard about it, and
-``check(result) -> list[str]`` returning the failed expectations (empty when the case passes).  The same
-case runs on every engine (``run_case``); an engine that cannot hold a scene says so with
+``check(result) -> list[Check]``, every expectation on the Result as a :class:`validation.checks.Check`
+(the case passes when none failed; :func:`validation.checks.failure_lines` gives the failures).  The same
+case runs on every engine (:func:`run_hard_case`); an engine that cannot hold a scene says so with
 SceneNotSupported before anything runs (e.g. LIGGGHTS refuses e = 0.05: its coefficientRestitution must
 lie in (0.05, 1], see :data:`adapters.liggghts.mapping.RESTITUTION_MIN`).
 
