@@ -142,3 +142,12 @@ def test_quick_suite_on_the_reference_engine_passes(tmp_path):
     assert failed.empty, failed.to_string()
     assert out.passed and len(out.table) >= 25
     assert set(out.table["case"]) >= {"headon-elastic", "frozen-layer/clamped", "co-t1/glass", "co-t4/theta=60"}
+
+
+def test_chung_ooi_does_not_import_the_suite():
+    """The suite builds on the Chung & Ooi cases, never the other way round (no import cycle)."""
+    import subprocess
+    import sys
+    code = "import sys, validation.compare.chung_ooi; print('validation.compare.suite' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
