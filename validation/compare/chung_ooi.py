@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.scene import Particles, Plane, Scene
+from reference_engine.contact import effective_young
 
 from ..checks import Expectation
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
@@ -57,7 +58,7 @@ def material_spec(data: dict, key: str, **changes) -> CollisionSpec:
 
 def rigid_e_star(spec: CollisionSpec, factor: float) -> float:
     """E* of the sphere against a plane of the same ν and ``factor`` × E: 1/((1−ν²)/E (1 + 1/factor))."""
-    return 1.0 / ((1.0 - spec.poisson ** 2) / spec.young * (1.0 + 1.0 / factor))
+    return float(effective_young(spec.young, spec.poisson, factor * spec.young, spec.poisson))
 
 
 def plane_builder(factor: float):
