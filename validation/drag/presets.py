@@ -1,5 +1,8 @@
 """The intruder-drag scene's parameters (Hilton & Tordesillas, PRE 88, 062203 (2013), Table I) and presets.
 
+The paper's values (Table I and the text beside it) come from validation/data/paper_table1.yaml through
+:data:`validation.paper.PAPER`; the presets change only the box, depth, intruder and run times.
+
 Axes: the intruder moves along +x; y is the horizontal transverse axis; gravity is along −z (the paper
 uses y as vertical and z as transverse).  x and y are periodic, z is open above a base layer of FROZEN
 grains on a square lattice.  Heights are measured from z = 0, the bottom of the frozen layer.
@@ -35,6 +38,7 @@ import math
 from dataclasses import dataclass
 
 from adapters.scene import ContactModel
+from validation.paper import PAPER
 
 __all__ = ["DragSetup", "PRESETS", "preset", "froude"]
 
@@ -51,22 +55,22 @@ class DragSetup:
     box_x: float = 2.0                     #: periodic length along the drag direction [m]
     box_y: float = 2.0                     #: periodic transverse length [m]
     intruder_height: float = 0.6           #: intruder centre above z = 0 (bottom of the frozen base) [m]
-    intruder_depth: float = 0.7            #: intended intruder centre below the free surface [m]
-    grain_radius: float = 0.025            #: mean grain radius r̄ [m]
-    radius_spread: float = 0.10            #: radii uniform in r̄ (1 ± spread)
-    young: float = 1e9                     #: E [Pa]
-    poisson: float = 0.3
-    restitution: float = 0.5
-    density: float = 2700.0                #: ρ [kg/m³]
-    friction_angle: float = 15.0           #: θ [deg]
-    intruder_radius: float = 0.1           #: R [m]
+    intruder_depth: float = PAPER.intruder_depth   #: intended intruder centre below the free surface [m]
+    grain_radius: float = PAPER.grain_radius       #: mean grain radius r̄ [m]
+    radius_spread: float = PAPER.radius_spread     #: radii uniform in r̄ (1 ± spread)
+    young: float = PAPER.young                     #: E [Pa]
+    poisson: float = PAPER.poisson
+    restitution: float = PAPER.restitution
+    density: float = PAPER.density                 #: ρ [kg/m³]
+    friction_angle: float = 15.0           #: θ [deg] (one of the paper's 0, 7.5, 15, 30)
+    intruder_radius: float = 0.1           #: R [m] (one of the paper's 0.05 … 0.125)
     speed: float = 1.0                     #: intruder speed v along +x [m/s]
-    gravity: float = 9.8                   #: g [m/s²], along −z
+    gravity: float = PAPER.gravity         #: g [m/s²], along −z
     dt: float = 1e-5                       #: time step [s]
-    settle_time: float = 1.0               #: shortest transient after the intruder starts, excluded from averages [s]
+    settle_time: float = PAPER.transient   #: shortest transient after the intruder starts, excluded from averages [s]
     transient_diameters: float = 0.0       #: > 0: the transient also lasts until the intruder has travelled
     #:                                        max(this many grain diameters, R) (see :attr:`transient`)
-    total_time: float = 10.0               #: settle_time + the longest averaging window [s]
+    total_time: float = PAPER.total_time   #: settle_time + the longest averaging window [s]
     max_travel_fraction: float = 0.0       #: > 0: cap the whole travel v·(transient + T_avg) at this fraction of box_x
     min_average_time: float = 0.0          #: lower bound on the averaging window when travel-capped [s]
     sample_interval: float = 1e-3          #: force sampling interval [s]
