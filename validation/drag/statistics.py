@@ -139,9 +139,11 @@ def autocorrelation(x) -> np.ndarray:
 def integrated_time(x, c: float = SOKAL_WINDOW) -> tuple[float, int]:
     """(τ, M): τ = 1 + 2 Σ_{t=1}^{M} ρ(t) with Sokal's window, the smallest M ≥ c·τ(M).
 
-    When no window satisfies the rule within the series, the last one is returned (τ is then an
-    underestimate, and N < c τ shows it).  Sums below 1 are kept (an anticorrelated series has a smaller
-    error than std/√N), floored at 1/N so that τ stays positive.
+    The rule always fires by M = N − 1, where τ(M) has fallen to 0 (for the mean-subtracted series
+    Σ_{t ≥ 1} ρ(t) = −1/2 exactly), so on a series far too short for its correlation it fires where τ(M)
+    is already falling: τ is then an underestimate, which the ``unconverged`` rule of :func:`estimate_mean`
+    (N < 30 τ) is there to catch.  Sums below 1 are kept (an anticorrelated series has a smaller error than
+    std/√N), floored at 1/N so that τ stays positive.
     """
     rho = autocorrelation(x)
     n = len(rho)
@@ -150,7 +152,7 @@ def integrated_time(x, c: float = SOKAL_WINDOW) -> tuple[float, int]:
     taus = 1.0 + 2.0 * np.cumsum(rho[1:])          # τ(M) for M = 1 … N − 1
     ms = np.arange(1, n)
     ok = ms >= c * taus
-    m = int(np.argmax(ok)) if ok.any() else n - 2
+    m = int(np.argmax(ok))
     return float(max(taus[m], 1.0 / n)), int(ms[m])
 
 

@@ -110,3 +110,12 @@ def test_drift_reports_both_halves_and_flags_a_step_just_outside_the_combined_er
         assert d.combined_ci == pytest.approx(calm.combined_ci, rel=1e-9)
         assert d.second - d.first == pytest.approx(factor * calm.combined_ci)
         assert d.drifting is drifting, factor
+
+
+def test_series_far_shorter_than_their_correlation_are_flagged():
+    # φ = 0.999 (τ ≈ 2000) over 60 samples, and slow trends: τ̂ is an underestimate there, the flag must hold
+    for x in ar1_batch(0.999, 60, 50, seed=9):
+        assert estimate_mean(x).unconverged
+    for n in (60, 2000):
+        for x in (np.arange(n, dtype=float), np.sin(np.arange(n) / n * 3.0)):
+            assert estimate_mean(x).unconverged
