@@ -14,13 +14,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import EngineError, EngineUnavailable
+from .errors import EngineError, EngineTimeout, EngineUnavailable
+from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
 from .result import Result
 from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EngineInfo", "EngineProfile", "Engine", "Deviation", "run_logged", "tail"]
+__all__ = ["EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail"]
 
 
 @dataclass(frozen=True)
@@ -87,8 +88,8 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
             proc = subprocess.run(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, timeout=timeout,
                                   env=full_env, stdin=subprocess.DEVNULL)
         except subprocess.TimeoutExpired:
-            raise EngineError(f"{argv[0]} timed out after {timeout} s", workdir,
-                              tail(logfile.read_text(errors="replace"))) from None
+            raise EngineTimeout(f"{argv[0]} timed out after {timeout} s", workdir,
+                                tail(logfile.read_text(errors="replace")), timeout=timeout) from None
         except FileNotFoundError as exc:
             raise EngineUnavailable(f"{argv[0]} not found: {exc}") from None
     wall = time.perf_counter() - start
@@ -107,8 +108,21 @@ class Engine(abc.ABC):
     def info(self) -> EngineInfo:
         """Availability, version and precision builds."""
 
-    def available(self) -> EngineInfo:
-        return self.info()
+    def identity_options(self) -> dict:
+        """The JSON-able options that can change this engine's results (not timeouts or progress bars)."""
+        return {}
+
+    def source_paths(self) -> tuple[Path, ...]:
+        """dragbench sources that shape this engine's results: the adapter's own module or package."""
+        import sys
+
+        module = Path(sys.modules[type(self).__module__].__file__)
+        return (module.parent if module.name == "__init__.py" else module,)
+
+    def identity(self) -> EngineIdentity:
+        """Name, binary version, result-relevant options and source fingerprint (see adapters.identity)."""
+        return EngineIdentity(self.name, self.info().version, self.identity_options(),
+                              source_fingerprint(tuple(self.source_paths()) + COMMON_SOURCES))
 
     def check(self, scene: Scene) -> None:
         """Raise before anything runs if this engine cannot hold or realize the scene."""

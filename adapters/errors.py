@@ -22,13 +22,22 @@ class EngineError(RuntimeError):
         super().__init__(f"{message}{where}{tail}")
 
 
+class EngineTimeout(EngineError):
+    """The engine ran past its timeout and was killed (with its whole process group)."""
+
+    def __init__(self, message: str, workdir: str | Path | None = None, log_tail: str = "",
+                 timeout: float | None = None):
+        self.timeout = timeout
+        super().__init__(message, workdir, log_tail)
+
+
 class UnrealizableOption(ValueError):
     """The engine cannot realize a scene option exactly (and closest-option fallback was not requested)."""
 
     def __init__(self, engine: str, option: str, requested, realizable: str):
         self.engine, self.option, self.requested, self.realizable = engine, option, requested, realizable
         super().__init__(f"{engine} cannot realize {option} = {requested!r}: {realizable} "
-                         "(pass allow_closest=True / --closest to run the closest option and record the difference)")
+                         "(pass closest=True / --closest to run the closest option and record the difference)")
 
 
 class SceneNotSupported(ValueError):

@@ -6,6 +6,7 @@ compiled in (see ``reference_engine.forces``).
 from __future__ import annotations
 
 import logging
+import math
 import platform
 from pathlib import Path
 
@@ -72,26 +73,16 @@ def timeseries_columns(scene: Scene) -> list[str]:
     return cols
 
 
-def kernel_fingerprint() -> str:
-    """First 12 hex digits of a SHA-256 over the reference engine's sources (and this adapter), so the
-    version string — and every cache key built from it — changes whenever the physics code does."""
-    import hashlib
-    import reference_engine
-
-    h = hashlib.sha256()
-    for path in sorted(Path(reference_engine.__file__).parent.glob("*.py")) + [Path(__file__)]:
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:12]
-
-
 class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
 
     name = "reference"
 
-    def __init__(self, precision: str = "float64", skin: float | None = None, progress: bool | None = None,
-                 stop_if=None, threads: int = 1):
+    def __init__(self, precision: str = "float64", threads: int = 1, closest: bool = False,
+                 timeout: float | None = None, skin: float | None = None, progress: bool | None = None,
+                 stop_if=None):
+        """``closest`` is accepted for a uniform factory and ignored: this engine realizes every option.
+        ``stop_if(system) -> str`` ends a run early with that reason (recorded as ``metadata['stopped']``)."""
         if precision not in PRECISIONS:
             raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
         if skin is not None and not (np.isfinite(skin) and skin >= 0):
@@ -100,6 +91,18 @@ class ReferenceEngine(Engine):
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
         self.precision, self.skin, self.progress, self.stop_if = precision, skin, progress, stop_if
         self.threads = int(threads)
+        if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
+        self.closest, self.timeout = bool(closest), timeout
+
+    def identity_options(self) -> dict:
+        return {"precision": self.precision, "threads": self.threads, "skin": self.skin,
+                "stop_if": None if self.stop_if is None else getattr(self.stop_if, "__qualname__", repr(self.stop_if))}
+
+    def source_paths(self) -> tuple[Path, ...]:
+        import reference_engine
+
+        return (Path(__file__), Path(reference_engine.__file__).parent)
 
     def info(self) -> EngineInfo:
         import numba
@@ -108,8 +111,8 @@ class ReferenceEngine(Engine):
             own = version("dragbench")
         except PackageNotFoundError:
             own = "source"
-        return EngineInfo("reference", True, f"dragbench {own} (kernel {kernel_fingerprint()}, numba "
-                          f"{numba.__version__}, python {platform.python_version()})", precisions=tuple(PRECISIONS))
+        return EngineInfo("reference", True, f"dragbench {own} (numba {numba.__version__}, python "
+                          f"{platform.python_version()})", precisions=tuple(PRECISIONS))
 
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         return [workdir / "scene" / "scene.json", workdir / "scene" / "particles.npz"]

@@ -13,8 +13,8 @@ from .collisions import CollisionSpec, run_collision
 
 
 #: constructor options each engine takes (the reference engine realizes every contact option exactly)
-ENGINE_OPTIONS = {"reference": {"precision"}, "yade": {"precision", "allow_closest"},
-                  "liggghts": {"allow_closest", "mpi_ranks"}}
+ENGINE_OPTIONS = {"reference": {"precision"}, "yade": {"precision", "closest"},
+                  "liggghts": {"closest", "mpi_ranks"}}
 
 
 def engine_options(args) -> dict:
@@ -30,8 +30,8 @@ def engine_options(args) -> dict:
         if "precision" not in takes:
             raise ValueError(f"precision = {args.precision!r}: the {engine} engine has no precision option")
         opts["precision"] = args.precision
-    if getattr(args, "closest", False) and "allow_closest" in takes:
-        opts["allow_closest"] = True
+    if getattr(args, "closest", False) and "closest" in takes:
+        opts["closest"] = True
     if getattr(args, "mpi", None):
         if "mpi_ranks" not in takes:
             raise ValueError(f"mpi = {args.mpi!r}: the {engine} engine does not run under MPI")

@@ -1,12 +1,14 @@
 """The LIGGGHTS 3.8.0 engine: Scene → ``in.dragbench`` + ``particles.data`` → ``liggghts`` → Result.
 
-``LiggghtsEngine(mpi_ranks=1, processors=None, allow_closest=False, timeout=None)``:
+``LiggghtsEngine(mpi_ranks=1, processors=None, closest=False, timeout=None, binary=None)``:
+- binary: the LIGGGHTS executable; default ``$DRAGBENCH_LIGGGHTS`` when set (a source build, say), else
+  Debian's ``liggghts``; the version recorded in results is read from this binary's log header;
 - profile: binary ``liggghts``; with ``mpi_ranks > 1`` the launcher ``mpirun --allow-run-as-root -np N`` and a
   ``processors`` grid that splits the longest periodic axis (:func:`mapping.processor_grid`), or the given one;
 - template: :func:`inputs.input_script` / :func:`inputs.data_file_text` (what the run looks like is in the
   docstring of :mod:`adapters.liggghts.inputs`; the parameter mapping in :mod:`adapters.liggghts.mapping`);
 - ``check`` raises UnrealizableOption for contact-model options LIGGGHTS cannot realize (unless
-  ``allow_closest``, which runs the closest and lists the differences in ``metadata['deviations']``) and
+  ``closest``, which runs the closest and lists the differences in ``metadata['deviations']``) and
   SceneNotSupported for scenes it cannot hold (oblique planes, negative ν, e_L outside (0.05, 1]).
 
 Time convention: LIGGGHTS integrates with velocity Verlet; a sample after step s holds positions, velocities
@@ -15,6 +17,7 @@ and the contact forces evaluated at t = s·dt.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import subprocess
 import tempfile
@@ -32,9 +35,10 @@ from . import inputs, mapping, parse
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT"]
+__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT", "BINARY_ENV"]
 
 LOG_NAME = "liggghts.log"
+BINARY_ENV = "DRAGBENCH_LIGGGHTS"     #: environment variable naming the liggghts executable
 INSTALL_HINT = "install with apt-get install -y liggghts"
 _VERSION_CACHE: dict[str, EngineInfo] = {}
 
@@ -45,7 +49,13 @@ class LiggghtsEngine(Engine):
     name = "liggghts"
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
-                 allow_closest: bool = False, timeout: float | None = None, binary: str = "liggghts"):
+                 closest: bool = False, timeout: float | None = None, binary: str | None = None,
+                 precision: str = "double"):
+        if precision != "double":
+            raise ValueError(f"precision = {precision!r}: allowed: double (the only LIGGGHTS-PUBLIC build)")
+        if binary is not None and not (isinstance(binary, str) and binary):
+            raise ValueError(f"binary = {binary!r}: must be the name or path of a liggghts executable")
+        binary = binary or os.environ.get(BINARY_ENV) or "liggghts"
         if int(mpi_ranks) != mpi_ranks or mpi_ranks < 1:
             raise ValueError(f"mpi_ranks = {mpi_ranks!r}: must be an integer >= 1")
         if processors is not None:
@@ -53,18 +63,23 @@ class LiggghtsEngine(Engine):
             if len(processors) != 3 or min(processors) < 1 or int(np.prod(processors)) != mpi_ranks:
                 raise ValueError(f"processors = {processors!r}: must be 3 positive integers whose product is "
                                  f"mpi_ranks = {mpi_ranks}")
-        if timeout is not None and timeout <= 0:
-            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0 and timeout < float("inf")):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.mpi_ranks = int(mpi_ranks)
         self.processors = processors
-        self.allow_closest = bool(allow_closest)
+        self.closest = bool(closest)
         self.timeout = timeout
         launcher = ("mpirun", "--allow-run-as-root", "-np", str(self.mpi_ranks)) if self.mpi_ranks > 1 else ()
         self.profile = EngineProfile(binary=binary, launcher=launcher)
 
     def __repr__(self) -> str:
         return (f"LiggghtsEngine(mpi_ranks={self.mpi_ranks}, processors={self.processors}, "
-                f"allow_closest={self.allow_closest}, timeout={self.timeout})")
+                f"closest={self.closest}, timeout={self.timeout}, binary={self.profile.binary!r})")
+
+    def identity_options(self) -> dict:
+        return {"precision": "double", "closest": self.closest, "mpi_ranks": self.mpi_ranks,
+                "processors": list(self.processors) if self.processors else None,
+                "binary": shutil.which(self.profile.binary) or self.profile.binary}
 
     # ------------------------------------------------------------------------------------- profile
     def info(self) -> EngineInfo:
@@ -82,7 +97,7 @@ class LiggghtsEngine(Engine):
     def check(self, scene: Scene) -> None:
         mapping.check_supported(scene)
         deviations = mapping.unrealizable(scene)
-        if deviations and not self.allow_closest:
+        if deviations and not self.closest:
             d = deviations[0]
             raise UnrealizableOption(self.name, f"contact_model.{d.option}", d.requested,
                                      f"{d.reason}; closest is {d.closest!r}")

@@ -69,30 +69,40 @@ class YadeEngine(Engine):
     """Run a Scene in YADE.
 
     precision: ``double`` (``yade``), ``longdouble``, ``float128`` or ``mpfr150`` (``yade-<precision>``).
-    allow_closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
+    closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
         and record every difference in ``metadata["deviations"]``.
-    timeout: seconds before the YADE process is killed (EngineError, work directory kept).
+    timeout: seconds before the YADE process is killed (EngineTimeout, work directory kept).
     threads: OpenMP threads (``-j``).
+    binary: the YADE executable to run; default: ``$DRAGBENCH_YADE`` for the double build
+        (``$DRAGBENCH_YADE_LONGDOUBLE`` etc. for the others) when set, else Debian's ``yade[-<precision>]``.
+        The version recorded in results is read from this binary (``<binary> --version``).
     """
 
     name = "yade"
 
-    def __init__(self, precision: str = "double", allow_closest: bool = False, timeout: float | None = None,
-                 threads: int = 1):
-        binary = mapping.binary_for(precision)
+    def __init__(self, precision: str = "double", closest: bool = False, timeout: float | None = None,
+                 threads: int = 1, binary: str | None = None):
+        if binary is not None and not (isinstance(binary, str) and binary):
+            raise ValueError(f"binary = {binary!r}: must be the name or path of a yade executable")
+        default = mapping.binary_for(precision)
+        binary = binary or default
         if not isinstance(threads, int) or threads < 1:
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
-        if timeout is not None and not timeout > 0:
-            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0 and timeout < float("inf")):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.precision = precision
-        self.allow_closest = bool(allow_closest)
+        self.closest = bool(closest)
         self.timeout = timeout
         self.threads = threads
         self.profile = EngineProfile(binary=binary, env={"OMP_NUM_THREADS": str(threads)})
 
     def __repr__(self) -> str:
-        return (f"YadeEngine(precision={self.precision!r}, allow_closest={self.allow_closest}, "
-                f"timeout={self.timeout}, threads={self.threads})")
+        return (f"YadeEngine(precision={self.precision!r}, closest={self.closest}, "
+                f"timeout={self.timeout}, threads={self.threads}, binary={self.profile.binary!r})")
+
+    def identity_options(self) -> dict:
+        return {"precision": self.precision, "closest": self.closest, "threads": self.threads,
+                "binary": shutil.which(self.profile.binary) or self.profile.binary}
 
     # ------------------------------------------------------------------------------------ profile
     def info(self) -> EngineInfo:
@@ -109,11 +119,11 @@ class YadeEngine(Engine):
     # ------------------------------------------------------------------------------------ template
     def check(self, scene: Scene) -> None:
         """UnrealizableOption / SceneNotSupported before anything runs."""
-        build_params(scene, self.allow_closest)
+        build_params(scene, self.closest)
 
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         workdir = Path(workdir)
-        params, realized, devs = build_params(scene, self.allow_closest)
+        params, realized, devs = build_params(scene, self.closest)
         params["engine"] = {"realized_contact_model": realized, "deviations": [str(d) for d in devs],
                             "precision": self.precision}
         import io

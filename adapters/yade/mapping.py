@@ -39,7 +39,7 @@ from ..errors import SceneNotSupported, UnrealizableOption
 from ..scene import Effect, Material, Role, Scene
 
 __all__ = [
-    "PRECISIONS", "CAPABILITIES", "Deviation", "binary_for", "effective_young", "effective_shear", "betan_for",
+    "PRECISIONS", "CAPABILITIES", "Deviation", "binary_for", "binary_env_var", "effective_young", "effective_shear", "betan_for",
     "betas_for", "pair_restitution", "pair_friction_angle", "wall_material", "plane_axis", "unrealizable",
     "realized_contact_model", "known_differences", "verlet_distance", "cell_lengths", "check_cell", "pair_table", "YadeMaterial",
 ]
@@ -85,12 +85,20 @@ class YadeMaterial:
     label: str
 
 
+def binary_env_var(precision: str) -> str:
+    """``DRAGBENCH_YADE`` for the double build, ``DRAGBENCH_YADE_<PRECISION>`` (e.g. ``_LONGDOUBLE``) else."""
+    return "DRAGBENCH_YADE" if precision == "double" else f"DRAGBENCH_YADE_{precision.upper()}"
+
+
 def binary_for(precision: str) -> str:
-    """The YADE executable of a precision build; ValueError naming the allowed values otherwise."""
-    try:
-        return PRECISIONS[precision]
-    except KeyError:
-        raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}") from None
+    """The YADE executable of a precision build: the environment variable :func:`binary_env_var` names
+    when set (a source build, say), else Debian's name in :data:`PRECISIONS`; ValueError naming the allowed
+    precisions otherwise."""
+    import os
+
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
+    return os.environ.get(binary_env_var(precision)) or PRECISIONS[precision]
 
 
 def effective_young(a: Material | YadeMaterial, b: Material | YadeMaterial) -> float:
@@ -182,10 +190,10 @@ def unrealizable(scene: Scene) -> list[Deviation]:
     return out
 
 
-def realized_contact_model(scene: Scene, allow_closest: bool) -> tuple[dict, list[Deviation]]:
-    """The options YADE will run and the deviations; UnrealizableOption unless ``allow_closest``."""
+def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Deviation]]:
+    """The options YADE will run and the deviations; UnrealizableOption unless ``closest``."""
     devs = unrealizable(scene)
-    if devs and not allow_closest:
+    if devs and not closest:
         d = devs[0]
         raise UnrealizableOption("yade", f"contact_model.{d.option}", d.requested, d.reason)
     cm = scene.contact_model

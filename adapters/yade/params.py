@@ -86,12 +86,12 @@ def snapshot_every(scene: Scene) -> int:
     return int(round(interval / scene.dt)) if interval else 0
 
 
-def build_params(scene: Scene, allow_closest: bool = False) -> tuple[dict, dict, list[mapping.Deviation]]:
+def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[mapping.Deviation]]:
     """(params JSON dict, realized contact model, deviations) for ``scene``.
 
-    Raises UnrealizableOption (unless allow_closest) and SceneNotSupported before anything runs.
+    Raises UnrealizableOption (unless closest) and SceneNotSupported before anything runs.
     """
-    realized, devs = mapping.realized_contact_model(scene, allow_closest)
+    realized, devs = mapping.realized_contact_model(scene, closest)
     mapping.check_cell(scene)
     extra_mats, walls, wall_hertzian = wall_materials(scene)
     yade_mats = [mapping.YadeMaterial(m.young, m.poisson, m.density, math.radians(m.friction_angle), m.name)

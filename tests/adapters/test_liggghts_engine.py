@@ -293,7 +293,7 @@ def test_unrealizable_option_refused_before_anything_runs(tmp_path):
 
 
 def test_closest_option_runs_and_records_deviations(tmp_path):
-    result = LiggghtsEngine(allow_closest=True).run(oblique_scene(ContactModel()), tmp_path / "run")
+    result = LiggghtsEngine(closest=True).run(oblique_scene(ContactModel()), tmp_path / "run")
     meta = result.metadata
     assert len(meta["deviations"]) == 2
     assert any("tangential_spring" in d and "'total'" in d for d in meta["deviations"])

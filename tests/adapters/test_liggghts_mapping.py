@@ -119,7 +119,7 @@ def test_coulomb_cap_total_is_unrealizable():
 
 
 def test_closest_option_engine_passes_check():
-    LiggghtsEngine(allow_closest=True).check(pair_scene())
+    LiggghtsEngine(closest=True).check(pair_scene())
 
 
 # ----------------------------------------------------------------------------------------- support

@@ -304,7 +304,7 @@ def test_unrealizable_option_raises_before_running(engine, tmp_path):
 def test_closest_option_runs_and_records_deviations(tmp_path):
     cm = ContactModel(damping_end="free", tangential_spring="total", coulomb_cap="total")
     scene = impact_scene(e=0.5, theta=20.0, cm=cm, steps=60)
-    res = YadeEngine(allow_closest=True).run(scene, tmp_path)
+    res = YadeEngine(closest=True).run(scene, tmp_path)
     md = res.metadata
     assert md["contact_model"] == {"damping_end": "clamped", "tangential_spring": "incremental",
                                    "coulomb_cap": "elastic", "tangential_damping_ratio": 1.0}

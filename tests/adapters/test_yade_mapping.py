@@ -165,20 +165,20 @@ def test_each_unrealizable_option(option, value):
     devs = mapping.unrealizable(pair_scene(cm=cm))
     assert [(d.option, d.requested, d.realized) for d in devs] == [(option, value, mapping.CAPABILITIES[option][0])]
     with pytest.raises(UnrealizableOption, match=f"yade cannot realize contact_model.{option} = '{value}'"):
-        mapping.realized_contact_model(pair_scene(cm=cm), allow_closest=False)
+        mapping.realized_contact_model(pair_scene(cm=cm), closest=False)
 
 
 def test_option_without_its_effect_is_realizable():
     elastic_frictionless = Material(1e9, 0.3, 2700.0)
     scene = pair_scene(mat=elastic_frictionless, cm=ContactModel("free", "total", "total"))
     assert mapping.unrealizable(scene) == []
-    realized, devs = mapping.realized_contact_model(scene, allow_closest=False)
+    realized, devs = mapping.realized_contact_model(scene, closest=False)
     assert devs == [] and realized["damping_end"] == "clamped"
 
 
 def test_closest_records_every_difference():
     cm = ContactModel("free", "total", "total", 0.5)
-    realized, devs = mapping.realized_contact_model(pair_scene(cm=cm), allow_closest=True)
+    realized, devs = mapping.realized_contact_model(pair_scene(cm=cm), closest=True)
     assert realized == {"damping_end": "clamped", "tangential_spring": "incremental", "coulomb_cap": "elastic",
                         "tangential_damping_ratio": 0.5}
     assert [d.option for d in devs] == ["damping_end", "tangential_spring", "coulomb_cap"]

@@ -54,9 +54,9 @@ def engine_options(engine: str, mpi: int | None = None) -> dict:
     if engine == "reference":
         return {"progress": False}
     if engine == "yade":
-        return {"allow_closest": True}
+        return {"closest": True}
     if engine == "liggghts":
-        opts = {"allow_closest": True}
+        opts = {"closest": True}
         if mpi and mpi > 1:
             opts["mpi_ranks"] = int(mpi)
         return opts

@@ -82,7 +82,7 @@ def _engine(name: str, precision: str | None = None, **options):
     if name == "reference":
         opts.setdefault("progress", False)
     else:
-        opts.setdefault("allow_closest", True)
+        opts.setdefault("closest", True)
     return get_engine(name, **opts)
 
 

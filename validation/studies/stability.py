@@ -281,7 +281,7 @@ def make_engine(name: str, timeout: float | None = None, stop_if=None, **options
 
     if name == "reference":
         return get_engine("reference", progress=False, stop_if=stop_if, **options)
-    return get_engine(name, allow_closest=True, timeout=timeout, **options)
+    return get_engine(name, closest=True, timeout=timeout, **options)
 
 
 def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, timeout: float = 60.0,

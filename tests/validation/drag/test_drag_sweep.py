@@ -125,8 +125,8 @@ def test_engine_options_per_engine():
     from validation.drag.sweep import engine_options
 
     assert engine_options("reference") == {"progress": False}
-    assert engine_options("yade") == {"allow_closest": True}
-    assert engine_options("liggghts", 4) == {"allow_closest": True, "mpi_ranks": 4}
+    assert engine_options("yade") == {"closest": True}
+    assert engine_options("liggghts", 4) == {"closest": True, "mpi_ranks": 4}
     assert "mpi_ranks" not in engine_options("liggghts", 1)
     with pytest.raises(ValueError, match="engine = 'lammps'"):
         engine_options("lammps")

@@ -26,7 +26,7 @@ def _need(binary: str, package: str):
 
 
 def _engine(name: str):
-    return get_engine(name) if name == "reference" else get_engine(name, allow_closest=True)
+    return get_engine(name) if name == "reference" else get_engine(name, closest=True)
 
 
 def _run(name: str, case: hc.HardCase, tmp_path):
