@@ -21,7 +21,8 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail"]
+__all__ = ["EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
+           "read_partial_table"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,37 @@ class EngineProfile:
 
 def tail(text: str, lines: int = 40) -> str:
     return "\n".join(text.splitlines()[-lines:])
+
+
+def read_partial_table(path: Path, sep: str | None = None):
+    """The rows an engine had written to a table file before it stopped: a header line naming the columns,
+    then rows split on ``sep`` (whitespace when None).  Rows with the wrong number of fields (an incomplete
+    last line) are dropped; unparsable fields become NaN.  None when the file is missing or has no rows.
+    """
+    import math
+
+    import pandas as pd
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    if len(lines) < 2:
+        return None
+    header = lines[0].split(sep)
+    rows = []
+    for line in lines[1:]:
+        fields = line.split(sep)
+        if len(fields) != len(header):
+            continue
+        row = []
+        for f in fields:
+            try:
+                row.append(float(f))
+            except ValueError:
+                row.append(math.nan)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=header) if rows else None
 
 
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
@@ -123,6 +155,12 @@ class Engine(abc.ABC):
         """Name, binary version, result-relevant options and source fingerprint (see adapters.identity)."""
         return EngineIdentity(self.name, self.info().version, self.identity_options(),
                               source_fingerprint(tuple(self.source_paths()) + COMMON_SOURCES))
+
+    def partial_timeseries(self, workdir: str | Path):
+        """The samples a run had written in ``workdir`` before it ended (killed by its timeout, say), as a
+        DataFrame with the engine's own column names (``step`` and the recorded quantities, e.g.
+        ``kinetic_energy``), or None when the engine leaves no readable partial output."""
+        return None
 
     def check(self, scene: Scene) -> None:
         """Raise before anything runs if this engine cannot hold or realize the scene."""

@@ -41,9 +41,10 @@ def material_tables(scene: Scene) -> dict[str, np.ndarray]:
     return {"e_star": e_star, "g_star": g_star, "alpha": alpha, "mu": mu}
 
 
-def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None):
-    """The reference-engine System for ``scene`` with only the scene's effects switched on."""
-    effects = scene.effects
+def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None, effects=None):
+    """The reference-engine System for ``scene`` with only the scene's effects switched on (or only
+    ``effects``, a subset of them, e.g. to time the cost of one effect)."""
+    effects = scene.effects if effects is None else frozenset(effects)
     tables = material_tables(scene)
     p = scene.particles
     cm = scene.contact_model
@@ -62,6 +63,14 @@ def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None)
         clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
         cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=skin,
         rotation=Effect.ROTATION in effects, dtype=dtype)
+
+
+def _callable_name(f) -> str | None:
+    """``module.qualname`` of a function or of a callable object's class (never an address)."""
+    if f is None:
+        return None
+    named = f if hasattr(f, "__qualname__") else type(f)
+    return f"{getattr(named, '__module__', '?')}.{named.__qualname__}"
 
 
 def timeseries_columns(scene: Scene) -> list[str]:
@@ -97,7 +106,7 @@ class ReferenceEngine(Engine):
 
     def identity_options(self) -> dict:
         return {"precision": self.precision, "threads": self.threads, "skin": self.skin,
-                "stop_if": None if self.stop_if is None else getattr(self.stop_if, "__qualname__", repr(self.stop_if))}
+                "stop_if": _callable_name(self.stop_if)}
 
     def source_paths(self) -> tuple[Path, ...]:
         import reference_engine

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base import Engine, EngineInfo, EngineProfile, run_logged, tail
+from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
 from ..errors import EngineError, EngineUnavailable
 from ..result import Result
 from ..scene import Scene, atomic_write_bytes
@@ -136,6 +136,10 @@ class YadeEngine(Engine):
         for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"]):
             (workdir / stale).unlink(missing_ok=True)
         return files
+
+    def partial_timeseries(self, workdir: str | Path):
+        """The driver's ``timeseries.csv`` rows written so far (CSV, header ``step,kinetic_energy,...``)."""
+        return read_partial_table(Path(workdir) / FILES["timeseries"], sep=",")
 
     def command(self) -> list[str]:
         return self.profile.command("-j", str(self.threads), "-n", "-x", FILES["driver"], FILES["params"])

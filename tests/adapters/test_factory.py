@@ -168,3 +168,31 @@ def test_cache_key_refuses_a_missing_kind_or_a_foreign_identity():
 def test_package_reexports():
     assert adapters.get_engine is factory.get_engine and adapters.cache_key is identity.cache_key
     assert not hasattr(adapters.base.Engine, "available")
+
+
+# ------------------------------------------------------------------------------------------ test hook
+def test_conftest_hook_skips_with_the_engines_own_reason(monkeypatch, tmp_path):
+    import conftest
+
+    conftest.engine_unavailable.cache_clear()
+    monkeypatch.setenv("DRAGBENCH_LIGGGHTS", str(tmp_path / "no-liggghts-here"))
+    try:
+        reason = conftest.engine_unavailable("liggghts")
+        assert reason.startswith("liggghts: ") and "apt-get install -y liggghts" in reason
+        assert conftest.engine_unavailable("nonesuch").startswith("the nonesuch engine is not registered")
+    finally:
+        conftest.engine_unavailable.cache_clear()
+
+
+def test_conftest_hook_lets_an_adapter_import_error_fail(monkeypatch):
+    import conftest
+
+    conftest.engine_unavailable.cache_clear()
+    monkeypatch.setitem(factory.REGISTRY, "broken", "adapters.no_such_adapter_module:Engine")
+    monkeypatch.setattr(factory, "ENGINE_NAMES", tuple(factory.REGISTRY))
+    monkeypatch.setattr(adapters, "ENGINE_NAMES", tuple(factory.REGISTRY))
+    try:
+        with pytest.raises(ImportError):
+            conftest.engine_unavailable("broken")
+    finally:
+        conftest.engine_unavailable.cache_clear()

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
@@ -11,11 +10,7 @@ from adapters.errors import EngineError, EngineUnavailable, UnrealizableOption
 from adapters.liggghts import LOG_NAME, LiggghtsEngine, inputs
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 
-pytestmark = [
-    pytest.mark.liggghts,
-    pytest.mark.skipif(shutil.which("liggghts") is None,
-                       reason="liggghts binary not found: install with apt-get install -y liggghts"),
-]
+pytestmark = pytest.mark.liggghts
 
 NATIVE = ContactModel("clamped", "total", "elastic", 0.9075)
 HERTZ_TC = 2.943275184
@@ -361,7 +356,7 @@ def small_periodic_bed():
                  recording=Recording(bodies=(0, 18, 24, 46), body_states=True, sample_interval=2e-5))
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found: install with apt-get install -y openmpi-bin")
+@pytest.mark.liggghts(mpi_ranks=2)
 def test_two_rank_mpi_matches_serial(tmp_path):
     scene = small_periodic_bed()
     serial = run(scene, tmp_path / "np1")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import shutil
 
 import numpy as np
 import pytest
@@ -18,12 +17,6 @@ from adapters.yade.params import FILES
 pytestmark = pytest.mark.yade
 
 HERTZ_TC = 2.943275184
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _need_yade():
-    if shutil.which("yade") is None:
-        pytest.skip("yade binary not found: install with apt-get install -y yade")
 
 
 E, NU, RHO, R, V = 1e9, 0.3, 2700.0, 0.025, 0.5
@@ -348,11 +341,9 @@ def test_timeout_raises_engine_error_and_keeps_inputs(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------- precision
-@pytest.mark.parametrize("precision", ["longdouble", "float128", "mpfr150"])
+@pytest.mark.parametrize("precision", [pytest.param(p, marks=pytest.mark.yade(precision=p))
+                                       for p in ("longdouble", "float128", "mpfr150")])
 def test_precision_builds_agree_with_double(tmp_path, precision):
-    binary = mapping.binary_for(precision)
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} not found: install with apt-get install -y yade")
     scene = impact_scene(e=0.5, steps=20)
     ref = YadeEngine().run(scene, tmp_path / "double").timeseries
     res = YadeEngine(precision=precision).run(scene, tmp_path / precision)

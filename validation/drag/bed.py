@@ -4,17 +4,21 @@ The bed is prepared as the paper does: "a set of nonoverlapping particles" is cr
 already in place (held still: KINEMATIC with zero velocity) and left "to settle around the intruder under
 gravity" with the reference engine, until the kinetic energy per free grain falls below
 ``setup.ke_threshold · m̄ g r̄`` (checked every 0.01 s, never before half the free-fall time of the
-insertion column) or ``setup.bed_settle_time`` has passed.  The settled state — positions, velocities and
-spins — is one :class:`~adapters.scene.Scene`, saved with ``Scene.save``; every engine's drag run starts
-from that same Scene.
+insertion column) or ``setup.bed_settle_time`` has passed.  Settling is an ordinary ``Engine.run`` with a
+stop condition; the Result carries the final state, and ``continued_scene`` turns it into the settled
+:class:`~adapters.scene.Scene` (positions, velocities and spins), saved with ``Scene.save``; every engine's
+drag run starts from that same Scene.
 
 Cache layout: ``<cache>/beds/<key>/scene/`` plus ``bed.json`` (surface height, intruder depth, settling
-time, KE), written into a temporary directory and moved into place with ``os.replace``, so a reader never
-sees half a bed.  ``key`` hashes :meth:`DragSetup.bed_key` and :data:`BED_FORMAT`.
+time, KE, and ``settled_by``: the settling engine's identity), written into a temporary directory and
+moved into place with ``os.replace``, so a reader never sees half a bed.  ``key`` is
+:func:`adapters.identity.cache_key` of the settling engine's identity (kernel sources included),
+:meth:`DragSetup.bed_key` and :data:`BED_FORMAT`: a changed kernel settles a new bed.  A bed settled by an
+older kernel can still be used as a named input (:func:`load_bed` on its directory); ``Bed.settled_by``
+says which kernel made it, and :func:`bed_is_current` whether it is today's.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import math
@@ -26,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from adapters.identity import EngineIdentity, cache_key
 from adapters.scene import Domain, Material, Particles, Recording, Role, Scene
 
 from .presets import DragSetup
@@ -33,9 +38,10 @@ from .presets import DragSetup
 log = logging.getLogger(__name__)
 
 __all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene",
-           "settle", "prepare_bed", "load_bed", "drag_scene", "free_surface_height", "atomic_directory"]
+           "settle", "settling_engine", "prepare_bed", "load_bed", "drag_scene", "free_surface_height",
+           "atomic_directory", "bed_is_current"]
 
-BED_FORMAT = 1
+BED_FORMAT = 2
 LATTICE_GAP = 1.08          #: insertion lattice spacing as a multiple of the largest grain diameter
 
 
@@ -50,11 +56,48 @@ class Bed:
     def key(self) -> str:
         return self.info["key"]
 
+    @property
+    def settled_by(self) -> EngineIdentity | None:
+        """The identity of the engine (kernel) that settled this bed; None for a bed of an older format."""
+        ident = self.info.get("settled_by")
+        return EngineIdentity.from_dict(ident) if ident else None
+
+
+class _SettlingStop:
+    """The settling stop condition: KE per free grain below ``threshold`` once ``t_min`` has passed.
+
+    Called at every sample; keeps the last KE per grain so the bed can report it.
+    """
+
+    def __init__(self, threshold: float, t_min: float, sample_time: float):
+        self.threshold, self.t_min, self.sample_time = threshold, t_min, sample_time
+        self.samples, self.ke = 0, math.inf
+
+    def __call__(self, system) -> str:
+        from reference_engine.simulation import kinetic_energy
+
+        self.samples += 1
+        self.ke = kinetic_energy(system) / max(len(system.free_index), 1)
+        if self.samples * self.sample_time >= self.t_min and self.ke < self.threshold:
+            return f"KE per grain {self.ke:.3g} J < {self.threshold:.3g} J"
+        return ""
+
+
+def settling_engine(stop_if=None):
+    """The engine that settles beds: the reference engine (no progress bar), with ``stop_if``."""
+    from adapters import get_engine
+
+    return get_engine("reference", progress=False, stop_if=stop_if or _SettlingStop(0.0, 0.0, 0.0))
+
 
 def bed_cache_key(setup: DragSetup) -> str:
-    """SHA-256 (first 20 hex digits) of the bed-defining fields and the bed format."""
-    text = json.dumps({"format": BED_FORMAT, **setup.bed_key()}, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
+    """:func:`cache_key` of the settling engine's identity, the bed-defining fields and the bed format."""
+    return cache_key("bed", settling_engine().identity(), format=BED_FORMAT, setup=setup.bed_key())
+
+
+def bed_is_current(bed: Bed) -> bool:
+    """Whether ``bed`` was settled by today's settling engine (kernel sources and version)."""
+    return bed.settled_by == settling_engine().identity()
 
 
 def base_lattice(setup: DragSetup) -> np.ndarray:
@@ -160,40 +203,32 @@ def free_surface_height(positions: np.ndarray, radii: np.ndarray, role: np.ndarr
     return float(np.mean(top[np.isfinite(top)]))
 
 
-def settle(scene: Scene, setup: DragSetup):
+def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = None):
     """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
 
     Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 z_top / g) with z_top the
-    top of the insertion column, or at ``scene.duration``.  It calls the reference engine's ``simulate``
-    (the loop behind ``ReferenceEngine``, with the same ``stop_if`` hook) directly, because the settled bed
-    needs the final positions, velocities and spins of every grain, which a Result does not carry.
+    top of the insertion column, or at ``scene.duration``.  The run is ``settling_engine(stop).run`` in
+    ``workdir`` (a temporary directory when None, removed afterwards); the settled particles are the
+    Result's final state (``continued_scene``), wrapped into the periodic box, with non-free bodies at rest.
     """
-    from adapters.reference import system_from_scene
-    from reference_engine.simulation import kinetic_energy, simulate
+    from adapters.reference import continued_scene
 
     threshold = setup.ke_threshold * setup.grain_mass * setup.gravity * setup.grain_radius
     z = scene.particles.positions[:, 2]
     t_min = 0.5 * math.sqrt(2.0 * float(z.max()) / setup.gravity)
-    every = scene.sample_every * scene.dt
-    state = {"samples": 0, "ke": math.inf}
-
-    def stop_if(system):
-        state["samples"] += 1
-        n_free = len(system.free_index)
-        state["ke"] = kinetic_energy(system) / max(n_free, 1)
-        if state["samples"] * every >= t_min and state["ke"] < threshold:
-            return f"KE per grain {state['ke']:.3g} J < {threshold:.3g} J"
-        return ""
-
-    system = system_from_scene(scene)
-    rows, _, stats = simulate(system, scene.n_steps, scene.sample_every, (), False, True, True, 0, None, stop_if)
+    stop = _SettlingStop(threshold, t_min, scene.sample_every * scene.dt)
+    engine = settling_engine(stop)
+    with tempfile.TemporaryDirectory(prefix="dragbench-settle-") as tmp:
+        result = engine.run(scene, Path(workdir) if workdir is not None else Path(tmp))
+    moved = continued_scene(scene, result).particles
+    meta = result.metadata
     p = scene.particles
     role = p.role
-    vel = system.vel.astype(float).copy()
-    omega = system.omega.astype(float).copy() if system.omega is not None else np.zeros_like(vel)
+    vel = np.array(moved.velocities)
+    omega = np.array(moved.angular_velocities)
     vel[role != Role.FREE] = 0.0
     omega[role != Role.FREE] = 0.0
-    pos = system.pos.astype(float).copy()
+    pos = np.array(moved.positions)
     lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
     for axis in (0, 1):
         pos[:, axis] = lo[axis] + np.mod(pos[:, axis] - lo[axis], hi[axis] - lo[axis])
@@ -205,12 +240,14 @@ def settle(scene: Scene, setup: DragSetup):
     new = scene.with_changes(particles=settled, name=f"{setup.name}-settled-bed")
     surface = free_surface_height(pos[inside], p.radii[inside], role[inside], setup.box_x, setup.box_y,
                                   4 * setup.grain_radius)
+    coordination = result.timeseries["coordination"].to_numpy()
     info = {
-        "settle_time": stats["steps"] * scene.dt, "stopped": stats["stopped"], "ke_per_grain": state["ke"],
-        "ke_threshold": threshold, "wall_time": stats["wall_time"], "steps": stats["steps"],
+        "settle_time": meta["steps"] * scene.dt, "stopped": meta["stopped"], "ke_per_grain": stop.ke,
+        "ke_threshold": threshold, "wall_time": meta["wall_time"], "steps": meta["steps"],
         "surface_height": surface, "intruder_depth": surface - setup.intruder_height,
         "free_grains": int(np.sum(role[inside] == Role.FREE)), "frozen_grains": int(np.sum(role == Role.FROZEN)),
-        "coordination": rows[-1]["coordination"] if rows else float("nan"),
+        "coordination": float(coordination[-1]) if len(coordination) else float("nan"),
+        "settled_by": engine.identity().to_dict(),
     }
     if abs(info["intruder_depth"] - setup.intruder_depth) > 2 * setup.grain_radius:
         log.warning("bed: intruder depth %.3f m differs from the intended %.3f m by more than a grain diameter",

@@ -7,20 +7,21 @@ Layout under ``out``::
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
 
-A job's key hashes the drag scene's content hash, the engine's name, version and options, and the
-set-up (which fixes the averaging window).  A finished job's directory is written into a temporary
+A job's key is :func:`adapters.identity.cache_key` of the engine's identity (name, binary version,
+result-relevant options and a fingerprint of its adapter's sources), the drag scene's content hash and the
+set-up (which fixes the averaging window): editing an adapter or the kernel invalidates its jobs.  A finished job's directory is written into a temporary
 sibling and moved into place with ``os.replace``, so an interrupted sweep leaves either a complete job or
 none; rerunning the sweep loads finished jobs and runs only missing or failed ones.  A failing job is
 recorded and the sweep goes on.
 
 Executors: ``workers=0`` runs jobs in this process (tests, debugging); ``workers ≥ 1`` a
 ``concurrent.futures.ProcessPoolExecutor``; ``scheduler="tcp://host:port"`` submits the same jobs to a
-Dask ``distributed.Client``.  A tqdm bar shows progress.
+Dask ``distributed.Client``.  A tqdm bar shows progress; ``on_result(row)`` is called in the calling
+process with each job's row as the job finishes (cached jobs first).
 """
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import itertools
 import json
 import logging
@@ -32,6 +33,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from adapters.identity import EngineIdentity, cache_key
 from adapters.scene import atomic_write_bytes
 
 from .bed import atomic_directory, drag_scene, prepare_bed
@@ -45,22 +47,22 @@ __all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep
 
 
 def engine_options(engine: str, mpi: int | None = None) -> dict:
-    """Constructor options per engine for drag runs.
+    """Factory options (:func:`adapters.get_engine`) for drag runs on ``engine``.
 
-    YADE and LIGGGHTS cannot realize every contact-model option of the reference (e.g. C_t = C_n,
-    incremental vs total tangential spring), so they run the closest option and record the differences in
-    ``metadata['deviations']``; ``mpi`` sets LIGGGHTS's ``mpi_ranks``.
+    Every engine runs the closest realizable contact-model option (YADE and LIGGGHTS cannot realize every
+    option of the reference, e.g. C_t = C_n or an incremental spring) and records the differences in
+    ``metadata['deviations']``; ``mpi`` sets ``mpi_ranks`` for the engines that take it (it is ignored by
+    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine).
     """
-    if engine == "reference":
-        return {"progress": False}
-    if engine == "yade":
-        return {"closest": True}
-    if engine == "liggghts":
-        opts = {"closest": True}
-        if mpi and mpi > 1:
-            opts["mpi_ranks"] = int(mpi)
-        return opts
-    raise ValueError(f"engine = {engine!r}: allowed: reference, yade, liggghts")
+    from adapters.factory import accepted_options
+
+    takes = accepted_options(engine)
+    opts: dict = {"closest": True}
+    if "progress" in takes:
+        opts["progress"] = False
+    if mpi is not None and mpi > 1 and "mpi_ranks" in takes:
+        opts["mpi_ranks"] = int(mpi)
+    return opts
 
 
 def make_engine(name: str, options: dict):
@@ -76,13 +78,15 @@ class Job:
     engine: str
     setup: DragSetup
     options: dict = field(default_factory=dict)
-    version: str = ""
+    identity: EngineIdentity | None = None
     key: str = ""
     bed_key: str = ""
+    bed_dir: str = ""         #: the settled bed's directory (in the bed cache, or a named bed)
 
     def to_dict(self) -> dict:
         return {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
-                "version": self.version, "key": self.key, "bed_key": self.bed_key}
+                "identity": self.identity.to_dict() if self.identity else None, "key": self.key,
+                "bed_key": self.bed_key, "bed_dir": self.bed_dir}
 
 
 def _setup_dict(setup: DragSetup) -> dict:
@@ -98,11 +102,9 @@ def setup_from_dict(d: dict) -> DragSetup:
     return DragSetup(**d)
 
 
-def job_key(scene_hash: str, engine: str, version: str, options: dict, setup: DragSetup) -> str:
-    """SHA-256 (24 hex digits) of scene hash, engine name, version, options and the set-up."""
-    payload = {"scene": scene_hash, "engine": engine, "version": version, "options": options,
-               "setup": _setup_dict(setup)}
-    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:24]
+def job_key(scene_hash: str, identity: EngineIdentity, setup: DragSetup) -> str:
+    """:func:`cache_key` of the engine identity, the drag scene's content hash and the set-up."""
+    return cache_key("drag-job", identity, scene=scene_hash, setup=_setup_dict(setup))
 
 
 def grid(base: DragSetup, radii, speeds, frictions) -> list[DragSetup]:
@@ -129,48 +131,73 @@ def _submitter(workers: int, scheduler: str | None):
         pool = ProcessPoolExecutor(max_workers=workers)
         return pool.submit, as_completed, lambda: pool.shutdown(wait=True)
 
-    class _Done:
+    class _Lazy:
+        """Runs ``fn(*args)`` in this process when its result is asked for, so results arrive one by one."""
+
         def __init__(self, fn, args):
-            try:
-                self._value, self._exc = fn(*args), None
-            except BaseException as exc:  # noqa: BLE001 - re-raised by result()
-                self._value, self._exc = None, exc
+            self._call, self._done, self._value = (fn, args), False, None
 
         def result(self):
-            if self._exc is not None:
-                raise self._exc
+            if not self._done:
+                fn, args = self._call
+                self._value, self._done = fn(*args), True
             return self._value
 
-    return (lambda fn, *a: _Done(fn, a)), (lambda fs: list(fs)), (lambda: None)
+    return (lambda fn, *a: _Lazy(fn, a)), (lambda fs: list(fs)), (lambda: None)
 
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
-         workers: int = 0, scheduler: str | None = None) -> list[Job]:
-    """Settle the distinct beds (through the executor) and return the keyed jobs."""
-    from .bed import bed_cache_key, load_bed
+         workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None) -> list[Job]:
+    """Settle the distinct beds (through the executor) and return the keyed jobs.
 
-    distinct = {}
-    for s in setups:
-        distinct.setdefault(bed_cache_key(s), s)
-    missing = {k: s for k, s in distinct.items() if not (cache_dir / "beds" / k / "bed.json").exists()}
-    if missing:
-        submit, as_completed, close = _submitter(workers, scheduler)
-        try:
-            futures = [submit(_bed_job, _setup_dict(s), str(cache_dir)) for s in missing.values()]
-            for fut in _progress(as_completed(futures), len(futures), "beds"):
-                fut.result()
-        finally:
-            close()
-    versions = {e: make_engine(e, engine_options(e, mpi)).info().version for e in engines}
+    ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
+    settled by an older kernel, kept as a named input); its bed-defining fields must match each set-up's.
+    """
+    from .bed import bed_cache_key, bed_is_current, load_bed
+
+    if bed is not None:
+        named = load_bed(Path(bed))
+        for s in setups:
+            _check_named_bed(named, s, bed)
+        if not bed_is_current(named):
+            who = named.settled_by.describe() if named.settled_by else "an unrecorded engine"
+            log.warning("bed %s was settled by %s, not by today's kernel", bed, who)
+        bed_dirs = {id(s): (named.key, str(Path(bed))) for s in setups}
+    else:
+        distinct = {}
+        for s in setups:
+            distinct.setdefault(bed_cache_key(s), s)
+        missing = {k: s for k, s in distinct.items() if not (cache_dir / "beds" / k / "bed.json").exists()}
+        if missing:
+            submit, as_completed, close = _submitter(workers, scheduler)
+            try:
+                futures = [submit(_bed_job, _setup_dict(s), str(cache_dir)) for s in missing.values()]
+                for fut in _progress(as_completed(futures), len(futures), "beds"):
+                    fut.result()
+            finally:
+                close()
+        key_of = {k: k for k in distinct}
+        bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
+    engines_made = {e: make_engine(e, engine_options(e, mpi)) for e in engines}
+    identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
-        bk = bed_cache_key(s)
-        bed = load_bed(cache_dir / "beds" / bk)
-        scene = drag_scene(bed, s)
+        bk, bdir = bed_dirs[id(s)]
+        scene = drag_scene(load_bed(Path(bdir)), s)
         for e in engines:
-            opts = engine_options(e, mpi)
-            jobs.append(Job(e, s, opts, versions[e], job_key(scene.content_hash, e, versions[e], opts, s), bk))
+            jobs.append(Job(e, s, engine_options(e, mpi), identities[e], job_key(scene.content_hash, identities[e], s),
+                            bk, bdir))
     return jobs
+
+
+def _check_named_bed(named, setup: DragSetup, where) -> None:
+    """ValueError naming the first bed-defining field in which a named bed differs from ``setup``."""
+    want = json.loads(json.dumps(setup.bed_key(), default=str))
+    have = named.info.get("setup", {})
+    for field_name, value in want.items():
+        if have.get(field_name) != value:
+            raise ValueError(f"bed = {str(where)!r}: settled with {field_name} = {have.get(field_name)!r}, the "
+                             f"set-up {setup.name!r} asks {field_name} = {value!r}")
 
 
 def _progress(iterable, total: int, desc: str):
@@ -203,7 +230,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
     workdir = out / "work" / f"{key}-{socket.gethostname()}-{os.getpid()}-{time.time_ns() % 10**9}"
     setup = setup_from_dict(job_dict["setup"])
     try:
-        bed = load_bed(cache_dir / "beds" / job_dict["bed_key"])
+        bed = load_bed(Path(job_dict.get("bed_dir") or cache_dir / "beds" / job_dict["bed_key"]))
         scene = drag_scene(bed, setup)
         engine = make_engine(job_dict["engine"], job_dict["options"])
         start = time.perf_counter()
@@ -221,6 +248,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             "particle_count": scene.particles.count, "steps": scene.n_steps, "bed_key": job_dict["bed_key"],
             "scene_hash": scene.content_hash, "deviations": "; ".join(result.metadata.get("deviations", [])),
             "intruder": bed.intruder,
+            "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
+            "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
         }
 
         def fill(tmp: Path):
@@ -268,21 +297,34 @@ class SweepOutcome:
 
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
-              cache_dir: str | os.PathLike | None = None) -> SweepOutcome:
-    """Run every (set-up, engine) job not finished yet; return rows, failures and what ran."""
+              cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
+              on_result=None) -> SweepOutcome:
+    """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
+
+    ``on_result(row)``, when given, is called in this process with each job's row dict: first for every
+    job finished earlier (``row["cached"]`` True), then for each job as it finishes (a failure record
+    has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).
+    """
     out = Path(out)
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
-    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler)
+    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed)
     done = {j.key for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()}
     todo = [j for j in jobs if j.key not in done]
     log.info("sweep: %d jobs, %d cached, %d to run", len(jobs), len(done), len(todo))
+    if on_result is not None:
+        for j in jobs:
+            if j.key in done:
+                on_result({**load_row(out / "jobs" / j.key), "cached": True})
     results: list[dict] = []
     if todo:
         submit, as_completed, close = _submitter(workers, scheduler)
         try:
             futures = [submit(run_job, j.to_dict(), str(out), str(cache_dir)) for j in todo]
             for fut in _progress(as_completed(futures), len(futures), "drag"):
-                results.append(fut.result())
+                row = fut.result()
+                results.append(row)
+                if on_result is not None:
+                    on_result({**row, "cached": False})
         finally:
             close()
     rows = [load_row(out / "jobs" / j.key) for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()]

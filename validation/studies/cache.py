@@ -1,11 +1,11 @@
 """A content-addressed cache of study measurements: one JSON file per key, written atomically.
 
-A key hashes everything that determines a measurement (the scene's ``content_hash``, the engine's name,
-version and options, and what is measured), so a changed scene or engine never reuses a stale number.
+Keys come from :func:`adapters.identity.cache_key` (the engine's identity — name, version, options and
+a fingerprint of its dragbench sources — plus the scene's ``content_hash`` and what is measured), so a
+changed scene, engine or adapter never reuses a stale number.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 from pathlib import Path
@@ -14,33 +14,7 @@ from adapters.scene import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
-__all__ = ["cache_key", "MeasurementCache", "code_fingerprint"]
-
-_SOURCES = {"reference": ("reference_engine", "adapters/reference.py"), "yade": ("adapters/yade",),
-            "liggghts": ("adapters/liggghts",)}
-
-
-def code_fingerprint(engine: str) -> str:
-    """SHA-256 (16 hex digits) of the dragbench sources that shape an engine's results: the reference engine
-    and its adapter, or the YADE / LIGGGHTS adapter (input writers, drivers, parsers).  Part of every cache
-    key, so that a changed kernel or adapter is measured afresh although its version string did not change."""
-    root = Path(__file__).resolve().parents[2]
-    h = hashlib.sha256()
-    for rel in _SOURCES.get(engine, ()) + ("adapters/scene.py", "adapters/base.py"):
-        path = root / rel
-        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
-        for f in files:
-            if f.exists():
-                h.update(str(f.relative_to(root)).encode())
-                h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def cache_key(**parts) -> str:
-    """SHA-256 (24 hex digits) of the JSON of ``parts`` (keys sorted; non-JSON values by ``str``)."""
-    text = json.dumps(parts, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:24]
-
+__all__ = ["MeasurementCache"]
 
 class MeasurementCache:
     """``<root>/<key[:2]>/<key>.json``; ``root = None`` disables caching (every lookup misses)."""

@@ -1,7 +1,7 @@
 """What accuracy costs: one knob varied at a time, per engine, error against a stated reference vs wall time.
 
-Every measurement is one engine run, cached by content hash (scene hash, engine name/version/options, what is
-measured) under ``<out>/cache`` and written atomically; rerunning a study reuses finished runs.  A study
+Every measurement is one engine run, cached by :func:`adapters.identity.cache_key` (the engine's identity —
+name, version, options, source fingerprint — the scene hash and what is measured) under ``<out>/cache`` and written atomically; rerunning a study reuses finished runs.  A study
 returns tidy rows (:data:`COLUMNS`): one per (engine, setting, quantity), with the error, the reference it
 is measured against, the wall time of the run and, where it matters, the neighbour-pair count (memory).
 
@@ -46,11 +46,13 @@ import pandas as pd
 from adapters.scene import Scene
 from validation.collisions import CollisionSpec, analyse_collision, collision_scene
 
-from .cache import MeasurementCache, cache_key, code_fingerprint
+from adapters.identity import cache_key
+
+from .cache import MeasurementCache
 
 log = logging.getLogger(__name__)
 
-__all__ = ["COLUMNS", "STUDIES", "TARGETS", "run_study", "engine_version", "collision_errors",
+__all__ = ["COLUMNS", "STUDIES", "TARGETS", "EFFECT_VARIANTS", "run_study", "collision_errors",
            "drag_measurement", "windowed_intervals", "effect_timings", "cheapest"]
 
 COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "value", "error", "reference",
@@ -67,36 +69,31 @@ PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdoubl
               "liggghts": ("double",)}
 
 
-def engine_version(name: str, **options) -> str:
-    from adapters import get_engine
-
-    return get_engine(name, **options).info().version
-
-
 def _engine(name: str, precision: str | None = None, **options):
+    """The study's engine: the closest realizable contact model, no progress bar (factory options)."""
     from adapters import get_engine
+    from adapters.factory import accepted_options
 
-    opts = dict(options)
-    if precision is not None and name != "liggghts":
-        opts["precision"] = precision
-    if name == "reference":
+    opts = {"closest": True, **options}
+    if "progress" in accepted_options(name):
         opts.setdefault("progress", False)
-    else:
-        opts.setdefault("closest", True)
-    return get_engine(name, **opts)
+    return get_engine(name, precision=precision, **opts)
 
 
 def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, engine_name: str, measure,
-                precision: str | None = None, options: dict | None = None) -> dict:
-    """Run ``scene`` once (cached): ``measure(result) -> dict`` plus wall_time, steps, particles, pairs."""
+                precision: str | None = None, options: dict | None = None, measured: dict | None = None) -> dict:
+    """Run ``scene`` once (cached): ``measure(result) -> dict`` plus wall_time, steps, particles, pairs.
+
+    The key is :func:`cache_key` of ``kind``, the engine's identity, the scene's content hash and
+    ``measured`` (whatever else shapes the numbers ``measure`` returns, e.g. the closed form it compares to).
+    """
     options = dict(options or {})
     engine = _engine(engine_name, precision, **options)
     info = engine.info()
     if not info.available:
         from adapters.errors import EngineUnavailable
         raise EngineUnavailable(f"{engine_name}: {info.reason}")
-    key = cache_key(kind=kind, scene=scene.content_hash, engine=engine_name, version=info.version,
-                    code=code_fingerprint(engine_name), precision=precision, options=options)
+    key = cache_key(kind, engine.identity(), scene=scene.content_hash, measured=measured or {})
     hit = cache.get(key)
     if hit is not None:
         return hit
@@ -154,7 +151,9 @@ def _collision_rows(study, engine, knob, setting, value, spec, meas, notes="", r
 def _collision(cache, work, spec: CollisionSpec, engine: str, precision=None, truth=None) -> dict:
     scene = collision_scene(spec)
     return _run_cached(cache, work, "collision", scene, engine,
-                       lambda r: collision_errors(spec, r.timeseries, scene, truth), precision)
+                       lambda r: collision_errors(spec, r.timeseries, scene, truth), precision,
+                       measured={"spec": dataclasses.asdict(spec),
+                                 "truth": dataclasses.asdict(truth) if truth is not None else None})
 
 
 # ------------------------------------------------------------------------------------------- drag
@@ -188,7 +187,8 @@ def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = Non
         return {**d, "drag_series": (-result.timeseries[f"fx_{bed.intruder}"]).tolist(),
                 "time_series": result.timeseries["time"].tolist()}
 
-    return _run_cached(cache, work, "drag", scene, engine, measure, precision)
+    return _run_cached(cache, work, "drag", scene, engine, measure, precision,
+                       measured={"setup": dataclasses.asdict(setup), "intruder": bed.intruder})
 
 
 def _drag_setup(quick: bool, **changes):
@@ -356,49 +356,36 @@ def study_size(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
 windows_intervals = windowed_intervals
 
 
-def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats: int = 3) -> dict[str, dict]:
-    """Wall time per step of ``scene`` on the reference engine for each variant (make_system overrides).
+#: effect variants of the effects study: the effects each drops (a variant also may set the neighbour skin)
+EFFECT_VARIANTS = {"all effects": (), "no friction history": ("friction", "tangential_damping"),
+                   "no damping": ("normal_damping", "tangential_damping"), "no rotation": ("rotation",)}
 
-    A variant maps to keyword overrides of the reference System: ``mu_zero`` (no friction history),
-    ``alpha_none`` (no damping), ``rotation`` (False: no rotational degrees of freedom), ``skin`` [m].
+
+def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats: int = 3) -> dict[str, dict]:
+    """Wall time per step of ``scene`` on the reference engine for each variant.
+
+    A variant is ``{"drop": (effect names...), "skin": m}``: the System is the adapter's
+    ``system_from_scene`` with those effects switched off (friction off: no tangential spring history and
+    μ = 0; damping off: α = 0; rotation off: no rotational degrees of freedom) and the given neighbour skin.
     Each variant is compiled and warmed up on 10 steps first, so compile time is excluded; then every variant
     runs ``repeats`` times, round robin, and the fastest run counts (the usual estimator on a shared machine).
     """
-    from adapters.reference import material_tables
-    from reference_engine.simulation import make_system, simulate
-
+    from adapters.reference import system_from_scene
     from adapters.scene import Effect
+    from reference_engine.simulation import simulate
 
-    def builder(ov):
-        def build():
-            eff = scene.effects
-            tables = material_tables(scene)
-            p, cm, planes = scene.particles, scene.contact_model, scene.planes
-            friction = Effect.FRICTION in eff and not ov.get("mu_zero", False)
-            damping = Effect.NORMAL_DAMPING in eff and not ov.get("alpha_none", False)
-            rotation = ov.get("rotation", Effect.ROTATION in eff) and (friction or Effect.ROTATION in eff)
-            return make_system(
-                p.positions, p.radii, p.velocities, p.angular_velocities, p.role, p.material,
-                [m.density for m in scene.materials], tables["e_star"], tables["g_star"],
-                tables["alpha"] if damping else None, tables["mu"] if friction else np.zeros_like(tables["mu"]),
-                gravity=scene.gravity if Effect.GRAVITY in eff else None,
-                ct_ratio=cm.tangential_damping_ratio if (damping and friction and Effect.TANGENTIAL_DAMPING in eff) else None,
-                lower=scene.domain.lower, upper=scene.domain.upper, periodic=scene.domain.periodic,
-                plane_point=[pl.point for pl in planes] if planes else None,
-                plane_normal=[pl.normal for pl in planes] if planes else None,
-                plane_material=[pl.material for pl in planes] if planes else None,
-                clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
-                cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=ov.get("skin"), rotation=rotation)
-        return build
+    def build(variant):
+        drop = {Effect(e) for e in variant.get("drop", ())}
+        return system_from_scene(scene, skin=variant.get("skin"), effects=scene.effects - drop)
 
     bodies = scene.recording.bodies
     b = bodies[0]
-    for ov in variants.values():
-        simulate(builder(ov)(), 10, 10, (), False, False, False, 0, False)       # compile + warm up
+    for variant in variants.values():
+        simulate(build(variant), 10, 10, (), False, False, False, 0, False)       # compile + warm up
     out: dict[str, dict] = {}
     for _ in range(repeats):          # round robin, so that load on a shared machine hits every variant alike
-        for name, ov in variants.items():
-            rows, _, stats = simulate(builder(ov)(), steps, scene.sample_every, bodies, False, False, False, 0, False)
+        for name, variant in variants.items():
+            rows, _, stats = simulate(build(variant), steps, scene.sample_every, bodies, False, False, False, 0, False)
             entry = {"wall_per_step": stats["wall_time"] / steps, "wall_time": stats["wall_time"],
                      "steps": steps, "pairs": stats["pairs"], "rebuilds": stats["rebuilds"],
                      "mean_drag": float(-np.mean([r[f"fx_{b}"] for r in rows[len(rows) // 4:]])),
@@ -419,12 +406,11 @@ def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     scene = drag_scene(bed, setup)
     r_med = float(np.median(scene.particles.radii))
     steps, repeats = (300, 2) if quick else (3000, 3)
-    variants = {"all effects": {}, "no friction history": {"mu_zero": True}, "no damping": {"alpha_none": True},
-                "no rotation": {"rotation": False}}
+    variants = {name: {"drop": drop} for name, drop in EFFECT_VARIANTS.items()}
     for f in (0.05, 0.1, 0.2, 0.4, 0.8):
         variants[f"skin {f:g} r"] = {"skin": f * r_med}
-    key = cache_key(kind="effects", scene=scene.content_hash, steps=steps, variants=variants, repeats=repeats,
-                    version=engine_version("reference"), code=code_fingerprint("reference"))
+    key = cache_key("effects", _engine("reference").identity(), scene=scene.content_hash, steps=steps,
+                    variants=variants, repeats=repeats)
     timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=repeats))
     base = timings["all effects"]
     rows = []

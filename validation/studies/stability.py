@@ -38,13 +38,14 @@ from typing import Callable
 
 import numpy as np
 
-from adapters.errors import EngineError
+from adapters.errors import EngineError, EngineTimeout
+from adapters.identity import cache_key
 from adapters.result import Result
 from adapters.scene import Role, Scene
 from validation.collisions import CollisionSpec, collision_scene
 
 from . import hard_cases
-from .cache import MeasurementCache, cache_key, code_fingerprint
+from .cache import MeasurementCache
 
 log = logging.getLogger(__name__)
 
@@ -231,70 +232,36 @@ def diverged_error(exc: EngineError) -> bool:
     return any(re.search(p, ln) for p in DIVERGENCE_PATTERNS for ln in lines)
 
 
-def partial_kinetic_energy(workdir: Path) -> np.ndarray | None:
-    """The kinetic-energy samples an engine had written before it was killed (None if no output).
+def partial_kinetic_energy(engine, workdir: Path) -> np.ndarray | None:
+    """The kinetic-energy samples ``engine`` had written in ``workdir`` before it was killed (None if none).
 
-    Reads YADE's ``timeseries.csv`` (CSV with a ``kinetic_energy`` column) or LIGGGHTS'
-    ``dragbench_global.txt`` (a title line, then whitespace-separated rows); an incomplete last line is
-    dropped.  Parsing only: whether the values show a blow-up is the caller's decision.
+    Parsing is the engine's own (:meth:`Engine.partial_timeseries`; an incomplete last line is dropped);
+    whether the values show a blow-up is the caller's decision.
     """
-    workdir = Path(workdir)
-    yade = workdir / "timeseries.csv"
-    ligg = workdir / "dragbench_global.txt"
-    if yade.exists():
-        lines = yade.read_text(errors="replace").splitlines()
-        if len(lines) < 2:
-            return None
-        header = lines[0].split(",")
-        if "kinetic_energy" not in header:
-            return None
-        k = header.index("kinetic_energy")
-        rows = [ln.split(",") for ln in lines[1:]]
-        return _floats([r[k] for r in rows if len(r) == len(header)])
-    if ligg.exists():
-        lines = [ln for ln in ligg.read_text(errors="replace").splitlines() if ln.strip()]
-        if len(lines) < 2:
-            return None
-        header = lines[0].split()
-        if "kinetic_energy" not in header:
-            return None
-        k = header.index("kinetic_energy")
-        rows = [ln.split() for ln in lines[1:]]
-        return _floats([r[k] for r in rows if len(r) == len(header)])
-    return None
-
-
-def _floats(values: list[str]) -> np.ndarray:
-    out = []
-    for v in values:
-        try:
-            out.append(float(v))
-        except ValueError:
-            out.append(math.nan)
-    return np.asarray(out, dtype=float)
+    frame = engine.partial_timeseries(Path(workdir))
+    if frame is None or "kinetic_energy" not in frame:
+        return None
+    return frame["kinetic_energy"].to_numpy(dtype=float)
 
 
 # ------------------------------------------------------------------------------------------- probing
 def make_engine(name: str, timeout: float | None = None, stop_if=None, **options):
-    """An engine for stability probes: YADE and LIGGGHTS run the closest contact model, with a timeout."""
+    """An engine for stability probes (factory options): the closest contact model, a timeout, and the
+    blow-up stop condition where the engine takes one (the reference engine)."""
     from adapters import get_engine
+    from adapters.factory import accepted_options
 
-    if name == "reference":
-        return get_engine("reference", progress=False, stop_if=stop_if, **options)
-    return get_engine(name, closest=True, timeout=timeout, **options)
+    takes = accepted_options(name)
+    extra = {k: v for k, v in (("progress", False), ("stop_if", stop_if)) if k in takes and v is not None}
+    return get_engine(name, closest=True, timeout=timeout, **extra, **options)
 
 
 def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, timeout: float = 60.0,
-          options: dict | None = None, cache: MeasurementCache | None = None, version: str = "") -> Probe:
+          options: dict | None = None, cache: MeasurementCache | None = None) -> Probe:
     """Run ``case`` at ``dt`` on one engine and classify it (see the module docstring)."""
     options = dict(options or {})
     scene = case.build(dt)
     scale = case.energy_scale(scene)
-    key = cache_key(kind="stability-probe", scene=scene.content_hash, engine=engine_name, version=version,
-                    code=code_fingerprint(engine_name),
-                    options=options, criteria=asdict(case.criteria), scale=scale)
-    if cache is not None and (hit := cache.get(key)) is not None:
-        return Probe(**{**hit, "evidence": hit["evidence"]})
     limit = case.criteria.ke_factor * scale
 
     def stop_if(system):
@@ -307,6 +274,10 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
         return ""
 
     engine = make_engine(engine_name, timeout=timeout, stop_if=stop_if, **options)
+    key = cache_key("stability-probe", engine.identity(), scene=scene.content_hash,
+                    criteria=asdict(case.criteria), scale=scale)
+    if cache is not None and (hit := cache.get(key)) is not None:
+        return Probe(**hit)
     workdir = Path(workdir)
     if workdir.exists():
         shutil.rmtree(workdir)
@@ -316,8 +287,8 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
     except EngineError as exc:
         wall = time.perf_counter() - start
         first = str(exc).splitlines()[0]
-        if "timed out" in first:
-            ke = partial_kinetic_energy(workdir)
+        if isinstance(exc, EngineTimeout):
+            ke = partial_kinetic_energy(engine, workdir)
             ratio = float(np.nanmax(ke)) / scale if ke is not None and len(ke) and np.any(np.isfinite(ke)) else math.nan
             if ke is not None and (not np.all(np.isfinite(ke)) or ratio > case.criteria.ke_factor):
                 pr = Probe(dt, False, f"timed out after {timeout:g} s; partial output: KE {ratio:.3g} × scale "
@@ -349,9 +320,6 @@ def critical_time_step(case: StabilityCase, engine_name: str, workdir: str | Pat
     """Bracket and bisect (geometrically) the largest stable Δt of ``case`` on ``engine_name``."""
     if not 0 < rel_tol < 1:
         raise ValueError(f"rel_tol = {rel_tol!r}: allowed range is (0, 1)")
-    from adapters import get_engine
-
-    version = get_engine(engine_name).info().version if engine_name != "reference" else "reference"
     workdir = Path(workdir)
     probes: list[Probe] = []
 
@@ -360,7 +328,7 @@ def critical_time_step(case: StabilityCase, engine_name: str, workdir: str | Pat
         stable_walls = [p.wall_time for p in probes if p.stable and p.evidence == "run"]
         limit = max(15.0, 8.0 * max(stable_walls)) if stable_walls else timeout
         pr = probe(case, engine_name, dt, workdir / f"dt-{dt:.6e}", timeout=min(limit, timeout), options=options,
-                   cache=cache, version=version)
+                   cache=cache)
         probes.append(pr)
         return pr
 

@@ -94,3 +94,82 @@ def test_atomic_directory_leaves_nothing_when_filling_fails(tmp_path):
     # a second writer that finds the directory finished keeps the first copy
     atomic_directory(final, lambda tmp: (tmp / "other.json").write_text("2"))
     assert (final / "ok.json").exists()
+
+
+def _free_kinetic_energy_per_grain(scene, density):
+    """(½ m v² + ½ (2/5 m r²) ω²) summed over the free grains, per free grain [J] (solid spheres)."""
+    p = scene.particles
+    free = p.role == Role.FREE
+    r = p.radii[free]
+    m = density * 4.0 / 3.0 * np.pi * r ** 3
+    ke = 0.5 * m * np.sum(p.velocities[free] ** 2, axis=1) + 0.2 * m * r ** 2 * np.sum(
+        p.angular_velocities[free] ** 2, axis=1)
+    return float(ke.sum() / free.sum())
+
+
+def test_settled_bed_is_at_rest_packed_and_at_the_intended_depth(tiny_cache):
+    """A bed that stopped settling early (threshold too high: KE 400× too high, coordination 0.65, the
+    intruder 0.34 m deep instead of 0.17 m) fails here; the threshold is recomputed from the set-up."""
+    s = preset("ci-tiny")
+    bed = load_bed(tiny_cache / "beds" / bed_cache_key(s))
+    threshold = s.ke_threshold * s.density * 4.0 / 3.0 * np.pi * s.grain_radius ** 3 * s.gravity * s.grain_radius
+    assert bed.info["stopped"].startswith("KE per grain")            # stopped by the KE test, not the clock
+    assert bed.info["settle_time"] < s.bed_settle_time
+    assert bed.info["ke_per_grain"] < threshold
+    assert _free_kinetic_energy_per_grain(bed.scene, s.density) < threshold
+    assert bed.info["coordination"] > 3.5                             # ≈ 4.3 settled; 0.65 when stopped early
+    p = bed.scene.particles
+    surface = bedmod.free_surface_height(p.positions, p.radii, p.role, s.box_x, s.box_y, 4 * s.grain_radius)
+    assert surface == pytest.approx(bed.info["surface_height"])
+    assert abs(surface - s.intruder_height - s.intruder_depth) < 2 * s.grain_radius    # 0.17 m vs 0.15 m
+    assert np.all(p.velocities[p.role != Role.FREE] == 0)
+
+
+def test_bed_records_the_kernel_that_settled_it(tiny_cache):
+    bed = load_bed(tiny_cache / "beds" / bed_cache_key(preset("ci-tiny")))
+    assert bed.settled_by == bedmod.settling_engine().identity()
+    assert bed.settled_by.name == "reference" and bedmod.bed_is_current(bed)
+
+
+def test_a_changed_kernel_gets_a_new_bed_key(tmp_path, monkeypatch):
+    """The bed key carries the settling engine's source fingerprint (reference_engine/*.py included)."""
+    import shutil
+
+    import reference_engine
+    from adapters.reference import ReferenceEngine
+
+    s = preset("ci-tiny")
+    copy = tmp_path / "reference_engine"
+    shutil.copytree(reference_engine.__path__[0], copy, ignore=shutil.ignore_patterns("__pycache__"))
+    own = ReferenceEngine().source_paths()[0]
+    monkeypatch.setattr(ReferenceEngine, "source_paths", lambda self: (own, copy))
+    before = bed_cache_key(s)
+    assert bed_cache_key(s) == before
+    with open(copy / "forces.py", "a") as fh:
+        fh.write("\n# a kernel edit\n")
+    assert bed_cache_key(s) != before
+
+
+def test_a_bed_from_an_older_kernel_is_a_named_input_and_says_so(tiny_cache, tmp_path, caplog):
+    """An old bed stays usable by naming its directory; the rows say which kernel settled it."""
+    import shutil
+
+    from validation.drag.sweep import plan, run_sweep
+
+    s = preset("ci-tiny")
+    old = tmp_path / "old-bed"
+    shutil.copytree(tiny_cache / "beds" / bed_cache_key(s), old)
+    info = json.loads((old / "bed.json").read_text())
+    info["settled_by"]["source_fingerprint"] = "0123456789abcdef"
+    (old / "bed.json").write_text(json.dumps(info))
+    bed = load_bed(old)
+    assert not bedmod.bed_is_current(bed) and bed.settled_by.source_fingerprint == "0123456789abcdef"
+    setups = [s.with_(speed=0.5)]
+    with caplog.at_level("WARNING"):
+        jobs = plan(setups, ["reference"], tmp_path / "out", tmp_path / "no-cache", bed=old)
+    assert "not by today's kernel" in caplog.text and not (tmp_path / "no-cache").exists()
+    assert jobs[0].bed_dir == str(old)
+    out = run_sweep(setups, ["reference"], tmp_path / "out", workers=0, cache_dir=tmp_path / "no-cache", bed=old)
+    assert not out.failed and "0123456789abcdef" in out.rows[0]["bed_settled_by"]
+    with pytest.raises(ValueError, match=r"^bed = .*settled with friction_angle = 15.0, .* friction_angle = 25.0"):
+        plan([s.with_(friction_angle=25.0)], ["reference"], tmp_path / "out", tmp_path / "no-cache", bed=old)

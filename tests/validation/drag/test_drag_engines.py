@@ -1,10 +1,10 @@
 """The ci-tiny sweep on YADE and LIGGGHTS, on the same settled bed as the reference engine.
 
-Skipped only when the engine's binary is absent or its adapter package cannot be imported yet.
+Skipped (tests/conftest.py) only when the engine itself is unavailable; an adapter that cannot be imported
+fails.
 """
-import importlib
+import json
 import math
-import shutil
 
 import pytest
 
@@ -13,22 +13,16 @@ from validation.drag.presets import preset
 from validation.drag.report import build_report, results_table
 from validation.drag.sweep import grid, run_sweep
 
-INSTALL = {"yade": "apt-get install -y yade", "liggghts": "apt-get install -y liggghts"}
 
-
-def need(engine: str):
-    if shutil.which(engine) is None:
-        pytest.skip(f"{engine} binary not found: install with {INSTALL[engine]}")
-    try:
-        importlib.import_module(f"adapters.{engine}")
-    except ImportError as exc:
-        pytest.skip(f"adapters.{engine} is not importable yet: {exc}")
+def _json_objects(text: str) -> list[dict]:
+    """The CLI's --json output: JSON Lines (one object per job), or one JSON array."""
+    text = text.strip()
+    return json.loads(text) if text.startswith("[") else [json.loads(x) for x in text.splitlines() if x.strip()]
 
 
 @pytest.mark.parametrize("engine", [pytest.param("yade", marks=pytest.mark.yade),
                                     pytest.param("liggghts", marks=pytest.mark.liggghts)])
 def test_ci_tiny_sweep_matches_the_reference_on_the_same_bed(engine, tiny_cache, tmp_path):
-    need(engine)
     setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
     out = run_sweep(setups, ["reference", engine], tmp_path, workers=0, cache_dir=tiny_cache)
     assert not out.failed, out.failed
@@ -46,13 +40,9 @@ def test_ci_tiny_sweep_matches_the_reference_on_the_same_bed(engine, tiny_cache,
     assert "## Cross-engine comparison" in text and engine in text
 
 
-@pytest.mark.liggghts
+@pytest.mark.liggghts(mpi_ranks=2)
 def test_mpi_flag_runs_liggghts_on_two_ranks(tiny_cache, tmp_path, capsys):
-    need("liggghts")
-    if shutil.which("mpirun") is None:
-        pytest.skip("mpirun not found: install with apt-get install -y openmpi-bin")
     import argparse
-    import json
 
     from validation import drag_cli
 
@@ -62,7 +52,7 @@ def test_mpi_flag_runs_liggghts_on_two_ranks(tiny_cache, tmp_path, capsys):
                               "--radii", "0.05", "--speeds", "0.5", "--friction", "15", "--workers", "0",
                               "--out", str(tmp_path), "--cache", str(tiny_cache), "--no-report", "--json"])
     assert args.func(args) == 0
-    jobs = {j["engine"]: j for j in json.loads(capsys.readouterr().out)}
+    jobs = {j["engine"]: j for j in _json_objects(capsys.readouterr().out)}
     metas = [json.loads(p.read_text()) for p in (tmp_path / "jobs").glob("*/job.json")]
     assert {m["engine"]: m["options"].get("mpi_ranks") for m in metas}["liggghts"] == 2
     ref, lig = jobs["reference"], jobs["liggghts"]

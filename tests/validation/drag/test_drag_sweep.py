@@ -48,6 +48,9 @@ class FailingEngine:
     def info(self):
         return self.inner.info()
 
+    def identity(self):
+        return self.inner.identity()
+
     def run(self, scene, workdir):
         if abs(scene.particles.velocities[scene.recording.bodies[0]][0] - self.bad_speed) < 1e-12:
             (workdir / "partial.log").parent.mkdir(parents=True, exist_ok=True)
@@ -124,9 +127,58 @@ def test_cli_rejects_unknown_engine():
 def test_engine_options_per_engine():
     from validation.drag.sweep import engine_options
 
-    assert engine_options("reference") == {"progress": False}
+    assert engine_options("reference") == {"closest": True, "progress": False}
+    assert engine_options("reference", 4) == {"closest": True, "progress": False}    # takes no mpi_ranks
     assert engine_options("yade") == {"closest": True}
     assert engine_options("liggghts", 4) == {"closest": True, "mpi_ranks": 4}
     assert "mpi_ranks" not in engine_options("liggghts", 1)
-    with pytest.raises(ValueError, match="engine = 'lammps'"):
-        engine_options("lammps")
+    with pytest.raises(ValueError, match="engine = 'nonesuch'"):
+        engine_options("nonesuch")
+
+
+def test_editing_an_adapter_changes_its_jobs_keys(tiny_cache, tmp_path, monkeypatch):
+    """The job key carries the adapter's source fingerprint: an edited copy of the YADE adapter gives new
+    keys for YADE jobs (and leaves the bed alone)."""
+    import shutil
+
+    from adapters.yade import YadeEngine
+
+    setups = tiny_setups()
+    copy = tmp_path / "yade-src"
+    shutil.copytree(YadeEngine().source_paths()[0], copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(YadeEngine, "source_paths", lambda self: (copy,))
+    before = sweepmod.plan(setups, ["yade"], tmp_path, tiny_cache)
+    assert sweepmod.plan(setups, ["yade"], tmp_path, tiny_cache) == before
+    with open(copy / "parse.py", "a") as fh:
+        fh.write("\n# edited\n")
+    after = sweepmod.plan(setups, ["yade"], tmp_path, tiny_cache)
+    assert [j.bed_key for j in after] == [j.bed_key for j in before]
+    assert not {j.key for j in after} & {j.key for j in before}
+    assert all(a.identity.source_fingerprint != b.identity.source_fingerprint for a, b in zip(after, before))
+
+
+def test_on_result_sees_each_job_as_it_finishes_then_cached_ones_first(tiny_cache, tmp_path):
+    seen = []
+
+    def on_result(row):
+        # called before the sweep returns, once per job, with the finished job already on disk
+        seen.append(row)
+        if row["status"] == "done":
+            assert (tmp_path / "jobs" / row["key"] / "measurement.json").exists()
+
+    first = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache, on_result=on_result)
+    assert [r["key"] for r in seen] == first.ran and [r["cached"] for r in seen] == [False, False]
+    assert all(math.isfinite(r["mean_force"]) for r in seen)
+    seen.clear()
+    run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache, on_result=on_result)
+    assert sorted(r["key"] for r in seen) == sorted(first.ran) and all(r["cached"] for r in seen)
+
+
+def test_in_process_jobs_run_one_by_one_as_results_are_taken():
+    order = []
+    submit, as_completed, close = sweepmod._submitter(0, None)
+    futures = [submit(lambda i: order.append(i) or i, i) for i in range(3)]
+    assert order == []
+    for i, fut in enumerate(as_completed(futures)):
+        assert fut.result() == i and order == list(range(i + 1))
+    close()

@@ -14,7 +14,7 @@ from adapters import get_engine
 from validation import cost_cli
 from validation.collisions import CollisionSpec, collision_scene
 from validation.studies import cost
-from validation.studies.cache import MeasurementCache, cache_key
+from validation.studies.cache import MeasurementCache
 from validation.studies.report import pareto_front, write_cost_report
 
 PAPER = CollisionSpec(**cost.PAPER)
@@ -63,10 +63,33 @@ def test_run_cached_reuses_the_measurement(tmp_path, monkeypatch):
         cost._collision(cache, tmp_path / "work", dataclasses.replace(spec, steps_per_contact=51), "reference")
 
 
-def test_cache_key_depends_on_every_part():
-    a = cache_key(scene="s", engine="yade", version="1")
-    assert a == cache_key(engine="yade", version="1", scene="s")
-    assert a != cache_key(scene="s", engine="yade", version="2")
+def test_cached_measurements_are_keyed_by_the_engine_identity(tmp_path, monkeypatch):
+    """An edited kernel (its source fingerprint) or another precision is measured afresh."""
+    from adapters.reference import ReferenceEngine
+
+    cache = MeasurementCache(tmp_path / "cache")
+    spec = dataclasses.replace(PAPER, steps_per_contact=30)
+    cost._collision(cache, tmp_path / "work", spec, "reference")
+    runs = []
+    real = ReferenceEngine.run
+    monkeypatch.setattr(ReferenceEngine, "run", lambda self, *a: runs.append(self.precision) or real(self, *a))
+    cost._collision(cache, tmp_path / "work", spec, "reference")
+    assert runs == []
+    cost._collision(cache, tmp_path / "work", spec, "reference", precision="float32")
+    assert runs == ["float32"]
+    real_identity = ReferenceEngine.identity
+    monkeypatch.setattr(ReferenceEngine, "identity", lambda self: dataclasses.replace(
+        real_identity(self), source_fingerprint="edited"))
+    cost._collision(cache, tmp_path / "work", spec, "reference")
+    assert runs == ["float32", "float64"]
+
+
+def test_effect_variants_drop_only_their_effects():
+    from adapters.scene import Effect
+
+    for name, drop in cost.EFFECT_VARIANTS.items():
+        assert {Effect(e) for e in drop} <= set(Effect), name
+    assert cost.EFFECT_VARIANTS["all effects"] == ()
 
 
 def test_windowed_intervals_shrink_like_one_over_root_t():

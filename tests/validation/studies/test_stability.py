@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -19,11 +18,6 @@ from validation.studies import stability as st
 from validation.studies.cache import MeasurementCache
 
 DATA = Path(__file__).parent / "data"
-
-
-def _need(binary: str, package: str):
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} binary not found: install with apt-get install -y {package}")
 
 
 def _pair_result(scene, ke, x1_shift=0.0):
@@ -91,14 +85,20 @@ def test_diverged_error_reads_the_log():
 
 
 def test_partial_kinetic_energy_yade():
-    ke = st.partial_kinetic_energy(DATA / "yade")
+    from adapters import get_engine
+
+    ke = st.partial_kinetic_energy(get_engine("yade"), DATA / "yade")
     assert len(ke) == 11 and ke[0] == pytest.approx(0.17310486373624617) and ke.max() > 1e7
 
 
 def test_partial_kinetic_energy_liggghts(tmp_path):
-    ke = st.partial_kinetic_energy(DATA / "liggghts")
+    from adapters import get_engine
+
+    ke = st.partial_kinetic_energy(get_engine("liggghts"), DATA / "liggghts")
     assert len(ke) == 7 and ke[0] == pytest.approx(0.180093532507165)      # incomplete last row dropped
-    assert st.partial_kinetic_energy(tmp_path) is None
+    assert st.partial_kinetic_energy(get_engine("liggghts"), tmp_path) is None
+    assert st.partial_kinetic_energy(get_engine("yade"), DATA / "liggghts") is None     # each engine its own files
+    assert st.partial_kinetic_energy(get_engine("reference"), DATA / "yade") is None
 
 
 def test_critical_time_step_reference_pair(tmp_path):
@@ -117,10 +117,10 @@ def test_critical_time_step_reference_pair(tmp_path):
 def test_probe_cache_round_trip(tmp_path):
     cache = MeasurementCache(tmp_path / "cache")
     case = st.CASES["pair"]
-    first = st.probe(case, "reference", case.guess(), tmp_path / "w", cache=cache, version="v")
+    first = st.probe(case, "reference", case.guess(), tmp_path / "w", cache=cache)
     files = list((tmp_path / "cache").rglob("*.json"))
     assert len(files) == 1
-    again = st.probe(case, "reference", case.guess(), tmp_path / "w", cache=cache, version="v")
+    again = st.probe(case, "reference", case.guess(), tmp_path / "w", cache=cache)
     assert again == first
 
 
@@ -167,20 +167,17 @@ def _same_as_reference(engine: str, tmp_path):
 
 @pytest.mark.yade
 def test_yade_critical_time_step_pair(tmp_path):
-    _need("yade", "yade")
     _same_as_reference("yade", tmp_path)
 
 
 @pytest.mark.liggghts
 def test_liggghts_critical_time_step_pair(tmp_path):
-    _need("liggghts", "liggghts")
     _same_as_reference("liggghts", tmp_path)
 
 
 @pytest.mark.liggghts
 def test_liggghts_lost_atoms_counts_as_blowup(tmp_path):
     """The packing far above its critical step: LIGGGHTS ends with 'Lost atoms' (or runs away), never stable."""
-    _need("liggghts", "liggghts")
     case = st.CASES["packing"]
     pr = st.probe(case, "liggghts", 2.0 * case.guess(), tmp_path / "p", timeout=20)
     assert not pr.stable and pr.evidence in ("engine_error", "run", "partial_output"), pr
