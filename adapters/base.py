@@ -21,7 +21,12 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
+#: the metadata keys every engine's Result carries (Engine.run_metadata)
+METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprint", "wall_time", "steps",
+                 "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
+                 "complete", "input_files")
+
+__all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
            "read_partial_table"]
 
 
@@ -150,6 +155,30 @@ class Engine(abc.ABC):
 
         module = Path(sys.modules[type(self).__module__].__file__)
         return (module.parent if module.name == "__init__.py" else module,)
+
+    def run_metadata(self, scene: Scene, *, wall_time: float, steps: int, contact_model, deviations,
+                     input_files, complete: bool | None = None, **extra) -> dict:
+        """The metadata keys every engine's Result carries (see :class:`~adapters.result.Result`), plus
+        ``extra`` engine-specific keys: engine, version, precision, options and source_fingerprint (the
+        engine's identity), wall_time, steps, particle_count, scene_hash, scene_name, contact_model (the
+        realized one: a ContactModel or its dict), effects, deviations (strings), complete (default: all
+        of the scene's steps ran), input_files."""
+        import dataclasses
+
+        ident = self.identity()
+        if dataclasses.is_dataclass(contact_model):
+            contact_model = dataclasses.asdict(contact_model)
+        meta = {
+            "engine": self.name, "version": ident.version, "precision": ident.options.get("precision", "double"),
+            "options": ident.options, "source_fingerprint": ident.source_fingerprint,
+            "wall_time": float(wall_time), "steps": int(steps), "particle_count": scene.particles.count,
+            "scene_hash": scene.content_hash, "scene_name": scene.name, "contact_model": dict(contact_model),
+            "effects": sorted(e.value for e in scene.effects), "deviations": [str(d) for d in deviations],
+            "complete": bool(int(steps) == scene.n_steps if complete is None else complete),
+            "input_files": [str(p) for p in input_files],
+        }
+        meta.update(extra)
+        return meta
 
     def identity(self) -> EngineIdentity:
         """Name, binary version, result-relevant options and source fingerprint (see adapters.identity)."""

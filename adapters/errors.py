@@ -17,9 +17,14 @@ class EngineError(RuntimeError):
     def __init__(self, message: str, workdir: str | Path | None = None, log_tail: str = ""):
         self.workdir = Path(workdir) if workdir is not None else None
         self.log_tail = log_tail
+        self.message = message
         where = f" (inputs and log kept in {self.workdir})" if self.workdir else ""
         tail = f"\n--- log tail ---\n{log_tail}" if log_tail else ""
         super().__init__(f"{message}{where}{tail}")
+
+    def __reduce__(self):
+        # typed errors cross process pools intact (a worker's failure is the same error in the sweep)
+        return type(self), (self.message, self.workdir, self.log_tail)
 
 
 class EngineTimeout(EngineError):
@@ -30,6 +35,9 @@ class EngineTimeout(EngineError):
         self.timeout = timeout
         super().__init__(message, workdir, log_tail)
 
+    def __reduce__(self):
+        return type(self), (self.message, self.workdir, self.log_tail, self.timeout)
+
 
 class UnrealizableOption(ValueError):
     """The engine cannot realize a scene option exactly (and closest-option fallback was not requested)."""
@@ -38,6 +46,9 @@ class UnrealizableOption(ValueError):
         self.engine, self.option, self.requested, self.realizable = engine, option, requested, realizable
         super().__init__(f"{engine} cannot realize {option} = {requested!r}: {realizable} "
                          "(pass closest=True / --closest to run the closest option and record the difference)")
+
+    def __reduce__(self):
+        return type(self), (self.engine, self.option, self.requested, self.realizable)
 
 
 class SceneNotSupported(ValueError):

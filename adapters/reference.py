@@ -145,17 +145,10 @@ class ReferenceEngine(Engine):
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         rows, snaps, stats = self._last
         del self._last
-        cm = scene.contact_model
-        metadata = {
-            "engine": self.name, "version": self.info().version, "precision": self.precision,
-            "wall_time": wall_time, "steps": stats["steps"], "threads": self.threads, "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash, "scene_name": scene.name,
-            "contact_model": {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
-                              "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio},
-            "effects": sorted(e.value for e in scene.effects), "deviations": [],
-            "neighbour_rebuilds": stats["rebuilds"], "stopped": stats["stopped"],
-            "complete": stats["steps"] == scene.n_steps, "input_files": [str(p) for p in input_files],
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=stats["steps"], contact_model=scene.contact_model, deviations=[],
+            input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"],
+            stopped=stats["stopped"], pairs=stats.get("pairs"))
         return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
 
 

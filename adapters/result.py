@@ -12,15 +12,12 @@ Time-series columns (one row per sample):
 """
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from .scene import atomic_write_bytes
 
 __all__ = ["Result", "body_columns"]
 
@@ -36,9 +33,11 @@ def body_columns(body: int, states: bool) -> list[str]:
 class Result:
     """One finished engine run.
 
-    metadata keys (all engines): engine, version, precision, wall_time (s), steps, particle_count,
-    scene_hash, contact_model (the options the engine actually realized), deviations (list of
-    differences from the requested scene when the closest realizable option was run), input_files.
+    metadata keys (all engines, written by :meth:`adapters.base.Engine.run_metadata`): engine, version,
+    precision, options and source_fingerprint (the engine's identity), wall_time (s), steps,
+    particle_count, scene_hash, scene_name, contact_model (the options the engine actually realized),
+    effects, deviations (list of differences from the requested scene when the closest realizable option
+    was run), complete, input_files.
     """
     timeseries: pd.DataFrame
     metadata: dict
@@ -53,39 +52,13 @@ class Result:
         return self.timeseries[[f"fx_{body}", f"fy_{body}", f"fz_{body}"]].to_numpy()
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write timeseries.csv, snapshots.npz and metadata.json atomically; metadata last marks completion."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(directory / "timeseries.csv", self.timeseries.to_csv(index=False).encode())
-        if self.snapshots:
-            import io
-            buf = io.BytesIO()
-            np.savez_compressed(buf, **self.snapshots)
-            atomic_write_bytes(directory / "snapshots.npz", buf.getvalue())
-        atomic_write_bytes(directory / "metadata.json", json.dumps(_jsonable(self.metadata), indent=2).encode())
-        return directory
+        """Write the result's files atomically (see :func:`adapters.io.save_result`)."""
+        from .io import save_result
+
+        return save_result(self, directory)
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Result":
-        directory = Path(directory)
-        metadata = json.loads((directory / "metadata.json").read_text())
-        timeseries = pd.read_csv(directory / "timeseries.csv")
-        snapshots = {}
-        if (directory / "snapshots.npz").exists():
-            with np.load(directory / "snapshots.npz") as z:
-                snapshots = {k: z[k] for k in z.files}
-        return cls(timeseries, metadata, snapshots)
+        from .io import load_result
 
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
+        return load_result(directory)

@@ -17,12 +17,14 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
+
+# re-exported: atomic writes live in adapters.io (callers may import either name)
+from .io import atomic_write_bytes  # noqa: F401
 
 __all__ = [
     "SceneError", "Material", "ContactModel", "Plane", "Domain", "Particles", "Recording", "Scene",
@@ -38,6 +40,10 @@ class SceneError(ValueError):
     def __init__(self, field_name: str, value, allowed: str):
         self.field_name, self.value, self.allowed = field_name, value, allowed
         super().__init__(f"{field_name} = {_short(value)}: {allowed}")
+
+    def __reduce__(self):
+        # rebuilt from its fields when it crosses a process boundary (a worker's error reaches the sweep)
+        return type(self), (self.field_name, self.value, self.allowed)
 
 
 def _short(value) -> str:
@@ -534,55 +540,14 @@ class Scene:
         return h.hexdigest()
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write ``scene.json`` and ``particles.npz`` into ``directory`` (each atomically)."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(directory / "particles.npz", _npz_bytes(self.particle_arrays()))
-        atomic_write_bytes(directory / "scene.json", json.dumps(self.to_dict(), indent=2).encode())
-        return directory
+        """Write ``scene.json`` and ``particles.npz`` into ``directory`` (see :func:`adapters.io.save_scene`)."""
+        from .io import save_scene
+
+        return save_scene(self, directory)
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Scene":
-        directory = Path(directory)
-        meta = json.loads((directory / "scene.json").read_text())
-        if meta.get("format_version") != SCENE_FORMAT_VERSION:
-            raise SceneError("format_version", meta.get("format_version"), f"this dragbench reads {SCENE_FORMAT_VERSION}")
-        with np.load(directory / "particles.npz") as arrays:
-            particles = Particles(**{k: arrays[k] for k in arrays.files})
-        return cls(
-            name=meta["name"],
-            materials=tuple(Material(**m) for m in meta["materials"]),
-            particles=particles,
-            domain=Domain(tuple(meta["domain"]["lower"]), tuple(meta["domain"]["upper"]),
-                          tuple(meta["domain"]["periodic"])),
-            dt=meta["dt"], duration=meta["duration"], gravity=tuple(meta["gravity"]),
-            planes=tuple(Plane(tuple(pl["point"]), tuple(pl["normal"]), pl["material"]) for pl in meta["planes"]),
-            contact_model=ContactModel(**meta["contact_model"]),
-            recording=Recording(**{**meta["recording"], "bodies": tuple(meta["recording"]["bodies"])}),
-            allow_unstable_dt=meta["allow_unstable_dt"], max_initial_overlap=meta["max_initial_overlap"],
-        )
+        """The Scene saved in ``directory``, validated (see :func:`adapters.io.load_scene`)."""
+        from .io import load_scene
 
-
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and rename, so readers never see half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        return load_scene(directory)

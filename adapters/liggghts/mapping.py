@@ -22,6 +22,7 @@ or 0 (``off``).  :func:`unrealizable` lists what a scene asks for beyond that, a
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from itertools import combinations_with_replacement
 
@@ -29,6 +30,7 @@ import numpy as np
 
 from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
+from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
 from adapters.scene import ContactModel, Effect, Material, Role, Scene
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
@@ -48,12 +50,29 @@ YOUNG_SOFT = 5e6                #: below this LIGGGHTS needs ``soft_particles ye
 HEAVY_DENSITY_FACTOR = 1e12     #: kinematic bodies get ρ × this so that m* = m_grain (to 1e-12) in their contacts
 RATIO_TOLERANCE = 1e-4          #: |requested − realizable| C_t/C_n accepted as exact
 
-#: What LIGGGHTS can realize for each ContactModel option (machine-readable).
-CAPABILITIES = {
-    "damping_end": ("clamped", "free"),
-    "tangential_spring": ("total",),
-    "coulomb_cap": ("elastic",),
-    "tangential_damping_ratio": "sqrt(4 G*/Y*) per material pair (sqrt(2(1-nu)/(2-nu)) for one material) or 0",
+def _ratio_realizable(scene: Scene) -> tuple[float, ...]:
+    """C_t/C_n values LIGGGHTS runs exactly: 0 (tangential_damping off) or, with one material pair, its √(4G*/Y*)."""
+    natural = _natural_ratios(scene)
+    return (0.0, *natural) if len(natural) == 1 else (0.0,)
+
+
+def _ratio_candidates(scene: Scene) -> tuple[float, ...]:
+    return (0.0, *_natural_ratios(scene))
+
+
+def _ratio_reason(candidates: tuple) -> str:
+    natural = " or ".join(f"{r:.6g}" for r in candidates if r != 0.0) or "sqrt(4G*/Y*) per material pair"
+    return f"LIGGGHTS realizes C_t/C_n = sqrt(4G*/Y*) = {natural} (tangential_damping on) or 0 (off)"
+
+
+#: What LIGGGHTS can realize for each ContactModel option (machine-readable, see adapters.policy.resolve).
+CAPABILITIES: Capabilities = {
+    "damping_end": OptionCapability(("clamped", "free"), Effect.NORMAL_DAMPING, "limitForce on or off"),
+    "tangential_spring": OptionCapability(("total",), Effect.FRICTION,
+                                          "LIGGGHTS' history model is total-displacement: F_t = -k_t(delta) xi"),
+    "coulomb_cap": OptionCapability(("elastic",), Effect.FRICTION, "LIGGGHTS caps only the elastic tangential force"),
+    "tangential_damping_ratio": OptionCapability(_ratio_realizable, Effect.TANGENTIAL_DAMPING, _ratio_reason,
+                                                 tolerance=RATIO_TOLERANCE, candidates=_ratio_candidates),
 }
 
 
@@ -99,17 +118,6 @@ def liggghts_restitution(e: float, end_rule: str) -> float:
 
 
 # ----------------------------------------------------------------------------------------- moduli
-def effective_young(a: Material, b: Material) -> float:
-    """Y* = 1 / ((1−ν_a²)/Y_a + (1−ν_b²)/Y_b)."""
-    return 1.0 / ((1.0 - a.poisson ** 2) / a.young + (1.0 - b.poisson ** 2) / b.young)
-
-
-def effective_shear(a: Material, b: Material) -> float:
-    """G* = 1 / (2(2−ν_a)(1+ν_a)/Y_a + 2(2−ν_b)(1+ν_b)/Y_b)."""
-    return 1.0 / (2.0 * (2.0 - a.poisson) * (1.0 + a.poisson) / a.young
-                  + 2.0 * (2.0 - b.poisson) * (1.0 + b.poisson) / b.young)
-
-
 def natural_damping_ratio(a: Material, b: Material) -> float:
     """LIGGGHTS' C_t/C_n = √(S_t/S_n) = √(8G*/(2Y*)); for a = b it is √(2(1−ν)/(2−ν)) (0.9075 at ν = 0.3)."""
     return math.sqrt(4.0 * effective_shear(a, b) / effective_young(a, b))
@@ -136,17 +144,6 @@ def used_material_pairs(scene: Scene) -> list[tuple[int, int]]:
 
 
 # ----------------------------------------------------------------------------------------- options
-def _exercised(scene: Scene) -> dict[str, bool]:
-    """Which ContactModel options the scene's physics actually exercises."""
-    fx = scene.effects
-    return {
-        "damping_end": Effect.NORMAL_DAMPING in fx,
-        "tangential_spring": Effect.FRICTION in fx,
-        "coulomb_cap": Effect.FRICTION in fx,
-        "tangential_damping_ratio": Effect.TANGENTIAL_DAMPING in fx,
-    }
-
-
 def _natural_ratios(scene: Scene) -> list[float]:
     mats = scene.materials
     return sorted({round(natural_damping_ratio(mats[i], mats[j]), 12) for i, j in used_material_pairs(scene)})
@@ -155,48 +152,19 @@ def _natural_ratios(scene: Scene) -> list[float]:
 def unrealizable(scene: Scene) -> list[Deviation]:
     """The ContactModel options of ``scene`` that LIGGGHTS cannot realize exactly (options the scene's
     physics does not exercise are never listed)."""
-    cm = scene.contact_model
-    active = _exercised(scene)
-    out: list[Deviation] = []
-    if active["tangential_spring"] and cm.tangential_spring != "total":
-        out.append(Deviation("tangential_spring", cm.tangential_spring, "total",
-                             "LIGGGHTS' history model is total-displacement: F_t = -k_t(delta) xi", "LIGGGHTS"))
-    if active["coulomb_cap"] and cm.coulomb_cap != "elastic":
-        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "elastic",
-                             "LIGGGHTS caps only the elastic tangential force", "LIGGGHTS"))
-    if active["tangential_damping_ratio"]:
-        ratio = cm.tangential_damping_ratio
-        natural = _natural_ratios(scene)
-        exact = ratio == 0.0 or (len(natural) == 1 and abs(ratio - natural[0]) <= RATIO_TOLERANCE)
-        if not exact:
-            closest = min([0.0, *natural], key=lambda r: abs(r - ratio))
-            allowed = " or ".join(f"{r:.6g}" for r in natural)
-            out.append(Deviation("tangential_damping_ratio", ratio, closest,
-                                 f"LIGGGHTS realizes C_t/C_n = sqrt(4G*/Y*) = {allowed} "
-                                 "(tangential_damping on) or 0 (off)", "LIGGGHTS"))
-    return out
+    return resolve(scene, CAPABILITIES, engine=ENGINE, closest=True, label="LIGGGHTS")[1]
 
 
-def closest_contact_model(scene: Scene) -> ContactModel:
+def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
     """The ContactModel LIGGGHTS runs: exercised options set to what LIGGGHTS realizes (the exact
-    C_t/C_n = √(4G*/Y*) or 0, 'total', 'elastic'); options the scene does not exercise kept as requested."""
-    cm = scene.contact_model
-    active = _exercised(scene)
-    ratio = cm.tangential_damping_ratio
-    if active["tangential_damping_ratio"]:
-        natural = _natural_ratios(scene)
-        ratio = min([0.0, *natural], key=lambda r: abs(r - cm.tangential_damping_ratio))
-    return ContactModel(damping_end=cm.damping_end,
-                        tangential_spring="total" if active["tangential_spring"] else cm.tangential_spring,
-                        coulomb_cap="elastic" if active["coulomb_cap"] else cm.coulomb_cap,
-                        tangential_damping_ratio=ratio)
+    C_t/C_n = √(4G*/Y*) or 0, 'total', 'elastic'); options the scene does not exercise kept as requested.
+    UnrealizableOption instead when ``closest`` is False and an exercised option differs."""
+    return resolve(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LIGGGHTS")[0]
 
 
 def realized_contact_model(scene: Scene) -> dict:
     """metadata['contact_model']: the ContactModel fields LIGGGHTS realized (see closest_contact_model)."""
-    cm = closest_contact_model(scene)
-    return {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
-            "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio}
+    return dataclasses.asdict(closest_contact_model(scene))
 
 
 def model_settings(scene: Scene) -> dict[str, str]:

@@ -38,7 +38,8 @@ import numpy as np
 from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
 from ..errors import EngineError, EngineUnavailable
 from ..result import Result
-from ..scene import Scene, atomic_write_bytes
+from ..io import atomic_write_bytes
+from ..scene import Scene
 from . import mapping, parse
 from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
 from .params import FILES, build_params, snapshot_every
@@ -165,22 +166,8 @@ class YadeEngine(Engine):
         except parse.ParseError as exc:
             raise EngineError(f"yade run did not finish: {exc}", workdir, tail(log_text)) from None
         engine_meta = params.get("engine", {})
-        metadata = {
-            "engine": self.name,
-            "version": yade_version(self.profile.binary),
-            "precision": self.precision,
-            "wall_time": wall_time,
-            "steps": steps,
-            "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash,
-            "scene_name": scene.name,
-            "effects": sorted(e.value for e in scene.effects),
-            "complete": True,
-            "contact_model": engine_meta.get("realized_contact_model", {}),
-            "deviations": engine_meta.get("deviations", []),
-            "input_files": [str(p) for p in input_files],
-            "realized_contacts": contacts,
-            "known_differences": mapping.known_differences(scene),
-            "threads": self.threads,
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=steps, contact_model=engine_meta.get("realized_contact_model", {}),
+            deviations=engine_meta.get("deviations", []), input_files=input_files, realized_contacts=contacts,
+            known_differences=mapping.known_differences(scene), threads=self.threads)
         return Result(ts, metadata, snapshots)

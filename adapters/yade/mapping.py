@@ -27,6 +27,7 @@ restitution (measured at 200 steps per contact); normal quantities agree to roun
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -35,7 +36,8 @@ import numpy as np
 from reference_engine import contact
 
 from ..base import Deviation
-from ..errors import SceneNotSupported, UnrealizableOption
+from ..errors import SceneNotSupported
+from ..policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
 from ..scene import Effect, Material, Role, Scene
 
 __all__ = [
@@ -52,26 +54,19 @@ PRECISIONS: dict[str, str] = {
     "mpfr150": "yade-mpfr150",
 }
 
-#: What YADE can realize for each ContactModel option (machine-readable).  ``tangential_damping_ratio``
-#: is continuous: any value >= 0 is realized exactly through β_s.
-CAPABILITIES: dict[str, tuple[str, ...] | str] = {
-    "damping_end": ("clamped",),              # the Law2 clamps F_n,tot >= 0; cannot be switched off
-    "tangential_spring": ("incremental",),    # ΔF_s = −k_s Δu_s
-    "coulomb_cap": ("elastic",),              # only the elastic shear force is capped; no viscous part while sliding
-    "tangential_damping_ratio": "any >= 0",
-}
-
-_WHY = {
-    "damping_end": "YADE's Law2_ScGeom_MindlinPhys_Mindlin always clamps the damped normal force at 0",
-    "tangential_spring": "YADE's Mindlin law is an incremental-force spring",
-    "coulomb_cap": "YADE caps only the elastic shear force (no viscous shear force while sliding)",
-}
-
-#: which scene effect makes each option matter (an option with no effect is realized trivially)
-_RELEVANT = {
-    "damping_end": Effect.NORMAL_DAMPING,
-    "tangential_spring": Effect.FRICTION,
-    "coulomb_cap": Effect.TANGENTIAL_DAMPING,
+#: What YADE can realize for each ContactModel option (machine-readable, see adapters.policy.resolve).
+#: ``tangential_damping_ratio`` is continuous: any value >= 0 is realized exactly through β_s.
+CAPABILITIES: Capabilities = {
+    # the Law2 clamps F_n,tot >= 0; cannot be switched off
+    "damping_end": OptionCapability(("clamped",), Effect.NORMAL_DAMPING,
+                                    "YADE's Law2_ScGeom_MindlinPhys_Mindlin always clamps the damped normal force at 0"),
+    # ΔF_s = −k_s Δu_s
+    "tangential_spring": OptionCapability(("incremental",), Effect.FRICTION,
+                                          "YADE's Mindlin law is an incremental-force spring"),
+    # only the elastic shear force is capped; no viscous part while sliding (matters only with C_t > 0)
+    "coulomb_cap": OptionCapability(("elastic",), Effect.TANGENTIAL_DAMPING,
+                                    "YADE caps only the elastic shear force (no viscous shear force while sliding)"),
+    "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any value >= 0 (through betas)"),
 }
 
 
@@ -99,17 +94,6 @@ def binary_for(precision: str) -> str:
     if precision not in PRECISIONS:
         raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
     return os.environ.get(binary_env_var(precision)) or PRECISIONS[precision]
-
-
-def effective_young(a: Material | YadeMaterial, b: Material | YadeMaterial) -> float:
-    """E* = 1 / ((1−ν_a²)/E_a + (1−ν_b²)/E_b)."""
-    return 1.0 / ((1.0 - a.poisson ** 2) / a.young + (1.0 - b.poisson ** 2) / b.young)
-
-
-def effective_shear(a: Material | YadeMaterial, b: Material | YadeMaterial) -> float:
-    """G* = 1 / (2(2−ν_a)(1+ν_a)/E_a + 2(2−ν_b)(1+ν_b)/E_b)  (= 1/((2−ν_a)/G_a + (2−ν_b)/G_b), YADE's form)."""
-    return 1.0 / (2.0 * (2.0 - a.poisson) * (1.0 + a.poisson) / a.young
-                  + 2.0 * (2.0 - b.poisson) * (1.0 + b.poisson) / b.young)
 
 
 def betan_for(alpha: float) -> float:
@@ -179,33 +163,14 @@ def plane_axis(normal: tuple[float, float, float], index: int) -> tuple[int, int
 
 def unrealizable(scene: Scene) -> list[Deviation]:
     """ContactModel options of ``scene`` that YADE cannot realize (only options whose effect the scene has)."""
-    cm, effects = scene.contact_model, scene.effects
-    out = []
-    for option, allowed in CAPABILITIES.items():
-        if not isinstance(allowed, tuple):
-            continue
-        requested = getattr(cm, option)
-        if requested not in allowed and _RELEVANT[option] in effects:
-            out.append(Deviation(option, requested, allowed[0], _WHY[option]))
-    return out
+    return resolve(scene, CAPABILITIES, engine="yade", closest=True, label="YADE")[1]
 
 
 def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Deviation]]:
-    """The options YADE will run and the deviations; UnrealizableOption unless ``closest``."""
-    devs = unrealizable(scene)
-    if devs and not closest:
-        d = devs[0]
-        raise UnrealizableOption("yade", f"contact_model.{d.option}", d.requested, d.reason)
-    cm = scene.contact_model
-    realized = {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
-                "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio}
-    for d in devs:
-        realized[d.option] = d.realized
-    # Options without effect in this scene are realized trivially; report what YADE's law is.
-    for option, allowed in CAPABILITIES.items():
-        if isinstance(allowed, tuple):
-            realized[option] = allowed[0] if realized[option] not in allowed else realized[option]
-    return realized, devs
+    """The options YADE will run (a ContactModel dict) and the deviations; UnrealizableOption unless
+    ``closest`` (see adapters.policy.resolve)."""
+    realized, devs = resolve(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
+    return dataclasses.asdict(realized), devs
 
 
 def known_differences(scene: Scene) -> list[str]:

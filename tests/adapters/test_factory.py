@@ -171,10 +171,19 @@ def test_package_reexports():
 
 
 # ------------------------------------------------------------------------------------------ test hook
-def test_conftest_hook_skips_with_the_engines_own_reason(monkeypatch, tmp_path):
-    import conftest
+def _root_conftest():
+    """tests/conftest.py as a module (``import conftest`` may name another directory's conftest)."""
+    import importlib.util
+    from pathlib import Path
 
-    conftest.engine_unavailable.cache_clear()
+    spec = importlib.util.spec_from_file_location("dragbench_tests_conftest", Path(__file__).parents[1] / "conftest.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_conftest_hook_skips_with_the_engines_own_reason(monkeypatch, tmp_path):
+    conftest = _root_conftest()
     monkeypatch.setenv("DRAGBENCH_LIGGGHTS", str(tmp_path / "no-liggghts-here"))
     try:
         reason = conftest.engine_unavailable("liggghts")
@@ -185,9 +194,7 @@ def test_conftest_hook_skips_with_the_engines_own_reason(monkeypatch, tmp_path):
 
 
 def test_conftest_hook_lets_an_adapter_import_error_fail(monkeypatch):
-    import conftest
-
-    conftest.engine_unavailable.cache_clear()
+    conftest = _root_conftest()
     monkeypatch.setitem(factory.REGISTRY, "broken", "adapters.no_such_adapter_module:Engine")
     monkeypatch.setattr(factory, "ENGINE_NAMES", tuple(factory.REGISTRY))
     monkeypatch.setattr(adapters, "ENGINE_NAMES", tuple(factory.REGISTRY))

@@ -9,6 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from adapters.base import METADATA_KEYS
+
 from adapters.errors import EngineError
 from adapters.liggghts import LOG_NAME, LiggghtsEngine, inputs, parse
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Scene
@@ -142,6 +144,10 @@ def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
     meta = result.metadata
     assert meta["version"] == "3.8.0" and meta["steps"] == 40 and meta["wall_time"] == 0.5
     assert meta["contact_model"]["damping_end"] == "clamped"
+    assert set(METADATA_KEYS) <= set(meta), set(METADATA_KEYS) - set(meta)
+    assert meta["complete"] is True and meta["scene_name"] == scene.name
+    assert meta["effects"] == sorted(e.value for e in scene.effects)
+    assert meta["source_fingerprint"] == LiggghtsEngine().identity().source_fingerprint
     assert result.timeseries["contacts_1"].dtype == np.int64
     snaps = result.snapshots
     np.testing.assert_allclose(snaps["times"], [2e-4, 4e-4], rtol=1e-15)

@@ -69,8 +69,9 @@ def test_result_has_the_documented_columns(bed_run):
 def test_result_metadata(bed_run):
     scene, result, workdir = bed_run
     md = result.metadata
-    for key in ("engine", "version", "precision", "wall_time", "steps", "particle_count", "scene_hash",
-                "contact_model", "deviations", "input_files"):
+    from adapters.base import METADATA_KEYS
+
+    for key in METADATA_KEYS:
         assert key in md, key
     assert md["engine"] == "reference" and result.engine == "reference"
     assert md["precision"] == "float64"

@@ -302,7 +302,7 @@ def test_closest_option_runs_and_records_deviations(tmp_path):
     assert md["contact_model"] == {"damping_end": "clamped", "tangential_spring": "incremental",
                                    "coulomb_cap": "elastic", "tangential_damping_ratio": 1.0}
     assert len(md["deviations"]) == 3
-    assert md["deviations"][0].startswith("contact_model.damping_end: requested 'free', ran 'clamped'")
+    assert md["deviations"][0].startswith("contact_model.damping_end: requested 'free', YADE ran 'clamped'")
     assert measure(scene, res.timeseries)[3] == pytest.approx(0.5, abs=5e-3)   # e kept under the clamped rule
 
 

@@ -163,7 +163,7 @@ def test_default_contact_model_is_realizable():
 def test_each_unrealizable_option(option, value):
     cm = dataclasses.replace(ContactModel(), **{option: value})
     devs = mapping.unrealizable(pair_scene(cm=cm))
-    assert [(d.option, d.requested, d.realized) for d in devs] == [(option, value, mapping.CAPABILITIES[option][0])]
+    assert [(d.option, d.requested, d.realized) for d in devs] == [(option, value, mapping.CAPABILITIES[option].realizable[0])]
     with pytest.raises(UnrealizableOption, match=f"yade cannot realize contact_model.{option} = '{value}'"):
         mapping.realized_contact_model(pair_scene(cm=cm), closest=False)
 
@@ -173,7 +173,7 @@ def test_option_without_its_effect_is_realizable():
     scene = pair_scene(mat=elastic_frictionless, cm=ContactModel("free", "total", "total"))
     assert mapping.unrealizable(scene) == []
     realized, devs = mapping.realized_contact_model(scene, closest=False)
-    assert devs == [] and realized["damping_end"] == "clamped"
+    assert devs == [] and realized["damping_end"] == "free"      # not exercised: kept as requested
 
 
 def test_closest_records_every_difference():
@@ -182,7 +182,7 @@ def test_closest_records_every_difference():
     assert realized == {"damping_end": "clamped", "tangential_spring": "incremental", "coulomb_cap": "elastic",
                         "tangential_damping_ratio": 0.5}
     assert [d.option for d in devs] == ["damping_end", "tangential_spring", "coulomb_cap"]
-    assert "requested 'free', ran 'clamped'" in str(devs[0])
+    assert "requested 'free', YADE ran 'clamped'" in str(devs[0])
 
 
 # ------------------------------------------------------------------------------------------- cell

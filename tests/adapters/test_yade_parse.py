@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from adapters.base import METADATA_KEYS
+
 from adapters.errors import EngineError
 from adapters.scene import Scene
 from adapters.yade import YadeEngine, parse
@@ -95,6 +97,8 @@ def test_read_results_builds_result(tmp_path, scene):
     assert md["engine"] == "yade" and md["steps"] == 150 and md["precision"] == "double"
     assert md["scene_hash"] == scene.content_hash and md["deviations"] == []
     assert md["contact_model"]["damping_end"] == "clamped"
+    assert set(METADATA_KEYS) <= set(md), set(METADATA_KEYS) - set(md)
+    assert md["complete"] is True and md["scene_name"] == scene.name
 
 
 def test_read_results_without_done_marker_is_engine_error(tmp_path, scene):

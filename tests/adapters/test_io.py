@@ -1,0 +1,131 @@
+"""adapters.io: atomic writes, and saved scenes validated on load like the constructor."""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from adapters import io
+from adapters.scene import Domain, Material, Particles, Recording, Scene, SceneError
+
+
+def small_scene() -> Scene:
+    pos = np.array([[0.0, 0.0, 0.0], [0.0021, 0.0, 0.0]])
+    return Scene((Material(1e7, 0.3, 2500.0, 0.8, 20.0),), Particles(pos, np.full(2, 1e-3)),
+                 Domain((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01), (False, True, False)), dt=1e-6, duration=1e-4,
+                 recording=Recording(bodies=(0, 1), body_states=True), name="pair")
+
+
+@pytest.fixture
+def saved(tmp_path):
+    scene = small_scene()
+    scene.save(tmp_path / "s")
+    return scene, tmp_path / "s"
+
+
+def _edit(directory, change):
+    meta = json.loads((directory / io.SCENE_JSON).read_text())
+    change(meta)
+    (directory / io.SCENE_JSON).write_text(json.dumps(meta))
+
+
+def test_round_trip_keeps_the_content_hash_and_stores_it(saved):
+    scene, d = saved
+    assert json.loads((d / io.SCENE_JSON).read_text())["content_hash"] == scene.content_hash
+    assert Scene.load(d).content_hash == scene.content_hash
+    assert not [p for p in d.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("change,field", [
+    (lambda m: m.pop("dt"), r"^dt = 'missing'"),
+    (lambda m: m.update(dt="1e-6"), r"^dt = '1e-6': must be a number"),
+    (lambda m: m.update(allow_unstable_dt=1), r"^allow_unstable_dt = 1: must be true or false"),
+    (lambda m: m["domain"].update(periodic=[0, 1, 0]), r"^domain\.periodic\[0\] = 0: must be a boolean"),
+    (lambda m: m["recording"].update(body_states="yes"), r"^recording\.body_states = 'yes'"),
+    (lambda m: m.update(particle_count=3), r"^particle_count = 3: .* holds 2 particles"),
+    (lambda m: m["materials"][0].update(young=None), r"^materials\[0\]\.young = None: must be a number"),
+    (lambda m: m.update(materials={}), r"^materials = \{\}: must be a list"),
+    (lambda m: m.update(gravity=[0, 0]), r"^gravity = \[0, 0\]: must be 3 numbers"),
+])
+def test_a_damaged_field_is_a_scene_error_naming_it(saved, change, field):
+    _, d = saved
+    _edit(d, change)
+    with pytest.raises(SceneError, match=field):
+        Scene.load(d)
+
+
+def test_an_edited_value_is_caught_by_the_stored_content_hash(saved):
+    _, d = saved
+    _edit(d, lambda m: m.update(duration=2e-4))       # valid, but not the scene that was saved
+    with pytest.raises(SceneError, match=r"^content_hash = .*edited or damaged"):
+        Scene.load(d)
+
+
+def test_edited_particles_are_caught_by_the_stored_content_hash(saved):
+    scene, d = saved
+    arrays = dict(scene.particle_arrays())
+    arrays["radii"] = arrays["radii"] * 1.01
+    (d / io.PARTICLES_NPZ).write_bytes(io.npz_bytes(arrays))
+    with pytest.raises(SceneError, match="content_hash"):
+        Scene.load(d)
+
+
+@pytest.mark.parametrize("text,match", [("", "invalid JSON"), ('{"name": "pair", "dt"', "truncated"),
+                                        ("[1, 2]", "must hold a JSON object")])
+def test_truncated_or_non_object_json_is_a_scene_error(saved, text, match):
+    _, d = saved
+    (d / io.SCENE_JSON).write_text(text)
+    with pytest.raises(SceneError, match=match):
+        Scene.load(d)
+
+
+def test_missing_or_damaged_files_are_scene_errors(saved, tmp_path):
+    _, d = saved
+    (d / io.PARTICLES_NPZ).write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(SceneError, match="particles.npz"):
+        Scene.load(d)
+    with pytest.raises(SceneError, match="scene.json"):
+        Scene.load(tmp_path / "nowhere")
+
+
+def test_a_scene_saved_without_a_hash_still_loads(saved):
+    scene, d = saved
+    _edit(d, lambda m: m.pop("content_hash"))
+    assert Scene.load(d).content_hash == scene.content_hash
+
+
+def test_atomic_write_leaves_no_temporary_file_when_writing_fails(tmp_path, monkeypatch):
+    target = tmp_path / "a" / "x.json"
+    io.atomic_write_json(target, {"a": np.float64(1.5), "b": np.arange(2)})
+    assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1]}
+
+    def boom(*a):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        io.atomic_write_text(target, "new")
+    assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1]}
+    assert sorted(p.name for p in target.parent.iterdir()) == ["x.json"]
+
+
+def test_typed_errors_survive_pickling_across_processes():
+    """A worker's SceneError/EngineError arrives in the parent as the same typed one-line error."""
+    import pickle
+    from concurrent.futures import ProcessPoolExecutor
+
+    from adapters.errors import EngineError, EngineTimeout, UnrealizableOption
+
+    errors = [SceneError("material.friction_angle", 90.0, "allowed range is [0, 90) degrees"),
+              EngineError("yade exited with status 1", "/tmp/w", "last line"),
+              EngineTimeout("liggghts timed out after 2 s", "/tmp/w", "", timeout=2.0),
+              UnrealizableOption("yade", "contact_model.damping_end", "free", "only clamped")]
+    for exc in errors:
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc) and str(back) == str(exc)
+    assert pickle.loads(pickle.dumps(errors[2])).timeout == 2.0
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        with pytest.raises(SceneError, match=r"^material.friction_angle = 90.0: allowed range"):
+            pool.submit(Material, 1e9, 0.3, 2700.0, 0.5, 90.0).result()
