@@ -5,7 +5,8 @@ Make engines with :func:`get_engine` (the one factory, :mod:`adapters.factory`);
 """
 from __future__ import annotations
 
-from .errors import EngineError, EngineTimeout, EngineUnavailable, SceneNotSupported, UnrealizableOption
+from .errors import (EngineDiverged, EngineError, EngineTimeout, EngineUnavailable, SceneNotSupported,
+                     UnrealizableOption)
 from .factory import ENGINE_NAMES, get_engine
 from .identity import EngineIdentity, cache_key
 from .result import Result
@@ -14,4 +15,4 @@ from .scene import (ContactModel, Domain, Effect, Material, Particles, Plane, Re
 
 __all__ = ["ENGINE_NAMES", "get_engine", "EngineIdentity", "cache_key", "Scene", "SceneError", "Material",
            "ContactModel", "Domain", "Particles", "Plane", "Recording", "Role", "Effect", "Result", "EngineError",
-           "EngineTimeout", "EngineUnavailable", "UnrealizableOption", "SceneNotSupported"]
+           "EngineTimeout", "EngineDiverged", "EngineUnavailable", "UnrealizableOption", "SceneNotSupported"]

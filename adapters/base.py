@@ -26,7 +26,7 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
                  "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
                  "complete", "input_files")
 
-__all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
+__all__ = ["METADATA_KEYS", "stop_process_group", "stop_live_engines", "die_with_parent", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
            "read_partial_table"]
 
 
@@ -109,11 +109,55 @@ def read_partial_table(path: Path, sep: str | None = None):
     return pd.DataFrame(rows, columns=header) if rows else None
 
 
+#: seconds between SIGTERM and SIGKILL when an engine's process group is stopped
+KILL_GRACE = 2.0
+
+
+def die_with_parent() -> None:
+    """Receive SIGTERM when the process (thread) that started this one dies (Linux prctl PR_SET_PDEATHSIG;
+    a no-op elsewhere): run in an engine child and in pool workers, so a killed sweep or worker never
+    leaves an engine or a worker running."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
+def stop_process_group(proc: subprocess.Popen, grace: float = KILL_GRACE) -> None:
+    """SIGTERM the whole process group ``proc`` leads (MPI ranks, shells, the engine), SIGKILL after ``grace``."""
+    import os
+    import signal
+
+    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=wait)
+            if sig == signal.SIGTERM:
+                # the leader is gone; make sure nothing it started lingers in the group
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    proc.wait()
+
+
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
                env: dict | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
 
-    Raises EngineError (keeping the directory) on a non-zero exit or a timeout.
+    The engine runs in its own session (process group), so that a timeout, Ctrl-C, SIGTERM or any other
+    interruption stops the whole group — MPI ranks included — and it gets SIGTERM if this process dies.
+    Raises EngineTimeout after ``timeout`` seconds, EngineError (keeping the directory) on a non-zero exit,
+    EngineUnavailable when the binary cannot be started.
     """
     import os
 
@@ -122,13 +166,24 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     full_env = {**os.environ, **(env or {})}
     with open(logfile, "w") as fh:
         try:
-            proc = subprocess.run(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, timeout=timeout,
-                                  env=full_env, stdin=subprocess.DEVNULL)
-        except subprocess.TimeoutExpired:
-            raise EngineTimeout(f"{argv[0]} timed out after {timeout} s", workdir,
-                                tail(logfile.read_text(errors="replace")), timeout=timeout) from None
+            proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
+                                    stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)
         except FileNotFoundError as exc:
             raise EngineUnavailable(f"{argv[0]} not found: {exc}") from None
+        except PermissionError as exc:
+            raise EngineUnavailable(f"{argv[0]} cannot be run: {exc}") from None
+        _LIVE.add(proc)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            stop_process_group(proc)
+            raise EngineTimeout(f"{argv[0]} timed out after {timeout:g} s", workdir,
+                                tail(logfile.read_text(errors="replace")), timeout=timeout) from None
+        except BaseException:
+            stop_process_group(proc)           # Ctrl-C, SIGTERM turned into an exception, pool shutdown
+            raise
+        finally:
+            _LIVE.discard(proc)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise EngineError(f"{' '.join(argv[:3])} exited with status {proc.returncode}", workdir,
@@ -136,10 +191,37 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     return wall
 
 
+#: engine processes running now (this process), so a signal handler can stop them
+_LIVE: set = set()
+
+
+def stop_live_engines() -> None:
+    """Stop every engine process group this process started and that is still running."""
+    for proc in list(_LIVE):
+        stop_process_group(proc)
+        _LIVE.discard(proc)
+
+
 class Engine(abc.ABC):
-    """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy)."""
+    """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy).
+
+    Every run has a timeout: the engine's ``timeout`` option, or :meth:`default_timeout` of the scene.
+    """
 
     name: str = "engine"
+    timeout: float | None = None
+    #: default timeout: TIMEOUT_FLOOR seconds plus the scene's particle-steps at MIN_SPEED particle-steps per
+    #: second — a generous lower bound on the engine's speed; subclasses state theirs
+    TIMEOUT_FLOOR: float = 120.0
+    MIN_SPEED: float = 1e5
+
+    def default_timeout(self, scene: Scene) -> float:
+        """TIMEOUT_FLOOR + n_steps × particle_count / MIN_SPEED [s]."""
+        return self.TIMEOUT_FLOOR + scene.n_steps * scene.particles.count / self.MIN_SPEED
+
+    def run_timeout(self, scene: Scene) -> float:
+        """The timeout a run of ``scene`` gets: the ``timeout`` option, else :meth:`default_timeout`."""
+        return float(self.timeout) if self.timeout is not None else self.default_timeout(scene)
 
     @abc.abstractmethod
     def info(self) -> EngineInfo:

@@ -39,6 +39,11 @@ class EngineTimeout(EngineError):
         return type(self), (self.message, self.workdir, self.log_tail, self.timeout)
 
 
+class EngineDiverged(EngineError):
+    """The run blew up: non-finite values in the engine's output, or the engine's own divergence check
+    (kinetic-energy growth, overlaps beyond a fraction of a radius, lost atoms) stopped it."""
+
+
 class UnrealizableOption(ValueError):
     """The engine cannot realize a scene option exactly (and closest-option fallback was not requested)."""
 

@@ -9,6 +9,7 @@ are snapshots) and ``metadata.json`` (written last: it marks the result complete
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -19,7 +20,9 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "jsonable", "npz_bytes",
-           "save_scene", "load_scene", "save_result", "load_result", "SCENE_JSON", "PARTICLES_NPZ"]
+           "save_scene", "load_scene", "save_result", "load_result", "SCENE_JSON", "PARTICLES_NPZ",
+           "DamagedArtefact", "seal", "check_seal", "read_sealed_json", "file_digest", "quarantine",
+           "atomic_directory", "exclusive_lock", "owner_tag", "owner_alive", "remove_stale"]
 
 SCENE_JSON = "scene.json"
 PARTICLES_NPZ = "particles.npz"
@@ -71,6 +74,193 @@ def npz_bytes(arrays: dict[str, np.ndarray], compressed: bool = False) -> bytes:
     buf = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buf, **arrays)
     return buf.getvalue()
+
+
+# ----------------------------------------------------------------------------------------------- sealed artefacts
+class DamagedArtefact(Exception):
+    """A cached artefact failed its check (unreadable, truncated, edited, or made for another key)."""
+
+    def __init__(self, path: str | os.PathLike, why: str):
+        self.path, self.why = Path(path), why
+        super().__init__(f"{path}: {why}")
+
+    def __reduce__(self):
+        return type(self), (str(self.path), self.why)
+
+
+def _checksum(record: dict) -> str:
+    body = {k: v for k, v in record.items() if k != "checksum"}
+    return hashlib.sha256(json.dumps(jsonable(body), sort_keys=True, separators=(",", ":"),
+                                     default=str).encode()).hexdigest()
+
+
+def seal(record: dict, key: str) -> dict:
+    """``record`` with the ``key`` it was made for and a ``checksum`` (SHA-256 of the rest, canonical JSON)."""
+    body = json.loads(json.dumps(jsonable({**record, "key": key}), default=str))   # as it will read back
+    body.pop("checksum", None)
+    return {**body, "checksum": _checksum(body)}
+
+
+def check_seal(record, key: str | None, path: str | os.PathLike) -> dict:
+    """``record`` if it is a sealed object for ``key`` (any key when None); DamagedArtefact otherwise."""
+    if not isinstance(record, dict):
+        raise DamagedArtefact(path, f"holds {type(record).__name__}, not a JSON object")
+    if "checksum" not in record:
+        raise DamagedArtefact(path, "has no checksum (written by an older dragbench, or edited)")
+    if record["checksum"] != _checksum(record):
+        raise DamagedArtefact(path, "checksum mismatch (edited or damaged)")
+    if key is not None and record.get("key") != key:
+        raise DamagedArtefact(path, f"made for key {record.get('key')!r}, expected {key!r} (misplaced)")
+    return record
+
+
+def read_sealed_json(path: str | os.PathLike, key: str | None) -> dict:
+    """The sealed JSON object in ``path`` (see :func:`check_seal`); DamagedArtefact when missing or bad."""
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise DamagedArtefact(path, "missing") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DamagedArtefact(path, f"unreadable ({type(exc).__name__}: {exc})") from None
+    return check_seal(record, key, path)
+
+
+def file_digest(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def quarantine(path: str | os.PathLike, why: str) -> Path | None:
+    """Move a damaged artefact (file or directory) aside to ``<path>.damaged-<UTC time>-<pid>`` and log one
+    line naming it; return the new path (None when it vanished meanwhile)."""
+    import logging
+    import time
+
+    path = Path(path)
+    aside = path.with_name(f"{path.name}.damaged-{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}-{os.getpid()}")
+    try:
+        os.replace(path, aside)
+    except FileNotFoundError:
+        return None
+    logging.getLogger(__name__).warning("damaged cache entry %s: %s; moved to %s and recomputed", path, why,
+                                        aside.name)
+    return aside
+
+
+# ----------------------------------------------------------------------------------------------- directories
+def owner_tag() -> str:
+    """``<host>-<pid>``: names temporary and work directories so a later run can tell whether the process
+    that made one is still alive (:func:`owner_alive`)."""
+    import socket
+
+    return f"{socket.gethostname()}-{os.getpid()}"
+
+
+def owner_alive(name: str) -> bool:
+    """Whether the ``<host>-<pid>`` tag inside ``name`` names a live process; True when it names another
+    host (its liveness cannot be checked from here) or no tag is found."""
+    import re
+    import socket
+
+    host = socket.gethostname()
+    m = re.search(re.escape(host) + r"-(\d+)", name)
+    if m is None:
+        return True
+    pid = int(m.group(1))
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(directory: str | os.PathLike, pattern: str, keep=()) -> list[Path]:
+    """Remove the entries of ``directory`` matching ``pattern`` whose owner (see :func:`owner_tag`) is dead,
+    except the paths in ``keep``; return what was removed.  Used for the temporary and work directories
+    that killed attempts leave behind."""
+    import logging
+    import shutil
+
+    directory = Path(directory)
+    if not directory.is_dir():
+        return []
+    keep = {Path(k).resolve() for k in keep}
+    removed = []
+    for path in directory.glob(pattern):
+        if path.resolve() in keep or owner_alive(path.name):
+            continue
+        shutil.rmtree(path, ignore_errors=True) if path.is_dir() else path.unlink(missing_ok=True)
+        removed.append(path)
+    if removed:
+        logging.getLogger(__name__).info("removed %d leftovers of killed runs in %s", len(removed), directory)
+    return removed
+
+
+def atomic_directory(final: str | os.PathLike, fill, complete=None) -> Path:
+    """Create ``final`` atomically: ``fill(tmp)`` writes into a sibling ``.<name>.<owner>.*.tmp`` directory,
+    which is then renamed to ``final``.
+
+    When ``final`` already exists and ``complete(final)`` says it is finished (another writer won), the new
+    copy is discarded; an existing ``final`` that is not complete (damaged, half-deleted) is moved aside with
+    :func:`quarantine` and replaced.  A rename that still fails raises: the result is never silently lost.
+    """
+    import shutil
+
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.{owner_tag()}.", suffix=".tmp"))
+    try:
+        fill(tmp)
+        for attempt in range(3):
+            try:
+                os.replace(tmp, final)
+                break
+            except OSError:
+                if not final.exists():
+                    raise
+                if complete is None or complete(final):
+                    break                        # another writer finished it first: keep theirs
+                quarantine(final, "incomplete directory in the way of a finished one")
+        else:
+            raise OSError(f"could not move {tmp} to {final}")
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+class exclusive_lock:
+    """``with exclusive_lock(path):`` holds an exclusive advisory lock (``flock``) on ``path`` (created),
+    waiting for it; released on exit, and by the kernel if the holder dies."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self._fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        fcntl.flock(self._fd, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        import fcntl
+
+        fcntl.flock(self._fd, fcntl.LOCK_UN)
+        os.close(self._fd)
+        self._fd = None
+        return False
 
 
 # ----------------------------------------------------------------------------------------------- Scene

@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import platform
+import time
 from pathlib import Path
 
 import numpy as np
@@ -82,10 +83,33 @@ def timeseries_columns(scene: Scene) -> list[str]:
     return cols
 
 
+class _Deadline:
+    """The stop condition of a timed run: the timeout reason once ``deadline`` (time.monotonic) has passed,
+    else the user's own ``stop_if`` (checked at every sample)."""
+
+    REASON = "timeout"
+
+    def __init__(self, deadline: float, inner=None):
+        self.deadline, self.inner = deadline, inner
+
+    def __call__(self, system) -> str:
+        if time.monotonic() > self.deadline:
+            return self.REASON
+        return (self.inner(system) or "") if self.inner is not None else ""
+
+
 class ReferenceEngine(Engine):
-    """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
+    """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process.
+
+    Default timeout: 600 s (a cold Numba cache compiles the kernels for minutes) plus the scene's
+    particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per CPU second measured on the 5 000-grain
+    benchmark bed (README, "Benchmarks").  The timeout is checked at every sample; a run past it raises
+    EngineTimeout.
+    """
 
     name = "reference"
+    TIMEOUT_FLOOR = 600.0
+    MIN_SPEED = 3e5
 
     def __init__(self, precision: str = "float64", threads: int = 1, closest: bool = False,
                  timeout: float | None = None, skin: float | None = None, progress: bool | None = None,
@@ -105,8 +129,24 @@ class ReferenceEngine(Engine):
         self.closest, self.timeout = bool(closest), timeout
 
     def identity_options(self) -> dict:
+        stop = self.stop_if.inner if isinstance(self.stop_if, _Deadline) else self.stop_if
         return {"precision": self.precision, "threads": self.threads, "skin": self.skin,
-                "stop_if": _callable_name(self.stop_if)}
+                "stop_if": _callable_name(stop)}
+
+    def run(self, scene: Scene, workdir: str | Path) -> Result:
+        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it."""
+        import copy
+
+        from .errors import EngineTimeout
+
+        limit = self.run_timeout(scene)
+        timed = copy.copy(self)
+        timed.stop_if = _Deadline(time.monotonic() + limit, self.stop_if)
+        result = Engine.run(timed, scene, workdir)
+        if result.metadata.get("stopped") == _Deadline.REASON:
+            raise EngineTimeout(f"reference engine timed out after {limit:g} s at step {result.metadata['steps']} "
+                                f"of {scene.n_steps}", workdir, timeout=limit)
+        return result
 
     def source_paths(self) -> tuple[Path, ...]:
         import reference_engine

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
-from adapters.errors import EngineError
+from adapters.errors import EngineDiverged, EngineError
 from adapters.result import Result
 from adapters.scene import Scene
 
@@ -44,9 +44,16 @@ _VERSION_CACHE: dict[str, EngineInfo] = {}
 
 
 class LiggghtsEngine(Engine):
-    """LIGGGHTS-PUBLIC 3.8.0 (Debian) behind the dragbench Engine interface.  Immutable configuration."""
+    """LIGGGHTS-PUBLIC 3.8.0 (Debian) behind the dragbench Engine interface.  Immutable configuration.
+
+    Default timeout: 60 s (start-up, MPI launch) plus the scene's particle-steps at 3e5 particle-steps/s,
+    about 20× below the 5.7e6 per CPU second measured on the 5 000-grain benchmark bed (README,
+    "Benchmarks"); on timeout the whole process group (mpirun and its ranks) is stopped.
+    """
 
     name = "liggghts"
+    TIMEOUT_FLOOR = 60.0
+    MIN_SPEED = 3e5
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
                  closest: bool = False, timeout: float | None = None, binary: str | None = None,
@@ -126,7 +133,7 @@ class LiggghtsEngine(Engine):
         return self.profile.command("-in", inputs.INPUT_NAME, "-log", "none", "-echo", "screen")
 
     def execute(self, scene: Scene, workdir: Path) -> float:
-        return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.timeout, env=self.profile.env)
+        return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene), env=self.profile.env)
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)
@@ -188,6 +195,13 @@ def _read_table(workdir: Path, name: str, columns: list[str], expected: np.ndarr
     if len(steps) != len(expected) or np.any(steps != expected):
         raise EngineError(f"{name}: {len(steps)} samples at steps {steps[:3].tolist()}..., expected "
                           f"{len(expected)} at {expected[:3].tolist()}...", workdir, tail(text))
+    # a diverged run prints nan/inf; coordination is 0/0 when a scene has no free grains
+    values = frame.drop(columns=[c for c in ("step", "coordination") if c in frame])
+    bad = ~np.isfinite(values.to_numpy(float))
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise EngineDiverged(f"{name}: non-finite {values.columns[col]} = {values.iat[row, col]} at step "
+                             f"{int(steps[row])}", workdir, tail(text))
     return frame.set_index("step")
 
 
@@ -229,5 +243,7 @@ def _snapshots(scene: Scene, workdir: Path, text: str) -> dict[str, np.ndarray]:
             raise EngineError(f"{inputs.SNAPSHOT_OUTPUT}: atom ids not 1..{n} in order", workdir, tail(text))
         ordered.append(d[:, 1:])
     stack = np.asarray(ordered)
+    if not np.all(np.isfinite(stack)):
+        raise EngineDiverged(f"{inputs.SNAPSHOT_OUTPUT}: non-finite positions or velocities", workdir, tail(text))
     return {"times": np.asarray(expected, float) * scene.dt, "positions": stack[:, :, :3],
             "velocities": stack[:, :, 3:]}

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
-from ..errors import EngineError, EngineUnavailable
+from ..errors import EngineDiverged, EngineError, EngineUnavailable
 from ..result import Result
 from ..io import atomic_write_bytes
 from ..scene import Scene
@@ -72,7 +72,8 @@ class YadeEngine(Engine):
     precision: ``double`` (``yade``), ``longdouble``, ``float128`` or ``mpfr150`` (``yade-<precision>``).
     closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
         and record every difference in ``metadata["deviations"]``.
-    timeout: seconds before the YADE process is killed (EngineTimeout, work directory kept).
+    timeout: seconds before the YADE process group is killed (EngineTimeout, work directory kept); default
+        :meth:`default_timeout` of the scene.
     threads: OpenMP threads (``-j``).
     binary: the YADE executable to run; default: ``$DRAGBENCH_YADE`` for the double build
         (``$DRAGBENCH_YADE_LONGDOUBLE`` etc. for the others) when set, else Debian's ``yade[-<precision>]``.
@@ -80,6 +81,11 @@ class YadeEngine(Engine):
     """
 
     name = "yade"
+    #: default timeout: 60 s (YADE's start-up imports) plus the scene's particle-steps at 5e4 per second, a
+    #: generous bound below what YADE's Python-driven loop sustains on a drag bed (per-sample recording in
+    #: the driver included)
+    TIMEOUT_FLOOR = 60.0
+    MIN_SPEED = 5e4
 
     def __init__(self, precision: str = "double", closest: bool = False, timeout: float | None = None,
                  threads: int = 1, binary: str | None = None):
@@ -148,7 +154,7 @@ class YadeEngine(Engine):
     def execute(self, scene: Scene, workdir: Path) -> float:
         if not self.profile.found():
             raise EngineUnavailable(f"yade binary not found ({self.profile.binary}): install with apt-get install -y yade")
-        return run_logged(self.command(), Path(workdir), FILES["log"], timeout=self.timeout, env=self.profile.env)
+        return run_logged(self.command(), Path(workdir), FILES["log"], timeout=self.run_timeout(scene), env=self.profile.env)
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)
@@ -165,6 +171,8 @@ class YadeEngine(Engine):
                                               snapshot_every(scene), scene.dt)
         except parse.ParseError as exc:
             raise EngineError(f"yade run did not finish: {exc}", workdir, tail(log_text)) from None
+        except parse.NonFinite as exc:
+            raise EngineDiverged(f"yade run diverged: {exc}", workdir, tail(log_text)) from None
         engine_meta = params.get("engine", {})
         metadata = self.run_metadata(
             scene, wall_time=wall_time, steps=steps, contact_model=engine_meta.get("realized_contact_model", {}),

@@ -19,6 +19,10 @@ _VERSION = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)
 _DONE = re.compile(r"^DONE (\d+)\s*$")
 
 
+class NonFinite(ValueError):
+    """An output holds inf or NaN where a number must be: the run diverged."""
+
+
 class ParseError(ValueError):
     """An output file is missing, truncated or malformed; the message says which and why."""
 
@@ -44,6 +48,23 @@ def expected_steps(n_steps: int, sample_every: int) -> np.ndarray:
     return np.arange(sample_every, n_steps + 1, sample_every, dtype=np.int64)
 
 
+def _non_finite_columns(text: str) -> set[str]:
+    """Header names of the CSV columns in which some row holds the token nan or inf (written by the engine,
+    as opposed to an empty or missing field)."""
+    lines = text.splitlines()
+    if not lines:
+        return set()
+    header = lines[0].split(",")
+    out = set()
+    for line in lines[1:]:
+        if "n" not in line.lower():       # every non-finite token contains an n; numbers never do
+            continue
+        for name, field in zip(header, line.split(",")):
+            if field.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                out.add(name)
+    return out
+
+
 def parse_timeseries(text: str, dt: float, n_steps: int, sample_every: int) -> pd.DataFrame:
     """The driver's CSV → Result time series: ``step`` replaced by ``time`` = step·dt.
 
@@ -61,7 +82,10 @@ def parse_timeseries(text: str, dt: float, n_steps: int, sample_every: int) -> p
     if len(steps) != len(want) or not np.array_equal(steps, want):
         raise ParseError(f"time series has {len(steps)} samples (last step {steps[-1] if len(steps) else None}); "
                          f"expected {len(want)} at steps {sample_every}, {2 * sample_every}, ... <= {n_steps}")
-    bad = [c for c in df.columns[df.isna().any()] if c != "coordination"]  # no free grains: coordination NaN
+    diverged = _non_finite_columns(text) - {"coordination"}   # no free grains: the driver writes nan there
+    if diverged:
+        raise NonFinite(f"time series has non-finite values (nan/inf) in {sorted(diverged)}")
+    bad = [c for c in df.columns[df.isna().any()] if c != "coordination"]
     if bad:
         raise ParseError(f"time series has missing values in {bad}")
     for col in df.columns:
@@ -111,6 +135,9 @@ def parse_snapshots(path: Path, n_particles: int, n_steps: int, snapshot_every: 
         data["times"] = want_t    # exact step·dt, like the time series
     elif "times" in data:
         raise ParseError(f"{Path(path).name}: snapshots present but none were asked for")
+    for key, arr in data.items():
+        if np.asarray(arr).dtype.kind == "f" and not np.all(np.isfinite(arr)):
+            raise NonFinite(f"{Path(path).name}: non-finite values in {key}")
     return data
 
 

@@ -10,8 +10,9 @@ stop condition; the Result carries the final state, and ``continued_scene`` turn
 drag run starts from that same Scene.
 
 Cache layout: ``<cache>/beds/<key>/scene/`` plus ``bed.json`` (surface height, intruder depth, settling
-time, KE, and ``settled_by``: the settling engine's identity), written into a temporary directory and
-moved into place with ``os.replace``, so a reader never sees half a bed.  ``key`` is
+time, KE, ``settled_by``: the settling engine's identity, the scene's content hash, and the key and a
+checksum: a damaged, edited or misplaced bed is detected, moved aside and settled again), written into a
+temporary directory and moved into place with ``os.replace``, so a reader never sees half a bed.  ``key`` is
 :func:`adapters.identity.cache_key` of the settling engine's identity (kernel sources included),
 :meth:`DragSetup.bed_key` and :data:`BED_FORMAT`: a changed kernel settles a new bed.  A bed settled by an
 older kernel can still be used as a named input (:func:`load_bed` on its directory); ``Bed.settled_by``
@@ -23,7 +24,6 @@ import json
 import logging
 import math
 import os
-import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from adapters.identity import EngineIdentity, cache_key
-from adapters.scene import Domain, Material, Particles, Recording, Role, Scene
+from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, quarantine,
+                         read_sealed_json, remove_stale, seal)
+from adapters.scene import Domain, Material, Particles, Recording, Role, Scene, SceneError
 
 from .presets import DragSetup
 
@@ -255,51 +257,62 @@ def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = N
     return new, info
 
 
-def atomic_directory(final: Path, fill) -> Path:
-    """Create ``final`` atomically: ``fill(tmp)`` writes into a sibling temp dir, then os.replace.
-
-    If another process finished ``final`` first, the temporary copy is discarded and ``final`` kept.
-    """
-    final = Path(final)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+def load_bed(directory: Path, key: str | None = None) -> Bed:
+    """The bed saved in ``directory``, checked: ``bed.json`` sealed for ``key`` (any key when None, e.g. a
+    named bed) and the scene's stored content hash equal to the one the bed recorded.  DamagedArtefact
+    (naming the file) otherwise."""
+    directory = Path(directory)
+    info = read_sealed_json(directory / "bed.json", key)
     try:
-        fill(tmp)
+        scene = Scene.load(directory / "scene")
+    except SceneError as exc:
+        raise DamagedArtefact(directory / "scene", str(exc)) from None
+    if info.get("scene_hash") != scene.content_hash:
+        raise DamagedArtefact(directory / "scene", f"holds scene {scene.content_hash[:12]}..., the bed recorded "
+                              f"{str(info.get('scene_hash'))[:12]}...")
+    return Bed(scene, info["intruder"], info)
+
+
+def _finished_bed(key: str):
+    def complete(directory: Path) -> bool:
         try:
-            os.replace(tmp, final)
-        except OSError:
-            if not final.exists():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return final
-
-
-def load_bed(directory: Path) -> Bed:
-    info = json.loads((Path(directory) / "bed.json").read_text())
-    return Bed(Scene.load(Path(directory) / "scene"), info["intruder"], info)
+            load_bed(directory, key)
+            return True
+        except DamagedArtefact:
+            return False
+    return complete
 
 
 def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
-    """The settled bed for ``setup`` from ``<cache_dir>/beds/<key>``, settling it first when absent."""
+    """The settled bed for ``setup`` from ``<cache_dir>/beds/<key>``, settling it first when absent.
+
+    One process settles a given bed at a time (a lock per key; others wait and load it).  A damaged cached
+    bed is reported, moved aside and settled again.
+    """
     key = bed_cache_key(setup)
-    final = Path(cache_dir) / "beds" / key
-    if (final / "bed.json").exists():
-        log.info("bed %s: cached", key)
-        return load_bed(final)
-    scene, intruder = loose_scene(setup)
-    log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
-    settled, info = settle(scene, setup)
-    info.update({"key": key, "intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
-                 "particle_count": settled.particles.count})
+    beds = Path(cache_dir) / "beds"
+    final = beds / key
+    with exclusive_lock(beds / ".locks" / f"{key}.lock"):
+        remove_stale(beds, f".{key}.*.tmp")
+        if final.exists():
+            try:
+                bed = load_bed(final, key)
+                log.info("bed %s: cached", key)
+                return bed
+            except DamagedArtefact as exc:
+                quarantine(final, exc.why)
+        scene, intruder = loose_scene(setup)
+        log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
+        settled, info = settle(scene, setup)
+        info.update({"intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
+                     "particle_count": settled.particles.count, "scene_hash": settled.content_hash})
 
-    def fill(tmp: Path):
-        settled.save(tmp / "scene")
-        (tmp / "bed.json").write_text(json.dumps(info, indent=2, default=str))
+        def fill(tmp: Path):
+            settled.save(tmp / "scene")
+            atomic_write_json(tmp / "bed.json", seal(info, key))
 
-    atomic_directory(final, fill)
-    return load_bed(final)
+        atomic_directory(final, fill, complete=_finished_bed(key))
+        return load_bed(final, key)
 
 
 def drag_scene(bed: Bed, setup: DragSetup) -> Scene:

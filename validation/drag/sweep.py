@@ -6,12 +6,17 @@ Layout under ``out``::
     jobs/<job key>/                  one finished job: job.json, measurement.json, result/ (Result.save)
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
+    locks/<job key>.lock             held while a process runs the job (concurrent sweeps never run it twice)
+
+``job.json`` (with the digests of the result files), ``measurement.json`` and failure records carry the
+job's key and a checksum: a damaged, edited or misplaced entry is reported, moved aside and recomputed.
+Work directories and temporary directories of killed attempts are removed by the next sweep.
 
 A job's key is :func:`adapters.identity.cache_key` of the engine's identity (name, binary version,
 result-relevant options and a fingerprint of its adapter's sources), the drag scene's content hash and the
-set-up (which fixes the averaging window): editing an adapter or the kernel invalidates its jobs.  A finished job's directory is written into a temporary
-sibling and moved into place with ``os.replace``, so an interrupted sweep leaves either a complete job or
-none; rerunning the sweep loads finished jobs and runs only missing or failed ones.  A failing job is
+set-up (which fixes the averaging window): editing an adapter or the kernel invalidates its jobs.  A
+finished job's directory is written into a temporary sibling and moved into place with ``os.replace``, so
+an interrupted sweep leaves either a complete job or none; rerunning the sweep loads finished jobs and runs only missing or failed ones.  A failing job is
 recorded and the sweep goes on.
 
 Executors: ``workers=0`` runs jobs in this process (tests, debugging); ``workers ≥ 1`` a
@@ -27,16 +32,16 @@ import json
 import logging
 import os
 import shutil
-import socket
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from adapters.identity import EngineIdentity, cache_key
-from adapters.scene import atomic_write_bytes
+from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
+                         owner_tag, quarantine, read_sealed_json, remove_stale, seal)
 
-from .bed import atomic_directory, drag_scene, prepare_bed
+from .bed import drag_scene, prepare_bed
 from .measure import measure_run
 from .presets import DragSetup
 
@@ -118,32 +123,137 @@ def _bed_job(setup_dict: dict, cache_dir: str) -> str:
     return bed.key
 
 
-def _submitter(workers: int, scheduler: str | None):
-    """(submit(fn, *args) -> future, as_completed(futures), close()) for the chosen executor."""
-    if scheduler:
-        from distributed import Client, as_completed
+def _worker_init() -> None:
+    """In each pool worker: on SIGTERM (the sweep stopping, or this worker's parent dying — PR_SET_PDEATHSIG)
+    stop the engine process groups this worker started and exit at once."""
+    import signal
 
-        client = Client(scheduler)
-        return (lambda fn, *a: client.submit(fn, *a, pure=False)), as_completed, client.close
-    if workers and workers > 0:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    from adapters.base import die_with_parent, stop_live_engines
 
-        pool = ProcessPoolExecutor(max_workers=workers)
-        return pool.submit, as_completed, lambda: pool.shutdown(wait=True)
+    def stop(signum, frame):
+        stop_live_engines()
+        os._exit(128 + signum)
 
-    class _Lazy:
-        """Runs ``fn(*args)`` in this process when its result is asked for, so results arrive one by one."""
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle; it then stops us
+    die_with_parent()
 
-        def __init__(self, fn, args):
-            self._call, self._done, self._value = (fn, args), False, None
 
-        def result(self):
-            if not self._done:
-                fn, args = self._call
-                self._value, self._done = fn(*args), True
-            return self._value
+class _Executor:
+    """Runs calls in this process (workers=0, lazily, one at a time as results are asked for), a process
+    pool, or a Dask scheduler; ``stop()`` cancels what has not started and terminates what runs."""
 
-    return (lambda fn, *a: _Lazy(fn, a)), (lambda fs: list(fs)), (lambda: None)
+    def __init__(self, workers: int, scheduler: str | None):
+        if workers is None or int(workers) != workers or workers < 0:
+            raise ValueError(f"workers = {workers!r}: must be an integer >= 0 (0: run in this process)")
+        self.client = self.pool = None
+        if scheduler:
+            from distributed import Client
+
+            self.client = Client(scheduler)
+        elif workers > 0:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self.pool = ProcessPoolExecutor(max_workers=int(workers), initializer=_worker_init)
+
+    def submit(self, fn, *args):
+        if self.client is not None:
+            return self.client.submit(fn, *args, pure=False)
+        if self.pool is not None:
+            return self.pool.submit(fn, *args)
+        return _Lazy(fn, args)
+
+    def as_completed(self, futures):
+        if self.client is not None:
+            from distributed import as_completed
+            return as_completed(futures)
+        if self.pool is not None:
+            from concurrent.futures import as_completed
+            return as_completed(futures)
+        return list(futures)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.pool is not None:
+            self.pool.shutdown(wait=True)
+
+    def stop(self, futures=()) -> None:
+        """Cancel queued calls and stop running ones now: terminate the pool's workers (their SIGTERM handler
+        stops their engines), stop this process's own engines, close the scheduler connection."""
+        from adapters.base import stop_live_engines
+
+        if self.client is not None:
+            self.client.cancel(list(futures), force=True)
+            self.client.close()
+        if self.pool is not None:
+            processes = list(getattr(self.pool, "_processes", {}).values())
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            for proc in processes:
+                proc.terminate()
+            for proc in processes:
+                proc.join(timeout=5)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join(timeout=5)
+        stop_live_engines()
+
+
+class _Lazy:
+    """Runs ``fn(*args)`` in this process when its result is asked for, so results arrive one by one."""
+
+    def __init__(self, fn, args):
+        self._call, self._done, self._value = (fn, args), False, None
+
+    def result(self):
+        if not self._done:
+            fn, args = self._call
+            self._value, self._done = fn(*args), True
+        return self._value
+
+
+class _SigtermAsInterrupt:
+    """Inside ``with``: SIGTERM raises KeyboardInterrupt in the main thread, so a terminated sweep stops
+    exactly like a Ctrl-C (outside the main thread, signals cannot be handled: a no-op)."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            def interrupt(signum, frame):
+                raise KeyboardInterrupt(f"signal {signum}")
+            self._old = signal.signal(signal.SIGTERM, interrupt)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False
+
+
+def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
+    """Submit ``fn(*args)`` for each args, collect the results as they finish; on any interruption
+    (Ctrl-C, SIGTERM, an error) stop the executor at once, then re-raise."""
+    results = []
+    futures = []
+    try:
+        with _SigtermAsInterrupt():
+            futures = [executor.submit(fn, *args) for args in argsets]
+            for fut in _progress(executor.as_completed(futures), len(futures), desc):
+                value = fut.result()
+                results.append(value)
+                if on_each is not None:
+                    on_each(value)
+    except BaseException:
+        log.warning("%s: interrupted; cancelling queued jobs and stopping running engines", desc)
+        executor.stop(futures)
+        raise
+    executor.close()
+    return results
 
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
@@ -169,13 +279,8 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
             distinct.setdefault(bed_cache_key(s), s)
         missing = {k: s for k, s in distinct.items() if not (cache_dir / "beds" / k / "bed.json").exists()}
         if missing:
-            submit, as_completed, close = _submitter(workers, scheduler)
-            try:
-                futures = [submit(_bed_job, _setup_dict(s), str(cache_dir)) for s in missing.values()]
-                for fut in _progress(as_completed(futures), len(futures), "beds"):
-                    fut.result()
-            finally:
-                close()
+            _run_all(_Executor(workers, scheduler), _bed_job, [(_setup_dict(s), str(cache_dir))
+                                                                for s in missing.values()], "beds")
         key_of = {k: k for k in distinct}
         bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
     engines_made = {e: make_engine(e, engine_options(e, mpi)) for e in engines}
@@ -207,84 +312,170 @@ def _progress(iterable, total: int, desc: str):
 
 
 def check_complete(result, scene) -> None:
-    """Raise EngineError unless the Result has every sample (n_steps // sample_every rows)."""
-    from adapters.errors import EngineError
+    """Raise EngineError unless the Result has every sample (n_steps // sample_every rows), and
+    EngineDiverged when a recorded force or the kinetic energy is not finite."""
+    import numpy as np
+
+    from adapters.errors import EngineDiverged, EngineError
 
     expected = scene.n_steps // scene.sample_every
     got = len(result.timeseries)
     if got != expected or result.metadata.get("complete") is False:
         raise EngineError(f"{result.engine}: run incomplete: {got} of {expected} samples")
+    ts = result.timeseries
+    checked = [c for c in ts.columns if c.startswith(("fx_", "fy_", "fz_")) or c == "kinetic_energy"]
+    bad = ~np.isfinite(ts[checked].to_numpy(float))
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise EngineDiverged(f"{result.engine}: non-finite {checked[col]} at sample {row}")
+
+
+JOB_FILES = ("job.json", "measurement.json")
+
+
+def _job_complete(key: str):
+    def complete(directory: Path) -> bool:
+        try:
+            load_row(directory, key)
+            return True
+        except DamagedArtefact:
+            return False
+    return complete
+
+
+def _workdir(out: Path, key: str) -> Path:
+    # one work directory per attempt, named by its owner, so two sweeps sharing ``out`` never write into
+    # each other's runs and a later run can remove the directories of killed attempts
+    return out / "work" / f"{key}-{owner_tag()}-{time.time_ns() % 10**9}"
 
 
 def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
-    """Run one job (in any process); return its tidy row, or a failure record.  Never raises."""
-    from adapters.result import Result
+    """Run one job (in any process); return its tidy row, or a failure record.
+
+    Never raises for a failed run (it is recorded in ``out/failed/<key>.json``); Ctrl-C and SIGTERM
+    propagate.  One process runs a given job at a time (a lock per key in ``out/locks``); a job another
+    sweep finished meanwhile is loaded, not rerun; a damaged finished job is moved aside and rerun.
+    """
     from .bed import load_bed
 
     out, cache_dir = Path(out), Path(cache_dir)
     key = job_dict["key"]
     final = out / "jobs" / key
-    if (final / "measurement.json").exists():
-        return load_row(final)
-    # one work directory per attempt, so two sweeps sharing ``out`` never write into each other's runs
-    workdir = out / "work" / f"{key}-{socket.gethostname()}-{os.getpid()}-{time.time_ns() % 10**9}"
-    setup = setup_from_dict(job_dict["setup"])
+    with exclusive_lock(out / "locks" / f"{key}.lock"):
+        remove_stale(out / "jobs", f".{key}.*.tmp")
+        if final.exists():
+            try:
+                return {**load_row(final, key), "status": "done"}
+            except DamagedArtefact as exc:
+                quarantine(final, exc.why)
+        workdir = _workdir(out, key)
+        setup = setup_from_dict(job_dict["setup"])
+        try:
+            bed_dir = Path(job_dict.get("bed_dir") or cache_dir / "beds" / job_dict["bed_key"])
+            bed = load_bed(bed_dir, None if job_dict.get("bed_dir") and not _in_cache(bed_dir, cache_dir)
+                           else job_dict["bed_key"])
+            scene = drag_scene(bed, setup)
+            engine = make_engine(job_dict["engine"], job_dict["options"])
+            start = time.perf_counter()
+            result = engine.run(scene, workdir)
+            elapsed = time.perf_counter() - start
+            check_complete(result, scene)
+            m = measure_run(result.timeseries, bed.intruder, t_start=setup.settle_time,
+                            intruder_radius=setup.intruder_radius, speed=setup.speed,
+                            grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
+            row = {
+                "key": key, "engine": job_dict["engine"], "version": result.metadata.get("version", ""),
+                "preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed,
+                "friction_angle": setup.friction_angle, **m.to_dict(),
+                "wall_time": float(result.metadata.get("wall_time", elapsed)), "job_time": elapsed,
+                "particle_count": scene.particles.count, "steps": scene.n_steps, "bed_key": job_dict["bed_key"],
+                "scene_hash": scene.content_hash, "deviations": "; ".join(result.metadata.get("deviations", [])),
+                "intruder": bed.intruder,
+                "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
+                "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
+            }
+
+            def fill(tmp: Path):
+                result.save(tmp / "result")
+                files = {str(f.relative_to(tmp)): file_digest(f) for f in sorted((tmp / "result").iterdir())}
+                atomic_write_json(tmp / "job.json", seal({**job_dict, "files": files}, key))
+                atomic_write_json(tmp / "measurement.json", seal(row, key))
+
+            atomic_directory(final, fill, complete=_job_complete(key))
+            shutil.rmtree(workdir, ignore_errors=True)
+            (out / "failed" / f"{key}.json").unlink(missing_ok=True)
+            return {**load_row(final, key), "status": "done"}
+        except Exception as exc:  # noqa: BLE001 - a failed job is recorded, the sweep goes on
+            text = f"{type(exc).__name__}: {exc}"
+            record = {"key": key, "status": "failed", "engine": job_dict["engine"], "error": text,
+                      "error_type": type(exc).__name__, "traceback": traceback.format_exc(),
+                      "workdir": str(workdir), "radius": setup.intruder_radius, "speed": setup.speed,
+                      "friction_angle": setup.friction_angle,
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            atomic_write_json(out / "failed" / f"{key}.json", seal(record, key))
+            log.warning("job %s (%s R=%g v=%g θ=%g) failed: %s", key, job_dict["engine"], setup.intruder_radius,
+                        setup.speed, setup.friction_angle, text.splitlines()[0])
+            return record
+
+
+def _in_cache(path: Path, cache_dir: Path) -> bool:
     try:
-        bed = load_bed(Path(job_dict.get("bed_dir") or cache_dir / "beds" / job_dict["bed_key"]))
-        scene = drag_scene(bed, setup)
-        engine = make_engine(job_dict["engine"], job_dict["options"])
-        start = time.perf_counter()
-        result = engine.run(scene, workdir)
-        elapsed = time.perf_counter() - start
-        check_complete(result, scene)
-        m = measure_run(result.timeseries, bed.intruder, t_start=setup.settle_time,
-                        intruder_radius=setup.intruder_radius, speed=setup.speed,
-                        grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
-        row = {
-            "key": key, "engine": job_dict["engine"], "version": result.metadata.get("version", ""),
-            "preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed,
-            "friction_angle": setup.friction_angle, **m.to_dict(),
-            "wall_time": float(result.metadata.get("wall_time", elapsed)), "job_time": elapsed,
-            "particle_count": scene.particles.count, "steps": scene.n_steps, "bed_key": job_dict["bed_key"],
-            "scene_hash": scene.content_hash, "deviations": "; ".join(result.metadata.get("deviations", [])),
-            "intruder": bed.intruder,
-            "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
-            "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
-        }
-
-        def fill(tmp: Path):
-            result.save(tmp / "result")
-            (tmp / "job.json").write_text(json.dumps(job_dict, indent=2, default=str))
-            (tmp / "measurement.json").write_text(json.dumps(row, indent=2, default=str))
-
-        atomic_directory(final, fill)
-        shutil.rmtree(workdir, ignore_errors=True)
-        failed = out / "failed" / f"{key}.json"
-        if failed.exists():
-            failed.unlink()
-        return {**row, "status": "done"}
-    except Exception as exc:  # noqa: BLE001 - a failed job is recorded, the sweep goes on
-        text = f"{type(exc).__name__}: {exc}"
-        record = {"key": key, "status": "failed", "engine": job_dict["engine"], "error": text,
-                  "traceback": traceback.format_exc(), "workdir": str(workdir),
-                  "radius": setup.intruder_radius, "speed": setup.speed, "friction_angle": setup.friction_angle,
-                  "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        atomic_write_bytes(out / "failed" / f"{key}.json", json.dumps(record, indent=2).encode())
-        log.warning("job %s (%s R=%g v=%g θ=%g) failed: %s", key, job_dict["engine"], setup.intruder_radius,
-                    setup.speed, setup.friction_angle, text.splitlines()[0])
-        return record
+        Path(path).resolve().relative_to(Path(cache_dir).resolve())
+        return True
+    except ValueError:
+        return False
 
 
-def load_row(job_dir: Path) -> dict:
-    return {**json.loads((Path(job_dir) / "measurement.json").read_text()), "status": "done"}
+def load_row(job_dir: Path, key: str | None = None) -> dict:
+    """The row of a finished job, checked: ``measurement.json`` and ``job.json`` sealed for the job's key
+    (the directory's name unless ``key`` is given) and every result file matching its recorded digest.
+    DamagedArtefact otherwise."""
+    job_dir = Path(job_dir)
+    key = key or job_dir.name
+    row = read_sealed_json(job_dir / "measurement.json", key)
+    job = read_sealed_json(job_dir / "job.json", key)
+    for name, digest in job.get("files", {}).items():
+        path = job_dir / name
+        if not path.exists():
+            raise DamagedArtefact(path, "missing")
+        if file_digest(path) != digest:
+            raise DamagedArtefact(path, "checksum mismatch (edited or damaged)")
+    row = {k: v for k, v in row.items() if k != "checksum"}
+    return {**row, "status": "done"}
 
 
-def load_rows(out: str | os.PathLike) -> list[dict]:
-    """Every finished job's row under ``out/jobs``."""
+def finished_job_dirs(out: str | os.PathLike) -> list[Path]:
+    """The directories under ``out/jobs`` that may hold finished jobs: named like a key, never a temporary
+    (``.<key>.*.tmp``) or quarantined (``*.damaged-*``) one."""
     jobs = Path(out) / "jobs"
     if not jobs.exists():
         return []
-    return [load_row(d) for d in sorted(jobs.iterdir()) if (d / "measurement.json").exists()]
+    return [d for d in sorted(jobs.iterdir()) if d.is_dir() and not d.name.startswith(".") and "." not in d.name]
+
+
+def load_rows(out: str | os.PathLike) -> list[dict]:
+    """Every finished job's row under ``out/jobs``; a damaged job is reported (one line with its path),
+    moved aside and left out, so the next sweep recomputes it."""
+    rows = []
+    for d in finished_job_dirs(out):
+        try:
+            rows.append(load_row(d))
+        except DamagedArtefact as exc:
+            quarantine(d, f"{exc.path.name}: {exc.why}")
+    return rows
+
+
+def clean_leftovers(out: Path) -> None:
+    """Remove what killed attempts left: temporary job directories and work directories whose owning
+    process is dead (work directories a failure record points to are kept for inspection)."""
+    kept = []
+    for rec in (out / "failed").glob("*.json") if (out / "failed").exists() else ():
+        try:
+            kept.append(read_sealed_json(rec, rec.stem)["workdir"])
+        except (DamagedArtefact, KeyError):
+            continue
+    remove_stale(out / "work", "*", keep=kept)
+    remove_stale(out / "jobs", ".*.tmp")
 
 
 @dataclass
@@ -304,29 +495,39 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     ``on_result(row)``, when given, is called in this process with each job's row dict: first for every
     job finished earlier (``row["cached"]`` True), then for each job as it finishes (a failure record
     has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).
+
+    Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
+    engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
+    and a rerun goes on from there.
     """
     out = Path(out)
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
+    _Executor(workers, None)          # check the executor options before anything runs
+    clean_leftovers(out)
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed)
-    done = {j.key for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()}
+    done: dict[str, dict] = {}
+    for j in jobs:
+        if (out / "jobs" / j.key).exists():
+            try:
+                done[j.key] = load_row(out / "jobs" / j.key, j.key)
+            except DamagedArtefact as exc:
+                quarantine(out / "jobs" / j.key, f"{exc.path.name}: {exc.why}")
     todo = [j for j in jobs if j.key not in done]
     log.info("sweep: %d jobs, %d cached, %d to run", len(jobs), len(done), len(todo))
     if on_result is not None:
         for j in jobs:
             if j.key in done:
-                on_result({**load_row(out / "jobs" / j.key), "cached": True})
+                on_result({**done[j.key], "cached": True})
     results: list[dict] = []
     if todo:
-        submit, as_completed, close = _submitter(workers, scheduler)
+        each = (lambda row: on_result({**row, "cached": False})) if on_result is not None else None
+        results = _run_all(_Executor(workers, scheduler), run_job,
+                           [(j.to_dict(), str(out), str(cache_dir)) for j in todo], "drag", each)
+    rows = []
+    for j in jobs:
         try:
-            futures = [submit(run_job, j.to_dict(), str(out), str(cache_dir)) for j in todo]
-            for fut in _progress(as_completed(futures), len(futures), "drag"):
-                row = fut.result()
-                results.append(row)
-                if on_result is not None:
-                    on_result({**row, "cached": False})
-        finally:
-            close()
-    rows = [load_row(out / "jobs" / j.key) for j in jobs if (out / "jobs" / j.key / "measurement.json").exists()]
+            rows.append(load_row(out / "jobs" / j.key, j.key))
+        except DamagedArtefact:
+            continue
     failed = [r for r in results if r.get("status") == "failed"]
     return SweepOutcome(rows, failed, [j.key for j in todo], sorted(done))

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from adapters import io
 from adapters.scene import Role
 from validation.drag import bed as bedmod
 from validation.drag.bed import (atomic_directory, base_lattice, bed_cache_key, drag_scene, insert_grains,
@@ -160,8 +161,8 @@ def test_a_bed_from_an_older_kernel_is_a_named_input_and_says_so(tiny_cache, tmp
     old = tmp_path / "old-bed"
     shutil.copytree(tiny_cache / "beds" / bed_cache_key(s), old)
     info = json.loads((old / "bed.json").read_text())
-    info["settled_by"]["source_fingerprint"] = "0123456789abcdef"
-    (old / "bed.json").write_text(json.dumps(info))
+    info["settled_by"]["source_fingerprint"] = "0123456789abcdef"      # as an older kernel wrote it
+    (old / "bed.json").write_text(json.dumps(io.seal(info, info["key"])))
     bed = load_bed(old)
     assert not bedmod.bed_is_current(bed) and bed.settled_by.source_fingerprint == "0123456789abcdef"
     setups = [s.with_(speed=0.5)]

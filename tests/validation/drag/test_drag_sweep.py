@@ -176,9 +176,16 @@ def test_on_result_sees_each_job_as_it_finishes_then_cached_ones_first(tiny_cach
 
 def test_in_process_jobs_run_one_by_one_as_results_are_taken():
     order = []
-    submit, as_completed, close = sweepmod._submitter(0, None)
-    futures = [submit(lambda i: order.append(i) or i, i) for i in range(3)]
+    ex = sweepmod._Executor(0, None)
+    futures = [ex.submit(lambda i: order.append(i) or i, i) for i in range(3)]
     assert order == []
-    for i, fut in enumerate(as_completed(futures)):
+    for i, fut in enumerate(ex.as_completed(futures)):
         assert fut.result() == i and order == list(range(i + 1))
-    close()
+    ex.close()
+
+
+@pytest.mark.parametrize("workers", [-1, 1.5, None])
+def test_bad_worker_counts_are_refused_before_anything_runs(tmp_path, workers):
+    with pytest.raises(ValueError, match=r"^workers = "):
+        run_sweep(tiny_setups(), ["reference"], tmp_path, workers=workers)
+    assert not (tmp_path / "cache").exists()
