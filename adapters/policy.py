@@ -20,7 +20,7 @@ from .errors import UnrealizableOption
 from .scene import ContactModel, Effect, Material, Scene
 
 __all__ = ["OptionCapability", "Capabilities", "resolve", "describe_capabilities", "effective_young",
-           "effective_shear"]
+           "effective_shear", "DivergenceLimits", "divergence_limits", "initial_elastic_energy"]
 
 Realizable = Union[tuple, Callable[[Scene], tuple], None]
 
@@ -123,3 +123,86 @@ def effective_young(a: Material, b: Material) -> float:
 def effective_shear(a: Material, b: Material) -> float:
     """G* = 1 / (2(2−ν_a)(1+ν_a)/E_a + 2(2−ν_b)(1+ν_b)/E_b) (reference_engine.contact.effective_shear)."""
     return float(contact.effective_shear(float(a.young), float(a.poisson), float(b.young), float(b.poisson)))
+
+
+# ----------------------------------------------------------------------------------------------- divergence
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """When an engine ends a run as diverged (checked every ``every`` steps): the kinetic energy of all
+    bodies above ``kinetic_energy`` [J] or not finite, or an overlap above ``overlap_fraction`` of the
+    smaller radius."""
+    kinetic_energy: float
+    overlap_fraction: float
+    every: int
+
+
+DIVERGENCE_FACTOR = 100.0       #: margin on the energy a run can reach physically
+DIVERGENCE_OVERLAP = 0.5        #: Hertz contacts of a stable run stay at a few % of r
+DIVERGENCE_EVERY = 100          #: fewest steps between checks (each is one KE sum and one overlap maximum)
+
+
+def initial_elastic_energy(scene: Scene) -> float:
+    """Hertz elastic energy stored in the scene's initial overlaps [J]: Σ (8/15) E* √R* δ^{5/2} over
+    grain pairs (R* = r_i r_j/(r_i + r_j)) and grain–plane contacts (R* = r)."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    p = scene.particles
+    if p.count < 2 and not scene.planes:
+        return 0.0
+    mats = scene.materials
+    energy = 0.0
+    pts = np.asarray(p.positions, float)
+    if p.count >= 2:
+        tree = cKDTree(pts)
+        pairs = tree.query_pairs(2 * float(p.radii.max()), output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            delta = p.radii[i] + p.radii[j] - np.linalg.norm(pts[j] - pts[i], axis=1)
+            touch = delta > 0
+            for a, b, d in zip(i[touch], j[touch], delta[touch]):
+                r_star = p.radii[a] * p.radii[b] / (p.radii[a] + p.radii[b])
+                e_star = effective_young(mats[p.material[a]], mats[p.material[b]])
+                energy += 8.0 / 15.0 * e_star * np.sqrt(r_star) * d ** 2.5
+    for plane in scene.planes:
+        gap = (pts - np.asarray(plane.point)) @ np.asarray(plane.normal)
+        delta = p.radii - gap
+        for a in np.flatnonzero(delta > 0):
+            e_star = effective_young(mats[p.material[a]], mats[plane.material])
+            energy += 8.0 / 15.0 * e_star * np.sqrt(p.radii[a]) * delta[a] ** 2.5
+    return float(energy)
+
+
+def divergence_limits(scene: Scene) -> DivergenceLimits:
+    """The blow-up limits of ``scene``: DIVERGENCE_FACTOR × an upper bound on the kinetic energy it can
+    physically reach,
+
+        E = KE(0) + M_free |g| (L_g + 2 r_max) + ½ M_free (2 v_kin)² + U_elastic(0),
+
+    the initial kinetic energy of every body, the potential energy of the free grains falling through the
+    domain along gravity, what kinematic bodies moving at up to v_kin can give them (a grain struck by a
+    body at v rebounds at most at 2v), and the elastic energy of the initial overlaps
+    (:func:`initial_elastic_energy`).  Checked every max(DIVERGENCE_EVERY, n_steps/1000) steps.
+    """
+    import math
+
+    import numpy as np
+
+    from .scene import Role
+
+    p = scene.particles
+    dens = np.array([m.density for m in scene.materials])[p.material]
+    mass = 4.0 / 3.0 * math.pi * p.radii ** 3 * dens
+    inertia = 0.4 * mass * p.radii ** 2
+    ke0 = float(np.sum(0.5 * mass * np.sum(p.velocities ** 2, axis=1)
+                       + 0.5 * inertia * np.sum(p.angular_velocities ** 2, axis=1)))
+    free = p.role == Role.FREE
+    m_free = float(mass[free].sum())
+    g = np.asarray(scene.gravity)
+    axis = int(np.argmax(np.abs(g)))
+    fall = float(np.linalg.norm(g)) * (float(scene.domain.lengths[axis]) + 2 * float(p.radii.max()))
+    kin = p.role == Role.KINEMATIC
+    v_kin = float(np.max(np.linalg.norm(p.velocities[kin], axis=1))) if kin.any() else 0.0
+    bound = ke0 + m_free * fall + 0.5 * m_free * (2 * v_kin) ** 2 + initial_elastic_energy(scene)
+    every = max(DIVERGENCE_EVERY, -(-scene.n_steps // 1000))
+    return DivergenceLimits(DIVERGENCE_FACTOR * bound, DIVERGENCE_OVERLAP, every)

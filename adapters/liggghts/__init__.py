@@ -119,7 +119,7 @@ class LiggghtsEngine(Engine):
         script = workdir / inputs.INPUT_NAME
         data.write_text(inputs.data_file_text(scene, plan))
         script.write_text(inputs.input_script(scene, plan))
-        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT] + [inputs.body_output_name(b)
+        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT, inputs.GUARD_OUTPUT] + [inputs.body_output_name(b)
                                                                     for b in scene.recording.bodies]
         for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
@@ -133,7 +133,16 @@ class LiggghtsEngine(Engine):
         return self.profile.command("-in", inputs.INPUT_NAME, "-log", "none", "-echo", "screen")
 
     def execute(self, scene: Scene, workdir: Path) -> float:
-        return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene), env=self.profile.env)
+        """Run LIGGGHTS; EngineDiverged when its divergence check or a lost-atoms error stopped the run."""
+        try:
+            return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene),
+                              env=self.profile.env)
+        except EngineDiverged:
+            raise
+        except EngineError as exc:
+            if type(exc) is EngineError:
+                _raise_if_diverged(scene, Path(workdir), exc)
+            raise
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)
@@ -168,6 +177,20 @@ def _probe(binary: str) -> EngineInfo:
         return EngineInfo("liggghts", False, reason=f"{binary} printed no LIGGGHTS version header "
                           f"(status {proc.returncode}): {INSTALL_HINT}")
     return EngineInfo("liggghts", True, version=version, precisions=("double",))
+
+
+def _raise_if_diverged(scene: Scene, workdir: Path, exc: EngineError) -> None:
+    log_path = workdir / LOG_NAME
+    text = log_path.read_text(errors="replace") if log_path.exists() else ""
+    if any(inputs.GUARD_ERROR in e for e in parse.log_errors(text)):
+        from adapters.policy import divergence_limits
+
+        limit = divergence_limits(scene).kinetic_energy
+        raise EngineDiverged(f"liggghts run diverged: kinetic energy above {limit:.4g} J (the divergence limit)",
+                             workdir, tail(text)) from None
+    lost = [e for e in parse.log_errors(text) if "lost atoms" in e.lower()]
+    if lost:
+        raise EngineDiverged(f"liggghts run diverged: {lost[0]}", workdir, tail(text)) from None
 
 
 def _check_log(scene: Scene, workdir: Path, text: str) -> None:

@@ -15,6 +15,8 @@ Layout of the run:
   from ``compute contact/atom`` plus the planes it touches, unwrapped position, velocity, ω);
 - snapshots (``recording.snapshot_interval``): ``dump custom`` of id, unwrapped position and velocity, sorted
   by id, 17 significant digits;
+- a divergence guard: the run stops with an error once the kinetic energy passes the divergence limit
+  (see :func:`_guard_lines`);
 - after ``run n_steps`` the script prints the completion marker ``DRAGBENCH_DONE steps <n>``.
 """
 from __future__ import annotations
@@ -37,6 +39,9 @@ DATA_NAME = "particles.data"
 GLOBAL_OUTPUT = "dragbench_global.txt"
 SNAPSHOT_OUTPUT = "dragbench_snapshots.dump"
 MARKER = "DRAGBENCH_DONE"
+GUARD = "dragbench_guard"           #: the divergence guard's variable and fix
+GUARD_OUTPUT = "dragbench_guard.txt"
+GUARD_ERROR = "Sqrt of negative value in variable formula"   #: LIGGGHTS' error when the guard trips
 MAX_MOVE_GROUPS = 20          # LIGGGHTS allows 32 groups in all
 _AXES = "xyz"
 
@@ -221,6 +226,19 @@ def _plane_contact_expr(scene: Scene, atom: str | None) -> str:
     return "+".join(terms)
 
 
+def _guard_lines(scene: Scene) -> list[str]:
+    """The divergence guard (adapters.policy.divergence_limits): every ``every`` steps ``fix print`` evaluates
+    √(limit − KE); once the free grains' kinetic energy passes the limit LIGGGHTS stops with "ERROR: Sqrt
+    of negative value in variable formula" (LIGGGHTS 3.8.0 has no ``fix halt``; splitting the run into
+    checked chunks would re-run the force set-up and change the contact histories).  Lost atoms already
+    stop a run (``thermo_modify lost error``)."""
+    from adapters.policy import divergence_limits
+
+    limits = divergence_limits(scene)
+    return [f"variable {GUARD} equal sqrt({_g(limits.kinetic_energy)}-v_ke)",
+            f'fix {GUARD} all print {limits.every} "${{{GUARD}}}" file {GUARD_OUTPUT} screen no']
+
+
 def input_script(scene: Scene, plan: Plan) -> str:
     p = scene.particles
     lines = [f"# dragbench -> LIGGGHTS 3.8.0: scene {scene.name!r}, hash {scene.content_hash}",
@@ -310,6 +328,7 @@ def input_script(scene: Scene, plan: Plan) -> str:
                   'dump_modify snap sort id format "%d' + " %.17g" * 6 + '"']
     n = scene.n_steps
     thermo_every = max(1, n // 10)
+    lines += _guard_lines(scene)
     lines += ["thermo_style custom step atoms v_ke", f"thermo {thermo_every}", "thermo_modify lost error norm no",
               f"run {n}", f'print "{MARKER} steps ${{st}}"']
     return "\n".join(lines) + "\n"

@@ -65,12 +65,12 @@ def dangerous_builds(text: str) -> int:
 
 
 def loop_time(text: str) -> tuple[float, int, int] | None:
-    """(seconds, procs, steps) from the last 'Loop time of ... on P procs for S steps' line."""
+    """(seconds, procs, steps) summed over the 'Loop time of ... on P procs for S steps' lines (a run in
+    chunks prints one per chunk)."""
     m = _LOOP.findall(text)
     if not m:
         return None
-    t, procs, steps = m[-1]
-    return float(t), int(procs), int(steps)
+    return sum(float(t) for t, _, _ in m), int(m[-1][1]), sum(int(s) for _, _, s in m)
 
 
 def parse_print_table(text: str, columns: list[str]) -> pd.DataFrame:

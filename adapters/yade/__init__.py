@@ -140,7 +140,7 @@ class YadeEngine(Engine):
         atomic_write_bytes(files[0], buf.getvalue())
         atomic_write_bytes(files[1], json.dumps(params, indent=1).encode())
         atomic_write_bytes(files[2], DRIVER.read_bytes())
-        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"]):
+        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"], FILES["diverged"]):
             (workdir / stale).unlink(missing_ok=True)
         return files
 
@@ -152,9 +152,19 @@ class YadeEngine(Engine):
         return self.profile.command("-j", str(self.threads), "-n", "-x", FILES["driver"], FILES["params"])
 
     def execute(self, scene: Scene, workdir: Path) -> float:
+        """Run YADE; EngineDiverged when the driver's divergence guard stopped the run (``DIVERGED``)."""
         if not self.profile.found():
             raise EngineUnavailable(f"yade binary not found ({self.profile.binary}): install with apt-get install -y yade")
-        return run_logged(self.command(), Path(workdir), FILES["log"], timeout=self.run_timeout(scene), env=self.profile.env)
+        workdir = Path(workdir)
+        try:
+            return run_logged(self.command(), workdir, FILES["log"], timeout=self.run_timeout(scene),
+                              env=self.profile.env)
+        except EngineError as exc:
+            marker = workdir / FILES["diverged"]
+            if type(exc) is EngineError and marker.exists():
+                raise EngineDiverged(f"yade run diverged at step {marker.read_text().strip()}", workdir,
+                                     exc.log_tail) from None
+            raise
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)

@@ -9,6 +9,9 @@
 #   contacts.json   the contact constants YADE realized, one entry per material pair seen in contact
 #   snapshots.npz   times/positions/velocities every snapshot_every steps (if asked) and the final state
 #   DONE            "DONE <n_steps>", written last; its absence means the run did not finish
+#   DIVERGED        "<step> <reason>" when the divergence guard stopped the run (exit status 4): every
+#                   params["divergence"]["every"] steps, the kinetic energy of all bodies non-finite or above
+#                   the limit, or a sphere-sphere overlap ratio u_N/(2R*) above overlap_fraction
 #
 # Time convention.  YADE integrates with leap-frog: within step k the InteractionLoop computes F(x_k)
 # from positions x_k and velocities v_{k-1/2}, then NewtonIntegrator sets v_{k+1/2} and x_{k+1}.  The
@@ -87,6 +90,7 @@ def build(params, arrays):
                             hertzian=params["wall_hertzian"])],   # noRatch stays True (measured closer, see mapping)
                         [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(iterPeriod=runner_period(params), command="_dragbench_sample()", label="sampler"),
+        PyRunner(iterPeriod=int(params["divergence"]["every"]), command="_dragbench_guard()", label="guard"),
         NewtonIntegrator(damping=0.0, gravity=Vector3(*params["gravity"]), label="newton"),
     ]
     O.dt = params["dt"]
@@ -222,6 +226,40 @@ class Sampler:
         self.rows += 1
 
 
+class Guard:
+    """Ends a diverging run at once: writes DIVERGED and exits with status 4 (see the header)."""
+
+    def __init__(self, O, params):
+        self.O = O
+        self.limit = float(params["divergence"]["kinetic_energy"])
+        self.overlap = float(params["divergence"]["overlap_fraction"])
+        self.path = params["files"]["diverged"]
+        self.offset = None
+
+    def __call__(self):
+        from yade import _utils, utils
+
+        if self.offset is None:      # the pre-steps
+            return
+        ke = float(utils.kineticEnergy())
+        reason = ""
+        if not math.isfinite(ke):
+            reason = "non-finite kinetic energy"
+        elif ke > self.limit:
+            reason = "kinetic energy %r J above the divergence limit %r J" % (ke, self.limit)
+        elif any(I.isReal for I in self.O.interactions):
+            ratio = float(_utils.maxOverlapRatio())
+            if not math.isfinite(ratio) or ratio > self.overlap:
+                reason = "overlap ratio %r above %r" % (ratio, self.overlap)
+        if reason:
+            step = self.O.iter - self.offset
+            with open(self.path, "w") as fh:
+                fh.write("%d %s\n" % (step, reason))
+            log("DIVERGED at step %d: %s" % (step, reason))
+            sys.stdout.flush()
+            os._exit(4)
+
+
 def save_state(O):
     """Copies of (pos, ori, vel, angVel) of every body, to undo a step's integration (the attributes are
     live references into the state, so they are copied)."""
@@ -292,7 +330,7 @@ def main(argv):
     files = params["files"]
     with np.load(files["particles"]) as z:
         arrays = {k: z[k] for k in z.files}
-    for stale in (files["done"], files["timeseries"], files["contacts"], files["snapshots"]):
+    for stale in (files["done"], files["timeseries"], files["contacts"], files["snapshots"], files["diverged"]):
         if os.path.exists(stale):
             os.unlink(stale)
     O = build(params, arrays)
@@ -302,9 +340,13 @@ def main(argv):
     with open(files["timeseries"], "w") as out:
         sampler = Sampler(O, params, arrays["role"], out)
         __main__._dragbench_sample = sampler
+        guard = Guard(O, params)
+        __main__._dragbench_guard = guard
         sampler.offset = pre_step(O, arrays["role"])
+        guard.offset = sampler.offset
         runner = O.engines[3]
         runner.iterLast = O.iter      # sample every sample_every steps counted from scene step 0
+        O.engines[4].iterLast = O.iter
         O.run(n_steps, True)
         # one more step whose sampler call sees x_n and F(x_n): the last sample (if due) and the final state
         runner.iterPeriod, runner.iterLast = 1, O.iter - 1

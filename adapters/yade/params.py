@@ -5,6 +5,7 @@ never imports dragbench).  Particle arrays travel separately in ``particles.npz`
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -13,6 +14,7 @@ import numpy as np
 from reference_engine.damping import alpha_from_restitution
 
 from ..errors import SceneNotSupported
+from ..policy import divergence_limits
 from ..scene import Scene
 from . import mapping
 
@@ -32,6 +34,7 @@ FILES = {
     "contacts": "contacts.json",
     "snapshots": "snapshots.npz",
     "log": "yade.log",
+    "diverged": "DIVERGED",
 }
 
 
@@ -118,6 +121,8 @@ def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[
         "pairs": pairs,
         "recording": {"bodies": list(rec.bodies), "body_states": rec.body_states,
                       "kinetic_energy": rec.kinetic_energy, "coordination": rec.coordination},
-        "files": {k: v for k, v in FILES.items() if k in ("particles", "timeseries", "done", "contacts", "snapshots")},
+        "files": {k: v for k, v in FILES.items() if k in ("particles", "timeseries", "done", "contacts", "snapshots",
+                                                          "diverged")},
+        "divergence": dataclasses.asdict(divergence_limits(scene)),
     }
     return params, realized, devs

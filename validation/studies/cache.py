@@ -10,14 +10,18 @@ import json
 import logging
 from pathlib import Path
 
-from adapters.scene import atomic_write_bytes
+from adapters.io import DamagedArtefact, atomic_write_json, quarantine, read_sealed_json, seal
 
 log = logging.getLogger(__name__)
 
 __all__ = ["MeasurementCache"]
 
 class MeasurementCache:
-    """``<root>/<key[:2]>/<key>.json``; ``root = None`` disables caching (every lookup misses)."""
+    """``<root>/<key[:2]>/<key>.json``; ``root = None`` disables caching (every lookup misses).
+
+    Each entry holds ``{"value": ..., "key": ..., "checksum": ...}``: an unreadable, edited or misplaced
+    entry is reported (one line with its path), moved aside and recomputed.
+    """
 
     def __init__(self, root: str | Path | None):
         self.root = Path(root) if root is not None else None
@@ -30,15 +34,15 @@ class MeasurementCache:
         if path is None or not path.exists():
             return None
         try:
-            return json.loads(path.read_text())
-        except json.JSONDecodeError:
-            log.warning("cache entry %s is unreadable; recomputing", path)
+            return read_sealed_json(path, key)["value"]
+        except (DamagedArtefact, KeyError) as exc:
+            quarantine(path, getattr(exc, "why", "no value"))
             return None
 
     def put(self, key: str, value: dict) -> dict:
         path = self.path(key)
         if path is not None:
-            atomic_write_bytes(path, json.dumps(value, indent=1, default=_jsonable).encode())
+            atomic_write_json(path, seal({"value": json.loads(json.dumps(value, default=_jsonable))}, key), indent=1)
         return value
 
 

@@ -10,9 +10,10 @@ A *probe* runs one case at one Δt on one engine and classifies it:
   kinetic-energy criterion (a diverging bed makes YADE's and LIGGGHTS' neighbour search crawl, so the
   timeout is how such runs end — see :func:`partial_kinetic_energy`);
 - **stable** when the run completed with every sample and none of the above;
-- an EngineError that says nothing of divergence is re-raised: it is a failure, not an instability. A
-  timeout with no evidence in the partial output is recorded as ``timeout`` and counted as unstable, and the
-  result says so (``unstable_evidence``).
+- **unknown** when the run was killed by its timeout with no evidence of a blow-up in its partial output
+  (a slow machine or a hung engine): never counted as unstable; the search stops there and the result says
+  so (``status == "unknown"``, ``unknown_dt``);
+- an EngineError that says nothing of divergence is re-raised: it is a failure, not an instability.
 
 :func:`critical_time_step` brackets the threshold by doubling/halving from the case's guess, then bisects
 geometrically until the bracket is narrower than ``rel_tol``.  ``critical_dt`` is the largest Δt found
@@ -38,7 +39,7 @@ from typing import Callable
 
 import numpy as np
 
-from adapters.errors import EngineError, EngineTimeout
+from adapters.errors import EngineDiverged, EngineError, EngineTimeout
 from adapters.identity import cache_key
 from adapters.result import Result
 from adapters.scene import Role, Scene
@@ -76,8 +77,8 @@ class StabilityCase:
 @dataclass(frozen=True)
 class Probe:
     dt: float
-    stable: bool
-    reason: str              #: why it is unstable ("" when stable)
+    stable: bool | None      #: None: unknown (timed out with no evidence of a blow-up)
+    reason: str              #: why it is unstable or unknown ("" when stable)
     evidence: str            #: run | engine_error | partial_output | timeout | cached
     wall_time: float
     max_ke_ratio: float      #: max KE / energy scale (nan when unknown)
@@ -95,9 +96,19 @@ class StabilityResult:
     unstable_evidence: str
     probes: list[Probe]
     options: dict = field(default_factory=dict)
+    unknown_dt: float | None = None   #: a Δt whose probe timed out without evidence: the search stopped there
+
+    @property
+    def status(self) -> str:
+        """``bracketed`` (critical and unstable Δt found), ``unknown`` (a probe timed out without evidence),
+        or ``incomplete`` (the probe budget ran out first)."""
+        if self.unknown_dt is not None:
+            return "unknown"
+        return "bracketed" if self.critical_dt is not None and self.unstable_dt is not None else "incomplete"
 
     def to_dict(self, probes: bool = True) -> dict:
         d = asdict(self)
+        d["status"] = self.status
         if not probes:
             d.pop("probes")
         d["critical_over_rayleigh"] = self.critical_dt / self.rayleigh_dt if self.critical_dt else None
@@ -294,9 +305,10 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
                 pr = Probe(dt, False, f"timed out after {timeout:g} s; partial output: KE {ratio:.3g} × scale "
                            f"(or non-finite)", "partial_output", wall, ratio)
             else:
-                pr = Probe(dt, False, f"timed out after {timeout:g} s with no blow-up in the partial output",
-                           "timeout", wall, ratio)
-        elif diverged_error(exc):
+                # a slow machine or a hung engine: no evidence either way, so the outcome is unknown
+                pr = Probe(dt, None, f"timed out after {timeout:g} s with no blow-up in the partial output: "
+                           "stability unknown", "timeout", wall, ratio)
+        elif isinstance(exc, EngineDiverged) or diverged_error(exc):
             pr = Probe(dt, False, first, "engine_error", wall, math.nan)
         else:
             raise
@@ -307,8 +319,8 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
         ratio = float(np.nanmax(ke)) / scale if len(ke) and np.any(np.isfinite(ke)) else math.nan
         pr = Probe(dt, not reason, reason, "run", wall, ratio)
         shutil.rmtree(workdir, ignore_errors=True)
-    log.info("stability %s/%s dt=%.4g: %s%s", case.name, engine_name, dt, "stable" if pr.stable else "BLOW-UP ",
-             pr.reason)
+    log.info("stability %s/%s dt=%.4g: %s%s", case.name, engine_name, dt,
+             {True: "stable", False: "BLOW-UP ", None: "UNKNOWN "}[pr.stable], pr.reason)
     if cache is not None and pr.evidence != "timeout":
         cache.put(key, asdict(pr))
     return pr
@@ -335,36 +347,58 @@ def critical_time_step(case: StabilityCase, engine_name: str, workdir: str | Pat
     dt0 = case.guess()
     lo = hi = None
     lo_probe = hi_probe = None
-    first = run(dt0)
-    if first.stable:
-        lo, lo_probe = dt0, first
-        dt = dt0
-        while len(probes) < max_probes:
-            dt *= 2.0
-            pr = run(dt)
-            if pr.stable:
-                lo, lo_probe = dt, pr
-            else:
-                hi, hi_probe = dt, pr
-                break
-    else:
-        hi, hi_probe = dt0, first
-        dt = dt0
-        while len(probes) < max_probes:
-            dt /= 2.0
-            pr = run(dt)
-            if pr.stable:
-                lo, lo_probe = dt, pr
-                break
-            hi, hi_probe = dt, pr
-    while lo is not None and hi is not None and hi / lo > 1 + rel_tol and len(probes) < max_probes:
-        mid = math.sqrt(lo * hi)
-        pr = run(mid)
-        if pr.stable:
-            lo, lo_probe = mid, pr
+    unknown = None
+    try:
+        first = run(dt0)
+        if first.stable is None:
+            raise _Unknown(first)
+        if first.stable:
+            lo, lo_probe = dt0, first
+            dt = dt0
+            while len(probes) < max_probes:
+                dt *= 2.0
+                pr = _known(run(dt))
+                if pr.stable:
+                    lo, lo_probe = dt, pr
+                else:
+                    hi, hi_probe = dt, pr
+                    break
         else:
-            hi, hi_probe = mid, pr
+            hi, hi_probe = dt0, first
+            dt = dt0
+            while len(probes) < max_probes:
+                dt /= 2.0
+                pr = _known(run(dt))
+                if pr.stable:
+                    lo, lo_probe = dt, pr
+                    break
+                hi, hi_probe = dt, pr
+        while lo is not None and hi is not None and hi / lo > 1 + rel_tol and len(probes) < max_probes:
+            mid = math.sqrt(lo * hi)
+            pr = _known(run(mid))
+            if pr.stable:
+                lo, lo_probe = mid, pr
+            else:
+                hi, hi_probe = mid, pr
+    except _Unknown as stop:
+        unknown = stop.probe.dt
+        log.warning("stability %s/%s: %s at dt = %.4g s; search stopped (the result is unknown there)",
+                    case.name, engine_name, stop.probe.reason, stop.probe.dt)
     ref_scene = case.build(lo if lo is not None else dt0)
     return StabilityResult(case.name, engine_name, lo, hi, ref_scene.rayleigh_time_step,
                            ref_scene.stability_time_step, rel_tol, hi_probe.evidence if hi_probe else "",
-                           probes, dict(options or {}))
+                           probes, dict(options or {}), unknown)
+
+
+class _Unknown(Exception):
+    """A probe whose outcome is unknown (timed out without evidence) ends the search."""
+
+    def __init__(self, probe: Probe):
+        self.probe = probe
+        super().__init__(probe.reason)
+
+
+def _known(pr: Probe) -> Probe:
+    if pr.stable is None:
+        raise _Unknown(pr)
+    return pr

@@ -177,3 +177,25 @@ def test_cost_cli_effects_end_to_end(tmp_path, capsys):
     out = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.strip()]
     assert out == [], "dropping an effect changes the physics: no cheapest effect may be named"
     assert "Cost per step, relative to all effects on" in (tmp_path / "cost_effects.md").read_text()
+
+
+@pytest.mark.parametrize("damage", ["truncate", "edit", "misplace"])
+def test_a_damaged_cache_entry_is_moved_aside_and_recomputed(tmp_path, damage, caplog):
+    cache = MeasurementCache(tmp_path / "cache")
+    cache.put("ab" * 12, {"mean_drag": 1.5})
+    path = cache.path("ab" * 12)
+    if damage == "truncate":
+        path.write_text(path.read_text()[:20])
+    elif damage == "edit":
+        path.write_text(path.read_text().replace("1.5", "2.5"))
+    else:
+        other = cache.path("cd" * 12)
+        other.parent.mkdir(parents=True)
+        path.rename(other)
+        path = other
+    key = path.stem
+    with caplog.at_level("WARNING"):
+        assert cache.get(key) is None
+    assert str(path) in caplog.text and len(caplog.records) == 1
+    assert not path.exists() and list(path.parent.glob(f"{path.name}.damaged-*"))
+    assert cache.put(key, {"mean_drag": 1.5}) and cache.get(key) == {"mean_drag": 1.5}
