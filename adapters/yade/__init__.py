@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base import Engine, EngineInfo, EngineProfile, run_logged, tail
-from ..errors import EngineError, EngineUnavailable
+from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
+from ..errors import EngineDiverged, EngineError, EngineUnavailable
 from ..result import Result
-from ..scene import Scene, atomic_write_bytes
+from ..io import atomic_write_bytes
+from ..scene import Scene
 from . import mapping, parse
 from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
 from .params import FILES, build_params, snapshot_every
@@ -69,30 +70,46 @@ class YadeEngine(Engine):
     """Run a Scene in YADE.
 
     precision: ``double`` (``yade``), ``longdouble``, ``float128`` or ``mpfr150`` (``yade-<precision>``).
-    allow_closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
+    closest: run the closest realizable contact-model options instead of raising UnrealizableOption,
         and record every difference in ``metadata["deviations"]``.
-    timeout: seconds before the YADE process is killed (EngineError, work directory kept).
+    timeout: seconds before the YADE process group is killed (EngineTimeout, work directory kept); default
+        :meth:`default_timeout` of the scene.
     threads: OpenMP threads (``-j``).
+    binary: the YADE executable to run; default: ``$DRAGBENCH_YADE`` for the double build
+        (``$DRAGBENCH_YADE_LONGDOUBLE`` etc. for the others) when set, else Debian's ``yade[-<precision>]``.
+        The version recorded in results is read from this binary (``<binary> --version``).
     """
 
     name = "yade"
+    #: default timeout: 60 s (YADE's start-up imports) plus the scene's particle-steps at 5e4 per second, a
+    #: generous bound below what YADE's Python-driven loop sustains on a drag bed (per-sample recording in
+    #: the driver included)
+    TIMEOUT_FLOOR = 60.0
+    MIN_SPEED = 5e4
 
-    def __init__(self, precision: str = "double", allow_closest: bool = False, timeout: float | None = None,
-                 threads: int = 1):
-        binary = mapping.binary_for(precision)
+    def __init__(self, precision: str = "double", closest: bool = False, timeout: float | None = None,
+                 threads: int = 1, binary: str | None = None):
+        if binary is not None and not (isinstance(binary, str) and binary):
+            raise ValueError(f"binary = {binary!r}: must be the name or path of a yade executable")
+        default = mapping.binary_for(precision)
+        binary = binary or default
         if not isinstance(threads, int) or threads < 1:
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
-        if timeout is not None and not timeout > 0:
-            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0 and timeout < float("inf")):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.precision = precision
-        self.allow_closest = bool(allow_closest)
+        self.closest = bool(closest)
         self.timeout = timeout
         self.threads = threads
         self.profile = EngineProfile(binary=binary, env={"OMP_NUM_THREADS": str(threads)})
 
     def __repr__(self) -> str:
-        return (f"YadeEngine(precision={self.precision!r}, allow_closest={self.allow_closest}, "
-                f"timeout={self.timeout}, threads={self.threads})")
+        return (f"YadeEngine(precision={self.precision!r}, closest={self.closest}, "
+                f"timeout={self.timeout}, threads={self.threads}, binary={self.profile.binary!r})")
+
+    def identity_options(self) -> dict:
+        return {"precision": self.precision, "closest": self.closest, "threads": self.threads,
+                "binary": shutil.which(self.profile.binary) or self.profile.binary}
 
     # ------------------------------------------------------------------------------------ profile
     def info(self) -> EngineInfo:
@@ -109,11 +126,11 @@ class YadeEngine(Engine):
     # ------------------------------------------------------------------------------------ template
     def check(self, scene: Scene) -> None:
         """UnrealizableOption / SceneNotSupported before anything runs."""
-        build_params(scene, self.allow_closest)
+        build_params(scene, self.closest)
 
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         workdir = Path(workdir)
-        params, realized, devs = build_params(scene, self.allow_closest)
+        params, realized, devs = build_params(scene, self.closest)
         params["engine"] = {"realized_contact_model": realized, "deviations": [str(d) for d in devs],
                             "precision": self.precision}
         import io
@@ -123,17 +140,31 @@ class YadeEngine(Engine):
         atomic_write_bytes(files[0], buf.getvalue())
         atomic_write_bytes(files[1], json.dumps(params, indent=1).encode())
         atomic_write_bytes(files[2], DRIVER.read_bytes())
-        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"]):
+        for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"], FILES["diverged"]):
             (workdir / stale).unlink(missing_ok=True)
         return files
+
+    def partial_timeseries(self, workdir: str | Path):
+        """The driver's ``timeseries.csv`` rows written so far (CSV, header ``step,kinetic_energy,...``)."""
+        return read_partial_table(Path(workdir) / FILES["timeseries"], sep=",")
 
     def command(self) -> list[str]:
         return self.profile.command("-j", str(self.threads), "-n", "-x", FILES["driver"], FILES["params"])
 
     def execute(self, scene: Scene, workdir: Path) -> float:
+        """Run YADE; EngineDiverged when the driver's divergence guard stopped the run (``DIVERGED``)."""
         if not self.profile.found():
             raise EngineUnavailable(f"yade binary not found ({self.profile.binary}): install with apt-get install -y yade")
-        return run_logged(self.command(), Path(workdir), FILES["log"], timeout=self.timeout, env=self.profile.env)
+        workdir = Path(workdir)
+        try:
+            return run_logged(self.command(), workdir, FILES["log"], timeout=self.run_timeout(scene),
+                              env=self.profile.env)
+        except EngineError as exc:
+            marker = workdir / FILES["diverged"]
+            if type(exc) is EngineError and marker.exists():
+                raise EngineDiverged(f"yade run diverged at step {marker.read_text().strip()}", workdir,
+                                     exc.log_tail) from None
+            raise
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)
@@ -150,23 +181,11 @@ class YadeEngine(Engine):
                                               snapshot_every(scene), scene.dt)
         except parse.ParseError as exc:
             raise EngineError(f"yade run did not finish: {exc}", workdir, tail(log_text)) from None
+        except parse.NonFinite as exc:
+            raise EngineDiverged(f"yade run diverged: {exc}", workdir, tail(log_text)) from None
         engine_meta = params.get("engine", {})
-        metadata = {
-            "engine": self.name,
-            "version": yade_version(self.profile.binary),
-            "precision": self.precision,
-            "wall_time": wall_time,
-            "steps": steps,
-            "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash,
-            "scene_name": scene.name,
-            "effects": sorted(e.value for e in scene.effects),
-            "complete": True,
-            "contact_model": engine_meta.get("realized_contact_model", {}),
-            "deviations": engine_meta.get("deviations", []),
-            "input_files": [str(p) for p in input_files],
-            "realized_contacts": contacts,
-            "known_differences": mapping.known_differences(scene),
-            "threads": self.threads,
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=steps, contact_model=engine_meta.get("realized_contact_model", {}),
+            deviations=engine_meta.get("deviations", []), input_files=input_files, realized_contacts=contacts,
+            known_differences=mapping.known_differences(scene), threads=self.threads)
         return Result(ts, metadata, snapshots)

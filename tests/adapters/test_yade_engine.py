@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import shutil
 
 import numpy as np
 import pytest
@@ -18,12 +17,6 @@ from adapters.yade.params import FILES
 pytestmark = pytest.mark.yade
 
 HERTZ_TC = 2.943275184
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _need_yade():
-    if shutil.which("yade") is None:
-        pytest.skip("yade binary not found: install with apt-get install -y yade")
 
 
 E, NU, RHO, R, V = 1e9, 0.3, 2700.0, 0.025, 0.5
@@ -304,12 +297,12 @@ def test_unrealizable_option_raises_before_running(engine, tmp_path):
 def test_closest_option_runs_and_records_deviations(tmp_path):
     cm = ContactModel(damping_end="free", tangential_spring="total", coulomb_cap="total")
     scene = impact_scene(e=0.5, theta=20.0, cm=cm, steps=60)
-    res = YadeEngine(allow_closest=True).run(scene, tmp_path)
+    res = YadeEngine(closest=True).run(scene, tmp_path)
     md = res.metadata
     assert md["contact_model"] == {"damping_end": "clamped", "tangential_spring": "incremental",
                                    "coulomb_cap": "elastic", "tangential_damping_ratio": 1.0}
     assert len(md["deviations"]) == 3
-    assert md["deviations"][0].startswith("contact_model.damping_end: requested 'free', ran 'clamped'")
+    assert md["deviations"][0].startswith("contact_model.damping_end: requested 'free', YADE ran 'clamped'")
     assert measure(scene, res.timeseries)[3] == pytest.approx(0.5, abs=5e-3)   # e kept under the clamped rule
 
 
@@ -348,11 +341,9 @@ def test_timeout_raises_engine_error_and_keeps_inputs(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------- precision
-@pytest.mark.parametrize("precision", ["longdouble", "float128", "mpfr150"])
+@pytest.mark.parametrize("precision", [pytest.param(p, marks=pytest.mark.yade(precision=p))
+                                       for p in ("longdouble", "float128", "mpfr150")])
 def test_precision_builds_agree_with_double(tmp_path, precision):
-    binary = mapping.binary_for(precision)
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} not found: install with apt-get install -y yade")
     scene = impact_scene(e=0.5, steps=20)
     ref = YadeEngine().run(scene, tmp_path / "double").timeseries
     res = YadeEngine(precision=precision).run(scene, tmp_path / precision)
