@@ -1,7 +1,11 @@
 """The ``dragbench`` command line: a thin layer over validation functions.
 
 Each sub-command lives in its own module exposing ``register(subparsers)``; the parser it adds sets
-``func`` to a callable taking the parsed args and returning an exit status.
+``func`` to a callable taking the parsed args and returning an exit status.  The conventions the
+sub-commands share (engines, output directory, JSON Lines) are in :mod:`validation.cli_common`.
+
+Exit status: 0 success; 1 a check or job failed; 2 bad input (one line naming the field); 3 an engine is
+unavailable; 4 an engine run failed; 130 interrupted.
 """
 from __future__ import annotations
 
@@ -10,46 +14,84 @@ import importlib
 import logging
 import sys
 
-COMMAND_MODULES = (
+#: the sub-command modules, in the order ``dragbench --help`` lists them
+COMMANDS = (
     "validation.collide_cli",
     "validation.drag_cli",
     "validation.compare_cli",
+    "validation.hard_cases_cli",
     "validation.cost_cli",
     "validation.stability_cli",
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose help shows every default and whose errors are one line (exit status 2)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as package_version
+
+    try:
+        return package_version("dragbench")
+    except PackageNotFoundError:          # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dragbench", description=__doc__.splitlines()[0])
+    parser = Parser(prog="dragbench", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"dragbench {version()}",
+                        help="print the version and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
-    sub = parser.add_subparsers(dest="command", required=True)
-    for name in COMMAND_MODULES:
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
         importlib.import_module(name).register(sub)
     return parser
 
 
-class OneLineError(Exception):
-    """Bad user input: printed as one line, exit status 2."""
+def configure_logging(verbose: int) -> None:
+    """Warnings (and -v info, -vv debug) to stderr; the reference engine's INFO lines always, so a cold start
+    says that it is compiling kernels instead of sitting silent."""
+    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.getLogger("reference_engine").setLevel(min(level, logging.INFO))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    configure_logging(args.verbose)
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
     from adapters.scene import SceneError
+
+    name = f"dragbench {args.command}"
     try:
         return int(args.func(args) or 0)
-    except (SceneError, UnrealizableOption, SceneNotSupported, OneLineError, ValueError) as exc:
-        print(f"dragbench {args.command}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        return 130
+    except (SceneError, UnrealizableOption, SceneNotSupported, ValueError) as exc:
+        print(f"{name}: error: {_first_line(exc)}", file=sys.stderr)
         return 2
     except EngineUnavailable as exc:
-        print(f"dragbench {args.command}: engine unavailable: {exc}", file=sys.stderr)
+        print(f"{name}: engine unavailable: {_first_line(exc)}", file=sys.stderr)
         return 3
     except EngineError as exc:
-        print(f"dragbench {args.command}: engine failed: {exc}", file=sys.stderr)
+        print(f"{name}: engine failed: {_first_line(exc)}", file=sys.stderr)
         return 4
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -1,126 +1,144 @@
-"""``dragbench collide`` and ``dragbench engines``."""
+"""``dragbench collide`` (one binary impact against Hertz theory) and ``dragbench engines`` (what is installed)."""
 from __future__ import annotations
 
-import argparse
-import json
+import dataclasses
 import sys
-import tempfile
-from pathlib import Path
 
-from adapters import ENGINE_NAMES, get_engine
+from adapters import ENGINE_NAMES
 
+from .cli_common import JsonLines, add_engine_arg, add_engine_flags, add_out_arg, build_engines, engine_binary
 from .collisions import CollisionSpec, run_collision
 
+#: --plane-material choices and what the plane is made of
+PLANE_MATERIALS = {
+    "rigid": "the grain's material with E times rigid_plane_young_factor (Chung & Ooi's stiff plane)",
+    "grain": "the grain's own material (E* is half a rigid plane's)",
+}
 
-#: constructor options each engine takes (the reference engine realizes every contact option exactly)
-ENGINE_OPTIONS = {"reference": {"precision"}, "yade": {"precision", "allow_closest"},
-                  "liggghts": {"allow_closest", "mpi_ranks"}}
 
+def plane_young_factor(plane_material: str) -> float:
+    """The plane's Young's modulus over the grain's for a --plane-material choice.
 
-def engine_options(args) -> dict:
-    """Engine constructor options from the shared CLI flags (only those the chosen engine takes).
-
-    ``--closest`` is dropped for an engine that needs no fallback; ``--precision``/``--mpi`` for an engine
-    without that option is refused (ValueError naming the flag).
+    'rigid' is the Chung & Ooi (2011) suite's stiff plane (the factor in validation/data/chung_ooi_2011.yaml,
+    1e6: E* within ~1e-6 of E/(1 − ν²)); 'grain' gives the plane the grain's own constants.
     """
-    engine = getattr(args, "engine", "reference")
-    takes = ENGINE_OPTIONS.get(engine, set())
-    opts = {}
-    if getattr(args, "precision", None):
-        if "precision" not in takes:
-            raise ValueError(f"precision = {args.precision!r}: the {engine} engine has no precision option")
-        opts["precision"] = args.precision
-    if getattr(args, "closest", False) and "allow_closest" in takes:
-        opts["allow_closest"] = True
-    if getattr(args, "mpi", None):
-        if "mpi_ranks" not in takes:
-            raise ValueError(f"mpi = {args.mpi!r}: the {engine} engine does not run under MPI")
-        opts["mpi_ranks"] = args.mpi
-    return opts
+    if plane_material == "grain":
+        return 1.0
+    if plane_material == "rigid":
+        from .compare.chung_ooi import load_data
 
-
-def add_engine_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--precision", help="reference: float64|float32; yade: double|longdouble|float128|mpfr150")
-    p.add_argument("--closest", action="store_true",
-                   help="run the closest realizable contact model when the engine cannot realize the requested one "
-                        "(the differences are recorded in the result)")
+        return float(load_data()["rigid_plane_young_factor"])
+    raise ValueError(f"plane_material = {plane_material!r}: allowed: {', '.join(PLANE_MATERIALS)}")
 
 
 def register(sub) -> None:
-    p = sub.add_parser("collide", help="one binary impact on one engine, measured against Hertz theory")
-    p.add_argument("--engine", default="reference", choices=ENGINE_NAMES)
+    p = sub.add_parser("collide", help="one binary impact on one engine, measured against Hertz theory",
+                       description="One binary impact on one engine, measured against Hertz theory.")
+    add_engine_arg(p)
     p.add_argument("--young", type=float, default=1e9, help="Young's modulus E [Pa]")
-    p.add_argument("--poisson", type=float, default=0.3, help="Poisson's ratio")
-    p.add_argument("--density", type=float, default=2700.0, help="[kg/m^3]")
+    p.add_argument("--poisson", type=float, default=0.3, help="Poisson's ratio ν")
+    p.add_argument("--density", type=float, default=2700.0, help="density [kg/m^3]")
     p.add_argument("--radius", type=float, default=0.025, help="first sphere's radius [m]")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--radius2", type=float, help="second sphere's radius [m] (default: equal spheres)")
-    g.add_argument("--plane", action="store_true", help="impact on a rigid plane instead of a sphere")
+    g.add_argument("--radius2", type=float, help="second sphere's radius [m] (none: equal spheres)")
+    g.add_argument("--plane", action="store_true", help="impact on a plane instead of a sphere")
+    p.add_argument("--plane-material", choices=tuple(PLANE_MATERIALS), default="rigid",
+                   help="with --plane: " + "; ".join(f"{k}: {v}" for k, v in PLANE_MATERIALS.items()))
     p.add_argument("--frozen-partner", action="store_true", help="the second sphere is a frozen grain")
     p.add_argument("--speed", type=float, default=0.5, help="relative approach speed V [m/s]")
     p.add_argument("--angle", type=float, default=0.0, help="impact angle from the line of centres [deg]")
-    p.add_argument("--restitution", type=float, default=1.0)
-    p.add_argument("--friction-angle", type=float, default=0.0, help="[deg]; mu = tan(angle)")
-    p.add_argument("--damping-end", choices=("clamped", "free"), default="clamped")
-    p.add_argument("--tangential", choices=("incremental", "total"), default="incremental")
-    p.add_argument("--coulomb-cap", choices=("elastic", "total"), default="elastic")
+    p.add_argument("--restitution", type=float, default=1.0, help="normal coefficient of restitution e")
+    p.add_argument("--friction-angle", type=float, default=0.0, help="interparticle friction angle [deg]; μ = tan")
+    p.add_argument("--damping-end", choices=("clamped", "free"), default="clamped",
+                   help="damping end rule: clamped (no attraction) or free")
+    p.add_argument("--tangential", choices=("incremental", "total"), default="incremental",
+                   help="tangential spring: incremental (rotated history) or total displacement")
+    p.add_argument("--coulomb-cap", choices=("elastic", "total"), default="elastic",
+                   help="Coulomb cap on the elastic spring force or on the total tangential force")
     p.add_argument("--tangential-damping-ratio", type=float, default=1.0, help="C_t/C_n (paper: 1)")
     g2 = p.add_mutually_exclusive_group()
-    g2.add_argument("--steps-per-contact", type=float, default=200.0)
-    g2.add_argument("--dt", type=float, help="explicit time step [s]")
-    p.add_argument("--workdir", type=Path, help="keep the engine's files here (default: a temporary directory)")
+    g2.add_argument("--steps-per-contact", type=float, default=200.0,
+                    help="time step = elastic Hertz contact time / this")
+    g2.add_argument("--dt", type=float, help="explicit time step [s] (none: from --steps-per-contact)")
+    add_out_arg(p, "collide", "directory for the engine's files")
     add_engine_flags(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true", help="print one JSON object (JSON Lines, one line)")
     p.set_defaults(func=collide)
 
-    e = sub.add_parser("engines", help="list engines, versions, precision builds and availability")
-    e.add_argument("--json", action="store_true")
+    e = sub.add_parser("engines", help="list the engines: availability, binary, version, precision builds",
+                       description="List the engines: availability, binary path, version and precision builds. "
+                                   "Exit status 1 when one is unavailable.")
+    e.add_argument("--json", action="store_true", help="print one JSON object per engine (JSON Lines)")
     e.set_defaults(func=engines)
 
 
-def collide(args) -> int:
-    spec = CollisionSpec(
+def spec_from_args(args) -> CollisionSpec:
+    """The CollisionSpec the flags describe (the plane material only with --plane)."""
+    return CollisionSpec(
         young=args.young, poisson=args.poisson, density=args.density, radius=args.radius, radius2=args.radius2,
-        plane=args.plane, frozen_partner=args.frozen_partner, speed=args.speed, angle=args.angle,
+        plane=args.plane, plane_young_factor=plane_young_factor(args.plane_material) if args.plane else 1.0,
+        frozen_partner=args.frozen_partner, speed=args.speed, angle=args.angle,
         restitution=args.restitution, friction_angle=args.friction_angle, damping_end=args.damping_end,
         tangential_spring=args.tangential, coulomb_cap=args.coulomb_cap,
         tangential_damping_ratio=args.tangential_damping_ratio, steps_per_contact=args.steps_per_contact,
         dt=args.dt)
-    engine = get_engine(args.engine, **engine_options(args))
-    if args.workdir:
-        outcome, result = run_collision(spec, engine, args.workdir)
-    else:
-        with tempfile.TemporaryDirectory(prefix="dragbench-collide-") as tmp:
-            outcome, result = run_collision(spec, engine, tmp)
-    data = outcome.to_dict()
+
+
+def collide(args) -> int:
+    spec = spec_from_args(args)
+    (name, engine), = build_engines(args, "collide").items()
+    outcome, result = run_collision(spec, engine, args.out)
+    h = spec.hertz()
+    e_star, r_star, m_star = spec.reduced()
+    record = {"engine": name, "version": result.metadata.get("version", ""), "dt": spec.time_step,
+              "partner": ("plane" if spec.plane else "frozen sphere" if spec.frozen_partner else "sphere"),
+              **({"plane_material": args.plane_material} if spec.plane else {}),
+              **outcome.to_dict(),
+              "hertz": {"e_star": e_star, "r_star": r_star, "m_star": m_star, **dataclasses.asdict(h)},
+              "deviations": [str(d) for d in result.metadata.get("deviations", [])]}
     if args.json:
-        print(json.dumps(data))
-    else:
-        h = spec.hertz()
-        print(f"{args.engine} ({result.metadata.get('version', '')}), dt = {spec.time_step:.4g} s")
-        for key, value in data.items():
-            print(f"  {key:24s} {value:.6g}")
-        print(f"  elastic Hertz: peak_force {h.peak_force:.6g} N, max_overlap {h.max_overlap:.6g} m, "
-              f"contact_time {h.contact_time:.6g} s")
-        for dev in result.metadata.get("deviations", []):
-            print(f"  deviation: {dev}")
+        JsonLines()(record)
+        return 0
+    print(f"{name} ({record['version']}), dt = {spec.time_step:.4g} s, partner: {record['partner']}"
+          + (f" ({args.plane_material}: {PLANE_MATERIALS[args.plane_material]})" if spec.plane else ""))
+    for key, value in outcome.to_dict().items():
+        print(f"  {key:24s} {value:.6g}")
+    print(f"  elastic Hertz (E* {e_star:.6g} Pa, R* {r_star:.6g} m, m* {m_star:.6g} kg): peak_force "
+          f"{h.peak_force:.6g} N, max_overlap {h.max_overlap:.6g} m, contact_time {h.contact_time:.6g} s")
+    for dev in record["deviations"]:
+        print(f"  deviation: {dev}")
+    print(f"  engine files in {args.out}")
     return 0
 
 
-def engines(args) -> int:
+def engine_rows() -> list[dict]:
+    """One row per engine: name, available, binary path, version, precision builds, reason."""
+    from adapters import get_engine
+
     rows = []
     for name in ENGINE_NAMES:
-        try:
-            info = get_engine(name).info()
-            rows.append({"engine": name, "available": info.available, "version": info.version,
-                         "precisions": list(info.precisions), "reason": info.reason})
-        except ImportError as exc:
-            rows.append({"engine": name, "available": False, "version": "", "precisions": [],
-                         "reason": f"adapter not importable: {exc}"})
+        engine = get_engine(name)
+        info = engine.info()
+        rows.append({"engine": name, "available": bool(info.available), "binary": engine_binary(engine, info),
+                     "version": info.version, "precisions": list(info.precisions), "reason": info.reason})
+    return rows
+
+
+def engines(args) -> int:
+    rows = engine_rows()
     if args.json:
-        print(json.dumps(rows))
-    else:
+        out = JsonLines()
         for r in rows:
-            state = "available" if r["available"] else f"unavailable ({r['reason']})"
-            print(f"{r['engine']:10s} {r['version'] or '-':40s} {','.join(r['precisions']) or '-':35s} {state}")
+            out(r)
+    else:
+        header = ("engine", "available", "binary", "version", "precisions")
+        table = [[r["engine"], "yes" if r["available"] else "no", r["binary"] or "(in-process)",
+                  r["version"] or "-", ",".join(r["precisions"]) or "-"] for r in rows]
+        widths = [max(len(h), *(len(t[i]) for t in table)) for i, h in enumerate(header)]
+        for line in [list(header)] + table:
+            print("  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip())
+        for r in rows:
+            if not r["available"]:
+                print(f"{r['engine']}: {r['reason']}", file=sys.stderr)
     return 0 if all(r["available"] for r in rows) else 1
+

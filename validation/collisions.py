@@ -1,11 +1,14 @@
 """Two-body collisions: build the scene, run it on any engine, measure what theory predicts.
 
 Geometry: body 0 (radius r₁) approaches along +x at speed V cos θ with tangential speed V sin θ along +y;
-body 1 is a sphere of radius r₂ at rest, or a rigid plane x = const facing −x.  No gravity.  The time step is
+body 1 is a sphere of radius r₂ at rest, or a plane x = const facing −x whose Young's modulus is
+``plane_young_factor`` times the grain's (1: the grain's own material, E* = E/(2(1 − ν²)); a large factor
+such as Chung & Ooi's 1e6 makes it rigid, E* → E/(1 − ν²)).  No gravity.  The time step is
 the elastic Hertz contact time at the normal speed divided by ``steps_per_contact`` (or an explicit dt).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -30,6 +33,7 @@ class CollisionSpec:
     radius: float = 0.025
     radius2: float | None = None          #: None: equal spheres (unless plane)
     plane: bool = False
+    plane_young_factor: float = 1.0       #: the plane's Young's modulus over the grain's (same ν and density)
     frozen_partner: bool = False          #: the second sphere is a frozen grain
     speed: float = 0.5
     angle: float = 0.0                    #: impact angle from the line of centres
@@ -57,22 +61,39 @@ class CollisionSpec:
             raise SceneError("radius2", self.radius2, "must be > 0 [m]")
         if not (math.isfinite(self.radius) and self.radius > 0):
             raise SceneError("radius", self.radius, "must be > 0 [m]")
+        if not (math.isfinite(self.plane_young_factor) and self.plane_young_factor > 0):
+            raise SceneError("plane_young_factor", self.plane_young_factor, "must be a finite factor > 0")
+        if not self.plane and self.plane_young_factor != 1.0:
+            raise SceneError("plane_young_factor", self.plane_young_factor, "applies to a plane impact only")
 
     @property
     def material(self) -> Material:
         return Material(self.young, self.poisson, self.density, self.restitution, self.friction_angle)
 
     @property
+    def plane_material(self) -> Material:
+        """The plane's material: the grain's, its Young's modulus scaled by ``plane_young_factor``."""
+        grain = self.material
+        if self.plane_young_factor == 1.0:
+            return grain
+        return dataclasses.replace(grain, young=grain.young * self.plane_young_factor, name="rigid plane")
+
+    @property
     def r2(self) -> float:
         return self.radius if self.radius2 is None else self.radius2
 
     def reduced(self) -> tuple[float, float, float]:
-        """(E*, R*, m*) of the contact, the plane being rigid-body but elastic like the grain material."""
+        """(E*, R*, m*) of the contact; a plane is an immovable body of :attr:`plane_material`.
+
+        E* = 1/((1 − ν₁²)/E₁ + (1 − ν₂²)/E₂), R* = r₁r₂/(r₁ + r₂) (R* = r₁ on a plane), m* = m₁m₂/(m₁ + m₂)
+        (m* = m₁ on a plane or a frozen partner): Hertz's reduced quantities, Johnson (1985) eq. 4.22.
+        """
         mat = self.material
         m1 = 4 / 3 * math.pi * self.radius ** 3 * mat.density
-        e_star = effective_young(mat.young, mat.poisson, mat.young, mat.poisson)
         if self.plane:
-            return e_star, self.radius, m1
+            wall = self.plane_material
+            return effective_young(mat.young, mat.poisson, wall.young, wall.poisson), self.radius, m1
+        e_star = effective_young(mat.young, mat.poisson, mat.young, mat.poisson)
         m2 = 4 / 3 * math.pi * self.r2 ** 3 * mat.density
         m_star = m1 if self.frozen_partner else m1 * m2 / (m1 + m2)
         return e_star, self.radius * self.r2 / (self.radius + self.r2), m_star
@@ -107,16 +128,19 @@ def collision_scene(spec: CollisionSpec) -> Scene:
     upper = (r1 + 2 * r2 + gap + travel + 4 * big, travel + 4 * big, 4 * big)
     if spec.plane:
         particles = Particles([[0.0, 0.0, 0.0]], [r1], velocities=vel)
-        planes = (Plane((r1 + gap, 0.0, 0.0), (-1.0, 0.0, 0.0)),)
+        wall = spec.plane_material
+        materials = (spec.material,) if wall == spec.material else (spec.material, wall)
+        planes = (Plane((r1 + gap, 0.0, 0.0), (-1.0, 0.0, 0.0), len(materials) - 1),)
         bodies = (0,)
     else:
         role = [Role.FREE, Role.FROZEN if spec.frozen_partner else Role.FREE]
         particles = Particles([[0.0, 0.0, 0.0], [r1 + r2 + gap, 0.0, 0.0]], [r1, r2], role=role,
                               velocities=vel + [[0.0, 0.0, 0.0]])
         planes = ()
+        materials = (spec.material,)
         bodies = (0, 1)
     return Scene(
-        materials=(spec.material,), particles=particles, domain=Domain(lower, upper), dt=dt, duration=duration,
+        materials=materials, particles=particles, domain=Domain(lower, upper), dt=dt, duration=duration,
         planes=planes, name="collision",
         contact_model=ContactModel(spec.damping_end, spec.tangential_spring, spec.coulomb_cap,
                                    spec.tangential_damping_ratio),

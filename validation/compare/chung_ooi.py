@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.scene import Particles, Plane, Scene
+from adapters.scene import Particles, Scene
 
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
 from ..theory import hertz_impact, sliding_spin, sliding_tangential_restitution
@@ -56,11 +56,7 @@ def rigid_e_star(spec: CollisionSpec, factor: float) -> float:
 def plane_builder(factor: float):
     """Scene builder: ``collision_scene`` with the plane given its own, ``factor`` times stiffer material."""
     def build(spec: CollisionSpec) -> Scene:
-        scene = collision_scene(spec)
-        grain = spec.material
-        rigid = dataclasses.replace(grain, young=grain.young * factor, name="rigid plane")
-        plane = scene.planes[0]
-        return scene.with_changes(materials=(grain, rigid), planes=(Plane(plane.point, plane.normal, 1),))
+        return collision_scene(dataclasses.replace(spec, plane_young_factor=factor))
     return build
 
 

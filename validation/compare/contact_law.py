@@ -87,6 +87,23 @@ def row(engine: str, case: str, quantity: str, value: float, reference: float, t
             "model": model, "note": note}
 
 
+class StreamedRows(list):
+    """A list of tidy rows that hands each row to ``on_record`` as it is added (streaming output)."""
+
+    def __init__(self, on_record=None):
+        super().__init__()
+        self.on_record = on_record
+
+    def append(self, item) -> None:
+        super().append(item)
+        if self.on_record is not None:
+            self.on_record(item)
+
+    def extend(self, items) -> None:
+        for item in items:
+            self.append(item)
+
+
 # ----------------------------------------------------------------------------------------- specification
 @dataclass(frozen=True)
 class ContactLawSpec:
@@ -504,16 +521,19 @@ def family_rows(spec: ContactLawSpec, cases) -> tuple[list[dict], dict[str, pd.D
 
 
 def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: str | Path = "contact-law",
-                    quick: bool = False, cases: tuple[LawCase, ...] | None = None) -> ContactLawOutcome:
+                    quick: bool = False, cases: tuple[LawCase, ...] | None = None,
+                    on_record=None) -> ContactLawOutcome:
     """Run every case on every engine (``engines``: name → Engine) that realizes its family; tabulate.
 
     An engine that cannot realize a case's options gives one row with quantity ``run``, ``passed`` None and the
-    engine's reason in ``note`` ('not realizable: ...').  ``cases`` overrides the (``quick``) case list.  YADE runs only the incremental family and LIGGGHTS
+    engine's reason in ``note`` ('not realizable: ...').  ``on_record(row)`` gets each row as it is added.  ``cases`` overrides the (``quick``) case list.  YADE runs only the incremental family and LIGGGHTS
     only the total one (the reference engine both), so each is compared with its own family's closed form.
     """
     spec = spec or ContactLawSpec()
     cases = tuple(cases) if cases is not None else law_cases(quick)
-    rows, forms = family_rows(spec, cases)
+    informative, forms = family_rows(spec, cases)
+    rows = StreamedRows(on_record)
+    rows.extend(informative)
     curves = {}
     workdir = Path(workdir)
     for name, engine in engines.items():

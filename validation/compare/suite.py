@@ -29,7 +29,7 @@ from adapters.scene import Scene
 from reference_engine.damping import alpha_from_restitution
 
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
-from .contact_law import FAMILIES, TIDY_COLUMNS, row
+from .contact_law import FAMILIES, TIDY_COLUMNS, StreamedRows, row
 
 log = logging.getLogger(__name__)
 
@@ -398,11 +398,12 @@ class SuiteOutcome:
 
 
 def run_suite(engines: dict, workdir: str | Path = "collisions", quick: bool = False,
-              cases: list[SuiteCase] | None = None) -> SuiteOutcome:
-    """Run every case on every engine (``engines``: name → Engine); tabulate checks and cross-engine rows."""
+              cases: list[SuiteCase] | None = None, on_record=None) -> SuiteOutcome:
+    """Run every case on every engine (``engines``: name → Engine); tabulate checks and cross-engine rows.
+    ``on_record(row)`` gets each row as it is added."""
     cases = cases if cases is not None else suite_cases(quick)
     workdir = Path(workdir)
-    rows, curves, measured = [], {}, {}
+    rows, curves, measured = StreamedRows(on_record), {}, {}
     for name, engine in engines.items():
         for case in cases:
             families = FAMILIES.get(name, ("incremental", "total")) if case.frictional else (case.spec.tangential_spring,)

@@ -444,8 +444,9 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
             "effects": study_effects}
 
 
-def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.DataFrame:
-    """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``)."""
+def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
+    """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
+    ``on_record(row)`` gets each row of the table once the study has run."""
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
     out = Path(out)
@@ -453,6 +454,8 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.Da
     work = out / "work"
     rows = _RUNNERS[name](list(engines), cache, work, out / "cache", quick)
     frame = pd.DataFrame(rows, columns=COLUMNS)
+    for row in frame.to_dict(orient="records") if on_record else ():
+        on_record(row)
     return frame
 
 
