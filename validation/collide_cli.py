@@ -92,7 +92,8 @@ def collide(args) -> int:
     e_star, r_star, m_star = spec.reduced()
     record = {"engine": name, "version": result.metadata.get("version", ""), "dt": spec.time_step,
               "partner": ("plane" if spec.plane else "frozen sphere" if spec.frozen_partner else "sphere"),
-              **({"plane_material": args.plane_material} if spec.plane else {}),
+              **({"plane_material": args.plane_material, "plane_young_factor": spec.plane_young_factor}
+                 if spec.plane else {}),
               **outcome.to_dict(),
               "hertz": {"e_star": e_star, "r_star": r_star, "m_star": m_star, **dataclasses.asdict(h)},
               "deviations": [str(d) for d in result.metadata.get("deviations", [])]}
@@ -100,7 +101,8 @@ def collide(args) -> int:
         JsonLines()(record)
         return 0
     print(f"{name} ({record['version']}), dt = {spec.time_step:.4g} s, partner: {record['partner']}"
-          + (f" ({args.plane_material}: {PLANE_MATERIALS[args.plane_material]})" if spec.plane else ""))
+          + (f", plane material: {args.plane_material} (E = {spec.plane_young_factor:g} × the grain's)"
+             if spec.plane else ""))
     for key, value in outcome.to_dict().items():
         print(f"  {key:24s} {value:.6g}")
     print(f"  elastic Hertz (E* {e_star:.6g} Pa, R* {r_star:.6g} m, m* {m_star:.6g} kg): peak_force "

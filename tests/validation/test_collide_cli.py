@@ -8,6 +8,9 @@ import pytest
 
 from validation.cli import main
 from validation.collisions import CollisionSpec
+from validation.theory import hertz_impact
+
+OUTCOME_KEYS = {"peak_force", "max_overlap", "contact_time", "restitution"}
 
 
 def run_cli(capsys, *argv):
@@ -16,42 +19,94 @@ def run_cli(capsys, *argv):
     return rc, out, err
 
 
-def test_collide_json_prints_one_object_with_the_keys(capsys):
-    rc, out, _ = run_cli(capsys, "collide", "--json", "--steps-per-contact", "50")
+@pytest.fixture
+def collide(capsys, tmp_path):
+    """Run ``dragbench collide ARGS --out TMP``; (status, stdout, stderr)."""
+    def run(*argv):
+        return run_cli(capsys, "collide", *argv, "--out", str(tmp_path / "collide"))
+    return run
+
+
+def test_collide_json_prints_one_object_with_the_keys(collide):
+    rc, out, _ = collide("--json", "--steps-per-contact", "50")
     assert rc == 0
+    assert len(out.splitlines()) == 1
     data = json.loads(out)
-    assert set(data) == {"peak_force", "max_overlap", "contact_time", "restitution"}
+    assert OUTCOME_KEYS <= set(data) and data["engine"] == "reference" and data["partner"] == "sphere"
+    assert "plane_material" not in data and "tangential_restitution" not in data
     h = CollisionSpec().hertz()
     assert data["peak_force"] == pytest.approx(h.peak_force, rel=1e-3)
     assert data["max_overlap"] == pytest.approx(h.max_overlap, rel=1e-3)
     assert data["contact_time"] == pytest.approx(h.contact_time, rel=1e-3)
     assert data["restitution"] == pytest.approx(1.0, abs=5e-4)
+    assert data["hertz"]["peak_force"] == pytest.approx(h.peak_force, rel=1e-12)
 
 
-def test_collide_json_oblique_adds_the_tangential_keys(capsys):
-    rc, out, _ = run_cli(capsys, "collide", "--json", "--plane", "--angle", "45", "--friction-angle", "15",
+def rigid_plane_closed_form(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5):
+    """Hertz impact on a rigid plane: E* = E/(1 − ν²), R* = r, m* = m (Chung & Ooi 2011, test 2)."""
+    mass = 4.0 / 3.0 * math.pi * radius ** 3 * density
+    return hertz_impact(young / (1.0 - poisson ** 2), radius, mass, speed)
+
+
+@pytest.mark.parametrize("engine", ["reference", pytest.param("yade", marks=pytest.mark.yade),
+                                    pytest.param("liggghts", marks=pytest.mark.liggghts)])
+def test_plane_impact_is_on_a_rigid_plane_by_default(collide, engine):
+    """The default plane is rigid: peak force, overlap and contact time of the rigid-plane closed form within
+    2e-3 (a plane given the grain's material, or the engine ignoring the plane's own material, peaks 24 % low
+    and stays in contact 32 % long)."""
+    rc, out, err = collide("--json", "--engine", engine, "--plane", "--steps-per-contact", "100")
+    assert rc == 0, err
+    data = json.loads(out)
+    assert data["plane_material"] == "rigid" and data["plane_young_factor"] == 1e6
+    h = rigid_plane_closed_form()
+    for q in ("peak_force", "max_overlap", "contact_time"):
+        assert data[q] == pytest.approx(getattr(h, q), rel=2e-3), q
+    assert data["restitution"] == pytest.approx(1.0, abs=3e-3)
+
+
+def test_plane_of_the_grain_material_halves_e_star(collide):
+    rc, out, _ = collide("--json", "--plane", "--plane-material", "grain", "--steps-per-contact", "50")
+    assert rc == 0
+    data = json.loads(out)
+    assert data["plane_material"] == "grain" and data["plane_young_factor"] == 1.0
+    mass = 4.0 / 3.0 * math.pi * 0.025 ** 3 * 2700.0
+    h = hertz_impact(1e9 / (2 * (1 - 0.3 ** 2)), 0.025, mass, 0.5)
+    assert data["hertz"]["e_star"] == pytest.approx(1e9 / (2 * (1 - 0.3 ** 2)), rel=1e-12)
+    assert data["peak_force"] == pytest.approx(h.peak_force, rel=1e-3)
+    assert data["peak_force"] < 0.8 * rigid_plane_closed_form().peak_force
+
+
+def test_human_output_says_which_plane_material_ran(collide):
+    rc, out, _ = collide("--plane", "--steps-per-contact", "50")
+    assert rc == 0 and "plane material: rigid (E = 1e+06 × the grain's)" in out
+    rc, out, _ = collide("--plane", "--plane-material", "grain", "--steps-per-contact", "50")
+    assert rc == 0 and "plane material: grain (E = 1 × the grain's)" in out
+
+
+def test_collide_json_oblique_adds_the_tangential_keys(collide):
+    rc, out, _ = collide("--json", "--plane", "--angle", "45", "--friction-angle", "15",
                          "--restitution", "0.5", "--steps-per-contact", "50")
     assert rc == 0
     data = json.loads(out)
-    assert set(data) == {"peak_force", "max_overlap", "contact_time", "restitution", "tangential_restitution",
-                         "angular_velocity", "rebound_angle"}
+    tangential = {"tangential_restitution", "angular_velocity", "rebound_angle"}
+    assert OUTCOME_KEYS | tangential <= set(data)
     assert data["restitution"] == pytest.approx(0.5, abs=3e-3)
     assert 0 < data["tangential_restitution"] < 1 and data["angular_velocity"] < 0
-    assert all(math.isfinite(v) for v in data.values())
+    assert all(math.isfinite(data[k]) for k in OUTCOME_KEYS | tangential)
 
 
 def test_collide_options_reach_the_engine(capsys, tmp_path):
     rc, out, _ = run_cli(capsys, "collide", "--json", "--radius", "0.01", "--radius2", "0.02", "--speed", "1.0",
                          "--young", "5e8", "--poisson", "0.25", "--density", "1500", "--precision", "float32",
-                         "--steps-per-contact", "50", "--workdir", str(tmp_path))
+                         "--steps-per-contact", "50", "--out", str(tmp_path))
     assert rc == 0
     spec = CollisionSpec(young=5e8, poisson=0.25, density=1500, radius=0.01, radius2=0.02, speed=1.0)
     assert json.loads(out)["peak_force"] == pytest.approx(spec.hertz().peak_force, rel=2e-3)
     assert (tmp_path / "scene" / "scene.json").exists()
 
 
-def test_collide_human_output(capsys):
-    rc, out, _ = run_cli(capsys, "collide", "--steps-per-contact", "50", "--frozen-partner")
+def test_collide_human_output(collide):
+    rc, out, _ = collide("--steps-per-contact", "50", "--frozen-partner")
     assert rc == 0
     assert "elastic Hertz" in out and "peak_force" in out and "reference" in out
 
@@ -68,8 +123,8 @@ def test_collide_human_output(capsys):
     (["--tangential-damping-ratio", "-1"], "contact_model.tangential_damping_ratio"),
     (["--precision", "float16"], "precision"),
 ])
-def test_bad_input_exits_2_with_one_line_naming_the_field(capsys, argv, field_name):
-    rc, out, err = run_cli(capsys, "collide", "--json", *argv)
+def test_bad_input_exits_2_with_one_line_naming_the_field(collide, argv, field_name):
+    rc, out, err = collide("--json", *argv)
     assert rc == 2
     assert out == ""
     lines = err.strip().splitlines()
@@ -77,31 +132,42 @@ def test_bad_input_exits_2_with_one_line_naming_the_field(capsys, argv, field_na
     assert lines[0].startswith("dragbench collide: error: ") and f"{field_name} = " in lines[0]
 
 
-def test_argparse_rejects_unknown_choices_with_status_2(capsys):
+def test_argparse_rejects_unknown_choices_with_status_2_in_one_line(capsys):
     with pytest.raises(SystemExit) as info:
         main(["collide", "--damping-end", "sticky"])
     assert info.value.code == 2
-    assert "--damping-end" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--damping-end" in err and "clamped" in err
 
 
-def test_engines_json_lists_the_reference_engine(capsys):
+def test_engines_json_lists_every_engine_one_line_each(capsys):
     rc, out, _ = run_cli(capsys, "engines", "--json")
-    rows = {r["engine"]: r for r in json.loads(out)}
+    rows = {r["engine"]: r for r in map(json.loads, out.splitlines())}
     assert set(rows) == {"reference", "yade", "liggghts"}
     ref = rows["reference"]
     assert ref["available"] is True and ref["precisions"] == ["float64", "float32"] and ref["version"]
+    assert ref["binary"] == ""                 # in-process
+    assert all(set(r) == {"engine", "available", "binary", "version", "precisions", "reason"} for r in rows.values())
     assert rc == (0 if all(r["available"] for r in rows.values()) else 1)
 
 
-def test_closest_is_accepted_by_the_reference_engine(capsys):
+def test_engines_table_has_a_header_and_one_row_per_engine(capsys):
+    rc, out, _ = run_cli(capsys, "engines")
+    lines = out.splitlines()
+    assert lines[0].split() == ["engine", "available", "binary", "version", "precisions"]
+    assert [line.split()[0] for line in lines[1:]] == ["reference", "yade", "liggghts"]
+    assert "(in-process)" in lines[1]
+
+
+def test_closest_is_accepted_by_the_reference_engine(collide):
     """The reference engine realizes every option exactly, so --closest changes nothing (it used to crash)."""
-    rc, out, err = run_cli(capsys, "collide", "--json", "--closest", "--steps-per-contact", "50")
+    rc, out, err = collide("--json", "--closest", "--steps-per-contact", "50")
     assert rc == 0, err
     assert json.loads(out)["restitution"] == pytest.approx(1.0, abs=5e-4)
 
 
-def test_an_option_the_engine_does_not_take_is_one_line_exit_2(capsys):
-    rc, out, err = run_cli(capsys, "collide", "--json", "--engine", "liggghts", "--precision", "float32")
+def test_an_option_the_engine_does_not_take_is_one_line_exit_2(collide):
+    rc, out, err = collide("--json", "--engine", "liggghts", "--precision", "float32")
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "precision = 'float32'" in lines[0], err

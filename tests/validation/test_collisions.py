@@ -119,10 +119,38 @@ def test_collision_scene_geometry():
     assert scene.recording.body_states and scene.recording.bodies == (0, 1)
 
 
+def test_stiff_plane_has_its_own_material_and_the_rigid_reduced_modulus():
+    spec = CollisionSpec(plane=True, plane_young_factor=1e6)
+    scene = collision_scene(spec)
+    assert len(scene.materials) == 2 and scene.planes[0].material == 1
+    assert scene.materials[1].young == 1e6 * spec.young and scene.materials[1].poisson == spec.poisson
+    e_star, r_star, m_star = spec.reduced()
+    assert e_star == pytest.approx(spec.young / (1 - spec.poisson ** 2), rel=2e-6)
+    assert r_star == spec.radius
+    assert scene.dt == pytest.approx(hertz_impact(e_star, r_star, m_star, spec.speed).contact_time / 200, rel=1e-12)
+    grain = collision_scene(CollisionSpec(plane=True))
+    assert len(grain.materials) == 1 and grain.planes[0].material == 0
+
+
+def test_stiff_plane_impact_matches_the_rigid_plane_closed_form(tmp_path):
+    """A plane 1e6 × stiffer than the grain: E* = E/(1 − ν²), R* = r, m* = m within 1e-3 (an engine that gives
+    the plane the grain's material instead peaks 24 % low and stays in contact 32 % long)."""
+    spec = CollisionSpec(plane=True, plane_young_factor=1e6, steps_per_contact=100)
+    outcome, _ = run_collision(spec, ENGINE, tmp_path)
+    mass = 4 / 3 * math.pi * spec.radius ** 3 * spec.density
+    h = hertz_impact(spec.young / (1 - spec.poisson ** 2), spec.radius, mass, spec.speed)
+    assert outcome.peak_force == pytest.approx(h.peak_force, rel=1e-3)
+    assert outcome.max_overlap == pytest.approx(h.max_overlap, rel=1e-3)
+    assert outcome.contact_time == pytest.approx(h.contact_time, rel=1e-3)
+
+
 @pytest.mark.parametrize("kwargs,field_name", [
     (dict(speed=0.0), "speed"), (dict(speed=math.nan), "speed"), (dict(angle=90.0), "angle"),
     (dict(angle=-1.0), "angle"), (dict(steps_per_contact=4), "steps_per_contact"),
     (dict(plane=True, radius2=0.01), "radius2"), (dict(radius2=-0.01), "radius2"), (dict(radius=0.0), "radius"),
+    (dict(plane=True, plane_young_factor=0.0), "plane_young_factor"),
+    (dict(plane=True, plane_young_factor=math.inf), "plane_young_factor"),
+    (dict(plane_young_factor=1e6), "plane_young_factor"),
 ])
 def test_bad_collision_spec_names_the_field(kwargs, field_name):
     with pytest.raises(SceneError) as info:
