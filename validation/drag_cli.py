@@ -1,20 +1,17 @@
 """``dragbench drag`` (run a sweep) and ``dragbench report`` (rebuild the report from cached results).
 
-Register with ``validation.cli`` by adding ``"validation.drag_cli"`` to ``COMMAND_MODULES``.
+Engines and output follow :mod:`validation.cli_common`; ``--json`` prints one object per job as it finishes
+(``status`` done or failed), then one per job found finished in the cache (``status`` cached).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
-from adapters import ENGINE_NAMES
-
+from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, default_out
 from .drag.presets import PRESETS, preset
-
-DEFAULT_OUT = Path("dragbench-out") / "drag"
 
 
 def _floats(text: str) -> list[float]:
@@ -27,34 +24,29 @@ def _floats(text: str) -> list[float]:
     return values
 
 
-def _engines(text: str) -> list[str]:
-    names = [x.strip() for x in text.split(",") if x.strip()]
-    bad = [n for n in names if n not in ENGINE_NAMES]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"engines = {text!r}: allowed: {', '.join(ENGINE_NAMES)}")
-    return names
-
-
 def register(sub) -> None:
-    p = sub.add_parser("drag", help="intruder-drag sweep over engines × R × v × θ (cached, resumable)")
-    p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS))
-    p.add_argument("--engines", type=_engines, default=["reference"], help="comma-separated: reference,yade,liggghts")
-    p.add_argument("--radii", type=_floats, help="intruder radii R [m] (default: the preset's)")
-    p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (default: the preset's)")
+    p = sub.add_parser("drag", help="intruder-drag sweep over engines × R × v × θ (cached, resumable)",
+                       description="Intruder-drag sweep over engines × R × v × θ (cached, resumable).")
+    p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS), help="bed, material and run lengths")
+    add_engines_arg(p, default=("reference",))
+    p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
+    p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
     p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2")
-    p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (default: the preset's)")
+    p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there")
-    p.add_argument("--mpi", type=int, help="LIGGGHTS MPI ranks per run")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default {DEFAULT_OUT})")
-    p.add_argument("--cache", type=Path, help="bed cache directory (default OUT/cache)")
+    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run")
+    add_out_arg(p, "drag", "output directory (jobs, report, cache)")
+    p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
     p.add_argument("--no-report", action="store_true", help="do not rebuild the report after the sweep")
-    p.add_argument("--json", action="store_true", help="print one JSON object per job")
+    p.add_argument("--json", action="store_true", help="print one JSON object per job as it finishes")
     p.set_defaults(func=drag)
 
-    r = sub.add_parser("report", help="rebuild a drag sweep's figures, table and report from cached results")
-    r.add_argument("dir", type=Path, help="the sweep's output directory (--out of dragbench drag)")
-    r.add_argument("--cache", type=Path, help="bed cache directory (default DIR/cache)")
+    r = sub.add_parser("report", help="rebuild a drag sweep's figures, table and report from cached results",
+                       description="Rebuild a drag sweep's figures, table and report from cached results.")
+    r.add_argument("dir", type=Path, nargs="?", default=default_out("drag"),
+                   help="the sweep's output directory (--out of dragbench drag)")
+    r.add_argument("--cache", type=Path, help="bed cache directory (none: DIR/cache)")
     r.set_defaults(func=report)
 
 
@@ -81,7 +73,7 @@ def setups_from_args(args):
 
 def job_summary(row: dict) -> dict:
     """The --json object for one job."""
-    keys = ("engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
+    keys = ("key", "engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
             "coordination", "kappa")
     if row.get("status") == "failed":
         return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
@@ -93,14 +85,17 @@ def drag(args) -> int:
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
-    outcome = run_sweep(setups, args.engines, args.out, workers=args.workers, scheduler=args.scheduler,
-                        mpi=args.mpi, cache_dir=args.cache)
+    engines = available_engines(args, "drag")
+    out = JsonLines(enabled=args.json)
+    outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
+                        mpi=args.mpi_ranks, cache_dir=args.cache, on_result=lambda row: out(job_summary(row)))
     if not args.no_report:
         build_report(args.out, args.cache)
-    rows = outcome.rows + outcome.failed
-    if args.json:
-        print(json.dumps([job_summary(r) for r in rows], indent=2))
-    else:
+    cached = set(outcome.cached)
+    for r in outcome.rows:
+        if r.get("key") in cached:
+            out({**job_summary(r), "status": "cached"})
+    if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
                   f"Fr={r['froude']:.3g}  drag={r['mean_force']:.4g} ± {r['mean_force_ci']:.2g} N  "
@@ -121,20 +116,3 @@ def report(args) -> int:
     path = build_report(args.dir, args.cache)
     print(path)
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Standalone entry (``python -m validation.drag_cli drag ...``) until the main CLI registers this module."""
-    import logging
-
-    parser = argparse.ArgumentParser(prog="dragbench")
-    parser.add_argument("-v", "--verbose", action="count", default=0)
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=[logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)],
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
-    return int(args.func(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,193 @@
+"""The conventions every ``dragbench`` command shares (validation.cli, validation.cli_common): help on every
+option with its default, one-line argparse errors, --version, the output-directory rule, the engines
+argument and its missing-engine rule, the engine flags, JSON Lines, interrupts."""
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from validation import cli, cli_common
+from validation.cli import build_parser, main
+
+
+def all_parsers(parser=None, path=()):
+    """(command path, parser) for the main parser and every sub-command, nested ones included."""
+    parser = parser or build_parser()
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from all_parsers(sub, path + (name,))
+
+
+def leaf_commands():
+    return [(path, p) for path, p in all_parsers()
+            if path and not any(isinstance(a, argparse._SubParsersAction) for a in p._actions)]
+
+
+def test_every_command_is_reachable():
+    names = {" ".join(path) for path, _ in leaf_commands()}
+    assert names == {"collide", "engines", "drag", "report", "compare collisions", "compare contact-law",
+                     "hard-cases", "cost", "stability"}
+
+
+def test_every_option_has_help_and_every_help_shows_the_defaults():
+    for path, parser in all_parsers():
+        assert isinstance(parser.formatter_class, type) and issubclass(
+            parser.formatter_class, argparse.ArgumentDefaultsHelpFormatter), path
+        for action in parser._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            assert action.help, f"dragbench {' '.join(path)} {action.option_strings or action.dest}: no help"
+    text = dict(all_parsers())[("stability",)].format_help()
+    assert "(default: 0.05)" in " ".join(text.split())
+
+
+@pytest.mark.parametrize("path", ["collide", "engines", "drag", "compare collisions", "compare contact-law",
+                                  "hard-cases", "cost", "stability"])
+def test_every_command_that_prints_results_has_json(path):
+    parser = dict(all_parsers())[tuple(path.split())]
+    assert any("--json" in a.option_strings for a in parser._actions)
+
+
+def test_every_output_directory_defaults_to_dragbench_out_command():
+    for path, parser in leaf_commands():
+        for action in parser._actions:
+            if "--out" in action.option_strings:
+                assert action.default == Path("dragbench-out", *path), path
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out.strip()
+    assert out.startswith("dragbench ") and len(out.splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["collide", "--bogus"], "--bogus"),
+    (["cost"], "--study"),
+    (["frobnicate"], "frobnicate"),
+    (["collide", "--speed", "fast"], "--speed"),
+    (["stability", "--cases", "nonsense"], "nonsense"),
+])
+def test_argparse_errors_are_one_line_with_status_2(capsys, argv, needle):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err and err.startswith("dragbench")
+
+
+def test_interrupt_is_one_line_and_status_130(capsys, monkeypatch):
+    from validation import collide_cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(collide_cli, "collide", interrupted)
+    assert main(["collide"]) == 130
+    assert capsys.readouterr().err.strip() == "dragbench collide: interrupted"
+
+
+def test_reference_engine_info_lines_reach_stderr_by_default(capsys):
+    """A cold start's 'compiling kernels' line (INFO, reference_engine logger) is shown without -v."""
+    import logging
+
+    cli.configure_logging(0)
+    assert logging.getLogger("reference_engine.simulation").getEffectiveLevel() <= logging.INFO
+    assert logging.getLogger("validation").getEffectiveLevel() == logging.WARNING
+
+
+# ------------------------------------------------------------------------------------------- engines
+@pytest.mark.parametrize("text,message", [
+    ("", "give at least one of reference, yade, liggghts"),
+    ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts"),
+    ("yade, yade", "'yade' given twice"),
+])
+def test_engine_names_refuses_unknown_repeated_or_missing_names(text, message):
+    with pytest.raises(argparse.ArgumentTypeError, match=message):
+        cli_common.engine_names(text)
+    assert cli_common.engine_names(" reference , liggghts") == ["reference", "liggghts"]
+
+
+def _args(**kw):
+    return argparse.Namespace(**{"require_all": False, **kw})
+
+
+@pytest.fixture
+def no_liggghts(monkeypatch, tmp_path):
+    """LIGGGHTS pointed at an executable that does not exist."""
+    monkeypatch.setenv("DRAGBENCH_LIGGGHTS", str(tmp_path / "no-such-liggghts"))
+
+
+def test_a_missing_engine_is_skipped_with_a_printed_reason(no_liggghts, capsys):
+    engines = cli_common.build_engines(_args(engines=["reference", "liggghts"]), "demo")
+    assert list(engines) == ["reference"]
+    err = capsys.readouterr().err
+    assert err.startswith("dragbench demo: skipping liggghts: ") and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args", [dict(engines=["reference", "liggghts"], require_all=True),
+                                  dict(engines=["liggghts"]), dict(engine="liggghts")])
+def test_a_missing_engine_stops_one_engine_commands_and_require_all(no_liggghts, args):
+    from adapters.errors import EngineUnavailable
+
+    with pytest.raises(EngineUnavailable, match="liggghts"):
+        cli_common.build_engines(_args(**args), "demo")
+
+
+def test_a_missing_engine_is_exit_status_3_before_anything_runs(no_liggghts, capsys, tmp_path):
+    rc = main(["hard-cases", "--engines", "liggghts", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 3 and "dragbench hard-cases: engine unavailable: liggghts" in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_engine_flags_go_to_the_engines_that_take_them():
+    engines = cli_common.build_engines(_args(engines=["reference", "liggghts"], mpi_ranks=2, closest=True), "demo")
+    assert engines["liggghts"].mpi_ranks == 2 and engines["liggghts"].closest
+
+
+def test_an_engine_flag_no_chosen_engine_takes_is_refused():
+    with pytest.raises(ValueError, match="mpi_ranks = 2: the reference engine does not take it"):
+        cli_common.build_engines(_args(engines=["reference"], mpi_ranks=2), "demo")
+
+
+def test_engine_options_leave_out_flags_left_at_their_default():
+    parser = build_parser()
+    args = parser.parse_args(["collide"])
+    assert cli_common.engine_options(args) == {}
+    args = parser.parse_args(["collide", "--closest", "--timeout", "5", "--threads", "2"])
+    assert cli_common.engine_options(args) == {"closest": True, "timeout": 5.0, "threads": 2}
+
+
+# ------------------------------------------------------------------------------------------- JSON Lines
+def test_json_lines_are_strict_json_one_object_per_line_flushed():
+    class Stream(io.StringIO):
+        flushes = 0
+
+        def flush(self):
+            Stream.flushes += 1
+
+    stream = Stream()
+    out = cli_common.JsonLines(stream)
+    out({"a": np.float64(1.5), "b": math.nan, "c": np.arange(2), "d": Path("x"), "e": (np.int64(3), None)})
+    out({"f": -math.inf})
+    lines = stream.getvalue().splitlines()
+    assert [json.loads(line) for line in lines] == [{"a": 1.5, "b": None, "c": [0, 1], "d": "x", "e": [3, None]},
+                                                    {"f": None}]
+    assert Stream.flushes == 2
+
+
+def test_disabled_json_lines_write_nothing():
+    stream = io.StringIO()
+    cli_common.JsonLines(stream, enabled=False)({"a": 1})
+    assert stream.getvalue() == ""
