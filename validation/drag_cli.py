@@ -1,7 +1,7 @@
 """``dragbench drag`` (run a sweep) and ``dragbench report`` (rebuild the report from cached results).
 
-Engines and output follow :mod:`validation.cli_common`; ``--json`` prints one object per job as it finishes
-(``status`` done or failed), then one per job found finished in the cache (``status`` cached).
+Engines and output follow :mod:`validation.cli_common`; ``--json`` prints one object per job: first those found
+finished in the cache (``status`` cached), then each job as it finishes (``status`` done or failed).
 """
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def job_summary(row: dict) -> dict:
             "coordination", "kappa")
     if row.get("status") == "failed":
         return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
-    return {**{k: row[k] for k in keys}, "status": "done"}
+    return {**{k: row[k] for k in keys}, "status": "cached" if row.get("cached") else "done"}
 
 
 def drag(args) -> int:
@@ -91,10 +91,6 @@ def drag(args) -> int:
                         mpi=args.mpi_ranks, cache_dir=args.cache, on_result=lambda row: out(job_summary(row)))
     if not args.no_report:
         build_report(args.out, args.cache)
-    cached = set(outcome.cached)
-    for r in outcome.rows:
-        if r.get("key") in cached:
-            out({**job_summary(r), "status": "cached"})
     if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "

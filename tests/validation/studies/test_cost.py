@@ -151,6 +151,8 @@ def test_cost_cli_effects_end_to_end(tmp_path, capsys):
     # the pair list grows with the skin; rebuilds get rarer
     pairs = skins.sort_values("knob_value")["pairs"].to_numpy()
     assert np.all(np.diff(pairs) > 0)
-    out = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.strip()]
-    assert out == [], "dropping an effect changes the physics: no cheapest effect may be named"
+    out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["setting"] for r in out if r["record"] == "setting"] == list(table["setting"])
+    cheapest = [r for r in out if r["record"] == "cheapest"]
+    assert cheapest == [], "dropping an effect changes the physics: no cheapest effect may be named"
     assert "Cost per step, relative to all effects on" in (tmp_path / "cost_effects.md").read_text()
