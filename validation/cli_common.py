@@ -161,7 +161,10 @@ def engine_binary(engine, info=None) -> str:
 
 
 def jsonable(value):
-    """``value`` as plain JSON data: numpy scalars and arrays unwrapped, paths as text, NaN/inf as None."""
+    """``value`` as plain JSON data: records by their ``to_json()``, numpy scalars and arrays unwrapped, paths as
+    text, NaN/inf as None."""
+    if hasattr(value, "to_json"):               # a validation.checks.Check record
+        return jsonable(value.to_json())
     if isinstance(value, dict):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, set)):

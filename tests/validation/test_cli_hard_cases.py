@@ -16,16 +16,17 @@ def run(capsys, *argv):
     return rc, out, err
 
 
-def test_hard_cases_json_one_line_per_case_and_a_table(capsys, tmp_path):
+def test_hard_cases_json_one_line_per_check_and_a_table(capsys, tmp_path):
     rc, out, err = run(capsys, "--engines", "reference", "--cases", "zero_overlap,stiff", "--json",
                        "--out", str(tmp_path))
     records = [json.loads(line) for line in out.splitlines()]
     assert rc == 0, err
-    assert [(r["engine"], r["case"], r["status"]) for r in records] == [("reference", "zero_overlap", "passed"),
-                                                                        ("reference", "stiff", "passed")]
-    assert all(r["failures"] == [] and r["wall_time"] > 0 and r["hard_because"] for r in records)
+    assert {r["case"] for r in records} == {"zero_overlap", "stiff"} and {r["engine"] for r in records} == {"reference"}
+    assert all(r["passed"] is True for r in records)
+    assert {"peak_force", "max_overlap", "contact_time", "restitution"} <= {r["quantity"] for r in records
+                                                                           if r["case"] == "stiff"}
     table = pd.read_csv(tmp_path / "hard_cases.csv")
-    assert list(table["case"]) == ["zero_overlap", "stiff"] and set(table["status"]) == {"passed"}
+    assert [(r["case"], r["quantity"]) for r in records] == list(zip(table["case"], table["quantity"]))
     assert (tmp_path / "runs" / "reference" / "stiff").is_dir()
 
 
@@ -36,11 +37,12 @@ def test_a_failed_case_is_reported_and_exits_1(capsys, tmp_path, monkeypatch):
         case = hc.collision_case("stiff", soft, "judged against the wrong modulus", e_target=1.0)
         return hc.HardCase(case.name, hc.stiff().scene, case.hard_because, case.check)
 
-    monkeypatch.setitem(hc.CASES, "stiff", wrong)
+    monkeypatch.setitem(hc.HARD_CASES, "stiff", wrong)
     rc, out, _ = run(capsys, "--engines", "reference", "--cases", "stiff", "--out", str(tmp_path))
     assert rc == 1
-    assert "reference stiff" in " ".join(out.split()) and "failed" in out and "peak_force" in out
-    assert "0 passed, 1 failed" in out
+    line = " ".join(out.splitlines()[0].split())
+    assert line.startswith("reference stiff FAILED") and "peak_force" in line
+    assert "0 of 1 passed, 1 failed" in out
 
 
 def test_unknown_case_is_a_one_line_error(capsys):
@@ -51,10 +53,11 @@ def test_unknown_case_is_a_one_line_error(capsys):
 
 
 @pytest.mark.liggghts
-def test_a_scene_the_engine_refuses_is_not_supported_not_failed(capsys, tmp_path):
+def test_a_scene_the_engine_refuses_is_not_realizable_not_failed(capsys, tmp_path):
     """LIGGGHTS refuses e = 0.05 (coefficientRestitution must lie in (0.05, 1]) before running."""
     rc, out, err = run(capsys, "--engines", "liggghts", "--cases", "low_restitution", "--json",
                        "--out", str(tmp_path))
     (record,) = [json.loads(line) for line in out.splitlines()]
     assert rc == 0, err
-    assert record["status"] == "not supported" and "restitution" in record["reason"].lower()
+    assert record["quantity"] == "run" and record["passed"] is None
+    assert record["note"].startswith("not realizable: ") and "restitution" in record["note"].lower()
