@@ -11,7 +11,8 @@ from .collisions import CollisionSpec, run_collision
 
 #: --plane-material choices and what the plane is made of
 PLANE_MATERIALS = {
-    "rigid": "the grain's material with E times rigid_plane_young_factor (Chung & Ooi's stiff plane)",
+    "rigid": "E many times the grain's (rigid_plane_young_factor in validation/data/chung_ooi_2011.yaml), as "
+             "Chung & Ooi's stiff plane: E* = E/(1 − ν²)",
     "grain": "the grain's own material (E* is half a rigid plane's)",
 }
 

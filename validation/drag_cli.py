@@ -31,13 +31,16 @@ def register(sub) -> None:
     add_engines_arg(p, default=("reference",))
     p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
     p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
-    p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2")
+    p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
-    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there")
-    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
+    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
+    p.add_argument("--bed", type=Path,
+                   help="a settled bed's directory to use for every job, e.g. one settled by an older kernel "
+                        "(none: settle or reuse the cached bed of the current kernel)")
     p.add_argument("--no-report", action="store_true", help="do not rebuild the report after the sweep")
     p.add_argument("--json", action="store_true", help="print one JSON object per job as it finishes")
     p.set_defaults(func=drag)
@@ -88,7 +91,7 @@ def drag(args) -> int:
     engines = available_engines(args, "drag")
     out = JsonLines(enabled=args.json)
     outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
-                        mpi=args.mpi_ranks, cache_dir=args.cache, on_result=lambda row: out(job_summary(row)))
+                        mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))
     if not args.no_report:
         build_report(args.out, args.cache)
     if not args.json:

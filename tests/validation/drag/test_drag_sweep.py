@@ -103,11 +103,17 @@ def test_cli_json_lists_one_object_per_job_and_report_rebuilds(tiny_cache, tmp_p
                                  "--speeds", "0.5", "--friction", "15", "--workers", "0", "--out", str(tmp_path),
                                  "--cache", str(tiny_cache), "--json"])
     assert args.func(args) == 0
-    jobs = json.loads(capsys.readouterr().out)
-    assert len(jobs) == 1
+    jobs = [json.loads(line) for line in capsys.readouterr().out.splitlines()]     # JSON Lines
+    assert len(jobs) == 1 and jobs[0]["status"] == "done"
     assert set(jobs[0]) >= {"engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci",
                             "contacts", "coordination", "kappa"}
     assert jobs[0]["mean_force"] > 0
+    again = _parser().parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference", "--radii", "0.05",
+                                  "--speeds", "0.5", "--friction", "15", "--workers", "0", "--out", str(tmp_path),
+                                  "--cache", str(tiny_cache), "--json", "--no-report"])
+    assert again.func(again) == 0
+    (cached,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert cached["status"] == "cached" and cached["key"] == jobs[0]["key"]
     (tmp_path / "report" / "report.md").unlink()
     rep = _parser().parse_args(["report", str(tmp_path)])
     assert rep.func(rep) == 0 and (tmp_path / "report" / "report.md").exists()
