@@ -433,17 +433,20 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
     """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
-    ``on_record(row)`` gets each row of the table once the study has run."""
+    ``on_record(row)`` gets each row as soon as its engine's part of the study has run (the engines' parts are
+    independent: each engine is measured against its own converged or most precise run)."""
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
     out = Path(out)
     cache = MeasurementCache(out / "cache" / "measurements")
     work = out / "work"
-    rows = _RUNNERS[name](list(engines), cache, work, out / "cache", quick)
-    frame = pd.DataFrame(rows, columns=COLUMNS)
-    for row in frame.to_dict(orient="records") if on_record else ():
-        on_record(row)
-    return frame
+    rows = []
+    for engine in engines:
+        part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick), columns=COLUMNS)
+        rows += part.to_dict(orient="records")
+        for row in part.to_dict(orient="records") if on_record else ():
+            on_record(row)
+    return pd.DataFrame(rows, columns=COLUMNS)
 
 
 #: studies whose knob changes the number of steps at a fixed cost per step: ranked by particle-steps (wall
