@@ -88,7 +88,7 @@ class CollisionSpec:
         """(E*, R*, m*) of the contact; a plane is an immovable body of :attr:`plane_material`.
 
         E* = 1/((1 − ν₁²)/E₁ + (1 − ν₂²)/E₂), R* = r₁r₂/(r₁ + r₂) (R* = r₁ on a plane), m* = m₁m₂/(m₁ + m₂)
-        (m* = m₁ on a plane or a frozen partner): Hertz's reduced quantities, Johnson (1985) eq. 4.22.
+        (m* = m₁ on a plane or a frozen partner): Hertz's reduced quantities (Johnson, Contact Mechanics, 1985, ch. 4).
         """
         mat = self.material
         m1 = 4 / 3 * math.pi * self.radius ** 3 * mat.density

@@ -5,6 +5,7 @@ realizable by an engine are not checks).  Engines and output follow :mod:`valida
 """
 from __future__ import annotations
 
+import sys
 import time
 
 from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
@@ -34,10 +35,12 @@ def _finish(kind: str, outcome, files: list, started: float, json_out: bool) -> 
 
     s = summary(outcome.table)
     status = 0 if s["checks"] and not s["failed"] else 1
-    if json_out:
+    line = (f"dragbench compare {kind}: {s['passed']}/{s['checks']} checks passed, {s['failed']} failed, "
+            f"{s['not_realizable']} not realizable ({time.perf_counter() - started:.1f} s)")
+    if json_out:              # stdout is JSON Lines only; the verdict goes to stderr
+        print(line, file=sys.stderr)
         return status
-    print(f"dragbench compare {kind}: {s['passed']}/{s['checks']} checks passed, {s['failed']} failed, "
-          f"{s['not_realizable']} not realizable ({time.perf_counter() - started:.1f} s)")
+    print(line)
     for f in files:
         print(f"  wrote {f}")
     if s["failed"]:
