@@ -73,7 +73,8 @@ def hard_cases(args) -> int:
             if not args.json:
                 status = "FAILED" if failures else "not run" if refused else "passed"
                 detail = "; ".join(failures or refused)
-                print(f"{name:9s} {case_name:17s} {status:8s} {len(checks):3d} checks  {detail}".rstrip(), flush=True)
+                count = f"{len(checks)} check" + ("s" if len(checks) != 1 else "")
+                print(f"{name:9s} {case_name:17s} {status:8s} {count:>9s}  {detail}".rstrip(), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     table = args.out / "hard_cases.csv"
     atomic_write_bytes(table, checks_frame(records).to_csv(index=False).encode())
