@@ -25,7 +25,7 @@ from typing import IO, Iterable
 
 from adapters import ENGINE_NAMES
 
-__all__ = ["OUT_ROOT", "default_out", "add_out_arg", "engine_names", "add_engines_arg", "add_engine_arg",
+__all__ = ["OUT_ROOT", "default_out", "add_out_arg", "name_list", "engine_names", "add_engines_arg", "add_engine_arg",
            "ENGINE_FLAGS", "add_engine_flags", "engine_options", "available_engines", "build_engines",
            "JsonLines", "jsonable", "engine_binary"]
 
@@ -42,20 +42,30 @@ def add_out_arg(p: argparse.ArgumentParser, command: str, what: str = "output di
     p.add_argument("--out", type=Path, default=default_out(command), help=what)
 
 
-def engine_names(text: str) -> list[str]:
-    """'reference,yade' → ['reference', 'yade']; ArgumentTypeError (one line) for an unknown, repeated or
-    missing name, listing the allowed ones."""
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    allowed = ", ".join(ENGINE_NAMES)
-    if not names:
-        raise argparse.ArgumentTypeError(f"engines = {text!r}: give at least one of {allowed}")
-    for n in names:
-        if n not in ENGINE_NAMES:
-            raise argparse.ArgumentTypeError(f"engines = {text!r}: {n!r} is not an engine; allowed: {allowed}")
-    if len(set(names)) != len(names):
-        dup = next(n for n in names if names.count(n) > 1)
-        raise argparse.ArgumentTypeError(f"engines = {text!r}: {dup!r} given twice; each engine at most once")
-    return names
+def name_list(allowed, field: str, kind: str):
+    """An argparse type for a comma-separated list of names from ``allowed``: 'a, b' → ['a', 'b'];
+    ArgumentTypeError (one line naming ``field``) for an unknown, repeated or missing name, listing the
+    allowed ones."""
+    allowed = tuple(allowed)
+
+    def parse(text: str) -> list[str]:
+        names = [n.strip() for n in text.split(",") if n.strip()]
+        listed = ", ".join(allowed)
+        if not names:
+            raise argparse.ArgumentTypeError(f"{field} = {text!r}: give at least one of {listed}")
+        for n in names:
+            if n not in allowed:
+                raise argparse.ArgumentTypeError(f"{field} = {text!r}: {n!r} is not {kind}; allowed: {listed}")
+        if len(set(names)) != len(names):
+            dup = next(n for n in names if names.count(n) > 1)
+            raise argparse.ArgumentTypeError(f"{field} = {text!r}: {dup!r} given twice; each at most once")
+        return names
+
+    return parse
+
+
+#: 'reference,yade' → ['reference', 'yade'] (see :func:`name_list`)
+engine_names = name_list(ENGINE_NAMES, "engines", "an engine")
 
 
 def add_engines_arg(p: argparse.ArgumentParser, default: Iterable[str] = ENGINE_NAMES) -> None:
@@ -63,7 +73,7 @@ def add_engines_arg(p: argparse.ArgumentParser, default: Iterable[str] = ENGINE_
     p.add_argument("--engines", type=engine_names, default=",".join(default),
                    help=f"comma-separated engines, each at most once, from {','.join(ENGINE_NAMES)}")
     p.add_argument("--require-all", action="store_true",
-                   help="stop (exit 3) when an engine is unavailable instead of skipping it with a printed reason")
+                   help="stop (exit 3) when a chosen engine is unavailable instead of skipping it with a printed reason")
 
 
 def add_engine_arg(p: argparse.ArgumentParser, default: str = "reference") -> None:

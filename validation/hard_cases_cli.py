@@ -8,19 +8,7 @@ when a check failed.  Writes the tidy table ``hard_cases.csv``; the engine runs 
 """
 from __future__ import annotations
 
-import argparse
-
-from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
-
-
-def _case_names(text: str) -> list[str]:
-    from .studies.hard_cases import HARD_CASES
-
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    bad = [n for n in names if n not in HARD_CASES]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"cases = {text!r}: allowed: {', '.join(HARD_CASES)} (comma-separated)")
-    return names
+from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines, name_list
 
 
 def register(sub) -> None:
@@ -30,7 +18,7 @@ def register(sub) -> None:
                        description="Hard cases every engine must survive, each checked against its closed form "
                                    "or invariant: " + ", ".join(HARD_CASES) + ".")
     add_engines_arg(p)
-    p.add_argument("--cases", type=_case_names, default=",".join(HARD_CASES), help="comma-separated cases")
+    p.add_argument("--cases", type=name_list(HARD_CASES, "cases", "a hard case"), default=",".join(HARD_CASES), help="comma-separated cases")
     add_out_arg(p, "hard-cases", "output directory (table and engine runs)")
     add_engine_flags(p, ("closest", "timeout", "mpi-ranks", "threads"))
     p.add_argument("--json", action="store_true", help="print one JSON object per check as it is made")

@@ -5,26 +5,17 @@ its bisection finishes.
 """
 from __future__ import annotations
 
-import argparse
 import json
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines
+from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, name_list
 from .studies.stability import CASES
-
-
-def _cases(text: str) -> list[str]:
-    names = [x.strip() for x in text.split(",") if x.strip()]
-    bad = [n for n in names if n not in CASES]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"cases = {text!r}: allowed: {', '.join(CASES)} (comma-separated)")
-    return names
 
 
 def register(sub) -> None:
     p = sub.add_parser("stability", help="critical time step per engine and case, by bisection",
                        description="Critical time step per engine and case, by bisection.")
     add_engines_arg(p)
-    p.add_argument("--cases", type=_cases, default=",".join(CASES), help="comma-separated cases")
+    p.add_argument("--cases", type=name_list(CASES, "cases", "a case"), default=",".join(CASES), help="comma-separated cases")
     p.add_argument("--rel-tol", type=float, default=0.05, help="stop when the bracket is narrower than this")
     p.add_argument("--timeout", type=float, default=60.0, help="longest engine run [s] (diverging runs crawl)")
     add_out_arg(p, "stability", "output and cache directory")

@@ -33,7 +33,7 @@ def test_register_adds_compare_with_both_subcommands():
 
 @pytest.mark.parametrize("engines,message", [
     ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts"),
-    ("reference,reference", "'reference' given twice; each engine at most once"),
+    ("reference,reference", "'reference' given twice; each at most once"),
 ])
 def test_bad_engine_names_are_one_line_errors(capsys, engines, message):
     with pytest.raises(SystemExit) as info:
