@@ -27,7 +27,7 @@ from adapters import ENGINE_NAMES
 
 __all__ = ["OUT_ROOT", "default_out", "add_out_arg", "name_list", "engine_names", "add_engines_arg", "add_engine_arg",
            "ENGINE_FLAGS", "add_engine_flags", "engine_options", "available_engines", "build_engines",
-           "JsonLines", "jsonable", "engine_binary"]
+           "JsonLines", "json_line", "engine_binary"]
 
 #: every command writes under this directory unless --out says otherwise
 OUT_ROOT = Path("dragbench-out")
@@ -170,24 +170,24 @@ def engine_binary(engine, info=None) -> str:
     return shutil.which(binary) or binary
 
 
-def jsonable(value):
-    """``value`` as plain JSON data: records by their ``to_json()``, numpy scalars and arrays unwrapped, paths as
-    text, NaN/inf as None."""
-    if hasattr(value, "to_json"):               # a validation.checks.Check record
-        return jsonable(value.to_json())
+def _finite_or_none(value):
+    """``value`` with every non-finite float replaced by None (strict JSON has no NaN or infinity)."""
     if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, set)):
-        return [jsonable(v) for v in value]
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):   # numpy scalar or array
-        return jsonable(value.tolist())
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Path):
-        return str(value)
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    return str(value)
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def json_line(record) -> str:
+    """One strict-JSON line of ``record``: a dict, or a record with ``to_json()`` (a validation Check);
+    NumPy values and paths through :func:`adapters.io.jsonable`, NaN and infinities as null."""
+    from adapters.io import jsonable
+
+    data = jsonable(record.to_json() if hasattr(record, "to_json") else record)
+    return json.dumps(_finite_or_none(data), allow_nan=False, default=str)
 
 
 class JsonLines:
@@ -204,5 +204,5 @@ class JsonLines:
         if not self.enabled:
             return
         stream = self.stream or sys.stdout
-        stream.write(json.dumps(jsonable(record), allow_nan=False) + "\n")
+        stream.write(json_line(record) + "\n")
         stream.flush()

@@ -43,7 +43,7 @@ def run_one(name: str, engine, case_name: str, out, on_record=None) -> list:
 
 
 def hard_cases(args) -> int:
-    from adapters.scene import atomic_write_bytes
+    from adapters.io import atomic_write_bytes
 
     from .checks import checks_frame, failure_lines
 

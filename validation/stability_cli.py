@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 
 def stability(args) -> int:
-    from adapters.scene import atomic_write_bytes
+    from adapters.io import atomic_write_bytes
 
     from .studies.cache import MeasurementCache
     from .studies.report import stability_markdown, stability_table

@@ -191,3 +191,13 @@ def test_disabled_json_lines_write_nothing():
     stream = io.StringIO()
     cli_common.JsonLines(stream, enabled=False)({"a": 1})
     assert stream.getvalue() == ""
+
+
+def test_json_lines_write_a_check_record_by_its_tidy_row():
+    from validation.checks import TIDY_COLUMNS, Check
+
+    stream = io.StringIO()
+    cli_common.JsonLines(stream)(Check.not_realizable("yade", "co-t2/al", "model", "no wall material"))
+    data = json.loads(stream.getvalue())
+    assert list(data) == TIDY_COLUMNS and data["value"] is None and data["passed"] is None
+    assert data["note"] == "not realizable: no wall material"
