@@ -171,3 +171,12 @@ def test_an_option_the_engine_does_not_take_is_one_line_exit_2(collide):
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "precision = 'float32'" in lines[0], err
+
+
+def test_engines_table_shows_a_missing_binary_and_why(capsys, monkeypatch, tmp_path):
+    missing = tmp_path / "no-such-liggghts"
+    monkeypatch.setenv("DRAGBENCH_LIGGGHTS", str(missing))
+    rc, out, err = run_cli(capsys, "engines")
+    row = next(line for line in out.splitlines() if line.startswith("liggghts"))
+    assert rc == 1 and row.split()[1:3] == ["no", str(missing)]
+    assert err.startswith("liggghts: ") and "not found" in err
