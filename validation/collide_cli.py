@@ -1,6 +1,7 @@
 """``dragbench collide`` (one binary impact against Hertz theory) and ``dragbench engines`` (what is installed)."""
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 
@@ -32,6 +33,14 @@ def plane_young_factor(plane_material: str) -> float:
     raise ValueError(f"plane_material = {plane_material!r}: allowed: {', '.join(PLANE_MATERIALS)}")
 
 
+class _Given(argparse.Action):
+    """Store the value and remember that it was given (so that a flag that needs another one can say so)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        setattr(namespace, f"{self.dest}_given", True)
+
+
 def register(sub) -> None:
     p = sub.add_parser("collide", help="one binary impact on one engine, measured against Hertz theory",
                        description="One binary impact on one engine, measured against Hertz theory.")
@@ -43,7 +52,7 @@ def register(sub) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--radius2", type=float, help="second sphere's radius [m] (none: equal spheres)")
     g.add_argument("--plane", action="store_true", help="impact on a plane instead of a sphere")
-    p.add_argument("--plane-material", choices=tuple(PLANE_MATERIALS), default="rigid",
+    p.add_argument("--plane-material", choices=tuple(PLANE_MATERIALS), default="rigid", action=_Given,
                    help="with --plane: " + "; ".join(f"{k}: {v}" for k, v in PLANE_MATERIALS.items()))
     p.add_argument("--frozen-partner", action="store_true", help="the second sphere is a frozen grain")
     p.add_argument("--speed", type=float, default=0.5, help="relative approach speed V [m/s]")
@@ -75,6 +84,8 @@ def register(sub) -> None:
 
 def spec_from_args(args) -> CollisionSpec:
     """The CollisionSpec the flags describe (the plane material only with --plane)."""
+    if getattr(args, "plane_material_given", False) and not args.plane:
+        raise ValueError(f"plane_material = {args.plane_material!r}: applies to a plane impact only (add --plane)")
     return CollisionSpec(
         young=args.young, poisson=args.poisson, density=args.density, radius=args.radius, radius2=args.radius2,
         plane=args.plane, plane_young_factor=plane_young_factor(args.plane_material) if args.plane else 1.0,

@@ -122,6 +122,7 @@ def test_collide_human_output(collide):
     (["--steps-per-contact", "2"], "steps_per_contact"),
     (["--tangential-damping-ratio", "-1"], "contact_model.tangential_damping_ratio"),
     (["--precision", "float16"], "precision"),
+    (["--plane-material", "grain"], "plane_material"),
 ])
 def test_bad_input_exits_2_with_one_line_naming_the_field(collide, argv, field_name):
     rc, out, err = collide("--json", *argv)
