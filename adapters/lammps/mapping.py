@@ -1,0 +1,236 @@
+"""Scene → LAMMPS (29 Sep 2021, GRANULAR ``pair_style granular``) parameter mapping, as pure functions.
+
+For a contact with overlap δ, R*, m* (the other mass when one partner is in the ``fix freeze`` group) and
+a = √(R* δ), ``pair_coeff i j hertz/material E e ν damping tsuji tangential mindlin k x μ [limit_damping]``
+computes (src/GRANULAR/pair_granular.cpp, lammps/lammps, 2021 stable branch):
+
+    knfac = K·a,  K = (4/3)·E/(2(1−ν²))          F_ne = knfac·δ = K √R* δ^{3/2}
+    η_n = α_poly(e)·√(m*·knfac) = α_poly(e)·√(m* K√R*)·δ^{1/4}     F_n = F_ne − η_n v_n  [≥ 0 with limit_damping]
+    k_t = k·a,  η_t = x·η_n                       F_t = −k_t ξ − η_t v_t  (``mindlin``: ξ total displacement)
+                                                  F_t = F_el − η_t v_t, F_el −= k_t v_t Δt  (``mindlin/force``)
+    |F_t| ≤ μ|F_n|  on the total (elastic + viscous) tangential force; the history is reset to match.
+
+α_poly(e) = 1.2728 − 4.2783e + 11.087e² − 22.348e³ + 27.467e⁴ − 18.022e⁵ + 4.8218e⁶ (the Tsuji fit LAMMPS
+evaluates on the restitution input).  So with K = (4/3)E* and k = 8G*, the reference engine's
+c_n = α √(m* K_n) δ^{1/4} (Hilton & Tordesillas 2013, Eq. 3), k_t = 8G*√(R*δ) (Eq. 5) and C_t = x·C_n hold
+term by term when the input e is α_poly⁻¹(α) for α = alpha_from_restitution(e, end rule).  The input is a
+parameter of the fit, not a restitution: for α > α_poly(0) it is negative (LAMMPS evaluates the polynomial
+there, which keeps rising).  An undamped pair (α = 0) uses ``damping velocity`` with η = 0, because
+α_poly(1) = 3e-4 still damps.
+
+Per pair, E is written as 2(1−ν²)E*_ref so that LAMMPS' K equals the reference engine's (4/3)E* for any
+two materials, and k is given explicitly as 8G*_ref (not NULL), so no LAMMPS mixing rule enters.
+
+What LAMMPS cannot realize (``CAPABILITIES``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``),
+and α in (0, α_poly(1)) (a restitution within 4e-4 of 1).  Differences that no ContactModel option names
+are listed in ``KNOWN_DIFFERENCES``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from adapters.base import Deviation
+from adapters.errors import SceneNotSupported
+from adapters.scene import ContactModel, Effect, Material, Role, Scene
+from reference_engine import contact
+from reference_engine.damping import alpha_from_restitution
+
+# Engine-independent scene helpers shared with the LIGGGHTS adapter (the same fix freeze / fix move recipe).
+from adapters.liggghts.mapping import (HEAVY_DENSITY_FACTOR, holding_modes, processor_grid,  # noqa: E402
+                                       used_material_pairs)
+
+__all__ = [
+    "ENGINE", "CAPABILITIES", "KNOWN_DIFFERENCES", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
+    "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
+    "realized_contact_model", "check_supported", "plane_axis", "holding_modes", "processor_grid",
+]
+
+ENGINE = "lammps"
+#: Tsuji polynomial α_poly(e) = Σ c_k e^k as pair_granular.cpp evaluates it (k = 0..6).
+TSUJI_COEFFS = (1.2728, -4.2783, 11.087, -22.348, 27.467, -18.022, 4.8218)
+_TSUJI_INPUT_MIN = -20.0        #: search bracket for α_poly⁻¹ (α_poly(−20) ≈ 4e8, far beyond any useful α)
+
+#: What LAMMPS can realize for each ContactModel option (machine-readable), and why not the rest.
+CAPABILITIES = {
+    "damping_end": ("clamped", "free"),                 # limit_damping / default
+    "tangential_spring": ("incremental", "total"),      # mindlin/force / mindlin
+    "coulomb_cap": ("total",),
+    "tangential_damping_ratio": "any value >= 0 (x_gammat = C_t/C_n)",
+    "unrealizable": {
+        "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is "
+                               "no keyword to cap the elastic part alone",
+        "restitution in (0.99958, 1)": "damping tsuji cannot damp less than alpha_poly(1) = 3e-4 (restitution "
+                                       "0.99958) except not at all",
+        "rolling/twisting resistance": "off in the reference engine; the adapter never writes them",
+    },
+}
+
+#: Differences from the reference engine that no ContactModel option selects (second order in δ/r or
+#: in the rotation of the contact normal per step); they are reported in the result's metadata.
+KNOWN_DIFFERENCES = (
+    "tangential contact-point velocity uses the full radii r_i*w_i + r_j*w_j (torque arms r - delta/2); "
+    "the reference engine uses r - delta/2 for both",
+    "the stored tangential history is projected on the new tangent plane and rescaled to keep its length "
+    "for both springs; the reference engine rescales only the incremental (force) history",
+)
+
+
+# ----------------------------------------------------------------------------------------- damping
+def alpha_poly(e: float) -> float:
+    """α_poly(e) = 1.2728 − 4.2783e + 11.087e² − 22.348e³ + 27.467e⁴ − 18.022e⁵ + 4.8218e⁶ (LAMMPS ``tsuji``)."""
+    return float(sum(c * e ** k for k, c in enumerate(TSUJI_COEFFS)))
+
+
+def tsuji_input(alpha: float) -> float:
+    """The ``hertz/material`` damping input e_P with α_poly(e_P) = α (the reference engine's Tsuji α, Eq. 3).
+
+    α_poly falls monotonically from +∞ (e → −∞) to α_poly(1) = 3.1e-4, so the root is unique in [−20, 1].
+    Raises SceneNotSupported for 0 < α < α_poly(1) (LAMMPS cannot damp that little); α = 0 is handled by the
+    caller (``damping velocity`` with η = 0).
+    """
+    if not (math.isfinite(alpha) and alpha > 0):
+        raise ValueError(f"alpha = {alpha}: must be a finite damping constant > 0")
+    floor = alpha_poly(1.0)
+    if alpha < floor:
+        raise SceneNotSupported(f"damping alpha = {alpha:.4g}: LAMMPS damping tsuji realizes alpha >= "
+                                f"alpha_poly(1) = {floor:.4g} or no damping at all")
+    if alpha == floor:
+        return 1.0
+    return float(brentq(lambda e: alpha_poly(e) - alpha, _TSUJI_INPUT_MIN, 1.0, xtol=1e-15, rtol=1e-15))
+
+
+# ----------------------------------------------------------------------------------------- pair values
+class PairCoeff:
+    """The ``hertz/material ... tangential ...`` arguments of one material pair (see the module docstring)."""
+
+    __slots__ = ("young", "damping_input", "poisson", "damping_model", "tangential_model", "kt",
+                 "ratio", "friction", "limit_damping", "alpha")
+
+    def __init__(self, young, damping_input, poisson, damping_model, tangential_model, kt, ratio, friction,
+                 limit_damping, alpha):
+        self.young, self.damping_input, self.poisson = young, damping_input, poisson
+        self.damping_model, self.tangential_model, self.kt = damping_model, tangential_model, kt
+        self.ratio, self.friction, self.limit_damping, self.alpha = ratio, friction, limit_damping, alpha
+
+    def args(self, fmt=repr) -> str:
+        """The text after ``pair_coeff i j`` (or after ``fix ... wall/gran granular``)."""
+        s = (f"hertz/material {fmt(self.young)} {fmt(self.damping_input)} {fmt(self.poisson)} "
+             f"damping {self.damping_model} tangential {self.tangential_model} {fmt(self.kt)} "
+             f"{fmt(self.ratio)} {fmt(self.friction)}")
+        return s + (" limit_damping" if self.limit_damping else "")
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+def pair_coeff(scene: Scene, a: Material, b: Material) -> PairCoeff:
+    """Arguments that make LAMMPS realize the reference engine's a–b contact law (module docstring).
+
+    E_in = 2(1−ν_in²)E* with ν_in = (ν_a + ν_b)/2 (LAMMPS' K = (4/3)E_in/(2(1−ν_in²)) = (4/3)E*);
+    k = 8G*; damping input α_poly⁻¹(α) with α = alpha_from_restitution(e_ab, damping_end), or
+    ``damping velocity`` η = 0 for an undamped pair; x = C_t/C_n; μ = the reference pair friction.
+    """
+    fx = scene.effects
+    cm = scene.contact_model
+    e_star = contact.effective_young(a.young, a.poisson, b.young, b.poisson)
+    g_star = contact.effective_shear(a.young, a.poisson, b.young, b.poisson)
+    nu = 0.5 * (a.poisson + b.poisson)
+    young = 2.0 * (1.0 - nu * nu) * e_star
+    e_pair = contact.pair_restitution(a.restitution, b.restitution)
+    alpha = alpha_from_restitution(e_pair, cm.damping_end) if Effect.NORMAL_DAMPING in fx else 0.0
+    if alpha > 0.0:
+        damping_model, damping_input = "tsuji", tsuji_input(alpha)
+    else:
+        damping_model, damping_input = "velocity", 0.0
+    spring = "mindlin" if cm.tangential_spring == "total" else "mindlin/force"
+    ratio = cm.tangential_damping_ratio if Effect.TANGENTIAL_DAMPING in fx else 0.0
+    mu = contact.pair_friction(a.friction, b.friction) if Effect.FRICTION in fx else 0.0
+    return PairCoeff(young=young, damping_input=damping_input, poisson=nu, damping_model=damping_model,
+                     tangential_model=spring, kt=8.0 * g_star, ratio=float(ratio), friction=float(mu),
+                     limit_damping=cm.damping_end == "clamped" and alpha > 0.0, alpha=float(alpha))
+
+
+def wall_coeff(coeff: PairCoeff) -> PairCoeff:
+    """The ``fix wall/gran granular`` arguments for the contact law ``coeff`` (R* = r, m* = the grain's mass).
+
+    fix_wall_gran.cpp stores K = (4/3)·E/(2(1−ν)) for hertz/material (not 2(1−ν²) as pair_granular), so
+    E_wall = E_in·(1−ν) / (1−ν²) = E_in/(1+ν) gives the same K; k, damping and μ are taken as given.
+    """
+    out = PairCoeff(**coeff.as_dict())
+    out.young = coeff.young / (1.0 + coeff.poisson)
+    return out
+
+
+# ----------------------------------------------------------------------------------------- options
+def _exercised(scene: Scene) -> dict[str, bool]:
+    fx = scene.effects
+    return {"coulomb_cap": Effect.FRICTION in fx}
+
+
+def unrealizable(scene: Scene) -> list[Deviation]:
+    """The ContactModel options of ``scene`` LAMMPS cannot realize exactly (unexercised ones never listed)."""
+    cm = scene.contact_model
+    out: list[Deviation] = []
+    if _exercised(scene)["coulomb_cap"] and cm.coulomb_cap != "total":
+        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "total", CAPABILITIES["unrealizable"][
+            "coulomb_cap=elastic"], "LAMMPS"))
+    return out
+
+
+def closest_contact_model(scene: Scene) -> ContactModel:
+    """The ContactModel LAMMPS runs: the requested one with an exercised elastic cap replaced by 'total'."""
+    cm = scene.contact_model
+    cap = "total" if _exercised(scene)["coulomb_cap"] else cm.coulomb_cap
+    return ContactModel(cm.damping_end, cm.tangential_spring, cap, cm.tangential_damping_ratio)
+
+
+def realized_contact_model(scene: Scene) -> dict:
+    """metadata['contact_model']: the ContactModel fields LAMMPS realized (see closest_contact_model)."""
+    cm = closest_contact_model(scene)
+    return {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
+            "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio}
+
+
+# ----------------------------------------------------------------------------------------- support
+_AXES = "xyz"
+
+
+def plane_axis(normal: tuple[float, float, float]) -> int:
+    """Index of the axis an axis-aligned plane normal points along; SceneNotSupported otherwise."""
+    n = np.asarray(normal, dtype=float)
+    k = int(np.argmax(np.abs(n)))
+    if abs(abs(n[k]) - 1.0) > 1e-12:
+        raise SceneNotSupported(f"plane normal = {tuple(normal)}: LAMMPS fix wall/gran planes need an "
+                                "axis-aligned normal (±x, ±y or ±z)")
+    return k
+
+
+def check_supported(scene: Scene) -> None:
+    """Raise SceneNotSupported (one line) for what this adapter cannot hold in LAMMPS."""
+    mats = scene.materials
+    for i, j in used_material_pairs(scene):
+        pair_coeff(scene, mats[i], mats[j])           # raises for an unrealizable damping constant
+    free = scene.particles.role == Role.FREE
+    for k, plane in enumerate(scene.planes):
+        axis = plane_axis(plane.normal)
+        if scene.domain.periodic[axis]:
+            raise SceneNotSupported(f"planes[{k}].normal = {plane.normal}: LAMMPS refuses a wall across "
+                                    f"periodic axis {_AXES[axis]}")
+        gap = (scene.particles.positions[:, axis] - plane.point[axis]) * plane.normal[axis]
+        if np.any(free & (gap <= 0)):
+            i = int(np.argmax(free & (gap <= 0)))
+            raise SceneNotSupported(f"particles.positions[{i}] = {scene.particles.positions[i].tolist()}: "
+                                    f"centre behind planes[{k}]")
+    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
+    pos = scene.particles.positions
+    for axis in range(3):
+        if scene.domain.periodic[axis]:
+            continue
+        outside = (pos[:, axis] < lo[axis]) | (pos[:, axis] > hi[axis])
+        if np.any(outside):
+            i = int(np.argmax(outside))
+            raise SceneNotSupported(f"particles.positions[{i}] = {pos[i].tolist()}: centre outside the domain "
+                                    f"[{lo[axis]}, {hi[axis]}] along non-periodic axis {_AXES[axis]}")
