@@ -28,6 +28,7 @@ REGISTRY: dict[str, str] = {
     "reference": "adapters.reference:ReferenceEngine",
     "yade": "adapters.yade:YadeEngine",
     "liggghts": "adapters.liggghts:LiggghtsEngine",
+    "lammps": "adapters.lammps:LammpsEngine",
 }
 
 ENGINE_NAMES: tuple[str, ...] = tuple(REGISTRY)

@@ -7,6 +7,8 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 need=""
 command -v yade >/dev/null 2>&1 || need="$need yade"
 command -v liggghts >/dev/null 2>&1 || need="$need liggghts"
+# Debian package lammps (29 Sep 2021 update 2, with the GRANULAR package) installs the binary lmp
+command -v lmp >/dev/null 2>&1 || need="$need lammps"
 command -v mpirun >/dev/null 2>&1 || need="$need openmpi-bin"
 if [ -n "$need" ]; then
   echo "setup: installing$need with apt" >&2
@@ -19,4 +21,4 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install -q -e ".[test,distributed,parquet]"
-echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts))" >&2
+echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts), lammps: $(command -v lmp))" >&2

@@ -1,13 +1,13 @@
 """The LAMMPS engine (GRANULAR ``pair_style granular``): Scene → ``in.dragbench`` + ``particles.data`` → ``lmp``.
 
-``LammpsEngine(mpi_ranks=1, processors=None, allow_closest=False, timeout=None, binary=None)``:
-- profile: binary ``lmp`` (Debian package ``lammps``; ``$DRAGBENCH_LAMMPS`` or ``binary`` overrides it); with
+``LammpsEngine(mpi_ranks=1, processors=None, closest=False, timeout=None, binary=None, precision="double")``:
+- profile: binary ``lmp`` (Debian package ``lammps``; ``binary``, else ``$DRAGBENCH_LAMMPS``, overrides it); with
   ``mpi_ranks > 1`` the launcher ``mpirun --allow-run-as-root -np N`` and a ``processors`` grid along the
   longest periodic axis, or the given one;
 - template: :func:`inputs.input_script` / :func:`inputs.data_file_text` (the run's layout is in the docstring of
   :mod:`adapters.lammps.inputs`, the parameter mapping in :mod:`adapters.lammps.mapping`);
 - ``check`` raises UnrealizableOption for contact-model options LAMMPS cannot realize (the elastic-only
-  Coulomb cap) unless ``allow_closest``, which runs the closest and lists the differences in
+  Coulomb cap) unless ``closest``, which runs the closest and lists the differences in
   ``metadata['deviations']``, and SceneNotSupported for scenes it cannot hold.
 
 Time convention: velocity Verlet; a sample after step s holds positions, velocities and the contact forces
@@ -49,7 +49,12 @@ class LammpsEngine(Engine):
     name = "lammps"
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
-                 allow_closest: bool = False, timeout: float | None = None, binary: str | None = None):
+                 closest: bool = False, timeout: float | None = None, binary: str | None = None,
+                 precision: str = "double"):
+        if precision != "double":
+            raise ValueError(f"precision = {precision!r}: allowed: double (the only Debian LAMMPS build)")
+        if binary is not None and not (isinstance(binary, str) and binary):
+            raise ValueError(f"binary = {binary!r}: must be the name or path of a LAMMPS executable")
         if int(mpi_ranks) != mpi_ranks or mpi_ranks < 1:
             raise ValueError(f"mpi_ranks = {mpi_ranks!r}: must be an integer >= 1")
         if processors is not None:
@@ -57,11 +62,11 @@ class LammpsEngine(Engine):
             if len(processors) != 3 or min(processors) < 1 or int(np.prod(processors)) != mpi_ranks:
                 raise ValueError(f"processors = {processors!r}: must be 3 positive integers whose product is "
                                  f"mpi_ranks = {mpi_ranks}")
-        if timeout is not None and timeout <= 0:
-            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.mpi_ranks = int(mpi_ranks)
         self.processors = processors
-        self.allow_closest = bool(allow_closest)
+        self.closest = bool(closest)
         self.timeout = timeout
         binary = binary or os.environ.get(BINARY_ENV) or DEFAULT_BINARY
         launcher = ("mpirun", "--allow-run-as-root", "-np", str(self.mpi_ranks)) if self.mpi_ranks > 1 else ()
@@ -69,7 +74,17 @@ class LammpsEngine(Engine):
 
     def __repr__(self) -> str:
         return (f"LammpsEngine(mpi_ranks={self.mpi_ranks}, processors={self.processors}, "
-                f"allow_closest={self.allow_closest}, timeout={self.timeout}, binary={self.profile.binary!r})")
+                f"closest={self.closest}, timeout={self.timeout}, binary={self.profile.binary!r})")
+
+    def identity_options(self) -> dict:
+        return {"precision": "double", "closest": self.closest, "mpi_ranks": self.mpi_ranks,
+                "processors": list(self.processors) if self.processors else None,
+                "binary": shutil.which(self.profile.binary) or self.profile.binary}
+
+    def source_paths(self) -> tuple[Path, ...]:
+        """This package and the LIGGGHTS adapter package, whose data writer and parsers it shares."""
+        here = Path(__file__).parent
+        return (here, here.parent / "liggghts")
 
     # ------------------------------------------------------------------------------------- profile
     def info(self) -> EngineInfo:
@@ -88,7 +103,7 @@ class LammpsEngine(Engine):
     def check(self, scene: Scene) -> None:
         mapping.check_supported(scene)
         deviations = mapping.unrealizable(scene)
-        if deviations and not self.allow_closest:
+        if deviations and not self.closest:
             d = deviations[0]
             raise UnrealizableOption(self.name, f"contact_model.{d.option}", d.requested,
                                      f"{d.reason}; closest is {d.closest!r}")
