@@ -87,7 +87,7 @@ def alpha_poly(e: float) -> float:
 def tsuji_input(alpha: float) -> float:
     """The ``hertz/material`` damping input e_P with α_poly(e_P) = α (the reference engine's Tsuji α, Eq. 3).
 
-    α_poly falls monotonically from +∞ (e → −∞) to α_poly(1) = 3.1e-4, so the root is unique in [−20, 1].
+    α_poly falls monotonically from +∞ (e → −∞) to α_poly(1) = 3e-4, so the root is unique in [−20, 1].
     Raises SceneNotSupported for 0 < α < α_poly(1) (LAMMPS cannot damp that little); α = 0 is handled by the
     caller (``damping velocity`` with η = 0).
     """

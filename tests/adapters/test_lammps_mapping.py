@@ -1,0 +1,126 @@
+"""Scene → LAMMPS pair_style granular mapping, pure functions (no LAMMPS needed)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from adapters.errors import SceneNotSupported, UnrealizableOption
+from adapters.lammps import LammpsEngine, inputs, mapping
+from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+from reference_engine import contact
+from reference_engine.damping import alpha_from_restitution
+
+
+def pair_scene(materials=(Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0),), material=(0, 0),
+               cm=ContactModel("clamped", "total", "total", 1.0), planes=(), roles=(Role.FREE, Role.FREE)):
+    r = 0.025
+    return Scene(materials=materials, particles=Particles(np.array([[-r - 1e-6, 0, 0], [r + 1e-6, 0, 0]]),
+                                                          np.array([r, r]), role=np.array(roles),
+                                                          material=np.array(material),
+                                                          velocities=np.array([[0.25, 0.1, 0], [-0.25, 0, 0]])),
+                 domain=Domain((-0.1, -0.1, -0.1), (0.1, 0.1, 0.1)), dt=1e-6, duration=1e-4, planes=planes,
+                 contact_model=cm, recording=Recording(bodies=(1,), body_states=True))
+
+
+# ----------------------------------------------------------------------------------------- damping
+def test_alpha_poly_is_lammps_tsuji_fit():
+    assert mapping.alpha_poly(0.0) == 1.2728
+    assert mapping.alpha_poly(1.0) == pytest.approx(3e-4, abs=1e-12)    # so "e = 1" still damps
+    assert mapping.alpha_poly(0.5) == pytest.approx(0.34074, abs=1e-5)    # engines.md §1 table
+
+
+@pytest.mark.parametrize("e,rule,expected", [(0.5, "clamped", 0.29642), (0.5, "free", 0.36665),
+                                             (0.3, "clamped", 0.04178), (0.7, "clamped", 0.57567),
+                                             (0.9, "clamped", 0.85931)])
+def test_tsuji_input_matches_the_measured_remap(e, rule, expected):
+    alpha = alpha_from_restitution(e, rule)
+    e_in = mapping.tsuji_input(alpha)
+    assert e_in == pytest.approx(expected, abs=2e-5)
+    assert mapping.alpha_poly(e_in) == pytest.approx(alpha, rel=1e-13)
+
+
+def test_strong_damping_needs_a_negative_fit_input_and_tiny_damping_is_unrealizable():
+    alpha = alpha_from_restitution(0.1, "clamped")                 # 2.78 > alpha_poly(0) = 1.2728
+    e_in = mapping.tsuji_input(alpha)
+    assert e_in < 0 and mapping.alpha_poly(e_in) == pytest.approx(alpha, rel=1e-13)
+    with pytest.raises(SceneNotSupported, match="alpha_poly"):
+        mapping.tsuji_input(1e-4)
+
+
+# ----------------------------------------------------------------------------------------- pair_coeff
+def test_pair_coeff_realizes_the_reference_constants_for_two_materials():
+    a = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
+    b = Material(3e9, 0.2, 2000.0, restitution=0.7, friction_angle=30.0)
+    sc = pair_scene((a, b), (0, 1), ContactModel("free", "incremental", "total", 0.6))
+    c = mapping.pair_coeff(sc, a, b)
+    e_star = contact.effective_young(a.young, a.poisson, b.young, b.poisson)
+    # LAMMPS' K = (4/3) E/(2(1-nu^2)) for an explicitly set pair (no mixing)
+    assert 4 / 3 * c.young / (2 * (1 - c.poisson ** 2)) == pytest.approx(4 / 3 * e_star, rel=1e-15)
+    assert c.kt == pytest.approx(8 * contact.effective_shear(a.young, a.poisson, b.young, b.poisson), rel=1e-15)
+    assert c.damping_model == "tsuji" and not c.limit_damping
+    assert mapping.alpha_poly(c.damping_input) == pytest.approx(alpha_from_restitution(0.6, "free"), rel=1e-13)
+    assert c.tangential_model == "mindlin/force" and c.ratio == 0.6
+    assert c.friction == pytest.approx(np.tan(np.radians(20.0)))
+    assert c.args().startswith("hertz/material ") and " damping tsuji tangential mindlin/force " in c.args()
+
+
+def test_undamped_pair_uses_velocity_damping_zero_and_clamped_uses_limit_damping():
+    elastic = Material(1e9, 0.3, 2700.0, restitution=1.0, friction_angle=20.0)
+    c = mapping.pair_coeff(pair_scene((elastic,)), elastic, elastic)
+    assert (c.damping_model, c.damping_input, c.limit_damping) == ("velocity", 0.0, False)
+    damped = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
+    c = mapping.pair_coeff(pair_scene((damped,)), damped, damped)
+    assert c.limit_damping and c.args().endswith(" limit_damping") and c.tangential_model == "mindlin"
+
+
+def test_wall_coeff_compensates_fix_wall_gran_modulus():
+    mat = Material(1e9, 0.3, 2700.0, restitution=0.5)
+    c = mapping.pair_coeff(pair_scene((mat,)), mat, mat)
+    w = mapping.wall_coeff(c)
+    # fix wall/gran stores K = (4/3) E/(2(1-nu)); pair_granular (4/3) E/(2(1-nu^2)): the same K
+    assert w.young / (2 * (1 - w.poisson)) == pytest.approx(c.young / (2 * (1 - c.poisson ** 2)), rel=1e-15)
+    assert (w.kt, w.damping_input, w.friction) == (c.kt, c.damping_input, c.friction)
+    assert c.young != w.young                                  # the original is untouched
+
+
+# ----------------------------------------------------------------------------------------- options
+def test_elastic_cap_is_the_one_unrealizable_option():
+    sc = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 1.0))
+    devs = mapping.unrealizable(sc)
+    assert [(d.option, d.requested, d.closest) for d in devs] == [("coulomb_cap", "elastic", "total")]
+    assert mapping.realized_contact_model(sc)["coulomb_cap"] == "total"
+    with pytest.raises(UnrealizableOption, match="coulomb_cap"):
+        LammpsEngine().check(sc)
+    LammpsEngine(closest=True).check(sc)
+    assert "coulomb_cap=elastic" in mapping.CAPABILITIES["unrealizable"]
+    assert mapping.CAPABILITIES["tangential_spring"] == ("incremental", "total")
+
+
+def test_elastic_cap_without_friction_is_not_a_deviation():
+    frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
+    sc = pair_scene((frictionless,), cm=ContactModel("clamped", "incremental", "elastic", 1.0))
+    assert mapping.unrealizable(sc) == []
+
+
+def test_input_script_has_one_pair_coeff_per_type_pair_and_freezes_frozen_grains():
+    a = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
+    b = Material(3e9, 0.2, 2000.0, restitution=0.7, friction_angle=30.0)
+    sc = pair_scene((a, b), (0, 1), roles=(Role.FREE, Role.FROZEN))
+    sc = sc.with_changes(recording=Recording(bodies=(0,), body_states=True))
+    plan = inputs.make_plan(sc)
+    script = inputs.input_script(sc, plan)
+    assert sorted(plan.coeffs) == [(1, 1), (1, 2), (2, 2)]
+    assert script.count("pair_coeff ") == 3 and "pair_style granular" in script
+    assert "fix frz frozen freeze" in script and "fix integr free nve/sphere" in script
+    assert "exclude type 2 2" in script
+
+
+def test_planes_become_wall_gran_fixes_on_the_free_side():
+    mat = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
+    sc = pair_scene((mat,), planes=(Plane((0.0, 0.0, -0.05), (0, 0, 1)), Plane((0.2, 0.0, 0.0), (-1, 0, 0))))
+    sc = sc.with_changes(domain=Domain((-0.1, -0.1, -0.1), (0.3, 0.1, 0.1)))
+    script = inputs.input_script(sc, inputs.make_plan(sc))
+    assert "wall/gran granular hertz/material" in script
+    assert "zplane -0.05 NULL" in script and "xplane NULL 0.2" in script
+    with pytest.raises(SceneNotSupported, match="axis-aligned"):
+        mapping.plane_axis((0.6, 0.8, 0.0))
