@@ -1,0 +1,225 @@
+"""Real LAMMPS runs through LammpsEngine, checked against the reference engine's same options (each a
+fraction of a second to a few seconds)."""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adapters import get_engine
+from adapters.errors import EngineError, EngineTimeout, EngineUnavailable, UnrealizableOption
+from adapters.lammps import LOG_NAME, LammpsEngine, inputs
+from adapters.reference import ReferenceEngine
+from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+from validation.collisions import CollisionSpec, run_collision
+
+pytestmark = [
+    pytest.mark.lammps,
+    pytest.mark.skipif(shutil.which("lmp") is None,
+                       reason="LAMMPS binary lmp not found: install with apt-get install -y lammps"),
+]
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ContactModel("clamped", "total", "total", 1.0)        # C_t = C_n, total spring, cap on the total force
+
+
+def both(spec: CollisionSpec, tmp_path: Path):
+    """(reference outcome, LAMMPS outcome, LAMMPS result) of one collision."""
+    ref, _ = run_collision(spec, ReferenceEngine(), tmp_path / "reference")
+    lmp, result = run_collision(spec, LammpsEngine(), tmp_path / "lammps")
+    return ref.to_dict(), lmp.to_dict(), result
+
+
+def assert_agree(ref: dict, lmp: dict, rel: float, keys=None):
+    for key in keys or ref:
+        assert lmp[key] == pytest.approx(ref[key], rel=rel), key
+
+
+# ----------------------------------------------------------------------------------------- profile
+def test_info_reports_the_debian_version_and_the_factory_builds_it():
+    info = LammpsEngine().info()
+    assert info.available and info.version == "29 Sep 2021 update 2" and info.precisions == ("double",)
+    engine = get_engine("lammps", closest=True, timeout=30, mpi_ranks=2)
+    assert isinstance(engine, LammpsEngine) and engine.closest and engine.mpi_ranks == 2
+    assert engine.identity().version == info.version
+    with pytest.raises(ValueError, match="precision = 'float128'"):
+        get_engine("lammps", precision="float128")
+
+
+def test_missing_binary_is_unavailable_with_install_hint(tmp_path, monkeypatch):
+    monkeypatch.setenv("DRAGBENCH_LAMMPS", "lmp-not-installed-here")
+    engine = LammpsEngine()
+    info = engine.info()
+    assert not info.available and "apt-get install -y lammps" in info.reason
+    with pytest.raises(EngineUnavailable, match="apt-get install -y lammps"):
+        run_collision(CollisionSpec(), engine, tmp_path)
+
+
+# ----------------------------------------------------------------------------------------- vs reference
+@pytest.mark.parametrize("case", [
+    dict(restitution=1.0),
+    dict(restitution=0.5),
+    dict(restitution=0.5, damping_end="free"),
+    dict(restitution=0.1),                    # α = 2.78 > α_poly(0): a negative Tsuji-fit input
+    dict(restitution=0.5, frozen_partner=True),
+    dict(restitution=0.5, radius2=0.01),
+    dict(restitution=0.5, plane=True),
+], ids=["e1", "e0.5-clamped", "e0.5-free", "e0.1-clamped", "frozen-partner", "unequal-radii", "plane"])
+def test_head_on_collisions_agree_with_the_reference_engine(tmp_path, case):
+    ref, lmp, result = both(CollisionSpec(**case), tmp_path)
+    assert_agree(ref, lmp, rel=1e-6)
+    assert lmp["restitution"] == pytest.approx(case["restitution"], abs=2e-3)
+    assert result.metadata["deviations"] == []
+
+
+@pytest.mark.parametrize("spring", ["total", "incremental"])
+def test_oblique_collision_total_cap_agrees_with_the_reference_engine(tmp_path, spring):
+    """Normal quantities agree to 1e-6.  The tangential ones differ by ~1e-3: LAMMPS evaluates the contact
+    point's velocity with the full radii (pair_granular.cpp: r_i ω_i + r_j ω_j), the reference engine with
+    r − δ/2 (see mapping.KNOWN_DIFFERENCES); a reference kernel patched to the full radii agrees to 1e-9."""
+    spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="total",
+                         tangential_spring=spring, tangential_damping_ratio=1.0)
+    ref, lmp, result = both(spec, tmp_path)
+    assert_agree(ref, lmp, rel=1e-5, keys=("peak_force", "max_overlap", "contact_time", "restitution"))
+    assert_agree(ref, lmp, rel=3e-3, keys=("tangential_restitution", "angular_velocity", "rebound_angle"))
+    assert abs(lmp["angular_velocity"]) > 1.0
+    meta = result.metadata
+    assert meta["contact_model"]["tangential_spring"] == spring and meta["deviations"] == []
+    coeff = meta["lammps_pair_coeff"]["1 1"]
+    assert coeff["tangential_model"] == ("mindlin" if spring == "total" else "mindlin/force")
+    assert coeff["ratio"] == 1.0 and coeff["limit_damping"]
+
+
+def test_collide_cli_runs_lammps_with_the_papers_options(tmp_path):
+    args = ["collide", "--coulomb-cap", "total", "--tangential", "total", "--tangential-damping-ratio", "1",
+            "--angle", "30", "--restitution", "0.5", "--friction-angle", "16.7", "--json"]
+    out = {}
+    for engine in ("lammps", "reference"):
+        proc = subprocess.run([sys.executable, "-m", "validation.cli", *args, "--engine", engine], cwd=ROOT,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        out[engine] = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert_agree(out["reference"], out["lammps"], rel=1e-5,
+                 keys=("peak_force", "max_overlap", "contact_time", "restitution"))
+
+
+# ----------------------------------------------------------------------------------------- scene features
+def small_bed(duration=0.02):
+    """Frozen floor, 48 free frictional grains with random spins, a kinematic intruder, gravity, a lid plane;
+    periodic in x and y."""
+    rng = np.random.default_rng(10007)
+    mat = Material(1e8, 0.3, 2500.0, restitution=0.6, friction_angle=25.0)
+    r = 0.01
+    floor = np.array([[(i + 0.5) * 0.025, (j + 0.5) * 0.025, r] for i in range(8) for j in range(3)])
+    grid = np.array([[x, y, z] for x in range(8) for y in range(3) for z in range(2)], float)
+    grains = (grid + 0.5) * 0.025 + rng.uniform(-0.001, 0.001, grid.shape) + [0, 0, 0.02]
+    pos = np.vstack([floor, grains, [[0.1, 0.0375, 0.09]]])
+    n = len(pos)
+    radii = np.full(n, r)
+    radii[-1] = 0.015
+    role = np.array([Role.FROZEN] * len(floor) + [Role.FREE] * len(grains) + [Role.KINEMATIC])
+    vel = np.zeros((n, 3))
+    vel[len(floor):-1] = rng.normal(0, 0.3, (len(grains), 3))
+    vel[-1] = [0.2, 0, -0.3]
+    spin = np.zeros((n, 3))
+    spin[len(floor):-1] = rng.normal(0, 5, (len(grains), 3))
+    return Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel, angular_velocities=spin),
+                 domain=Domain((0, 0, 0), (0.2, 0.075, 0.15), (True, True, False)), dt=2e-6, duration=duration,
+                 gravity=(0, 0, -9.81), planes=(Plane((0, 0, 0.15), (0, 0, -1)),), contact_model=PAPER,
+                 recording=Recording(bodies=(n - 1, 30, 3), body_states=True, sample_interval=2e-5,
+                                     snapshot_interval=2e-3))
+
+
+def test_small_bed_agrees_with_the_reference_engine(tmp_path):
+    """Same bed, same law.  LAMMPS' contact-point velocity uses the full radii (mapping.KNOWN_DIFFERENCES), an
+    O(δ/r) change per contact that this chaotic 48-grain bed amplifies to ~0.3% in the kinetic energy and
+    tens of per cent in single impulsive forces after 0.02 s (a reference kernel patched to the full radii
+    agrees with LAMMPS to 1e-6 on every column here).  So: the exact kinematic path, the energy, the states."""
+    scene = small_bed()
+    lmp = LammpsEngine().run(scene, tmp_path / "lammps")
+    ref = ReferenceEngine().run(scene, tmp_path / "reference")
+    a, b = lmp.timeseries, ref.timeseries
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    intruder = scene.particles.count - 1
+    assert a[f"contacts_{intruder}"].max() >= 1 and a["coordination"].max() > 0
+    np.testing.assert_allclose(a[f"x_{intruder}"], b[f"x_{intruder}"], atol=1e-12)   # kinematic: exact path
+    np.testing.assert_allclose(a["kinetic_energy"], b["kinetic_energy"], atol=1e-2 * b["kinetic_energy"].max())
+    np.testing.assert_allclose(a["coordination"].mean(), b["coordination"].mean(), rtol=2e-2)
+    for key in ("times", "positions", "velocities"):
+        np.testing.assert_allclose(lmp.snapshots[key], ref.snapshots[key],
+                                   atol=2e-2 * np.abs(ref.snapshots[key]).max(), err_msg=key)
+
+
+def test_free_fall_force_excludes_gravity(tmp_path):
+    dt = 1e-4
+    scene = Scene(materials=(Material(1e7, 0.3, 2500.0),), particles=Particles(np.array([[0, 0, 0.5]]), np.array([0.01])),
+                  domain=Domain((-1, -1, 0), (1, 1, 1)), dt=dt, duration=100 * dt, gravity=(0, 0, -9.81),
+                  contact_model=PAPER, recording=Recording(bodies=(0,), body_states=True, sample_interval=10 * dt))
+    ts = LammpsEngine().run(scene, tmp_path / "run").timeseries
+    np.testing.assert_allclose(ts[["fx_0", "fy_0", "fz_0"]].to_numpy(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(ts["vz_0"], -9.81 * ts["time"], rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------------------- options
+def test_elastic_cap_refused_before_anything_runs_and_closest_records_it(tmp_path):
+    spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="elastic")
+    with pytest.raises(UnrealizableOption, match="coulomb_cap = 'elastic'"):
+        run_collision(spec, LammpsEngine(), tmp_path / "refused")
+    assert not (tmp_path / "refused" / inputs.INPUT_NAME).exists()
+    _, result = run_collision(spec, LammpsEngine(closest=True), tmp_path / "closest")
+    meta = result.metadata
+    assert len(meta["deviations"]) == 1 and "coulomb_cap" in meta["deviations"][0]
+    assert meta["contact_model"]["coulomb_cap"] == "total"
+
+
+# ----------------------------------------------------------------------------------------- failures
+def test_failing_run_raises_with_the_error_line_and_keeps_workdir(tmp_path):
+    engine = LammpsEngine()
+    scene = small_bed(duration=1e-4)
+    work = tmp_path / "fail"
+    work.mkdir()
+    files = engine.write_input(scene, work)
+    script = work / inputs.INPUT_NAME
+    script.write_text(script.read_text().replace("timestep", "fix bad all no_such_fix_style\ntimestep"))
+    with pytest.raises(EngineError, match="Unrecognized fix style") as err:
+        engine.execute(scene, work)
+    assert err.value.workdir == work and "ERROR" in err.value.log_tail
+    assert files == [script, work / inputs.DATA_NAME] and (work / LOG_NAME).exists()
+
+
+def test_unfinished_run_never_looks_complete(tmp_path):
+    engine = LammpsEngine()
+    scene = small_bed(duration=2e-4)
+    work = tmp_path / "short"
+    work.mkdir()
+    files = engine.write_input(scene, work)
+    script = work / inputs.INPUT_NAME
+    n = scene.n_steps
+    script.write_text(script.read_text().replace(f"run {n}\n", f"run {n // 2}\n"))
+    wall = engine.execute(scene, work)
+    with pytest.raises(EngineError, match="did not finish"):
+        engine.read_results(scene, work, wall, files)
+
+
+def test_timeout_raises_and_keeps_workdir(tmp_path):
+    with pytest.raises(EngineTimeout, match="timed out") as err:
+        LammpsEngine(timeout=0.05).run(small_bed(duration=0.2), tmp_path / "slow")
+    assert (err.value.workdir / inputs.INPUT_NAME).exists() and (err.value.workdir / LOG_NAME).exists()
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found: install with apt-get install -y openmpi-bin")
+def test_two_rank_mpi_matches_serial(tmp_path):
+    scene = small_bed(duration=4e-3)
+    serial = LammpsEngine().run(scene, tmp_path / "np1")
+    parallel = LammpsEngine(mpi_ranks=2).run(scene, tmp_path / "np2")
+    assert parallel.metadata["processors"] == [2, 1, 1] and parallel.metadata["mpi_ranks"] == 2
+    a, b = serial.timeseries, parallel.timeseries
+    for col in a.columns:
+        scale = max(float(a[col].abs().max()), 1e-12)
+        np.testing.assert_allclose(b[col], a[col], atol=1e-6 * scale, err_msg=col)
