@@ -55,12 +55,12 @@ def engine_options(engine: str, mpi: int | None = None) -> dict:
         return {"progress": False}
     if engine == "yade":
         return {"closest": True}
-    if engine == "liggghts":
+    if engine in ("liggghts", "lammps"):
         opts = {"closest": True}
         if mpi and mpi > 1:
             opts["mpi_ranks"] = int(mpi)
         return opts
-    raise ValueError(f"engine = {engine!r}: allowed: reference, yade, liggghts")
+    raise ValueError(f"engine = {engine!r}: allowed: reference, yade, liggghts, lammps")
 
 
 def make_engine(name: str, options: dict):
