@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.base import Engine, EngineInfo, EngineProfile, run_logged, tail
+from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
 from adapters.errors import EngineError, UnrealizableOption
 from adapters.result import Result
 from adapters.scene import Scene
@@ -127,6 +127,11 @@ class LammpsEngine(Engine):
         for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
         return [script, data]
+
+    def partial_timeseries(self, workdir: str | Path):
+        """The ``fix print`` rows of the global output written so far (title ``step kinetic_energy ...``;
+        LAMMPS' first row is the setup, step 0)."""
+        return read_partial_table(Path(workdir) / inputs.GLOBAL_OUTPUT)
 
     def command(self) -> list[str]:
         return self.profile.command("-in", inputs.INPUT_NAME, "-log", "none", "-echo", "screen", "-nocite")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -19,11 +18,7 @@ from adapters.reference import ReferenceEngine
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 from validation.collisions import CollisionSpec, run_collision
 
-pytestmark = [
-    pytest.mark.lammps,
-    pytest.mark.skipif(shutil.which("lmp") is None,
-                       reason="LAMMPS binary lmp not found: install with apt-get install -y lammps"),
-]
+pytestmark = pytest.mark.lammps            # skipped with the engine's reason when lmp is missing (conftest)
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ContactModel("clamped", "total", "total", 1.0)        # C_t = C_n, total spring, cap on the total force
@@ -207,13 +202,18 @@ def test_unfinished_run_never_looks_complete(tmp_path):
         engine.read_results(scene, work, wall, files)
 
 
-def test_timeout_raises_and_keeps_workdir(tmp_path):
+def test_timeout_raises_and_keeps_workdir_with_the_partial_samples(tmp_path):
+    engine = LammpsEngine(timeout=1.0)
     with pytest.raises(EngineTimeout, match="timed out") as err:
-        LammpsEngine(timeout=0.05).run(small_bed(duration=0.2), tmp_path / "slow")
+        engine.run(small_bed(duration=2.0), tmp_path / "slow")
     assert (err.value.workdir / inputs.INPUT_NAME).exists() and (err.value.workdir / LOG_NAME).exists()
+    partial = engine.partial_timeseries(err.value.workdir)
+    assert partial is not None and list(partial.columns) == ["step", "kinetic_energy", "coordination"]
+    assert 0 < partial["step"].iloc[-1] < small_bed(duration=2.0).n_steps
+    assert engine.partial_timeseries(tmp_path) is None
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not found: install with apt-get install -y openmpi-bin")
+@pytest.mark.lammps(mpi_ranks=2)
 def test_two_rank_mpi_matches_serial(tmp_path):
     scene = small_bed(duration=4e-3)
     serial = LammpsEngine().run(scene, tmp_path / "np1")
