@@ -163,7 +163,7 @@ class LammpsEngine(Engine):
             "wall_time": wall_time, "steps": scene.n_steps, "particle_count": scene.particles.count,
             "scene_hash": scene.content_hash, "contact_model": mapping.realized_contact_model(scene),
             "lammps_pair_coeff": {f"{a} {b}": c.as_dict() for (a, b), c in sorted(plan.coeffs.items())},
-            "deviations": deviations, "known_differences": list(mapping.KNOWN_DIFFERENCES),
+            "deviations": deviations, "known_differences": mapping.known_differences(scene),
             "input_files": [str(Path(f).name) for f in input_files],
             "mpi_ranks": self.mpi_ranks, "processors": list(plan.processors or (1, 1, 1)), "notes": plan.notes,
             "warnings": parse.log_warnings(text), "loop_time": loop[0] if loop else None,

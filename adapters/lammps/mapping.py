@@ -23,7 +23,7 @@ two materials, and k is given explicitly as 8G*_ref (not NULL), so no LAMMPS mix
 
 What LAMMPS cannot realize (``CAPABILITIES``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``),
 and α in (0, α_poly(1)) (a restitution within 4e-4 of 1).  Differences that no ContactModel option names
-are listed in ``KNOWN_DIFFERENCES``.
+are listed by :func:`known_differences`.
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ from adapters.liggghts.mapping import (HEAVY_DENSITY_FACTOR, holding_modes, proc
                                        used_material_pairs)
 
 __all__ = [
-    "ENGINE", "CAPABILITIES", "KNOWN_DIFFERENCES", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
+    "ENGINE", "CAPABILITIES", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
     "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
     "realized_contact_model", "check_supported", "plane_axis", "holding_modes", "processor_grid",
 ]
@@ -67,16 +67,6 @@ CAPABILITIES = {
         "rolling/twisting resistance": "off in the reference engine; the adapter never writes them",
     },
 }
-
-#: Differences from the reference engine that no ContactModel option selects (second order in δ/r or
-#: in the rotation of the contact normal per step); they are reported in the result's metadata.
-KNOWN_DIFFERENCES = (
-    "tangential contact-point velocity uses the full radii r_i*w_i + r_j*w_j (torque arms r - delta/2); "
-    "the reference engine uses r - delta/2 for both",
-    "the stored tangential history is projected on the new tangent plane and rescaled to keep its length "
-    "for both springs; the reference engine rescales only the incremental (force) history",
-)
-
 
 # ----------------------------------------------------------------------------------------- damping
 def alpha_poly(e: float) -> float:
@@ -206,6 +196,21 @@ def plane_axis(normal: tuple[float, float, float]) -> int:
         raise SceneNotSupported(f"plane normal = {tuple(normal)}: LAMMPS fix wall/gran planes need an "
                                 "axis-aligned normal (±x, ±y or ±z)")
     return k
+
+
+def known_differences(scene: Scene) -> list[str]:
+    """Differences from the reference engine that no ContactModel option selects, for this scene (reported
+    in metadata).  Both act through the tangential force only, so a frictionless scene has none."""
+    if Effect.FRICTION not in scene.effects:
+        return []
+    out = ["tangential contact-point velocity uses the full radii r_i w_i + r_j w_j (pair_granular.cpp; torque "
+           "arms r - delta/2), the reference engine r - delta/2 for both: an O(delta/r) change of the rotational "
+           "part of v_t (oblique 30 deg impact at 0.5 m/s: spin and tangential restitution differ by ~1.5e-3)"]
+    if scene.contact_model.tangential_spring == "total":
+        out.append("the total-displacement history is rescaled to its length after the projection on the new "
+                   "tangent plane (the reference engine only projects it): second order in the normal's "
+                   "rotation per step (~1e-9 on the oblique impact)")
+    return out
 
 
 def check_supported(scene: Scene) -> None:

@@ -77,7 +77,7 @@ def test_head_on_collisions_agree_with_the_reference_engine(tmp_path, case):
 def test_oblique_collision_total_cap_agrees_with_the_reference_engine(tmp_path, spring):
     """Normal quantities agree to 1e-6.  The tangential ones differ by ~1e-3: LAMMPS evaluates the contact
     point's velocity with the full radii (pair_granular.cpp: r_i ω_i + r_j ω_j), the reference engine with
-    r − δ/2 (see mapping.KNOWN_DIFFERENCES); a reference kernel patched to the full radii agrees to 1e-9."""
+    r − δ/2 (see mapping.known_differences); a reference kernel patched to the full radii agrees to 1e-9."""
     spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="total",
                          tangential_spring=spring, tangential_damping_ratio=1.0)
     ref, lmp, result = both(spec, tmp_path)
@@ -86,6 +86,7 @@ def test_oblique_collision_total_cap_agrees_with_the_reference_engine(tmp_path, 
     assert abs(lmp["angular_velocity"]) > 1.0
     meta = result.metadata
     assert meta["contact_model"]["tangential_spring"] == spring and meta["deviations"] == []
+    assert len(meta["known_differences"]) == (2 if spring == "total" else 1)
     coeff = meta["lammps_pair_coeff"]["1 1"]
     assert coeff["tangential_model"] == ("mindlin" if spring == "total" else "mindlin/force")
     assert coeff["ratio"] == 1.0 and coeff["limit_damping"]
@@ -132,7 +133,7 @@ def small_bed(duration=0.02):
 
 
 def test_small_bed_agrees_with_the_reference_engine(tmp_path):
-    """Same bed, same law.  LAMMPS' contact-point velocity uses the full radii (mapping.KNOWN_DIFFERENCES), an
+    """Same bed, same law.  LAMMPS' contact-point velocity uses the full radii (mapping.known_differences), an
     O(δ/r) change per contact that this chaotic 48-grain bed amplifies to ~0.3% in the kinetic energy and
     tens of per cent in single impulsive forces after 0.02 s (a reference kernel patched to the full radii
     agrees with LAMMPS to 1e-6 on every column here).  So: the exact kinematic path, the energy, the states."""

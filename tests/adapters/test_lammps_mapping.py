@@ -124,3 +124,12 @@ def test_planes_become_wall_gran_fixes_on_the_free_side():
     assert "zplane -0.05 NULL" in script and "xplane NULL 0.2" in script
     with pytest.raises(SceneNotSupported, match="axis-aligned"):
         mapping.plane_axis((0.6, 0.8, 0.0))
+
+
+def test_known_differences_only_where_the_tangential_force_acts():
+    frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
+    assert mapping.known_differences(pair_scene((frictionless,))) == []
+    total = mapping.known_differences(pair_scene())
+    assert len(total) == 2 and "full radii" in total[0] and "rescaled" in total[1]
+    incremental = mapping.known_differences(pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0)))
+    assert len(incremental) == 1 and "full radii" in incremental[0]

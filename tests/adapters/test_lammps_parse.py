@@ -120,7 +120,7 @@ def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
     assert meta["engine"] == "lammps" and meta["version"] == "29 Sep 2021 update 2" and meta["steps"] == 40
     assert meta["contact_model"] == {"damping_end": "clamped", "tangential_spring": "total",
                                      "coulomb_cap": "total", "tangential_damping_ratio": 1.0}
-    assert meta["deviations"] == [] and meta["known_differences"]
+    assert meta["deviations"] == [] and meta["known_differences"] == []     # frictionless
     assert meta["lammps_pair_coeff"]["1 1"]["damping_model"] == "tsuji"
     snaps = result.snapshots
     np.testing.assert_allclose(snaps["times"], [2e-4, 4e-4], rtol=1e-15)
