@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
-from adapters.errors import EngineError, UnrealizableOption
+from adapters.errors import EngineError, EngineTimeout, UnrealizableOption
 from adapters.result import Result
 from adapters.scene import Scene
 
@@ -140,7 +140,9 @@ class LammpsEngine(Engine):
         workdir = Path(workdir)
         try:
             return run_logged(self.command(), workdir, LOG_NAME, timeout=self.timeout, env=self.profile.env)
-        except EngineError as exc:
+        except EngineTimeout:
+            raise
+        except EngineError:
             # LAMMPS exits non-zero on ERROR; name the ERROR line rather than only the status
             text = (workdir / LOG_NAME).read_text(errors="replace") if (workdir / LOG_NAME).exists() else ""
             errors = parse.log_errors(text)

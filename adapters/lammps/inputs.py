@@ -116,19 +116,23 @@ def _types_of(plan: Plan, holding: str) -> list[int]:
     return [k + 1 for k, h in enumerate(plan.type_holding) if h == holding]
 
 
-def _plane_lines(scene: Scene, plan: Plan, free_type: int) -> list[str]:
-    """One ``fix wall/gran granular`` per plane, with the contact law of (free grain type, plane type).
+def _plane_lines(scene: Scene, plan: Plan) -> list[str]:
+    """One ``fix wall/gran granular`` per (plane, free atom type), with that pair's contact law: a wall fix
+    holds one law, so each free type gets its own group and fix.
 
     A plane facing +axis at q holds grains above it (``lo = q``), one facing −axis grains below (``hi = q``).
     """
-    out = []
+    free_t = _types_of(plan, "free")
+    out = [f"group wt{t} type {t}" for t in free_t] if len(free_t) > 1 else []
     for k, plane in enumerate(scene.planes):
         axis = mapping.plane_axis(plane.normal)
-        a, b = sorted((free_type, plan.plane_type[k]))
-        coeff = mapping.wall_coeff(plan.coeffs[(a, b)])
         q = _g(plane.point[axis])
         lo_hi = f"{q} NULL" if plane.normal[axis] > 0 else f"NULL {q}"
-        out.append(f"fix wall{k} free wall/gran granular {coeff.args(_g)} {_AXES[axis]}plane {lo_hi}")
+        for t in free_t:
+            a, b = sorted((t, plan.plane_type[k]))
+            coeff = mapping.wall_coeff(plan.coeffs[(a, b)])
+            fix, group = (f"wall{k}", "free") if len(free_t) == 1 else (f"wall{k}t{t}", f"wt{t}")
+            out.append(f"fix {fix} {group} wall/gran granular {coeff.args(_g)} {_AXES[axis]}plane {lo_hi}")
     return out
 
 
@@ -175,11 +179,7 @@ def input_script(scene: Scene, plan: Plan) -> str:
         if gravity_on:
             lines.append(f"fix grav free gravity {_g(gmag)} vector {_g(g[0] / gmag)} {_g(g[1] / gmag)} "
                          f"{_g(g[2] / gmag)}")
-        if scene.planes:
-            if len({plan.type_material[t - 1] for t in free_t}) > 1:
-                raise SceneNotSupported("planes with free grains of several materials: the LAMMPS input holds "
-                                        "one wall contact law per plane")
-            lines += _plane_lines(scene, plan, free_t[0])
+        lines += _plane_lines(scene, plan)
     # ------------------------------------------------------------------ measurements
     lines += ["compute nc all contact/atom", "compute rad all property/atom radius",
               "compute pu all property/atom xu yu zu", "compute om all property/atom omegax omegay omegaz",

@@ -28,6 +28,7 @@ are listed by :func:`known_differences`.
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -93,17 +94,19 @@ def tsuji_input(alpha: float) -> float:
 
 
 # ----------------------------------------------------------------------------------------- pair values
+@dataclass(frozen=True)
 class PairCoeff:
     """The ``hertz/material ... tangential ...`` arguments of one material pair (see the module docstring)."""
-
-    __slots__ = ("young", "damping_input", "poisson", "damping_model", "tangential_model", "kt",
-                 "ratio", "friction", "limit_damping", "alpha")
-
-    def __init__(self, young, damping_input, poisson, damping_model, tangential_model, kt, ratio, friction,
-                 limit_damping, alpha):
-        self.young, self.damping_input, self.poisson = young, damping_input, poisson
-        self.damping_model, self.tangential_model, self.kt = damping_model, tangential_model, kt
-        self.ratio, self.friction, self.limit_damping, self.alpha = ratio, friction, limit_damping, alpha
+    young: float                 #: E written to LAMMPS (chosen so that its K equals the reference (4/3)E*)
+    damping_input: float         #: the Tsuji-fit input e_P (``tsuji``) or η = 0 (``velocity``)
+    poisson: float
+    damping_model: str           #: 'tsuji' | 'velocity'
+    tangential_model: str        #: 'mindlin' (total) | 'mindlin/force' (incremental)
+    kt: float                    #: k in k_t = k·√(R*δ): 8 G*
+    ratio: float                 #: x_γt = C_t / C_n
+    friction: float              #: μ
+    limit_damping: bool          #: clamped end rule
+    alpha: float                 #: the reference engine's Tsuji α this realizes
 
     def args(self, fmt=repr) -> str:
         """The text after ``pair_coeff i j`` (or after ``fix ... wall/gran granular``)."""
@@ -113,7 +116,7 @@ class PairCoeff:
         return s + (" limit_damping" if self.limit_damping else "")
 
     def as_dict(self) -> dict:
-        return {k: getattr(self, k) for k in self.__slots__}
+        return asdict(self)
 
 
 def pair_coeff(scene: Scene, a: Material, b: Material) -> PairCoeff:
@@ -149,9 +152,7 @@ def wall_coeff(coeff: PairCoeff) -> PairCoeff:
     fix_wall_gran.cpp stores K = (4/3)·E/(2(1−ν)) for hertz/material (not 2(1−ν²) as pair_granular), so
     E_wall = E_in·(1−ν) / (1−ν²) = E_in/(1+ν) gives the same K; k, damping and μ are taken as given.
     """
-    out = PairCoeff(**coeff.as_dict())
-    out.young = coeff.young / (1.0 + coeff.poisson)
-    return out
+    return replace(coeff, young=coeff.young / (1.0 + coeff.poisson))
 
 
 # ----------------------------------------------------------------------------------------- options

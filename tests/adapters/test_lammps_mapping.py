@@ -133,3 +133,15 @@ def test_known_differences_only_where_the_tangential_force_acts():
     assert len(total) == 2 and "full radii" in total[0] and "rescaled" in total[1]
     incremental = mapping.known_differences(pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0)))
     assert len(incremental) == 1 and "full radii" in incremental[0]
+
+
+def test_a_plane_gets_one_wall_fix_per_free_material():
+    a = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
+    b = Material(3e9, 0.2, 2000.0, restitution=0.7, friction_angle=30.0)
+    sc = pair_scene((a, b), (0, 1), planes=(Plane((0.0, 0.0, -0.05), (0, 0, 1), material=1),))
+    plan = inputs.make_plan(sc)
+    script = inputs.input_script(sc, plan)
+    walls = [line for line in script.splitlines() if "wall/gran" in line]
+    assert [w.split()[:3] for w in walls] == [["fix", "wall0t1", "wt1"], ["fix", "wall0t2", "wt2"]]
+    assert walls[0].split()[6] == repr(mapping.wall_coeff(plan.coeffs[(1, 2)]).young)     # a–b law
+    assert walls[1].split()[6] == repr(mapping.wall_coeff(plan.coeffs[(2, 2)]).young)     # b–b law
