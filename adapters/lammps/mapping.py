@@ -19,9 +19,12 @@ there, which keeps rising).  An undamped pair (α = 0) uses ``damping velocity``
 α_poly(1) = 3e-4 still damps.
 
 Per pair, E is written as 2(1−ν²)E*_ref so that LAMMPS' K equals the reference engine's (4/3)E* for any
-two materials, and k is given explicitly as 8G*_ref (not NULL), so no LAMMPS mixing rule enters.
+two materials, and k is given explicitly as 8G*_ref (not NULL), so no LAMMPS mixing rule enters.  A plane
+is ``fix wall/gran granular`` with the same law (R* = r, m* = the grain's mass); its E is rescaled for the
+wall's own modulus formula (:func:`wall_coeff`).  Rolling and twisting resistance stay off (as in the
+reference engine): the adapter never writes them.
 
-What LAMMPS cannot realize (``CAPABILITIES``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``),
+What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``),
 and α in (0, α_poly(1)) (a restitution within 4e-4 of 1).  Differences that no ContactModel option names
 are listed by :func:`known_differences`.
 """
@@ -44,7 +47,7 @@ from adapters.liggghts.mapping import (HEAVY_DENSITY_FACTOR, holding_modes, proc
                                        used_material_pairs)
 
 __all__ = [
-    "ENGINE", "CAPABILITIES", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
+    "ENGINE", "CAPABILITIES", "UNREALIZABLE", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
     "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
     "realized_contact_model", "check_supported", "plane_axis", "holding_modes", "processor_grid",
 ]
@@ -54,20 +57,21 @@ ENGINE = "lammps"
 TSUJI_COEFFS = (1.2728, -4.2783, 11.087, -22.348, 27.467, -18.022, 4.8218)
 _TSUJI_INPUT_MIN = -20.0        #: search bracket for α_poly⁻¹ (α_poly(−20) ≈ 4e8, far beyond any useful α)
 
-#: What LAMMPS can realize for each ContactModel option (machine-readable), and why not the rest.
+#: What LAMMPS can realize for each ContactModel option (machine-readable).
 CAPABILITIES = {
     "damping_end": ("clamped", "free"),                 # limit_damping / default
     "tangential_spring": ("incremental", "total"),      # mindlin/force / mindlin
     "coulomb_cap": ("total",),
     "tangential_damping_ratio": "any value >= 0 (x_gammat = C_t/C_n)",
-    "unrealizable": {
-        "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is "
-                               "no keyword to cap the elastic part alone",
-        "restitution in (0.99958, 1)": "damping tsuji cannot damp less than alpha_poly(1) = 3e-4 (restitution "
-                                       "0.99958) except not at all",
-        "rolling/twisting resistance": "off in the reference engine; the adapter never writes them",
-    },
 }
+#: What it cannot, and why.
+UNREALIZABLE = {
+    "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is no "
+                           "keyword to cap the elastic part alone",
+    "restitution in (0.99958, 1)": "damping tsuji cannot damp less than alpha_poly(1) = 3e-4 (restitution "
+                                   "0.99958) except not at all",
+}
+
 
 # ----------------------------------------------------------------------------------------- damping
 def alpha_poly(e: float) -> float:
@@ -166,8 +170,7 @@ def unrealizable(scene: Scene) -> list[Deviation]:
     cm = scene.contact_model
     out: list[Deviation] = []
     if _exercised(scene)["coulomb_cap"] and cm.coulomb_cap != "total":
-        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "total", CAPABILITIES["unrealizable"][
-            "coulomb_cap=elastic"], "LAMMPS"))
+        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "total", UNREALIZABLE["coulomb_cap=elastic"], "LAMMPS"))
     return out
 
 

@@ -92,7 +92,7 @@ def test_elastic_cap_is_the_one_unrealizable_option():
     with pytest.raises(UnrealizableOption, match="coulomb_cap"):
         LammpsEngine().check(sc)
     LammpsEngine(closest=True).check(sc)
-    assert "coulomb_cap=elastic" in mapping.CAPABILITIES["unrealizable"]
+    assert "coulomb_cap=elastic" in mapping.UNREALIZABLE
     assert mapping.CAPABILITIES["tangential_spring"] == ("incremental", "total")
 
 
