@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
-from adapters.errors import EngineError, EngineTimeout, UnrealizableOption
+from adapters.errors import EngineError, EngineTimeout
 from adapters.result import Result
 from adapters.scene import Scene
 
@@ -102,11 +102,7 @@ class LammpsEngine(Engine):
     # ------------------------------------------------------------------------------------- checks
     def check(self, scene: Scene) -> None:
         mapping.check_supported(scene)
-        deviations = mapping.unrealizable(scene)
-        if deviations and not self.closest:
-            d = deviations[0]
-            raise UnrealizableOption(self.name, f"contact_model.{d.option}", d.requested,
-                                     f"{d.reason}; closest is {d.closest!r}")
+        mapping.closest_contact_model(scene, closest=self.closest)      # UnrealizableOption unless closest
         inputs.make_plan(scene, self._grid(scene))
 
     def _grid(self, scene: Scene) -> tuple[int, int, int] | None:
@@ -158,19 +154,15 @@ class LammpsEngine(Engine):
         snaps = snapshots(scene, workdir, text)
         plan = inputs.make_plan(scene, self._grid(scene))
         deviations = [d.describe() for d in mapping.unrealizable(scene)]
-        info = self.info()
         loop = parse.loop_time(text)
-        metadata = {
-            "engine": self.name, "version": parse.parse_version(text) or info.version, "precision": "double",
-            "wall_time": wall_time, "steps": scene.n_steps, "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash, "contact_model": mapping.realized_contact_model(scene),
-            "lammps_pair_coeff": {f"{a} {b}": c.as_dict() for (a, b), c in sorted(plan.coeffs.items())},
-            "deviations": deviations, "known_differences": mapping.known_differences(scene),
-            "input_files": [str(Path(f).name) for f in input_files],
-            "mpi_ranks": self.mpi_ranks, "processors": list(plan.processors or (1, 1, 1)), "notes": plan.notes,
-            "warnings": parse.log_warnings(text), "loop_time": loop[0] if loop else None,
-            "dangerous_builds": parse.dangerous_builds(text),
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=scene.n_steps, contact_model=mapping.realized_contact_model(scene),
+            deviations=deviations, input_files=[Path(f).name for f in input_files],
+            lammps_pair_coeff={f"{a} {b}": c.as_dict() for (a, b), c in sorted(plan.coeffs.items())},
+            known_differences=mapping.known_differences(scene), mpi_ranks=self.mpi_ranks,
+            processors=list(plan.processors or (1, 1, 1)), notes=plan.notes, warnings=parse.log_warnings(text),
+            loop_time=loop[0] if loop else None, dangerous_builds=parse.dangerous_builds(text),
+            log_version=parse.parse_version(text))
         if deviations:
             log.warning("lammps ran the closest contact model: %s", "; ".join(deviations))
         return Result(frame, metadata, snaps)

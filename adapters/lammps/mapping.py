@@ -38,6 +38,7 @@ from scipy.optimize import brentq
 
 from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
+from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
 from adapters.scene import ContactModel, Effect, Material, Role, Scene
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
@@ -57,19 +58,21 @@ ENGINE = "lammps"
 TSUJI_COEFFS = (1.2728, -4.2783, 11.087, -22.348, 27.467, -18.022, 4.8218)
 _TSUJI_INPUT_MIN = -20.0        #: search bracket for α_poly⁻¹ (α_poly(−20) ≈ 4e8, far beyond any useful α)
 
-#: What LAMMPS can realize for each ContactModel option (machine-readable).
-CAPABILITIES = {
-    "damping_end": ("clamped", "free"),                 # limit_damping / default
-    "tangential_spring": ("incremental", "total"),      # mindlin/force / mindlin
-    "coulomb_cap": ("total",),
-    "tangential_damping_ratio": "any value >= 0 (x_gammat = C_t/C_n)",
-}
-#: What it cannot, and why.
+#: What it cannot realize, and why.
 UNREALIZABLE = {
     "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is no "
                            "keyword to cap the elastic part alone",
     "restitution in (0.99958, 1)": "damping tsuji cannot damp less than alpha_poly(1) = 3e-4 (restitution "
                                    "0.99958) except not at all",
+}
+
+#: What LAMMPS can realize for each ContactModel option (machine-readable, see adapters.policy.resolve).
+CAPABILITIES: Capabilities = {
+    "damping_end": OptionCapability(("clamped", "free"), Effect.NORMAL_DAMPING, "limit_damping or not"),
+    "tangential_spring": OptionCapability(("incremental", "total"), Effect.FRICTION,
+                                          "tangential mindlin/force or mindlin"),
+    "coulomb_cap": OptionCapability(("total",), Effect.FRICTION, UNREALIZABLE["coulomb_cap=elastic"]),
+    "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any x_gammat = C_t/C_n >= 0"),
 }
 
 
@@ -132,8 +135,7 @@ def pair_coeff(scene: Scene, a: Material, b: Material) -> PairCoeff:
     """
     fx = scene.effects
     cm = scene.contact_model
-    e_star = contact.effective_young(a.young, a.poisson, b.young, b.poisson)
-    g_star = contact.effective_shear(a.young, a.poisson, b.young, b.poisson)
+    e_star, g_star = effective_young(a, b), effective_shear(a, b)
     nu = 0.5 * (a.poisson + b.poisson)
     young = 2.0 * (1.0 - nu * nu) * e_star
     e_pair = contact.pair_restitution(a.restitution, b.restitution)
@@ -160,32 +162,20 @@ def wall_coeff(coeff: PairCoeff) -> PairCoeff:
 
 
 # ----------------------------------------------------------------------------------------- options
-def _exercised(scene: Scene) -> dict[str, bool]:
-    fx = scene.effects
-    return {"coulomb_cap": Effect.FRICTION in fx}
-
-
 def unrealizable(scene: Scene) -> list[Deviation]:
     """The ContactModel options of ``scene`` LAMMPS cannot realize exactly (unexercised ones never listed)."""
-    cm = scene.contact_model
-    out: list[Deviation] = []
-    if _exercised(scene)["coulomb_cap"] and cm.coulomb_cap != "total":
-        out.append(Deviation("coulomb_cap", cm.coulomb_cap, "total", UNREALIZABLE["coulomb_cap=elastic"], "LAMMPS"))
-    return out
+    return resolve(scene, CAPABILITIES, engine=ENGINE, closest=True, label="LAMMPS")[1]
 
 
-def closest_contact_model(scene: Scene) -> ContactModel:
-    """The ContactModel LAMMPS runs: the requested one with an exercised elastic cap replaced by 'total'."""
-    cm = scene.contact_model
-    cap = "total" if _exercised(scene)["coulomb_cap"] else cm.coulomb_cap
-    return ContactModel(cm.damping_end, cm.tangential_spring, cap, cm.tangential_damping_ratio)
+def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
+    """The ContactModel LAMMPS runs: the requested one with an exercised elastic cap replaced by 'total'.
+    UnrealizableOption instead when ``closest`` is False and an exercised option differs."""
+    return resolve(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LAMMPS")[0]
 
 
 def realized_contact_model(scene: Scene) -> dict:
     """metadata['contact_model']: the ContactModel fields LAMMPS realized (see closest_contact_model)."""
-    cm = closest_contact_model(scene)
-    return {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
-            "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio}
+    return asdict(closest_contact_model(scene))
 
 
 # ----------------------------------------------------------------------------------------- support

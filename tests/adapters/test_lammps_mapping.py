@@ -93,7 +93,8 @@ def test_elastic_cap_is_the_one_unrealizable_option():
         LammpsEngine().check(sc)
     LammpsEngine(closest=True).check(sc)
     assert "coulomb_cap=elastic" in mapping.UNREALIZABLE
-    assert mapping.CAPABILITIES["tangential_spring"] == ("incremental", "total")
+    assert mapping.CAPABILITIES["tangential_spring"].realizable == ("incremental", "total")
+    assert mapping.CAPABILITIES["tangential_damping_ratio"].realizable is None          # any C_t/C_n
 
 
 def test_elastic_cap_without_friction_is_not_a_deviation():

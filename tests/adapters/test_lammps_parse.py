@@ -112,12 +112,13 @@ def workdir_from(tmp_path: Path, log: str, body: str) -> Path:
 def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
     scene = stored_scene()
     work = workdir_from(tmp_path, "collision.log", "collision_body_1.txt")
-    result = LammpsEngine(binary="lmp-not-needed-here").read_results(scene, work, 0.5, [work / inputs.INPUT_NAME])
+    result = LammpsEngine().read_results(scene, work, 0.5, [work / inputs.INPUT_NAME])
     expected = pd.read_csv(DATA / "collision_expected.csv")
     pd.testing.assert_frame_equal(result.timeseries, expected, check_dtype=False, rtol=1e-14)
     assert result.timeseries["time"].iloc[0] == pytest.approx(4e-5)      # the step-0 setup row is dropped
     meta = result.metadata
-    assert meta["engine"] == "lammps" and meta["version"] == "29 Sep 2021 update 2" and meta["steps"] == 40
+    assert meta["engine"] == "lammps" and meta["log_version"] == "29 Sep 2021 update 2" and meta["steps"] == 40
+    assert meta["complete"] and meta["input_files"] == [inputs.INPUT_NAME]
     assert meta["contact_model"] == {"damping_end": "clamped", "tangential_spring": "total",
                                      "coulomb_cap": "total", "tangential_damping_ratio": 1.0}
     assert meta["deviations"] == [] and meta["known_differences"] == []     # frictionless
