@@ -14,9 +14,9 @@ computes (src/GRANULAR/pair_granular.cpp, lammps/lammps, 2021 stable branch):
 evaluates on the restitution input).  So with K = (4/3)E* and k = 8G*, the reference engine's
 c_n = α √(m* K_n) δ^{1/4} (Hilton & Tordesillas 2013, Eq. 3), k_t = 8G*√(R*δ) (Eq. 5) and C_t = x·C_n hold
 term by term when the input e is α_poly⁻¹(α) for α = alpha_from_restitution(e, end rule).  The input is a
-parameter of the fit, not a restitution: for α > α_poly(0) it is negative (LAMMPS evaluates the polynomial
-there, which keeps rising).  An undamped pair (α = 0) uses ``damping velocity`` with η = 0, because
-α_poly(1) = 3e-4 still damps.
+parameter of the fit, not a restitution: LAMMPS evaluates the polynomial on any value, so α > α_poly(0) takes
+a negative input and α < α_poly(1) = 3e-4 an input in (1, 1.00065] (:func:`tsuji_input`).  An undamped
+pair (α = 0) uses ``damping velocity`` with η = 0, because α_poly(1) = 3e-4 still damps.
 
 Per pair, E is written as 2(1−ν²)E*_ref so that LAMMPS' K equals the reference engine's (4/3)E* for any
 two materials, and k is given explicitly as 8G*_ref (not NULL), so no LAMMPS mixing rule enters.  A plane
@@ -24,8 +24,7 @@ is ``fix wall/gran granular`` with the same law (R* = r, m* = the grain's mass);
 wall's own modulus formula (:func:`wall_coeff`).  Rolling and twisting resistance stay off (as in the
 reference engine): the adapter never writes them.
 
-What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``),
-and α in (0, α_poly(1)) (a restitution within 4e-4 of 1).  Differences that no ContactModel option names
+What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``).  Differences that no ContactModel option names
 are listed by :func:`known_differences`.
 """
 from __future__ import annotations
@@ -49,7 +48,7 @@ from adapters.liggghts.mapping import (HEAVY_DENSITY_FACTOR, holding_modes, proc
 
 __all__ = [
     "ENGINE", "CAPABILITIES", "UNREALIZABLE", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
-    "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
+    "TSUJI_ROOT", "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
     "realized_contact_model", "check_supported", "plane_axis", "holding_modes", "processor_grid",
 ]
 
@@ -62,8 +61,6 @@ _TSUJI_INPUT_MIN = -20.0        #: search bracket for α_poly⁻¹ (α_poly(−2
 UNREALIZABLE = {
     "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is no "
                            "keyword to cap the elastic part alone",
-    "restitution in (0.99958, 1)": "damping tsuji cannot damp less than alpha_poly(1) = 3e-4 (restitution "
-                                   "0.99958) except not at all",
 }
 
 #: What LAMMPS can realize for each ContactModel option (machine-readable, see adapters.policy.resolve).
@@ -82,25 +79,26 @@ def alpha_poly(e: float) -> float:
     return float(sum(c * e ** k for k, c in enumerate(TSUJI_COEFFS)))
 
 
+#: The zero of α_poly just above 1 (≈ 1.000654): the end of the input range where α_poly falls monotonically.
+TSUJI_ROOT = float(brentq(alpha_poly, 1.0, 1.01, xtol=1e-16))
+
+
 def tsuji_input(alpha: float) -> float:
     """The ``hertz/material`` damping input e_P with α_poly(e_P) = α (the reference engine's Tsuji α, Eq. 3).
 
-    α_poly falls monotonically from +∞ (e → −∞) to α_poly(1) = 3e-4, so the root is unique in [−20, 1].
-    Raises SceneNotSupported for 0 < α < α_poly(1) (LAMMPS cannot damp that little); α = 0 is handled by the
-    caller (``damping velocity`` with η = 0).
+    α_poly falls monotonically from +∞ (e → −∞) through α_poly(0) = 1.2728 and α_poly(1) = 3e-4 to 0 at
+    e = TSUJI_ROOT ≈ 1.00065 (LAMMPS evaluates the polynomial on any input), so every α > 0 has one root
+    in [−20, TSUJI_ROOT]: strong damping takes a negative input, damping weaker than α_poly(1) an input
+    just above 1.  α = 0 is handled by the caller (``damping velocity`` with η = 0).
     """
     if not (math.isfinite(alpha) and alpha > 0):
         raise ValueError(f"alpha = {alpha}: must be a finite damping constant > 0")
-    floor = alpha_poly(1.0)
-    if alpha < floor:
-        raise SceneNotSupported(f"damping alpha = {alpha:.4g}: LAMMPS damping tsuji realizes alpha >= "
-                                f"alpha_poly(1) = {floor:.4g} or no damping at all")
-    if alpha == floor:
-        return 1.0
-    return float(brentq(lambda e: alpha_poly(e) - alpha, _TSUJI_INPUT_MIN, 1.0, xtol=1e-15, rtol=1e-15))
+    if alpha >= alpha_poly(_TSUJI_INPUT_MIN):
+        raise SceneNotSupported(f"damping alpha = {alpha:.4g}: beyond alpha_poly(-20) = "
+                                f"{alpha_poly(_TSUJI_INPUT_MIN):.3g}")
+    return float(brentq(lambda e: alpha_poly(e) - alpha, _TSUJI_INPUT_MIN, TSUJI_ROOT, xtol=1e-15, rtol=1e-15))
 
 
-# ----------------------------------------------------------------------------------------- pair values
 @dataclass(frozen=True)
 class PairCoeff:
     """The ``hertz/material ... tangential ...`` arguments of one material pair (see the module docstring)."""

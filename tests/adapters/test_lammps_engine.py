@@ -61,10 +61,11 @@ def test_missing_binary_is_unavailable_with_install_hint(tmp_path, monkeypatch):
     dict(restitution=0.5),
     dict(restitution=0.5, damping_end="free"),
     dict(restitution=0.1),                    # α = 2.78 > α_poly(0): a negative Tsuji-fit input
+    dict(restitution=0.9999),                 # α = 6.6e-5 < α_poly(1): a Tsuji-fit input just above 1
     dict(restitution=0.5, frozen_partner=True),
     dict(restitution=0.5, radius2=0.01),
     dict(restitution=0.5, plane=True),
-], ids=["e1", "e0.5-clamped", "e0.5-free", "e0.1-clamped", "frozen-partner", "unequal-radii", "plane"])
+], ids=["e1", "e0.5-clamped", "e0.5-free", "e0.1-clamped", "e0.9999-clamped", "frozen-partner", "unequal-radii", "plane"])
 def test_head_on_collisions_agree_with_the_reference_engine(tmp_path, case):
     ref, lmp, result = both(CollisionSpec(**case), tmp_path)
     assert_agree(ref, lmp, rel=1e-6)

@@ -39,12 +39,16 @@ def test_tsuji_input_matches_the_measured_remap(e, rule, expected):
     assert mapping.alpha_poly(e_in) == pytest.approx(alpha, rel=1e-13)
 
 
-def test_strong_damping_needs_a_negative_fit_input_and_tiny_damping_is_unrealizable():
+def test_strong_damping_takes_a_negative_fit_input_and_weak_damping_one_just_above_1():
     alpha = alpha_from_restitution(0.1, "clamped")                 # 2.78 > alpha_poly(0) = 1.2728
     e_in = mapping.tsuji_input(alpha)
     assert e_in < 0 and mapping.alpha_poly(e_in) == pytest.approx(alpha, rel=1e-13)
+    assert mapping.TSUJI_ROOT == pytest.approx(1.00065377, abs=1e-8) and abs(mapping.alpha_poly(mapping.TSUJI_ROOT)) < 1e-14
+    weak = alpha_from_restitution(0.9999, "clamped")               # 6.6e-5 < alpha_poly(1) = 3e-4
+    e_in = mapping.tsuji_input(weak)
+    assert 1.0 < e_in < mapping.TSUJI_ROOT and mapping.alpha_poly(e_in) == pytest.approx(weak, rel=1e-9)
     with pytest.raises(SceneNotSupported, match="alpha_poly"):
-        mapping.tsuji_input(1e-4)
+        mapping.tsuji_input(1e9)
 
 
 # ----------------------------------------------------------------------------------------- pair_coeff
