@@ -6,7 +6,9 @@ compiled in (see ``reference_engine.forces``).
 from __future__ import annotations
 
 import logging
+import math
 import platform
+import time
 from pathlib import Path
 
 import numpy as np
@@ -40,9 +42,10 @@ def material_tables(scene: Scene) -> dict[str, np.ndarray]:
     return {"e_star": e_star, "g_star": g_star, "alpha": alpha, "mu": mu}
 
 
-def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None):
-    """The reference-engine System for ``scene`` with only the scene's effects switched on."""
-    effects = scene.effects
+def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None, effects=None):
+    """The reference-engine System for ``scene`` with only the scene's effects switched on (or only
+    ``effects``, a subset of them, e.g. to time the cost of one effect)."""
+    effects = scene.effects if effects is None else frozenset(effects)
     tables = material_tables(scene)
     p = scene.particles
     cm = scene.contact_model
@@ -63,6 +66,14 @@ def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None)
         rotation=Effect.ROTATION in effects, dtype=dtype)
 
 
+def _callable_name(f) -> str | None:
+    """``module.qualname`` of a function or of a callable object's class (never an address)."""
+    if f is None:
+        return None
+    named = f if hasattr(f, "__qualname__") else type(f)
+    return f"{getattr(named, '__module__', '?')}.{named.__qualname__}"
+
+
 def timeseries_columns(scene: Scene) -> list[str]:
     """The Result columns ``scene.recording`` asks for, in order (so an empty run still has them)."""
     rec = scene.recording
@@ -72,26 +83,39 @@ def timeseries_columns(scene: Scene) -> list[str]:
     return cols
 
 
-def kernel_fingerprint() -> str:
-    """First 12 hex digits of a SHA-256 over the reference engine's sources (and this adapter), so the
-    version string — and every cache key built from it — changes whenever the physics code does."""
-    import hashlib
-    import reference_engine
+class _Deadline:
+    """The stop condition of a timed run: the timeout reason once ``deadline`` (time.monotonic) has passed,
+    else the user's own ``stop_if`` (checked at every sample)."""
 
-    h = hashlib.sha256()
-    for path in sorted(Path(reference_engine.__file__).parent.glob("*.py")) + [Path(__file__)]:
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:12]
+    REASON = "timeout"
+
+    def __init__(self, deadline: float, inner=None):
+        self.deadline, self.inner = deadline, inner
+
+    def __call__(self, system) -> str:
+        if time.monotonic() > self.deadline:
+            return self.REASON
+        return (self.inner(system) or "") if self.inner is not None else ""
 
 
 class ReferenceEngine(Engine):
-    """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process."""
+    """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process.
+
+    Default timeout: 600 s (a cold Numba cache compiles the kernels for minutes) plus the scene's
+    particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per CPU second measured on the 5 000-grain
+    benchmark bed (README, "Benchmarks").  The timeout is checked at every sample; a run past it raises
+    EngineTimeout.
+    """
 
     name = "reference"
+    TIMEOUT_FLOOR = 600.0
+    MIN_SPEED = 3e5
 
-    def __init__(self, precision: str = "float64", skin: float | None = None, progress: bool | None = None,
-                 stop_if=None, threads: int = 1):
+    def __init__(self, precision: str = "float64", threads: int = 1, closest: bool = False,
+                 timeout: float | None = None, skin: float | None = None, progress: bool | None = None,
+                 stop_if=None):
+        """``closest`` is accepted for a uniform factory and ignored: this engine realizes every option.
+        ``stop_if(system) -> str`` ends a run early with that reason (recorded as ``metadata['stopped']``)."""
         if precision not in PRECISIONS:
             raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
         if skin is not None and not (np.isfinite(skin) and skin >= 0):
@@ -100,6 +124,34 @@ class ReferenceEngine(Engine):
             raise ValueError(f"threads = {threads!r}: must be an integer >= 1")
         self.precision, self.skin, self.progress, self.stop_if = precision, skin, progress, stop_if
         self.threads = int(threads)
+        if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
+        self.closest, self.timeout = bool(closest), timeout
+
+    def identity_options(self) -> dict:
+        stop = self.stop_if.inner if isinstance(self.stop_if, _Deadline) else self.stop_if
+        return {"precision": self.precision, "threads": self.threads, "skin": self.skin,
+                "stop_if": _callable_name(stop)}
+
+    def run(self, scene: Scene, workdir: str | Path) -> Result:
+        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it."""
+        import copy
+
+        from .errors import EngineTimeout
+
+        limit = self.run_timeout(scene)
+        timed = copy.copy(self)
+        timed.stop_if = _Deadline(time.monotonic() + limit, self.stop_if)
+        result = Engine.run(timed, scene, workdir)
+        if result.metadata.get("stopped") == _Deadline.REASON:
+            raise EngineTimeout(f"reference engine timed out after {limit:g} s at step {result.metadata['steps']} "
+                                f"of {scene.n_steps}", workdir, timeout=limit)
+        return result
+
+    def source_paths(self) -> tuple[Path, ...]:
+        import reference_engine
+
+        return (Path(__file__), Path(reference_engine.__file__).parent)
 
     def info(self) -> EngineInfo:
         import numba
@@ -108,8 +160,8 @@ class ReferenceEngine(Engine):
             own = version("dragbench")
         except PackageNotFoundError:
             own = "source"
-        return EngineInfo("reference", True, f"dragbench {own} (kernel {kernel_fingerprint()}, numba "
-                          f"{numba.__version__}, python {platform.python_version()})", precisions=tuple(PRECISIONS))
+        return EngineInfo("reference", True, f"dragbench {own} (numba {numba.__version__}, python "
+                          f"{platform.python_version()})", precisions=tuple(PRECISIONS))
 
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         return [workdir / "scene" / "scene.json", workdir / "scene" / "particles.npz"]
@@ -133,17 +185,10 @@ class ReferenceEngine(Engine):
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         rows, snaps, stats = self._last
         del self._last
-        cm = scene.contact_model
-        metadata = {
-            "engine": self.name, "version": self.info().version, "precision": self.precision,
-            "wall_time": wall_time, "steps": stats["steps"], "threads": self.threads, "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash, "scene_name": scene.name,
-            "contact_model": {"damping_end": cm.damping_end, "tangential_spring": cm.tangential_spring,
-                              "coulomb_cap": cm.coulomb_cap, "tangential_damping_ratio": cm.tangential_damping_ratio},
-            "effects": sorted(e.value for e in scene.effects), "deviations": [],
-            "neighbour_rebuilds": stats["rebuilds"], "stopped": stats["stopped"],
-            "complete": stats["steps"] == scene.n_steps, "input_files": [str(p) for p in input_files],
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=stats["steps"], contact_model=scene.contact_model, deviations=[],
+            input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"],
+            stopped=stats["stopped"], pairs=stats.get("pairs"))
         return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
 
 

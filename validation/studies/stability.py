@@ -10,9 +10,10 @@ A *probe* runs one case at one Δt on one engine and classifies it:
   kinetic-energy criterion (a diverging bed makes YADE's and LIGGGHTS' neighbour search crawl, so the
   timeout is how such runs end — see :func:`partial_kinetic_energy`);
 - **stable** when the run completed with every sample and none of the above;
-- an EngineError that says nothing of divergence is re-raised: it is a failure, not an instability. A
-  timeout with no evidence in the partial output is recorded as ``timeout`` and counted as unstable, and the
-  result says so (``unstable_evidence``).
+- **unknown** when the run was killed by its timeout with no evidence of a blow-up in its partial output
+  (a slow machine or a hung engine): never counted as unstable; the search stops there and the result says
+  so (``status == "unknown"``, ``unknown_dt``);
+- an EngineError that says nothing of divergence is re-raised: it is a failure, not an instability.
 
 :func:`critical_time_step` brackets the threshold by doubling/halving from the case's guess, then bisects
 geometrically until the bracket is narrower than ``rel_tol``.  ``critical_dt`` is the largest Δt found
@@ -38,14 +39,15 @@ from typing import Callable
 
 import numpy as np
 
-from adapters.errors import EngineError
+from adapters.errors import EngineDiverged, EngineError, EngineTimeout
+from adapters.identity import cache_key
 from adapters.result import Result
 from adapters.scene import Role, Scene
 from validation.collisions import CollisionSpec, collision_scene
 from validation.paper import PAPER
 
 from . import hard_cases
-from .cache import MeasurementCache, cache_key, code_fingerprint
+from .cache import MeasurementCache
 
 log = logging.getLogger(__name__)
 
@@ -76,8 +78,8 @@ class StabilityCase:
 @dataclass(frozen=True)
 class Probe:
     dt: float
-    stable: bool
-    reason: str              #: why it is unstable ("" when stable)
+    stable: bool | None      #: None: unknown (timed out with no evidence of a blow-up)
+    reason: str              #: why it is unstable or unknown ("" when stable)
     evidence: str            #: run | engine_error | partial_output | timeout | cached
     wall_time: float
     max_ke_ratio: float      #: max KE / energy scale (nan when unknown)
@@ -95,9 +97,19 @@ class StabilityResult:
     unstable_evidence: str
     probes: list[Probe]
     options: dict = field(default_factory=dict)
+    unknown_dt: float | None = None   #: a Δt whose probe timed out without evidence: the search stopped there
+
+    @property
+    def status(self) -> str:
+        """``bracketed`` (critical and unstable Δt found), ``unknown`` (a probe timed out without evidence),
+        or ``incomplete`` (the probe budget ran out first)."""
+        if self.unknown_dt is not None:
+            return "unknown"
+        return "bracketed" if self.critical_dt is not None and self.unstable_dt is not None else "incomplete"
 
     def to_dict(self, probes: bool = True) -> dict:
         d = asdict(self)
+        d["status"] = self.status
         if not probes:
             d.pop("probes")
         d["critical_over_rayleigh"] = self.critical_dt / self.rayleigh_dt if self.critical_dt else None
@@ -232,70 +244,36 @@ def diverged_error(exc: EngineError) -> bool:
     return any(re.search(p, ln) for p in DIVERGENCE_PATTERNS for ln in lines)
 
 
-def partial_kinetic_energy(workdir: Path) -> np.ndarray | None:
-    """The kinetic-energy samples an engine had written before it was killed (None if no output).
+def partial_kinetic_energy(engine, workdir: Path) -> np.ndarray | None:
+    """The kinetic-energy samples ``engine`` had written in ``workdir`` before it was killed (None if none).
 
-    Reads YADE's ``timeseries.csv`` (CSV with a ``kinetic_energy`` column) or LIGGGHTS'
-    ``dragbench_global.txt`` (a title line, then whitespace-separated rows); an incomplete last line is
-    dropped.  Parsing only: whether the values show a blow-up is the caller's decision.
+    Parsing is the engine's own (:meth:`Engine.partial_timeseries`; an incomplete last line is dropped);
+    whether the values show a blow-up is the caller's decision.
     """
-    workdir = Path(workdir)
-    yade = workdir / "timeseries.csv"
-    ligg = workdir / "dragbench_global.txt"
-    if yade.exists():
-        lines = yade.read_text(errors="replace").splitlines()
-        if len(lines) < 2:
-            return None
-        header = lines[0].split(",")
-        if "kinetic_energy" not in header:
-            return None
-        k = header.index("kinetic_energy")
-        rows = [ln.split(",") for ln in lines[1:]]
-        return _floats([r[k] for r in rows if len(r) == len(header)])
-    if ligg.exists():
-        lines = [ln for ln in ligg.read_text(errors="replace").splitlines() if ln.strip()]
-        if len(lines) < 2:
-            return None
-        header = lines[0].split()
-        if "kinetic_energy" not in header:
-            return None
-        k = header.index("kinetic_energy")
-        rows = [ln.split() for ln in lines[1:]]
-        return _floats([r[k] for r in rows if len(r) == len(header)])
-    return None
-
-
-def _floats(values: list[str]) -> np.ndarray:
-    out = []
-    for v in values:
-        try:
-            out.append(float(v))
-        except ValueError:
-            out.append(math.nan)
-    return np.asarray(out, dtype=float)
+    frame = engine.partial_timeseries(Path(workdir))
+    if frame is None or "kinetic_energy" not in frame:
+        return None
+    return frame["kinetic_energy"].to_numpy(dtype=float)
 
 
 # ------------------------------------------------------------------------------------------- probing
 def make_engine(name: str, timeout: float | None = None, stop_if=None, **options):
-    """An engine for stability probes: YADE and LIGGGHTS run the closest contact model, with a timeout."""
+    """An engine for stability probes (factory options): the closest contact model, a timeout, and the
+    blow-up stop condition where the engine takes one (the reference engine)."""
     from adapters import get_engine
+    from adapters.factory import accepted_options
 
-    if name == "reference":
-        return get_engine("reference", progress=False, stop_if=stop_if, **options)
-    return get_engine(name, allow_closest=True, timeout=timeout, **options)
+    takes = accepted_options(name)
+    extra = {k: v for k, v in (("progress", False), ("stop_if", stop_if)) if k in takes and v is not None}
+    return get_engine(name, closest=True, timeout=timeout, **extra, **options)
 
 
 def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, timeout: float = 60.0,
-          options: dict | None = None, cache: MeasurementCache | None = None, version: str = "") -> Probe:
+          options: dict | None = None, cache: MeasurementCache | None = None) -> Probe:
     """Run ``case`` at ``dt`` on one engine and classify it (see the module docstring)."""
     options = dict(options or {})
     scene = case.build(dt)
     scale = case.energy_scale(scene)
-    key = cache_key(kind="stability-probe", scene=scene.content_hash, engine=engine_name, version=version,
-                    code=code_fingerprint(engine_name),
-                    options=options, criteria=asdict(case.criteria), scale=scale)
-    if cache is not None and (hit := cache.get(key)) is not None:
-        return Probe(**{**hit, "evidence": hit["evidence"]})
     limit = case.criteria.ke_factor * scale
 
     def stop_if(system):
@@ -308,6 +286,10 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
         return ""
 
     engine = make_engine(engine_name, timeout=timeout, stop_if=stop_if, **options)
+    key = cache_key("stability-probe", engine.identity(), scene=scene.content_hash,
+                    criteria=asdict(case.criteria), scale=scale)
+    if cache is not None and (hit := cache.get(key)) is not None:
+        return Probe(**hit)
     workdir = Path(workdir)
     if workdir.exists():
         shutil.rmtree(workdir)
@@ -317,16 +299,17 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
     except EngineError as exc:
         wall = time.perf_counter() - start
         first = str(exc).splitlines()[0]
-        if "timed out" in first:
-            ke = partial_kinetic_energy(workdir)
+        if isinstance(exc, EngineTimeout):
+            ke = partial_kinetic_energy(engine, workdir)
             ratio = float(np.nanmax(ke)) / scale if ke is not None and len(ke) and np.any(np.isfinite(ke)) else math.nan
             if ke is not None and (not np.all(np.isfinite(ke)) or ratio > case.criteria.ke_factor):
                 pr = Probe(dt, False, f"timed out after {timeout:g} s; partial output: KE {ratio:.3g} × scale "
                            f"(or non-finite)", "partial_output", wall, ratio)
             else:
-                pr = Probe(dt, False, f"timed out after {timeout:g} s with no blow-up in the partial output",
-                           "timeout", wall, ratio)
-        elif diverged_error(exc):
+                # a slow machine or a hung engine: no evidence either way, so the outcome is unknown
+                pr = Probe(dt, None, f"timed out after {timeout:g} s with no blow-up in the partial output: "
+                           "stability unknown", "timeout", wall, ratio)
+        elif isinstance(exc, EngineDiverged) or diverged_error(exc):
             pr = Probe(dt, False, first, "engine_error", wall, math.nan)
         else:
             raise
@@ -337,8 +320,8 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
         ratio = float(np.nanmax(ke)) / scale if len(ke) and np.any(np.isfinite(ke)) else math.nan
         pr = Probe(dt, not reason, reason, "run", wall, ratio)
         shutil.rmtree(workdir, ignore_errors=True)
-    log.info("stability %s/%s dt=%.4g: %s%s", case.name, engine_name, dt, "stable" if pr.stable else "BLOW-UP ",
-             pr.reason)
+    log.info("stability %s/%s dt=%.4g: %s%s", case.name, engine_name, dt,
+             {True: "stable", False: "BLOW-UP ", None: "UNKNOWN "}[pr.stable], pr.reason)
     if cache is not None and pr.evidence != "timeout":
         cache.put(key, asdict(pr))
     return pr
@@ -350,9 +333,6 @@ def critical_time_step(case: StabilityCase, engine_name: str, workdir: str | Pat
     """Bracket and bisect (geometrically) the largest stable Δt of ``case`` on ``engine_name``."""
     if not 0 < rel_tol < 1:
         raise ValueError(f"rel_tol = {rel_tol!r}: allowed range is (0, 1)")
-    from adapters import get_engine
-
-    version = get_engine(engine_name).info().version if engine_name != "reference" else "reference"
     workdir = Path(workdir)
     probes: list[Probe] = []
 
@@ -361,43 +341,65 @@ def critical_time_step(case: StabilityCase, engine_name: str, workdir: str | Pat
         stable_walls = [p.wall_time for p in probes if p.stable and p.evidence == "run"]
         limit = max(15.0, 8.0 * max(stable_walls)) if stable_walls else timeout
         pr = probe(case, engine_name, dt, workdir / f"dt-{dt:.6e}", timeout=min(limit, timeout), options=options,
-                   cache=cache, version=version)
+                   cache=cache)
         probes.append(pr)
         return pr
 
     dt0 = case.guess()
     lo = hi = None
     lo_probe = hi_probe = None
-    first = run(dt0)
-    if first.stable:
-        lo, lo_probe = dt0, first
-        dt = dt0
-        while len(probes) < max_probes:
-            dt *= 2.0
-            pr = run(dt)
-            if pr.stable:
-                lo, lo_probe = dt, pr
-            else:
-                hi, hi_probe = dt, pr
-                break
-    else:
-        hi, hi_probe = dt0, first
-        dt = dt0
-        while len(probes) < max_probes:
-            dt /= 2.0
-            pr = run(dt)
-            if pr.stable:
-                lo, lo_probe = dt, pr
-                break
-            hi, hi_probe = dt, pr
-    while lo is not None and hi is not None and hi / lo > 1 + rel_tol and len(probes) < max_probes:
-        mid = math.sqrt(lo * hi)
-        pr = run(mid)
-        if pr.stable:
-            lo, lo_probe = mid, pr
+    unknown = None
+    try:
+        first = run(dt0)
+        if first.stable is None:
+            raise _Unknown(first)
+        if first.stable:
+            lo, lo_probe = dt0, first
+            dt = dt0
+            while len(probes) < max_probes:
+                dt *= 2.0
+                pr = _known(run(dt))
+                if pr.stable:
+                    lo, lo_probe = dt, pr
+                else:
+                    hi, hi_probe = dt, pr
+                    break
         else:
-            hi, hi_probe = mid, pr
+            hi, hi_probe = dt0, first
+            dt = dt0
+            while len(probes) < max_probes:
+                dt /= 2.0
+                pr = _known(run(dt))
+                if pr.stable:
+                    lo, lo_probe = dt, pr
+                    break
+                hi, hi_probe = dt, pr
+        while lo is not None and hi is not None and hi / lo > 1 + rel_tol and len(probes) < max_probes:
+            mid = math.sqrt(lo * hi)
+            pr = _known(run(mid))
+            if pr.stable:
+                lo, lo_probe = mid, pr
+            else:
+                hi, hi_probe = mid, pr
+    except _Unknown as stop:
+        unknown = stop.probe.dt
+        log.warning("stability %s/%s: %s at dt = %.4g s; search stopped (the result is unknown there)",
+                    case.name, engine_name, stop.probe.reason, stop.probe.dt)
     ref_scene = case.build(lo if lo is not None else dt0)
     return StabilityResult(case.name, engine_name, lo, hi, ref_scene.rayleigh_time_step,
                            ref_scene.stability_time_step, rel_tol, hi_probe.evidence if hi_probe else "",
-                           probes, dict(options or {}))
+                           probes, dict(options or {}), unknown)
+
+
+class _Unknown(Exception):
+    """A probe whose outcome is unknown (timed out without evidence) ends the search."""
+
+    def __init__(self, probe: Probe):
+        self.probe = probe
+        super().__init__(probe.reason)
+
+
+def _known(pr: Probe) -> Probe:
+    if pr.stable is None:
+        raise _Unknown(pr)
+    return pr

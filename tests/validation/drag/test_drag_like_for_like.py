@@ -21,6 +21,11 @@ class ClosestModelEngine:
     def info(self):
         return self.inner.info()
 
+    def identity(self):
+        import dataclasses
+
+        return dataclasses.replace(self.inner.identity(), name="closest-model test engine")
+
     def run(self, scene, workdir):
         from adapters.scene import ContactModel
 

@@ -88,14 +88,16 @@ def test_rows_from_an_older_measurement_are_measured_again(tmp_path):
     del setup["transient_diameters"]                      # a job.json written before the travel rule
     job = tmp_path / "jobs" / "old"
     (job / "result").mkdir(parents=True)
-    (job / "job.json").write_text(json.dumps({"setup": setup}))
+    from adapters.io import seal
+
+    (job / "job.json").write_text(json.dumps(seal({"setup": setup}, "old")))
     t = (np.arange(140) + 1) * 5e-4
     drag = 100 + 10 * np.sin(t * 600)
     pd.DataFrame({"time": t, "fx_4": -drag, "contacts_4": 5.0, "coordination": 3.0}).to_csv(
         job / "result" / "timeseries.csv", index=False)
     old = {"key": "old", "engine": "reference", "intruder": 4, "friction_angle": 15.0, "radius": 0.05, "speed": 0.5,
            "mean_force": 1.0, "mean_force_ci": 0.1, "converged": True}
-    (job / "measurement.json").write_text(json.dumps(old))
+    (job / "measurement.json").write_text(json.dumps(seal(old, "old")))   # sealed, but before `dof` existed
     row = results_table(tmp_path).iloc[0]
     assert row["dof"] > 0 and row["transient"] == 0.02 and row["code"] == "reference"
     assert row["mean_force"] == pytest.approx(np.mean(drag[t > 0.02]))
