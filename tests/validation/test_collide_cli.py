@@ -6,6 +6,8 @@ import math
 
 import pytest
 
+from adapters import ENGINE_NAMES
+
 from validation.cli import main
 from validation.collisions import CollisionSpec
 from validation.theory import hertz_impact
@@ -144,7 +146,7 @@ def test_argparse_rejects_unknown_choices_with_status_2_in_one_line(capsys):
 def test_engines_json_lists_every_engine_one_line_each(capsys):
     rc, out, _ = run_cli(capsys, "engines", "--json")
     rows = {r["engine"]: r for r in map(json.loads, out.splitlines())}
-    assert set(rows) == {"reference", "yade", "liggghts"}
+    assert set(rows) == set(ENGINE_NAMES)
     ref = rows["reference"]
     assert ref["available"] is True and ref["precisions"] == ["float64", "float32"] and ref["version"]
     assert ref["binary"] == ""                 # in-process
@@ -156,7 +158,7 @@ def test_engines_table_has_a_header_and_one_row_per_engine(capsys):
     rc, out, _ = run_cli(capsys, "engines")
     lines = out.splitlines()
     assert lines[0].split() == ["engine", "available", "binary", "version", "precisions"]
-    assert [line.split()[0] for line in lines[1:]] == ["reference", "yade", "liggghts"]
+    assert [line.split()[0] for line in lines[1:]] == list(ENGINE_NAMES)
     assert "(in-process)" in lines[1]
 
 

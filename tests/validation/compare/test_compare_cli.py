@@ -7,6 +7,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from adapters import ENGINE_NAMES
+
 from validation import compare_cli
 from validation.cli import build_parser, main
 from validation.compare import chung_ooi
@@ -25,7 +27,7 @@ def test_register_adds_compare_with_both_subcommands():
     a = parse(["compare", "collisions", "--engines", "reference", "--quick", "--out", "x"])
     assert a.func is compare_cli.collisions and a.quick and str(a.out) == "x" and a.engines == ["reference"]
     b = parse(["compare", "contact-law"])
-    assert b.func is compare_cli.contact_law and b.engines == ["reference", "yade", "liggghts"]
+    assert b.func is compare_cli.contact_law and b.engines == list(ENGINE_NAMES)
     assert b.out == Path("dragbench-out") / "compare" / "contact-law"
     with pytest.raises(SystemExit):
         parse(["compare"])
