@@ -84,7 +84,7 @@ def job_summary(row: dict) -> dict:
 
 
 def drag(args) -> int:
-    from .drag.report import build_report
+    from .drag.report import build_report, pair_summaries
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
@@ -94,6 +94,8 @@ def drag(args) -> int:
                         mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))
     if not args.no_report:
         build_report(args.out, args.cache)
+        for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
+            out({"record": "engine_pair", **pair})
     if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "

@@ -473,7 +473,11 @@ def verdict_lines(cross: pd.DataFrame) -> list[str]:
 def pair_summaries(out: str | os.PathLike) -> list[dict]:
     """Per engine pair, the :data:`PAIR_JSON_KEYS` of ``out/report/analysis.json`` (for ``--json``)."""
     analysis = json.loads((Path(out) / "report" / "analysis.json").read_text())
-    return [{k: r.get(k) for k in PAIR_JSON_KEYS} for r in analysis.get("cross_engine", [])]
+
+    def plain(v):                                  # JSON has no infinity or NaN: null instead
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    return [{k: plain(r.get(k)) for k in PAIR_JSON_KEYS} for r in analysis.get("cross_engine", [])]
 
 
 def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:

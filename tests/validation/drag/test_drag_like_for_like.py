@@ -64,3 +64,32 @@ def test_no_extra_job_without_deviations(tiny_cache, tmp_path):
     setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
     out = run_sweep(setups, ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
     assert [r["engine"] for r in out.rows] == ["reference"]
+
+
+def test_cli_json_lines_give_every_engine_pair_unpaired_and_paired(tiny_cache, tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from validation import drag_cli
+
+    real = sweepmod.make_engine
+    monkeypatch.setattr(sweepmod, "make_engine",
+                        lambda name, opts: ClosestModelEngine(real("reference", {"progress": False}))
+                        if name == "yade" else real(name, opts))
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference,yade", "--radii", "0.05",
+                              "--speeds", "0.5", "--friction", "15", "--workers", "0", "--out", str(tmp_path),
+                              "--cache", str(tiny_cache), "--json"])
+    assert args.func(args) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert not any("Infinity" in line or "NaN" in line for line in lines)     # strict JSON
+    records = [json.loads(line) for line in lines]
+    pairs = [r for r in records if r.get("record") == "engine_pair"]
+    assert {(p["engine"], p["reference"]) for p in pairs} == {
+        ("yade", "reference"), ("yade", "reference (yade model)"), ("reference (yade model)", "reference")}
+    for p in pairs:
+        assert {"ratio", "ratio_ci", "paired_ratio", "paired_ratio_ci", "trace_correlation", "decorrelation_time",
+                "rms_difference", "verdict"} <= set(p)
+    same = next(p for p in pairs if p["reference"] == "reference (yade model)")
+    assert same["paired_ratio"] == 1.0 and same["verdict"] == "same" and same["interval_gain"] is None
+    assert len([r for r in records if r.get("status") in ("done", "cached")]) == 3
