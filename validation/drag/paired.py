@@ -37,7 +37,7 @@ from .statistics import estimate_mean, t_halfwidth
 log = logging.getLogger(__name__)
 
 __all__ = ["PairedComparison", "match_series", "ratio_of_means", "decorrelation_time", "compare_pair",
-           "load_drag_series", "paired_table", "pair_order", "DECORRELATION_FRACTION", "ENVELOPE_SAMPLES", "PAIR_KEYS"]
+           "load_drag_series", "paired_table", "pair_order", "precision_comparison", "DECORRELATION_FRACTION", "ENVELOPE_SAMPLES", "PAIR_KEYS"]
 
 #: the two trajectories have parted once the running RMS difference exceeds this fraction of σ(F)
 DECORRELATION_FRACTION = 0.5
@@ -170,3 +170,30 @@ def paired_table(out: str | Path, table: pd.DataFrame, reference: str = "referen
             records.append({**dict(zip(PAIR_KEYS, keys)), "engine": num, "reference": den, "key": ra["key"],
                             "reference_key": rb["key"], **cmp.to_dict()})
     return records
+
+
+def precision_comparison(setup, cache_dir, workdir, engine: str = "reference",
+                         precisions: tuple[str, str] = ("float32", "float64")) -> dict:
+    """One engine at two precision builds on the same bed and set-up, paired: how long round-off alone
+    keeps two runs on one trajectory (compare with the decorrelation time of two codes).
+
+    Returns the :class:`PairedComparison` fields of precisions[0] against precisions[1], with the engine,
+    the precisions and each run's wall time.
+    """
+    from .bed import drag_scene, prepare_bed
+    from .sweep import engine_options, make_engine
+
+    bed = prepare_bed(setup, cache_dir)
+    scene = drag_scene(bed, setup)
+    runs = {}
+    for p in precisions:
+        result = make_engine(engine, {**engine_options(engine), "precision": p}).run(scene, Path(workdir) / p)
+        runs[p] = result
+    (pa, pb) = precisions
+    ta, fa = runs[pa].timeseries["time"].to_numpy(float), -runs[pa].timeseries[f"fx_{bed.intruder}"].to_numpy(float)
+    tb, fb = runs[pb].timeseries["time"].to_numpy(float), -runs[pb].timeseries[f"fx_{bed.intruder}"].to_numpy(float)
+    t, a, b = match_series(ta, fa, tb, fb, setup.sample_interval)
+    cmp = compare_pair(t, a, b, setup.transient)
+    return {"engine": engine, "precision": pa, "reference_precision": pb,
+            "wall_time": float(runs[pa].metadata.get("wall_time", math.nan)),
+            "reference_wall_time": float(runs[pb].metadata.get("wall_time", math.nan)), **cmp.to_dict()}

@@ -105,3 +105,13 @@ def test_paired_table_skips_a_pair_with_too_few_common_samples(tmp_path):
     base = 100 + 10 * ar1(0.9, 200, rng)
     rows = [_job(tmp_path, "k1", "reference", base), _job(tmp_path, "k2", "yade", base, transient=0.098)]
     assert paired_table(tmp_path, pd.DataFrame(rows)) == []
+
+
+def test_precision_builds_of_one_engine_pair_on_one_bed(tiny_cache, tmp_path):
+    from validation.drag.paired import precision_comparison
+    from validation.drag.presets import preset
+
+    out = precision_comparison(preset("ci-tiny", total_time=0.05), tiny_cache, tmp_path)
+    assert (out["engine"], out["precision"], out["reference_precision"]) == ("reference", "float32", "float64")
+    assert out["samples"] == 60 and out["trace_correlation"] > 0.99      # still one trajectory after 0.05 s
+    assert abs(out["paired_ratio"] - 1) < 0.05 and out["rms_difference"] > 0  # but not bit-identical
