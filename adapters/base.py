@@ -14,13 +14,20 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import EngineError, EngineUnavailable
+from .errors import EngineError, EngineTimeout, EngineUnavailable
+from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
 from .result import Result
 from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EngineInfo", "EngineProfile", "Engine", "Deviation", "run_logged", "tail"]
+#: the metadata keys every engine's Result carries (Engine.run_metadata)
+METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprint", "wall_time", "steps",
+                 "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
+                 "complete", "input_files")
+
+__all__ = ["METADATA_KEYS", "stop_process_group", "stop_live_engines", "die_with_parent", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
+           "read_partial_table"]
 
 
 @dataclass(frozen=True)
@@ -71,11 +78,86 @@ def tail(text: str, lines: int = 40) -> str:
     return "\n".join(text.splitlines()[-lines:])
 
 
+def read_partial_table(path: Path, sep: str | None = None):
+    """The rows an engine had written to a table file before it stopped: a header line naming the columns,
+    then rows split on ``sep`` (whitespace when None).  Rows with the wrong number of fields (an incomplete
+    last line) are dropped; unparsable fields become NaN.  None when the file is missing or has no rows.
+    """
+    import math
+
+    import pandas as pd
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    if len(lines) < 2:
+        return None
+    header = lines[0].split(sep)
+    rows = []
+    for line in lines[1:]:
+        fields = line.split(sep)
+        if len(fields) != len(header):
+            continue
+        row = []
+        for f in fields:
+            try:
+                row.append(float(f))
+            except ValueError:
+                row.append(math.nan)
+        rows.append(row)
+    return pd.DataFrame(rows, columns=header) if rows else None
+
+
+#: seconds between SIGTERM and SIGKILL when an engine's process group is stopped
+KILL_GRACE = 2.0
+
+
+def die_with_parent() -> None:
+    """Receive SIGTERM when the process (thread) that started this one dies (Linux prctl PR_SET_PDEATHSIG;
+    a no-op elsewhere): run in an engine child and in pool workers, so a killed sweep or worker never
+    leaves an engine or a worker running."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)   # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
+def stop_process_group(proc: subprocess.Popen, grace: float = KILL_GRACE) -> None:
+    """SIGTERM the whole process group ``proc`` leads (MPI ranks, shells, the engine), SIGKILL after ``grace``."""
+    import os
+    import signal
+
+    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, None)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=wait)
+            if sig == signal.SIGTERM:
+                # the leader is gone; make sure nothing it started lingers in the group
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    proc.wait()
+
+
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
                env: dict | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
 
-    Raises EngineError (keeping the directory) on a non-zero exit or a timeout.
+    The engine runs in its own session (process group), so that a timeout, Ctrl-C, SIGTERM or any other
+    interruption stops the whole group — MPI ranks included — and it gets SIGTERM if this process dies.
+    Raises EngineTimeout after ``timeout`` seconds, EngineError (keeping the directory) on a non-zero exit,
+    EngineUnavailable when the binary cannot be started.
     """
     import os
 
@@ -84,13 +166,24 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     full_env = {**os.environ, **(env or {})}
     with open(logfile, "w") as fh:
         try:
-            proc = subprocess.run(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, timeout=timeout,
-                                  env=full_env, stdin=subprocess.DEVNULL)
-        except subprocess.TimeoutExpired:
-            raise EngineError(f"{argv[0]} timed out after {timeout} s", workdir,
-                              tail(logfile.read_text(errors="replace"))) from None
+            proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
+                                    stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)
         except FileNotFoundError as exc:
             raise EngineUnavailable(f"{argv[0]} not found: {exc}") from None
+        except PermissionError as exc:
+            raise EngineUnavailable(f"{argv[0]} cannot be run: {exc}") from None
+        _LIVE.add(proc)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            stop_process_group(proc)
+            raise EngineTimeout(f"{argv[0]} timed out after {timeout:g} s", workdir,
+                                tail(logfile.read_text(errors="replace")), timeout=timeout) from None
+        except BaseException:
+            stop_process_group(proc)           # Ctrl-C, SIGTERM turned into an exception, pool shutdown
+            raise
+        finally:
+            _LIVE.discard(proc)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise EngineError(f"{' '.join(argv[:3])} exited with status {proc.returncode}", workdir,
@@ -98,17 +191,87 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     return wall
 
 
+#: engine processes running now (this process), so a signal handler can stop them
+_LIVE: set = set()
+
+
+def stop_live_engines() -> None:
+    """Stop every engine process group this process started and that is still running."""
+    for proc in list(_LIVE):
+        stop_process_group(proc)
+        _LIVE.discard(proc)
+
+
 class Engine(abc.ABC):
-    """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy)."""
+    """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy).
+
+    Every run has a timeout: the engine's ``timeout`` option, or :meth:`default_timeout` of the scene.
+    """
 
     name: str = "engine"
+    timeout: float | None = None
+    #: default timeout: TIMEOUT_FLOOR seconds plus the scene's particle-steps at MIN_SPEED particle-steps per
+    #: second — a generous lower bound on the engine's speed; subclasses state theirs
+    TIMEOUT_FLOOR: float = 120.0
+    MIN_SPEED: float = 1e5
+
+    def default_timeout(self, scene: Scene) -> float:
+        """TIMEOUT_FLOOR + n_steps × particle_count / MIN_SPEED [s]."""
+        return self.TIMEOUT_FLOOR + scene.n_steps * scene.particles.count / self.MIN_SPEED
+
+    def run_timeout(self, scene: Scene) -> float:
+        """The timeout a run of ``scene`` gets: the ``timeout`` option, else :meth:`default_timeout`."""
+        return float(self.timeout) if self.timeout is not None else self.default_timeout(scene)
 
     @abc.abstractmethod
     def info(self) -> EngineInfo:
         """Availability, version and precision builds."""
 
-    def available(self) -> EngineInfo:
-        return self.info()
+    def identity_options(self) -> dict:
+        """The JSON-able options that can change this engine's results (not timeouts or progress bars)."""
+        return {}
+
+    def source_paths(self) -> tuple[Path, ...]:
+        """dragbench sources that shape this engine's results: the adapter's own module or package."""
+        import sys
+
+        module = Path(sys.modules[type(self).__module__].__file__)
+        return (module.parent if module.name == "__init__.py" else module,)
+
+    def run_metadata(self, scene: Scene, *, wall_time: float, steps: int, contact_model, deviations,
+                     input_files, complete: bool | None = None, **extra) -> dict:
+        """The metadata keys every engine's Result carries (see :class:`~adapters.result.Result`), plus
+        ``extra`` engine-specific keys: engine, version, precision, options and source_fingerprint (the
+        engine's identity), wall_time, steps, particle_count, scene_hash, scene_name, contact_model (the
+        realized one: a ContactModel or its dict), effects, deviations (strings), complete (default: all
+        of the scene's steps ran), input_files."""
+        import dataclasses
+
+        ident = self.identity()
+        if dataclasses.is_dataclass(contact_model):
+            contact_model = dataclasses.asdict(contact_model)
+        meta = {
+            "engine": self.name, "version": ident.version, "precision": ident.options.get("precision", "double"),
+            "options": ident.options, "source_fingerprint": ident.source_fingerprint,
+            "wall_time": float(wall_time), "steps": int(steps), "particle_count": scene.particles.count,
+            "scene_hash": scene.content_hash, "scene_name": scene.name, "contact_model": dict(contact_model),
+            "effects": sorted(e.value for e in scene.effects), "deviations": [str(d) for d in deviations],
+            "complete": bool(int(steps) == scene.n_steps if complete is None else complete),
+            "input_files": [str(p) for p in input_files],
+        }
+        meta.update(extra)
+        return meta
+
+    def identity(self) -> EngineIdentity:
+        """Name, binary version, result-relevant options and source fingerprint (see adapters.identity)."""
+        return EngineIdentity(self.name, self.info().version, self.identity_options(),
+                              source_fingerprint(tuple(self.source_paths()) + COMMON_SOURCES))
+
+    def partial_timeseries(self, workdir: str | Path):
+        """The samples a run had written in ``workdir`` before it ended (killed by its timeout, say), as a
+        DataFrame with the engine's own column names (``step`` and the recorded quantities, e.g.
+        ``kinetic_energy``), or None when the engine leaves no readable partial output."""
+        return None
 
     def check(self, scene: Scene) -> None:
         """Raise before anything runs if this engine cannot hold or realize the scene."""

@@ -7,6 +7,8 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 need=""
 command -v yade >/dev/null 2>&1 || need="$need yade"
 command -v liggghts >/dev/null 2>&1 || need="$need liggghts"
+# Debian package lammps (29 Sep 2021 update 2, with the GRANULAR package) installs the binary lmp
+command -v lmp >/dev/null 2>&1 || need="$need lammps"
 command -v mpirun >/dev/null 2>&1 || need="$need openmpi-bin"
 if [ -n "$need" ]; then
   echo "setup: installing$need with apt" >&2
@@ -23,4 +25,4 @@ fi
 # cache, so the first run starts at once instead of compiling silently (see reference_engine/warmup.py)
 echo "setup: compiling reference-engine kernels (a few minutes, once)" >&2
 .venv/bin/python -m reference_engine.warmup
-echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts))" >&2
+echo "setup: done (.venv ready; yade: $(command -v yade), liggghts: $(command -v liggghts), lammps: $(command -v lmp))" >&2

@@ -1,12 +1,14 @@
 """The LIGGGHTS 3.8.0 engine: Scene → ``in.dragbench`` + ``particles.data`` → ``liggghts`` → Result.
 
-``LiggghtsEngine(mpi_ranks=1, processors=None, allow_closest=False, timeout=None)``:
+``LiggghtsEngine(mpi_ranks=1, processors=None, closest=False, timeout=None, binary=None)``:
+- binary: the LIGGGHTS executable; default ``$DRAGBENCH_LIGGGHTS`` when set (a source build, say), else
+  Debian's ``liggghts``; the version recorded in results is read from this binary's log header;
 - profile: binary ``liggghts``; with ``mpi_ranks > 1`` the launcher ``mpirun --allow-run-as-root -np N`` and a
   ``processors`` grid that splits the longest periodic axis (:func:`mapping.processor_grid`), or the given one;
 - template: :func:`inputs.input_script` / :func:`inputs.data_file_text` (what the run looks like is in the
   docstring of :mod:`adapters.liggghts.inputs`; the parameter mapping in :mod:`adapters.liggghts.mapping`);
 - ``check`` raises UnrealizableOption for contact-model options LIGGGHTS cannot realize (unless
-  ``allow_closest``, which runs the closest and lists the differences in ``metadata['deviations']``) and
+  ``closest``, which runs the closest and lists the differences in ``metadata['deviations']``) and
   SceneNotSupported for scenes it cannot hold (oblique planes, negative ν, e_L outside (0.05, 1]).
 
 Time convention: LIGGGHTS integrates with velocity Verlet; a sample after step s holds positions, velocities
@@ -15,6 +17,7 @@ and the contact forces evaluated at t = s·dt.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import subprocess
 import tempfile
@@ -23,8 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.base import Engine, EngineInfo, EngineProfile, run_logged, tail
-from adapters.errors import EngineError, UnrealizableOption
+from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
+from adapters.errors import EngineDiverged, EngineError
 from adapters.result import Result
 from adapters.scene import Scene
 
@@ -32,20 +35,34 @@ from . import inputs, mapping, parse
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT"]
+__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT", "BINARY_ENV"]
 
 LOG_NAME = "liggghts.log"
+BINARY_ENV = "DRAGBENCH_LIGGGHTS"     #: environment variable naming the liggghts executable
 INSTALL_HINT = "install with apt-get install -y liggghts"
 _VERSION_CACHE: dict[str, EngineInfo] = {}
 
 
 class LiggghtsEngine(Engine):
-    """LIGGGHTS-PUBLIC 3.8.0 (Debian) behind the dragbench Engine interface.  Immutable configuration."""
+    """LIGGGHTS-PUBLIC 3.8.0 (Debian) behind the dragbench Engine interface.  Immutable configuration.
+
+    Default timeout: 60 s (start-up, MPI launch) plus the scene's particle-steps at 3e5 particle-steps/s,
+    about 20× below the 5.7e6 per CPU second measured on the 5 000-grain benchmark bed (README,
+    "Benchmarks"); on timeout the whole process group (mpirun and its ranks) is stopped.
+    """
 
     name = "liggghts"
+    TIMEOUT_FLOOR = 60.0
+    MIN_SPEED = 3e5
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
-                 allow_closest: bool = False, timeout: float | None = None, binary: str = "liggghts"):
+                 closest: bool = False, timeout: float | None = None, binary: str | None = None,
+                 precision: str = "double"):
+        if precision != "double":
+            raise ValueError(f"precision = {precision!r}: allowed: double (the only LIGGGHTS-PUBLIC build)")
+        if binary is not None and not (isinstance(binary, str) and binary):
+            raise ValueError(f"binary = {binary!r}: must be the name or path of a liggghts executable")
+        binary = binary or os.environ.get(BINARY_ENV) or "liggghts"
         if int(mpi_ranks) != mpi_ranks or mpi_ranks < 1:
             raise ValueError(f"mpi_ranks = {mpi_ranks!r}: must be an integer >= 1")
         if processors is not None:
@@ -53,18 +70,23 @@ class LiggghtsEngine(Engine):
             if len(processors) != 3 or min(processors) < 1 or int(np.prod(processors)) != mpi_ranks:
                 raise ValueError(f"processors = {processors!r}: must be 3 positive integers whose product is "
                                  f"mpi_ranks = {mpi_ranks}")
-        if timeout is not None and timeout <= 0:
-            raise ValueError(f"timeout = {timeout!r}: must be > 0 seconds or None")
+        if timeout is not None and not (isinstance(timeout, (int, float)) and timeout > 0 and timeout < float("inf")):
+            raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.mpi_ranks = int(mpi_ranks)
         self.processors = processors
-        self.allow_closest = bool(allow_closest)
+        self.closest = bool(closest)
         self.timeout = timeout
         launcher = ("mpirun", "--allow-run-as-root", "-np", str(self.mpi_ranks)) if self.mpi_ranks > 1 else ()
         self.profile = EngineProfile(binary=binary, launcher=launcher)
 
     def __repr__(self) -> str:
         return (f"LiggghtsEngine(mpi_ranks={self.mpi_ranks}, processors={self.processors}, "
-                f"allow_closest={self.allow_closest}, timeout={self.timeout})")
+                f"closest={self.closest}, timeout={self.timeout}, binary={self.profile.binary!r})")
+
+    def identity_options(self) -> dict:
+        return {"precision": "double", "closest": self.closest, "mpi_ranks": self.mpi_ranks,
+                "processors": list(self.processors) if self.processors else None,
+                "binary": shutil.which(self.profile.binary) or self.profile.binary}
 
     # ------------------------------------------------------------------------------------- profile
     def info(self) -> EngineInfo:
@@ -81,11 +103,7 @@ class LiggghtsEngine(Engine):
     # ------------------------------------------------------------------------------------- checks
     def check(self, scene: Scene) -> None:
         mapping.check_supported(scene)
-        deviations = mapping.unrealizable(scene)
-        if deviations and not self.allow_closest:
-            d = deviations[0]
-            raise UnrealizableOption(self.name, f"contact_model.{d.option}", d.requested,
-                                     f"{d.reason}; closest is {d.closest!r}")
+        mapping.closest_contact_model(scene, closest=self.closest)      # UnrealizableOption unless closest
         inputs.make_plan(scene, self._grid(scene))
 
     def _grid(self, scene: Scene) -> tuple[int, int, int] | None:
@@ -101,17 +119,30 @@ class LiggghtsEngine(Engine):
         script = workdir / inputs.INPUT_NAME
         data.write_text(inputs.data_file_text(scene, plan))
         script.write_text(inputs.input_script(scene, plan))
-        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT] + [inputs.body_output_name(b)
+        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT, inputs.GUARD_OUTPUT] + [inputs.body_output_name(b)
                                                                     for b in scene.recording.bodies]
         for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
         return [script, data]
 
+    def partial_timeseries(self, workdir: str | Path):
+        """The ``fix print`` rows of the global output written so far (title ``step kinetic_energy ...``)."""
+        return read_partial_table(Path(workdir) / inputs.GLOBAL_OUTPUT)
+
     def command(self) -> list[str]:
         return self.profile.command("-in", inputs.INPUT_NAME, "-log", "none", "-echo", "screen")
 
     def execute(self, scene: Scene, workdir: Path) -> float:
-        return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.timeout, env=self.profile.env)
+        """Run LIGGGHTS; EngineDiverged when its divergence check or a lost-atoms error stopped the run."""
+        try:
+            return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene),
+                              env=self.profile.env)
+        except EngineDiverged:
+            raise
+        except EngineError as exc:
+            if type(exc) is EngineError:
+                _raise_if_diverged(scene, Path(workdir), exc)
+            raise
 
     def read_results(self, scene: Scene, workdir: Path, wall_time: float, input_files: list[Path]) -> Result:
         workdir = Path(workdir)
@@ -120,19 +151,14 @@ class LiggghtsEngine(Engine):
         frame = _timeseries(scene, workdir, text)
         plan = inputs.make_plan(scene, self._grid(scene))
         deviations = [d.describe() for d in mapping.unrealizable(scene)]
-        info = self.info()
         loop = parse.loop_time(text)
-        metadata = {
-            "engine": self.name, "version": parse.parse_version(text) or info.version, "precision": "double",
-            "wall_time": wall_time, "steps": scene.n_steps, "particle_count": scene.particles.count,
-            "scene_hash": scene.content_hash, "contact_model": mapping.realized_contact_model(scene),
-            "liggghts_settings": mapping.model_settings(scene),
-            "deviations": deviations, "input_files": [str(Path(f).name) for f in input_files],
-            "mpi_ranks": self.mpi_ranks, "processors": list(plan.processors or (1, 1, 1)),
-            "restitution_input": plan.restitution.tolist(), "notes": plan.notes,
-            "warnings": parse.log_warnings(text), "loop_time": loop[0] if loop else None,
-            "dangerous_builds": parse.dangerous_builds(text),
-        }
+        metadata = self.run_metadata(
+            scene, wall_time=wall_time, steps=scene.n_steps, contact_model=mapping.realized_contact_model(scene),
+            deviations=deviations, input_files=[Path(f).name for f in input_files],
+            liggghts_settings=mapping.model_settings(scene), mpi_ranks=self.mpi_ranks,
+            processors=list(plan.processors or (1, 1, 1)), restitution_input=plan.restitution.tolist(),
+            notes=plan.notes, warnings=parse.log_warnings(text), loop_time=loop[0] if loop else None,
+            dangerous_builds=parse.dangerous_builds(text), log_version=parse.parse_version(text))
         if deviations:
             log.warning("liggghts ran the closest contact model: %s", "; ".join(deviations))
         return Result(frame, metadata, _snapshots(scene, workdir, text))
@@ -151,6 +177,20 @@ def _probe(binary: str) -> EngineInfo:
         return EngineInfo("liggghts", False, reason=f"{binary} printed no LIGGGHTS version header "
                           f"(status {proc.returncode}): {INSTALL_HINT}")
     return EngineInfo("liggghts", True, version=version, precisions=("double",))
+
+
+def _raise_if_diverged(scene: Scene, workdir: Path, exc: EngineError) -> None:
+    log_path = workdir / LOG_NAME
+    text = log_path.read_text(errors="replace") if log_path.exists() else ""
+    if any(inputs.GUARD_ERROR in e for e in parse.log_errors(text)):
+        from adapters.policy import divergence_limits
+
+        limit = divergence_limits(scene).kinetic_energy
+        raise EngineDiverged(f"liggghts run diverged: kinetic energy above {limit:.4g} J (the divergence limit)",
+                             workdir, tail(text)) from None
+    lost = [e for e in parse.log_errors(text) if "lost atoms" in e.lower()]
+    if lost:
+        raise EngineDiverged(f"liggghts run diverged: {lost[0]}", workdir, tail(text)) from None
 
 
 def _check_log(scene: Scene, workdir: Path, text: str) -> None:
@@ -178,6 +218,13 @@ def _read_table(workdir: Path, name: str, columns: list[str], expected: np.ndarr
     if len(steps) != len(expected) or np.any(steps != expected):
         raise EngineError(f"{name}: {len(steps)} samples at steps {steps[:3].tolist()}..., expected "
                           f"{len(expected)} at {expected[:3].tolist()}...", workdir, tail(text))
+    # a diverged run prints nan/inf; coordination is 0/0 when a scene has no free grains
+    values = frame.drop(columns=[c for c in ("step", "coordination") if c in frame])
+    bad = ~np.isfinite(values.to_numpy(float))
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise EngineDiverged(f"{name}: non-finite {values.columns[col]} = {values.iat[row, col]} at step "
+                             f"{int(steps[row])}", workdir, tail(text))
     return frame.set_index("step")
 
 
@@ -219,5 +266,7 @@ def _snapshots(scene: Scene, workdir: Path, text: str) -> dict[str, np.ndarray]:
             raise EngineError(f"{inputs.SNAPSHOT_OUTPUT}: atom ids not 1..{n} in order", workdir, tail(text))
         ordered.append(d[:, 1:])
     stack = np.asarray(ordered)
+    if not np.all(np.isfinite(stack)):
+        raise EngineDiverged(f"{inputs.SNAPSHOT_OUTPUT}: non-finite positions or velocities", workdir, tail(text))
     return {"times": np.asarray(expected, float) * scene.dt, "positions": stack[:, :, :3],
             "velocities": stack[:, :, 3:]}
