@@ -19,7 +19,7 @@ from reference_engine.damping import alpha_from_restitution
 from reference_engine.simulation import BlowUp, make_system, simulate
 
 from .base import Engine, EngineInfo
-from .errors import EngineError
+from .errors import EngineDiverged
 from .result import Result, body_columns
 from .scene import Effect, Scene
 
@@ -177,7 +177,7 @@ class ReferenceEngine(Engine):
                                           record_coordination=rec.coordination, snapshot_every=snapshot_every,
                                           progress=self.progress, stop_if=self.stop_if, threads=self.threads)
         except BlowUp as exc:
-            raise EngineError(f"{scene.name or 'scene'}: {exc}", workdir) from exc
+            raise EngineDiverged(f"{scene.name or 'scene'}: {exc}", workdir) from exc
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
         snaps = dict(snaps)
         snaps["final_positions"] = system.unwrapped_positions()

@@ -45,7 +45,7 @@ CONFIGS = {
     "reference_2threads": ("reference", {"threads": 2}),
     "liggghts_1rank": ("liggghts", {}),
     "liggghts_2ranks": ("liggghts", {"mpi_ranks": 2}),
-    "yade_1thread": ("yade", {}),
+    "yade_1thread": ("yade", {"closest": True}),      # YADE has no total-displacement spring: nearest option
 }
 
 
@@ -179,13 +179,17 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
         long = timed(steps, "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
-    # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest)
+    # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest).
+    # The reference figure is the rise over the process before the runs, which already held the Python
+    # runtime and the benchmark's Scene objects (hundreds of MB at 50k grains) — harness, not engine.
     peak = vm_hwm() if name == "reference" else children.largest
+    engine_rss = peak - rss_before if name == "reference" else peak
     return {"config": label, "engine": name, "particles": n, "contacts": contacts, "steps": steps,
             "pst_wall": work / max(wall, 1e-9), "pst_cpu": work / max(cpu, 1e-9),
             "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1),
             "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
             "load_average": os.getloadavg()[0], "peak_rss_bytes": peak, "python_rss_before_bytes": rss_before,
+            "engine_rss_bytes": engine_rss,
             "friction_angle": friction_angle}
 
 
@@ -236,7 +240,10 @@ def summarize(best: dict[tuple[int, str], dict]) -> dict:
         if r2:
             s["paper_run_projected_minutes_2threads"] = PAPER_PARTICLE_STEPS / r2["pst_wall"] / 60
         if r1 and l1:
-            s["reference_rss_over_liggghts"] = r1["peak_rss_bytes"] / l1["peak_rss_bytes"]
+            s["reference_engine_rss_over_liggghts_rank"] = r1["engine_rss_bytes"] / l1["engine_rss_bytes"]
+        y1 = row.get("yade_1thread")
+        if r1 and y1:
+            s["reference_1thread_over_yade_1thread"] = r1["pst_wall"] / y1["pst_wall"]
         out[grains] = s
     sizes = sorted(out)
     if len(sizes) > 1:
@@ -246,14 +253,14 @@ def summarize(best: dict[tuple[int, str], dict]) -> dict:
                 out.setdefault("scaling", {})[f"{c}_largest_over_smallest"] = hi["pst_wall"] / lo["pst_wall"]
                 # bytes per particle at the margin: what each extra grain costs, without the process baseline
                 out["scaling"][f"{c}_marginal_rss_bytes_per_particle"] = (
-                    (hi["peak_rss_bytes"] - lo["peak_rss_bytes"]) / max(hi["particles"] - lo["particles"], 1))
+                    (hi["engine_rss_bytes"] - lo["engine_rss_bytes"]) / max(hi["particles"] - lo["particles"], 1))
     return out
 
 
 def markdown(report: dict) -> str:
     lines = [f"# Throughput, {report['date']} (θ = {report['friction_angle']:g}°, {report['steps']} steps, "
              f"best of {report['rounds']} rounds, host {report['host_cores']} cores)", "",
-             "| bed | configuration | particle-steps/s (wall) | per CPU s | ns per contact-step | peak RSS MB | "
+             "| bed | configuration | particle-steps/s (wall) | per CPU s | ns per contact-step | engine RSS MB | "
              "RSS bytes/particle | contacts/particle | foreign cores | load |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for m in report["measurements"]:
@@ -261,10 +268,12 @@ def markdown(report: dict) -> str:
             lines.append(f"| {m.get('particles', '?')} | {m['config']} | failed: {m['error']} |||||||| ")
             continue
         lines.append(f"| {m['particles']} | {m['config']} | {m['pst_wall']:.3g} | {m['pst_cpu']:.3g} | "
-                     f"{m['ns_per_contact_step']:.0f} | {m['peak_rss_bytes'] / 2**20:.0f} | "
-                     f"{m['peak_rss_bytes'] / m['particles']:.0f} | {2 * m['contacts'] / m['particles']:.2f} | "
+                     f"{m['ns_per_contact_step']:.0f} | {m['engine_rss_bytes'] / 2**20:.0f} | "
+                     f"{m['engine_rss_bytes'] / m['particles']:.0f} | {2 * m['contacts'] / m['particles']:.2f} | "
                      f"{m['foreign_cores']:.2f} | {m['load_average']:.2f} |")
-    lines += ["", "| bed | ratio or projection | value |", "|---|---|---|"]
+    lines += ["", "Engine RSS: the reference engine's rise in peak RSS over its process before the runs; LIGGGHTS "
+              "and YADE: the peak RSS of the engine process (per MPI rank, the largest).",
+              "", "| bed | ratio or projection | value |", "|---|---|---|"]
     for grains, s in report["summary"].items():
         for k, v in s.items():
             lines.append(f"| {grains} | {k} | {v:.3g} |")
@@ -288,6 +297,8 @@ def main(argv=None) -> int:
     ap.add_argument("--yade", action="store_true", help="also YADE -j1 on the largest bed (≈10× slower)")
     ap.add_argument("--startup", action="store_true", help="also time a cold-cache and a warm-cache collision")
     ap.add_argument("--skip-liggghts", action="store_true")
+    ap.add_argument("--configs", help=f"comma-separated subset of {', '.join(CONFIGS)} (default: reference and "
+                                      "LIGGGHTS, 1 and 2 ways)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -305,6 +316,12 @@ def main(argv=None) -> int:
     configs = ["reference_1thread", "reference_2threads"]
     if not args.skip_liggghts and available("liggghts"):
         configs += ["liggghts_1rank", "liggghts_2ranks"]
+    if args.configs:
+        configs = [c.strip() for c in args.configs.split(",")]
+        unknown = [c for c in configs if c not in CONFIGS]
+        if unknown:
+            ap.error(f"--configs {','.join(unknown)}: allowed: {', '.join(CONFIGS)}")
+        configs = [c for c in configs if available(CONFIGS[c][0])]
     measurements, best = [], {}
     for rnd in range(args.rounds):
         for g in sizes:

@@ -46,10 +46,10 @@ def test_a_given_thread_count_is_bit_reproducible(tmp_path):
 
 
 def test_a_blown_up_run_is_an_engine_error_not_a_result(tmp_path):
-    """The reference engine's BlowUp reaches the caller as the adapters' EngineError (never a Result)."""
-    from adapters.errors import EngineError
+    """The reference engine's BlowUp reaches the caller as the adapters' EngineDiverged (never a Result)."""
+    from adapters.errors import EngineDiverged
 
     # 28× the p-wave bound r_min/c_P (1.1e-4 s): grains jump deep into each other and fly apart
     scene = small_bed().with_changes(dt=3e-3, duration=0.3, allow_unstable_dt=True)
-    with pytest.raises(EngineError, match="blew up"):
+    with pytest.raises(EngineDiverged, match="blew up"):
         ReferenceEngine(progress=False).run(scene, tmp_path / "blown")
