@@ -241,7 +241,7 @@ def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box, thr
 def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> float:
     """An upper bound on the kinetic energy the scene can reach [J], for the blow-up check: the initial
     kinetic and elastic (2/5 K_n δ^{5/2}, Eq. 1 integrated) energy, the potential energy of falling
-    the whole domain height, and free grains thrown at twice the fastest kinematic body's speed."""
+    the whole domain height, and free grains thrown at twice the fastest kinematic surface's speed."""
     e = kinetic_energy(system)
     free = system.free_index
     m_free = float(np.sum(system.mass[free].astype(np.float64)))
@@ -263,7 +263,10 @@ def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> floa
             e += m_free * gn * height
     kinematic = system.role == KINEMATIC
     if kinematic.any():
-        v = float(np.max(np.linalg.norm(system.vel[kinematic].astype(np.float64), axis=1)))
+        speed = np.linalg.norm(system.vel[kinematic].astype(np.float64), axis=1)
+        if system.omega is not None:        # a spinning kinematic body moves its surface at |ω| r
+            speed += np.linalg.norm(system.omega[kinematic].astype(np.float64), axis=1) * system.radius[kinematic]
+        v = float(np.max(speed))
         e += 0.5 * m_free * (2.0 * v) ** 2
     return e
 

@@ -178,3 +178,22 @@ def test_a_non_finite_state_raises_blow_up_at_the_next_check():
     with pytest.raises(BlowUp, match="non-finite (position|velocity) of body") as err:
         simulate(system, 100, sample_every=10, check_every=25)
     assert err.value.step == 25
+
+
+@pytest.mark.slow
+def test_a_cold_kernel_cache_says_it_is_compiling_and_a_warm_one_does_not(tmp_path):
+    """Cold start, in fresh processes sharing an empty Numba cache: the first run logs the WARNING, the second
+    (kernels now cached, found by their exact signature) runs silently."""
+    import os
+    import subprocess
+    import sys
+
+    snippet = ("import logging; logging.basicConfig(level=logging.WARNING);"
+               "from reference_engine.warmup import Combination, tiny_system;"
+               "from reference_engine.simulation import simulate;"
+               "simulate(tiny_system(Combination(False, False, False, False, False, False)), 5, progress=False)")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    runs = [subprocess.run([sys.executable, "-c", snippet], env=env, capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    assert "compiling reference-engine kernels" in runs[0].stderr
+    assert "compiling reference-engine kernels" not in runs[1].stderr, runs[1].stderr
