@@ -63,6 +63,28 @@ def own_seconds() -> float:
     return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
 
 
+def reset_peak_rss() -> int:
+    """Return freed heap to the system (glibc ``malloc_trim``) and restart this process's peak-RSS mark
+    (``/proc/self/clear_refs`` 5), so a later :func:`vm_hwm` measures what was allocated since; returns the
+    resident set now [bytes].  Without the trim, the engine would reuse pages the benchmark's own Scene
+    preparation freed, and its growth would not show."""
+    import ctypes
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        pass
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
 def vm_hwm(pid: int | str = "self") -> int:
     """Peak resident set of one process in bytes (VmHWM of /proc/<pid>/status; 0 if it is gone).
 
@@ -162,7 +184,7 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
     scene, contacts = bench_scene(grains, friction_angle)
     engine = get_engine(name, **({"progress": False} if name == "reference" else {}), **options)
     n = scene.particles.count
-    rss_before = vm_hwm()
+    rss_before = reset_peak_rss()
     with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp, DescendantPeak() as children:
         tmp = Path(tmp)
 
@@ -180,8 +202,8 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
     # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest).
-    # The reference figure is the rise over the process before the runs, which already held the Python
-    # runtime and the benchmark's Scene objects (hundreds of MB at 50k grains) — harness, not engine.
+    # The reference figure is the rise over the process before the runs (trimmed, see reset_peak_rss), which
+    # already held the Python runtime and the benchmark's Scene objects — harness, not engine.
     peak = vm_hwm() if name == "reference" else children.largest
     engine_rss = peak - rss_before if name == "reference" else peak
     return {"config": label, "engine": name, "particles": n, "contacts": contacts, "steps": steps,
