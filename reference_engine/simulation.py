@@ -219,6 +219,28 @@ def _planes(system: System, history) -> Planes | None:
     return Planes(system.plane_point, system.plane_normal, kn, kt, cn, mu, history)
 
 
+def kernel_arguments(system: System, pair_i, pair_j, threads: int = 1):
+    """(bodies, pairs, planes, law, box) for a run of ``system`` with the pair list (pair_i, pair_j): fresh
+    accumulators, zero tangential history, the list ordered into ``threads`` slab blocks."""
+    n, dtype = len(system.radius), system.dtype
+    force = np.zeros((n, 3), dtype)
+    torque = np.zeros((n, 3), dtype) if system.omega is not None else None
+    contacts = np.zeros(n, np.int64)
+    history = np.zeros((len(pair_i), 3), dtype) if system.friction else None
+    n_planes = 0 if system.plane_normal is None else len(system.plane_normal)
+    plane_history = np.zeros((n * n_planes, 3), dtype) if (system.friction and n_planes) else None
+    return (_bodies(system, force, torque, contacts), _pairs(system, pair_i, pair_j, history, threads, system.pos.copy()),
+            _planes(system, plane_history), _law(system), Box(system.lengths, system.periodic))
+
+
+def kernel_signature(system: System, threads: int = 1) -> tuple:
+    """The Numba argument types of ``system``'s step kernel (what its compiled specialisation is keyed by)."""
+    from numba import typeof
+
+    empty = np.zeros(0, np.int64)
+    return tuple(typeof(a) for a in (1, *kernel_arguments(system, empty, empty, threads)))
+
+
 def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box, threaded: bool = False) -> bool:
     """True when the step kernel for this effect combination is compiled in this process or in Numba's
     on-disk cache (so the run starts at once); False on a cold cache, when the first call compiles.
@@ -227,7 +249,7 @@ def kernels_cached(bodies: Bodies, pairs: Pairs, planes, law: Law, box: Box, thr
     from numba import typeof
 
     kernel = run_steps_threaded if threaded else run_steps
-    sig = tuple(typeof(a) for a in (1, bodies, pairs, planes, law, box))
+    sig = tuple(typeof(a) for a in (1, bodies, pairs, planes, law, box))       # = kernel_signature
     if sig in kernel.overloads:
         return True
     try:
@@ -292,21 +314,12 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
         import numba
         threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
-    force = np.zeros((n, 3), dtype)
-    torque = np.zeros((n, 3), dtype) if system.omega is not None else None
-    contacts = np.zeros(n, np.int64)
     wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
     pair_i, pair_j = build_pairs(system.pos, system.radius, system.movable, system.large, system.lengths,
                                  system.lower, system.periodic, dtype.type(system.skin))
-    history = np.zeros((len(pair_i), 3), dtype) if system.friction else None
-    n_planes = 0 if system.plane_normal is None else len(system.plane_normal)
-    plane_history = np.zeros((n * n_planes, 3), dtype) if (system.friction and n_planes) else None
-    built_at = system.pos.copy()
-    state = _bodies(system, force, torque, contacts)
-    pairs = _pairs(system, pair_i, pair_j, history, threads, built_at)
-    planes = _planes(system, plane_history)
-    law = _law(system)
-    box = Box(system.lengths, system.periodic)
+    state, pairs, planes, law, box = kernel_arguments(system, pair_i, pair_j, threads)
+    force, contacts, built_at = state.force, state.contacts, pairs.built_at
+    history, plane_history = pairs.history, None if planes is None else planes.history
     step, finish = (run_steps_threaded, finish_step_threaded) if threads > 1 else (run_steps, finish_step)
     if not kernels_cached(state, pairs, planes, law, box, threads > 1):
         log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
