@@ -244,8 +244,14 @@ def available(name: str) -> bool:
     return name == "reference" or get_engine(name).info().available
 
 
-def summarize(best: dict[tuple[int, str], dict]) -> dict:
-    """Ratios and projections per bed size from the best measurement of each configuration."""
+def summarize(best: dict[tuple[int, str], dict], measurements: list[dict] = ()) -> dict:
+    """Ratios and projections per bed size from the best measurement of each configuration (by wall time;
+    the per-CPU-second ratio takes each configuration's best per-CPU figure over all rounds)."""
+    best_cpu: dict[tuple[int, str], float] = {}
+    for m in measurements:
+        if "error" not in m:
+            key = (m["grains"] if "grains" in m else m["particles"], m["config"])
+            best_cpu[key] = max(best_cpu.get(key, 0.0), m["pst_cpu"])
     out = {}
     for grains in sorted({g for g, _ in best}):
         row = {c: best[(grains, c)] for c in CONFIGS if (grains, c) in best and "error" not in best[(grains, c)]}
@@ -254,7 +260,10 @@ def summarize(best: dict[tuple[int, str], dict]) -> dict:
         l1, l2 = row.get("liggghts_1rank"), row.get("liggghts_2ranks")
         if r1 and l1:
             s["reference_1thread_over_liggghts_1rank"] = r1["pst_wall"] / l1["pst_wall"]
-            s["reference_over_liggghts_per_cpu_second"] = r1["pst_cpu"] / l1["pst_cpu"]
+            c1 = best_cpu.get((grains, "reference_1thread"), r1["pst_cpu"])
+            cl = best_cpu.get((grains, "liggghts_1rank"), l1["pst_cpu"])
+            s["reference_over_liggghts_per_cpu_second"] = c1 / cl
+            s["reference_1thread_best_pst_cpu"], s["liggghts_1rank_best_pst_cpu"] = c1, cl
         if r2 and l2:
             s["reference_2threads_over_liggghts_2ranks"] = r2["pst_wall"] / l2["pst_wall"]
         if r1 and r2:
@@ -353,6 +362,7 @@ def main(argv=None) -> int:
                 steps = args.steps if not label.startswith("yade") else max(10, args.steps // 10)
                 m = run_worker(label, g, args.friction_angle, steps)
                 m.setdefault("particles", g)
+                m["grains"] = g
                 m["round"] = rnd
                 measurements.append(m)
                 print(json.dumps(m), flush=True)
@@ -365,7 +375,7 @@ def main(argv=None) -> int:
               "rounds": args.rounds, "friction_angle": args.friction_angle, "grains": sizes,
               "measurements": measurements,
               "best": {f"{g}:{c}": m for (g, c), m in sorted(best.items())},
-              "summary": {str(k): v for k, v in summarize(best).items()}}
+              "summary": {str(k): v for k, v in summarize(best, measurements).items()}}
     if args.startup:
         report["startup"] = startup_times()
     args.out.mkdir(parents=True, exist_ok=True)
