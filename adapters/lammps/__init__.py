@@ -30,6 +30,8 @@ from adapters.errors import EngineError, EngineTimeout
 from adapters.result import Result
 from adapters.scene import Scene
 
+from adapters.liggghts import read_final_state
+
 from . import inputs, mapping, parse
 
 log = logging.getLogger(__name__)
@@ -118,7 +120,7 @@ class LammpsEngine(Engine):
         script = workdir / inputs.INPUT_NAME
         data.write_text(inputs.data_file_text(scene, plan))
         script.write_text(inputs.input_script(scene, plan))
-        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT] + [inputs.body_output_name(b)
+        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT, inputs.FINAL_OUTPUT] + [inputs.body_output_name(b)
                                                                     for b in scene.recording.bodies]
         for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
@@ -151,7 +153,7 @@ class LammpsEngine(Engine):
         text = (workdir / LOG_NAME).read_text(errors="replace")
         check_log(scene, workdir, text)
         frame = timeseries(scene, workdir, text)
-        snaps = snapshots(scene, workdir, text)
+        snaps = {**snapshots(scene, workdir, text), **read_final_state(scene, workdir, text, self.name)}
         plan = inputs.make_plan(scene, self._grid(scene))
         deviations = [d.describe() for d in mapping.unrealizable(scene)]
         loop = parse.loop_time(text)

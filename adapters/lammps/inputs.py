@@ -13,6 +13,8 @@ Layout of the run (the recipe of the LIGGGHTS adapter, in LAMMPS syntax):
 - every ``sample_every`` steps ``fix print`` writes one global file (kinetic energy, coordination) and one
   file per recorded body (force − m g for a free body, contact count, unwrapped position, velocity, ω);
 - snapshots: ``dump custom`` of id, unwrapped position and velocity, sorted by id, 17 significant digits;
+- the final state: ``dump custom`` of id, unwrapped position, velocity and ω at the last step
+  (:func:`adapters.liggghts.inputs.final_state_lines`);
 - after ``run n_steps`` the completion marker ``DRAGBENCH_DONE steps <n>``; ``thermo_modify lost error``
   turns a lost atom into an ERROR.
 """
@@ -26,9 +28,9 @@ from adapters.errors import SceneNotSupported
 from adapters.scene import Role, Scene
 # The output file names, the column layout and the data-file writer are the LIGGGHTS adapter's: LAMMPS reads
 # the same data format and prints the same tables, so the parsers are shared too.
-from adapters.liggghts.inputs import (DATA_NAME, GLOBAL_OUTPUT, INPUT_NAME, MARKER, SNAPSHOT_OUTPUT,
-                                      body_file_columns, body_output_name, data_file_text, global_columns,
-                                      snapshot_every)
+from adapters.liggghts.inputs import (DATA_NAME, FINAL_OUTPUT, GLOBAL_OUTPUT, INPUT_NAME, MARKER,
+                                      SNAPSHOT_OUTPUT, body_file_columns, body_output_name, data_file_text,
+                                      final_state_lines, global_columns, snapshot_every)
 
 from . import mapping
 
@@ -223,6 +225,7 @@ def input_script(scene: Scene, plan: Plan) -> str:
     if snap:
         lines += [f"dump snap all custom {snap} {SNAPSHOT_OUTPUT} id xu yu zu vx vy vz",
                   'dump_modify snap sort id format line "%d' + " %.17g" * 6 + '"']
+    lines += final_state_lines(scene, "line ")
     n = scene.n_steps
     thermo_every = max(1, n // 10)
     lines += ["thermo_style custom step atoms v_ke", f"thermo {thermo_every}", "thermo_modify lost error norm no",

@@ -35,7 +35,7 @@ from . import inputs, mapping, parse
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT", "BINARY_ENV"]
+__all__ = ["LiggghtsEngine", "LOG_NAME", "INSTALL_HINT", "BINARY_ENV", "read_final_state"]
 
 LOG_NAME = "liggghts.log"
 BINARY_ENV = "DRAGBENCH_LIGGGHTS"     #: environment variable naming the liggghts executable
@@ -119,7 +119,7 @@ class LiggghtsEngine(Engine):
         script = workdir / inputs.INPUT_NAME
         data.write_text(inputs.data_file_text(scene, plan))
         script.write_text(inputs.input_script(scene, plan))
-        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT, inputs.GUARD_OUTPUT] + [inputs.body_output_name(b)
+        outputs = [inputs.GLOBAL_OUTPUT, inputs.SNAPSHOT_OUTPUT, inputs.FINAL_OUTPUT, inputs.GUARD_OUTPUT] + [inputs.body_output_name(b)
                                                                     for b in scene.recording.bodies]
         for name in outputs:
             (workdir / name).unlink(missing_ok=True)     # never read a previous run's output
@@ -161,7 +161,8 @@ class LiggghtsEngine(Engine):
             dangerous_builds=parse.dangerous_builds(text), log_version=parse.parse_version(text))
         if deviations:
             log.warning("liggghts ran the closest contact model: %s", "; ".join(deviations))
-        return Result(frame, metadata, _snapshots(scene, workdir, text))
+        snapshots = {**_snapshots(scene, workdir, text), **read_final_state(scene, workdir, text, self.name)}
+        return Result(frame, metadata, snapshots)
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -270,3 +271,27 @@ def _snapshots(scene: Scene, workdir: Path, text: str) -> dict[str, np.ndarray]:
         raise EngineDiverged(f"{inputs.SNAPSHOT_OUTPUT}: non-finite positions or velocities", workdir, tail(text))
     return {"times": np.asarray(expected, float) * scene.dt, "positions": stack[:, :, :3],
             "velocities": stack[:, :, 3:]}
+
+
+def read_final_state(scene: Scene, workdir: Path, text: str, engine: str = "liggghts") -> dict[str, np.ndarray]:
+    """``final_positions`` (unwrapped), ``final_velocities`` and ``final_angular_velocities`` (N, 3) at the last
+    step, from the ``dump final`` of :func:`inputs.final_state_lines` — the arrays the reference engine and
+    YADE return, so that a run can be exported or continued whichever engine made it.  LAMMPS writes the
+    same dump (its adapter calls this with ``engine="lammps"``)."""
+    path = workdir / inputs.FINAL_OUTPUT
+    if not path.exists():
+        raise EngineError(f"{engine} wrote no {inputs.FINAL_OUTPUT}", workdir, tail(text))
+    try:
+        frames = parse.parse_dump(path.read_text(errors="replace"), inputs.FINAL_COLUMNS)
+    except parse.ParseError as exc:
+        raise EngineError(f"{inputs.FINAL_OUTPUT}: {exc}", workdir, tail(text)) from None
+    last = [d for s, d in frames if s == scene.n_steps]
+    n = scene.particles.count
+    if len(last) != 1 or len(last[0]) != n or np.any(last[0][:, 0] != np.arange(1, n + 1)):
+        raise EngineError(f"{inputs.FINAL_OUTPUT}: no frame of atoms 1..{n} at step {scene.n_steps} "
+                          f"(steps {[s for s, _ in frames]})", workdir, tail(text))
+    d = last[0][:, 1:]
+    if not np.all(np.isfinite(d)):
+        raise EngineDiverged(f"{inputs.FINAL_OUTPUT}: non-finite final state", workdir, tail(text))
+    return {"final_positions": d[:, 0:3].copy(), "final_velocities": d[:, 3:6].copy(),
+            "final_angular_velocities": d[:, 6:9].copy()}

@@ -31,13 +31,16 @@ from adapters.scene import Role, Scene
 
 from . import mapping
 
-__all__ = ["INPUT_NAME", "DATA_NAME", "GLOBAL_OUTPUT", "SNAPSHOT_OUTPUT", "MARKER", "snapshot_every", "Plan", "make_plan", "data_file_text",
+__all__ = ["INPUT_NAME", "DATA_NAME", "GLOBAL_OUTPUT", "SNAPSHOT_OUTPUT", "FINAL_OUTPUT", "FINAL_COLUMNS", "final_state_lines", "MARKER", "snapshot_every", "Plan", "make_plan", "data_file_text",
            "input_script", "body_output_name", "global_columns", "body_file_columns"]
 
 INPUT_NAME = "in.dragbench"
 DATA_NAME = "particles.data"
 GLOBAL_OUTPUT = "dragbench_global.txt"
 SNAPSHOT_OUTPUT = "dragbench_snapshots.dump"
+FINAL_OUTPUT = "dragbench_final.dump"
+#: the final state every engine returns (Result.snapshots final_positions/velocities/angular_velocities)
+FINAL_COLUMNS = ["id", "xu", "yu", "zu", "vx", "vy", "vz", "omegax", "omegay", "omegaz"]
 MARKER = "DRAGBENCH_DONE"
 GUARD = "dragbench_guard"           #: the divergence guard's variable and fix
 GUARD_OUTPUT = "dragbench_guard.txt"
@@ -55,6 +58,14 @@ def snapshot_every(scene: Scene) -> int:
     """Steps between snapshots (0: none), rounded as the reference engine rounds it."""
     interval = scene.recording.snapshot_interval
     return int(round(interval / scene.dt)) if interval else 0
+
+
+def final_state_lines(scene: Scene, format_keyword: str = "") -> list[str]:
+    """A ``dump custom`` every n_steps (so at step 0 and at the last step) of id, unwrapped position, velocity
+    and ω, sorted by id with 17 significant digits: the final state the reference engine and YADE return.
+    ``format_keyword`` is ``"line "`` for LAMMPS, whose dump_modify format takes a keyword."""
+    return [f"dump final all custom {scene.n_steps} {FINAL_OUTPUT} " + " ".join(FINAL_COLUMNS),
+            f'dump_modify final sort id format {format_keyword}"%d' + " %.17g" * (len(FINAL_COLUMNS) - 1) + '"']
 
 
 def body_output_name(body: int) -> str:
@@ -326,6 +337,7 @@ def input_script(scene: Scene, plan: Plan) -> str:
     if snap:
         lines += [f"dump snap all custom {snap} {SNAPSHOT_OUTPUT} id xu yu zu vx vy vz",
                   'dump_modify snap sort id format "%d' + " %.17g" * 6 + '"']
+    lines += final_state_lines(scene)
     n = scene.n_steps
     thermo_every = max(1, n // 10)
     lines += _guard_lines(scene)
