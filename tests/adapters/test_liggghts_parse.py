@@ -132,6 +132,7 @@ def workdir_from(tmp_path: Path, log: str, body: str) -> Path:
     shutil.copy(DATA / "collision_global.txt", work / inputs.GLOBAL_OUTPUT)
     shutil.copy(DATA / body, work / inputs.body_output_name(1))
     shutil.copy(DATA / "collision_snapshots.dump", work / inputs.SNAPSHOT_OUTPUT)
+    shutil.copy(DATA / "collision_final.dump", work / inputs.FINAL_OUTPUT)
     return work
 
 
@@ -153,6 +154,12 @@ def test_read_results_builds_the_result_from_stored_outputs(tmp_path):
     np.testing.assert_allclose(snaps["times"], [2e-4, 4e-4], rtol=1e-15)
     assert snaps["positions"].shape == (2, 2, 3) and snaps["velocities"].shape == (2, 2, 3)
     assert snaps["positions"][1, 1, 0] == pytest.approx(result.timeseries["x_1"].iloc[-1], rel=1e-14)
+    # the final state, as every engine returns it: the last sample of body 1 and the last snapshot
+    assert snaps["final_positions"].shape == snaps["final_velocities"].shape == (2, 3)
+    np.testing.assert_allclose(snaps["final_positions"], snaps["positions"][-1], rtol=1e-15)
+    np.testing.assert_allclose(snaps["final_velocities"], snaps["velocities"][-1], rtol=1e-15)
+    assert snaps["final_velocities"][1, 0] == pytest.approx(result.timeseries["vx_1"].iloc[-1], rel=1e-14)
+    np.testing.assert_array_equal(snaps["final_angular_velocities"], np.zeros((2, 3)))
 
 
 def test_read_results_refuses_a_truncated_table(tmp_path):

@@ -55,6 +55,7 @@ shutil.copy(w / LOG_NAME, OUT / "collision.log")
 shutil.copy(w / inputs.GLOBAL_OUTPUT, OUT / "collision_global.txt")
 shutil.copy(w / inputs.body_output_name(1), OUT / "collision_body_1.txt")
 shutil.copy(w / inputs.SNAPSHOT_OUTPUT, OUT / "collision_snapshots.dump")
+shutil.copy(w / inputs.FINAL_OUTPUT, OUT / "collision_final.dump")
 res.timeseries.to_csv(OUT / "collision_expected.csv", index=False)
 
 w = edited_run("err", scene(), "timestep", "fix bad all no_such_fix_style\ntimestep", True)

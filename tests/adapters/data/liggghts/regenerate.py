@@ -27,6 +27,7 @@ shutil.copy(w/inputs.GLOBAL_OUTPUT, out/"collision_global.txt")
 shutil.copy(w/inputs.body_output_name(1), out/"collision_body_1.txt")
 res.timeseries.to_csv(out/"collision_expected.csv", index=False)
 shutil.copy(w/inputs.SNAPSHOT_OUTPUT, out/"collision_snapshots.dump")
+shutil.copy(w/inputs.FINAL_OUTPUT, out/"collision_final.dump")
 # failing: unknown fix style
 w = Path(TMP, "gen_err"); shutil.rmtree(w, ignore_errors=True); w.mkdir()
 eng.write_input(scene(), w)
