@@ -28,7 +28,7 @@ from .io import atomic_write_bytes  # noqa: F401
 
 __all__ = [
     "SceneError", "Material", "ContactModel", "Plane", "Domain", "Particles", "Recording", "Scene",
-    "Effect", "Role", "pwave_time_step", "rayleigh_time_step",
+    "Effect", "Role", "pwave_time_step", "rayleigh_time_step", "near_pairs",
 ]
 
 SCENE_FORMAT_VERSION = 1
@@ -321,6 +321,48 @@ def rayleigh_time_step(materials: Iterable[Material], radii: np.ndarray, materia
     return _min_over_materials(step, materials, radii, material_index)
 
 
+def _tree_coordinates(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates inside a box suitable for cKDTree: wrapped on periodic axes, padded on the others."""
+    pos = np.array(positions, dtype=float, copy=True)
+    lo = np.asarray(domain.lower)
+    lengths = domain.lengths
+    box = np.empty(3)
+    for axis in range(3):
+        if domain.periodic[axis]:
+            wrapped = np.mod(pos[:, axis] - lo[axis], lengths[axis])
+            wrapped[wrapped >= lengths[axis]] = 0.0   # mod(−1e-20, L) rounds to L; the tree needs [0, L)
+            pos[:, axis] = wrapped
+            box[axis] = lengths[axis]
+        else:
+            span_lo = pos[:, axis].min()
+            span = pos[:, axis].max() - span_lo
+            pad = 4.0 * float(np.max(radii)) + span
+            pos[:, axis] = pos[:, axis] - span_lo + pad
+            box[axis] = 2 * pad + span + 1.0
+    return pos, box
+
+
+def near_pairs(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs (i < j) whose centres lie within 2 r_max, and their centre distances |x_j − x_i| with the minimum
+    image on periodic axes.  Two spheres touch (overlap δ = r_i + r_j − |x_j − x_i| > 0, the paper's Eq. 1)
+    only within this set."""
+    from scipy.spatial import cKDTree
+
+    empty = np.zeros(0, np.int64)
+    if len(radii) < 2:
+        return empty, empty, np.zeros(0)
+    pos, box = _tree_coordinates(positions, radii, domain)
+    pairs = cKDTree(pos, boxsize=box).query_pairs(2.0 * float(np.max(radii)), output_type="ndarray")
+    if len(pairs) == 0:
+        return empty, empty, np.zeros(0)
+    i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    d = pos[j] - pos[i]
+    for axis in range(3):
+        if domain.periodic[axis]:
+            d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
+    return i, j, np.linalg.norm(d, axis=1)
+
+
 @dataclass(frozen=True, eq=False)
 class Scene:
     """One simulation, in SI units: the contract between every layer of dragbench."""
@@ -403,22 +445,10 @@ class Scene:
                              "(set allow_unstable_dt=True to run it anyway)")
 
     def _check_overlaps(self):
-        from scipy.spatial import cKDTree
-
         p = self.particles
-        if p.count < 2:
+        i, j, dist = near_pairs(p.positions, p.radii, self.domain)
+        if len(i) == 0:
             return
-        pos, box = self._tree_coordinates()
-        tree = cKDTree(pos, boxsize=box)
-        pairs = tree.query_pairs(2.0 * float(np.max(p.radii)), output_type="ndarray")
-        if len(pairs) == 0:
-            return
-        i, j = pairs[:, 0], pairs[:, 1]
-        d = pos[j] - pos[i]
-        for axis in range(3):
-            if self.domain.periodic[axis]:
-                d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
-        dist = np.linalg.norm(d, axis=1)
         rmin = np.minimum(p.radii[i], p.radii[j])
         coincident = dist <= 1e-9 * rmin
         if np.any(coincident):
@@ -432,26 +462,6 @@ class Scene:
         if overlap[k] > self.max_initial_overlap:
             raise SceneError(f"particles.positions[{int(i[k])}],[{int(j[k])}]", f"overlap {overlap[k]:.4g} r_min",
                              f"initial overlaps must not exceed max_initial_overlap = {self.max_initial_overlap} r_min")
-
-    def _tree_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """Coordinates inside a box suitable for cKDTree: wrapped on periodic axes, padded on the others."""
-        pos = self.particles.positions.copy()
-        lo = np.asarray(self.domain.lower)
-        lengths = self.domain.lengths
-        box = np.empty(3)
-        for axis in range(3):
-            if self.domain.periodic[axis]:
-                wrapped = np.mod(pos[:, axis] - lo[axis], lengths[axis])
-                wrapped[wrapped >= lengths[axis]] = 0.0   # mod(−1e-20, L) rounds to L; the tree needs [0, L)
-                pos[:, axis] = wrapped
-                box[axis] = lengths[axis]
-            else:
-                span_lo = pos[:, axis].min()
-                span = pos[:, axis].max() - span_lo
-                pad = 4.0 * float(np.max(self.particles.radii)) + span
-                pos[:, axis] = pos[:, axis] - span_lo + pad
-                box[axis] = 2 * pad + span + 1.0
-        return pos, box
 
     # ----------------------------------------------------------------------------------------- derived
     @property

@@ -1,0 +1,519 @@
+"""Particles in and out of dragbench: the files DEM users already have, and files ParaView and OVITO open.
+
+Import (each gives a :class:`ParticleTable`; :meth:`ParticleTable.to_particles` turns it into the Scene's
+:class:`~adapters.scene.Particles` with roles and materials chosen per file type by a type map):
+
+- :func:`read_lammps_data`: a LAMMPS or LIGGGHTS ``read_data`` file of ``atom_style granular`` or ``sphere``
+  (Atoms ``id type diameter density x y z [ix iy iz]``, optional Velocities ``id vx vy vz wx wy wz``), as
+  ``write_data`` writes it; image flags unwrap the positions, the box becomes the table's box;
+- :func:`read_yade_text`: YADE's ``yade.export.textExt`` file (``#format x_y_z_r`` or ``x_y_z_r_matId``,
+  the matId column becoming the type);
+- :func:`read_csv`: a CSV with a header, a stated column map (field → column name) and a length unit.
+
+Lengths are converted to metres with ``length_unit`` (m, cm, mm, um); velocities are taken in length_unit/s
+and angular velocities in rad/s.
+
+Export (:func:`export_frames`, or :func:`export_result` for an engine's Result): VTK XML unstructured grids
+(one ``.vtu`` per frame with point arrays radius, velocity, angular_velocity, role, material, contacts, id,
+and the step and time as field data) tied together by a ``.pvd`` time series, and LAMMPS dump text
+(``ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz contacts role``), the format OVITO reads.
+Every file is written atomically (:mod:`adapters.io`).
+
+A bad file or argument is a one-line :class:`ParticleFileError` naming the file, the key (a line or column),
+the value and what is allowed.
+"""
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from .io import atomic_write_text
+from .scene import Domain, Particles, Plane, Role, SceneError, near_pairs
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ParticleFileError", "ParticleTable", "LENGTH_UNITS", "read_lammps_data", "read_yade_text", "read_csv",
+           "read_particles", "FORMATS", "Frame", "contact_counts", "frames_of_result", "write_vtu", "write_pvd",
+           "write_lammps_dump", "export_frames", "export_result", "EXPORT_FORMATS"]
+
+#: length unit name → metres
+LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6}
+ROLE_NAMES = {r.name.lower(): r for r in Role}
+
+
+class ParticleFileError(SceneError):
+    """A bad particle file or import argument: ``<file>: <key> = <value>: <allowed>`` on one line."""
+
+    def __init__(self, path, key: str, value, allowed: str):
+        self.path, self.key = str(path), key
+        super().__init__(f"{path}: {key}", value, allowed)
+
+    def __reduce__(self):
+        return type(self), (self.path, self.key, self.value, self.allowed)
+
+
+def _scale(path, length_unit: str) -> float:
+    if length_unit not in LENGTH_UNITS:
+        raise ParticleFileError(path, "length_unit", length_unit, f"allowed: {', '.join(LENGTH_UNITS)}")
+    return LENGTH_UNITS[length_unit]
+
+
+@dataclass(frozen=True, eq=False)
+class ParticleTable:
+    """Particles read from a file, in SI units, before roles and materials are chosen.
+
+    ``types`` holds the file's own particle type (LAMMPS atom type, YADE matId, a CSV column; 1 when the file
+    has none); ``density`` the file's per-particle density when it has one (LAMMPS/LIGGGHTS data files);
+    ``box`` the file's (lower, upper) box when it has one.
+    """
+    positions: np.ndarray
+    radii: np.ndarray
+    types: np.ndarray
+    velocities: np.ndarray
+    angular_velocities: np.ndarray
+    source: str
+    density: np.ndarray | None = None
+    box: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def to_particles(self, roles: Mapping[int, str | Role] | None = None,
+                     materials: Mapping[int, int] | None = None) -> Particles:
+        """The Scene's Particles: ``roles`` maps a file type to free/frozen/kinematic (default free) and
+        ``materials`` a file type to an index into the scene's materials (default 0).  A map naming a type
+        the file does not hold is an error (a typo would silently leave every particle free)."""
+        present = set(np.unique(self.types).tolist())
+        role = np.full(len(self), int(Role.FREE), np.int64)
+        material = np.zeros(len(self), np.int64)
+        for key, mapping, convert in (("roles", roles, self._role), ("materials", materials, self._material)):
+            for t, value in (mapping or {}).items():
+                if isinstance(t, bool) or not isinstance(t, (int, np.integer)) or int(t) not in present:
+                    raise ParticleFileError(self.source, f"{key}[{t!r}]", value,
+                                            f"types in the file are {sorted(present)}")
+                (role if key == "roles" else material)[self.types == int(t)] = convert(t, value)
+        return Particles(self.positions, self.radii, material=material, role=role, velocities=self.velocities,
+                         angular_velocities=self.angular_velocities)
+
+    def _role(self, t, value) -> int:
+        if isinstance(value, Role):
+            return int(value)
+        if value not in ROLE_NAMES:
+            raise ParticleFileError(self.source, f"roles[{t}]", value, f"allowed: {', '.join(ROLE_NAMES)}")
+        return int(ROLE_NAMES[value])
+
+    def _material(self, t, value) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ParticleFileError(self.source, f"materials[{t}]", value, "must be a material index >= 0")
+        return int(value)
+
+
+def _table(path, positions, radii, types, velocities=None, omega=None, density=None, box=None) -> ParticleTable:
+    n = len(radii)
+    zeros = np.zeros((n, 3))
+    table = ParticleTable(np.asarray(positions, float), np.asarray(radii, float), np.asarray(types, np.int64),
+                          zeros if velocities is None else np.asarray(velocities, float),
+                          zeros.copy() if omega is None else np.asarray(omega, float), str(path),
+                          None if density is None else np.asarray(density, float), box)
+    if n == 0:
+        raise ParticleFileError(path, "particles", 0, "the file holds no particles")
+    bad = ~(np.isfinite(table.radii) & (table.radii > 0))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ParticleFileError(path, f"particle {k + 1} radius", float(table.radii[k]), "must be finite and > 0")
+    for name in ("positions", "velocities", "angular_velocities"):
+        arr = getattr(table, name)
+        if not np.all(np.isfinite(arr)):
+            k = int(np.argwhere(~np.isfinite(arr))[0][0])
+            raise ParticleFileError(path, f"particle {k + 1} {name}", arr[k].tolist(), "must be finite")
+    return table
+
+
+# ----------------------------------------------------------------------------------------------- LAMMPS data
+def read_lammps_data(path: str | os.PathLike, length_unit: str = "m") -> ParticleTable:
+    """A LAMMPS/LIGGGHTS data file of atom_style granular or sphere (``write_data`` output).
+
+    Atoms rows are ``id type diameter density x y z [ix iy iz]`` (a trailing ``# comment`` ignored); the
+    radius is diameter/2; image flags unwrap x by ix·(xhi − xlo); rows are returned in id order.  The
+    Velocities section (``id vx vy vz wx wy wz``) is optional.  Other sections (Masses, Pair Coeffs, ...)
+    are skipped.  Units: LAMMPS ``units si`` when ``length_unit`` is m (velocities scale with it)."""
+    path = Path(path)
+    scale = _scale(path, length_unit)
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParticleFileError(path, "file", "unreadable", f"must be a readable text data file ({exc})") from None
+    count = None
+    bounds = {}
+    k = 1                                                     # line 1 is the title
+    while k < len(lines):
+        text = lines[k].split("#")[0].strip()
+        if not text:
+            k += 1
+            continue
+        if text[0].isalpha():                                 # the first section name ends the header
+            break
+        words = text.split()
+        if text.endswith("atoms"):
+            count = _int(path, k, words[0])
+        elif text.endswith("xy xz yz"):
+            raise ParticleFileError(path, f"line {k + 1}", text, "a triclinic box is not supported (orthogonal only)")
+        elif text[-7:] in ("xlo xhi", "ylo yhi", "zlo zhi"):
+            bounds[text[-7]] = (_float(path, k, words[0]), _float(path, k, words[1]))
+        k += 1
+    if count is None:
+        raise ParticleFileError(path, "header", "no 'N atoms' line", "a read_data file states its atom count")
+    missing = [a for a in "xyz" if a not in bounds]
+    if missing:
+        raise ParticleFileError(path, "header", f"no {missing[0]}lo {missing[0]}hi line", "the box needs all three axes")
+    sections = _sections(path, lines, k)
+    if "Atoms" not in sections:
+        raise ParticleFileError(path, "Atoms", "missing", "a read_data file needs an Atoms section")
+    style, start, rows = sections["Atoms"]
+    if style not in ("", "granular", "sphere"):
+        raise ParticleFileError(path, "Atoms", f"# {style}", "allowed atom styles: granular, sphere")
+    atoms = _rows(path, start, rows, count, (7, 10), "Atoms")
+    lo = np.array([bounds[a][0] for a in "xyz"])
+    hi = np.array([bounds[a][1] for a in "xyz"])
+    order = np.argsort(atoms[:, 0], kind="stable")
+    atoms = atoms[order]
+    ids = atoms[:, 0]
+    if len(np.unique(ids)) != len(ids):
+        raise ParticleFileError(path, "Atoms", "repeated atom id", "each id once")
+    positions = atoms[:, 4:7].copy()
+    if atoms.shape[1] == 10:
+        positions += atoms[:, 7:10] * (hi - lo)
+    velocities = omega = None
+    if "Velocities" in sections:
+        _, vstart, vrows = sections["Velocities"]
+        vel = _rows(path, vstart, vrows, count, (7,), "Velocities")
+        vel = vel[np.argsort(vel[:, 0], kind="stable")]
+        if np.any(vel[:, 0] != ids):
+            raise ParticleFileError(path, "Velocities", "ids", "must list the same atom ids as Atoms")
+        velocities, omega = vel[:, 1:4] * scale, vel[:, 4:7]
+    types = atoms[:, 1]
+    if np.any(types != np.round(types)):
+        raise ParticleFileError(path, "Atoms type", "non-integer", "atom types are whole numbers")
+    return _table(path, positions * scale, atoms[:, 2] * 0.5 * scale, types.astype(np.int64), velocities, omega,
+                  density=atoms[:, 3] / scale ** 3,
+                  box=(tuple(float(x) for x in lo * scale), tuple(float(x) for x in hi * scale)))
+
+
+def _int(path, k, word) -> int:
+    try:
+        return int(word)
+    except ValueError:
+        raise ParticleFileError(path, f"line {k + 1}", word, "must be a whole number") from None
+
+
+def _float(path, k, word) -> float:
+    try:
+        return float(word)
+    except ValueError:
+        raise ParticleFileError(path, f"line {k + 1}", word, "must be a number") from None
+
+
+def _sections(path, lines, k) -> dict[str, tuple[str, int, list[tuple[int, str]]]]:
+    """name → (style comment, header line index, [(line index, text)]) for each body section."""
+    out = {}
+    name = None
+    while k < len(lines):
+        raw = lines[k]
+        text = raw.split("#")[0].strip()
+        if text and text[0].isalpha():
+            name = text
+            style = raw.split("#", 1)[1].strip() if "#" in raw else ""
+            out[name] = (style, k, [])
+        elif text:
+            if name is None:
+                raise ParticleFileError(path, f"line {k + 1}", text[:40], "expected a section name (Atoms, Velocities)")
+            out[name][2].append((k, text))
+        k += 1
+    return out
+
+
+def _rows(path, start, rows, count, widths, section) -> np.ndarray:
+    if len(rows) != count:
+        raise ParticleFileError(path, section, f"{len(rows)} rows", f"the header states {count} atoms")
+    width = len(rows[0][1].split())
+    if width not in widths:
+        raise ParticleFileError(path, f"line {rows[0][0] + 1}", rows[0][1][:60],
+                                f"{section} rows have {' or '.join(map(str, widths))} columns (atom_style granular/sphere)")
+    data = np.empty((count, width))
+    for r, (k, text) in enumerate(rows):
+        words = text.split()
+        if len(words) != width:
+            raise ParticleFileError(path, f"line {k + 1}", text[:60], f"every {section} row has {width} columns")
+        data[r] = [_float(path, k, w) for w in words]
+    return data
+
+
+# ----------------------------------------------------------------------------------------------- YADE textExt
+_YADE_FORMATS = {"x_y_z_r": 4, "x_y_z_r_matId": 5}
+
+
+def read_yade_text(path: str | os.PathLike, length_unit: str = "m") -> ParticleTable:
+    """A ``yade.export.textExt`` file: first line ``#format x_y_z_r`` (or ``x_y_z_r_matId``), then one sphere
+    per line.  YADE prints 6 significant digits, so centres and radii carry that precision.  matId becomes
+    the type (1 when absent); textExt stores no velocities, so they are zero."""
+    path = Path(path)
+    scale = _scale(path, length_unit)
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParticleFileError(path, "file", "unreadable", f"must be a readable textExt file ({exc})") from None
+    head = lines[0].strip() if lines else ""
+    fmt = head[len("#format"):].strip() if head.startswith("#format") else None
+    if fmt not in _YADE_FORMATS:
+        raise ParticleFileError(path, "line 1", head[:40], "must be '#format x_y_z_r' or '#format x_y_z_r_matId'")
+    width = _YADE_FORMATS[fmt]
+    rows = []
+    for k, line in enumerate(lines[1:], start=1):
+        text = line.split("#")[0].strip()
+        if not text:
+            continue
+        words = text.split()
+        if len(words) != width:
+            raise ParticleFileError(path, f"line {k + 1}", text[:60], f"format {fmt} has {width} columns")
+        rows.append([_float(path, k, w) for w in words])
+    data = np.asarray(rows, float).reshape(-1, width)
+    types = data[:, 4].astype(np.int64) if width == 5 else np.ones(len(data), np.int64)
+    return _table(path, data[:, :3] * scale, data[:, 3] * scale, types)
+
+
+# ----------------------------------------------------------------------------------------------- CSV
+CSV_FIELDS = ("x", "y", "z", "r", "d", "vx", "vy", "vz", "wx", "wy", "wz", "type")
+
+
+def read_csv(path: str | os.PathLike, columns: Mapping[str, str] | None = None, length_unit: str = "m") -> ParticleTable:
+    """A CSV with a header row.  ``columns`` maps a field (x y z, r or d, optional vx vy vz wx wy wz type) to
+    its column name; a field left out is looked up under its own name.  Lengths in ``length_unit``,
+    velocities in length_unit/s, angular velocities in rad/s."""
+    import pandas as pd
+
+    path = Path(path)
+    scale = _scale(path, length_unit)
+    columns = dict(columns or {})
+    for field in columns:
+        if field not in CSV_FIELDS:
+            raise ParticleFileError(path, f"columns.{field}", columns[field], f"fields: {', '.join(CSV_FIELDS)}")
+    try:
+        frame = pd.read_csv(path, skipinitialspace=True)
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise ParticleFileError(path, "file", "unreadable", f"must be a CSV file with a header ({exc})") from None
+    frame.columns = [str(c).strip() for c in frame.columns]
+
+    def column(field: str, required: bool):
+        name = columns.get(field, field)
+        if name not in frame.columns:
+            if required or field in columns:
+                raise ParticleFileError(path, f"columns.{field}", name, f"the header has {', '.join(frame.columns)}")
+            return None
+        values = pd.to_numeric(frame[name], errors="coerce").to_numpy(float)
+        if np.any(np.isnan(values)):
+            k = int(np.argmax(np.isnan(values)))
+            raise ParticleFileError(path, f"row {k + 2} column {name}", frame[name].iloc[k], "must be a number")
+        return values
+
+    xyz = np.column_stack([column(a, True) for a in "xyz"])
+    if "r" in columns or ("d" not in columns and "r" in frame.columns):
+        radii = column("r", True)
+    elif "d" in columns or "d" in frame.columns:
+        radii = 0.5 * column("d", True)
+    else:
+        raise ParticleFileError(path, "columns.r", "missing", f"give r or d; the header has {', '.join(frame.columns)}")
+
+    def triple(names):
+        got = [column(a, False) for a in names]
+        if all(g is None for g in got):
+            return None
+        if any(g is None for g in got):
+            raise ParticleFileError(path, "columns", f"{'/'.join(names)} partly given", "give all three or none")
+        return np.column_stack(got)
+
+    vel, omega = triple(("vx", "vy", "vz")), triple(("wx", "wy", "wz"))
+    types = column("type", False)
+    if types is not None and np.any(types != np.round(types)):
+        raise ParticleFileError(path, f"columns.type", columns.get("type", "type"), "types are whole numbers")
+    return _table(path, xyz * scale, radii * scale, np.ones(len(xyz), np.int64) if types is None else types,
+                  None if vel is None else vel * scale, omega)
+
+
+#: format name → reader
+FORMATS = {"lammps-data": read_lammps_data, "yade-text": read_yade_text, "csv": read_csv}
+
+
+def read_particles(path: str | os.PathLike, format: str, length_unit: str = "m",
+                   columns: Mapping[str, str] | None = None) -> ParticleTable:
+    """The reader of ``format`` (lammps-data, yade-text, csv) applied to ``path``."""
+    if format not in FORMATS:
+        raise ParticleFileError(path, "format", format, f"allowed: {', '.join(FORMATS)}")
+    if columns and format != "csv":
+        raise ParticleFileError(path, "columns", dict(columns), "a column map applies to csv files only")
+    if format == "csv":
+        return read_csv(path, columns, length_unit)
+    return FORMATS[format](path, length_unit)
+
+
+# ----------------------------------------------------------------------------------------------- export
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One instant of the particle state: step, time [s], positions (unwrapped) and velocities (N, 3);
+    angular velocities (N, 3) when the engine recorded them at that instant (the initial and final state),
+    else None (exported as NaN)."""
+    step: int
+    time: float
+    positions: np.ndarray
+    velocities: np.ndarray
+    angular_velocities: np.ndarray | None = None
+
+
+def contact_counts(positions: np.ndarray, radii: np.ndarray, domain: Domain, planes: Iterable[Plane] = ()) -> np.ndarray:
+    """Contacts per particle: the spheres j with overlap δ = r_i + r_j − |x_i − x_j| > 0 (the paper's Eq. 1,
+    minimum image on periodic axes) plus the planes with r_i − (x_i − p)·n > 0."""
+    n = len(radii)
+    counts = np.zeros(n, np.int64)
+    i, j, dist = near_pairs(positions, radii, domain)
+    touching = radii[i] + radii[j] - dist > 0
+    np.add.at(counts, i[touching], 1)
+    np.add.at(counts, j[touching], 1)
+    for plane in planes:
+        gap = (positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+        counts += (radii - gap > 0).astype(np.int64)
+    return counts
+
+
+def frames_of_result(result, scene) -> list[Frame]:
+    """The frames a Result holds: the scene's initial state (step 0), each snapshot (``times``, ``positions``,
+    ``velocities``) and the final state (``final_*``; merged into the last snapshot when that is the last
+    step)."""
+    p = scene.particles
+    frames = [Frame(0, 0.0, np.asarray(p.positions), np.asarray(p.velocities), np.asarray(p.angular_velocities))]
+    snaps = result.snapshots
+    if "times" in snaps:
+        for t, x, v in zip(snaps["times"], snaps["positions"], snaps["velocities"]):
+            frames.append(Frame(int(round(float(t) / scene.dt)), float(t), np.asarray(x), np.asarray(v)))
+    steps = int(result.metadata.get("steps", scene.n_steps))
+    if "final_positions" in snaps:
+        final = Frame(steps, steps * scene.dt, np.asarray(snaps["final_positions"]),
+                      np.asarray(snaps["final_velocities"]), np.asarray(snaps["final_angular_velocities"]))
+        if frames[-1].step == steps:
+            frames[-1] = final
+        else:
+            frames.append(final)
+    return frames
+
+
+def _ascii(values: np.ndarray) -> str:
+    return " ".join(repr(float(x)) if np.issubdtype(values.dtype, np.floating) else str(int(x)) for x in values.ravel())
+
+
+def write_vtu(path: str | os.PathLike, frame: Frame, radii, role, material, contacts) -> Path:
+    """One frame as a VTK XML UnstructuredGrid (ASCII, 17 significant digits): a vertex cell per particle,
+    point arrays radius, velocity, angular_velocity, role (0 free, 1 frozen, 2 kinematic), material,
+    contacts and id (0-based scene index); field data TimeValue [s] and step."""
+    n = len(radii)
+    omega = np.full((n, 3), np.nan) if frame.angular_velocities is None else np.asarray(frame.angular_velocities)
+    arrays = [("radius", "Float64", 1, np.asarray(radii, float)),
+              ("velocity", "Float64", 3, np.asarray(frame.velocities, float)),
+              ("angular_velocity", "Float64", 3, omega.astype(float)),
+              ("role", "Int32", 1, np.asarray(role)), ("material", "Int32", 1, np.asarray(material)),
+              ("contacts", "Int32", 1, np.asarray(contacts)), ("id", "Int64", 1, np.arange(n))]
+    point_data = "\n".join(f'        <DataArray type="{t}" Name="{name}" NumberOfComponents="{c}" format="ascii">'
+                           f"{_ascii(a)}</DataArray>" for name, t, c, a in arrays)
+    text = f"""<?xml version="1.0"?>
+<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+  <UnstructuredGrid>
+    <FieldData>
+      <DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="ascii">{frame.time!r}</DataArray>
+      <DataArray type="Int64" Name="step" NumberOfTuples="1" format="ascii">{int(frame.step)}</DataArray>
+    </FieldData>
+    <Piece NumberOfPoints="{n}" NumberOfCells="{n}">
+      <PointData Scalars="radius" Vectors="velocity">
+{point_data}
+      </PointData>
+      <Points>
+        <DataArray type="Float64" NumberOfComponents="3" format="ascii">{_ascii(np.asarray(frame.positions, float))}</DataArray>
+      </Points>
+      <Cells>
+        <DataArray type="Int64" Name="connectivity" format="ascii">{_ascii(np.arange(n))}</DataArray>
+        <DataArray type="Int64" Name="offsets" format="ascii">{_ascii(np.arange(1, n + 1))}</DataArray>
+        <DataArray type="UInt8" Name="types" format="ascii">{" ".join(["1"] * n)}</DataArray>
+      </Cells>
+    </Piece>
+  </UnstructuredGrid>
+</VTKFile>
+"""
+    atomic_write_text(path, text)
+    return Path(path)
+
+
+def write_pvd(path: str | os.PathLike, entries: Iterable[tuple[float, str]]) -> Path:
+    """A ParaView ``.pvd`` collection: one DataSet (timestep, file relative to the .pvd) per frame."""
+    rows = "\n".join(f'    <DataSet timestep="{t!r}" group="" part="0" file="{name}"/>' for t, name in entries)
+    atomic_write_text(path, f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                            f"{rows}\n  </Collection>\n</VTKFile>\n")
+    return Path(path)
+
+
+def write_lammps_dump(path: str | os.PathLike, frames: list[Frame], radii, role, material, contacts: list,
+                      domain: Domain) -> Path:
+    """LAMMPS dump text, one block per frame (``ITEM: TIMESTEP`` ...), 17 significant digits; type is the
+    material index + 1; positions unwrapped; omegax..z NaN where the frame has no angular velocities."""
+    lo, hi = np.asarray(domain.lower), np.asarray(domain.upper)
+    bounds = " ".join("pp" if per else "ff" for per in domain.periodic)
+    n = len(radii)
+    out = []
+    for frame, counts in zip(frames, contacts):
+        omega = np.full((n, 3), np.nan) if frame.angular_velocities is None else frame.angular_velocities
+        out += ["ITEM: TIMESTEP", str(int(frame.step)), "ITEM: NUMBER OF ATOMS", str(n), f"ITEM: BOX BOUNDS {bounds}"]
+        out += [f"{lo[a]!r} {hi[a]!r}" for a in range(3)]
+        out.append("ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz contacts role")
+        for i in range(n):
+            x, v, w = frame.positions[i], frame.velocities[i], omega[i]
+            out.append(f"{i + 1} {int(material[i]) + 1} {x[0]!r} {x[1]!r} {x[2]!r} {float(radii[i])!r} "
+                       f"{v[0]!r} {v[1]!r} {v[2]!r} {float(w[0])!r} {float(w[1])!r} {float(w[2])!r} "
+                       f"{int(counts[i])} {int(role[i])}")
+    atomic_write_text(path, "\n".join(out) + "\n")
+    return Path(path)
+
+
+EXPORT_FORMATS = ("vtk", "dump")
+
+
+def export_frames(frames: list[Frame], scene, directory: str | os.PathLike, prefix: str = "particles",
+                  formats: Iterable[str] = EXPORT_FORMATS) -> list[Path]:
+    """Write ``frames`` of ``scene``'s particles into ``directory``: ``<prefix>_<step>.vtu`` + ``<prefix>.pvd``
+    (format vtk) and ``<prefix>.dump`` (format dump).  Returns the files written."""
+    formats = tuple(formats)
+    for f in formats:
+        if f not in EXPORT_FORMATS:
+            raise ParticleFileError(directory, "formats", f, f"allowed: {', '.join(EXPORT_FORMATS)}")
+    directory = Path(directory)
+    p = scene.particles
+    contacts = [contact_counts(fr.positions, p.radii, scene.domain, scene.planes) for fr in frames]
+    written = []
+    if "vtk" in formats:
+        width = max(6, len(str(max(fr.step for fr in frames))))
+        entries = []
+        for fr, counts in zip(frames, contacts):
+            name = f"{prefix}_{fr.step:0{width}d}.vtu"
+            written.append(write_vtu(directory / name, fr, p.radii, p.role, p.material, counts))
+            entries.append((fr.time, name))
+        written.append(write_pvd(directory / f"{prefix}.pvd", entries))
+    if "dump" in formats:
+        written.append(write_lammps_dump(directory / f"{prefix}.dump", frames, p.radii, p.role, p.material, contacts,
+                                         scene.domain))
+    log.info("exported %d frames of %d particles to %s", len(frames), p.count, directory)
+    return written
+
+
+def export_result(result, scene, directory: str | os.PathLike, prefix: str | None = None,
+                  formats: Iterable[str] = EXPORT_FORMATS) -> list[Path]:
+    """:func:`export_frames` of :func:`frames_of_result`; the prefix defaults to the engine's name."""
+    return export_frames(frames_of_result(result, scene), scene, directory, prefix or result.engine, formats)
