@@ -16,6 +16,7 @@ import sys
 
 #: the sub-command modules, in the order ``dragbench --help`` lists them
 COMMANDS = (
+    "validation.run_cli",
     "validation.collide_cli",
     "validation.drag_cli",
     "validation.compare_cli",

@@ -27,8 +27,14 @@ def _floats(text: str) -> list[float]:
 def register(sub) -> None:
     p = sub.add_parser("drag", help="intruder-drag sweep over engines × R × v × θ (cached, resumable)",
                        description="Intruder-drag sweep over engines × R × v × θ (cached, resumable).")
-    p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS), help="bed, material and run lengths")
+    p.add_argument("--preset", choices=sorted(PRESETS),
+                   help="bed, material and run lengths (none: the config's preset, else ci-tiny)")
+    p.add_argument("--config", type=Path, help="a TOML sweep file: preset, any DragSetup field, grid, engines "
+                                               "(see validation/scene_file.py); flags given override it")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="FIELD=VALUE",
+                   help="set any DragSetup field (repeatable), e.g. --set box_y=0.6 --set contact_model.damping_end=free")
     add_engines_arg(p, default=("reference",))
+    p.set_defaults(engines=None)           # none given: the --config file's engines, else reference
     p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
     p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
     p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
@@ -54,24 +60,50 @@ def register(sub) -> None:
 
 
 def setups_from_args(args):
-    """The set-ups named by the CLI flags (speeds from --speeds, or from --froude per radius)."""
+    """The set-ups named by the CLI flags and the --config sweep file (flags win): the base preset, then the
+    file's [setup], then each --set; speeds from --speeds, or from --froude per radius."""
     from .drag.presets import froude as froude_number
     from .drag.sweep import grid
+    from .scene_file import apply_settings, load_sweep_file, parse_setting
 
-    base = preset(args.preset)
-    radii = args.radii or [base.intruder_radius]
-    frictions = args.friction or [base.friction_angle]
+    config = load_sweep_file(args.config, args.preset) if getattr(args, "config", None) else None
+    base = config.base if config else preset(args.preset or "ci-tiny")
+    settings = dict(parse_setting(text) for text in getattr(args, "settings", []))
+    if settings:
+        base = apply_settings(base, settings)
+
+    def pick(name):
+        given = getattr(args, name)
+        return given if given else (getattr(config, name) if config else None)
+
+    radii = pick("radii") or [base.intruder_radius]
+    frictions = pick("friction") or [base.friction_angle]
+    froude, speeds_given = pick("froude"), pick("speeds")
     if args.froude and args.speeds:
         raise ValueError("--froude and --speeds: give one of them")
+    if args.froude or args.speeds:             # a flag replaces the file's choice between the two
+        froude, speeds_given = args.froude, args.speeds
     setups = []
     for radius in radii:
-        if args.froude:
-            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in args.froude]
+        if froude:
+            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in froude]
         else:
-            speeds = args.speeds or [base.speed]
+            speeds = speeds_given or [base.speed]
         setups += grid(base, [radius], speeds, frictions)
     assert all(froude_number(s.speed, s.intruder_radius, s.gravity) > 0 or s.speed == 0 for s in setups)
     return setups
+
+
+def _with_config_engines(args):
+    """``args`` with the engines: --engines, else the --config file's, else reference."""
+    from .cli_common import engine_names
+    from .scene_file import load_sweep_file
+
+    if args.engines is not None:
+        return args
+    config = load_sweep_file(args.config, args.preset) if getattr(args, "config", None) else None
+    names = config.engines if config and config.engines else ["reference"]
+    return argparse.Namespace(**{**vars(args), "engines": engine_names(",".join(names))})
 
 
 def job_summary(row: dict) -> dict:
@@ -88,7 +120,7 @@ def drag(args) -> int:
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
-    engines = available_engines(args, "drag")
+    engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
     outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
                         mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))

@@ -1,0 +1,176 @@
+"""``dragbench run SCENE.toml --engines a,b``: run one scene file on engines and compare their results.
+
+Each engine's run goes to ``OUT/<engine>/``: ``work/`` (the engine's inputs and log), ``result/`` (the
+Result: timeseries.csv, snapshots.npz, metadata.json) and ``particles/`` (the exported frames: ``.vtu`` files
+with a ``.pvd`` series for ParaView, a LAMMPS dump for OVITO; :mod:`adapters.particles`).  The frames are the
+initial state, every ``--snapshots DT`` (or the file's recording.snapshot_interval) and the final state.
+
+The comparison pairs every engine with the first one, quantity by quantity, on the sample times both
+hold: kinetic energy, coordination and, for each recorded body, the force components and contact count
+(:func:`paired_summary`).  It is written to ``OUT/comparison.csv`` and printed (``--json``: one object per
+engine run, then one per compared quantity).  With ``--tolerance`` a relative RMS difference above it is a
+failed check (exit status 1); without it the comparison is informative.  Engines and output follow
+:mod:`validation.cli_common`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
+
+__all__ = ["register", "run", "PairedSummary", "paired_summary", "compare_results", "compared_columns",
+           "with_snapshots"]
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a TOML scene file on engines, export the particles, compare the results",
+                       description="Run a TOML scene file on engines, export the particles for ParaView/OVITO "
+                                   "and compare the engines' results.")
+    p.add_argument("scene", type=Path, help="the TOML scene file (see validation/scene_file.py)")
+    add_engines_arg(p, default=("reference",))
+    add_out_arg(p, "run", "output directory (per engine: work/, result/, particles/; comparison.csv)")
+    add_engine_flags(p)
+    p.add_argument("--snapshots", type=float, metavar="DT",
+                   help="export a frame every DT seconds (none: the file's recording.snapshot_interval)")
+    p.add_argument("--export", default="vtk,dump", help="particle formats to write: vtk, dump (comma-separated), or none")
+    p.add_argument("--tolerance", type=float,
+                   help="fail (exit 1) when a quantity's relative RMS difference from the first engine exceeds "
+                        "this (none: the comparison is informative)")
+    p.add_argument("--json", action="store_true", help="print one JSON object per engine run and per comparison")
+    p.set_defaults(func=run)
+
+
+def with_snapshots(scene, interval: float | None):
+    """``scene`` with ``recording.snapshot_interval = interval`` (unchanged when None)."""
+    if interval is None:
+        return scene
+    if not (math.isfinite(interval) and interval > 0):
+        raise ValueError(f"snapshots = {interval!r}: must be a time interval > 0 s")
+    return scene.with_changes(recording=dataclasses.replace(scene.recording, snapshot_interval=float(interval)))
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    from adapters.particles import EXPORT_FORMATS
+
+    if text.strip() == "none":
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    for n in names:
+        if n not in EXPORT_FORMATS:
+            raise ValueError(f"export = {text!r}: {n!r} is not a format; allowed: {', '.join(EXPORT_FORMATS)}, none")
+    return names
+
+
+@dataclass(frozen=True)
+class PairedSummary:
+    """Series a (an engine) against series b (the first engine) at matched sample times.
+
+    A small paired summary; validation.drag.paired's compare_pair (the drag report's) can replace it.
+    """
+    samples: int
+    mean_a: float
+    mean_b: float
+    mean_difference: float        #: ⟨a − b⟩
+    rms_difference: float         #: √⟨(a − b)²⟩
+    max_abs_difference: float     #: max |a − b|
+    relative_rms: float           #: rms_difference / √⟨b²⟩ (0 when both vanish, inf when only b does)
+    correlation: float            #: Pearson r (NaN when a series is constant)
+
+
+def paired_summary(t_a, a, t_b, b, dt: float) -> PairedSummary:
+    """:class:`PairedSummary` of a against b on the sample times both hold (matched on round(t/dt))."""
+    ia = np.rint(np.asarray(t_a, float) / dt).astype(np.int64)
+    ib = np.rint(np.asarray(t_b, float) / dt).astype(np.int64)
+    _, pa, pb = np.intersect1d(ia, ib, return_indices=True)
+    if len(pa) == 0:
+        raise ValueError("the two series share no sample time")
+    x, y = np.asarray(a, float)[pa], np.asarray(b, float)[pb]
+    d = x - y
+    rms = float(np.sqrt(np.mean(d ** 2)))
+    scale = float(np.sqrt(np.mean(y ** 2)))
+    rel = rms / scale if scale > 0 else (0.0 if rms == 0 else math.inf)
+    corr = float(np.corrcoef(x, y)[0, 1]) if np.std(x) > 0 and np.std(y) > 0 else math.nan
+    return PairedSummary(len(d), float(np.mean(x)), float(np.mean(y)), float(np.mean(d)), rms,
+                         float(np.max(np.abs(d))), rel, corr)
+
+
+def compared_columns(scene) -> list[str]:
+    """The time-series columns every engine writes for ``scene``: kinetic_energy, coordination, and per
+    recorded body fx, fy, fz and contacts."""
+    cols = [c for c, on in (("kinetic_energy", scene.recording.kinetic_energy),
+                            ("coordination", scene.recording.coordination)) if on]
+    for b in scene.recording.bodies:
+        cols += [f"fx_{b}", f"fy_{b}", f"fz_{b}", f"contacts_{b}"]
+    return cols
+
+
+def compare_results(results: dict, scene, tolerance: float | None = None) -> pd.DataFrame:
+    """One row per (engine, quantity): the engine's series paired with the first engine's."""
+    names = list(results)
+    rows = []
+    if len(names) < 2:
+        return pd.DataFrame(rows)
+    first = results[names[0]].timeseries
+    for name in names[1:]:
+        ts = results[name].timeseries
+        for col in compared_columns(scene):
+            s = paired_summary(ts["time"], ts[col], first["time"], first[col], scene.dt)
+            passed = None if tolerance is None else bool(s.relative_rms <= tolerance)
+            rows.append({"engine": name, "against": names[0], "quantity": col, **dataclasses.asdict(s),
+                         "tolerance": tolerance, "passed": passed})
+    return pd.DataFrame(rows)
+
+
+def run(args) -> int:
+    from adapters.io import atomic_write_text
+    from adapters.particles import export_result
+
+    from .scene_file import load_scene_file
+
+    formats = _formats(args.export)
+    if args.tolerance is not None and not (math.isfinite(args.tolerance) and args.tolerance >= 0):
+        raise ValueError(f"tolerance = {args.tolerance!r}: must be a finite number >= 0")
+    scene = with_snapshots(load_scene_file(args.scene), args.snapshots)
+    engines = build_engines(args, "run")
+    for engine in engines.values():         # every refusal before any engine runs
+        engine.check(scene)
+    out = JsonLines(enabled=args.json)
+    results = {}
+    for name, engine in engines.items():
+        base = args.out / name
+        result = engine.run(scene, base / "work")
+        result.save(base / "result")
+        files = export_result(result, scene, base / "particles", name, formats) if formats else []
+        results[name] = result
+        record = {"engine": name, "version": result.metadata.get("version"), "steps": result.metadata.get("steps"),
+                  "wall_time": result.metadata.get("wall_time"), "particles": scene.particles.count,
+                  "final_kinetic_energy": (float(result.timeseries["kinetic_energy"].iloc[-1])
+                                           if "kinetic_energy" in result.timeseries else None),
+                  "deviations": result.metadata.get("deviations", []), "files": [str(f) for f in files]}
+        out(record)
+        if not args.json:
+            print(f"{name:9s} {record['version']}: {record['steps']} steps of {scene.particles.count} particles in "
+                  f"{record['wall_time']:.2f} s; {len(files)} files in {base / 'particles'}")
+    table = compare_results(results, scene, args.tolerance)
+    if len(table):
+        atomic_write_text(args.out / "comparison.csv", table.to_csv(index=False))
+    for row in table.to_dict("records"):
+        out({"kind": "comparison", **row})
+        if not args.json:
+            verdict = "" if row["passed"] is None else (" ok" if row["passed"] else " FAILED")
+            print(f"  {row['engine']:9s} vs {row['against']:9s} {row['quantity']:15s} mean {row['mean_a']:.6g} vs "
+                  f"{row['mean_b']:.6g}, rel. RMS difference {row['relative_rms']:.3g}, r = {row['correlation']:.4f}"
+                  f"{verdict}")
+    failed = int((table["passed"] == False).sum()) if len(table) else 0   # noqa: E712 (None is not a failure)
+    line = f"dragbench run: {scene.name} on {', '.join(results)}; output in {args.out}"
+    if failed:
+        line += f"; {failed} quantities beyond tolerance {args.tolerance}"
+    print(line, file=sys.stderr if args.json else sys.stdout)
+    return 1 if failed else 0
