@@ -14,7 +14,7 @@ Lengths are converted to metres with ``length_unit`` (m, cm, mm, um); velocities
 and angular velocities in rad/s.
 
 Export (:func:`export_frames`, or :func:`export_result` for an engine's Result): VTK XML unstructured grids
-(one ``.vtu`` per frame with point arrays radius, velocity, angular_velocity, role, material, contacts, id,
+(one ``.vtu`` per frame, inline binary float64, with point arrays radius, velocity, angular_velocity, role, material, contacts, id,
 and the step and time as field data) tied together by a ``.pvd`` time series, and LAMMPS dump text
 (``ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz contacts role``), the format OVITO reads.
 Every file is written atomically (:mod:`adapters.io`).
@@ -373,18 +373,23 @@ class Frame:
     angular_velocities: np.ndarray | None = None
 
 
-def contact_counts(positions: np.ndarray, radii: np.ndarray, domain: Domain, planes: Iterable[Plane] = ()) -> np.ndarray:
-    """Contacts per particle: the spheres j with overlap δ = r_i + r_j − |x_i − x_j| > 0 (the paper's Eq. 1,
-    minimum image on periodic axes) plus the planes with r_i − (x_i − p)·n > 0."""
+def contact_counts(positions: np.ndarray, radii: np.ndarray, role: np.ndarray, domain: Domain,
+                   planes: Iterable[Plane] = ()) -> np.ndarray:
+    """Contacts per particle as the engines count them: the spheres j with overlap
+    δ = r_i + r_j − |x_i − x_j| > 0 (the paper's Eq. 1, minimum image on periodic axes), pairs of two
+    non-free bodies excluded (they exert no force on each other), plus for a free grain the planes with
+    r_i − (x_i − p)·n > 0 (planes act on free grains only)."""
     n = len(radii)
+    role = np.asarray(role)
     counts = np.zeros(n, np.int64)
     i, j, dist = near_pairs(positions, radii, domain)
-    touching = radii[i] + radii[j] - dist > 0
+    touching = (radii[i] + radii[j] - dist > 0) & ((role[i] == Role.FREE) | (role[j] == Role.FREE))
     np.add.at(counts, i[touching], 1)
     np.add.at(counts, j[touching], 1)
+    free = role == Role.FREE
     for plane in planes:
         gap = (positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
-        counts += (radii - gap > 0).astype(np.int64)
+        counts += ((radii - gap > 0) & free).astype(np.int64)
     return counts
 
 
@@ -409,41 +414,55 @@ def frames_of_result(result, scene) -> list[Frame]:
     return frames
 
 
-def _ascii(values: np.ndarray) -> str:
-    return " ".join(repr(float(x)) if np.issubdtype(values.dtype, np.floating) else str(int(x)) for x in values.ravel())
+_VTK_TYPES = {"Float64": "<f8", "Int32": "<i4", "Int64": "<i8", "UInt8": "u1"}
+
+
+def _binary(values, vtk_type: str) -> str:
+    """A DataArray body in VTK's inline ``binary`` encoding: base64 of a UInt64 byte count followed by the
+    little-endian values (exact, and NaN-safe where VTK's ASCII parser is not)."""
+    import base64
+    import struct
+
+    raw = np.ascontiguousarray(np.asarray(values).ravel(), dtype=_VTK_TYPES[vtk_type]).tobytes()
+    return base64.b64encode(struct.pack("<Q", len(raw)) + raw).decode("ascii")
+
+
+def _data_array(vtk_type: str, values, name: str | None = None, components: int | None = None,
+                tuples: int | None = None) -> str:
+    attrs = f'type="{vtk_type}"' + (f' Name="{name}"' if name else "")
+    attrs += f' NumberOfComponents="{components}"' if components else ""
+    attrs += f' NumberOfTuples="{tuples}"' if tuples else ""
+    return f'<DataArray {attrs} format="binary">{_binary(values, vtk_type)}</DataArray>'
 
 
 def write_vtu(path: str | os.PathLike, frame: Frame, radii, role, material, contacts) -> Path:
-    """One frame as a VTK XML UnstructuredGrid (ASCII, 17 significant digits): a vertex cell per particle,
-    point arrays radius, velocity, angular_velocity, role (0 free, 1 frozen, 2 kinematic), material,
-    contacts and id (0-based scene index); field data TimeValue [s] and step."""
+    """One frame as a VTK XML UnstructuredGrid (inline binary, float64): a vertex cell per particle, point
+    arrays radius, velocity, angular_velocity (NaN where not recorded), role (0 free, 1 frozen,
+    2 kinematic), material, contacts and id (0-based scene index); field data TimeValue [s] and step."""
     n = len(radii)
     omega = np.full((n, 3), np.nan) if frame.angular_velocities is None else np.asarray(frame.angular_velocities)
-    arrays = [("radius", "Float64", 1, np.asarray(radii, float)),
-              ("velocity", "Float64", 3, np.asarray(frame.velocities, float)),
-              ("angular_velocity", "Float64", 3, omega.astype(float)),
-              ("role", "Int32", 1, np.asarray(role)), ("material", "Int32", 1, np.asarray(material)),
-              ("contacts", "Int32", 1, np.asarray(contacts)), ("id", "Int64", 1, np.arange(n))]
-    point_data = "\n".join(f'        <DataArray type="{t}" Name="{name}" NumberOfComponents="{c}" format="ascii">'
-                           f"{_ascii(a)}</DataArray>" for name, t, c, a in arrays)
+    arrays = [("radius", "Float64", 1, radii), ("velocity", "Float64", 3, frame.velocities),
+              ("angular_velocity", "Float64", 3, omega), ("role", "Int32", 1, role),
+              ("material", "Int32", 1, material), ("contacts", "Int32", 1, contacts), ("id", "Int64", 1, np.arange(n))]
+    point_data = "\n".join("        " + _data_array(t, a, name, c) for name, t, c, a in arrays)
     text = f"""<?xml version="1.0"?>
 <VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">
   <UnstructuredGrid>
     <FieldData>
-      <DataArray type="Float64" Name="TimeValue" NumberOfTuples="1" format="ascii">{frame.time!r}</DataArray>
-      <DataArray type="Int64" Name="step" NumberOfTuples="1" format="ascii">{int(frame.step)}</DataArray>
+      {_data_array("Float64", [frame.time], "TimeValue", tuples=1)}
+      {_data_array("Int64", [frame.step], "step", tuples=1)}
     </FieldData>
     <Piece NumberOfPoints="{n}" NumberOfCells="{n}">
       <PointData Scalars="radius" Vectors="velocity">
 {point_data}
       </PointData>
       <Points>
-        <DataArray type="Float64" NumberOfComponents="3" format="ascii">{_ascii(np.asarray(frame.positions, float))}</DataArray>
+        {_data_array("Float64", frame.positions, components=3)}
       </Points>
       <Cells>
-        <DataArray type="Int64" Name="connectivity" format="ascii">{_ascii(np.arange(n))}</DataArray>
-        <DataArray type="Int64" Name="offsets" format="ascii">{_ascii(np.arange(1, n + 1))}</DataArray>
-        <DataArray type="UInt8" Name="types" format="ascii">{" ".join(["1"] * n)}</DataArray>
+        {_data_array("Int64", np.arange(n), "connectivity")}
+        {_data_array("Int64", np.arange(1, n + 1), "offsets")}
+        {_data_array("UInt8", np.ones(n), "types")}
       </Cells>
     </Piece>
   </UnstructuredGrid>
@@ -455,7 +474,7 @@ def write_vtu(path: str | os.PathLike, frame: Frame, radii, role, material, cont
 
 def write_pvd(path: str | os.PathLike, entries: Iterable[tuple[float, str]]) -> Path:
     """A ParaView ``.pvd`` collection: one DataSet (timestep, file relative to the .pvd) per frame."""
-    rows = "\n".join(f'    <DataSet timestep="{t!r}" group="" part="0" file="{name}"/>' for t, name in entries)
+    rows = "\n".join(f'    <DataSet timestep="{float(t)!r}" group="" part="0" file="{name}"/>' for t, name in entries)
     atomic_write_text(path, f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
                             f"{rows}\n  </Collection>\n</VTKFile>\n")
     return Path(path)
@@ -472,13 +491,12 @@ def write_lammps_dump(path: str | os.PathLike, frames: list[Frame], radii, role,
     for frame, counts in zip(frames, contacts):
         omega = np.full((n, 3), np.nan) if frame.angular_velocities is None else frame.angular_velocities
         out += ["ITEM: TIMESTEP", str(int(frame.step)), "ITEM: NUMBER OF ATOMS", str(n), f"ITEM: BOX BOUNDS {bounds}"]
-        out += [f"{lo[a]!r} {hi[a]!r}" for a in range(3)]
+        out += [f"{float(lo[a])!r} {float(hi[a])!r}" for a in range(3)]
         out.append("ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz contacts role")
         for i in range(n):
-            x, v, w = frame.positions[i], frame.velocities[i], omega[i]
-            out.append(f"{i + 1} {int(material[i]) + 1} {x[0]!r} {x[1]!r} {x[2]!r} {float(radii[i])!r} "
-                       f"{v[0]!r} {v[1]!r} {v[2]!r} {float(w[0])!r} {float(w[1])!r} {float(w[2])!r} "
-                       f"{int(counts[i])} {int(role[i])}")
+            values = [*frame.positions[i], radii[i], *frame.velocities[i], *omega[i]]
+            out.append(f"{i + 1} {int(material[i]) + 1} " + " ".join(repr(float(v)) for v in values)
+                       + f" {int(counts[i])} {int(role[i])}")
     atomic_write_text(path, "\n".join(out) + "\n")
     return Path(path)
 
@@ -496,7 +514,7 @@ def export_frames(frames: list[Frame], scene, directory: str | os.PathLike, pref
             raise ParticleFileError(directory, "formats", f, f"allowed: {', '.join(EXPORT_FORMATS)}")
     directory = Path(directory)
     p = scene.particles
-    contacts = [contact_counts(fr.positions, p.radii, scene.domain, scene.planes) for fr in frames]
+    contacts = [contact_counts(fr.positions, p.radii, p.role, scene.domain, scene.planes) for fr in frames]
     written = []
     if "vtk" in formats:
         width = max(6, len(str(max(fr.step for fr in frames))))
