@@ -344,6 +344,10 @@ def apply_settings(base, settings: dict[str, Any], path: str | os.PathLike = "--
         text = str(exc)
         field, _, rest = text.partition(" = ")
         value, _, allowed = rest.partition(": ")
+        try:
+            value = float(value)
+        except ValueError:
+            pass
         raise SceneFileError(path, prefix + field, value, allowed or text) from None
 
 
@@ -353,7 +357,8 @@ def parse_setting(text: str) -> tuple[str, Any]:
     key, sep, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
     if not sep or not key or not raw:
-        raise SceneFileError("--set", text, "", "must be field=value, e.g. box_y=0.6 or contact_model.damping_end=free")
+        raise SceneFileError("command line", "--set", text,
+                             "must be FIELD=VALUE, e.g. box_y=0.6 or contact_model.damping_end=free")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:

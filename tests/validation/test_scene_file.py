@@ -1,0 +1,126 @@
+"""TOML scene and sweep files: what they build, and one-line errors naming the file, the key and the value."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adapters.scene import Role
+from validation.drag.presets import PRESETS
+from validation.scene_file import (SceneFileError, apply_settings, load_scene_file, load_sweep_file,
+                                   parse_setting)
+
+DATA = Path(__file__).parent / "data"
+
+SMALL = """
+dt = 1e-5
+duration = 1e-3
+[[materials]]
+young = 1e7
+poisson = 0.3
+density = 2500.0
+[particles]
+positions = [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0]]
+radii = [0.01, 0.01]
+[domain]
+lower = [-1.0, -1.0, -1.0]
+upper = [1.0, 1.0, 1.0]
+"""
+
+
+def write(tmp_path, text, name="scene.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_liggghts_pile_scene_imports_the_data_file_with_its_box_and_type_map():
+    scene = load_scene_file(DATA / "pile_liggghts.toml")
+    assert scene.name == "pile-liggghts" and scene.particles.count == 24
+    assert scene.domain.lower == (0.0, 0.0, 0.0) and scene.domain.upper == (0.1, 0.1, 0.2)
+    assert scene.domain.periodic == (True, True, False)
+    assert scene.particles.role.tolist() == [Role.FROZEN] * 16 + [Role.FREE] * 8
+    assert [m.name for m in scene.materials] == ["grain", "floor"]
+    assert scene.contact_model.tangential_damping_ratio == 0.9075
+    assert scene.recording.bodies == (16,) and scene.recording.snapshot_interval == 0.015
+    np.testing.assert_allclose(scene.particles.positions[16], [0.125, 0.025, 0.04])
+
+
+def test_yade_pile_scene_needs_and_takes_its_domain():
+    scene = load_scene_file(DATA / "pile_yade.toml")
+    assert scene.particles.material.tolist() == [1] * 16 + [0] * 8
+    assert scene.domain.upper == (0.1, 0.1, 0.2)
+
+
+def test_inline_particles_and_defaults(tmp_path):
+    scene = load_scene_file(write(tmp_path, SMALL))
+    assert scene.name == "scene" and scene.gravity == (0.0, 0.0, 0.0) and scene.n_steps == 100
+
+
+@pytest.mark.parametrize("edit, match", [
+    (("dt = 1e-5", "dt = '1e-5'"), r"scene.toml: dt = '1e-5': must be a number"),
+    (("dt = 1e-5", "dtt = 1e-5"), r"scene.toml: dtt = 1e-05: unknown key; allowed: name, dt, duration"),
+    (("young = 1e7", "young = -1e7"), r"scene.toml: material.young = -10000000.0: must be > 0"),
+    (("poisson = 0.3", "poisson = 0.3\nhardness = 2"), r"materials\[0\].hardness = 2: unknown key"),
+    (("lower = [-1.0, -1.0, -1.0]", "lower = [-1.0, -1.0]"), r"domain.lower = \[-1.0, -1.0\]: must be 3 numbers"),
+    (("[domain]", "[contact_model]\ndamping_end = 'sticky'\n[domain]"),
+     r"contact_model.damping_end = 'sticky': allowed: clamped, free"),
+    (("radii = [0.01, 0.01]", "radii = [0.01, 0.01]\nformat = 'csv'"),
+     r"particles.format = 'csv': applies to a particle file only"),
+])
+def test_bad_scene_files_name_the_file_the_key_and_the_value(tmp_path, edit, match):
+    path = write(tmp_path, SMALL.replace(*edit))
+    with pytest.raises(SceneFileError, match=match) as err:
+        load_scene_file(path)
+    assert str(err.value).startswith(str(path)) and "\n" not in str(err.value)
+
+
+def test_a_data_file_density_that_disagrees_with_its_material_is_refused(tmp_path):
+    text = (DATA / "pile_liggghts.toml").read_text().replace("materials = { 2 = 1 }", "materials = { 2 = 0 }")
+    path = write(tmp_path, text.replace("../../adapters", str(DATA.parent.parent / "adapters")))
+    with pytest.raises(SceneFileError, match=r"atom 1 density = 2600.0: must equal its material's density 2500"):
+        load_scene_file(path)
+
+
+def test_a_missing_domain_without_a_box_is_refused(tmp_path):
+    text = (DATA / "pile_yade.toml").read_text()
+    text = text.split("[domain]")[0] + "[recording]" + text.split("[recording]")[1]
+    path = write(tmp_path, text.replace("../../adapters", str(DATA.parent.parent / "adapters")))
+    with pytest.raises(SceneFileError, match=r"domain = 'missing': is required unless the particle file has a box"):
+        load_scene_file(path)
+
+
+# ----------------------------------------------------------------------------------------------- sweeps
+def test_sweep_file_sets_any_field_and_the_grid(tmp_path):
+    path = write(tmp_path, 'preset = "paper-mini"\nengines = ["reference", "yade"]\n[setup]\nbox_y = 0.6\nseed = 7\n'
+                           '[setup.contact_model]\ndamping_end = "free"\n[grid]\nfroude = [0.5, 1]\n', "sweep.toml")
+    sweep = load_sweep_file(path)
+    assert sweep.base == PRESETS["paper-mini"].with_(box_y=0.6, seed=7,
+                                                     contact_model=PRESETS["paper-mini"].contact_model.__class__(
+                                                         damping_end="free"))
+    assert sweep.froude == [0.5, 1.0] and sweep.speeds is None and sweep.engines == ["reference", "yade"]
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[setup]\nbox_z = 1.0\n", r"sweep.toml: setup.box_z = 1.0: not a DragSetup field; fields: name, box_x"),
+    ("[setup]\nseed = 1.5\n", r"setup.seed = 1.5: must be a whole number"),
+    ("[setup]\nintruder_radius = 0.2\n", r"sweep.toml: setup.box_y = 0.4: the intruder \(R = 0.2\) must clear"),
+    ("[setup.contact_model]\nspring = 'total'\n", r"setup.contact_model.spring = 'total': contact-model options"),
+    ("preset = 'huge'\n", r"preset = 'huge': allowed: paper, paper-mini, ci-tiny"),
+    ("engines = ['reference', 'abaqus']\n", r"engines = 'abaqus': allowed: reference, yade, liggghts, lammps"),
+    ("[grid]\nfroude = [1]\nspeeds = [1]\n", r"grid.froude = \[1.0\]: give grid.froude or grid.speeds, not both"),
+])
+def test_bad_sweep_files_name_the_key(tmp_path, text, match):
+    with pytest.raises(SceneFileError, match=match):
+        load_sweep_file(write(tmp_path, text, "sweep.toml"))
+
+
+def test_set_values_are_toml_or_bare_strings():
+    assert parse_setting("box_y=0.6") == ("box_y", 0.6)
+    assert parse_setting("contact_model.damping_end=free") == ("contact_model.damping_end", "free")
+    assert parse_setting("seed = 3") == ("seed", 3)
+    with pytest.raises(SceneFileError, match=r"^command line: --set = 'box_y': must be FIELD=VALUE"):
+        parse_setting("box_y")
+    base = PRESETS["ci-tiny"]
+    assert apply_settings(base, {"box_y": 0.5, "contact_model.tangential_damping_ratio": 0.9}).box_y == 0.5
+    with pytest.raises(SceneFileError, match=r"--set: box_y = 'wide': must be a number"):
+        apply_settings(base, {"box_y": "wide"})
