@@ -1,0 +1,265 @@
+format: dragbench-baseline 1
+suite: collisions
+quick: true
+provenance:
+  dragbench: 0.1.0
+  python: 3.11.7
+  platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
+  host: vm
+  user: root
+  command: dragbench compare collisions --quick --engines lammps --out bl-lammps --save-baseline /work/wt/scenes/tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
+  created: '2026-12-15T04:36:51+00:00'
+engines:
+  lammps:
+    version: 29 Sep 2021 update 2
+    options:
+      precision: double
+      closest: false
+      mpi_ranks: 1
+      processors: null
+      binary: /usr/bin/lmp
+    source_fingerprint: 781740794ec1ae3a
+figures:
+- engine: lammps
+  case: headon-elastic
+  quantity: peak_force
+  model: clamped
+  value: 169.83072531140553
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Hertz closed form; relative error
+- engine: lammps
+  case: headon-elastic
+  quantity: max_overlap
+  model: clamped
+  value: 0.00016260326914070147
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Hertz closed form; relative error
+- engine: lammps
+  case: headon-elastic
+  quantity: contact_time
+  model: clamped
+  value: 0.0009570757200041556
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Hertz closed form; relative error
+- engine: lammps
+  case: headon-elastic
+  quantity: restitution
+  model: clamped
+  value: 1.0000002986230732
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: headon-damped/clamped
+  quantity: peak_force
+  model: clamped
+  value: 125.17576325670451
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: headon-damped/clamped
+  quantity: max_overlap
+  model: clamped
+  value: 0.00012318922751584612
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: headon-damped/clamped
+  quantity: contact_time
+  model: clamped
+  value: 0.001057390887018762
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: headon-damped/clamped
+  quantity: restitution
+  model: clamped
+  value: 0.49996755530247405
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: frozen-grain/clamped
+  quantity: peak_force
+  model: clamped
+  value: 189.7309780937767
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: frozen-grain/clamped
+  quantity: max_overlap
+  model: clamped
+  value: 0.00016254916022922518
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: frozen-grain/clamped
+  quantity: contact_time
+  model: clamped
+  value: 0.0013952356402040377
+  tolerance: 1.0e-06
+  check_passed: true
+  note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
+- engine: lammps
+  case: frozen-grain/clamped
+  quantity: restitution
+  model: clamped
+  value: 0.499967555302922
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: frozen-layer/clamped
+  quantity: peak_force
+  model: clamped
+  value: 14.309755585477223
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha (clamped); 1000 steps per contact; relative
+    error'
+- engine: lammps
+  case: frozen-layer/clamped
+  quantity: max_overlap
+  model: clamped
+  value: 1.3455894404507092e-05
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha (clamped); 1000 steps per contact; relative
+    error'
+- engine: lammps
+  case: frozen-layer/clamped
+  quantity: contact_time
+  model: clamped
+  value: 0.0018861485381834941
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha (clamped); 1000 steps per contact; relative
+    error'
+- engine: lammps
+  case: frozen-layer/clamped
+  quantity: restitution
+  model: clamped
+  value: 0.394448150716808
+  tolerance: 1.0e-06
+  check_passed: true
+  note: restitution of sqrt(2) alpha (clamped), e_in = 0.5; absolute error
+- engine: lammps
+  case: co-t1/glass
+  quantity: peak_force
+  model: clamped
+  value: 10697.67391386832
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T1, Hertz closed form (data file); relative error
+- engine: lammps
+  case: co-t1/glass
+  quantity: max_overlap
+  model: clamped
+  value: 0.0002741261113851975
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T1, Hertz closed form (data file); relative error
+- engine: lammps
+  case: co-t1/glass
+  quantity: contact_time
+  model: clamped
+  value: 4.033735711655897e-05
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T1, Hertz closed form (data file); relative error
+- engine: lammps
+  case: co-t1/glass
+  quantity: restitution
+  model: clamped
+  value: 1.0000002986231498
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'elastic: e_out = 1; absolute error'
+- engine: lammps
+  case: co-t2/al_alloy
+  quantity: peak_force
+  model: clamped
+  value: 11370.688074886359
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T2, rigid plane (data file); relative error
+- engine: lammps
+  case: co-t2/al_alloy
+  quantity: max_overlap
+  model: clamped
+  value: 4.971962723984336e-05
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T2, rigid plane (data file); relative error
+- engine: lammps
+  case: co-t2/al_alloy
+  quantity: contact_time
+  model: clamped
+  value: 0.0007316188704319611
+  tolerance: 1.0e-06
+  check_passed: true
+  note: Chung & Ooi T2, rigid plane (data file); relative error
+- engine: lammps
+  case: co-t2/al_alloy
+  quantity: restitution
+  model: clamped
+  value: 1.00000029862317
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'elastic: e_out = 1; absolute error'
+- engine: lammps
+  case: co-t3/al_oxide/e=0.5/clamped
+  quantity: restitution
+  model: clamped
+  value: 0.500241466566259
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'Chung & Ooi T3: e_out = e_in; absolute error'
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: run
+  model: clamped/incremental/elastic-cap
+  value: null
+  tolerance: 1.0e-06
+  check_passed: null
+  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
+    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
+    / --closest to run the closest option and record the difference)'
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: run
+  model: clamped/total/elastic-cap
+  value: null
+  tolerance: 1.0e-06
+  check_passed: null
+  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
+    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
+    / --closest to run the closest option and record the difference)'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: run
+  model: clamped/incremental/elastic-cap
+  value: null
+  tolerance: 1.0e-06
+  check_passed: null
+  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
+    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
+    / --closest to run the closest option and record the difference)'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: run
+  model: clamped/total/elastic-cap
+  value: null
+  tolerance: 1.0e-06
+  check_passed: null
+  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
+    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
+    / --closest to run the closest option and record the difference)'
