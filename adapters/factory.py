@@ -1,8 +1,16 @@
 """The one engine factory: ``get_engine(name, **options)``.
 
-Registering an engine is one entry in :data:`REGISTRY` (``name → "module:Class"``); the class is imported
-only when asked for, and an ImportError in an adapter propagates (a broken adapter is a failure, never a
-silently missing engine).  What an engine takes is read from its constructor's signature, so adding an
+Engines are found through the entry-point group ``dragbench.engines`` (:data:`ENTRY_POINT_GROUP`): a
+package adds one without forking dragbench by declaring, in its pyproject.toml::
+
+    [project.entry-points."dragbench.engines"]
+    myengine = "mypackage.engine:MyEngine"      # an adapters.base.Engine subclass
+
+The built-in engines register the same way (dragbench's own pyproject.toml); :data:`REGISTRY` holds the
+same built-in entries as the fallback for a source tree whose package metadata is absent, and the
+built-ins keep their names: an entry point that claims one for another class is ignored with a warning.
+:func:`registry` is the union; the class is imported only when asked for, and an ImportError in an adapter
+propagates (a broken adapter is a failure, never a silently missing engine).  What an engine takes is read from its constructor's signature, so adding an
 option touches the adapter only; the factory rejects an option the engine does not take with a one-line
 ValueError naming the option, the value, the engine and what it takes.
 
@@ -20,10 +28,17 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import logging
+import sys
 
-__all__ = ["REGISTRY", "ENGINE_NAMES", "COMMON_OPTIONS", "get_engine", "engine_class", "accepted_options"]
+log = logging.getLogger(__name__)
 
-#: engine name → "module:Class"; adding an engine is one line here
+__all__ = ["REGISTRY", "ENTRY_POINT_GROUP", "ENGINE_NAMES", "COMMON_OPTIONS", "registry", "get_engine",
+           "engine_class", "accepted_options"]
+
+ENTRY_POINT_GROUP = "dragbench.engines"
+
+#: the built-in engines, name → "module:Class" (also declared as entry points in pyproject.toml)
 REGISTRY: dict[str, str] = {
     "reference": "adapters.reference:ReferenceEngine",
     "yade": "adapters.yade:YadeEngine",
@@ -31,15 +46,42 @@ REGISTRY: dict[str, str] = {
     "lammps": "adapters.lammps:LammpsEngine",
 }
 
-ENGINE_NAMES: tuple[str, ...] = tuple(REGISTRY)
+_PLUGIN_CACHE: dict[tuple[str, ...], dict[str, str]] = {}
+
+
+def _entry_points() -> dict[str, str]:
+    """name → "module:Class" of the ``dragbench.engines`` entry points installed on sys.path (cached per
+    sys.path)."""
+    key = tuple(sys.path)
+    if key not in _PLUGIN_CACHE:
+        from importlib.metadata import entry_points
+
+        _PLUGIN_CACHE[key] = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return _PLUGIN_CACHE[key]
+
+
+def registry() -> dict[str, str]:
+    """Every engine: the built-ins (:data:`REGISTRY`) first, then the entry points' other engines."""
+    out = dict(REGISTRY)
+    for name, target in _entry_points().items():
+        if name in out and out[name] != target:
+            log.warning("entry point %s = %r ignored: %r is the built-in %s", name, target, name, out[name])
+            continue
+        out[name] = target
+    return out
+
+
+#: the engine names known when dragbench was imported (built-ins and installed plug-ins)
+ENGINE_NAMES: tuple[str, ...] = tuple(registry())
 COMMON_OPTIONS = ("closest", "timeout", "mpi_ranks", "precision", "threads", "binary")
 
 
 def engine_class(name: str):
     """The Engine subclass registered as ``name`` (imported on first use)."""
-    if name not in REGISTRY:
-        raise ValueError(f"engine = {name!r}: allowed: {', '.join(REGISTRY)}")
-    module, cls = REGISTRY[name].split(":")
+    engines = registry()
+    if name not in engines:
+        raise ValueError(f"engine = {name!r}: allowed: {', '.join(engines)}")
+    module, cls = engines[name].split(":")
     return getattr(importlib.import_module(module), cls)
 
 
