@@ -72,6 +72,8 @@ def register(sub) -> None:
     g2.add_argument("--dt", type=float, help="explicit time step [s] (none: from --steps-per-contact)")
     add_out_arg(p, "collide", "directory for the engine's files")
     add_engine_flags(p)
+    p.add_argument("--snapshots", type=float, metavar="DT",
+                   help="export the particles every DT seconds to OUT/particles (VTK .vtu/.pvd and LAMMPS dump)")
     p.add_argument("--json", action="store_true", help="print one JSON object (JSON Lines, one line)")
     p.set_defaults(func=collide)
 
@@ -97,9 +99,17 @@ def spec_from_args(args) -> CollisionSpec:
 
 
 def collide(args) -> int:
+    from adapters.particles import export_result
+
+    from .collisions import collision_scene
+    from .run_cli import with_snapshots
+
     spec = spec_from_args(args)
+    snapshots = with_snapshots(collision_scene(spec), args.snapshots) if args.snapshots is not None else None
     (name, engine), = build_engines(args, "collide").items()
-    outcome, result = run_collision(spec, engine, args.out)
+    outcome, result = run_collision(spec, engine, args.out,
+                                    snapshots.recording.snapshot_interval if snapshots is not None else 0.0)
+    files = export_result(result, snapshots, args.out / "particles", name) if snapshots is not None else []
     h = spec.hertz()
     e_star, r_star, m_star = spec.reduced()
     record = {"engine": name, "version": result.metadata.get("version", ""), "dt": spec.time_step,
@@ -108,7 +118,8 @@ def collide(args) -> int:
                  if spec.plane else {}),
               **outcome.to_dict(),
               "hertz": {"e_star": e_star, "r_star": r_star, "m_star": m_star, **dataclasses.asdict(h)},
-              "deviations": [str(d) for d in result.metadata.get("deviations", [])]}
+              "deviations": [str(d) for d in result.metadata.get("deviations", [])],
+              **({"files": [str(f) for f in files]} if files else {})}
     if args.json:
         JsonLines()(record)
         return 0
@@ -121,7 +132,8 @@ def collide(args) -> int:
           f"{h.peak_force:.6g} N, max_overlap {h.max_overlap:.6g} m, contact_time {h.contact_time:.6g} s")
     for dev in record["deviations"]:
         print(f"  deviation: {dev}")
-    print(f"  engine files in {args.out}")
+    print(f"  engine files in {args.out}" + (f"; {len(files)} particle files in {args.out / 'particles'}"
+                                             if files else ""))
     return 0
 
 

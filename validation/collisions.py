@@ -224,8 +224,11 @@ def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: pd.DataFram
     )
 
 
-def run_collision(spec: CollisionSpec, engine, workdir: str | Path):
-    """Run ``spec`` on ``engine``; return (outcome, result)."""
+def run_collision(spec: CollisionSpec, engine, workdir: str | Path, snapshot_interval: float = 0.0):
+    """Run ``spec`` on ``engine``; return (outcome, result).  ``snapshot_interval`` > 0 also records the
+    particles' state that often (Result.snapshots), e.g. to export them."""
     scene = collision_scene(spec)
+    if snapshot_interval:
+        scene = scene.with_changes(recording=dataclasses.replace(scene.recording, snapshot_interval=snapshot_interval))
     result = engine.run(scene, Path(workdir))
     return analyse_collision(spec, scene, result.timeseries), result

@@ -181,3 +181,25 @@ def test_engines_table_shows_a_missing_binary_and_why(capsys, monkeypatch, tmp_p
     row = next(line for line in out.splitlines() if line.startswith("liggghts"))
     assert rc == 1 and row.split()[1:3] == ["no", str(missing)]
     assert err.startswith("liggghts: ") and "not found" in err
+
+
+def test_collide_snapshots_exports_the_impact_for_paraview_and_ovito(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    pytest.importorskip("vtkmodules", reason="pip install vtk (the test extra)")
+    spec = importlib.util.spec_from_file_location("particle_readers",
+                                                  Path(__file__).parents[1] / "adapters" / "particle_readers.py")
+    readers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(readers)
+    out = tmp_path / "c"
+    assert main(["collide", "--engine", "reference", "--snapshots", "2e-4", "--out", str(out), "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    series = readers.read_pvd(out / "particles" / "reference.pvd")
+    assert len(series) == len([f for f in record["files"] if f.endswith(".vtu")]) >= 3
+    assert [frame["step"] for _, frame in series] == sorted(frame["step"] for _, frame in series)
+    radius = CollisionSpec().radius
+    assert series[0][1]["radius"].tolist() == [radius, radius]
+    # the spheres approach, touch (one contact each) at some frame and separate
+    assert max(frame["contacts"].max() for _, frame in series) == 1
+    assert main(["collide", "--engine", "reference", "--snapshots", "0", "--out", str(out)]) == 2
