@@ -289,6 +289,10 @@ class Engine(abc.ABC):
         """Parse the engine's outputs into a Result; raise EngineError for an unfinished run."""
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
+        """Run ``scene`` in ``workdir`` (created; inputs, log and outputs stay there) and return its Result.
+
+        Raises EngineUnavailable (binary missing), UnrealizableOption or SceneNotSupported (before running),
+        EngineTimeout, EngineDiverged or EngineError (a failed run; its inputs and log are kept)."""
         info = self.info()
         if not info.available:
             raise EngineUnavailable(f"{self.name} is not available: {info.reason}")

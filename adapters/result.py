@@ -59,6 +59,7 @@ class Result:
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Result":
+        """The Result saved in ``directory`` by :meth:`save` (see :func:`adapters.io.load_result`)."""
         from .io import load_result
 
         return load_result(directory)
