@@ -98,3 +98,22 @@ def test_bad_yade_header_and_format_name(tmp_path):
         read_yade_text(f)
     with pytest.raises(ParticleFileError, match=r"format = 'xyz': allowed: lammps-data, yade-text, csv"):
         read_particles(f, "xyz")
+
+
+def test_round_trip_through_the_liggghts_adapters_data_file(tmp_path):
+    """A LIGGGHTS-written file → Scene → the data file the LIGGGHTS adapter writes → the same particles."""
+    from adapters.liggghts import inputs
+    from adapters.scene import Domain, Material, Scene
+
+    table = read_lammps_data(DATA / "pile_liggghts.data")
+    mats = (Material(1e7, 0.3, 2500.0), Material(1e7, 0.3, 2600.0))
+    scene = Scene(mats, table.to_particles(roles={2: "frozen"}, materials={2: 1}),
+                  Domain(*table.box, periodic=(True, True, False)), dt=5e-5, duration=1e-3)
+    written = tmp_path / "particles.data"
+    written.write_text(inputs.data_file_text(scene, inputs.make_plan(scene)))
+    again = read_lammps_data(written)
+    np.testing.assert_array_equal(again.positions, scene.particles.positions)   # 17 digits, images unwrapped
+    np.testing.assert_array_equal(again.radii, scene.particles.radii)
+    np.testing.assert_array_equal(again.velocities[16:], scene.particles.velocities[16:])
+    np.testing.assert_array_equal(again.density, table.density)
+    assert again.box == table.box
