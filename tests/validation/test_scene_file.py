@@ -124,3 +124,20 @@ def test_set_values_are_toml_or_bare_strings():
     assert apply_settings(base, {"box_y": 0.5, "contact_model.tangential_damping_ratio": 0.9}).box_y == 0.5
     with pytest.raises(SceneFileError, match=r"--set: box_y = 'wide': must be a number"):
         apply_settings(base, {"box_y": "wide"})
+
+
+def test_every_drag_setup_field_is_reachable_by_set():
+    import dataclasses
+
+    base = PRESETS["paper-mini"]
+    for f in dataclasses.fields(base):
+        value = getattr(base, f.name)
+        if f.name == "contact_model":
+            for option in ("damping_end", "tangential_spring", "coulomb_cap", "tangential_damping_ratio"):
+                key, parsed = parse_setting(f"contact_model.{option}={getattr(value, option)}")
+                assert apply_settings(base, {key: parsed}) == base
+            continue
+        text = f'"{value}"' if isinstance(value, str) else repr(value)
+        key, parsed = parse_setting(f"{f.name}={text}")
+        assert apply_settings(base, {key: parsed}) == base, f.name
+    assert apply_settings(base, {"seed": 11}).seed == 11
