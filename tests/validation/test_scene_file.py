@@ -141,3 +141,18 @@ def test_every_drag_setup_field_is_reachable_by_set():
         key, parsed = parse_setting(f"{f.name}={text}")
         assert apply_settings(base, {key: parsed}) == base, f.name
     assert apply_settings(base, {"seed": 11}).seed == 11
+
+
+def test_a_csv_particle_file_with_a_column_map_and_units(tmp_path):
+    (tmp_path / "grains.csv").write_text("X,Y,Z,diameter,kind\n0,0,0,20,1\n50,0,0,20,2\n")
+    text = SMALL.replace("positions = [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0]]\nradii = [0.01, 0.01]",
+                         'file = "grains.csv"\nformat = "csv"\nlength_unit = "mm"\n'
+                         'columns = { x = "X", y = "Y", z = "Z", d = "diameter", type = "kind" }\n'
+                         'roles = { 2 = "frozen" }')
+    scene = load_scene_file(write(tmp_path, text))
+    np.testing.assert_allclose(scene.particles.positions, [[0, 0, 0], [0.05, 0, 0]])
+    np.testing.assert_allclose(scene.particles.radii, [0.01, 0.01])
+    assert scene.particles.role.tolist() == [Role.FREE, Role.FROZEN]
+    bad = write(tmp_path, text.replace('d = "diameter"', 'd = "diam"'), "bad.toml")
+    with pytest.raises(SceneFileError, match=r"grains.csv: columns.d = 'diam': the header has X, Y, Z, diameter, kind"):
+        load_scene_file(bad)
