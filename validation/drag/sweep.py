@@ -51,13 +51,14 @@ __all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep
            "SweepOutcome"]
 
 
-def engine_options(engine: str, mpi: int | None = None) -> dict:
+def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None) -> dict:
     """Factory options (:func:`adapters.get_engine`) for drag runs on ``engine``.
 
     Every engine runs the closest realizable contact-model option (YADE and LIGGGHTS cannot realize every
     option of the reference, e.g. C_t = C_n or an incremental spring) and records the differences in
     ``metadata['deviations']``; ``mpi`` sets ``mpi_ranks`` for the engines that take it (it is ignored by
-    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine).
+    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine); ``timeout`` [s] per
+    run (None: the engine's default for the scene, see ``Engine.default_timeout``).
     """
     from adapters.factory import accepted_options
 
@@ -67,6 +68,8 @@ def engine_options(engine: str, mpi: int | None = None) -> dict:
         opts["progress"] = False
     if mpi is not None and mpi > 1 and "mpi_ranks" in takes:
         opts["mpi_ranks"] = int(mpi)
+    if timeout is not None:
+        opts["timeout"] = timeout
     return opts
 
 
@@ -257,7 +260,8 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
 
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
-         workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None) -> list[Job]:
+         workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None,
+         timeout: float | None = None) -> list[Job]:
     """Settle the distinct beds (through the executor) and return the keyed jobs.
 
     ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
@@ -283,15 +287,15 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
                                                                 for s in missing.values()], "beds")
         key_of = {k: k for k in distinct}
         bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
-    engines_made = {e: make_engine(e, engine_options(e, mpi)) for e in engines}
+    engines_made = {e: make_engine(e, engine_options(e, mpi, timeout)) for e in engines}
     identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
         bk, bdir = bed_dirs[id(s)]
         scene = drag_scene(load_bed(Path(bdir)), s)
         for e in engines:
-            jobs.append(Job(e, s, engine_options(e, mpi), identities[e], job_key(scene.content_hash, identities[e], s),
-                            bk, bdir))
+            jobs.append(Job(e, s, engine_options(e, mpi, timeout), identities[e],
+                            job_key(scene.content_hash, identities[e], s), bk, bdir))
     return jobs
 
 
@@ -489,12 +493,14 @@ class SweepOutcome:
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
-              on_result=None) -> SweepOutcome:
+              timeout: float | None = None, on_result=None) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
 
     ``on_result(row)``, when given, is called in this process with each job's row dict: first for every
     job finished earlier (``row["cached"]`` True), then for each job as it finishes (a failure record
-    has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).
+    has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).  ``timeout``
+    [s] per engine run (None: each engine's default for the scene); a run past it is a failed job
+    (EngineTimeout) and the sweep goes on.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
@@ -504,7 +510,10 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
     _Executor(workers, None)          # check the executor options before anything runs
     clean_leftovers(out)
-    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed)
+    if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
+        raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
+    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
+                timeout=timeout)
     done: dict[str, dict] = {}
     for j in jobs:
         if (out / "jobs" / j.key).exists():
