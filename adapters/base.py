@@ -202,6 +202,23 @@ def stop_live_engines() -> None:
         _LIVE.discard(proc)
 
 
+def available_memory() -> float | None:
+    """Bytes of memory available to a new run now; None when unknown."""
+    import os
+
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 class Engine(abc.ABC):
     """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy).
 
@@ -214,6 +231,40 @@ class Engine(abc.ABC):
     #: second — a generous lower bound on the engine's speed; subclasses state theirs
     TIMEOUT_FLOOR: float = 120.0
     MIN_SPEED: float = 1e5
+
+    #: memory estimate: bytes per particle (engine state, neighbour/contact lists), per recorded value
+    #: (a sample's column in the engine's and the Result's tables), per snapshot value
+    BYTES_PER_PARTICLE: float = 4e3
+    BYTES_PER_SAMPLE_VALUE: float = 100.0
+    BYTES_PER_SNAPSHOT_VALUE: float = 16.0
+
+    def memory_estimate(self, scene: Scene) -> float:
+        """Bytes a run of ``scene`` needs, about: N·BYTES_PER_PARTICLE + samples·(columns + 1)·
+        BYTES_PER_SAMPLE_VALUE + frames·N·6·BYTES_PER_SNAPSHOT_VALUE."""
+        from .result import body_columns
+
+        rec = scene.recording
+        columns = 1 + rec.kinetic_energy + rec.coordination + sum(len(body_columns(b, rec.body_states))
+                                                                  for b in rec.bodies)
+        samples = scene.n_steps // scene.sample_every
+        every = int(round(rec.snapshot_interval / scene.dt)) if rec.snapshot_interval else 0
+        frames = scene.n_steps // every if every else 0
+        n = scene.particles.count
+        return (n * self.BYTES_PER_PARTICLE + samples * (columns + 1) * self.BYTES_PER_SAMPLE_VALUE
+                + frames * n * 6 * self.BYTES_PER_SNAPSHOT_VALUE)
+
+    def check_memory(self, scene: Scene, available: float | None = None) -> None:
+        """SceneNotSupported, with the estimate, when a run of ``scene`` cannot fit in the memory available
+        now (``MemAvailable`` of /proc/meminfo, else free physical pages), before anything is allocated."""
+        need = self.memory_estimate(scene)
+        have = available_memory() if available is None else available
+        if have is not None and need > have:
+            from .errors import SceneNotSupported
+
+            raise SceneNotSupported(f"scene {scene.name!r} needs about {need / 1e9:.3g} GB on the {self.name} engine "
+                                    f"({scene.particles.count} particles, {scene.n_steps} steps, "
+                                    f"{scene.n_steps // scene.sample_every} samples); {have / 1e9:.3g} GB are "
+                                    "available")
 
     def default_timeout(self, scene: Scene) -> float:
         """TIMEOUT_FLOOR + n_steps × particle_count / MIN_SPEED [s]."""
@@ -293,6 +344,7 @@ class Engine(abc.ABC):
         if not info.available:
             raise EngineUnavailable(f"{self.name} is not available: {info.reason}")
         self.check(scene)
+        self.check_memory(scene)
         workdir = Path(workdir)
         workdir.mkdir(parents=True, exist_ok=True)
         scene.save(workdir / "scene")

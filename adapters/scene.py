@@ -370,6 +370,18 @@ class Scene:
     def _check_domain(self):
         lengths = self.domain.lengths
         p = self.particles
+        lo, hi = self.domain.lower, self.domain.upper
+        for axis in range(3):
+            if self.domain.periodic[axis]:
+                continue
+            # open axes: particles may leave during a run, but every engine must be able to start them
+            # (LIGGGHTS refuses atoms outside its box; a grain far above the box is almost surely a typo)
+            outside = (p.positions[:, axis] < lo[axis]) | (p.positions[:, axis] > hi[axis])
+            if np.any(outside):
+                i = int(np.argmax(outside))
+                raise SceneError(f"particles.positions[{i}]", p.positions[i].tolist(),
+                                 f"lies outside the domain along {'xyz'[axis]} [{lo[axis]:.6g}, {hi[axis]:.6g}] m "
+                                 "(centres must start inside on non-periodic axes)")
         for axis in range(3):
             if not self.domain.periodic[axis]:
                 continue

@@ -54,6 +54,7 @@ class LiggghtsEngine(Engine):
     name = "liggghts"
     TIMEOUT_FLOOR = 60.0
     MIN_SPEED = 3e5
+    BYTES_PER_PARTICLE = 1e4       #: per-atom arrays, neighbour lists and contact histories
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
                  closest: bool = False, timeout: float | None = None, binary: str | None = None,

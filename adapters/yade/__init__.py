@@ -86,6 +86,7 @@ class YadeEngine(Engine):
     #: the driver included)
     TIMEOUT_FLOOR = 60.0
     MIN_SPEED = 5e4
+    BYTES_PER_PARTICLE = 2e4       #: C++ Body, State, Shape and interactions of about 6 contacts each
 
     def __init__(self, precision: str = "double", closest: bool = False, timeout: float | None = None,
                  threads: int = 1, binary: str | None = None):

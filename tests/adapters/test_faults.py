@@ -203,3 +203,21 @@ def test_default_timeout_grows_with_the_work(tmp_path):
         assert engine.run_timeout(small) == pytest.approx(engine.TIMEOUT_FLOOR + small.n_steps * 2 / engine.MIN_SPEED)
         assert engine.run_timeout(big) > engine.run_timeout(small)
         assert get_engine(name, timeout=7.0).run_timeout(big) == 7.0
+
+
+def test_a_scene_too_big_for_memory_is_refused_before_anything_runs(tmp_path):
+    from adapters.errors import SceneNotSupported
+
+    scene = pair().with_changes(duration=4e-4)
+    for name in ("reference", "yade", "liggghts"):
+        engine = get_engine(name)
+        need = engine.memory_estimate(scene)
+        assert need > 2 * engine.BYTES_PER_PARTICLE
+        with pytest.raises(SceneNotSupported, match=rf"needs about .* GB on the {name} engine .* GB are available"):
+            engine.check_memory(scene, available=need / 2)
+        engine.check_memory(scene, available=need * 2)
+    many_samples = pair().with_changes(duration=1e6 * 1e-5 * 100, recording=Recording(bodies=(0, 1), body_states=True))
+    assert get_engine("reference").memory_estimate(many_samples) > 1e11      # 1e8 samples × 29 columns
+    with pytest.raises(SceneNotSupported, match="needs about"):
+        get_engine("reference").run(many_samples, tmp_path / "w")
+    assert not (tmp_path / "w").exists()

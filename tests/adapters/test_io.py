@@ -129,3 +129,21 @@ def test_typed_errors_survive_pickling_across_processes():
     with ProcessPoolExecutor(max_workers=1) as pool:
         with pytest.raises(SceneError, match=r"^material.friction_angle = 90.0: allowed range"):
             pool.submit(Material, 1e9, 0.3, 2700.0, 0.5, 90.0).result()
+
+
+def test_a_particle_outside_the_domain_is_refused_by_constructor_and_load(saved):
+    """50 m above the box on an open axis: refused (LIGGGHTS cannot start it; the others used to run it)."""
+    scene, d = saved
+    arrays = dict(scene.particle_arrays())
+    pos = np.array(arrays["positions"])
+    pos[1, 2] = 50.0
+    with pytest.raises(SceneError, match=r"^particles.positions\[1\] = .*outside the domain along z"):
+        Particles(pos, arrays["radii"]) and scene.with_changes(particles=Particles(pos, arrays["radii"]))
+    arrays["positions"] = pos
+    (d / io.PARTICLES_NPZ).write_bytes(io.npz_bytes(arrays))
+    with pytest.raises(SceneError, match="outside the domain"):
+        Scene.load(d)
+    # periodic axes hold unwrapped positions (continued runs): allowed there
+    pos = np.array(scene.particles.positions)
+    pos[:, 1] += 0.5
+    assert scene.with_changes(particles=Particles(pos, scene.particles.radii)).particles.count == 2

@@ -20,10 +20,10 @@ says which kernel made it, and :func:`bed_is_current` whether it is today's.
 """
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from adapters.identity import EngineIdentity, cache_key
-from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, quarantine,
-                         read_sealed_json, remove_stale, seal)
+from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, owner_tag,
+                         quarantine, read_sealed_json, remove_stale, seal)
 from adapters.scene import Domain, Material, Particles, Recording, Role, Scene, SceneError
 
 from .presets import DragSetup
@@ -293,7 +293,7 @@ def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
     beds = Path(cache_dir) / "beds"
     final = beds / key
     with exclusive_lock(beds / ".locks" / f"{key}.lock"):
-        remove_stale(beds, f".{key}.*.tmp")
+        remove_stale(beds, f".{key}.*")          # temporary and settling directories of killed attempts
         if final.exists():
             try:
                 bed = load_bed(final, key)
@@ -303,7 +303,9 @@ def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
                 quarantine(final, exc.why)
         scene, intruder = loose_scene(setup)
         log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
-        settled, info = settle(scene, setup)
+        work = beds / f".{key}.{owner_tag()}.settle"
+        settled, info = settle(scene, setup, work)
+        shutil.rmtree(work, ignore_errors=True)
         info.update({"intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
                      "particle_count": settled.particles.count, "scene_hash": settled.content_hash})
 

@@ -37,7 +37,6 @@ import logging
 import math
 import shutil
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -431,14 +430,30 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
 
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.DataFrame:
-    """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``)."""
+    """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
+
+    Each engine is studied on its own: an engine that fails (unavailable, a failed or timed-out run, a scene
+    it cannot hold) is recorded in ``frame.attrs["failures"]`` (engine, error type, one-line message) and
+    the study goes on with the other engines.
+    """
+    from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
+
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
     out = Path(out)
     cache = MeasurementCache(out / "cache" / "measurements")
     work = out / "work"
-    rows = _RUNNERS[name](list(engines), cache, work, out / "cache", quick)
+    rows, failures = [], []
+    for engine in engines:
+        try:
+            rows += _RUNNERS[name]([engine], cache, work, out / "cache", quick)
+        except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
+            first = str(exc).splitlines()[0]
+            log.warning("cost study %s: %s failed (%s: %s); going on with the other engines", name, engine,
+                        type(exc).__name__, first)
+            failures.append({"study": name, "engine": engine, "error_type": type(exc).__name__, "error": first})
     frame = pd.DataFrame(rows, columns=COLUMNS)
+    frame.attrs["failures"] = failures
     return frame
 
 

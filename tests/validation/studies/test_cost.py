@@ -199,3 +199,20 @@ def test_a_damaged_cache_entry_is_moved_aside_and_recomputed(tmp_path, damage, c
     assert str(path) in caplog.text and len(caplog.records) == 1
     assert not path.exists() and list(path.parent.glob(f"{path.name}.damaged-*"))
     assert cache.put(key, {"mean_drag": 1.5}) and cache.get(key) == {"mean_drag": 1.5}
+
+
+def test_a_failing_engine_is_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
+    """YADE given as a binary that exits 1: its failure is recorded, the reference rows are still there."""
+    fake = tmp_path / "yade"
+    fake.write_text("#!/bin/sh\ncase \"$*\" in *--version*) echo 'Yade version: 2023.02a'; exit 0;; esac\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("DRAGBENCH_YADE", str(fake))
+    monkeypatch.setattr(cost, "study_dt", lambda engines, cache, work, bed_dir, quick: [
+        row for e in engines for row in cost._collision_rows(
+            "dt", e, "dt", "t_c/30", 1.0, PAPER, cost._collision(cache, work, dataclasses.replace(
+                PAPER, steps_per_contact=30), e))])
+    monkeypatch.setitem(cost._RUNNERS, "dt", cost.study_dt)
+    frame = cost.run_study("dt", ["yade", "reference"], tmp_path / "out")
+    assert set(frame["engine"]) == {"reference"} and len(frame) > 0
+    assert [(f["engine"], f["error_type"]) for f in frame.attrs["failures"]] == [("yade", "EngineError")]
+    assert "exited with status 1" in frame.attrs["failures"][0]["error"]
