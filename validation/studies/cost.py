@@ -44,6 +44,7 @@ import pandas as pd
 
 from adapters.scene import Scene
 from validation.collisions import CollisionSpec, analyse_collision, collision_scene
+from validation.paper import PAPER as PAPER_TABLE1
 
 from adapters.identity import cache_key
 
@@ -61,7 +62,7 @@ COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "valu
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
            "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
 
-PAPER = dict(young=1e9, poisson=0.3, density=2700.0, radius=0.025, speed=0.5)
+PAPER = dict(**PAPER_TABLE1.elastic(), radius=PAPER_TABLE1.grain_radius, speed=0.5)
 STUDIES = ("dt", "precision", "stiffness", "size", "effects")
 DRAG_SOFTENING = (1, 10, 30)
 PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),
@@ -429,12 +430,14 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
             "effects": study_effects}
 
 
-def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.DataFrame:
+def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
     """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
 
-    Each engine is studied on its own: an engine that fails (unavailable, a failed or timed-out run, a scene
-    it cannot hold) is recorded in ``frame.attrs["failures"]`` (engine, error type, one-line message) and
-    the study goes on with the other engines.
+    ``on_record(row)`` gets each row as soon as its engine's part of the study has run (the engines' parts are
+    independent: each engine is measured against its own converged or most precise run).  An engine that
+    fails (unavailable, a failed or timed-out run, a scene it cannot hold) is recorded in
+    ``frame.attrs["failures"]`` (study, engine, error type, one-line message) and the study goes on with the
+    other engines.
     """
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 
@@ -446,12 +449,16 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False) -> pd.Da
     rows, failures = [], []
     for engine in engines:
         try:
-            rows += _RUNNERS[name]([engine], cache, work, out / "cache", quick)
+            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick), columns=COLUMNS)
         except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
             first = str(exc).splitlines()[0]
             log.warning("cost study %s: %s failed (%s: %s); going on with the other engines", name, engine,
                         type(exc).__name__, first)
             failures.append({"study": name, "engine": engine, "error_type": type(exc).__name__, "error": first})
+            continue
+        rows += part.to_dict(orient="records")
+        for row in part.to_dict(orient="records") if on_record else ():
+            on_record(row)
     frame = pd.DataFrame(rows, columns=COLUMNS)
     frame.attrs["failures"] = failures
     return frame
