@@ -150,6 +150,40 @@ def stop_process_group(proc: subprocess.Popen, grace: float = KILL_GRACE) -> Non
     proc.wait()
 
 
+class _HeldSignals:
+    """Inside ``with``: SIGINT and SIGTERM are recorded instead of handled, until :meth:`release` restores
+    the handlers and re-raises what was recorded — so an interruption can never fall between starting an
+    engine and being able to stop it (signal handlers can only be set in the main thread; elsewhere a
+    no-op)."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.pending, self.saved = [], {}
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self.saved[sig] = signal.signal(sig, lambda signum, frame: self.pending.append(signum))
+        return self
+
+    def release(self) -> None:
+        import signal
+
+        saved, self.saved = self.saved, {}
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        for signum in self.pending:
+            signal.raise_signal(signum)
+        self.pending = []
+
+    def __exit__(self, *exc):
+        self.release()
+        return False
+
+
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
                env: dict | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
@@ -164,7 +198,7 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     logfile = workdir / log_name
     start = time.perf_counter()
     full_env = {**os.environ, **(env or {})}
-    with open(logfile, "w") as fh:
+    with open(logfile, "w") as fh, _HeldSignals() as held:
         try:
             proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
                                     stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)
@@ -174,6 +208,7 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
             raise EngineUnavailable(f"{argv[0]} cannot be run: {exc}") from None
         _LIVE.add(proc)
         try:
+            held.release()                     # a Ctrl-C or SIGTERM that came meanwhile takes effect here
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             stop_process_group(proc)

@@ -19,7 +19,7 @@ from .base import Deviation
 from .errors import UnrealizableOption
 from .scene import ContactModel, Effect, Material, Scene
 
-__all__ = ["OptionCapability", "Capabilities", "resolve", "describe_capabilities", "effective_young",
+__all__ = ["OptionCapability", "Capabilities", "resolve", "effective_young",
            "effective_shear", "DivergenceLimits", "divergence_limits", "initial_elastic_energy"]
 
 Realizable = Union[tuple, Callable[[Scene], tuple], None]
@@ -100,19 +100,6 @@ def resolve(scene: Scene, capabilities: Capabilities, *, engine: str, closest: b
             raise UnrealizableOption(engine, f"contact_model.{option}", requested, f"{reason}; closest is {value!r}")
         deviations.append(Deviation(option, requested, value, reason, label if label is not None else engine.upper()))
     return dataclasses.replace(cm, **realized), deviations
-
-
-def describe_capabilities(capabilities: Capabilities) -> dict[str, str]:
-    """A readable summary per option (for ``dragbench engines`` and docs): the realizable values or 'any'."""
-    out = {}
-    for option, cap in capabilities.items():
-        if cap.realizable is None:
-            out[option] = "any"
-        elif callable(cap.realizable):
-            out[option] = cap.why(()) if callable(cap.reason) else "scene-dependent"
-        else:
-            out[option] = ", ".join(map(str, cap.realizable))
-    return out
 
 
 def effective_young(a: Material, b: Material) -> float:

@@ -134,15 +134,26 @@ class ReferenceEngine(Engine):
                 "stop_if": _callable_name(stop)}
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
-        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it."""
+        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it, and
+        EngineDiverged when the kernel's divergence check stopped it."""
         import copy
 
         from .errors import EngineTimeout
 
+        from reference_engine import simulation
+
+        from .errors import EngineDiverged, EngineError
+
         limit = self.run_timeout(scene)
         timed = copy.copy(self)
         timed.stop_if = _Deadline(time.monotonic() + limit, self.stop_if)
-        result = Engine.run(timed, scene, workdir)
+        blow_up = getattr(simulation, "BlowUp", None)        # the kernel's own divergence check, where it has one
+        try:
+            result = Engine.run(timed, scene, workdir)
+        except EngineError as exc:
+            if type(exc) is EngineError and blow_up is not None and isinstance(exc.__cause__, blow_up):
+                raise EngineDiverged(exc.message, exc.workdir, exc.log_tail) from exc.__cause__
+            raise
         if result.metadata.get("stopped") == _Deadline.REASON:
             raise EngineTimeout(f"reference engine timed out after {limit:g} s at step {result.metadata['steps']} "
                                 f"of {scene.n_steps}", workdir, timeout=limit)

@@ -127,7 +127,7 @@ def test_cli_froude_flag_sets_speeds_per_radius():
 
 def test_cli_rejects_unknown_engine():
     with pytest.raises(SystemExit):
-        _parser().parse_args(["drag", "--engines", "lammps"])
+        _parser().parse_args(["drag", "--engines", "nonesuch"])
 
 
 def test_engine_options_per_engine():

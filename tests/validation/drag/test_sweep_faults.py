@@ -73,12 +73,11 @@ def test_a_hung_engine_fails_its_job_and_the_sweep_goes_on(tiny_cache, tmp_path,
     marks.mkdir()
     monkeypatch.setenv("DRAGBENCH_YADE", fake_yade(tmp_path, hang_recording_pids(marks)))
     start = time.monotonic()
-    out = run_sweep(setups(1), ["reference", "yade"], tmp_path / "out", workers=0, cache_dir=tiny_cache,
-                    timeout=1.0)
+    out = run_sweep(setups(2), ["yade"], tmp_path / "out", workers=0, cache_dir=tiny_cache, timeout=1.0)
     assert time.monotonic() - start < 60
-    assert [r["engine"] for r in out.rows] == ["reference"]
-    assert [f["engine"] for f in out.failed] == ["yade"] and out.failed[0]["error_type"] == "EngineTimeout"
-    assert not wait_dead(pids(marks / "child.pids"))
+    assert out.rows == [] and [f["error_type"] for f in out.failed] == ["EngineTimeout"] * 2   # both jobs tried
+    assert len(pids(marks / "engine.pids")) == 2
+    assert not wait_dead(pids(marks / "child.pids") + pids(marks / "engine.pids"))
 
 
 @pytest.mark.parametrize("bad", [0, -1.0, float("nan"), float("inf")])
