@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from adapters.identity import EngineIdentity, cache_key
+from adapters.scene import ContactModel
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
                          owner_tag, quarantine, read_sealed_json, remove_stale, seal)
 
@@ -51,13 +52,14 @@ __all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep
            "SweepOutcome"]
 
 
-def engine_options(engine: str, mpi: int | None = None) -> dict:
+def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None) -> dict:
     """Factory options (:func:`adapters.get_engine`) for drag runs on ``engine``.
 
     Every engine runs the closest realizable contact-model option (YADE and LIGGGHTS cannot realize every
     option of the reference, e.g. C_t = C_n or an incremental spring) and records the differences in
     ``metadata['deviations']``; ``mpi`` sets ``mpi_ranks`` for the engines that take it (it is ignored by
-    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine).
+    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine); ``timeout`` [s] per
+    run (None: the engine's default for the scene, see ``Engine.default_timeout``).
     """
     from adapters.factory import accepted_options
 
@@ -67,6 +69,8 @@ def engine_options(engine: str, mpi: int | None = None) -> dict:
         opts["progress"] = False
     if mpi is not None and mpi > 1 and "mpi_ranks" in takes:
         opts["mpi_ranks"] = int(mpi)
+    if timeout is not None:
+        opts["timeout"] = timeout
     return opts
 
 
@@ -87,11 +91,16 @@ class Job:
     key: str = ""
     bed_key: str = ""
     bed_dir: str = ""         #: the settled bed's directory (in the bed cache, or a named bed)
+    contact_model: dict | None = None   #: like-for-like jobs: the drag run's ContactModel fields (bed unchanged)
+    label: str = ""                     #: the row's engine label when it differs from ``engine``
 
     def to_dict(self) -> dict:
-        return {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
-                "identity": self.identity.to_dict() if self.identity else None, "key": self.key,
-                "bed_key": self.bed_key, "bed_dir": self.bed_dir}
+        d = {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
+             "identity": self.identity.to_dict() if self.identity else None, "key": self.key,
+             "bed_key": self.bed_key, "bed_dir": self.bed_dir}
+        if self.contact_model is not None:
+            d.update(contact_model=self.contact_model, label=self.label)
+        return d
 
 
 def _setup_dict(setup: DragSetup) -> dict:
@@ -107,9 +116,11 @@ def setup_from_dict(d: dict) -> DragSetup:
     return DragSetup(**d)
 
 
-def job_key(scene_hash: str, identity: EngineIdentity, setup: DragSetup) -> str:
-    """:func:`cache_key` of the engine identity, the drag scene's content hash and the set-up."""
-    return cache_key("drag-job", identity, scene=scene_hash, setup=_setup_dict(setup))
+def job_key(scene_hash: str, identity: EngineIdentity, setup: DragSetup, contact_model: dict | None = None) -> str:
+    """:func:`cache_key` of the engine identity, the drag scene's content hash and the set-up (and, for a
+    like-for-like job, the drag run's contact model)."""
+    extra = {} if contact_model is None else {"contact_model": contact_model}
+    return cache_key("drag-job", identity, scene=scene_hash, setup=_setup_dict(setup), **extra)
 
 
 def grid(base: DragSetup, radii, speeds, frictions) -> list[DragSetup]:
@@ -257,7 +268,8 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
 
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
-         workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None) -> list[Job]:
+         workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None,
+         timeout: float | None = None) -> list[Job]:
     """Settle the distinct beds (through the executor) and return the keyed jobs.
 
     ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
@@ -283,15 +295,15 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
                                                                 for s in missing.values()], "beds")
         key_of = {k: k for k in distinct}
         bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
-    engines_made = {e: make_engine(e, engine_options(e, mpi)) for e in engines}
+    engines_made = {e: make_engine(e, engine_options(e, mpi, timeout)) for e in engines}
     identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
         bk, bdir = bed_dirs[id(s)]
         scene = drag_scene(load_bed(Path(bdir)), s)
         for e in engines:
-            jobs.append(Job(e, s, engine_options(e, mpi), identities[e], job_key(scene.content_hash, identities[e], s),
-                            bk, bdir))
+            jobs.append(Job(e, s, engine_options(e, mpi, timeout), identities[e],
+                            job_key(scene.content_hash, identities[e], s), bk, bdir))
     return jobs
 
 
@@ -375,16 +387,20 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             bed = load_bed(bed_dir, None if job_dict.get("bed_dir") and not _in_cache(bed_dir, cache_dir)
                            else job_dict["bed_key"])
             scene = drag_scene(bed, setup)
+            if job_dict.get("contact_model") is not None:       # a like-for-like job (like_for_like_jobs)
+                scene = scene.with_changes(contact_model=ContactModel(**job_dict["contact_model"]))
             engine = make_engine(job_dict["engine"], job_dict["options"])
             start = time.perf_counter()
             result = engine.run(scene, workdir)
             elapsed = time.perf_counter() - start
             check_complete(result, scene)
-            m = measure_run(result.timeseries, bed.intruder, t_start=setup.settle_time,
+            m = measure_run(result.timeseries, bed.intruder, t_start=setup.transient,
                             intruder_radius=setup.intruder_radius, speed=setup.speed,
                             grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
             row = {
-                "key": key, "engine": job_dict["engine"], "version": result.metadata.get("version", ""),
+                "key": key, "engine": job_dict.get("label") or job_dict["engine"], "code": job_dict["engine"],
+                "realized_model": json.dumps(result.metadata.get("contact_model", {}), sort_keys=True),
+                "version": result.metadata.get("version", ""),
                 "preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed,
                 "friction_angle": setup.friction_angle, **m.to_dict(),
                 "wall_time": float(result.metadata.get("wall_time", elapsed)), "job_time": elapsed,
@@ -486,15 +502,50 @@ class SweepOutcome:
     cached: list[str]         #: keys loaded from earlier runs
 
 
+def like_for_like_jobs(jobs: list[Job], out: Path) -> list[Job]:
+    """Reference-engine jobs that run another engine's *realized* contact model on the same bed.
+
+    For every finished job of an engine that ran a closest model (``deviations`` in its Result metadata),
+    when the reference engine is in the sweep: a reference job on the same bed and set-up whose drag run
+    uses that engine's realized ContactModel (metadata['contact_model']), labelled
+    ``reference (<engine> model)``.  Pairing it with the engine separates "same model, two codes" from
+    "same code, two models" (the reference job with the requested model); see validation/drag/analysis.py.
+    """
+    refs = {(j.bed_key, _setup_json(j.setup)): j for j in jobs if j.engine == "reference" and j.contact_model is None}
+    extra = {}
+    for j in jobs:
+        ref = refs.get((j.bed_key, _setup_json(j.setup)))
+        if j.engine == "reference" or j.contact_model is not None or ref is None:
+            continue
+        try:
+            row, ref_row = load_row(out / "jobs" / j.key, j.key), load_row(out / "jobs" / ref.key, ref.key)
+        except DamagedArtefact:
+            continue                         # not finished (failed or damaged): nothing to match yet
+        model = json.loads(row.get("realized_model") or "{}")
+        if not row.get("deviations") or not model:
+            continue
+        key = job_key(ref_row["scene_hash"], ref.identity, ref.setup, model)
+        extra[key] = dataclasses.replace(ref, contact_model=model, label=f"reference ({j.engine} model)", key=key)
+    return list(extra.values())
+
+
+def _setup_json(setup: DragSetup) -> str:
+    return json.dumps(_setup_dict(setup), sort_keys=True, default=str)
+
+
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
-              on_result=None) -> SweepOutcome:
+              timeout: float | None = None, on_result=None, like_for_like: bool = True) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
+
+    With ``like_for_like`` (default) a second pass runs the :func:`like_for_like_jobs` of the first.
 
     ``on_result(row)``, when given, is called in this process with each job's row dict: first for every
     job finished earlier (``row["cached"]`` True), then for each job as it finishes (a failure record
-    has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).
+    has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).  ``timeout``
+    [s] per engine run (None: each engine's default for the scene); a run past it is a failed job
+    (EngineTimeout) and the sweep goes on.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
@@ -504,7 +555,10 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
     _Executor(workers, None)          # check the executor options before anything runs
     clean_leftovers(out)
-    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed)
+    if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
+        raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
+    jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
+                timeout=timeout)
     done: dict[str, dict] = {}
     for j in jobs:
         if (out / "jobs" / j.key).exists():
@@ -519,10 +573,27 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
             if j.key in done:
                 on_result({**done[j.key], "cached": True})
     results: list[dict] = []
+    each = (lambda row: on_result({**row, "cached": False})) if on_result is not None else None
     if todo:
-        each = (lambda row: on_result({**row, "cached": False})) if on_result is not None else None
         results = _run_all(_Executor(workers, scheduler), run_job,
                            [(j.to_dict(), str(out), str(cache_dir)) for j in todo], "drag", each)
+    if like_for_like:
+        extra, more = like_for_like_jobs(jobs, out), []
+        for j in extra:
+            if (out / "jobs" / j.key).exists():
+                try:
+                    done[j.key] = load_row(out / "jobs" / j.key, j.key)
+                    if on_result is not None:
+                        on_result({**done[j.key], "cached": True})
+                    continue
+                except DamagedArtefact as exc:
+                    quarantine(out / "jobs" / j.key, f"{exc.path.name}: {exc.why}")
+            more.append(j)
+        if more:
+            log.info("sweep: %d like-for-like reference jobs", len(more))
+            results += _run_all(_Executor(workers, scheduler), run_job,
+                                [(j.to_dict(), str(out), str(cache_dir)) for j in more], "like-for-like", each)
+        jobs, todo = jobs + extra, todo + more
     rows = []
     for j in jobs:
         try:
