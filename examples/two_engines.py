@@ -36,4 +36,4 @@ for name in engines:
     export_result(results[name], scene, out / name / "particles")
 
 table = compare_results(results, scene)
-print(table[["engine", "against", "quantity", "mean_a", "mean_b", "relative_rms", "correlation"]].to_string())
+print(table[["engine", "against", "quantity", "mean_a", "mean_b", "relative_rms", "trace_correlation"]].to_string())

@@ -20,7 +20,7 @@ def test_two_engines_example_runs_and_compares(tmp_path):
     lines = [line.split() for line in proc.stdout.splitlines()[1:]]
     assert {(w[1], w[3]) for w in lines} >= {("liggghts", "kinetic_energy"), ("liggghts", "fz_0")}
     ke = next(w for w in lines if w[3] == "kinetic_energy")
-    assert float(ke[6]) < 0.05                   # relative RMS difference of the kinetic energies
+    assert float(ke[6]) < 0.05 and float(ke[7]) > 0.99    # relative RMS difference, trace correlation
     for engine in ("reference", "liggghts"):
         assert (tmp_path / engine / "result" / "metadata.json").exists()
         assert (tmp_path / engine / "particles" / f"{engine}.pvd").exists()

@@ -6,8 +6,8 @@ with a ``.pvd`` series for ParaView, a LAMMPS dump for OVITO; :mod:`adapters.par
 initial state, every ``--snapshots DT`` (or the file's recording.snapshot_interval) and the final state.
 
 The comparison pairs every engine with the first one, quantity by quantity, on the sample times both
-hold: kinetic energy, coordination and, for each recorded body, the force components and contact count
-(:func:`paired_summary`).  It is written to ``OUT/comparison.csv`` and printed (``--json``: one object per
+hold after ``--t-start``: kinetic energy, coordination and, for each recorded body, the force components
+and contact count, with the drag report's paired statistics (:func:`compare_results`).  It is written to ``OUT/comparison.csv`` and printed (``--json``: one object per
 engine run, then one per compared quantity).  With ``--tolerance`` a relative RMS difference above it is a
 failed check (exit status 1); without it the comparison is informative.  Engines and output follow
 :mod:`validation.cli_common`.
@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ import pandas as pd
 
 from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
 
-__all__ = ["register", "run", "PairedSummary", "paired_summary", "compare_results", "compared_columns",
-           "with_snapshots"]
+__all__ = ["register", "run", "compare_results", "compared_columns", "with_snapshots"]
 
 
 def register(sub) -> None:
@@ -43,6 +41,7 @@ def register(sub) -> None:
     p.add_argument("--tolerance", type=float,
                    help="fail (exit 1) when a quantity's relative RMS difference from the first engine exceeds "
                         "this (none: the comparison is informative)")
+    p.add_argument("--t-start", type=float, default=0.0, help="compare the samples after this time [s]")
     p.add_argument("--json", action="store_true", help="print one JSON object per engine run and per comparison")
     p.set_defaults(func=run)
 
@@ -68,39 +67,6 @@ def _formats(text: str) -> tuple[str, ...]:
     return names
 
 
-@dataclass(frozen=True)
-class PairedSummary:
-    """Series a (an engine) against series b (the first engine) at matched sample times.
-
-    A small paired summary; validation.drag.paired's compare_pair (the drag report's) can replace it.
-    """
-    samples: int
-    mean_a: float
-    mean_b: float
-    mean_difference: float        #: ⟨a − b⟩
-    rms_difference: float         #: √⟨(a − b)²⟩
-    max_abs_difference: float     #: max |a − b|
-    relative_rms: float           #: rms_difference / √⟨b²⟩ (0 when both vanish, inf when only b does)
-    correlation: float            #: Pearson r (NaN when a series is constant)
-
-
-def paired_summary(t_a, a, t_b, b, dt: float) -> PairedSummary:
-    """:class:`PairedSummary` of a against b on the sample times both hold (matched on round(t/dt))."""
-    ia = np.rint(np.asarray(t_a, float) / dt).astype(np.int64)
-    ib = np.rint(np.asarray(t_b, float) / dt).astype(np.int64)
-    _, pa, pb = np.intersect1d(ia, ib, return_indices=True)
-    if len(pa) == 0:
-        raise ValueError("the two series share no sample time")
-    x, y = np.asarray(a, float)[pa], np.asarray(b, float)[pb]
-    d = x - y
-    rms = float(np.sqrt(np.mean(d ** 2)))
-    scale = float(np.sqrt(np.mean(y ** 2)))
-    rel = rms / scale if scale > 0 else (0.0 if rms == 0 else math.inf)
-    corr = float(np.corrcoef(x, y)[0, 1]) if np.std(x) > 0 and np.std(y) > 0 else math.nan
-    return PairedSummary(len(d), float(np.mean(x)), float(np.mean(y)), float(np.mean(d)), rms,
-                         float(np.max(np.abs(d))), rel, corr)
-
-
 def compared_columns(scene) -> list[str]:
     """The time-series columns every engine writes for ``scene``: kinetic_energy, coordination, and per
     recorded body fx, fy, fz and contacts."""
@@ -111,8 +77,13 @@ def compared_columns(scene) -> list[str]:
     return cols
 
 
-def compare_results(results: dict, scene, tolerance: float | None = None) -> pd.DataFrame:
-    """One row per (engine, quantity): the engine's series paired with the first engine's."""
+def compare_results(results: dict, scene, tolerance: float | None = None, t_start: float = 0.0) -> pd.DataFrame:
+    """One row per (engine, quantity): the engine's series paired with the first engine's on the sample
+    times both hold after ``t_start`` (:func:`validation.drag.paired.compare_pair`, the drag report's paired
+    statistics), with the window means and ``relative_rms`` = RMS(a − b) / RMS(b) (0 when both vanish, inf
+    when only b does); ``passed`` is relative_rms <= ``tolerance`` (None without one)."""
+    from .drag.paired import compare_pair, match_series
+
     names = list(results)
     rows = []
     if len(names) < 2:
@@ -121,9 +92,14 @@ def compare_results(results: dict, scene, tolerance: float | None = None) -> pd.
     for name in names[1:]:
         ts = results[name].timeseries
         for col in compared_columns(scene):
-            s = paired_summary(ts["time"], ts[col], first["time"], first[col], scene.dt)
-            passed = None if tolerance is None else bool(s.relative_rms <= tolerance)
-            rows.append({"engine": name, "against": names[0], "quantity": col, **dataclasses.asdict(s),
+            t, a, b = match_series(ts["time"], ts[col], first["time"], first[col], scene.dt)
+            pair = compare_pair(t, a, b, t_start)
+            keep = t > t_start
+            scale = float(np.sqrt(np.mean(b[keep] ** 2)))
+            rel = pair.rms_difference / scale if scale > 0 else (0.0 if pair.rms_difference == 0 else math.inf)
+            passed = None if tolerance is None else bool(rel <= tolerance)
+            rows.append({"engine": name, "against": names[0], "quantity": col, "mean_a": float(np.mean(a[keep])),
+                         "mean_b": float(np.mean(b[keep])), **dataclasses.asdict(pair), "relative_rms": rel,
                          "tolerance": tolerance, "passed": passed})
     return pd.DataFrame(rows)
 
@@ -137,6 +113,8 @@ def run(args) -> int:
     formats = _formats(args.export)
     if args.tolerance is not None and not (math.isfinite(args.tolerance) and args.tolerance >= 0):
         raise ValueError(f"tolerance = {args.tolerance!r}: must be a finite number >= 0")
+    if not (math.isfinite(args.t_start) and args.t_start >= 0):
+        raise ValueError(f"t_start = {args.t_start!r}: must be a time >= 0 s")
     scene = with_snapshots(load_scene_file(args.scene), args.snapshots)
     engines = build_engines(args, "run")
     for engine in engines.values():         # every refusal before any engine runs
@@ -158,7 +136,7 @@ def run(args) -> int:
         if not args.json:
             print(f"{name:9s} {record['version']}: {record['steps']} steps of {scene.particles.count} particles in "
                   f"{record['wall_time']:.2f} s; {len(files)} files in {base / 'particles'}")
-    table = compare_results(results, scene, args.tolerance)
+    table = compare_results(results, scene, args.tolerance, args.t_start)
     if len(table):
         atomic_write_text(args.out / "comparison.csv", table.to_csv(index=False))
     for row in table.to_dict("records"):
@@ -166,7 +144,7 @@ def run(args) -> int:
         if not args.json:
             verdict = "" if row["passed"] is None else (" ok" if row["passed"] else " FAILED")
             print(f"  {row['engine']:9s} vs {row['against']:9s} {row['quantity']:15s} mean {row['mean_a']:.6g} vs "
-                  f"{row['mean_b']:.6g}, rel. RMS difference {row['relative_rms']:.3g}, r = {row['correlation']:.4f}"
+                  f"{row['mean_b']:.6g}, rel. RMS difference {row['relative_rms']:.3g}, r = {row['trace_correlation']:.4f}"
                   f"{verdict}")
     failed = int((table["passed"] == False).sum()) if len(table) else 0   # noqa: E712 (None is not a failure)
     line = f"dragbench run: {scene.name} on {', '.join(results)}; output in {args.out}"

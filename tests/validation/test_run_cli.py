@@ -61,7 +61,7 @@ def test_engine_written_piles_run_on_three_engines_and_export(tmp_path, capsys, 
                                                       "contacts_16")}
     ke = {c["engine"]: c for c in comparisons if c["quantity"] == "kinetic_energy"}
     # the same grains fall on the same floor: kinetic energies agree to a few per cent, traces correlate
-    assert all(c["relative_rms"] < 0.05 and c["correlation"] > 0.99 for c in ke.values()), ke
+    assert all(c["relative_rms"] < 0.05 and c["trace_correlation"] > 0.99 for c in ke.values()), ke
     assert results["reference"].timeseries["coordination"].max() > 0               # the grains have landed
 
 
