@@ -7,8 +7,8 @@ provenance:
   platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines lammps --out bl-lammps --save-baseline /work/wt/scenes/tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
-  created: '2026-12-15T04:36:51+00:00'
+  command: dragbench compare collisions --quick --engines lammps --out /tmp/scenes_t/bl2-lammps --save-baseline tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
+  created: '2026-12-15T04:56:04+00:00'
 engines:
   lammps:
     version: 29 Sep 2021 update 2
@@ -18,7 +18,7 @@ engines:
       mpi_ranks: 1
       processors: null
       binary: /usr/bin/lmp
-    source_fingerprint: 781740794ec1ae3a
+    source_fingerprint: 54badb9d49b84f75
 figures:
 - engine: lammps
   case: headon-elastic

@@ -7,8 +7,8 @@ provenance:
   platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines liggghts --out bl-liggghts --save-baseline /work/wt/scenes/tests/validation/compare/data/baselines/collisions-quick-liggghts.yaml
-  created: '2026-12-15T04:36:40+00:00'
+  command: dragbench compare collisions --quick --engines liggghts --out /tmp/scenes_t/bl2-liggghts --save-baseline tests/validation/compare/data/baselines/collisions-quick-liggghts.yaml
+  created: '2026-12-15T04:55:48+00:00'
 engines:
   liggghts:
     version: 3.8.0
@@ -18,7 +18,7 @@ engines:
       mpi_ranks: 1
       processors: null
       binary: /usr/bin/liggghts
-    source_fingerprint: 31f8ddd583413551
+    source_fingerprint: c0537d858789c80e
 figures:
 - engine: liggghts
   case: headon-elastic

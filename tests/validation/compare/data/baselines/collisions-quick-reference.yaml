@@ -7,8 +7,8 @@ provenance:
   platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines reference --out bl-reference --save-baseline /work/wt/scenes/tests/validation/compare/data/baselines/collisions-quick-reference.yaml
-  created: '2026-12-15T04:36:25+00:00'
+  command: dragbench compare collisions --quick --engines reference --out /tmp/scenes_t/bl2-reference --save-baseline tests/validation/compare/data/baselines/collisions-quick-reference.yaml
+  created: '2026-12-15T04:55:30+00:00'
 engines:
   reference:
     version: dragbench 0.1.0 (numba 0.68.1, python 3.11.7)
@@ -17,7 +17,7 @@ engines:
       threads: 1
       skin: null
       stop_if: null
-    source_fingerprint: a80645e9bd21bb42
+    source_fingerprint: b353eb627ac7badf
 figures:
 - engine: reference
   case: headon-elastic

@@ -7,8 +7,8 @@ provenance:
   platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines yade --out bl-yade --save-baseline /work/wt/scenes/tests/validation/compare/data/baselines/collisions-quick-yade.yaml
-  created: '2026-12-15T04:37:23+00:00'
+  command: dragbench compare collisions --quick --engines yade --out /tmp/scenes_t/bl2-yade --save-baseline tests/validation/compare/data/baselines/collisions-quick-yade.yaml
+  created: '2026-12-15T04:56:52+00:00'
 engines:
   yade:
     version: 2023.02a
@@ -17,7 +17,7 @@ engines:
       closest: false
       threads: 1
       binary: /usr/bin/yade
-    source_fingerprint: 890fb293f0e95d2f
+    source_fingerprint: 5b24ec7d3c6747d3
 figures:
 - engine: yade
   case: headon-elastic
