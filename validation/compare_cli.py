@@ -11,7 +11,7 @@ import time
 from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
 
 COMMANDS = {
-    "collisions": "two-particle collision suite and Chung & Ooi (2011) tests 1-4, 7 on every engine",
+    "collisions": "two-particle collision suite and Chung & Ooi (2011) tests 1-8 on every engine",
     "contact-law": "one contact through prescribed normal ramps and a tangential cycle, per term",
 }
 

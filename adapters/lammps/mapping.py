@@ -24,8 +24,12 @@ is ``fix wall/gran granular`` with the same law (R* = r, m* = the grain's mass);
 wall's own modulus formula (:func:`wall_coeff`).  Rolling and twisting resistance stay off (as in the
 reference engine): the adapter never writes them.
 
-What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``).  Differences that no ContactModel option names
-are listed by :func:`known_differences`.
+What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``) when a
+viscous tangential force exists (C_t > 0 with normal damping; without it the two caps are one law).  Differences
+that no ContactModel option names are listed by :func:`known_differences`: the main one is the contact-point
+velocity arm (full radii r_i ω_i + r_j ω_j in pair_granular.cpp, the reference engine r − δ/2), which alone
+leaves ~1.5e-3 in spin and tangential restitution on an oblique impact; patching the reference engine's
+``relative_velocity`` arms to the full radii brings LAMMPS and the reference engine to ~1e-9 (measured).
 """
 from __future__ import annotations
 
@@ -68,7 +72,9 @@ CAPABILITIES: Capabilities = {
     "damping_end": OptionCapability(("clamped", "free"), Effect.NORMAL_DAMPING, "limit_damping or not"),
     "tangential_spring": OptionCapability(("incremental", "total"), Effect.FRICTION,
                                           "tangential mindlin/force or mindlin"),
-    "coulomb_cap": OptionCapability(("total",), Effect.FRICTION, UNREALIZABLE["coulomb_cap=elastic"]),
+    # exercised only with a viscous tangential force: with C_t = 0 (or no normal damping) the capped force is the
+    # elastic one and both caps are the same law, |F_el| <= mu F_n
+    "coulomb_cap": OptionCapability(("total",), Effect.TANGENTIAL_DAMPING, UNREALIZABLE["coulomb_cap=elastic"]),
     "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any x_gammat = C_t/C_n >= 0"),
 }
 
@@ -197,7 +203,8 @@ def known_differences(scene: Scene) -> list[str]:
         return []
     out = ["tangential contact-point velocity uses the full radii r_i w_i + r_j w_j (pair_granular.cpp; torque "
            "arms r - delta/2), the reference engine r - delta/2 for both: an O(delta/r) change of the rotational "
-           "part of v_t (oblique 30 deg impact at 0.5 m/s: spin and tangential restitution differ by ~1.5e-3)"]
+           "part of v_t (oblique 30 deg impact at 0.5 m/s: spin and tangential restitution differ by ~1.5e-3; with the "
+           "reference engine's arms patched to the full radii they agree to ~1e-9)"]
     if scene.contact_model.tangential_spring == "total":
         out.append("the total-displacement history is rescaled to its length after the projection on the new "
                    "tangent plane (the reference engine only projects it): second order in the normal's "

@@ -23,7 +23,20 @@ Known difference that no input can remove (:func:`known_differences`): YADE's sp
 is the sphere centre projected on the wall, so the wall force's torque arm is r − δ (reference r − δ/2), and
 the tangential velocity uses arm r (``noRatch``; with ``noRatch=False`` it is r − δ and the two errors add).
 Oblique sphere–plane impacts therefore differ from the reference by ~1e-3 in spin and ~3e-4 in tangential
-restitution (measured at 200 steps per contact); normal quantities agree to round-off.
+restitution (measured at 200 steps per contact); normal quantities agree to round-off.  A second one, for any
+frictional contact: ``ScGeom::rotate`` (pkg/dem/ScGeom.cpp, yade/trunk) turns the stored shear force by the
+normal's rotation *and* about the new normal by ½Δt n·(ω₁ + ω₂) (the "twist" of the contact); the reference
+engine's incremental spring only projects and rescales it, so contacts whose bodies spin about the normal differ.
+
+Precision builds (``yade-longdouble``, ``-float128``, ``-mpfr150``) run the same law with wider reals.  On the
+collision suite's head-on impacts their damped restitution differs from the double build's by ~1e-6, far
+above round-off, and the cause is the scene, not YADE: :func:`validation.collisions.collision_scene` starts
+the spheres exactly two steps of travel apart, so at step 2 they touch with δ = 0 in exact arithmetic and the
+sign of the round-off decides whether a contact exists.  The mpfr150 build sees δ ≈ +1e-19 m where double sees
+δ ≤ 0, and because the Tsuji damping force c_n v_n ∝ δ^{1/4} (Hilton & Tordesillas 2013, Eq. 3) is singular
+at first touch, that round-off overlap gives a finite force (−0.019 N against a 30 N peak at 200 steps per
+contact) for one step: Δv/v = 5e-7, Δe = 1e-6.  With first touch half a step into the contact the builds agree
+to 3e-14 (measured, e = 0.5 clamped at t_c/200: double 0.49940860165942, mpfr150 0.49940860165939).
 """
 from __future__ import annotations
 
@@ -176,6 +189,10 @@ def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Devi
 def known_differences(scene: Scene) -> list[str]:
     """Differences from the reference engine that YADE cannot remove for this scene (reported in metadata)."""
     out = []
+    if Effect.FRICTION in scene.effects:
+        out.append("twist: YADE's ScGeom::rotate also turns the stored shear force about the contact normal by "
+                   "dt/2 n.(w1 + w2) each step; the reference engine's incremental spring only projects and "
+                   "rescales it (contacts spinning about their normal differ)")
     if scene.planes and Effect.FRICTION in scene.effects:
         out.append("sphere-plane contacts: YADE's wall contact point is the sphere centre projected on the wall "
                    "(torque arm r - delta, reference r - delta/2) and the tangential velocity uses arm r; "

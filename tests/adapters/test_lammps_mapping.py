@@ -150,3 +150,12 @@ def test_a_plane_gets_one_wall_fix_per_free_material():
     assert [w.split()[:3] for w in walls] == [["fix", "wall0t1", "wt1"], ["fix", "wall0t2", "wt2"]]
     assert walls[0].split()[6] == repr(mapping.wall_coeff(plan.coeffs[(1, 2)]).young)     # a–b law
     assert walls[1].split()[6] == repr(mapping.wall_coeff(plan.coeffs[(2, 2)]).young)     # b–b law
+
+
+def test_elastic_cap_without_tangential_damping_is_not_a_deviation():
+    """With C_t = 0 (or no normal damping) the capped force is the elastic one: both caps are one law."""
+    undamped_t = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 0.0))
+    assert mapping.unrealizable(undamped_t) == []
+    LammpsEngine().check(undamped_t)
+    elastic = Material(1e9, 0.3, 2700.0, restitution=1.0, friction_angle=20.0)
+    assert mapping.unrealizable(pair_scene((elastic,), cm=ContactModel("clamped", "incremental", "elastic", 1.0))) == []

@@ -265,3 +265,10 @@ def test_missing_binary_reports_install_command(monkeypatch, tmp_path):
 def test_command_line():
     assert YadeEngine(precision="mpfr150", threads=2).command() == [
         "yade-mpfr150", "-j", "2", "-n", "-x", "driver.py", "params.json"]
+
+
+def test_known_differences_list_the_twist_rotation_for_frictional_contacts_only():
+    """ScGeom::rotate turns the shear force about the normal by dt/2 n.(w1 + w2); the reference engine does not."""
+    assert mapping.known_differences(pair_scene(dataclasses.replace(GRAIN, friction_angle=0.0))) == []
+    diffs = mapping.known_differences(pair_scene(dataclasses.replace(GRAIN, friction_angle=20.0)))
+    assert len(diffs) == 1 and diffs[0].startswith("twist:") and "n.(w1 + w2)" in diffs[0]

@@ -51,7 +51,7 @@ class SuiteCase:
     analyse: Callable[[CollisionSpec, Scene, pd.DataFrame], dict[str, float]] | None = None
     frictional: bool = False
     cross_engine: tuple[str, ...] = ()      #: quantities compared with the reference engine of the same family
-    cross_tolerance: float = 5e-3
+    cross_tolerance: float | None = 5e-3    #: None: the comparison is reported (informative), not asserted
     group: str = ""                         #: for figures: headon, layer, t1, t2, t3, t4, t7
     params: dict = field(default_factory=dict)
     curve: Callable[[CollisionSpec, Scene, pd.DataFrame], pd.DataFrame] | None = None   #: default impact_curve

@@ -1,4 +1,4 @@
-"""Chung & Ooi (2011) tests 1–4 and 7 as suite cases; inputs and expected values from validation/data.
+"""Chung & Ooi (2011) tests 1–8 as suite cases; inputs and expected values from validation/data.
 
 - T1: two identical spheres head-on, elastic (glass, limestone): peak force, max overlap, contact time.
 - T2: sphere on a rigid plane, elastic (Al alloy, Mg alloy): the same quantities.
@@ -6,8 +6,16 @@
 - T4: oblique impact of an Al-oxide sphere on a rigid plane, |V| = 3.9 m/s, μ = 0.092, e = 0.98: in gross sliding
   (θ > 32.5°) impulse theory e_t = 1 − μ(1+e)/tan θ and Rω = −2.5 μ(1+e)V_n; below, engine against reference
   engine of the same tangential family.
+- T5: oblique impact on a rigid plane at fixed V_n = 5 m/s, tangential velocity swept (steel, polyethylene; μ = 0.3,
+  e = 1): in gross sliding (x = V_t/(μV_n) > 7) e_t = 1 − 2μV_n/V_t and Rω' = −2.5μ(1+e)V_n; below, engine
+  against reference engine of the same family.
+- T6: a sphere spinning at ω on a rigid plane, centre V_t = 0, V_n = 0.2 m/s (Al alloy, nylon; μ = 0.4, e = 0.5):
+  with x = 3.5μ(1+e)V_n/(ωR) < 1 the contact slides throughout and β = −V'_st/V_st = x − 1,
+  R(ω − ω') = 2.5μ(1+e)V_n, V'_t = −μ(1+e)V_n; for x > 1 engine against reference engine.
 - T7: two identical spheres head-on with opposite spins whose surfaces move together at the contact: no slip,
   so ω' = ω and V'_t = 0.
+- T8: T6 on a frozen sphere five times larger instead of the plane (R* = 5R/6, m* = m): the impulse theory is the
+  same (its factor 3.5 does not depend on the radii or masses of solid spheres).
 
 The "rigid" plane is a plane material ``rigid_plane_young_factor`` (1e6) times stiffer than the sphere, so E* is
 within ~1e-6 of E/(1−ν²).  A plane, not a frozen grain, because the tests are defined on a plane; YADE's wall
@@ -31,7 +39,8 @@ from ..theory import ImpactReduction, headon_reduction, hertz_impact, sliding_sp
 from .cases import SuiteCase
 
 __all__ = ["DATA_FILE", "load_data", "tolerances", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
-           "analyse_spin", "plane_reduction", "chung_ooi_cases", "expected_t1_t3"]
+           "spun_builder", "analyse_spin", "analyse_spun", "analyse_oblique", "plane_reduction", "chung_ooi_cases", "expected_t1_t3",
+           "spin_for_x"]
 
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "chung_ooi_2011.yaml"
 
@@ -103,12 +112,63 @@ def analyse_spin(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[st
     return out
 
 
+def spun_builder(omega: float, build=None):
+    """Scene builder: ``build`` (default :func:`collision_scene`) with body 0 spinning at ω about z, the rest
+    not spinning, so that its contact point (at +R x̂) moves at ωR along +y (Chung & Ooi T6, T8)."""
+    def spun(spec: CollisionSpec) -> Scene:
+        scene = build(spec) if build is not None else collision_scene(spec)
+        p = scene.particles
+        spins = np.zeros((p.count, 3))
+        spins[0, 2] = omega
+        return scene.with_changes(particles=Particles(p.positions, p.radii, p.material, p.role, p.velocities,
+                                                      spins))
+    return spun
+
+
+def analyse_spun(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[str, float]:
+    """Restitution, spin ω' and centre tangential velocity V'_t of body 0 after the impact, and the normalised
+    recoil: β = −V'_st/V_st (V_st = ω R the contact point's initial speed; partner at rest; arm R once apart),
+    spin_change = R(ω − ω')/(2.5 μ(1+e)V_n) and tangential_impulse = −V'_t/(μ(1+e)V_n), both 1 in gross
+    sliding (rigid-body impulse theory, Chung & Ooi 2011 §2)."""
+    out = analyse_collision(spec, scene, ts).to_dict()
+    omega0 = float(scene.particles.angular_velocities[0, 2])
+    w, vt = float(ts["wz_0"].iloc[-1]), float(ts["vy_0"].iloc[-1])
+    impulse = math.tan(math.radians(spec.friction_angle)) * (1.0 + spec.restitution) * spec.normal_speed
+    out.update(angular_velocity=w, tangential_velocity=vt,
+               beta=-(vt + w * spec.radius) / (omega0 * spec.radius),
+               spin_change=spec.radius * (omega0 - w) / (2.5 * impulse), tangential_impulse=-vt / impulse)
+    out["coulomb_excess"] = max(0.0, out["spin_change"] - 1.0, out["tangential_impulse"] - 1.0)
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def analyse_oblique(spec: CollisionSpec, scene: Scene, ts: pd.DataFrame) -> dict[str, float]:
+    """:func:`analyse_collision` of an oblique impact on a plane plus ``coulomb_excess``: by how much the
+    tangential impulse exceeds the Coulomb bound μ × the normal impulse, read from the centre's tangential
+    velocity change and the spin (ΔV_t ≤ μ(1+e)V_n, R|ω'| ≤ 2.5μ(1+e)V_n; 0 when within it)."""
+    out = {k: v for k, v in analyse_collision(spec, scene, ts).to_dict().items() if v is not None}
+    impulse = math.tan(math.radians(spec.friction_angle)) * (1.0 + out["restitution"]) * spec.normal_speed
+    dv = spec.tangential_speed * (1.0 - out["tangential_restitution"]) / impulse
+    spin = spec.radius * abs(out["angular_velocity"]) / (2.5 * impulse)
+    out["coulomb_excess"] = max(0.0, dv - 1.0, spin - 1.0)
+    return out
+
+
+def _coulomb_bound(tol: float) -> Expectation:
+    return Expectation(0.0, tol, absolute=True,
+                       basis="Coulomb bound: tangential impulse <= mu x normal impulse (measured excess over it)")
+
+
+def spin_for_x(x: float, mu: float, e: float, normal_speed: float, radius: float) -> float:
+    """ω of Chung & Ooi T6/T8 at normalised incidence x = 3.5μ(1+e)V_n/(ωR): ω = 3.5μ(1+e)V_n/(xR)."""
+    return 3.5 * mu * (1.0 + e) * normal_speed / (x * radius)
+
+
 def _hertz_checks(expected: dict, tol: float, basis: str) -> dict[str, Expectation]:
     return {q: Expectation(float(expected[q]), tol, basis=basis) for q in ("peak_force", "max_overlap", "contact_time")}
 
 
 def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None) -> list[SuiteCase]:
-    """Suite cases of tests 1–4 and 7 (``quick``: one case per test)."""
+    """Suite cases of tests 1–8 (``quick``: one case per test)."""
     tol = tolerances(data)
     steps = float(steps or data["steps_per_contact"])
     factor = float(data["rigid_plane_young_factor"])
@@ -190,6 +250,89 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
             cases.append(SuiteCase(f"co-t7/{key}/omega={omega:g}", spec, checks, build=spin_builder(float(omega)),
                                    analyse=analyse_spin, frictional=True, group="t7",
                                    params={"material": key, "omega": float(omega)}))
+    cases += _t5_cases(data, tests[5], tol, steps, factor, quick)
+    for test in (6, 8):
+        cases += _spin_sweep_cases(data, test, tests[test], tol, steps, factor, quick)
+    return cases
+
+
+def _t5_cases(data, t5, tol, steps, factor, quick) -> list[SuiteCase]:
+    """T5: V_n fixed, V_t swept; impulse theory in gross sliding (x > 7), cross-engine below."""
+    mu, e, vn = float(t5["friction"]), float(t5["restitution"]), float(t5["normal_speed"])
+    theta_f = math.degrees(math.atan(mu))
+    sliding = t5["quick_tangential_speeds"] if quick else t5["gross_sliding_tangential_speeds"]
+    partial = [] if quick else t5["partial_slip_tangential_speeds"]
+    keys = t5["materials"][:1] if quick else t5["materials"]
+    cases = []
+    for key in keys:
+        for vt in sorted([*sliding, *partial]):
+            vt = float(vt)
+            angle = math.degrees(math.atan2(vt, vn))
+            spec = _plane_spec(data, key, steps, factor, math.hypot(vn, vt), t5["radius"], angle=angle,
+                               restitution=e, friction_angle=theta_f,
+                               tangential_damping_ratio=float(t5["tangential_damping_ratio"]))
+            x = vt / (mu * vn)
+            checks = {"restitution": Expectation(e, tol["restitution"], absolute=True, basis="e_out = e_in")}
+            if vt in sliding:
+                basis = f"impulse theory, gross sliding (x = {x:.3g} > 7)"
+                checks["tangential_restitution"] = Expectation(sliding_tangential_restitution(mu, e, angle),
+                                                               tol["gross_sliding"], basis=basis)
+                # the torque arm is r - delta/2 (reference engine), r - delta (YADE wall) or r (LAMMPS), not the
+                # rigid-body r: R omega' is low by up to delta/R, ~3 % on the soft polyethylene
+                arm = plane_reduction(spec, factor).reference()["max_overlap"] / spec.radius
+                checks["angular_velocity"] = Expectation(-sliding_spin(mu, e, spec.normal_speed, spec.radius),
+                                                         tol["gross_sliding"] + arm,
+                                                         basis=f"{basis}; tolerance + delta_max/R = {arm:.2g} "
+                                                               "(torque arm r - O(delta))")
+            else:
+                checks["coulomb_excess"] = _coulomb_bound(tol["gross_sliding"])
+            # partial slip depends on the model and on each engine's contact-point arms (r - delta/2, r - delta,
+            # r: see the adapters' known differences), so engine against engine is reported, not asserted
+            cases.append(SuiteCase(f"co-t5/{key}/vt={vt:g}", spec, checks, build=plane_builder(factor),
+                                   analyse=analyse_oblique, frictional=True,
+                                   cross_engine=() if vt in sliding else ("tangential_restitution", "angular_velocity"),
+                                   cross_tolerance=None, group="t5",
+                                   params={"material": key, "x": x, "tangential_speed": vt,
+                                           "sliding": vt in sliding}))
+    return cases
+
+
+def _spin_sweep_cases(data, test, t, tol, steps, factor, quick) -> list[SuiteCase]:
+    """T6 (plane) and T8 (frozen larger sphere): V_n fixed, centre V_t = 0, spin ω swept through x."""
+    mu, e, vn, radius = float(t["friction"]), float(t["restitution"]), float(t["normal_speed"]), float(t["radius"])
+    theta_f = math.degrees(math.atan(mu))
+    sliding = t["quick_x"] if quick else t["gross_sliding_x"]
+    partial = [] if quick else t["partial_slip_x"]
+    keys = t["materials"][:1] if quick else t["materials"]
+    common = dict(restitution=e, friction_angle=theta_f, tangential_damping_ratio=float(t["tangential_damping_ratio"]))
+    cases = []
+    for key in keys:
+        for x in sorted([*sliding, *partial]):
+            x = float(x)
+            omega = spin_for_x(x, mu, e, vn, radius)
+            if t["geometry"] == "sphere-plane":
+                spec = _plane_spec(data, key, steps, factor, vn, radius, **common)
+                build = spun_builder(omega, plane_builder(factor))
+            else:
+                spec = material_spec(data, key, radius=radius, radius2=float(t["partner_radius"]), speed=vn,
+                                     frozen_partner=True, steps_per_contact=steps, **common)
+                build = spun_builder(omega)
+            checks = {"restitution": Expectation(e, tol["restitution"], absolute=True, basis="e_out = e_in")}
+            if x in sliding:
+                basis = f"impulse theory, gross sliding (x = {x:g} < 1)"
+                s = tol["sliding_recoil"]
+                checks["beta"] = Expectation(x - 1.0, s, absolute=True, basis=basis + ": beta = x - 1")
+                checks["spin_change"] = Expectation(1.0, s, absolute=True,
+                                                    basis=basis + ": R(w - w') = 2.5 mu (1+e) V_n")
+                checks["tangential_impulse"] = Expectation(1.0, s, absolute=True,
+                                                           basis=basis + ": V_t' = -mu (1+e) V_n")
+            else:
+                checks["coulomb_excess"] = _coulomb_bound(tol["gross_sliding"])
+            cases.append(SuiteCase(f"co-t{test}/{key}/x={x:g}", spec, checks, build=build, analyse=analyse_spun,
+                                   frictional=True,
+                                   cross_engine=() if x in sliding else ("beta", "spin_change", "tangential_impulse"),
+                                   cross_tolerance=None, group=f"t{test}",
+                                   params={"material": key, "x": x, "omega": omega, "sliding": x in sliding}))
     return cases
 
 

@@ -27,6 +27,10 @@ Cases (probe at the origin, driver on the −x side, n = +x from driver to probe
   moves along +y and gravity −y brings it back: ξ = y rises to A = ``tangential_amplitude``·δ₀, returns and
   reverses to −A.  With μ = tan θ the spring sticks, slides at the Coulomb cap μF_n, unloads, reverses and slides
   again.  At fixed overlap the incremental and total springs coincide: F_t = k_t ξ until the cap, k_t = 8G*√(R*δ).
+- ``tangential-cycle-damped`` (per family and Coulomb cap): the cycle with C_t = C_n (ρ_t = 1, the paper's
+  choice) and an e < 1 chosen so that the viscous force C_t v_t is ``tangential_damping_fraction`` × μF_n at the
+  start.  The caps now differ: 'elastic' caps |F_el| ≤ μF_n with no viscous part while sliding (YADE,
+  LIGGGHTS), 'total' caps |F_el − C_t v_t| ≤ μF_n (Eq. 4 as printed; LAMMPS); the reference engine runs both.
 - ``oblique-ramp`` (per family): the normal ramp with a tangential parabola that turns round at T/3, so k_t(δ)
   changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
   total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
@@ -60,8 +64,9 @@ __all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", 
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
            "TOLERANCES", "FAMILIES"]
 
-#: which reference-engine tangential family each engine realizes
-FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "reference": ("incremental", "total")}
+#: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
+FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
+            "reference": ("incremental", "total")}
 
 #: per-term tolerances on max |engine − closed form| / scale (see :func:`compare_law_run`)
 TOLERANCES = {
@@ -89,6 +94,7 @@ class ContactLawSpec:
     tangential_amplitude: float = 0.5     #: A/δ₀ of the cycle (the cap is reached at ≈ 0.24 δ₀ for μ = 0.3)
     oblique_amplitude: float = 0.3        #: tangential excursion / δ_max of the oblique ramp
     damping_ratio: float = 0.5            #: damping / elastic normal force halfway up the damped ramp
+    tangential_damping_fraction: float = 0.3  #: damped cycle: C_t v_t(0) / (μ F_n) at the held overlap
     perturbation: float = 1e-7            #: ε = contact force / (driver mass × imposed acceleration)
     steps: int = 4000
     samples: int = 400
@@ -96,6 +102,7 @@ class ContactLawSpec:
     def __post_init__(self):
         from adapters.scene import SceneError
         for name in ("young", "radius", "overlap", "duration", "damping_ratio", "perturbation",
+                     "tangential_damping_fraction",
                      "tangential_amplitude", "oblique_amplitude"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -144,16 +151,28 @@ class ContactLawSpec:
 
 @dataclass(frozen=True)
 class LawCase:
-    """One contact-law scene: its kind, the normal end rule and the tangential family it runs with."""
+    """One contact-law scene: its kind, the normal end rule, the tangential family it runs with, the Coulomb
+    cap and the tangential damping ratio C_t/C_n (> 0 only on the damped tangential cycle, whose e < 1 is
+    chosen so that the viscous force is ``tangential_damping_fraction`` of the cap at the start)."""
     kind: str                     #: normal-elastic | normal-damped | tangential-cycle | oblique-ramp
     damping_end: str = "clamped"
     tangential_spring: str = "incremental"
+    coulomb_cap: str = "elastic"
+    tangential_damping_ratio: float = 0.0
+
+    @property
+    def damped_tangential(self) -> bool:
+        """True when a viscous tangential force acts (the only case where the two Coulomb caps differ)."""
+        return self.kind == "tangential-cycle" and self.tangential_damping_ratio > 0
 
     @property
     def name(self) -> str:
         """kind, with the end rule (damped ramp) or the spring family (tangential cases) after a slash."""
         if self.kind == "normal-damped":
             return f"{self.kind}/{self.damping_end}"
+        if self.damped_tangential:
+            return (f"{self.kind}-damped/{self.tangential_spring}/{self.coulomb_cap}-cap"
+                    f"/ct={self.tangential_damping_ratio:g}")
         if self.kind in ("tangential-cycle", "oblique-ramp"):
             return f"{self.kind}/{self.tangential_spring}"
         return self.kind
@@ -163,7 +182,8 @@ class LawCase:
         """The model column of the case's records: end rule, and spring family and cap when frictional."""
         if not self.frictional:
             return self.damping_end
-        return f"{self.damping_end}/{self.tangential_spring}/elastic-cap"
+        ct = f"/ct={self.tangential_damping_ratio:g}" if self.damped_tangential else ""
+        return f"{self.damping_end}/{self.tangential_spring}/{self.coulomb_cap}-cap{ct}"
 
     @property
     def frictional(self) -> bool:
@@ -179,13 +199,18 @@ LAW_CASES = (
     LawCase("tangential-cycle", tangential_spring="total"),
     LawCase("oblique-ramp", tangential_spring="incremental"),
     LawCase("oblique-ramp", tangential_spring="total"),
+    # load-unload-reverse with C_t = C_n (the paper's choice) under each cap: the caps differ only here
+    *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap=cap, tangential_damping_ratio=1.0)
+      for cap in ("total", "elastic") for f in ("incremental", "total")),
 )
 
 
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
-    """All cases; ``quick`` drops the oblique ramps and the free-rule damped ramp."""
+    """All cases; ``quick`` drops the oblique ramps, the free-rule damped ramp and the elastic-cap damped
+    cycles (keeping the total-cap ones)."""
     if quick:
-        return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped")
+        return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped"
+                     and not (c.damped_tangential and c.coulomb_cap == "elastic"))
     return LAW_CASES
 
 
@@ -221,6 +246,18 @@ def _damped_restitution(spec: ContactLawSpec, mass: float, vn: float, end_rule: 
     return restitution_from_alpha(alpha, end_rule)
 
 
+def _tangential_damping_restitution(spec: ContactLawSpec, mass: float, vt: float, mu: float, ratio: float,
+                                    end_rule: str) -> float:
+    """e whose α makes the viscous tangential force C_t v_t = f μ K_n δ₀^{3/2} at the start of the cycle
+    (f = spec.tangential_damping_fraction, C_t = ρ_t α √(m K_n) δ₀^{1/4}, Eq. 3 and C_t = ρ_t C_n):
+    α = f μ K_n δ₀^{5/4} / (ρ_t √(m K_n) v_t)."""
+    from reference_engine.damping import restitution_from_alpha
+
+    d0 = spec.overlap
+    alpha = spec.tangential_damping_fraction * mu * spec.k_n * d0 ** 1.25 / (ratio * math.sqrt(mass * spec.k_n) * vt)
+    return restitution_from_alpha(alpha, end_rule)
+
+
 def kinematics(spec: ContactLawSpec, case: LawCase) -> Kinematics:
     """The imposed driver path of ``case`` (see the module docstring)."""
     r, d, T = spec.radius, spec.overlap, spec.duration
@@ -242,7 +279,12 @@ def kinematics(spec: ContactLawSpec, case: LawCase) -> Kinematics:
                          "oblique-ramp")
     acc = float(np.linalg.norm(a))
     mass = spec.force_scale / (spec.perturbation * acc)
-    e = _damped_restitution(spec, mass, vn, case.damping_end) if case.kind == "normal-damped" else 1.0
+    if case.kind == "normal-damped":
+        e = _damped_restitution(spec, mass, vn, case.damping_end)
+    elif case.damped_tangential:
+        e = _tangential_damping_restitution(spec, mass, vt, mu, case.tangential_damping_ratio, case.damping_end)
+    else:
+        e = 1.0
     return Kinematics(p0, v0, a, mu, e, mass)
 
 
@@ -260,7 +302,8 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
     return Scene(
         materials=(mat,), particles=particles, domain=Domain((-8 * r, -4 * r, -4 * r), (4 * r, 4 * r, 4 * r)),
         dt=spec.dt, duration=spec.dt * spec.steps, gravity=kin.a,
-        contact_model=ContactModel(case.damping_end, case.tangential_spring, "elastic", 0.0),
+        contact_model=ContactModel(case.damping_end, case.tangential_spring, case.coulomb_cap,
+                                   case.tangential_damping_ratio),
         recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=False, coordination=False,
                             sample_interval=every * spec.dt),
         max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=f"contact-law {case.name}")
@@ -284,8 +327,9 @@ def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) 
     delta = 2.0 * spec.radius - dist
     alpha = alpha_for(kin.restitution, case.damping_end)
     damping = alpha * math.sqrt(kin.mass * spec.k_n)
-    hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu, 0.0,
-                           case.damping_end == "clamped", spring or case.tangential_spring, "elastic", spec.dt)
+    hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu,
+                           case.tangential_damping_ratio, case.damping_end == "clamped",
+                           spring or case.tangential_spring, case.coulomb_cap, spec.dt)
     frame = pd.DataFrame({"step": steps, "time": t, "delta": delta, "xi_y": pos[:, 1] - kin.p0[1],
                           "fn_elastic": hist["fn_elastic"], "fn_damping": hist["fn_damping"], "fn": hist["fn"],
                           "ft_x": hist["ft"][:, 0], "ft_y": hist["ft"][:, 1], "ft_z": hist["ft"][:, 2],
@@ -392,6 +436,20 @@ def family_checks(spec: ContactLawSpec, cases) -> tuple[list[Check], dict[str, p
         value = float(np.max(np.linalg.norm(ft_i - ft_t, axis=1)))
         rows.append(Check.of("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
                              "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
+                             rel_error=value / scale))
+    for case in cases:
+        if not (case.damped_tangential and case.coulomb_cap == "total"):
+            continue
+        other = forms.get(case.name.replace("/total-cap/", "/elastic-cap/"))
+        if other is None:
+            continue
+        ft_a = forms[case.name][["ft_x", "ft_y", "ft_z"]].to_numpy()
+        ft_b = other[["ft_x", "ft_y", "ft_z"]].to_numpy()
+        scale = float(np.max(np.linalg.norm(ft_a, axis=1)))
+        value = float(np.max(np.linalg.norm(ft_a - ft_b, axis=1)))
+        rows.append(Check.of("closed-form", f"tangential-cycle-damped/{case.tangential_spring}", "cap_difference",
+                             value, scale, None, "total vs elastic cap",
+                             "max |F_t(total cap) - F_t(elastic cap)| [N] / max |F_t| (informative)",
                              rel_error=value / scale))
     return rows, forms
 

@@ -10,13 +10,18 @@ import pandas as pd
 
 from adapters.scene import atomic_write_bytes
 
+from .cases import model_label
+
 log = logging.getLogger(__name__)
 
 __all__ = ["reference_curve", "summary", "markdown_table", "write_tables", "collision_figures", "contact_law_figures",
-           "write_collision_report", "write_contact_law_report"]
+           "write_collision_report", "write_contact_law_report", "agreement_digits", "collision_agreement",
+           "contact_law_agreement", "agreement_summary", "write_agreement"]
 
 ENGINE_STYLE = {"reference": dict(color="k", ls="-", lw=1.2), "yade": dict(color="tab:blue", ls="--", lw=1.5),
-                "liggghts": dict(color="tab:red", ls=":", lw=2.0)}
+                "liggghts": dict(color="tab:red", ls=":", lw=2.0), "lammps": dict(color="tab:orange", ls="-.", lw=1.5)}
+#: relative differences below this are round-off of float64: reported as 16 digits
+_ROUND_OFF = 1e-16
 
 
 def _style(engine: str) -> dict:
@@ -97,6 +102,98 @@ def _contact_start(curve: pd.DataFrame) -> float:
     if k == 0:
         return float(t[0])
     return float(t[k - 1] + (t[k] - t[k - 1]) * -d[k - 1] / (d[k] - d[k - 1]))
+
+
+# ----------------------------------------------------------------------------------------- agreement
+def agreement_digits(rel_diff: float) -> float:
+    """Agreeing significant digits of a relative difference d: −log10(d), 16 at or below float64 round-off,
+    NaN when d is not finite."""
+    if not math.isfinite(rel_diff):
+        return float("nan")
+    return 16.0 if rel_diff <= _ROUND_OFF else float(-math.log10(rel_diff))
+
+
+def _pairs(names) -> list[tuple[str, str]]:
+    names = sorted(names, key=lambda n: (n != "reference", n))
+    return [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
+
+
+def collision_agreement(outcome) -> pd.DataFrame:
+    """Every pair of engines that ran a case with the same model (end rule, tangential family, cap), per
+    compared quantity (the case's cross-engine quantities, else its expectations): both values, the relative
+    difference |a − b| / max(|a|, |b|) and the agreeing digits.  Quantities whose both values are ~0 (below
+    1e-12 of the case's other values) are left out: their relative difference means nothing."""
+    by_case: dict[tuple[str, str], dict[str, object]] = {}
+    for (engine, name, family), run in outcome.runs.items():
+        if run.values is not None:
+            by_case.setdefault((name, model_label(run.spec, run.case.frictional)), {})[engine] = run
+    rows = []
+    for (name, model), runs in sorted(by_case.items()):
+        case = next(iter(runs.values())).case
+        quantities = case.cross_engine or tuple(case.expectations)
+        for a, b in _pairs(runs):
+            va, vb = runs[a].values, runs[b].values
+            for q in quantities:
+                if q not in va or q not in vb:
+                    continue
+                x, y = float(va[q]), float(vb[q])
+                scale = max(abs(x), abs(y))
+                if scale < 1e-12:
+                    continue
+                d = abs(x - y) / scale
+                rows.append({"case": name, "model": model, "quantity": q, "engine_a": a, "engine_b": b,
+                             "value_a": x, "value_b": y, "rel_diff": d, "digits": agreement_digits(d)})
+    return pd.DataFrame(rows, columns=["case", "model", "quantity", "engine_a", "engine_b", "value_a", "value_b",
+                                       "rel_diff", "digits"])
+
+
+def contact_law_agreement(outcome) -> pd.DataFrame:
+    """Every pair of engines that ran a contact-law case (same options): max |F_a − F_b| over the samples
+    of the normal and the tangential force, over the largest closed-form force, and the agreeing digits."""
+    by_case: dict[str, dict[str, pd.DataFrame]] = {}
+    for (engine, name), curve in outcome.curves.items():
+        by_case.setdefault(name, {})[engine] = curve
+    rows = []
+    for name, curves in sorted(by_case.items()):
+        cf = outcome.closed_forms[name]
+        for term, cols in (("normal_force", ["fn"]), ("tangential_force", ["ft_x", "ft_y", "ft_z"])):
+            scale = float(np.max(np.linalg.norm(cf[cols].to_numpy(), axis=1)))
+            if scale <= 0:
+                continue
+            for a, b in _pairs(curves):
+                fa, fb = curves[a][cols].to_numpy(), curves[b][cols].to_numpy()
+                d = float(np.max(np.linalg.norm(fa - fb, axis=1))) / scale
+                rows.append({"case": name, "model": "", "quantity": term, "engine_a": a, "engine_b": b,
+                             "value_a": float(np.max(np.abs(fa))), "value_b": float(np.max(np.abs(fb))),
+                             "rel_diff": d, "digits": agreement_digits(d)})
+    return pd.DataFrame(rows, columns=["case", "model", "quantity", "engine_a", "engine_b", "value_a", "value_b",
+                                       "rel_diff", "digits"])
+
+
+def agreement_summary(table: pd.DataFrame) -> pd.DataFrame:
+    """Per engine pair: how many (case, quantity) comparisons, the worst and the median agreeing digits, and
+    the comparison of the worst."""
+    rows = []
+    for (a, b), g in table.groupby(["engine_a", "engine_b"], sort=False):
+        worst = g.loc[g["digits"].idxmin()]
+        rows.append({"engine_a": a, "engine_b": b, "comparisons": len(g), "worst_digits": float(worst["digits"]),
+                     "median_digits": float(g["digits"].median()),
+                     "worst": f"{worst['case']} {worst['quantity']}"})
+    return pd.DataFrame(rows, columns=["engine_a", "engine_b", "comparisons", "worst_digits", "median_digits",
+                                       "worst"])
+
+
+def write_agreement(table: pd.DataFrame, out: Path, stem: str, title: str) -> list[Path]:
+    """``stem``.csv (every comparison) and ``stem``.md (the per-pair summary, then every comparison)."""
+    out.mkdir(parents=True, exist_ok=True)
+    csv, md = out / f"{stem}.csv", out / f"{stem}.md"
+    atomic_write_bytes(csv, table.to_csv(index=False).encode())
+    summ = agreement_summary(table)
+    lines = [f"# {title}", "",
+             "Digits: -log10 of the relative difference (16: round-off).  Only pairs that ran the same options.", "",
+             "## Per engine pair", ""] + _md_rows(summ) + ["", "## Every comparison", ""] + _md_rows(table) + [""]
+    atomic_write_bytes(md, "\n".join(lines).encode())
+    return [csv, md]
 
 
 # ----------------------------------------------------------------------------------------- collisions
@@ -230,6 +327,8 @@ def write_collision_report(outcome, out: str | Path) -> list[Path]:
     """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``."""
     out = Path(out)
     files = write_tables(outcome.table, out, "collisions", "dragbench compare collisions")
+    files += write_agreement(collision_agreement(outcome), out, "collisions_agreement",
+                             "dragbench compare collisions: pairwise engine agreement")
     files += collision_figures(outcome, out)
     log.info("collision report: %s", ", ".join(str(f) for f in files))
     return files
@@ -239,6 +338,8 @@ def write_contact_law_report(outcome, out: str | Path) -> list[Path]:
     """contact_law.csv, contact_law.md and the contact-law figures of an outcome, in ``out``."""
     out = Path(out)
     files = write_tables(outcome.table, out, "contact_law", "dragbench compare contact-law")
+    files += write_agreement(contact_law_agreement(outcome), out, "contact_law_agreement",
+                             "dragbench compare contact-law: pairwise engine agreement")
     files += contact_law_figures(outcome, out)
     log.info("contact-law report: %s", ", ".join(str(f) for f in files))
     return files

@@ -2,10 +2,19 @@
 
 Cases: head-on elastic and damped impacts of two equal spheres (Hertz closed form; damped: the exact scaled
 damped-Hertz ODE, both end rules where the engine can), a sphere on a frozen grain (m* = m), a sphere on a
-frozen grain layer (:func:`validation.theory.layer_reduction`), and Chung & Ooi (2011) tests 1–4 and 7
+frozen grain layer (:func:`validation.theory.layer_reduction`), and Chung & Ooi (2011) tests 1–8
 (:mod:`validation.compare.chung_ooi`).  Each engine runs frictional cases with its own tangential family
 (YADE incremental, LIGGGHTS total; the reference engine both), so partial-slip oblique impacts, which depend
 on the family, are compared engine against reference engine of the same family.
+
+YADE's precision builds (``yade-longdouble``, ``-float128``, ``-mpfr150``, where installed) run the head-on
+cases beside the double build (engine column ``yade-<precision>``): their own checks, and each quantity against
+YADE double.  Where the spheres touch exactly at a step (δ = 0 in exact arithmetic, as
+:func:`validation.collisions.collision_scene` starts them) the builds' damped restitution differs by ~1e-6:
+the round-off sign of that δ decides whether a contact exists, and the Tsuji damping force ∝ δ^{1/4}
+(Hilton & Tordesillas 2013, Eq. 3) is singular at first touch, so a 1e-19 m overlap gives a finite one-step
+impulse.  The ``/mid-step`` variant starts first touch half a step into the contact and the builds agree to
+round-off there (see :mod:`adapters.yade.mapping`).
 
 Output: :class:`validation.checks.Check` records, one at a time (``on_record``), gathered in a
 :class:`SuiteOutcome` whose ``table`` is the tidy table.  A combination an engine cannot realize gives one
@@ -15,6 +24,7 @@ the Chung & Ooi data file's (validation/data/chung_ooi_2011.yaml).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -38,7 +48,8 @@ log = logging.getLogger(__name__)
 
 __all__ = ["SuiteOutcome", "headon_cases", "layer_cases", "layer_spec_reduction", "layer_scene", "analyse_layer",
            "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite", "cross_engine_checks",
-           "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED"]
+           "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED", "precision_engines",
+           "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL", "PRECISION_TOUCH_TOL"]
 
 #: damped impacts converge at first order in dt (the damping force sees the half-step velocity and δ^{1/4} is
 #: singular at first touch): peak force 6.7e-3, 1.4e-3, 5.3e-4 off the ODE at 100, 400, 1000 steps per contact
@@ -46,6 +57,13 @@ DAMPED_STEPS_PER_CONTACT = 1000.0
 CROSS_HEADON_TOL = 1e-4    #: head-on impacts, engine against the reference engine at the same dt
 LAYER_TOL = 2e-3           #: frozen layer against its 1-D reduction (neglects O(δ/r) geometry; see layer_reduction)
 LAYER_SPEED = 0.05         #: m/s; small so that δ/r ~ 1e-3 and the neglected geometric terms stay ~1e-4
+#: precision build against YADE double, first touch mid-step: round-off only (measured 3e-14 on e)
+PRECISION_TOL = 1e-10
+#: the same with first touch exactly on a step: the round-off overlap's one-step damping impulse (measured
+#: Δe = 1e-6 with mpfr150 at 1000 steps per contact; see the module docstring)
+PRECISION_TOUCH_TOL = 1e-5
+#: the head-on cases the precision builds run (and their mid-step variants)
+PRECISION_CASES = ("headon-elastic", "headon-damped/clamped")
 
 
 # ----------------------------------------------------------------------------------------- cases
@@ -156,7 +174,7 @@ def layer_cases(steps_per_contact: float = 1000.0, quick: bool = False, data: di
 
 def suite_cases(quick: bool = False, steps_per_contact: float | None = None,
                 data: dict | None = None) -> list[SuiteCase]:
-    """Every suite case: head-on, frozen grain, frozen grain layer and Chung & Ooi tests 1–4 and 7 (``quick``:
+    """Every suite case: head-on, frozen grain, frozen grain layer and Chung & Ooi tests 1–8 (``quick``:
     a CI subset).  ``data``: the Chung & Ooi data (default: the data file)."""
     data = data if data is not None else chung_ooi.load_data()
     n = float(steps_per_contact or data["steps_per_contact"])
@@ -206,7 +224,8 @@ def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:
     return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q],
                      case.cross_tolerance, model_label(run.spec, case.frictional),
                      f"against the reference engine, {run.family} spring (model-specific, no closed form); "
-                     "relative error")
+                     + ("relative error" if case.cross_tolerance is not None else
+                        "relative difference, informative: model-specific (contact-point arms, spring details)"))
             for q in case.cross_engine if q in run.values and q in reference.values]
 
 
@@ -233,11 +252,13 @@ def _families(engine_name: str, case: SuiteCase) -> tuple[str, ...]:
     return FAMILIES.get(engine_name, ("incremental", "total"))
 
 
-def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase]) -> Iterator[tuple[CaseRun, list[Check]]]:
+def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase],
+               done: dict | None = None) -> Iterator[tuple[CaseRun, list[Check]]]:
     """Run the cases engine by engine (reference first), yielding each run with its Checks, cross-engine
-    ones included as soon as the reference run of that case and family exists."""
+    ones included as soon as the reference run of that case and family exists (in this call or in ``done``,
+    earlier runs keyed by (engine, case name, family), which this call extends)."""
     order = sorted(engines, key=lambda n: n != "reference")
-    done: dict[tuple[str, str, str], CaseRun] = {}
+    done = done if done is not None else {}
     for name in order:
         for case in cases:
             for family in _families(name, case):
@@ -252,14 +273,90 @@ def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase]) -> Iterator
                 yield run, checks
 
 
+# ----------------------------------------------------------------------------------------- precision builds
+def midstep_scene(spec: CollisionSpec) -> Scene:
+    """:func:`validation.collisions.collision_scene` with the partner half a step of travel closer, so that
+    first touch falls mid-step (δ = v Δt/2 at the first contact step, far above round-off)."""
+    from ..collisions import collision_scene
+
+    scene = collision_scene(spec)
+    p = scene.particles
+    pos = p.positions.copy()
+    pos[1, 0] -= 0.5 * spec.normal_speed * spec.time_step
+    return scene.with_changes(particles=Particles(pos, p.radii, p.material, p.role, p.velocities,
+                                                  p.angular_velocities))
+
+
+def precision_cases(cases: list[SuiteCase]) -> list[SuiteCase]:
+    """The :data:`PRECISION_CASES` among ``cases``, each followed by its ``/mid-step`` variant."""
+    out = []
+    for case in cases:
+        if case.name in PRECISION_CASES:
+            out += [case, dataclasses.replace(case, name=f"{case.name}/mid-step", build=midstep_scene,
+                                              group="precision")]
+    return out
+
+
+def precision_engines(engines: dict) -> dict:
+    """``yade-<precision>`` → YadeEngine for every installed precision build beyond double, configured as the
+    given ``yade`` engine (none when ``yade`` is not among ``engines``)."""
+    yade = engines.get("yade")
+    if yade is None or not hasattr(yade, "precision"):
+        return {}
+    from adapters.yade import PRECISIONS, YadeEngine
+
+    out = {}
+    for precision in PRECISIONS:
+        if precision == yade.precision:
+            continue
+        engine = YadeEngine(precision=precision, closest=yade.closest, timeout=yade.timeout, threads=yade.threads)
+        info = engine.info()
+        if info.available:
+            out[f"yade-{precision}"] = engine
+        else:
+            log.info("precision build %s skipped: %s", precision, info.reason)
+    return out
+
+
+def precision_checks(run: CaseRun, double: CaseRun) -> list[Check]:
+    """``run`` (a precision build) against YADE double's run of the same case, every measured quantity."""
+    if run.values is None or double.values is None:
+        return []
+    tol = PRECISION_TOL if run.case.name.endswith("/mid-step") else PRECISION_TOUCH_TOL
+    why = ("first touch mid-step: round-off only" if tol == PRECISION_TOL else
+           "first touch exactly on a step: the round-off overlap's one-step damping impulse (delta^1/4)")
+    return [Check.of(run.engine, run.case.name, f"{q} (vs yade double)", run.values[q], double.values[q], tol,
+                     model_label(run.spec, run.case.frictional), f"precision build against YADE double; {why}; "
+                     "relative error")
+            for q in ("peak_force", "max_overlap", "contact_time", "restitution")
+            if q in run.values and q in double.values]
+
+
 def run_suite(engines: dict, workdir: str | Path = "collisions", quick: bool = False,
-              cases: list[SuiteCase] | None = None, on_record: RecordSink | None = None) -> SuiteOutcome:
+              cases: list[SuiteCase] | None = None, on_record: RecordSink | None = None,
+              precisions: bool = True) -> SuiteOutcome:
     """Run every case on every engine (``engines``: name → Engine); each Check goes to ``on_record`` as it is
-    made and into the outcome."""
+    made and into the outcome.  ``precisions``: with ``yade`` among the engines, also run the head-on cases on
+    YADE's installed precision builds (engine ``yade-<precision>``) against YADE double."""
     cases = cases if cases is not None else suite_cases(quick)
-    outcome = SuiteOutcome([], {}, cases)
-    for run, checks in iter_suite(engines, Path(workdir), cases):
+    workdir = Path(workdir)
+    outcome = SuiteOutcome([], {}, list(cases))
+    for run, checks in iter_suite(engines, workdir, cases):
         outcome.runs[(run.engine, run.case.name, run.family)] = run
         for c in checks:
             emit(c, outcome.records, on_record)
+    extra = precision_engines(engines) if precisions else {}
+    pcases = precision_cases(cases) if extra else []
+    if extra and pcases:
+        midstep = [c for c in pcases if c.name.endswith("/mid-step")]
+        outcome.cases += midstep
+        base = {n: engines[n] for n in ("reference", "yade") if n in engines}
+        runs = iter_suite(base, workdir / "precision", midstep, outcome.runs)
+        runs = itertools.chain(runs, iter_suite(extra, workdir / "precision", pcases, outcome.runs))
+        for run, checks in runs:
+            if run.engine in extra:
+                double = outcome.runs.get(("yade", run.case.name, run.family))
+                checks = checks + (precision_checks(run, double) if double is not None else [])
+            for c in checks:
+                emit(c, outcome.records, on_record)
     return outcome

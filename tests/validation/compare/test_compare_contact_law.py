@@ -154,6 +154,31 @@ def test_damped_ramp_has_the_requested_damping_ratio_at_mid_loading():
     assert kinematics(SPEC, case).restitution < 1.0
 
 
+def test_damped_cycle_has_the_requested_viscous_fraction_and_the_caps_differ():
+    """C_t v_t = f μ F_n at the start; 'total' keeps |F_t| ≤ μF_n throughout, 'elastic' exceeds it while
+    sticking (viscous part on top) and the two differ by ~f; the undamped cycle's caps coincide."""
+    elastic = dataclasses.replace(DAMPED_TOTAL_CAP, coulomb_cap="elastic")
+    assert DAMPED_TOTAL_CAP.name == "tangential-cycle-damped/incremental/total-cap/ct=1"
+    assert DAMPED_TOTAL_CAP.model == "clamped/incremental/total-cap/ct=1"
+    kin = kinematics(SPEC, DAMPED_TOTAL_CAP)
+    assert kin.restitution < 1.0
+    scene = law_scene(SPEC, DAMPED_TOTAL_CAP)
+    assert scene.contact_model.coulomb_cap == "total" and scene.contact_model.tangential_damping_ratio == 1.0
+    tot, el = closed_form(SPEC, DAMPED_TOTAL_CAP), closed_form(SPEC, elastic)
+    ft = lambda f: np.linalg.norm(f[["ft_x", "ft_y", "ft_z"]].to_numpy(), axis=1)   # noqa: E731
+    assert np.all(ft(tot) <= kin.mu * tot["fn"].to_numpy() * (1 + 1e-12))
+    assert np.max(ft(el) / (kin.mu * el["fn"].to_numpy())) > 1 + 0.5 * SPEC.tangential_damping_fraction
+    # first step: k_t v_t dt elastic plus C_t v_t viscous, the latter f μ F_n
+    alpha = el.attrs["alpha"]
+    mass = kin.mass
+    c_t = alpha * math.sqrt(mass * SPEC.k_n) * SPEC.overlap ** 0.25
+    assert c_t * kin.v0[1] == pytest.approx(SPEC.tangential_damping_fraction * kin.mu * SPEC.force_scale, rel=1e-6)
+    undamped = LawCase("tangential-cycle", tangential_spring="incremental")
+    a = closed_form(SPEC, undamped)
+    b = closed_form(SPEC, dataclasses.replace(undamped, coulomb_cap="total"))
+    np.testing.assert_array_equal(a[["ft_x", "ft_y", "ft_z"]].to_numpy(), b[["ft_x", "ft_y", "ft_z"]].to_numpy())
+
+
 def test_quick_cases_are_a_subset():
     quick = law_cases(quick=True)
     assert set(quick) < set(LAW_CASES) and {c.kind for c in quick} == {"normal-elastic", "normal-damped",
@@ -174,8 +199,13 @@ def fake_timeseries(spec, case, scale=1.0, drop_last=False) -> pd.DataFrame:
     return ts.iloc[:-1] if drop_last else ts
 
 
+DAMPED_TOTAL_CAP = LawCase("tangential-cycle", tangential_spring="incremental", coulomb_cap="total",
+                           tangential_damping_ratio=1.0)
+
+
 @pytest.mark.parametrize("case", [LawCase("normal-elastic"), LawCase("normal-damped", "free"),
-                                  LawCase("tangential-cycle", tangential_spring="total")], ids=lambda c: c.name)
+                                  LawCase("tangential-cycle", tangential_spring="total"), DAMPED_TOTAL_CAP],
+                         ids=lambda c: c.name)
 def test_a_perfect_engine_passes_and_a_one_percent_wrong_one_fails(case):
     cf = closed_form(SPEC, case)
     mu = cf.attrs["mu"]
@@ -233,7 +263,8 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     """Normal elastic, damped (both rules), tangential unload/reverse, Coulomb cap and the oblique ramp."""
     out = run_contact_law({"reference": get_engine("reference")}, SPEC, tmp_path)
     t = out.table[(out.table.engine == "reference") & (out.table.quantity != "initial_stick")]
-    assert len(t) == 2 * len(LAW_CASES) + 2            # a term and the trajectory per case; cycles have two terms
+    cycles = sum(c.kind == "tangential-cycle" for c in LAW_CASES)
+    assert len(t) == 2 * len(LAW_CASES) + cycles      # a term and the trajectory per case; cycles have two terms
     bad = t[~t["passed"].astype(bool)]
     assert bad.empty, bad.to_string()
     fam = out.table[out.table.quantity == "family_difference"].set_index("case")["rel_error"]

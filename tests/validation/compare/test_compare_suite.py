@@ -17,7 +17,7 @@ from validation.compare.suite import (CaseRun, cross_engine_checks, headon_cases
 
 def test_data_file_has_provenance_tolerances_and_consistent_numbers():
     data = load_data()
-    assert set(data["tests"]) == {1, 2, 3, 4, 7}
+    assert set(data["tests"]) == {1, 2, 3, 4, 5, 6, 7, 8}
     tol = tolerances(data)
     assert tol["hertz"] == 1e-3 and tol["restitution"] == 3e-3
     headon = {c.name: c for c in headon_cases()}
@@ -30,16 +30,17 @@ def test_data_file_has_provenance_tolerances_and_consistent_numbers():
     assert table["rel_error"].max() < 2e-4, table.to_string()    # tabulated to 5 digits
 
 
-def test_chung_ooi_cases_cover_tests_1_to_4_and_7():
+def test_chung_ooi_cases_cover_tests_1_to_8():
     data = load_data()
     groups = {c.group for c in chung_ooi_cases(data)}
-    assert groups == {"t1", "t2", "t3", "t4", "t7"}
+    assert groups == {"t1", "t2", "t3", "t4", "t5", "t6", "t7", "t8"}
     t4 = [c for c in chung_ooi_cases(data) if c.group == "t4"]
     sliding = [c for c in t4 if c.params["sliding"]]
     assert sliding and all("angular_velocity" in c.expectations for c in sliding)
     assert all(c.frictional and c.cross_engine for c in t4)
     quick = suite_cases(quick=True)
-    assert len(quick) < len(suite_cases()) and {c.group for c in quick} >= {"headon", "layer", "t1", "t3", "t4", "t7"}
+    assert len(quick) < len(suite_cases()) and {c.group for c in quick} >= {"headon", "layer", "t1", "t3", "t4", "t7",
+                                                                              "t5", "t6", "t8"}
 
 
 def test_rigid_plane_scene_uses_a_stiff_plane_material():
@@ -151,3 +152,139 @@ def test_chung_ooi_does_not_import_the_suite():
     code = "import sys, validation.compare.chung_ooi; print('validation.compare.suite' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# ----------------------------------------------------------------------------------------- Chung & Ooi 5, 6, 8
+def test_t5_expects_impulse_theory_in_gross_sliding_and_the_coulomb_bound_below():
+    data = load_data()
+    t5 = [c for c in chung_ooi_cases(data) if c.group == "t5"]
+    mu, vn = data["tests"][5]["friction"], data["tests"][5]["normal_speed"]
+    sliding = [c for c in t5 if c.params["sliding"]]
+    partial = [c for c in t5 if not c.params["sliding"]]
+    assert sliding and partial and all(c.params["x"] > 7 for c in sliding) and all(c.params["x"] < 7 for c in partial)
+    for c in sliding:
+        assert c.spec.normal_speed == pytest.approx(vn, rel=1e-12)
+        e_t = c.expectations["tangential_restitution"].reference
+        assert e_t == pytest.approx(1 - 2 * mu * vn / c.params["tangential_speed"], rel=1e-12)   # e = 1
+        assert c.expectations["angular_velocity"].reference * c.spec.radius == pytest.approx(-2.5 * mu * 2 * vn)
+        assert not c.cross_engine
+    assert all("coulomb_excess" in c.expectations and c.cross_tolerance is None for c in partial)
+
+
+@pytest.mark.parametrize("test", [6, 8])
+def test_spin_sweeps_set_the_spin_from_x_and_expect_beta_x_minus_1(test):
+    from validation.compare.chung_ooi import spin_for_x
+    data = load_data()
+    t = data["tests"][test]
+    cases = [c for c in chung_ooi_cases(data) if c.group == f"t{test}"]
+    for c in cases:
+        scene = c.scene()
+        omega = scene.particles.angular_velocities[0, 2]
+        assert omega == pytest.approx(spin_for_x(c.params["x"], t["friction"], t["restitution"], t["normal_speed"],
+                                                 t["radius"]))
+        # x = 3.5 mu (1+e) V_n / (omega R)
+        assert 3.5 * t["friction"] * (1 + t["restitution"]) * t["normal_speed"] / (omega * t["radius"]) == \
+            pytest.approx(c.params["x"])
+        assert scene.particles.velocities[0, 1] == 0.0
+        if c.params["sliding"]:
+            assert c.expectations["beta"].reference == pytest.approx(c.params["x"] - 1.0)
+    geometry = {len(c.scene().planes) for c in cases}
+    assert geometry == ({1} if test == 6 else {0})
+    if test == 8:
+        scene = cases[0].scene()
+        assert list(scene.particles.role) == [0, 1] and scene.particles.radii[1] == pytest.approx(5 * t["radius"])
+
+
+def _spun_timeseries(spec, scene, w_after, vt_after, e):
+    """A recorded impact on a plane: approach, contact, rebound at e, then the given spin and V_t."""
+    import numpy as np
+    import pandas as pd
+    t = np.linspace(0, 1, 101)[1:]
+    wall = scene.planes[0].point[0]
+    x = np.where(t < 0.5, wall - spec.radius + 1e-6 * (t - 0.4), wall - spec.radius - 1e-6 * (t - 0.6))
+    after = t > 0.6
+    return pd.DataFrame({"time": t, "x_0": x, "y_0": 0.0, "vx_0": np.where(after, -e * spec.normal_speed, 1.0),
+                         "vy_0": np.where(after, vt_after, 0.0), "wz_0": np.where(after, w_after, 1.0),
+                         "fx_0": -np.exp(-((t - 0.5) / 0.05) ** 2)})
+
+
+def test_analyse_spun_reads_impulse_theory_exactly_and_flags_a_coulomb_violation():
+    import math
+    from validation.compare.chung_ooi import analyse_spun
+    case = next(c for c in chung_ooi_cases(load_data()) if c.group == "t6" and c.params["sliding"])
+    spec, scene = case.spec, case.scene()
+    mu, e, vn, r = math.tan(math.radians(spec.friction_angle)), spec.restitution, spec.normal_speed, spec.radius
+    omega = scene.particles.angular_velocities[0, 2]
+    imp = mu * (1 + e) * vn
+    good = analyse_spun(spec, scene, _spun_timeseries(spec, scene, omega - 2.5 * imp / r, -imp, e))
+    assert good["beta"] == pytest.approx(case.params["x"] - 1.0, abs=1e-12)
+    assert good["spin_change"] == pytest.approx(1.0) and good["coulomb_excess"] == 0.0
+    assert all(c.passed for c in case.checks("fake", spec, good))
+    bad = analyse_spun(spec, scene, _spun_timeseries(spec, scene, omega - 2.5 * 1.05 * imp / r, -imp, e))
+    assert bad["coulomb_excess"] == pytest.approx(0.05)
+    assert not {c.quantity: c.passed for c in case.checks("fake", spec, bad)}["spin_change"]
+
+
+def test_reference_engine_passes_tests_5_6_8(tmp_path):
+    data = load_data()
+    cases = [c for c in chung_ooi_cases(data, quick=True) if c.group in ("t5", "t6", "t8")]
+    assert len(cases) == 3
+    out = run_suite({"reference": get_engine("reference")}, tmp_path, cases=cases)
+    checks = out.table[out.table["passed"].notna()]
+    assert len(checks) >= 3 * 2 * 3 and checks["passed"].all(), checks.to_string()
+
+
+# ----------------------------------------------------------------------------------------- precision builds
+def test_precision_cases_add_a_mid_step_variant_touching_half_a_step_in():
+    from validation.compare.suite import midstep_scene, precision_cases
+    cases = precision_cases(headon_cases())
+    names = [c.name for c in cases]
+    assert names == ["headon-elastic", "headon-elastic/mid-step", "headon-damped/clamped",
+                     "headon-damped/clamped/mid-step"]
+    spec = cases[3].spec
+    on_step, mid = cases[2].scene(), midstep_scene(spec)
+    gap = lambda sc: sc.particles.positions[1, 0] - sc.particles.positions[0, 0] - 2 * spec.radius  # noqa: E731
+    step = spec.normal_speed * spec.time_step
+    assert gap(on_step) == pytest.approx(2 * step, rel=1e-9) and gap(mid) == pytest.approx(1.5 * step, rel=1e-9)
+
+
+def test_precision_checks_are_tight_mid_step_and_allow_the_first_touch_impulse_on_step():
+    from validation.compare.suite import PRECISION_TOL, PRECISION_TOUCH_TOL, precision_cases, precision_checks
+    on_step, mid = precision_cases(headon_cases())[2:]
+
+    def run(case, engine, e):
+        return CaseRun(engine, case, "incremental", case.spec, {"restitution": e, "peak_force": 1.0})
+
+    ok = precision_checks(run(on_step, "yade-mpfr150", 0.5 + 1e-6), run(on_step, "yade", 0.5))
+    assert all(c.passed for c in ok) and ok[0].tolerance == PRECISION_TOUCH_TOL
+    assert {c.quantity for c in ok} == {"restitution (vs yade double)", "peak_force (vs yade double)"}
+    bad = precision_checks(run(mid, "yade-mpfr150", 0.5 + 1e-6), run(mid, "yade", 0.5))
+    assert bad[0].tolerance == PRECISION_TOL and not all(c.passed for c in bad)
+
+
+def test_precision_engines_need_yade():
+    from validation.compare.suite import precision_engines
+    assert precision_engines({"reference": get_engine("reference")}) == {}
+
+
+# ----------------------------------------------------------------------------------------- agreement table
+def test_agreement_table_pairs_engines_of_the_same_model_with_their_digits():
+    from validation.compare.report import agreement_digits, agreement_summary, collision_agreement
+    from validation.compare.suite import SuiteOutcome
+    assert agreement_digits(1e-3) == pytest.approx(3.0) and agreement_digits(0.0) == 16.0
+    case = next(c for c in chung_ooi_cases(load_data()) if c.group == "t4" and not c.params["sliding"])
+    runs = {}
+    for engine, family, w in [("reference", "incremental", -100.0), ("yade", "incremental", -100.01),
+                              ("lammps", "incremental", -100.1), ("reference", "total", -90.0),
+                              ("liggghts", "total", -90.0)]:
+        runs[(engine, case.name, family)] = CaseRun(engine, case, family, case.spec.__class__(
+            **{**case.spec.__dict__, "tangential_spring": family}),
+            {"angular_velocity": w, "tangential_restitution": 0.5})
+    table = collision_agreement(SuiteOutcome([], runs, [case]))
+    w = table[table.quantity == "angular_velocity"].set_index(["engine_a", "engine_b"])["digits"]
+    assert w[("reference", "yade")] == pytest.approx(4.0, abs=1e-3)
+    assert w[("reference", "lammps")] == pytest.approx(3.0, abs=1e-3)
+    assert w[("reference", "liggghts")] == 16.0
+    assert ("liggghts", "yade") not in w.index and ("reference", "reference") not in w.index  # other family
+    summ = agreement_summary(table).set_index(["engine_a", "engine_b"])
+    assert summ.loc[("lammps", "yade"), "worst_digits"] == pytest.approx(-__import__("math").log10(0.09 / 100.1))
