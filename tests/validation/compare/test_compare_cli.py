@@ -25,14 +25,14 @@ def test_register_adds_compare_with_both_subcommands():
     a = parse(["compare", "collisions", "--engines", "reference", "--quick", "--out", "x"])
     assert a.func is compare_cli.collisions and a.quick and str(a.out) == "x" and a.engines == ["reference"]
     b = parse(["compare", "contact-law"])
-    assert b.func is compare_cli.contact_law and b.engines == ["reference", "yade", "liggghts"]
+    assert b.func is compare_cli.contact_law and b.engines == ["reference", "yade", "liggghts", "lammps"]
     assert b.out == Path("dragbench-out") / "compare" / "contact-law"
     with pytest.raises(SystemExit):
         parse(["compare"])
 
 
 @pytest.mark.parametrize("engines,message", [
-    ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts"),
+    ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts, lammps"),
     ("reference,reference", "'reference' given twice; each at most once"),
 ])
 def test_bad_engine_names_are_one_line_errors(capsys, engines, message):
@@ -65,6 +65,10 @@ def test_collisions_writes_csv_markdown_and_figures_and_exits_zero(tmp_path, cap
         data = (tmp_path / f"{png}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert "checks passed, 0 failed" in capsys.readouterr().out
+    agreement = pd.read_csv(tmp_path / "collisions_agreement.csv")
+    assert list(agreement.columns) == ["case", "model", "quantity", "engine_a", "engine_b", "value_a", "value_b",
+                                       "rel_diff", "digits"]
+    assert (tmp_path / "collisions_agreement.md").read_text().startswith("# dragbench compare collisions: pairwise")
 
 
 def test_collisions_exits_non_zero_when_a_check_fails(tmp_path, monkeypatch, capsys):
@@ -87,4 +91,4 @@ def test_contact_law_writes_files_and_its_status_follows_the_checks(tmp_path, ca
     assert {"normal_elastic", "normal_damping", "tangential_stick", "coulomb_cap"} <= set(checks["quantity"])
     for png in ("normal_force_overlap", "tangential_cycle"):
         assert (tmp_path / f"{png}.png").read_bytes()[:4] == b"\x89PNG"
-    assert (tmp_path / "contact_law.md").exists()
+    assert (tmp_path / "contact_law.md").exists() and (tmp_path / "contact_law_agreement.csv").exists()
