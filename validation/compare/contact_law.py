@@ -62,7 +62,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "FAMILIES"]
+           "TOLERANCES", "FAMILIES", "natural_ratio"]
 
 #: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
 FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
@@ -191,6 +191,12 @@ class LawCase:
         return self.kind in ("tangential-cycle", "oblique-ramp")
 
 
+def natural_ratio(poisson: float) -> float:
+    """LIGGGHTS' one tangential damping ratio for two grains of one material (``tangential_damping on``):
+    C_t/C_n = √(S_t/S_n) = √(4G*/E*) = √(2(1−ν)/(2−ν)) (0.9075 at ν = 0.3; adapters/liggghts/mapping.py)."""
+    return math.sqrt(2.0 * (1.0 - poisson) / (2.0 - poisson))
+
+
 LAW_CASES = (
     LawCase("normal-elastic"),
     LawCase("normal-damped", "clamped"),
@@ -202,6 +208,9 @@ LAW_CASES = (
     # load-unload-reverse with C_t = C_n (the paper's choice) under each cap: the caps differ only here
     *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap=cap, tangential_damping_ratio=1.0)
       for cap in ("total", "elastic") for f in ("incremental", "total")),
+    # and at the ratio LIGGGHTS realizes for the paper's grains, so its viscous tangential force is checked too
+    *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap="elastic",
+              tangential_damping_ratio=natural_ratio(PAPER.poisson)) for f in ("incremental", "total")),
 )
 
 

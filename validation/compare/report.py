@@ -207,7 +207,8 @@ def reference_curve(case) -> pd.DataFrame:
 
 def collision_figures(outcome, out: Path) -> list[Path]:
     """force_time.png, force_overlap.png (head-on cases with the closed form), restitution.png (Chung & Ooi T3:
-    e_out against e_in) and oblique.png (T4: e_t and ω against the impact angle, with impulse theory)."""
+    e_out against e_in), oblique.png (T4: e_t and ω against the impact angle, with impulse theory) and
+    chung_ooi_5_6_8.png (T5, T6, T8 recoil against normalised incidence, with impulse theory)."""
     out.mkdir(parents=True, exist_ok=True)
     files = []
     cases = {c.name: c for c in outcome.cases}
@@ -290,7 +291,50 @@ def collision_figures(outcome, out: Path) -> list[Path]:
             ax.legend(fontsize=7)
         fig.suptitle("Chung & Ooi test 4: oblique impact on a rigid plane")
         files.append(_save(plt, fig, out / "oblique.png"))
+    sweep = [(k, v) for k, v in outcome.measured.items() if cases[k[1]].group in ("t5", "t6", "t8")]
+    if sweep:
+        files.append(_sweep_figure(sweep, cases, out))
     return files
+
+
+def _sweep_figure(sweep, cases, out: Path) -> Path:
+    """chung_ooi_5_6_8.png: T5 Rω'/(μV_n) against x = V_t/(μV_n) (impulse theory −2.5(1+e) for x > 7) and
+    T6, T8 β = −V'_st/V_st against x = 3.5μ(1+e)V_n/V_st (impulse theory x − 1 for x < 1), every engine."""
+    plt, fig, axes = _figure(1, 3, (4.6, 3.8))
+    panels = {"t5": axes[0, 0], "t6": axes[0, 1], "t8": axes[0, 2]}
+    x5 = np.linspace(7.0, 50.0, 50)
+    axes[0, 0].plot(x5, np.full_like(x5, -5.0), color="0.6", lw=4, alpha=0.5, label="gross sliding theory (e = 1)")
+    for ax in (axes[0, 1], axes[0, 2]):
+        x = np.linspace(0.0, 1.0, 20)
+        ax.plot(x, x - 1.0, color="0.6", lw=4, alpha=0.5, label="gross sliding theory")
+    series = {}
+    for (engine, name, family), (spec, values) in sweep:
+        case = cases[name]
+        if case.group == "t5":
+            mu = math.tan(math.radians(spec.friction_angle))
+            y = spec.radius * values["angular_velocity"] / (mu * spec.normal_speed)
+        else:
+            y = values["beta"]
+        series.setdefault((case.group, case.params["material"], engine, family), []).append((case.params["x"], y))
+    markers = {"incremental": "o", "total": "s"}
+    for (group, material, engine, family), pts in sorted(series.items()):
+        pts.sort()
+        st = _style(engine)
+        panels[group].plot(*zip(*pts), marker=markers.get(family, "^"), color=st["color"], ls=st["ls"], mfc="none",
+                           label=f"{engine} ({family}) {material}")
+    axes[0, 0].set_xscale("log")
+    axes[0, 0].set_xlabel("x = V_t / (mu V_n)")
+    axes[0, 0].set_ylabel("R omega' / (mu V_n)")
+    axes[0, 0].set_title("test 5: sphere on a plane, V_t swept", fontsize=9)
+    for ax, title in ((axes[0, 1], "test 6: spinning sphere on a plane"), (axes[0, 2], "test 8: on a 5R sphere")):
+        ax.set_xscale("log")
+        ax.set_xlabel("x = 3.5 mu (1+e) V_n / (omega R)")
+        ax.set_ylabel("beta = -V'_st / V_st")
+        ax.set_title(title, fontsize=9)
+    for ax in axes.flat:
+        ax.legend(fontsize=5)
+    fig.suptitle("Chung & Ooi tests 5, 6, 8: recoil against normalised incidence")
+    return _save(plt, fig, out / "chung_ooi_5_6_8.png")
 
 
 # ----------------------------------------------------------------------------------------- contact law

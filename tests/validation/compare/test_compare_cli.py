@@ -61,7 +61,7 @@ def test_collisions_writes_csv_markdown_and_figures_and_exits_zero(tmp_path, cap
     assert table["passed"].dropna().astype(bool).all() and len(table) > 20
     md = (tmp_path / "collisions.md").read_text()
     assert md.startswith("# dragbench compare collisions") and "| headon-elastic |" in md
-    for png in ("force_time", "force_overlap", "restitution", "oblique"):
+    for png in ("force_time", "force_overlap", "restitution", "oblique", "chung_ooi_5_6_8"):
         data = (tmp_path / f"{png}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert "checks passed, 0 failed" in capsys.readouterr().out

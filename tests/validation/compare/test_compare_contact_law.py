@@ -277,3 +277,14 @@ def test_reference_engine_starts_a_contact_present_at_t0_with_an_empty_history(t
     cf = closed_form(SPEC, case)
     rows = compare_law_run("reference", SPEC, case, engine_curve(SPEC, case, res.timeseries, cf), cf.attrs["mu"])
     assert {r.quantity: r.passed for r in rows}["initial_stick"]
+
+
+def test_natural_ratio_is_the_one_liggghts_realizes():
+    from adapters.liggghts.mapping import natural_damping_ratio
+    from adapters.scene import Material
+    from validation.compare.contact_law import natural_ratio
+    m = Material(SPEC.young, SPEC.poisson, 2500.0)
+    assert natural_ratio(SPEC.poisson) == pytest.approx(natural_damping_ratio(m, m), rel=1e-14)
+    assert natural_ratio(0.3) == pytest.approx(0.9075, abs=1e-4)
+    damped = [c for c in LAW_CASES if c.damped_tangential and c.tangential_damping_ratio != 1.0]
+    assert {(c.tangential_spring, c.coulomb_cap) for c in damped} == {("incremental", "elastic"), ("total", "elastic")}

@@ -1,4 +1,4 @@
-"""Real YADE and LIGGGHTS runs of a quick subset of the collision suite and the contact-law curves, each engine
+"""Real YADE, LIGGGHTS and LAMMPS runs of a quick subset of the collision suite and the contact-law curves, each engine
 beside the reference engine (skipped only when the engine's binary is absent)."""
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import pytest
 
 from adapters import get_engine
 from validation.compare.contact_law import ContactLawSpec, LawCase, run_contact_law
+from validation.compare.chung_ooi import chung_ooi_cases, load_data
 from validation.compare.suite import run_suite, suite_cases
 
 SPEC = ContactLawSpec(steps=1000, samples=100)
@@ -32,7 +33,8 @@ def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
     need("yade")
     cases = subset("headon-damped/clamped", "headon-damped/free", "frozen-layer/clamped",
                    "co-t3/al_oxide/e=0.5/clamped", "co-t4/theta=20")
-    out = run_suite({"reference": get_engine("reference"), "yade": get_engine("yade")}, tmp_path, cases=cases)
+    out = run_suite({"reference": get_engine("reference"), "yade": get_engine("yade")}, tmp_path, cases=cases,
+                    precisions=False)
     t = out.table
     assert failed(t).empty, failed(t).to_string()
     yade = t[t.engine == "yade"]
@@ -89,3 +91,65 @@ def test_liggghts_contact_law_terms_including_the_start_of_a_present_contact(tmp
     t = out.table[out.table.engine == "liggghts"]
     assert set(t["case"]) == {"normal-damped/free", "tangential-cycle/total"}   # incremental: not its family
     assert len(t) == 2 + 4 and t["passed"].all(), t.to_string()
+
+
+@pytest.mark.yade
+def test_yade_mpfr150_differs_from_double_only_where_first_touch_falls_on_a_step(tmp_path):
+    """The ~1e-6 double/mpfr150 difference in damped e comes from δ = 0 exactly at a step (the round-off
+    overlap's δ^{1/4} damping impulse); with first touch mid-step the builds agree to round-off."""
+    need("yade")
+    need("yade-mpfr150")
+    from adapters.yade import YadeEngine
+    from validation.compare.suite import precision_engines
+    assert "yade-mpfr150" in precision_engines({"yade": get_engine("yade")})
+    cases = subset("headon-damped/clamped")
+    out = run_suite({"yade": get_engine("yade"), "yade-mpfr150": YadeEngine(precision="mpfr150")}, tmp_path,
+                    cases=cases, precisions=False)
+    e = {k[0]: r.values["restitution"] for k, r in out.runs.items()}
+    assert 1e-8 < abs(e["yade"] - e["yade-mpfr150"]) < 1e-5
+    from validation.compare.suite import midstep_scene
+    mid = [__import__("dataclasses").replace(cases[0], name="mid", build=midstep_scene)]
+    out = run_suite({"yade": get_engine("yade"), "yade-mpfr150": YadeEngine(precision="mpfr150")}, tmp_path / "mid",
+                    cases=mid, precisions=False)
+    e = {k[0]: r.values["restitution"] for k, r in out.runs.items()}
+    assert abs(e["yade"] - e["yade-mpfr150"]) < 1e-12
+
+
+@pytest.mark.lammps
+def test_lammps_quick_suite_with_chung_ooi_5_6_8_agrees(tmp_path):
+    need("lmp")
+    cases = subset("headon-damped/free", "co-t4/theta=20") + [
+        c for c in chung_ooi_cases(load_data(), quick=True) if c.group in ("t5", "t6", "t8")]
+    out = run_suite({"reference": get_engine("reference"), "lammps": get_engine("lammps")}, tmp_path, cases=cases)
+    t = out.table
+    assert failed(t).empty, failed(t).to_string()
+    lmp = t[t.engine == "lammps"]
+    assert not (lmp.quantity == "run").any()                         # every option realized (both families)
+    assert set(lmp["model"]) >= {"free", "clamped/incremental/elastic-cap", "clamped/total/elastic-cap"}
+    assert lmp[lmp.quantity.isin(["beta", "spin_change", "tangential_impulse"])]["passed"].all()
+
+
+@pytest.mark.lammps
+def test_lammps_contact_law_total_cap_with_tangential_damping(tmp_path):
+    need("lmp")
+    cases = (LawCase("tangential-cycle", tangential_spring="total", coulomb_cap="total", tangential_damping_ratio=1.0),
+             LawCase("tangential-cycle", tangential_spring="incremental", coulomb_cap="total",
+                     tangential_damping_ratio=1.0),
+             LawCase("tangential-cycle", tangential_spring="total", coulomb_cap="elastic", tangential_damping_ratio=1.0))
+    out = run_contact_law({"lammps": get_engine("lammps")}, SPEC, tmp_path, cases=cases)
+    t = out.table[out.table.engine == "lammps"]
+    refused = t[t.quantity == "run"]
+    assert list(refused["case"]) == ["tangential-cycle-damped/total/elastic-cap/ct=1"]
+    checks = t[t.quantity != "run"]
+    assert len(checks) == 2 * 4 and checks["passed"].all(), checks.to_string()
+
+
+@pytest.mark.liggghts
+def test_liggghts_contact_law_tangential_damping_at_its_natural_ratio(tmp_path):
+    need("liggghts")
+    from validation.compare.contact_law import natural_ratio
+    case = LawCase("tangential-cycle", tangential_spring="total", coulomb_cap="elastic",
+                   tangential_damping_ratio=natural_ratio(SPEC.poisson))
+    out = run_contact_law({"liggghts": get_engine("liggghts")}, SPEC, tmp_path, cases=(case,))
+    t = out.table[out.table.engine == "liggghts"]
+    assert len(t) == 4 and t["passed"].all(), t.to_string()
