@@ -220,13 +220,15 @@ def chung_ooi_cases(data: dict, quick: bool = False, steps: float | None = None)
         spec = _plane_spec(data, t4["material"], steps, factor, t4["speed"], t4["radius"], angle=float(angle),
                            restitution=e4, friction_angle=theta_f,
                            tangential_damping_ratio=float(t4["tangential_damping_ratio"]))
-        checks = {"restitution": Expectation(e4, tol["restitution"], absolute=True, basis="e_out = e_in")}
+        checks = {"restitution": Expectation(e4, tol["restitution"], absolute=True, basis="e_out = e_in"),
+                  "coulomb_excess": _coulomb_bound(tol["gross_sliding"])}
         if angle in sliding:
             et = sliding_tangential_restitution(mu, e4, angle)
             w = -sliding_spin(mu, e4, spec.normal_speed, spec.radius)
             checks["tangential_restitution"] = Expectation(et, tol["gross_sliding"], basis="impulse theory, gross sliding")
             checks["angular_velocity"] = Expectation(w, tol["gross_sliding"], basis="impulse theory, gross sliding")
-        cases.append(SuiteCase(f"co-t4/theta={angle:g}", spec, checks, build=plane_builder(factor), frictional=True,
+        cases.append(SuiteCase(f"co-t4/theta={angle:g}", spec, checks, build=plane_builder(factor),
+                               analyse=analyse_oblique, frictional=True,
                                cross_engine=("tangential_restitution", "angular_velocity"),
                                cross_tolerance=float(tol["cross_engine"]), group="t4",
                                params={"angle": float(angle), "sliding": angle in sliding}))

@@ -13,8 +13,12 @@ YADE double.  Where the spheres touch exactly at a step (δ = 0 in exact arithme
 :func:`validation.collisions.collision_scene` starts them) the builds' damped restitution differs by ~1e-6:
 the round-off sign of that δ decides whether a contact exists, and the Tsuji damping force ∝ δ^{1/4}
 (Hilton & Tordesillas 2013, Eq. 3) is singular at first touch, so a 1e-19 m overlap gives a finite one-step
-impulse.  The ``/mid-step`` variant starts first touch half a step into the contact and the builds agree to
-round-off there (see :mod:`adapters.yade.mapping`).
+impulse.  They run at t_c/200 (the cost study's resolution, ``/t_c-200``), and the ``/mid-step`` variant starts
+first touch half a step into the contact, where the builds agree to round-off (see :mod:`adapters.yade.mapping`).
+
+LAMMPS' contact-point velocity uses the full radii (:data:`CONTACT_POINT_CONVENTIONS`): its frictional rows
+against the reference engine are reported in the agreement table, not asserted, until the reference engine
+has that option; its gross-sliding and Coulomb-bound checks against theory stand.
 
 Output: :class:`validation.checks.Check` records, one at a time (``on_record``), gathered in a
 :class:`SuiteOutcome` whose ``table`` is the tidy table.  A combination an engine cannot realize gives one
@@ -24,7 +28,6 @@ the Chung & Ooi data file's (validation/data/chung_ooi_2011.yaml).
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -49,7 +52,8 @@ log = logging.getLogger(__name__)
 __all__ = ["SuiteOutcome", "headon_cases", "layer_cases", "layer_spec_reduction", "layer_scene", "analyse_layer",
            "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite", "cross_engine_checks",
            "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED", "precision_engines",
-           "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL", "PRECISION_TOUCH_TOL"]
+           "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL", "PRECISION_TOUCH_TOL", "PRECISION_STEPS",
+           "CONTACT_POINT_CONVENTIONS"]
 
 #: damped impacts converge at first order in dt (the damping force sees the half-step velocity and δ^{1/4} is
 #: singular at first touch): peak force 6.7e-3, 1.4e-3, 5.3e-4 off the ODE at 100, 400, 1000 steps per contact
@@ -60,10 +64,19 @@ LAYER_SPEED = 0.05         #: m/s; small so that δ/r ~ 1e-3 and the neglected g
 #: precision build against YADE double, first touch mid-step: round-off only (measured 3e-14 on e)
 PRECISION_TOL = 1e-10
 #: the same with first touch exactly on a step: the round-off overlap's one-step damping impulse (measured
-#: Δe = 1e-6 with mpfr150 at 1000 steps per contact; see the module docstring)
+#: Δe = 1e-6 with mpfr150 at 200 steps per contact; see the module docstring)
 PRECISION_TOUCH_TOL = 1e-5
-#: the head-on cases the precision builds run (and their mid-step variants)
+#: the head-on cases the precision builds run (and their mid-step variants) ...
 PRECISION_CASES = ("headon-elastic", "headon-damped/clamped")
+#: ... at t_c/200, the cost study's resolution, where the first-touch difference was found
+PRECISION_STEPS = 200.0
+#: engines whose tangential contact-point velocity differs from the reference engine's by a convention that no
+#: ContactModel option selects yet: their frictional rows against the reference engine are reported, not
+#: asserted (partial slip depends on it at the percent level; gross sliding is checked against impulse theory)
+CONTACT_POINT_CONVENTIONS = {
+    "lammps": "LAMMPS' contact-point velocity uses the full radii r_i w_i + r_j w_j (pair_granular.cpp), the "
+              "reference engine r - delta/2 (with those arms patched to the full radii they agree to ~1e-9)",
+}
 
 
 # ----------------------------------------------------------------------------------------- cases
@@ -221,11 +234,14 @@ def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:
     case = run.case
     if run.values is None or reference.values is None:
         return []
-    return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q],
-                     case.cross_tolerance, model_label(run.spec, case.frictional),
-                     f"against the reference engine, {run.family} spring (model-specific, no closed form); "
-                     + ("relative error" if case.cross_tolerance is not None else
-                        "relative difference, informative: model-specific (contact-point arms, spring details)"))
+    tol, why = case.cross_tolerance, "relative error"
+    if tol is None:
+        why = "relative difference, informative: model-specific (contact-point arms, spring details)"
+    elif case.frictional and run.engine in CONTACT_POINT_CONVENTIONS:
+        tol, why = None, f"relative difference, informative: {CONTACT_POINT_CONVENTIONS[run.engine]}"
+    return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q], tol,
+                     model_label(run.spec, case.frictional),
+                     f"against the reference engine, {run.family} spring (model-specific, no closed form); {why}")
             for q in case.cross_engine if q in run.values and q in reference.values]
 
 
@@ -288,12 +304,17 @@ def midstep_scene(spec: CollisionSpec) -> Scene:
 
 
 def precision_cases(cases: list[SuiteCase]) -> list[SuiteCase]:
-    """The :data:`PRECISION_CASES` among ``cases``, each followed by its ``/mid-step`` variant."""
+    """The :data:`PRECISION_CASES` among ``cases`` at t_c/:data:`PRECISION_STEPS` (``<name>/t_c-200``),
+    each followed by its ``/mid-step`` variant; they expect e_out = e_in only (the peak quantities of a
+    damped impact at 200 steps carry the first-order time-step error, see DAMPED_STEPS_PER_CONTACT)."""
     out = []
     for case in cases:
         if case.name in PRECISION_CASES:
-            out += [case, dataclasses.replace(case, name=f"{case.name}/mid-step", build=midstep_scene,
-                                              group="precision")]
+            spec = dataclasses.replace(case.spec, steps_per_contact=PRECISION_STEPS)
+            base = dataclasses.replace(case, name=f"{case.name}/t_c-{PRECISION_STEPS:g}", spec=spec,
+                                       expectations={"restitution": case.expectations["restitution"]},
+                                       group="precision", cross_engine=())
+            out += [base, dataclasses.replace(base, name=f"{base.name}/mid-step", build=midstep_scene)]
     return out
 
 
@@ -348,12 +369,9 @@ def run_suite(engines: dict, workdir: str | Path = "collisions", quick: bool = F
     extra = precision_engines(engines) if precisions else {}
     pcases = precision_cases(cases) if extra else []
     if extra and pcases:
-        midstep = [c for c in pcases if c.name.endswith("/mid-step")]
-        outcome.cases += midstep
-        base = {n: engines[n] for n in ("reference", "yade") if n in engines}
-        runs = iter_suite(base, workdir / "precision", midstep, outcome.runs)
-        runs = itertools.chain(runs, iter_suite(extra, workdir / "precision", pcases, outcome.runs))
-        for run, checks in runs:
+        outcome.cases += pcases
+        runs = {**{n: engines[n] for n in ("reference", "yade") if n in engines}, **extra}
+        for run, checks in iter_suite(runs, workdir / "precision", pcases, outcome.runs):
             if run.engine in extra:
                 double = outcome.runs.get(("yade", run.case.name, run.family))
                 checks = checks + (precision_checks(run, double) if double is not None else [])

@@ -102,7 +102,8 @@ def test_yade_mpfr150_differs_from_double_only_where_first_touch_falls_on_a_step
     from adapters.yade import YadeEngine
     from validation.compare.suite import precision_engines
     assert "yade-mpfr150" in precision_engines({"yade": get_engine("yade")})
-    cases = subset("headon-damped/clamped")
+    from validation.compare.suite import precision_cases
+    cases = precision_cases(subset("headon-damped/clamped"))[:1]          # at t_c/200, first touch on a step
     out = run_suite({"yade": get_engine("yade"), "yade-mpfr150": YadeEngine(precision="mpfr150")}, tmp_path,
                     cases=cases, precisions=False)
     e = {k[0]: r.values["restitution"] for k, r in out.runs.items()}

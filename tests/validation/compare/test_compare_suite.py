@@ -236,11 +236,12 @@ def test_reference_engine_passes_tests_5_6_8(tmp_path):
 
 # ----------------------------------------------------------------------------------------- precision builds
 def test_precision_cases_add_a_mid_step_variant_touching_half_a_step_in():
-    from validation.compare.suite import midstep_scene, precision_cases
+    from validation.compare.suite import PRECISION_STEPS, midstep_scene, precision_cases
     cases = precision_cases(headon_cases())
     names = [c.name for c in cases]
-    assert names == ["headon-elastic", "headon-elastic/mid-step", "headon-damped/clamped",
-                     "headon-damped/clamped/mid-step"]
+    assert names == ["headon-elastic/t_c-200", "headon-elastic/t_c-200/mid-step", "headon-damped/clamped/t_c-200",
+                     "headon-damped/clamped/t_c-200/mid-step"]
+    assert all(c.spec.steps_per_contact == PRECISION_STEPS and set(c.expectations) == {"restitution"} for c in cases)
     spec = cases[3].spec
     on_step, mid = cases[2].scene(), midstep_scene(spec)
     gap = lambda sc: sc.particles.positions[1, 0] - sc.particles.positions[0, 0] - 2 * spec.radius  # noqa: E731
@@ -260,6 +261,22 @@ def test_precision_checks_are_tight_mid_step_and_allow_the_first_touch_impulse_o
     assert {c.quantity for c in ok} == {"restitution (vs yade double)", "peak_force (vs yade double)"}
     bad = precision_checks(run(mid, "yade-mpfr150", 0.5 + 1e-6), run(mid, "yade", 0.5))
     assert bad[0].tolerance == PRECISION_TOL and not all(c.passed for c in bad)
+
+
+def test_lammps_frictional_rows_against_the_reference_are_informative_until_the_arm_option_exists():
+    from validation.compare.suite import CONTACT_POINT_CONVENTIONS
+    case = next(c for c in chung_ooi_cases(load_data()) if c.name == "co-t4/theta=5")
+
+    def run(engine, w):
+        return CaseRun(engine, case, "incremental", case.spec, {"angular_velocity": w, "tangential_restitution": 0.9})
+
+    lmp = cross_engine_checks(run("lammps", -34.8), run("reference", -35.3))
+    assert lmp and all(c.passed is None for c in lmp) and "full radii" in lmp[0].note
+    assert "lammps" in CONTACT_POINT_CONVENTIONS
+    yade = cross_engine_checks(run("yade", -34.8), run("reference", -35.3))
+    verdict = {c.quantity: c.passed for c in yade}
+    assert verdict == {"tangential_restitution (vs reference)": True,
+                       "angular_velocity (vs reference)": False}        # 1.4 % > 5e-3: still asserted for YADE
 
 
 def test_precision_engines_need_yade():
