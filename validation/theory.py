@@ -209,7 +209,7 @@ def layer_reduction(e_star: float, r_star: float, mass: float, speed: float, res
 
 
 # ----------------------------------------------------------------------------------------- contact history
-def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt):
+def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt, twist=None):
     n_steps = len(delta)
     fn_el = np.zeros(n_steps)
     fn_d = np.zeros(n_steps)
@@ -246,6 +246,11 @@ def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clam
             new = math.sqrt(sum(x * x for x in h))
             if new > 0.0:
                 h = [x * old / new for x in h]
+            if twist is not None and twist[k] != 0.0:
+                # YADE's ScGeom::rotate: F_el -= F_el x (phi n), phi = dt/2 n.(w_i + w_j)
+                p = float(twist[k])
+                h = [h[0] - p * (h[1] * nz - h[2] * ny), h[1] - p * (h[2] * nx - h[0] * nz),
+                     h[2] - p * (h[0] * ny - h[1] * nx)]
             s = [h[i] - kt * vt[i] * dt for i in range(3)]
         ct = ct_ratio * c
         limit = mu * abs(f)
@@ -277,7 +282,8 @@ def _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clam
 
 def contact_history(delta: np.ndarray, normal: np.ndarray, rv: np.ndarray, k_n: float, kt_prefactor: float,
                     damping: float = 0.0, mu: float = 0.0, ct_ratio: float = 0.0, clamp: bool = True,
-                    spring: str = "incremental", cap: str = "elastic", dt: float = 1.0) -> dict[str, np.ndarray]:
+                    spring: str = "incremental", cap: str = "elastic", dt: float = 1.0,
+                    twist: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Force on body j of one contact along a prescribed path, step by step (pure Python, no engine code).
 
     delta (N,): overlap at steps 1..N; normal (N, 3): unit normal from i to j; rv (N, 3): velocity of j's contact
@@ -290,6 +296,8 @@ def contact_history(delta: np.ndarray, normal: np.ndarray, rv: np.ndarray, k_n: 
       F_t = F_el − C_t v_t (C_t = ct_ratio·c);  cap 'total': |F_el − C_t v_t| ≤ μ|F_n|.
     A step with δ ≤ 0 has no force and clears the tangential state.  (Hertz–Mindlin as in Hilton &
     Tordesillas 2013, Eqs. 1–5, with the spring families of YADE (incremental) and LIGGGHTS (total).)
+    ``twist`` (N,), incremental spring only: after the projection the stored force also turns about the normal,
+    F_el ← F_el − F_el × (φ_k n) with φ_k = ½Δt n·(ω_i + ω_j) (YADE's ScGeom::rotate, pkg/dem/ScGeom.cpp).
 
     Returns arrays delta, fn_elastic, fn_damping (−c v_n), fn (total after the clamp), ft (N, 3: tangential force
     on j), sliding (bool: the cap was active) and xi (N, 3: the spring's displacement, −F_el/k_t).
@@ -301,4 +309,8 @@ def contact_history(delta: np.ndarray, normal: np.ndarray, rv: np.ndarray, k_n: 
     delta = np.asarray(delta, float)
     normal = np.asarray(normal, float).reshape(len(delta), 3)
     rv = np.asarray(rv, float).reshape(len(delta), 3)
-    return _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt)
+    if twist is not None:
+        if spring != "incremental":
+            raise ValueError(f"twist with spring = {spring!r}: the twist rotation is part of the incremental spring")
+        twist = np.asarray(twist, float).reshape(len(delta))
+    return _integrate(delta, normal, rv, k_n, kt_prefactor, damping, mu, ct_ratio, clamp, spring, cap, dt, twist)

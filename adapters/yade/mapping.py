@@ -26,7 +26,9 @@ Oblique sphere–plane impacts therefore differ from the reference by ~1e-3 in s
 restitution (measured at 200 steps per contact); normal quantities agree to round-off.  A second one, for any
 frictional contact: ``ScGeom::rotate`` (pkg/dem/ScGeom.cpp, yade/trunk) turns the stored shear force by the
 normal's rotation *and* about the new normal by ½Δt n·(ω₁ + ω₂) (the "twist" of the contact); the reference
-engine's incremental spring only projects and rescales it, so contacts whose bodies spin about the normal differ.
+engine's incremental spring only projects and rescales it, so contacts whose bodies spin about the normal differ
+(measured on the contact-law cycle with the driver spinning at 300 rad/s about the normal: YADE follows the
+closed form with the twist to 4e-7 of μF_n; without it F_t differs by 6.5 % of max |F_t|).
 
 Precision builds (``yade-longdouble``, ``-float128``, ``-mpfr150``) run the same law with wider reals.  On the
 collision suite's head-on impacts their damped restitution differs from the double build's by ~1e-6, far

@@ -31,6 +31,12 @@ Cases (probe at the origin, driver on the −x side, n = +x from driver to probe
   choice) and an e < 1 chosen so that the viscous force C_t v_t is ``tangential_damping_fraction`` × μF_n at the
   start.  The caps now differ: 'elastic' caps |F_el| ≤ μF_n with no viscous part while sliding (YADE,
   LIGGGHTS), 'total' caps |F_el − C_t v_t| ≤ μF_n (Eq. 4 as printed; LAMMPS); the reference engine runs both.
+- ``tangential-cycle-spinning`` (incremental with and without twist, total without): the cycle with the driver
+  spinning at ``SPIN`` about the normal.  Its contact point also moves with ω × (r − δ/2)n, and YADE's
+  incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step (ScGeom::rotate,
+  pkg/dem/ScGeom.cpp), which the reference engine's does not: YADE is compared with the 'twist' closed form
+  (:data:`TWIST_ENGINES`), the other engines with the 'no-twist' one, and the informative ``twist_difference``
+  row gives the size of the effect.
 - ``oblique-ramp`` (per family): the normal ramp with a tangential parabola that turns round at T/3, so k_t(δ)
   changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
   total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
@@ -62,7 +68,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "FAMILIES", "natural_ratio"]
+           "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES"]
 
 #: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
 FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
@@ -159,6 +165,8 @@ class LawCase:
     tangential_spring: str = "incremental"
     coulomb_cap: str = "elastic"
     tangential_damping_ratio: float = 0.0
+    spin: float = 0.0             #: the driver's angular velocity about the normal (+x) [rad/s], cycle only
+    twist: bool = False           #: the closed form turns the stored force about the normal (YADE's rotate)
 
     @property
     def damped_tangential(self) -> bool:
@@ -170,6 +178,8 @@ class LawCase:
         """kind, with the end rule (damped ramp) or the spring family (tangential cases) after a slash."""
         if self.kind == "normal-damped":
             return f"{self.kind}/{self.damping_end}"
+        if self.spin:
+            return f"{self.kind}-spinning/{self.tangential_spring}/{'twist' if self.twist else 'no-twist'}"
         if self.damped_tangential:
             return (f"{self.kind}-damped/{self.tangential_spring}/{self.coulomb_cap}-cap"
                     f"/ct={self.tangential_damping_ratio:g}")
@@ -183,12 +193,17 @@ class LawCase:
         if not self.frictional:
             return self.damping_end
         ct = f"/ct={self.tangential_damping_ratio:g}" if self.damped_tangential else ""
-        return f"{self.damping_end}/{self.tangential_spring}/{self.coulomb_cap}-cap{ct}"
+        spin = f"/spin={self.spin:g}/{'twist' if self.twist else 'no-twist'}" if self.spin else ""
+        return f"{self.damping_end}/{self.tangential_spring}/{self.coulomb_cap}-cap{ct}{spin}"
 
     @property
     def frictional(self) -> bool:
         """True for the cases with a tangential force (cycle, oblique ramp)."""
         return self.kind in ("tangential-cycle", "oblique-ramp")
+
+
+#: the spinning cycle's driver spin about the normal [rad/s]: the twist turns F_t by ½ωT ≈ 8.6° over the cycle
+SPIN = 300.0
 
 
 def natural_ratio(poisson: float) -> float:
@@ -211,7 +226,17 @@ LAW_CASES = (
     # and at the ratio LIGGGHTS realizes for the paper's grains, so its viscous tangential force is checked too
     *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap="elastic",
               tangential_damping_ratio=natural_ratio(PAPER.poisson)) for f in ("incremental", "total")),
+    # the driver spinning about the normal: YADE's incremental spring turns with the contact (twist), the
+    # reference engine's and the total-displacement springs do not
+    LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True),
+    LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN),
+    LawCase("tangential-cycle", tangential_spring="total", spin=SPIN),
 )
+
+#: engines whose incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step
+#: (YADE: ScGeom::rotate, pkg/dem/ScGeom.cpp); they run the spinning cycle's 'twist' closed form, the others
+#: its 'no-twist' one
+TWIST_ENGINES = ("yade",)
 
 
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
@@ -219,7 +244,7 @@ def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
     cycles (keeping the total-cap ones)."""
     if quick:
         return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped"
-                     and not (c.damped_tangential and c.coulomb_cap == "elastic"))
+                     and not (c.damped_tangential and c.coulomb_cap == "elastic") and not c.spin)
     return LAW_CASES
 
 
@@ -233,6 +258,7 @@ class Kinematics:
     mu: float
     restitution: float
     mass: float
+    spin: float = 0.0             #: angular velocity about +x [rad/s]
 
     def position(self, t: np.ndarray) -> np.ndarray:
         """p(t) = p0 + v0 t + ½ a t², shape (len(t), 3)."""
@@ -294,7 +320,7 @@ def kinematics(spec: ContactLawSpec, case: LawCase) -> Kinematics:
         e = _tangential_damping_restitution(spec, mass, vt, mu, case.tangential_damping_ratio, case.damping_end)
     else:
         e = 1.0
-    return Kinematics(p0, v0, a, mu, e, mass)
+    return Kinematics(p0, v0, a, mu, e, mass, case.spin if case.kind == "tangential-cycle" else 0.0)
 
 
 def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
@@ -306,7 +332,8 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
     mat = Material(spec.young, spec.poisson, density, restitution=kin.restitution, friction_angle=theta,
                    name="driver-probe")
     particles = Particles([list(kin.p0), [0.0, 0.0, 0.0]], [r, r], role=[Role.FREE, Role.FROZEN],
-                          velocities=[list(kin.v0), [0.0, 0.0, 0.0]])
+                          velocities=[list(kin.v0), [0.0, 0.0, 0.0]],
+                          angular_velocities=[[kin.spin, 0.0, 0.0], [0.0, 0.0, 0.0]])
     every = spec.steps // spec.samples
     return Scene(
         materials=(mat,), particles=particles, domain=Domain((-8 * r, -4 * r, -4 * r), (4 * r, 4 * r, 4 * r)),
@@ -336,9 +363,17 @@ def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) 
     delta = 2.0 * spec.radius - dist
     alpha = alpha_for(kin.restitution, case.damping_end)
     damping = alpha * math.sqrt(kin.mass * spec.k_n)
+    twist = None
+    if kin.spin:
+        # the driver's contact point also moves with ω × (r − δ/2) n (the arm of the reference engine and of
+        # YADE's sphere-sphere geometry); the probe is frozen, so the twist angle is ½Δt n·ω_driver
+        arm = (spec.radius - 0.5 * delta)[:, None] * normal
+        vel_mid = vel_mid + np.cross(np.array([kin.spin, 0.0, 0.0]), arm)
+        if case.twist:
+            twist = 0.5 * spec.dt * normal[:, 0] * kin.spin
     hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu,
                            case.tangential_damping_ratio, case.damping_end == "clamped",
-                           spring or case.tangential_spring, case.coulomb_cap, spec.dt)
+                           spring or case.tangential_spring, case.coulomb_cap, spec.dt, twist=twist)
     frame = pd.DataFrame({"step": steps, "time": t, "delta": delta, "xi_y": pos[:, 1] - kin.p0[1],
                           "fn_elastic": hist["fn_elastic"], "fn_damping": hist["fn_damping"], "fn": hist["fn"],
                           "ft_x": hist["ft"][:, 0], "ft_y": hist["ft"][:, 1], "ft_z": hist["ft"][:, 2],
@@ -446,6 +481,16 @@ def family_checks(spec: ContactLawSpec, cases) -> tuple[list[Check], dict[str, p
         rows.append(Check.of("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
                              "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
                              rel_error=value / scale))
+    twist, plain = forms.get("tangential-cycle-spinning/incremental/twist"), \
+        forms.get("tangential-cycle-spinning/incremental/no-twist")
+    if twist is not None and plain is not None:
+        ft_a, ft_b = twist[["ft_x", "ft_y", "ft_z"]].to_numpy(), plain[["ft_x", "ft_y", "ft_z"]].to_numpy()
+        scale = float(np.max(np.linalg.norm(ft_b, axis=1)))
+        value = float(np.max(np.linalg.norm(ft_a - ft_b, axis=1)))
+        rows.append(Check.of("closed-form", "tangential-cycle-spinning/incremental", "twist_difference", value,
+                             scale, None, f"twist vs no twist, spin {SPIN:g} rad/s about the normal",
+                             "max |F_t(twist) - F_t(no twist)| [N] / max |F_t| (informative: the effect of "
+                             "YADE's twist rotation on a spinning contact)", rel_error=value / scale))
     for case in cases:
         if not (case.damped_tangential and case.coulomb_cap == "total"):
             continue
@@ -485,6 +530,8 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
         for case in cases:
             if case.frictional and case.tangential_spring not in FAMILIES.get(name, ("incremental", "total")):
                 continue          # compared in its own family instead
+            if case.spin and case.twist != (name in TWIST_ENGINES):
+                continue          # compared with the closed form of its own spring rotation
             scene = law_scene(spec, case)
             try:
                 result = engine.run(scene, workdir / name / case.name.replace("/", "-"))

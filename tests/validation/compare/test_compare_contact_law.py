@@ -263,8 +263,9 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     """Normal elastic, damped (both rules), tangential unload/reverse, Coulomb cap and the oblique ramp."""
     out = run_contact_law({"reference": get_engine("reference")}, SPEC, tmp_path)
     t = out.table[(out.table.engine == "reference") & (out.table.quantity != "initial_stick")]
-    cycles = sum(c.kind == "tangential-cycle" for c in LAW_CASES)
-    assert len(t) == 2 * len(LAW_CASES) + cycles      # a term and the trajectory per case; cycles have two terms
+    ran = [c for c in LAW_CASES if not c.twist]       # the twist closed form is YADE's, not the reference's
+    cycles = sum(c.kind == "tangential-cycle" for c in ran)
+    assert len(t) == 2 * len(ran) + cycles            # a term and the trajectory per case; cycles have two terms
     bad = t[~t["passed"].astype(bool)]
     assert bad.empty, bad.to_string()
     fam = out.table[out.table.quantity == "family_difference"].set_index("case")["rel_error"]
@@ -288,3 +289,35 @@ def test_natural_ratio_is_the_one_liggghts_realizes():
     assert natural_ratio(0.3) == pytest.approx(0.9075, abs=1e-4)
     damped = [c for c in LAW_CASES if c.damped_tangential and c.tangential_damping_ratio != 1.0]
     assert {(c.tangential_spring, c.coulomb_cap) for c in damped} == {("incremental", "elastic"), ("total", "elastic")}
+
+
+def test_twist_turns_the_stored_force_about_the_normal_by_phi_per_step():
+    """No tangential motion, a stored force along +y and φ per step about n = +x: F_el turns towards +z by
+    φ per step (to first order, F_el -= F_el x φn as YADE's ScGeom::rotate); without twist it stays put."""
+    n, phi = 200, 1e-4
+    delta = np.full(n, 1e-4)
+    normal = np.tile([1.0, 0.0, 0.0], (n, 1))
+    rv = np.zeros((n, 3))
+    rv[0, 1] = -1.0                                  # one increment: F_el = +k_t dt along y (dt = 1e-6)
+    kw = dict(mu=10.0, dt=1e-6)
+    plain = contact_history(delta, normal, rv, KN, KT, **kw)
+    turned = contact_history(delta, normal, rv, KN, KT, twist=np.full(n, phi), **kw)
+    assert plain["ft"][-1, 2] == 0.0
+    angle = math.atan2(turned["ft"][-1, 2], turned["ft"][-1, 1])
+    assert angle == pytest.approx((n - 1) * phi, rel=1e-6)    # the first step's twist acts on F_el = 0
+    with pytest.raises(ValueError, match="twist with spring = 'total'"):
+        contact_history(delta, normal, rv, KN, KT, spring="total", twist=np.full(n, phi))
+
+
+def test_spinning_cycle_closed_forms_measure_the_twist():
+    from validation.compare.contact_law import SPIN, TWIST_ENGINES, family_checks
+    spinning = [c for c in LAW_CASES if c.spin]
+    assert {c.name for c in spinning} == {"tangential-cycle-spinning/incremental/twist",
+                                          "tangential-cycle-spinning/incremental/no-twist",
+                                          "tangential-cycle-spinning/total/no-twist"}
+    scene = law_scene(SPEC, spinning[0])
+    assert scene.particles.angular_velocities[0].tolist() == [SPIN, 0.0, 0.0]
+    rows, forms = family_checks(SPEC, spinning)
+    twist = {r.quantity: r.rel_error for r in rows}["twist_difference"]
+    assert 0.03 < twist < 0.15                       # F_t turned by ~½ω t: several percent at 300 rad/s over 1 ms
+    assert TWIST_ENGINES == ("yade",)

@@ -154,3 +154,19 @@ def test_liggghts_contact_law_tangential_damping_at_its_natural_ratio(tmp_path):
     out = run_contact_law({"liggghts": get_engine("liggghts")}, SPEC, tmp_path, cases=(case,))
     t = out.table[out.table.engine == "liggghts"]
     assert len(t) == 4 and t["passed"].all(), t.to_string()
+
+
+@pytest.mark.yade
+def test_yade_spinning_contact_follows_the_twist_closed_form_not_the_plain_one(tmp_path):
+    """YADE's ScGeom::rotate turns the shear force about the normal: the twist closed form holds to ~1e-6, and
+    the same run is several percent off the no-twist closed form the reference engine follows."""
+    need("yade")
+    from validation.compare.contact_law import (SPIN, closed_form, compare_law_run, engine_curve, law_scene)
+    twist = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True)
+    plain = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN)
+    res = get_engine("yade").run(law_scene(SPEC, twist), tmp_path)
+    for case, ok in ((twist, True), (plain, False)):
+        cf = closed_form(SPEC, case)
+        rows = compare_law_run("yade", SPEC, case, engine_curve(SPEC, case, res.timeseries, cf), cf.attrs["mu"])
+        verdict = {r.quantity: r.passed for r in rows}
+        assert verdict["tangential_stick"] is ok and verdict["coulomb_cap"] is ok, rows
