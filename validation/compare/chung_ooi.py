@@ -39,8 +39,8 @@ from ..theory import ImpactReduction, headon_reduction, hertz_impact, sliding_sp
 from .cases import SuiteCase
 
 __all__ = ["DATA_FILE", "load_data", "tolerances", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
-           "spun_builder", "analyse_spin", "analyse_spun", "analyse_oblique", "plane_reduction", "chung_ooi_cases", "expected_t1_t3",
-           "spin_for_x"]
+           "spun_builder", "analyse_spin", "analyse_spun", "analyse_oblique", "plane_reduction", "chung_ooi_cases",
+           "expected_t1_t3", "spin_for_x"]
 
 DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "chung_ooi_2011.yaml"
 

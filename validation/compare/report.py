@@ -351,7 +351,10 @@ def contact_law_figures(outcome, out: Path) -> list[Path]:
     for stem, names, xcol, ycol in groups:
         if not names:
             continue
-        plt, fig, axes = _figure(1, len(names))
+        ncol = min(4, len(names))
+        plt, fig, axes = _figure(math.ceil(len(names) / ncol), ncol)
+        for ax in list(axes.flat)[len(names):]:
+            ax.set_visible(False)
         k, xlabel = scale[xcol]
         for ax, name in zip(axes.flat, names):
             cf = outcome.closed_forms[name]
@@ -359,7 +362,7 @@ def contact_law_figures(outcome, out: Path) -> list[Path]:
             for (engine, case_name), curve in outcome.curves.items():
                 if case_name == name:
                     ax.plot(curve[xcol] * k, curve[ycol if ycol != "fn" else "fn"], label=engine, **_style(engine))
-            ax.set_title(name, fontsize=9)
+            ax.set_title(name, fontsize=7)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("normal force on probe [N]" if ycol == "fn" else "tangential force on probe [N]")
             ax.legend(fontsize=7)

@@ -50,10 +50,10 @@ from .contact_law import FAMILIES
 log = logging.getLogger(__name__)
 
 __all__ = ["SuiteOutcome", "headon_cases", "layer_cases", "layer_spec_reduction", "layer_scene", "analyse_layer",
-           "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite", "cross_engine_checks",
-           "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED", "precision_engines",
-           "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL", "PRECISION_TOUCH_TOL", "PRECISION_STEPS",
-           "CONTACT_POINT_CONVENTIONS"]
+           "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite",
+           "cross_engine_checks", "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED",
+           "precision_engines", "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL",
+           "PRECISION_TOUCH_TOL", "PRECISION_STEPS", "CONTACT_POINT_CONVENTIONS"]
 
 #: damped impacts converge at first order in dt (the damping force sees the half-step velocity and δ^{1/4} is
 #: singular at first touch): peak force 6.7e-3, 1.4e-3, 5.3e-4 off the ODE at 100, 400, 1000 steps per contact

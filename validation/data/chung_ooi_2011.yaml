@@ -29,8 +29,8 @@
 #     contact-point arms (r - delta/2, r - delta, r: measured up to 9 % apart in spin on polyethylene at x = 1),
 #     so there the engines are compared with the reference engine of the same family as information (the
 #     pairwise agreement table) and checked against the one model-free statement, the Coulomb bound: the
-#     tangential impulse (read from the centre's V_t change and from R omega') is at most mu x the normal one.  Tolerances: T5 impulse theory 1e-2
-#     relative (as T4), the spin's widened by delta_max/R because every engine's torque arm is r - O(delta)
+#     tangential impulse (read from the centre's V_t change and from R omega') is at most mu x the normal one
+#     (checked on T4 too).  Tolerances: T5 impulse theory 1e-2 relative (as T4), the spin's widened by delta_max/R because every engine's torque arm is r - O(delta)
 #     (the reference engine's r - delta/2 leaves polyethylene's R omega' 1.1 % low); T6/T8 recoil (beta, the spin
 #     change over 2.5 mu (1+e) V_n / R, the centre's V_t' over -mu (1+e) V_n) 2e-2 absolute: near x = 1 the
 #     contact nearly sticks at the end of the impact, where the spring's compliance matters (the reference
