@@ -305,7 +305,7 @@ def _sweep_figure(sweep, cases, out: Path) -> Path:
     x5 = np.linspace(7.0, 50.0, 50)
     axes[0, 0].plot(x5, np.full_like(x5, -5.0), color="0.6", lw=4, alpha=0.5, label="gross sliding theory (e = 1)")
     for ax in (axes[0, 1], axes[0, 2]):
-        x = np.linspace(0.0, 1.0, 20)
+        x = np.geomspace(0.1, 1.0, 20)
         ax.plot(x, x - 1.0, color="0.6", lw=4, alpha=0.5, label="gross sliding theory")
     series = {}
     for (engine, name, family), (spec, values) in sweep:
