@@ -154,6 +154,31 @@ def test_damped_ramp_has_the_requested_damping_ratio_at_mid_loading():
     assert kinematics(SPEC, case).restitution < 1.0
 
 
+def test_damped_cycle_has_the_requested_viscous_fraction_and_the_caps_differ():
+    """C_t v_t = f μ F_n at the start; 'total' keeps |F_t| ≤ μF_n throughout, 'elastic' exceeds it while
+    sticking (viscous part on top) and the two differ by ~f; the undamped cycle's caps coincide."""
+    elastic = dataclasses.replace(DAMPED_TOTAL_CAP, coulomb_cap="elastic")
+    assert DAMPED_TOTAL_CAP.name == "tangential-cycle-damped/incremental/total-cap/ct=1"
+    assert DAMPED_TOTAL_CAP.model == "clamped/incremental/total-cap/ct=1"
+    kin = kinematics(SPEC, DAMPED_TOTAL_CAP)
+    assert kin.restitution < 1.0
+    scene = law_scene(SPEC, DAMPED_TOTAL_CAP)
+    assert scene.contact_model.coulomb_cap == "total" and scene.contact_model.tangential_damping_ratio == 1.0
+    tot, el = closed_form(SPEC, DAMPED_TOTAL_CAP), closed_form(SPEC, elastic)
+    ft = lambda f: np.linalg.norm(f[["ft_x", "ft_y", "ft_z"]].to_numpy(), axis=1)   # noqa: E731
+    assert np.all(ft(tot) <= kin.mu * tot["fn"].to_numpy() * (1 + 1e-12))
+    assert np.max(ft(el) / (kin.mu * el["fn"].to_numpy())) > 1 + 0.5 * SPEC.tangential_damping_fraction
+    # first step: k_t v_t dt elastic plus C_t v_t viscous, the latter f μ F_n
+    alpha = el.attrs["alpha"]
+    mass = kin.mass
+    c_t = alpha * math.sqrt(mass * SPEC.k_n) * SPEC.overlap ** 0.25
+    assert c_t * kin.v0[1] == pytest.approx(SPEC.tangential_damping_fraction * kin.mu * SPEC.force_scale, rel=1e-6)
+    undamped = LawCase("tangential-cycle", tangential_spring="incremental")
+    a = closed_form(SPEC, undamped)
+    b = closed_form(SPEC, dataclasses.replace(undamped, coulomb_cap="total"))
+    np.testing.assert_array_equal(a[["ft_x", "ft_y", "ft_z"]].to_numpy(), b[["ft_x", "ft_y", "ft_z"]].to_numpy())
+
+
 def test_quick_cases_are_a_subset():
     quick = law_cases(quick=True)
     assert set(quick) < set(LAW_CASES) and {c.kind for c in quick} == {"normal-elastic", "normal-damped",
@@ -174,8 +199,13 @@ def fake_timeseries(spec, case, scale=1.0, drop_last=False) -> pd.DataFrame:
     return ts.iloc[:-1] if drop_last else ts
 
 
+DAMPED_TOTAL_CAP = LawCase("tangential-cycle", tangential_spring="incremental", coulomb_cap="total",
+                           tangential_damping_ratio=1.0)
+
+
 @pytest.mark.parametrize("case", [LawCase("normal-elastic"), LawCase("normal-damped", "free"),
-                                  LawCase("tangential-cycle", tangential_spring="total")], ids=lambda c: c.name)
+                                  LawCase("tangential-cycle", tangential_spring="total"), DAMPED_TOTAL_CAP],
+                         ids=lambda c: c.name)
 def test_a_perfect_engine_passes_and_a_one_percent_wrong_one_fails(case):
     cf = closed_form(SPEC, case)
     mu = cf.attrs["mu"]
@@ -233,7 +263,9 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     """Normal elastic, damped (both rules), tangential unload/reverse, Coulomb cap and the oblique ramp."""
     out = run_contact_law({"reference": get_engine("reference")}, SPEC, tmp_path)
     t = out.table[(out.table.engine == "reference") & (out.table.quantity != "initial_stick")]
-    assert len(t) == 2 * len(LAW_CASES) + 2            # a term and the trajectory per case; cycles have two terms
+    ran = [c for c in LAW_CASES if not c.twist]       # the twist closed form is YADE's, not the reference's
+    cycles = sum(c.kind == "tangential-cycle" for c in ran)
+    assert len(t) == 2 * len(ran) + cycles            # a term and the trajectory per case; cycles have two terms
     bad = t[~t["passed"].astype(bool)]
     assert bad.empty, bad.to_string()
     fam = out.table[out.table.quantity == "family_difference"].set_index("case")["rel_error"]
@@ -246,3 +278,46 @@ def test_reference_engine_starts_a_contact_present_at_t0_with_an_empty_history(t
     cf = closed_form(SPEC, case)
     rows = compare_law_run("reference", SPEC, case, engine_curve(SPEC, case, res.timeseries, cf), cf.attrs["mu"])
     assert {r.quantity: r.passed for r in rows}["initial_stick"]
+
+
+def test_natural_ratio_is_the_one_liggghts_realizes():
+    from adapters.liggghts.mapping import natural_damping_ratio
+    from adapters.scene import Material
+    from validation.compare.contact_law import natural_ratio
+    m = Material(SPEC.young, SPEC.poisson, 2500.0)
+    assert natural_ratio(SPEC.poisson) == pytest.approx(natural_damping_ratio(m, m), rel=1e-14)
+    assert natural_ratio(0.3) == pytest.approx(0.9075, abs=1e-4)
+    damped = [c for c in LAW_CASES if c.damped_tangential and c.tangential_damping_ratio != 1.0]
+    assert {(c.tangential_spring, c.coulomb_cap) for c in damped} == {("incremental", "elastic"), ("total", "elastic")}
+
+
+def test_twist_turns_the_stored_force_about_the_normal_by_phi_per_step():
+    """No tangential motion, a stored force along +y and φ per step about n = +x: F_el turns towards +z by
+    φ per step (to first order, F_el -= F_el x φn as YADE's ScGeom::rotate); without twist it stays put."""
+    n, phi = 200, 1e-4
+    delta = np.full(n, 1e-4)
+    normal = np.tile([1.0, 0.0, 0.0], (n, 1))
+    rv = np.zeros((n, 3))
+    rv[0, 1] = -1.0                                  # one increment: F_el = +k_t dt along y (dt = 1e-6)
+    kw = dict(mu=10.0, dt=1e-6)
+    plain = contact_history(delta, normal, rv, KN, KT, **kw)
+    turned = contact_history(delta, normal, rv, KN, KT, twist=np.full(n, phi), **kw)
+    assert plain["ft"][-1, 2] == 0.0
+    angle = math.atan2(turned["ft"][-1, 2], turned["ft"][-1, 1])
+    assert angle == pytest.approx((n - 1) * phi, rel=1e-6)    # the first step's twist acts on F_el = 0
+    with pytest.raises(ValueError, match="twist with spring = 'total'"):
+        contact_history(delta, normal, rv, KN, KT, spring="total", twist=np.full(n, phi))
+
+
+def test_spinning_cycle_closed_forms_measure_the_twist():
+    from validation.compare.contact_law import SPIN, TWIST_ENGINES, family_checks
+    spinning = [c for c in LAW_CASES if c.spin]
+    assert {c.name for c in spinning} == {"tangential-cycle-spinning/incremental/twist",
+                                          "tangential-cycle-spinning/incremental/no-twist",
+                                          "tangential-cycle-spinning/total/no-twist"}
+    scene = law_scene(SPEC, spinning[0])
+    assert scene.particles.angular_velocities[0].tolist() == [SPIN, 0.0, 0.0]
+    rows, forms = family_checks(SPEC, spinning)
+    twist = {r.quantity: r.rel_error for r in rows}["twist_difference"]
+    assert 0.03 < twist < 0.15                       # F_t turned by ~½ω t: several percent at 300 rad/s over 1 ms
+    assert TWIST_ENGINES == ("yade",)
