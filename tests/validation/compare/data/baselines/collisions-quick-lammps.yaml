@@ -7,8 +7,8 @@ provenance:
   platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines lammps --out /tmp/scenes_t/bl2-lammps --save-baseline tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
-  created: '2026-12-15T04:56:04+00:00'
+  command: dragbench compare collisions --quick --engines lammps --out /tmp/bl-lammps --save-baseline tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
+  created: '2026-12-15T05:12:03+00:00'
 engines:
   lammps:
     version: 29 Sep 2021 update 2
@@ -18,7 +18,7 @@ engines:
       mpi_ranks: 1
       processors: null
       binary: /usr/bin/lmp
-    source_fingerprint: 54badb9d49b84f75
+    source_fingerprint: ad154ac1111c49dd
 figures:
 - engine: lammps
   case: headon-elastic
@@ -225,41 +225,307 @@ figures:
   note: 'Chung & Ooi T3: e_out = e_in; absolute error'
 - engine: lammps
   case: co-t4/theta=60
-  quantity: run
+  quantity: restitution
   model: clamped/incremental/elastic-cap
-  value: null
+  value: 0.9800587067809331
   tolerance: 1.0e-06
-  check_passed: null
-  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
-    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
-    / --closest to run the closest option and record the difference)'
+  check_passed: true
+  note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t4/theta=60
-  quantity: run
-  model: clamped/total/elastic-cap
-  value: null
-  tolerance: 1.0e-06
-  check_passed: null
-  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
-    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
-    / --closest to run the closest option and record the difference)'
-- engine: lammps
-  case: co-t7/al_alloy_t7/omega=2
-  quantity: run
+  quantity: coulomb_excess
   model: clamped/incremental/elastic-cap
-  value: null
+  value: 3.552713678800501e-15
   tolerance: 1.0e-06
-  check_passed: null
-  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
-    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
-    / --closest to run the closest option and record the difference)'
+  check_passed: true
+  note: 'Coulomb bound: tangential impulse <= mu x normal impulse (measured excess over it); absolute error'
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: tangential_restitution
+  model: clamped/incremental/elastic-cap
+  value: 0.8948267566818461
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding; relative error
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: angular_velocity
+  model: clamped/incremental/elastic-cap
+  value: -355.2225319965
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding; relative error
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: restitution
+  model: clamped/total/elastic-cap
+  value: 0.9800587067809331
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: coulomb_excess
+  model: clamped/total/elastic-cap
+  value: 3.552713678800501e-15
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'Coulomb bound: tangential impulse <= mu x normal impulse (measured excess over it); absolute error'
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: tangential_restitution
+  model: clamped/total/elastic-cap
+  value: 0.8948267566818461
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding; relative error
+- engine: lammps
+  case: co-t4/theta=60
+  quantity: angular_velocity
+  model: clamped/total/elastic-cap
+  value: -355.2225319965
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding; relative error
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
-  quantity: run
-  model: clamped/total/elastic-cap
-  value: null
+  quantity: spin_0
+  model: clamped/incremental/elastic-cap
+  value: 2.0
   tolerance: 1.0e-06
-  check_passed: null
-  note: 'not realizable: lammps cannot realize contact_model.coulomb_cap = ''elastic'': pair_granular caps the total (elastic
-    + viscous) tangential force; there is no keyword to cap the elastic part alone; closest is ''total'' (pass closest=True
-    / --closest to run the closest option and record the difference)'
+  check_passed: true
+  note: 'symmetry: omega'' = omega; relative error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: spin_1
+  model: clamped/incremental/elastic-cap
+  value: -2.0
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'symmetry: omega'' = omega; relative error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: tangential_velocity
+  model: clamped/incremental/elastic-cap
+  value: 0.0
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'symmetry: V_t'' = 0 [m/s]; absolute error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: restitution
+  model: clamped/incremental/elastic-cap
+  value: 0.5002414665664895
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: spin_0
+  model: clamped/total/elastic-cap
+  value: 2.0
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'symmetry: omega'' = omega; relative error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: spin_1
+  model: clamped/total/elastic-cap
+  value: -2.0
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'symmetry: omega'' = omega; relative error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: tangential_velocity
+  model: clamped/total/elastic-cap
+  value: 0.0
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'symmetry: V_t'' = 0 [m/s]; absolute error'
+- engine: lammps
+  case: co-t7/al_alloy_t7/omega=2
+  quantity: restitution
+  model: clamped/total/elastic-cap
+  value: 0.5002414665664895
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: restitution
+  model: clamped/incremental/elastic-cap
+  value: 1.00000029862316
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: tangential_restitution
+  model: clamped/incremental/elastic-cap
+  value: 0.91428570148758
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding (x = 23.3 > 7); relative error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: angular_velocity
+  model: clamped/incremental/elastic-cap
+  value: -750.000111983684
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding (x = 23.3 > 7); tolerance + delta_max/R = 0.0065 (torque arm r - O(delta)); relative
+    error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: restitution
+  model: clamped/total/elastic-cap
+  value: 1.00000029862316
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: tangential_restitution
+  model: clamped/total/elastic-cap
+  value: 0.91428570148758
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding (x = 23.3 > 7); relative error
+- engine: lammps
+  case: co-t5/steel/vt=35
+  quantity: angular_velocity
+  model: clamped/total/elastic-cap
+  value: -750.000111983684
+  tolerance: 1.0e-06
+  check_passed: true
+  note: impulse theory, gross sliding (x = 23.3 > 7); tolerance + delta_max/R = 0.0065 (torque arm r - O(delta)); relative
+    error
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: restitution
+  model: clamped/incremental/elastic-cap
+  value: 0.50024146656628
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: beta
+  model: clamped/incremental/elastic-cap
+  value: -0.5035674520701761
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: spin_change
+  model: clamped/incremental/elastic-cap
+  value: 0.9928650958596468
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: tangential_impulse
+  model: clamped/incremental/elastic-cap
+  value: 0.9928650958596499
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: restitution
+  model: clamped/total/elastic-cap
+  value: 0.50024146656628
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: beta
+  model: clamped/total/elastic-cap
+  value: -0.501009637551625
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: spin_change
+  model: clamped/total/elastic-cap
+  value: 0.99798072489675
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t6/al_alloy_t7/x=0.5
+  quantity: tangential_impulse
+  model: clamped/total/elastic-cap
+  value: 0.9979807248967498
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: restitution
+  model: clamped/incremental/elastic-cap
+  value: 0.50020480987173
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: beta
+  model: clamped/incremental/elastic-cap
+  value: -0.5036395477548404
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: spin_change
+  model: clamped/incremental/elastic-cap
+  value: 0.9926482787226834
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: tangential_impulse
+  model: clamped/incremental/elastic-cap
+  value: 0.9929024689094081
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: restitution
+  model: clamped/total/elastic-cap
+  value: 0.500204633317765
+  tolerance: 1.0e-06
+  check_passed: true
+  note: e_out = e_in; absolute error
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: beta
+  model: clamped/total/elastic-cap
+  value: -0.5028866715889964
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: spin_change
+  model: clamped/total/elastic-cap
+  value: 0.9941539471669169
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
+- engine: lammps
+  case: co-t8/al_alloy_t7/x=0.5
+  quantity: tangential_impulse
+  model: clamped/total/elastic-cap
+  value: 0.9944084309597332
+  tolerance: 1.0e-06
+  check_passed: true
+  note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
