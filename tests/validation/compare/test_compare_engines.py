@@ -1,8 +1,6 @@
 """Real YADE and LIGGGHTS runs of a quick subset of the collision suite and the contact-law curves, each engine
-beside the reference engine (skipped only when the engine's binary is absent)."""
+beside the reference engine (skipped by tests/conftest.py, with the engine's own reason, when it is unavailable)."""
 from __future__ import annotations
-
-import shutil
 
 import pytest
 
@@ -11,11 +9,6 @@ from validation.compare.contact_law import ContactLawSpec, LawCase, run_contact_
 from validation.compare.suite import run_suite, suite_cases
 
 SPEC = ContactLawSpec(steps=1000, samples=100)
-
-
-def need(binary: str):
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} binary not found: install with apt-get install -y {binary}")
 
 
 def subset(*names):
@@ -29,7 +22,6 @@ def failed(table):
 
 @pytest.mark.yade
 def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
-    need("yade")
     cases = subset("headon-damped/clamped", "headon-damped/free", "frozen-layer/clamped",
                    "co-t3/al_oxide/e=0.5/clamped", "co-t4/theta=20")
     out = run_suite({"reference": get_engine("reference"), "yade": get_engine("yade")}, tmp_path, cases=cases)
@@ -45,7 +37,6 @@ def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
 
 @pytest.mark.yade
 def test_yade_contact_law_terms(tmp_path):
-    need("yade")
     cases = (LawCase("normal-damped", "clamped"), LawCase("normal-damped", "free"),
              LawCase("tangential-cycle", tangential_spring="incremental"))
     out = run_contact_law({"yade": get_engine("yade")}, SPEC, tmp_path, cases=cases)
@@ -57,7 +48,6 @@ def test_yade_contact_law_terms(tmp_path):
 
 @pytest.mark.yade
 def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
-    need("yade")
     out = run_contact_law({"yade": get_engine("yade")}, SPEC, tmp_path,
                           cases=(LawCase("tangential-cycle", tangential_spring="incremental"),))
     t = out.table.set_index("quantity")
@@ -66,7 +56,6 @@ def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
 
 @pytest.mark.liggghts
 def test_liggghts_quick_suite_agrees_and_refuses_an_out_of_range_restitution(tmp_path):
-    need("liggghts")
     cases = subset("headon-damped/free", "frozen-layer/free", "co-t3/al_oxide/e=0.1/clamped",
                    "co-t3/al_oxide/e=0.1/free", "co-t4/theta=60")
     out = run_suite({"reference": get_engine("reference"), "liggghts": get_engine("liggghts")}, tmp_path,
@@ -82,7 +71,6 @@ def test_liggghts_quick_suite_agrees_and_refuses_an_out_of_range_restitution(tmp
 
 @pytest.mark.liggghts
 def test_liggghts_contact_law_terms_including_the_start_of_a_present_contact(tmp_path):
-    need("liggghts")
     cases = (LawCase("normal-damped", "free"), LawCase("tangential-cycle", tangential_spring="total"),
              LawCase("tangential-cycle", tangential_spring="incremental"))
     out = run_contact_law({"liggghts": get_engine("liggghts")}, SPEC, tmp_path, cases=cases)

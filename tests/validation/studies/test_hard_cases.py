@@ -6,7 +6,6 @@ binary is absent."""
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
@@ -19,11 +18,6 @@ from validation.studies import hard_cases as hc
 from validation.studies import stability as st
 
 ENGINE_CASES = sorted(hc.HARD_CASES)
-
-
-def _need(binary: str, package: str):
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} binary not found: install with apt-get install -y {package}")
 
 
 def _engine(name: str):
@@ -125,13 +119,11 @@ def test_nan_never_reaches_an_engine(tmp_path):
 @pytest.mark.yade
 @pytest.mark.parametrize("case", ENGINE_CASES)
 def test_yade_hard_case(case, tmp_path):
-    _need("yade", "yade")
     _run("yade", hc.HARD_CASES[case](), tmp_path)
 
 
 @pytest.mark.yade
 def test_yade_dt_just_below_critical(tmp_path):
-    _need("yade", "yade")
     res = st.critical_time_step(st.CASES["packing"], "reference", tmp_path / "bisect", rel_tol=0.1)
     _run("yade", hc.packing_at(0.9 * res.critical_dt, duration_steps=1500), tmp_path)
 
@@ -143,7 +135,6 @@ LIGGGHTS_CASES = [c for c in ENGINE_CASES if c != "low_restitution"]
 @pytest.mark.liggghts
 @pytest.mark.parametrize("case", LIGGGHTS_CASES)
 def test_liggghts_hard_case(case, tmp_path):
-    _need("liggghts", "liggghts")
     _run("liggghts", hc.HARD_CASES[case](), tmp_path)
 
 
@@ -151,7 +142,6 @@ def test_liggghts_hard_case(case, tmp_path):
 def test_liggghts_refuses_e_005_and_runs_the_nearest(tmp_path):
     """LIGGGHTS requires coefficientRestitution > 0.05: e = 0.05 is refused before anything runs (clamped: it
     would need e_L = 0 — overdamped; free: e_L = 0.05 itself); e = 0.06 with the free end rule runs."""
-    _need("liggghts", "liggghts")
     for rule in ("clamped", "free"):
         with pytest.raises(SceneNotSupported, match="0.05"):
             _engine("liggghts").run(hc.low_restitution(0.05, rule).scene, tmp_path / rule)
@@ -160,6 +150,5 @@ def test_liggghts_refuses_e_005_and_runs_the_nearest(tmp_path):
 
 @pytest.mark.liggghts
 def test_liggghts_dt_just_below_critical(tmp_path):
-    _need("liggghts", "liggghts")
     res = st.critical_time_step(st.CASES["packing"], "reference", tmp_path / "bisect", rel_tol=0.1)
     _run("liggghts", hc.packing_at(0.9 * res.critical_dt, duration_steps=1500), tmp_path)
