@@ -26,8 +26,9 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
                  "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
                  "complete", "input_files")
 
-__all__ = ["METADATA_KEYS", "stop_process_group", "stop_live_engines", "die_with_parent", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
-           "read_partial_table"]
+__all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
+           "tail", "read_partial_table", "stop_process_group", "stop_live_engines", "die_with_parent",
+           "available_memory"]
 
 
 @dataclass(frozen=True)
@@ -174,7 +175,8 @@ class _HeldSignals:
 
         saved, self.saved = self.saved, {}
         for sig, handler in saved.items():
-            signal.signal(sig, handler)
+            # None: the previous handler was not set from Python; the default is the closest Python can restore
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
         for signum in self.pending:
             signal.raise_signal(signum)
         self.pending = []
