@@ -84,16 +84,20 @@ def timeseries_columns(scene: Scene) -> list[str]:
 
 
 class _Deadline:
-    """The stop condition of a timed run: the timeout reason once ``deadline`` (time.monotonic) has passed,
-    else the user's own ``stop_if`` (checked at every sample)."""
+    """The stop condition of a timed run: the timeout reason once ``limit`` seconds have passed since the
+    first sample, else the user's own ``stop_if`` (checked at every sample).  Counting from the first sample
+    leaves out the kernels' compilation on a cold cache (minutes, once), which is not the run's."""
 
     REASON = "timeout"
 
-    def __init__(self, deadline: float, inner=None):
-        self.deadline, self.inner = deadline, inner
+    def __init__(self, limit: float, inner=None):
+        self.limit, self.inner, self.deadline = limit, inner, None
 
     def __call__(self, system) -> str:
-        if time.monotonic() > self.deadline:
+        now = time.monotonic()
+        if self.deadline is None:
+            self.deadline = now + self.limit
+        elif now > self.deadline:
             return self.REASON
         return (self.inner(system) or "") if self.inner is not None else ""
 
@@ -101,9 +105,9 @@ class _Deadline:
 class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process.
 
-    Default timeout: 600 s (a cold Numba cache compiles the kernels for minutes) plus the scene's
-    particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per CPU second measured on the 5 000-grain
-    benchmark bed (README, "Benchmarks").  The timeout is checked at every sample; a run past it raises
+    Default timeout: 600 s plus the scene's particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per
+    CPU second measured on the 5 000-grain benchmark bed (README, "Benchmarks").  The timeout counts from
+    the first sample (after any kernel compilation) and is checked at every sample; a run past it raises
     EngineTimeout.
     """
 
@@ -146,7 +150,7 @@ class ReferenceEngine(Engine):
 
         limit = self.run_timeout(scene)
         timed = copy.copy(self)
-        timed.stop_if = _Deadline(time.monotonic() + limit, self.stop_if)
+        timed.stop_if = _Deadline(limit, self.stop_if)
         blow_up = getattr(simulation, "BlowUp", None)        # the kernel's own divergence check, where it has one
         try:
             result = Engine.run(timed, scene, workdir)
