@@ -6,6 +6,8 @@ import math
 
 import pytest
 
+from adapters import ENGINE_NAMES
+
 from validation.cli import main
 from validation.collisions import CollisionSpec
 from validation.theory import hertz_impact
@@ -144,7 +146,7 @@ def test_argparse_rejects_unknown_choices_with_status_2_in_one_line(capsys):
 def test_engines_json_lists_every_engine_one_line_each(capsys):
     rc, out, _ = run_cli(capsys, "engines", "--json")
     rows = {r["engine"]: r for r in map(json.loads, out.splitlines())}
-    assert set(rows) == {"reference", "yade", "liggghts"}
+    assert set(rows) == set(ENGINE_NAMES)
     ref = rows["reference"]
     assert ref["available"] is True and ref["precisions"] == ["float64", "float32"] and ref["version"]
     assert ref["binary"] == ""                 # in-process
@@ -156,7 +158,7 @@ def test_engines_table_has_a_header_and_one_row_per_engine(capsys):
     rc, out, _ = run_cli(capsys, "engines")
     lines = out.splitlines()
     assert lines[0].split() == ["engine", "available", "binary", "version", "precisions"]
-    assert [line.split()[0] for line in lines[1:]] == ["reference", "yade", "liggghts"]
+    assert [line.split()[0] for line in lines[1:]] == list(ENGINE_NAMES)
     assert "(in-process)" in lines[1]
 
 
@@ -181,3 +183,25 @@ def test_engines_table_shows_a_missing_binary_and_why(capsys, monkeypatch, tmp_p
     row = next(line for line in out.splitlines() if line.startswith("liggghts"))
     assert rc == 1 and row.split()[1:3] == ["no", str(missing)]
     assert err.startswith("liggghts: ") and "not found" in err
+
+
+def test_collide_snapshots_exports_the_impact_for_paraview_and_ovito(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    pytest.importorskip("vtkmodules", reason="pip install vtk (the test extra)")
+    spec = importlib.util.spec_from_file_location("particle_readers",
+                                                  Path(__file__).parents[1] / "adapters" / "particle_readers.py")
+    readers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(readers)
+    out = tmp_path / "c"
+    assert main(["collide", "--engine", "reference", "--snapshots", "2e-4", "--out", str(out), "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    series = readers.read_pvd(out / "particles" / "reference.pvd")
+    assert len(series) == len([f for f in record["files"] if f.endswith(".vtu")]) >= 3
+    assert [frame["step"] for _, frame in series] == sorted(frame["step"] for _, frame in series)
+    radius = CollisionSpec().radius
+    assert series[0][1]["radius"].tolist() == [radius, radius]
+    # the spheres approach, touch (one contact each) at some frame and separate
+    assert max(frame["contacts"].max() for _, frame in series) == 1
+    assert main(["collide", "--engine", "reference", "--snapshots", "0", "--out", str(out)]) == 2

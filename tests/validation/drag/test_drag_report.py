@@ -1,6 +1,7 @@
 """The report's verdicts on synthetic tables that do and do not follow the paper."""
 import numpy as np
 import pandas as pd
+import pytest
 
 from validation.drag.analysis import analyse
 from validation.drag.report import claims
@@ -20,7 +21,7 @@ def paper_like(noise: float = 0.0, seed: int = 0) -> pd.DataFrame:
         for k in range(len(fr)):
             rows.append({"engine": "reference", "friction_angle": th, "radius": 0.075, "froude": fr[k], "speed": v[k],
                          "normalised_force": f[k], "kappa": 1 + fr[k] / 5, "power_per_contact": 2 + 3 * v[k],
-                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "normalised_force_ci": 1.0, "contacts": 5.0,
+                         "bed_key": f"b{th}", "mean_force": f[k], "mean_force_ci": 1.0, "normalised_force_ci": 1.0, "normalised_stderr": 0.51, "contacts": 5.0,
                          "wall_time": 1.0, "converged": True})
     return pd.DataFrame(rows)
 
@@ -54,3 +55,49 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "not reproduced"
     assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "not reproduced"
+
+
+def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive():
+    df = paper_like(noise=0.05)
+    df.loc[(df["friction_angle"] > 0) & (df["froude"] == 2.0), "converged"] = False
+    df["drifting"] = False
+    df.loc[(df["friction_angle"] == 0) & (df["froude"] == 0.5), "drifting"] = True
+    v = verdicts(df)
+    assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"].startswith("inconclusive")
+    assert "1 unconverged" in v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"]
+    assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"].startswith("inconclusive")
+    assert "1 drifting" in v["Frictionless bed: no plateau below Fr = 1"]
+    assert v["(method) every mean converged: window ≥ 30 autocorrelation times"] == "no"
+    assert v["(method) no run drifts: first- and second-half means agree within their combined error"] == "no"
+
+
+def test_wall_times_have_two_significant_figures():
+    from validation.drag.report import two_sig
+
+    assert [two_sig(x) for x in (0.03137, 1.46, 123.4, 8.0, 12345.0)] == ["0.031", "1.5", "120", "8", "12000"]
+
+
+def test_rows_from_an_older_measurement_are_measured_again(tmp_path):
+    import dataclasses
+    import json
+
+    from validation.drag.presets import preset
+    from validation.drag.report import results_table
+
+    setup = dataclasses.asdict(preset("ci-tiny"))
+    del setup["transient_diameters"]                      # a job.json written before the travel rule
+    job = tmp_path / "jobs" / "old"
+    (job / "result").mkdir(parents=True)
+    from adapters.io import seal
+
+    (job / "job.json").write_text(json.dumps(seal({"setup": setup}, "old")))
+    t = (np.arange(140) + 1) * 5e-4
+    drag = 100 + 10 * np.sin(t * 600)
+    pd.DataFrame({"time": t, "fx_4": -drag, "contacts_4": 5.0, "coordination": 3.0}).to_csv(
+        job / "result" / "timeseries.csv", index=False)
+    old = {"key": "old", "engine": "reference", "intruder": 4, "friction_angle": 15.0, "radius": 0.05, "speed": 0.5,
+           "mean_force": 1.0, "mean_force_ci": 0.1, "converged": True}
+    (job / "measurement.json").write_text(json.dumps(seal(old, "old")))   # sealed, but before `dof` existed
+    row = results_table(tmp_path).iloc[0]
+    assert row["dof"] > 0 and row["transient"] == 0.02 and row["code"] == "reference"
+    assert row["mean_force"] == pytest.approx(np.mean(drag[t > 0.02]))
