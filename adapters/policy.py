@@ -130,33 +130,33 @@ DIVERGENCE_EVERY = 100          #: fewest steps between checks (each is one KE s
 
 def initial_elastic_energy(scene: Scene) -> float:
     """Hertz elastic energy stored in the scene's initial overlaps [J]: Σ (8/15) E* √R* δ^{5/2} over
-    grain pairs (R* = r_i r_j/(r_i + r_j)) and grain–plane contacts (R* = r)."""
+    grain pairs (R* = r_i r_j/(r_i + r_j), minimum image on periodic axes) and grain–plane contacts (R* = r)."""
     import numpy as np
-    from scipy.spatial import cKDTree
+
+    from .scene import near_pairs
 
     p = scene.particles
-    if p.count < 2 and not scene.planes:
-        return 0.0
     mats = scene.materials
+    e_star = {}
+
+    def pair_modulus(a: int, b: int) -> float:
+        key = (min(a, b), max(a, b))
+        if key not in e_star:
+            e_star[key] = effective_young(mats[key[0]], mats[key[1]])
+        return e_star[key]
+
     energy = 0.0
-    pts = np.asarray(p.positions, float)
-    if p.count >= 2:
-        tree = cKDTree(pts)
-        pairs = tree.query_pairs(2 * float(p.radii.max()), output_type="ndarray")
-        if len(pairs):
-            i, j = pairs[:, 0], pairs[:, 1]
-            delta = p.radii[i] + p.radii[j] - np.linalg.norm(pts[j] - pts[i], axis=1)
-            touch = delta > 0
-            for a, b, d in zip(i[touch], j[touch], delta[touch]):
-                r_star = p.radii[a] * p.radii[b] / (p.radii[a] + p.radii[b])
-                e_star = effective_young(mats[p.material[a]], mats[p.material[b]])
-                energy += 8.0 / 15.0 * e_star * np.sqrt(r_star) * d ** 2.5
+    i, j, dist = near_pairs(p.positions, p.radii, scene.domain)
+    delta = p.radii[i] + p.radii[j] - dist
+    for a, b, d in zip(i[delta > 0], j[delta > 0], delta[delta > 0]):
+        r_star = p.radii[a] * p.radii[b] / (p.radii[a] + p.radii[b])
+        energy += 8.0 / 15.0 * pair_modulus(int(p.material[a]), int(p.material[b])) * np.sqrt(r_star) * d ** 2.5
     for plane in scene.planes:
-        gap = (pts - np.asarray(plane.point)) @ np.asarray(plane.normal)
-        delta = p.radii - gap
-        for a in np.flatnonzero(delta > 0):
-            e_star = effective_young(mats[p.material[a]], mats[plane.material])
-            energy += 8.0 / 15.0 * e_star * np.sqrt(p.radii[a]) * delta[a] ** 2.5
+        gap = (p.positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+        depth = p.radii - gap
+        for a in np.flatnonzero(depth > 0):
+            energy += (8.0 / 15.0 * pair_modulus(int(p.material[a]), plane.material) * np.sqrt(p.radii[a])
+                       * depth[a] ** 2.5)
     return float(energy)
 
 

@@ -66,3 +66,19 @@ def test_effective_moduli_are_the_reference_engines():
     assert effective_young(a, b) == contact.effective_young(1e9, 0.3, 2e11, 0.28)
     assert effective_shear(a, b) == contact.effective_shear(1e9, 0.3, 2e11, 0.28)
     assert ymap.effective_young is effective_young and lmap.effective_shear is effective_shear
+
+
+def test_divergence_limit_is_a_hundred_times_the_energy_a_scene_can_reach():
+    from adapters.policy import DIVERGENCE_FACTOR, divergence_limits, initial_elastic_energy
+
+    r, m = 1e-3, 2500.0 * 4 / 3 * np.pi * 1e-9
+    moving = Scene((ELASTIC,), Particles(np.array([[0, 0, 0], [0.0021, 0, 0]]), np.full(2, r),
+                                         velocities=np.array([[1.0, 0, 0], [0, 0, 0]])),
+                   Domain((-0.01,) * 3, (0.01,) * 3), dt=1e-6, duration=1e-4)
+    assert initial_elastic_energy(moving) == 0.0
+    assert divergence_limits(moving).kinetic_energy == pytest.approx(DIVERGENCE_FACTOR * 0.5 * m * 1.0)
+    delta = 1e-5
+    pressed = moving.with_changes(particles=Particles(np.array([[0, 0, 0], [2 * r - delta, 0, 0]]), np.full(2, r)))
+    e_star = effective_young(ELASTIC, ELASTIC)
+    assert initial_elastic_energy(pressed) == pytest.approx(8 / 15 * e_star * np.sqrt(r / 2) * delta ** 2.5, rel=1e-9)
+    assert divergence_limits(moving.with_changes(duration=1.0)).every == 1000     # at most 1000 checks a run
