@@ -142,6 +142,7 @@ def _liggghts_replay(tmp_path: Path, corrupt) -> str:
     src.mkdir()
     shutil.copy(LIGGGHTS / "collision_global.txt", src / inputs.GLOBAL_OUTPUT)
     shutil.copy(LIGGGHTS / "collision_snapshots.dump", src / inputs.SNAPSHOT_OUTPUT)
+    shutil.copy(LIGGGHTS / "collision_final.dump", src / inputs.FINAL_OUTPUT)
     (src / inputs.body_output_name(1)).write_text(corrupt((LIGGGHTS / "collision_body_1.txt").read_text()))
     return fake(tmp_path, "liggghts", f"cp {src}/* .\ncat {LIGGGHTS / 'collision.log'}\n", LIGGGHTS_HEADER)
 
