@@ -46,26 +46,28 @@ REGISTRY: dict[str, str] = {
     "lammps": "adapters.lammps:LammpsEngine",
 }
 
-_PLUGIN_CACHE: dict[tuple[str, ...], dict[str, str]] = {}
+_PLUGIN_CACHE: dict[tuple[str, ...], list[tuple[str, str]]] = {}
 
 
-def _entry_points() -> dict[str, str]:
-    """name → "module:Class" of the ``dragbench.engines`` entry points installed on sys.path (cached per
-    sys.path)."""
+def _entry_points() -> list[tuple[str, str]]:
+    """(name, "module:Class") of every ``dragbench.engines`` entry point installed on sys.path, duplicates
+    kept (dragbench's own metadata declares the built-ins too), cached per sys.path."""
     key = tuple(sys.path)
     if key not in _PLUGIN_CACHE:
         from importlib.metadata import entry_points
 
-        _PLUGIN_CACHE[key] = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+        _PLUGIN_CACHE[key] = [(ep.name, ep.value) for ep in entry_points(group=ENTRY_POINT_GROUP)]
     return _PLUGIN_CACHE[key]
 
 
 def registry() -> dict[str, str]:
-    """Every engine: the built-ins (:data:`REGISTRY`) first, then the entry points' other engines."""
+    """Every engine: the built-ins (:data:`REGISTRY`) first, then the entry points' other engines; an entry
+    point that gives a taken name to another class is ignored with a warning."""
     out = dict(REGISTRY)
-    for name, target in _entry_points().items():
+    for name, target in _entry_points():
         if name in out and out[name] != target:
-            log.warning("entry point %s = %r ignored: %r is the built-in %s", name, target, name, out[name])
+            log.warning("entry point %s = %r ignored: %r is the %s engine %s", name, target, name,
+                        "built-in" if name in REGISTRY else "registered", out[name])
             continue
         out[name] = target
     return out
