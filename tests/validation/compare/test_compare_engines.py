@@ -1,8 +1,6 @@
 """Real YADE, LIGGGHTS and LAMMPS runs of a quick subset of the collision suite and the contact-law curves, each engine
-beside the reference engine (skipped only when the engine's binary is absent)."""
+beside the reference engine (skipped by tests/conftest.py, with the engine's own reason, when it is unavailable)."""
 from __future__ import annotations
-
-import shutil
 
 import pytest
 
@@ -12,11 +10,6 @@ from validation.compare.chung_ooi import chung_ooi_cases, load_data
 from validation.compare.suite import run_suite, suite_cases
 
 SPEC = ContactLawSpec(steps=1000, samples=100)
-
-
-def need(binary: str):
-    if shutil.which(binary) is None:
-        pytest.skip(f"{binary} binary not found: install with apt-get install -y {binary}")
 
 
 def subset(*names):
@@ -30,7 +23,6 @@ def failed(table):
 
 @pytest.mark.yade
 def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
-    need("yade")
     cases = subset("headon-damped/clamped", "headon-damped/free", "frozen-layer/clamped",
                    "co-t3/al_oxide/e=0.5/clamped", "co-t4/theta=20")
     out = run_suite({"reference": get_engine("reference"), "yade": get_engine("yade")}, tmp_path, cases=cases,
@@ -47,7 +39,6 @@ def test_yade_quick_suite_agrees_and_refuses_the_free_rule(tmp_path):
 
 @pytest.mark.yade
 def test_yade_contact_law_terms(tmp_path):
-    need("yade")
     cases = (LawCase("normal-damped", "clamped"), LawCase("normal-damped", "free"),
              LawCase("tangential-cycle", tangential_spring="incremental"))
     out = run_contact_law({"yade": get_engine("yade")}, SPEC, tmp_path, cases=cases)
@@ -59,7 +50,6 @@ def test_yade_contact_law_terms(tmp_path):
 
 @pytest.mark.yade
 def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
-    need("yade")
     out = run_contact_law({"yade": get_engine("yade")}, SPEC, tmp_path,
                           cases=(LawCase("tangential-cycle", tangential_spring="incremental"),))
     t = out.table.set_index("quantity")
@@ -68,7 +58,6 @@ def test_yade_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
 
 @pytest.mark.liggghts
 def test_liggghts_quick_suite_agrees_and_refuses_an_out_of_range_restitution(tmp_path):
-    need("liggghts")
     cases = subset("headon-damped/free", "frozen-layer/free", "co-t3/al_oxide/e=0.1/clamped",
                    "co-t3/al_oxide/e=0.1/free", "co-t4/theta=60")
     out = run_suite({"reference": get_engine("reference"), "liggghts": get_engine("liggghts")}, tmp_path,
@@ -84,7 +73,6 @@ def test_liggghts_quick_suite_agrees_and_refuses_an_out_of_range_restitution(tmp
 
 @pytest.mark.liggghts
 def test_liggghts_contact_law_terms_including_the_start_of_a_present_contact(tmp_path):
-    need("liggghts")
     cases = (LawCase("normal-damped", "free"), LawCase("tangential-cycle", tangential_spring="total"),
              LawCase("tangential-cycle", tangential_spring="incremental"))
     out = run_contact_law({"liggghts": get_engine("liggghts")}, SPEC, tmp_path, cases=cases)
@@ -94,11 +82,10 @@ def test_liggghts_contact_law_terms_including_the_start_of_a_present_contact(tmp
 
 
 @pytest.mark.yade
+@pytest.mark.yade(precision="mpfr150")
 def test_yade_mpfr150_differs_from_double_only_where_first_touch_falls_on_a_step(tmp_path):
     """The ~1e-6 double/mpfr150 difference in damped e comes from δ = 0 exactly at a step (the round-off
     overlap's δ^{1/4} damping impulse); with first touch mid-step the builds agree to round-off."""
-    need("yade")
-    need("yade-mpfr150")
     from adapters.yade import YadeEngine
     from validation.compare.suite import precision_engines
     assert "yade-mpfr150" in precision_engines({"yade": get_engine("yade")})
@@ -118,7 +105,6 @@ def test_yade_mpfr150_differs_from_double_only_where_first_touch_falls_on_a_step
 
 @pytest.mark.lammps
 def test_lammps_quick_suite_with_chung_ooi_5_6_8_agrees(tmp_path):
-    need("lmp")
     cases = subset("headon-damped/free", "co-t4/theta=20") + [
         c for c in chung_ooi_cases(load_data(), quick=True) if c.group in ("t5", "t6", "t8")]
     out = run_suite({"reference": get_engine("reference"), "lammps": get_engine("lammps")}, tmp_path, cases=cases)
@@ -132,7 +118,6 @@ def test_lammps_quick_suite_with_chung_ooi_5_6_8_agrees(tmp_path):
 
 @pytest.mark.lammps
 def test_lammps_contact_law_total_cap_with_tangential_damping(tmp_path):
-    need("lmp")
     cases = (LawCase("tangential-cycle", tangential_spring="total", coulomb_cap="total", tangential_damping_ratio=1.0),
              LawCase("tangential-cycle", tangential_spring="incremental", coulomb_cap="total",
                      tangential_damping_ratio=1.0),
@@ -147,7 +132,6 @@ def test_lammps_contact_law_total_cap_with_tangential_damping(tmp_path):
 
 @pytest.mark.liggghts
 def test_liggghts_contact_law_tangential_damping_at_its_natural_ratio(tmp_path):
-    need("liggghts")
     from validation.compare.contact_law import natural_ratio
     case = LawCase("tangential-cycle", tangential_spring="total", coulomb_cap="elastic",
                    tangential_damping_ratio=natural_ratio(SPEC.poisson))
@@ -160,7 +144,6 @@ def test_liggghts_contact_law_tangential_damping_at_its_natural_ratio(tmp_path):
 def test_yade_spinning_contact_follows_the_twist_closed_form_not_the_plain_one(tmp_path):
     """YADE's ScGeom::rotate turns the shear force about the normal: the twist closed form holds to ~1e-6, and
     the same run is several percent off the no-twist closed form the reference engine follows."""
-    need("yade")
     from validation.compare.contact_law import (SPIN, closed_form, compare_law_run, engine_curve, law_scene)
     twist = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True)
     plain = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN)
