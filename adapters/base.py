@@ -26,8 +26,9 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
                  "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
                  "complete", "input_files")
 
-__all__ = ["METADATA_KEYS", "stop_process_group", "stop_live_engines", "die_with_parent", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged", "tail",
-           "read_partial_table"]
+__all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
+           "tail", "read_partial_table", "stop_process_group", "stop_live_engines", "die_with_parent",
+           "available_memory"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,41 @@ def stop_process_group(proc: subprocess.Popen, grace: float = KILL_GRACE) -> Non
     proc.wait()
 
 
+class _HeldSignals:
+    """Inside ``with``: SIGINT and SIGTERM are recorded instead of handled, until :meth:`release` restores
+    the handlers and re-raises what was recorded — so an interruption can never fall between starting an
+    engine and being able to stop it (signal handlers can only be set in the main thread; elsewhere a
+    no-op)."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.pending, self.saved = [], {}
+        if threading.current_thread() is threading.main_thread():
+            for name in self.SIGNALS:
+                sig = getattr(signal, name)
+                self.saved[sig] = signal.signal(sig, lambda signum, frame: self.pending.append(signum))
+        return self
+
+    def release(self) -> None:
+        import signal
+
+        saved, self.saved = self.saved, {}
+        for sig, handler in saved.items():
+            # None: the previous handler was not set from Python; the default is the closest Python can restore
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        for signum in self.pending:
+            signal.raise_signal(signum)
+        self.pending = []
+
+    def __exit__(self, *exc):
+        self.release()
+        return False
+
+
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
                env: dict | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
@@ -164,7 +200,7 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     logfile = workdir / log_name
     start = time.perf_counter()
     full_env = {**os.environ, **(env or {})}
-    with open(logfile, "w") as fh:
+    with open(logfile, "w") as fh, _HeldSignals() as held:
         try:
             proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
                                     stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)
@@ -174,6 +210,7 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
             raise EngineUnavailable(f"{argv[0]} cannot be run: {exc}") from None
         _LIVE.add(proc)
         try:
+            held.release()                     # a Ctrl-C or SIGTERM that came meanwhile takes effect here
             proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             stop_process_group(proc)
@@ -202,6 +239,23 @@ def stop_live_engines() -> None:
         _LIVE.discard(proc)
 
 
+def available_memory() -> float | None:
+    """Bytes of memory available to a new run now; None when unknown."""
+    import os
+
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    try:
+        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 class Engine(abc.ABC):
     """Template for one engine.  Subclasses are immutable configurations (precision, closest-option policy).
 
@@ -214,6 +268,40 @@ class Engine(abc.ABC):
     #: second — a generous lower bound on the engine's speed; subclasses state theirs
     TIMEOUT_FLOOR: float = 120.0
     MIN_SPEED: float = 1e5
+
+    #: memory estimate: bytes per particle (engine state, neighbour/contact lists), per recorded value
+    #: (a sample's column in the engine's and the Result's tables), per snapshot value
+    BYTES_PER_PARTICLE: float = 4e3
+    BYTES_PER_SAMPLE_VALUE: float = 100.0
+    BYTES_PER_SNAPSHOT_VALUE: float = 16.0
+
+    def memory_estimate(self, scene: Scene) -> float:
+        """Bytes a run of ``scene`` needs, about: N·BYTES_PER_PARTICLE + samples·(columns + 1)·
+        BYTES_PER_SAMPLE_VALUE + frames·N·6·BYTES_PER_SNAPSHOT_VALUE."""
+        from .result import body_columns
+
+        rec = scene.recording
+        columns = 1 + rec.kinetic_energy + rec.coordination + sum(len(body_columns(b, rec.body_states))
+                                                                  for b in rec.bodies)
+        samples = scene.n_steps // scene.sample_every
+        every = int(round(rec.snapshot_interval / scene.dt)) if rec.snapshot_interval else 0
+        frames = scene.n_steps // every if every else 0
+        n = scene.particles.count
+        return (n * self.BYTES_PER_PARTICLE + samples * (columns + 1) * self.BYTES_PER_SAMPLE_VALUE
+                + frames * n * 6 * self.BYTES_PER_SNAPSHOT_VALUE)
+
+    def check_memory(self, scene: Scene, available: float | None = None) -> None:
+        """SceneNotSupported, with the estimate, when a run of ``scene`` cannot fit in the memory available
+        now (``MemAvailable`` of /proc/meminfo, else free physical pages), before anything is allocated."""
+        need = self.memory_estimate(scene)
+        have = available_memory() if available is None else available
+        if have is not None and need > have:
+            from .errors import SceneNotSupported
+
+            raise SceneNotSupported(f"scene {scene.name!r} needs about {need / 1e9:.3g} GB on the {self.name} engine "
+                                    f"({scene.particles.count} particles, {scene.n_steps} steps, "
+                                    f"{scene.n_steps // scene.sample_every} samples); {have / 1e9:.3g} GB are "
+                                    "available")
 
     def default_timeout(self, scene: Scene) -> float:
         """TIMEOUT_FLOOR + n_steps × particle_count / MIN_SPEED [s]."""
@@ -289,10 +377,15 @@ class Engine(abc.ABC):
         """Parse the engine's outputs into a Result; raise EngineError for an unfinished run."""
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
+        """Run ``scene`` in ``workdir`` (created; inputs, log and outputs stay there) and return its Result.
+
+        Raises EngineUnavailable (binary missing), UnrealizableOption or SceneNotSupported (before running),
+        EngineTimeout, EngineDiverged or EngineError (a failed run; its inputs and log are kept)."""
         info = self.info()
         if not info.available:
             raise EngineUnavailable(f"{self.name} is not available: {info.reason}")
         self.check(scene)
+        self.check_memory(scene)
         workdir = Path(workdir)
         workdir.mkdir(parents=True, exist_ok=True)
         scene.save(workdir / "scene")

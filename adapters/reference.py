@@ -85,16 +85,20 @@ def timeseries_columns(scene: Scene) -> list[str]:
 
 
 class _Deadline:
-    """The stop condition of a timed run: the timeout reason once ``deadline`` (time.monotonic) has passed,
-    else the user's own ``stop_if`` (checked at every sample)."""
+    """The stop condition of a timed run: the timeout reason once ``limit`` seconds have passed since the
+    first sample, else the user's own ``stop_if`` (checked at every sample).  Counting from the first sample
+    leaves out the kernels' compilation on a cold cache (minutes, once), which is not the run's."""
 
     REASON = "timeout"
 
-    def __init__(self, deadline: float, inner=None):
-        self.deadline, self.inner = deadline, inner
+    def __init__(self, limit: float, inner=None):
+        self.limit, self.inner, self.deadline = limit, inner, None
 
     def __call__(self, system) -> str:
-        if time.monotonic() > self.deadline:
+        now = time.monotonic()
+        if self.deadline is None:
+            self.deadline = now + self.limit
+        elif now > self.deadline:
             return self.REASON
         return (self.inner(system) or "") if self.inner is not None else ""
 
@@ -102,9 +106,9 @@ class _Deadline:
 class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process.
 
-    Default timeout: 600 s (a cold Numba cache compiles the kernels for minutes) plus the scene's
-    particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per CPU second measured on the 5 000-grain
-    benchmark bed (README, "Benchmarks").  The timeout is checked at every sample; a run past it raises
+    Default timeout: 600 s plus the scene's particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per
+    CPU second measured on the 5 000-grain benchmark bed (README, "Benchmarks").  The timeout counts from
+    the first sample (after any kernel compilation) and is checked at every sample; a run past it raises
     EngineTimeout.
     """
 
@@ -135,15 +139,26 @@ class ReferenceEngine(Engine):
                 "stop_if": _callable_name(stop)}
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
-        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it."""
+        """Engine.run with the timeout as a stop condition: EngineTimeout when the run passed it, and
+        EngineDiverged when the kernel's divergence check stopped it."""
         import copy
 
         from .errors import EngineTimeout
 
+        from reference_engine import simulation
+
+        from .errors import EngineDiverged, EngineError
+
         limit = self.run_timeout(scene)
         timed = copy.copy(self)
-        timed.stop_if = _Deadline(time.monotonic() + limit, self.stop_if)
-        result = Engine.run(timed, scene, workdir)
+        timed.stop_if = _Deadline(limit, self.stop_if)
+        blow_up = getattr(simulation, "BlowUp", None)        # the kernel's own divergence check, where it has one
+        try:
+            result = Engine.run(timed, scene, workdir)
+        except EngineError as exc:
+            if type(exc) is EngineError and blow_up is not None and isinstance(exc.__cause__, blow_up):
+                raise EngineDiverged(exc.message, exc.workdir, exc.log_tail) from exc.__cause__
+            raise
         if result.metadata.get("stopped") == _Deadline.REASON:
             raise EngineTimeout(f"reference engine timed out after {limit:g} s at step {result.metadata['steps']} "
                                 f"of {scene.n_steps}", workdir, timeout=limit)

@@ -27,6 +27,16 @@ Cases (probe at the origin, driver on the −x side, n = +x from driver to probe
   moves along +y and gravity −y brings it back: ξ = y rises to A = ``tangential_amplitude``·δ₀, returns and
   reverses to −A.  With μ = tan θ the spring sticks, slides at the Coulomb cap μF_n, unloads, reverses and slides
   again.  At fixed overlap the incremental and total springs coincide: F_t = k_t ξ until the cap, k_t = 8G*√(R*δ).
+- ``tangential-cycle-damped`` (per family and Coulomb cap): the cycle with C_t = C_n (ρ_t = 1, the paper's
+  choice) and an e < 1 chosen so that the viscous force C_t v_t is ``tangential_damping_fraction`` × μF_n at the
+  start.  The caps now differ: 'elastic' caps |F_el| ≤ μF_n with no viscous part while sliding (YADE,
+  LIGGGHTS), 'total' caps |F_el − C_t v_t| ≤ μF_n (Eq. 4 as printed; LAMMPS); the reference engine runs both.
+- ``tangential-cycle-spinning`` (incremental with and without twist, total without): the cycle with the driver
+  spinning at ``SPIN`` about the normal.  Its contact point also moves with ω × (r − δ/2)n, and YADE's
+  incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step (ScGeom::rotate,
+  pkg/dem/ScGeom.cpp), which the reference engine's does not: YADE is compared with the 'twist' closed form
+  (:data:`TWIST_ENGINES`), the other engines with the 'no-twist' one, and the informative ``twist_difference``
+  row gives the size of the effect.
 - ``oblique-ramp`` (per family): the normal ramp with a tangential parabola that turns round at T/3, so k_t(δ)
   changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
   total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
@@ -58,10 +68,11 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "FAMILIES"]
+           "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES"]
 
-#: which reference-engine tangential family each engine realizes
-FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "reference": ("incremental", "total")}
+#: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
+FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
+            "reference": ("incremental", "total")}
 
 #: per-term tolerances on max |engine − closed form| / scale (see :func:`compare_law_run`)
 TOLERANCES = {
@@ -89,6 +100,7 @@ class ContactLawSpec:
     tangential_amplitude: float = 0.5     #: A/δ₀ of the cycle (the cap is reached at ≈ 0.24 δ₀ for μ = 0.3)
     oblique_amplitude: float = 0.3        #: tangential excursion / δ_max of the oblique ramp
     damping_ratio: float = 0.5            #: damping / elastic normal force halfway up the damped ramp
+    tangential_damping_fraction: float = 0.3  #: damped cycle: C_t v_t(0) / (μ F_n) at the held overlap
     perturbation: float = 1e-7            #: ε = contact force / (driver mass × imposed acceleration)
     steps: int = 4000
     samples: int = 400
@@ -96,6 +108,7 @@ class ContactLawSpec:
     def __post_init__(self):
         from adapters.scene import SceneError
         for name in ("young", "radius", "overlap", "duration", "damping_ratio", "perturbation",
+                     "tangential_damping_fraction",
                      "tangential_amplitude", "oblique_amplitude"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -144,16 +157,32 @@ class ContactLawSpec:
 
 @dataclass(frozen=True)
 class LawCase:
-    """One contact-law scene: its kind, the normal end rule and the tangential family it runs with."""
+    """One contact-law scene: its kind, the normal end rule, the tangential family it runs with, the Coulomb
+    cap and the tangential damping ratio C_t/C_n (> 0 only on the damped tangential cycle, whose e < 1 is
+    chosen so that the viscous force is ``tangential_damping_fraction`` of the cap at the start)."""
     kind: str                     #: normal-elastic | normal-damped | tangential-cycle | oblique-ramp
     damping_end: str = "clamped"
     tangential_spring: str = "incremental"
+    coulomb_cap: str = "elastic"
+    tangential_damping_ratio: float = 0.0
+    spin: float = 0.0             #: the driver's angular velocity about the normal (+x) [rad/s], cycle only
+    twist: bool = False           #: the closed form turns the stored force about the normal (YADE's rotate)
+
+    @property
+    def damped_tangential(self) -> bool:
+        """True when a viscous tangential force acts (the only case where the two Coulomb caps differ)."""
+        return self.kind == "tangential-cycle" and self.tangential_damping_ratio > 0
 
     @property
     def name(self) -> str:
         """kind, with the end rule (damped ramp) or the spring family (tangential cases) after a slash."""
         if self.kind == "normal-damped":
             return f"{self.kind}/{self.damping_end}"
+        if self.spin:
+            return f"{self.kind}-spinning/{self.tangential_spring}/{'twist' if self.twist else 'no-twist'}"
+        if self.damped_tangential:
+            return (f"{self.kind}-damped/{self.tangential_spring}/{self.coulomb_cap}-cap"
+                    f"/ct={self.tangential_damping_ratio:g}")
         if self.kind in ("tangential-cycle", "oblique-ramp"):
             return f"{self.kind}/{self.tangential_spring}"
         return self.kind
@@ -163,12 +192,24 @@ class LawCase:
         """The model column of the case's records: end rule, and spring family and cap when frictional."""
         if not self.frictional:
             return self.damping_end
-        return f"{self.damping_end}/{self.tangential_spring}/elastic-cap"
+        ct = f"/ct={self.tangential_damping_ratio:g}" if self.damped_tangential else ""
+        spin = f"/spin={self.spin:g}/{'twist' if self.twist else 'no-twist'}" if self.spin else ""
+        return f"{self.damping_end}/{self.tangential_spring}/{self.coulomb_cap}-cap{ct}{spin}"
 
     @property
     def frictional(self) -> bool:
         """True for the cases with a tangential force (cycle, oblique ramp)."""
         return self.kind in ("tangential-cycle", "oblique-ramp")
+
+
+#: the spinning cycle's driver spin about the normal [rad/s]: the twist turns F_t by ½ωT ≈ 8.6° over the cycle
+SPIN = 300.0
+
+
+def natural_ratio(poisson: float) -> float:
+    """LIGGGHTS' one tangential damping ratio for two grains of one material (``tangential_damping on``):
+    C_t/C_n = √(S_t/S_n) = √(4G*/E*) = √(2(1−ν)/(2−ν)) (0.9075 at ν = 0.3; adapters/liggghts/mapping.py)."""
+    return math.sqrt(2.0 * (1.0 - poisson) / (2.0 - poisson))
 
 
 LAW_CASES = (
@@ -179,13 +220,31 @@ LAW_CASES = (
     LawCase("tangential-cycle", tangential_spring="total"),
     LawCase("oblique-ramp", tangential_spring="incremental"),
     LawCase("oblique-ramp", tangential_spring="total"),
+    # load-unload-reverse with C_t = C_n (the paper's choice) under each cap: the caps differ only here
+    *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap=cap, tangential_damping_ratio=1.0)
+      for cap in ("total", "elastic") for f in ("incremental", "total")),
+    # and at the ratio LIGGGHTS realizes for the paper's grains, so its viscous tangential force is checked too
+    *(LawCase("tangential-cycle", tangential_spring=f, coulomb_cap="elastic",
+              tangential_damping_ratio=natural_ratio(PAPER.poisson)) for f in ("incremental", "total")),
+    # the driver spinning about the normal: YADE's incremental spring turns with the contact (twist), the
+    # reference engine's and the total-displacement springs do not
+    LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True),
+    LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN),
+    LawCase("tangential-cycle", tangential_spring="total", spin=SPIN),
 )
+
+#: engines whose incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step
+#: (YADE: ScGeom::rotate, pkg/dem/ScGeom.cpp); they run the spinning cycle's 'twist' closed form, the others
+#: its 'no-twist' one
+TWIST_ENGINES = ("yade",)
 
 
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
-    """All cases; ``quick`` drops the oblique ramps and the free-rule damped ramp."""
+    """All cases; ``quick`` drops the oblique ramps, the free-rule damped ramp and the elastic-cap damped
+    cycles (keeping the total-cap ones)."""
     if quick:
-        return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped")
+        return tuple(c for c in LAW_CASES if c.kind != "oblique-ramp" and c.damping_end == "clamped"
+                     and not (c.damped_tangential and c.coulomb_cap == "elastic") and not c.spin)
     return LAW_CASES
 
 
@@ -199,6 +258,7 @@ class Kinematics:
     mu: float
     restitution: float
     mass: float
+    spin: float = 0.0             #: angular velocity about +x [rad/s]
 
     def position(self, t: np.ndarray) -> np.ndarray:
         """p(t) = p0 + v0 t + ½ a t², shape (len(t), 3)."""
@@ -218,6 +278,18 @@ def _damped_restitution(spec: ContactLawSpec, mass: float, vn: float, end_rule: 
 
     d_m, v_m = 0.5 * spec.overlap, vn / math.sqrt(2.0)
     alpha = spec.damping_ratio * spec.k_n * d_m ** 1.25 / (math.sqrt(mass * spec.k_n) * v_m)
+    return restitution_from_alpha(alpha, end_rule)
+
+
+def _tangential_damping_restitution(spec: ContactLawSpec, mass: float, vt: float, mu: float, ratio: float,
+                                    end_rule: str) -> float:
+    """e whose α makes the viscous tangential force C_t v_t = f μ K_n δ₀^{3/2} at the start of the cycle
+    (f = spec.tangential_damping_fraction, C_t = ρ_t α √(m K_n) δ₀^{1/4}, Eq. 3 and C_t = ρ_t C_n):
+    α = f μ K_n δ₀^{5/4} / (ρ_t √(m K_n) v_t)."""
+    from reference_engine.damping import restitution_from_alpha
+
+    d0 = spec.overlap
+    alpha = spec.tangential_damping_fraction * mu * spec.k_n * d0 ** 1.25 / (ratio * math.sqrt(mass * spec.k_n) * vt)
     return restitution_from_alpha(alpha, end_rule)
 
 
@@ -242,8 +314,13 @@ def kinematics(spec: ContactLawSpec, case: LawCase) -> Kinematics:
                          "oblique-ramp")
     acc = float(np.linalg.norm(a))
     mass = spec.force_scale / (spec.perturbation * acc)
-    e = _damped_restitution(spec, mass, vn, case.damping_end) if case.kind == "normal-damped" else 1.0
-    return Kinematics(p0, v0, a, mu, e, mass)
+    if case.kind == "normal-damped":
+        e = _damped_restitution(spec, mass, vn, case.damping_end)
+    elif case.damped_tangential:
+        e = _tangential_damping_restitution(spec, mass, vt, mu, case.tangential_damping_ratio, case.damping_end)
+    else:
+        e = 1.0
+    return Kinematics(p0, v0, a, mu, e, mass, case.spin if case.kind == "tangential-cycle" else 0.0)
 
 
 def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
@@ -255,12 +332,14 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
     mat = Material(spec.young, spec.poisson, density, restitution=kin.restitution, friction_angle=theta,
                    name="driver-probe")
     particles = Particles([list(kin.p0), [0.0, 0.0, 0.0]], [r, r], role=[Role.FREE, Role.FROZEN],
-                          velocities=[list(kin.v0), [0.0, 0.0, 0.0]])
+                          velocities=[list(kin.v0), [0.0, 0.0, 0.0]],
+                          angular_velocities=[[kin.spin, 0.0, 0.0], [0.0, 0.0, 0.0]])
     every = spec.steps // spec.samples
     return Scene(
         materials=(mat,), particles=particles, domain=Domain((-8 * r, -4 * r, -4 * r), (4 * r, 4 * r, 4 * r)),
         dt=spec.dt, duration=spec.dt * spec.steps, gravity=kin.a,
-        contact_model=ContactModel(case.damping_end, case.tangential_spring, "elastic", 0.0),
+        contact_model=ContactModel(case.damping_end, case.tangential_spring, case.coulomb_cap,
+                                   case.tangential_damping_ratio),
         recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=False, coordination=False,
                             sample_interval=every * spec.dt),
         max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=f"contact-law {case.name}")
@@ -284,8 +363,17 @@ def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) 
     delta = 2.0 * spec.radius - dist
     alpha = alpha_for(kin.restitution, case.damping_end)
     damping = alpha * math.sqrt(kin.mass * spec.k_n)
-    hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu, 0.0,
-                           case.damping_end == "clamped", spring or case.tangential_spring, "elastic", spec.dt)
+    twist = None
+    if kin.spin:
+        # the driver's contact point also moves with ω × (r − δ/2) n (the arm of the reference engine and of
+        # YADE's sphere-sphere geometry); the probe is frozen, so the twist angle is ½Δt n·ω_driver
+        arm = (spec.radius - 0.5 * delta)[:, None] * normal
+        vel_mid = vel_mid + np.cross(np.array([kin.spin, 0.0, 0.0]), arm)
+        if case.twist:
+            twist = 0.5 * spec.dt * normal[:, 0] * kin.spin
+    hist = contact_history(delta, normal, -vel_mid, spec.k_n, spec.kt_prefactor, damping, kin.mu,
+                           case.tangential_damping_ratio, case.damping_end == "clamped",
+                           spring or case.tangential_spring, case.coulomb_cap, spec.dt, twist=twist)
     frame = pd.DataFrame({"step": steps, "time": t, "delta": delta, "xi_y": pos[:, 1] - kin.p0[1],
                           "fn_elastic": hist["fn_elastic"], "fn_damping": hist["fn_damping"], "fn": hist["fn"],
                           "ft_x": hist["ft"][:, 0], "ft_y": hist["ft"][:, 1], "ft_z": hist["ft"][:, 2],
@@ -393,6 +481,30 @@ def family_checks(spec: ContactLawSpec, cases) -> tuple[list[Check], dict[str, p
         rows.append(Check.of("closed-form", kind, "family_difference", value, scale, None, "incremental vs total",
                              "max |F_t(incremental) - F_t(total)| [N] / max |F_t| (informative)",
                              rel_error=value / scale))
+    twist, plain = forms.get("tangential-cycle-spinning/incremental/twist"), \
+        forms.get("tangential-cycle-spinning/incremental/no-twist")
+    if twist is not None and plain is not None:
+        ft_a, ft_b = twist[["ft_x", "ft_y", "ft_z"]].to_numpy(), plain[["ft_x", "ft_y", "ft_z"]].to_numpy()
+        scale = float(np.max(np.linalg.norm(ft_b, axis=1)))
+        value = float(np.max(np.linalg.norm(ft_a - ft_b, axis=1)))
+        rows.append(Check.of("closed-form", "tangential-cycle-spinning/incremental", "twist_difference", value,
+                             scale, None, f"twist vs no twist, spin {SPIN:g} rad/s about the normal",
+                             "max |F_t(twist) - F_t(no twist)| [N] / max |F_t| (informative: the effect of "
+                             "YADE's twist rotation on a spinning contact)", rel_error=value / scale))
+    for case in cases:
+        if not (case.damped_tangential and case.coulomb_cap == "total"):
+            continue
+        other = forms.get(case.name.replace("/total-cap/", "/elastic-cap/"))
+        if other is None:
+            continue
+        ft_a = forms[case.name][["ft_x", "ft_y", "ft_z"]].to_numpy()
+        ft_b = other[["ft_x", "ft_y", "ft_z"]].to_numpy()
+        scale = float(np.max(np.linalg.norm(ft_a, axis=1)))
+        value = float(np.max(np.linalg.norm(ft_a - ft_b, axis=1)))
+        rows.append(Check.of("closed-form", f"tangential-cycle-damped/{case.tangential_spring}", "cap_difference",
+                             value, scale, None, "total vs elastic cap",
+                             "max |F_t(total cap) - F_t(elastic cap)| [N] / max |F_t| (informative)",
+                             rel_error=value / scale))
     return rows, forms
 
 
@@ -418,6 +530,8 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
         for case in cases:
             if case.frictional and case.tangential_spring not in FAMILIES.get(name, ("incremental", "total")):
                 continue          # compared in its own family instead
+            if case.spin and case.twist != (name in TWIST_ENGINES):
+                continue          # compared with the closed form of its own spring rotation
             scene = law_scene(spec, case)
             try:
                 result = engine.run(scene, workdir / name / case.name.replace("/", "-"))

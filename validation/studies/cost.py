@@ -37,7 +37,6 @@ import logging
 import math
 import shutil
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -435,20 +434,36 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
     """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
+
     ``on_record(row)`` gets each row as soon as its engine's part of the study has run (the engines' parts are
-    independent: each engine is measured against its own converged or most precise run)."""
+    independent: each engine is measured against its own converged or most precise run).  An engine that
+    fails (unavailable, a failed or timed-out run, a scene it cannot hold) is recorded in
+    ``frame.attrs["failures"]`` (study, engine, error type, one-line message) and the study goes on with the
+    other engines.
+    """
+    from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
+
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
     out = Path(out)
     cache = MeasurementCache(out / "cache" / "measurements")
     work = out / "work"
-    rows = []
+    rows, failures = [], []
     for engine in engines:
-        part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick), columns=COLUMNS)
+        try:
+            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick), columns=COLUMNS)
+        except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
+            first = str(exc).splitlines()[0]
+            log.warning("cost study %s: %s failed (%s: %s); going on with the other engines", name, engine,
+                        type(exc).__name__, first)
+            failures.append({"study": name, "engine": engine, "error_type": type(exc).__name__, "error": first})
+            continue
         rows += part.to_dict(orient="records")
         for row in part.to_dict(orient="records") if on_record else ():
             on_record(row)
-    return pd.DataFrame(rows, columns=COLUMNS)
+    frame = pd.DataFrame(rows, columns=COLUMNS)
+    frame.attrs["failures"] = failures
+    return frame
 
 
 #: studies whose knob changes the number of steps at a fixed cost per step: ranked by particle-steps (wall
