@@ -35,6 +35,12 @@ def register(sub) -> None:
     p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
+    p.add_argument("--cluster", choices=("slurm", "pbs", "local"),
+                   help="run the jobs on a Dask cluster of batch jobs (dask-jobqueue; local: on this machine), "
+                        "resources per job from the preset (none: --scheduler or --workers)")
+    p.add_argument("--cluster-queue", help="batch queue / partition for --cluster (none: the site's default)")
+    p.add_argument("--cluster-account", help="batch account / project for --cluster (none: the site's default)")
+    p.add_argument("--cluster-jobs", type=int, default=1, help="batch jobs (Dask workers) for --cluster")
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
@@ -90,8 +96,12 @@ def drag(args) -> int:
     setups = setups_from_args(args)
     engines = available_engines(args, "drag")
     out = JsonLines(enabled=args.json)
-    outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
-                        mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))
+    sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed,
+                 on_result=lambda row: out(job_summary(row)))
+    if getattr(args, "cluster", None):
+        outcome = _run_on_cluster(args, setups, engines, sweep)
+    else:
+        outcome = run_sweep(setups, engines, args.out, scheduler=args.scheduler, **sweep)
     if not args.no_report:
         build_report(args.out, args.cache)
         for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
@@ -107,6 +117,22 @@ def drag(args) -> int:
         print(f"{len(outcome.ran)} run, {len(outcome.cached)} cached, {len(outcome.failed)} failed; output in {args.out}",
               file=sys.stderr)
     return 1 if outcome.failed else 0
+
+
+def _run_on_cluster(args, setups, engines, sweep: dict):
+    """``--cluster``: the sweep on a batch-job cluster sized by :func:`validation.drag.cluster.job_resources`."""
+    from .drag.cluster import job_resources, make_cluster
+    from .drag.sweep import run_sweep
+
+    if args.scheduler:
+        raise ValueError(f"cluster = {args.cluster!r}: give --cluster or --scheduler, not both")
+    if args.cluster_jobs < 1:
+        raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: must be an integer >= 1")
+    resources = job_resources(setups, engines, mpi=args.mpi_ranks)
+    print(f"{args.cluster} cluster: {args.cluster_jobs} job(s), {resources.describe()} each", file=sys.stderr)
+    with make_cluster(args.cluster, resources, jobs=args.cluster_jobs, queue=args.cluster_queue,
+                      account=args.cluster_account) as cluster:
+        return run_sweep(setups, engines, args.out, scheduler=cluster, **sweep)
 
 
 def report(args) -> int:

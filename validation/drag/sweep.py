@@ -20,8 +20,8 @@ an interrupted sweep leaves either a complete job or none; rerunning the sweep l
 recorded and the sweep goes on.
 
 Executors: ``workers=0`` runs jobs in this process (tests, debugging); ``workers ≥ 1`` a
-``concurrent.futures.ProcessPoolExecutor``; ``scheduler="tcp://host:port"`` submits the same jobs to a
-Dask ``distributed.Client``.  A tqdm bar shows progress; ``on_result(row)`` is called in the calling
+``concurrent.futures.ProcessPoolExecutor``; ``scheduler="tcp://host:port"`` (or a Dask cluster object, e.g.
+a SLURM or PBS cluster of :mod:`validation.drag.cluster`) submits the same jobs to a Dask ``distributed.Client``.  A tqdm bar shows progress; ``on_result(row)`` is called in the calling
 process with each job's row as the job finishes (cached jobs first).
 """
 from __future__ import annotations
@@ -159,9 +159,7 @@ class _Executor:
             raise ValueError(f"workers = {workers!r}: must be an integer >= 0 (0: run in this process)")
         self.client = self.pool = None
         if scheduler:
-            from distributed import Client
-
-            self.client = Client(scheduler)
+            self.client = dask_client(scheduler)
         elif workers > 0:
             from concurrent.futures import ProcessPoolExecutor
 
@@ -208,6 +206,17 @@ class _Executor:
                     proc.kill()
                     proc.join(timeout=5)
         stop_live_engines()
+
+
+def dask_client(scheduler):
+    """A ``distributed.Client`` for ``scheduler``: a scheduler address (``tcp://host:port``, ``--scheduler``) or
+    a started Dask cluster object (a batch-job or local cluster of :mod:`validation.drag.cluster`,
+    ``--cluster``); closing the client leaves the cluster running for the sweep's next pass."""
+    from distributed import Client
+
+    if not isinstance(scheduler, str) and not hasattr(scheduler, "scheduler_address"):
+        raise ValueError(f"scheduler = {scheduler!r}: must be an address tcp://host:port or a Dask cluster")
+    return Client(scheduler)
 
 
 class _Lazy:

@@ -1,0 +1,104 @@
+"""--cluster: resources per batch job from the preset, the SLURM/PBS job scripts, a local cluster run."""
+import argparse
+import json
+import re
+
+import pytest
+
+from validation import drag_cli
+from validation.drag import cluster as clustermod
+from validation.drag.cluster import JobResources, build_cluster, format_walltime, job_resources
+from validation.drag.presets import preset
+from validation.drag.sweep import engine_options, grid, make_engine
+
+pytest.importorskip("distributed")
+
+
+def tiny_setups():
+    return grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
+
+
+def test_resources_follow_the_scene_estimates():
+    setups = grid(preset("paper-mini"), [0.075], [0.2, 1.0], [15.0])
+    res = job_resources(setups, ["reference"])
+    eng = make_engine("reference", engine_options("reference"))
+    drags = [clustermod._scenes(s)[0] for s in setups]
+    # the slowest set-up runs longest (the travel cap shortens the fast one): walltime follows it, not the first
+    longest = max(eng.run_timeout(d) for d in drags)
+    assert res.cores == 1
+    assert res.walltime >= longest + clustermod.STARTUP_MARGIN - 1e-6
+    assert res.memory >= clustermod.MEMORY_MARGIN * max(eng.memory_estimate(d) for d in drags)
+    assert drags[0].particles.count > 2700                      # the whole bed, not only the free grains
+    bigger = job_resources([preset("paper")], ["reference"])
+    assert bigger.memory > res.memory and bigger.walltime > res.walltime
+    timed = job_resources(setups, ["reference"], timeout=50_000.0)
+    assert timed.walltime == pytest.approx(50_000.0 + clustermod.STARTUP_MARGIN)
+
+
+def test_mpi_ranks_set_the_cores():
+    res = job_resources(tiny_setups(), ["reference", "liggghts"], mpi=3)
+    assert res.cores == 3
+
+
+def test_walltime_format_rounds_up_to_minutes():
+    assert format_walltime(59) == "00:01:00" and format_walltime(3600) == "01:00:00"
+    assert format_walltime(3601) == "01:01:00" and format_walltime(36 * 3600) == "36:00:00"
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+def test_job_script_asks_for_the_resources(kind):
+    pytest.importorskip("dask_jobqueue")
+    res = JobResources(cores=2, memory=5.2 * 2 ** 30, walltime=7322.0)
+    with build_cluster(kind, res, queue="long", account="proj7", host="127.0.0.1") as cluster:
+        script = cluster.job_script()
+    if kind == "slurm":
+        assert "#SBATCH --cpus-per-task=2" in script
+        assert "#SBATCH --mem=6G" in script
+        assert "#SBATCH -t 02:03:00" in script
+        assert "#SBATCH -p long" in script and "#SBATCH -A proj7" in script
+    else:
+        assert "#PBS -l select=1:ncpus=2:mem=6GB" in script
+        assert "#PBS -l walltime=02:03:00" in script
+        assert "#PBS -q long" in script and "#PBS -A proj7" in script
+    # one drag job at a time per worker: the job's cores belong to the engine's threads or MPI ranks
+    assert re.search(r"--nthreads 1\b", script)
+
+
+def test_unknown_kind_and_bad_job_counts_are_refused():
+    res = JobResources(1, 2 ** 30, 600.0)
+    with pytest.raises(ValueError, match="cluster = 'sge'"):
+        build_cluster("sge", res)
+    with pytest.raises(ValueError, match="cluster_jobs = 0"):
+        clustermod.make_cluster("local", res, jobs=0)
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    return parser
+
+
+def _args(tmp_path, tiny_cache, *extra):
+    return _parser().parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference", "--radii", "0.05",
+                                 "--speeds", "0.5", "--friction", "15", "--out", str(tmp_path), "--cache",
+                                 str(tiny_cache), "--json", "--no-report", *extra])
+
+
+def test_local_cluster_runs_the_same_jobs_and_cache(tiny_cache, tmp_path, capsys):
+    args = _args(tmp_path, tiny_cache, "--cluster", "local", "--cluster-jobs", "1")
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    (job,) = [json.loads(line) for line in captured.out.splitlines()]
+    assert job["status"] == "done" and job["mean_force"] > 0
+    assert "local cluster: 1 job(s), 1 core(s)" in captured.err
+    # the in-process executor finds the cluster's job finished: same keys, same cache
+    again = _args(tmp_path, tiny_cache, "--workers", "0")
+    assert again.func(again) == 0
+    (cached,) = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert cached["status"] == "cached" and cached["key"] == job["key"]
+
+
+def test_cluster_and_scheduler_together_are_refused(tiny_cache, tmp_path):
+    args = _args(tmp_path, tiny_cache, "--cluster", "local", "--scheduler", "tcp://127.0.0.1:1")
+    with pytest.raises(ValueError, match="--cluster or --scheduler"):
+        args.func(args)

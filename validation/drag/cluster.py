@@ -1,0 +1,133 @@
+"""Drag sweeps beyond one machine: a Dask cluster of batch jobs (SLURM or PBS, through ``dask-jobqueue``).
+
+``dragbench drag --cluster slurm`` runs the same jobs, with the same cache and locks under ``--out``, as
+``--scheduler``: :func:`validation.drag.sweep.run_sweep` is given the cluster instead of a scheduler address
+and submits each job to it (see :func:`validation.drag.sweep.dask_client`).  Each batch job is one Dask
+worker running one drag job at a time; its resources are derived from the set-ups before anything runs
+(:func:`job_resources`):
+
+* cores: the largest ``threads`` / ``mpi_ranks`` an engine of the sweep is given (1 when none is);
+* memory: ``MEMORY_MARGIN`` × the largest engine memory estimate (:meth:`adapters.base.Engine.memory_estimate`)
+  of a drag run or a bed-settling run, plus ``PROCESS_OVERHEAD`` for the worker's interpreter, NumPy, Numba
+  and the compiled kernels;
+* walltime: the longest engine timeout (:meth:`adapters.base.Engine.run_timeout`: the ``timeout`` option, else
+  the engine's default for the scene) of a drag run or a settling run, plus ``STARTUP_MARGIN`` for the
+  worker's start-up and a cold Numba compile.  A job cut off by its walltime leaves no finished entry (jobs
+  are written atomically), and the next sweep runs it again.
+
+The shared filesystem must hold ``--out`` and the bed cache; the workers must reach the scheduler, which
+listens on this host (the login node).  ``kind="local"`` builds a ``distributed.LocalCluster`` with the same
+per-job resources on this machine: the same code path, to try a campaign before submitting it.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+from .presets import DragSetup
+
+log = logging.getLogger(__name__)
+
+__all__ = ["KINDS", "JobResources", "job_resources", "build_cluster", "make_cluster", "format_walltime"]
+
+KINDS = ("slurm", "pbs", "local")
+#: memory per job = MEMORY_MARGIN × the engine's estimate + PROCESS_OVERHEAD: the estimate counts the engine's
+#: particle and sample arrays only (adapters/base.py), not allocator slack or the Result's pandas copies
+MEMORY_MARGIN = 2.0
+PROCESS_OVERHEAD = 1.5 * 2 ** 30     #: [bytes] a dask worker with NumPy, pandas and the Numba kernels loaded
+STARTUP_MARGIN = 900.0               #: [s] worker start-up, a cold Numba compile (minutes) and writing results
+
+
+@dataclass(frozen=True)
+class JobResources:
+    """What one batch job (one Dask worker, one drag job at a time) asks the batch system for."""
+    cores: int
+    memory: float       #: [bytes]
+    walltime: float     #: [s]
+
+    @property
+    def memory_gib(self) -> int:
+        return int(math.ceil(self.memory / 2 ** 30))
+
+    def describe(self) -> str:
+        return f"{self.cores} core(s), {self.memory_gib} GiB, walltime {format_walltime(self.walltime)}"
+
+
+def format_walltime(seconds: float) -> str:
+    """HH:MM:SS (rounded up to the minute), as SLURM's ``-t`` and PBS's ``walltime`` take it."""
+    minutes = int(math.ceil(seconds / 60.0))
+    return f"{minutes // 60:02d}:{minutes % 60:02d}:00"
+
+
+def _scenes(setup: DragSetup) -> tuple:
+    """(drag-run scene, bed-settling scene) of ``setup`` without settling: the drag scene is built on the
+    unsettled bed, which has the settled bed's particles (settling drops none in a closed-bottom box)."""
+    from .bed import drag_scene, loose_scene
+
+    loose, intruder = loose_scene(setup)
+    return drag_scene(SimpleNamespace(scene=loose, intruder=intruder), setup), loose
+
+
+def job_resources(setups: list[DragSetup], engines: list[str], *, mpi: int | None = None,
+                  timeout: float | None = None) -> JobResources:
+    """The resources one job of the sweep needs: the largest over set-ups and engines (see the module doc)."""
+    from .bed import settling_engine
+    from .sweep import engine_options, make_engine
+
+    if not setups or not engines:
+        raise ValueError("job_resources: needs at least one set-up and one engine")
+    made = {e: (make_engine(e, engine_options(e, mpi, timeout)), engine_options(e, mpi, timeout)) for e in engines}
+    settler = settling_engine()
+    cores = max(int(opts.get("mpi_ranks") or opts.get("threads") or getattr(eng, "threads", 1) or 1)
+                for eng, opts in made.values())
+    memory = walltime = 0.0
+    for setup in setups:
+        drag, settle = _scenes(setup)
+        memory = max(memory, settler.memory_estimate(settle), *(eng.memory_estimate(drag) for eng, _ in made.values()))
+        walltime = max(walltime, settler.run_timeout(settle), *(eng.run_timeout(drag) for eng, _ in made.values()))
+    return JobResources(cores, MEMORY_MARGIN * memory + PROCESS_OVERHEAD, walltime + STARTUP_MARGIN)
+
+
+def make_cluster(kind: str, resources: JobResources, *, jobs: int = 1, queue: str | None = None,
+                 account: str | None = None, host: str | None = None, **extra):
+    """:func:`build_cluster` scaled to ``jobs`` workers (batch jobs submitted), a context manager: close it."""
+    if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
+        raise ValueError(f"cluster_jobs = {jobs!r}: must be an integer >= 1")
+    cluster = build_cluster(kind, resources, queue=queue, account=account, host=host, **extra)
+    log.info("%s cluster: %d job(s), %s each", kind, jobs, resources.describe())
+    cluster.scale(int(jobs))
+    return cluster
+
+
+def build_cluster(kind: str, resources: JobResources, *, queue: str | None = None, account: str | None = None,
+                  host: str | None = None, **extra):
+    """A Dask cluster with no workers yet whose workers get ``resources`` each (``cluster.job_script()`` shows
+    a batch job's script).
+
+    ``kind``: ``slurm`` (dask_jobqueue.SLURMCluster), ``pbs`` (dask_jobqueue.PBSCluster) or ``local``
+    (distributed.LocalCluster on 127.0.0.1).  ``host``: the scheduler's listening address (none: this host's
+    default interface for slurm/pbs).  ``extra``: more keyword arguments for the cluster class.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"cluster = {kind!r}: allowed: {', '.join(KINDS)}")
+    mem = resources.memory_gib
+    if kind == "local":
+        from distributed import LocalCluster
+
+        return LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host=host or "127.0.0.1",
+                            memory_limit=f"{mem}GiB", dashboard_address=None, **extra)
+    try:
+        import dask_jobqueue
+    except ImportError as exc:
+        from adapters.errors import EngineUnavailable
+
+        raise EngineUnavailable(f"cluster = {kind!r} needs dask-jobqueue (pip install 'dragbench[distributed]')") from exc
+    # one task at a time per worker (nthreads 1): the drag job itself uses the job's cores (threads or MPI ranks)
+    common = dict(cores=1, processes=1, memory=f"{mem}GiB", walltime=format_walltime(resources.walltime),
+                  queue=queue, account=account, scheduler_options={"host": host} if host else {},
+                  job_name="dragbench", **extra)
+    if kind == "slurm":
+        return dask_jobqueue.SLURMCluster(job_cpu=resources.cores, **common)
+    return dask_jobqueue.PBSCluster(resource_spec=f"select=1:ncpus={resources.cores}:mem={mem}GB", **common)
