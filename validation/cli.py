@@ -22,6 +22,7 @@ COMMANDS = (
     "validation.hard_cases_cli",
     "validation.cost_cli",
     "validation.stability_cli",
+    "validation.store_cli",
 )
 
 

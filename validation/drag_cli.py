@@ -56,6 +56,9 @@ def register(sub) -> None:
     r.add_argument("dir", type=Path, nargs="?", default=default_out("drag"),
                    help="the sweep's output directory (--out of dragbench drag)")
     r.add_argument("--cache", type=Path, help="bed cache directory (none: DIR/cache)")
+    r.add_argument("--store", type=Path,
+                   help="build the report of a results store (e.g. results/campaign) instead of DIR, from its jobs "
+                        "and bed descriptions, without rerunning anything")
     r.set_defaults(func=report)
 
 
@@ -138,6 +141,12 @@ def _run_on_cluster(args, setups, engines, sweep: dict):
 def report(args) -> int:
     from .drag.report import build_report
 
+    if getattr(args, "store", None) is not None:
+        if not (args.store / "store.json").exists():
+            raise ValueError(f"store = {str(args.store)!r}: no store.json (not a results store; dragbench store add)")
+        path = build_report(args.store, args.cache or args.store)     # the store keeps beds/<key>/bed.json
+        print(path)
+        return 0
     if not (args.dir / "jobs").exists():
         raise ValueError(f"dir = {str(args.dir)!r}: no jobs/ directory (not a drag sweep output)")
     path = build_report(args.dir, args.cache)

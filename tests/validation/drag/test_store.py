@@ -1,0 +1,106 @@
+"""The results store: a tiny sweep's jobs copied, checked by their seals, reported without rerunning."""
+import argparse
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from validation import drag_cli, store_cli
+from validation.drag.presets import preset
+from validation.drag.store import add_jobs, check_store, reduced_series, store_rows
+from validation.drag.sweep import grid, load_rows, run_sweep
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tiny_cache, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep")
+    res = run_sweep(grid(preset("ci-tiny"), [0.05], [0.5, 1.0], [15.0]), ["reference"], out, workers=0,
+                    cache_dir=tiny_cache)
+    assert not res.failed and len(res.rows) == 2
+    return out
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog="dragbench")
+    sub = parser.add_subparsers(dest="command", required=True)
+    drag_cli.register(sub)
+    store_cli.register(sub)
+    return parser
+
+
+def test_add_copies_measurements_series_bed_and_provenance(tiny_sweep, tmp_path):
+    store = tmp_path / "store"
+    outcome = add_jobs(tiny_sweep, store)
+    assert len(outcome.added) == 2 and not outcome.damaged
+    assert {r["key"]: r["mean_force"] for r in store_rows(store)} == {r["key"]: r["mean_force"]
+                                                                        for r in load_rows(tiny_sweep)}
+    for key in outcome.added:
+        job = json.loads((store / "jobs" / key / "job.json").read_text())
+        prov = job["provenance"]
+        assert prov["engine"] == "reference" and prov["source_fingerprint"] == job["identity"]["source_fingerprint"]
+        assert prov["command"].startswith("dragbench drag --preset ci-tiny --engines reference")
+        assert prov["finished"].endswith("Z") and prov["machine"]["host"] and prov["version"]
+        assert (store / "beds" / job["bed_key"] / "bed.json").exists()
+        files = {p.name for p in (store / "jobs" / key).rglob("*") if p.is_file()}
+        assert files == {"job.json", "measurement.json", "timeseries.csv", "metadata.json"}   # no snapshots
+        full = pd.read_csv(tiny_sweep / "jobs" / key / "result" / "timeseries.csv")
+        kept = pd.read_csv(store / "jobs" / key / "result" / "timeseries.csv")
+        assert len(kept) == len(full) and len(kept.columns) < len(full.columns)
+        col = next(c for c in kept.columns if c.startswith("fx_"))
+        assert np.allclose(kept[col], full[col], rtol=1e-6)
+    again = add_jobs(tiny_sweep, store)
+    assert not again.added and sorted(again.present) == sorted(outcome.added)
+
+
+def test_report_from_the_store_matches_the_sweeps(tiny_sweep, tmp_path):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    args = _parser().parse_args(["report", "--store", str(store)])
+    assert args.func(args) == 0
+    stored = pd.read_csv(store / "report" / "results.csv")
+    from validation.drag.report import build_report
+    build_report(tiny_sweep)
+    direct = pd.read_csv(tiny_sweep / "report" / "results.csv")
+    assert np.allclose(stored.sort_values("key")["mean_force"], direct.sort_values("key")["mean_force"])
+    text = (store / "report" / "report.md").read_text()
+    assert "(bed not in" not in text and "## Paper claims" in text
+
+
+def test_damaged_jobs_are_left_out_and_reported(tiny_sweep, tmp_path, capsys):
+    copy = tmp_path / "sweep"
+    import shutil
+    shutil.copytree(tiny_sweep, copy)
+    victim = sorted((copy / "jobs").iterdir())[0]
+    ts = victim / "result" / "timeseries.csv"
+    ts.write_text(ts.read_text().replace("0.", "1.", 1))                 # an edited series fails its digest
+    args = _parser().parse_args(["store", "add", str(copy), "--store", str(tmp_path / "store")])
+    assert args.func(args) == 1
+    assert "1 added, 0 already stored, 1 damaged" in capsys.readouterr().out
+    stored = next((tmp_path / "store" / "jobs").iterdir())
+    assert not check_store(tmp_path / "store")
+    m = stored / "measurement.json"
+    m.write_text(m.read_text().replace('"mean_force": ', '"mean_force": 1', 1))
+    assert [k for k, _ in check_store(tmp_path / "store")] == [stored.name]
+    chk = _parser().parse_args(["store", "check", "--store", str(tmp_path / "store")])
+    assert chk.func(chk) == 1
+
+
+def test_reduced_series_averages_blocks_past_the_limit():
+    t = np.arange(1, 11) * 1e-3
+    ts = pd.DataFrame({"time": t, "kinetic_energy": 0.0, "coordination": np.arange(10.0),
+                       "fx_7": -np.arange(10.0), "fy_7": 0.0, "contacts_7": 3})
+    small = reduced_series(ts, 7, max_samples=5)
+    assert list(small.columns) == ["time", "fx_7", "contacts_7", "coordination"]
+    assert np.allclose(small["fx_7"], [-0.5, -2.5, -4.5, -6.5, -8.5]) and np.allclose(small["time"], t[1::2])
+    assert len(reduced_series(ts, 7, max_samples=20)) == 10
+    with pytest.raises(ValueError, match="fx_3"):
+        reduced_series(ts, 3)
+
+
+def test_bad_inputs_are_one_line_errors(tmp_path):
+    with pytest.raises(ValueError, match="no jobs/ directory"):
+        add_jobs(tmp_path, tmp_path / "store")
+    args = _parser().parse_args(["report", "--store", str(tmp_path)])
+    with pytest.raises(ValueError, match="not a results store"):
+        args.func(args)
