@@ -14,6 +14,12 @@ Presets
     the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging for 9 s;
     the transient lasts longer where the intruder needs more than 1 s to travel 4 grain diameters (0.2 m).
     At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see validation/drag/README.md).
+``paper-half``
+    The paper's bed at a quarter of its area: 1 × 1 m box, the paper's full depth (intruder 0.6 m above the
+    base and 0.7 m below the surface, ≈ 11 300 free grains) and run times (1 s transient, or the time to travel 4
+    grain diameters, then averaging to 10 s; the intruder cycles through the periodic box as in the paper).
+    The middle bed of the finite-size study (``dragbench cost --study drag-size``): between ``paper-mini``
+    and ``paper`` in area, at the paper's overburden.
 ``paper-mini``
     Keeps the grains (r̄ = 25 mm ± 10 %, E, ν, e, ρ, θ), g, Δt = 1e-5 s and the intruder radius
     (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
@@ -189,6 +195,7 @@ class DragSetup:
 
 PRESETS: dict[str, DragSetup] = {
     "paper": DragSetup(name="paper", transient_diameters=4.0),
+    "paper-half": DragSetup(name="paper-half", box_x=1.0, box_y=1.0, transient_diameters=4.0),
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
         intruder_radius=0.075, settle_time=0.2, transient_diameters=4.0, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,

@@ -25,6 +25,14 @@ Studies (``run_study(name, ...)``):
     The interval on mean drag (95 % half-width / mean, block averaging) against the simulated averaging
     window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
     (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).
+``drag-size``
+    What bed size costs: mean drag, κ and the slope of F̄ against Fr at θ = 15°, R = 75 mm, Fr = 0.5, 1 and 2
+    on the ``paper-mini``, ``paper-half`` and ``paper`` beds (validation/drag/presets.py; ``--quick``:
+    ``paper-mini`` only), each against the largest bed measured, with the wall time per run.  The runs are
+    ordinary drag-sweep jobs (validation/drag/sweep.py) under ``<out>/drag-size/<preset>`` with the bed cache
+    ``<out>/cache``: a ``dragbench drag`` sweep with that --out and --cache is reused, and its jobs can go
+    into the results store (``dragbench store add``).  R = 75 mm is the largest of the paper's radii that the
+    ``paper-mini`` box holds (validation/drag/presets.py), so every bed runs the same intruder.
 ``effects``
     Reference engine only, the same settled ``ci-tiny`` bed and intruder: wall time per step with friction
     history, normal damping, rotation each switched off, and the neighbour-list skin from 0.05 to 0.8 r̄;
@@ -60,10 +68,10 @@ COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "valu
 
 #: target error per quantity for the "cheapest setting" summary
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
-           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2}
+           "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2, "kappa": 2e-2, "fit_slope": 5e-2}
 
 PAPER = dict(**PAPER_TABLE1.elastic(), radius=PAPER_TABLE1.grain_radius, speed=0.5)
-STUDIES = ("dt", "precision", "stiffness", "size", "effects")
+STUDIES = ("dt", "precision", "stiffness", "size", "drag-size", "effects")
 DRAG_SOFTENING = (1, 10, 30)
 PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),
               "liggghts": ("double",)}
@@ -426,8 +434,103 @@ def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     return rows
 
 
+def _size_beds() -> dict:
+    from validation.drag.presets import PRESETS
+
+    return {name: PRESETS[name] for name in ("paper-mini", "paper-half", "paper")}
+
+
+#: the drag-size study's beds (smallest first), point and friction angle
+SIZE_BEDS = _size_beds()
+SIZE_FROUDE = (0.5, 1.0, 2.0)
+SIZE_RADIUS = 0.075
+SIZE_FRICTION = 15.0
+
+
+def fit_slope(froude, force) -> float:
+    """Least-squares slope b of F̄ = a + b Fr over the points given (the paper's linear law above Fr = 1, Fig. 4);
+    nan with fewer than two distinct Fr."""
+    fr, f = np.asarray(froude, float), np.asarray(force, float)
+    if len(np.unique(fr)) < 2:
+        return math.nan
+    return float(np.polyfit(fr, f, 1)[0])
+
+
+def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
+    """The drag-size table of one engine from its finished sweep rows per bed (name → rows, smallest bed first).
+
+    Per bed and Fr: mean drag F [N] and κ, each with its relative difference from the largest bed measured at
+    that Fr (nan where only one bed was measured: nothing to compare); per bed: the fit slope dF̄/dFr over its
+    points against the largest bed's, and the bed's total wall time.  Wall time and steps are per run.
+    """
+    measured = [b for b, rows in beds.items() if rows]
+    if not measured:
+        return []
+    ref_bed = measured[-1]
+    ref = {round(r["froude"], 6): r for r in beds[ref_bed]}
+    alone = len(measured) == 1
+    out = []
+
+    def rel(value, reference):
+        return abs(value / reference - 1) if not alone and reference else math.nan
+
+    for bed in measured:
+        rows = sorted(beds[bed], key=lambda r: r["froude"])
+        for r in rows:
+            base = ref.get(round(r["froude"], 6))
+            area = r["box_area"]
+            common = dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, Fr = {r['froude']:.3g}",
+                          knob_value=area, wall_time=r["wall_time"], steps=r["steps"],
+                          particles=r["particle_count"], pairs=r.get("pairs"))
+            note = (f"{bed} ({area:g} m² box, {r['particle_count']} particles); Fr = {r['froude']:.3g}, "
+                    f"v = {r['speed']:.4g} m/s; this run ±{r['mean_force_ci'] / r['mean_force']:.2%}, "
+                    f"{'converged' if r.get('converged', True) else 'unconverged'}")
+            label = f"{ref_bed} at the same Fr (largest bed measured)"
+            for quantity, value in (("mean_drag", r["mean_force"]), ("kappa", r["kappa"])):
+                rb = base[{"mean_drag": "mean_force", "kappa": "kappa"}[quantity]] if base else math.nan
+                rci = (base["mean_force_ci"] / base["mean_force"]) if base and quantity == "mean_drag" else math.nan
+                out.append(dict(common, quantity=quantity, value=value, error=rel(value, rb) if base else math.nan,
+                                reference=f"{label} (relative difference; reference 95 % interval ±{rci:.2%})"
+                                if quantity == "mean_drag" else f"{label} (relative difference)", notes=note))
+        slope = fit_slope([r["froude"] for r in rows], [r["normalised_force"] for r in rows])
+        ref_slope = fit_slope([r["froude"] for r in beds[ref_bed]], [r["normalised_force"] for r in beds[ref_bed]])
+        points = ", ".join(f"{r['froude']:.3g}" for r in rows)
+        out.append(dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, fit over Fr",
+                        knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope,
+                        error=rel(slope, ref_slope), reference=f"{ref_bed} slope dF̄/dFr (relative difference)",
+                        wall_time=float(sum(r["wall_time"] for r in rows)), steps=int(sum(r["steps"] for r in rows)),
+                        particles=rows[0]["particle_count"], pairs=None,
+                        notes=f"F̄ = a + b Fr least squares over Fr = {points}; "
+                              "wall time: all the bed's runs"))
+    return out
+
+
+def study_drag_size(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+    """The ``drag-size`` study (module doc): one drag sweep per bed, then :func:`size_rows`."""
+    from adapters.errors import EngineError
+    from validation.drag.sweep import grid, run_sweep
+
+    names = list(SIZE_BEDS)[:1] if quick else list(SIZE_BEDS)
+    rows = []
+    for engine in engines:
+        beds = {}
+        for name in names:
+            base = SIZE_BEDS[name]
+            speeds = [fr * math.sqrt(base.gravity * SIZE_RADIUS) / 2.0 for fr in SIZE_FROUDE]
+            setups = grid(base, [SIZE_RADIUS], speeds, [SIZE_FRICTION])
+            res = run_sweep(setups, [engine], Path(bed_dir).parent / "drag-size" / name, workers=0,
+                            cache_dir=bed_dir, like_for_like=False)
+            for f in res.failed:
+                log.warning("drag-size: %s on %s, v = %g failed: %s", engine, name, f["speed"], f["error"].splitlines()[0])
+            beds[name] = [{**r, "box_area": base.box_x * base.box_y} for r in res.rows]
+        if not any(beds.values()):
+            raise EngineError(f"{engine}: every drag-size run failed")
+        rows += size_rows(engine, beds)
+    return rows
+
+
 _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_stiffness, "size": study_size,
-            "effects": study_effects}
+            "drag-size": study_drag_size, "effects": study_effects}
 
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
@@ -466,7 +569,7 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False, on_recor
 
 #: studies whose knob changes the number of steps at a fixed cost per step: ranked by particle-steps (wall
 #: times of sub-second runs are dominated by process start-up and by the load on a shared machine)
-RANK_BY_WORK = ("dt", "stiffness", "size")
+RANK_BY_WORK = ("dt", "stiffness", "size", "drag-size")
 
 
 def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:

@@ -218,3 +218,56 @@ def test_a_failing_engine_is_recorded_and_the_study_goes_on(tmp_path, monkeypatc
     assert set(frame["engine"]) == {"reference"} and len(frame) > 0
     assert [(f["engine"], f["error_type"]) for f in frame.attrs["failures"]] == [("yade", "EngineError")]
     assert "exited with status 1" in frame.attrs["failures"][0]["error"]
+
+
+# ------------------------------------------------------------------------------------------- drag-size study
+def _size_row(froude, force, kappa, area, particles, wall=10.0):
+    return {"froude": froude, "mean_force": force, "mean_force_ci": 0.02 * force, "normalised_force": force / 2.0,
+            "kappa": kappa, "speed": froude / 3, "box_area": area, "particle_count": particles, "wall_time": wall,
+            "steps": 1000, "converged": True}
+
+
+def test_size_rows_compare_each_bed_with_the_largest():
+    beds = {"small": [_size_row(0.5, 9.0, 1.1, 0.5, 100), _size_row(2.0, 12.0, 1.3, 0.5, 100)],
+            "large": [_size_row(2.0, 16.0, 1.2, 4.0, 800, wall=80.0), _size_row(0.5, 10.0, 1.0, 4.0, 800, wall=70.0)]}
+    rows = pd.DataFrame(cost.size_rows("reference", beds)).set_index(["setting", "quantity"])
+    assert rows.loc[("small, Fr = 0.5", "mean_drag"), "error"] == pytest.approx(0.1)
+    assert rows.loc[("small, Fr = 2", "mean_drag"), "error"] == pytest.approx(0.25)
+    assert rows.loc[("small, Fr = 2", "kappa"), "error"] == pytest.approx(1.3 / 1.2 - 1)
+    assert rows.loc[("large, Fr = 0.5", "mean_drag"), "error"] == 0.0
+    # F̄ = F/2: small slope (6 − 4.5)/1.5 = 1, large (8 − 5)/1.5 = 2
+    assert rows.loc[("small, fit over Fr", "fit_slope"), "value"] == pytest.approx(1.0)
+    assert rows.loc[("large, fit over Fr", "fit_slope"), "value"] == pytest.approx(2.0)
+    assert rows.loc[("small, fit over Fr", "fit_slope"), "error"] == pytest.approx(0.5)
+    assert rows.loc[("large, fit over Fr", "fit_slope"), "wall_time"] == 150.0
+    assert rows.loc[("small, Fr = 0.5", "mean_drag"), "knob_value"] == 0.5
+    assert "large at the same Fr" in rows.loc[("small, Fr = 0.5", "mean_drag"), "reference"]
+
+
+def test_size_rows_of_one_bed_compare_nothing():
+    rows = cost.size_rows("reference", {"small": [_size_row(0.5, 9.0, 1.1, 0.5, 100), _size_row(1.0, 10.0, 1.1, 0.5, 100)],
+                                        "large": []})
+    assert len(rows) == 5 and all(np.isnan(r["error"]) for r in rows)
+    assert cost.fit_slope([1.0, 1.0], [2.0, 3.0]) != cost.fit_slope([1.0, 1.0], [2.0, 3.0])      # nan
+
+
+def test_drag_size_study_runs_sweep_jobs_and_reuses_them(tmp_path, monkeypatch):
+    """Two Froude numbers on one ci-tiny bed through the study's sweep (a bed settling and two short runs)."""
+    from validation.drag import sweep as sweepmod
+    from validation.drag.presets import PRESETS
+
+    monkeypatch.setattr(cost, "SIZE_BEDS", {"ci-tiny": PRESETS["ci-tiny"]})
+    monkeypatch.setattr(cost, "SIZE_RADIUS", 0.05)
+    monkeypatch.setattr(cost, "SIZE_FROUDE", (0.5, 1.0))
+    frame = cost.run_study("drag-size", ["reference"], tmp_path, quick=True)
+    assert not frame.attrs["failures"]
+    drag = frame[frame["quantity"] == "mean_drag"]
+    assert len(drag) == 2 and (drag["value"] > 0).all() and (drag["wall_time"] > 0).all()
+    assert set(frame["quantity"]) == {"mean_drag", "kappa", "fit_slope"}
+    assert len(list((tmp_path / "drag-size" / "ci-tiny" / "jobs").iterdir())) == 2     # ordinary sweep jobs
+    real_run = sweepmod.run_job
+    monkeypatch.setattr(sweepmod, "run_job", lambda *a: pytest.fail(f"reran a finished job {a[0]['key']}") or real_run(*a))
+    again = cost.run_study("drag-size", ["reference"], tmp_path, quick=True)
+    assert np.allclose(again["value"].astype(float), frame["value"].astype(float), equal_nan=True)
+    paths = write_cost_report(frame, "drag-size", tmp_path, "dragbench cost --study drag-size --quick")
+    assert "ci-tiny, Fr = 0.5" in pd.read_csv(paths["csv"])["setting"].tolist()
