@@ -97,6 +97,8 @@ def make_cluster(kind: str, resources: JobResources, *, jobs: int = 1, queue: st
         raise ValueError(f"cluster_jobs = {jobs!r}: must be an integer >= 1")
     cluster = build_cluster(kind, resources, queue=queue, account=account, host=host, **extra)
     log.info("%s cluster: %d job(s), %s each", kind, jobs, resources.describe())
+    if kind != "local":
+        log.info("batch job script:\n%s", cluster.job_script())
     cluster.scale(int(jobs))
     return cluster
 

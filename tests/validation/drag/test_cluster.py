@@ -19,14 +19,15 @@ def tiny_setups():
 
 
 def test_resources_follow_the_scene_estimates():
-    setups = grid(preset("paper-mini"), [0.075], [0.2, 1.0], [15.0])
+    setups = grid(preset("paper-mini"), [0.075], [1.0, 0.2], [15.0])
     res = job_resources(setups, ["reference"])
     eng = make_engine("reference", engine_options("reference"))
     drags = [clustermod._scenes(s)[0] for s in setups]
     # the slowest set-up runs longest (the travel cap shortens the fast one): walltime follows it, not the first
     longest = max(eng.run_timeout(d) for d in drags)
+    assert eng.run_timeout(drags[1]) > eng.run_timeout(drags[0])     # the slow second set-up is the longest
     assert res.cores == 1
-    assert res.walltime >= longest + clustermod.STARTUP_MARGIN - 1e-6
+    assert res.walltime == pytest.approx(longest + clustermod.STARTUP_MARGIN)
     assert res.memory >= clustermod.MEMORY_MARGIN * max(eng.memory_estimate(d) for d in drags)
     assert drags[0].particles.count > 2700                      # the whole bed, not only the free grains
     bigger = job_resources([preset("paper")], ["reference"])
