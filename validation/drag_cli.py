@@ -101,6 +101,12 @@ def drag(args) -> int:
     out = JsonLines(enabled=args.json)
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed,
                  on_result=lambda row: out(job_summary(row)))
+    if not getattr(args, "cluster", None):
+        for flag in ("cluster_queue", "cluster_account"):
+            if getattr(args, flag, None):
+                raise ValueError(f"{flag} = {getattr(args, flag)!r}: needs --cluster slurm|pbs")
+        if getattr(args, "cluster_jobs", 1) != 1:
+            raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: needs --cluster")
     if getattr(args, "cluster", None):
         outcome = _run_on_cluster(args, setups, engines, sweep)
     else:

@@ -103,3 +103,12 @@ def test_cluster_and_scheduler_together_are_refused(tiny_cache, tmp_path):
     args = _args(tmp_path, tiny_cache, "--cluster", "local", "--scheduler", "tcp://127.0.0.1:1")
     with pytest.raises(ValueError, match="--cluster or --scheduler"):
         args.func(args)
+
+
+@pytest.mark.parametrize("flags, field", [(["--cluster-queue", "long"], "cluster_queue"),
+                                          (["--cluster-jobs", "4"], "cluster_jobs")])
+def test_cluster_flags_without_cluster_are_refused(tiny_cache, tmp_path, flags, field):
+    args = _args(tmp_path, tiny_cache, *flags)
+    with pytest.raises(ValueError, match=f"{field} = .*needs --cluster"):
+        args.func(args)
+    assert not (tmp_path / "jobs").exists()
