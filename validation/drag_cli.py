@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, default_out
-from .drag.presets import PRESETS, preset
+from .drag.presets import PRESETS, RESTITUTION_MAPS, preset
 
 
 def _floats(text: str) -> list[float]:
@@ -33,6 +33,13 @@ def register(sub) -> None:
     p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
     p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
+    p.add_argument("--target-ci", type=float, default=0.0, metavar="FRACTION",
+                   help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
+                        "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
+                        "YADE, LIGGGHTS and LAMMPS run the full duration (none: 0, off)")
+    p.add_argument("--restitution-map", choices=RESTITUTION_MAPS, default="exact",
+                   help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
+                        "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
@@ -58,7 +65,8 @@ def setups_from_args(args):
     from .drag.presets import froude as froude_number
     from .drag.sweep import grid
 
-    base = preset(args.preset)
+    base = preset(args.preset, target_ci=getattr(args, "target_ci", 0.0) or 0.0,
+                  restitution_map=getattr(args, "restitution_map", "exact") or "exact")
     radii = args.radii or [base.intruder_radius]
     frictions = args.friction or [base.friction_angle]
     if args.froude and args.speeds:
@@ -77,10 +85,21 @@ def setups_from_args(args):
 def job_summary(row: dict) -> dict:
     """The --json object for one job."""
     keys = ("key", "engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
-            "coordination", "kappa")
+            "coordination", "kappa", "target_ci", "target_applied", "target_reached", "achieved_ci",
+            "simulated_time")
     if row.get("status") == "failed":
         return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
-    return {**{k: row[k] for k in keys}, "status": "cached" if row.get("cached") else "done"}
+    return {**{k: row.get(k) for k in keys}, "status": "cached" if row.get("cached") else "done"}
+
+
+def target_note(row: dict) -> str:
+    """The adaptive run length of one row, for the text output ("" when no target was set)."""
+    if not row.get("target_ci"):
+        return ""
+    what = ("reached" if row.get("target_reached") else "not reached") if row.get("target_applied") else \
+        "reference-only, ran the full duration"
+    return (f"  target ±{row['target_ci']:.1%}: {what}, ±{row['achieved_ci']:.1%} after "
+            f"{row['simulated_time']:.3g} of {row['planned_time']:.3g} s")
 
 
 def drag(args) -> int:
@@ -100,7 +119,7 @@ def drag(args) -> int:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
                   f"Fr={r['froude']:.3g}  drag={r['mean_force']:.4g} ± {r['mean_force_ci']:.2g} N  "
-                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}")
+                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}{target_note(r)}")
         for r in outcome.failed:
             print(f"FAILED {r['engine']} R={r['radius']:g} v={r['speed']:g} θ={r['friction_angle']:g}: "
                   f"{r['error'].splitlines()[0]}", file=sys.stderr)

@@ -7,16 +7,30 @@ is converged (≥ 30 autocorrelation times) and its 95 % half-width is below ``t
 at a fixed cadence rather than every sample keeps the cost of the check (an FFT of the window) small and
 makes the stopping time reproducible.  The condition sees the samples recorded so far as Result rows
 (dicts with ``time`` and ``fx_<intruder>``).
+
+:class:`RunTarget` wires it into a reference-engine run: the engine calls ``stop_if(system)`` after
+recording each sample (reference_engine/simulation.py, ``simulate``), and the System holds no forces, so
+the condition reads the samples ``simulate`` has recorded so far — the very rows the Result will hold —
+from that call's recorder.  The stop reason starts with :data:`TARGET_REASON`, which the sweep accepts as
+a complete run (validation/drag/sweep.py, ``check_complete``).
 """
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
 from .statistics import estimate_mean
 
-__all__ = ["TargetInterval"]
+__all__ = ["TargetInterval", "RunTarget", "TARGET_REASON", "stopped_on_target", "AdaptiveHookError"]
+
+#: the start of every stop reason a reached target gives
+TARGET_REASON = "target interval reached"
+
+
+class AdaptiveHookError(RuntimeError):
+    """The stop condition was called outside a reference-engine ``simulate`` run."""
 
 
 class TargetInterval:
@@ -44,6 +58,38 @@ class TargetInterval:
         est = estimate_mean(drag)
         self.last = est
         if est.converged and est.ci95 < self.target * abs(est.mean):
-            return (f"target interval reached: mean drag {est.mean:.6g} ± {est.ci95:.3g} N "
+            return (f"{TARGET_REASON}: mean drag {est.mean:.6g} ± {est.ci95:.3g} N "
                     f"({est.ci95 / abs(est.mean):.2%} < {self.target:.2%}) over {len(drag)} samples")
         return ""
+
+
+def stopped_on_target(metadata: dict) -> bool:
+    """Whether a Result's metadata says the run ended early because its target interval was reached."""
+    return str(metadata.get("stopped") or "").startswith(TARGET_REASON)
+
+
+def _recorded_rows() -> list[dict]:
+    """The rows recorded so far by the ``reference_engine.simulation.simulate`` call up the stack."""
+    from reference_engine import simulation
+
+    code = simulation.simulate.__code__
+    frame = sys._getframe(1)
+    while frame is not None and frame.f_code is not code:
+        frame = frame.f_back
+    if frame is None or "recorder" not in frame.f_locals:
+        raise AdaptiveHookError("RunTarget: not called from reference_engine.simulation.simulate (its recorder "
+                                "holds the samples the target is checked on)")
+    return frame.f_locals["recorder"].rows
+
+
+class RunTarget:
+    """``stop_if(system)`` for the reference engine: :class:`TargetInterval` on the samples recorded so far."""
+
+    def __init__(self, condition: TargetInterval):
+        self.condition = condition
+
+    def __call__(self, system) -> str:
+        rows = _recorded_rows()
+        if len(rows) - self.condition.checked < self.condition.cadence:
+            return ""                                # between checks: no work
+        return self.condition(rows)

@@ -25,6 +25,7 @@ import logging
 import math
 import os
 import tempfile
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, e
                          read_sealed_json, remove_stale, seal)
 from adapters.scene import Domain, Material, Particles, Recording, Role, Scene, SceneError
 
-from .presets import DragSetup
+from .presets import DragSetup, drag_restitution
 
 log = logging.getLogger(__name__)
 
@@ -325,8 +326,12 @@ def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
     vel = np.array(p.velocities)
     vel[bed.intruder] = (setup.speed, 0.0, 0.0)
     particles = Particles(p.positions, p.radii, p.material, p.role, vel, p.angular_velocities)
+    # the restitution map changes the drag run's grains only: the bed (settled with e) stays the same, so a
+    # map's effect on drag is measured on one bed
+    e = drag_restitution(setup.restitution, setup.restitution_map, bed.scene.contact_model.damping_end)
+    materials = tuple(dataclasses.replace(m, restitution=e) for m in bed.scene.materials)
     return bed.scene.with_changes(
-        particles=particles, duration=setup.duration,
+        particles=particles, duration=setup.duration, materials=materials,
         recording=Recording(bodies=(bed.intruder,), body_states=False, kinetic_energy=True, coordination=True,
                             sample_interval=setup.sample_interval),
         name=f"{setup.name}-R{setup.intruder_radius:g}-v{setup.speed:g}-th{setup.friction_angle:g}")

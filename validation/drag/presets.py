@@ -40,12 +40,35 @@ from dataclasses import dataclass
 from adapters.scene import ContactModel
 from validation.paper import PAPER
 
-__all__ = ["DragSetup", "PRESETS", "preset", "froude"]
+__all__ = ["DragSetup", "PRESETS", "preset", "froude", "drag_restitution", "RESTITUTION_MAPS"]
+
+#: how the drag run's engines get their restitution from the set-up's e (see :func:`drag_restitution`)
+RESTITUTION_MAPS = ("exact", "yade2013")
 
 
 def froude(speed: float, intruder_radius: float, gravity: float = 9.8) -> float:
     """Fr = 2 v / √(g R) (the paper's τ_p/τ_i with τ_p = 2√(R/g), τ_i = R/v)."""
     return 2.0 * speed / math.sqrt(gravity * intruder_radius)
+
+
+def drag_restitution(e: float, restitution_map: str, end_rule: str) -> float:
+    """The restitution the drag run's engines receive for the set-up's e.
+
+    ``exact``: e itself (every engine maps e to its damping constant α exactly for its end rule).
+    ``yade2013``: the restitution realized by the Hertz–Mindlin law of YADE around 2013 (the paper's engine),
+    which set α = √5 β(e), β(e) = −ln e / √(ln² e + π²) — LIGGGHTS' closed form, exact only when a contact
+    may end in attraction (``free`` end rule) — while clamping the normal force at zero: the contact then
+    ends early and rebounds faster, e_real = e(α = √5 β(e), clamped) ≈ 0.550 for e = 0.5 (public snapshot
+    Togekey/yade_trunk, pkg/dem/HertzMindlin.cpp; restitution from :func:`reference_engine.damping.
+    restitution_from_alpha`).  Giving every engine e_real reproduces that engine's grains exactly.
+    """
+    if restitution_map == "exact" or e >= 1.0:
+        return float(e)
+    if restitution_map != "yade2013":
+        raise ValueError(f"restitution_map = {restitution_map!r}: allowed: {', '.join(RESTITUTION_MAPS)}")
+    from reference_engine.damping import alpha_free_closed_form, restitution_from_alpha
+
+    return restitution_from_alpha(alpha_free_closed_form(e), end_rule)
 
 
 @dataclass(frozen=True)
@@ -79,6 +102,11 @@ class DragSetup:
     packing_guess: float = 0.60            #: settled packing fraction used to choose the grain count
     seed: int = 20131210                   #: numpy RNG seed for radii and insertion
     contact_model: ContactModel = ContactModel()
+    target_ci: float = 0.0                 #: > 0: stop once the mean drag's 95 % half-width is below this
+    #:                                        fraction of the mean (engines that can check their own samples
+    #:                                        while running: the reference engine), at most at ``duration``
+    target_check: float = 0.05             #: cadence of the target check [s of simulated time]
+    restitution_map: str = "exact"         #: "exact" or "yade2013" (see :func:`drag_restitution`)
 
     # ------------------------------------------------------------------------------------ derived
     @property
@@ -141,7 +169,7 @@ class DragSetup:
     def bed_key(self) -> dict:
         """The fields that define the settled bed (speed and run times excluded)."""
         skip = {"name", "speed", "settle_time", "transient_diameters", "total_time", "max_travel_fraction", "min_average_time",
-                "sample_interval"}
+                "sample_interval", "target_ci", "target_check", "restitution_map"}
         out = {}
         for f in dataclasses.fields(self):
             if f.name in skip:
@@ -166,6 +194,14 @@ class DragSetup:
             raise ValueError(f"settle_time = {self.settle_time!r}: must be in [0, total_time = {self.total_time})")
         if not (math.isfinite(self.transient_diameters) and self.transient_diameters >= 0):
             raise ValueError(f"transient_diameters = {self.transient_diameters!r}: must be a finite number >= 0")
+        if not (isinstance(self.target_ci, (int, float)) and math.isfinite(self.target_ci) and 0 <= self.target_ci < 1):
+            raise ValueError(f"target_ci = {self.target_ci!r}: must be a relative half-width in (0, 1), or 0 (off)")
+        if not (isinstance(self.target_check, (int, float)) and math.isfinite(self.target_check)
+                and self.target_check >= self.sample_interval):
+            raise ValueError(f"target_check = {self.target_check!r}: must be a time >= sample_interval = "
+                             f"{self.sample_interval} s")
+        if self.restitution_map not in RESTITUTION_MAPS:
+            raise ValueError(f"restitution_map = {self.restitution_map!r}: allowed: {', '.join(RESTITUTION_MAPS)}")
         if self.average_time < self.sample_interval * 4:
             raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
                              f"{self.sample_interval} s")

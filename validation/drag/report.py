@@ -480,6 +480,25 @@ def pair_summaries(out: str | os.PathLike) -> list[dict]:
     return [{k: plain(r.get(k)) for k in PAIR_JSON_KEYS} for r in analysis.get("cross_engine", [])]
 
 
+def target_lines(df: pd.DataFrame) -> list[str]:
+    """Markdown: the adaptive run length of every run that had a target (``--target-ci``), [] when none."""
+    if "target_ci" not in df or not (df["target_ci"].fillna(0) > 0).any():
+        return []
+    lines = ["Each reference-engine run stopped once the 95 % half-width of its mean drag was below the target "
+             "fraction of the mean (checked at a fixed cadence of simulated time, and only once the window held "
+             "30 autocorrelation times), or at the set-up's duration. YADE, LIGGGHTS and LAMMPS cannot check "
+             "their samples while they run: they ran the full duration, so **the target is reference-only**.", "",
+             "| engine | θ [°] | R [m] | v [m/s] | Fr | target | achieved half-width | simulated time [s] (of) | "
+             "stopped by the target | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in df[df["target_ci"].fillna(0) > 0].to_dict("records"):
+        how = ("yes" if r["target_reached"] else "no (duration reached)") if r["target_applied"] else \
+            "no (reference-only target)"
+        lines.append(f"| {r['engine']} | {r['friction_angle']:g} | {r['radius']:g} | {r['speed']:g} | {r['froude']:.3g} | "
+                     f"±{r['target_ci']:.1%} | ±{r['achieved_ci']:.2%} | {r['simulated_time']:.3g} "
+                     f"({r['planned_time']:.3g}) | {how} | {two_sig(r['wall_time'])} |")
+    return lines + [""]
+
+
 def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
     """Markdown rows describing each bed used (settling outcome, surface, intruder depth)."""
     lines = []
@@ -549,6 +568,9 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
             lines.append("No point was run on more than one engine.")
         else:
             lines += verdict_lines(cross) + cross_engine_lines(cross)
+        adaptive = target_lines(df)
+        if adaptive:
+            lines += ["", "## Adaptive run length", ""] + adaptive
         lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
         lines += ["", "## Runs", "", "| engine | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"

@@ -42,6 +42,7 @@ from adapters.scene import ContactModel
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
                          owner_tag, quarantine, read_sealed_json, remove_stale, seal)
 
+from .adaptive import RunTarget, TargetInterval, stopped_on_target
 from .bed import drag_scene, prepare_bed
 from .measure import measure_run
 from .presets import DragSetup
@@ -328,14 +329,45 @@ def check_complete(result, scene) -> None:
 
     expected = scene.n_steps // scene.sample_every
     got = len(result.timeseries)
-    if got != expected or result.metadata.get("complete") is False:
-        raise EngineError(f"{result.engine}: run incomplete: {got} of {expected} samples")
+    if stopped_on_target(result.metadata):          # ended early by --target-ci: complete up to its last step
+        expected = int(result.metadata.get("steps", 0)) // scene.sample_every
+    elif result.metadata.get("complete") is False:
+        expected = -1
+    if got != expected:
+        raise EngineError(f"{result.engine}: run incomplete: {got} of {scene.n_steps // scene.sample_every} samples")
     ts = result.timeseries
     checked = [c for c in ts.columns if c.startswith(("fx_", "fy_", "fz_")) or c == "kinetic_energy"]
     bad = ~np.isfinite(ts[checked].to_numpy(float))
     if bad.any():
         row, col = np.argwhere(bad)[0]
         raise EngineDiverged(f"{result.engine}: non-finite {checked[col]} at sample {row}")
+
+
+def target_options(engine: str, setup: DragSetup, intruder: int) -> dict:
+    """Extra factory options that make ``engine`` stop once the mean drag reaches ``setup.target_ci``:
+    a ``stop_if`` checked every ``setup.target_check`` seconds after the transient, for engines that take
+    one (the reference engine); {} when the target is off or the engine cannot check its samples while it
+    runs (YADE, LIGGGHTS and LAMMPS then run to the set-up's duration)."""
+    from adapters.factory import accepted_options
+
+    if setup.target_ci <= 0 or "stop_if" not in accepted_options(engine):
+        return {}
+    cadence = max(1, int(round(setup.target_check / setup.sample_interval)))
+    return {"stop_if": RunTarget(TargetInterval(intruder, setup.transient, setup.target_ci, cadence=cadence))}
+
+
+def target_fields(engine: str, setup: DragSetup, result, m) -> dict:
+    """Row keys of the adaptive run length: the target, whether this engine honoured it and reached it, the
+    achieved relative half-width and the simulated time the run took."""
+    from adapters.factory import accepted_options
+
+    ts = result.timeseries
+    return {"target_ci": float(setup.target_ci),
+            "target_applied": bool(setup.target_ci > 0 and "stop_if" in accepted_options(engine)),
+            "target_reached": stopped_on_target(result.metadata),
+            "achieved_ci": float(m.mean_force_ci / abs(m.mean_force)) if m.mean_force else float("inf"),
+            "simulated_time": float(ts["time"].iloc[-1]) if len(ts) else 0.0,
+            "planned_time": float(setup.duration)}
 
 
 JOB_FILES = ("job.json", "measurement.json")
@@ -385,7 +417,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             scene = drag_scene(bed, setup)
             if job_dict.get("contact_model") is not None:       # a like-for-like job (like_for_like_jobs)
                 scene = scene.with_changes(contact_model=ContactModel(**job_dict["contact_model"]))
-            engine = make_engine(job_dict["engine"], job_dict["options"])
+            engine = make_engine(job_dict["engine"], {**job_dict["options"],
+                                                      **target_options(job_dict["engine"], setup, bed.intruder)})
             start = time.perf_counter()
             result = engine.run(scene, workdir)
             elapsed = time.perf_counter() - start
@@ -405,6 +438,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 "intruder": bed.intruder,
                 "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
                 "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
+                **target_fields(job_dict["engine"], setup, result, m),
             }
 
             def fill(tmp: Path):

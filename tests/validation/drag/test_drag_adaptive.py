@@ -55,3 +55,93 @@ def test_checks_only_at_the_cadence_and_refuses_bad_targets():
     assert cond(rows_from(np.full(100, 10.0))).startswith("target interval reached")
     with pytest.raises(ValueError, match="target = 0"):
         TargetInterval(3, 0.0, 0.0)
+
+
+# ------------------------------------------------------------------- wired into the sweep (item: --target-ci)
+import argparse
+import json
+
+import pandas as pd
+
+from adapters.errors import EngineError
+from adapters.result import Result
+from validation import drag_cli
+from validation.drag.adaptive import TARGET_REASON, AdaptiveHookError, RunTarget
+from validation.drag.presets import preset
+from validation.drag.report import build_report
+from validation.drag.statistics import estimate_mean
+from validation.drag.sweep import check_complete, run_sweep
+
+
+class _Scene:
+    n_steps, sample_every = 1000, 10
+
+
+def _result(samples, **metadata):
+    ts = pd.DataFrame({"time": np.arange(1, samples + 1) * 1e-4, "fx_3": np.ones(samples),
+                       "kinetic_energy": np.ones(samples)})
+    return Result(ts, {"engine": "reference", **metadata})
+
+
+def test_check_complete_accepts_an_early_stop_only_when_the_target_stopped_it():
+    check_complete(_result(100, steps=1000, complete=True), _Scene())
+    check_complete(_result(40, steps=400, complete=False, stopped=f"{TARGET_REASON}: 1 ± 0.01"), _Scene())
+    with pytest.raises(EngineError, match="40 of 100"):
+        check_complete(_result(40, steps=400, complete=False, stopped="timeout"), _Scene())
+    with pytest.raises(EngineError, match="incomplete"):       # samples missing even for a target stop
+        check_complete(_result(39, steps=400, complete=False, stopped=f"{TARGET_REASON}: 1 ± 0.01"), _Scene())
+    with pytest.raises(EngineError):
+        check_complete(_result(100, steps=1000, complete=False), _Scene())
+
+
+def test_run_target_refuses_to_run_outside_the_reference_engine():
+    with pytest.raises(AdaptiveHookError, match="simulate"):
+        RunTarget(TargetInterval(3, 0.0, 0.1))(None)
+
+
+def test_setup_validates_the_target_and_keeps_the_bed():
+    with pytest.raises(ValueError, match="target_ci = 1.5"):
+        preset("ci-tiny", target_ci=1.5)
+    with pytest.raises(ValueError, match="target_check = 0.0"):
+        preset("ci-tiny", target_check=0.0)
+    assert preset("ci-tiny", target_ci=0.03).bed_key() == preset("ci-tiny").bed_key()
+
+
+def test_a_reference_run_stops_at_the_target_and_the_sweep_keeps_it(tiny_cache, tmp_path):
+    # ci-tiny's drag fluctuates by ~±50 % of its mean over 0.5 s: a loose target is reached before 0.6 s
+    setup = preset("ci-tiny", total_time=0.6, target_ci=0.8, target_check=0.02)
+    out = run_sweep([setup], ["reference"], tmp_path, workers=0, cache_dir=tiny_cache, like_for_like=False)
+    assert not out.failed and len(out.rows) == 1
+    (row,) = out.rows
+    assert row["target_applied"] and row["target_reached"]
+    assert row["simulated_time"] < row["planned_time"] - 0.02
+    assert row["achieved_ci"] < 0.8 and row["converged"]
+    # the run stopped at a check (every 0.02 s = 40 samples) and its row measures exactly what was recorded
+    (job,) = (tmp_path / "jobs").iterdir()
+    ts = pd.read_csv(job / "result" / "timeseries.csv")
+    assert len(ts) % 40 == 0 and abs(ts["time"].iloc[-1] - row["simulated_time"]) < 1e-12
+    drag = -ts[f"fx_{row['intruder']}"].to_numpy()[ts["time"].to_numpy() > setup.transient]
+    est = estimate_mean(drag)
+    assert est.mean == pytest.approx(row["mean_force"]) and est.ci95 == pytest.approx(row["mean_force_ci"])
+    # one check earlier the target was not met (the run did not stop late)
+    earlier = estimate_mean(drag[:-40])
+    assert not (earlier.converged and earlier.ci95 < 0.8 * abs(earlier.mean))
+    text = build_report(tmp_path, tiny_cache).read_text()
+    assert "## Adaptive run length" in text and "reference-only" in text
+
+
+def test_cli_target_flag_reaches_every_setup_and_the_json():
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["drag", "--preset", "ci-tiny", "--speeds", "0.5,1", "--target-ci", "0.03"])
+    assert [s.target_ci for s in drag_cli.setups_from_args(args)] == [0.03, 0.03]
+    with pytest.raises(ValueError, match="target_ci = -0.1"):
+        drag_cli.setups_from_args(parser.parse_args(["drag", "--target-ci", "-0.1"]))
+    row = {"key": "k", "engine": "yade", "radius": 0.05, "speed": 0.5, "friction_angle": 15, "froude": 1.4,
+           "mean_force": 1.0, "mean_force_ci": 0.1, "contacts": 3, "coordination": 4, "kappa": 1.2,
+           "target_ci": 0.03, "target_applied": False, "target_reached": False, "achieved_ci": 0.1,
+           "simulated_time": 0.07, "planned_time": 0.07}
+    summary = drag_cli.job_summary(row)
+    assert summary["target_applied"] is False and summary["achieved_ci"] == 0.1
+    assert "reference-only" in drag_cli.target_note(row)
+    json.dumps(summary, allow_nan=False)

@@ -174,3 +174,14 @@ def test_a_bed_from_an_older_kernel_is_a_named_input_and_says_so(tiny_cache, tmp
     assert not out.failed and "0123456789abcdef" in out.rows[0]["bed_settled_by"]
     with pytest.raises(ValueError, match=r"^bed = .*settled with friction_angle = 15.0, .* friction_angle = 25.0"):
         plan([s.with_(friction_angle=25.0)], ["reference"], tmp_path / "out", tmp_path / "no-cache", bed=old)
+
+
+def test_drag_scene_gives_the_engines_the_mapped_restitution_on_the_same_bed(tiny_cache):
+    from validation.drag.bed import drag_scene, prepare_bed
+
+    s = preset("ci-tiny")
+    bed = prepare_bed(s, tiny_cache)
+    exact, old = drag_scene(bed, s), drag_scene(bed, s.with_(restitution_map="yade2013"))
+    assert exact.materials[0].restitution == 0.5 and exact.content_hash == drag_scene(bed, s).content_hash
+    assert old.materials[0].restitution == pytest.approx(0.5503, abs=2e-4)
+    assert (old.particles.positions == exact.particles.positions).all() and old.content_hash != exact.content_hash

@@ -87,3 +87,15 @@ def test_bed_key_ignores_the_transient():
 
 def froude_speed(fr: float, radius: float, g: float = 9.8) -> float:
     return fr * math.sqrt(g * radius) / 2
+
+
+def test_yade2013_restitution_map_realizes_e_055_for_05_with_the_clamped_rule():
+    from validation.drag.presets import drag_restitution
+
+    assert drag_restitution(0.5, "exact", "clamped") == 0.5
+    assert drag_restitution(0.5, "yade2013", "clamped") == pytest.approx(0.5503, abs=2e-4)
+    # with the free end rule √5 β(e) is exact: no change
+    assert drag_restitution(0.5, "yade2013", "free") == pytest.approx(0.5, abs=1e-4)
+    with pytest.raises(ValueError, match="restitution_map = 'yade'"):
+        preset("ci-tiny", restitution_map="yade")
+    assert preset("ci-tiny", restitution_map="yade2013").bed_key() == preset("ci-tiny").bed_key()
