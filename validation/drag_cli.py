@@ -6,6 +6,8 @@ finished in the cache (``status`` cached), then each job as it finishes (``statu
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import sys
 from pathlib import Path
@@ -40,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--restitution-map", choices=RESTITUTION_MAPS, default="exact",
                    help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
                         "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed)")
+    p.add_argument("--branches", type=int, metavar="K",
+                   help="steady-state paired branches: restart every engine from K states of one reference run "
+                        "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
@@ -102,19 +107,68 @@ def target_note(row: dict) -> str:
             f"{row['simulated_time']:.3g} of {row['planned_time']:.3g} s")
 
 
+def branch_plan(args):
+    """The paired-branch plan of ``--branches`` (None: no branches); the preset's when the flag is not given."""
+    from .drag.branches import PRESET_BRANCHES, BranchPlan
+
+    base = PRESET_BRANCHES.get(args.preset)
+    count = getattr(args, "branches", None)
+    if count is None:
+        return base
+    if count == 0:
+        return None
+    return dataclasses.replace(base or BranchPlan(), count=count).validate()
+
+
+def realized_models(rows: list[dict], setup) -> dict[str, dict]:
+    """{engine: realized ContactModel fields} of the engines that ran a closest model at ``setup``'s point."""
+    return {r["code"]: json.loads(r["realized_model"]) for r in rows
+            if r.get("deviations") and r.get("realized_model") and r.get("code") == r["engine"]
+            and (r["radius"], r["speed"], r["friction_angle"]) == (setup.intruder_radius, setup.speed,
+                                                                   setup.friction_angle)}
+
+
+def run_branch_studies(setups, engines, args, rows, out) -> int:
+    """Paired branches (validation/drag/branches.py) for every set-up; returns the number that failed."""
+    from .drag.branches import branch_study
+
+    plan = branch_plan(args)
+    if plan is None:
+        return 0
+    failed = 0
+    cache = args.cache or args.out / "cache"
+    for s in setups:
+        try:
+            study = branch_study(s, engines, args.out, cache, plan, realized_models(rows, s))
+        except Exception as exc:  # noqa: BLE001 - one failed study is reported, the others still run
+            failed += 1
+            print(f"FAILED branches R={s.intruder_radius:g} v={s.speed:g} θ={s.friction_angle:g}: "
+                  f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", file=sys.stderr)
+            continue
+        if study is not None and not args.json:
+            for c in study["comparisons"]:
+                print(f"branches  {c['engine']} / {c['reference']} ({c['comparison']}): ratio {c['ratio']:.5g} ± "
+                      f"{c['ratio_ci']:.2g} over {c['branches']} branches: {c['verdict']}")
+    return failed
+
+
 def drag(args) -> int:
-    from .drag.report import build_report, pair_summaries
+    from .drag.report import branch_summaries, build_report, pair_summaries
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
+    branch_plan(args)                              # refuse a bad --branches before anything runs
     engines = available_engines(args, "drag")
     out = JsonLines(enabled=args.json)
     outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
                         mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))
+    failed_studies = run_branch_studies(setups, engines, args, outcome.rows, out)
     if not args.no_report:
         build_report(args.out, args.cache)
         for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
             out({"record": "engine_pair", **pair})
+    for pair in branch_summaries(args.out):      # steady state: paired branches (drag/branches.py)
+        out({"record": "branch_pair", **pair})
     if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
@@ -125,7 +179,7 @@ def drag(args) -> int:
                   f"{r['error'].splitlines()[0]}", file=sys.stderr)
         print(f"{len(outcome.ran)} run, {len(outcome.cached)} cached, {len(outcome.failed)} failed; output in {args.out}",
               file=sys.stderr)
-    return 1 if outcome.failed else 0
+    return 1 if outcome.failed or failed_studies else 0
 
 
 def report(args) -> int:

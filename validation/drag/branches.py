@@ -30,13 +30,50 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from .analysis import pair_verdict
 from .bed import drag_scene, prepare_bed
 from .presets import DragSetup
 
 log = logging.getLogger(__name__)
 
 __all__ = ["branch_points", "run_branches", "BranchComparison", "compare_branches", "shrinkage",
-           "paired_branches"]
+           "paired_branches", "BranchPlan", "PRESET_BRANCHES", "branch_study", "load_branch_studies",
+           "branch_comparison_kind"]
+
+
+@dataclass(frozen=True)
+class BranchPlan:
+    """How many branches, how far apart and how long (see :func:`paired_branches`)."""
+    count: int = 8             #: branch points K (≥ 2)
+    spacing: float = 0.03      #: simulated time between branch points [s] (≥ the drag's correlation time)
+    window: float = 0.03       #: each branch's run [s] (shorter than the engines' decorrelation time)
+    skip: float = 0.0          #: the start of each window left out of its mean [s]
+
+    def validate(self) -> "BranchPlan":
+        if int(self.count) != self.count or self.count < 2:
+            raise ValueError(f"branches = {self.count!r}: must be a whole number >= 2 (0: no branches)")
+        for name in ("spacing", "window"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"branch {name} = {v!r}: must be a finite time > 0 [s]")
+        if not (math.isfinite(self.skip) and 0 <= self.skip < self.window):
+            raise ValueError(f"branch skip = {self.skip!r}: must be in [0, window = {self.window})")
+        return self
+
+
+#: the presets whose drag job runs paired branches by default: ci-tiny's engines decorrelate after
+#: 0.13–0.18 s (validation/drag/README.md), so 0.03 s windows stay on one trajectory, and 8 branches
+#: 0.03 s apart (its drag's correlation time is ≈ 8 samples = 4 ms) give ±0.1 % to ±1 % on the ratios in ≈ 40 s
+PRESET_BRANCHES: dict[str, BranchPlan] = {"ci-tiny": BranchPlan(count=8, spacing=0.03, window=0.03)}
+
+
+def branch_comparison_kind(engine: str, reference: str, models: dict | None) -> str:
+    """What differs in a branch comparison: the reference engine running ``engine``'s realized model is
+    "same model, two codes"; against the requested model, an engine that ran a closest model is "two codes,
+    two models", one that realized it is "same model, two codes"."""
+    if reference.startswith("reference (") or engine not in (models or {}):
+        return "same model, two codes"
+    return "two codes, two models"
 
 
 def _reference():
@@ -171,7 +208,70 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
             if den in means:
                 c = compare_branches(means[e], means[den])
                 out["comparisons"].append({"engine": e, "reference": den, **c.to_dict(),
+                                           "comparison": branch_comparison_kind(e, den, models),
+                                           "verdict": pair_verdict(c.ratio, c.ratio_ci),
                                            "shrinkage": shrinkage(means[e], means[den])})
     Path(workdir).mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(Path(workdir) / "branches.json", json.dumps(out, indent=2).encode())
     return out
+
+
+def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: BranchPlan,
+                 models: dict[str, dict] | None = None, reference: str = "reference") -> dict | None:
+    """:func:`paired_branches` of ``setup`` for a sweep's engines, cached in ``out/branches/<key>/``.
+
+    The key is :func:`adapters.identity.cache_key` of every engine's identity (editing an adapter or the
+    kernel reruns it), the set-up, the plan and the like-for-like ``models``; the directory is filled in a
+    temporary sibling and renamed (engine work directories removed), so an interrupted study leaves none.
+    None when the sweep has no pair with the reference engine.  The result carries ``key`` and
+    ``wall_time`` (the whole study, chain included).
+    """
+    import shutil
+
+    from adapters.identity import cache_key
+    from adapters.io import atomic_directory
+    from adapters.scene import atomic_write_bytes
+
+    from .sweep import _setup_dict, engine_options, make_engine
+
+    plan.validate()
+    if reference not in engines or len(engines) < 2:
+        return None
+    identities = {e: make_engine(e, engine_options(e)).identity().to_dict() for e in engines}
+    key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
+                    models=models or {})
+    final = Path(out) / "branches" / key
+    found = _load_study(final, key)
+    if found is not None:
+        return {**found, "cached": True}
+
+    def fill(tmp: Path):
+        start = time.perf_counter()
+        result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference],
+                                 count=plan.count, spacing=plan.spacing, window=plan.window, skip=plan.skip,
+                                 reference=reference, models=models)
+        for child in tmp.iterdir():                    # engine inputs and logs: not part of the result
+            if child.is_dir():
+                shutil.rmtree(child, ignore_errors=True)
+        result = {**result, "key": key, "engines": list(engines), "wall_time": time.perf_counter() - start}
+        atomic_write_bytes(tmp / "branches.json", json.dumps(result, indent=2).encode())
+
+    atomic_directory(final, fill, complete=lambda d: _load_study(d, key) is not None)
+    return {**_load_study(final, key), "cached": False}
+
+
+def _load_study(directory: Path, key: str) -> dict | None:
+    try:
+        data = json.loads((Path(directory) / "branches.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and data.get("key") == key else None
+
+
+def load_branch_studies(out) -> list[dict]:
+    """Every finished branch study under ``out/branches`` (sorted by set-up), for the report."""
+    root = Path(out) / "branches"
+    if not root.exists():
+        return []
+    found = [_load_study(d, d.name) for d in sorted(root.iterdir()) if d.is_dir() and not d.name.startswith(".")]
+    return sorted((f for f in found if f is not None), key=lambda f: (f["friction_angle"], f["radius"], f["speed"]))

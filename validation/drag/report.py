@@ -20,6 +20,7 @@ import pandas as pd
 from adapters.scene import atomic_write_bytes
 
 from .analysis import analyse
+from .branches import load_branch_studies
 from .measure import cumulative_average
 from .fluctuations import fluctuation_table
 from .paired import load_drag_series, paired_table
@@ -27,7 +28,8 @@ from .sweep import load_rows
 
 log = logging.getLogger(__name__)
 
-__all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JSON_KEYS", "two_sig"]
+__all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JSON_KEYS", "two_sig",
+           "branch_summaries", "BRANCH_JSON_KEYS"]
 
 #: per engine pair, the keys a --json consumer gets (unpaired and paired side by side)
 PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
@@ -454,20 +456,55 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
     return lines
 
 
+_VERDICT_WORDS = {"same": "the same drag", "different": "different drag", "undecided": "undecided at ± 2 %"}
+
+
 def verdict_lines(cross: pd.DataFrame) -> list[str]:
     """Markdown bullets: per engine pair, do the two compute the same drag on this bed (paired, at 2 %)?"""
     if "verdict" not in cross:
         return []
-    words = {"same": "the same drag", "different": "different drag", "undecided": "undecided at ± 2 %"}
-    lines = ["Paired verdicts (the paired ratio's 95 % interval must exclude 1 for \"different\", and be narrower "
-             "than ± 2 % and contain 1 for \"the same\"; a paired comparison follows one trajectory from one bed):", ""]
+    lines = ["On one trajectory, paired over the run's window (the paired ratio's 95 % interval must exclude 1 "
+             "for \"different\", and be narrower than ± 2 % and contain 1 for \"the same\"; valid while the "
+             "traces track each other, see the decorrelation times below):", ""]
     for r in cross.to_dict("records"):
         if not isinstance(r.get("verdict"), str):
             continue
         lines.append(f"- {r['engine']} vs {r['reference']} ({r['comparison']}; R = {r['radius']:g} m, v = "
-                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{words[r['verdict']]}** — paired ratio "
+                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{_VERDICT_WORDS[r['verdict']]}** — paired ratio "
                      f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} (unpaired {_fmt(r['ratio'], r['ratio_ci'])})")
     return lines + [""]
+
+
+#: per branch comparison, the keys a --json consumer gets
+BRANCH_JSON_KEYS = ("engine", "reference", "comparison", "radius", "speed", "friction_angle", "froude", "branches",
+                    "ratio", "ratio_ci", "difference", "difference_ci", "unpaired_ratio_ci", "verdict")
+
+
+def branch_verdict_lines(studies: list[dict]) -> list[str]:
+    """Markdown bullets: per engine pair, the steady-state verdict from paired branches (branches.py)."""
+    if not studies:
+        return []
+    lines = ["Steady state, paired branches (every engine restarted from K states of one reference run, each "
+             "for a window shorter than the engines' decorrelation time; the ratio of the branch means has K − 1 "
+             "degrees of freedom; \"the same\" needs a 95 % interval narrower than ± 2 % that contains 1, "
+             "\"different\" one that excludes 1):", ""]
+    for st in studies:
+        for c in st["comparisons"]:
+            lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; R = {st['radius']:g} m, v = "
+                         f"{st['speed']:g} m/s, θ = {st['friction_angle']:g}°): **{_VERDICT_WORDS[c['verdict']]}** — "
+                         f"ratio {c['ratio']:.5g} ± {c['ratio_ci']:.2g} over {c['branches']} branches of "
+                         f"{st['window']:g} s (the same branches unpaired: ± {c['unpaired_ratio_ci']:.2g})")
+        cpu = ", ".join(f"{e} {two_sig(t)} s" for e, t in st["cpu_time"].items())
+        lines.append(f"- cost: {st['count']} branches {st['spacing']:g} s apart; engine time {cpu}; chain "
+                     f"{two_sig(st['chain_wall_time'])} s; study {two_sig(st.get('wall_time'))} s")
+    return lines + [""]
+
+
+def branch_summaries(out: str | os.PathLike) -> list[dict]:
+    """Per branch comparison, the :data:`BRANCH_JSON_KEYS` (for ``--json``)."""
+    return [{**{k: st.get(k) for k in ("radius", "speed", "friction_angle", "froude")},
+             **{k: c.get(k) for k in BRANCH_JSON_KEYS if k in c}}
+            for st in load_branch_studies(out) for c in st["comparisons"]]
 
 
 def pair_summaries(out: str | os.PathLike) -> list[dict]:
@@ -547,6 +584,9 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         "Drag fluctuations — spectra and force drops": fig_fluctuations(df, out, rep / "fluctuations.png"),
     }
     lines = ["# Intruder drag: sweep report", ""]
+    top = branch_verdict_lines(load_branch_studies(out)) + ([] if cross.empty else verdict_lines(cross))
+    if top:
+        lines += ["## Verdicts: do the engines compute the same drag on the same bed?", ""] + top
     if df.empty:
         lines += ["No finished jobs under this directory."]
     else:
@@ -567,7 +607,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if cross.empty:
             lines.append("No point was run on more than one engine.")
         else:
-            lines += verdict_lines(cross) + cross_engine_lines(cross)
+            lines += cross_engine_lines(cross)
         adaptive = target_lines(df)
         if adaptive:
             lines += ["", "## Adaptive run length", ""] + adaptive

@@ -55,3 +55,38 @@ def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
     assert len(set(np.round(means, 6))) == 3               # the branches start from different states
     assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
     assert set(out["cpu_time"]) == {"reference", "yade", "reference (yade model)"}
+
+
+def test_branch_study_is_cached_by_engines_setup_and_plan(tiny_cache, tmp_path, monkeypatch):
+    from validation.drag.branches import BranchPlan, branch_study, load_branch_studies
+
+    real = sweepmod.make_engine
+    monkeypatch.setattr(sweepmod, "make_engine",
+                        lambda name, opts: real("reference", {"progress": False}) if name == "yade" else real(name, opts))
+    setup, plan = preset("ci-tiny"), BranchPlan(count=2, spacing=0.01, window=0.01)
+    first = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan)
+    assert not first["cached"] and first["count"] == 2 and first["comparisons"][0]["verdict"] == "same"
+    (study,) = (tmp_path / "branches").iterdir()
+    assert [p.name for p in study.iterdir()] == ["branches.json"]          # engine work directories removed
+    again = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan)
+    assert again["cached"] and again["key"] == first["key"]
+    other = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, BranchPlan(count=3, spacing=0.01, window=0.01))
+    assert other["key"] != first["key"] and len(load_branch_studies(tmp_path)) == 2
+    assert branch_study(setup, ["yade"], tmp_path, tiny_cache, plan) is None     # no reference: nothing to pair
+    with pytest.raises(ValueError, match="branches = 1"):
+        BranchPlan(count=1).validate()
+
+
+def test_cli_branch_plan_follows_the_preset_and_the_flag():
+    import argparse
+
+    from validation import drag_cli
+
+    parser = argparse.ArgumentParser(prog="dragbench")
+    drag_cli.register(parser.add_subparsers(dest="command", required=True))
+    assert drag_cli.branch_plan(parser.parse_args(["drag"])).count == 8                  # ci-tiny's default
+    assert drag_cli.branch_plan(parser.parse_args(["drag", "--branches", "0"])) is None
+    assert drag_cli.branch_plan(parser.parse_args(["drag", "--preset", "paper-mini"])) is None
+    assert drag_cli.branch_plan(parser.parse_args(["drag", "--preset", "paper-mini", "--branches", "4"])).count == 4
+    with pytest.raises(ValueError, match="branches = 1"):
+        drag_cli.branch_plan(parser.parse_args(["drag", "--branches", "1"]))

@@ -2,6 +2,7 @@
 import json
 
 import pandas as pd
+import pytest
 
 from validation.drag import sweep as sweepmod
 from validation.drag.analysis import cross_engine
@@ -93,3 +94,14 @@ def test_cli_json_lines_give_every_engine_pair_unpaired_and_paired(tiny_cache, t
     same = next(p for p in pairs if p["reference"] == "reference (yade model)")
     assert same["paired_ratio"] == 1.0 and same["verdict"] == "same" and same["interval_gain"] is None
     assert len([r for r in records if r.get("status") in ("done", "cached")]) == 3
+    # ci-tiny's main job also runs paired branches by default: one record per engine pair, strict JSON
+    branches = [r for r in records if r.get("record") == "branch_pair"]
+    assert {(b["engine"], b["reference"]) for b in branches} == {("yade", "reference"), ("yade", "reference (yade model)")}
+    lfl = next(b for b in branches if b["reference"] == "reference (yade model)")
+    assert lfl["comparison"] == "same model, two codes" and lfl["branches"] == 8
+    assert lfl["ratio"] == pytest.approx(1.0, abs=1e-12) and lfl["verdict"] == "same"
+    cross_model = next(b for b in branches if b["reference"] == "reference")
+    assert cross_model["comparison"] == "two codes, two models"
+    report = (tmp_path / "report" / "report.md").read_text()
+    top = report.split("## Paper claims")[0]
+    assert "## Verdicts" in top and "paired branches" in top and "yade vs reference (yade model)" in top
