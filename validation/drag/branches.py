@@ -108,32 +108,56 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
 
 
 def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
-                 models: dict[str, dict] | None = None) -> dict[str, list[dict]]:
+                 models: dict[str, dict] | None = None, threads: int = 2) -> dict[str, list[dict]]:
     """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
 
     ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
     branch, labelled ``reference (<engine> model)`` (the like-for-like partner, see sweep.like_for_like_jobs).
+    ``threads`` engines run at once (one thread each, engines that run as subprocesses first): an external
+    engine's process then runs beside the in-process reference engine, on another core; every run is the
+    same as when run alone.
     """
-    from adapters.scene import ContactModel
+    from concurrent.futures import ThreadPoolExecutor
 
-    from .sweep import engine_options, make_engine
+    from adapters.scene import ContactModel
 
     runs_for = [(name, name, None) for name in engines]
     runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
-    out = {}
-    for label, name, model in runs_for:
-        engine = make_engine(name, engine_options(name))
-        runs = []
-        for k, (t0, scene) in enumerate(points):
-            start = time.perf_counter()
-            branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
-            if model is not None:
-                branch = branch.with_changes(contact_model=model)
-            res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
-            wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
-            runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
-        out[label] = runs
-    return out
+    runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
+    if threads <= 1:
+        return {label: _engine_branches(points, name, model, label, window, workdir, intruder)
+                for label, name, model in runs_for}
+    from adapters.base import stop_live_engines
+
+    pool = ThreadPoolExecutor(max_workers=int(threads))
+    try:
+        futures = {label: pool.submit(_engine_branches, points, name, model, label, window, workdir, intruder)
+                   for label, name, model in runs_for}
+        return {label: f.result() for label, f in futures.items()}
+    except BaseException:
+        # Ctrl-C, SIGTERM or a failed engine: stop the engines still running rather than wait for them
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_live_engines()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
+def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int) -> list[dict]:
+    """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
+    from .sweep import engine_options, make_engine
+
+    engine = make_engine(name, engine_options(name))
+    runs = []
+    for k, (t0, scene) in enumerate(points):
+        start = time.perf_counter()
+        branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
+        if model is not None:
+            branch = branch.with_changes(contact_model=model)
+        res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
+        wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
+        runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
+    return runs
 
 
 @dataclass(frozen=True)

@@ -439,6 +439,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
                 "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
                 **target_fields(job_dict["engine"], setup, result, m),
+                "restitution_map": setup.restitution_map, "drag_restitution": scene.materials[0].restitution,
             }
 
             def fill(tmp: Path):
