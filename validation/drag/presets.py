@@ -29,7 +29,8 @@ Presets
     Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 360 grains), R = 50 mm, settling capped at 0.5 s,
     0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics; no
     travel rule (1 cm of travel), because this preset compares engines on one trajectory, and pairing is
-    sharpest before the engines' trajectories decorrelate (≈ 0.15 s), not in a steady state.
+    sharpest before the engines' trajectories decorrelate (≈ 0.15 s), not in a steady state; its drag job also
+    runs 8 paired branches (validation/drag/branches.py, ``PRESET_BRANCHES``) for steady-state verdicts.
 """
 from __future__ import annotations
 
