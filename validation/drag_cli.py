@@ -29,19 +29,26 @@ def _floats(text: str) -> list[float]:
 def register(sub) -> None:
     p = sub.add_parser("drag", help="intruder-drag sweep over engines × R × v × θ (cached, resumable)",
                        description="Intruder-drag sweep over engines × R × v × θ (cached, resumable).")
-    p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS), help="bed, material and run lengths")
+    p.add_argument("--preset", choices=sorted(PRESETS),
+                   help="bed, material and run lengths (none: the config's preset, else ci-tiny)")
+    p.add_argument("--config", type=Path, help="a TOML sweep file: preset, any DragSetup field, grid, engines "
+                                               "(see validation/scene_file.py); flags given override it")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="FIELD=VALUE",
+                   help="set any DragSetup field (repeatable), e.g. --set box_y=0.6 --set contact_model.damping_end=free")
     add_engines_arg(p, default=("reference",))
+    p.set_defaults(engines=None)           # none given: the --config file's engines, else reference
     p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
     p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
     p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
-    p.add_argument("--target-ci", type=float, default=0.0, metavar="FRACTION",
+    p.add_argument("--target-ci", type=float, metavar="FRACTION",
                    help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
                         "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
-                        "YADE, LIGGGHTS and LAMMPS run the full duration (none: 0, off)")
-    p.add_argument("--restitution-map", choices=RESTITUTION_MAPS, default="exact",
+                        "YADE, LIGGGHTS and LAMMPS run the full duration (none: the preset's, 0: off)")
+    p.add_argument("--restitution-map", choices=RESTITUTION_MAPS,
                    help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
-                        "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed)")
+                        "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed) "
+                        "(none: the preset's, exact)")
     p.add_argument("--branches", type=int, metavar="K",
                    help="steady-state paired branches: restart every engine from K states of one reference run "
                         "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
@@ -66,25 +73,53 @@ def register(sub) -> None:
 
 
 def setups_from_args(args):
-    """The set-ups named by the CLI flags (speeds from --speeds, or from --froude per radius)."""
+    """The set-ups named by the CLI flags and the --config sweep file (flags win): the base preset, then the
+    file's [setup], then each --set; speeds from --speeds, or from --froude per radius."""
     from .drag.presets import froude as froude_number
     from .drag.sweep import grid
+    from .scene_file import apply_settings, load_sweep_file, parse_setting
 
-    base = preset(args.preset, target_ci=getattr(args, "target_ci", 0.0) or 0.0,
-                  restitution_map=getattr(args, "restitution_map", "exact") or "exact")
-    radii = args.radii or [base.intruder_radius]
-    frictions = args.friction or [base.friction_angle]
+    config = load_sweep_file(args.config, args.preset) if getattr(args, "config", None) else None
+    base = config.base if config else preset(args.preset or "ci-tiny")
+    settings = dict(parse_setting(text) for text in getattr(args, "settings", []))
+    if settings:
+        base = apply_settings(base, settings)
+    flags = {name: getattr(args, name, None) for name in ("target_ci", "restitution_map")}
+    if any(v is not None for v in flags.values()):     # the flags win over the file and --set
+        base = base.with_(**{k: v for k, v in flags.items() if v is not None}).validate()
+
+    def pick(name):
+        given = getattr(args, name)
+        return given if given else (getattr(config, name) if config else None)
+
+    radii = pick("radii") or [base.intruder_radius]
+    frictions = pick("friction") or [base.friction_angle]
+    froude, speeds_given = pick("froude"), pick("speeds")
     if args.froude and args.speeds:
         raise ValueError("--froude and --speeds: give one of them")
+    if args.froude or args.speeds:             # a flag replaces the file's choice between the two
+        froude, speeds_given = args.froude, args.speeds
     setups = []
     for radius in radii:
-        if args.froude:
-            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in args.froude]
+        if froude:
+            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in froude]
         else:
-            speeds = args.speeds or [base.speed]
+            speeds = speeds_given or [base.speed]
         setups += grid(base, [radius], speeds, frictions)
     assert all(froude_number(s.speed, s.intruder_radius, s.gravity) > 0 or s.speed == 0 for s in setups)
     return setups
+
+
+def _with_config_engines(args):
+    """``args`` with the engines: --engines, else the --config file's, else reference."""
+    from .cli_common import engine_names
+    from .scene_file import load_sweep_file
+
+    if args.engines is not None:
+        return args
+    config = load_sweep_file(args.config, args.preset) if getattr(args, "config", None) else None
+    names = config.engines if config and config.engines else ["reference"]
+    return argparse.Namespace(**{**vars(args), "engines": engine_names(",".join(names))})
 
 
 def job_summary(row: dict) -> dict:
@@ -107,11 +142,12 @@ def target_note(row: dict) -> str:
             f"{row['simulated_time']:.3g} of {row['planned_time']:.3g} s")
 
 
-def branch_plan(args):
-    """The paired-branch plan of ``--branches`` (None: no branches); the preset's when the flag is not given."""
+def branch_plan(args, setups):
+    """The paired-branch plan of ``--branches`` (None: no branches); the set-ups' preset's when the flag is
+    not given."""
     from .drag.branches import PRESET_BRANCHES, BranchPlan
 
-    base = PRESET_BRANCHES.get(args.preset)
+    base = PRESET_BRANCHES.get(setups[0].name) if setups else None
     count = getattr(args, "branches", None)
     if count is None:
         return base
@@ -132,7 +168,7 @@ def run_branch_studies(setups, engines, args, rows, out) -> int:
     """Paired branches (validation/drag/branches.py) for every set-up; returns the number that failed."""
     from .drag.branches import branch_study
 
-    plan = branch_plan(args)
+    plan = branch_plan(args, setups)
     if plan is None:
         return 0
     failed = 0
@@ -157,8 +193,8 @@ def drag(args) -> int:
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
-    branch_plan(args)                              # refuse a bad --branches before anything runs
-    engines = available_engines(args, "drag")
+    branch_plan(args, setups)                      # refuse a bad --branches before anything runs
+    engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
     outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
                         mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))

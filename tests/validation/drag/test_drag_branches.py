@@ -84,9 +84,13 @@ def test_cli_branch_plan_follows_the_preset_and_the_flag():
 
     parser = argparse.ArgumentParser(prog="dragbench")
     drag_cli.register(parser.add_subparsers(dest="command", required=True))
-    assert drag_cli.branch_plan(parser.parse_args(["drag"])).count == 8                  # ci-tiny's default
-    assert drag_cli.branch_plan(parser.parse_args(["drag", "--branches", "0"])) is None
-    assert drag_cli.branch_plan(parser.parse_args(["drag", "--preset", "paper-mini"])) is None
-    assert drag_cli.branch_plan(parser.parse_args(["drag", "--preset", "paper-mini", "--branches", "4"])).count == 4
+    def plan(*flags):
+        args = parser.parse_args(["drag", *flags])
+        return drag_cli.branch_plan(args, drag_cli.setups_from_args(args))
+
+    assert plan().count == 8                                         # ci-tiny's default
+    assert plan("--branches", "0") is None
+    assert plan("--preset", "paper-mini") is None
+    assert plan("--preset", "paper-mini", "--branches", "4").count == 4
     with pytest.raises(ValueError, match="branches = 1"):
-        drag_cli.branch_plan(parser.parse_args(["drag", "--branches", "1"]))
+        plan("--branches", "1")
