@@ -108,14 +108,16 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
 
 
 def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
-                 models: dict[str, dict] | None = None, threads: int = 2) -> dict[str, list[dict]]:
+                 models: dict[str, dict] | None = None, threads: int = 2,
+                 counts: dict[str, int] | None = None) -> dict[str, list[dict]]:
     """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
 
     ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
     branch, labelled ``reference (<engine> model)`` (the like-for-like partner, see sweep.like_for_like_jobs).
     ``threads`` engines run at once (one thread each, engines that run as subprocesses first): an external
     engine's process then runs beside the in-process reference engine, on another core; every run is the
-    same as when run alone.
+    same as when run alone.  ``counts``: {label: K} runs that engine from the first K points only (a slow
+    engine, e.g. YADE at ≈ 5× the reference engine's cost).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -124,15 +126,16 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     runs_for = [(name, name, None) for name in engines]
     runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
     runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
+    counts = counts or {}
+    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder)
+            for label, name, model in runs_for]
     if threads <= 1:
-        return {label: _engine_branches(points, name, model, label, window, workdir, intruder)
-                for label, name, model in runs_for}
+        return {job[3]: _engine_branches(*job) for job in jobs}
     from adapters.base import stop_live_engines
 
     pool = ThreadPoolExecutor(max_workers=int(threads))
     try:
-        futures = {label: pool.submit(_engine_branches, points, name, model, label, window, workdir, intruder)
-                   for label, name, model in runs_for}
+        futures = {job[3]: pool.submit(_engine_branches, *job) for job in jobs}
         return {label: f.result() for label, f in futures.items()}
     except BaseException:
         # Ctrl-C, SIGTERM or a failed engine: stop the engines still running rather than wait for them
@@ -200,8 +203,9 @@ def shrinkage(a_means, b_means) -> list[dict]:
 
 def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
                     window: float, skip: float = 0.0, reference: str = "reference",
-                    models: dict[str, dict] | None = None) -> dict:
-    """Branch points, every engine on every branch, and per engine ≠ ``reference`` the comparison with the
+                    models: dict[str, dict] | None = None, counts: dict[str, int] | None = None) -> dict:
+    """Branch points, every engine on every branch (or on the first ``counts[engine]``, see
+    :func:`run_branches`; its comparisons then use the partner's first ones), and per engine ≠ ``reference`` the comparison with the
     reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
     running that engine's realized model (like-for-like).
 
@@ -217,7 +221,7 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
     start = time.perf_counter()
     points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder, models)
+    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts)
     n_skip = int(round(skip / setup.sample_interval))
     means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
@@ -230,11 +234,12 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
             continue
         for den in (reference, f"{reference} ({e} model)"):
             if den in means:
-                c = compare_branches(means[e], means[den])
+                k = min(len(means[e]), len(means[den]))
+                c = compare_branches(means[e][:k], means[den][:k])
                 out["comparisons"].append({"engine": e, "reference": den, **c.to_dict(),
                                            "comparison": branch_comparison_kind(e, den, models),
                                            "verdict": pair_verdict(c.ratio, c.ratio_ci),
-                                           "shrinkage": shrinkage(means[e], means[den])})
+                                           "shrinkage": shrinkage(means[e][:k], means[den][:k])})
     Path(workdir).mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(Path(workdir) / "branches.json", json.dumps(out, indent=2).encode())
     return out

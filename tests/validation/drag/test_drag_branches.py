@@ -55,6 +55,12 @@ def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
     assert len(set(np.round(means, 6))) == 3               # the branches start from different states
     assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
     assert set(out["cpu_time"]) == {"reference", "yade", "reference (yade model)"}
+    # a slow engine on the first branches only: compared with the reference's first ones
+    few = paired_branches(setup, tiny_cache, tmp_path / "few", ["yade"], count=3, spacing=0.01, window=0.01,
+                          counts={"yade": 2})
+    (c2,) = few["comparisons"]
+    assert c2["branches"] == 2 and len(few["branch_means"]["yade"]) == 2 and len(few["branch_means"]["reference"]) == 3
+    assert c2["ratio"] == pytest.approx(1.0, abs=1e-12)
 
 
 def test_branch_study_is_cached_by_engines_setup_and_plan(tiny_cache, tmp_path, monkeypatch):
