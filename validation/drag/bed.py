@@ -20,12 +20,12 @@ says which kernel made it, and :func:`bed_is_current` whether it is today's.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
 import shutil
 import tempfile
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
