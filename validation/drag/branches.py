@@ -109,7 +109,7 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
 
 def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
                  models: dict[str, dict] | None = None, threads: int = 2,
-                 counts: dict[str, int] | None = None) -> dict[str, list[dict]]:
+                 counts: dict[str, int] | None = None, mpi: int | None = None) -> dict[str, list[dict]]:
     """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
 
     ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
@@ -117,7 +117,8 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     ``threads`` engines run at once (one thread each, engines that run as subprocesses first): an external
     engine's process then runs beside the in-process reference engine, on another core; every run is the
     same as when run alone.  ``counts``: {label: K} runs that engine from the first K points only (a slow
-    engine, e.g. YADE at ≈ 5× the reference engine's cost).
+    engine, e.g. YADE at ≈ 5× the reference engine's cost).  ``mpi``: ranks for the engines that take them
+    (as ``dragbench drag --mpi-ranks``).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -127,7 +128,7 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
     runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
     counts = counts or {}
-    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder)
+    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder, mpi)
             for label, name, model in runs_for]
     if threads <= 1:
         return {job[3]: _engine_branches(*job) for job in jobs}
@@ -146,11 +147,12 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
         pool.shutdown(wait=True)
 
 
-def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int) -> list[dict]:
+def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int,
+                     mpi: int | None = None) -> list[dict]:
     """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
     from .sweep import engine_options, make_engine
 
-    engine = make_engine(name, engine_options(name))
+    engine = make_engine(name, engine_options(name, mpi))
     runs = []
     for k, (t0, scene) in enumerate(points):
         start = time.perf_counter()
@@ -203,7 +205,8 @@ def shrinkage(a_means, b_means) -> list[dict]:
 
 def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
                     window: float, skip: float = 0.0, reference: str = "reference",
-                    models: dict[str, dict] | None = None, counts: dict[str, int] | None = None) -> dict:
+                    models: dict[str, dict] | None = None, counts: dict[str, int] | None = None,
+                    mpi: int | None = None) -> dict:
     """Branch points, every engine on every branch (or on the first ``counts[engine]``, see
     :func:`run_branches`; its comparisons then use the partner's first ones), and per engine ≠ ``reference`` the comparison with the
     reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
@@ -221,7 +224,7 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
     start = time.perf_counter()
     points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts)
+    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts, mpi=mpi)
     n_skip = int(round(skip / setup.sample_interval))
     means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
@@ -246,7 +249,8 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
 
 
 def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: BranchPlan,
-                 models: dict[str, dict] | None = None, reference: str = "reference") -> dict | None:
+                 models: dict[str, dict] | None = None, reference: str = "reference",
+                 mpi: int | None = None) -> dict | None:
     """:func:`paired_branches` of ``setup`` for a sweep's engines, cached in ``out/branches/<key>/``.
 
     The key is :func:`adapters.identity.cache_key` of every engine's identity (editing an adapter or the
@@ -266,7 +270,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     plan.validate()
     if reference not in engines or len(engines) < 2:
         return None
-    identities = {e: make_engine(e, engine_options(e)).identity().to_dict() for e in engines}
+    identities = {e: make_engine(e, engine_options(e, mpi)).identity().to_dict() for e in engines}
     key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
                     models=models or {})
     final = Path(out) / "branches" / key
@@ -278,7 +282,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
         start = time.perf_counter()
         result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference],
                                  count=plan.count, spacing=plan.spacing, window=plan.window, skip=plan.skip,
-                                 reference=reference, models=models)
+                                 reference=reference, models=models, mpi=mpi)
         for child in tmp.iterdir():                    # engine inputs and logs: not part of the result
             if child.is_dir():
                 shutil.rmtree(child, ignore_errors=True)

@@ -54,8 +54,13 @@ def test_mpi_flag_runs_liggghts_on_two_ranks(tiny_cache, tmp_path, capsys):
                               "--radii", "0.05", "--speeds", "0.5", "--friction", "15", "--workers", "0",
                               "--out", str(tmp_path), "--cache", str(tiny_cache), "--no-report", "--json"])
     assert args.func(args) == 0
-    jobs = {j["engine"]: j for j in _json_objects(capsys.readouterr().out)}
+    records = _json_objects(capsys.readouterr().out)
+    jobs = {j["engine"]: j for j in records if "status" in j}
     metas = [json.loads(p.read_text()) for p in (tmp_path / "jobs").glob("*/job.json")]
+    (study,) = (tmp_path / "branches").iterdir()         # ci-tiny runs its paired branches too
+    assert json.loads((study / "branches.json").read_text())["comparisons"]
+    assert {r["reference"] for r in records if r.get("record") == "branch_pair"} == {
+        "reference", "reference (liggghts model)"}
     assert {m["engine"]: m["options"].get("mpi_ranks") for m in metas}["liggghts"] == 2
     ref, lig = jobs["reference"], jobs["liggghts"]
     assert lig["mean_force"] > 0
