@@ -30,13 +30,50 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from .analysis import pair_verdict
 from .bed import drag_scene, prepare_bed
 from .presets import DragSetup
 
 log = logging.getLogger(__name__)
 
 __all__ = ["branch_points", "run_branches", "BranchComparison", "compare_branches", "shrinkage",
-           "paired_branches"]
+           "paired_branches", "BranchPlan", "PRESET_BRANCHES", "branch_study", "load_branch_studies",
+           "branch_comparison_kind"]
+
+
+@dataclass(frozen=True)
+class BranchPlan:
+    """How many branches, how far apart and how long (see :func:`paired_branches`)."""
+    count: int = 8             #: branch points K (≥ 2)
+    spacing: float = 0.03      #: simulated time between branch points [s] (≥ the drag's correlation time)
+    window: float = 0.03       #: each branch's run [s] (shorter than the engines' decorrelation time)
+    skip: float = 0.0          #: the start of each window left out of its mean [s]
+
+    def validate(self) -> "BranchPlan":
+        if int(self.count) != self.count or self.count < 2:
+            raise ValueError(f"branches = {self.count!r}: must be a whole number >= 2 (0: no branches)")
+        for name in ("spacing", "window"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"branch {name} = {v!r}: must be a finite time > 0 [s]")
+        if not (math.isfinite(self.skip) and 0 <= self.skip < self.window):
+            raise ValueError(f"branch skip = {self.skip!r}: must be in [0, window = {self.window})")
+        return self
+
+
+#: the presets whose drag job runs paired branches by default: ci-tiny's engines decorrelate after
+#: 0.13–0.18 s (validation/drag/README.md), so 0.03 s windows stay on one trajectory, and 8 branches
+#: 0.03 s apart (its drag's correlation time is ≈ 8 samples = 4 ms) give ±0.1 % to ±1 % on the ratios in ≈ 40 s
+PRESET_BRANCHES: dict[str, BranchPlan] = {"ci-tiny": BranchPlan(count=8, spacing=0.03, window=0.03)}
+
+
+def branch_comparison_kind(engine: str, reference: str, models: dict | None) -> str:
+    """What differs in a branch comparison: the reference engine running ``engine``'s realized model is
+    "same model, two codes"; against the requested model, an engine that ran a closest model is "two codes,
+    two models", one that realized it is "same model, two codes"."""
+    if reference.startswith("reference (") or engine not in (models or {}):
+        return "same model, two codes"
+    return "two codes, two models"
 
 
 def _reference():
@@ -71,32 +108,61 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
 
 
 def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
-                 models: dict[str, dict] | None = None) -> dict[str, list[dict]]:
+                 models: dict[str, dict] | None = None, threads: int = 2,
+                 counts: dict[str, int] | None = None, mpi: int | None = None) -> dict[str, list[dict]]:
     """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
 
     ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
     branch, labelled ``reference (<engine> model)`` (the like-for-like partner, see sweep.like_for_like_jobs).
+    ``threads`` engines run at once (one thread each, engines that run as subprocesses first): an external
+    engine's process then runs beside the in-process reference engine, on another core; every run is the
+    same as when run alone.  ``counts``: {label: K} runs that engine from the first K points only (a slow
+    engine, e.g. YADE at ≈ 5× the reference engine's cost).  ``mpi``: ranks for the engines that take them
+    (as ``dragbench drag --mpi-ranks``).
     """
-    from adapters.scene import ContactModel
+    from concurrent.futures import ThreadPoolExecutor
 
-    from .sweep import engine_options, make_engine
+    from adapters.scene import ContactModel
 
     runs_for = [(name, name, None) for name in engines]
     runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
-    out = {}
-    for label, name, model in runs_for:
-        engine = make_engine(name, engine_options(name))
-        runs = []
-        for k, (t0, scene) in enumerate(points):
-            start = time.perf_counter()
-            branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
-            if model is not None:
-                branch = branch.with_changes(contact_model=model)
-            res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
-            wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
-            runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
-        out[label] = runs
-    return out
+    runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
+    counts = counts or {}
+    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder, mpi)
+            for label, name, model in runs_for]
+    if threads <= 1:
+        return {job[3]: _engine_branches(*job) for job in jobs}
+    from adapters.base import stop_live_engines
+
+    pool = ThreadPoolExecutor(max_workers=int(threads))
+    try:
+        futures = {job[3]: pool.submit(_engine_branches, *job) for job in jobs}
+        return {label: f.result() for label, f in futures.items()}
+    except BaseException:
+        # Ctrl-C, SIGTERM or a failed engine: stop the engines still running rather than wait for them
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_live_engines()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+
+
+def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int,
+                     mpi: int | None = None) -> list[dict]:
+    """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
+    from .sweep import engine_options, make_engine
+
+    engine = make_engine(name, engine_options(name, mpi))
+    runs = []
+    for k, (t0, scene) in enumerate(points):
+        start = time.perf_counter()
+        branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
+        if model is not None:
+            branch = branch.with_changes(contact_model=model)
+        res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
+        wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
+        runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
+    return runs
 
 
 @dataclass(frozen=True)
@@ -139,8 +205,10 @@ def shrinkage(a_means, b_means) -> list[dict]:
 
 def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
                     window: float, skip: float = 0.0, reference: str = "reference",
-                    models: dict[str, dict] | None = None) -> dict:
-    """Branch points, every engine on every branch, and per engine ≠ ``reference`` the comparison with the
+                    models: dict[str, dict] | None = None, counts: dict[str, int] | None = None,
+                    mpi: int | None = None) -> dict:
+    """Branch points, every engine on every branch (or on the first ``counts[engine]``, see
+    :func:`run_branches`; its comparisons then use the partner's first ones), and per engine ≠ ``reference`` the comparison with the
     reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
     running that engine's realized model (like-for-like).
 
@@ -156,7 +224,7 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
     start = time.perf_counter()
     points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder, models)
+    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts, mpi=mpi)
     n_skip = int(round(skip / setup.sample_interval))
     means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
@@ -169,9 +237,74 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
             continue
         for den in (reference, f"{reference} ({e} model)"):
             if den in means:
-                c = compare_branches(means[e], means[den])
+                k = min(len(means[e]), len(means[den]))
+                c = compare_branches(means[e][:k], means[den][:k])
                 out["comparisons"].append({"engine": e, "reference": den, **c.to_dict(),
-                                           "shrinkage": shrinkage(means[e], means[den])})
+                                           "comparison": branch_comparison_kind(e, den, models),
+                                           "verdict": pair_verdict(c.ratio, c.ratio_ci),
+                                           "shrinkage": shrinkage(means[e][:k], means[den][:k])})
     Path(workdir).mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(Path(workdir) / "branches.json", json.dumps(out, indent=2).encode())
     return out
+
+
+def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: BranchPlan,
+                 models: dict[str, dict] | None = None, reference: str = "reference",
+                 mpi: int | None = None) -> dict | None:
+    """:func:`paired_branches` of ``setup`` for a sweep's engines, cached in ``out/branches/<key>/``.
+
+    The key is :func:`adapters.identity.cache_key` of every engine's identity (editing an adapter or the
+    kernel reruns it), the set-up, the plan and the like-for-like ``models``; the directory is filled in a
+    temporary sibling and renamed (engine work directories removed), so an interrupted study leaves none.
+    None when the sweep has no pair with the reference engine.  The result carries ``key`` and
+    ``wall_time`` (the whole study, chain included).
+    """
+    import shutil
+
+    from adapters.identity import cache_key
+    from adapters.io import atomic_directory
+    from adapters.scene import atomic_write_bytes
+
+    from .sweep import _setup_dict, engine_options, make_engine
+
+    plan.validate()
+    if reference not in engines or len(engines) < 2:
+        return None
+    identities = {e: make_engine(e, engine_options(e, mpi)).identity().to_dict() for e in engines}
+    key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
+                    models=models or {})
+    final = Path(out) / "branches" / key
+    found = _load_study(final, key)
+    if found is not None:
+        return {**found, "cached": True}
+
+    def fill(tmp: Path):
+        start = time.perf_counter()
+        result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference],
+                                 count=plan.count, spacing=plan.spacing, window=plan.window, skip=plan.skip,
+                                 reference=reference, models=models, mpi=mpi)
+        for child in tmp.iterdir():                    # engine inputs and logs: not part of the result
+            if child.is_dir():
+                shutil.rmtree(child, ignore_errors=True)
+        result = {**result, "key": key, "engines": list(engines), "wall_time": time.perf_counter() - start}
+        atomic_write_bytes(tmp / "branches.json", json.dumps(result, indent=2).encode())
+
+    atomic_directory(final, fill, complete=lambda d: _load_study(d, key) is not None)
+    return {**_load_study(final, key), "cached": False}
+
+
+def _load_study(directory: Path, key: str) -> dict | None:
+    try:
+        data = json.loads((Path(directory) / "branches.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and data.get("key") == key else None
+
+
+def load_branch_studies(out) -> list[dict]:
+    """Every finished branch study under ``out/branches`` (sorted by set-up), for the report."""
+    root = Path(out) / "branches"
+    if not root.exists():
+        return []
+    found = [_load_study(d, d.name) for d in sorted(root.iterdir()) if d.is_dir() and not d.name.startswith(".")]
+    return sorted((f for f in found if f is not None), key=lambda f: (f["friction_angle"], f["radius"], f["speed"]))
