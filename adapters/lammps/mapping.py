@@ -36,19 +36,19 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
-import numpy as np
 from scipy.optimize import brentq
 
 from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
 from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
-from adapters.scene import ContactModel, Effect, Material, Role, Scene
+from adapters.scene import ContactModel, Effect, Material, Scene
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
 
-# Engine-independent scene helpers shared with the LIGGGHTS adapter (the same fix freeze / fix move recipe).
-from adapters.liggghts.mapping import (HEAVY_DENSITY_FACTOR, holding_modes, processor_grid,  # noqa: E402
-                                       used_material_pairs)
+# The holding recipe, MPI grid and plane checks are the LAMMPS family's (shared with the LIGGGHTS adapter).
+from adapters.lammps_family.mapping import (HEAVY_DENSITY_FACTOR, check_geometry, holding_modes,
+                                            processor_grid, used_material_pairs)
+from adapters.lammps_family.mapping import plane_axis as _plane_axis
 
 __all__ = [
     "ENGINE", "CAPABILITIES", "UNREALIZABLE", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
@@ -183,17 +183,9 @@ def realized_contact_model(scene: Scene) -> dict:
 
 
 # ----------------------------------------------------------------------------------------- support
-_AXES = "xyz"
-
-
 def plane_axis(normal: tuple[float, float, float]) -> int:
     """Index of the axis an axis-aligned plane normal points along; SceneNotSupported otherwise."""
-    n = np.asarray(normal, dtype=float)
-    k = int(np.argmax(np.abs(n)))
-    if abs(abs(n[k]) - 1.0) > 1e-12:
-        raise SceneNotSupported(f"plane normal = {tuple(normal)}: LAMMPS fix wall/gran planes need an "
-                                "axis-aligned normal (±x, ±y or ±z)")
-    return k
+    return _plane_axis(normal, "LAMMPS")
 
 
 def known_differences(scene: Scene) -> list[str]:
@@ -217,24 +209,4 @@ def check_supported(scene: Scene) -> None:
     mats = scene.materials
     for i, j in used_material_pairs(scene):
         pair_coeff(scene, mats[i], mats[j])           # raises for an unrealizable damping constant
-    free = scene.particles.role == Role.FREE
-    for k, plane in enumerate(scene.planes):
-        axis = plane_axis(plane.normal)
-        if scene.domain.periodic[axis]:
-            raise SceneNotSupported(f"planes[{k}].normal = {plane.normal}: LAMMPS refuses a wall across "
-                                    f"periodic axis {_AXES[axis]}")
-        gap = (scene.particles.positions[:, axis] - plane.point[axis]) * plane.normal[axis]
-        if np.any(free & (gap <= 0)):
-            i = int(np.argmax(free & (gap <= 0)))
-            raise SceneNotSupported(f"particles.positions[{i}] = {scene.particles.positions[i].tolist()}: "
-                                    f"centre behind planes[{k}]")
-    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
-    pos = scene.particles.positions
-    for axis in range(3):
-        if scene.domain.periodic[axis]:
-            continue
-        outside = (pos[:, axis] < lo[axis]) | (pos[:, axis] > hi[axis])
-        if np.any(outside):
-            i = int(np.argmax(outside))
-            raise SceneNotSupported(f"particles.positions[{i}] = {pos[i].tolist()}: centre outside the domain "
-                                    f"[{lo[axis]}, {hi[axis]}] along non-periodic axis {_AXES[axis]}")
+    check_geometry(scene, "LAMMPS")

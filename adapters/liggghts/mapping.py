@@ -24,14 +24,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from itertools import combinations_with_replacement
-
-import numpy as np
 
 from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
+# The holding recipe, MPI grid and plane checks are the LAMMPS family's (shared with the LAMMPS adapter).
+from adapters.lammps_family.mapping import (HEAVY_DENSITY_FACTOR, check_geometry, holding_modes,
+                                            processor_grid, used_material_pairs)
+from adapters.lammps_family.mapping import plane_axis as _plane_axis
 from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
-from adapters.scene import ContactModel, Effect, Material, Role, Scene
+from adapters.scene import ContactModel, Effect, Material, Scene
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
 
@@ -47,7 +48,6 @@ ENGINE = "liggghts"
 RESTITUTION_MIN = 0.05          #: LIGGGHTS refuses coefficientRestitution <= 0.05 (global_properties.cpp)
 YOUNG_HARD = 1e9                #: above this LIGGGHTS needs ``hard_particles yes``
 YOUNG_SOFT = 5e6                #: below this LIGGGHTS needs ``soft_particles yes``
-HEAVY_DENSITY_FACTOR = 1e12     #: kinematic bodies get ρ × this so that m* = m_grain (to 1e-12) in their contacts
 RATIO_TOLERANCE = 1e-4          #: |requested − realizable| C_t/C_n accepted as exact
 
 def _ratio_realizable(scene: Scene) -> tuple[float, ...]:
@@ -134,15 +134,6 @@ def pair_friction(a: Material, b: Material) -> float:
     return float(contact.pair_friction(a.friction, b.friction))
 
 
-def used_material_pairs(scene: Scene) -> list[tuple[int, int]]:
-    """Material index pairs that can touch: particle–particle among used materials, and particle–plane."""
-    used = sorted(set(np.unique(scene.particles.material).tolist()))
-    pairs = set(combinations_with_replacement(used, 2))
-    for plane in scene.planes:
-        pairs |= {tuple(sorted((m, plane.material))) for m in used}
-    return sorted(pairs)
-
-
 # ----------------------------------------------------------------------------------------- options
 def _natural_ratios(scene: Scene) -> list[float]:
     mats = scene.materials
@@ -187,17 +178,9 @@ def particle_flags(scene: Scene) -> list[str]:
 
 
 # ----------------------------------------------------------------------------------------- support
-_AXES = "xyz"
-
-
 def plane_axis(normal: tuple[float, float, float]) -> int:
     """Index of the axis an axis-aligned plane normal points along; SceneNotSupported otherwise."""
-    n = np.asarray(normal, dtype=float)
-    k = int(np.argmax(np.abs(n)))
-    if abs(abs(n[k]) - 1.0) > 1e-12:
-        raise SceneNotSupported(f"plane normal = {tuple(normal)}: LIGGGHTS primitive walls need an axis-aligned "
-                                "normal (±x, ±y or ±z)")
-    return k
+    return _plane_axis(normal, "LIGGGHTS")
 
 
 def check_supported(scene: Scene) -> None:
@@ -210,56 +193,4 @@ def check_supported(scene: Scene) -> None:
     for i, j in used_material_pairs(scene):
         liggghts_restitution(pair_restitution(scene.materials[i], scene.materials[j]),
                              scene.contact_model.damping_end)
-    free = scene.particles.role == Role.FREE
-    for k, plane in enumerate(scene.planes):
-        axis = plane_axis(plane.normal)
-        if scene.domain.periodic[axis]:
-            raise SceneNotSupported(f"planes[{k}].normal = {plane.normal}: a plane across periodic axis "
-                                    f"{_AXES[axis]} is not supported")
-        gap = (scene.particles.positions[:, axis] - plane.point[axis]) * plane.normal[axis]
-        behind = free & (gap <= 0)
-        if np.any(behind):
-            i = int(np.argmax(behind))
-            raise SceneNotSupported(f"particles.positions[{i}] = {scene.particles.positions[i].tolist()}: centre "
-                                    f"behind planes[{k}] (LIGGGHTS walls push from both sides, the reference "
-                                    "engine from the normal side only)")
-    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
-    pos = scene.particles.positions
-    for axis in range(3):
-        if scene.domain.periodic[axis]:
-            continue
-        outside = (pos[:, axis] < lo[axis]) | (pos[:, axis] > hi[axis])
-        if np.any(outside):
-            i = int(np.argmax(outside))
-            raise SceneNotSupported(f"particles.positions[{i}] = {pos[i].tolist()}: centre outside the domain "
-                                    f"[{lo[axis]}, {hi[axis]}] along non-periodic axis {_AXES[axis]}")
-
-
-def processor_grid(scene: Scene, ranks: int) -> tuple[int, int, int]:
-    """MPI grid: all ``ranks`` along the longest periodic axis (else the longest axis not along gravity)."""
-    if ranks < 1:
-        raise ValueError(f"mpi_ranks = {ranks}: must be >= 1")
-    lengths = scene.domain.lengths
-    candidates = [a for a in range(3) if scene.domain.periodic[a]]
-    if not candidates:
-        g = np.abs(np.asarray(scene.gravity))
-        down = int(np.argmax(g)) if g.max() > 0 else 2
-        candidates = [a for a in range(3) if a != down]
-    axis = max(candidates, key=lambda a: lengths[a])
-    grid = [1, 1, 1]
-    grid[axis] = ranks
-    return tuple(grid)
-
-
-def holding_modes(scene: Scene) -> np.ndarray:
-    """Per particle: how LIGGGHTS holds it — 'free' (nve/sphere), 'frozen' (fix freeze) or 'moved'
-    (fix move linear: kinematic bodies, and frozen bodies whose force is recorded, which move at zero
-    velocity because fix freeze would zero their force before output)."""
-    role = scene.particles.role
-    out = np.full(len(role), "free", dtype=object)
-    out[role == Role.FROZEN] = "frozen"
-    out[role == Role.KINEMATIC] = "moved"
-    for b in scene.recording.bodies:
-        if role[b] == Role.FROZEN:
-            out[b] = "moved"
-    return out
+    check_geometry(scene, "LIGGGHTS")

@@ -115,7 +115,8 @@ def test_every_engine_fingerprints_its_own_sources_and_the_shared_ones():
     ref = get_engine("reference").source_paths()
     assert any(p.name == "reference_engine" for p in ref) and any(p.name == "reference.py" for p in ref)
     assert [p.name for p in get_engine("yade").source_paths()] == ["yade"]
-    assert [p.name for p in get_engine("liggghts").source_paths()] == ["liggghts"]
+    assert [p.name for p in get_engine("liggghts").source_paths()] == ["liggghts", "lammps_family"]
+    assert [p.name for p in get_engine("lammps").source_paths()] == ["lammps", "lammps_family"]
     assert {p.name for p in identity.COMMON_SOURCES} >= {"base.py", "scene.py", "result.py"}
 
 

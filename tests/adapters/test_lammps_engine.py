@@ -14,7 +14,8 @@ from adapters import get_engine
 from adapters.errors import EngineError, EngineTimeout, EngineUnavailable, UnrealizableOption
 from adapters.lammps import LOG_NAME, LammpsEngine, inputs
 from adapters.reference import ReferenceEngine
-from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+from adapters.scene import ContactModel
+from lammps_family import check_free_fall, free_fall, shortened_run, small_bed
 from validation.collisions import CollisionSpec, run_collision
 
 pytestmark = pytest.mark.lammps            # skipped with the engine's reason when lmp is missing (conftest)
@@ -106,38 +107,12 @@ def test_collide_cli_runs_lammps_with_the_papers_options(tmp_path):
 
 
 # ----------------------------------------------------------------------------------------- scene features
-def small_bed(duration=0.02):
-    """Frozen floor, 48 free frictional grains with random spins, a kinematic intruder, gravity, a lid plane;
-    periodic in x and y."""
-    rng = np.random.default_rng(10007)
-    mat = Material(1e8, 0.3, 2500.0, restitution=0.6, friction_angle=25.0)
-    r = 0.01
-    floor = np.array([[(i + 0.5) * 0.025, (j + 0.5) * 0.025, r] for i in range(8) for j in range(3)])
-    grid = np.array([[x, y, z] for x in range(8) for y in range(3) for z in range(2)], float)
-    grains = (grid + 0.5) * 0.025 + rng.uniform(-0.001, 0.001, grid.shape) + [0, 0, 0.02]
-    pos = np.vstack([floor, grains, [[0.1, 0.0375, 0.09]]])
-    n = len(pos)
-    radii = np.full(n, r)
-    radii[-1] = 0.015
-    role = np.array([Role.FROZEN] * len(floor) + [Role.FREE] * len(grains) + [Role.KINEMATIC])
-    vel = np.zeros((n, 3))
-    vel[len(floor):-1] = rng.normal(0, 0.3, (len(grains), 3))
-    vel[-1] = [0.2, 0, -0.3]
-    spin = np.zeros((n, 3))
-    spin[len(floor):-1] = rng.normal(0, 5, (len(grains), 3))
-    return Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel, angular_velocities=spin),
-                 domain=Domain((0, 0, 0), (0.2, 0.075, 0.15), (True, True, False)), dt=2e-6, duration=duration,
-                 gravity=(0, 0, -9.81), planes=(Plane((0, 0, 0.15), (0, 0, -1)),), contact_model=PAPER,
-                 recording=Recording(bodies=(n - 1, 30, 3), body_states=True, sample_interval=2e-5,
-                                     snapshot_interval=2e-3))
-
-
 def test_small_bed_agrees_with_the_reference_engine(tmp_path):
     """Same bed, same law.  LAMMPS' contact-point velocity uses the full radii (mapping.known_differences), an
     O(δ/r) change per contact that this chaotic 48-grain bed amplifies to ~0.3% in the kinetic energy and
     tens of per cent in single impulsive forces after 0.02 s (a reference kernel patched to the full radii
     agrees with LAMMPS to 1e-6 on every column here).  So: the exact kinematic path, the energy, the states."""
-    scene = small_bed()
+    scene = small_bed(PAPER)
     lmp = LammpsEngine().run(scene, tmp_path / "lammps")
     ref = ReferenceEngine().run(scene, tmp_path / "reference")
     a, b = lmp.timeseries, ref.timeseries
@@ -153,13 +128,7 @@ def test_small_bed_agrees_with_the_reference_engine(tmp_path):
 
 
 def test_free_fall_force_excludes_gravity(tmp_path):
-    dt = 1e-4
-    scene = Scene(materials=(Material(1e7, 0.3, 2500.0),), particles=Particles(np.array([[0, 0, 0.5]]), np.array([0.01])),
-                  domain=Domain((-1, -1, 0), (1, 1, 1)), dt=dt, duration=100 * dt, gravity=(0, 0, -9.81),
-                  contact_model=PAPER, recording=Recording(bodies=(0,), body_states=True, sample_interval=10 * dt))
-    ts = LammpsEngine().run(scene, tmp_path / "run").timeseries
-    np.testing.assert_allclose(ts[["fx_0", "fy_0", "fz_0"]].to_numpy(), 0.0, atol=1e-12)
-    np.testing.assert_allclose(ts["vz_0"], -9.81 * ts["time"], rtol=1e-12)
+    check_free_fall(LammpsEngine().run(free_fall(PAPER), tmp_path / "run").timeseries)
 
 
 # ----------------------------------------------------------------------------------------- options
@@ -177,7 +146,7 @@ def test_elastic_cap_refused_before_anything_runs_and_closest_records_it(tmp_pat
 # ----------------------------------------------------------------------------------------- failures
 def test_failing_run_raises_with_the_error_line_and_keeps_workdir(tmp_path):
     engine = LammpsEngine()
-    scene = small_bed(duration=1e-4)
+    scene = small_bed(PAPER, duration=1e-4)
     work = tmp_path / "fail"
     work.mkdir()
     files = engine.write_input(scene, work)
@@ -191,14 +160,9 @@ def test_failing_run_raises_with_the_error_line_and_keeps_workdir(tmp_path):
 
 def test_unfinished_run_never_looks_complete(tmp_path):
     engine = LammpsEngine()
-    scene = small_bed(duration=2e-4)
+    scene = small_bed(PAPER, duration=2e-4)
     work = tmp_path / "short"
-    work.mkdir()
-    files = engine.write_input(scene, work)
-    script = work / inputs.INPUT_NAME
-    n = scene.n_steps
-    script.write_text(script.read_text().replace(f"run {n}\n", f"run {n // 2}\n"))
-    wall = engine.execute(scene, work)
+    files, wall = shortened_run(engine, scene, work)
     with pytest.raises(EngineError, match="did not finish"):
         engine.read_results(scene, work, wall, files)
 
@@ -206,17 +170,17 @@ def test_unfinished_run_never_looks_complete(tmp_path):
 def test_timeout_raises_and_keeps_workdir_with_the_partial_samples(tmp_path):
     engine = LammpsEngine(timeout=1.0)
     with pytest.raises(EngineTimeout, match="timed out") as err:
-        engine.run(small_bed(duration=2.0), tmp_path / "slow")
+        engine.run(small_bed(PAPER, duration=2.0), tmp_path / "slow")
     assert (err.value.workdir / inputs.INPUT_NAME).exists() and (err.value.workdir / LOG_NAME).exists()
     partial = engine.partial_timeseries(err.value.workdir)
     assert partial is not None and list(partial.columns) == ["step", "kinetic_energy", "coordination"]
-    assert 0 < partial["step"].iloc[-1] < small_bed(duration=2.0).n_steps
+    assert 0 < partial["step"].iloc[-1] < small_bed(PAPER, duration=2.0).n_steps
     assert engine.partial_timeseries(tmp_path) is None
 
 
 @pytest.mark.lammps(mpi_ranks=2)
 def test_two_rank_mpi_matches_serial(tmp_path):
-    scene = small_bed(duration=4e-3)
+    scene = small_bed(PAPER, duration=4e-3)
     serial = LammpsEngine().run(scene, tmp_path / "np1")
     parallel = LammpsEngine(mpi_ranks=2).run(scene, tmp_path / "np2")
     assert parallel.metadata["processors"] == [2, 1, 1] and parallel.metadata["mpi_ranks"] == 2

@@ -9,6 +9,7 @@ import pytest
 from adapters.errors import EngineError, EngineUnavailable, UnrealizableOption
 from adapters.liggghts import LOG_NAME, LiggghtsEngine, inputs
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
+from lammps_family import check_free_fall, free_fall, shortened_run, small_bed
 
 pytestmark = pytest.mark.liggghts
 
@@ -163,15 +164,7 @@ def test_sphere_on_plane(tmp_path, e):
 
 
 def test_free_fall_force_excludes_gravity(tmp_path):
-    mat = Material(1e7, 0.3, 2500.0)
-    dt = 1e-4
-    scene = Scene(materials=(mat,), particles=Particles(np.array([[0, 0, 0.5]]), np.array([0.01])),
-                  domain=Domain((-1, -1, 0), (1, 1, 1)), dt=dt, duration=100 * dt, gravity=(0, 0, -9.81),
-                  contact_model=NATIVE, recording=Recording(bodies=(0,), body_states=True, sample_interval=10 * dt))
-    ts = run(scene, tmp_path).timeseries
-    np.testing.assert_allclose(ts[["fx_0", "fy_0", "fz_0"]].to_numpy(), 0.0, atol=1e-12)
-    np.testing.assert_allclose(ts["vz_0"], -9.81 * ts["time"], rtol=1e-12)
-    np.testing.assert_allclose(ts["z_0"], 0.5 - 0.5 * 9.81 * ts["time"] ** 2, rtol=1e-12)
+    check_free_fall(run(free_fall(NATIVE), tmp_path).timeseries)
 
 
 def test_kinematic_body_moves_at_its_velocity_and_pushes_a_grain(tmp_path):
@@ -223,36 +216,10 @@ def test_periodic_contact_across_the_boundary(tmp_path):
     assert peak(overlap) == pytest.approx(d_max, rel=1e-3)
 
 
-def small_bed(duration=0.02):
-    """Frozen floor, 48 free frictional grains with random spins, a kinematic intruder, gravity, a lid plane;
-    periodic in x and y.  The ContactModel is LIGGGHTS' own, so both engines run the same law."""
-    rng = np.random.default_rng(10007)
-    mat = Material(1e8, 0.3, 2500.0, restitution=0.6, friction_angle=25.0)
-    r = 0.01
-    floor = np.array([[(i + 0.5) * 0.025, (j + 0.5) * 0.025, r] for i in range(8) for j in range(3)])
-    grid = np.array([[x, y, z] for x in range(8) for y in range(3) for z in range(2)], float)
-    grains = (grid + 0.5) * 0.025 + rng.uniform(-0.001, 0.001, grid.shape) + [0, 0, 0.02]
-    pos = np.vstack([floor, grains, [[0.1, 0.0375, 0.09]]])
-    n = len(pos)
-    radii = np.full(n, r)
-    radii[-1] = 0.015
-    role = np.array([Role.FROZEN] * len(floor) + [Role.FREE] * len(grains) + [Role.KINEMATIC])
-    vel = np.zeros((n, 3))
-    vel[len(floor):-1] = rng.normal(0, 0.3, (len(grains), 3))
-    vel[-1] = [0.2, 0, -0.3]
-    spin = np.zeros((n, 3))
-    spin[len(floor):-1] = rng.normal(0, 5, (len(grains), 3))
-    return Scene(materials=(mat,), particles=Particles(pos, radii, role=role, velocities=vel, angular_velocities=spin),
-                 domain=Domain((0, 0, 0), (0.2, 0.075, 0.15), (True, True, False)), dt=2e-6, duration=duration,
-                 gravity=(0, 0, -9.81), planes=(Plane((0, 0, 0.15), (0, 0, -1)),), contact_model=NATIVE,
-                 recording=Recording(bodies=(n - 1, 30, 3), body_states=True, sample_interval=2e-5,
-                                     snapshot_interval=2e-3))
-
-
 def test_small_bed_agrees_with_the_reference_engine(tmp_path):
     from adapters.reference import ReferenceEngine
 
-    scene = small_bed()
+    scene = small_bed(NATIVE)      # LIGGGHTS' own ContactModel: both engines run the same law
     lig = run(scene, tmp_path)
     ref = ReferenceEngine().run(scene, tmp_path / "reference")
     a, b = lig.timeseries, ref.timeseries
@@ -322,12 +289,7 @@ def test_unfinished_run_never_looks_complete(tmp_path):
     engine = LiggghtsEngine()
     scene = two_spheres(Material(1e9, 0.3, 2700.0))
     work = tmp_path / "short"
-    work.mkdir()
-    files = engine.write_input(scene, work)
-    script = work / inputs.INPUT_NAME
-    n = scene.n_steps
-    script.write_text(script.read_text().replace(f"run {n}\n", f"run {n // 2}\n"))
-    wall = engine.execute(scene, work)
+    files, wall = shortened_run(engine, scene, work)
     with pytest.raises(EngineError, match="did not finish"):
         engine.read_results(scene, work, wall, files)
     assert (work / LOG_NAME).exists()
@@ -335,7 +297,7 @@ def test_unfinished_run_never_looks_complete(tmp_path):
 
 def test_timeout_raises_and_keeps_workdir(tmp_path):
     with pytest.raises(EngineError, match="timed out") as err:
-        LiggghtsEngine(timeout=0.05).run(small_bed(duration=0.2), tmp_path / "slow")
+        LiggghtsEngine(timeout=0.05).run(small_bed(NATIVE, duration=0.2), tmp_path / "slow")
     assert (err.value.workdir / inputs.INPUT_NAME).exists() and (err.value.workdir / LOG_NAME).exists()
 
 
