@@ -40,7 +40,7 @@ def read_table(workdir: Path, file: str, columns: list[str], expected: np.ndarra
     """One ``fix print`` table indexed by step, its rows exactly at steps ``expected``.
 
     LAMMPS' ``fix print`` also prints at setup (step 0), LIGGGHTS' does not: rows at step 0 are dropped.
-    The coordination is not checked for finiteness (0/0 when a scene has no free grains).
+    Every value but the coordination (a contact ratio, not a state that can diverge) must be finite.
     """
     path = workdir / file
     if not path.exists():
