@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -120,12 +121,18 @@ def build_cluster(kind: str, resources: JobResources, *, queue: str | None = Non
 
         return LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host=host or "127.0.0.1",
                             memory_limit=f"{mem}GiB", dashboard_address=None, **extra)
+    # dask_jobqueue's runner module replaces the SIGINT handler with sys.exit at import; keep ours, so that
+    # Ctrl-C stays a KeyboardInterrupt that the sweep turns into a clean stop (validation/drag/sweep.py)
+    handler = signal.getsignal(signal.SIGINT)
     try:
         import dask_jobqueue
     except ImportError as exc:
         from adapters.errors import EngineUnavailable
 
         raise EngineUnavailable(f"cluster = {kind!r} needs dask-jobqueue (pip install 'dragbench[distributed]')") from exc
+    finally:
+        if handler is not None and signal.getsignal(signal.SIGINT) is not handler:
+            signal.signal(signal.SIGINT, handler)
     # one task at a time per worker (nthreads 1): the drag job itself uses the job's cores (threads or MPI ranks)
     common = dict(cores=1, processes=1, memory=f"{mem}GiB", walltime=format_walltime(resources.walltime),
                   queue=queue, account=account, scheduler_options={"host": host} if host else {},

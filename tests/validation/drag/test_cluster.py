@@ -2,6 +2,7 @@
 import argparse
 import json
 import re
+import signal
 
 import pytest
 
@@ -48,7 +49,8 @@ def test_walltime_format_rounds_up_to_minutes():
 
 @pytest.mark.parametrize("kind", ["slurm", "pbs"])
 def test_job_script_asks_for_the_resources(kind):
-    pytest.importorskip("dask_jobqueue")
+    # dask-jobqueue is a declared dependency (the distributed extra): its absence is a failure, not a skip
+    handler = signal.getsignal(signal.SIGINT)
     res = JobResources(cores=2, memory=5.2 * 2 ** 30, walltime=7322.0)
     with build_cluster(kind, res, queue="long", account="proj7", host="127.0.0.1") as cluster:
         script = cluster.job_script()
@@ -63,6 +65,8 @@ def test_job_script_asks_for_the_resources(kind):
         assert "#PBS -q long" in script and "#PBS -A proj7" in script
     # one drag job at a time per worker: the job's cores belong to the engine's threads or MPI ranks
     assert re.search(r"--nthreads 1\b", script)
+    # importing dask_jobqueue (its runner sets SIGINT to sys.exit) must leave Ctrl-C a KeyboardInterrupt
+    assert signal.getsignal(signal.SIGINT) is handler
 
 
 def test_unknown_kind_and_bad_job_counts_are_refused():
