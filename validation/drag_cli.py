@@ -6,12 +6,14 @@ finished in the cache (``status`` cached), then each job as it finishes (``statu
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import sys
 from pathlib import Path
 
 from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, default_out
-from .drag.presets import PRESETS, preset
+from .drag.presets import PRESETS, RESTITUTION_MAPS, preset
 
 
 def _floats(text: str) -> list[float]:
@@ -39,6 +41,17 @@ def register(sub) -> None:
     p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
     p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
+    p.add_argument("--target-ci", type=float, metavar="FRACTION",
+                   help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
+                        "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
+                        "YADE, LIGGGHTS and LAMMPS run the full duration (none: the preset's, 0: off)")
+    p.add_argument("--restitution-map", choices=RESTITUTION_MAPS,
+                   help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
+                        "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed) "
+                        "(none: the preset's, exact)")
+    p.add_argument("--branches", type=int, metavar="K",
+                   help="steady-state paired branches: restart every engine from K states of one reference run "
+                        "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
     p.add_argument("--cluster", choices=("slurm", "pbs", "local"),
@@ -80,6 +93,9 @@ def setups_from_args(args):
     settings = dict(parse_setting(text) for text in getattr(args, "settings", []))
     if settings:
         base = apply_settings(base, settings)
+    flags = {name: getattr(args, name, None) for name in ("target_ci", "restitution_map")}
+    if any(v is not None for v in flags.values()):     # the flags win over the file and --set
+        base = base.with_(**{k: v for k, v in flags.items() if v is not None}).validate()
 
     def pick(name):
         given = getattr(args, name)
@@ -118,17 +134,75 @@ def _with_config_engines(args):
 def job_summary(row: dict) -> dict:
     """The --json object for one job."""
     keys = ("key", "engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
-            "coordination", "kappa")
+            "coordination", "kappa", "target_ci", "target_applied", "target_reached", "achieved_ci",
+            "simulated_time")
     if row.get("status") == "failed":
         return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
-    return {**{k: row[k] for k in keys}, "status": "cached" if row.get("cached") else "done"}
+    return {**{k: row.get(k) for k in keys}, "status": "cached" if row.get("cached") else "done"}
+
+
+def target_note(row: dict) -> str:
+    """The adaptive run length of one row, for the text output ("" when no target was set)."""
+    if not row.get("target_ci"):
+        return ""
+    what = ("reached" if row.get("target_reached") else "not reached") if row.get("target_applied") else \
+        "reference-only, ran the full duration"
+    return (f"  target ±{row['target_ci']:.1%}: {what}, ±{row['achieved_ci']:.1%} after "
+            f"{row['simulated_time']:.3g} of {row['planned_time']:.3g} s")
+
+
+def branch_plan(args, setups):
+    """The paired-branch plan of ``--branches`` (None: no branches); the set-ups' preset's when the flag is
+    not given."""
+    from .drag.branches import PRESET_BRANCHES, BranchPlan
+
+    base = PRESET_BRANCHES.get(setups[0].name) if setups else None
+    count = getattr(args, "branches", None)
+    if count is None:
+        return base
+    if count == 0:
+        return None
+    return dataclasses.replace(base or BranchPlan(), count=count).validate()
+
+
+def realized_models(rows: list[dict], setup) -> dict[str, dict]:
+    """{engine: realized ContactModel fields} of the engines that ran a closest model at ``setup``'s point."""
+    return {r["code"]: json.loads(r["realized_model"]) for r in rows
+            if r.get("deviations") and r.get("realized_model") and r.get("code") == r["engine"]
+            and (r["radius"], r["speed"], r["friction_angle"]) == (setup.intruder_radius, setup.speed,
+                                                                   setup.friction_angle)}
+
+
+def run_branch_studies(setups, engines, args, rows, out) -> int:
+    """Paired branches (validation/drag/branches.py) for every set-up; returns the number that failed."""
+    from .drag.branches import branch_study
+
+    plan = branch_plan(args, setups)
+    if plan is None:
+        return 0
+    failed = 0
+    cache = args.cache or args.out / "cache"
+    for s in setups:
+        try:
+            study = branch_study(s, engines, args.out, cache, plan, realized_models(rows, s), mpi=args.mpi_ranks)
+        except Exception as exc:  # noqa: BLE001 - one failed study is reported, the others still run
+            failed += 1
+            print(f"FAILED branches R={s.intruder_radius:g} v={s.speed:g} θ={s.friction_angle:g}: "
+                  f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", file=sys.stderr)
+            continue
+        if study is not None and not args.json:
+            for c in study["comparisons"]:
+                print(f"branches  {c['engine']} / {c['reference']} ({c['comparison']}): ratio {c['ratio']:.5g} ± "
+                      f"{c['ratio_ci']:.2g} over {c['branches']} branches: {c['verdict']}")
+    return failed
 
 
 def drag(args) -> int:
-    from .drag.report import build_report, pair_summaries
+    from .drag.report import branch_summaries, build_report, pair_summaries
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
+    branch_plan(args, setups)                      # refuse a bad --branches before anything runs
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed,
@@ -143,21 +217,24 @@ def drag(args) -> int:
         outcome = _run_on_cluster(args, setups, engines, sweep)
     else:
         outcome = run_sweep(setups, engines, args.out, scheduler=args.scheduler, **sweep)
+    failed_studies = run_branch_studies(setups, engines, args, outcome.rows, out)
     if not args.no_report:
         build_report(args.out, args.cache)
         for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
             out({"record": "engine_pair", **pair})
+    for pair in branch_summaries(args.out):      # steady state: paired branches (drag/branches.py)
+        out({"record": "branch_pair", **pair})
     if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
                   f"Fr={r['froude']:.3g}  drag={r['mean_force']:.4g} ± {r['mean_force_ci']:.2g} N  "
-                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}")
+                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}{target_note(r)}")
         for r in outcome.failed:
             print(f"FAILED {r['engine']} R={r['radius']:g} v={r['speed']:g} θ={r['friction_angle']:g}: "
                   f"{r['error'].splitlines()[0]}", file=sys.stderr)
         print(f"{len(outcome.ran)} run, {len(outcome.cached)} cached, {len(outcome.failed)} failed; output in {args.out}",
               file=sys.stderr)
-    return 1 if outcome.failed else 0
+    return 1 if outcome.failed or failed_studies else 0
 
 
 def _run_on_cluster(args, setups, engines, sweep: dict):
