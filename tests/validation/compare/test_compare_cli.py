@@ -34,7 +34,7 @@ def test_register_adds_compare_with_both_subcommands():
 
 
 @pytest.mark.parametrize("engines,message", [
-    ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts"),
+    ("reference,abaqus", "'abaqus' is not an engine; allowed: reference, yade, liggghts, lammps"),
     ("reference,reference", "'reference' given twice; each at most once"),
 ])
 def test_bad_engine_names_are_one_line_errors(capsys, engines, message):
@@ -63,10 +63,14 @@ def test_collisions_writes_csv_markdown_and_figures_and_exits_zero(tmp_path, cap
     assert table["passed"].dropna().astype(bool).all() and len(table) > 20
     md = (tmp_path / "collisions.md").read_text()
     assert md.startswith("# dragbench compare collisions") and "| headon-elastic |" in md
-    for png in ("force_time", "force_overlap", "restitution", "oblique"):
+    for png in ("force_time", "force_overlap", "restitution", "oblique", "chung_ooi_5_6_8"):
         data = (tmp_path / f"{png}.png").read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     assert "checks passed, 0 failed" in capsys.readouterr().out
+    agreement = pd.read_csv(tmp_path / "collisions_agreement.csv")
+    assert list(agreement.columns) == ["case", "model", "quantity", "engine_a", "engine_b", "value_a", "value_b",
+                                       "rel_diff", "digits"]
+    assert (tmp_path / "collisions_agreement.md").read_text().startswith("# dragbench compare collisions: pairwise")
 
 
 def test_collisions_exits_non_zero_when_a_check_fails(tmp_path, monkeypatch, capsys):
@@ -89,4 +93,4 @@ def test_contact_law_writes_files_and_its_status_follows_the_checks(tmp_path, ca
     assert {"normal_elastic", "normal_damping", "tangential_stick", "coulomb_cap"} <= set(checks["quantity"])
     for png in ("normal_force_overlap", "tangential_cycle"):
         assert (tmp_path / f"{png}.png").read_bytes()[:4] == b"\x89PNG"
-    assert (tmp_path / "contact_law.md").exists()
+    assert (tmp_path / "contact_law.md").exists() and (tmp_path / "contact_law_agreement.csv").exists()
