@@ -82,8 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
     from adapters.scene import SceneError
 
-    name = f"dragbench {args.command}"
+    from .cli_common import check_out_dir
+
+    name = " ".join(["dragbench", args.command] + ([args.compare_command] if args.command == "compare" else []))
     try:
+        if getattr(args, "out", None) is not None:
+            check_out_dir(args.out)          # a file or an unwritable place is refused before anything runs
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)

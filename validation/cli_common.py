@@ -12,22 +12,174 @@ directory and the JSON Lines output.
   nested command).
 - **--json** prints JSON Lines: one object per job, case or check, flushed as each finishes (non-finite
   numbers become ``null`` so that every line is strict JSON).
+- **Input checks.** Every value is checked against its flag before anything runs, and a refused one is one
+  line naming the flag as typed, the value and what is allowed (exit status 2): numbers through
+  :func:`number` and :func:`number_list` (finite, in a stated range: no NaN, no empty list item, no value
+  whose derived quantities would overflow), the output directory through :func:`check_out_dir`, a Dask
+  scheduler through :func:`check_scheduler`; a check that needs several flags raises :class:`UsageError`.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
 import shutil
+import socket
 import sys
 from pathlib import Path
 from typing import IO, Iterable
 
 from adapters import ENGINE_NAMES
 
-__all__ = ["OUT_ROOT", "default_out", "add_out_arg", "name_list", "engine_names", "add_engines_arg", "add_engine_arg",
+__all__ = ["UsageError", "number", "number_list", "seconds", "LENGTH", "MODULUS", "DENSITY", "SPEED",
+           "check_out_dir", "check_scheduler", "add_timeout_arg", "OUT_ROOT", "default_out", "add_out_arg",
+           "name_list", "engine_names", "add_engines_arg", "add_engine_arg",
            "ENGINE_FLAGS", "add_engine_flags", "engine_options", "available_engines", "build_engines",
            "JsonLines", "json_line", "engine_binary"]
+
+class UsageError(ValueError):
+    """A command-line value refused before anything runs: the message names the flag as the user typed it,
+    the value and what is allowed."""
+
+    def __init__(self, flag: str, value, allowed: str):
+        self.flag, self.value, self.allowed = flag, value, allowed
+        super().__init__(f"{flag} = {value!r}: {allowed}")
+
+    def __reduce__(self):
+        return type(self), (self.flag, self.value, self.allowed)
+
+
+def _interval(lo, hi, lo_open: bool, hi_open: bool, unit: str) -> str:
+    """'allowed range is [0, 90) deg', '> 0 s', ... (what :func:`number` accepts, in words)."""
+    unit = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        return f"allowed range is {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{unit}"
+    if lo is not None:
+        return f"must be {'>' if lo_open else '>='} {lo:g}{unit}"
+    if hi is not None:
+        return f"must be {'<' if hi_open else '<='} {hi:g}{unit}"
+    return "must be finite"
+
+
+def _check_number(text: str, lo, hi, lo_open: bool, hi_open: bool, integer: bool, unit: str):
+    kind = "an integer" if integer else "a finite number"
+    allowed = _interval(lo, hi, lo_open, hi_open, unit)
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {kind}; {allowed}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {kind}; {allowed}")
+    if ((lo is not None and (value < lo or (lo_open and value == lo)))
+            or (hi is not None and (value > hi or (hi_open and value == hi)))):
+        raise argparse.ArgumentTypeError(f"{text!r}: {allowed}")
+    return value
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False, hi_open: bool = False,
+           integer: bool = False, unit: str = ""):
+    """An argparse type for one finite number in [lo, hi] (an end open with ``lo_open``/``hi_open``, absent
+    when None); ``integer`` asks for an integer literal.  NaN, infinities and values outside the range are an
+    ArgumentTypeError that argparse prints on one line after the flag's name."""
+
+    def parse(text: str):
+        return _check_number(text, lo, hi, lo_open, hi_open, integer, unit)
+
+    return parse
+
+
+def number_list(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+                hi_open: bool = False, unit: str = ""):
+    """An argparse type for comma-separated numbers, each as :func:`number` checks it: '0.5, 1' → [0.5, 1.0];
+    an empty item ('1,,2'), a repeated value or an empty list is refused (each value is one set of jobs)."""
+
+    def parse(text: str) -> list[float]:
+        items = [t.strip() for t in text.split(",")]
+        if not any(items):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers, at least one")
+        values = []
+        for k, item in enumerate(items):
+            if not item:
+                raise argparse.ArgumentTypeError(f"{text!r}: item {k + 1} is empty; expected comma-separated "
+                                                 "numbers")
+            value = _check_number(item, lo, hi, lo_open, hi_open, False, unit)
+            if value in values:
+                raise argparse.ArgumentTypeError(f"{text!r}: {item} given twice; each value at most once")
+            values.append(value)
+        return values
+
+    return parse
+
+
+#: ranges of the physical inputs: wide enough for any granular material (nanometre grains to boulders,
+#: gels to diamond, aerogel to osmium) and narrow enough that masses (4/3 π r³ ρ), stiffnesses and Hertz
+#: contact times (∝ (m*²/(E*² R* v))^(1/5), Johnson 1985 §11.4) stay far from float64 under- and overflow
+LENGTH = dict(lo=1e-9, hi=1e3, unit="m")
+MODULUS = dict(lo=1.0, hi=1e15, unit="Pa")
+DENSITY = dict(lo=1e-3, hi=1e6, unit="kg/m^3")
+SPEED = dict(lo=1e-9, hi=1e4, unit="m/s")
+
+#: a timeout [s]: finite and > 0 (a NaN timeout would never fire, a negative one fires at once)
+seconds = number(0.0, lo_open=True, unit="s")
+
+
+def add_timeout_arg(p: argparse.ArgumentParser, default: float | None = None, why: str = "") -> None:
+    """``--timeout`` [s] per engine run, > 0 and finite; ``default`` None is the engine's own default for the
+    scene (:meth:`adapters.base.Engine.default_timeout`: a floor plus the scene's particle-steps at a
+    conservative speed)."""
+    said = (f"default: {default:g} s" if default is not None else
+            "default: the engine's own for the scene, a floor plus its particle-steps at a conservative speed")
+    p.add_argument("--timeout", dest="timeout", type=seconds, default=default,
+                   help=f"longest engine run [s], > 0 ({said}{'; ' + why if why else ''}); a run past it is "
+                        "stopped with its whole process group")
+
+
+def check_out_dir(path, flag: str = "--out") -> Path:
+    """``path`` as a directory this process can write into, created when missing; UsageError naming ``flag``
+    when it is a file, lies under a file, or cannot be created or written (tried, not guessed from the mode
+    bits, which do not bind root)."""
+    import tempfile
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(flag, str(path), "is a file; give a directory (it is created when missing)")
+    for parent in path.parents:
+        if parent.exists() and not parent.is_dir():
+            raise UsageError(flag, str(path), f"{parent} is a file, so the directory cannot be created")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise UsageError(flag, str(path), f"cannot be created or written ({exc.strerror or type(exc).__name__})"
+                         ) from None
+    return path
+
+
+#: seconds to wait for a Dask scheduler to accept a connection before giving up
+SCHEDULER_CONNECT_TIMEOUT = 3.0
+
+
+def check_scheduler(address: str, flag: str = "--scheduler", timeout: float = SCHEDULER_CONNECT_TIMEOUT) -> str:
+    """``address`` (``[tcp|tls|ws|wss]://host:port`` or ``host:port``, Dask's forms) when a TCP connection to
+    it opens within ``timeout`` seconds; UsageError naming ``flag`` otherwise, so that an unreachable
+    scheduler is one line at once instead of the Dask client's retries."""
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp", "tls", "ws", "wss"):
+        raise UsageError(flag, address, "allowed schemes: tcp://, tls://, ws://, wss:// (host:port)")
+    host, _, port = rest.rstrip("/").rpartition(":")
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise UsageError(flag, address, "expected host:port, e.g. tcp://127.0.0.1:8786")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or type(exc).__name__)
+        raise UsageError(flag, address, f"cannot connect within {timeout:g} s ({why})") from None
+    return address
+
 
 #: every command writes under this directory unless --out says otherwise
 OUT_ROOT = Path("dragbench-out")
@@ -88,9 +240,10 @@ ENGINE_FLAGS: dict[str, tuple[str, dict]] = {
                                      "requested one (the differences are recorded in the result)")),
     "precision": ("precision", dict(help="precision build: reference float64|float32; yade "
                                          "double|longdouble|float128|mpfr150 (default: the engine's own)")),
-    "timeout": ("timeout", dict(type=float, help="longest engine run [s] (default: no limit)")),
-    "mpi-ranks": ("mpi_ranks", dict(type=int, help="MPI ranks per engine run (LIGGGHTS; default: 1)")),
-    "threads": ("threads", dict(type=int, help="threads per engine run (default: 1)")),
+    "timeout": ("timeout", None),     # add_timeout_arg: one --timeout for every command
+    "mpi-ranks": ("mpi_ranks", dict(type=number(1, integer=True),
+                                    help="MPI ranks per engine run (LIGGGHTS, LAMMPS; default: 1)")),
+    "threads": ("threads", dict(type=number(1, integer=True), help="threads per engine run (default: 1)")),
     "binary": ("binary", dict(help="the engine executable to run, e.g. a source build (default: the installed one)")),
 }
 
@@ -98,7 +251,10 @@ ENGINE_FLAGS: dict[str, tuple[str, dict]] = {
 def add_engine_flags(p: argparse.ArgumentParser, flags: Iterable[str] = tuple(ENGINE_FLAGS)) -> None:
     for flag in flags:
         option, kwargs = ENGINE_FLAGS[flag]
-        p.add_argument(f"--{flag}", dest=option, **kwargs)
+        if kwargs is None:
+            add_timeout_arg(p)
+        else:
+            p.add_argument(f"--{flag}", dest=option, **kwargs)
 
 
 def engine_options(args) -> dict:
@@ -119,12 +275,19 @@ def _names(args) -> list[str]:
 
 
 def _options_for(name: str, options: dict, names: list[str]) -> dict:
-    """``options`` restricted to those engine ``name`` takes; a flag no chosen engine takes is left in, so that
-    the factory refuses it with its one-line ValueError."""
+    """``options`` restricted to those engine ``name`` takes; UsageError naming the flag for one that no
+    chosen engine takes (e.g. ``--mpi-ranks`` with only the reference engine)."""
+    from adapters import ENGINE_NAMES as registered
     from adapters.factory import accepted_options
 
-    taken_by_some = {o for n in names for o in accepted_options(n)}
-    return {k: v for k, v in options.items() if k in accepted_options(name) or k not in taken_by_some}
+    flags = {option: flag for flag, (option, _) in ENGINE_FLAGS.items()}
+    for option, value in options.items():
+        if not any(option in accepted_options(n) for n in names):
+            takers = [n for n in registered if option in accepted_options(n)]
+            raise UsageError(f"--{flags.get(option, option)}", value,
+                             f"none of the chosen engines ({', '.join(names)}) takes it; "
+                             f"taken by: {', '.join(takers) or 'no engine'}")
+    return {k: v for k, v in options.items() if k in accepted_options(name)}
 
 
 def _skip_or_stop(command: str, unavailable: dict[str, str], names: list[str], require_all: bool) -> None:

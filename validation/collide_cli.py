@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 
 from adapters import ENGINE_NAMES
 
-from .cli_common import JsonLines, add_engine_arg, add_engine_flags, add_out_arg, build_engines, engine_binary
+from .cli_common import (DENSITY, LENGTH, MODULUS, SPEED, JsonLines, UsageError, add_engine_arg, add_engine_flags,
+                         add_out_arg, build_engines, engine_binary, number)
 from .collisions import CollisionSpec, run_collision
 
 #: --plane-material choices and what the plane is made of
@@ -33,6 +35,12 @@ def plane_young_factor(plane_material: str) -> float:
     raise ValueError(f"plane_material = {plane_material!r}: allowed: {', '.join(PLANE_MATERIALS)}")
 
 
+#: --steps-per-contact above this is a mistake, not a study: the impact alone would take ~2.5e6 steps
+MAX_STEPS_PER_CONTACT = 1e6
+#: the most steps a collide run may take (an explicit --dt far below the contact time asks for more)
+MAX_STEPS = 10**8
+
+
 class _Given(argparse.Action):
     """Store the value and remember that it was given (so that a flag that needs another one can say so)."""
 
@@ -45,31 +53,39 @@ def register(sub) -> None:
     p = sub.add_parser("collide", help="one binary impact on one engine, measured against Hertz theory",
                        description="One binary impact on one engine, measured against Hertz theory.")
     add_engine_arg(p)
-    p.add_argument("--young", type=float, default=1e9, help="Young's modulus E [Pa]")
-    p.add_argument("--poisson", type=float, default=0.3, help="Poisson's ratio ν")
-    p.add_argument("--density", type=float, default=2700.0, help="density [kg/m^3]")
-    p.add_argument("--radius", type=float, default=0.025, help="first sphere's radius [m]")
+    p.add_argument("--young", type=number(**MODULUS), default=1e9, help="Young's modulus E [Pa]")
+    p.add_argument("--poisson", type=number(-1, 0.5, lo_open=True, hi_open=True), default=0.3,
+                   help="Poisson's ratio ν")
+    p.add_argument("--density", type=number(**DENSITY), default=2700.0, help="density [kg/m^3]")
+    p.add_argument("--radius", type=number(**LENGTH), default=0.025, help="first sphere's radius [m]")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--radius2", type=float, help="second sphere's radius [m] (none: equal spheres)")
+    g.add_argument("--radius2", type=number(**LENGTH), help="second sphere's radius [m] (none: equal spheres)")
     g.add_argument("--plane", action="store_true", help="impact on a plane instead of a sphere")
     p.add_argument("--plane-material", choices=tuple(PLANE_MATERIALS), default="rigid", action=_Given,
                    help="with --plane: " + "; ".join(f"{k}: {v}" for k, v in PLANE_MATERIALS.items()))
     p.add_argument("--frozen-partner", action="store_true", help="the second sphere is a frozen grain")
-    p.add_argument("--speed", type=float, default=0.5, help="relative approach speed V [m/s]")
-    p.add_argument("--angle", type=float, default=0.0, help="impact angle from the line of centres [deg]")
-    p.add_argument("--restitution", type=float, default=1.0, help="normal coefficient of restitution e")
-    p.add_argument("--friction-angle", type=float, default=0.0, help="interparticle friction angle [deg]; μ = tan")
+    p.add_argument("--speed", type=number(**SPEED), default=0.5, help="relative approach speed V [m/s]")
+    p.add_argument("--angle", type=number(0, 90, hi_open=True, unit="deg"), default=0.0,
+                   help="impact angle from the line of centres [deg]")
+    p.add_argument("--restitution", type=number(0, 1, lo_open=True), default=1.0,
+                   help="normal coefficient of restitution e")
+    p.add_argument("--friction-angle", type=number(0, 90, hi_open=True, unit="deg"), default=0.0,
+                   help="interparticle friction angle [deg]; μ = tan")
     p.add_argument("--damping-end", choices=("clamped", "free"), default="clamped",
                    help="damping end rule: clamped (no attraction) or free")
     p.add_argument("--tangential", choices=("incremental", "total"), default="incremental",
                    help="tangential spring: incremental (rotated history) or total displacement")
     p.add_argument("--coulomb-cap", choices=("elastic", "total"), default="elastic",
                    help="Coulomb cap on the elastic spring force or on the total tangential force")
-    p.add_argument("--tangential-damping-ratio", type=float, default=1.0, help="C_t/C_n (paper: 1)")
+    p.add_argument("--tangential-damping-ratio", type=number(0, 1e3), default=1.0, help="C_t/C_n (paper: 1)")
     g2 = p.add_mutually_exclusive_group()
-    g2.add_argument("--steps-per-contact", type=float, default=200.0,
+    g2.add_argument("--steps-per-contact", type=number(5, MAX_STEPS_PER_CONTACT), default=200.0,
                     help="time step = elastic Hertz contact time / this")
-    g2.add_argument("--dt", type=float, help="explicit time step [s] (none: from --steps-per-contact)")
+    g2.add_argument("--dt", type=number(0, lo_open=True, unit="s"),
+                    help="explicit time step [s] (none: from --steps-per-contact); one above the p-wave stability "
+                         "bound r_min/c_P is refused unless --allow-unstable-dt")
+    p.add_argument("--allow-unstable-dt", action="store_true",
+                   help="run an explicit --dt above the p-wave stability bound (stability studies)")
     add_out_arg(p, "collide", "directory for the engine's files")
     add_engine_flags(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (JSON Lines, one line)")
@@ -83,9 +99,41 @@ def register(sub) -> None:
 
 
 def spec_from_args(args) -> CollisionSpec:
-    """The CollisionSpec the flags describe (the plane material only with --plane)."""
+    """The CollisionSpec the flags describe (the plane material only with --plane), checked against the flags
+    before any Scene is built: UsageError naming the flag for an explicit --dt above the p-wave stability bound
+    (without --allow-unstable-dt) or one that would take more than MAX_STEPS steps."""
     if getattr(args, "plane_material_given", False) and not args.plane:
-        raise ValueError(f"plane_material = {args.plane_material!r}: applies to a plane impact only (add --plane)")
+        raise UsageError("--plane-material", args.plane_material, "applies to a plane impact only (add --plane)")
+    spec = _spec(args)
+    hertz = spec.hertz()
+    if not all(math.isfinite(v) and v > 0 for v in (hertz.peak_force, hertz.max_overlap, hertz.contact_time)):
+        raise UsageError("--young/--density/--radius/--speed", (args.young, args.density, args.radius, args.speed),
+                         f"the elastic Hertz impact is not finite ({hertz}); choose values nearer each other")
+    if args.dt is not None:
+        check_dt(spec, args.dt, getattr(args, "allow_unstable_dt", False))
+    return spec
+
+
+def check_dt(spec: CollisionSpec, dt: float, allow_unstable: bool) -> None:
+    """UsageError on --dt when it exceeds the p-wave bound r_min/c_P of the spec's grains (the paper's
+    stability bound, :func:`adapters.scene.pwave_time_step`) unless ``allow_unstable``, or when the impact
+    (about 2.5 elastic Hertz contact times, see :func:`validation.collisions.collision_scene`) would take more
+    than MAX_STEPS steps."""
+    import numpy as np
+
+    from adapters.scene import pwave_time_step
+
+    bound = pwave_time_step([spec.material], np.array([min(spec.radius, spec.r2)]), np.array([0]))
+    if dt > bound and not allow_unstable:
+        raise UsageError("--dt", dt, f"exceeds the p-wave stability bound r_min/c_P = {bound:.4g} s "
+                                     "(add --allow-unstable-dt to run it anyway)")
+    steps = 2.5 * spec.hertz().contact_time / dt
+    if steps > MAX_STEPS:
+        raise UsageError("--dt", dt, f"the impact would take {steps:.3g} steps (at most {MAX_STEPS:.0e}); the "
+                                     f"elastic Hertz contact time is {spec.hertz().contact_time:.4g} s")
+
+
+def _spec(args) -> CollisionSpec:
     return CollisionSpec(
         young=args.young, poisson=args.poisson, density=args.density, radius=args.radius, radius2=args.radius2,
         plane=args.plane, plane_young_factor=plane_young_factor(args.plane_material) if args.plane else 1.0,

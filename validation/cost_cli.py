@@ -1,12 +1,16 @@
 """``dragbench cost``: one accuracy-versus-cost study (validation.studies.cost) → CSV, Pareto plots, summary.
 
 ``--json`` prints one object per measured setting (``"record": "setting"``, the rows of the table) and then
-one per engine and quantity with the cheapest setting that meets its target (``"record": "cheapest"``).
-Engines and output follow :mod:`validation.cli_common`.
+one per engine and quantity with the cheapest setting that meets its target (``"record": "cheapest"``), then
+one per engine that failed (``"record": "failure"``).  An engine that fails (a crashed, hung or diverged run)
+is recorded and the study goes on with the others; the report is written and the exit status is 1.
+Engines, output and ``--timeout`` follow :mod:`validation.cli_common`.
 """
 from __future__ import annotations
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines
+import sys
+
+from .cli_common import JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines, engine_options
 from .studies.cost import STUDIES
 
 
@@ -16,6 +20,7 @@ def register(sub) -> None:
     p.add_argument("--study", required=True, choices=STUDIES, help="the knob to turn")
     add_engines_arg(p)
     add_out_arg(p, "cost", "output directory (table, plots, summary, cache)")
+    add_timeout_arg(p)
     p.add_argument("--quick", action="store_true", help="fewer settings and shorter drag runs")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object per measured setting, then one per cheapest setting")
@@ -28,18 +33,24 @@ def cost(args) -> int:
 
     engines = available_engines(args, "cost")
     out = JsonLines(enabled=args.json)
-    frame = run_study(args.study, engines, args.out, quick=args.quick,
+    frame = run_study(args.study, engines, args.out, quick=args.quick, engine_options=engine_options(args),
                       on_record=lambda row: out({"record": "setting", **row}))
-    command = "dragbench cost --study {} --engines {}{} --out {}".format(
-        args.study, ",".join(engines), " --quick" if args.quick else "", args.out)
+    command = "dragbench cost --study {} --engines {}{}{} --out {}".format(
+        args.study, ",".join(engines), " --quick" if args.quick else "",
+        f" --timeout {args.timeout:g}" if args.timeout is not None else "", args.out)
     paths = write_cost_report(frame, args.study, args.out, command)
     best = cheapest(frame)
+    failures = frame.attrs.get("failures", [])
     if args.json:
         for row in best.to_dict(orient="records"):
             out({"record": "cheapest", **row})
+        for f in failures:
+            out({"record": "failure", **f})
     else:
         for _, r in best.iterrows():
             print(f"{r['engine']:9s} {r['quantity']:20s} target {r['target']:<7g} cheapest: {r['cheapest_setting']} "
                   f"(error {r['error']:.3g})")
         print(f"table {paths['csv']}, summary {paths['summary']}, {len(paths['plots'])} plots in {args.out / 'plots'}")
-    return 0
+    for f in failures:      # stderr in both modes: stdout stays JSON Lines with --json
+        print(f"dragbench cost: FAILED {f['engine']} ({f['error_type']}): {f['error']}", file=sys.stderr)
+    return 1 if failures else 0

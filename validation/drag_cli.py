@@ -5,23 +5,13 @@ finished in the cache (``status`` cached), then each job as it finishes (``statu
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, default_out
+from .cli_common import (LENGTH, JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines,
+                         check_out_dir, check_scheduler, default_out, number, number_list)
 from .drag.presets import PRESETS, preset
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        values = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
-    if not values:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected at least one number")
-    return values
 
 
 def register(sub) -> None:
@@ -29,13 +19,20 @@ def register(sub) -> None:
                        description="Intruder-drag sweep over engines × R × v × θ (cached, resumable).")
     p.add_argument("--preset", default="ci-tiny", choices=sorted(PRESETS), help="bed, material and run lengths")
     add_engines_arg(p, default=("reference",))
-    p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
-    p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
-    p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
-    p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
-    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
-    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
+    p.add_argument("--radii", type=number_list(**LENGTH), help="intruder radii R [m] (none: the preset's)")
+    p.add_argument("--speeds", type=number_list(0, 1e4, unit="m/s"),
+                   help="intruder speeds v [m/s] (none: the preset's)")
+    p.add_argument("--froude", type=number_list(0, 1e3, lo_open=True),
+                   help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
+    p.add_argument("--friction", type=number_list(0, 90, hi_open=True, unit="deg"),
+                   help="friction angles θ [deg] (none: the preset's)")
+    p.add_argument("--workers", type=number(0, integer=True), default=1,
+                   help="local worker processes (0: run in this process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run "
+                                       "them here); one that does not answer within seconds is refused")
+    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=number(1, integer=True),
+                   help="LIGGGHTS MPI ranks per run (none: 1)")
+    add_timeout_arg(p)
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
     p.add_argument("--bed", type=Path,
@@ -88,10 +85,15 @@ def drag(args) -> int:
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
+    if args.cache is not None:
+        check_out_dir(args.cache, "--cache")
+    if args.scheduler:
+        check_scheduler(args.scheduler)
     engines = available_engines(args, "drag")
     out = JsonLines(enabled=args.json)
     outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
-                        mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, on_result=lambda row: out(job_summary(row)))
+                        mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
+                        on_result=lambda row: out(job_summary(row)))
     if not args.no_report:
         build_report(args.out, args.cache)
         for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import json
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, name_list
+from .cli_common import JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines, name_list, number
 from .studies.stability import CASES
 
 
@@ -16,8 +16,10 @@ def register(sub) -> None:
                        description="Critical time step per engine and case, by bisection.")
     add_engines_arg(p)
     p.add_argument("--cases", type=name_list(CASES, "cases", "a case"), default=",".join(CASES), help="comma-separated cases")
-    p.add_argument("--rel-tol", type=float, default=0.05, help="stop when the bracket is narrower than this")
-    p.add_argument("--timeout", type=float, default=60.0, help="longest engine run [s] (diverging runs crawl)")
+    p.add_argument("--rel-tol", type=number(0, 1, lo_open=True, hi_open=True), default=0.05,
+                   help="stop when the bracket is narrower than this")
+    add_timeout_arg(p, default=60.0, why="a probe killed by it without evidence of a blow-up is 'unknown', and "
+                                         "diverging runs crawl, so the bisection bounds it below the engines' own")
     add_out_arg(p, "stability", "output and cache directory")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object per engine and case: case, engine, critical_dt, rayleigh_dt, "
@@ -32,8 +34,6 @@ def stability(args) -> int:
     from .studies.report import stability_markdown, stability_table
     from .studies.stability import critical_time_step
 
-    if not 0 < args.rel_tol < 1:
-        raise ValueError(f"--rel-tol = {args.rel_tol}: allowed range is (0, 1)")
     cache = MeasurementCache(args.out / "cache")
     engines = available_engines(args, "stability")
     out = JsonLines(enabled=args.json)

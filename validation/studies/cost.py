@@ -148,10 +148,10 @@ def _collision_rows(study, engine, knob, setting, value, spec, meas, notes="", r
     return rows
 
 
-def _collision(cache, work, spec: CollisionSpec, engine: str, precision=None, truth=None) -> dict:
+def _collision(cache, work, spec: CollisionSpec, engine: str, precision=None, truth=None, options=None) -> dict:
     scene = collision_scene(spec)
     return _run_cached(cache, work, "collision", scene, engine,
-                       lambda r: collision_errors(spec, r.timeseries, scene, truth), precision,
+                       lambda r: collision_errors(spec, r.timeseries, scene, truth), precision, options,
                        measured={"spec": dataclasses.asdict(spec),
                                  "truth": dataclasses.asdict(truth) if truth is not None else None})
 
@@ -172,7 +172,8 @@ def drag_measurement(timeseries: pd.DataFrame, intruder: int, setup) -> dict:
     return {"mean_drag": m.mean_force, "ci95": m.mean_force_ci, "samples": m.samples, "window": m.window}
 
 
-def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = None, precision=None) -> dict:
+def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = None, precision=None,
+          options=None) -> dict:
     from validation.drag.bed import drag_scene
 
     bed = _bed(setup, bed_dir)
@@ -187,7 +188,7 @@ def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = Non
         return {**d, "drag_series": (-result.timeseries[f"fx_{bed.intruder}"]).tolist(),
                 "time_series": result.timeseries["time"].tolist()}
 
-    return _run_cached(cache, work, "drag", scene, engine, measure, precision,
+    return _run_cached(cache, work, "drag", scene, engine, measure, precision, options,
                        measured={"setup": dataclasses.asdict(setup), "intruder": bed.intruder})
 
 
@@ -208,7 +209,7 @@ def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> dict
 
 
 # ------------------------------------------------------------------------------------------- studies
-def study_dt(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+def study_dt(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     rows = []
     base = CollisionSpec(**PAPER)
     tc = base.hertz().contact_time
@@ -222,7 +223,7 @@ def study_dt(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
                 dt = f * bounds[bound]
                 for e in (1.0, 0.5):
                     spec = dataclasses.replace(base, restitution=e, dt=dt)
-                    meas = _collision(cache, work, spec, engine)
+                    meas = _collision(cache, work, spec, engine, options=options)
                     rows += _collision_rows("dt", engine, f"dt/{bound}", f"{f:g} x {bound}", dt, spec, meas,
                                             notes=f"{tc / dt:.1f} steps per contact")
     # mean drag vs a converged small-dt run (ci-tiny)
@@ -230,7 +231,7 @@ def study_dt(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     ray = bounds["rayleigh"]
     fracs = (0.0125, 0.025, 0.05, 0.1, 0.2) if not quick else (0.025, 0.05, 0.1)
     for engine in engines:
-        runs = {f: _drag(cache, work, bed_dir, setup, engine, dt=f * ray) for f in fracs}
+        runs = {f: _drag(cache, work, bed_dir, setup, engine, dt=f * ray, options=options) for f in fracs}
         ref = {**runs[fracs[0]], "label": f"{engine} ci-tiny at dt = {fracs[0]:g} x Rayleigh"}
         for f in fracs[1:]:
             rows.append(_drag_rows("dt", engine, "dt/rayleigh", f"{f:g} x rayleigh", f * ray, runs[f], ref,
@@ -238,7 +239,7 @@ def study_dt(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
     return rows
 
 
-def study_precision(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+def study_precision(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     rows = []
     for engine in engines:
         precisions = PRECISIONS.get(engine, ())
@@ -248,7 +249,8 @@ def study_precision(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
         available = _available_precisions(engine)
         for e in (1.0, 0.5):
             spec = CollisionSpec(**PAPER, restitution=e, steps_per_contact=200.0)
-            meas = {p: _collision(cache, work, spec, engine, precision=p) for p in precisions if p in available}
+            meas = {p: _collision(cache, work, spec, engine, precision=p, options=options)
+                    for p in precisions if p in available}
             best = _most_precise(engine, list(meas))
             for p, m in meas.items():
                 rows += _collision_rows("precision", engine, "precision", p, _bits(p), spec, m, notes="t_c/200")
@@ -262,7 +264,8 @@ def study_precision(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
                                      pairs=m.get("pairs"), notes="round-off alone"))
     if "reference" in engines:
         setup = _drag_setup(True)
-        runs = {p: _drag(cache, work, bed_dir, setup, "reference", precision=p) for p in ("float64", "float32")}
+        runs = {p: _drag(cache, work, bed_dir, setup, "reference", precision=p, options=options)
+                for p in ("float64", "float32")}
         ref = {**runs["float64"], "label": "reference float64 ci-tiny"}
         rows.append(_drag_rows("precision", "reference", "precision", "float32", 24, runs["float32"], ref,
                                notes="ci-tiny"))
@@ -285,7 +288,7 @@ def _most_precise(engine: str, available: list[str]) -> str | None:
     return max(available, key=_bits) if available else None
 
 
-def study_stiffness(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+def study_stiffness(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     rows = []
     softening = (1, 10, 100)
     for engine in engines:
@@ -293,7 +296,7 @@ def study_stiffness(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
             true = CollisionSpec(**PAPER, restitution=e, steps_per_contact=100.0)
             for s in softening:
                 spec = dataclasses.replace(true, young=true.young / s)     # steps per contact fixed: dt ∝ E^{-2/5}
-                meas = _collision(cache, work, spec, engine, truth=true)
+                meas = _collision(cache, work, spec, engine, truth=true, options=options)
                 rows += _collision_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, spec, meas,
                                         notes=f"dt = {spec.time_step:.3g} s (x{s ** 0.4:.2f})",
                                         reference="Hertz closed form at the true E (relative error)")
@@ -304,7 +307,7 @@ def study_stiffness(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
         runs = {}
         for s in DRAG_SOFTENING:
             setup = setup0.with_(young=setup0.young / s, dt=setup0.dt * s ** 0.4).validate()
-            runs[s] = _drag(cache, work, bed_dir, setup, engine)
+            runs[s] = _drag(cache, work, bed_dir, setup, engine, options=options)
         ref = {**runs[1], "label": f"{engine} ci-tiny at the true E"}
         for s in DRAG_SOFTENING[1:]:
             rows.append(_drag_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, runs[s], ref,
@@ -328,14 +331,14 @@ def windowed_intervals(time: np.ndarray, drag: np.ndarray, t_start: float, windo
     return out
 
 
-def study_size(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+def study_size(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     rows = []
     boxes = (0.4,) if quick else (0.4, 0.6)
     total = 0.22 if quick else 0.52
     for engine in engines:
         for box in boxes:
             setup = _drag_setup(quick, total_time=total, box_x=box, box_y=box)
-            meas = _drag(cache, work, bed_dir, setup, engine)
+            meas = _drag(cache, work, bed_dir, setup, engine, options=options)
             t = np.asarray(meas["time_series"])
             windows = [w for w in (0.025, 0.05, 0.1, 0.2, 0.5) if w <= setup.average_time + 1e-9]
             per_step = meas["wall_time"] / meas["steps"]
@@ -395,7 +398,7 @@ def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats:
     return out
 
 
-def study_effects(engines, cache, work, bed_dir, quick: bool) -> list[dict]:
+def study_effects(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     from validation.drag.bed import drag_scene
 
     if "reference" not in engines:
@@ -430,16 +433,19 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
             "effects": study_effects}
 
 
-def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None) -> pd.DataFrame:
+def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None,
+              engine_options: dict | None = None) -> pd.DataFrame:
     """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
 
     ``on_record(row)`` gets each row as soon as its engine's part of the study has run (the engines' parts are
     independent: each engine is measured against its own converged or most precise run).  An engine that
     fails (unavailable, a failed or timed-out run, a scene it cannot hold) is recorded in
     ``frame.attrs["failures"]`` (study, engine, error type, one-line message) and the study goes on with the
-    other engines.
+    other engines.  ``engine_options``: factory options for every engine run beside the study's own (e.g.
+    ``timeout``; an engine gets those it takes), which do not change the cached results' keys.
     """
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
+    from adapters.factory import accepted_options
 
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
@@ -449,7 +455,9 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False, on_recor
     rows, failures = [], []
     for engine in engines:
         try:
-            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick), columns=COLUMNS)
+            options = {k: v for k, v in (engine_options or {}).items() if k in accepted_options(engine)}
+            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick, options),
+                                columns=COLUMNS)
         except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
             first = str(exc).splitlines()[0]
             log.warning("cost study %s: %s failed (%s: %s); going on with the other engines", name, engine,
