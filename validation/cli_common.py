@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import socket
 import sys
@@ -301,13 +300,26 @@ def _skip_or_stop(command: str, unavailable: dict[str, str], names: list[str], r
         print(f"dragbench {command}: skipping {n}: {why}", file=sys.stderr, flush=True)
 
 
-def build_engines(args, command: str) -> dict:
-    """name → Engine for the chosen engines that are available (see the module docstring for the rule)."""
+def _engine(name: str, options: dict):
+    """``get_engine(name, **options)``; an option value the engine refuses ("precision = 'float16': ...") is
+    reported under the flag the user typed ("--precision = 'float16': ...")."""
     from adapters import get_engine
 
+    try:
+        return get_engine(name, **options)
+    except ValueError as exc:
+        text = str(exc)
+        for flag, (option, _) in ENGINE_FLAGS.items():
+            if type(exc) is ValueError and option in options and text.startswith(f"{option} = "):
+                raise ValueError(f"--{flag}{text[len(option):]}") from None
+        raise
+
+
+def build_engines(args, command: str) -> dict:
+    """name → Engine for the chosen engines that are available (see the module docstring for the rule)."""
     names = _names(args)
     options = engine_options(args)
-    engines = {n: get_engine(n, **_options_for(n, options, names)) for n in names}
+    engines = {n: _engine(n, _options_for(n, options, names)) for n in names}
     unavailable = {}
     for n, engine in engines.items():
         info = engine.info()

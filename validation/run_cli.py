@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
+from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines, number
 
 __all__ = ["register", "run", "compare_results", "compared_columns", "with_snapshots"]
 
@@ -38,10 +38,10 @@ def register(sub) -> None:
     p.add_argument("--snapshots", type=float, metavar="DT",
                    help="export a frame every DT seconds (none: the file's recording.snapshot_interval)")
     p.add_argument("--export", default="vtk,dump", help="particle formats to write: vtk, dump (comma-separated), or none")
-    p.add_argument("--tolerance", type=float,
+    p.add_argument("--tolerance", type=number(0, lo_open=True),
                    help="fail (exit 1) when a quantity's relative RMS difference from the first engine exceeds "
                         "this (none: the comparison is informative)")
-    p.add_argument("--t-start", type=float, default=0.0, help="compare the samples after this time [s]")
+    p.add_argument("--t-start", type=number(0, unit="s"), default=0.0, help="compare the samples after this time [s]")
     p.add_argument("--json", action="store_true", help="print one JSON object per engine run and per comparison")
     p.set_defaults(func=run)
 

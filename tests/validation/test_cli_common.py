@@ -33,7 +33,7 @@ def leaf_commands():
 
 def test_every_command_is_reachable():
     names = {" ".join(path) for path, _ in leaf_commands()}
-    assert names == {"collide", "engines", "drag", "report", "compare collisions", "compare contact-law",
+    assert names == {"run", "collide", "engines", "drag", "report", "compare collisions", "compare contact-law",
                      "hard-cases", "cost", "stability"}
 
 
@@ -156,9 +156,15 @@ def test_engine_flags_go_to_the_engines_that_take_them():
     assert engines["liggghts"].mpi_ranks == 2 and engines["liggghts"].closest
 
 
-def test_an_engine_flag_no_chosen_engine_takes_is_refused():
-    with pytest.raises(ValueError, match="mpi_ranks = 2: the reference engine does not take it"):
+def test_an_engine_flag_no_chosen_engine_takes_is_refused_by_its_flag():
+    with pytest.raises(cli_common.UsageError, match=r"--mpi-ranks = 2: none of the chosen engines \(reference\) "
+                                                    r"takes it; taken by: liggghts, lammps"):
         cli_common.build_engines(_args(engines=["reference"], mpi_ranks=2), "demo")
+
+
+def test_an_engine_option_value_the_factory_refuses_is_named_by_its_flag():
+    with pytest.raises(ValueError, match=r"^--precision = 'float16': allowed"):
+        cli_common.build_engines(_args(engines=["reference"], precision="float16"), "demo")
 
 
 def test_engine_options_leave_out_flags_left_at_their_default():

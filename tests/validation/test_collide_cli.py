@@ -16,7 +16,10 @@ OUTCOME_KEYS = {"peak_force", "max_overlap", "contact_time", "restitution"}
 
 
 def run_cli(capsys, *argv):
-    rc = main(list(argv))
+    try:
+        rc = main(list(argv))
+    except SystemExit as exc:        # argparse refused a value (its one-line error, status 2)
+        rc = exc.code
     out, err = capsys.readouterr()
     return rc, out, err
 
@@ -113,26 +116,55 @@ def test_collide_human_output(collide):
     assert "elastic Hertz" in out and "peak_force" in out and "reference" in out
 
 
-@pytest.mark.parametrize("argv,field_name", [
-    (["--poisson", "0.7"], "material.poisson"),
-    (["--young", "-1"], "material.young"),
-    (["--restitution", "0"], "material.restitution"),
-    (["--friction-angle", "90"], "material.friction_angle"),
-    (["--speed", "-1"], "speed"),
-    (["--angle", "95"], "angle"),
-    (["--radius", "0"], "radius"),
-    (["--steps-per-contact", "2"], "steps_per_contact"),
-    (["--tangential-damping-ratio", "-1"], "contact_model.tangential_damping_ratio"),
-    (["--precision", "float16"], "precision"),
-    (["--plane-material", "grain"], "plane_material"),
+@pytest.mark.parametrize("argv,flag", [
+    (["--poisson", "0.7"], "--poisson"),
+    (["--young", "-1"], "--young"),
+    (["--young", "1e300"], "--young"),
+    (["--density", "nan"], "--density"),
+    (["--restitution", "0"], "--restitution"),
+    (["--friction-angle", "90"], "--friction-angle"),
+    (["--speed", "-1"], "--speed"),
+    (["--angle", "95"], "--angle"),
+    (["--radius", "0"], "--radius"),
+    (["--radius", "1e-300"], "--radius"),
+    (["--radius2", "inf"], "--radius2"),
+    (["--steps-per-contact", "2"], "--steps-per-contact"),
+    (["--steps-per-contact", "1e12"], "--steps-per-contact"),
+    (["--tangential-damping-ratio", "-1"], "--tangential-damping-ratio"),
+    (["--precision", "float16"], "--precision"),
+    (["--plane-material", "grain"], "--plane-material"),
+    (["--dt", "nan"], "--dt"),
+    (["--dt", "0.001"], "--dt"),                # above the p-wave bound (3.5e-5 s)
+    (["--dt", "1e-15"], "--dt"),                # 2e12 steps
+    (["--timeout", "nan"], "--timeout"),
+    (["--timeout", "-1"], "--timeout"),
+    (["--timeout", "inf"], "--timeout"),
+    (["--threads", "0"], "--threads"),
+    (["--mpi-ranks", "2"], "--mpi-ranks"),      # the reference engine takes no MPI ranks
 ])
-def test_bad_input_exits_2_with_one_line_naming_the_field(collide, argv, field_name):
+def test_bad_input_exits_2_with_one_line_naming_the_flag(collide, tmp_path, argv, flag):
+    """Each value is checked against the flag the user typed before a Scene is built (a NaN --dt once
+    surfaced as particles.positions[1, 0])."""
     rc, out, err = collide("--json", *argv)
     assert rc == 2
     assert out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert lines[0].startswith("dragbench collide: error: ") and f"{field_name} = " in lines[0]
+    assert lines[0].startswith("dragbench collide: error: ") and flag in lines[0] and argv[1] in lines[0]
+    assert not any((tmp_path / "collide").rglob("*")), "an engine ran"
+
+
+def test_an_explicit_dt_above_the_stability_bound_runs_with_allow_unstable_dt(collide):
+    from adapters.scene import pwave_time_step
+    import numpy as np
+
+    spec = CollisionSpec(young=1e9, poisson=0.3, density=2700, radius=0.025)
+    bound = pwave_time_step([spec.material], np.array([0.025]), np.array([0]))
+    dt = 1.5 * bound
+    rc, _, err = collide("--json", "--dt", f"{dt!r}")
+    assert rc == 2 and "p-wave stability bound" in err and "--allow-unstable-dt" in err
+    rc, out, _ = collide("--json", "--dt", f"{dt!r}", "--allow-unstable-dt")
+    assert rc == 0 and json.loads(out)["dt"] == pytest.approx(dt)
 
 
 def test_argparse_rejects_unknown_choices_with_status_2_in_one_line(capsys):
