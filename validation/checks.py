@@ -65,6 +65,13 @@ class Check:
         return cls(engine, case, "run", nan, nan, nan, None, None, model, f"not realizable: {reason}")
 
     @classmethod
+    def engine_failed(cls, engine: str, case: str, exc: BaseException, model: str = "") -> "Check":
+        """The failed row of a run that crashed, timed out, diverged or whose engine is unavailable: quantity
+        ``run``, passed False, the error's type and first line in ``note``."""
+        first = (str(exc).strip().splitlines() or [""])[0]
+        return cls.requirement(engine, case, "run", False, f"engine error: {type(exc).__name__}: {first}", model)
+
+    @classmethod
     def requirement(cls, engine: str, case: str, quantity: str, holds: bool, note: str, model: str = "") -> "Check":
         """A yes/no expectation (value 1 when it holds, reference 1, tolerance 0); ``note`` says what."""
         v = 1.0 if holds else 0.0

@@ -135,23 +135,22 @@ def add_timeout_arg(p: argparse.ArgumentParser, default: float | None = None, wh
 
 
 def check_out_dir(path, flag: str = "--out") -> Path:
-    """``path`` as a directory this process can write into, created when missing; UsageError naming ``flag``
-    when it is a file, lies under a file, or cannot be created or written (tried, not guessed from the mode
-    bits, which do not bind root)."""
+    """``path`` as a directory this process can write into or create (nothing is created here);
+    UsageError naming ``flag`` when it is a file, lies under a file, or its nearest existing directory takes
+    no new file (tried with a temporary file, not guessed from the mode bits, which do not bind root)."""
     import tempfile
 
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise UsageError(flag, str(path), "is a file; give a directory (it is created when missing)")
-    for parent in path.parents:
-        if parent.exists() and not parent.is_dir():
-            raise UsageError(flag, str(path), f"{parent} is a file, so the directory cannot be created")
+    existing = next((p for p in (path, *path.parents) if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise UsageError(flag, str(path), f"{existing} is a file, so the directory cannot be created")
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
+        with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as exc:
-        raise UsageError(flag, str(path), f"cannot be created or written ({exc.strerror or type(exc).__name__})"
+        raise UsageError(flag, str(path), f"{existing} is not writable ({exc.strerror or type(exc).__name__})"
                          ) from None
     return path
 

@@ -1,7 +1,9 @@
 """``dragbench compare collisions|contact-law``: cross-engine checks written as CSV, Markdown and PNG.
 
 Exit status: 0 when every agreement check passed, 1 when one failed (rows that are informative or not
-realizable by an engine are not checks).  With ``--against FILE`` the status is the baseline's verdict
+realizable by an engine are not checks); a run that fails (crash, ``--timeout``, divergence) is one failed
+``run`` check naming the error, the other runs and engines go on, and the report is written all the same.
+With ``--against FILE`` the status is the baseline's verdict
 instead: 1 when a figure regressed from the stored one (:mod:`validation.compare.baseline`).
 ``--save-baseline FILE`` stores the run's figures.  Engines and output follow :mod:`validation.cli_common`.
 """
@@ -11,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines
+from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines, number
 
 COMMANDS = {
     "collisions": "two-particle collision suite and Chung & Ooi (2011) tests 1-8 on every engine",
@@ -34,7 +36,7 @@ def register(sub) -> None:
                        help="write the measured figures, engine identities and provenance to FILE (YAML)")
         q.add_argument("--against", type=Path, metavar="FILE",
                        help="compare the figures with the baseline FILE; exit 1 on a regression")
-        q.add_argument("--baseline-tolerance", type=float, default=None,
+        q.add_argument("--baseline-tolerance", type=number(0), default=None,
                        help="relative tolerance stored with each figure by --save-baseline "
                             "(none: validation.compare.baseline.DEFAULT_TOLERANCE)")
         q.set_defaults(func=collisions if name == "collisions" else contact_law)
@@ -56,6 +58,9 @@ def _finish(kind: str, outcome, files: list, started: float, json_out: bool) -> 
     if s["failed"]:
         failed = outcome.table[outcome.table["passed"].eq(False)]
         for r in failed.to_dict("records"):
+            if r["quantity"] == "run":          # the run itself failed: its note says how
+                print(f"  FAILED {r['engine']} {r['case']}: {r['note']}")
+                continue
             print(f"  FAILED {r['engine']} {r['case']} {r['quantity']}: {r['value']:.6g} vs {r['reference']:.6g} "
                   f"(error {r['rel_error']:.3g} > {r['tolerance']:.3g})")
     return status

@@ -27,7 +27,7 @@ def register(sub) -> None:
 
 def run_one(name: str, engine, case_name: str, out, on_record=None) -> list:
     """The checks of one case on one engine (also handed to ``on_record`` as they are made)."""
-    from adapters.errors import EngineError, SceneNotSupported, UnrealizableOption
+    from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 
     from .checks import Check, emit
     from .studies.hard_cases import HARD_CASES, run_hard_case
@@ -37,8 +37,8 @@ def run_one(name: str, engine, case_name: str, out, on_record=None) -> list:
         return run_hard_case(case, engine, out / "runs" / name / case_name, on_record)[1]
     except (SceneNotSupported, UnrealizableOption) as exc:
         record = Check.not_realizable(name, case_name, "", str(exc).splitlines()[0])
-    except EngineError as exc:
-        record = Check.requirement(name, case_name, "run", False, f"engine error: {str(exc).splitlines()[0]}")
+    except (EngineError, EngineUnavailable) as exc:
+        record = Check.engine_failed(name, case_name, exc)
     return [emit(record, [], on_record)]
 
 

@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.errors import SceneNotSupported, UnrealizableOption
+from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene
 
 from ..checks import Check, CheckedOutcome, RecordSink, emit
@@ -535,11 +535,14 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
             scene = law_scene(spec, case)
             try:
                 result = engine.run(scene, workdir / name / case.name.replace("/", "-"))
+                curve = engine_curve(spec, case, result.timeseries, forms[case.name])
             except (UnrealizableOption, SceneNotSupported) as exc:
                 emit(Check.not_realizable(name, case.name, case.model, str(exc).splitlines()[0]), outcome.records,
                      on_record)
                 continue
-            curve = engine_curve(spec, case, result.timeseries, forms[case.name])
+            except (EngineError, EngineUnavailable) as exc:     # recorded as a failed run; the others go on
+                emit(Check.engine_failed(name, case.name, exc, case.model), outcome.records, on_record)
+                continue
             outcome.curves[(name, case.name)] = curve
             for c in compare_law_run(name, spec, case, curve, forms[case.name].attrs["mu"]):
                 emit(c, outcome.records, on_record)

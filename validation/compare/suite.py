@@ -37,7 +37,7 @@ from typing import Iterator
 import numpy as np
 import pandas as pd
 
-from adapters.errors import EngineError, SceneNotSupported, UnrealizableOption
+from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 from adapters.scene import ContactModel, Domain, Particles, Recording, Role, Scene
 
 from ..checks import Check, CheckedOutcome, Expectation, RecordSink, emit
@@ -197,8 +197,8 @@ def suite_cases(quick: bool = False, steps_per_contact: float | None = None,
 # ----------------------------------------------------------------------------------------- running
 @dataclass(frozen=True)
 class CaseRun:
-    """One case run on one engine with one tangential family: measured values (None when not realizable,
-    ``reason`` then says why) and the recorded force curve."""
+    """One case run on one engine with one tangential family: measured values (None when not realizable or
+    failed, ``reason`` then says why) and the recorded force curve."""
     engine: str
     case: SuiteCase
     family: str
@@ -206,22 +206,30 @@ class CaseRun:
     values: dict[str, float] | None
     curve: pd.DataFrame | None = None
     reason: str = ""
+    error: BaseException | None = None      #: the engine's failure (crash, timeout, divergence, unavailable)
 
 
 def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workdir: Path) -> CaseRun:
-    """Run ``case`` on ``engine`` with tangential ``family`` in ``workdir``."""
+    """Run ``case`` on ``engine`` with tangential ``family`` in ``workdir``.  A run the engine refuses is not
+    realizable; one that fails (EngineError: crash, timeout, divergence, an incomplete impact; or
+    EngineUnavailable) is kept as the run's ``error`` so that the suite records it and goes on."""
     spec = dataclasses.replace(case.spec, tangential_spring=family) if case.frictional else case.spec
     scene = case.scene(spec)
     try:
         result = engine.run(scene, workdir)
+        values = case.measure(spec, scene, result.timeseries)
     except (UnrealizableOption, SceneNotSupported) as exc:
         return CaseRun(engine_name, case, family, spec, None, reason=str(exc).splitlines()[0])
-    values = case.measure(spec, scene, result.timeseries)
+    except (EngineError, EngineUnavailable) as exc:
+        log.warning("collision %s on %s (%s) failed: %s", case.name, engine_name, family, str(exc).splitlines()[0])
+        return CaseRun(engine_name, case, family, spec, None, reason=str(exc).splitlines()[0], error=exc)
     return CaseRun(engine_name, case, family, spec, values, case.impact_curve(spec, scene, result.timeseries))
 
 
 def suite_checks(run: CaseRun) -> list[Check]:
-    """The Checks of one run: its expectations, or one not-realizable record."""
+    """The Checks of one run: its expectations, one failed ``run`` record, or one not-realizable record."""
+    if run.error is not None:
+        return [Check.engine_failed(run.engine, run.case.name, run.error, model_label(run.spec, run.case.frictional))]
     if run.values is None:
         return [Check.not_realizable(run.engine, run.case.name, model_label(run.spec, run.case.frictional),
                                      run.reason)]
