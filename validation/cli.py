@@ -5,7 +5,7 @@ Each sub-command lives in its own module exposing ``register(subparsers)``; the 
 sub-commands share (engines, output directory, JSON Lines) are in :mod:`validation.cli_common`.
 
 Exit status: 0 success; 1 a check or job failed; 2 bad input (one line naming the field); 3 an engine is
-unavailable; 4 an engine run failed; 130 interrupted.
+unavailable; 4 an engine run failed (the line names EngineTimeout or EngineDiverged); 130 interrupted.
 """
 from __future__ import annotations
 
@@ -100,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: engine unavailable: {_first_line(exc)}", file=sys.stderr)
         return 3
     except EngineError as exc:
-        print(f"{name}: engine failed: {_first_line(exc)}", file=sys.stderr)
+        kind = "" if type(exc) is EngineError else f" ({type(exc).__name__})"     # EngineTimeout, EngineDiverged
+        print(f"{name}: engine failed{kind}: {_first_line(exc)}", file=sys.stderr)
         return 4
 
 
