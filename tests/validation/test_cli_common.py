@@ -207,3 +207,124 @@ def test_json_lines_write_a_check_record_by_its_tidy_row():
     data = json.loads(stream.getvalue())
     assert list(data) == TIDY_COLUMNS and data["value"] is None and data["passed"] is None
     assert data["note"] == "not realizable: no wall material"
+
+
+# ------------------------------------------------------------------------------------------- input checks
+def _refused(capsys, argv) -> str:
+    """The one stderr line of a command refused with status 2 (argparse's SystemExit or main's return)."""
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("dragbench"), err
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv,needles", [
+    (["--froude", "1,,2"], ["--froude", "'1,,2'", "item 2 is empty"]),
+    (["--froude", "0.5,0.5"], ["--froude", "given twice"]),
+    (["--froude", "nan"], ["--froude", "'nan'", "finite"]),
+    (["--speeds", "-1"], ["--speeds", "'-1'", "[0, 10000]"]),
+    (["--radii", "1e-300"], ["--radii", "'1e-300'", "[1e-09, 1000] m"]),
+    (["--radii", "1e300"], ["--radii", "'1e300'"]),
+    (["--friction", "90"], ["--friction", "[0, 90) deg"]),
+    (["--engines", "reference,reference"], ["--engines", "'reference' given twice"]),
+    (["--workers", "-1"], ["--workers", "'-1'", ">= 0"]),
+    (["--workers", "1.5"], ["--workers", "an integer"]),
+    (["--mpi-ranks", "0"], ["--mpi-ranks", "'0'", ">= 1"]),
+    (["--mpi", "-2"], ["--mpi", "'-2'"]),
+    (["--mpi-ranks", "2"], ["--mpi-ranks = 2", "none of the chosen engines (reference)"]),
+    (["--timeout", "nan"], ["--timeout", "'nan'", "> 0 s"]),
+    (["--timeout", "-5"], ["--timeout", "'-5'"]),
+    (["--timeout", "inf"], ["--timeout", "'inf'"]),
+    (["--froude", "1", "--speeds", "1"], ["--froude and --speeds"]),
+])
+def test_drag_inputs_are_refused_by_their_flag_before_anything_runs(capsys, tmp_path, argv, needles):
+    line = _refused(capsys, ["drag", *argv, "--out", str(tmp_path / "out")])
+    assert all(n in line for n in needles), line
+    assert not (tmp_path / "out").exists()
+
+
+def test_output_paths_that_are_files_or_unwritable_are_refused(capsys, tmp_path):
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    for command in (["collide"], ["drag"], ["hard-cases"], ["cost", "--study", "dt"], ["stability"],
+                    ["compare", "collisions"], ["compare", "contact-law"]):
+        line = _refused(capsys, [*command, "--out", str(a_file)])
+        assert f"--out = '{a_file}': is a file" in line
+        line = _refused(capsys, [*command, "--out", str(a_file / "sub")])
+        assert f"{a_file} is a file, so the directory cannot be created" in line
+    line = _refused(capsys, ["collide", "--out", "/proc/dragbench-out"])      # not writable, even by root
+    assert "--out = '/proc/dragbench-out': /proc is not writable" in line
+    line = _refused(capsys, ["drag", "--cache", str(a_file), "--out", str(tmp_path / "out")])
+    assert f"--cache = '{a_file}': is a file" in line
+    assert not (tmp_path / "out" / "jobs").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_quickly(capsys, tmp_path):
+    import socket
+    import time
+
+    with socket.socket() as s:        # a port nobody listens on: bound, never listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+        start = time.monotonic()
+        line = _refused(capsys, ["drag", "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "o")])
+    assert time.monotonic() - start < cli_common.SCHEDULER_CONNECT_TIMEOUT + 5
+    assert f"--scheduler = 'tcp://127.0.0.1:{port}': cannot connect within" in line
+    for bad in ("udp://host:1", "tcp://host", "tcp://host:99999"):
+        with pytest.raises(cli_common.UsageError, match="--scheduler"):
+            cli_common.check_scheduler(bad)
+
+
+def test_a_reachable_scheduler_address_passes():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+        assert cli_common.check_scheduler(address) == address
+
+
+@pytest.mark.parametrize("argv,flag", [
+    (["stability", "--timeout", "nan"], "--timeout"),
+    (["stability", "--rel-tol", "1"], "--rel-tol"),
+    (["cost", "--study", "dt", "--timeout", "0"], "--timeout"),
+    (["hard-cases", "--timeout", "-1"], "--timeout"),
+    (["hard-cases", "--engines", "yade,yade"], "--engines"),
+    (["compare", "collisions", "--timeout", "inf"], "--timeout"),
+    (["compare", "contact-law", "--mpi-ranks", "0"], "--mpi-ranks"),
+    (["compare", "collisions", "--baseline-tolerance", "nan"], "--baseline-tolerance"),
+    (["run", "x.toml", "--tolerance", "nan"], "--tolerance"),
+    (["run", "x.toml", "--threads", "0"], "--threads"),
+    (["report", "--bogus"], "--bogus"),
+    (["engines", "--bogus"], "--bogus"),
+])
+def test_every_command_refuses_bad_values_in_one_line_naming_the_flag(capsys, tmp_path, argv, flag):
+    line = _refused(capsys, argv)
+    assert flag in line, line
+
+
+def test_every_engine_running_command_has_the_same_timeout_flag():
+    """--timeout on every command that runs an engine: > 0 and finite, default the engine's own for the scene
+    (stability bounds its probes at 60 s and says why)."""
+    parsers = dict(all_parsers())
+    for path in ("run", "collide", "drag", "compare collisions", "compare contact-law", "hard-cases", "cost",
+                 "stability"):
+        parser = parsers[tuple(path.split())]
+        (action,) = [a for a in parser._actions if "--timeout" in a.option_strings]
+        assert action.type is cli_common.seconds and action.dest == "timeout", path
+        assert action.default == (60.0 if path == "stability" else None), path
+        text = " ".join(parser.format_help().split())
+        assert ("default: 60 s" if path == "stability" else "default: the engine's own for the scene") in text, path
+
+
+def test_every_argparse_error_is_one_line_for_every_command(capsys):
+    required = {("run",): ["x.toml"], ("cost",): ["--study", "dt"]}
+    for path, _ in leaf_commands():
+        line = _refused(capsys, [*path, *required.get(path, []), "--no-such-flag"])
+        assert "--no-such-flag" in line, path
