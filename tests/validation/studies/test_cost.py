@@ -209,12 +209,36 @@ def test_a_failing_engine_is_recorded_and_the_study_goes_on(tmp_path, monkeypatc
     fake.write_text("#!/bin/sh\ncase \"$*\" in *--version*) echo 'Yade version: 2023.02a'; exit 0;; esac\nexit 1\n")
     fake.chmod(0o755)
     monkeypatch.setenv("DRAGBENCH_YADE", str(fake))
-    monkeypatch.setattr(cost, "study_dt", lambda engines, cache, work, bed_dir, quick: [
+    monkeypatch.setattr(cost, "study_dt", lambda engines, cache, work, bed_dir, quick, options=None: [
         row for e in engines for row in cost._collision_rows(
             "dt", e, "dt", "t_c/30", 1.0, PAPER, cost._collision(cache, work, dataclasses.replace(
-                PAPER, steps_per_contact=30), e))])
+                PAPER, steps_per_contact=30), e, options=options))])
     monkeypatch.setitem(cost._RUNNERS, "dt", cost.study_dt)
     frame = cost.run_study("dt", ["yade", "reference"], tmp_path / "out")
     assert set(frame["engine"]) == {"reference"} and len(frame) > 0
     assert [(f["engine"], f["error_type"]) for f in frame.attrs["failures"]] == [("yade", "EngineError")]
     assert "exited with status 1" in frame.attrs["failures"][0]["error"]
+
+
+def test_engine_options_reach_every_run_of_the_study(tmp_path, monkeypatch):
+    """run_study(engine_options={'timeout': ...}) builds every engine of the study with that timeout (the
+    engines that take it), and the cached results' keys do not depend on it."""
+    made = []
+    real = cost._engine
+
+    def spy(name, precision=None, **options):
+        made.append((name, options.get("timeout")))
+        return real(name, precision, **options)
+
+    monkeypatch.setattr(cost, "_engine", spy)
+    spec = dataclasses.replace(PAPER, steps_per_contact=30)
+    monkeypatch.setitem(cost._RUNNERS, "dt", lambda engines, cache, work, bed_dir, quick, options=None: [
+        row for e in engines for row in cost._collision_rows(
+            "dt", e, "dt", "t_c/30", 1.0, PAPER, cost._collision(cache, work, spec, e, options=options))])
+    first = cost.run_study("dt", ["reference"], tmp_path / "out", engine_options={"timeout": 123.0})
+    assert made == [("reference", 123.0)] and not first.attrs["failures"]
+    entries = sorted((tmp_path / "out" / "cache" / "measurements").rglob("*"))
+    again = cost.run_study("dt", ["reference"], tmp_path / "out")     # a cache hit: same key without a timeout
+    assert made[-1] == ("reference", None)
+    assert sorted((tmp_path / "out" / "cache" / "measurements").rglob("*")) == entries
+    assert again["value"].tolist() == first["value"].tolist()
