@@ -95,13 +95,13 @@ def errors(stderr: str) -> list[str]:
 
 # ------------------------------------------------------------------------------------------- one-run commands
 @pytest.mark.parametrize("engine,binary,body,kind,needle", [
-    ("yade", "yade", HANG, " (EngineTimeout)", "timed out after 2 s"),
-    ("liggghts", "liggghts", HANG, " (EngineTimeout)", "timed out after 2 s"),
-    ("lammps", "lmp", HANG, " (EngineTimeout)", "timed out after 2 s"),
-    ("yade", "yade", EXIT_1, "", "exited with status 1"),
-    ("liggghts", "liggghts", EXIT_1, "", "exited with status 1"),
-    ("yade", "yade", GARBAGE, "", "did not finish"),
-    ("liggghts", "liggghts", GARBAGE, "", "liggghts"),
+    pytest.param("yade", "yade", HANG, " (EngineTimeout)", "timed out after 2 s", id="yade-hangs"),
+    pytest.param("liggghts", "liggghts", HANG, " (EngineTimeout)", "timed out after 2 s", id="liggghts-hangs"),
+    pytest.param("lammps", "lmp", HANG, " (EngineTimeout)", "timed out after 2 s", id="lammps-hangs"),
+    pytest.param("yade", "yade", EXIT_1, "", "exited with status 1", id="yade-exits-1"),
+    pytest.param("liggghts", "liggghts", EXIT_1, "", "exited with status 1", id="liggghts-exits-1"),
+    pytest.param("yade", "yade", GARBAGE, "", "did not finish", id="yade-garbage"),
+    pytest.param("liggghts", "liggghts", GARBAGE, "", "liggghts", id="liggghts-garbage"),
 ])
 def test_collide_on_a_faulty_engine_is_one_line_and_status_4(tmp_path, engine, binary, body, kind, needle):
     bindir = fake_engines(tmp_path, {binary: body})
@@ -222,6 +222,23 @@ def test_cost_records_a_hung_engine_and_goes_on(tmp_path):
     assert len(lines) == 2 and "yade (EngineTimeout)" in lines[0]
     assert any(out.glob("*.csv")), sorted(os.listdir(out))
     assert took < 90
+    assert_no_child_left(tmp_path)
+
+
+def test_hard_cases_record_a_hung_and_a_crashing_engine_as_failed_runs(tmp_path):
+    """YADE hangs, LIGGGHTS exits 1: each case is one failed 'run' check naming the error type, the table is
+    written, exit status 1."""
+    bindir = fake_engines(tmp_path, {"yade": HANG, "liggghts": EXIT_1})
+    out = tmp_path / "out"
+    rc, stdout, err, took = dragbench(tmp_path, bindir, "hard-cases", "--engines", "yade,liggghts", "--cases",
+                                      "stiff,grazing", "--timeout", "2", "--json", "--out", str(out))
+    assert rc == 1, err
+    runs = [json.loads(line) for line in stdout.splitlines()]
+    assert [(r["engine"], r["case"], r["quantity"], r["passed"]) for r in runs] == [
+        (e, c, "run", False) for e in ("yade", "liggghts") for c in ("stiff", "grazing")]
+    assert all(r["note"].startswith("engine error: EngineTimeout: ") for r in runs[:2])
+    assert all(r["note"].startswith("engine error: EngineError: ") for r in runs[2:])
+    assert (out / "hard_cases.csv").exists() and took < 60
     assert_no_child_left(tmp_path)
 
 
