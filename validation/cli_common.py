@@ -160,9 +160,12 @@ SCHEDULER_CONNECT_TIMEOUT = 3.0
 
 
 def check_scheduler(address: str, flag: str = "--scheduler", timeout: float = SCHEDULER_CONNECT_TIMEOUT) -> str:
-    """``address`` (``[tcp|tls|ws|wss]://host:port`` or ``host:port``, Dask's forms) when a TCP connection to
-    it opens within ``timeout`` seconds; UsageError naming ``flag`` otherwise, so that an unreachable
-    scheduler is one line at once instead of the Dask client's retries."""
+    """``address`` (``[tcp|tls|ws|wss]://host:port`` or ``host:port``, Dask's forms) when a Dask scheduler
+    answers there within ``timeout`` seconds; UsageError naming ``flag`` otherwise, so that an unreachable
+    scheduler is one line at once instead of the Dask client's retries.  A TCP connection first (a refused
+    port is refused at once), then a Dask client's handshake: something else listening there (a proxy that
+    accepts every connection, another service) is refused too, where the client would otherwise read its
+    bytes as a message length and fail on a huge allocation."""
     scheme, _, rest = address.rpartition("://")
     if scheme not in ("", "tcp", "tls", "ws", "wss"):
         raise UsageError(flag, address, "allowed schemes: tcp://, tls://, ws://, wss:// (host:port)")
@@ -176,7 +179,27 @@ def check_scheduler(address: str, flag: str = "--scheduler", timeout: float = SC
     except OSError as exc:
         why = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or type(exc).__name__)
         raise UsageError(flag, address, f"cannot connect within {timeout:g} s ({why})") from None
+    try:
+        _dask_handshake(address, timeout)
+    except Exception as exc:          # any failure of the handshake means: no usable scheduler there
+        why = (str(exc).strip().splitlines() or [""])[0][:80]
+        raise UsageError(flag, address, f"no Dask scheduler answered within {timeout:g} s "
+                                        f"({type(exc).__name__}{': ' + why if why else ''})") from None
     return address
+
+
+def _dask_handshake(address: str, timeout: float) -> None:
+    """Connect to ``address`` with Dask's own comm layer, which exchanges its handshake on connecting (raises
+    when no Dask peer completes it within ``timeout``); no Client, so nothing is left to close at exit."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe():
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    asyncio.run(asyncio.wait_for(probe(), timeout))
 
 
 #: every command writes under this directory unless --out says otherwise

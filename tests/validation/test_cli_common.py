@@ -280,14 +280,41 @@ def test_an_unreachable_scheduler_is_one_line_quickly(capsys, tmp_path):
             cli_common.check_scheduler(bad)
 
 
-def test_a_reachable_scheduler_address_passes():
+def test_a_dask_scheduler_passes_and_anything_else_listening_is_refused():
+    """A real (in-process) Dask scheduler passes the handshake; a port that accepts the connection and says
+    nothing, or answers with bytes that are not Dask's, is refused in one line within the timeout (the Dask
+    client would read such bytes as a message length and die allocating exabytes)."""
     import socket
+    import threading
+    import time
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        s.listen()
-        address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
-        assert cli_common.check_scheduler(address) == address
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None, protocol="tcp",
+                      host="127.0.0.1") as cluster:
+        assert cli_common.check_scheduler(cluster.scheduler_address) == cluster.scheduler_address
+
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        start = time.monotonic()
+        with pytest.raises(cli_common.UsageError, match="no Dask scheduler answered within 1 s"):
+            cli_common.check_scheduler(f"tcp://127.0.0.1:{silent.getsockname()[1]}", timeout=1.0)
+        assert time.monotonic() - start < 3
+
+    with socket.socket() as chatty:
+        chatty.bind(("127.0.0.1", 0))
+        chatty.listen()
+
+        def answer():
+            conn, _ = chatty.accept()
+            with conn:
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n" * 8)
+                time.sleep(2)
+
+        threading.Thread(target=answer, daemon=True).start()
+        with pytest.raises(cli_common.UsageError, match="no Dask scheduler answered"):
+            cli_common.check_scheduler(f"tcp://127.0.0.1:{chatty.getsockname()[1]}", timeout=1.0)
 
 
 @pytest.mark.parametrize("argv,flag", [
