@@ -37,6 +37,7 @@ __all__ = ["UsageError", "number", "number_list", "seconds", "LENGTH", "MODULUS"
            "ENGINE_FLAGS", "add_engine_flags", "engine_options", "available_engines", "build_engines",
            "JsonLines", "json_line", "engine_binary"]
 
+
 class UsageError(ValueError):
     """A command-line value refused before anything runs: the message names the flag as the user typed it,
     the value and what is allowed."""
@@ -113,7 +114,7 @@ def number_list(lo: float | None = None, hi: float | None = None, *, lo_open: bo
 
 #: ranges of the physical inputs: wide enough for any granular material (nanometre grains to boulders,
 #: gels to diamond, aerogel to osmium) and narrow enough that masses (4/3 π r³ ρ), stiffnesses and Hertz
-#: contact times (∝ (m*²/(E*² R* v))^(1/5), Johnson 1985 §11.4) stay far from float64 under- and overflow
+#: contact times (∝ (m*²/(E*² R* v))^(1/5), Johnson, Contact Mechanics, 1985, ch. 11) stay far from float64 under- and overflow
 LENGTH = dict(lo=1e-9, hi=1e3, unit="m")
 MODULUS = dict(lo=1.0, hi=1e15, unit="Pa")
 DENSITY = dict(lo=1e-3, hi=1e6, unit="kg/m^3")
@@ -254,8 +255,8 @@ def add_engine_arg(p: argparse.ArgumentParser, default: str = "reference") -> No
     p.add_argument("--engine", default=default, choices=ENGINE_NAMES, help="the engine to run")
 
 
-#: flag name → (factory option, argparse keywords)
-ENGINE_FLAGS: dict[str, tuple[str, dict]] = {
+#: flag name → (factory option, argparse keywords; None: the shared --timeout of add_timeout_arg)
+ENGINE_FLAGS: dict[str, tuple[str, dict | None]] = {
     "closest": ("closest", dict(action="store_true",
                                 help="run the closest realizable contact model when an engine cannot realize the "
                                      "requested one (the differences are recorded in the result)")),
