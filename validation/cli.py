@@ -23,6 +23,7 @@ COMMANDS = (
     "validation.hard_cases_cli",
     "validation.cost_cli",
     "validation.stability_cli",
+    "validation.store_cli",
 )
 
 
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
 
     name = " ".join(["dragbench", args.command] + ([args.compare_command] if args.command == "compare" else []))
     try:
-        if getattr(args, "out", None) is not None:
+        if getattr(args, "out_checked", False):
             check_out_dir(args.out)          # a file or an unwritable place is refused before anything runs
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

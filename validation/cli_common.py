@@ -213,7 +213,10 @@ def default_out(command: str) -> Path:
 
 
 def add_out_arg(p: argparse.ArgumentParser, command: str, what: str = "output directory") -> None:
+    """``--out`` (default ``dragbench-out/<command>``), checked by :func:`check_out_dir` before the command
+    runs (``validation.cli.main`` reads ``out_checked``)."""
     p.add_argument("--out", type=Path, default=default_out(command), help=what)
+    p.set_defaults(out_checked=True)
 
 
 def name_list(allowed, field: str, kind: str):

@@ -6,13 +6,15 @@ finished in the cache (``status`` cached), then each job as it finishes (``statu
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import math
 import sys
 from pathlib import Path
 
 from .cli_common import (LENGTH, JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines,
                          check_out_dir, check_scheduler, default_out, number, number_list)
-from .drag.presets import PRESETS, preset
+from .drag.presets import PRESETS, RESTITUTION_MAPS, preset
 
 
 def register(sub) -> None:
@@ -33,10 +35,28 @@ def register(sub) -> None:
                    help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=number_list(0, 90, hi_open=True, unit="deg"),
                    help="friction angles θ [deg] (none: the preset's)")
+    p.add_argument("--target-ci", type=number(0, 1), metavar="FRACTION",
+                   help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
+                        "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
+                        "YADE, LIGGGHTS and LAMMPS run the full duration (none: the preset's, 0: off)")
+    p.add_argument("--restitution-map", choices=RESTITUTION_MAPS,
+                   help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
+                        "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed) "
+                        "(none: the preset's, exact)")
+    p.add_argument("--branches", type=number(0, integer=True), metavar="K",
+                   help="steady-state paired branches: restart every engine from K states of one reference run "
+                        "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
     p.add_argument("--workers", type=number(0, integer=True), default=1,
                    help="local worker processes (0: run in this process)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run "
                                        "them here); one that does not answer within seconds is refused")
+    p.add_argument("--cluster", choices=("slurm", "pbs", "local"),
+                   help="run the jobs on a Dask cluster of batch jobs (dask-jobqueue; local: on this machine), "
+                        "resources per job from the preset (none: --scheduler or --workers)")
+    p.add_argument("--cluster-queue", help="batch queue / partition for --cluster (none: the site's default)")
+    p.add_argument("--cluster-account", help="batch account / project for --cluster (none: the site's default)")
+    p.add_argument("--cluster-jobs", type=number(1, integer=True), default=1,
+                   help="batch jobs (Dask workers) for --cluster")
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=number(1, integer=True),
                    help="LIGGGHTS MPI ranks per run (none: 1)")
     add_timeout_arg(p)
@@ -54,6 +74,9 @@ def register(sub) -> None:
     r.add_argument("dir", type=Path, nargs="?", default=default_out("drag"),
                    help="the sweep's output directory (--out of dragbench drag)")
     r.add_argument("--cache", type=Path, help="bed cache directory (none: DIR/cache)")
+    r.add_argument("--store", type=Path,
+                   help="build the report of a results store (e.g. results/campaign) instead of DIR, from its jobs "
+                        "and bed descriptions, without rerunning anything")
     r.set_defaults(func=report)
 
 
@@ -69,6 +92,9 @@ def setups_from_args(args):
     settings = dict(parse_setting(text) for text in getattr(args, "settings", []))
     if settings:
         base = apply_settings(base, settings)
+    flags = {name: getattr(args, name, None) for name in ("target_ci", "restitution_map")}
+    if any(v is not None for v in flags.values()):     # the flags win over the file and --set
+        base = base.with_(**{k: v for k, v in flags.items() if v is not None}).validate()
 
     def pick(name):
         given = getattr(args, name)
@@ -107,46 +133,138 @@ def _with_config_engines(args):
 def job_summary(row: dict) -> dict:
     """The --json object for one job."""
     keys = ("key", "engine", "radius", "speed", "friction_angle", "froude", "mean_force", "mean_force_ci", "contacts",
-            "coordination", "kappa")
+            "coordination", "kappa", "target_ci", "target_applied", "target_reached", "achieved_ci",
+            "simulated_time")
     if row.get("status") == "failed":
         return {**{k: row.get(k) for k in keys}, "status": "failed", "error": row["error"].splitlines()[0]}
-    return {**{k: row[k] for k in keys}, "status": "cached" if row.get("cached") else "done"}
+    return {**{k: row.get(k) for k in keys}, "status": "cached" if row.get("cached") else "done"}
+
+
+def target_note(row: dict) -> str:
+    """The adaptive run length of one row, for the text output ("" when no target was set)."""
+    if not row.get("target_ci"):
+        return ""
+    what = ("reached" if row.get("target_reached") else "not reached") if row.get("target_applied") else \
+        "reference-only, ran the full duration"
+    return (f"  target ±{row['target_ci']:.1%}: {what}, ±{row['achieved_ci']:.1%} after "
+            f"{row['simulated_time']:.3g} of {row['planned_time']:.3g} s")
+
+
+def branch_plan(args, setups):
+    """The paired-branch plan of ``--branches`` (None: no branches); the set-ups' preset's when the flag is
+    not given."""
+    from .drag.branches import PRESET_BRANCHES, BranchPlan
+
+    base = PRESET_BRANCHES.get(setups[0].name) if setups else None
+    count = getattr(args, "branches", None)
+    if count is None:
+        return base
+    if count == 0:
+        return None
+    return dataclasses.replace(base or BranchPlan(), count=count).validate()
+
+
+def realized_models(rows: list[dict], setup) -> dict[str, dict]:
+    """{engine: realized ContactModel fields} of the engines that ran a closest model at ``setup``'s point."""
+    return {r["code"]: json.loads(r["realized_model"]) for r in rows
+            if r.get("deviations") and r.get("realized_model") and r.get("code") == r["engine"]
+            and (r["radius"], r["speed"], r["friction_angle"]) == (setup.intruder_radius, setup.speed,
+                                                                   setup.friction_angle)}
+
+
+def run_branch_studies(setups, engines, args, rows, out) -> int:
+    """Paired branches (validation/drag/branches.py) for every set-up; returns the number that failed."""
+    from .drag.branches import branch_study
+
+    plan = branch_plan(args, setups)
+    if plan is None:
+        return 0
+    failed = 0
+    cache = args.cache or args.out / "cache"
+    for s in setups:
+        try:
+            study = branch_study(s, engines, args.out, cache, plan, realized_models(rows, s), mpi=args.mpi_ranks)
+        except Exception as exc:  # noqa: BLE001 - one failed study is reported, the others still run
+            failed += 1
+            print(f"FAILED branches R={s.intruder_radius:g} v={s.speed:g} θ={s.friction_angle:g}: "
+                  f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", file=sys.stderr)
+            continue
+        if study is not None and not args.json:
+            for c in study["comparisons"]:
+                print(f"branches  {c['engine']} / {c['reference']} ({c['comparison']}): ratio {c['ratio']:.5g} ± "
+                      f"{c['ratio_ci']:.2g} over {c['branches']} branches: {c['verdict']}")
+    return failed
 
 
 def drag(args) -> int:
-    from .drag.report import build_report, pair_summaries
+    from .drag.report import branch_summaries, build_report, pair_summaries
     from .drag.sweep import run_sweep
 
     setups = setups_from_args(args)
+    branch_plan(args, setups)                      # refuse a bad --branches before anything runs
     if args.cache is not None:
         check_out_dir(args.cache, "--cache")
     if args.scheduler:
         check_scheduler(args.scheduler)
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
-    outcome = run_sweep(setups, engines, args.out, workers=args.workers, scheduler=args.scheduler,
-                        mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
-                        on_result=lambda row: out(job_summary(row)))
+    sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
+                 on_result=lambda row: out(job_summary(row)))
+    if not getattr(args, "cluster", None):
+        for flag in ("cluster_queue", "cluster_account"):
+            if getattr(args, flag, None):
+                raise ValueError(f"{flag} = {getattr(args, flag)!r}: needs --cluster slurm|pbs")
+        if getattr(args, "cluster_jobs", 1) != 1:
+            raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: needs --cluster")
+    if getattr(args, "cluster", None):
+        outcome = _run_on_cluster(args, setups, engines, sweep)
+    else:
+        outcome = run_sweep(setups, engines, args.out, scheduler=args.scheduler, **sweep)
+    failed_studies = run_branch_studies(setups, engines, args, outcome.rows, out)
     if not args.no_report:
         build_report(args.out, args.cache)
         for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
             out({"record": "engine_pair", **pair})
+    for pair in branch_summaries(args.out):      # steady state: paired branches (drag/branches.py)
+        out({"record": "branch_pair", **pair})
     if not args.json:
         for r in outcome.rows:
             print(f"{r['engine']:9s} R={r['radius']:<6g} v={r['speed']:<7.4g} θ={r['friction_angle']:<5g} "
                   f"Fr={r['froude']:.3g}  drag={r['mean_force']:.4g} ± {r['mean_force_ci']:.2g} N  "
-                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}")
+                  f"F̄={r['normalised_force']:.4g}  n={r['contacts']:.3g}  κ={r['kappa']:.3g}{target_note(r)}")
         for r in outcome.failed:
             print(f"FAILED {r['engine']} R={r['radius']:g} v={r['speed']:g} θ={r['friction_angle']:g}: "
                   f"{r['error'].splitlines()[0]}", file=sys.stderr)
         print(f"{len(outcome.ran)} run, {len(outcome.cached)} cached, {len(outcome.failed)} failed; output in {args.out}",
               file=sys.stderr)
-    return 1 if outcome.failed else 0
+    return 1 if outcome.failed or failed_studies else 0
+
+
+def _run_on_cluster(args, setups, engines, sweep: dict):
+    """``--cluster``: the sweep on a batch-job cluster sized by :func:`validation.drag.cluster.job_resources`."""
+    from .drag.cluster import job_resources, make_cluster
+    from .drag.sweep import run_sweep
+
+    if args.scheduler:
+        raise ValueError(f"cluster = {args.cluster!r}: give --cluster or --scheduler, not both")
+    if args.cluster_jobs < 1:
+        raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: must be an integer >= 1")
+    resources = job_resources(setups, engines, mpi=args.mpi_ranks)
+    print(f"{args.cluster} cluster: {args.cluster_jobs} job(s), {resources.describe()} each", file=sys.stderr)
+    with make_cluster(args.cluster, resources, jobs=args.cluster_jobs, queue=args.cluster_queue,
+                      account=args.cluster_account) as cluster:
+        return run_sweep(setups, engines, args.out, scheduler=cluster, **sweep)
 
 
 def report(args) -> int:
     from .drag.report import build_report
 
+    if getattr(args, "store", None) is not None:
+        if not (args.store / "store.json").exists():
+            raise ValueError(f"store = {str(args.store)!r}: no store.json (not a results store; dragbench store add)")
+        path = build_report(args.store, args.cache or args.store)     # the store keeps beds/<key>/bed.json
+        print(path)
+        return 0
     if not (args.dir / "jobs").exists():
         raise ValueError(f"dir = {str(args.dir)!r}: no jobs/ directory (not a drag sweep output)")
     path = build_report(args.dir, args.cache)
