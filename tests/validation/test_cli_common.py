@@ -351,7 +351,7 @@ def test_every_engine_running_command_has_the_same_timeout_flag():
 
 
 def test_every_argparse_error_is_one_line_for_every_command(capsys):
-    required = {("run",): ["x.toml"], ("cost",): ["--study", "dt"]}
+    required = {("run",): ["x.toml"], ("cost",): ["--study", "dt"], ("store", "add"): ["x"]}
     for path, _ in leaf_commands():
         line = _refused(capsys, [*path, *required.get(path, []), "--no-such-flag"])
         assert "--no-such-flag" in line, path
