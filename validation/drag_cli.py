@@ -35,7 +35,7 @@ def register(sub) -> None:
                    help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
     p.add_argument("--friction", type=number_list(0, 90, hi_open=True, unit="deg"),
                    help="friction angles θ [deg] (none: the preset's)")
-    p.add_argument("--target-ci", type=number(0, 1), metavar="FRACTION",
+    p.add_argument("--target-ci", type=float, metavar="FRACTION",
                    help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
                         "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
                         "YADE, LIGGGHTS and LAMMPS run the full duration (none: the preset's, 0: off)")
@@ -204,7 +204,7 @@ def drag(args) -> int:
     branch_plan(args, setups)                      # refuse a bad --branches before anything runs
     if args.cache is not None:
         check_out_dir(args.cache, "--cache")
-    if args.scheduler:
+    if args.scheduler and not getattr(args, "cluster", None):     # with --cluster: refused below, as a pair
         check_scheduler(args.scheduler)
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
