@@ -94,13 +94,13 @@ class _Deadline:
     def __init__(self, limit: float, inner=None):
         self.limit, self.inner, self.deadline = limit, inner, None
 
-    def __call__(self, system) -> str:
+    def __call__(self, system, samples) -> str:
         now = time.monotonic()
         if self.deadline is None:
             self.deadline = now + self.limit
         elif now > self.deadline:
             return self.REASON
-        return (self.inner(system) or "") if self.inner is not None else ""
+        return (self.inner(system, samples) or "") if self.inner is not None else ""
 
 
 class ReferenceEngine(Engine):
@@ -120,7 +120,7 @@ class ReferenceEngine(Engine):
                  timeout: float | None = None, skin: float | None = None, progress: bool | None = None,
                  stop_if=None):
         """``closest`` is accepted for a uniform factory and ignored: this engine realizes every option.
-        ``stop_if(system) -> str`` ends a run early with that reason (recorded as ``metadata['stopped']``)."""
+        ``stop_if(system, samples) -> str`` (samples: the rows recorded so far) ends a run early with that reason (recorded as ``metadata['stopped']``)."""
         if precision not in PRECISIONS:
             raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
         if skin is not None and not (np.isfinite(skin) and skin >= 0):

@@ -302,8 +302,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
     ``snapshot_every``; stats: wall time, rebuilds, steps done.  ``threads`` > 1 splits the bodies into that
     many slabs and the pair loop over that many Numba threads (``reference_engine.forces.pair_forces_threaded``).
-    ``stop_if(system)`` (called at every sample) returning a reason string ends the run early; the reason is
-    reported in stats["stopped"].
+    ``stop_if(system, samples)`` (called at every sample, with the rows recorded so far — the rows the run
+    returns) returning a reason string ends the run early; the reason is reported in stats["stopped"].
     Blow-up check, every ``check_every`` steps and at the end: a non-finite position or velocity, a kinetic
     energy above ``energy_growth`` × :func:`energy_scale`, or an overlap above ``max_overlap`` × the smaller
     radius raises :class:`BlowUp` (``check_every`` 0 turns it off).
@@ -377,7 +377,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
             if done % sample_every == 0:
                 recorder.sample(done * system.dt, system, force, contacts)
                 if stop_if is not None:
-                    stopped = stop_if(system) or ""
+                    stopped = stop_if(system, recorder.rows) or ""
                     if stopped:
                         break
             if snapshot_every and done % snapshot_every == 0:

@@ -146,7 +146,7 @@ def test_float32_run_is_float32_and_close_to_float64(bed_run, tmp_path):
 
 def test_a_stopped_run_is_marked_incomplete(tmp_path):
     scene = bed_scene(bodies=(0,))
-    result = ReferenceEngine(stop_if=lambda system: "stop requested").run(scene, tmp_path)
+    result = ReferenceEngine(stop_if=lambda system, samples: "stop requested").run(scene, tmp_path)
     assert result.metadata["complete"] is False
     assert result.metadata["stopped"] == "stop requested"
     assert result.metadata["steps"] == EVERY < scene.n_steps

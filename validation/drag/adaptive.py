@@ -8,29 +8,23 @@ at a fixed cadence rather than every sample keeps the cost of the check (an FFT 
 makes the stopping time reproducible.  The condition sees the samples recorded so far as Result rows
 (dicts with ``time`` and ``fx_<intruder>``).
 
-:class:`RunTarget` wires it into a reference-engine run: the engine calls ``stop_if(system)`` after
-recording each sample (reference_engine/simulation.py, ``simulate``), and the System holds no forces, so
-the condition reads the samples ``simulate`` has recorded so far — the very rows the Result will hold —
-from that call's recorder.  The stop reason starts with :data:`TARGET_REASON`, which the sweep accepts as
+:class:`RunTarget` wires it into a reference-engine run: the engine calls ``stop_if(system, samples)``
+after recording each sample (reference_engine/simulation.py, ``simulate``), with the rows recorded so far —
+the very rows the Result will hold.  The stop reason starts with :data:`TARGET_REASON`, which the sweep accepts as
 a complete run (validation/drag/sweep.py, ``check_complete``).
 """
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
 from .statistics import estimate_mean
 
-__all__ = ["TargetInterval", "RunTarget", "TARGET_REASON", "stopped_on_target", "AdaptiveHookError"]
+__all__ = ["TargetInterval", "RunTarget", "TARGET_REASON", "stopped_on_target"]
 
 #: the start of every stop reason a reached target gives
 TARGET_REASON = "target interval reached"
-
-
-class AdaptiveHookError(RuntimeError):
-    """The stop condition was called outside a reference-engine ``simulate`` run."""
 
 
 class TargetInterval:
@@ -68,28 +62,15 @@ def stopped_on_target(metadata: dict) -> bool:
     return str(metadata.get("stopped") or "").startswith(TARGET_REASON)
 
 
-def _recorded_rows() -> list[dict]:
-    """The rows recorded so far by the ``reference_engine.simulation.simulate`` call up the stack."""
-    from reference_engine import simulation
-
-    code = simulation.simulate.__code__
-    frame = sys._getframe(1)
-    while frame is not None and frame.f_code is not code:
-        frame = frame.f_back
-    if frame is None or "recorder" not in frame.f_locals:
-        raise AdaptiveHookError("RunTarget: not called from reference_engine.simulation.simulate (its recorder "
-                                "holds the samples the target is checked on)")
-    return frame.f_locals["recorder"].rows
-
-
 class RunTarget:
-    """``stop_if(system)`` for the reference engine: :class:`TargetInterval` on the samples recorded so far."""
+    """``stop_if(system, samples)`` for the reference engine: :class:`TargetInterval` on the samples recorded
+    so far (the engine passes them: reference_engine/simulation.py, ``simulate``)."""
 
     def __init__(self, condition: TargetInterval):
         self.condition = condition
 
-    def __call__(self, system) -> str:
-        rows = _recorded_rows()
+    def __call__(self, system, samples) -> str:
+        rows = samples
         if len(rows) - self.condition.checked < self.condition.cadence:
             return ""                                # between checks: no work
         return self.condition(rows)

@@ -76,7 +76,7 @@ class _SettlingStop:
         self.threshold, self.t_min, self.sample_time = threshold, t_min, sample_time
         self.samples, self.ke = 0, math.inf
 
-    def __call__(self, system) -> str:
+    def __call__(self, system, samples) -> str:
         from reference_engine.simulation import kinetic_energy
 
         self.samples += 1

@@ -276,7 +276,7 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
     scale = case.energy_scale(scene)
     limit = case.criteria.ke_factor * scale
 
-    def stop_if(system):
+    def stop_if(system, samples):
         from reference_engine.simulation import kinetic_energy
         ke = kinetic_energy(system)
         if not math.isfinite(ke):

@@ -66,7 +66,7 @@ import pandas as pd
 from adapters.errors import EngineError
 from adapters.result import Result
 from validation import drag_cli
-from validation.drag.adaptive import TARGET_REASON, AdaptiveHookError, RunTarget
+from validation.drag.adaptive import TARGET_REASON, RunTarget
 from validation.drag.presets import preset
 from validation.drag.report import build_report
 from validation.drag.statistics import estimate_mean
@@ -94,9 +94,14 @@ def test_check_complete_accepts_an_early_stop_only_when_the_target_stopped_it():
         check_complete(_result(100, steps=1000, complete=False), _Scene())
 
 
-def test_run_target_refuses_to_run_outside_the_reference_engine():
-    with pytest.raises(AdaptiveHookError, match="simulate"):
-        RunTarget(TargetInterval(3, 0.0, 0.1))(None)
+def test_run_target_checks_the_samples_the_engine_passes_at_its_cadence():
+    rng = np.random.default_rng(7)
+    rows = [{"time": (k + 1) * 1e-3, "fx_3": -100.0 + rng.normal()} for k in range(400)]
+    stop = RunTarget(TargetInterval(3, 0.0, 0.01, cadence=100))
+    assert stop(None, rows[:99]) == ""                     # before the first check: no work, no stop
+    assert stop(None, rows[:100]).startswith(TARGET_REASON)   # white noise, σ/√100 ≪ 1 % of 100 N
+    strict = RunTarget(TargetInterval(3, 0.0, 1e-5, cadence=100))
+    assert strict(None, rows) == ""                        # 1e-5 of the mean is out of reach
 
 
 def test_setup_validates_the_target_and_keeps_the_bed():
