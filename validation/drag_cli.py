@@ -49,6 +49,9 @@ def register(sub) -> None:
                    help="exact: the engines realize e; yade2013: they realize what YADE's 2013 Hertz-Mindlin "
                         "did for e (e = 0.55 for 0.5, the paper's engine; drag runs only, same bed) "
                         "(none: the preset's, exact)")
+    p.add_argument("--snapshots", dest="snapshot_interval", type=float, metavar="DT",
+                   help="export every job's particles every DT seconds of its drag run (VTK .vtu/.pvd for ParaView, "
+                        "LAMMPS dump for OVITO) into jobs/<key>/particles (none: the preset's, 0: off)")
     p.add_argument("--branches", type=int, metavar="K",
                    help="steady-state paired branches: restart every engine from K states of one reference run "
                         "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
@@ -93,7 +96,7 @@ def setups_from_args(args):
     settings = dict(parse_setting(text) for text in getattr(args, "settings", []))
     if settings:
         base = apply_settings(base, settings)
-    flags = {name: getattr(args, name, None) for name in ("target_ci", "restitution_map")}
+    flags = {name: getattr(args, name, None) for name in ("target_ci", "restitution_map", "snapshot_interval")}
     if any(v is not None for v in flags.values()):     # the flags win over the file and --set
         base = base.with_(**{k: v for k, v in flags.items() if v is not None}).validate()
 

@@ -322,7 +322,9 @@ def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
     """The drag run: the settled bed with the intruder moving at ``setup.speed`` along +x.
 
     Duration = setup.duration (transient + averaging window); x-force, contacts and state of the intruder,
-    KE and coordination sampled every ``setup.sample_interval``.
+    KE and coordination sampled every ``setup.sample_interval``; every particle's position and velocity every
+    ``setup.snapshot_interval`` when it is > 0 (the sweep exports them, :func:`validation.drag.sweep.
+    export_particles`).
     """
     p = bed.scene.particles
     vel = np.array(p.velocities)
@@ -335,5 +337,5 @@ def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
     return bed.scene.with_changes(
         particles=particles, duration=setup.duration, materials=materials,
         recording=Recording(bodies=(bed.intruder,), body_states=False, kinetic_energy=True, coordination=True,
-                            sample_interval=setup.sample_interval),
+                            sample_interval=setup.sample_interval, snapshot_interval=setup.snapshot_interval),
         name=f"{setup.name}-R{setup.intruder_radius:g}-v{setup.speed:g}-th{setup.friction_angle:g}")

@@ -114,6 +114,8 @@ class DragSetup:
     #:                                        while running: the reference engine), at most at ``duration``
     target_check: float = 0.05             #: cadence of the target check [s of simulated time]
     restitution_map: str = "exact"         #: "exact" or "yade2013" (see :func:`drag_restitution`)
+    snapshot_interval: float = 0.0         #: > 0: record the particles every this many seconds of the drag run
+    #:                                        and export them with the job (VTK + LAMMPS dump); 0: none [s]
 
     # ------------------------------------------------------------------------------------ derived
     @property
@@ -174,9 +176,9 @@ class DragSetup:
         return dataclasses.replace(self, **changes)
 
     def bed_key(self) -> dict:
-        """The fields that define the settled bed (speed and run times excluded)."""
+        """The fields that define the settled bed (speed, run times and what the drag run records excluded)."""
         skip = {"name", "speed", "settle_time", "transient_diameters", "total_time", "max_travel_fraction", "min_average_time",
-                "sample_interval", "target_ci", "target_check", "restitution_map"}
+                "sample_interval", "target_ci", "target_check", "restitution_map", "snapshot_interval"}
         out = {}
         for f in dataclasses.fields(self):
             if f.name in skip:
@@ -212,6 +214,7 @@ class DragSetup:
         if self.average_time < self.sample_interval * 4:
             raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
                              f"{self.sample_interval} s")
+        self._validate_snapshots()
         need = 2.0 * self.intruder_radius + 8.0 * self.grain_radius
         for name in ("box_y", "box_x"):
             gap = getattr(self, name) - 2.0 * self.intruder_radius
@@ -228,6 +231,16 @@ class DragSetup:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be a whole number of base-lattice "
                                  f"spacings 2 r̄ = {spacing} m")
         return self
+
+    def _validate_snapshots(self) -> None:
+        """snapshot_interval: 0 (off), or between one time step (the engines record every round(Δ/Δt) steps)
+        and the drag run's duration (else no frame would be recorded)."""
+        v = self.snapshot_interval
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"snapshot_interval = {v!r}: must be a time >= 0 s (0: no snapshots)")
+        if v > 0 and not self.dt * (1 - 1e-9) <= v <= self.duration * (1 + 1e-9):
+            raise ValueError(f"snapshot_interval = {v!r}: must be between dt = {self.dt} s and the drag run's "
+                             f"duration {self.duration:.6g} s, or 0 (no snapshots)")
 
 
 PRESETS: dict[str, DragSetup] = {

@@ -3,7 +3,8 @@
 Layout under ``out``::
 
     cache/beds/<bed key>/            settled beds (see bed.py), shared by every engine
-    jobs/<job key>/                  one finished job: job.json, measurement.json, result/ (Result.save)
+    jobs/<job key>/                  one finished job: job.json, measurement.json, result/ (Result.save) and,
+                                     with ``snapshot_interval`` > 0, particles/ (:func:`export_particles`)
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
     locks/<job key>.lock             held while a process runs the job (concurrent sweeps never run it twice)
@@ -50,7 +51,7 @@ from .presets import DragSetup
 log = logging.getLogger(__name__)
 
 __all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep", "load_rows", "job_key",
-           "SweepOutcome"]
+           "SweepOutcome", "export_particles"]
 
 
 def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None) -> dict:
@@ -384,6 +385,19 @@ def target_fields(engine: str, setup: DragSetup, result, m) -> dict:
 
 
 JOB_FILES = ("job.json", "measurement.json")
+PARTICLES_DIR = "particles"      #: a job's exported snapshots, inside its directory
+PARTICLES_PREFIX = "drag"        #: their file names: drag.pvd, drag_<step>.vtu, drag.dump
+
+
+def export_particles(result, scene, setup: DragSetup, job_dir: Path) -> list[Path]:
+    """The drag run's particles as ParaView and OVITO files in ``job_dir/particles`` (:func:`adapters.particles.
+    export_result`: the initial state, every ``setup.snapshot_interval`` and the final state as
+    ``drag_<step>.vtu`` + ``drag.pvd`` and ``drag.dump``); nothing when ``setup.snapshot_interval`` is 0."""
+    from adapters.particles import export_result
+
+    if setup.snapshot_interval <= 0:
+        return []
+    return export_result(result, scene, job_dir / PARTICLES_DIR, PARTICLES_PREFIX)
 
 
 def _job_complete(key: str):
@@ -453,11 +467,18 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
                 **target_fields(job_dict["engine"], setup, result, m),
                 "restitution_map": setup.restitution_map, "drag_restitution": scene.materials[0].restitution,
+                "snapshot_interval": setup.snapshot_interval,
+                # relative to the sweep's output directory, so the row stays true when that directory moves
+                "particles_dir": f"jobs/{key}/{PARTICLES_DIR}" if setup.snapshot_interval > 0 else "",
             }
 
             def fill(tmp: Path):
                 result.save(tmp / "result")
-                files = {str(f.relative_to(tmp)): file_digest(f) for f in sorted((tmp / "result").iterdir())}
+                # inside the temporary job directory: the exports appear with the job or not at all, and
+                # their digests let load_row detect an edited or damaged frame
+                exported = export_particles(result, scene, setup, tmp)
+                files = {str(f.relative_to(tmp)): file_digest(f)
+                         for f in sorted([*(tmp / "result").iterdir(), *exported])}
                 atomic_write_json(tmp / "job.json", seal({**job_dict, "files": files}, key))
                 atomic_write_json(tmp / "measurement.json", seal(row, key))
 
