@@ -270,6 +270,9 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     plan.validate()
     if reference not in engines or len(engines) < 2:
         return None
+    # particle snapshots are exported by the sweep's own job (sweep.export_particles), never by a branch:
+    # they must neither be recorded in the branch runs nor make a new study of the same physics
+    setup = setup.with_(snapshot_interval=0.0)
     identities = {e: make_engine(e, engine_options(e, mpi)).identity().to_dict() for e in engines}
     key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
                     models=models or {})
