@@ -1,5 +1,6 @@
-"""``dragbench drag --snapshots DT``: each job's particles exported into its directory, read back with the real
-VTK reader (and MDAnalysis for the dump) and checked against the job's Result; the bed is not re-settled."""
+"""``dragbench drag --snapshots DT``: each job's particles (reference engine, LIGGGHTS, YADE) exported into its
+directory, read back with the real VTK reader (and MDAnalysis for the dump) and checked against the job's
+Result; the bed is not re-settled."""
 import importlib.util
 import json
 from pathlib import Path
@@ -85,13 +86,14 @@ def test_drag_snapshots_flag_exports_every_job_and_reuses_the_bed(tiny_cache, tm
     assert load_rows(out) == []
 
 
-@pytest.mark.liggghts
-def test_liggghts_drag_job_exports_its_snapshots(tiny_cache, tmp_path):
-    out = run_sweep([short_setup(snapshot_interval=DT)], ["liggghts"], tmp_path, workers=0, cache_dir=tiny_cache,
+@pytest.mark.parametrize("engine", [pytest.param("liggghts", marks=pytest.mark.liggghts),
+                                    pytest.param("yade", marks=pytest.mark.yade)])
+def test_external_engine_drag_job_exports_its_snapshots(tiny_cache, tmp_path, engine):
+    out = run_sweep([short_setup(snapshot_interval=DT)], [engine], tmp_path, workers=0, cache_dir=tiny_cache,
                     like_for_like=False)
     assert not out.failed, out.failed
     (row,) = out.rows
-    assert row["engine"] == "liggghts" and row["bed_key"] == bed_cache_key(preset("ci-tiny"))
+    assert row["engine"] == engine and row["bed_key"] == bed_cache_key(preset("ci-tiny"))
     check_job_export(tmp_path, row)
 
 
