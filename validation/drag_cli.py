@@ -12,18 +12,9 @@ import math
 import sys
 from pathlib import Path
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, available_engines, default_out
+from .cli_common import (LENGTH, JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines,
+                         check_out_dir, check_scheduler, default_out, number, number_list)
 from .drag.presets import PRESETS, RESTITUTION_MAPS, preset
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        values = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers") from None
-    if not values:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected at least one number")
-    return values
 
 
 def register(sub) -> None:
@@ -37,10 +28,13 @@ def register(sub) -> None:
                    help="set any DragSetup field (repeatable), e.g. --set box_y=0.6 --set contact_model.damping_end=free")
     add_engines_arg(p, default=("reference",))
     p.set_defaults(engines=None)           # none given: the --config file's engines, else reference
-    p.add_argument("--radii", type=_floats, help="intruder radii R [m] (none: the preset's)")
-    p.add_argument("--speeds", type=_floats, help="intruder speeds v [m/s] (none: the preset's)")
-    p.add_argument("--froude", type=_floats, help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
-    p.add_argument("--friction", type=_floats, help="friction angles θ [deg] (none: the preset's)")
+    p.add_argument("--radii", type=number_list(**LENGTH), help="intruder radii R [m] (none: the preset's)")
+    p.add_argument("--speeds", type=number_list(0, 1e4, unit="m/s"),
+                   help="intruder speeds v [m/s] (none: the preset's)")
+    p.add_argument("--froude", type=number_list(0, 1e3, lo_open=True),
+                   help="Froude numbers instead of --speeds: v = Fr √(gR) / 2 (none: use the speeds)")
+    p.add_argument("--friction", type=number_list(0, 90, hi_open=True, unit="deg"),
+                   help="friction angles θ [deg] (none: the preset's)")
     p.add_argument("--target-ci", type=float, metavar="FRACTION",
                    help="adaptive run length: stop each reference-engine run once the 95 %% half-width of its mean "
                         "drag is below FRACTION of the mean (checked every 0.05 s; at most the preset's duration). "
@@ -52,18 +46,23 @@ def register(sub) -> None:
     p.add_argument("--snapshots", dest="snapshot_interval", type=float, metavar="DT",
                    help="export every job's particles every DT seconds of its drag run (VTK .vtu/.pvd for ParaView, "
                         "LAMMPS dump for OVITO) into jobs/<key>/particles (none: the preset's, 0: off)")
-    p.add_argument("--branches", type=int, metavar="K",
+    p.add_argument("--branches", type=number(0, integer=True), metavar="K",
                    help="steady-state paired branches: restart every engine from K states of one reference run "
                         "(0: none; none given: the preset's, 8 for ci-tiny, 0 otherwise)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (0: run in this process)")
-    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run them here)")
+    p.add_argument("--workers", type=number(0, integer=True), default=1,
+                   help="local worker processes (0: run in this process)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:port): submit the jobs there (none: run "
+                                       "them here); one that does not answer within seconds is refused")
     p.add_argument("--cluster", choices=("slurm", "pbs", "local"),
                    help="run the jobs on a Dask cluster of batch jobs (dask-jobqueue; local: on this machine), "
                         "resources per job from the preset (none: --scheduler or --workers)")
     p.add_argument("--cluster-queue", help="batch queue / partition for --cluster (none: the site's default)")
     p.add_argument("--cluster-account", help="batch account / project for --cluster (none: the site's default)")
-    p.add_argument("--cluster-jobs", type=int, default=1, help="batch jobs (Dask workers) for --cluster")
-    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=int, help="LIGGGHTS MPI ranks per run (none: 1)")
+    p.add_argument("--cluster-jobs", type=number(1, integer=True), default=1,
+                   help="batch jobs (Dask workers) for --cluster")
+    p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=number(1, integer=True),
+                   help="LIGGGHTS MPI ranks per run (none: 1)")
+    add_timeout_arg(p)
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
     p.add_argument("--bed", type=Path,
@@ -206,9 +205,13 @@ def drag(args) -> int:
 
     setups = setups_from_args(args)
     branch_plan(args, setups)                      # refuse a bad --branches before anything runs
+    if args.cache is not None:
+        check_out_dir(args.cache, "--cache")
+    if args.scheduler and not getattr(args, "cluster", None):     # with --cluster: refused below, as a pair
+        check_scheduler(args.scheduler)
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
-    sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed,
+    sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
                  on_result=lambda row: out(job_summary(row)))
     if not getattr(args, "cluster", None):
         for flag in ("cluster_queue", "cluster_account"):
