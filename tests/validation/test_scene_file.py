@@ -105,7 +105,7 @@ def test_sweep_file_sets_any_field_and_the_grid(tmp_path):
     ("[setup]\nseed = 1.5\n", r"setup.seed = 1.5: must be a whole number"),
     ("[setup]\nintruder_radius = 0.2\n", r"sweep.toml: setup.box_y = 0.4: the intruder \(R = 0.2\) must clear"),
     ("[setup.contact_model]\nspring = 'total'\n", r"setup.contact_model.spring = 'total': contact-model options"),
-    ("preset = 'huge'\n", r"preset = 'huge': allowed: paper, paper-mini, ci-tiny"),
+    ("preset = 'huge'\n", r"preset = 'huge': allowed: " + ", ".join(PRESETS)),
     ("engines = ['reference', 'abaqus']\n", r"engines = 'abaqus': allowed: reference, yade, liggghts, lammps"),
     ("[grid]\nfroude = [1]\nspeeds = [1]\n", r"grid.froude = \[1.0\]: give grid.froude or grid.speeds, not both"),
 ])
