@@ -57,12 +57,73 @@ def remeasure(out: str | os.PathLike, row: dict) -> dict:
 
 
 def results_table(out: str | os.PathLike) -> pd.DataFrame:
-    """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured)."""
+    """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured).
+
+    Rows of one engine made by different engine identities (binary version or adapter sources), or rows of
+    one engine and set-up point on different beds, are never pooled silently: see :func:`separate_origins`.
+    """
     rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
     if not rows:
         return pd.DataFrame()
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")
+    df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index))
     return df.sort_values(["engine", "friction_angle", "radius", "speed"]).reset_index(drop=True)
+
+
+#: the set-up point a row measures (rows of one engine at one point must come from one bed)
+POINT_COLUMNS = ("preset", "radius", "speed", "friction_angle")
+
+
+def _finished_at(out, row) -> float:
+    """When a job finished: the modification time of its sealed job directory (0 when unknown)."""
+    try:
+        return (Path(out) / "jobs" / str(row.get("key", ""))).stat().st_mtime
+    except OSError:
+        return 0.0
+
+
+def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.DataFrame:
+    """Relabel rows that must not be pooled with the others of their engine, and say so in ``df.attrs``.
+
+    ``finished``: when each row's job finished (default: row order).  An engine's rows made by an older
+    identity (another binary version or adapter source fingerprint than its most recently finished job) become ``"<engine> [<fingerprint>]"``; an engine's rows at one set-up
+    point on a bed other than its most recent one become ``"<engine> [bed <key>]"``.  Fits, ratios and
+    pairs then treat them as a separate engine, and ``df.attrs["separated"]`` lists each relabelling (the
+    report prints it), so a cache holding runs of a changed engine or of two beds never mixes them.
+    """
+    if df.empty or "engine" not in df:
+        return df
+    df = df.copy()
+    order = finished if finished is not None else pd.Series(range(len(df)), index=df.index, dtype=float)
+    notes = []
+    origin = [c for c in ("version", "source_fingerprint") if c in df]
+    for engine, group in df.groupby("engine", sort=True):
+        if not origin:
+            break
+        ident = group[origin].astype(str).agg(" ".join, axis=1)
+        if ident.nunique() > 1:
+            newest = ident[order[group.index].idxmax()]
+            for value in sorted(set(ident) - {newest}):
+                idx = ident.index[ident == value]
+                tag = str(group.loc[idx[0], origin[-1]])[:8]
+                df.loc[idx, "engine"] = f"{engine} [{tag}]"
+                notes.append(f"{len(idx)} {engine} run(s) by another engine identity ({value}) shown as "
+                             f"'{engine} [{tag}]'")
+    points = [c for c in POINT_COLUMNS if c in df]
+    if "bed_key" in df and points:
+        for (engine, *point), group in df.groupby(["engine", *points], sort=True):
+            if group["bed_key"].nunique() < 2:
+                continue
+            newest = group.loc[order[group.index].idxmax(), "bed_key"]
+            for bed in sorted(set(group["bed_key"]) - {newest}):
+                idx = group.index[group["bed_key"] == bed]
+                df.loc[idx, "engine"] = f"{engine} [bed {str(bed)[:8]}]"
+                notes.append(f"{len(idx)} {engine} run(s) at {dict(zip(points, point))} on another bed "
+                             f"({bed}) shown as '{engine} [bed {str(bed)[:8]}]'")
+    for note in notes:
+        log.warning("report: %s", note)
+    df.attrs["separated"] = notes
+    return df
 
 
 def _plt():
@@ -587,6 +648,9 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
     top = branch_verdict_lines(load_branch_studies(out)) + ([] if cross.empty else verdict_lines(cross))
     if top:
         lines += ["## Verdicts: do the engines compute the same drag on the same bed?", ""] + top
+    if df.attrs.get("separated"):
+        lines += ["## Runs kept apart", "", "These runs were not pooled with the others of their engine:", ""]
+        lines += [f"- {note}" for note in df.attrs["separated"]] + [""]
     if df.empty:
         lines += ["No finished jobs under this directory."]
     else:

@@ -101,3 +101,28 @@ def test_rows_from_an_older_measurement_are_measured_again(tmp_path):
     row = results_table(tmp_path).iloc[0]
     assert row["dof"] > 0 and row["transient"] == 0.02 and row["code"] == "reference"
     assert row["mean_force"] == pytest.approx(np.mean(drag[t > 0.02]))
+
+
+def test_rows_of_another_engine_identity_or_bed_are_kept_apart():
+    import pandas as pd
+
+    from validation.drag.report import separate_origins
+
+    base = dict(preset="ci-tiny", radius=0.05, friction_angle=15.0, version="v1")
+    df = pd.DataFrame([
+        {**base, "engine": "reference", "speed": 0.5, "source_fingerprint": "aaaa1111", "bed_key": "bed1"},
+        {**base, "engine": "reference", "speed": 1.0, "source_fingerprint": "bbbb2222", "bed_key": "bed1"},
+        {**base, "engine": "yade", "speed": 0.5, "source_fingerprint": "cccc3333", "bed_key": "bed1"},
+        {**base, "engine": "yade", "speed": 0.5, "source_fingerprint": "cccc3333", "bed_key": "bed2"},
+        {**base, "engine": "yade", "speed": 1.0, "source_fingerprint": "cccc3333", "bed_key": "bed3"},
+    ])
+    finished = pd.Series([1.0, 2.0, 3.0, 4.0, 5.0])
+    out = separate_origins(df, finished)
+    # the reference engine's older fingerprint is relabelled, the newest keeps the plain name
+    assert list(out["engine"][:2]) == ["reference [aaaa1111]", "reference"]
+    # YADE at v = 0.5 ran on two beds: the older bed is kept apart; v = 1.0 on a third bed is its own point
+    assert list(out["engine"][2:]) == ["yade [bed bed1]", "yade", "yade"]
+    assert len(out.attrs["separated"]) == 2 and all("shown as" in n for n in out.attrs["separated"])
+    # one identity and one bed per point: nothing changes
+    same = separate_origins(df.iloc[[1, 3, 4]].reset_index(drop=True), finished.iloc[[1, 3, 4]].reset_index(drop=True))
+    assert list(same["engine"]) == ["reference", "yade", "yade"] and same.attrs["separated"] == []
