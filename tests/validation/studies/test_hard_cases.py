@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from adapters import get_engine
-from adapters.errors import SceneNotSupported
+from adapters.errors import EngineDiverged, SceneNotSupported
 from adapters.scene import SceneError
 from validation.checks import failure_lines
 from validation.studies import hard_cases as hc
@@ -94,8 +94,9 @@ def test_dt_just_below_critical_reference(tmp_path):
     near = hc.packing_at(0.9 * res.critical_dt)
     _run("reference", near, tmp_path)
     over = hc.packing_at(1.3 * res.unstable_dt)
-    result = get_engine("reference").run(over.scene, tmp_path / "over")
-    assert failure_lines(over.check(result)), "the packing above its critical step did not blow up"
+    # a diverging run stops early with a typed error (the engine's blow-up check), never a normal result
+    with pytest.raises(EngineDiverged, match="blew up"):
+        get_engine("reference").run(over.scene, tmp_path / "over")
 
 
 @pytest.mark.parametrize("what, build, field", hc.rejected_inputs(), ids=[r[0] for r in hc.rejected_inputs()])
