@@ -331,8 +331,12 @@ def load_scene(directory: str | os.PathLike):
                            tuple(_Fields(pl, path, f"planes[{i}]").numbers("normal", 3)),
                            _Fields(pl, path, f"planes[{i}]").integer("material"))
                      for i, pl in enumerate(f.list("planes"))),
-        contact_model=ContactModel(**_Fields(f.obj("contact_model"), path, "contact_model").take(
-            float_fields=("tangential_damping_ratio",), str_fields=("damping_end", "tangential_spring", "coulomb_cap"))),
+        contact_model=ContactModel(
+            **_Fields(f.obj("contact_model"), path, "contact_model").take(
+                float_fields=("tangential_damping_ratio",), str_fields=("damping_end", "tangential_spring", "coulomb_cap")),
+            # written only away from their defaults (ContactModel.LATER_OPTIONS)
+            **_Fields(f.obj("contact_model"), path, "contact_model").take(
+                str_fields=("velocity_arm",), bool_fields=("twist_rotation",), optional=True)),
         recording=Recording(**{**_Fields(recording, path, "recording").take(
             float_fields=("sample_interval", "snapshot_interval"),
             bool_fields=("body_states", "kinetic_energy", "coordination")),
@@ -422,11 +426,14 @@ class _Fields:
     def booleans(self, key: str, n: int | None = None) -> list[bool]:
         return self._items(key, n, lambda x: isinstance(x, bool), "a boolean", "booleans")
 
-    def take(self, float_fields=(), str_fields=(), bool_fields=()) -> dict:
-        """The named fields, type-checked; all are required, as :func:`save_scene` writes them all."""
-        out = {k: self.number(k) for k in float_fields}
-        out.update({k: self.string(k) for k in str_fields})
-        out.update({k: self.boolean(k) for k in bool_fields})
+    def take(self, float_fields=(), str_fields=(), bool_fields=(), optional: bool = False) -> dict:
+        """The named fields, type-checked; all are required, as :func:`save_scene` writes them all, unless
+        ``optional`` (fields written only away from their defaults): then the absent ones are left out."""
+        def present(keys):
+            return [k for k in keys if not optional or k in self._data]
+        out = {k: self.number(k) for k in present(float_fields)}
+        out.update({k: self.string(k) for k in present(str_fields)})
+        out.update({k: self.boolean(k) for k in present(bool_fields)})
         return out
 
 

@@ -63,7 +63,8 @@ def system_from_scene(scene: Scene, dtype=np.float64, skin: float | None = None,
         plane_normal=[pl.normal for pl in planes] if planes else None,
         plane_material=[pl.material for pl in planes] if planes else None,
         clamp=cm.damping_end == "clamped", spring_total=cm.tangential_spring == "total",
-        cap_total=cm.coulomb_cap == "total", dt=scene.dt, skin=skin,
+        cap_total=cm.coulomb_cap == "total", radius_arm=cm.velocity_arm == "radius",
+        twist=cm.twist_rotation, dt=scene.dt, skin=skin,
         rotation=Effect.ROTATION in effects, dtype=dtype)
 
 

@@ -133,6 +133,7 @@ class Material:
 DAMPING_END_RULES = ("clamped", "free")
 TANGENTIAL_SPRINGS = ("incremental", "total")
 COULOMB_CAPS = ("elastic", "total")
+VELOCITY_ARMS = ("deformed", "radius")
 
 
 @dataclass(frozen=True)
@@ -147,20 +148,44 @@ class ContactModel:
         (YADE, LIGGGHTS); ``total`` caps elastic + viscous (LAMMPS granular).
     tangential_damping_ratio: C_t / C_n.  1 is the paper's C_t = C_n; YADE and LIGGGHTS realize
         √(2(1-ν)/(2-ν)) (0.9075 at ν = 0.3); 0 turns tangential damping off.
+    velocity_arm: the arm of the rotational part of the contact-point velocity, v_c = v + ω × (a n):
+        ``deformed`` a = r − δ/2, the centre to the middle of the overlap (YADE, LIGGGHTS); ``radius`` a = r
+        (LAMMPS pair_granular).  The torque arm is r − δ/2 either way.
+    twist_rotation: the incremental spring's stored force also turns about the normal by ½Δt n·(ω₁ + ω₂)
+        each step (YADE's ScGeom::rotate); off, it is only carried into the new tangent plane.
+
+    The options after ``tangential_damping_ratio`` came later: :meth:`to_dict` leaves them out at their
+    defaults, so a scene saved before they existed keeps its content hash.
     """
     damping_end: str = "clamped"
     tangential_spring: str = "incremental"
     coulomb_cap: str = "elastic"
     tangential_damping_ratio: float = 1.0
+    velocity_arm: str = "deformed"
+    twist_rotation: bool = False
+
+    #: options written by :meth:`to_dict` only when they differ from their default (see the class docstring)
+    LATER_OPTIONS = ("velocity_arm", "twist_rotation")
 
     def __post_init__(self):
         for name, allowed in (("damping_end", DAMPING_END_RULES), ("tangential_spring", TANGENTIAL_SPRINGS),
-                              ("coulomb_cap", COULOMB_CAPS)):
+                              ("coulomb_cap", COULOMB_CAPS), ("velocity_arm", VELOCITY_ARMS)):
             if getattr(self, name) not in allowed:
                 raise SceneError(f"contact_model.{name}", getattr(self, name), f"allowed: {', '.join(allowed)}")
         ratio = _finite("contact_model.tangential_damping_ratio", self.tangential_damping_ratio)
         if ratio < 0:
             raise SceneError("contact_model.tangential_damping_ratio", ratio, "must be >= 0")
+        if not isinstance(self.twist_rotation, (bool, np.bool_)):
+            raise SceneError("contact_model.twist_rotation", self.twist_rotation, "must be true or false")
+        object.__setattr__(self, "twist_rotation", bool(self.twist_rotation))
+
+    def to_dict(self) -> dict:
+        """The options as a dict, the :data:`LATER_OPTIONS` only where they differ from their defaults."""
+        out = dataclasses.asdict(self)
+        for name in self.LATER_OPTIONS:
+            if out[name] == type(self).__dataclass_fields__[name].default:
+                del out[name]
+        return out
 
 
 @dataclass(frozen=True)
@@ -537,7 +562,7 @@ class Scene:
             "dt": self.dt, "duration": self.duration, "gravity": list(self.gravity),
             "planes": [{"point": list(pl.point), "normal": list(pl.normal), "material": pl.material}
                        for pl in self.planes],
-            "contact_model": dataclasses.asdict(self.contact_model),
+            "contact_model": self.contact_model.to_dict(),
             "recording": {**dataclasses.asdict(self.recording), "bodies": list(self.recording.bodies)},
             "allow_unstable_dt": self.allow_unstable_dt,
             "max_initial_overlap": self.max_initial_overlap,

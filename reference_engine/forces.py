@@ -87,7 +87,7 @@ def _put3(values, k, h):
     return store
 
 
-__all__ = ["compute_forces", "contact_force", "pair_constants", "plane_constants", "pair_forces",
+__all__ = ["compute_forces", "contact_force", "velocity_arm", "twist_angle", "pair_constants", "plane_constants", "pair_forces",
            "pair_forces_threaded", "pair_block",
            "plane_forces_on", "max_overlap_ratio", "JIT"]
 
@@ -98,7 +98,7 @@ def _contact_force_body(damped, friction, viscous_t):
     closure constants before typing, so an absent term leaves no code and its None is never touched."""
 
     def contact_force_impl(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
-                           clamp, spring_total, cap_total, dt, h):
+                           clamp, spring_total, cap_total, dt, twist, h):
         vn = rvx * nx + rvy * ny + rvz * nz          # > 0 separating
         fn = hertz_normal_force(k_n, delta)
         c_n = 0.0
@@ -135,6 +135,15 @@ def _contact_force_body(damped, friction, viscous_t):
                     hx *= scale
                     hy *= scale
                     hz *= scale
+                if twist != 0.0:
+                    # YADE's ScGeom::rotate: F ← F − F × (θ n), θ = ½Δt n·(ω_i + ω_j), the first-order turn
+                    # of the stored force with the pair's spin about the normal (it does not keep |F|)
+                    tw_x = ny * hz - nz * hy
+                    tw_y = nz * hx - nx * hz
+                    tw_z = nx * hy - ny * hx
+                    hx += twist * tw_x
+                    hy += twist * tw_y
+                    hz += twist * tw_z
                 sx = hx - k_t * vtx * dt
                 sy = hy - k_t * vty * dt
                 sz = hz - k_t * vtz * dt
@@ -172,7 +181,7 @@ def _contact_force_body(damped, friction, viscous_t):
 
 
 def contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
-                         spring_total, cap_total, dt, h):
+                         spring_total, cap_total, dt, twist, h):
     """:func:`contact_force`, inlined into the compiled loops (see the overload below)."""
 
 
@@ -180,24 +189,26 @@ def contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, da
 # paid a call with 17 arguments and 7 results per contact; the argument types fix which terms exist
 @overload(contact_force_inline, inline="always", jit_options={"error_model": "numpy"})
 def _contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
-                          spring_total, cap_total, dt, h):
+                          spring_total, cap_total, dt, twist, h):
     return _contact_force_body(not isinstance(damping, types.NoneType), not isinstance(h, types.NoneType),
                                not isinstance(ct_ratio, types.NoneType))
 
 
 @nb.njit(**JIT)
 def contact_force(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio,
-                  clamp, spring_total, cap_total, dt, h):
+                  clamp, spring_total, cap_total, dt, twist, h):
     """Force on body j of one contact, from scalars only (no arrays: the call stays cheap).
 
     n: unit normal i → j; rv: velocity of j's contact point relative to i's; k_n: Hertz prefactor K_n;
     kt_prefactor: 8 G* √R*; damping: α √(m* K_n), None when elastic; ct_ratio: C_t/C_n (None: no
-    tangential damping); h: the stored tangential state (3-tuple), None without friction.
+    tangential damping); twist: the angle θ = ½Δt n·(ω_i + ω_j) by which the incremental spring's stored
+    force turns about n this step (YADE's ScGeom::rotate; 0 for none); h: the stored tangential state
+    (3-tuple), None without friction.
     Returns (F_x, F_y, F_z, Ft_x, Ft_y, Ft_z, h_new): the total force on j, its tangential part and the new
     tangential state (None without friction).
     """
     return contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor, damping, mu, ct_ratio, clamp,
-                                spring_total, cap_total, dt, h)
+                                spring_total, cap_total, dt, twist, h)
 
 
 @nb.njit(**JIT)
@@ -213,6 +224,25 @@ def relative_velocity(vi, vj, wi, wj, nx, ny, nz, arm_i, arm_j):
         rvy -= arm_i * (wi[2] * nx - wi[0] * nz) + arm_j * (wj[2] * nx - wj[0] * nz)
         rvz -= arm_i * (wi[0] * ny - wi[1] * nx) + arm_j * (wj[0] * ny - wj[1] * nx)
     return rvx, rvy, rvz
+
+
+@nb.njit(**JIT)
+def velocity_arm(law, radius, deformed):
+    """The arm of a contact point's rotational velocity ω × (arm n): the full radius r when
+    ``law.radius_arm`` (LAMMPS pair_granular), else ``deformed`` = r − δ/2, the distance from the centre to
+    the middle of the overlap (the torque arm, used by YADE and LIGGGHTS for both)."""
+    return radius if law.radius_arm else deformed
+
+
+@nb.njit(**JIT)
+def twist_angle(law, wi, wj, nx, ny, nz):
+    """θ = ½Δt n·(ω_i + ω_j): how far the pair turns about its normal in one step, by which YADE's
+    ``ScGeom::rotate`` turns the stored shear force (``law.twist``); 0 without it or without rotation."""
+    if wi is None:              # a lone ``is None`` test: Numba prunes it when there is no rotation
+        return 0.0 * law.dt
+    if law.twist:
+        return 0.5 * law.dt * (nx * (wi[0] + wj[0]) + ny * (wi[1] + wj[1]) + nz * (wi[2] + wj[2]))
+    return 0.0 * law.dt
 
 
 @nb.njit(**JIT)
@@ -333,11 +363,13 @@ def pair_block(first, last, bodies, pairs, law, box):
         nx, ny, nz = dx * inv, dy * inv, dz * inv
         arm_i = radius[i] - 0.5 * delta
         arm_j = radius[j] - 0.5 * delta
-        rvx, rvy, rvz = relative_velocity(row3(vel, i), row3(vel, j), row3(omega, i), row3(omega, j),
-                                          nx, ny, nz, arm_i, arm_j)
+        wi, wj = row3(omega, i), row3(omega, j)
+        rvx, rvy, rvz = relative_velocity(row3(vel, i), row3(vel, j), wi, wj, nx, ny, nz,
+                                          velocity_arm(law, radius[i], arm_i), velocity_arm(law, radius[j], arm_j))
         fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k],
                                                          entry(cn, k), mu[k], law.ct_ratio, law.clamp,
-                                                         law.spring_total, law.cap_total, law.dt, row3(history, k))
+                                                         law.spring_total, law.cap_total, law.dt,
+                                                         twist_angle(law, wi, wj, nx, ny, nz), row3(history, k))
         put3(history, k, h)
         # +F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j
         fix -= fx
@@ -400,10 +432,13 @@ def plane_forces_on(i, bodies, planes, law):
             continue
         arm_i = radius[i] - 0.5 * delta
         rest = (0.0, 0.0, 0.0)
-        rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, row3(omega, i), rest, nx, ny, nz, arm_i, 0.0)
+        wi = row3(omega, i)
+        rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, wi, rest, nx, ny, nz,
+                                          velocity_arm(law, radius[i], arm_i), 0.0)
         fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, planes.kn[row], planes.kt[row],
                                                   entry(planes.cn, row), planes.mu[row], law.ct_ratio, law.clamp,
-                                                  law.spring_total, law.cap_total, law.dt, row3(history, row))
+                                                  law.spring_total, law.cap_total, law.dt,
+                                                  twist_angle(law, wi, rest, nx, ny, nz), row3(history, row))
         put3(history, row, h)
         bodies.force[i, 0] -= fx
         bodies.force[i, 1] -= fy
@@ -444,7 +479,7 @@ def max_overlap_ratio(bodies, pairs, box):
 def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
                    e_star, g_star, alpha, mu, ct_ratio, lengths, periodic,
                    plane_point, plane_normal, plane_mat, plane_history,
-                   clamp, spring_total, cap_total, dt, force, torque, contacts):
+                   clamp, spring_total, cap_total, dt, force, torque, contacts, radius_arm=False, twist=False):
     """Zero and fill ``force`` (and ``torque``, ``contacts``) with all contact forces; gravity is not included.
 
     The one-call form of the constants + :func:`pair_forces` + :func:`plane_forces_on` (the integrator keeps
@@ -453,7 +488,7 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
     e_star, g_star, mu (nmat, nmat) and alpha (nmat, nmat) or None: material-pair tables.
     history (P, 3) or None: tangential state per listed pair (reset to 0 when a contact opens).
     plane_point (Q,3), plane_normal (Q,3) or None, plane_mat (Q,), plane_history (N·Q, 3) or None
-    (row i·Q + q; None whenever ``history`` is None).
+    (row i·Q + q; None whenever ``history`` is None).  radius_arm, twist: the Law switches of the same names.
     """
     from .state import Bodies, Pairs, Planes
 
@@ -466,7 +501,7 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
     bodies = Bodies(pos, vel, omega, radius, mass, None, None, role, force, torque, contacts, None)
     box = Box(np.asarray(lengths, pos.dtype), np.asarray(periodic, np.bool_))
     law = Law(None if ct_ratio is None else dtype(ct_ratio), bool(clamp), bool(spring_total), bool(cap_total),
-              dtype(dt))
+              bool(radius_arm), bool(twist), dtype(dt))
     pair_i = np.asarray(pair_i, np.int32)
     pair_j = np.asarray(pair_j, np.int32)
     kn, kt, cn, mu_p = pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)

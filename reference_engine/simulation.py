@@ -60,6 +60,8 @@ class System:
     clamp: bool
     spring_total: bool
     cap_total: bool
+    radius_arm: bool            # contact-point velocity with the full radii (LAMMPS), else r − δ/2
+    twist: bool                 # YADE's twist of the incremental spring about the normal
     dt: float
     skin: float
     friction: bool
@@ -89,12 +91,14 @@ class System:
 def make_system(positions, radii, velocities, angular_velocities, role, material, densities, e_star, g_star,
                 alpha, mu, *, gravity=None, ct_ratio=None, lower=(0, 0, 0), upper=(1, 1, 1),
                 periodic=(False, False, False), plane_point=None, plane_normal=None, plane_material=None,
-                clamp=True, spring_total=False, cap_total=False, dt=1e-5, skin=None, rotation=None,
-                dtype=np.float64) -> System:
+                clamp=True, spring_total=False, cap_total=False, radius_arm=False, twist=False, dt=1e-5, skin=None,
+                rotation=None, dtype=np.float64) -> System:
     """Build a :class:`System`; ``alpha``/``gravity``/``ct_ratio``/planes may be None to elide those terms.
 
     ``mu`` all zero (no friction) drops the tangential spring and its history; rotation is then off too
-    unless ``rotation=True`` (e.g. spinning grains must keep spinning).
+    unless ``rotation=True`` (e.g. spinning grains must keep spinning).  ``radius_arm``: contact-point
+    velocities with the full radii (LAMMPS) instead of r − δ/2; ``twist``: YADE's turn of the incremental
+    spring about the normal (see :class:`reference_engine.state.Law`).
     """
     dtype = np.dtype(dtype)
     # fresh writable copies throughout: Numba's types include the arrays' flags (read-only scene arrays would
@@ -132,7 +136,8 @@ def make_system(positions, radii, velocities, angular_velocities, role, material
         plane_point=np.array(plane_point if has_planes else np.zeros((0, 3)), dtype).reshape(-1, 3),
         plane_normal=np.array(plane_normal, dtype).reshape(-1, 3) if has_planes else None,
         plane_mat=np.array(plane_material if has_planes else np.zeros(0), np.int64),
-        clamp=bool(clamp), spring_total=bool(spring_total), cap_total=bool(cap_total), dt=float(dt),
+        clamp=bool(clamp), spring_total=bool(spring_total), cap_total=bool(cap_total),
+        radius_arm=bool(radius_arm), twist=bool(twist), dt=float(dt),
         skin=float(skin), friction=friction,
     )
 
@@ -187,7 +192,7 @@ class Recorder:
 def _law(system: System) -> Law:
     t = system.dtype.type
     return Law(None if system.ct_ratio is None else t(system.ct_ratio), system.clamp, system.spring_total,
-               system.cap_total, t(system.dt))
+               system.cap_total, system.radius_arm, system.twist, t(system.dt))
 
 
 def _bodies(system: System, force, torque, contacts) -> Bodies:

@@ -25,7 +25,9 @@ Fields, all SI:
 ``Law`` — the contact law's switches
     ct_ratio C_t/C_n or None (no tangential damping); clamp (F_n ≥ 0); spring_total (LIGGGHTS' total
     displacement spring, else YADE's incremental one); cap_total (Coulomb cap on elastic + viscous force,
-    else on the elastic part); dt [s].
+    else on the elastic part); radius_arm (the contact point's rotational velocity ω × (r n) with the full
+    radius, as LAMMPS pair_granular, else with r − δ/2, the torque arm); twist (the incremental spring's stored
+    force also turns about n by ½Δt n·(ω_i + ω_j), YADE's ScGeom::rotate); dt [s].
 ``Box`` — the periodic cell
     lengths (3,), periodic (3,) bool.
 """
@@ -39,5 +41,5 @@ Bodies = namedtuple("Bodies", ["pos", "vel", "omega", "radius", "mass", "inv_mas
                                "force", "torque", "contacts", "gravity"])
 Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "blocks", "built_at", "skin"])
 Planes = namedtuple("Planes", ["point", "normal", "kn", "kt", "cn", "mu", "history"])
-Law = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "dt"])
+Law = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "radius_arm", "twist", "dt"])
 Box = namedtuple("Box", ["lengths", "periodic"])

@@ -7,6 +7,7 @@ import math
 import sys
 
 from adapters import ENGINE_NAMES
+from adapters.scene import VELOCITY_ARMS
 
 from .cli_common import (DENSITY, LENGTH, MODULUS, SPEED, JsonLines, UsageError, add_engine_arg, add_engine_flags,
                          add_out_arg, build_engines, engine_binary, number)
@@ -78,6 +79,11 @@ def register(sub) -> None:
     p.add_argument("--coulomb-cap", choices=("elastic", "total"), default="elastic",
                    help="Coulomb cap on the elastic spring force or on the total tangential force")
     p.add_argument("--tangential-damping-ratio", type=number(0, 1e3), default=1.0, help="C_t/C_n (paper: 1)")
+    p.add_argument("--velocity-arm", choices=VELOCITY_ARMS, default="deformed",
+                   help="arm of the contact-point rotational velocity: deformed (r - delta/2; YADE, LIGGGHTS) or "
+                        "radius (the full radius; LAMMPS)")
+    p.add_argument("--twist-rotation", action="store_true",
+                   help="the incremental spring's force also turns about the normal with the pair's spin (YADE)")
     g2 = p.add_mutually_exclusive_group()
     g2.add_argument("--steps-per-contact", type=number(5, MAX_STEPS_PER_CONTACT), default=200.0,
                     help="time step = elastic Hertz contact time / this")
@@ -142,8 +148,8 @@ def _spec(args) -> CollisionSpec:
         frozen_partner=args.frozen_partner, speed=args.speed, angle=args.angle,
         restitution=args.restitution, friction_angle=args.friction_angle, damping_end=args.damping_end,
         tangential_spring=args.tangential, coulomb_cap=args.coulomb_cap,
-        tangential_damping_ratio=args.tangential_damping_ratio, steps_per_contact=args.steps_per_contact,
-        dt=args.dt)
+        tangential_damping_ratio=args.tangential_damping_ratio, velocity_arm=args.velocity_arm,
+        twist_rotation=args.twist_rotation, steps_per_contact=args.steps_per_contact, dt=args.dt)
 
 
 def collide(args) -> int:

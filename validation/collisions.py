@@ -45,6 +45,8 @@ class CollisionSpec:
     tangential_spring: str = "incremental"
     coulomb_cap: str = "elastic"
     tangential_damping_ratio: float = 1.0
+    velocity_arm: str = "deformed"        #: ContactModel.velocity_arm: r - delta/2 or the full radius
+    twist_rotation: bool = False          #: ContactModel.twist_rotation (YADE's ScGeom::rotate)
     steps_per_contact: float = 200.0
     dt: float | None = None
 
@@ -67,6 +69,12 @@ class CollisionSpec:
             raise SceneError("plane_young_factor", self.plane_young_factor, "must be a finite factor > 0")
         if not self.plane and self.plane_young_factor != 1.0:
             raise SceneError("plane_young_factor", self.plane_young_factor, "applies to a plane impact only")
+
+    @property
+    def contact_model(self) -> ContactModel:
+        """The scene's ContactModel: this impact's contact-law options."""
+        return ContactModel(self.damping_end, self.tangential_spring, self.coulomb_cap, self.tangential_damping_ratio,
+                            self.velocity_arm, self.twist_rotation)
 
     @property
     def material(self) -> Material:
@@ -144,8 +152,7 @@ def collision_scene(spec: CollisionSpec) -> Scene:
     return Scene(
         materials=materials, particles=particles, domain=Domain(lower, upper), dt=dt, duration=duration,
         planes=planes, name="collision",
-        contact_model=ContactModel(spec.damping_end, spec.tangential_spring, spec.coulomb_cap,
-                                   spec.tangential_damping_ratio),
+        contact_model=spec.contact_model,
         recording=Recording(bodies=bodies, body_states=True, kinetic_energy=True, coordination=False),
         allow_unstable_dt=spec.dt is not None,
     )

@@ -25,11 +25,11 @@ wall's own modulus formula (:func:`wall_coeff`).  Rolling and twisting resistanc
 reference engine): the adapter never writes them.
 
 What LAMMPS cannot realize (``UNREALIZABLE``): the elastic-only Coulomb cap (``coulomb_cap = 'elastic'``) when a
-viscous tangential force exists (C_t > 0 with normal damping; without it the two caps are one law).  Differences
-that no ContactModel option names are listed by :func:`known_differences`: the main one is the contact-point
-velocity arm (full radii r_i ω_i + r_j ω_j in pair_granular.cpp, the reference engine r − δ/2), which alone
-leaves ~1.5e-3 in spin and tangential restitution on an oblique impact; patching the reference engine's
-``relative_velocity`` arms to the full radii brings LAMMPS and the reference engine to ~1e-9 (measured).
+viscous tangential force exists (C_t > 0 with normal damping; without it the two caps are one law); contact-point
+velocity arms r − δ/2 (``velocity_arm = 'deformed'``): pair_granular.cpp's relative velocity uses the full radii
+r_i ω_i + r_j ω_j (``velocity_arm = 'radius'``), which alone leaves ~1.5e-3 in spin and tangential restitution
+on an oblique impact against the deformed arms; and YADE's twist of the history (``twist_rotation``).
+Differences that no ContactModel option names are listed by :func:`known_differences`.
 """
 from __future__ import annotations
 
@@ -65,6 +65,10 @@ _TSUJI_INPUT_MIN = -20.0        #: search bracket for α_poly⁻¹ (α_poly(−2
 UNREALIZABLE = {
     "coulomb_cap=elastic": "pair_granular caps the total (elastic + viscous) tangential force; there is no "
                            "keyword to cap the elastic part alone",
+    "velocity_arm=deformed": "pair_granular's relative velocity uses the full radii r_i w_i + r_j w_j (its torque "
+                             "arms are r - delta/2); arms r - delta/2 are not selectable",
+    "twist_rotation": "pair_granular's history is projected on the new tangent plane and rescaled, never turned "
+                      "about the normal",
 }
 
 #: What LAMMPS can realize for each ContactModel option (machine-readable, see adapters.policy.resolve).
@@ -76,6 +80,8 @@ CAPABILITIES: Capabilities = {
     # elastic one and both caps are the same law, |F_el| <= mu F_n
     "coulomb_cap": OptionCapability(("total",), Effect.TANGENTIAL_DAMPING, UNREALIZABLE["coulomb_cap=elastic"]),
     "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any x_gammat = C_t/C_n >= 0"),
+    "velocity_arm": OptionCapability(("radius",), Effect.FRICTION, UNREALIZABLE["velocity_arm=deformed"]),
+    "twist_rotation": OptionCapability((False,), Effect.FRICTION, UNREALIZABLE["twist_rotation"]),
 }
 
 
@@ -190,13 +196,11 @@ def plane_axis(normal: tuple[float, float, float]) -> int:
 
 def known_differences(scene: Scene) -> list[str]:
     """Differences from the reference engine that no ContactModel option selects, for this scene (reported
-    in metadata).  Both act through the tangential force only, so a frictionless scene has none."""
+    in metadata).  It acts through the tangential force only, so a frictionless scene has none.  (The
+    contact-point velocity arm, the full radii here, is the ContactModel option ``velocity_arm``.)"""
     if Effect.FRICTION not in scene.effects:
         return []
-    out = ["tangential contact-point velocity uses the full radii r_i w_i + r_j w_j (pair_granular.cpp; torque "
-           "arms r - delta/2), the reference engine r - delta/2 for both: an O(delta/r) change of the rotational "
-           "part of v_t (oblique 30 deg impact at 0.5 m/s: spin and tangential restitution differ by ~1.5e-3; with the "
-           "reference engine's arms patched to the full radii they agree to ~1e-9)"]
+    out = []
     if scene.contact_model.tangential_spring == "total":
         out.append("the total-displacement history is rescaled to its length after the projection on the new "
                    "tangent plane (the reference engine only projects it): second order in the normal's "

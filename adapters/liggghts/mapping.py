@@ -73,6 +73,11 @@ CAPABILITIES: Capabilities = {
     "coulomb_cap": OptionCapability(("elastic",), Effect.FRICTION, "LIGGGHTS caps only the elastic tangential force"),
     "tangential_damping_ratio": OptionCapability(_ratio_realizable, Effect.TANGENTIAL_DAMPING, _ratio_reason,
                                                  tolerance=RATIO_TOLERANCE, candidates=_ratio_candidates),
+    # the contact point is the middle of the overlap (arms r - delta/2), as in the reference engine
+    "velocity_arm": OptionCapability(("deformed",), Effect.FRICTION,
+                                     "LIGGGHTS takes the contact-point velocity with arms r - delta/2"),
+    "twist_rotation": OptionCapability((False,), Effect.FRICTION,
+                                       "LIGGGHTS' total-displacement spring has no twist of the history"),
 }
 
 

@@ -82,6 +82,12 @@ CAPABILITIES: Capabilities = {
     "coulomb_cap": OptionCapability(("elastic",), Effect.TANGENTIAL_DAMPING,
                                     "YADE caps only the elastic shear force (no viscous shear force while sliding)"),
     "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any value >= 0 (through betas)"),
+    # ScGeom: contact point at the middle of the overlap, its velocity with arms r - delta/2 (sphere-sphere)
+    "velocity_arm": OptionCapability(("deformed",), Effect.FRICTION,
+                                     "YADE's ScGeom takes the contact-point velocity at the middle of the overlap "
+                                     "(arms r - delta/2)"),
+    # twist_rotation: YADE always turns the shear force about the normal (ScGeom::rotate).  It is not listed
+    # here, which would make every frictional scene without it a deviation; known_differences names it instead
 }
 
 
@@ -191,10 +197,10 @@ def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Devi
 def known_differences(scene: Scene) -> list[str]:
     """Differences from the reference engine that YADE cannot remove for this scene (reported in metadata)."""
     out = []
-    if Effect.FRICTION in scene.effects:
+    if Effect.FRICTION in scene.effects and not scene.contact_model.twist_rotation:
         out.append("twist: YADE's ScGeom::rotate also turns the stored shear force about the contact normal by "
                    "dt/2 n.(w1 + w2) each step; the reference engine's incremental spring only projects and "
-                   "rescales it (contacts spinning about their normal differ)")
+                   "rescales it unless contact_model.twist_rotation (contacts spinning about their normal differ)")
     if scene.planes and Effect.FRICTION in scene.effects:
         out.append("sphere-plane contacts: YADE's wall contact point is the sphere centre projected on the wall "
                    "(torque arm r - delta, reference r - delta/2) and the tangential velocity uses arm r; "

@@ -65,13 +65,17 @@ def brute_force_pairs(pos, radius, movable, lengths, periodic, skin):
 
 
 def contact_force(n, delta, r_i, r_j, m_i, m_j, v_i, v_j, w_i, w_j, h, *, e_star, g_star, alpha, mu, ct_ratio,
-                  clamp, spring_total, cap_total, dt, friction):
-    """One contact.  Returns (F on j, torque on i, torque on j, new state h, capped?, |F_n| + |F_t|)."""
+                  clamp, spring_total, cap_total, dt, friction, radius_arm=False, twist=False):
+    """One contact.  Returns (F on j, torque on i, torque on j, new state h, capped?, |F_n| + |F_t|).
+
+    radius_arm: the contact points' velocities with arms r (else r − δ/2, the torque arms); twist: the
+    incremental spring's force turns by θ = ½Δt n·(ω_i + ω_j) about n, F ← F − F × θn (YADE's ScGeom::rotate)."""
     n = np.asarray(n, float)
     a_i = r_i - 0.5 * delta
     a_j = 0.0 if math.isinf(r_j) else r_j - 0.5 * delta   # a plane's contact point does not move
-    v_ci = v_i + np.cross(w_i, a_i * n)
-    v_cj = v_j + np.cross(w_j, -a_j * n)
+    b_i, b_j = (r_i, 0.0 if math.isinf(r_j) else r_j) if radius_arm else (a_i, a_j)
+    v_ci = v_i + np.cross(w_i, b_i * n)
+    v_cj = v_j + np.cross(w_j, -b_j * n)
     v = v_cj - v_ci
     v_n = float(v @ n)
     v_t = v - v_n * n
@@ -97,6 +101,9 @@ def contact_force(n, delta, r_i, r_j, m_i, m_j, v_i, v_j, w_i, w_j, h, *, e_star
         else:
             if np.linalg.norm(h_proj) > 0:
                 h_proj = h_proj * (np.linalg.norm(h) / np.linalg.norm(h_proj))
+            if twist:
+                theta = 0.5 * dt * float(n @ (np.asarray(w_i, float) + np.asarray(w_j, float)))
+                h_proj = h_proj - np.cross(h_proj, theta * n)
             s = h_proj - k_t * v_t * dt
         c_t = 0.0 if ct_ratio is None else ct_ratio * c_n
         limit = mu * abs(f_n)
@@ -121,7 +128,8 @@ def contact_force(n, delta, r_i, r_j, m_i, m_j, v_i, v_j, w_i, w_j, h, *, e_star
 
 
 def naive_forces(pos, vel, omega, radius, mass, mat, history, e_star, g_star, alpha, mu, ct_ratio, lengths,
-                 periodic, plane_point, plane_normal, plane_mat, plane_history, clamp, spring_total, cap_total, dt):
+                 periodic, plane_point, plane_normal, plane_mat, plane_history, clamp, spring_total, cap_total, dt,
+                 radius_arm=False, twist=False):
     """Forces, torques and contact counts of all contacts, like ``compute_forces``.
 
     history: dict {(i, j): 3-vector} for i < j (missing = zero) or None (no friction); plane_history:
@@ -156,7 +164,8 @@ def naive_forces(pos, vel, omega, radius, mass, mat, history, e_star, g_star, al
                 d / dist, delta, radius[i], radius[j], mass[i], mass[j], vel[i], vel[j], w[i], w[j],
                 history.get((i, j), zero3) if friction else zero3, e_star=e_star[ma, mb], g_star=g_star[ma, mb],
                 alpha=None if alpha is None else alpha[ma, mb], mu=mu[ma, mb], ct_ratio=ct_ratio, clamp=clamp,
-                spring_total=spring_total, cap_total=cap_total, dt=dt, friction=friction)
+                spring_total=spring_total, cap_total=cap_total, dt=dt, friction=friction, radius_arm=radius_arm,
+                twist=twist)
             force[j] += f_j
             force[i] -= f_j
             if omega is not None:
@@ -185,7 +194,7 @@ def naive_forces(pos, vel, omega, radius, mass, mat, history, e_star, g_star, al
                     plane_history.get((i, q), zero3) if friction else zero3, e_star=e_star[ma, mb],
                     g_star=g_star[ma, mb], alpha=None if alpha is None else alpha[ma, mb], mu=mu[ma, mb],
                     ct_ratio=ct_ratio, clamp=clamp, spring_total=spring_total, cap_total=cap_total, dt=dt,
-                    friction=friction)
+                    friction=friction, radius_arm=radius_arm, twist=twist)
                 force[i] -= f_j
                 if omega is not None:
                     torque[i] += t_i
@@ -199,7 +208,8 @@ def naive_forces(pos, vel, omega, radius, mass, mat, history, e_star, g_star, al
 
 
 def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gravity, tables, lengths, periodic,
-              plane_point, plane_normal, plane_mat, clamp, spring_total, cap_total, friction, rotation):
+              plane_point, plane_normal, plane_mat, clamp, spring_total, cap_total, friction, rotation,
+              radius_arm=False, twist=False):
     """Velocity Verlet with :func:`naive_forces` (history kept per pair in dicts, never dropped while in contact).
 
     v += ½Δt(F/m + g), ω += ½Δt T/I (free); x += Δt v (free and kinematic); forces; v, ω += ½Δt … again.
@@ -217,7 +227,7 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
         nonlocal hist, plane_hist
         out = naive_forces(pos, vel, omega, radius, m_eff, mat, hist, tables["e_star"], tables["g_star"],
                            tables["alpha"], tables["mu"], tables["ct_ratio"], lengths, periodic, plane_point,
-                           plane_normal, plane_mat, plane_hist, clamp, spring_total, cap_total, dt)
+                           plane_normal, plane_mat, plane_hist, clamp, spring_total, cap_total, dt, radius_arm, twist)
         if friction and advance_springs:
             hist, plane_hist = out["history"], out["plane_history"]
         return out["force"], out["torque"]

@@ -76,7 +76,7 @@ def make_case(seed, geometry, n_mat, damping, friction, rotation, ct_choice, non
                 plane_mat=plane_mat, plane_history=plane_history, dt=1e-6)
 
 
-def run_kernel(case, clamp, spring_total, cap_total):
+def run_kernel(case, clamp, spring_total, cap_total, **law):
     """compute_forces on copies of the case arrays; returns (force, torque, contacts, history, plane_history)."""
     n = len(case["radius"])
     force = np.full((n, 3), np.nan)          # the kernel must overwrite these
@@ -88,11 +88,11 @@ def run_kernel(case, clamp, spring_total, cap_total):
                    case["pair_i"], case["pair_j"], history, case["e_star"], case["g_star"], case["alpha"], case["mu"],
                    case["ct_ratio"], case["lengths"], case["periodic"], case["plane_point"], case["plane_normal"],
                    case["plane_mat"], plane_history, clamp, spring_total, cap_total, case["dt"], force, torque,
-                   contacts)
+                   contacts, **law)
     return force, torque, contacts, history, plane_history
 
 
-def run_naive(case, clamp, spring_total, cap_total):
+def run_naive(case, clamp, spring_total, cap_total, **law):
     n_planes = 0 if case["plane_normal"] is None else len(case["plane_normal"])
     history = plane_history = None
     if case["history"] is not None:
@@ -104,12 +104,13 @@ def run_naive(case, clamp, spring_total, cap_total):
     return naive_forces(case["pos"], case["vel"], case["omega"], case["radius"], case["mass"], case["mat"], history,
                         case["e_star"], case["g_star"], case["alpha"], case["mu"], case["ct_ratio"], case["lengths"],
                         case["periodic"], case["plane_point"], case["plane_normal"], case["plane_mat"], plane_history,
-                        clamp, spring_total, cap_total, case["dt"])
+                        clamp, spring_total, cap_total, case["dt"], **law)
 
 
-def assert_matches_naive(case, clamp, spring_total, cap_total):
-    force, torque, contacts, history, plane_history = run_kernel(case, clamp, spring_total, cap_total)
-    ref = run_naive(case, clamp, spring_total, cap_total)
+def assert_matches_naive(case, clamp, spring_total, cap_total, **law):
+    """The kernel against the twin on ``case``; ``law``: the Law switches radius_arm and twist."""
+    force, torque, contacts, history, plane_history = run_kernel(case, clamp, spring_total, cap_total, **law)
+    ref = run_naive(case, clamp, spring_total, cap_total, **law)
     if ref["contacts"].sum() == 0:
         reject()        # no contact at all proves nothing (outside @given this errors, failing the test)
     np.testing.assert_array_equal(contacts, ref["contacts"])
@@ -162,6 +163,36 @@ def test_twin_comparison_exercises_sticking_and_sliding(spring_total, cap_total)
         sliding += ref["sliding"]
         sticking += ref["contacts"].sum() // 2 - ref["sliding"]
     assert sliding > 5 and sticking > 5
+
+
+@pytest.mark.parametrize("spring_total", [False, True])
+@pytest.mark.parametrize("radius_arm,twist", [(True, False), (False, True), (True, True)],
+                         ids=["radius-arm", "twist", "radius-arm+twist"])
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), geometry=st.sampled_from(sorted(GEOMETRIES)), cap_total=st.booleans(),
+       ct_choice=st.sampled_from(["none", "random"]))
+def test_contact_point_options_match_the_twin(spring_total, radius_arm, twist, seed, geometry, cap_total, ct_choice):
+    """velocity_arm = radius and YADE's twist, pair and plane contacts, against the twin."""
+    case = make_case(seed, geometry, 2, True, True, True, ct_choice, 0.3, spring_total)
+    assert_matches_naive(case, True, spring_total, cap_total, radius_arm=radius_arm, twist=twist)
+
+
+@pytest.mark.parametrize("option", ["radius_arm", "twist"])
+def test_contact_point_options_change_the_forces_where_they_should(option):
+    """Each option changes forces and state of spinning contacts (so the twin comparison above can fail);
+    the twist leaves the total-displacement spring as it is, and without rotation neither acts."""
+    case = make_case(5, "open-planes", 2, True, True, True, "random", 0.0, False)
+    base, changed = run_kernel(case, True, False, False), run_kernel(case, True, False, False, **{option: True})
+    assert np.abs(changed[0] - base[0]).max() > 1e-6 * np.abs(base[0]).max()
+    assert np.abs(changed[3] - base[3]).max() > 1e-6 * np.abs(base[3]).max()
+    if option == "twist":
+        total = make_case(5, "open-planes", 2, True, True, True, "random", 0.0, True)
+        a, b = run_kernel(total, True, True, False), run_kernel(total, True, True, False, twist=True)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[3], b[3])
+    still = make_case(5, "open-planes", 2, True, True, False, "random", 0.0, False)
+    np.testing.assert_array_equal(run_kernel(still, True, False, False)[0],
+                                  run_kernel(still, True, False, False, **{option: True})[0])
 
 
 def test_listed_pairs_out_of_contact_get_zero_force_and_zero_history():

@@ -16,9 +16,9 @@ the round-off sign of that δ decides whether a contact exists, and the Tsuji da
 impulse.  They run at t_c/200 (the cost study's resolution, ``/t_c-200``), and the ``/mid-step`` variant starts
 first touch half a step into the contact, where the builds agree to round-off (see :mod:`adapters.yade.mapping`).
 
-LAMMPS' contact-point velocity uses the full radii (:data:`CONTACT_POINT_CONVENTIONS`): its frictional rows
-against the reference engine are reported in the agreement table, not asserted, until the reference engine
-has that option; its gross-sliding and Coulomb-bound checks against theory stand.
+LAMMPS' contact-point velocity uses the full radii (:data:`CONTACT_POINT_CONVENTIONS`): it runs the frictional
+cases with ``velocity_arm = 'radius'``, and its rows are asserted against a reference-engine run of the same
+case with the same option (run for that comparison only, not a row of its own).
 
 Output: :class:`validation.checks.Check` records, one at a time (``on_record``), gathered in a
 :class:`SuiteOutcome` whose ``table`` is the tidy table.  A combination an engine cannot realize gives one
@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
-from adapters.scene import ContactModel, Domain, Particles, Recording, Role, Scene
+from adapters.scene import Domain, Particles, Recording, Role, Scene
 
 from ..checks import Check, CheckedOutcome, Expectation, RecordSink, emit
 from ..collisions import CollisionSpec, parabolic_peak, zero_crossings
@@ -70,12 +70,11 @@ PRECISION_TOUCH_TOL = 1e-5
 PRECISION_CASES = ("headon-elastic", "headon-damped/clamped")
 #: ... at t_c/200, the cost study's resolution, where the first-touch difference was found
 PRECISION_STEPS = 200.0
-#: engines whose tangential contact-point velocity differs from the reference engine's by a convention that no
-#: ContactModel option selects yet: their frictional rows against the reference engine are reported, not
-#: asserted (partial slip depends on it at the percent level; gross sliding is checked against impulse theory)
+#: engines whose contact-point convention differs from the ContactModel default: the options their frictional
+#: cases run with, and against which the reference engine runs the same cases for the cross-engine rows
+#: (partial slip depends on the velocity arm at the 1e-3 level, pair_granular.cpp: r_i w_i + r_j w_j)
 CONTACT_POINT_CONVENTIONS = {
-    "lammps": "LAMMPS' contact-point velocity uses the full radii r_i w_i + r_j w_j (pair_granular.cpp), the "
-              "reference engine r - delta/2 (with those arms patched to the full radii they agree to ~1e-9)",
+    "lammps": {"velocity_arm": "radius"},
 }
 
 
@@ -132,8 +131,7 @@ def layer_scene(spec: CollisionSpec) -> Scene:
     return Scene(materials=(spec.material,), particles=particles,
                  domain=Domain((-4 * r, -4 * r, -4 * r), (4 * r, 4 * r, 6 * r)), dt=dt,
                  duration=gap / v + 1.5 * t_c + 10 * dt, name="frozen-layer",
-                 contact_model=ContactModel(spec.damping_end, spec.tangential_spring, spec.coulomb_cap,
-                                            spec.tangential_damping_ratio),
+                 contact_model=spec.contact_model,
                  recording=Recording(bodies=(0,), body_states=True, kinetic_energy=False, coordination=False),
                  allow_unstable_dt=spec.dt is not None)
 
@@ -209,11 +207,20 @@ class CaseRun:
     error: BaseException | None = None      #: the engine's failure (crash, timeout, divergence, unavailable)
 
 
-def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workdir: Path) -> CaseRun:
-    """Run ``case`` on ``engine`` with tangential ``family`` in ``workdir``.  A run the engine refuses is not
-    realizable; one that fails (EngineError: crash, timeout, divergence, an incomplete impact; or
-    EngineUnavailable) is kept as the run's ``error`` so that the suite records it and goes on."""
+def convention(engine_name: str, case: SuiteCase) -> dict:
+    """The ContactModel options ``engine_name`` runs ``case`` with (:data:`CONTACT_POINT_CONVENTIONS`; only
+    frictional cases, where the contact point's velocity matters)."""
+    return dict(CONTACT_POINT_CONVENTIONS.get(engine_name, {})) if case.frictional else {}
+
+
+def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workdir: Path,
+                   options: dict | None = None) -> CaseRun:
+    """Run ``case`` on ``engine`` with tangential ``family`` (and the spec ``options``, e.g. a contact-point
+    convention) in ``workdir``.  A run the engine refuses is not realizable; one that fails (EngineError:
+    crash, timeout, divergence, an incomplete impact; or EngineUnavailable) is kept as the run's ``error`` so
+    that the suite records it and goes on."""
     spec = dataclasses.replace(case.spec, tangential_spring=family) if case.frictional else case.spec
+    spec = dataclasses.replace(spec, **(options or {}))
     scene = case.scene(spec)
     try:
         result = engine.run(scene, workdir)
@@ -236,6 +243,11 @@ def suite_checks(run: CaseRun) -> list[Check]:
     return run.case.checks(run.engine, run.spec, run.values)
 
 
+def _conventions(spec: CollisionSpec) -> dict:
+    """The contact-point options of ``spec`` (those :data:`CONTACT_POINT_CONVENTIONS` may set)."""
+    return {"velocity_arm": spec.velocity_arm, "twist_rotation": spec.twist_rotation}
+
+
 def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:
     """``run`` against the reference engine's run of the same case and family, for the case's ``cross_engine``
     quantities (model-specific, no closed form)."""
@@ -245,8 +257,11 @@ def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:
     tol, why = case.cross_tolerance, "relative error"
     if tol is None:
         why = "relative difference, informative: model-specific (contact-point arms, spring details)"
-    elif case.frictional and run.engine in CONTACT_POINT_CONVENTIONS:
-        tol, why = None, f"relative difference, informative: {CONTACT_POINT_CONVENTIONS[run.engine]}"
+    mine, theirs = _conventions(run.spec), _conventions(reference.spec)
+    if case.frictional and mine != theirs:
+        tol, why = None, f"relative difference, informative: {mine} here, {theirs} in the reference run"
+    elif case.frictional:
+        why += f" (both {', '.join(f'{k} = {v}' for k, v in mine.items())})"
     return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q], tol,
                      model_label(run.spec, case.frictional),
                      f"against the reference engine, {run.family} spring (model-specific, no closed form); {why}")
@@ -283,14 +298,23 @@ def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase],
     earlier runs keyed by (engine, case name, family), which this call extends)."""
     order = sorted(engines, key=lambda n: n != "reference")
     done = done if done is not None else {}
+    matched: dict = {}      # reference runs with an engine's convention, for its cross-engine rows only
     for name in order:
         for case in cases:
             for family in _families(name, case):
                 tag = case.name.replace("/", "-") + (f"-{family}" if case.frictional else "")
-                run = run_suite_case(name, engines[name], case, family, workdir / name / tag)
+                options = convention(name, case)
+                run = run_suite_case(name, engines[name], case, family, workdir / name / tag, options)
                 done[(name, case.name, family)] = run
                 checks = suite_checks(run)
                 ref = done.get(("reference", case.name, family))
+                if options and "reference" in engines and name != "reference" and case.cross_engine:
+                    key = (case.name, family, tuple(sorted(options.items())))
+                    if key not in matched:
+                        label = "-".join(f"{k}-{v}" for k, v in sorted(options.items()))
+                        matched[key] = run_suite_case("reference", engines["reference"], case, family,
+                                                      workdir / "reference" / f"{tag}-{label}", options)
+                    ref = matched[key]
                 if name != "reference" and ref is not None and case.cross_engine:
                     checks += cross_engine_checks(run, ref)
                 log.info("collision %s on %s (%s): %s", case.name, name, family, run.values or run.reason)

@@ -263,20 +263,50 @@ def test_precision_checks_are_tight_mid_step_and_allow_the_first_touch_impulse_o
     assert bad[0].tolerance == PRECISION_TOL and not all(c.passed for c in bad)
 
 
-def test_lammps_frictional_rows_against_the_reference_are_informative_until_the_arm_option_exists():
-    from validation.compare.suite import CONTACT_POINT_CONVENTIONS
+def test_frictional_rows_are_asserted_only_against_a_reference_run_with_the_same_velocity_arm():
+    import dataclasses
     case = next(c for c in chung_ooi_cases(load_data()) if c.name == "co-t4/theta=5")
+    radius = dataclasses.replace(case.spec, velocity_arm="radius")
 
-    def run(engine, w):
-        return CaseRun(engine, case, "incremental", case.spec, {"angular_velocity": w, "tangential_restitution": 0.9})
+    def run(engine, spec, w):
+        return CaseRun(engine, case, "incremental", spec, {"angular_velocity": w, "tangential_restitution": 0.9})
 
-    lmp = cross_engine_checks(run("lammps", -34.8), run("reference", -35.3))
-    assert lmp and all(c.passed is None for c in lmp) and "full radii" in lmp[0].note
-    assert "lammps" in CONTACT_POINT_CONVENTIONS
-    yade = cross_engine_checks(run("yade", -34.8), run("reference", -35.3))
+    same = {c.quantity: c.passed for c in cross_engine_checks(run("lammps", radius, -34.8),
+                                                              run("reference", radius, -35.3))}
+    assert same == {"tangential_restitution (vs reference)": True, "angular_velocity (vs reference)": False}
+    other = cross_engine_checks(run("lammps", radius, -34.8), run("reference", case.spec, -35.3))
+    assert other and all(c.passed is None for c in other) and "'radius'" in other[0].note
+    yade = cross_engine_checks(run("yade", case.spec, -34.8), run("reference", case.spec, -35.3))
     verdict = {c.quantity: c.passed for c in yade}
     assert verdict == {"tangential_restitution (vs reference)": True,
                        "angular_velocity (vs reference)": False}        # 1.4 % > 5e-3: still asserted for YADE
+
+
+def test_an_engine_with_a_convention_is_compared_with_a_reference_run_of_that_convention(tmp_path, monkeypatch):
+    """LAMMPS' frictional cases run with velocity_arm = radius, and so does the reference run they are checked
+    against (an extra run, not a row of its own); frictionless cases keep the default."""
+    import dataclasses
+
+    from validation.compare import suite
+    cases = [c for c in chung_ooi_cases(load_data()) if c.name in ("co-t4/theta=5", "co-t1/glass")]
+    assert len(cases) == 2 and any(c.frictional for c in cases)
+    seen = []
+
+    def fake_run(engine_name, engine, case, family, workdir, options=None):
+        spec = dataclasses.replace(case.spec, tangential_spring=family) if case.frictional else case.spec
+        spec = dataclasses.replace(spec, **(options or {}))
+        seen.append((engine_name, case.name, spec.velocity_arm))
+        return CaseRun(engine_name, case, family, spec, {q: 1.0 for q in case.cross_engine})
+
+    monkeypatch.setattr(suite, "run_suite_case", fake_run)
+    rows = list(suite.iter_suite({"reference": object(), "lammps": object()}, tmp_path, cases))
+    for case in cases:
+        arm = "radius" if case.frictional else "deformed"
+        assert ("lammps", case.name, arm) in seen and ("reference", case.name, "deformed") in seen
+        assert (("reference", case.name, "radius") in seen) == case.frictional
+    cross = [c for _, checks in rows for c in checks if c.engine == "lammps" and "(vs reference)" in c.quantity]
+    assert cross and all(c.passed for c in cross)
+    assert not any(r.engine == "reference" and r.spec.velocity_arm == "radius" for r, _ in rows)
 
 
 def test_precision_engines_need_yade():
