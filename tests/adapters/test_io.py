@@ -147,3 +147,19 @@ def test_a_particle_outside_the_domain_is_refused_by_constructor_and_load(saved)
     pos = np.array(scene.particles.positions)
     pos[:, 1] += 0.5
     assert scene.with_changes(particles=Particles(pos, scene.particles.radii)).particles.count == 2
+
+
+def test_contact_point_options_round_trip_and_older_files_read_as_the_defaults(tmp_path):
+    from adapters.scene import ContactModel
+    scene = small_scene().with_changes(contact_model=ContactModel(velocity_arm="radius", twist_rotation=True))
+    scene.save(tmp_path / "arm")
+    back = Scene.load(tmp_path / "arm")
+    assert back.contact_model == scene.contact_model and back.content_hash == scene.content_hash
+    small_scene().save(tmp_path / "plain")         # written without the two options, as before they existed
+    meta = json.loads((tmp_path / "plain" / io.SCENE_JSON).read_text())
+    assert "velocity_arm" not in meta["contact_model"]
+    assert Scene.load(tmp_path / "plain").contact_model == ContactModel()
+    meta["contact_model"]["twist_rotation"] = "no"
+    (tmp_path / "plain" / io.SCENE_JSON).write_text(json.dumps(meta))
+    with pytest.raises(SceneError, match="contact_model.twist_rotation = 'no': must be true or false"):
+        Scene.load(tmp_path / "plain")

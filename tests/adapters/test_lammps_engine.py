@@ -2,6 +2,7 @@
 fraction of a second to a few seconds)."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -21,7 +22,8 @@ from validation.collisions import CollisionSpec, run_collision
 pytestmark = pytest.mark.lammps            # skipped with the engine's reason when lmp is missing (conftest)
 
 ROOT = Path(__file__).resolve().parents[2]
-PAPER = ContactModel("clamped", "total", "total", 1.0)        # C_t = C_n, total spring, cap on the total force
+#: C_t = C_n, total spring, cap on the total force; contact-point velocity with the full radii, as LAMMPS has it
+PAPER = ContactModel("clamped", "total", "total", 1.0, velocity_arm="radius")
 
 
 def both(spec: CollisionSpec, tmp_path: Path):
@@ -76,34 +78,41 @@ def test_head_on_collisions_agree_with_the_reference_engine(tmp_path, case):
 
 @pytest.mark.parametrize("spring", ["total", "incremental"])
 def test_oblique_collision_total_cap_agrees_with_the_reference_engine(tmp_path, spring):
-    """Normal quantities agree to 1e-6.  The tangential ones differ by ~1e-3: LAMMPS evaluates the contact
-    point's velocity with the full radii (pair_granular.cpp: r_i ω_i + r_j ω_j), the reference engine with
-    r − δ/2 (see mapping.known_differences); a reference kernel patched to the full radii agrees to 1e-9."""
+    """LAMMPS evaluates the contact point's velocity with the full radii (pair_granular.cpp: r_i ω_i + r_j ω_j):
+    with the reference engine on the same arms (velocity_arm = radius) every output agrees to 1e-6; with its
+    default r − δ/2 the tangential ones differ by ~1e-3, and LAMMPS refuses that request."""
     spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="total",
-                         tangential_spring=spring, tangential_damping_ratio=1.0)
+                         tangential_spring=spring, tangential_damping_ratio=1.0, velocity_arm="radius")
     ref, lmp, result = both(spec, tmp_path)
-    assert_agree(ref, lmp, rel=1e-5, keys=("peak_force", "max_overlap", "contact_time", "restitution"))
-    assert_agree(ref, lmp, rel=3e-3, keys=("tangential_restitution", "angular_velocity", "rebound_angle"))
+    assert_agree(ref, lmp, rel=1e-6)
     assert abs(lmp["angular_velocity"]) > 1.0
     meta = result.metadata
     assert meta["contact_model"]["tangential_spring"] == spring and meta["deviations"] == []
-    assert len(meta["known_differences"]) == (2 if spring == "total" else 1)
+    assert meta["contact_model"]["velocity_arm"] == "radius"
+    assert len(meta["known_differences"]) == (1 if spring == "total" else 0)
+    deformed, _ = run_collision(dataclasses.replace(spec, velocity_arm="deformed"), ReferenceEngine(),
+                                tmp_path / "deformed")
+    assert deformed.to_dict()["angular_velocity"] != pytest.approx(lmp["angular_velocity"], rel=5e-4)
+    with pytest.raises(UnrealizableOption, match="velocity_arm = 'deformed'"):
+        run_collision(dataclasses.replace(spec, velocity_arm="deformed"), LammpsEngine(), tmp_path / "refused")
     coeff = meta["lammps_pair_coeff"]["1 1"]
     assert coeff["tangential_model"] == ("mindlin" if spring == "total" else "mindlin/force")
     assert coeff["ratio"] == 1.0 and coeff["limit_damping"]
 
 
 def test_collide_cli_runs_lammps_with_the_papers_options(tmp_path):
+    """The acceptance run: LAMMPS and the reference engine with the same options agree to 1e-6 on every output."""
     args = ["collide", "--coulomb-cap", "total", "--tangential", "total", "--tangential-damping-ratio", "1",
-            "--angle", "30", "--restitution", "0.5", "--friction-angle", "16.7", "--json"]
+            "--velocity-arm", "radius", "--angle", "30", "--restitution", "0.5", "--friction-angle", "16.7", "--json"]
     out = {}
     for engine in ("lammps", "reference"):
         proc = subprocess.run([sys.executable, "-m", "validation.cli", *args, "--engine", engine], cwd=ROOT,
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr[-2000:]
         out[engine] = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert_agree(out["reference"], out["lammps"], rel=1e-5,
-                 keys=("peak_force", "max_overlap", "contact_time", "restitution"))
+    numbers = [k for k, v in out["reference"].items() if isinstance(v, float)]
+    assert {"peak_force", "restitution", "tangential_restitution", "angular_velocity"} <= set(numbers)
+    assert_agree(out["reference"], out["lammps"], rel=1e-6, keys=numbers)
 
 
 # ----------------------------------------------------------------------------------------- scene features
@@ -133,7 +142,8 @@ def test_free_fall_force_excludes_gravity(tmp_path):
 
 # ----------------------------------------------------------------------------------------- options
 def test_elastic_cap_refused_before_anything_runs_and_closest_records_it(tmp_path):
-    spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="elastic")
+    spec = CollisionSpec(restitution=0.5, angle=30.0, friction_angle=16.7, coulomb_cap="elastic",
+                         velocity_arm="radius")
     with pytest.raises(UnrealizableOption, match="coulomb_cap = 'elastic'"):
         run_collision(spec, LammpsEngine(), tmp_path / "refused")
     assert not (tmp_path / "refused" / inputs.INPUT_NAME).exists()

@@ -12,7 +12,7 @@ from reference_engine.damping import alpha_from_restitution
 
 
 def pair_scene(materials=(Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0),), material=(0, 0),
-               cm=ContactModel("clamped", "total", "total", 1.0), planes=(), roles=(Role.FREE, Role.FREE)):
+               cm=ContactModel("clamped", "total", "total", 1.0, "radius"), planes=(), roles=(Role.FREE, Role.FREE)):
     r = 0.025
     return Scene(materials=materials, particles=Particles(np.array([[-r - 1e-6, 0, 0], [r + 1e-6, 0, 0]]),
                                                           np.array([r, r]), role=np.array(roles),
@@ -55,7 +55,7 @@ def test_strong_damping_takes_a_negative_fit_input_and_weak_damping_one_just_abo
 def test_pair_coeff_realizes_the_reference_constants_for_two_materials():
     a = Material(1e9, 0.3, 2700.0, restitution=0.5, friction_angle=20.0)
     b = Material(3e9, 0.2, 2000.0, restitution=0.7, friction_angle=30.0)
-    sc = pair_scene((a, b), (0, 1), ContactModel("free", "incremental", "total", 0.6))
+    sc = pair_scene((a, b), (0, 1), ContactModel("free", "incremental", "total", 0.6, "radius"))
     c = mapping.pair_coeff(sc, a, b)
     e_star = contact.effective_young(a.young, a.poisson, b.young, b.poisson)
     # LAMMPS' K = (4/3) E/(2(1-nu^2)) for an explicitly set pair (no mixing)
@@ -89,7 +89,7 @@ def test_wall_coeff_compensates_fix_wall_gran_modulus():
 
 # ----------------------------------------------------------------------------------------- options
 def test_elastic_cap_is_the_one_unrealizable_option():
-    sc = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 1.0))
+    sc = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 1.0, "radius"))
     devs = mapping.unrealizable(sc)
     assert [(d.option, d.requested, d.closest) for d in devs] == [("coulomb_cap", "elastic", "total")]
     assert mapping.realized_contact_model(sc)["coulomb_cap"] == "total"
@@ -103,7 +103,7 @@ def test_elastic_cap_is_the_one_unrealizable_option():
 
 def test_elastic_cap_without_friction_is_not_a_deviation():
     frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
-    sc = pair_scene((frictionless,), cm=ContactModel("clamped", "incremental", "elastic", 1.0))
+    sc = pair_scene((frictionless,), cm=ContactModel("clamped", "incremental", "elastic", 1.0, "radius"))
     assert mapping.unrealizable(sc) == []
 
 
@@ -135,9 +135,24 @@ def test_known_differences_only_where_the_tangential_force_acts():
     frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
     assert mapping.known_differences(pair_scene((frictionless,))) == []
     total = mapping.known_differences(pair_scene())
-    assert len(total) == 2 and "full radii" in total[0] and "rescaled" in total[1]
-    incremental = mapping.known_differences(pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0)))
-    assert len(incremental) == 1 and "full radii" in incremental[0]
+    assert len(total) == 1 and "rescaled" in total[0]
+    incremental = mapping.known_differences(pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0, "radius")))
+    assert incremental == []
+
+
+def test_contact_point_arms_r_minus_half_delta_are_unrealizable_where_friction_acts():
+    """pair_granular's relative velocity has the full radii: velocity_arm = deformed is refused (closest: a
+    deviation) for a frictional scene, and no deviation without friction, where v_t never acts."""
+    deformed = pair_scene(cm=ContactModel("clamped", "total", "total", 1.0))
+    assert [(d.option, d.requested, d.closest) for d in mapping.unrealizable(deformed)] == [
+        ("velocity_arm", "deformed", "radius")]
+    with pytest.raises(UnrealizableOption, match="velocity_arm = 'deformed'.*full radii"):
+        LammpsEngine().check(deformed)
+    assert mapping.realized_contact_model(deformed)["velocity_arm"] == "radius"
+    frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
+    assert mapping.unrealizable(pair_scene((frictionless,), cm=ContactModel())) == []
+    twist = pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0, "radius", twist_rotation=True))
+    assert [d.option for d in mapping.unrealizable(twist)] == ["twist_rotation"]
 
 
 def test_a_plane_gets_one_wall_fix_per_free_material():
@@ -154,8 +169,8 @@ def test_a_plane_gets_one_wall_fix_per_free_material():
 
 def test_elastic_cap_without_tangential_damping_is_not_a_deviation():
     """With C_t = 0 (or no normal damping) the capped force is the elastic one: both caps are one law."""
-    undamped_t = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 0.0))
+    undamped_t = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 0.0, "radius"))
     assert mapping.unrealizable(undamped_t) == []
     LammpsEngine().check(undamped_t)
     elastic = Material(1e9, 0.3, 2700.0, restitution=1.0, friction_angle=20.0)
-    assert mapping.unrealizable(pair_scene((elastic,), cm=ContactModel("clamped", "incremental", "elastic", 1.0))) == []
+    assert mapping.unrealizable(pair_scene((elastic,), cm=ContactModel("clamped", "incremental", "elastic", 1.0, "radius"))) == []

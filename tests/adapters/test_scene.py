@@ -278,3 +278,17 @@ def test_centres_on_or_just_outside_a_periodic_face_are_accepted(x):
         Scene(materials=(Material(1e8, 0.3, 2500),),
               particles=Particles([[x, 0.01, 0.01], [0.0199, 0.01, 0.01]], [1e-3, 1e-3]),
               domain=Domain((0, 0, 0), (0.02, 0.02, 0.02), (True, False, False)), dt=1e-7, duration=1e-6)
+
+
+def test_contact_point_options_are_validated_and_written_only_away_from_their_defaults():
+    with pytest.raises(SceneError, match=r"^contact_model.velocity_arm = 'full': allowed: deformed, radius$"):
+        ContactModel(velocity_arm="full")
+    with pytest.raises(SceneError, match=r"^contact_model.twist_rotation = 'yes': must be true or false$"):
+        ContactModel(twist_rotation="yes")
+    plain = scene()
+    assert set(plain.to_dict()["contact_model"]) == {"damping_end", "tangential_spring", "coulomb_cap",
+                                                     "tangential_damping_ratio"}   # hashes saved before them hold
+    arm = scene(contact_model=ContactModel(velocity_arm="radius", twist_rotation=True))
+    assert arm.to_dict()["contact_model"]["velocity_arm"] == "radius"
+    assert arm.to_dict()["contact_model"]["twist_rotation"] is True
+    assert arm.content_hash != plain.content_hash

@@ -180,9 +180,18 @@ def test_closest_records_every_difference():
     cm = ContactModel("free", "total", "total", 0.5)
     realized, devs = mapping.realized_contact_model(pair_scene(cm=cm), closest=True)
     assert realized == {"damping_end": "clamped", "tangential_spring": "incremental", "coulomb_cap": "elastic",
-                        "tangential_damping_ratio": 0.5}
+                        "tangential_damping_ratio": 0.5, "velocity_arm": "deformed", "twist_rotation": False}
     assert [d.option for d in devs] == ["damping_end", "tangential_spring", "coulomb_cap"]
     assert "requested 'free', YADE ran 'clamped'" in str(devs[0])
+    arm = mapping.realized_contact_model(pair_scene(cm=ContactModel(velocity_arm="radius")), closest=True)[1]
+    assert [(d.option, d.closest) for d in arm] == [("velocity_arm", "deformed")]
+
+
+def test_twist_is_a_known_difference_unless_the_scene_asks_for_it():
+    assert any("twist" in d for d in mapping.known_differences(pair_scene()))
+    twisted = pair_scene(cm=ContactModel(twist_rotation=True))
+    assert not any("twist" in d for d in mapping.known_differences(twisted))
+    assert mapping.unrealizable(twisted) == []
 
 
 # ------------------------------------------------------------------------------------------- cell
