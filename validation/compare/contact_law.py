@@ -49,6 +49,7 @@ velocity-Verlet or leap-frog force evaluation sees.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -68,7 +69,8 @@ log = logging.getLogger(__name__)
 
 __all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES"]
+           "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES", "CONTACT_POINT_CONVENTIONS",
+           "realizes_twist", "engine_case"]
 
 #: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
 FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
@@ -166,7 +168,8 @@ class LawCase:
     coulomb_cap: str = "elastic"
     tangential_damping_ratio: float = 0.0
     spin: float = 0.0             #: the driver's angular velocity about the normal (+x) [rad/s], cycle only
-    twist: bool = False           #: the closed form turns the stored force about the normal (YADE's rotate)
+    twist: bool = False           #: the stored force turns about the normal (YADE's rotate; twist_rotation)
+    velocity_arm: str = "deformed"    #: ContactModel.velocity_arm (the closed form's contact-point arm)
 
     @property
     def damped_tangential(self) -> bool:
@@ -179,7 +182,8 @@ class LawCase:
         if self.kind == "normal-damped":
             return f"{self.kind}/{self.damping_end}"
         if self.spin:
-            return f"{self.kind}-spinning/{self.tangential_spring}/{'twist' if self.twist else 'no-twist'}"
+            return (f"{self.kind}-spinning/{self.tangential_spring}/{'twist' if self.twist else 'no-twist'}"
+                    + self._arm)
         if self.damped_tangential:
             return (f"{self.kind}-damped/{self.tangential_spring}/{self.coulomb_cap}-cap"
                     f"/ct={self.tangential_damping_ratio:g}")
@@ -193,8 +197,13 @@ class LawCase:
         if not self.frictional:
             return self.damping_end
         ct = f"/ct={self.tangential_damping_ratio:g}" if self.damped_tangential else ""
-        spin = f"/spin={self.spin:g}/{'twist' if self.twist else 'no-twist'}" if self.spin else ""
+        spin = f"/spin={self.spin:g}/{'twist' if self.twist else 'no-twist'}{self._arm}" if self.spin else ""
         return f"{self.damping_end}/{self.tangential_spring}/{self.coulomb_cap}-cap{ct}{spin}"
+
+    @property
+    def _arm(self) -> str:
+        """The name's mark of a non-default velocity arm (it enters the closed form only with spin)."""
+        return "" if self.velocity_arm == "deformed" else f"/{self.velocity_arm}-arm"
 
     @property
     def frictional(self) -> bool:
@@ -235,8 +244,26 @@ LAW_CASES = (
 
 #: engines whose incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step
 #: (YADE: ScGeom::rotate, pkg/dem/ScGeom.cpp); they run the spinning cycle's 'twist' closed form, the others
-#: its 'no-twist' one
+#: its 'no-twist' one, and the reference engine both (ContactModel.twist_rotation)
 TWIST_ENGINES = ("yade",)
+
+#: engines whose contact-point convention differs from the ContactModel default: the options their frictional
+#: cases run with (LAMMPS pair_granular.cpp: the relative velocity has the full radii r_i w_i + r_j w_j)
+CONTACT_POINT_CONVENTIONS = {
+    "lammps": {"velocity_arm": "radius"},
+}
+
+
+def realizes_twist(engine: str, twist: bool) -> bool:
+    """Whether ``engine`` runs the spinning cycle with (``twist``) or without YADE's twist rotation."""
+    return engine == "reference" or twist == (engine in TWIST_ENGINES)
+
+
+def engine_case(engine: str, case: LawCase) -> LawCase:
+    """``case`` with ``engine``'s contact-point convention (:data:`CONTACT_POINT_CONVENTIONS`) where it is
+    frictional."""
+    options = CONTACT_POINT_CONVENTIONS.get(engine, {}) if case.frictional else {}
+    return dataclasses.replace(case, **options) if options else case
 
 
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
@@ -339,7 +366,7 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
         materials=(mat,), particles=particles, domain=Domain((-8 * r, -4 * r, -4 * r), (4 * r, 4 * r, 4 * r)),
         dt=spec.dt, duration=spec.dt * spec.steps, gravity=kin.a,
         contact_model=ContactModel(case.damping_end, case.tangential_spring, case.coulomb_cap,
-                                   case.tangential_damping_ratio),
+                                   case.tangential_damping_ratio, case.velocity_arm, case.twist),
         recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=False, coordination=False,
                             sample_interval=every * spec.dt),
         max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=f"contact-law {case.name}")
@@ -365,9 +392,11 @@ def closed_form(spec: ContactLawSpec, case: LawCase, spring: str | None = None) 
     damping = alpha * math.sqrt(kin.mass * spec.k_n)
     twist = None
     if kin.spin:
-        # the driver's contact point also moves with ω × (r − δ/2) n (the arm of the reference engine and of
-        # YADE's sphere-sphere geometry); the probe is frozen, so the twist angle is ½Δt n·ω_driver
-        arm = (spec.radius - 0.5 * delta)[:, None] * normal
+        # the driver's contact point also moves with ω × (r − δ/2) n (the reference engine's default arm and
+        # YADE's sphere-sphere geometry; r with velocity_arm = radius, LAMMPS); the probe is frozen, so the
+        # twist angle is ½Δt n·ω_driver
+        arms = np.full_like(delta, spec.radius) if case.velocity_arm == "radius" else spec.radius - 0.5 * delta
+        arm = arms[:, None] * normal
         vel_mid = vel_mid + np.cross(np.array([kin.spin, 0.0, 0.0]), arm)
         if case.twist:
             twist = 0.5 * spec.dt * normal[:, 0] * kin.spin
@@ -530,8 +559,11 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
         for case in cases:
             if case.frictional and case.tangential_spring not in FAMILIES.get(name, ("incremental", "total")):
                 continue          # compared in its own family instead
-            if case.spin and case.twist != (name in TWIST_ENGINES):
+            if case.spin and not realizes_twist(name, case.twist):
                 continue          # compared with the closed form of its own spring rotation
+            case = engine_case(name, case)
+            if case.name not in forms:          # a convention that enters the closed form (spin with another arm)
+                forms[case.name] = closed_form(spec, case)
             scene = law_scene(spec, case)
             try:
                 result = engine.run(scene, workdir / name / case.name.replace("/", "-"))

@@ -45,7 +45,7 @@ from ..collisions import CollisionSpec, parabolic_peak, zero_crossings
 from ..theory import headon_reduction, layer_reduction
 from . import chung_ooi
 from .cases import SuiteCase, model_label
-from .contact_law import FAMILIES
+from .contact_law import CONTACT_POINT_CONVENTIONS, FAMILIES
 
 log = logging.getLogger(__name__)
 
@@ -70,12 +70,9 @@ PRECISION_TOUCH_TOL = 1e-5
 PRECISION_CASES = ("headon-elastic", "headon-damped/clamped")
 #: ... at t_c/200, the cost study's resolution, where the first-touch difference was found
 PRECISION_STEPS = 200.0
-#: engines whose contact-point convention differs from the ContactModel default: the options their frictional
-#: cases run with, and against which the reference engine runs the same cases for the cross-engine rows
-#: (partial slip depends on the velocity arm at the 1e-3 level, pair_granular.cpp: r_i w_i + r_j w_j)
-CONTACT_POINT_CONVENTIONS = {
-    "lammps": {"velocity_arm": "radius"},
-}
+# CONTACT_POINT_CONVENTIONS (contact_law): the options an engine's frictional cases run with; the reference
+# engine runs the same cases with them for that engine's cross-engine rows (partial slip depends on the
+# velocity arm at the 1e-3 level)
 
 
 # ----------------------------------------------------------------------------------------- cases

@@ -263,13 +263,43 @@ def test_reference_engine_matches_the_closed_forms(tmp_path):
     """Normal elastic, damped (both rules), tangential unload/reverse, Coulomb cap and the oblique ramp."""
     out = run_contact_law({"reference": get_engine("reference")}, SPEC, tmp_path)
     t = out.table[(out.table.engine == "reference") & (out.table.quantity != "initial_stick")]
-    ran = [c for c in LAW_CASES if not c.twist]       # the twist closed form is YADE's, not the reference's
+    ran = list(LAW_CASES)                 # the twist case too: the reference engine runs it with twist_rotation
     cycles = sum(c.kind == "tangential-cycle" for c in ran)
     assert len(t) == 2 * len(ran) + cycles            # a term and the trajectory per case; cycles have two terms
     bad = t[~t["passed"].astype(bool)]
     assert bad.empty, bad.to_string()
     fam = out.table[out.table.quantity == "family_difference"].set_index("case")["rel_error"]
     assert fam["oblique-ramp"] > 0.1 > 1e-3 > fam["tangential-cycle"]   # families differ only with varying overlap
+
+
+def test_reference_engine_twist_option_follows_the_twist_closed_form(tmp_path):
+    """With twist_rotation the reference engine's spinning contact follows the twist closed form (YADE's
+    ScGeom::rotate), and is measurably off the plain one; without it, the reverse."""
+    from validation.compare.contact_law import SPIN, compare_law_run, engine_curve, law_scene, realizes_twist
+    twist = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True)
+    plain = dataclasses.replace(twist, twist=False)
+    assert law_scene(SPEC, twist).contact_model.twist_rotation and realizes_twist("reference", True)
+    assert not realizes_twist("liggghts", True) and not realizes_twist("yade", False)
+    for ran in (twist, plain):
+        res = get_engine("reference").run(law_scene(SPEC, ran), tmp_path / ran.name.replace("/", "-"))
+        for case in (twist, plain):
+            cf = closed_form(SPEC, case)
+            rows = compare_law_run("reference", SPEC, case, engine_curve(SPEC, case, res.timeseries, cf),
+                                   cf.attrs["mu"])
+            verdict = {r.quantity: r.passed for r in rows}
+            assert verdict["tangential_stick"] is (case == ran) and verdict["coulomb_cap"] is (case == ran), rows
+
+
+def test_lammps_spinning_case_takes_its_full_radius_arm_in_the_closed_form():
+    from validation.compare.contact_law import SPIN, engine_case
+    plain = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN)
+    lmp = engine_case("lammps", plain)
+    assert lmp.velocity_arm == "radius" and lmp.name == plain.name + "/radius-arm"
+    assert engine_case("yade", plain) is plain and engine_case("lammps", LawCase("normal-elastic")).velocity_arm == "deformed"
+    assert law_scene(SPEC, lmp).contact_model.velocity_arm == "radius"
+    a, b = closed_form(SPEC, plain), closed_form(SPEC, lmp)
+    diff = np.abs(a["ft_y"] - b["ft_y"]).max() + np.abs(a["ft_z"] - b["ft_z"]).max()
+    assert diff > 1e-9 * np.abs(a["ft_y"]).max()
 
 
 def test_reference_engine_starts_a_contact_present_at_t0_with_an_empty_history(tmp_path):
