@@ -237,3 +237,30 @@ def test_collide_snapshots_exports_the_impact_for_paraview_and_ovito(tmp_path, c
     # the spheres approach, touch (one contact each) at some frame and separate
     assert max(frame["contacts"].max() for _, frame in series) == 1
     assert main(["collide", "--engine", "reference", "--snapshots", "0", "--out", str(out)]) == 2
+
+
+def test_velocity_arm_and_twist_flags_reach_the_scene(collide, tmp_path):
+    """--velocity-arm radius changes the spin an oblique impact leaves (the contact point's velocity with the
+    full radius), and both options are stored in the scene the run saves."""
+    from adapters.scene import Scene
+
+    oblique = ("--json", "--angle", "30", "--friction-angle", "16.7", "--restitution", "0.5",
+               "--steps-per-contact", "50")
+    rc, out, _ = collide(*oblique)
+    assert rc == 0
+    deformed = json.loads(out)
+    rc, out, _ = collide(*oblique, "--velocity-arm", "radius", "--twist-rotation")
+    assert rc == 0
+    radius = json.loads(out)
+    assert radius["angular_velocity"] != pytest.approx(deformed["angular_velocity"], rel=1e-4)
+    assert radius["restitution"] == pytest.approx(deformed["restitution"], rel=1e-4)     # normal: barely
+    cm = Scene.load(tmp_path / "collide" / "scene").contact_model
+    assert (cm.velocity_arm, cm.twist_rotation) == ("radius", True)
+
+
+def test_an_unknown_velocity_arm_is_one_line_exit_2(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["collide", "--velocity-arm", "full"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--velocity-arm" in err and "radius" in err
