@@ -193,8 +193,8 @@ def scene_from_toml(data: dict, path: Path) -> Scene:
         domain = _domain(top, path, box)
         planes = tuple(_plane(path, i, p) for i, p in enumerate(top.get("planes", "list", [])))
         contact = _Table(top.get("contact_model", "table", {}), path, "contact_model", CONTACT_KEYS)
-        contact_model = ContactModel(**{k: contact.get(k, "number" if k == "tangential_damping_ratio" else "string")
-                                        for k in contact.data})
+        kinds = {"tangential_damping_ratio": "number", "twist_rotation": "boolean"}
+        contact_model = ContactModel(**{k: contact.get(k, kinds.get(k, "string")) for k in contact.data})
         rec = _Table(top.get("recording", "table", {}), path, "recording", RECORDING_KEYS)
         kinds = {"bodies": "list", "body_states": "boolean", "kinetic_energy": "boolean", "coordination": "boolean",
                  "sample_interval": "number", "snapshot_interval": "number"}

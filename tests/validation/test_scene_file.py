@@ -156,3 +156,11 @@ def test_a_csv_particle_file_with_a_column_map_and_units(tmp_path):
     bad = write(tmp_path, text.replace('d = "diameter"', 'd = "diam"'), "bad.toml")
     with pytest.raises(SceneFileError, match=r"grains.csv: columns.d = 'diam': the header has X, Y, Z, diameter, kind"):
         load_scene_file(bad)
+
+
+def test_scene_file_takes_the_contact_point_options(tmp_path):
+    text = SMALL + "[contact_model]\nvelocity_arm = 'radius'\ntwist_rotation = true\n"
+    cm = load_scene_file(write(tmp_path, text)).contact_model
+    assert (cm.velocity_arm, cm.twist_rotation) == ("radius", True)
+    with pytest.raises(SceneFileError, match="twist_rotation"):
+        load_scene_file(write(tmp_path, SMALL + "[contact_model]\ntwist_rotation = 'yes'\n"))
