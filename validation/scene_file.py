@@ -175,6 +175,9 @@ PARTICLE_KEYS = ("file", "format", "length_unit", "columns", "roles", "materials
                  "radii", "velocities", "angular_velocities", "role", "material")
 MATERIAL_KEYS = tuple(f.name for f in dataclasses.fields(Material))
 CONTACT_KEYS = tuple(f.name for f in dataclasses.fields(ContactModel))
+#: each contact-model option's scene-file type, from the ContactModel field's annotation
+CONTACT_KINDS = {f.name: {"float": "number", "bool": "boolean"}.get(str(f.type), "string")
+                 for f in dataclasses.fields(ContactModel)}
 RECORDING_KEYS = tuple(f.name for f in dataclasses.fields(Recording))
 
 
@@ -193,8 +196,7 @@ def scene_from_toml(data: dict, path: Path) -> Scene:
         domain = _domain(top, path, box)
         planes = tuple(_plane(path, i, p) for i, p in enumerate(top.get("planes", "list", [])))
         contact = _Table(top.get("contact_model", "table", {}), path, "contact_model", CONTACT_KEYS)
-        kinds = {"tangential_damping_ratio": "number", "twist_rotation": "boolean"}
-        contact_model = ContactModel(**{k: contact.get(k, kinds.get(k, "string")) for k in contact.data})
+        contact_model = ContactModel(**{k: contact.get(k, CONTACT_KINDS[k]) for k in contact.data})
         rec = _Table(top.get("recording", "table", {}), path, "recording", RECORDING_KEYS)
         kinds = {"bodies": "list", "body_states": "boolean", "kinetic_energy": "boolean", "coordination": "boolean",
                  "sample_interval": "number", "snapshot_interval": "number"}
@@ -316,7 +318,7 @@ def _setup_value(path, key: str, value, kinds: dict[str, type], prefix: str = ""
             raise SceneFileError(path, key, value, f"give contact_model.<option>, one of {', '.join(CONTACT_KEYS)}")
         if option not in CONTACT_KEYS:
             raise SceneFileError(path, key, value, f"contact-model options: {', '.join(CONTACT_KEYS)}")
-        return _typed(path, key, value, "number" if option == "tangential_damping_ratio" else "string")
+        return _typed(path, key, value, CONTACT_KINDS[option])
     if option:
         raise SceneFileError(path, key, value, f"{head} has no sub-fields")
     return _typed(path, key, value, {float: "number", int: "integer", str: "string", bool: "boolean"}[kind])
