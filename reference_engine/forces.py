@@ -87,8 +87,8 @@ def _put3(values, k, h):
     return store
 
 
-__all__ = ["compute_forces", "contact_force", "velocity_arm", "twist_angle", "pair_constants", "plane_constants", "pair_forces",
-           "pair_forces_threaded", "pair_block",
+__all__ = ["compute_forces", "contact_force", "velocity_arm", "twist_angle", "pair_constants", "plane_constants",
+           "pair_forces", "pair_forces_threaded", "pair_block",
            "plane_forces_on", "max_overlap_ratio", "JIT"]
 
 

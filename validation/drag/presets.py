@@ -182,7 +182,9 @@ class DragSetup:
             if f.name in skip:
                 continue
             v = getattr(self, f.name)
-            out[f.name] = dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+            # ContactModel.to_dict leaves out later options at their defaults: beds settled before they existed keep
+            # their key
+            out[f.name] = v.to_dict() if hasattr(v, "to_dict") else dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
         return out
 
     def validate(self) -> "DragSetup":

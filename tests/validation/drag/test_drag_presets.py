@@ -99,3 +99,12 @@ def test_yade2013_restitution_map_realizes_e_055_for_05_with_the_clamped_rule():
     with pytest.raises(ValueError, match="restitution_map = 'yade'"):
         preset("ci-tiny", restitution_map="yade")
     assert preset("ci-tiny", restitution_map="yade2013").bed_key() == preset("ci-tiny").bed_key()
+
+
+def test_bed_key_keeps_beds_settled_before_the_contact_point_options_and_tells_them_apart():
+    import dataclasses
+    a = preset("ci-tiny")
+    assert set(a.bed_key()["contact_model"]) == {"damping_end", "tangential_spring", "coulomb_cap",
+                                                 "tangential_damping_ratio"}
+    twisted = a.with_(contact_model=dataclasses.replace(a.contact_model, twist_rotation=True))
+    assert twisted.bed_key() != a.bed_key() and twisted.bed_key()["contact_model"]["twist_rotation"] is True
