@@ -117,10 +117,10 @@ def test_collide_cli_runs_lammps_with_the_papers_options(tmp_path):
 
 # ----------------------------------------------------------------------------------------- scene features
 def test_small_bed_agrees_with_the_reference_engine(tmp_path):
-    """Same bed, same law.  LAMMPS' contact-point velocity uses the full radii (mapping.known_differences), an
-    O(δ/r) change per contact that this chaotic 48-grain bed amplifies to ~0.3% in the kinetic energy and
-    tens of per cent in single impulsive forces after 0.02 s (a reference kernel patched to the full radii
-    agrees with LAMMPS to 1e-6 on every column here).  So: the exact kinematic path, the energy, the states."""
+    """Same bed, same law, the reference engine on LAMMPS' contact-point arms (velocity_arm = radius): every
+    column agrees to 1e-6 of its largest value (measured 8e-7 at worst, a single impulsive force; with the
+    reference engine's default arms r − δ/2 this chaotic 48-grain bed differs by tens of per cent in single
+    forces after 0.02 s), and the kinematic intruder's path is exact."""
     scene = small_bed(PAPER)
     lmp = LammpsEngine().run(scene, tmp_path / "lammps")
     ref = ReferenceEngine().run(scene, tmp_path / "reference")
@@ -129,11 +129,12 @@ def test_small_bed_agrees_with_the_reference_engine(tmp_path):
     intruder = scene.particles.count - 1
     assert a[f"contacts_{intruder}"].max() >= 1 and a["coordination"].max() > 0
     np.testing.assert_allclose(a[f"x_{intruder}"], b[f"x_{intruder}"], atol=1e-12)   # kinematic: exact path
-    np.testing.assert_allclose(a["kinetic_energy"], b["kinetic_energy"], atol=1e-2 * b["kinetic_energy"].max())
-    np.testing.assert_allclose(a["coordination"].mean(), b["coordination"].mean(), rtol=2e-2)
+    for col in a.columns:
+        scale = max(float(b[col].abs().max()), 1e-300)
+        np.testing.assert_allclose(a[col], b[col], atol=1e-6 * scale, rtol=0, err_msg=col)
     for key in ("times", "positions", "velocities"):
         np.testing.assert_allclose(lmp.snapshots[key], ref.snapshots[key],
-                                   atol=2e-2 * np.abs(ref.snapshots[key]).max(), err_msg=key)
+                                   atol=1e-6 * np.abs(ref.snapshots[key]).max(), err_msg=key)
 
 
 def test_free_fall_force_excludes_gravity(tmp_path):
