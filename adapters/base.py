@@ -337,7 +337,7 @@ class Engine(abc.ABC):
 
         ident = self.identity()
         if dataclasses.is_dataclass(contact_model):
-            contact_model = dataclasses.asdict(contact_model)
+            contact_model = contact_model.to_dict()     # later options only where set (ContactModel.to_dict)
         meta = {
             "engine": self.name, "version": ident.version, "precision": ident.options.get("precision", "double"),
             "options": ident.options, "source_fingerprint": ident.source_fingerprint,

@@ -185,7 +185,7 @@ def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
 
 def realized_contact_model(scene: Scene) -> dict:
     """metadata['contact_model']: the ContactModel fields LAMMPS realized (see closest_contact_model)."""
-    return asdict(closest_contact_model(scene))
+    return closest_contact_model(scene).to_dict()
 
 
 # ----------------------------------------------------------------------------------------- support

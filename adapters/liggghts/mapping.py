@@ -22,7 +22,6 @@ or 0 (``off``).  :func:`unrealizable` lists what a scene asks for beyond that, a
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from adapters.base import Deviation
@@ -160,7 +159,7 @@ def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
 
 def realized_contact_model(scene: Scene) -> dict:
     """metadata['contact_model']: the ContactModel fields LIGGGHTS realized (see closest_contact_model)."""
-    return dataclasses.asdict(closest_contact_model(scene))
+    return closest_contact_model(scene).to_dict()
 
 
 def model_settings(scene: Scene) -> dict[str, str]:

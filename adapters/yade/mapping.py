@@ -42,7 +42,6 @@ to 3e-14 (measured, e = 0.5 clamped at t_c/200: double 0.49940860165942, mpfr150
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -191,7 +190,7 @@ def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Devi
     """The options YADE will run (a ContactModel dict) and the deviations; UnrealizableOption unless
     ``closest`` (see adapters.policy.resolve)."""
     realized, devs = resolve(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
-    return dataclasses.asdict(realized), devs
+    return realized.to_dict(), devs
 
 
 def known_differences(scene: Scene) -> list[str]:

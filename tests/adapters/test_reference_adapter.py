@@ -78,7 +78,8 @@ def test_result_metadata(bed_run):
     assert md["steps"] == N_STEPS and md["complete"] is True and md["stopped"] == ""
     assert md["particle_count"] == 10
     assert md["scene_hash"] == scene.content_hash
-    assert md["contact_model"] == dataclasses.asdict(scene.contact_model)
+    assert md["contact_model"] == scene.contact_model.to_dict()
+    assert ContactModel(**md["contact_model"]) == scene.contact_model
     assert md["deviations"] == []
     assert md["wall_time"] > 0
     assert set(md["effects"]) == {e.value for e in scene.effects}

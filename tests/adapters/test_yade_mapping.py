@@ -180,7 +180,7 @@ def test_closest_records_every_difference():
     cm = ContactModel("free", "total", "total", 0.5)
     realized, devs = mapping.realized_contact_model(pair_scene(cm=cm), closest=True)
     assert realized == {"damping_end": "clamped", "tangential_spring": "incremental", "coulomb_cap": "elastic",
-                        "tangential_damping_ratio": 0.5, "velocity_arm": "deformed", "twist_rotation": False}
+                        "tangential_damping_ratio": 0.5}
     assert [d.option for d in devs] == ["damping_end", "tangential_spring", "coulomb_cap"]
     assert "requested 'free', YADE ran 'clamped'" in str(devs[0])
     arm = mapping.realized_contact_model(pair_scene(cm=ContactModel(velocity_arm="radius")), closest=True)[1]
