@@ -1,7 +1,6 @@
 """ReferenceEngine.run: the documented Result columns and metadata, float32 runs, Result files."""
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pandas as pd
