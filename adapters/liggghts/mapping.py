@@ -22,7 +22,6 @@ or 0 (``off``).  :func:`unrealizable` lists what a scene asks for beyond that, a
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from adapters.base import Deviation
@@ -73,6 +72,11 @@ CAPABILITIES: Capabilities = {
     "coulomb_cap": OptionCapability(("elastic",), Effect.FRICTION, "LIGGGHTS caps only the elastic tangential force"),
     "tangential_damping_ratio": OptionCapability(_ratio_realizable, Effect.TANGENTIAL_DAMPING, _ratio_reason,
                                                  tolerance=RATIO_TOLERANCE, candidates=_ratio_candidates),
+    # the contact point is the middle of the overlap (arms r - delta/2), as in the reference engine
+    "velocity_arm": OptionCapability(("deformed",), Effect.FRICTION,
+                                     "LIGGGHTS takes the contact-point velocity with arms r - delta/2"),
+    "twist_rotation": OptionCapability((False,), Effect.FRICTION,
+                                       "LIGGGHTS' total-displacement spring has no twist of the history"),
 }
 
 
@@ -155,7 +159,7 @@ def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
 
 def realized_contact_model(scene: Scene) -> dict:
     """metadata['contact_model']: the ContactModel fields LIGGGHTS realized (see closest_contact_model)."""
-    return dataclasses.asdict(closest_contact_model(scene))
+    return closest_contact_model(scene).to_dict()
 
 
 def model_settings(scene: Scene) -> dict[str, str]:

@@ -42,7 +42,6 @@ to 3e-14 (measured, e = 0.5 clamped at t_c/200: double 0.49940860165942, mpfr150
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -82,6 +81,12 @@ CAPABILITIES: Capabilities = {
     "coulomb_cap": OptionCapability(("elastic",), Effect.TANGENTIAL_DAMPING,
                                     "YADE caps only the elastic shear force (no viscous shear force while sliding)"),
     "tangential_damping_ratio": OptionCapability(None, Effect.TANGENTIAL_DAMPING, "any value >= 0 (through betas)"),
+    # ScGeom: contact point at the middle of the overlap, its velocity with arms r - delta/2 (sphere-sphere)
+    "velocity_arm": OptionCapability(("deformed",), Effect.FRICTION,
+                                     "YADE's ScGeom takes the contact-point velocity at the middle of the overlap "
+                                     "(arms r - delta/2)"),
+    # twist_rotation: YADE always turns the shear force about the normal (ScGeom::rotate).  It is not listed
+    # here, which would make every frictional scene without it a deviation; known_differences names it instead
 }
 
 
@@ -185,16 +190,16 @@ def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Devi
     """The options YADE will run (a ContactModel dict) and the deviations; UnrealizableOption unless
     ``closest`` (see adapters.policy.resolve)."""
     realized, devs = resolve(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
-    return dataclasses.asdict(realized), devs
+    return realized.to_dict(), devs
 
 
 def known_differences(scene: Scene) -> list[str]:
     """Differences from the reference engine that YADE cannot remove for this scene (reported in metadata)."""
     out = []
-    if Effect.FRICTION in scene.effects:
+    if Effect.FRICTION in scene.effects and not scene.contact_model.twist_rotation:
         out.append("twist: YADE's ScGeom::rotate also turns the stored shear force about the contact normal by "
                    "dt/2 n.(w1 + w2) each step; the reference engine's incremental spring only projects and "
-                   "rescales it (contacts spinning about their normal differ)")
+                   "rescales it unless contact_model.twist_rotation (contacts spinning about their normal differ)")
     if scene.planes and Effect.FRICTION in scene.effects:
         out.append("sphere-plane contacts: YADE's wall contact point is the sphere centre projected on the wall "
                    "(torque arm r - delta, reference r - delta/2) and the tangential velocity uses arm r; "
