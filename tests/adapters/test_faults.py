@@ -189,10 +189,11 @@ def test_a_missing_or_unrunnable_binary_is_unavailable(tmp_path, engine):
 
 
 def test_the_reference_engine_times_out_too(tmp_path):
-    """In-process: the timeout is checked at every sample (a 2-grain run of 10⁶ steps, limit 1 s)."""
-    scene = pair().with_changes(duration=10.0, recording=Recording(sample_interval=1e-3))
+    """In-process: the timeout is checked at every sample (a 2-grain run of 10⁷ steps — ≥ 10 s at the
+    kernel's fastest — with a limit of 1 s)."""
+    scene = pair().with_changes(duration=100.0, recording=Recording(sample_interval=1e-3))
     start = time.monotonic()
-    with pytest.raises(EngineTimeout, match=r"reference engine timed out after 1 s at step \d+ of 1000000"):
+    with pytest.raises(EngineTimeout, match=r"reference engine timed out after 1 s at step \d+ of 10000000"):
         get_engine("reference", timeout=1.0, progress=False).run(scene, tmp_path / "w")
     assert time.monotonic() - start < 60                 # first use may compile the kernels
 

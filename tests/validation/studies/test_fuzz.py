@@ -42,7 +42,8 @@ def contact_states(draw):
     return dict(n=n, delta=delta, rv=rv, k_n=k_n, kt=contact.mindlin_prefactor(g_star, r_star),
                 damping=alpha * math.sqrt(m_star * k_n), mu=mu, hist=tuple(hist),
                 ct=draw(st.sampled_from([0.0, 0.9075, 1.0])), clamp=draw(st.booleans()),
-                total=draw(st.booleans()), cap_total=draw(st.booleans()), dt=draw(st.floats(1e-8, 1e-4)))
+                total=draw(st.booleans()), cap_total=draw(st.booleans()), dt=draw(st.floats(1e-8, 1e-4)),
+                twist=draw(st.sampled_from([0.0, 1e-3, -0.05])))
 
 
 def _state(**changes):
@@ -52,7 +53,7 @@ def _state(**changes):
     base = dict(n=np.array([1.0, 0.0, 0.0]), delta=1e-4, rv=[0.0, 0.01, 0.0], k_n=k_n,
                 kt=contact.mindlin_prefactor(contact.effective_shear(2e11, 0.3, 2e11, 0.3), 0.005),
                 damping=0.5 * math.sqrt(0.005 * k_n), mu=0.5, hist=(0.0, 0.0, 0.0), ct=0.0, clamp=True,
-                total=False, cap_total=False, dt=1e-6)
+                total=False, cap_total=False, dt=1e-6, twist=0.0)
     return {**base, **changes}
 
 
@@ -64,7 +65,7 @@ def _state(**changes):
 @example(_state(rv=[50.0, 3.0, 0.0], clamp=False, cap_total=True, ct=1.0))
 def test_contact_force_always_finite(s):
     out = contact_force(*s["n"], s["delta"], *s["rv"], s["k_n"], s["kt"], s["damping"], s["mu"], s["ct"], s["clamp"],
-                        s["total"], s["cap_total"], s["dt"], s["hist"])
+                        s["total"], s["cap_total"], s["dt"], s["twist"], s["hist"])
     assert np.all(np.isfinite(out[:6])), out
     assert np.all(np.isfinite(out[6])), out[6]
     f, ft = np.array(out[:3]), np.array(out[3:6])
