@@ -34,7 +34,7 @@ import pandas as pd
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_bytes, atomic_write_json, file_digest,
                          read_sealed_json, seal)
 
-from .sweep import finished_job_dirs, load_row
+from .sweep import finished_job_dirs, job_complete, load_row
 
 log = logging.getLogger(__name__)
 
@@ -116,16 +116,6 @@ def _fill_job(src: Path, key: str, row: dict):
     return fill, job
 
 
-def _complete(key: str):
-    def complete(directory: Path) -> bool:
-        try:
-            load_row(directory, key)
-            return True
-        except DamagedArtefact:
-            return False
-    return complete
-
-
 def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
     """Copy every finished, intact job of the sweep output ``out`` into ``store`` (see the module doc)."""
     out, store = Path(out), Path(store)
@@ -142,11 +132,11 @@ def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
             outcome.damaged.append(key)
             continue
         final = store / "jobs" / key
-        if final.exists() and _complete(key)(final):
+        if final.exists() and job_complete(key)(final):
             outcome.present.append(key)
             continue
         fill, job = _fill_job(src, key, row)
-        atomic_directory(final, fill, complete=_complete(key))
+        atomic_directory(final, fill, complete=job_complete(key))
         _copy_bed(job, store)
         outcome.added.append(key)
     log.info("store %s: %d added, %d already there, %d damaged", store, len(outcome.added), len(outcome.present),

@@ -400,7 +400,8 @@ def export_particles(result, scene, setup: DragSetup, job_dir: Path) -> list[Pat
     return export_result(result, scene, job_dir / PARTICLES_DIR, PARTICLES_PREFIX)
 
 
-def _job_complete(key: str):
+def job_complete(key: str):
+    """``complete(directory)`` for :func:`atomic_directory`: whether it holds a sound job sealed for ``key``."""
     def complete(directory: Path) -> bool:
         try:
             load_row(directory, key)
@@ -482,7 +483,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 atomic_write_json(tmp / "job.json", seal({**job_dict, "files": files}, key))
                 atomic_write_json(tmp / "measurement.json", seal(row, key))
 
-            atomic_directory(final, fill, complete=_job_complete(key))
+            atomic_directory(final, fill, complete=job_complete(key))
             shutil.rmtree(workdir, ignore_errors=True)
             (out / "failed" / f"{key}.json").unlink(missing_ok=True)
             return {**load_row(final, key), "status": "done"}
