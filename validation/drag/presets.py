@@ -20,6 +20,11 @@ Presets
     grain diameters, then averaging to 10 s; the intruder cycles through the periodic box as in the paper).
     The middle bed of the finite-size study (``dragbench cost --study drag-size``): between ``paper-mini``
     and ``paper`` in area, at the paper's overburden.
+``paper-small``
+    The paper's depth and run times in a 0.6 × 0.6 m box (≈ 4 200 free grains): the smallest square box
+    that still gives R = 0.1 m (the paper's main intruder) its periodic clearance of 2R + 4 grain diameters.
+    With ``paper-half`` and ``paper`` it is the finite-size study's row of beds that differ only in lateral
+    size (same overburden, same intruder), so a change of drag between them is the box, not the depth.
 ``paper-mini``
     Keeps the grains (r̄ = 25 mm ± 10 %, E, ν, e, ρ, θ), g, Δt = 1e-5 s and the intruder radius
     (R = 75 mm by default) and speed; changes the box to 1.0 × 0.5 m, the bed depth to 0.65 m with the
@@ -248,6 +253,7 @@ class DragSetup:
 PRESETS: dict[str, DragSetup] = {
     "paper": DragSetup(name="paper", transient_diameters=4.0),
     "paper-half": DragSetup(name="paper-half", box_x=1.0, box_y=1.0, transient_diameters=4.0),
+    "paper-small": DragSetup(name="paper-small", box_x=0.6, box_y=0.6, transient_diameters=4.0),
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
         intruder_radius=0.075, settle_time=0.2, transient_diameters=4.0, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,

@@ -108,3 +108,17 @@ def test_bed_key_keeps_beds_settled_before_the_contact_point_options_and_tells_t
                                                  "tangential_damping_ratio"}
     twisted = a.with_(contact_model=dataclasses.replace(a.contact_model, twist_rotation=True))
     assert twisted.bed_key() != a.bed_key() and twisted.bed_key()["contact_model"]["twist_rotation"] is True
+
+
+def test_finite_size_beds_differ_only_in_lateral_size_and_all_hold_the_paper_intruder():
+    """paper-small, paper-half and paper: same depth, run times and grains; the box alone changes, and each
+    gives R = 0.1 m its periodic clearance (a smaller square box is refused)."""
+    beds = [preset(name, intruder_radius=0.1) for name in ("paper-small", "paper-half", "paper")]
+    boxes = [b.box_x * b.box_y for b in beds]
+    assert boxes == sorted(boxes) and len(set(boxes)) == 3
+    for b in beds:
+        rest = {k: v for k, v in b.bed_key().items() if k not in ("box_x", "box_y")}
+        assert rest == {k: v for k, v in beds[-1].bed_key().items() if k not in ("box_x", "box_y")}
+        assert (b.duration, b.transient) == (beds[-1].duration, beds[-1].transient)
+    with pytest.raises(ValueError, match="box_y = 0.55"):
+        preset("paper-small", intruder_radius=0.1, box_x=0.55, box_y=0.55)
