@@ -186,7 +186,8 @@ def run_branch_studies(setups, engines, args, rows, out) -> int:
     cache = args.cache or args.out / "cache"
     for s in setups:
         try:
-            study = branch_study(s, engines, args.out, cache, plan, realized_models(rows, s), mpi=args.mpi_ranks)
+            study = branch_study(s, engines, args.out, cache, plan, realized_models(rows, s), mpi=args.mpi_ranks,
+                                 timeout=args.timeout)
         except Exception as exc:  # noqa: BLE001 - one failed study is reported, the others still run
             failed += 1
             print(f"FAILED branches R={s.intruder_radius:g} v={s.speed:g} θ={s.friction_angle:g}: "

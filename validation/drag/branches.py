@@ -76,19 +76,19 @@ def branch_comparison_kind(engine: str, reference: str, models: dict | None) -> 
     return "two codes, two models"
 
 
-def _reference():
+def _reference(timeout: float | None = None):
     from .sweep import engine_options, make_engine
 
-    return make_engine("reference", engine_options("reference"))
+    return make_engine("reference", engine_options("reference", timeout=timeout))
 
 
 def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: float,
-                  start: float | None = None) -> list[tuple[float, object]]:
+                  start: float | None = None, timeout: float | None = None) -> list[tuple[float, object]]:
     """[(time since the drag started, Scene at that state)] for ``count`` branch points.
 
     The first is at ``start`` (default: the set-up's transient), the others ``spacing`` apart; each Scene
     is the drag scene with the particles moved to that state (reference engine, adapters.reference's
-    ``continued_scene``).
+    ``continued_scene``).  ``timeout``: the longest run of one chain segment [s] (None: the engine's own).
     """
     from adapters.reference import continued_scene
 
@@ -96,7 +96,7 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
         raise ValueError(f"count = {count!r}, spacing = {spacing!r}: need count >= 2 and spacing > 0")
     bed = prepare_bed(setup, cache_dir)
     scene = drag_scene(bed, setup)
-    engine = _reference()
+    engine = _reference(timeout)
     t = setup.transient if start is None else float(start)
     state = continued_scene(scene, engine.run(scene.with_changes(duration=t), Path(workdir) / "chain-0"))
     points = [(t, state)]
@@ -109,7 +109,8 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
 
 def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
                  models: dict[str, dict] | None = None, threads: int = 2,
-                 counts: dict[str, int] | None = None, mpi: int | None = None) -> dict[str, list[dict]]:
+                 counts: dict[str, int] | None = None, mpi: int | None = None,
+                 timeout: float | None = None) -> dict[str, list[dict]]:
     """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
 
     ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
@@ -118,7 +119,8 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     engine's process then runs beside the in-process reference engine, on another core; every run is the
     same as when run alone.  ``counts``: {label: K} runs that engine from the first K points only (a slow
     engine, e.g. YADE at ≈ 5× the reference engine's cost).  ``mpi``: ranks for the engines that take them
-    (as ``dragbench drag --mpi-ranks``).
+    (as ``dragbench drag --mpi-ranks``); ``timeout``: the longest branch run [s] of any engine (None: each
+    engine's own for the scene, as ``dragbench drag --timeout``).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -128,7 +130,7 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
     runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
     counts = counts or {}
-    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder, mpi)
+    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder, mpi, timeout)
             for label, name, model in runs_for]
     if threads <= 1:
         return {job[3]: _engine_branches(*job) for job in jobs}
@@ -148,11 +150,11 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
 
 
 def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int,
-                     mpi: int | None = None) -> list[dict]:
+                     mpi: int | None = None, timeout: float | None = None) -> list[dict]:
     """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
     from .sweep import engine_options, make_engine
 
-    engine = make_engine(name, engine_options(name, mpi))
+    engine = make_engine(name, engine_options(name, mpi, timeout))
     runs = []
     for k, (t0, scene) in enumerate(points):
         start = time.perf_counter()
@@ -206,7 +208,7 @@ def shrinkage(a_means, b_means) -> list[dict]:
 def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
                     window: float, skip: float = 0.0, reference: str = "reference",
                     models: dict[str, dict] | None = None, counts: dict[str, int] | None = None,
-                    mpi: int | None = None) -> dict:
+                    mpi: int | None = None, timeout: float | None = None) -> dict:
     """Branch points, every engine on every branch (or on the first ``counts[engine]``, see
     :func:`run_branches`; its comparisons then use the partner's first ones), and per engine ≠ ``reference`` the comparison with the
     reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
@@ -222,9 +224,10 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
         engines = [reference, *engines]
     bed = prepare_bed(setup, cache_dir)
     start = time.perf_counter()
-    points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing)
+    points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing, timeout=timeout)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts, mpi=mpi)
+    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts, mpi=mpi,
+                        timeout=timeout)
     n_skip = int(round(skip / setup.sample_interval))
     means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
@@ -250,14 +253,15 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *,
 
 def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: BranchPlan,
                  models: dict[str, dict] | None = None, reference: str = "reference",
-                 mpi: int | None = None) -> dict | None:
+                 mpi: int | None = None, timeout: float | None = None) -> dict | None:
     """:func:`paired_branches` of ``setup`` for a sweep's engines, cached in ``out/branches/<key>/``.
 
     The key is :func:`adapters.identity.cache_key` of every engine's identity (editing an adapter or the
     kernel reruns it), the set-up, the plan and the like-for-like ``models``; the directory is filled in a
     temporary sibling and renamed (engine work directories removed), so an interrupted study leaves none.
     None when the sweep has no pair with the reference engine.  The result carries ``key`` and
-    ``wall_time`` (the whole study, chain included).
+    ``wall_time`` (the whole study, chain included).  ``timeout`` [s] bounds every engine run of the study
+    (it is not part of the key: a run either finishes, with the same result, or fails).
     """
     import shutil
 
@@ -285,7 +289,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
         start = time.perf_counter()
         result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference],
                                  count=plan.count, spacing=plan.spacing, window=plan.window, skip=plan.skip,
-                                 reference=reference, models=models, mpi=mpi)
+                                 reference=reference, models=models, mpi=mpi, timeout=timeout)
         for child in tmp.iterdir():                    # engine inputs and logs: not part of the result
             if child.is_dir():
                 shutil.rmtree(child, ignore_errors=True)

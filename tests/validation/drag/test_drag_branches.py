@@ -100,3 +100,28 @@ def test_cli_branch_plan_follows_the_preset_and_the_flag():
     assert plan("--preset", "paper-mini", "--branches", "4").count == 4
     with pytest.raises(ValueError, match="branches = 1"):
         plan("--branches", "1")
+
+
+def test_branch_study_passes_the_timeout_to_every_engine_run(tiny_cache, tmp_path, monkeypatch):
+    """`dragbench drag --timeout` bounds the branch runs too: a run past it fails the study with
+    EngineTimeout, and the timeout does not change the study's key."""
+    from adapters.errors import EngineTimeout
+    from validation.drag.branches import BranchPlan, branch_study
+
+    seen = []
+    real = sweepmod.make_engine
+
+    def spy(name, opts):
+        seen.append((name, opts.get("timeout")))
+        return real("reference", {**opts, "progress": False}) if name == "yade" else real(name, opts)
+
+    monkeypatch.setattr(sweepmod, "make_engine", spy)
+    setup, plan = preset("ci-tiny"), BranchPlan(count=2, spacing=0.01, window=0.01)
+    with pytest.raises(EngineTimeout):
+        branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan, timeout=1e-9)
+    assert ("reference", 1e-9) in seen
+    seen.clear()
+    done = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan, timeout=600.0)
+    assert {t for _, t in seen if t is not None} == {600.0} and {n for n, _ in seen} == {"reference", "yade"}
+    plain = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan)
+    assert plain["cached"] and plain["key"] == done["key"]
