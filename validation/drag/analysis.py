@@ -1,7 +1,8 @@
 """Fits and cross-engine comparisons on a sweep's tidy table (one row per finished job).
 
 Every fit returns its parameters with 95 % confidence intervals (Student t on the residual degrees of
-freedom), so the report can say whether a paper claim holds within this sweep's uncertainty:
+freedom), so the report can say whether a paper claim holds within this sweep's uncertainty.  Fits are per
+engine and bed size (:func:`bed_sizes`): points of two bed sizes are never pooled in one fit.
 
 - :func:`linear_fit` — F̄ = a + b Fr above Fr = 1 (paper: R² > 0.99 for frictional beds);
 - :func:`plateau_test` — below Fr = 1 the slope is demonstrably flatter than above (frictional beds);
@@ -27,7 +28,7 @@ from .statistics import t_halfwidth
 
 __all__ = ["LineFit", "linear_fit", "birge_scale", "intervals_overlap", "plateau_test", "sqrt_fit", "kappa_fit",
            "power_fit", "unpaired_ratio", "cross_engine", "analyse", "PAIRED_FIELDS", "pair_verdict",
-           "DETECTABLE_DIFFERENCE", "comparison_kind"]
+           "DETECTABLE_DIFFERENCE", "comparison_kind", "bed_sizes", "origins"]
 
 
 @dataclass(frozen=True)
@@ -149,12 +150,16 @@ def sqrt_fit(froude, force) -> dict:
 
 
 def kappa_fit(froude, kappa) -> dict:
-    """κ = a + b Fr against the paper's 1 + Fr/5: fitted line, and the RMS deviation from 1 + Fr/5."""
+    """κ = a + b Fr against the paper's κ = 1 + Fr/5 (Sec. III, Fig. 6; the intercept and slope as printed, from
+    validation/data/paper_figures.yaml): fitted line, and the RMS deviation from the paper's line."""
+    from validation.paper import PAPER_CLAIMS
+
+    paper = PAPER_CLAIMS["kappa"].values
     fr, k = np.asarray(froude, float), np.asarray(kappa, float)
     fit = linear_fit(fr, k)
-    rms = float(np.sqrt(np.mean((k - (1 + fr / 5)) ** 2)))
-    return {"fit": fit.to_dict(), "rms_from_paper": rms, "intercept_is_1": fit.contains_intercept(1.0),
-            "slope_is_0.2": fit.contains_slope(0.2)}
+    rms = float(np.sqrt(np.mean((k - (paper["intercept"] + paper["slope"] * fr)) ** 2)))
+    return {"fit": fit.to_dict(), "rms_from_paper": rms, "intercept_is_1": fit.contains_intercept(paper["intercept"]),
+            "slope_is_0.2": fit.contains_slope(paper["slope"])}
 
 
 def power_fit(speed, power) -> LineFit:
@@ -276,21 +281,44 @@ def unsettled(g: pd.DataFrame) -> dict:
     return {"unconverged": unconv, "drifting": drift}
 
 
+def origins(g: pd.DataFrame) -> dict:
+    """The engine sources a fit rests on: ``fingerprints`` {source fingerprint: runs} of its rows (the
+    fingerprint changes with the engine's code, e.g. a faster kernel; "" when the rows carry none)."""
+    if "source_fingerprint" not in g:
+        return {"fingerprints": {}}
+    counts = g["source_fingerprint"].fillna("").astype(str).value_counts()
+    return {"fingerprints": {fp: int(n) for fp, n in sorted(counts.items())}}
+
+
+def bed_sizes(table: pd.DataFrame) -> pd.Series:
+    """The bed size of each row: its ``bed_size`` label when the table has one (the report's, from the preset
+    and box), else its ``preset``, else one bed for all.  Rows of different bed sizes are never fitted
+    together: the paper warns that much smaller domains accumulate net motion (Sec. II), so a trend is a
+    property of one bed size."""
+    for column in ("bed_size", "preset"):
+        if column in table:
+            return table[column].fillna("unknown bed").astype(str)
+    return pd.Series("one bed", index=table.index)
+
+
 def analyse(table: pd.DataFrame, fr_split: float = 1.0, paired: list[dict] | None = None) -> dict:
-    """All fits per engine × θ (× R for the force curves), plus the cross-engine table (as records).
+    """All fits per engine × bed size × θ (× R for the force curves), plus the cross-engine table (as records).
 
     Every fit entry carries :func:`unsettled` counts, from which the report calls a verdict resting on
-    such a point ``inconclusive``.  ``paired``: records from validation.drag.paired.paired_table, merged
-    into the cross-engine rows.
+    such a point ``inconclusive``, its ``bed_size`` (:func:`bed_sizes`) and the engine sources it rests on
+    (:func:`origins`).  ``paired``: records from validation.drag.paired.paired_table, merged into the
+    cross-engine rows.
     """
     out = {"groups": [], "power": [], "kappa": []}
     if table.empty:
         out["cross_engine"] = []
         return out
-    for (engine, theta, radius), g in table.groupby(["engine", "friction_angle", "radius"]):
+    table = table.assign(bed_size=bed_sizes(table))
+    for (engine, bed, theta, radius), g in table.groupby(["engine", "bed_size", "friction_angle", "radius"]):
         g = g.sort_values("froude")
         fr, f = g["froude"].to_numpy(), g["normalised_force"].to_numpy()
-        entry = {"engine": engine, "friction_angle": theta, "radius": radius, "points": len(g), **unsettled(g)}
+        entry = {"engine": engine, "bed_size": bed, "friction_angle": theta, "radius": radius, "points": len(g),
+                 **unsettled(g), **origins(g)}
         above = fr >= fr_split
         entry["linear_above"] = _safe(linear_fit, fr[above], f[above]) if above.sum() >= 2 else None
         # the points' own standard errors (not a 95 % half-width divided by 1.96: those are Student t)
@@ -300,11 +328,13 @@ def analyse(table: pd.DataFrame, fr_split: float = 1.0, paired: list[dict] | Non
         entry["plateau"] = plateau_test(fr, f, fr_split, sigma=sigma)
         entry["sqrt"] = _safe(sqrt_fit, fr, f) if len(g) >= 2 else None
         out["groups"].append(entry)
-    for (engine, theta), g in table.groupby(["engine", "friction_angle"]):
-        out["power"].append({"engine": engine, "friction_angle": theta, "points": len(g), **unsettled(g),
+    for (engine, bed, theta), g in table.groupby(["engine", "bed_size", "friction_angle"]):
+        common = {"engine": engine, "bed_size": bed, "friction_angle": theta, "points": len(g), **unsettled(g),
+                  **origins(g)}
+        out["power"].append({**common,
                              "fit": _safe(power_fit, g["speed"].to_numpy(), g["power_per_contact"].to_numpy())
                              if g["speed"].nunique() >= 2 else None})
-        out["kappa"].append({"engine": engine, "friction_angle": theta, "points": len(g), **unsettled(g),
+        out["kappa"].append({**common,
                              "fit": _safe(kappa_fit, g["froude"].to_numpy(), g["kappa"].to_numpy())
                              if g["froude"].nunique() >= 2 else None})
     out["cross_engine"] = cross_engine(table, paired=paired).to_dict("records")

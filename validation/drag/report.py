@@ -3,8 +3,10 @@
 ``build_report(out)`` reads every finished job under ``out/jobs`` (nothing is rerun) and writes
 ``out/report/``: ``results.csv`` (and ``results.parquet`` when pyarrow is installed), ``analysis.json``,
 ``fig3_force_history.png``, ``fig4_force_frictional.png``, ``fig5_force_frictionless.png``,
-``fig6_kappa.png``, ``fig7_power.png``, ``cross_engine.png`` (when two engines share a point) and
-``report.md`` stating, for each of the paper's claims, whether this sweep reproduces it, with numbers.
+``fig6_kappa.png``, ``fig7_power.png``, ``cross_engine.png`` (when two engines share a point),
+``finite_size.csv`` (the finite-size study from these runs) and ``report.md`` stating, for each of the paper's
+claims and each bed size, whether these runs reproduce it, with numbers, beside what the paper itself states
+(validation/data/paper_figures.yaml).
 """
 from __future__ import annotations
 
@@ -13,13 +15,14 @@ import logging
 import math
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from adapters.scene import atomic_write_bytes
 
-from .analysis import analyse
+from .analysis import analyse, bed_sizes, origins
 from .branches import load_branch_studies
 from .measure import cumulative_average
 from .fluctuations import fluctuation_table
@@ -28,8 +31,8 @@ from .sweep import load_rows
 
 log = logging.getLogger(__name__)
 
-__all__ = ["results_table", "build_report", "claims", "pair_summaries", "PAIR_JSON_KEYS", "two_sig",
-           "branch_summaries", "BRANCH_JSON_KEYS"]
+__all__ = ["results_table", "build_report", "claims", "bed_claims", "Claim", "finite_size", "pair_summaries",
+           "PAIR_JSON_KEYS", "two_sig", "branch_summaries", "BRANCH_JSON_KEYS", "separate_origins"]
 
 #: per engine pair, the keys a --json consumer gets (unpaired and paired side by side)
 PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
@@ -56,22 +59,44 @@ def remeasure(out: str | os.PathLike, row: dict) -> dict:
     return {"code": row["engine"], **row, **m.to_dict()}
 
 
-def results_table(out: str | os.PathLike) -> pd.DataFrame:
-    """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured).
+def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFrame:
+    """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured), with its
+    bed size (``box_x``, ``box_y``, ``box_area`` from its job's set-up and the label ``bed_size``).
 
     Rows of one engine made by different engine identities (binary version or adapter sources), or rows of
-    one engine and set-up point on different beds, are never pooled silently: see :func:`separate_origins`.
+    one engine and set-up point on different beds, are never pooled silently: see :func:`separate_origins`
+    (``pool``: its point-by-point rule; default True for a results store, which holds a campaign whose kernel
+    changed while it ran, False for a sweep output).
     """
+    out = Path(out)
     rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
     if not rows:
         return pd.DataFrame()
+    rows = [{**r, **_bed_size(out, r)} for r in rows]
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")
-    df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index))
+    pool = (out / "store.json").exists() if pool is None else pool
+    df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index), pool=pool)
     return df.sort_values(["engine", "friction_angle", "radius", "speed"]).reset_index(drop=True)
 
 
+def bed_size_label(preset: str, box_x: float, box_y: float, depth: float) -> str:
+    """A bed size as the report names it: preset, periodic box and the intruder's depth below the surface."""
+    return f"{preset} ({box_x:g} × {box_y:g} m, depth {depth:g} m)"
+
+
+def _bed_size(out: Path, row: dict) -> dict:
+    """The bed-size columns of a row, from its job's set-up (job.json; checked with the row by load_rows)."""
+    try:
+        setup = json.loads((out / "jobs" / str(row.get("key", "")) / "job.json").read_text())["setup"]
+        bx, by, depth = float(setup["box_x"]), float(setup["box_y"]), float(setup["intruder_depth"])
+    except (OSError, KeyError, TypeError, ValueError):
+        return {}
+    name = str(row.get("preset") or setup.get("name") or "unnamed")
+    return {"box_x": bx, "box_y": by, "box_area": bx * by, "bed_size": bed_size_label(name, bx, by, depth)}
+
+
 #: the set-up point a row measures (rows of one engine at one point must come from one bed)
-POINT_COLUMNS = ("preset", "radius", "speed", "friction_angle")
+POINT_COLUMNS = ("bed_size", "preset", "radius", "speed", "friction_angle")
 
 
 def _finished_at(out, row) -> float:
@@ -82,7 +107,7 @@ def _finished_at(out, row) -> float:
         return 0.0
 
 
-def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.DataFrame:
+def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None, pool: bool = False) -> pd.DataFrame:
     """Relabel rows that must not be pooled with the others of their engine, and say so in ``df.attrs``.
 
     ``finished``: when each row's job finished (default: row order).  An engine's rows made by an older
@@ -90,6 +115,13 @@ def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.
     point on a bed other than its most recent one become ``"<engine> [bed <key>]"``.  Fits, ratios and
     pairs then treat them as a separate engine, and ``df.attrs["separated"]`` lists each relabelling (the
     report prints it), so a cache holding runs of a changed engine or of two beds never mixes them.
+
+    ``pool=True`` (a results store, whose campaign outlives kernel versions that compute the same physics):
+    an engine's identities are pooled point by point instead — at each set-up point the most recently finished
+    run stands for the engine and only the older runs of that same point are relabelled (by fingerprint, or by
+    bed when the identity is the same), so a curve run by two kernel fingerprints stays one curve.  Every fit
+    then names the fingerprints it rests on (validation.drag.analysis.origins).  Different bed sizes are
+    different points either way: they are never pooled (validation.drag.analysis.bed_sizes).
     """
     if df.empty or "engine" not in df:
         return df
@@ -97,6 +129,8 @@ def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.
     order = finished if finished is not None else pd.Series(range(len(df)), index=df.index, dtype=float)
     notes = []
     origin = [c for c in ("version", "source_fingerprint") if c in df]
+    if pool:
+        return _pool_origins(df, order, origin, notes)
     for engine, group in df.groupby("engine", sort=True):
         if not origin:
             break
@@ -111,7 +145,7 @@ def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.
                              f"'{engine} [{tag}]'")
     points = [c for c in POINT_COLUMNS if c in df]
     if "bed_key" in df and points:
-        for (engine, *point), group in df.groupby(["engine", *points], sort=True):
+        for (engine, *point), group in df.groupby(["engine", *points], sort=True, dropna=False):
             if group["bed_key"].nunique() < 2:
                 continue
             newest = group.loc[order[group.index].idxmax(), "bed_key"]
@@ -120,6 +154,34 @@ def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None) -> pd.
                 df.loc[idx, "engine"] = f"{engine} [bed {str(bed)[:8]}]"
                 notes.append(f"{len(idx)} {engine} run(s) at {dict(zip(points, point))} on another bed "
                              f"({bed}) shown as '{engine} [bed {str(bed)[:8]}]'")
+    for note in notes:
+        log.warning("report: %s", note)
+    df.attrs["separated"] = notes
+    return df
+
+
+def _pool_origins(df: pd.DataFrame, order: pd.Series, origin: list[str], notes: list[str]) -> pd.DataFrame:
+    """:func:`separate_origins` with ``pool=True``: only the older runs of a point run twice are relabelled."""
+    points = [c for c in POINT_COLUMNS if c in df]
+    if points:
+        for (engine, *point), group in df.groupby(["engine", *points], sort=True, dropna=False):
+            if len(group) < 2:
+                continue
+            newest = order[group.index].idxmax()
+            for idx in group.index.drop(newest):
+                same = not origin or all(str(df.at[idx, c]) == str(df.at[newest, c]) for c in origin)
+                tag = (f"bed {str(df.at[idx, 'bed_key'])[:8]}" if same and "bed_key" in df
+                       else str(df.at[idx, origin[-1]])[:8] if origin else f"run {idx}")
+                df.at[idx, "engine"] = f"{engine} [{tag}]"
+                notes.append(f"1 {engine} run at {dict(zip(points, point))} also run later (that one is used) "
+                             f"shown as '{engine} [{tag}]'")
+    if origin:
+        for engine, group in df[~df["engine"].str.contains(r"\[", regex=True)].groupby("engine"):
+            ident = group[origin].astype(str).agg(" ".join, axis=1)
+            if ident.nunique() > 1:
+                notes.append(f"{engine}: runs of {ident.nunique()} engine identities pooled point by point "
+                             f"({'; '.join(f'{v}: {n} run(s)' for v, n in sorted(ident.value_counts().items()))}); "
+                             "each verdict names the fingerprints it rests on")
     for note in notes:
         log.warning("report: %s", note)
     df.attrs["separated"] = notes
@@ -257,18 +319,21 @@ def _force_panels(df, analysis, path, frictional: bool):
     thetas = [th for th in sorted(sub["friction_angle"].unique()) if (sub["friction_angle"] == th).sum() >= 2]
     if not thetas:
         return None
+    from validation.paper import PAPER_CLAIMS
+
+    sub = sub.assign(bed_size=bed_sizes(sub))
     fig, axes = plt.subplots(len(thetas), 1, figsize=(8, 3.8 * len(thetas)), squeeze=False)
     for i, th in enumerate(thetas):
         ax = axes[i][0]
         g = sub[sub["friction_angle"] == th]
-        for k, ((eng, radius), gr) in enumerate(g.groupby(["engine", "radius"])):
+        for k, ((eng, bed, radius), gr) in enumerate(g.groupby(["engine", "bed_size", "radius"])):
             gr = gr.sort_values("froude")
             line = ax.errorbar(gr["froude"], gr["normalised_force"], yerr=gr["normalised_force_ci"],
                                fmt=MARKERS[k % len(MARKERS)], ms=4, capsize=2,
-                               label=f"{eng}, R = {radius * 1000:g} mm")
+                               label=f"{eng}, {bed}, R = {radius * 1000:g} mm")
             color = line[0].get_color()
             entry = next((e for e in analysis["groups"] if e["engine"] == eng and e["friction_angle"] == th
-                          and e["radius"] == radius), None)
+                          and e["radius"] == radius and e.get("bed_size", bed) == bed), None)
             x = np.linspace(0, gr["froude"].max() * 1.05, 50)
             if frictional and entry and entry.get("linear_above") and "slope" in entry["linear_above"]:
                 fit = entry["linear_above"]
@@ -277,6 +342,14 @@ def _force_panels(df, analysis, path, frictional: bool):
             if not frictional and entry and entry.get("sqrt") and "sqrt" in entry["sqrt"]:
                 fit = entry["sqrt"]["sqrt"]
                 ax.plot(x, fit["intercept"] + fit["slope"] * np.sqrt(x), "-", color=color, lw=1)
+        if frictional:
+            lin = PAPER_CLAIMS["linear_above"]
+            ax.axvline(lin.values["fr_split"], color="0.4", lw=0.8, ls=":",
+                       label=f"paper ({lin.where}): linear above Fr ~ {lin.values['fr_split']:g}, "
+                             f"R² > {lin.values['r2_min']:g}; no fitted slope or intercept given")
+        else:
+            sq = PAPER_CLAIMS["frictionless_sqrt"]
+            ax.plot([], [], " ", label=f"paper ({sq.where}): {sq.stated}; no constants given")
         ax.set_title(f"θ = {th:g}° (95 % intervals)", fontsize=9)
         ax.set_xlabel("Fr = 2v/√(gR)")
         ax.set_ylabel("F̄ = F / (m̄ g)")
@@ -303,12 +376,16 @@ def fig_kappa(df, path):
     plt = _plt()
     if len(df) < 2:
         return None
+    from validation.paper import PAPER_CLAIMS
+
+    paper = PAPER_CLAIMS["kappa"]
     fig, ax = plt.subplots(figsize=(8, 4))
-    for k, ((eng, th), g) in enumerate(df.groupby(["engine", "friction_angle"])):
+    for k, ((eng, bed, th), g) in enumerate(df.assign(bed_size=bed_sizes(df)).groupby(["engine", "bed_size", "friction_angle"])):
         ax.errorbar(g["froude"], g["kappa"], yerr=kappa_ci(g), fmt=MARKERS[k % len(MARKERS)], capsize=2,
-                    label=f"{eng}, θ = {th:g}°")
+                    label=f"{eng}, {bed}, θ = {th:g}°")
     x = np.linspace(0, df["froude"].max() * 1.05, 20)
-    ax.plot(x, 1 + x / 5, "k-", label="paper: κ = 1 + Fr/5")
+    ax.plot(x, paper.values["intercept"] + paper.values["slope"] * x, "k-",
+            label=f"paper ({paper.where}): {paper.stated}")
     ax.set_xlabel("Fr")
     ax.set_ylabel("κ = Z (R+r)² / (n 2√3 r²)")
     _legend(ax)
@@ -323,14 +400,19 @@ def fig_power(df, analysis, path):
     plt = _plt()
     if len(df) < 2:
         return None
+    from validation.paper import PAPER_CLAIMS
+
+    paper = PAPER_CLAIMS["power"]
     fig, ax = plt.subplots(figsize=(8, 4))
-    for k, ((eng, th), g) in enumerate(df.groupby(["engine", "friction_angle"])):
+    for k, ((eng, bed, th), g) in enumerate(df.assign(bed_size=bed_sizes(df)).groupby(["engine", "bed_size", "friction_angle"])):
         line = ax.errorbar(g["speed"], g["power_per_contact"], yerr=power_ci(g), fmt=MARKERS[k % len(MARKERS)],
-                           capsize=2, label=f"{eng}, θ = {th:g}°")[0]
-        entry = next((e for e in analysis["power"] if e["engine"] == eng and e["friction_angle"] == th), None)
+                           capsize=2, label=f"{eng}, {bed}, θ = {th:g}°")[0]
+        entry = next((e for e in analysis["power"] if e["engine"] == eng and e["friction_angle"] == th
+                      and e.get("bed_size", bed) == bed), None)
         if entry and entry.get("fit") and "slope" in entry["fit"]:
             x = np.linspace(0, g["speed"].max() * 1.05, 20)
             ax.plot(x, entry["fit"]["intercept"] + entry["fit"]["slope"] * x, "-", color=line.get_color(), lw=1)
+    ax.plot([], [], " ", label=f"paper ({paper.where}): {paper.stated}; no α or β given")
     ax.set_xlabel("v [m/s]")
     ax.set_ylabel("F √(gR) / n [W]")
     _legend(ax)
@@ -383,27 +465,69 @@ def gate(verdict: str, entries) -> str:
     return f"inconclusive (would be '{verdict}'; rests on {' and '.join(p for p in parts if p)} means)"
 
 
-def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
-    """(paper claim, verdict, numbers) rows for the Markdown report."""
-    out = []
+class Claim(NamedTuple):
+    """One paper claim's verdict on one bed size: the claim, the verdict, the measured numbers with their
+    intervals, what the paper states (validation/data/paper_figures.yaml) and the engine sources it rests on."""
+    claim: str
+    verdict: str
+    numbers: str
+    paper: str
+    rests_on: str
+
+
+def rests_on(entries) -> str:
+    """The engine source fingerprints of the fits a verdict rests on, with their runs ("" when none)."""
+    counts: dict[str, int] = {}
+    for e in entries:
+        for fp, n in (e.get("fingerprints") or {}).items():
+            counts[fp or "unknown"] = counts.get(fp or "unknown", 0) + int(n)
+    return ", ".join(f"{fp[:8]} ({n} run{'s' if n != 1 else ''})" for fp, n in sorted(counts.items()))
+
+
+def _one_bed(df: pd.DataFrame, analysis: dict, bed: str | None) -> tuple[pd.DataFrame, dict]:
+    """The table rows and analysis entries of one bed size (all of them when the table holds one)."""
+    beds = sorted(set(bed_sizes(df))) if not df.empty else []
+    if bed is None:
+        if len(beds) > 1:
+            raise ValueError(f"bed = None: the table holds {len(beds)} bed sizes ({', '.join(beds)}); a verdict is "
+                             "per bed size: name one, or use bed_claims")
+        return df, analysis
+    sub = df[bed_sizes(df) == bed] if not df.empty else df
+    return sub, {k: [e for e in analysis.get(k, []) if e.get("bed_size", bed) == bed] for k in ("groups", "power", "kappa")}
+
+
+def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Claim]:
+    """The paper's claims, each with its verdict on one bed size (``bed``: a :func:`bed_sizes` label; None
+    when the table holds a single bed size — ValueError when it holds more: verdicts are never pooled)."""
+    from validation.paper import PAPER_CLAIMS
+
+    df, analysis = _one_bed(df, analysis, bed)
+    paper = {k: c.summary() for k, c in PAPER_CLAIMS.items()}
+    lin = PAPER_CLAIMS["linear_above"].values
+    out: list[Claim] = []
+
+    def add(key, text, verdict, nums, entries=()):
+        out.append(Claim(text, verdict, nums, paper.get(key, ""), rests_on(entries)))
+
     fr_groups = [g for g in analysis["groups"] if g["friction_angle"] > 0]
     fl_groups = [g for g in analysis["groups"] if g["friction_angle"] == 0]
-    # 1. linear above Fr = 1, R² > 0.99
+    # 1. linear above Fr = 1, R² > 0.99 (Sec. III, Fig. 4)
+    text = f"Frictional beds: F̄ linear in Fr above Fr = {lin['fr_split']:g} with R² > {lin['r2_min']:g}"
     lines = [g for g in fr_groups if g.get("linear_above") and "r2" in g["linear_above"]]
     if lines:
         decisive = [g for g in lines if g["linear_above"]["n"] >= 3]
-        ok = [g for g in decisive if g["linear_above"]["r2"] > 0.99]
+        ok = [g for g in decisive if g["linear_above"]["r2"] > lin["r2_min"]]
         nums = "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: slope "
                          f"{_fmt(g['linear_above']['slope'], g['linear_above']['slope_ci'])}, intercept "
                          f"{_fmt(g['linear_above']['intercept'], g['linear_above']['intercept_ci'])}, "
                          f"R² = {g['linear_above']['r2']:.4f} (n = {g['linear_above']['n']})" for g in lines)
-        verdict = ("not tested (fewer than 3 points above Fr = 1)" if not decisive else "reproduced"
+        verdict = (f"not tested (fewer than 3 points above Fr = {lin['fr_split']:g})" if not decisive else "reproduced"
                    if len(ok) == len(decisive) else ("partly" if ok else "not reproduced"))
-        out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", gate(verdict, lines), nums))
+        add("linear_above", text, gate(verdict, lines), nums, lines)
     else:
-        out.append(("Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99", "not tested",
-                    "fewer than 2 frictional points with Fr ≥ 1"))
+        add("linear_above", text, "not tested", f"fewer than 2 frictional points with Fr ≥ {lin['fr_split']:g}")
     # 2. plateau below Fr = 1 in frictional beds
+    text = "Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"
     pl = [g for g in fr_groups if "below" in g["plateau"]]
     if pl:
         decided = [g for g in pl if g["plateau"].get("plateau") is not None]
@@ -416,13 +540,12 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          for g in pl)
         verdict = ("inconclusive (intervals too wide)" if not decided else "reproduced" if len(ok) == len(decided)
                    else ("partly" if ok else "not reproduced"))
-        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", gate(verdict, pl),
-                    nums))
+        add("plateau", text, gate(verdict, pl), nums, pl)
     else:
-        out.append(("Frictional beds: plateau below Fr = 1 (slope there < half the slope above)", "not tested",
-                    "fewer than 2 points below Fr = 1"))
-    # 3. frictionless: no plateau, sqrt form
+        add("plateau", text, "not tested", "fewer than 2 points below Fr = 1")
+    # 3. frictionless: no plateau, sqrt form (Fig. 5)
     sq = [g for g in fl_groups if g.get("sqrt") and "sqrt" in g["sqrt"]]
+    text = "Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"
     if sq:
         nums = "; ".join(f"{g['engine']} R={g['radius']:g}: slope below Fr = 1 "
                          + (f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
@@ -432,8 +555,9 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
                          + f" (plateau: {g['plateau'].get('plateau')})" for g in sq)
         decided = [g for g in sq if g["plateau"].get("plateau") is not None]
         ok = [g for g in decided if g["plateau"]["plateau"] is False]
-        out.append(("Frictionless bed: no plateau below Fr = 1", gate("inconclusive" if not decided else
-                    "reproduced" if len(ok) == len(decided) else ("partly" if ok else "not reproduced"), sq), nums))
+        add("frictionless_no_plateau", "Frictionless bed: no plateau below Fr = 1",
+            gate("inconclusive" if not decided else "reproduced" if len(ok) == len(decided)
+                 else ("partly" if ok else "not reproduced"), sq), nums, sq)
         nums = "; ".join(f"{g['engine']} R={g['radius']:g}: F̄ = {_fmt(g['sqrt']['sqrt']['intercept'])} + "
                          f"{_fmt(g['sqrt']['sqrt']['slope'], g['sqrt']['sqrt']['slope_ci'])}·√Fr, R² = "
                          f"{g['sqrt']['sqrt']['r2']:.4f}; straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f}"
@@ -442,50 +566,68 @@ def claims(df: pd.DataFrame, analysis: dict) -> list[tuple[str, str, str]]:
         better = [g for g in fits if g["sqrt"]["sqrt_better"]]
         verdict = ("reproduced" if len(better) == len(sq) else
                    "partly (the √Fr form fits, but a straight line in Fr fits better)" if fits else "not reproduced")
-        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", gate(verdict, sq), nums))
+        add("frictionless_sqrt", text, gate(verdict, sq), nums, sq)
     else:
-        out.append(("Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)", "not tested",
-                    "no frictionless points"))
+        add("frictionless_sqrt", text, "not tested", "no frictionless points")
     # 4. nonzero drag as Fr → 0
     ints = [(g, g["sqrt"]["sqrt"]["intercept"] if g["friction_angle"] == 0 else
              (g["linear_above"] or {}).get("intercept")) for g in analysis["groups"]
             if g.get("sqrt") and "sqrt" in g["sqrt"]]
     ints = [(g, c) for g, c in ints if c is not None and math.isfinite(c)]
     if ints:
-        out.append(("Nonzero drag as Fr → 0 (fitted intercept > 0)",
-                    gate("reproduced" if all(c > 0 for _, c in ints) else "not reproduced", [g for g, _ in ints]),
-                    "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {c:.3g}" for g, c in ints)))
-    # 5. kappa
+        add("nonzero_intercept", "Nonzero drag as Fr → 0 (fitted intercept > 0)",
+            gate("reproduced" if all(c > 0 for _, c in ints) else "not reproduced", [g for g, _ in ints]),
+            "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {c:.3g}" for g, c in ints),
+            [g for g, _ in ints])
+    # 5. kappa (Fig. 6)
+    kp = PAPER_CLAIMS["kappa"].values
+    text = f"κ = {kp['intercept']:g} + {kp['slope']:g}·Fr (Fig. 6; κ by Eq. 6 as printed)"
     ks = [k for k in analysis["kappa"] if k.get("fit") and "fit" in k["fit"]]
     if ks:
         nums = "; ".join(f"{k['engine']} θ={k['friction_angle']:g}°: κ = {_fmt(k['fit']['fit']['intercept'], k['fit']['fit']['intercept_ci'])}"
-                         f" + {_fmt(k['fit']['fit']['slope'], k['fit']['fit']['slope_ci'])}·Fr, RMS from 1 + Fr/5 = "
-                         f"{k['fit']['rms_from_paper']:.3g}" for k in ks)
+                         f" + {_fmt(k['fit']['fit']['slope'], k['fit']['fit']['slope_ci'])}·Fr, RMS from the paper's "
+                         f"line = {k['fit']['rms_from_paper']:.3g}" for k in ks)
         ks = [k for k in ks if math.isfinite(k["fit"]["fit"]["slope_ci"])] or ks
         ok = [k for k in ks if k["fit"]["intercept_is_1"] and k["fit"]["slope_is_0.2"]
               and math.isfinite(k["fit"]["fit"]["slope_ci"])]
         verdict = ("inconclusive (2 points: no interval)" if not math.isfinite(ks[0]["fit"]["fit"]["slope_ci"])
                    else "reproduced" if len(ok) == len(ks) else ("partly" if ok else "not reproduced"))
-        out.append(("κ = 1 + Fr/5 (Eq. 6 as printed)", gate(verdict, ks), nums))
-    # 6. power per contact
+        add("kappa", text, gate(verdict, ks), nums, ks)
+    # 6. power per contact (Fig. 7, Eq. 7)
     ps = [p for p in analysis["power"] if p.get("fit") and "slope" in p["fit"]]
     if ps:
         nums = "; ".join(f"{p['engine']} θ={p['friction_angle']:g}°: α = {_fmt(p['fit']['intercept'], p['fit']['intercept_ci'])} W,"
                          f" β = {_fmt(p['fit']['slope'], p['fit']['slope_ci'])} N, R² = {p['fit']['r2']:.4f}" for p in ps)
         ok = [p for p in ps if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
               and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
-        out.append(("F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
-                    gate("reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), ps), nums))
+        add("power", "F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
+            gate("reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), ps), nums, ps)
     # 7. convergence and stationarity of the means
     if not df.empty:
         conv = int(df["converged"].sum())
         drift = int(df["drifting"].sum()) if "drifting" in df else 0
-        out.append(("(method) every mean converged: window ≥ 30 autocorrelation times",
-                    "yes" if conv == len(df) else "no", f"{conv} of {len(df)} runs converged; verdicts resting on "
-                    "the others are inconclusive"))
-        out.append(("(method) no run drifts: first- and second-half means agree within their combined error",
-                    "yes" if drift == 0 else "no", f"{drift} of {len(df)} runs drifting"))
+        every = [origins(df)]
+        add("", "(method) every mean converged: window ≥ 30 autocorrelation times",
+            "yes" if conv == len(df) else "no", f"{conv} of {len(df)} runs converged; verdicts resting on "
+            "the others are inconclusive", every)
+        add("", "(method) no run drifts: first- and second-half means agree within their combined error",
+            "yes" if drift == 0 else "no", f"{drift} of {len(df)} runs drifting", every)
     return out
+
+
+def bed_order(df: pd.DataFrame) -> list[str]:
+    """The table's bed sizes, smallest box first (then by name)."""
+    if df.empty:
+        return []
+    beds = bed_sizes(df)
+    area = df["box_area"] if "box_area" in df else pd.Series(0.0, index=df.index)
+    size = area.groupby(beds).min().fillna(0.0)
+    return sorted(size.index, key=lambda b: (float(size[b]), b))
+
+
+def bed_claims(df: pd.DataFrame, analysis: dict) -> dict[str, list[Claim]]:
+    """Per bed size (smallest first), the :func:`claims` on that bed's runs alone."""
+    return {bed: claims(df, analysis, bed) for bed in bed_order(df)}
 
 
 def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
@@ -597,6 +739,125 @@ def target_lines(df: pd.DataFrame) -> list[str]:
     return lines + [""]
 
 
+
+
+def _short(verdict: str) -> str:
+    """A verdict's first words for the per-bed matrix (the block below gives it in full)."""
+    for head in ("not reproduced", "reproduced", "partly", "inconclusive", "not tested", "yes", "no"):
+        if verdict.startswith(head):
+            return head
+    return verdict
+
+
+def claims_lines(per_bed: dict[str, list[Claim]], runs: dict[str, int]) -> list[str]:
+    """Markdown: one verdict per paper claim and bed size (a column per bed, smallest first), then per bed the
+    verdicts in full with the numbers, their 95 % intervals, the paper's statement and the sources used."""
+    beds = list(per_bed)
+    if not beds:
+        return []
+    names = list(dict.fromkeys(c.claim for cl in per_bed.values() for c in cl))
+    paper = {c.claim: c.paper for cl in per_bed.values() for c in cl}
+    lines = ["Each bed size is judged on its own runs: points of different beds are never fitted together (the "
+             "paper warns that much smaller domains accumulate net motion, Sec. II).", "",
+             "| claim | paper | " + " | ".join(f"{b} ({runs.get(b, 0)} runs)" for b in beds) + " |",
+             "|---|---|" + "---|" * len(beds)]
+    for name in names:
+        cells = []
+        for b in beds:
+            c = next((c for c in per_bed[b] if c.claim == name), None)
+            cells.append(_short(c.verdict) if c else "not tested")
+        lines.append(f"| {name} | {paper.get(name) or '—'} | " + " | ".join(cells) + " |")
+    for b in beds:
+        lines += ["", f"### {b}", "", "| claim | verdict | numbers (95 % intervals) | runs by kernel (fingerprint) |",
+                  "|---|---|---|---|"]
+        lines += [f"| {c.claim} | {c.verdict} | {c.numbers} | {c.rests_on or '—'} |" for c in per_bed[b]]
+    return lines
+
+
+def paper_lines() -> list[str]:
+    """Markdown: what the paper states about each claim (validation/data/paper_figures.yaml), with provenance."""
+    from validation.paper import CLAIMS_FILE, NOT_GIVEN, PAPER_CLAIMS
+
+    lines = [f"From validation/{CLAIMS_FILE.parent.name}/{CLAIMS_FILE.name} (Hilton & Tordesillas, PRE 88, 062203 (2013)). "
+             f"The paper prints no data table and no fitted slope, intercept, α or β; where it gives no number the "
+             f"report says \"{NOT_GIVEN}\". Its figures are not digitised here.", "",
+             "| claim | stated for | where | the paper's words | numbers | compared how |", "|---|---|---|---|---|---|"]
+    for c in PAPER_CLAIMS.values():
+        nums = ", ".join(f"{k} = {v:g}" for k, v in c.values.items())
+        if c.not_given:
+            nums = "; ".join(p for p in (nums, f"{', '.join(c.not_given)}: {NOT_GIVEN}") if p)
+        lines.append(f"| {c.name} | {c.applies_to} | {c.where} | “{c.quote}” | {nums or NOT_GIVEN} | {c.tolerance}"
+                     f"{' — ' + c.note if c.note else ''} |")
+    return lines
+
+
+def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+    """The finite-size study from the table's own rows (validation.studies.cost.size_beds / size_rows: the
+    same table ``dragbench cost --study drag-size`` builds from a fresh sweep): per bed of the study, smallest
+    first, each run at θ = 15°, Fr = 0.5, 1, 2 with particles, steps, wall time, its interval and the largest
+    bed's comparison; a bed without runs is "not run yet" (or refused by its preset).  The study's radius comes
+    first; rows at other radii of that point set are listed apart, each against its own largest bed.  Returns
+    (tidy frame for the CSV, Markdown lines)."""
+    from validation.studies.cost import (SIZE_BEDS, SIZE_FRICTION, SIZE_FROUDE, SIZE_RADIUS, size_beds,
+                                         size_point_refused, size_rows)
+
+    plain = df[~df["engine"].astype(str).str.contains(" [", regex=False)] if not df.empty else df
+    rows = plain.to_dict("records")
+    others = sorted({float(r["radius"]) for r in rows
+                     if any(size_beds([r], radius=float(r["radius"])).values())} - {SIZE_RADIUS})
+    frames = []
+    lines = [f"The finite-size point set: θ = {SIZE_FRICTION:g}°, Fr = {', '.join(f'{f:g}' for f in SIZE_FROUDE)} on the "
+             f"beds {', '.join(f'`{b}`' for b in SIZE_BEDS)} (smallest first), each against the largest bed measured "
+             "(relative difference; the last bed has none). Built from the stored runs by the same code as "
+             "`dragbench cost --study drag-size` (validation/studies/cost.py, size_rows); also in "
+             "`finite_size.csv`. Wall time and steps are per run; a run's interval is its 95 % half-width."]
+    for radius in [SIZE_RADIUS, *others]:
+        engines = sorted({r["engine"] for r in rows if any(size_beds([r], radius=radius).values())}) or ["reference"]
+        for engine in engines:
+            beds = size_beds([r for r in rows if r["engine"] == engine], radius=radius)
+            table = pd.DataFrame(size_rows(engine, beds))
+            title = (f"R = {radius:g} m (the study's radius), {engine}" if radius == SIZE_RADIUS else
+                     f"R = {radius:g} m ({engine}; not the study's R = {SIZE_RADIUS:g} m: listed apart)")
+            lines += ["", f"### {title}", "",
+                      "| bed | box [m²] | particles | Fr | mean drag F [N] ± 95 % | F vs largest bed | κ | κ vs largest bed "
+                      "| converged | steps | wall s per run | kernel |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            missing = []
+            for name in SIZE_BEDS:
+                sub = table[table["bed"] == name] if not table.empty else table
+                if sub.empty and radius != SIZE_RADIUS:
+                    continue                # another radius: only what was run
+                if sub.empty:
+                    why = size_point_refused(name, radius)
+                    status = f"refused by the preset: {why}" if why else "not run yet"
+                    area = SIZE_BEDS[name].box_x * SIZE_BEDS[name].box_y
+                    lines.append(f"| {name} | {area:g} | — | — | {status} | | | | | | | |")
+                    missing.append({"study": "drag-size", "engine": engine, "bed": name, "knob_value": area,
+                                    "status": status})
+                    continue
+                drag = sub[sub["quantity"] == "mean_drag"].set_index("froude")
+                kap = sub[sub["quantity"] == "kappa"].set_index("froude")
+                for fr, d in drag.iterrows():
+                    k = kap.loc[fr]
+                    lines.append(f"| {name} | {d['knob_value']:g} | {d['particles']} | {fr:.3g} | "
+                                 f"{_fmt(d['value'], d['interval'])} | {_pct(d['error'])} | {k['value']:.3g} | "
+                                 f"{_pct(k['error'])} | {'yes' if d['converged'] else 'no'} | {d['steps']} | "
+                                 f"{two_sig(d['wall_time'])} | {str(d['source_fingerprint'])[:8] or '—'} |")
+            if not table.empty:
+                fits = table[table["quantity"] == "fit_slope"]
+                lines += ["", "| bed | fit slope dF̄/dFr (least squares over its Fr) | vs largest bed | wall s, all its runs |",
+                          "|---|---|---|---|"]
+                lines += [f"| {r['bed']} | {_fmt(r['value'])} | {_pct(r['error'])} | {two_sig(r['wall_time'])} |"
+                          for r in fits.to_dict("records")]
+            frames.append(pd.concat([table.assign(status="measured"), pd.DataFrame(missing)], ignore_index=True)
+                          .assign(radius=radius))
+    return (pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()), lines
+
+
+def _pct(x) -> str:
+    """A relative difference as a percentage ("—" when there is nothing to compare)."""
+    return f"{100 * float(x):.1f} %" if x is not None and math.isfinite(float(x)) else "—"
+
+
 def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
     """Markdown rows describing each bed used (settling outcome, surface, intruder depth)."""
     lines = []
@@ -634,6 +895,9 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
     except ImportError:
         log.info("report: pyarrow not installed; no Parquet table")
     atomic_write_bytes(rep / "analysis.json", json.dumps(analysis, indent=2, default=float).encode())
+    if not df.empty:
+        sizes, size_lines = finite_size(df)
+        atomic_write_bytes(rep / "finite_size.csv", sizes.to_csv(index=False).encode())
     cross = pd.DataFrame(analysis["cross_engine"])
     figs = {
         "Fig. 3 — drag history and cumulative average": fig_history(df, out, rep / "fig3_force_history.png"),
@@ -644,7 +908,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         "Cross-engine drag ratios": fig_cross(cross, rep / "cross_engine.png"),
         "Drag fluctuations — spectra and force drops": fig_fluctuations(df, out, rep / "fluctuations.png"),
     }
-    lines = ["# Intruder drag: sweep report", ""]
+    lines = [f"# Intruder drag: {'campaign report (results store)' if (out / 'store.json').exists() else 'sweep report'}", ""]
     top = branch_verdict_lines(load_branch_studies(out)) + ([] if cross.empty else verdict_lines(cross))
     if top:
         lines += ["## Verdicts: do the engines compute the same drag on the same bed?", ""] + top
@@ -664,9 +928,11 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
                   "holds fewer than 30 autocorrelation times τ, and a claim resting on one is inconclusive. "
                   "κ uses Eq. 6 as printed, "
                   "κ = Z(R+r)²/(n·2√3 r²), which equals 1 in the paper's stated static limit.", "",
-                  "## Paper claims", "", "| claim | this sweep | numbers |", "|---|---|---|"]
-        for claim, verdict, nums in claims(df, analysis):
-            lines.append(f"| {claim} | {verdict} | {nums} |")
+                  "## Paper claims, per bed size", ""]
+        runs = bed_sizes(df).value_counts().to_dict()
+        lines += claims_lines(bed_claims(df, analysis), runs)
+        lines += ["", "## What the paper states", ""] + paper_lines()
+        lines += ["", "## What bed size costs", ""] + size_lines
         lines += ["", "## Cross-engine comparison", ""]
         if cross.empty:
             lines.append("No point was run on more than one engine.")
@@ -676,12 +942,14 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if adaptive:
             lines += ["", "## Adaptive run length", ""] + adaptive
         lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
-        lines += ["", "## Runs", "", "| engine | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
+        lines += ["", "## Runs", "", "| engine | bed | kernel | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"
                   " window [s] | wall s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for r in df.itertuples():
-            lines.append(f"| {r.engine} | {r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {r.froude:.3g} | "
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        beds = bed_sizes(df)
+        for i, r in zip(df.index, df.itertuples()):
+            lines.append(f"| {r.engine} | {beds[i]} | {str(getattr(r, 'source_fingerprint', '') or '—')[:8]} | "
+                         f"{r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {r.froude:.3g} | "
                          f"{_fmt(r.normalised_force, r.normalised_force_ci)} | {r.contacts:.3g} | {r.coordination:.3g} | "
                          f"{r.kappa:.3g} | {r.power_per_contact:.3g} | {r.tau:.3g} | {'yes' if r.converged else 'no'} | "
                          f"{_fmt(r.first_half_force, r.first_half_ci, 4)} / {_fmt(r.second_half_force, r.second_half_ci, 4)}"

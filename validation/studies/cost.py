@@ -26,13 +26,16 @@ Studies (``run_study(name, ...)``):
     window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
     (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).
 ``drag-size``
-    What bed size costs: mean drag, κ and the slope of F̄ against Fr at θ = 15°, R = 75 mm, Fr = 0.5, 1 and 2
-    on the ``paper-mini``, ``paper-half`` and ``paper`` beds (validation/drag/presets.py; ``--quick``:
-    ``paper-mini`` only), each against the largest bed measured, with the wall time per run.  The runs are
-    ordinary drag-sweep jobs (validation/drag/sweep.py) under ``<out>/drag-size/<preset>`` with the bed cache
-    ``<out>/cache``: a ``dragbench drag`` sweep with that --out and --cache is reused, and its jobs can go
-    into the results store (``dragbench store add``).  R = 75 mm is the largest of the paper's radii that the
-    ``paper-mini`` box holds (validation/drag/presets.py), so every bed runs the same intruder.
+    What bed size costs: mean drag, κ and the slope of F̄ against Fr at θ = 15°, R = 0.1 m, Fr = 0.5, 1 and 2
+    on the ``paper-mini``, ``paper-half`` and ``paper`` beds (validation/drag/presets.py; ``--quick``: the
+    smallest of them that holds the intruder), each against the largest bed measured, with the wall time per
+    run.  R = 0.1 m is the campaign's radius (Fig. 2 and 3 of the paper), so the campaign's paper-scale points
+    are the largest bed of this study; a bed whose preset refuses the point (``paper-mini``: its 0.5 m
+    transverse period is too short for R = 0.1 m, see :meth:`DragSetup.validate`) is skipped and named.
+    The runs are ordinary drag-sweep jobs (validation/drag/sweep.py) under ``<out>/drag-size/<preset>`` with
+    the bed cache ``<out>/cache``: a ``dragbench drag`` sweep with that --out and --cache is reused, and its
+    jobs can go into the results store (``dragbench store add``), whose report builds the same table from
+    the stored rows (:func:`size_beds`, :func:`size_rows`).
 ``effects``
     Reference engine only, the same settled ``ci-tiny`` bed and intruder: wall time per step with friction
     history, normal damping, rotation each switched off, and the neighbour-list skin from 0.05 to 0.8 r̄;
@@ -61,7 +64,8 @@ from .cache import MeasurementCache
 log = logging.getLogger(__name__)
 
 __all__ = ["COLUMNS", "STUDIES", "TARGETS", "EFFECT_VARIANTS", "run_study", "collision_errors",
-           "drag_measurement", "windowed_intervals", "effect_timings", "cheapest"]
+           "drag_measurement", "windowed_intervals", "effect_timings", "cheapest", "SIZE_BEDS", "SIZE_RADIUS",
+           "SIZE_FROUDE", "SIZE_FRICTION", "size_beds", "size_rows", "size_point_refused"]
 
 COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "value", "error", "reference",
            "wall_time", "steps", "particles", "pairs", "notes"]
@@ -448,8 +452,40 @@ def _size_beds() -> dict:
 #: the drag-size study's beds (smallest first), point and friction angle
 SIZE_BEDS = _size_beds()
 SIZE_FROUDE = (0.5, 1.0, 2.0)
-SIZE_RADIUS = 0.075
+SIZE_RADIUS = 0.1
 SIZE_FRICTION = 15.0
+
+
+def size_point_refused(name: str, radius: float | None = None) -> str | None:
+    """Why the bed ``name`` cannot run the drag-size point (its preset's one-line refusal), None when it can."""
+    base = SIZE_BEDS[name]
+    r = SIZE_RADIUS if radius is None else radius
+    try:
+        base.with_(intruder_radius=r, speed=SIZE_FROUDE[0] * math.sqrt(base.gravity * r) / 2.0,
+                   friction_angle=SIZE_FRICTION).validate()
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def size_beds(rows, radius: float | None = None, names=None) -> dict[str, list[dict]]:
+    """The drag-size point set among finished sweep rows (a fresh sweep's or the results store's): per bed of
+    :data:`SIZE_BEDS` (smallest first; ``names``: those beds only), its rows at θ = SIZE_FRICTION, R = ``radius``
+    (default SIZE_RADIUS) and Fr in SIZE_FROUDE, each with ``box_area`` (its own box when the row carries
+    ``box_x``/``box_y``, else its preset's) — the input of :func:`size_rows`.  A bed with none maps to []."""
+    r0 = SIZE_RADIUS if radius is None else radius
+    out = {name: [] for name in (SIZE_BEDS if names is None else names)}
+    for r in rows:
+        name = r.get("preset")
+        if name not in out or not math.isclose(float(r["radius"]), r0, rel_tol=1e-9) \
+                or not math.isclose(float(r["friction_angle"]), SIZE_FRICTION, abs_tol=1e-9) \
+                or not any(math.isclose(float(r["froude"]), fr, rel_tol=1e-6) for fr in SIZE_FROUDE):
+            continue
+        box = (r.get("box_x"), r.get("box_y"))
+        area = (float(box[0]) * float(box[1]) if all(b is not None and b == b for b in box)
+                else SIZE_BEDS[name].box_x * SIZE_BEDS[name].box_y)
+        out[name].append({**r, "box_area": area})
+    return out
 
 
 def fit_slope(froude, force) -> float:
@@ -486,7 +522,10 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
             area = r["box_area"]
             common = dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, Fr = {r['froude']:.3g}",
                           knob_value=area, wall_time=r["wall_time"], steps=r["steps"],
-                          particles=r["particle_count"], pairs=r.get("pairs"))
+                          particles=r["particle_count"], pairs=r.get("pairs"),
+                          # beside COLUMNS, for a report's table (run_study keeps COLUMNS only)
+                          bed=bed, froude=r["froude"], source_fingerprint=r.get("source_fingerprint", ""),
+                          converged=bool(r.get("converged", True)))
             note = (f"{bed} ({area:g} m² box, {r['particle_count']} particles); Fr = {r['froude']:.3g}, "
                     f"v = {r['speed']:.4g} m/s; this run ±{r['mean_force_ci'] / r['mean_force']:.2%}, "
                     f"{'converged' if r.get('converged', True) else 'unconverged'}")
@@ -495,6 +534,7 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
                 rb = base[{"mean_drag": "mean_force", "kappa": "kappa"}[quantity]] if base else math.nan
                 rci = (base["mean_force_ci"] / base["mean_force"]) if base and quantity == "mean_drag" else math.nan
                 out.append(dict(common, quantity=quantity, value=value, error=rel(value, rb) if base else math.nan,
+                                interval=r["mean_force_ci"] if quantity == "mean_drag" else math.nan,
                                 reference=f"{label} (relative difference; reference 95 % interval ±{rci:.2%})"
                                 if quantity == "mean_drag" else f"{label} (relative difference)", notes=note))
         slope = fit_slope([r["froude"] for r in rows], [r["normalised_force"] for r in rows])
@@ -504,7 +544,9 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
                         knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope,
                         error=rel(slope, ref_slope), reference=f"{ref_bed} slope dF̄/dFr (relative difference)",
                         wall_time=float(sum(r["wall_time"] for r in rows)), steps=int(sum(r["steps"] for r in rows)),
-                        particles=rows[0]["particle_count"], pairs=None,
+                        particles=rows[0]["particle_count"], pairs=None, bed=bed, froude=math.nan, interval=math.nan,
+                        source_fingerprint=", ".join(sorted({str(r.get("source_fingerprint", "")) for r in rows})),
+                        converged=all(bool(r.get("converged", True)) for r in rows),
                         notes=f"F̄ = a + b Fr least squares over Fr = {points}; "
                               "wall time: all the bed's runs"))
     return out
@@ -515,10 +557,20 @@ def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None) ->
     from adapters.errors import EngineError
     from validation.drag.sweep import grid, run_sweep
 
-    names = list(SIZE_BEDS)[:1] if quick else list(SIZE_BEDS)
+    names = []
+    for name in SIZE_BEDS:
+        why = size_point_refused(name)
+        if why:
+            log.warning("drag-size: %s cannot run R = %g m, θ = %g°: %s; skipped", name, SIZE_RADIUS, SIZE_FRICTION, why)
+        else:
+            names.append(name)
+    if not names:
+        raise ValueError(f"drag-size: no bed of {', '.join(SIZE_BEDS)} holds R = {SIZE_RADIUS:g} m "
+                         "(each preset refuses it; see the warnings)")
+    names = names[:1] if quick else names
     rows = []
     for engine in engines:
-        beds = {}
+        found = []
         for name in names:
             base = SIZE_BEDS[name]
             speeds = [fr * math.sqrt(base.gravity * SIZE_RADIUS) / 2.0 for fr in SIZE_FROUDE]
@@ -527,7 +579,8 @@ def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None) ->
                             cache_dir=bed_dir, like_for_like=False, timeout=(options or {}).get("timeout"))
             for f in res.failed:
                 log.warning("drag-size: %s on %s, v = %g failed: %s", engine, name, f["speed"], f["error"].splitlines()[0])
-            beds[name] = [{**r, "box_area": base.box_x * base.box_y} for r in res.rows]
+            found += res.rows
+        beds = size_beds(found, names=names)
         if not any(beds.values()):
             raise EngineError(f"{engine}: every drag-size run failed")
         rows += size_rows(engine, beds)

@@ -27,7 +27,7 @@ def paper_like(noise: float = 0.0, seed: int = 0) -> pd.DataFrame:
 
 
 def verdicts(df):
-    return {c: v for c, v, _ in claims(df, analyse(df))}
+    return {c.claim: c.verdict for c in claims(df, analyse(df))}
 
 
 def test_a_paper_like_table_reproduces_every_claim():
@@ -36,7 +36,7 @@ def test_a_paper_like_table_reproduces_every_claim():
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "reproduced"
     assert v["Frictionless bed: no plateau below Fr = 1"] == "reproduced"
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "reproduced"
-    assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "reproduced"
+    assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"] == "reproduced"
     assert v["F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)"] == "reproduced"
     assert v["Nonzero drag as Fr → 0 (fitted intercept > 0)"] == "reproduced"
 
@@ -54,7 +54,7 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "not reproduced"
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "not reproduced"
-    assert v["κ = 1 + Fr/5 (Eq. 6 as printed)"] == "not reproduced"
+    assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"] == "not reproduced"
 
 
 def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive():

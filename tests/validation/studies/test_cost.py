@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -295,3 +296,45 @@ def test_drag_size_study_runs_sweep_jobs_and_reuses_them(tmp_path, monkeypatch):
     assert np.allclose(again["value"].astype(float), frame["value"].astype(float), equal_nan=True)
     paths = write_cost_report(frame, "drag-size", tmp_path, "dragbench cost --study drag-size --quick")
     assert "ci-tiny, Fr = 0.5" in pd.read_csv(paths["csv"])["setting"].tolist()
+
+
+def test_size_beds_pick_the_study_point_from_any_rows():
+    def row(preset, radius=cost.SIZE_RADIUS, froude=1.0, theta=cost.SIZE_FRICTION, **extra):
+        return {"preset": preset, "radius": radius, "froude": froude, "friction_angle": theta, **extra}
+
+    rows = [row("paper-half"), row("paper-half", froude=2.0 + 1e-9), row("paper-half", froude=1.5),
+            row("paper-half", theta=0.0), row("paper-half", radius=0.075), row("paper", box_x=2.0, box_y=1.0),
+            row("ci-tiny")]
+    beds = cost.size_beds(rows)
+    assert list(beds) == list(cost.SIZE_BEDS) == ["paper-mini", "paper-half", "paper"]       # smallest first
+    assert [r["froude"] for r in beds["paper-half"]] == [1.0, 2.0 + 1e-9] and beds["paper-mini"] == []
+    assert beds["paper-half"][0]["box_area"] == 1.0 and beds["paper"][0]["box_area"] == 2.0   # its own box
+    assert [r["radius"] for r in cost.size_beds(rows, radius=0.075)["paper-half"]] == [0.075]
+    assert cost.SIZE_RADIUS == 0.1
+
+
+def test_drag_size_skips_a_bed_that_cannot_hold_the_intruder(tmp_path, monkeypatch):
+    from validation.drag import sweep as sweepmod
+
+    assert "box_y = 0.5" in cost.size_point_refused("paper-mini")
+    assert cost.size_point_refused("paper-half") is None and cost.size_point_refused("paper-mini", 0.075) is None
+    ran = []
+
+    class Result:
+        failed = []
+
+        def __init__(self, setups):
+            self.rows = [{"preset": s.name, "radius": s.intruder_radius, "froude": 2 * s.speed / math.sqrt(9.8 * 0.1),
+                          "friction_angle": s.friction_angle, "mean_force": 10.0, "mean_force_ci": 1.0,
+                          "normalised_force": 5.0, "kappa": 1.1, "speed": s.speed, "particle_count": 11300,
+                          "wall_time": 3.0, "steps": 100} for s in setups]
+
+    monkeypatch.setattr(sweepmod, "run_sweep", lambda setups, engines, out, **kw: ran.append(setups[0].name)
+                        or Result(setups))
+    frame = cost.run_study("drag-size", ["reference"], tmp_path, quick=True)
+    assert ran == ["paper-half"]             # quick: the smallest bed that holds R = 0.1 m, not paper-mini
+    assert set(frame["setting"]) == {"paper-half, Fr = 0.5", "paper-half, Fr = 1", "paper-half, Fr = 2",
+                                     "paper-half, fit over Fr"}
+    monkeypatch.setattr(cost, "SIZE_BEDS", {"paper-mini": cost.SIZE_BEDS["paper-mini"]})
+    with pytest.raises(ValueError, match="no bed of paper-mini holds R = 0.1 m"):
+        cost.run_study("drag-size", ["reference"], tmp_path)
