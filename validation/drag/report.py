@@ -322,7 +322,7 @@ def _force_panels(df, analysis, path, frictional: bool):
     from validation.paper import PAPER_CLAIMS
 
     sub = sub.assign(bed_size=bed_sizes(sub))
-    fig, axes = plt.subplots(len(thetas), 1, figsize=(8, 3.8 * len(thetas)), squeeze=False)
+    fig, axes = plt.subplots(len(thetas), 1, figsize=(10, 3.8 * len(thetas)), squeeze=False)
     for i, th in enumerate(thetas):
         ax = axes[i][0]
         g = sub[sub["friction_angle"] == th]
@@ -345,11 +345,11 @@ def _force_panels(df, analysis, path, frictional: bool):
         if frictional:
             lin = PAPER_CLAIMS["linear_above"]
             ax.axvline(lin.values["fr_split"], color="0.4", lw=0.8, ls=":",
-                       label=f"paper ({lin.where}): linear above Fr ~ {lin.values['fr_split']:g}, "
-                             f"R² > {lin.values['r2_min']:g}; no fitted slope or intercept given")
+                       label=f"paper (Fig. 4): linear above Fr ~ {lin.values['fr_split']:g}, "
+                             f"R² > {lin.values['r2_min']:g}\n(no slope or intercept printed)")
         else:
             sq = PAPER_CLAIMS["frictionless_sqrt"]
-            ax.plot([], [], " ", label=f"paper ({sq.where}): {sq.stated}; no constants given")
+            ax.plot([], [], " ", label=f"paper (Fig. 5): {sq.stated}\n(no constants printed)")
         ax.set_title(f"θ = {th:g}° (95 % intervals)", fontsize=9)
         ax.set_xlabel("Fr = 2v/√(gR)")
         ax.set_ylabel("F̄ = F / (m̄ g)")
@@ -379,13 +379,13 @@ def fig_kappa(df, path):
     from validation.paper import PAPER_CLAIMS
 
     paper = PAPER_CLAIMS["kappa"]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(10, 4))
     for k, ((eng, bed, th), g) in enumerate(df.assign(bed_size=bed_sizes(df)).groupby(["engine", "bed_size", "friction_angle"])):
         ax.errorbar(g["froude"], g["kappa"], yerr=kappa_ci(g), fmt=MARKERS[k % len(MARKERS)], capsize=2,
                     label=f"{eng}, {bed}, θ = {th:g}°")
     x = np.linspace(0, df["froude"].max() * 1.05, 20)
     ax.plot(x, paper.values["intercept"] + paper.values["slope"] * x, "k-",
-            label=f"paper ({paper.where}): {paper.stated}")
+            label=f"paper (Fig. 6): {paper.stated}")
     ax.set_xlabel("Fr")
     ax.set_ylabel("κ = Z (R+r)² / (n 2√3 r²)")
     _legend(ax)
@@ -403,7 +403,7 @@ def fig_power(df, analysis, path):
     from validation.paper import PAPER_CLAIMS
 
     paper = PAPER_CLAIMS["power"]
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(10, 4))
     for k, ((eng, bed, th), g) in enumerate(df.assign(bed_size=bed_sizes(df)).groupby(["engine", "bed_size", "friction_angle"])):
         line = ax.errorbar(g["speed"], g["power_per_contact"], yerr=power_ci(g), fmt=MARKERS[k % len(MARKERS)],
                            capsize=2, label=f"{eng}, {bed}, θ = {th:g}°")[0]
@@ -412,7 +412,7 @@ def fig_power(df, analysis, path):
         if entry and entry.get("fit") and "slope" in entry["fit"]:
             x = np.linspace(0, g["speed"].max() * 1.05, 20)
             ax.plot(x, entry["fit"]["intercept"] + entry["fit"]["slope"] * x, "-", color=line.get_color(), lw=1)
-    ax.plot([], [], " ", label=f"paper ({paper.where}): {paper.stated}; no α or β given")
+    ax.plot([], [], " ", label=f"paper (Fig. 7, Eq. 7): {paper.stated}\n(no α or β printed)")
     ax.set_xlabel("v [m/s]")
     ax.set_ylabel("F √(gR) / n [W]")
     _legend(ax)
