@@ -175,16 +175,20 @@ def _pool_origins(df: pd.DataFrame, order: pd.Series, origin: list[str], notes: 
                 df.at[idx, "engine"] = f"{engine} [{tag}]"
                 notes.append(f"1 {engine} run at {dict(zip(points, point))} also run later (that one is used) "
                              f"shown as '{engine} [{tag}]'")
+    pooled = []
     if origin:
-        for engine, group in df[~df["engine"].str.contains(r"\[", regex=True)].groupby("engine"):
+        for engine, group in df[~df["engine"].str.contains(" [", regex=False)].groupby("engine"):
             ident = group[origin].astype(str).agg(" ".join, axis=1)
             if ident.nunique() > 1:
-                notes.append(f"{engine}: runs of {ident.nunique()} engine identities pooled point by point "
-                             f"({'; '.join(f'{v}: {n} run(s)' for v, n in sorted(ident.value_counts().items()))}); "
-                             "each verdict names the fingerprints it rests on")
+                pooled.append(f"{engine}: runs of {ident.nunique()} engine identities pooled point by point "
+                              f"({'; '.join(f'{v}: {n} run(s)' for v, n in sorted(ident.value_counts().items()))}); "
+                              "each verdict names the fingerprints it rests on")
     for note in notes:
         log.warning("report: %s", note)
+    for note in pooled:
+        log.info("report: %s", note)
     df.attrs["separated"] = notes
+    df.attrs["pooled"] = pooled
     return df
 
 
@@ -915,6 +919,11 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
     if df.attrs.get("separated"):
         lines += ["## Runs kept apart", "", "These runs were not pooled with the others of their engine:", ""]
         lines += [f"- {note}" for note in df.attrs["separated"]] + [""]
+    if df.attrs.get("pooled"):
+        lines += ["## Engine identities pooled", "", "A results store's campaign outlives kernel versions (the "
+                  "physics the same to round-off): these engines' runs of different identities are fitted together, "
+                  "point by point, and each verdict below names the fingerprints it rests on:", ""]
+        lines += [f"- {note}" for note in df.attrs["pooled"]] + [""]
     if df.empty:
         lines += ["No finished jobs under this directory."]
     else:

@@ -60,7 +60,7 @@ def test_a_verdict_names_the_kernel_fingerprints_it_rests_on():
         bed_rows("paper", 100.0, 10.0, fr=(3.0, 4.0), fingerprint="bbbb2222")
     df = separate_origins(pd.DataFrame(rows), pool=True)
     assert set(df["engine"]) == {"reference"}           # different points: pooled into one curve
-    assert any("2 engine identities pooled" in n for n in df.attrs["separated"])
+    assert any("2 engine identities pooled" in n for n in df.attrs["pooled"]) and df.attrs["separated"] == []
     (bed, cl), = bed_claims(df, analyse(df)).items()
     linear = next(c for c in cl if c.claim == LINEAR)
     assert linear.verdict == "reproduced" and linear.rests_on == "aaaa1111 (3 runs), bbbb2222 (2 runs)"
@@ -158,6 +158,7 @@ def test_the_store_report_has_a_verdict_per_bed_the_paper_column_and_the_size_cs
     # a column per bed, smallest first
     assert header.index("paper-mini (1 × 0.5 m") < header.index("paper-half (1 × 1 m") < header.index("paper (2 × 2 m")
     assert "### paper-half (1 × 1 m, depth 0.7 m)" in text and "aaaa1111 (3 runs)" in text
+    assert "## Engine identities pooled" in text and "## Runs kept apart" not in text
     assert "κ = 1 + Fr/5 (Sec. III, Fig. 6, Eq. 6; Sec. IV)" in text and "the paper gives no number" in text
     assert "## What bed size costs" in text
     csv = pd.read_csv(store / "report" / "finite_size.csv")
