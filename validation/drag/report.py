@@ -763,7 +763,8 @@ def claims_lines(per_bed: dict[str, list[Claim]], runs: dict[str, int]) -> list[
     paper = {c.claim: c.paper for cl in per_bed.values() for c in cl}
     lines = ["Each bed size is judged on its own runs: points of different beds are never fitted together (the "
              "paper warns that much smaller domains accumulate net motion, Sec. II).", "",
-             "| claim | paper | " + " | ".join(f"{b} ({runs.get(b, 0)} runs)" for b in beds) + " |",
+             "| claim | paper | " + " | ".join(f"{b} ({runs.get(b, 0)} run{'' if runs.get(b, 0) == 1 else 's'})"
+                                              for b in beds) + " |",
              "|---|---|" + "---|" * len(beds)]
     for name in names:
         cells = []
