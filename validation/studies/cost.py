@@ -27,11 +27,13 @@ Studies (``run_study(name, ...)``):
     (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).
 ``drag-size``
     What bed size costs: mean drag, κ and the slope of F̄ against Fr at θ = 15°, R = 0.1 m, Fr = 0.5, 1 and 2
-    on the ``paper-mini``, ``paper-half`` and ``paper`` beds (validation/drag/presets.py; ``--quick``: the
-    smallest of them that holds the intruder), each against the largest bed measured, with the wall time per
-    run.  R = 0.1 m is the campaign's radius (Fig. 2 and 3 of the paper), so the campaign's paper-scale points
-    are the largest bed of this study; a bed whose preset refuses the point (``paper-mini``: its 0.5 m
-    transverse period is too short for R = 0.1 m, see :meth:`DragSetup.validate`) is skipped and named.
+    on the ``paper-small`` (0.6 × 0.6 m), ``paper-half`` (1 × 1 m) and ``paper`` (2 × 2 m) beds, which differ
+    only in lateral size, and on ``paper-mini`` (fewest grains, shallower) where it holds the intruder
+    (validation/drag/presets.py; beds fewest grains first; ``--quick``: the smallest of them that holds the
+    intruder), each against the largest bed measured, with the wall time per run.  R = 0.1 m is the
+    campaign's radius (Fig. 2 and 3 of the paper), so the campaign's paper-scale points are the largest bed
+    of this study; a bed whose preset refuses the point (e.g. ``paper-mini``: its 0.5 m transverse period is
+    too short for R = 0.1 m, see :meth:`DragSetup.validate`) is skipped and named.
     The runs are ordinary drag-sweep jobs (validation/drag/sweep.py) under ``<out>/drag-size/<preset>`` with
     the bed cache ``<out>/cache``: a ``dragbench drag`` sweep with that --out and --cache is reused, and its
     jobs can go into the results store (``dragbench store add``), whose report builds the same table from
@@ -446,7 +448,7 @@ def study_effects(engines, cache, work, bed_dir, quick: bool, options=None) -> l
 def _size_beds() -> dict:
     from validation.drag.presets import PRESETS
 
-    return {name: PRESETS[name] for name in ("paper-mini", "paper-half", "paper")}
+    return {name: PRESETS[name] for name in ("paper-mini", "paper-small", "paper-half", "paper")}
 
 
 #: the drag-size study's beds (smallest first), point and friction angle

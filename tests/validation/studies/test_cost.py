@@ -306,7 +306,7 @@ def test_size_beds_pick_the_study_point_from_any_rows():
             row("paper-half", theta=0.0), row("paper-half", radius=0.075), row("paper", box_x=2.0, box_y=1.0),
             row("ci-tiny")]
     beds = cost.size_beds(rows)
-    assert list(beds) == list(cost.SIZE_BEDS) == ["paper-mini", "paper-half", "paper"]       # smallest first
+    assert list(beds) == list(cost.SIZE_BEDS) == ["paper-mini", "paper-small", "paper-half", "paper"]  # fewest grains first
     assert [r["froude"] for r in beds["paper-half"]] == [1.0, 2.0 + 1e-9] and beds["paper-mini"] == []
     assert beds["paper-half"][0]["box_area"] == 1.0 and beds["paper"][0]["box_area"] == 2.0   # its own box
     assert [r["radius"] for r in cost.size_beds(rows, radius=0.075)["paper-half"]] == [0.075]
@@ -332,9 +332,9 @@ def test_drag_size_skips_a_bed_that_cannot_hold_the_intruder(tmp_path, monkeypat
     monkeypatch.setattr(sweepmod, "run_sweep", lambda setups, engines, out, **kw: ran.append(setups[0].name)
                         or Result(setups))
     frame = cost.run_study("drag-size", ["reference"], tmp_path, quick=True)
-    assert ran == ["paper-half"]             # quick: the smallest bed that holds R = 0.1 m, not paper-mini
-    assert set(frame["setting"]) == {"paper-half, Fr = 0.5", "paper-half, Fr = 1", "paper-half, Fr = 2",
-                                     "paper-half, fit over Fr"}
+    assert ran == ["paper-small"]            # quick: the smallest bed that holds R = 0.1 m, not paper-mini
+    assert set(frame["setting"]) == {"paper-small, Fr = 0.5", "paper-small, Fr = 1", "paper-small, Fr = 2",
+                                     "paper-small, fit over Fr"}
     monkeypatch.setattr(cost, "SIZE_BEDS", {"paper-mini": cost.SIZE_BEDS["paper-mini"]})
     with pytest.raises(ValueError, match="no bed of paper-mini holds R = 0.1 m"):
         cost.run_study("drag-size", ["reference"], tmp_path)
