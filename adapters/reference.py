@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
@@ -210,7 +209,7 @@ class ReferenceEngine(Engine):
             scene, wall_time=wall_time, steps=stats["steps"], contact_model=scene.contact_model, deviations=[],
             input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"],
             stopped=stats["stopped"], pairs=stats.get("pairs"))
-        return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
+        return Result.from_rows(rows, timeseries_columns(scene), metadata, snaps)
 
 
 def continued_scene(scene: Scene, result: Result, **changes) -> Scene:

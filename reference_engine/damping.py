@@ -14,9 +14,8 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
+# scipy (≈ 0.4 s to import) is imported inside the two functions that solve something: an elastic run
+# (e = 1, α = 0) or one whose α is cached never needs it.
 
 __all__ = ["restitution_from_alpha", "alpha_from_restitution", "alpha_free_closed_form", "solve_damped_hertz",
            "ODE_START"]
@@ -46,6 +45,8 @@ def solve_damped_hertz(alpha: float, end_rule: str, dense_output: bool = False):
     bodies never separated within the window, over-damped); ``t_events``/``y_events`` in the order
     [overlap zero, force zero].
     """
+    from scipy.integrate import solve_ivp
+
     if end_rule not in ("free", "clamped"):
         raise ValueError(f"end_rule = {end_rule!r}: allowed: clamped, free")
 
@@ -96,6 +97,8 @@ def alpha_from_restitution(e: float, end_rule: str = "clamped") -> float:
         raise ValueError(f"restitution = {e}: allowed range is (0, 1]")
     if e == 1.0:
         return 0.0
+    from scipy.optimize import brentq
+
     guess = alpha_free_closed_form(e)
     lo, hi = 0.5 * guess, 1.5 * guess + 0.05
     while restitution_from_alpha(hi, end_rule) > e:

@@ -14,17 +14,21 @@ import importlib
 import logging
 import sys
 
-#: the sub-command modules, in the order ``dragbench --help`` lists them
-COMMANDS = (
-    "validation.run_cli",
-    "validation.collide_cli",
-    "validation.drag_cli",
-    "validation.compare_cli",
-    "validation.hard_cases_cli",
-    "validation.cost_cli",
-    "validation.stability_cli",
-    "validation.store_cli",
-)
+#: each sub-command and the module whose ``register`` adds it, in the order ``dragbench --help`` lists them.
+#: A run imports only its own sub-command's module (:func:`command_modules`): the others pull in pandas,
+#: scipy and the drag machinery, which would cost most of a short command's start-up.
+COMMANDS = {
+    "run": "validation.run_cli",
+    "collide": "validation.collide_cli",
+    "engines": "validation.collide_cli",
+    "drag": "validation.drag_cli",
+    "report": "validation.drag_cli",
+    "compare": "validation.compare_cli",
+    "hard-cases": "validation.hard_cases_cli",
+    "cost": "validation.cost_cli",
+    "stability": "validation.stability_cli",
+    "store": "validation.store_cli",
+}
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -58,13 +62,36 @@ def version() -> str:
         return "unknown (not installed)"
 
 
-def build_parser() -> argparse.ArgumentParser:
+class _VersionAction(argparse.Action):
+    """``--version``: looks the installed version up only when asked (the package metadata scan is not free)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(f"dragbench {version()}\n", sys.stdout)     # where argparse's own "version" prints
+        parser.exit()
+
+
+def command_modules(argv: list[str] | None = None) -> list[str]:
+    """The sub-command modules a parser for ``argv`` needs: the one module of the command ``argv`` names,
+    or all of them (in :data:`COMMANDS` order) when it names none or an unknown one, so that ``--help`` lists
+    every command and a mistyped one is refused with the full list.  The command is the first argument that
+    is not an option: none of dragbench's own options (``-h``, ``--version``, ``-v``) takes a value."""
+    command = next((a for a in (argv or []) if not a.startswith("-")), None)
+    if command in COMMANDS:
+        return [COMMANDS[command]]
+    return list(dict.fromkeys(COMMANDS.values()))
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``dragbench`` parser; with ``argv`` that names a sub-command, only that one is registered (see
+    :func:`command_modules`), else all of them."""
     parser = Parser(prog="dragbench", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"dragbench {version()}",
-                        help="print the version and exit")
+    parser.add_argument("--version", action=_VersionAction, help="print the version and exit")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-v info, -vv debug)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
+    for name in command_modules(argv):
         importlib.import_module(name).register(sub)
     return parser
 
@@ -78,7 +105,8 @@ def configure_logging(verbose: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption

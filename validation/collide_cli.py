@@ -153,17 +153,22 @@ def _spec(args) -> CollisionSpec:
 
 
 def collide(args) -> int:
-    from adapters.particles import export_result
-
-    from .collisions import collision_scene
-    from .run_cli import with_snapshots
-
     spec = spec_from_args(args)
-    snapshots = with_snapshots(collision_scene(spec), args.snapshots) if args.snapshots is not None else None
+    snapshots = None
+    if args.snapshots is not None:
+        # only here: run_cli imports pandas, which a plain collide never needs (start-up, README "Performance")
+        from .collisions import collision_scene
+        from .run_cli import with_snapshots
+
+        snapshots = with_snapshots(collision_scene(spec), args.snapshots)
     (name, engine), = build_engines(args, "collide").items()
     outcome, result = run_collision(spec, engine, args.out,
                                     snapshots.recording.snapshot_interval if snapshots is not None else 0.0)
-    files = export_result(result, snapshots, args.out / "particles", name) if snapshots is not None else []
+    files = []
+    if snapshots is not None:
+        from adapters.particles import export_result
+
+        files = export_result(result, snapshots, args.out / "particles", name)
     h = spec.hertz()
     e_star, r_star, m_star = spec.reduced()
     record = {"engine": name, "version": result.metadata.get("version", ""), "dt": spec.time_step,

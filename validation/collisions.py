@@ -13,8 +13,9 @@ import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from collections.abc import Mapping
+
 import numpy as np
-import pandas as pd
 
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 from reference_engine.contact import effective_young
@@ -194,26 +195,31 @@ def zero_crossings(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(t_in), float(t_out)
 
 
-def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: pd.DataFrame) -> CollisionOutcome:
-    """Peak force, max overlap, contact time and restitutions from the recorded body states."""
-    ts = timeseries
-    t = np.concatenate([[0.0], ts["time"].to_numpy()])
-    x0 = np.concatenate([[scene.particles.positions[0, 0]], ts["x_0"].to_numpy()])
+def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: Mapping) -> CollisionOutcome:
+    """Peak force, max overlap, contact time and restitutions from the recorded body states.
+
+    ``timeseries``: a Result's DataFrame or its :attr:`~adapters.result.Result.series` (column → array;
+    that one needs no pandas)."""
+    def col(name: str) -> np.ndarray:
+        return np.asarray(timeseries[name], dtype=float)
+
+    t = np.concatenate([[0.0], col("time")])
+    x0 = np.concatenate([[scene.particles.positions[0, 0]], col("x_0")])
     if spec.plane:
         wall = scene.planes[0].point[0]
         overlap = spec.radius - (wall - x0)
-        v_rel_n_after = -ts["vx_0"].iloc[-1]
-        v_rel_t_after = ts["vy_0"].iloc[-1]
+        v_rel_n_after = -col("vx_0")[-1]
+        v_rel_t_after = col("vy_0")[-1]
     else:
-        x1 = np.concatenate([[scene.particles.positions[1, 0]], ts["x_1"].to_numpy()])
-        y0 = np.concatenate([[0.0], ts["y_0"].to_numpy()])
-        y1 = np.concatenate([[0.0], ts["y_1"].to_numpy()])
+        x1 = np.concatenate([[scene.particles.positions[1, 0]], col("x_1")])
+        y0 = np.concatenate([[0.0], col("y_0")])
+        y1 = np.concatenate([[0.0], col("y_1")])
         dist = np.hypot(x1 - x0, y1 - y0)
         overlap = spec.radius + spec.r2 - dist
-        v_rel_n_after = ts["vx_1"].iloc[-1] - ts["vx_0"].iloc[-1]
-        v_rel_t_after = ts["vy_0"].iloc[-1] - ts["vy_1"].iloc[-1]
+        v_rel_n_after = col("vx_1")[-1] - col("vx_0")[-1]
+        v_rel_t_after = col("vy_0")[-1] - col("vy_1")[-1]
     # normal force on body 0 is along −x (away from the partner)
-    normal_force = np.concatenate([[0.0], -ts["fx_0"].to_numpy()])
+    normal_force = np.concatenate([[0.0], -col("fx_0")])
     t_in, t_out = zero_crossings(t, overlap)
     if not math.isfinite(t_in) or overlap[-1] > 0:
         from adapters.errors import EngineError
@@ -226,7 +232,7 @@ def analyse_collision(spec: CollisionSpec, scene: Scene, timeseries: pd.DataFram
         contact_time=t_out - t_in,
         restitution=restitution,
         tangential_restitution=float(v_rel_t_after / spec.tangential_speed) if oblique else None,
-        angular_velocity=float(ts["wz_0"].iloc[-1]) if oblique else None,
+        angular_velocity=float(col("wz_0")[-1]) if oblique else None,
         rebound_angle=float(math.degrees(math.atan2(v_rel_t_after, v_rel_n_after))) if oblique else None,
     )
 
@@ -238,4 +244,4 @@ def run_collision(spec: CollisionSpec, engine, workdir: str | Path, snapshot_int
     if snapshot_interval:
         scene = scene.with_changes(recording=dataclasses.replace(scene.recording, snapshot_interval=snapshot_interval))
     result = engine.run(scene, Path(workdir))
-    return analyse_collision(spec, scene, result.timeseries), result
+    return analyse_collision(spec, scene, result.series), result

@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from reference_engine.damping import ODE_START, alpha_from_restitution, solve_damped_hertz
 
@@ -136,6 +135,8 @@ def damped_hertz_curve(e_star: float, r_star: float, m_star: float, speed: float
         tau = np.concatenate([tau, tail])
         x = np.concatenate([x, x_end + v_end * (tail - t_f)])
         force = np.concatenate([force, np.zeros(len(tail))])
+    import pandas as pd
+
     return pd.DataFrame({"time": tau * t0, "overlap": x * x0, "force": force * f0})
 
 
