@@ -367,25 +367,52 @@ def _tree_coordinates(positions: np.ndarray, radii: np.ndarray, domain: Domain) 
     return pos, box
 
 
+#: a body more than this many times the median radius is "large" for :func:`near_pairs`: paired by its own
+#: query instead of widening everyone's (the same split as the reference engine's pair list)
+LARGE_RADIUS_FACTOR = 2.5
+
+
 def near_pairs(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pairs (i < j) whose centres lie within 2 r_max, and their centre distances |x_j − x_i| with the minimum
-    image on periodic axes.  Two spheres touch (overlap δ = r_i + r_j − |x_j − x_i| > 0, the paper's Eq. 1)
-    only within this set."""
+    """The pairs (i < j) of overlapping spheres, δ = r_i + r_j − |x_j − x_i| > 0 (the paper's Eq. 1, minimum
+    image on periodic axes), sorted by (i, j), with their centre distances |x_j − x_i|.
+
+    Grains up to LARGE_RADIUS_FACTOR × the median radius are searched within twice the largest of them;
+    each larger body (an intruder) within its radius plus the largest radius.  One search radius of twice
+    the largest body for all would list every grain's whole neighbourhood around an intruder's size — at
+    50 000 grains with a 4× intruder, hundreds of MB of candidate pairs for a check that keeps a handful.
+    """
     from scipy.spatial import cKDTree
 
     empty = np.zeros(0, np.int64)
     if len(radii) < 2:
         return empty, empty, np.zeros(0)
+    radii = np.asarray(radii, float)
     pos, box = _tree_coordinates(positions, radii, domain)
-    pairs = cKDTree(pos, boxsize=box).query_pairs(2.0 * float(np.max(radii)), output_type="ndarray")
+    large = radii > LARGE_RADIUS_FACTOR * float(np.median(radii))
+    small = np.flatnonzero(~large)
+    parts = []
+    if len(small) > 1:
+        ss = cKDTree(pos[small], boxsize=box).query_pairs(2.0 * float(np.max(radii[small])), output_type="ndarray")
+        parts.append(small[ss.astype(np.int64).reshape(-1, 2)])
+    if large.any():
+        tree = cKDTree(pos, boxsize=box)
+        r_max = float(np.max(radii))
+        for b in np.flatnonzero(large):
+            near = np.asarray(tree.query_ball_point(pos[b], radii[b] + r_max), np.int64)
+            near = near[(near != b) & (~large[near] | (near > b))]      # a large–large pair once
+            parts.append(np.column_stack([np.minimum(near, b), np.maximum(near, b)]))
+    pairs = np.concatenate(parts) if parts else np.zeros((0, 2), np.int64)
     if len(pairs) == 0:
         return empty, empty, np.zeros(0)
-    i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
     d = pos[j] - pos[i]
     for axis in range(3):
         if domain.periodic[axis]:
             d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
-    return i, j, np.linalg.norm(d, axis=1)
+    dist = np.linalg.norm(d, axis=1)
+    keep = np.flatnonzero(dist < radii[i] + radii[j])
+    keep = keep[np.lexsort((j[keep], i[keep]))]
+    return i[keep], j[keep], dist[keep]
 
 
 @dataclass(frozen=True, eq=False)
