@@ -370,27 +370,49 @@ def _tree_coordinates(positions: np.ndarray, radii: np.ndarray, domain: Domain) 
 #: a body more than this many times the median radius is "large" for :func:`near_pairs`: paired by its own
 #: query instead of widening everyone's (the same split as the reference engine's pair list)
 LARGE_RADIUS_FACTOR = 2.5
+#: up to this many bodies :func:`near_pairs` tries every pair instead of a k-d tree: as fast, and a small
+#: scene (``dragbench collide``) does not pay scipy.spatial's import (≈ 0.1 s of its start-up)
+ALL_PAIRS_MAX = 256
 
 
 def near_pairs(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pairs (i < j) of overlapping spheres, δ = r_i + r_j − |x_j − x_i| > 0 (the paper's Eq. 1, minimum
     image on periodic axes), sorted by (i, j), with their centre distances |x_j − x_i|.
 
-    Grains up to LARGE_RADIUS_FACTOR × the median radius are searched within twice the largest of them;
-    each larger body (an intruder) within its radius plus the largest radius.  One search radius of twice
-    the largest body for all would list every grain's whole neighbourhood around an intruder's size — at
-    50 000 grains with a 4× intruder, hundreds of MB of candidate pairs for a check that keeps a handful.
+    Candidates: every pair up to ALL_PAIRS_MAX bodies; else from a k-d tree, grains up to
+    LARGE_RADIUS_FACTOR × the median radius within twice the largest of them, each larger body (an
+    intruder) within its radius plus the largest.  One search radius of twice the largest body for all
+    would list every grain's whole neighbourhood around an intruder's size — at 50 000 grains with a 4×
+    intruder, hundreds of MB of candidate pairs for a check that keeps a handful.
     """
-    from scipy.spatial import cKDTree
-
     empty = np.zeros(0, np.int64)
     if len(radii) < 2:
         return empty, empty, np.zeros(0)
     radii = np.asarray(radii, float)
     pos, box = _tree_coordinates(positions, radii, domain)
+    if len(radii) <= ALL_PAIRS_MAX:
+        i, j = (k.astype(np.int64) for k in np.triu_indices(len(radii), 1))
+    else:
+        i, j = _tree_candidates(pos, box, radii)
+    if len(i) == 0:
+        return empty, empty, np.zeros(0)
+    d = pos[j] - pos[i]
+    for axis in range(3):
+        if domain.periodic[axis]:
+            d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
+    dist = np.linalg.norm(d, axis=1)
+    keep = np.flatnonzero(dist < radii[i] + radii[j])
+    keep = keep[np.lexsort((j[keep], i[keep]))]
+    return i[keep], j[keep], dist[keep]
+
+
+def _tree_candidates(pos: np.ndarray, box: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j), i < j, of the pairs :func:`near_pairs` checks on a large scene (see there), each pair once."""
+    from scipy.spatial import cKDTree
+
     large = radii > LARGE_RADIUS_FACTOR * float(np.median(radii))
     small = np.flatnonzero(~large)
-    parts = []
+    parts = [np.zeros((0, 2), np.int64)]
     if len(small) > 1:
         ss = cKDTree(pos[small], boxsize=box).query_pairs(2.0 * float(np.max(radii[small])), output_type="ndarray")
         parts.append(small[ss.astype(np.int64).reshape(-1, 2)])
@@ -401,18 +423,8 @@ def near_pairs(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tupl
             near = np.asarray(tree.query_ball_point(pos[b], radii[b] + r_max), np.int64)
             near = near[(near != b) & (~large[near] | (near > b))]      # a large–large pair once
             parts.append(np.column_stack([np.minimum(near, b), np.maximum(near, b)]))
-    pairs = np.concatenate(parts) if parts else np.zeros((0, 2), np.int64)
-    if len(pairs) == 0:
-        return empty, empty, np.zeros(0)
-    i, j = pairs[:, 0], pairs[:, 1]
-    d = pos[j] - pos[i]
-    for axis in range(3):
-        if domain.periodic[axis]:
-            d[:, axis] -= box[axis] * np.round(d[:, axis] / box[axis])
-    dist = np.linalg.norm(d, axis=1)
-    keep = np.flatnonzero(dist < radii[i] + radii[j])
-    keep = keep[np.lexsort((j[keep], i[keep]))]
-    return i[keep], j[keep], dist[keep]
+    pairs = np.concatenate(parts)
+    return pairs[:, 0], pairs[:, 1]
 
 
 @dataclass(frozen=True, eq=False)

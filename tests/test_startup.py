@@ -1,9 +1,8 @@
 """Start-up: a plain ``dragbench collide`` (and the reference engine's import path) must not import the heavy
-libraries it does not use — pandas, matplotlib, tqdm, and scipy's solvers and statistics — since their
-imports were most of its start-up time (README, "Performance").  scipy itself is not on the list: Numba
-imports ``scipy.linalg`` to find BLAS, and the scene's overlap check uses ``scipy.spatial``.  Checked in a
-fresh interpreter, so nothing this test process imported counts; timings live in benchmarks/startup.py,
-not here."""
+libraries it does not use — pandas, matplotlib, tqdm, and scipy's solvers, statistics and k-d trees — since
+their imports were most of its start-up time (README, "Performance").  scipy itself is not on the list:
+Numba imports ``scipy.linalg`` to find BLAS.  Checked in a fresh interpreter, so nothing this test process
+imported counts; timings live in benchmarks/startup.py, not here."""
 from __future__ import annotations
 
 import json
@@ -18,8 +17,9 @@ from validation import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 #: packages a default collide must not import (reference_engine.damping imports the scipy solvers only to
-#: solve for α; validation.drag.statistics brings scipy.stats)
-HEAVY = ("pandas", "matplotlib", "tqdm", "scipy.integrate", "scipy.optimize", "scipy.stats")
+#: solve for α; validation.drag.statistics brings scipy.stats; adapters.scene.near_pairs needs a k-d tree
+#: only for large scenes)
+HEAVY = ("pandas", "matplotlib", "tqdm", "scipy.integrate", "scipy.optimize", "scipy.stats", "scipy.spatial")
 
 
 def loaded_heavy(code: str, tmp_path: Path) -> list[str]:

@@ -29,12 +29,12 @@ def brute_force(positions, radii, domain):
 
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, True, False), (True, True, True)])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_near_pairs_are_exactly_the_overlapping_pairs(periodic, seed):
+@pytest.mark.parametrize("n", [60, 300])                   # every pair, and the k-d tree (ALL_PAIRS_MAX = 256)
+def test_near_pairs_are_exactly_the_overlapping_pairs(periodic, seed, n):
     rng = np.random.default_rng(seed)
-    n = 300
     domain = Domain((0, 0, 0), (0.4, 0.3, 0.35), periodic)
     positions = rng.uniform(0, 1, (n, 3)) * np.array([0.4, 0.3, 0.35])
-    radii = rng.uniform(0.008, 0.012, n)
+    radii = rng.uniform(0.008, 0.012, n) * (300 / n) ** (1 / 3)     # about as many contacts per body
     radii[:3] = [0.05, 0.06, 0.045]              # large bodies (intruders), among them overlapping each other
     positions[1] = positions[0] + [0.08, 0.0, 0.0]
     positions[2] = positions[0] + [0.0, 0.0, 0.39 if periodic[2] else 0.05]     # across the periodic z boundary
