@@ -30,15 +30,6 @@ from pathlib import Path
 
 PAPER_PARTICLE_STEPS = 5e4 * 1e6          # one paper run: ~50k grains, 10 s at Δt = 1e-5 s
 
-STARTUP_SNIPPET = (
-    "import time; t=time.perf_counter();"
-    "from validation.collisions import CollisionSpec, run_collision;"
-    "from adapters.reference import ReferenceEngine; import tempfile;"
-    "d=tempfile.mkdtemp(); run_collision(CollisionSpec(restitution=0.5, friction_angle=15, angle=30,"
-    " steps_per_contact=50), ReferenceEngine(), d);"
-    "print(time.perf_counter()-t)"
-)
-
 # (label, engine name, options)
 CONFIGS = {
     "reference_1thread": ("reference", {"threads": 1}),
@@ -225,17 +216,18 @@ def run_worker(label, grains, friction_angle, steps) -> dict:
 
 
 def startup_times() -> dict:
-    """Whole-process seconds of one collision run with a cold (empty) and a warm Numba cache."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        out = {}
-        for label in ("cold_jit_s", "warm_cache_s"):
-            t = time.perf_counter()
-            res = subprocess.run([sys.executable, "-c", STARTUP_SNIPPET], env=env, capture_output=True, text=True,
-                                 check=True)
-            out[label] = time.perf_counter() - t
-            out[label.replace("_s", "_inner_s")] = float(res.stdout.strip().splitlines()[-1])
-        return out
+    """Whole-process seconds of the default ``dragbench collide`` on the reference engine (the start-up
+    target): once on an empty Numba cache (its kernels compile), then warm on that cache, best and median of
+    3 with the best CPU seconds (see benchmarks/startup.py for the rest of the start-up figures)."""
+    from .startup import COLLIDE, repeated, run_measured
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+        out = ["--out", str(Path(tmp) / "collide")]
+        cold = run_measured(COLLIDE + out, env)
+        warm = repeated(COLLIDE + out, 3, env)
+    return {"cold_jit_s": cold["wall_s"], "warm_cache_s": warm["wall_best_s"],
+            "warm_cache_median_s": warm["wall_median_s"], "warm_cache_cpu_s": warm["cpu_best_s"]}
 
 
 def available(name: str) -> bool:
@@ -326,7 +318,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=1000, help="steps of the long run (the short one is 1/5)")
     ap.add_argument("--rounds", type=int, default=2, help="alternating rounds; the best counts")
     ap.add_argument("--yade", action="store_true", help="also YADE -j1 on the largest bed (≈10× slower)")
-    ap.add_argument("--startup", action="store_true", help="also time a cold-cache and a warm-cache collision")
+    ap.add_argument("--startup", action="store_true",
+                    help="also time a cold-cache and a warm-cache 'dragbench collide' as whole processes")
     ap.add_argument("--skip-liggghts", action="store_true")
     ap.add_argument("--configs", help=f"comma-separated subset of {', '.join(CONFIGS)} (default: reference and "
                                       "LIGGGHTS, 1 and 2 ways)")
