@@ -3,7 +3,7 @@ on a fresh Numba cache, with or without ``python -m reference_engine.warmup`` fi
 ``scripts/setup.sh`` runs).
 
 Run:  python -m benchmarks.startup [--repeat 5] [--cold] [--after-setup [--drag]] [--imports]
-                                    [--out benchmarks/results]
+                                    [--baseline OTHER_CHECKOUT] [--out benchmarks/results]
 
 Every figure is a fresh interpreter started the way the ``dragbench`` entry point starts one
 (``python -m validation.cli …``), timed from outside (wall and the child's own CPU seconds, ``os.wait4``).
@@ -13,7 +13,8 @@ core takes about its CPU time).  ``--imports`` adds the most expensive imports o
 (``python -X importtime``, top-level modules by cumulative time).  ``--after-setup`` also lists the Numba
 cache index files that the first collide (and, with ``--drag``, the first default ``dragbench drag``) wrote
 after the warm-up: any file there is a kernel the warm-up left uncompiled.  Writes ``startup-<date>.json``
-and ``.md`` into ``--out``.
+and ``.md`` into ``--out``.  ``--baseline`` times another checkout's warm collide too (its sources first on
+the path, its own Numba cache), alternating run by run with this one's, so the two compare.
 """
 from __future__ import annotations
 
@@ -47,10 +48,11 @@ def compiled_between(before: dict, after: dict) -> list[str]:
     return sorted(k for k, v in after.items() if before.get(k) != v)
 
 
-def run_measured(args: list[str], env: dict | None = None) -> dict:
+def run_measured(args: list[str], env: dict | None = None, cwd: Path | None = None) -> dict:
     """Run ``python args`` once; wall seconds, the child's own CPU seconds (user + system) and peak RSS."""
     t = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen([sys.executable, *args], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
     err = proc.stderr.read()
     _pid, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t
@@ -61,14 +63,30 @@ def run_measured(args: list[str], env: dict | None = None) -> dict:
     return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "peak_rss_bytes": usage.ru_maxrss * 1024}
 
 
-def repeated(args: list[str], repeat: int, env: dict | None = None) -> dict:
-    """Best and median of ``repeat`` runs (wall and CPU seconds), the load average before them."""
-    load = os.getloadavg()[0]
-    runs = [run_measured(args, env) for _ in range(repeat)]
+def summary(runs: list[dict], load: float) -> dict:
+    """Best and median wall and CPU seconds of some :func:`run_measured` runs, their largest peak RSS."""
     walls, cpus = [r["wall_s"] for r in runs], [r["cpu_s"] for r in runs]
     return {"wall_best_s": min(walls), "wall_median_s": statistics.median(walls), "cpu_best_s": min(cpus),
             "cpu_median_s": statistics.median(cpus), "peak_rss_bytes": max(r["peak_rss_bytes"] for r in runs),
-            "runs": repeat, "load_average": load}
+            "runs": len(runs), "load_average": load}
+
+
+def repeated(args: list[str], repeat: int, env: dict | None = None) -> dict:
+    """:func:`summary` of ``repeat`` runs, with the load average before them."""
+    load = os.getloadavg()[0]
+    return summary([run_measured(args, env) for _ in range(repeat)], load)
+
+
+def alternating(args: list[str], repeat: int, trees: dict[str, Path]) -> dict[str, dict]:
+    """:func:`summary` per checkout of ``repeat`` rounds, each running ``args`` once in every checkout in
+    turn (cwd and PYTHONPATH the checkout), so that a changing load hits all of them alike."""
+    load = os.getloadavg()[0]
+    runs: dict[str, list] = {name: [] for name in trees}
+    for _ in range(repeat):
+        for name, root in trees.items():
+            env = {**os.environ, "PYTHONPATH": str(root)}
+            runs[name].append(run_measured(args, env, cwd=root))
+    return {name: summary(r, load) for name, r in runs.items()}
 
 
 def import_costs(args: list[str], top: int = 12) -> list[tuple[str, float]]:
@@ -88,7 +106,7 @@ def import_costs(args: list[str], top: int = 12) -> list[tuple[str, float]]:
 
 
 def measure(repeat: int = 5, cold: bool = False, after_setup: bool = False, imports: bool = False,
-            drag: bool = False) -> dict:
+            drag: bool = False, baseline: Path | None = None) -> dict:
     """The start-up figures (see the module docstring); ``cold`` and ``after_setup`` each compile kernels
     into a fresh, temporary Numba cache (tens of seconds; minutes for the warm-up's combinations)."""
     with tempfile.TemporaryDirectory(prefix="startup-") as tmp:
@@ -96,7 +114,14 @@ def measure(repeat: int = 5, cold: bool = False, after_setup: bool = False, impo
         report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "python": sys.version.split()[0],
                   "host_cores": os.cpu_count()}
         run_measured(COLLIDE + out_dir)                      # fill the page cache and this tree's Numba cache
-        report["warm_collide"] = repeated(COLLIDE + out_dir, repeat)
+        if baseline is None:
+            report["warm_collide"] = repeated(COLLIDE + out_dir, repeat)
+        else:
+            here = Path(__file__).resolve().parents[1]
+            run_measured(COLLIDE + out_dir, {**os.environ, "PYTHONPATH": str(baseline)}, cwd=baseline)
+            both = alternating(COLLIDE + out_dir, repeat, {"here": here, "baseline": baseline})
+            report["warm_collide"], report["baseline_warm_collide"] = both["here"], both["baseline"]
+            report["baseline"] = str(baseline)
         report["help"] = repeated(HELP, repeat)
         if cold:
             env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba-cold")}
@@ -121,9 +146,13 @@ def measure(repeat: int = 5, cold: bool = False, after_setup: bool = False, impo
 
 def markdown(report: dict) -> str:
     lines = [f"# Start-up, {report['date']} (python {report['python']}, host {report['host_cores']} cores)", "",
+             *([f"baseline_warm_collide: the same command in {report['baseline']}, run by run in turn with this "
+                "checkout's", ""] if "baseline" in report else []),
              "| process | wall best s | wall median s | CPU best s | CPU median s | peak RSS MB | load |",
              "|---|---|---|---|---|---|---|"]
-    for key in ("warm_collide", "help"):
+    for key in ("warm_collide", "baseline_warm_collide", "help"):
+        if key not in report:
+            continue
         r = report[key]
         lines.append(f"| {key} ({r['runs']} runs) | {r['wall_best_s']:.2f} | {r['wall_median_s']:.2f} | "
                      f"{r['cpu_best_s']:.2f} | {r['cpu_median_s']:.2f} | {r['peak_rss_bytes'] / 1e6:.0f} | "
@@ -158,13 +187,17 @@ def main(argv=None) -> int:
     ap.add_argument("--drag", action="store_true",
                     help="with --after-setup: also the first default 'dragbench drag' (reference) after the warm-up")
     ap.add_argument("--imports", action="store_true", help="also the most expensive imports of a warm collide")
+    ap.add_argument("--baseline", type=Path, help="another checkout whose warm collide is timed alternately")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat {args.repeat}: must be >= 1")
     if args.drag and not args.after_setup:
         ap.error("--drag: only with --after-setup")
-    report = measure(args.repeat, args.cold, args.after_setup, args.imports, args.drag)
+    if args.baseline is not None and not (args.baseline / "validation" / "cli.py").is_file():
+        ap.error(f"--baseline {args.baseline}: not a dragbench checkout (no validation/cli.py)")
+    report = measure(args.repeat, args.cold, args.after_setup, args.imports, args.drag,
+                     args.baseline.resolve() if args.baseline is not None else None)
     args.out.mkdir(parents=True, exist_ok=True)
     stem = args.out / f"startup-{time.strftime('%Y%m%d-%H%M%S')}"
     atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
