@@ -602,10 +602,20 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
     if ps:
         nums = "; ".join(f"{p['engine']} θ={p['friction_angle']:g}°: α = {_fmt(p['fit']['intercept'], p['fit']['intercept_ci'])} W,"
                          f" β = {_fmt(p['fit']['slope'], p['fit']['slope_ci'])} N, R² = {p['fit']['r2']:.4f}" for p in ps)
-        ok = [p for p in ps if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
+        # a two-point line has no interval on α or β: "beyond their intervals" cannot be decided from it
+        decided = [p for p in ps if math.isfinite(p["fit"]["slope_ci"]) and math.isfinite(p["fit"]["intercept_ci"])]
+        ok = [p for p in decided if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
               and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
+        if not decided:
+            verdict = "inconclusive (2 points: no interval)"
+        elif len(ok) < len(decided):
+            verdict = "partly" if ok else "not reproduced"
+        elif len(decided) < len(ps):
+            verdict = f"inconclusive ({len(ps) - len(decided)} of {len(ps)} fits have 2 points: no interval)"
+        else:
+            verdict = "reproduced"
         add("power", "F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
-            gate("reproduced" if len(ok) == len(ps) else ("partly" if ok else "not reproduced"), ps), nums, ps)
+            gate(verdict, decided or ps), nums, ps)
     # 7. convergence and stationarity of the means
     if not df.empty:
         conv = int(df["converged"].sum())

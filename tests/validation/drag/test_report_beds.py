@@ -53,6 +53,10 @@ def test_the_verdict_differs_per_bed():
     assert per_bed["paper-mini"][LINEAR] == "not reproduced"
     assert per_bed["paper-half"][LINEAR] == "reproduced"
     assert per_bed["paper"][LINEAR].startswith("not tested")
+    # a two-point line has no interval on α and β: the power law is undecided there, not refuted
+    power = next(c for c in per_bed["paper"] if c.startswith("F√(gR)/n"))
+    assert per_bed["paper"][power] == "inconclusive (2 points: no interval)"
+    assert per_bed["paper-half"][power] in ("reproduced", "partly", "not reproduced")
 
 
 def test_a_verdict_names_the_kernel_fingerprints_it_rests_on():
