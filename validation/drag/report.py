@@ -574,15 +574,23 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
     else:
         add("frictionless_sqrt", text, "not tested", "no frictionless points")
     # 4. nonzero drag as Fr → 0
-    ints = [(g, g["sqrt"]["sqrt"]["intercept"] if g["friction_angle"] == 0 else
-             (g["linear_above"] or {}).get("intercept")) for g in analysis["groups"]
-            if g.get("sqrt") and "sqrt" in g["sqrt"]]
-    ints = [(g, c) for g, c in ints if c is not None and math.isfinite(c)]
+    fits4 = [(g, g["sqrt"]["sqrt"] if g["friction_angle"] == 0 else (g["linear_above"] or {}))
+             for g in analysis["groups"] if g.get("sqrt") and "sqrt" in g["sqrt"]]
+    ints = [(g, f["intercept"], f.get("intercept_ci", math.inf)) for g, f in fits4
+            if f.get("intercept") is not None and math.isfinite(f["intercept"])]
     if ints:
-        add("nonzero_intercept", "Nonzero drag as Fr → 0 (fitted intercept > 0)",
-            gate("reproduced" if all(c > 0 for _, c in ints) else "not reproduced", [g for g, _ in ints]),
-            "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {c:.3g}" for g, c in ints),
-            [g for g, _ in ints])
+        # decided only beyond the intercept's interval (a two-point line has none)
+        if any(c + ci < 0 for _, c, ci in ints):
+            verdict = "not reproduced"
+        elif all(c - ci > 0 for _, c, ci in ints):
+            verdict = "reproduced"
+        else:
+            verdict = ("inconclusive (2 points: no interval)" if all(not math.isfinite(ci) for _, _, ci in ints)
+                       else "inconclusive (an intercept's interval includes 0)")
+        add("nonzero_intercept", "Nonzero drag as Fr → 0 (fitted intercept > 0 beyond its interval)",
+            gate(verdict, [g for g, _, _ in ints]),
+            "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {_fmt(c, ci)}" for g, c, ci in ints),
+            [g for g, _, _ in ints])
     # 5. kappa (Fig. 6)
     kp = PAPER_CLAIMS["kappa"].values
     text = f"κ = {kp['intercept']:g} + {kp['slope']:g}·Fr (Fig. 6; κ by Eq. 6 as printed)"

@@ -38,7 +38,7 @@ def test_a_paper_like_table_reproduces_every_claim():
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "reproduced"
     assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"] == "reproduced"
     assert v["F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)"] == "reproduced"
-    assert v["Nonzero drag as Fr → 0 (fitted intercept > 0)"] == "reproduced"
+    assert v["Nonzero drag as Fr → 0 (fitted intercept > 0 beyond its interval)"] == "reproduced"
 
 
 def test_a_table_against_the_paper_is_reported_as_not_reproduced():

@@ -56,6 +56,8 @@ def test_the_verdict_differs_per_bed():
     # a two-point line has no interval on α and β: the power law is undecided there, not refuted
     power = next(c for c in per_bed["paper"] if c.startswith("F√(gR)/n"))
     assert per_bed["paper"][power] == "inconclusive (2 points: no interval)"
+    zero = next(c for c in per_bed["paper"] if c.startswith("Nonzero drag"))
+    assert per_bed["paper"][zero] == "inconclusive (2 points: no interval)"
     assert per_bed["paper-half"][power] in ("reproduced", "partly", "not reproduced")
 
 
