@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checkpoint import Checkpointing, CheckpointMismatch, RunState, mismatch, system_fingerprint
 from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_forces, plane_constants
 from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
@@ -23,7 +24,7 @@ from .state import Bodies, Box, Law, Pairs, Planes
 log = logging.getLogger(__name__)
 
 __all__ = ["System", "make_system", "simulate", "kinetic_energy", "BlowUp", "kernels_cached",
-           "COMPILE_SECONDS"]
+           "COMPILE_SECONDS", "Checkpointing", "CheckpointMismatch", "RunState"]
 
 # measured cold compile of one effect combination's step kernel on the 2-core development machine
 COMPILE_SECONDS = 30
@@ -209,6 +210,11 @@ def _pairs(system: System, pair_i, pair_j, history, n_threads: int, built_at) ->
             history = history[order]
     else:
         blocks = np.array([0, len(pair_i), len(pair_i)], np.int64)
+    return _listed_pairs(system, pair_i, pair_j, history, blocks, built_at)
+
+
+def _listed_pairs(system: System, pair_i, pair_j, history, blocks, built_at) -> Pairs:
+    """The Pairs structure of a list already in its slab order (fresh, or restored from a checkpoint)."""
     pair_i = pair_i.astype(np.int32)
     pair_j = pair_j.astype(np.int32)
     kn, kt, cn, mu = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
@@ -301,7 +307,7 @@ def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> floa
 def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), body_states=False,
              record_ke=True, record_coordination=True, snapshot_every: int = 0, progress: bool | None = None,
              stop_if=None, threads: int = 1, check_every: int = 500, energy_growth: float = 100.0,
-             max_overlap: float = 0.5):
+             max_overlap: float = 0.5, checkpoint: Checkpointing | None = None, resume: RunState | None = None):
     """Run ``n_steps`` steps; return (rows, snapshots, stats).
 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
@@ -312,6 +318,13 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     Blow-up check, every ``check_every`` steps and at the end: a non-finite position or velocity, a kinetic
     energy above ``energy_growth`` × :func:`energy_scale`, or an overlap above ``max_overlap`` × the smaller
     radius raises :class:`BlowUp` (``check_every`` 0 turns it off).
+
+    ``checkpoint`` (:class:`reference_engine.checkpoint.Checkpointing`) hands the run's whole state to its
+    writer at its cadence; ``resume`` (a :class:`~reference_engine.checkpoint.RunState` of a run of the same
+    system with the same options) continues that run instead of starting one: ``system``'s positions,
+    velocities and spins are overwritten with the saved ones, and the result — rows, snapshots, final state —
+    is the bits of the uninterrupted run (CheckpointMismatch, before anything runs, for a state of another
+    run).  stats["wall_time"] then counts every attempt and stats["resumed_from"] is the state's step.
     """
     dtype = system.dtype
     n = len(system.radius)
@@ -319,43 +332,76 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
         import numba
         threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
-    wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
-    pair_i, pair_j = build_pairs(system.pos, system.radius, system.movable, system.large, system.lengths,
-                                 system.lower, system.periodic, dtype.type(system.skin))
-    state, pairs, planes, law, box = kernel_arguments(system, pair_i, pair_j, threads)
-    force, contacts, built_at = state.force, state.contacts, pairs.built_at
-    history, plane_history = pairs.history, None if planes is None else planes.history
-    step, finish = (run_steps_threaded, finish_step_threaded) if threads > 1 else (run_steps, finish_step)
-    if not kernels_cached(state, pairs, planes, law, box, threads > 1):
-        log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
-    # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
-    # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
-    pair_forces(state, pairs._replace(history=None if history is None else history.copy()), law, box)
-    if planes is not None:
-        all_plane_forces(state, planes._replace(history=None if plane_history is None else plane_history.copy()),
-                         law)
-    limit_ke = energy_growth * energy_scale(system, state, pairs, box) if check_every else math.inf
-    recorder = Recorder(tuple(bodies), body_states, record_ke, record_coordination)
-    snapshots = {"times": [], "positions": [], "velocities": []}
     sample_every = max(1, int(sample_every))
+    options = {"n_steps": int(n_steps), "sample_every": sample_every, "snapshot_every": int(snapshot_every),
+               "check_every": int(check_every), "bodies": [int(b) for b in bodies], "body_states": bool(body_states),
+               "record_ke": bool(record_ke), "record_coordination": bool(record_coordination),
+               "energy_growth": float(energy_growth), "max_overlap": float(max_overlap), "threads": int(threads),
+               "dtype": dtype.str, "dt": float(system.dt)}
+    recorder = Recorder(tuple(bodies), body_states, record_ke, record_coordination)
+    step, finish = (run_steps_threaded, finish_step_threaded) if threads > 1 else (run_steps, finish_step)
+    if resume is None:
+        wrap_positions(system.pos, system.lower, system.lengths, system.periodic, system.images)
+        pair_i, pair_j = build_pairs(system.pos, system.radius, system.movable, system.large, system.lengths,
+                                     system.lower, system.periodic, dtype.type(system.skin))
+        state, pairs, planes, law, box = kernel_arguments(system, pair_i, pair_j, threads)
+        if not kernels_cached(state, pairs, planes, law, box, threads > 1):
+            log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
+        # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
+        # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
+        history, plane_history = pairs.history, None if planes is None else planes.history
+        pair_forces(state, pairs._replace(history=None if history is None else history.copy()), law, box)
+        if planes is not None:
+            all_plane_forces(state, planes._replace(history=None if plane_history is None else plane_history.copy()),
+                             law)
+        limit_ke = energy_growth * energy_scale(system, state, pairs, box) if check_every else math.inf
+        snapshots = {"times": [], "positions": [], "velocities": []}
+        done = rebuilds = 0
+        wall_before = sampling_before = 0.0
+    else:
+        why = mismatch(resume, system, options)
+        if why:
+            raise CheckpointMismatch(f"cannot resume this run from the saved state: {why}")
+        state, pairs, planes, law, box = restored_arguments(system, resume)
+        if not kernels_cached(state, pairs, planes, law, box, threads > 1):
+            log.warning("compiling reference-engine kernels (first run, ~%d s)…", COMPILE_SECONDS)
+        limit_ke = resume.limit_ke
+        recorder.rows = [dict(r) for r in resume.rows]
+        snapshots = {k: list(v) for k, v in resume.snapshots.items()}
+        done, rebuilds = int(resume.step), int(resume.rebuilds)
+        wall_before, sampling_before = float(resume.wall_time), float(resume.sampling_time)
+    force, contacts, built_at = state.force, state.contacts, pairs.built_at
+    resumed_from = done
     start = time.perf_counter()
-    rebuilds = 0
-    done = 0
+    first_sample = None                 # wall clock of this attempt's first sample
     stopped = ""
     bar = None
     if progress is None:
         progress = n * n_steps > 5e7  # runs longer than a few seconds
     if progress:
-        from tqdm.auto import tqdm
-        bar = tqdm(total=n_steps, unit="step", desc="reference", leave=False)
+        bar = _progress_bar(n_steps, done, system.dt)
 
     def next_multiple(every):
         return (done // every + 1) * every if every else n_steps
 
+    def captured() -> RunState:
+        now = time.perf_counter()
+        return RunState(
+            pos=system.pos.copy(), vel=system.vel.copy(), omega=_copy(system.omega), images=system.images.copy(),
+            force=force.copy(), torque=_copy(state.torque), contacts=contacts.copy(), pair_i=pairs.i.copy(),
+            pair_j=pairs.j.copy(), blocks=pairs.blocks.copy(), history=_copy(pairs.history),
+            built_at=built_at.copy(), plane_history=None if planes is None else _copy(planes.history),
+            step=done, rebuilds=rebuilds, limit_ke=limit_ke, wall_time=wall_before + now - start,
+            sampling_time=sampling_before + (now - first_sample if first_sample is not None else 0.0),
+            rows=[dict(r) for r in recorder.rows], snapshots={k: list(v) for k, v in snapshots.items()},
+            options=options, system=system_fingerprint(system))
+
+    every_steps = checkpoint.every_steps if checkpoint is not None else 0
+    written_step, written_at = done, start
     try:
         while done < n_steps:
             target = min(n_steps, next_multiple(sample_every), next_multiple(snapshot_every),
-                         next_multiple(check_every))
+                         next_multiple(check_every), next_multiple(every_steps))
             left = target - done
             while left:
                 completed, stale = step(left, state, pairs, planes, law, box)
@@ -374,6 +420,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                     left -= 1
             if bar is not None:
                 bar.update(target - done)
+                bar.set_postfix_str(_simulated(target, n_steps, system.dt), refresh=False)
             done = target
             if check_every and (done % check_every == 0 or done == n_steps):
                 reason = blow_up_reason(system, state, pairs, box, limit_ke, max_overlap)
@@ -381,6 +428,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                     raise BlowUp(done, done * system.dt, reason)
             if done % sample_every == 0:
                 recorder.sample(done * system.dt, system, force, contacts)
+                if first_sample is None:
+                    first_sample = time.perf_counter()
                 if stop_if is not None:
                     stopped = stop_if(system, recorder.rows) or ""
                     if stopped:
@@ -389,14 +438,60 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                 snapshots["times"].append(done * system.dt)
                 snapshots["positions"].append(system.unwrapped_positions())
                 snapshots["velocities"].append(system.vel.copy())
+            if checkpoint is not None and done < n_steps:
+                now = time.perf_counter()
+                if checkpoint.due(done - written_step, now - written_at):
+                    checkpoint.write(captured())
+                    written_step, written_at = done, time.perf_counter()
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - start
+    wall = wall_before + time.perf_counter() - start
     log.debug("reference: %d steps, %d particles, %.3f s, %d rebuilds", done, n, wall, rebuilds)
     snaps = {k: np.asarray(v) for k, v in snapshots.items()} if snapshots["times"] else {}
     return recorder.rows, snaps, {"wall_time": wall, "rebuilds": rebuilds, "steps": done, "stopped": stopped,
-                                  "pairs": int(len(pairs.i)), "threads": threads}
+                                  "pairs": int(len(pairs.i)), "threads": threads, "resumed_from": resumed_from}
+
+
+def restored_arguments(system: System, saved: RunState):
+    """(bodies, pairs, planes, law, box) continuing ``saved`` in ``system``: the system's positions,
+    velocities, spins and image counters set to the saved ones (in place), the saved accumulators, and the
+    saved pair list in its saved order and slab blocks (never rebuilt or reordered: another order sums the
+    forces in another order) with its tangential history."""
+    dtype = system.dtype
+
+    def own(values, kind=None):          # fresh writable C arrays: the kernel's Numba types include the flags
+        return None if values is None else np.array(values, kind or dtype, order="C")
+
+    system.pos[...] = saved.pos
+    system.vel[...] = saved.vel
+    if system.omega is not None:
+        system.omega[...] = saved.omega
+    system.images[...] = saved.images
+    force, torque = own(saved.force), own(saved.torque)
+    bodies = _bodies(system, force, torque, own(saved.contacts, np.int64))
+    pairs = _listed_pairs(system, own(saved.pair_i, np.int32), own(saved.pair_j, np.int32), own(saved.history),
+                          own(saved.blocks, np.int64), own(saved.built_at))
+    return bodies, pairs, _planes(system, own(saved.plane_history)), _law(system), Box(system.lengths, system.periodic)
+
+
+def _copy(values):
+    return None if values is None else values.copy()
+
+
+def _simulated(step: int, n_steps: int, dt: float) -> str:
+    """The progress bar's simulated time: 't = <reached> / <planned> s'."""
+    return f"t = {step * dt:.4g} / {n_steps * dt:.4g} s"
+
+
+def _progress_bar(n_steps: int, done: int, dt: float):
+    """A tqdm bar over the run's steps, starting at ``done`` (a resumed run), with steps/s, the ETA and the
+    simulated time."""
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=n_steps, initial=done, unit="step", unit_scale=True, desc="reference", leave=False)
+    bar.set_postfix_str(_simulated(done, n_steps, dt), refresh=False)
+    return bar
 
 
 def blow_up_reason(system: System, bodies: Bodies, pairs: Pairs, box: Box, limit_ke: float,
