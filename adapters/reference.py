@@ -88,18 +88,20 @@ def timeseries_columns(scene: Scene) -> list[str]:
 class _Deadline:
     """The stop condition of a timed run: the timeout reason once ``limit`` seconds have passed since the
     first sample, else the user's own ``stop_if`` (checked at every sample).  Counting from the first sample
-    leaves out the kernels' compilation on a cold cache (minutes, once), which is not the run's."""
+    leaves out the kernels' compilation on a cold cache (minutes, once), which is not the run's.  A resumed
+    run has already used ``spent`` of those seconds (its checkpoint's ``sampling_time``), so a run killed and
+    resumed times out where the uninterrupted run would have."""
 
     REASON = "timeout"
 
-    def __init__(self, limit: float, inner=None):
-        self.limit, self.inner, self.deadline = limit, inner, None
+    def __init__(self, limit: float, inner=None, spent: float = 0.0):
+        self.limit, self.inner, self.deadline, self.spent = limit, inner, None, spent
 
     def __call__(self, system, samples) -> str:
         now = time.monotonic()
         if self.deadline is None:
-            self.deadline = now + self.limit
-        elif now > self.deadline:
+            self.deadline = now + self.limit - self.spent
+        if now > self.deadline:
             return self.REASON
         return (self.inner(system, samples) or "") if self.inner is not None else ""
 
@@ -111,6 +113,12 @@ class ReferenceEngine(Engine):
     CPU second measured on the 5 000-grain benchmark bed (README, "Benchmarks").  The timeout counts from
     the first sample (after any kernel compilation) and is checked at every sample; a run past it raises
     EngineTimeout.
+
+    Checkpoints: with ``checkpoint_dir``, the run's whole state is written there every ``checkpoint_every``
+    wall seconds (adapters/checkpoints.py; the last two kept), and a run that finds a sound checkpoint of its
+    own (same scene, engine identity, precision and threads) there resumes from it — with the bits of the
+    uninterrupted run, so neither option is part of the engine's identity.  The caller removes the directory
+    once the result is kept (the drag sweep does, see validation/drag/sweep.py).
     """
 
     name = "reference"
@@ -119,9 +127,11 @@ class ReferenceEngine(Engine):
 
     def __init__(self, precision: str = "float64", threads: int = 1, closest: bool = False,
                  timeout: float | None = None, skin: float | None = None, progress: bool | None = None,
-                 stop_if=None):
+                 stop_if=None, checkpoint_dir: str | Path | None = None, checkpoint_every: float = 300.0):
         """``closest`` is accepted for a uniform factory and ignored: this engine realizes every option.
-        ``stop_if(system, samples) -> str`` (samples: the rows recorded so far) ends a run early with that reason (recorded as ``metadata['stopped']``)."""
+        ``stop_if(system, samples) -> str`` (samples: the rows recorded so far) ends a run early with that reason (recorded as ``metadata['stopped']``).
+        ``checkpoint_dir``: where to keep the run's checkpoints (None: none); ``checkpoint_every``: seconds of
+        wall time between two (0: none written, an existing one is still resumed)."""
         if precision not in PRECISIONS:
             raise ValueError(f"precision = {precision!r}: allowed: {', '.join(PRECISIONS)}")
         if skin is not None and not (np.isfinite(skin) and skin >= 0):
@@ -133,6 +143,12 @@ class ReferenceEngine(Engine):
         if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
             raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.closest, self.timeout = bool(closest), timeout
+        if isinstance(checkpoint_every, bool) or not (isinstance(checkpoint_every, (int, float))
+                                                      and math.isfinite(checkpoint_every) and checkpoint_every >= 0):
+            raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a finite number of seconds >= 0 "
+                             "(0: no checkpoints)")
+        self.checkpoint_dir = None if checkpoint_dir is None else Path(checkpoint_dir)
+        self.checkpoint_every = float(checkpoint_every)
 
     def identity_options(self) -> dict:
         stop = self.stop_if.inner if isinstance(self.stop_if, _Deadline) else self.stop_if
@@ -183,15 +199,50 @@ class ReferenceEngine(Engine):
     def write_input(self, scene: Scene, workdir: Path) -> list[Path]:
         return [workdir / "scene" / "scene.json", workdir / "scene" / "particles.npz"]
 
+    def checkpoints(self, scene: Scene) -> "CheckpointDirectory | None":
+        """The checkpoint directory of a run of ``scene`` (None without ``checkpoint_dir``), for the owner
+        identity that makes a checkpoint resumable: the scene, this engine's identity (kernel sources,
+        version, result-relevant options), precision and threads."""
+        from .checkpoints import CheckpointDirectory
+
+        if self.checkpoint_dir is None:
+            return None
+        identity = {"scene_hash": scene.content_hash, "engine": self.identity().to_dict(),
+                    "precision": self.precision, "threads": self.threads}
+        return CheckpointDirectory(self.checkpoint_dir, identity)
+
     def execute(self, scene: Scene, workdir: Path) -> float:
-        system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
-        snapshot_every = int(round(scene.recording.snapshot_interval / scene.dt)) if scene.recording.snapshot_interval else 0
+        # imported here, not at the top, so that this file's import block stays as it is
+        from reference_engine.checkpoint import CheckpointMismatch, Checkpointing
+
         rec = scene.recording
+        snapshot_every = int(round(rec.snapshot_interval / scene.dt)) if rec.snapshot_interval else 0
+        store = self.checkpoints(scene)
+        resume = store.latest() if store is not None else None
+        label = store.path.name if store is not None else scene.name
+        if resume is not None:
+            store.log_resume(label, resume, scene.n_steps)
+            if isinstance(self.stop_if, _Deadline):
+                self.stop_if.spent = resume.sampling_time
+        checkpoint = None
+        if store is not None and self.checkpoint_every > 0:
+            checkpoint = Checkpointing(store.writer(label, scene.n_steps, resume), every_seconds=self.checkpoint_every)
+
+        def run(resume):
+            system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
+            return system, simulate(system, scene.n_steps, sample_every=scene.sample_every, bodies=rec.bodies,
+                                    body_states=rec.body_states, record_ke=rec.kinetic_energy,
+                                    record_coordination=rec.coordination, snapshot_every=snapshot_every,
+                                    progress=self.progress, stop_if=self.stop_if, threads=self.threads,
+                                    checkpoint=checkpoint, resume=resume)
         try:
-            rows, snaps, stats = simulate(system, scene.n_steps, sample_every=scene.sample_every, bodies=rec.bodies,
-                                          body_states=rec.body_states, record_ke=rec.kinetic_energy,
-                                          record_coordination=rec.coordination, snapshot_every=snapshot_every,
-                                          progress=self.progress, stop_if=self.stop_if, threads=self.threads)
+            try:
+                system, (rows, snaps, stats) = run(resume)
+            except CheckpointMismatch as exc:        # raised before any step: nothing is lost by starting over
+                log.warning("checkpoint of %s refused: %s; starting from scratch", label, exc)
+                if isinstance(self.stop_if, _Deadline):
+                    self.stop_if.spent = 0.0
+                system, (rows, snaps, stats) = run(None)
         except BlowUp as exc:
             raise EngineDiverged(f"{scene.name or 'scene'}: {exc}", workdir) from exc
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
@@ -209,7 +260,7 @@ class ReferenceEngine(Engine):
         metadata = self.run_metadata(
             scene, wall_time=wall_time, steps=stats["steps"], contact_model=scene.contact_model, deviations=[],
             input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"],
-            stopped=stats["stopped"], pairs=stats.get("pairs"))
+            stopped=stats["stopped"], pairs=stats.get("pairs"), resumed_from=stats.get("resumed_from", 0))
         return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
 
 

@@ -71,10 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def configure_logging(verbose: int) -> None:
     """Warnings (and -v info, -vv debug) to stderr; the reference engine's INFO lines always, so a cold start
-    says that it is compiling kernels instead of sitting silent."""
+    says that it is compiling kernels instead of sitting silent, and so do the checkpoints' (a run resuming,
+    a long run's progress)."""
     level = [logging.WARNING, logging.INFO, logging.DEBUG][min(verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     logging.getLogger("reference_engine").setLevel(min(level, logging.INFO))
+    logging.getLogger("adapters.checkpoints").setLevel(min(level, logging.INFO))   # resuming, run progress
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -63,6 +63,10 @@ def register(sub) -> None:
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=number(1, integer=True),
                    help="LIGGGHTS MPI ranks per run (none: 1)")
     add_timeout_arg(p)
+    p.add_argument("--checkpoint-every", type=number(0, 1e7, unit="s"), metavar="SECONDS",
+                   help="wall seconds between two checkpoints of a reference-engine run, in OUT/checkpoints/<job>; "
+                        "rerunning the same command after a kill resumes each unfinished job from its last one "
+                        "(none: 300 s; 0: no checkpoints)")
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
     p.add_argument("--bed", type=Path,
@@ -212,7 +216,7 @@ def drag(args) -> int:
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
-                 on_result=lambda row: out(job_summary(row)))
+                 checkpoint_every=getattr(args, "checkpoint_every", None), on_result=lambda row: out(job_summary(row)))
     if not getattr(args, "cluster", None):
         for flag in ("cluster_queue", "cluster_account"):
             if getattr(args, flag, None):

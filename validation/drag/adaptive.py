@@ -38,12 +38,18 @@ class TargetInterval:
         self.column = f"fx_{int(intruder)}"
         self.t_start, self.target, self.cadence = float(t_start), float(target), int(cadence)
         self.min_samples = int(min_samples)
-        self.checked = 0          #: samples seen at the last check
+        self.checked = 0          #: samples seen at the last check (for the report; the cadence is ``due``)
         self.last = None          #: the last MeanEstimate, for the run's report
+
+    def due(self, count: int) -> bool:
+        """Whether the check runs at ``count`` samples: at every multiple of the cadence.  A rule of the
+        sample count alone, so a run resumed from a checkpoint (a fresh condition, seeing all rows, old and
+        new) checks — and stops — at the samples the uninterrupted run would have."""
+        return count >= self.cadence and count % self.cadence == 0
 
     def __call__(self, rows) -> str:
         """A reason string when the target is reached (the run should stop), else ""."""
-        if len(rows) - self.checked < self.cadence:
+        if not self.due(len(rows)):
             return ""
         self.checked = len(rows)
         drag = np.array([-r[self.column] for r in rows if r["time"] > self.t_start], float)
@@ -70,7 +76,6 @@ class RunTarget:
         self.condition = condition
 
     def __call__(self, system, samples) -> str:
-        rows = samples
-        if len(rows) - self.condition.checked < self.condition.cadence:
+        if not self.condition.due(len(samples)):
             return ""                                # between checks: no work
-        return self.condition(rows)
+        return self.condition(samples)

@@ -7,6 +7,8 @@ Layout under ``out``::
                                      with ``snapshot_interval`` > 0, particles/ (:func:`export_particles`)
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
+    checkpoints/<job key>/           the running job's last two checkpoints (engines that write them: the
+                                     reference engine), kept across killed attempts, removed after success
     locks/<job key>.lock             held while a process runs the job (concurrent sweeps never run it twice)
 
 ``job.json`` (with the digests of the result files), ``measurement.json`` and failure records carry the
@@ -18,7 +20,10 @@ result-relevant options and a fingerprint of its adapter's sources), the drag sc
 set-up (which fixes the averaging window): editing an adapter or the kernel invalidates its jobs.  A
 finished job's directory is written into a temporary sibling and moved into place with ``os.replace``, so
 an interrupted sweep leaves either a complete job or none; rerunning the sweep loads finished jobs and runs only missing or failed ones.  A failing job is
-recorded and the sweep goes on.
+recorded and the sweep goes on.  A reference-engine job killed mid-run (the machine rebooted, the process was
+killed) resumes from its last checkpoint, written every ``checkpoint_every`` seconds of wall time (default
+300), with the bits of the uninterrupted run (adapters/reference.py, reference_engine/checkpoint.py); the
+checkpoints live outside the per-attempt work directory, which the next sweep removes as stale.
 
 Executors: ``workers=0`` runs jobs in this process (tests, debugging); ``workers ≥ 1`` a
 ``concurrent.futures.ProcessPoolExecutor``; ``scheduler="tcp://host:port"`` (or a Dask cluster object, e.g.
@@ -54,14 +59,16 @@ __all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep
            "SweepOutcome", "export_particles"]
 
 
-def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None) -> dict:
+def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None,
+                   checkpoint_every: float | None = None) -> dict:
     """Factory options (:func:`adapters.get_engine`) for drag runs on ``engine``.
 
     Every engine runs the closest realizable contact-model option (YADE and LIGGGHTS cannot realize every
     option of the reference, e.g. C_t = C_n or an incremental spring) and records the differences in
     ``metadata['deviations']``; ``mpi`` sets ``mpi_ranks`` for the engines that take it (it is ignored by
     the others, so one sweep can run LIGGGHTS under MPI beside the reference engine); ``timeout`` [s] per
-    run (None: the engine's default for the scene, see ``Engine.default_timeout``).
+    run (None: the engine's default for the scene, see ``Engine.default_timeout``); ``checkpoint_every`` [s]
+    between two checkpoints of a run, for the engines that write them (None: the engine's default, 0: none).
     """
     from adapters.factory import accepted_options
 
@@ -73,6 +80,8 @@ def engine_options(engine: str, mpi: int | None = None, timeout: float | None = 
         opts["mpi_ranks"] = int(mpi)
     if timeout is not None:
         opts["timeout"] = timeout
+    if checkpoint_every is not None and "checkpoint_every" in takes:
+        opts["checkpoint_every"] = float(checkpoint_every)
     return opts
 
 
@@ -280,7 +289,7 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
          workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None,
-         timeout: float | None = None) -> list[Job]:
+         timeout: float | None = None, checkpoint_every: float | None = None) -> list[Job]:
     """Settle the distinct beds (through the executor) and return the keyed jobs.
 
     ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
@@ -306,14 +315,14 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
                                                                 for s in missing.values()], "beds")
         key_of = {k: k for k in distinct}
         bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
-    engines_made = {e: make_engine(e, engine_options(e, mpi, timeout)) for e in engines}
+    engines_made = {e: make_engine(e, engine_options(e, mpi, timeout, checkpoint_every)) for e in engines}
     identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
         bk, bdir = bed_dirs[id(s)]
         scene = drag_scene(load_bed(Path(bdir)), s)
         for e in engines:
-            jobs.append(Job(e, s, engine_options(e, mpi, timeout), identities[e],
+            jobs.append(Job(e, s, engine_options(e, mpi, timeout, checkpoint_every), identities[e],
                             job_key(scene.content_hash, identities[e], s), bk, bdir))
     return jobs
 
@@ -385,6 +394,7 @@ def target_fields(engine: str, setup: DragSetup, result, m) -> dict:
 
 
 JOB_FILES = ("job.json", "measurement.json")
+CHECKPOINTS_DIR = "checkpoints"  #: under the sweep's output directory: one directory of checkpoints per job key
 PARTICLES_DIR = "particles"      #: a job's exported snapshots, inside its directory
 PARTICLES_PREFIX = "drag"        #: their file names: drag.pvd, drag_<step>.vtu, drag.dump
 
@@ -417,12 +427,22 @@ def _workdir(out: Path, key: str) -> Path:
     return out / "work" / f"{key}-{owner_tag()}-{time.time_ns() % 10**9}"
 
 
+def checkpoint_options(engine: str, out: Path, key: str) -> dict:
+    """The factory option that keeps a job's checkpoints in ``out/checkpoints/<key>`` for the engines that
+    write them ({} for the others)."""
+    from adapters.factory import accepted_options
+
+    return {"checkpoint_dir": str(out / CHECKPOINTS_DIR / key)} if "checkpoint_dir" in accepted_options(engine) else {}
+
+
 def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
     """Run one job (in any process); return its tidy row, or a failure record.
 
     Never raises for a failed run (it is recorded in ``out/failed/<key>.json``); Ctrl-C and SIGTERM
     propagate.  One process runs a given job at a time (a lock per key in ``out/locks``); a job another
-    sweep finished meanwhile is loaded, not rerun; a damaged finished job is moved aside and rerun.
+    sweep finished meanwhile is loaded, not rerun; a damaged finished job is moved aside and rerun.  A run
+    killed before it finished resumes from the checkpoints in ``out/checkpoints/<key>``, which are removed
+    once the job is kept (a failed run keeps them: a rerun with a longer ``--timeout`` goes on from there).
     """
     from .bed import load_bed
 
@@ -446,7 +466,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             if job_dict.get("contact_model") is not None:       # a like-for-like job (like_for_like_jobs)
                 scene = scene.with_changes(contact_model=ContactModel(**job_dict["contact_model"]))
             engine = make_engine(job_dict["engine"], {**job_dict["options"],
-                                                      **target_options(job_dict["engine"], setup, bed.intruder)})
+                                                      **target_options(job_dict["engine"], setup, bed.intruder),
+                                                      **checkpoint_options(job_dict["engine"], out, key)})
             start = time.perf_counter()
             result = engine.run(scene, workdir)
             elapsed = time.perf_counter() - start
@@ -485,6 +506,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
 
             atomic_directory(final, fill, complete=job_complete(key))
             shutil.rmtree(workdir, ignore_errors=True)
+            shutil.rmtree(out / CHECKPOINTS_DIR / key, ignore_errors=True)    # the job is kept: not needed
             (out / "failed" / f"{key}.json").unlink(missing_ok=True)
             return {**load_row(final, key), "status": "done"}
         except Exception as exc:  # noqa: BLE001 - a failed job is recorded, the sweep goes on
@@ -602,7 +624,8 @@ def _setup_json(setup: DragSetup) -> str:
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
-              timeout: float | None = None, on_result=None, like_for_like: bool = True) -> SweepOutcome:
+              timeout: float | None = None, on_result=None, like_for_like: bool = True,
+              checkpoint_every: float | None = None) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
 
     With ``like_for_like`` (default) a second pass runs the :func:`like_for_like_jobs` of the first.
@@ -611,7 +634,8 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     job finished earlier (``row["cached"]`` True), then for each job as it finishes (a failure record
     has ``status == "failed"``).  ``bed``: a named settled-bed directory (see :func:`plan`).  ``timeout``
     [s] per engine run (None: each engine's default for the scene); a run past it is a failed job
-    (EngineTimeout) and the sweep goes on.
+    (EngineTimeout) and the sweep goes on.  ``checkpoint_every`` [s] of wall time between two checkpoints of
+    a reference-engine run (None: the engine's default, 300 s; 0: none), which a killed job resumes from.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
@@ -623,8 +647,12 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     clean_leftovers(out)
     if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
         raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
+    if checkpoint_every is not None and not (isinstance(checkpoint_every, (int, float))
+                                             and 0 <= checkpoint_every < float("inf")):
+        raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a finite number of seconds >= 0 "
+                         "(0: no checkpoints), or None")
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
-                timeout=timeout)
+                timeout=timeout, checkpoint_every=checkpoint_every)
     done: dict[str, dict] = {}
     for j in jobs:
         if (out / "jobs" / j.key).exists():
