@@ -259,8 +259,8 @@ class ReferenceEngine(Engine):
         del self._last
         metadata = self.run_metadata(
             scene, wall_time=wall_time, steps=stats["steps"], contact_model=scene.contact_model, deviations=[],
-            input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"],
-            stopped=stats["stopped"], pairs=stats.get("pairs"), resumed_from=stats.get("resumed_from", 0))
+            input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"], resumed_from=stats["resumed_from"],
+            stopped=stats["stopped"], pairs=stats.get("pairs"))
         return Result(pd.DataFrame(rows, columns=timeseries_columns(scene)), metadata, snaps)
 
 
