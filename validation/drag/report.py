@@ -72,7 +72,7 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
     if not rows:
         return pd.DataFrame()
-    rows = [{**r, **_bed_size(out, r)} for r in rows]
+    rows = [{**r, **_bed_size(out, r), **_steps_run(out, r)} for r in rows]
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")
     pool = (out / "store.json").exists() if pool is None else pool
     df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index), pool=pool)
@@ -93,6 +93,17 @@ def _bed_size(out: Path, row: dict) -> dict:
         return {}
     name = str(row.get("preset") or setup.get("name") or "unnamed")
     return {"box_x": bx, "box_y": by, "box_area": bx * by, "bed_size": bed_size_label(name, bx, by, depth)}
+
+
+def _steps_run(out: Path, row: dict) -> dict:
+    """``steps``: the steps the engine ran, from the job's run metadata (checked by its digest in load_rows).
+    Rows written before the sweep recorded them carry the scene's planned steps, which an adaptive run
+    (``--target-ci``) stopped short of."""
+    try:
+        meta = json.loads((out / "jobs" / str(row.get("key", "")) / "result" / "metadata.json").read_text())
+        return {"steps": int(meta["steps"])}
+    except (OSError, KeyError, TypeError, ValueError):
+        return {}
 
 
 #: the set-up point a row measures (rows of one engine at one point must come from one bed)

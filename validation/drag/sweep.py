@@ -482,7 +482,9 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 "preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed,
                 "friction_angle": setup.friction_angle, **m.to_dict(),
                 "wall_time": float(result.metadata.get("wall_time", elapsed)), "job_time": elapsed,
-                "particle_count": scene.particles.count, "steps": scene.n_steps, "bed_key": job_dict["bed_key"],
+                "particle_count": scene.particles.count,
+                # the steps run (an adaptive run stops early) and the steps its scene allowed
+                "steps": int(result.metadata.get("steps", scene.n_steps)), "planned_steps": scene.n_steps, "bed_key": job_dict["bed_key"],
                 "scene_hash": scene.content_hash, "deviations": "; ".join(result.metadata.get("deviations", [])),
                 "intruder": bed.intruder,
                 "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),

@@ -121,6 +121,9 @@ def test_a_reference_run_stops_at_the_target_and_the_sweep_keeps_it(tiny_cache, 
     assert row["target_applied"] and row["target_reached"]
     assert row["simulated_time"] < row["planned_time"] - 0.02
     assert row["achieved_ci"] < 0.8 and row["converged"]
+    # the row counts the steps run, not those the scene allowed (the cost tables divide wall time by them)
+    assert row["steps"] == round(row["simulated_time"] / setup.dt) < row["planned_steps"] == round(
+        setup.duration / setup.dt)
     # the run stopped at a check (every 0.02 s = 40 samples) and its row measures exactly what was recorded
     (job,) = (tmp_path / "jobs").iterdir()
     ts = pd.read_csv(job / "result" / "timeseries.csv")

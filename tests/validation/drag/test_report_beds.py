@@ -103,7 +103,8 @@ def add_job(store, key, preset, radius, froude, force, kappa, fingerprint="aaaa1
     rng = np.random.default_rng(abs(hash(key)) % 2**32)
     pd.DataFrame({"time": t, "fx_7": -(force + rng.normal(0, 0.02 * force, len(t))), "contacts_7": 12.0,
                   "coordination": 4.0}).to_csv(job / "result" / "timeseries.csv", index=False)
-    (job / "result" / "metadata.json").write_text(json.dumps({"wall_time": wall}))
+    # an adaptive run: it ran fewer steps than the 100 000 its scene allowed (older rows carry the latter)
+    (job / "result" / "metadata.json").write_text(json.dumps({"wall_time": wall, "steps": 40000}))
     row = {**BASE, "engine": "reference", "preset": preset, "radius": radius, "speed": speed, "friction_angle": 15.0,
            "froude": froude, "mean_force": force, "mean_force_ci": 0.02 * force, "normalised_force": force / 2,
            "normalised_force_ci": 0.01 * force, "normalised_stderr": 0.005 * force, "kappa": kappa,
@@ -143,6 +144,7 @@ def test_the_finite_size_table_comes_from_the_stored_rows(store):
     assert math.isnan(main.loc[("paper-half, Fr = 0.5", "mean_drag"), "error"])      # the paper bed has no Fr = 0.5
     assert main.loc[("paper-half, Fr = 1", "mean_drag"), "interval"] == pytest.approx(20.0)
     assert main.loc[("paper, Fr = 1", "mean_drag"), "particles"] == 50000
+    assert main.loc[("paper, Fr = 1", "mean_drag"), "steps"] == 40000          # the steps run, from its metadata
     assert main.loc[("paper, fit over Fr", "fit_slope"), "wall_time"] == pytest.approx(2000.0)
     refused = table[(table["radius"] == 0.1) & (table["bed"] == "paper-mini")]
     assert refused["status"].iloc[0].startswith("refused by the preset: box_y = 0.5")
