@@ -87,6 +87,18 @@ def _put3(values, k, h):
     return store
 
 
+def switches(law):
+    """(clamp, spring_total, cap_total, radius_arm, twist) of a :class:`reference_engine.state.Law` as
+    compile-time constants, read from the law's class (see ``Law``)."""
+    return type(law).switches
+
+
+@overload(switches, inline="always")
+def _switches(law):
+    key = tuple(law.instance_class.switches)
+    return lambda law: key
+
+
 __all__ = ["compute_forces", "contact_force", "velocity_arm", "twist_angle", "pair_constants", "plane_constants",
            "pair_forces", "pair_forces_threaded", "pair_block",
            "plane_forces_on", "max_overlap_ratio", "JIT"]
@@ -231,7 +243,8 @@ def velocity_arm(law, radius, deformed):
     """The arm of a contact point's rotational velocity ω × (arm n): the full radius r when
     ``law.radius_arm`` (LAMMPS pair_granular), else ``deformed`` = r − δ/2, the distance from the centre to
     the middle of the overlap (the torque arm, used by YADE and LIGGGHTS for both)."""
-    return radius if law.radius_arm else deformed
+    radius_arm = switches(law)[3]
+    return radius if radius_arm else deformed
 
 
 @nb.njit(**JIT)
@@ -240,7 +253,7 @@ def twist_angle(law, wi, wj, nx, ny, nz):
     ``ScGeom::rotate`` turns the stored shear force (``law.twist``); 0 without it or without rotation."""
     if wi is None:              # a lone ``is None`` test: Numba prunes it when there is no rotation
         return 0.0 * law.dt
-    if law.twist:
+    if switches(law)[4]:
         return 0.5 * law.dt * (nx * (wi[0] + wj[0]) + ny * (wi[1] + wj[1]) + nz * (wi[2] + wj[2]))
     return 0.0 * law.dt
 
@@ -319,80 +332,233 @@ def plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
     return kn, kt, (None if alpha is None else cn), mu_p
 
 
-@nb.njit(**JIT)
-def pair_block(first, last, bodies, pairs, law, box):
-    """Add the forces of list entries ``first`` ≤ k < ``last`` that are in contact.
+# The pair loop works on chunks of CHUNK listed pairs in four passes, so that the physics runs as a loop LLVM
+# vectorises (several contacts per instruction): it cannot vectorise loads from rows chosen by an index (the j
+# of each pair), and the scalar loop was bound by its ~250 instructions per contact, not by memory.  The
+# passes meet in one buffer of rows of CHUNK slots (row r, slot m at r·CHUNK + m: constant distances between
+# rows, so LLVM proves the rows independent without run-time checks).
+CHUNK = 64
+(_DX, _DY, _DZ, _RI, _RJ, _VX, _VY, _VZ, _WIX, _WIY, _WIZ, _WJX, _WJY, _WJZ, _KN, _KT, _CN, _MU, _HX, _HY, _HZ,
+ _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ, _NHX, _NHY, _NHZ, _ROWS) = range(34)
 
-    The list is sorted by i, so i's share (−F on i, its torque, its contact count) is summed in registers
-    over its run of entries and written once; j's share goes straight to memory.  Positions on periodic
-    axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild).
-    """
-    pos, vel, omega, radius = bodies.pos, bodies.vel, bodies.omega, bodies.radius
-    force, torque, contacts = bodies.force, bodies.torque, bodies.contacts
-    pair_i, pair_j, kn, kt, cn, mu, history = pairs.i, pairs.j, pairs.kn, pairs.kt, pairs.cn, pairs.mu, pairs.history
+
+def load3(buf, row, m, like):
+    """Slots m of rows row, row + 1, row + 2 as a 3-tuple, or None when ``like`` is None (compile-time)."""
+
+
+@overload(load3, inline="always")
+def _load3(buf, row, m, like):
+    if isinstance(like, types.NoneType):
+        return lambda buf, row, m, like: None
+    return lambda buf, row, m, like: (buf[row * CHUNK + m], buf[(row + 1) * CHUNK + m], buf[(row + 2) * CHUNK + m])
+
+
+def load1(buf, row, m, like):
+    """Slot m of row ``row``, or None when ``like`` is None (compile-time)."""
+
+
+@overload(load1, inline="always")
+def _load1(buf, row, m, like):
+    if isinstance(like, types.NoneType):
+        return lambda buf, row, m, like: None
+    return lambda buf, row, m, like: buf[row * CHUNK + m]
+
+
+def store1(buf, row, m, value):
+    """Slot m of row ``row`` = value; nothing when ``value`` is None (compile-time)."""
+
+
+@overload(store1, inline="always")
+def _store1(buf, row, m, value):
+    if isinstance(value, types.NoneType):
+        return lambda buf, row, m, value: None
+
+    def store(buf, row, m, value):
+        buf[row * CHUNK + m] = value
+    return store
+
+
+def add3(acc, values):
+    """acc + values componentwise (3-tuples); ``acc`` when ``values`` is None (compile-time)."""
+
+
+@overload(add3, inline="always")
+def _add3_tuple(acc, values):
+    if isinstance(values, types.NoneType):
+        return lambda acc, values: acc
+    return lambda acc, values: (acc[0] + values[0], acc[1] + values[1], acc[2] + values[2])
+
+
+def store3(buf, row, m, values):
+    """Slots m of rows row … row + 2 = values; nothing when ``values`` is None (compile-time)."""
+
+
+@overload(store3, inline="always")
+def _store3(buf, row, m, values):
+    if isinstance(values, types.NoneType):
+        return lambda buf, row, m, values: None
+
+    def store(buf, row, m, values):
+        buf[row * CHUNK + m] = values[0]
+        buf[(row + 1) * CHUNK + m] = values[1]
+        buf[(row + 2) * CHUNK + m] = values[2]
+    return store
+
+
+@nb.njit(**JIT)
+def _select_contacts(first, last, bodies, pairs, box, buf, slot):
+    """Pass 1 over list entries first ≤ k < last (at most CHUNK): the entries in contact get the next slots
+    m (slot[m] = k) with their separation x_j − x_i and radii; the others' tangential state is forgotten.
+    Returns the number of contacts.  Branch-free selection: whether a listed pair touches is a coin toss
+    (about half of them do), which a branch would mispredict half the time."""
+    pos, radius, history = bodies.pos, bodies.radius, pairs.history
     lengths, periodic = box.lengths, box.periodic
     half = 0.5 * lengths
-    zero = law.dt * 0.0                         # 0 in the state's precision (float32 runs sum in float32)
-    cur = -1
-    fix = fiy = fiz = tix = tiy = tiz = zero
-    ci = 0
+    m = 0
+    apart = CHUNK               # the entries out of contact fill ``slot`` from the end
     for k in range(first, last):
-        i = pair_i[k]
+        i = pairs.i[k]
+        j = pairs.j[k]
+        dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])
+        dy = nearest_image(pos[j, 1] - pos[i, 1], lengths[1], half[1], periodic[1])
+        dz = nearest_image(pos[j, 2] - pos[i, 2], lengths[2], half[2], periodic[2])
+        ri = radius[i]
+        rj = radius[j]
+        rsum = ri + rj
+        touching = dx * dx + dy * dy + dz * dz < rsum * rsum
+        buf[_DX * CHUNK + m] = dx
+        buf[_DY * CHUNK + m] = dy
+        buf[_DZ * CHUNK + m] = dz
+        buf[_RI * CHUNK + m] = ri
+        buf[_RJ * CHUNK + m] = rj
+        slot[m] = k
+        slot[apart - 1] = k
+        m += touching
+        apart -= 1 - touching
+    if history is not None:
+        for q in range(apart, CHUNK):
+            _forget(history, slot[q])
+    return m
+
+
+@nb.njit(**JIT)
+def _gather_contacts(count, bodies, pairs, buf, slot):
+    """Pass 2: the rest of what the physics of contacts 0 ≤ m < count needs — v_j − v_i, ω_i, ω_j, the
+    pair's constants and tangential state (rows absent with their terms)."""
+    vel, omega = bodies.vel, bodies.omega
+    for m in range(count):
+        k = slot[m]
+        i = pairs.i[k]
+        j = pairs.j[k]
+        buf[_VX * CHUNK + m] = vel[j, 0] - vel[i, 0]
+        buf[_VY * CHUNK + m] = vel[j, 1] - vel[i, 1]
+        buf[_VZ * CHUNK + m] = vel[j, 2] - vel[i, 2]
+        store3(buf, _WIX, m, row3(omega, i))
+        store3(buf, _WJX, m, row3(omega, j))
+        buf[_KN * CHUNK + m] = pairs.kn[k]
+        buf[_KT * CHUNK + m] = pairs.kt[k]
+        store1(buf, _CN, m, entry(pairs.cn, k))
+        buf[_MU * CHUNK + m] = pairs.mu[k]
+        store3(buf, _HX, m, row3(pairs.history, k))
+
+
+@nb.njit(**JIT)
+def _contact_batch(count, buf, law, omega, cn, history):
+    """Pass 3: the contact forces of slots 0 ≤ m < count, from the buffer into the buffer — only scalars and
+    rows of one array, so LLVM vectorises it.  ``omega``, ``cn``, ``history`` only say (by their type) which
+    terms exist.  Writes the force on j, the torques on i and j ((arm_i n) × (−F_t), (−arm_j n) × F_t) and the
+    new tangential state."""
+    clamp, spring_total, cap_total = switches(law)[:3]
+    for m in range(count):
+        dx, dy, dz = buf[_DX * CHUNK + m], buf[_DY * CHUNK + m], buf[_DZ * CHUNK + m]
+        ri, rj = buf[_RI * CHUNK + m], buf[_RJ * CHUNK + m]
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        delta = ri + rj - dist
+        inv = 1.0 / dist
+        nx, ny, nz = dx * inv, dy * inv, dz * inv
+        arm_i = ri - 0.5 * delta
+        arm_j = rj - 0.5 * delta
+        wi, wj = load3(buf, _WIX, m, omega), load3(buf, _WJX, m, omega)
+        zero = 0.0 * dx
+        rvx, rvy, rvz = relative_velocity((zero, zero, zero), load3(buf, _VX, m, dx), wi, wj, nx, ny, nz,
+                                          velocity_arm(law, ri, arm_i), velocity_arm(law, rj, arm_j))
+        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, buf[_KN * CHUNK + m],
+                                                         buf[_KT * CHUNK + m], load1(buf, _CN, m, cn),
+                                                         buf[_MU * CHUNK + m],
+                                                         law.ct_ratio, clamp, spring_total, cap_total, law.dt,
+                                                         twist_angle(law, wi, wj, nx, ny, nz),
+                                                         load3(buf, _HX, m, history))
+        buf[_FX * CHUNK + m] = fx
+        buf[_FY * CHUNK + m] = fy
+        buf[_FZ * CHUNK + m] = fz
+        if omega is not None:
+            cx = ny * tz - nz * ty
+            cy = nz * tx - nx * tz
+            cz = nx * ty - ny * tx
+            store3(buf, _TIX, m, (-arm_i * cx, -arm_i * cy, -arm_i * cz))
+            store3(buf, _TJX, m, (-arm_j * cx, -arm_j * cy, -arm_j * cz))
+        store3(buf, _NHX, m, h)
+
+
+@nb.njit(**JIT)
+def _add_contacts(count, bodies, pairs, buf, slot, run, cur):
+    """Pass 4: add the forces of slots 0 ≤ m < count to the bodies and store the new tangential states.
+
+    The list is sorted by i, so i's share (−F on i, its torque, its contact count) is summed over its run of
+    entries and written once, j's share goes straight to memory.  A run may go on in the next chunk: ``cur``
+    is the body of the open run, ``run`` its partial sums (F, T, count); returns the body of the open run."""
+    force, torque, contacts = bodies.force, bodies.torque, bodies.contacts
+    fix, fiy, fiz, tix, tiy, tiz, ci = run[0], run[1], run[2], run[3], run[4], run[5], run[6]
+    for m in range(count):
+        k = slot[m]
+        i = pairs.i[k]
         if i != cur:
             if cur >= 0:
                 force[cur, 0] += fix
                 force[cur, 1] += fiy
                 force[cur, 2] += fiz
                 _add3(torque, cur, tix, tiy, tiz)
-                contacts[cur] += ci
+                contacts[cur] += int(ci)
             cur = i
-            fix = fiy = fiz = tix = tiy = tiz = zero
-            ci = 0
-        j = pair_j[k]
-        dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])
-        dy = nearest_image(pos[j, 1] - pos[i, 1], lengths[1], half[1], periodic[1])
-        dz = nearest_image(pos[j, 2] - pos[i, 2], lengths[2], half[2], periodic[2])
-        dist2 = dx * dx + dy * dy + dz * dz
-        rsum = radius[i] + radius[j]
-        if dist2 >= rsum * rsum:
-            _forget(history, k)
-            continue
-        dist = math.sqrt(dist2)
-        delta = rsum - dist
-        inv = 1.0 / dist
-        nx, ny, nz = dx * inv, dy * inv, dz * inv
-        arm_i = radius[i] - 0.5 * delta
-        arm_j = radius[j] - 0.5 * delta
-        wi, wj = row3(omega, i), row3(omega, j)
-        rvx, rvy, rvz = relative_velocity(row3(vel, i), row3(vel, j), wi, wj, nx, ny, nz,
-                                          velocity_arm(law, radius[i], arm_i), velocity_arm(law, radius[j], arm_j))
-        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, kn[k], kt[k],
-                                                         entry(cn, k), mu[k], law.ct_ratio, law.clamp,
-                                                         law.spring_total, law.cap_total, law.dt,
-                                                         twist_angle(law, wi, wj, nx, ny, nz), row3(history, k))
-        put3(history, k, h)
-        # +F on j, −F on i; torques (arm_i n) × (−F_t) on i and (−arm_j n) × F_t on j
+            fix = fiy = fiz = tix = tiy = tiz = ci = 0.0 * fix
+        j = pairs.j[k]
+        fx, fy, fz = buf[_FX * CHUNK + m], buf[_FY * CHUNK + m], buf[_FZ * CHUNK + m]
         fix -= fx
         fiy -= fy
         fiz -= fz
         force[j, 0] += fx
         force[j, 1] += fy
         force[j, 2] += fz
-        cx = ny * tz - nz * ty
-        cy = nz * tx - nx * tz
-        cz = nx * ty - ny * tx
-        tix -= arm_i * cx
-        tiy -= arm_i * cy
-        tiz -= arm_i * cz
-        _add3(torque, j, -arm_j * cx, -arm_j * cy, -arm_j * cz)
-        ci += 1
+        tix, tiy, tiz = add3((tix, tiy, tiz), load3(buf, _TIX, m, torque))
+        put3(torque, j, add3(row3(torque, j), load3(buf, _TJX, m, torque)))
+        ci += 1.0
         contacts[j] += 1
+        put3(pairs.history, k, load3(buf, _NHX, m, pairs.history))
+    run[0], run[1], run[2], run[3], run[4], run[5], run[6] = fix, fiy, fiz, tix, tiy, tiz, ci
+    return cur
+
+
+@nb.njit(**JIT)
+def pair_block(first, last, bodies, pairs, law, box):
+    """Add the forces of list entries ``first`` ≤ k < ``last`` that are in contact, chunk by chunk (the four
+    passes above; the sums are those of one pass over the entries in list order).  Positions on periodic
+    axes must lie within 1.5 box lengths of each other (``wrap_positions`` at rebuild)."""
+    dtype = bodies.pos.dtype
+    buf = np.empty(_ROWS * CHUNK, dtype)
+    slot = np.empty(CHUNK, np.int64)
+    run = np.zeros(7, dtype)                  # the open run's −F on i, torque on i and contact count
+    cur = -1
+    for start in range(first, last, CHUNK):
+        count = _select_contacts(start, min(start + CHUNK, last), bodies, pairs, box, buf, slot)
+        _gather_contacts(count, bodies, pairs, buf, slot)
+        _contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
+        cur = _add_contacts(count, bodies, pairs, buf, slot, run, cur)
     if cur >= 0:
-        force[cur, 0] += fix
-        force[cur, 1] += fiy
-        force[cur, 2] += fiz
-        _add3(torque, cur, tix, tiy, tiz)
-        contacts[cur] += ci
+        bodies.force[cur, 0] += run[0]
+        bodies.force[cur, 1] += run[1]
+        bodies.force[cur, 2] += run[2]
+        _add3(bodies.torque, cur, run[3], run[4], run[5])
+        bodies.contacts[cur] += int(run[6])
 
 
 @nb.njit(**JIT)
@@ -435,9 +601,10 @@ def plane_forces_on(i, bodies, planes, law):
         wi = row3(omega, i)
         rvx, rvy, rvz = relative_velocity(row3(vel, i), rest, wi, rest, nx, ny, nz,
                                           velocity_arm(law, radius[i], arm_i), 0.0)
+        clamp, spring_total, cap_total = switches(law)[:3]
         fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, planes.kn[row], planes.kt[row],
-                                                  entry(planes.cn, row), planes.mu[row], law.ct_ratio, law.clamp,
-                                                  law.spring_total, law.cap_total, law.dt,
+                                                  entry(planes.cn, row), planes.mu[row], law.ct_ratio, clamp,
+                                                  spring_total, cap_total, law.dt,
                                                   twist_angle(law, wi, rest, nx, ny, nz), row3(history, row))
         put3(history, row, h)
         bodies.force[i, 0] -= fx

@@ -28,11 +28,17 @@ Fields, all SI:
     else on the elastic part); radius_arm (the contact point's rotational velocity ω × (r n) with the full
     radius, as LAMMPS pair_granular, else with r − δ/2, the torque arm); twist (the incremental spring's stored
     force also turns about n by ½Δt n·(ω_i + ω_j), YADE's ScGeom::rotate); dt [s].
+    The five boolean switches are also part of the structure's *type*: ``Law(...)`` returns an instance of the
+    subclass for its combination (``Law.SWITCHES`` names them, ``type(law).switches`` holds them), and Numba
+    types a namedtuple by its class, so each combination compiles on its own and
+    ``reference_engine.forces.switches`` reads them as constants — a switched-off branch leaves no code, and
+    the batched contact loop vectorises without computing both sides of each switch.
 ``Box`` — the periodic cell
     lengths (3,), periodic (3,) bool.
 """
 from __future__ import annotations
 
+import itertools
 from collections import namedtuple
 
 __all__ = ["Bodies", "Pairs", "Planes", "Law", "Box"]
@@ -41,5 +47,39 @@ Bodies = namedtuple("Bodies", ["pos", "vel", "omega", "radius", "mass", "inv_mas
                                "force", "torque", "contacts", "gravity"])
 Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "blocks", "built_at", "skin"])
 Planes = namedtuple("Planes", ["point", "normal", "kn", "kt", "cn", "mu", "history"])
-Law = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "radius_arm", "twist", "dt"])
+_LawFields = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "radius_arm", "twist", "dt"])
+
+
+class Law(_LawFields):
+    """The contact law (see the module docstring); an instance's class fixes its switches (see ``switches``)."""
+    __slots__ = ()
+    SWITCHES = ("clamp", "spring_total", "cap_total", "radius_arm", "twist")
+    switches: tuple = ()         # set on each combination's subclass
+
+    def __new__(cls, ct_ratio, clamp, spring_total, cap_total, radius_arm, twist, dt):
+        key = (bool(clamp), bool(spring_total), bool(cap_total), bool(radius_arm), bool(twist))
+        return _LawFields.__new__(_LAW_CLASSES[key], ct_ratio, *key, dt)
+
+    @classmethod
+    def _make(cls, iterable):
+        # namedtuple's _make (and so _replace) bypasses __new__: route it through, so a changed switch
+        # also changes the class
+        return Law(*iterable)
+
+    def _replace(self, **changes):
+        return Law(**{**self._asdict(), **changes})
+
+    def __reduce__(self):
+        return Law, tuple(self)
+
+
+def _law_class(key: tuple) -> type:
+    name = "Law_" + "_".join(n for n, on in zip(Law.SWITCHES, key) if on) if any(key) else "Law_plain"
+    cls = type(name, (Law,), {"__slots__": (), "switches": key, "__module__": __name__})
+    cls.__qualname__ = name
+    globals()[name] = cls       # importable by name: Numba's cache index pickles the type with its class
+    return cls
+
+
+_LAW_CLASSES = {key: _law_class(key) for key in itertools.product((False, True), repeat=len(Law.SWITCHES))}
 Box = namedtuple("Box", ["lengths", "periodic"])
