@@ -412,16 +412,17 @@ def _select_contacts(first, last, bodies, pairs, box, buf, slot):
     Returns the number of contacts.  Branch-free selection: whether a listed pair touches is a coin toss
     (about half of them do), which a branch would mispredict half the time."""
     pos, radius, history = bodies.pos, bodies.radius, pairs.history
-    lengths, periodic = box.lengths, box.periodic
-    half = 0.5 * lengths
+    lx, ly, lz = box.lengths[0], box.lengths[1], box.lengths[2]
+    px, py, pz = box.periodic[0], box.periodic[1], box.periodic[2]
     m = 0
     apart = CHUNK               # the entries out of contact fill ``slot`` from the end
     for k in range(first, last):
         i = pairs.i[k]
         j = pairs.j[k]
-        dx = nearest_image(pos[j, 0] - pos[i, 0], lengths[0], half[0], periodic[0])
-        dy = nearest_image(pos[j, 1] - pos[i, 1], lengths[1], half[1], periodic[1])
-        dz = nearest_image(pos[j, 2] - pos[i, 2], lengths[2], half[2], periodic[2])
+        # scalars, not a (3,) array of half lengths: this runs once per chunk, and an array is an allocation
+        dx = nearest_image(pos[j, 0] - pos[i, 0], lx, 0.5 * lx, px)
+        dy = nearest_image(pos[j, 1] - pos[i, 1], ly, 0.5 * ly, py)
+        dz = nearest_image(pos[j, 2] - pos[i, 2], lz, 0.5 * lz, pz)
         ri = radius[i]
         rj = radius[j]
         rsum = ri + rj
