@@ -7,7 +7,11 @@ machine code of a scene contains only the terms it needs —
   ``alpha`` None             → elastic (no damping term);
   ``ct_ratio`` None          → no tangential damping;
   ``planes`` None            → no planes.
+The contact law's switches (clamp, spring type, cap, contact-point arm, twist) are constants of the Law's
+type (:func:`switches`), so a switched-off branch leaves no code either.
 The state travels in the named structures of :mod:`reference_engine.state` (Bodies, Pairs, Planes, Law, Box).
+The pair loop (:func:`pair_block`) takes the list in chunks of :data:`CHUNK` entries, in four passes that meet
+in one buffer, so that the physics of a chunk's contacts runs as a vectorised loop.
 Sign conventions: n points from i to j; δ = r_i + r_j − |x_j − x_i|; the relative velocity is that of j's contact
 point relative to i's; the stored tangential state (elastic force for the incremental spring, displacement ξ
 for the total spring) belongs to j, and i receives the opposite.

@@ -221,3 +221,37 @@ def test_every_compiled_variant_matches_the_twin(damping, friction, rotation, ct
                          spring_total)
         assert (case["plane_normal"] is None) == (geometry == "periodic-xyz")
         assert_matches_naive(case, clamp, spring_total, cap_total)
+
+
+@pytest.mark.parametrize("spring_total,cap_total", [(False, False), (True, False), (False, True)])
+def test_runs_of_one_body_longer_than_a_chunk_match_the_twin(spring_total, cap_total):
+    """The batched pair loop (forces.pair_block) takes the list CHUNK entries at a time and carries a body's
+    partial sums into the next chunk: a big body listed first (so all its pairs form one run of i, longer
+    than a chunk) among enough grains that the list spans several chunks, against the twin."""
+    from reference_engine.forces import CHUNK
+
+    rng = np.random.default_rng(21)
+    a = SPACING
+    idx = np.stack(np.meshgrid(*[np.arange(10)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx + 0.5) * a + rng.uniform(-0.05 * a, 0.05 * a, idx.shape)
+    radius = rng.uniform(0.42 * a, 0.56 * a, len(pos))
+    centre, big_r = np.full(3, 5.0 * a), 3.4 * a
+    keep = np.linalg.norm(pos - centre, axis=1) > big_r + 0.5 * radius
+    pos, radius = np.vstack([centre, pos[keep]]), np.concatenate([[big_r], radius[keep]])
+    n = len(pos)
+    role = np.zeros(n, np.int64)
+    tables = material_tables(rng, 2)
+    mat = rng.integers(0, 2, n)
+    mass = masses(radius, tables["density"][mat], role)
+    vel, omega = random_motion(rng, n, role)
+    periodic = np.zeros(3, np.bool_)
+    lengths = np.full(3, 10.0 * a)
+    pair_i, pair_j = brute_force_pairs(pos, radius, role == 0, lengths, periodic, 0.2 * SPACING)
+    assert np.sum(pair_i == 0) > CHUNK and len(pair_i) > 3 * CHUNK
+    unit = 1e-3 * a if spring_total else 1e-2 * float(np.mean(tables["e_star"])) * a * a
+    history = rng.normal(size=(len(pair_i), 3)) * rng.uniform(0, 1, (len(pair_i), 1)) * unit
+    case = dict(pos=pos, vel=vel, omega=omega, radius=radius, mass=mass, mat=mat, pair_i=pair_i, pair_j=pair_j,
+                history=history, e_star=tables["e_star"], g_star=tables["g_star"], alpha=tables["alpha"],
+                mu=tables["mu"], ct_ratio=0.7, lengths=lengths, periodic=periodic, plane_point=np.zeros((0, 3)),
+                plane_normal=None, plane_mat=np.zeros(0, np.int64), plane_history=None, dt=1e-6)
+    assert_matches_naive(case, True, spring_total, cap_total)
