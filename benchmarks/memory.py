@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
-import os
 import sys
 import tempfile
 import time
 import tracemalloc
 from pathlib import Path
+
+from .results_files import write_results
 
 from .throughput import bench_scene, reset_peak_rss, vm_hwm
 
@@ -147,12 +147,6 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grains", type=int, default=50000, help="approximate bed size (the 5.7k bed tiled k × k)")
@@ -163,12 +157,7 @@ def main(argv=None) -> int:
     if args.grains < 100 or args.steps < 1:
         ap.error(f"--grains {args.grains}, --steps {args.steps}: need >= 100 grains and >= 1 step")
     report = profile(args.grains, args.steps, args.friction_angle)
-    args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"memory-{time.strftime('%Y%m%d-%H%M%S')}-{report['particles']}"
-    atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
-    atomic_write(stem.with_suffix(".md"), markdown(report))
-    print(markdown(report))
-    print(f"written {stem}.json and .md")
+    write_results(args.out, "memory-{date}-" + str(report["particles"]), report, markdown(report))
     return 0
 
 

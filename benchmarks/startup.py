@@ -19,7 +19,6 @@ the path, its own Numba cache), alternating run by run with this one's, so the t
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -27,6 +26,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from .results_files import write_results
 
 #: the default collision of ``dragbench collide`` (the figure the start-up target is about)
 COLLIDE = ["-m", "validation.cli", "collide", "--engine", "reference"]
@@ -172,12 +173,6 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="runs of each warm process; the best counts")
@@ -198,12 +193,7 @@ def main(argv=None) -> int:
         ap.error(f"--baseline {args.baseline}: not a dragbench checkout (no validation/cli.py)")
     report = measure(args.repeat, args.cold, args.after_setup, args.imports, args.drag,
                      args.baseline.resolve() if args.baseline is not None else None)
-    args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"startup-{time.strftime('%Y%m%d-%H%M%S')}"
-    atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
-    atomic_write(stem.with_suffix(".md"), markdown(report))
-    print(markdown(report))
-    print(f"written {stem}.json and .md")
+    write_results(args.out, "startup", report, markdown(report))
     return 0
 
 

@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .results_files import write_results
+
 PAPER_PARTICLE_STEPS = 5e4 * 1e6          # one paper run: ~50k grains, 10 s at Δt = 1e-5 s
 
 # (label, engine name, options)
@@ -305,12 +307,6 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grains", default="5000", help="comma-separated approximate bed sizes (default 5000)")
@@ -371,12 +367,7 @@ def main(argv=None) -> int:
               "summary": {str(k): v for k, v in summarize(best, measurements).items()}}
     if args.startup:
         report["startup"] = startup_times()
-    args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"throughput-{time.strftime('%Y%m%d-%H%M%S')}-theta{args.friction_angle:g}"
-    atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
-    atomic_write(stem.with_suffix(".md"), markdown(report))
-    print(markdown(report))
-    print(f"written {stem}.json and .md")
+    write_results(args.out, f"throughput-{{date}}-theta{args.friction_angle:g}", report, markdown(report))
     return 0
 
 
