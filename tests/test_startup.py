@@ -40,11 +40,13 @@ def test_the_collide_command_path_imports_no_heavy_library(tmp_path):
     assert loaded_heavy(code, tmp_path) == []
 
 
-def test_a_default_collide_run_imports_no_heavy_library(tmp_path):
+@pytest.mark.parametrize("extra", [[], ["--plane"], ["--plane", "--plane-material", "grain"]],
+                         ids=["pair", "plane", "grain-plane"])
+def test_a_default_collide_run_imports_no_heavy_library(tmp_path, extra):
     """The whole default ``dragbench collide`` on the reference engine: scene, run, Result, analysis."""
     code = ("import contextlib, io\nfrom validation.cli import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
-            f"    assert main(['collide', '--engine', 'reference', '--out', {str(tmp_path / 'out')!r}]) == 0")
+            f"    assert main(['collide', '--engine', 'reference', *{extra!r}, '--out', {str(tmp_path / 'out')!r}]) == 0")
     assert loaded_heavy(code, tmp_path) == []
 
 

@@ -30,7 +30,7 @@ def plane_young_factor(plane_material: str) -> float:
     if plane_material == "grain":
         return 1.0
     if plane_material == "rigid":
-        from .compare.chung_ooi import load_data
+        from .compare.chung_ooi_data import load_data
 
         return float(load_data()["rigid_plane_young_factor"])
     raise ValueError(f"plane_material = {plane_material!r}: allowed: {', '.join(PLANE_MATERIALS)}")

@@ -37,20 +37,11 @@ from ..checks import Expectation
 from ..collisions import CollisionSpec, analyse_collision, collision_scene
 from ..theory import ImpactReduction, headon_reduction, hertz_impact, sliding_spin, sliding_tangential_restitution
 from .cases import SuiteCase
+from .chung_ooi_data import DATA_FILE, load_data
 
 __all__ = ["DATA_FILE", "load_data", "tolerances", "material_spec", "rigid_e_star", "plane_builder", "spin_builder",
            "spun_builder", "analyse_spin", "analyse_spun", "analyse_oblique", "plane_reduction", "chung_ooi_cases",
            "expected_t1_t3", "spin_for_x"]
-
-DATA_FILE = Path(__file__).resolve().parents[1] / "data" / "chung_ooi_2011.yaml"
-
-
-def load_data(path: str | Path | None = None) -> dict:
-    """The Chung & Ooi inputs, expected values and tolerances (YAML)."""
-    import yaml
-
-    with open(path or DATA_FILE) as fh:
-        return yaml.safe_load(fh)
 
 
 def tolerances(data: dict | None = None) -> dict[str, float]:
