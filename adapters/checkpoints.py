@@ -12,13 +12,13 @@ from the newest good checkpoint or starts from scratch, and never resumes a stat
 from __future__ import annotations
 
 import logging
-import math
 import os
 import re
 import shutil
 from pathlib import Path
 
 from reference_engine.checkpoint import DamagedCheckpoint, RunState, decode, encode
+from reference_engine.progress import progress_line, rate_and_eta
 
 from .io import atomic_write_bytes
 
@@ -88,10 +88,8 @@ class CheckpointDirectory:
 
         def write(state: RunState) -> None:
             path = self.save(state)
-            rate = (state.step - first_step) / max(state.wall_time - first_wall, 1e-9)
-            eta = (n_steps - state.step) / rate if rate > 0 else math.inf
-            log.info("%s: step %d of %d (t = %.6g s), %.4g steps/s, ETA %.0f s; checkpoint %s", label, state.step,
-                     n_steps, state.time, rate, eta, path.name)
+            rate, eta = rate_and_eta(state.step, first_step, state.wall_time - first_wall, n_steps)
+            log.info("%s; checkpoint %s", progress_line(label, state.step, n_steps, state.time, rate, eta), path.name)
         return write
 
     def remove(self) -> None:

@@ -19,6 +19,7 @@ from .checkpoint import Checkpointing, CheckpointMismatch, RunState, mismatch, s
 from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_forces, plane_constants
 from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
+from .progress import Progress, wants_bar
 from .state import Bodies, Box, Law, Pairs, Planes
 
 log = logging.getLogger(__name__)
@@ -375,11 +376,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     start = time.perf_counter()
     first_sample = None                 # wall clock of this attempt's first sample
     stopped = ""
-    bar = None
-    if progress is None:
-        progress = n * n_steps > 5e7  # runs longer than a few seconds
-    if progress:
-        bar = _progress_bar(n_steps, done, system.dt)
+    bar = Progress("reference", n_steps, system.dt, bar=True, start_step=done) if wants_bar(progress, n, n_steps) \
+        else None
 
     def next_multiple(every):
         return (done // every + 1) * every if every else n_steps
@@ -419,8 +417,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                     finish(state, pairs, planes, law, box)
                     left -= 1
             if bar is not None:
-                bar.update(target - done)
-                bar.set_postfix_str(_simulated(target, n_steps, system.dt), refresh=False)
+                bar.update(target)
             done = target
             if check_every and (done % check_every == 0 or done == n_steps):
                 reason = blow_up_reason(system, state, pairs, box, limit_ke, max_overlap)
@@ -477,21 +474,6 @@ def restored_arguments(system: System, saved: RunState):
 
 def _copy(values):
     return None if values is None else values.copy()
-
-
-def _simulated(step: int, n_steps: int, dt: float) -> str:
-    """The progress bar's simulated time: 't = <reached> / <planned> s'."""
-    return f"t = {step * dt:.4g} / {n_steps * dt:.4g} s"
-
-
-def _progress_bar(n_steps: int, done: int, dt: float):
-    """A tqdm bar over the run's steps, starting at ``done`` (a resumed run), with steps/s, the ETA and the
-    simulated time."""
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=n_steps, initial=done, unit="step", unit_scale=True, desc="reference", leave=False)
-    bar.set_postfix_str(_simulated(done, n_steps, dt), refresh=False)
-    return bar
 
 
 def blow_up_reason(system: System, bodies: Bodies, pairs: Pairs, box: Box, limit_ke: float,

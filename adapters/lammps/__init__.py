@@ -51,7 +51,8 @@ class LammpsEngine(FamilyEngine):
     def execute(self, scene: Scene, workdir: Path) -> float:
         workdir = Path(workdir)
         try:
-            return run_logged(self.command(), workdir, LOG_NAME, timeout=self.timeout, env=self.profile.env)
+            return run_logged(self.command(), workdir, LOG_NAME, timeout=self.timeout, env=self.profile.env,
+                              progress=self.run_progress(scene))
         except EngineTimeout:
             raise
         except EngineError:

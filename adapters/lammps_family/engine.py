@@ -52,7 +52,9 @@ class FamilyEngine(Engine):
 
     def __init__(self, mpi_ranks: int = 1, processors: tuple[int, int, int] | None = None,
                  closest: bool = False, timeout: float | None = None, binary: str | None = None,
-                 precision: str = "double"):
+                 precision: str = "double", progress: bool | None = None):
+        """``progress``: a progress bar from the log's thermo rows while the engine runs (None: for long runs;
+        False: a log line every 30 s instead)."""
         if precision != "double":
             raise ValueError(f"precision = {precision!r}: allowed: double (the only {self.LABEL} build)")
         if binary is not None and not (isinstance(binary, str) and binary):
@@ -67,6 +69,7 @@ class FamilyEngine(Engine):
         if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
             raise ValueError(f"timeout = {timeout!r}: must be a finite number of seconds > 0, or None")
         self.mpi_ranks = int(mpi_ranks)
+        self.progress = None if progress is None else bool(progress)
         self.processors = processors
         self.closest = bool(closest)
         self.timeout = timeout
@@ -144,6 +147,10 @@ class FamilyEngine(Engine):
         """The ``fix print`` rows of the global output written so far (title ``step kinetic_energy ...``;
         LAMMPS' first row is the setup, step 0)."""
         return read_partial_table(Path(workdir) / self.inputs.GLOBAL_OUTPUT)
+
+    def run_progress(self, scene: Scene):
+        """The progress a run of ``scene`` shows, from the thermo rows of its log (:func:`parse.latest_step`)."""
+        return self.log_progress(scene, parse.latest_step)
 
     def command(self) -> list[str]:
         return self.profile.command("-in", self.inputs.INPUT_NAME, "-log", "none", "-echo", "screen",

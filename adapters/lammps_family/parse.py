@@ -14,13 +14,17 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["ParseError", "log_errors", "log_warnings", "completed_steps", "atom_count", "dangerous_builds",
-           "loop_time", "parse_print_table", "parse_dump", "first_non_finite"]
+           "loop_time", "latest_step", "parse_print_table", "parse_dump", "first_non_finite"]
 
 _ERROR = re.compile(r"^(ERROR.*)$", re.M)
 _LOST = re.compile(r"^(.*Lost atoms.*)$", re.M)
 _WARNING = re.compile(r"^(WARNING.*)$", re.M)
 _ATOMS = re.compile(r"^\s+(\d+) atoms\s*$", re.M)
 _DANGEROUS = re.compile(r"^Dangerous builds = (\d+)", re.M)
+#: a row of ``thermo_style custom step atoms v_ke``: two integers and a number (nan/inf when the run blows
+#: up), nothing else on the line
+_THERMO_ROW = re.compile(r"^[ \t]*(\d+)[ \t]+\d+[ \t]+[-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?"
+                         r"|nan|inf)[ \t]*$", re.M)
 _LOOP = re.compile(r"^Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", re.M)
 
 
@@ -67,6 +71,15 @@ def loop_time(text: str) -> tuple[float, int, int] | None:
     if not m:
         return None
     return sum(float(t) for t, _, _ in m), int(m[-1][1]), sum(int(s) for _, _, s in m)
+
+
+def latest_step(text: str) -> int | None:
+    """The step of the last thermo row (``thermo_style custom step atoms v_ke``: 'step atoms ke', as both
+    engines print it under their 'Step Atoms ...' header) in ``text``; None when it has none.  Reads any
+    run of complete log lines (a running engine's latest output), so it needs no header: no other line the
+    input script makes the engines print is two integers and a number."""
+    rows = _THERMO_ROW.findall(text)
+    return int(rows[-1]) if rows else None
 
 
 def parse_print_table(text: str, columns: list[str]) -> pd.DataFrame:

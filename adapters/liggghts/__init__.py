@@ -62,7 +62,7 @@ class LiggghtsEngine(FamilyEngine):
         """Run LIGGGHTS; EngineDiverged when its divergence check or a lost-atoms error stopped the run."""
         try:
             return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene),
-                              env=self.profile.env)
+                              env=self.profile.env, progress=self.run_progress(scene))
         except EngineDiverged:
             raise
         except EngineError as exc:

@@ -75,6 +75,8 @@ class YadeEngine(Engine):
     timeout: seconds before the YADE process group is killed (EngineTimeout, work directory kept); default
         :meth:`default_timeout` of the scene.
     threads: OpenMP threads (``-j``).
+    progress: a progress bar from the driver's progress lines while YADE runs (None: for long runs; False: a
+        log line every 30 s instead).
     binary: the YADE executable to run; default: ``$DRAGBENCH_YADE`` for the double build
         (``$DRAGBENCH_YADE_LONGDOUBLE`` etc. for the others) when set, else Debian's ``yade[-<precision>]``.
         The version recorded in results is read from this binary (``<binary> --version``).
@@ -89,7 +91,7 @@ class YadeEngine(Engine):
     BYTES_PER_PARTICLE = 2e4       #: C++ Body, State, Shape and interactions of about 6 contacts each
 
     def __init__(self, precision: str = "double", closest: bool = False, timeout: float | None = None,
-                 threads: int = 1, binary: str | None = None):
+                 threads: int = 1, binary: str | None = None, progress: bool | None = None):
         if binary is not None and not (isinstance(binary, str) and binary):
             raise ValueError(f"binary = {binary!r}: must be the name or path of a yade executable")
         default = mapping.binary_for(precision)
@@ -102,6 +104,7 @@ class YadeEngine(Engine):
         self.closest = bool(closest)
         self.timeout = timeout
         self.threads = threads
+        self.progress = None if progress is None else bool(progress)
         self.profile = EngineProfile(binary=binary, env={"OMP_NUM_THREADS": str(threads)})
 
     def __repr__(self) -> str:
@@ -159,7 +162,7 @@ class YadeEngine(Engine):
         workdir = Path(workdir)
         try:
             return run_logged(self.command(), workdir, FILES["log"], timeout=self.run_timeout(scene),
-                              env=self.profile.env)
+                              env=self.profile.env, progress=self.log_progress(scene, parse.latest_step))
         except EngineError as exc:
             marker = workdir / FILES["diverged"]
             if type(exc) is EngineError and marker.exists():

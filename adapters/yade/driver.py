@@ -9,6 +9,8 @@
 #   contacts.json   the contact constants YADE realized, one entry per material pair seen in contact
 #   snapshots.npz   times/positions/velocities every snapshot_every steps (if asked) and the final state
 #   DONE            "DONE <n_steps>", written last; its absence means the run did not finish
+#   (yade.log)      "dragbench-driver: step <s> of <n> (t = <s dt> s)" every progress_every steps, which
+#                   dragbench reads while the run goes to show its progress (adapters/yade/parse.py latest_step)
 #   DIVERGED        "<step> <reason>" when the divergence guard stopped the run (exit status 4): every
 #                   params["divergence"]["every"] steps, the kinetic energy of all bodies non-finite or above
 #                   the limit, or a sphere-sphere overlap ratio u_N/(2R*) above overlap_fraction
@@ -91,6 +93,8 @@ def build(params, arrays):
                         [ip2], [Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(iterPeriod=runner_period(params), command="_dragbench_sample()", label="sampler"),
         PyRunner(iterPeriod=int(params["divergence"]["every"]), command="_dragbench_guard()", label="guard"),
+        PyRunner(iterPeriod=max(1, int(params.get("progress_every", 0))), command="_dragbench_progress()",
+                 label="progress", dead=not params.get("progress_every")),
         NewtonIntegrator(damping=0.0, gravity=Vector3(*params["gravity"]), label="newton"),
     ]
     O.dt = params["dt"]
@@ -226,6 +230,22 @@ class Sampler:
         self.rows += 1
 
 
+class Reporter:
+    """Prints the scene step reached (one line, flushed: dragbench reads the log while YADE runs); called by
+    a PyRunner every progress_every steps.  It reads no state, so it cannot change the run."""
+
+    def __init__(self, O, params):
+        self.O, self.n_steps, self.dt = O, int(params["n_steps"]), float(params["dt"])
+        self.offset = None
+
+    def __call__(self):
+        if self.offset is None:      # the pre-steps
+            return
+        step = self.O.iter - self.offset
+        if 0 < step <= self.n_steps:
+            log("step %d of %d (t = %.6g s)" % (step, self.n_steps, step * self.dt))
+
+
 class Guard:
     """Ends a diverging run at once: writes DIVERGED and exits with status 4 (see the header)."""
 
@@ -342,11 +362,14 @@ def main(argv):
         __main__._dragbench_sample = sampler
         guard = Guard(O, params)
         __main__._dragbench_guard = guard
+        reporter = Reporter(O, params)
+        __main__._dragbench_progress = reporter
         sampler.offset = pre_step(O, arrays["role"])
-        guard.offset = sampler.offset
+        guard.offset = reporter.offset = sampler.offset
         runner = O.engines[3]
         runner.iterLast = O.iter      # sample every sample_every steps counted from scene step 0
         O.engines[4].iterLast = O.iter
+        O.engines[5].iterLast = O.iter
         O.run(n_steps, True)
         # one more step whose sampler call sees x_n and F(x_n): the last sample (if due) and the final state
         runner.iterPeriod, runner.iterLast = 1, O.iter - 1

@@ -13,6 +13,7 @@ import numpy as np
 
 from reference_engine.damping import alpha_from_restitution
 
+from ..base import progress_every
 from ..errors import SceneNotSupported
 from ..policy import divergence_limits
 from ..scene import Scene
@@ -108,6 +109,7 @@ def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[
         "n_steps": scene.n_steps,
         "sample_every": scene.sample_every,
         "snapshot_every": snapshot_every(scene),
+        "progress_every": progress_every(scene.n_steps),     # the driver's progress lines (parse.latest_step)
         "domain_lower": list(scene.domain.lower),
         "domain_lengths": [float(x) for x in scene.domain.lengths],
         "periodic": list(scene.domain.periodic),

@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["parse_version", "parse_done", "parse_timeseries", "parse_contacts", "parse_snapshots", "expected_steps", "ParseError"]
+__all__ = ["parse_version", "latest_step", "parse_done", "parse_timeseries", "parse_contacts", "parse_snapshots", "expected_steps", "ParseError"]
 
 _VERSION = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)
 _DONE = re.compile(r"^DONE (\d+)\s*$")
+#: the driver's progress line: "dragbench-driver: step <s> of <n> (t = <t> s)"
+_PROGRESS = re.compile(r"^dragbench-driver: step (\d+) of \d+ ", re.M)
 
 
 class NonFinite(ValueError):
@@ -33,6 +35,13 @@ def parse_version(text: str) -> str:
     if not m:
         raise ParseError(f"no 'Yade version:' line in version output {text[:80]!r}")
     return m.group(1)
+
+
+def latest_step(text: str) -> int | None:
+    """The step of the driver's last progress line ('dragbench-driver: step <s> of <n> (t = ... s)', printed
+    every ``progress_every`` steps into yade.log) in ``text``; None when it has none."""
+    steps = _PROGRESS.findall(text)
+    return int(steps[-1]) if steps else None
 
 
 def parse_done(text: str) -> int:
