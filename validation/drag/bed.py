@@ -41,7 +41,7 @@ from .presets import DragSetup, drag_restitution
 log = logging.getLogger(__name__)
 
 __all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene",
-           "settle", "settling_engine", "prepare_bed", "load_bed", "drag_scene", "free_surface_height",
+           "settle", "settling_engine", "bed_checkpoint_dir", "prepare_bed", "load_bed", "drag_scene", "free_surface_height",
            "atomic_directory", "bed_is_current"]
 
 BED_FORMAT = 2
@@ -69,28 +69,37 @@ class Bed:
 class _SettlingStop:
     """The settling stop condition: KE per free grain below ``threshold`` once ``t_min`` has passed.
 
-    Called at every sample; keeps the last KE per grain so the bed can report it.
+    Called at every sample with the rows recorded so far; keeps the last KE per grain so the bed can report
+    it.  The time passed is the number of rows × the sample time — the rows, not a count of its own calls,
+    so a settle resumed from a checkpoint (whose rows come back with it) stops at the step the uninterrupted
+    settle stops at.
     """
 
     def __init__(self, threshold: float, t_min: float, sample_time: float):
         self.threshold, self.t_min, self.sample_time = threshold, t_min, sample_time
-        self.samples, self.ke = 0, math.inf
+        self.ke = math.inf
 
     def __call__(self, system, samples) -> str:
         from reference_engine.simulation import kinetic_energy
 
-        self.samples += 1
         self.ke = kinetic_energy(system) / max(len(system.free_index), 1)
-        if self.samples * self.sample_time >= self.t_min and self.ke < self.threshold:
+        if len(samples) * self.sample_time >= self.t_min and self.ke < self.threshold:
             return f"KE per grain {self.ke:.3g} J < {self.threshold:.3g} J"
         return ""
 
 
-def settling_engine(stop_if=None):
-    """The engine that settles beds: the reference engine (no progress bar), with ``stop_if``."""
+def settling_engine(stop_if=None, checkpoint_dir: str | os.PathLike | None = None,
+                    checkpoint_every: float | None = None):
+    """The engine that settles beds: the reference engine (no progress bar), with ``stop_if``, keeping its
+    checkpoints in ``checkpoint_dir`` every ``checkpoint_every`` wall seconds (None: none / the engine's
+    default).  The checkpoint options are not part of the engine's identity, so they change neither the bed
+    nor its key."""
     from adapters import get_engine
 
-    return get_engine("reference", progress=False, stop_if=stop_if or _SettlingStop(0.0, 0.0, 0.0))
+    options = {} if checkpoint_dir is None else {"checkpoint_dir": str(checkpoint_dir)}
+    if checkpoint_every is not None:
+        options["checkpoint_every"] = float(checkpoint_every)
+    return get_engine("reference", progress=False, stop_if=stop_if or _SettlingStop(0.0, 0.0, 0.0), **options)
 
 
 def bed_cache_key(setup: DragSetup) -> str:
@@ -206,13 +215,16 @@ def free_surface_height(positions: np.ndarray, radii: np.ndarray, role: np.ndarr
     return float(np.mean(top[np.isfinite(top)]))
 
 
-def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = None):
+def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = None, *,
+           checkpoint_dir: str | os.PathLike | None = None, checkpoint_every: float | None = None):
     """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
 
     Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 z_top / g) with z_top the
     top of the insertion column, or at ``scene.duration``.  The run is ``settling_engine(stop).run`` in
     ``workdir`` (a temporary directory when None, removed afterwards); the settled particles are the
     Result's final state (``continued_scene``), wrapped into the periodic box, with non-free bodies at rest.
+    With ``checkpoint_dir`` the run writes checkpoints there every ``checkpoint_every`` s and resumes from
+    the newest sound one it finds (adapters/checkpoints.py), with the bits of the uninterrupted settle.
     """
     from adapters.reference import continued_scene
 
@@ -220,7 +232,7 @@ def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = N
     z = scene.particles.positions[:, 2]
     t_min = 0.5 * math.sqrt(2.0 * float(z.max()) / setup.gravity)
     stop = _SettlingStop(threshold, t_min, scene.sample_every * scene.dt)
-    engine = settling_engine(stop)
+    engine = settling_engine(stop, checkpoint_dir, checkpoint_every)
     with tempfile.TemporaryDirectory(prefix="dragbench-settle-") as tmp:
         result = engine.run(scene, Path(workdir) if workdir is not None else Path(tmp))
     moved = continued_scene(scene, result).particles
@@ -284,28 +296,41 @@ def _finished_bed(key: str):
     return complete
 
 
-def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
+def bed_checkpoint_dir(checkpoints: str | os.PathLike, key: str) -> Path:
+    """Where the settle of bed ``key`` keeps its checkpoints: ``<checkpoints>/bed-<key>`` (beside the drag
+    jobs' ``<checkpoints>/<job key>``, validation/drag/sweep.py)."""
+    return Path(checkpoints) / f"bed-{key}"
+
+
+def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike, checkpoints: str | os.PathLike | None = None,
+                checkpoint_every: float | None = None) -> Bed:
     """The settled bed for ``setup`` from ``<cache_dir>/beds/<key>``, settling it first when absent.
 
     One process settles a given bed at a time (a lock per key; others wait and load it).  A damaged cached
-    bed is reported, moved aside and settled again.
+    bed is reported, moved aside and settled again.  With ``checkpoints`` (a directory, e.g. a sweep's
+    ``OUT/checkpoints``) the settle is checkpointed in :func:`bed_checkpoint_dir` every ``checkpoint_every``
+    wall seconds (None: the reference engine's default), so a killed settle resumes there; the checkpoints
+    are removed once the bed is stored and kept when settling fails.
     """
     key = bed_cache_key(setup)
     beds = Path(cache_dir) / "beds"
     final = beds / key
+    saved = bed_checkpoint_dir(checkpoints, key) if checkpoints is not None else None
     with exclusive_lock(beds / ".locks" / f"{key}.lock"):
         remove_stale(beds, f".{key}.*")          # temporary and settling directories of killed attempts
         if final.exists():
             try:
                 bed = load_bed(final, key)
                 log.info("bed %s: cached", key)
+                if saved is not None:
+                    shutil.rmtree(saved, ignore_errors=True)     # a settle killed after storing its bed
                 return bed
             except DamagedArtefact as exc:
                 quarantine(final, exc.why)
         scene, intruder = loose_scene(setup)
         log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
         work = beds / f".{key}.{owner_tag()}.settle"
-        settled, info = settle(scene, setup, work)
+        settled, info = settle(scene, setup, work, checkpoint_dir=saved, checkpoint_every=checkpoint_every)
         shutil.rmtree(work, ignore_errors=True)
         info.update({"intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
                      "particle_count": settled.particles.count, "scene_hash": settled.content_hash})
@@ -315,6 +340,8 @@ def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike) -> Bed:
             atomic_write_json(tmp / "bed.json", seal(info, key))
 
         atomic_directory(final, fill, complete=_finished_bed(key))
+        if saved is not None:
+            shutil.rmtree(saved, ignore_errors=True)             # the bed is stored: not needed
         return load_bed(final, key)
 
 

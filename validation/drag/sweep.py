@@ -9,6 +9,7 @@ Layout under ``out``::
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
     checkpoints/<job key>/           the running job's last two checkpoints (engines that write them: the
                                      reference engine), kept across killed attempts, removed after success
+    checkpoints/bed-<bed key>/       the same for a bed's settle (bed.py), removed once the bed is stored
     locks/<job key>.lock             held while a process runs the job (concurrent sweeps never run it twice)
 
 ``job.json`` (with the digests of the result files), ``measurement.json`` and failure records carry the
@@ -140,8 +141,9 @@ def grid(base: DragSetup, radii, speeds, frictions) -> list[DragSetup]:
             for t, r, v in itertools.product(frictions, radii, speeds)]
 
 
-def _bed_job(setup_dict: dict, cache_dir: str) -> str:
-    bed = prepare_bed(setup_from_dict(setup_dict), cache_dir)
+def _bed_job(setup_dict: dict, cache_dir: str, checkpoints: str | None = None,
+             checkpoint_every: float | None = None) -> str:
+    bed = prepare_bed(setup_from_dict(setup_dict), cache_dir, checkpoints, checkpoint_every)
     return bed.key
 
 
@@ -311,8 +313,10 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
             distinct.setdefault(bed_cache_key(s), s)
         missing = {k: s for k, s in distinct.items() if not (cache_dir / "beds" / k / "bed.json").exists()}
         if missing:
-            _run_all(_Executor(workers, scheduler), _bed_job, [(_setup_dict(s), str(cache_dir))
-                                                                for s in missing.values()], "beds")
+            # a bed's settle is checkpointed beside the drag jobs (out/checkpoints/bed-<key>), at their cadence
+            _run_all(_Executor(workers, scheduler), _bed_job,
+                     [(_setup_dict(s), str(cache_dir), str(out / CHECKPOINTS_DIR), checkpoint_every)
+                      for s in missing.values()], "beds")
         key_of = {k: k for k in distinct}
         bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
     engines_made = {e: make_engine(e, engine_options(e, mpi, timeout, checkpoint_every)) for e in engines}
