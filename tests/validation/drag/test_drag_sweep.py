@@ -135,8 +135,8 @@ def test_engine_options_per_engine():
 
     assert engine_options("reference") == {"closest": True, "progress": False}
     assert engine_options("reference", 4) == {"closest": True, "progress": False}    # takes no mpi_ranks
-    assert engine_options("yade") == {"closest": True}
-    assert engine_options("liggghts", 4) == {"closest": True, "mpi_ranks": 4}
+    assert engine_options("yade") == {"closest": True, "progress": False}      # a log line every 30 s, no bar
+    assert engine_options("liggghts", 4) == {"closest": True, "progress": False, "mpi_ranks": 4}
     assert "mpi_ranks" not in engine_options("liggghts", 1)
     with pytest.raises(ValueError, match="engine = 'nonesuch'"):
         engine_options("nonesuch")
