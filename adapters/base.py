@@ -249,7 +249,8 @@ def follow_log(proc: subprocess.Popen, logfile: Path, spec: LogProgress, timeout
     ``time.perf_counter`` reading) that meanwhile reads, every ``spec.poll`` s, what the engine appended to
     ``logfile`` and presents the step ``spec.latest_step`` finds in it.  Progress never fails a run: a
     parser that raises is reported once and the run goes on unwatched."""
-    presenter = Progress(spec.label, spec.n_steps, spec.dt, bar=spec.bar, log_every=spec.log_every, logger=log)
+    # its lines go to the presenter's own logger, as the reference engine's (the CLI shows them at INFO)
+    presenter = Progress(spec.label, spec.n_steps, spec.dt, bar=spec.bar, log_every=spec.log_every)
     appended = _Appended(logfile)
     watching = True
 

@@ -33,7 +33,7 @@ def progress_lines(caplog) -> list[dict]:
     """The progress lines logged by run_logged, parsed."""
     out = []
     for rec in caplog.records:
-        if rec.name == "adapters.base" and (m := LINE.match(rec.getMessage())):
+        if rec.name == "reference_engine.progress" and (m := LINE.match(rec.getMessage())):
             out.append({k: (v if k == "label" else float(v)) for k, v in m.groupdict().items()})
     return out
 
@@ -85,7 +85,7 @@ FAKES = {"liggghts": (LIGGGHTS_HEADER, THERMO_SLOWLY), "yade": (YADE_VERSION, DR
 def test_a_slow_engine_shows_increasing_steps_and_an_eta(tmp_path, caplog, quick_polls, engine):
     header, body = FAKES[engine]
     binary = fake(tmp_path, engine, body, header)
-    with caplog.at_level(logging.INFO, logger="adapters.base"), pytest.raises(EngineError) as err:
+    with caplog.at_level(logging.INFO), pytest.raises(EngineError) as err:
         get_engine(engine, binary=binary, timeout=30, progress=False).run(pair(), tmp_path / "w")
     # the fake writes no outputs: the result handling is what it always was
     assert type(err.value) is EngineError and ("did not finish" in str(err.value) or "atoms" in str(err.value))
@@ -110,7 +110,7 @@ GARBAGE = """\
 def test_an_engine_printing_garbage_shows_no_progress_and_fails_as_before(tmp_path, caplog, quick_polls, engine):
     header, _ = FAKES[engine]
     binary = fake(tmp_path, engine, GARBAGE, header)
-    with caplog.at_level(logging.INFO, logger="adapters.base"), pytest.raises(EngineError) as err:
+    with caplog.at_level(logging.INFO), pytest.raises(EngineError) as err:
         get_engine(engine, binary=binary, timeout=30, progress=False).run(pair(), tmp_path / "w")
     assert type(err.value) is EngineError and ("did not finish" in str(err.value) or "atoms" in str(err.value))
     assert progress_lines(caplog) == []
@@ -127,7 +127,7 @@ def test_the_timeout_fires_while_the_log_is_polled(tmp_path, caplog, quick_polls
     binary = fake(tmp_path, "liggghts", ENDLESS, LIGGGHTS_HEADER)
     work = tmp_path / "w"
     start = time.monotonic()
-    with caplog.at_level(logging.INFO, logger="adapters.base"), \
+    with caplog.at_level(logging.INFO), \
             pytest.raises(EngineTimeout, match=r"timed out after 1\.5 s") as err:
         get_engine("liggghts", binary=binary, timeout=1.5, progress=False).run(pair(), work)
     assert time.monotonic() - start < 1.5 + 5.0
@@ -149,7 +149,7 @@ def test_a_parser_that_fails_is_reported_once_and_the_run_goes_on(tmp_path, capl
 
     spec = LogProgress(broken, 10, 1e-3, "broken", poll=0.05, log_every=0.0)
     argv = ["sh", "-c", "for s in 1 2 3 4 5; do echo $s 2 0.5; sleep 0.1; done"]
-    with caplog.at_level(logging.INFO, logger="adapters.base"):
+    with caplog.at_level(logging.INFO):
         wall = run_logged(argv, tmp_path, "x.log", timeout=30, progress=spec)
     assert wall > 0.4 and len(calls) == 1
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
@@ -202,7 +202,7 @@ def test_a_real_engine_reports_its_progress_while_it_runs(tmp_path, caplog, quic
     eng = get_engine(engine, closest=True, progress=False)
     if not eng.info().available:
         pytest.skip(eng.info().reason)
-    with caplog.at_level(logging.INFO, logger="adapters.base"):
+    with caplog.at_level(logging.INFO):
         result = eng.run(long_pair(n_steps), tmp_path / "w")
     assert result.metadata["steps"] == n_steps
     lines = progress_lines(caplog)
