@@ -64,9 +64,9 @@ def register(sub) -> None:
                    help="LIGGGHTS MPI ranks per run (none: 1)")
     add_timeout_arg(p)
     p.add_argument("--checkpoint-every", type=number(0, 1e7, unit="s"), metavar="SECONDS",
-                   help="wall seconds between two checkpoints of a reference-engine run, in OUT/checkpoints/<job>; "
-                        "rerunning the same command after a kill resumes each unfinished job from its last one "
-                        "(none: 300 s; 0: no checkpoints)")
+                   help="wall seconds between two checkpoints of a reference-engine run, in OUT/checkpoints/<job> "
+                        "(a bed's settle: OUT/checkpoints/bed-<bed key>); rerunning the same command after a kill "
+                        "resumes each unfinished job and settle from its last one (none: 300 s; 0: no checkpoints)")
     add_out_arg(p, "drag", "output directory (jobs, report, cache)")
     p.add_argument("--cache", type=Path, help="bed cache directory (none: OUT/cache)")
     p.add_argument("--bed", type=Path,
