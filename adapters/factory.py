@@ -21,8 +21,8 @@ Common options (``None`` = the engine's own default; only the ones given are pas
   engine, which realizes every option);
 - ``timeout`` [s] per run; ``mpi_ranks``; ``precision``; ``threads``; ``binary`` (the executable to run).
 
-Engine-specific extras (reference: ``skin``, ``progress``, ``stop_if``; LIGGGHTS: ``processors``) pass
-through unchanged.
+Engine-specific extras (reference: ``skin``, ``stop_if``; LIGGGHTS: ``processors``; every built-in engine:
+``progress``, a bar or — False — a log line every 30 s while a run goes) pass through unchanged.
 """
 from __future__ import annotations
 
