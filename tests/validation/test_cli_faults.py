@@ -280,7 +280,7 @@ def test_a_scene_error_in_a_worker_is_the_same_one_line_error_status_2(tmp_path,
 
     parent = os.getpid()
 
-    def refuse(setup, cache_dir):
+    def refuse(setup, cache_dir, checkpoints=None, checkpoint_every=None):
         if os.getpid() == parent:
             raise RuntimeError("the bed was settled in the main process, not in a worker")
         raise SceneError("material.friction_angle", 90.0, "allowed range is [0, 90) degrees")
