@@ -13,12 +13,10 @@ import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
-
-from reference_engine.progress import LOG_EVERY, Progress
 
 from .errors import EngineError, EngineTimeout, EngineUnavailable
 from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
+from .progress import LogProgress, follow_log
 from .result import Result
 from .scene import Scene
 
@@ -30,7 +28,6 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
                  "complete", "input_files")
 
 __all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
-           "LogProgress", "follow_log", "progress_every",
            "tail", "read_partial_table", "stop_process_group", "stop_live_engines", "die_with_parent",
            "available_memory"]
 
@@ -190,100 +187,6 @@ class _HeldSignals:
         return False
 
 
-#: a run reports progress at least every PROGRESS_FRACTION of its steps, and at least every PROGRESS_MAX_STEPS
-PROGRESS_FRACTION = 0.01
-PROGRESS_MAX_STEPS = 2000
-
-
-def progress_every(n_steps: int) -> int:
-    """Steps between two progress lines an engine prints into its log (LAMMPS-family ``thermo``, the YADE
-    driver's progress runner): max(1, min(⌊n_steps · PROGRESS_FRACTION⌋, PROGRESS_MAX_STEPS)) — at least every
-    1 % of a run and every 2000 steps (seconds on a 50 000-grain bed), so a long run's ETA stays fresh while
-    its log stays small (100 lines, or one per 2000 steps beyond 200 000 steps)."""
-    return max(1, min(int(n_steps * PROGRESS_FRACTION), PROGRESS_MAX_STEPS))
-
-
-@dataclass(frozen=True)
-class LogProgress:
-    """What :func:`run_logged` presents while an engine runs: ``latest_step(text) -> int | None`` (a pure
-    parser of the engine's log: the last step count in ``text``, which holds only complete lines appended
-    since the previous call) and the run's ``n_steps`` and Δt ``dt`` [s] (simulated time = step · dt);
-    ``label`` names the run; ``bar``: a progress bar, else one log line every ``log_every`` s
-    (:class:`reference_engine.progress.Progress`, the reference engine's presenter); ``poll``: seconds between
-    two reads of the log."""
-    latest_step: Callable[[str], int | None]
-    n_steps: int
-    dt: float
-    label: str
-    bar: bool = False
-    poll: float = 0.5
-    log_every: float = LOG_EVERY
-
-
-class _Appended:
-    """The complete lines appended to a log file since the last :meth:`read` (an incomplete last line is kept
-    for the next read), decoded leniently: an engine may write anything."""
-
-    def __init__(self, path: Path):
-        self.path, self.fh, self.rest = path, None, b""
-
-    def read(self) -> str:
-        if self.fh is None:
-            try:
-                self.fh = open(self.path, "rb")
-            except OSError:
-                return ""
-        data = self.rest + self.fh.read()
-        cut = data.rfind(b"\n") + 1
-        self.rest = data[cut:]
-        return data[:cut].decode(errors="replace")
-
-    def close(self) -> None:
-        if self.fh is not None:
-            self.fh.close()
-
-
-def follow_log(proc: subprocess.Popen, logfile: Path, spec: LogProgress, timeout: float | None,
-               start: float) -> None:
-    """``proc.wait(timeout)`` (TimeoutExpired once ``timeout`` seconds have passed since ``start``, a
-    ``time.perf_counter`` reading) that meanwhile reads, every ``spec.poll`` s, what the engine appended to
-    ``logfile`` and presents the step ``spec.latest_step`` finds in it.  Progress never fails a run: a
-    parser that raises is reported once and the run goes on unwatched."""
-    # its lines go to the presenter's own logger, as the reference engine's (the CLI shows them at INFO)
-    presenter = Progress(spec.label, spec.n_steps, spec.dt, bar=spec.bar, log_every=spec.log_every)
-    appended = _Appended(logfile)
-    watching = True
-
-    def look() -> None:
-        nonlocal watching
-        text = appended.read()
-        if not (watching and text):
-            return
-        try:
-            step = spec.latest_step(text)
-            if step is not None:
-                presenter.update(step)
-        except Exception as exc:              # a progress report is never worth a run
-            watching = False
-            log.warning("%s: progress not shown: reading the log failed (%s: %s)", spec.label,
-                        type(exc).__name__, exc)
-
-    try:
-        while True:
-            wait = spec.poll if timeout is None else min(spec.poll, max(0.0, start + timeout - time.perf_counter()))
-            try:
-                proc.wait(timeout=wait)
-                break
-            except subprocess.TimeoutExpired:
-                if timeout is not None and time.perf_counter() - start >= timeout:
-                    raise
-            look()
-        look()
-    finally:
-        appended.close()
-        presenter.close()
-
-
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
                env: dict | None = None, progress: LogProgress | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
@@ -367,10 +270,8 @@ class Engine(abc.ABC):
     name: str = "engine"
     timeout: float | None = None
     #: a progress bar while a run goes (None: for runs longer than a few seconds; False: a log line every
-    #: PROGRESS_LOG_EVERY s); a subprocess engine's log is read every PROGRESS_POLL s for it
+    #: 30 s; adapters/progress.py)
     progress: bool | None = None
-    PROGRESS_LOG_EVERY: float = LOG_EVERY
-    PROGRESS_POLL: float = 0.5
     #: default timeout: TIMEOUT_FLOOR seconds plus the scene's particle-steps at MIN_SPEED particle-steps per
     #: second — a generous lower bound on the engine's speed; subclasses state theirs
     TIMEOUT_FLOOR: float = 120.0
@@ -409,15 +310,6 @@ class Engine(abc.ABC):
                                     f"({scene.particles.count} particles, {scene.n_steps} steps, "
                                     f"{scene.n_steps // scene.sample_every} samples); {have / 1e9:.3g} GB are "
                                     "available")
-
-    def log_progress(self, scene: Scene, latest_step: Callable[[str], int | None]) -> LogProgress:
-        """How :func:`run_logged` presents a run of ``scene`` whose log ``latest_step`` reads: labelled
-        '<engine> <scene name>', a bar per :attr:`progress` (``reference_engine.progress.wants_bar``)."""
-        from reference_engine.progress import wants_bar
-
-        return LogProgress(latest_step, scene.n_steps, scene.dt, f"{self.name} {scene.name or 'scene'}",
-                           bar=wants_bar(self.progress, scene.particles.count, scene.n_steps),
-                           poll=self.PROGRESS_POLL, log_every=self.PROGRESS_LOG_EVERY)
 
     def default_timeout(self, scene: Scene) -> float:
         """TIMEOUT_FLOOR + n_steps × particle_count / MIN_SPEED [s]."""

@@ -5,7 +5,7 @@ second and an ETA from the planned steps, and presents it either as a tqdm bar (
 bars off (a sweep's workers), as one log line every ``log_every`` wall seconds, formatted by
 :func:`progress_line` — the same line a checkpoint writes (adapters/checkpoints.py).  The reference engine
 feeds it from its step loop (reference_engine/simulation.py); the subprocess engines (YADE, LIGGGHTS,
-LAMMPS) from the step counts parsed out of their logs while they run (adapters/base.py, ``run_logged``).
+LAMMPS) from the step counts parsed out of their logs while they run (adapters/progress.py).
 
 Nothing here depends on an engine; it holds no physics.
 """

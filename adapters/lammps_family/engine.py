@@ -150,7 +150,9 @@ class FamilyEngine(Engine):
 
     def run_progress(self, scene: Scene):
         """The progress a run of ``scene`` shows, from the thermo rows of its log (:func:`parse.latest_step`)."""
-        return self.log_progress(scene, parse.latest_step)
+        from adapters.progress import log_progress
+
+        return log_progress(self, scene, parse.latest_step)
 
     def command(self) -> list[str]:
         return self.profile.command("-in", self.inputs.INPUT_NAME, "-log", "none", "-echo", "screen",

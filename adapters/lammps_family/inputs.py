@@ -18,7 +18,7 @@ Layout of a run (each adapter's ``inputs`` adds its contact law: LIGGGHTS' ``fix
   (:func:`measurement_lines`);
 - snapshots (``recording.snapshot_interval``): ``dump custom`` of id, unwrapped position and velocity, sorted
   by id, 17 significant digits; the final state: the same with ω at the last step (:func:`dump_lines`);
-- thermo rows (step, atoms, kinetic energy) every :func:`adapters.base.progress_every` steps — what a
+- thermo rows (step, atoms, kinetic energy) every :func:`adapters.progress.progress_every` steps — what a
   running engine's progress is read from; after ``run n_steps`` the completion marker ``DRAGBENCH_DONE
   steps <n>``; ``thermo_modify lost error`` turns a lost atom into an ERROR (:func:`run_lines`).
 
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from adapters.base import progress_every
+from adapters.progress import progress_every
 from adapters.errors import SceneNotSupported
 from adapters.scene import Role, Scene
 
@@ -328,7 +328,7 @@ def dump_lines(scene: Scene, format_keyword: str) -> list[str]:
 
 def run_lines(scene: Scene) -> list[str]:
     """Thermo output (step, atoms, KE: the rows :func:`adapters.lammps_family.parse.latest_step` reads for a
-    running engine's progress) every :func:`adapters.base.progress_every` steps, lost atoms an ERROR, ``run
+    running engine's progress) every :func:`adapters.progress.progress_every` steps, lost atoms an ERROR, ``run
     n_steps``, then the completion marker."""
     n = scene.n_steps
     return ["thermo_style custom step atoms v_ke", f"thermo {progress_every(n)}", "thermo_modify lost error norm no flush yes",

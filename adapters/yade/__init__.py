@@ -39,6 +39,7 @@ from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_lo
 from ..errors import EngineDiverged, EngineError, EngineUnavailable
 from ..result import Result
 from ..io import atomic_write_bytes
+from ..progress import log_progress
 from ..scene import Scene
 from . import mapping, parse
 from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
@@ -162,7 +163,7 @@ class YadeEngine(Engine):
         workdir = Path(workdir)
         try:
             return run_logged(self.command(), workdir, FILES["log"], timeout=self.run_timeout(scene),
-                              env=self.profile.env, progress=self.log_progress(scene, parse.latest_step))
+                              env=self.profile.env, progress=log_progress(self, scene, parse.latest_step))
         except EngineError as exc:
             marker = workdir / FILES["diverged"]
             if type(exc) is EngineError and marker.exists():

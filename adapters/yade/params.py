@@ -13,7 +13,7 @@ import numpy as np
 
 from reference_engine.damping import alpha_from_restitution
 
-from ..base import progress_every
+from ..progress import progress_every
 from ..errors import SceneNotSupported
 from ..policy import divergence_limits
 from ..scene import Scene

@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 
 from adapters import get_engine
-from adapters.base import Engine, LogProgress, progress_every, run_logged
+from adapters import progress
+from adapters.base import run_logged
+from adapters.progress import LogProgress, progress_every
 from adapters.errors import EngineError, EngineTimeout
 from adapters.lammps_family import parse as family_parse
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Scene
@@ -41,8 +43,8 @@ def progress_lines(caplog) -> list[dict]:
 @pytest.fixture
 def quick_polls(monkeypatch):
     """Logs read every 0.05 s and a progress line at every new step (instead of every 30 s)."""
-    monkeypatch.setattr(Engine, "PROGRESS_POLL", 0.05)
-    monkeypatch.setattr(Engine, "PROGRESS_LOG_EVERY", 0.0)
+    monkeypatch.setattr(progress, "POLL", 0.05)
+    monkeypatch.setattr(progress, "LOG_EVERY", 0.0)
 
 
 # ------------------------------------------------------------------------------------- parsers, stored logs
@@ -172,7 +174,7 @@ def test_only_complete_lines_reach_the_parser(tmp_path):
 def test_a_bar_when_asked_or_for_long_runs(option, n_steps, bar):
     """Without the option, a bar for more than 5e7 particle-steps, as the reference engine."""
     scene = pair().with_changes(duration=n_steps * 1e-5)
-    spec = get_engine("liggghts", progress=option).log_progress(scene, family_parse.latest_step)
+    spec = progress.log_progress(get_engine("liggghts", progress=option), scene, family_parse.latest_step)
     assert spec.bar is bar and spec.n_steps == scene.n_steps == n_steps and spec.dt == scene.dt
 
 
@@ -223,3 +225,13 @@ def test_the_stored_logs_are_real_runs_with_the_adapters_cadence():
 
 def test_the_cadence_is_one_percent_and_at_most_2000_steps():
     assert [progress_every(n) for n in (1, 40, 400, 30_000, 200_000, 10**6)] == [1, 1, 4, 300, 2000, 2000]
+
+
+def test_how_progress_is_shown_is_part_of_no_engine_fingerprint():
+    """Tuning the progress code never invalidates a cache: adapters/progress.py is in no engine's sources."""
+    from adapters.identity import COMMON_SOURCES, _files
+
+    module = Path(progress.__file__).resolve()
+    for name in ("reference", "liggghts", "lammps", "yade"):
+        files = {Path(f).resolve() for f in _files(tuple(get_engine(name).source_paths()) + COMMON_SOURCES)}
+        assert module not in files and files
