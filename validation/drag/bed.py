@@ -17,6 +17,12 @@ temporary directory and moved into place with ``os.replace``, so a reader never 
 :meth:`DragSetup.bed_key` and :data:`BED_FORMAT`: a changed kernel settles a new bed.  A bed settled by an
 older kernel can still be used as a named input (:func:`load_bed` on its directory); ``Bed.settled_by``
 says which kernel made it, and :func:`bed_is_current` whether it is today's.
+
+A long settle (≈ 25 min for ``paper`` on one core) survives a kill: :func:`prepare_bed` with ``checkpoints``
+(the drag sweep passes ``OUT/checkpoints``) runs it with the reference engine's checkpoints in
+``<checkpoints>/bed-<key>/`` (adapters/checkpoints.py) and resumes from the newest sound one, with the bits of
+the uninterrupted settle; the checkpoint options are not part of the engine's identity, so neither the bed
+nor its key depends on them.
 """
 from __future__ import annotations
 
