@@ -77,3 +77,41 @@ def test_a_resumed_run_starts_its_bar_where_it_was(start):
     p.update(start + 100)
     assert p.bar.n == start + 100
     p.close()
+
+
+class Recorded(Progress):
+    """The presenter, recording what the engine hands it."""
+    made: list = []
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.steps, self.closed = [], False
+        Recorded.made.append(self)
+
+    def update(self, step):
+        self.steps.append(step)
+        super().update(step)
+
+    def close(self):
+        self.closed = True
+        super().close()
+
+
+def test_the_reference_engine_bar_is_this_presenter_and_starts_where_a_resumed_run_is(monkeypatch):
+    from reference_engine import simulation
+    from reference_engine.checkpoint import Checkpointing
+    from test_checkpoint import bed
+
+    monkeypatch.setattr(simulation, "Progress", Recorded)
+    Recorded.made = []
+    states = []
+    simulation.simulate(bed("frictional"), 400, sample_every=40, progress=True,
+                        checkpoint=Checkpointing(states.append, every_steps=200))
+    (whole,) = Recorded.made
+    assert whole.label == "reference" and whole.bar is None and whole.closed
+    assert whole.first_step == 0 and whole.steps[-1] == 400 and whole.steps == sorted(whole.steps)
+    simulation.simulate(bed("frictional"), 400, sample_every=40, progress=True, resume=states[0])
+    resumed = Recorded.made[-1]
+    assert resumed.first_step == states[0].step == 200 and resumed.steps[0] > 200 and resumed.steps[-1] == 400
+    simulation.simulate(bed("frictional"), 40, sample_every=40, progress=False)
+    assert len(Recorded.made) == 2                       # no bar when asked for none
