@@ -84,11 +84,19 @@ FAKES = {"liggghts": (LIGGGHTS_HEADER, THERMO_SLOWLY), "yade": (YADE_VERSION, DR
 
 
 @pytest.mark.parametrize("engine", sorted(FAKES))
-def test_a_slow_engine_shows_increasing_steps_and_an_eta(tmp_path, caplog, quick_polls, engine):
+def test_a_slow_engine_shows_increasing_steps_and_an_eta(tmp_path, caplog, monkeypatch, quick_polls, engine):
+    """The fake is found on PATH under the engine's own name, as the real one is."""
+    import os
+
     header, body = FAKES[engine]
-    binary = fake(tmp_path, engine, body, header)
+    binary = Path(fake(tmp_path, engine, body, header))
+    monkeypatch.setenv("PATH", f"{binary.parent}{os.pathsep}{os.environ['PATH']}")
+    for var in ("DRAGBENCH_LIGGGHTS", "DRAGBENCH_YADE"):
+        monkeypatch.delenv(var, raising=False)
+    eng = get_engine(engine, timeout=30, progress=False)
+    assert eng.identity_options()["binary"] == str(binary)
     with caplog.at_level(logging.INFO), pytest.raises(EngineError) as err:
-        get_engine(engine, binary=binary, timeout=30, progress=False).run(pair(), tmp_path / "w")
+        eng.run(pair(), tmp_path / "w")
     # the fake writes no outputs: the result handling is what it always was
     assert type(err.value) is EngineError and ("did not finish" in str(err.value) or "atoms" in str(err.value))
     lines = progress_lines(caplog)
