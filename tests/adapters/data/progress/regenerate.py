@@ -4,11 +4,12 @@ per engine with the progress output the adapters ask for (LIGGGHTS and LAMMPS: t
 
 The scene: two spheres (r = 25 mm) colliding head-on at 0.25 m/s each, Δt = 1e-5 s, 400 steps (a progress
 line every 4 steps).  Made with LIGGGHTS-PUBLIC 3.8.0, LAMMPS 29 Sep 2021 update 2 and YADE 2023.02a (Debian
-packages, one rank, one thread).
+packages, one rank, one thread).  The one-session auth cookie YADE prints for its local Python prompt is
+replaced by "(redacted)"; nothing else is edited.
 
 Run from the repository root: python tests/adapters/data/progress/regenerate.py  (needs liggghts, lmp, yade).
 """
-import shutil
+import re
 import tempfile
 from pathlib import Path
 
@@ -37,7 +38,8 @@ def main() -> None:
             work = Path(tmp, engine)
             result = get_engine(engine, closest=True, progress=False).run(scene(), work)
             assert result.metadata["steps"] == N_STEPS
-            shutil.copy(work / log, OUT / log)
+            text = (work / log).read_text()
+            (OUT / log).write_text(re.sub(r"auth cookie `[^']*'", "auth cookie `(redacted)'", text))
             print(engine, result.metadata["version"], "->", OUT / log)
 
 
