@@ -88,20 +88,23 @@ class Progress:
         if self.step is None:
             self.step = self.first_step = step
             self.first_time = self.logged_at = now
-            if self.bar is not None:
-                self.bar.update(step - self.bar.n)
+            self._advance_bar(step)
             return
         if step <= self.step:
             return
-        if self.bar is not None:
-            self.bar.update(step - self.step)
-            self.bar.set_postfix_str(simulated(step, self.n_steps, self.dt), refresh=False)
+        self._advance_bar(step)
         self.step = step
         if self.bar is None and now - self.logged_at >= self.log_every:
             self.logged_at = now
             self.lines += 1
             self.logger.info("%s", progress_line(self.label, step, self.n_steps, step * self.dt,
                                                  *self.rate_and_eta()))
+
+    def _advance_bar(self, step: int) -> None:
+        """The bar at ``step``, its simulated time set before it redraws (so it shows this step's)."""
+        if self.bar is not None:
+            self.bar.set_postfix_str(simulated(step, self.n_steps, self.dt), refresh=False)
+            self.bar.update(step - self.bar.n)
 
     def close(self) -> None:
         if self.bar is not None:
