@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import EngineError, EngineTimeout, EngineUnavailable
 from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
+from .progress import LogProgress, follow_log
 from .result import Result
 from .scene import Scene
 
@@ -187,13 +188,14 @@ class _HeldSignals:
 
 
 def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | None = None,
-               env: dict | None = None) -> float:
+               env: dict | None = None, progress: LogProgress | None = None) -> float:
     """Run ``argv`` in ``workdir`` with stdout+stderr to ``log_name``; return wall time.
 
     The engine runs in its own session (process group), so that a timeout, Ctrl-C, SIGTERM or any other
     interruption stops the whole group — MPI ranks included — and it gets SIGTERM if this process dies.
     Raises EngineTimeout after ``timeout`` seconds, EngineError (keeping the directory) on a non-zero exit,
-    EngineUnavailable when the binary cannot be started.
+    EngineUnavailable when the binary cannot be started.  With ``progress`` (:class:`LogProgress`) the log is
+    polled while the engine runs and its step counts are presented (:func:`follow_log`).
     """
     import os
 
@@ -211,7 +213,10 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
         _LIVE.add(proc)
         try:
             held.release()                     # a Ctrl-C or SIGTERM that came meanwhile takes effect here
-            proc.wait(timeout=timeout)
+            if progress is None:
+                proc.wait(timeout=timeout)
+            else:
+                follow_log(proc, logfile, progress, timeout, start)
         except subprocess.TimeoutExpired:
             stop_process_group(proc)
             raise EngineTimeout(f"{argv[0]} timed out after {timeout:g} s", workdir,
@@ -264,6 +269,9 @@ class Engine(abc.ABC):
 
     name: str = "engine"
     timeout: float | None = None
+    #: a progress bar while a run goes (None: for runs longer than a few seconds; False: a log line every
+    #: 30 s; adapters/progress.py)
+    progress: bool | None = None
     #: default timeout: TIMEOUT_FLOOR seconds plus the scene's particle-steps at MIN_SPEED particle-steps per
     #: second — a generous lower bound on the engine's speed; subclasses state theirs
     TIMEOUT_FLOOR: float = 120.0
