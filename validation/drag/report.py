@@ -842,7 +842,8 @@ def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
     frames = []
     lines = [f"The finite-size point set: θ = {SIZE_FRICTION:g}°, Fr = {', '.join(f'{f:g}' for f in SIZE_FROUDE)} on the "
              f"beds {', '.join(f'`{b}`' for b in SIZE_BEDS)} (smallest first), each against the largest bed measured "
-             "(relative difference; the last bed has none). Built from the stored runs by the same code as "
+             "(signed relative difference F/F_largest − 1 with its 95 % half-width, the two runs taken as independent; "
+             "\"reference\" on the largest bed itself). Built from the stored runs by the same code as "
              "`dragbench cost --study drag-size` (validation/studies/cost.py, size_rows); also in "
              "`finite_size.csv`. Wall time and steps are per run; a run's interval is its 95 % half-width."]
     for radius in [SIZE_RADIUS, *others]:
@@ -873,23 +874,30 @@ def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
                 for fr, d in drag.iterrows():
                     k = kap.loc[fr]
                     lines.append(f"| {name} | {d['knob_value']:g} | {d['particles']} | {fr:.3g} | "
-                                 f"{_fmt(d['value'], d['interval'])} | {_pct(d['error'])} | {k['value']:.3g} | "
-                                 f"{_pct(k['error'])} | {'yes' if d['converged'] else 'no'} | {d['steps']} | "
+                                 f"{_fmt(d['value'], d['interval'])} | {_versus(d)} | {k['value']:.3g} | "
+                                 f"{_versus(k)} | {'yes' if d['converged'] else 'no'} | {d['steps']} | "
                                  f"{two_sig(d['wall_time'])} | {str(d['source_fingerprint'])[:8] or '—'} |")
             if not table.empty:
                 fits = table[table["quantity"] == "fit_slope"]
                 lines += ["", "| bed | fit slope dF̄/dFr (least squares over its Fr) | vs largest bed | wall s, all its runs |",
                           "|---|---|---|---|"]
-                lines += [f"| {r['bed']} | {_fmt(r['value'])} | {_pct(r['error'])} | {two_sig(r['wall_time'])} |"
+                lines += [f"| {r['bed']} | {_fmt(r['value'])} | {_versus(r)} | {two_sig(r['wall_time'])} |"
                           for r in fits.to_dict("records")]
             frames.append(pd.concat([table.assign(status="measured"), pd.DataFrame(missing)], ignore_index=True)
                           .assign(radius=radius))
     return (pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()), lines
 
 
-def _pct(x) -> str:
-    """A relative difference as a percentage ("—" when there is nothing to compare)."""
-    return f"{100 * float(x):.1f} %" if x is not None and math.isfinite(float(x)) else "—"
+def _versus(row) -> str:
+    """A bed's value against the largest bed's: "−45.0 % ± 2.6 %" (signed, with its 95 % half-width where
+    known), "reference" on the largest bed's own rows, "—" where nothing is compared."""
+    if bool(row.get("is_reference", False)) and math.isfinite(float(row.get("difference", math.nan))):
+        return "reference"
+    diff = float(row.get("difference", math.nan))
+    if not math.isfinite(diff):
+        return "—"
+    ci = float(row.get("difference_ci", math.nan))
+    return f"{100 * diff:+.1f} %" + (f" ± {100 * ci:.1f} %" if math.isfinite(ci) else "")
 
 
 def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:

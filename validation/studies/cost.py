@@ -503,7 +503,9 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
     """The drag-size table of one engine from its finished sweep rows per bed (name → rows, smallest bed first).
 
     Per bed and Fr: mean drag F [N] and κ, each with its relative difference from the largest bed measured at
-    that Fr (nan where only one bed was measured: nothing to compare); per bed: the fit slope dF̄/dFr over its
+    that Fr (nan where only one bed was measured: nothing to compare) — ``error`` its magnitude, as every cost
+    study's, ``difference`` signed (F/F_largest − 1) with ``difference_ci`` its 95 % half-width for the drag,
+    ``is_reference`` on the largest bed's own rows; per bed: the fit slope dF̄/dFr over its
     points against the largest bed's, and the bed's total wall time.  Wall time and steps are per run.
     """
     measured = [b for b, rows in beds.items() if rows]
@@ -516,6 +518,15 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
 
     def rel(value, reference):
         return abs(value / reference - 1) if not alone and reference else math.nan
+
+    def signed(value, ci, reference, reference_ci):
+        """(a/b − 1, its 95 % half-width) of two independent runs (different beds are independent
+        realizations): δ(a/b) ≈ √((δa/b)² + (a δb/b²)²), first order; nan where nothing is compared."""
+        if alone or not reference:
+            return math.nan, math.nan
+        spread = math.hypot(ci / reference, value * reference_ci / reference ** 2) \
+            if math.isfinite(ci) and math.isfinite(reference_ci) else math.nan
+        return value / reference - 1, spread
 
     for bed in measured:
         rows = sorted(beds[bed], key=lambda r: r["froude"])
@@ -535,8 +546,11 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
             for quantity, value in (("mean_drag", r["mean_force"]), ("kappa", r["kappa"])):
                 rb = base[{"mean_drag": "mean_force", "kappa": "kappa"}[quantity]] if base else math.nan
                 rci = (base["mean_force_ci"] / base["mean_force"]) if base and quantity == "mean_drag" else math.nan
+                ci = r["mean_force_ci"] if quantity == "mean_drag" else math.nan
+                diff, diff_ci = signed(value, ci, rb, base["mean_force_ci"] if quantity == "mean_drag" else math.nan) \
+                    if base else (math.nan, math.nan)
                 out.append(dict(common, quantity=quantity, value=value, error=rel(value, rb) if base else math.nan,
-                                interval=r["mean_force_ci"] if quantity == "mean_drag" else math.nan,
+                                interval=ci, difference=diff, difference_ci=diff_ci, is_reference=bed == ref_bed,
                                 reference=f"{label} (relative difference; reference 95 % interval ±{rci:.2%})"
                                 if quantity == "mean_drag" else f"{label} (relative difference)", notes=note))
         slope = fit_slope([r["froude"] for r in rows], [r["normalised_force"] for r in rows])
@@ -544,7 +558,9 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
         points = ", ".join(f"{r['froude']:.3g}" for r in rows)
         out.append(dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, fit over Fr",
                         knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope,
-                        error=rel(slope, ref_slope), reference=f"{ref_bed} slope dF̄/dFr (relative difference)",
+                        error=rel(slope, ref_slope), difference=signed(slope, math.nan, ref_slope, math.nan)[0]
+                        if math.isfinite(slope) and math.isfinite(ref_slope) else math.nan, difference_ci=math.nan,
+                        is_reference=bed == ref_bed, reference=f"{ref_bed} slope dF̄/dFr (relative difference)",
                         wall_time=float(sum(r["wall_time"] for r in rows)), steps=int(sum(r["steps"] for r in rows)),
                         particles=rows[0]["particle_count"], pairs=None, bed=bed, froude=math.nan, interval=math.nan,
                         source_fingerprint=", ".join(sorted({str(r.get("source_fingerprint", "")) for r in rows})),

@@ -153,6 +153,10 @@ def test_the_finite_size_table_comes_from_the_stored_rows(store):
     text = "\n".join(lines)
     assert text.index("| paper-half |") < text.index("| paper |")                 # smallest bed first
     assert "R = 0.075 m (reference; not the study's R = 0.1 m: listed apart)" in text
+    half = next(line for line in lines if line.startswith("| paper-half | 1 | ") and " | 1 | " in line[18:])
+    assert f"| {100 * (1000 / 1100 - 1):+.1f} % ± " in half                 # signed, with its interval
+    full = next(line for line in lines if line.startswith("| paper | 4 | ") and " | 1 | " in line[12:])
+    assert "| reference |" in full
     # a bed with no stored rows
     _, lines = finite_size(df[df["preset"] != "paper"])
     assert "| paper | 4 | — | — | not run yet |" in "\n".join(lines)

@@ -267,6 +267,14 @@ def test_size_rows_compare_each_bed_with_the_largest():
     assert rows.loc[("large, fit over Fr", "fit_slope"), "wall_time"] == 150.0
     assert rows.loc[("small, Fr = 0.5", "mean_drag"), "knob_value"] == 0.5
     assert "large at the same Fr" in rows.loc[("small, Fr = 0.5", "mean_drag"), "reference"]
+    # signed, with the first-order 95 % half-width of a/b − 1 from both runs' intervals (2 % each)
+    small = rows.loc[("small, Fr = 2", "mean_drag")]
+    assert small["difference"] == pytest.approx(12.0 / 16.0 - 1)
+    assert small["difference_ci"] == pytest.approx(math.hypot(0.24 / 16.0, 12.0 * 0.32 / 16.0 ** 2))
+    assert rows.loc[("small, Fr = 2", "kappa"), "difference"] == pytest.approx(1.3 / 1.2 - 1)
+    assert math.isnan(rows.loc[("small, Fr = 2", "kappa"), "difference_ci"])
+    assert rows.loc[("small, fit over Fr", "fit_slope"), "difference"] == pytest.approx(-0.5)
+    assert rows.loc[("large, Fr = 2", "mean_drag"), "is_reference"] and not small["is_reference"]
 
 
 def test_size_rows_of_one_bed_compare_nothing():
