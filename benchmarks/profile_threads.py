@@ -1,0 +1,382 @@
+"""Per-phase, per-thread-count profile of a reference-engine step: where the second thread's time goes.
+
+Run:  python -m benchmarks.profile_threads [--grains 5000,20000,50000] [--threads 1,2] [--friction-angle 15]
+                                           [--steps 600] [--rounds 5] [--out benchmarks/results]
+
+On the benchmark bed (``benchmarks.throughput.bench_scene``, after 300 settling steps so the springs carry
+history) it times, at each thread count T, every phase of a step *separately* (wall clock, best of
+``--rounds`` batches; on 1 thread the CPU time agrees with it):
+
+  pair pass        ``forces.pair_forces`` (T = 1) or ``pair_forces_threaded`` (T slab blocks in one parallel
+                   region, then the pairs across slabs on one thread);
+    per slab       each slab block alone on one thread (the load balance) and the cross-slab block;
+  body pass        ``integrate.body_pass[_threaded]``: closing and opening half kicks, drift, with the rebuild
+                   check fused in (``neighbours.needs_rebuild`` is timed alone for its share);
+  region entry     an empty parallel region of T iterations: right after another one, and after a serial
+                   gap of the length of the cross-slab block (what a step pays twice);
+  rebuild          ``wrap_positions`` + ``build_pairs`` + ``transfer_history`` + the list's slab order and
+                   per-pair constants (``simulation._pairs``), all on one thread, per rebuild and amortised
+                   over the rebuild interval seen in the whole-step run;
+  whole step       ``simulation.simulate`` itself (sampling every 100 steps as the adapter does): a run of
+                   ``--steps`` minus one of ``--steps``/6, so start-up does not count.
+
+From these it derives the serial fraction (cross-slab block, rebuild, and the driver's Python work between
+compiled calls), Amdahl's prediction of the 2-thread whole step, and compares it with the measured one: the
+profile explains the parallel efficiency when the two agree.  There is no per-thread reduction buffer to
+time: the slab blocks write disjoint bodies (``forces.pair_forces_threaded``).
+At 1 thread it also reports ns per contact in the pair pass and per body in the body pass, the same pass
+with the bodies in random and in Morton (Z-curve) order (what memory locality is worth), and what
+``perf stat`` can count on this machine.  Writes ``profile-threads-<date>.json`` and ``.md``.
+Two-thread figures mean something only on an otherwise idle machine (the table records the load).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numba as nb
+import numpy as np
+
+from .results_files import write_results
+
+SAMPLE_EVERY = 100          # the adapter's sampling of the benchmark scene (1e-3 s at Δt = 1e-5 s)
+
+
+def best_us(fn, repeats: int, rounds: int, clock=time.perf_counter) -> float:
+    """Best over ``rounds`` batches of the mean µs per call of ``fn`` (one call first, outside the timing)."""
+    fn()
+    best = np.inf
+    for _ in range(rounds):
+        t = clock()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (clock() - t) / repeats * 1e6)
+    return best
+
+
+@nb.njit(parallel=True, cache=True)
+def _empty_region(n_threads, sink):
+    """One parallel region of ``n_threads`` iterations doing next to nothing (the region's own cost)."""
+    for t in nb.prange(n_threads):
+        sink[t] += 1.0
+
+
+@nb.njit(cache=True)
+def _spin(n, sink):
+    """Serial busy work of about ``n`` floating-point steps on the calling thread."""
+    x = sink[0]
+    for k in range(n):
+        x = x * 0.999999 + 1e-9
+    sink[0] = x
+
+
+@nb.njit(cache=True)
+def _regions_after_gaps(n_calls, n_spin, n_threads, sink, with_region):
+    """``n_calls`` × (serial gap of ``n_spin`` steps, then an empty region when ``with_region``)."""
+    for _ in range(n_calls):
+        _spin(n_spin, sink)
+        if with_region:
+            _empty_region(n_threads, sink)
+
+
+def region_entry_us(n_threads: int, gap_us: float, rounds: int) -> float:
+    """µs one empty parallel region costs when entered after a serial gap of about ``gap_us`` µs."""
+    sink = np.zeros(max(n_threads, 1))
+    calls = 200
+    probe = best_us(lambda: _spin(10000, sink), 50, 3)
+    n_spin = int(gap_us / probe * 10000)
+    with_ = best_us(lambda: _regions_after_gaps(calls, n_spin, n_threads, sink, True), 1, rounds)
+    without = best_us(lambda: _regions_after_gaps(calls, n_spin, n_threads, sink, False), 1, rounds)
+    return (with_ - without) / calls
+
+
+def morton_order(pos: np.ndarray, lower, lengths, bits: int = 10) -> np.ndarray:
+    """The body permutation along a Morton (Z-order) curve over the box, ``bits`` per axis."""
+    span = np.where(np.asarray(lengths) > 0, lengths, 1.0)
+    cells = np.clip(((pos - lower) / span * (1 << bits)).astype(np.int64), 0, (1 << bits) - 1)
+    code = np.zeros(len(pos), np.int64)
+    for b in range(bits):
+        for a in range(3):
+            code |= ((cells[:, a] >> b) & 1) << (3 * b + a)
+    return np.argsort(code, kind="stable")
+
+
+def permuted(system, perm):
+    """A copy of ``system`` with its bodies in the order ``perm`` (every per-body array permuted)."""
+    s = copy.deepcopy(system)
+    for name in ("pos", "vel", "omega", "radius", "mass", "mass_eff", "inv_mass", "inv_inertia", "inertia", "mat",
+                 "role"):
+        v = getattr(s, name)
+        if v is not None:
+            setattr(s, name, np.ascontiguousarray(v[perm]))
+    s.__post_init__()
+    return s
+
+
+def prepared(s, threads: int):
+    """(bodies, pairs, planes, law, box, history) of ``s``'s current state, list in ``threads`` slab blocks,
+    history zero (the pass costs the same; a tangential state only changes the values)."""
+    from reference_engine import neighbours
+    from reference_engine import simulation as sim
+
+    pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)
+    bodies, pairs, planes, law, box = sim.kernel_arguments(s, pi, pj, threads)
+    return bodies, pairs, planes, law, box
+
+
+def pair_pass_1thread_us(s, repeats: int, rounds: int) -> float:
+    from reference_engine.forces import pair_forces
+
+    bodies, pairs, _, law, box = prepared(s, 1)
+    return best_us(lambda: pair_forces(bodies, pairs, law, box), repeats, rounds, time.process_time)
+
+
+def whole_step(system, threads: int, steps: int, rounds: int) -> dict:
+    """µs per step of ``simulate`` at ``threads`` (long run minus short run, best of ``rounds``; CPU time on
+    1 thread, wall time on more) and its rebuild interval."""
+    from reference_engine.simulation import simulate
+
+    def run(k):
+        s = copy.deepcopy(system)
+        t, c = time.perf_counter(), time.process_time()
+        _, _, stats = simulate(s, k, sample_every=SAMPLE_EVERY, progress=False, threads=threads)
+        return time.perf_counter() - t, time.process_time() - c, stats["rebuilds"]
+
+    run(SAMPLE_EVERY)                      # compile / load outside the timing
+    k = steps - steps // 6
+    wall = cpu = np.inf
+    for _ in range(rounds):
+        short, long = run(steps // 6), run(steps)
+        wall, cpu = min(wall, long[0] - short[0]), min(cpu, long[1] - short[1])
+    rebuilds = long[2] - short[2]
+    return {"step_us": (cpu if threads == 1 else wall) / k * 1e6, "step_wall_us": wall / k * 1e6,
+            "step_cpu_us": cpu / k * 1e6, "rebuilds": rebuilds, "rebuild_every_steps": k / max(rebuilds, 1)}
+
+
+def slab_balance(bodies, pairs, box, law) -> list[dict]:
+    """Bodies, listed pairs, pairs in contact and the one-thread µs of each slab block (and the cross block)."""
+    from reference_engine.forces import pair_block
+
+    pos, radius = bodies.pos, bodies.radius
+    blocks = pairs.blocks
+    d = pos[pairs.j] - pos[pairs.i]
+    per = np.asarray(box.periodic)
+    lengths = np.asarray(box.lengths, float)
+    d[:, per] -= lengths[per] * np.round(d[:, per] / lengths[per])
+    touching = np.linalg.norm(d, axis=1) < radius[pairs.i] + radius[pairs.j]
+    out = []
+    for t in range(len(blocks) - 1):
+        a, b = int(blocks[t]), int(blocks[t + 1])
+        members = np.unique(np.concatenate([pairs.i[a:b], pairs.j[a:b]])) if b > a else np.zeros(0)
+        us = best_us(lambda: pair_block(a, b, bodies, pairs, law, box), 20, 5, time.process_time)
+        out.append({"block": "cross" if t == len(blocks) - 2 else f"slab {t}", "bodies_in_pairs": len(members),
+                    "listed_pairs": b - a, "contacts": int(touching[a:b].sum()), "one_thread_us": us})
+    return out
+
+
+def perf_counters() -> str:
+    """What ``perf stat`` can count here: the hardware events, or why not."""
+    try:
+        res = subprocess.run(["/usr/bin/perf", "stat", "-x,", "-e", "cycles,instructions,cache-misses,LLC-load-misses",
+                              "true"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"perf unavailable: {exc}"
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    unsupported = [ln.split(",")[2] for ln in lines if "<not supported>" in ln]
+    if len(unsupported) == len(lines):
+        return "perf stat: no hardware counters in this VM (cycles, instructions, cache-misses: <not supported>)"
+    return "; ".join(lines)
+
+
+def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, rounds: int) -> dict:
+    from reference_engine import integrate, neighbours
+    from reference_engine import simulation as sim
+    from reference_engine.forces import pair_forces, pair_forces_threaded
+
+    from adapters.reference import system_from_scene
+
+    from .throughput import bench_scene
+
+    scene, _ = bench_scene(grains, friction_angle)
+    system = system_from_scene(scene)
+    sim.simulate(system, 300, sample_every=300, progress=False)
+    n = len(system.radius)
+    repeats = max(5, int(2e6 / n))          # about a second of pair passes per round at any size
+    out = {"particles": n, "friction_angle": friction_angle, "load_average_start": os.getloadavg()[0],
+           "threads": {}}
+    for T in thread_counts:
+        if T > 1:
+            nb.set_num_threads(T)
+        s = copy.deepcopy(system)
+        bodies, pairs, planes, law, box = prepared(s, T)
+        ph: dict = {}
+        # CPU time on 1 thread (a shared core distorts it less); wall time on more (CPU time would add the threads)
+        clock = time.process_time if T == 1 else time.perf_counter
+        pair = pair_forces if T == 1 else pair_forces_threaded
+        body = integrate.body_pass if T == 1 else integrate.body_pass_threaded
+        ph["pair_pass_us"] = best_us(lambda: pair(bodies, pairs, law, box), repeats, rounds, clock)
+        saved = (s.pos.copy(), s.vel.copy(), None if s.omega is None else s.omega.copy())
+        ph["body_pass_us"] = best_us(lambda: body(bodies, pairs, planes, law, True, True), repeats, rounds, clock)
+        s.pos[:], s.vel[:] = saved[0], saved[1]
+        if saved[2] is not None:
+            s.omega[:] = saved[2]
+        ph["rebuild_check_alone_us"] = best_us(lambda: neighbours.needs_rebuild(
+            s.pos, pairs.built_at, s.lengths, s.periodic, s.skin), repeats, rounds, clock)
+        slabs = slab_balance(bodies, pairs, box, law)
+        few = max(3, repeats // 50)
+        # the real rebuild: a fresh key-ordered list; the old one (``pairs``) in its slab order
+        pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)
+        hist = np.zeros((len(pi), 3), s.dtype) if s.friction else None
+        old_hist = np.zeros((len(pairs.i), 3), s.dtype) if s.friction else None
+        rb = {"wrap_positions_us": best_us(lambda: neighbours.wrap_positions(
+                  s.pos, s.lower, s.lengths, s.periodic, s.images), few, 3, time.process_time),
+              "build_pairs_us": best_us(lambda: neighbours.build_pairs(
+                  s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin), few, 3, time.process_time),
+              "transfer_history_us": best_us(lambda: integrate.transfer_history(
+                  pairs.i, pairs.j, old_hist, pi, pj, n), few, 3, time.process_time) if hist is not None else 0.0,
+              "order_and_constants_us": best_us(lambda: sim._pairs(s, pi, pj, hist, T, pairs.built_at), few, 3, time.process_time)}
+        ph["rebuild_us"] = sum(rb.values())
+        ph["rebuild_parts"] = rb
+        if T > 1:
+            ph["region_entry_back_to_back_us"] = region_entry_us(T, 0.0, rounds)
+            ph["region_entry_after_cross_block_us"] = region_entry_us(T, slabs[-1]["one_thread_us"], rounds)
+        ph["slabs"] = slabs
+        ph.update(whole_step(system, T, steps, max(2, rounds // 2)))
+        ph["rebuild_per_step_us"] = ph["rebuild_us"] / ph["rebuild_every_steps"]
+        ph["sum_of_phases_us"] = ph["pair_pass_us"] + ph["body_pass_us"] + ph["rebuild_per_step_us"]
+        ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]
+        out["threads"][T] = ph
+    if 1 in out["threads"]:
+        one = out["threads"][1]
+        contacts = sum(b["contacts"] for b in one["slabs"])
+        out["contacts"] = contacts
+        out["ns_per_contact_pair_pass"] = 1e3 * one["pair_pass_us"] / max(contacts, 1)
+        out["ns_per_body_body_pass"] = 1e3 * one["body_pass_us"] / n
+        out["ns_per_body_whole_step"] = 1e3 * one["step_us"] / n
+        # locality: the same pass with the bodies in random order and along a Morton curve
+        rng = np.random.default_rng(1)
+        order = {"scene": np.arange(n), "random": rng.permutation(n),
+                 "morton": morton_order(system.pos, system.lower, system.lengths)}
+        out["pair_pass_cpu_us_by_body_order"] = {k: pair_pass_1thread_us(permuted(system, p), repeats, rounds)
+                                                for k, p in order.items()}
+    if 1 in out["threads"] and 2 in out["threads"]:
+        out["amdahl"] = amdahl(out["threads"][1], out["threads"][2])
+    return out
+
+
+def amdahl(one: dict, two: dict) -> dict:
+    """Amdahl's prediction of the 2-thread step from the 1-thread phases, against the measured one.
+
+    Serial on 2 threads: the cross-slab block, the rebuild (per step) and the driver's work between compiled
+    calls; parallel: the slab blocks (whose 2-thread time is the slower slab's) and the body pass.  Overhead:
+    two parallel-region entries per step (pair pass, body pass), at the cost measured after a serial gap."""
+    # on 1 thread the list is one block: the cross cost is the 2-thread list's cross block timed alone
+    cross = two["slabs"][-1]["one_thread_us"]
+    slab_times = [b["one_thread_us"] for b in two["slabs"][:-1]]
+    t1 = one["step_us"]
+    serial = cross + one["rebuild_per_step_us"] + max(one["driver_and_sampling_us"], 0.0)
+    parallel = t1 - serial
+    f = serial / t1
+    ideal = serial + parallel / 2
+    imbalance = (max(slab_times) - np.mean(slab_times)) if slab_times else 0.0
+    entry = 2 * two.get("region_entry_after_cross_block_us", 0.0)
+    predicted = ideal + imbalance + entry
+    measured = two["step_us"]
+    return {"serial_fraction": f, "amdahl_ideal_efficiency": t1 / (2 * ideal),
+            "slab_imbalance_us": imbalance, "region_entries_us": entry,
+            "predicted_step_us": predicted, "predicted_efficiency": t1 / (2 * predicted),
+            "measured_step_us": measured, "measured_efficiency": t1 / (2 * measured),
+            "phase_sum_efficiency": one["sum_of_phases_us"] / (2 * two["sum_of_phases_us"]),
+            "unexplained_us": measured - predicted}
+
+
+def markdown(report: dict) -> str:
+    lines = [f"# Per-phase profile, {report['date']} (θ = {report['friction_angle']:g}°, wall µs per step, best of "
+             f"{report['rounds']}; threading layer {report['threading_layer']}; load at start/end "
+             f"{report['load_start']:.2f}/{report['load_end']:.2f})", "", report["perf"], ""]
+    for bed in report["beds"]:
+        th = bed["threads"]
+        ts = sorted(th)
+        lines += [f"## {bed['particles']} bodies, {bed.get('contacts', '?')} contacts", "",
+                  "| phase | " + " | ".join(f"{t} thread(s)" for t in ts) + " | speed-up |",
+                  "|---|" + "---|" * len(ts) + "---|"]
+
+        def row(label, key, fmt="{:.1f}"):
+            vals = [th[t].get(key) for t in ts]
+            cells = [fmt.format(v) if isinstance(v, (int, float)) else "–" for v in vals]
+            sp = f"{vals[0] / vals[-1]:.2f}" if len(ts) > 1 and all(isinstance(v, float) and v > 0 for v in vals) else ""
+            lines.append(f"| {label} | " + " | ".join(cells) + f" | {sp} |")
+
+        row("pair pass", "pair_pass_us")
+        row("body pass (rebuild check fused)", "body_pass_us")
+        row("rebuild check alone", "rebuild_check_alone_us")
+        row("rebuild, per rebuild", "rebuild_us")
+        row("rebuild interval [steps]", "rebuild_every_steps", "{:.0f}")
+        row("rebuild, per step", "rebuild_per_step_us")
+        row("region entry, back to back", "region_entry_back_to_back_us")
+        row("region entry, after the cross block", "region_entry_after_cross_block_us")
+        row("sum of phases", "sum_of_phases_us")
+        row("whole step (simulate)", "step_us")
+        row("whole step, CPU µs", "step_cpu_us")
+        row("driver and sampling (rest)", "driver_and_sampling_us")
+        for t in ts:
+            rb = th[t]["rebuild_parts"]
+            lines.append(f"\nRebuild parts at {t} thread(s): " + ", ".join(f"{k[:-3]} {v:.0f} µs" for k, v in rb.items()))
+        for t in ts:
+            if len(th[t]["slabs"]) > 2:
+                lines += ["", f"Slab balance at {t} threads:", "", "| block | bodies | listed pairs | contacts | "
+                          "µs alone on 1 thread |", "|---|---|---|---|---|"]
+                lines += [f"| {b['block']} | {b['bodies_in_pairs']} | {b['listed_pairs']} | {b['contacts']} | "
+                          f"{b['one_thread_us']:.1f} |" for b in th[t]["slabs"]]
+        if "amdahl" in bed:
+            a = bed["amdahl"]
+            lines += ["", "| Amdahl (2 threads) | value |", "|---|---|"]
+            lines += [f"| {k} | {v:.3g} |" for k, v in a.items()]
+        if "ns_per_contact_pair_pass" in bed:
+            lines += ["", f"1 thread: {bed['ns_per_contact_pair_pass']:.1f} ns per contact (pair pass), "
+                          f"{bed['ns_per_body_body_pass']:.1f} ns per body (body pass), "
+                          f"{bed['ns_per_body_whole_step']:.1f} ns per body (whole step); pair pass CPU µs by body "
+                          "order: " + ", ".join(f"{k} {v:.0f}" for k, v in bed["pair_pass_cpu_us_by_body_order"].items())]
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grains", default="5000", help="comma-separated approximate bed sizes")
+    ap.add_argument("--threads", default="1,2", help="comma-separated thread counts (1 must come first)")
+    ap.add_argument("--friction-angle", type=float, default=15.0)
+    ap.add_argument("--steps", type=int, default=1200, help="steps of the whole-step run (the short one is 1/6)")
+    ap.add_argument("--rounds", type=int, default=5, help="timed batches per phase; the best counts")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    args = ap.parse_args(argv)
+    try:
+        sizes = [int(float(g)) for g in args.grains.split(",")]
+        threads = [int(t) for t in args.threads.split(",")]
+    except ValueError:
+        ap.error(f"--grains {args.grains!r} / --threads {args.threads!r}: expected comma-separated whole numbers")
+    if any(t < 1 for t in threads) or args.steps < 60 or args.rounds < 1:
+        ap.error("--threads must be >= 1 each, --steps >= 60, --rounds >= 1")
+    load_start = os.getloadavg()[0]
+    beds = [profile_bed(g, args.friction_angle, threads, args.steps, args.rounds) for g in sizes]
+    report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
+              "rounds": args.rounds, "steps": args.steps, "threading_layer": _layer(), "load_start": load_start,
+              "load_end": os.getloadavg()[0], "perf": perf_counters(), "beds": beds}
+    write_results(args.out, f"profile-threads-{{date}}-theta{args.friction_angle:g}", report, markdown(report))
+    return 0
+
+
+def _layer() -> str:
+    try:
+        return nb.threading_layer()
+    except ValueError:          # no parallel region has run yet
+        return "none (1 thread)"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
