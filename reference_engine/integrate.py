@@ -24,22 +24,32 @@ FREE, FROZEN = 0, 1
 
 @nb.njit(**JIT)
 def transfer_history(old_i, old_j, old_history, new_i, new_j, n):
-    """Tangential state of the new pair list, copied from the old one where a pair (key i·N + j) persists.
+    """Tangential state of the new pair list, copied from the old one where a pair (i, j) persists.
 
-    Neither list needs to be in key order (the old keys are sorted here)."""
-    new_history = np.zeros((new_i.shape[0], 3), old_history.dtype)
-    old_keys = old_i.astype(np.int64) * n + old_j
-    order = np.argsort(old_keys)
-    sorted_keys = old_keys[order]
-    m = old_keys.shape[0]
-    for k in range(new_i.shape[0]):
-        key = np.int64(new_i[k]) * n + new_j[k]
-        p = np.searchsorted(sorted_keys, key)
-        if p < m and sorted_keys[p] == key:
-            q = order[p]
-            new_history[k, 0] = old_history[q, 0]
-            new_history[k, 1] = old_history[q, 1]
-            new_history[k, 2] = old_history[q, 2]
+    Neither list needs to be in key order; keys (i, j) are unique within a list.  The new list's entries
+    are grouped by i (a counting sort), and each old pair looks for its j among the few new entries of its i:
+    O(N + P), where sorting the old keys and searching each new one costs O(P log P)."""
+    p = new_i.shape[0]
+    new_history = np.zeros((p, 3), old_history.dtype)
+    row = np.zeros(n + 1, np.int64)
+    for k in range(p):
+        row[new_i[k] + 1] += 1
+    for i in range(n):
+        row[i + 1] += row[i]
+    fill = row[:-1].copy()
+    entry = np.empty(p, np.int64)            # new entries grouped by i
+    for k in range(p):
+        entry[fill[new_i[k]]] = k
+        fill[new_i[k]] += 1
+    for q in range(old_i.shape[0]):
+        i, j = old_i[q], old_j[q]
+        for r in range(row[i], row[i + 1]):
+            k = entry[r]
+            if new_j[k] == j:
+                new_history[k, 0] = old_history[q, 0]
+                new_history[k, 1] = old_history[q, 1]
+                new_history[k, 2] = old_history[q, 2]
+                break
     return new_history
 
 

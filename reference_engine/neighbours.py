@@ -53,19 +53,25 @@ def wrap_positions(pos, lower, lengths, periodic, images):
 def _shift_cell(c, offset, n_cells, periodic):
     """Index of the neighbour cell ``offset`` away along one axis; −1 past an open boundary."""
     c += offset
-    if periodic:
-        return c % n_cells
-    return c if 0 <= c < n_cells else -1
+    # |offset| ≤ 1, so one wrap at most: a compare, not an integer division (``%``), which costs tens of
+    # cycles and ran 27 times per body
+    if c < 0:
+        return c + n_cells if periodic else -1
+    if c >= n_cells:
+        return c - n_cells if periodic else -1
+    return c
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _axis_cells(n_cells, periodic):
-    """Distinct neighbour offsets along one axis (avoids double counting when a periodic axis has < 3 cells)."""
+def _axis_offsets(n_cells, periodic):
+    """(first, last) neighbour offset along one axis, distinct cells only (a periodic axis with < 3 cells
+    would otherwise meet a cell twice).  Scalars, not an array to loop over: looping over an array inside
+    the cell loops cost an atomic reference-count update per loop entered, a third of the search's time."""
     if n_cells >= 3 or not periodic:
-        return np.array([-1, 0, 1])
+        return -1, 1
     if n_cells == 2:
-        return np.array([0, 1])
-    return np.array([0])
+        return 0, 1
+    return 0, 0
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -145,46 +151,69 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
         mpos[m, 0], mpos[m, 1], mpos[m, 2] = pos[members[m], 0], pos[members[m], 1], pos[members[m], 2]
         mrad[m] = radius[members[m]]
         mmov[m] = movable[members[m]]
-    ox = _axis_cells(ncell[0], periodic[0])
-    oy = _axis_cells(ncell[1], periodic[1])
-    oz = _axis_cells(ncell[2], periodic[2])
+    ox0, ox1 = _axis_offsets(ncell[0], periodic[0])
+    oy0, oy1 = _axis_offsets(ncell[1], periodic[1])
+    oz0, oz1 = _axis_offsets(ncell[2], periodic[2])
 
+    # Half shell: a pair of cells is scanned from the lower-numbered one only, and a cell with itself over
+    # q > m, so each candidate pair is tested once (the full 27-cell shell tests it from both ends).  The
+    # offsets along an axis are distinct cells (``_axis_offsets``), so a neighbour cell is met once per cell.
+    # The test d² < cut² is symmetric in (i, j) bit for bit (nearest_image(−d) = −nearest_image(d), and
+    # r_i + r_j = r_j + r_i), so the list is the same whichever end finds the pair.  Appending is
+    # branch-free (the slot is written, the count advances by the test), with room ensured per cell: whether
+    # a candidate is listed is close to a coin toss, which a branch would mispredict.
     capacity = 16 * n + 64
     pi = np.empty(capacity, np.int64)
     pj = np.empty(capacity, np.int64)
     count = 0
-    for m in range(members.shape[0]):
-        i = members[m]
-        xi, yi, zi, ri, mi = mpos[m, 0], mpos[m, 1], mpos[m, 2], mrad[m], mmov[m]
-        for dx in ox:
-            cx = _shift_cell(cidx[i, 0], dx, ncell[0], periodic[0])
-            if cx < 0:
-                continue
-            for dy in oy:
-                cy = _shift_cell(cidx[i, 1], dy, ncell[1], periodic[1])
-                if cy < 0:
-                    continue
-                for dz in oz:
-                    cz = _shift_cell(cidx[i, 2], dz, ncell[2], periodic[2])
-                    if cz < 0:
-                        continue
+    # cell by cell: a cell's neighbours are found once for all its members (per body, the cell arithmetic
+    # cost more than the distance tests)
+    near = np.empty(28, np.int64)
+    lx, ly, lz, hx_, hy_, hz_ = lengths[0], lengths[1], lengths[2], half[0], half[1], half[2]
+    px, py, pz = periodic[0], periodic[1], periodic[2]
+    for home in range(total_cells):
+        if start[home] == start[home + 1]:
+            continue
+        hx, hy, hz = home // (ncell[1] * ncell[2]), (home // ncell[2]) % ncell[1], home % ncell[2]
+        n_near = 0
+        others = 0
+        for dx in range(ox0, ox1 + 1):
+            cx = _shift_cell(hx, dx, ncell[0], periodic[0])
+            for dy in range(oy0, oy1 + 1):
+                cy = _shift_cell(hy, dy, ncell[1], periodic[1])
+                for dz in range(oz0, oz1 + 1):
+                    cz = _shift_cell(hz, dz, ncell[2], periodic[2])
                     c = (cx * ncell[1] + cy) * ncell[2] + cz
-                    for q in range(start[c], start[c + 1]):
-                        j = members[q]
-                        if j <= i or not (mi or mmov[q]):
-                            continue
-                        ddx = nearest_image(mpos[q, 0] - xi, lengths[0], half[0], periodic[0])
-                        ddy = nearest_image(mpos[q, 1] - yi, lengths[1], half[1], periodic[1])
-                        ddz = nearest_image(mpos[q, 2] - zi, lengths[2], half[2], periodic[2])
-                        cut = ri + mrad[q] + skin
-                        if ddx * ddx + ddy * ddy + ddz * ddz < cut * cut:
-                            if count == capacity:
-                                capacity *= 2
-                                pi = _grow(pi, capacity)
-                                pj = _grow(pj, capacity)
-                            pi[count] = i
-                            pj[count] = j
-                            count += 1
+                    if cx >= 0 and cy >= 0 and cz >= 0 and c > home and start[c] < start[c + 1]:
+                        near[n_near] = c
+                        n_near += 1
+                        others += start[c + 1] - start[c]
+        # room for every candidate of this cell, made here and not in the loops below: an array rebound
+        # inside them costs an atomic reference-count update per iteration
+        k = start[home + 1] - start[home]
+        need = k * others + k * (k - 1) // 2
+        if count + need > capacity:
+            capacity = 2 * capacity + need
+            pi = _grow(pi, capacity)
+            pj = _grow(pj, capacity)
+        near[n_near] = home
+        for m in range(start[home], start[home + 1]):
+            a = members[m]
+            xa, ya, za, ra, mova = mpos[m, 0], mpos[m, 1], mpos[m, 2], mrad[m], mmov[m]
+            for t in range(n_near + 1):
+                c = near[t]
+                first = m + 1 if c == home else start[c]
+                for q in range(first, start[c + 1]):
+                    b = members[q]
+                    ddx = nearest_image(mpos[q, 0] - xa, lx, hx_, px)
+                    ddy = nearest_image(mpos[q, 1] - ya, ly, hy_, py)
+                    ddz = nearest_image(mpos[q, 2] - za, lz, hz_, pz)
+                    cut = ra + mrad[q] + skin
+                    # & and |, not ``and``/``or``: those are branches
+                    listed = (ddx * ddx + ddy * ddy + ddz * ddz < cut * cut) & (mova | mmov[q])
+                    pi[count] = min(a, b)
+                    pj[count] = max(a, b)
+                    count += listed
     # large bodies against everything (both orders handled by keeping i < j)
     for b in range(n):
         if not large[b]:
@@ -202,9 +231,35 @@ def build_pairs(pos, radius, movable, large, lengths, lower, periodic, skin):
                 pi[count] = min(b, k)
                 pj[count] = max(b, k)
                 count += 1
-    keys = pi[:count] * n + pj[:count]
-    order = np.argsort(keys)
-    return pi[:count][order].copy(), pj[:count][order].copy()
+    return _key_sorted(pi[:count], pj[:count], n)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _key_sorted(pi, pj, n):
+    """(pair_i, pair_j) in ascending key i·N + j (keys distinct): a counting sort by i, then each row's few j
+    by insertion — O(N + P), where a sort of the keys is O(P log P)."""
+    row = np.zeros(n + 1, np.int64)
+    for k in range(pi.shape[0]):
+        row[pi[k] + 1] += 1
+    for i in range(n):
+        row[i + 1] += row[i]
+    fill = row[:-1].copy()
+    out_i = np.empty(pi.shape[0], np.int64)
+    out_j = np.empty(pi.shape[0], np.int64)
+    for k in range(pi.shape[0]):
+        p = fill[pi[k]]
+        out_j[p] = pj[k]
+        fill[pi[k]] += 1
+    for i in range(n):
+        for p in range(row[i], row[i + 1]):
+            out_i[p] = i
+            j = out_j[p]
+            q = p
+            while q > row[i] and out_j[q - 1] > j:
+                out_j[q] = out_j[q - 1]
+                q -= 1
+            out_j[q] = j
+    return out_i, out_j
 
 
 @nb.njit(cache=True, error_model="numpy")
