@@ -17,6 +17,7 @@ history) it times, at each thread count T, every phase of a step *separately* (w
   rebuild          ``wrap_positions`` + ``build_pairs`` + ``transfer_history`` + the list's slab order and
                    per-pair constants (``simulation._pairs``), all on one thread, per rebuild and amortised
                    over the rebuild interval seen in the whole-step run;
+  step loop        ``integrate.run_steps[_threaded]`` alone, both passes back to back, no rebuild;
   whole step       ``simulation.simulate`` itself (sampling every 100 steps as the adapter does): a run of
                    ``--steps`` minus one of ``--steps``/6, so start-up does not count.
 
@@ -41,6 +42,8 @@ from pathlib import Path
 
 import numba as nb
 import numpy as np
+
+from reference_engine.forces import pair_block
 
 from .results_files import write_results
 
@@ -82,6 +85,28 @@ def _regions_after_gaps(n_calls, n_spin, n_threads, sink, with_region):
         _spin(n_spin, sink)
         if with_region:
             _empty_region(n_threads, sink)
+
+
+@nb.njit(parallel=True, cache=True)
+def _slab_pass_recording_threads(bodies, pairs, law, box, ran_on):
+    """The slab blocks of ``forces.pair_forces_threaded``, recording which thread ran each (``ran_on[t]``)."""
+    n_threads = pairs.blocks.shape[0] - 2
+    for t in nb.prange(n_threads):
+        ran_on[t] = nb.get_thread_id()
+        pair_block(pairs.blocks[t], pairs.blocks[t + 1], bodies, pairs, law, box)
+
+
+def slabs_serialised(bodies, pairs, law, box, calls: int) -> float:
+    """Fraction of slab passes in which one thread ran every slab block (a work-stealing pool whose other
+    workers did not wake in time runs the region serially)."""
+    n_threads = pairs.blocks.shape[0] - 2
+    ran_on = np.zeros(n_threads, np.int64)
+    _slab_pass_recording_threads(bodies, pairs, law, box, ran_on)
+    serial = 0
+    for _ in range(calls):
+        _slab_pass_recording_threads(bodies, pairs, law, box, ran_on)
+        serial += len(set(ran_on.tolist())) == 1
+    return serial / calls
 
 
 def region_entry_us(n_threads: int, gap_us: float, rounds: int) -> float:
@@ -158,10 +183,21 @@ def whole_step(system, threads: int, steps: int, rounds: int) -> dict:
             "step_cpu_us": cpu / k * 1e6, "rebuilds": rebuilds, "rebuild_every_steps": k / max(rebuilds, 1)}
 
 
+def step_loop_us(system, threads: int, rounds: int, steps: int = 50) -> float:
+    """µs per step of the compiled step loop alone (``integrate.run_steps[_threaded]``, both passes back to
+    back as a run does them), on a list whose rebuild check never fires (skin set huge for the check only)."""
+    from reference_engine import integrate
+
+    s = copy.deepcopy(system)
+    bodies, pairs, planes, law, box = prepared(s, threads)
+    pairs = pairs._replace(skin=pairs.skin * 0 + 1e9)
+    step = integrate.run_steps if threads == 1 else integrate.run_steps_threaded
+    clock = time.process_time if threads == 1 else time.perf_counter
+    return best_us(lambda: step(steps, bodies, pairs, planes, law, box), 1, rounds, clock) / steps
+
+
 def slab_balance(bodies, pairs, box, law) -> list[dict]:
     """Bodies, listed pairs, pairs in contact and the one-thread µs of each slab block (and the cross block)."""
-    from reference_engine.forces import pair_block
-
     pos, radius = bodies.pos, bodies.radius
     blocks = pairs.blocks
     d = pos[pairs.j] - pos[pairs.i]
@@ -245,11 +281,17 @@ def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, r
         if T > 1:
             ph["region_entry_back_to_back_us"] = region_entry_us(T, 0.0, rounds)
             ph["region_entry_after_cross_block_us"] = region_entry_us(T, slabs[-1]["one_thread_us"], rounds)
+            ph["slab_pass_serialised_fraction"] = slabs_serialised(bodies, pairs, law, box, repeats)
+            # a worker that waited long enough goes to sleep, and waking it costs more than handing it work
+            for gap in (100, 1000):
+                ph[f"region_entry_after_{gap}us_gap_us"] = region_entry_us(T, gap, max(2, rounds // 2))
         ph["slabs"] = slabs
+        ph["step_loop_us"] = step_loop_us(system, T, rounds)
         ph.update(whole_step(system, T, steps, max(2, rounds // 2)))
         ph["rebuild_per_step_us"] = ph["rebuild_us"] / ph["rebuild_every_steps"]
         ph["sum_of_phases_us"] = ph["pair_pass_us"] + ph["body_pass_us"] + ph["rebuild_per_step_us"]
         ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]
+        ph["step_minus_loop_and_rebuild_us"] = ph["step_us"] - ph["step_loop_us"] - ph["rebuild_per_step_us"]
         out["threads"][T] = ph
     if 1 in out["threads"]:
         one = out["threads"][1]
@@ -320,10 +362,15 @@ def markdown(report: dict) -> str:
         row("rebuild, per step", "rebuild_per_step_us")
         row("region entry, back to back", "region_entry_back_to_back_us")
         row("region entry, after the cross block", "region_entry_after_cross_block_us")
+        row("region entry, after 100 µs serial", "region_entry_after_100us_gap_us")
+        row("region entry, after 1000 µs serial", "region_entry_after_1000us_gap_us")
+        row("slab passes run by one thread only [fraction]", "slab_pass_serialised_fraction", "{:.2f}")
         row("sum of phases", "sum_of_phases_us")
+        row("compiled step loop (no rebuild)", "step_loop_us")
         row("whole step (simulate)", "step_us")
         row("whole step, CPU µs", "step_cpu_us")
         row("driver and sampling (rest)", "driver_and_sampling_us")
+        row("whole step − step loop − rebuild", "step_minus_loop_and_rebuild_us")
         for t in ts:
             rb = th[t]["rebuild_parts"]
             lines.append(f"\nRebuild parts at {t} thread(s): " + ", ".join(f"{k[:-3]} {v:.0f} µs" for k, v in rb.items()))
