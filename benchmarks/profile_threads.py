@@ -196,15 +196,20 @@ def step_loop_us(system, threads: int, rounds: int, steps: int = 50) -> float:
     return best_us(lambda: step(steps, bodies, pairs, planes, law, box), 1, rounds, clock) / steps
 
 
-def slab_balance(bodies, pairs, box, law) -> list[dict]:
-    """Bodies, listed pairs, pairs in contact and the one-thread µs of each slab block (and the cross block)."""
+def _touching(bodies, pairs, box) -> np.ndarray:
+    """Which listed pairs are in contact (minimum image on periodic axes)."""
     pos, radius = bodies.pos, bodies.radius
-    blocks = pairs.blocks
     d = pos[pairs.j] - pos[pairs.i]
     per = np.asarray(box.periodic)
     lengths = np.asarray(box.lengths, float)
     d[:, per] -= lengths[per] * np.round(d[:, per] / lengths[per])
-    touching = np.linalg.norm(d, axis=1) < radius[pairs.i] + radius[pairs.j]
+    return np.linalg.norm(d, axis=1) < radius[pairs.i] + radius[pairs.j]
+
+
+def slab_balance(bodies, pairs, box, law) -> list[dict]:
+    """Bodies, listed pairs, pairs in contact and the one-thread µs of each slab block (and the cross block)."""
+    blocks = pairs.blocks
+    touching = _touching(bodies, pairs, box)
     out = []
     for t in range(len(blocks) - 1):
         a, b = int(blocks[t]), int(blocks[t + 1])
@@ -304,6 +309,13 @@ def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, r
         rng = np.random.default_rng(1)
         order = {"scene": np.arange(n), "random": rng.permutation(n),
                  "morton": morton_order(system.pos, system.lower, system.lengths)}
+        # working set: the same pass over a prefix of the list covering ~6 000 bodies (what fits in cache
+        # on the small bed), per contact — equal to the whole list's figure unless the size of the data matters
+        b1, p1, _, law1, box1 = prepared(copy.deepcopy(system), 1)
+        k = int(len(p1.i) * min(1.0, 6000 / n))
+        touching = _touching(b1, p1, box1)
+        us = best_us(lambda: pair_block(0, k, b1, p1, law1, box1), max(5, int(2e6 / 6000)), rounds, time.process_time)
+        out["ns_per_contact_pair_pass_6000_body_prefix"] = 1e3 * us / max(int(touching[:k].sum()), 1)
         out["pair_pass_cpu_us_by_body_order"] = {k: pair_pass_1thread_us(permuted(system, p), repeats, rounds)
                                                 for k, p in order.items()}
     if 1 in out["threads"] and 2 in out["threads"]:
@@ -387,7 +399,9 @@ def markdown(report: dict) -> str:
         if "ns_per_contact_pair_pass" in bed:
             lines += ["", f"1 thread: {bed['ns_per_contact_pair_pass']:.1f} ns per contact (pair pass), "
                           f"{bed['ns_per_body_body_pass']:.1f} ns per body (body pass), "
-                          f"{bed['ns_per_body_whole_step']:.1f} ns per body (whole step); pair pass CPU µs by body "
+                          f"{bed['ns_per_body_whole_step']:.1f} ns per body (whole step); "
+                          f"{bed['ns_per_contact_pair_pass_6000_body_prefix']:.1f} ns per contact over the list's "
+                          "first ~6000 bodies; pair pass CPU µs by body "
                           "order: " + ", ".join(f"{k} {v:.0f}" for k, v in bed["pair_pass_cpu_us_by_body_order"].items())]
         lines.append("")
     return "\n".join(lines) + "\n"
