@@ -183,13 +183,28 @@ def whole_step(system, threads: int, steps: int, rounds: int) -> dict:
             "step_cpu_us": cpu / k * 1e6, "rebuilds": rebuilds, "rebuild_every_steps": k / max(rebuilds, 1)}
 
 
-def step_loop_us(system, threads: int, rounds: int, steps: int = 50) -> float:
+def more_slabs(system, threads: int, per_thread: int, repeats: int, rounds: int) -> dict:
+    """The threaded passes with ``per_thread`` × ``threads`` slab blocks on ``threads`` threads: a pool that
+    balances work dynamically can then hand a late-waking worker the blocks the first thread has not begun."""
+    from reference_engine.forces import pair_forces_threaded
+
+    s = copy.deepcopy(system)
+    bodies, pairs, _, law, box = prepared(s, threads * per_thread)
+    slabs = slab_balance(bodies, pairs, box, law)
+    return {"pair_pass_us": best_us(lambda: pair_forces_threaded(bodies, pairs, law, box), repeats, rounds),
+            "cross_block_one_thread_us": slabs[-1]["one_thread_us"], "cross_contacts": slabs[-1]["contacts"],
+            "serialised_fraction": slabs_serialised(bodies, pairs, law, box, repeats),
+            "step_loop_us": step_loop_us(system, threads, rounds, slabs=threads * per_thread)}
+
+
+def step_loop_us(system, threads: int, rounds: int, steps: int = 50, slabs: int = 0) -> float:
     """µs per step of the compiled step loop alone (``integrate.run_steps[_threaded]``, both passes back to
-    back as a run does them), on a list whose rebuild check never fires (skin set huge for the check only)."""
+    back as a run does them), on a list whose rebuild check never fires (skin set huge for the check only);
+    ``slabs`` slab blocks (default: one per thread)."""
     from reference_engine import integrate
 
     s = copy.deepcopy(system)
-    bodies, pairs, planes, law, box = prepared(s, threads)
+    bodies, pairs, planes, law, box = prepared(s, slabs or threads)
     pairs = pairs._replace(skin=pairs.skin * 0 + 1e9)
     step = integrate.run_steps if threads == 1 else integrate.run_steps_threaded
     clock = time.process_time if threads == 1 else time.perf_counter
@@ -292,6 +307,8 @@ def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, r
                 ph[f"region_entry_after_{gap}us_gap_us"] = region_entry_us(T, gap, max(2, rounds // 2))
         ph["slabs"] = slabs
         ph["step_loop_us"] = step_loop_us(system, T, rounds)
+        if T > 1:
+            ph["more_slabs"] = {k: more_slabs(system, T, k, repeats, rounds) for k in (2, 4)}
         ph.update(whole_step(system, T, steps, max(2, rounds // 2)))
         ph["rebuild_per_step_us"] = ph["rebuild_us"] / ph["rebuild_every_steps"]
         ph["sum_of_phases_us"] = ph["pair_pass_us"] + ph["body_pass_us"] + ph["rebuild_per_step_us"]
@@ -392,6 +409,11 @@ def markdown(report: dict) -> str:
                           "µs alone on 1 thread |", "|---|---|---|---|---|"]
                 lines += [f"| {b['block']} | {b['bodies_in_pairs']} | {b['listed_pairs']} | {b['contacts']} | "
                           f"{b['one_thread_us']:.1f} |" for b in th[t]["slabs"]]
+        for t in ts:
+            for k, v in th[t].get("more_slabs", {}).items():
+                lines.append(f"\n{t} threads, {k} slabs per thread: pair pass {v['pair_pass_us']:.1f} µs, cross block "
+                             f"{v['cross_block_one_thread_us']:.1f} µs ({v['cross_contacts']} contacts), serialised "
+                             f"{v['serialised_fraction']:.2f}, step loop {v['step_loop_us']:.1f} µs")
         if "amdahl" in bed:
             a = bed["amdahl"]
             lines += ["", "| Amdahl (2 threads) | value |", "|---|---|"]
