@@ -249,7 +249,8 @@ def perf_counters() -> str:
     return "; ".join(lines)
 
 
-def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, rounds: int) -> dict:
+def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, rounds: int,
+                skin_scales=()) -> dict:
     from reference_engine import integrate, neighbours
     from reference_engine import simulation as sim
     from reference_engine.forces import pair_forces, pair_forces_threaded
@@ -335,6 +336,12 @@ def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, r
         out["ns_per_contact_pair_pass_6000_body_prefix"] = 1e3 * us / max(int(touching[:k].sum()), 1)
         out["pair_pass_cpu_us_by_body_order"] = {k: pair_pass_1thread_us(permuted(system, p), repeats, rounds)
                                                 for k, p in order.items()}
+    for scale in skin_scales:
+        # the list's margin trades pair-loop length (listed pairs not in contact) against rebuilds; the forces
+        # depend only on the pairs in contact, so the skin changes no physics
+        s = copy.deepcopy(system)
+        s.skin = system.skin * scale
+        out.setdefault("whole_step_1thread_by_skin_scale", {})[scale] = whole_step(s, 1, steps, max(2, rounds // 2))
     if 1 in out["threads"] and 2 in out["threads"]:
         out["amdahl"] = amdahl(out["threads"][1], out["threads"][2])
     return out
@@ -425,6 +432,9 @@ def markdown(report: dict) -> str:
                           f"{bed['ns_per_contact_pair_pass_6000_body_prefix']:.1f} ns per contact over the list's "
                           "first ~6000 bodies; pair pass CPU µs by body "
                           "order: " + ", ".join(f"{k} {v:.0f}" for k, v in bed["pair_pass_cpu_us_by_body_order"].items())]
+        for scale, r in bed.get("whole_step_1thread_by_skin_scale", {}).items():
+            lines.append(f"\n1 thread, skin × {scale:g}: whole step {r['step_us']:.1f} CPU µs, a rebuild every "
+                         f"{r['rebuild_every_steps']:.0f} steps")
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -436,6 +446,8 @@ def main(argv=None) -> int:
     ap.add_argument("--friction-angle", type=float, default=15.0)
     ap.add_argument("--steps", type=int, default=1200, help="steps of the whole-step run (the short one is 1/6)")
     ap.add_argument("--rounds", type=int, default=5, help="timed batches per phase; the best counts")
+    ap.add_argument("--skin-scale", default="", help="also the 1-thread whole step with the list's skin scaled by "
+                                                      "these factors (comma-separated, e.g. 1,0.5)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     try:
@@ -446,7 +458,13 @@ def main(argv=None) -> int:
     if any(t < 1 for t in threads) or args.steps < 60 or args.rounds < 1:
         ap.error("--threads must be >= 1 each, --steps >= 60, --rounds >= 1")
     load_start = os.getloadavg()[0]
-    beds = [profile_bed(g, args.friction_angle, threads, args.steps, args.rounds) for g in sizes]
+    try:
+        scales = [float(x) for x in args.skin_scale.split(",")] if args.skin_scale else []
+    except ValueError:
+        ap.error(f"--skin-scale {args.skin_scale!r}: expected comma-separated numbers, e.g. 1,0.5")
+    if any(x <= 0 for x in scales):
+        ap.error(f"--skin-scale {args.skin_scale!r}: each factor must be > 0")
+    beds = [profile_bed(g, args.friction_angle, threads, args.steps, args.rounds, scales) for g in sizes]
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
               "rounds": args.rounds, "steps": args.steps, "threading_layer": _layer(), "load_start": load_start,
               "load_end": os.getloadavg()[0], "perf": perf_counters(), "beds": beds}
