@@ -457,6 +457,9 @@ def main(argv=None) -> int:
         ap.error(f"--grains {args.grains!r} / --threads {args.threads!r}: expected comma-separated whole numbers")
     if any(t < 1 for t in threads) or args.steps < 60 or args.rounds < 1:
         ap.error("--threads must be >= 1 each, --steps >= 60, --rounds >= 1")
+    from reference_engine.simulation import prefer_openmp
+
+    prefer_openmp()                 # the layer simulate() would pick (before this process starts a pool)
     load_start = os.getloadavg()[0]
     try:
         scales = [float(x) for x in args.skin_scale.split(",")] if args.skin_scale else []

@@ -304,6 +304,29 @@ def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> floa
     return e
 
 
+def prefer_openmp() -> None:
+    """Ask Numba for its OpenMP threading layer ahead of TBB, unless the user chose a layer or an order
+    (``NUMBA_THREADING_LAYER[_PRIORITY]``) or the thread pool already runs (the layer is fixed at launch).
+
+    Why (``benchmarks/profile_threads.py`` on the idle 2-core machine, 2026-12-15 11:06–11:12): a step has two
+    parallel regions of one block per thread; entering one cost 2–4 µs under OpenMP against 7–64 µs under
+    TBB, and TBB's work stealing let the calling thread run both slab blocks itself whenever the worker was
+    not awake yet, so the 2-thread whole step reached a parallel efficiency of 0.42 (5.7k grains) and 0.69
+    (52k) under TBB against 0.88 and 0.96 under OpenMP.  OpenMP hands each thread its block, so on a machine
+    whose cores are busy with other work it waits for a descheduled worker: there, use one thread.  The
+    layer does not change which thread sums which pairs, nor so any result."""
+    import os
+
+    import numba
+    from numba.np.ufunc import parallel
+
+    chosen = os.environ.get("NUMBA_THREADING_LAYER", "default") != "default" or \
+        "NUMBA_THREADING_LAYER_PRIORITY" in os.environ
+    if chosen or parallel._is_initialized or numba.config.THREADING_LAYER != "default":
+        return
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+
 def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), body_states=False,
              record_ke=True, record_coordination=True, snapshot_every: int = 0, progress: bool | None = None,
              stop_if=None, threads: int = 1, check_every: int = 500, energy_growth: float = 100.0,
@@ -330,6 +353,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     n = len(system.radius)
     if threads > 1:
         import numba
+        prefer_openmp()
         threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
     sample_every = max(1, int(sample_every))
