@@ -20,11 +20,10 @@ import numpy as np
 
 
 def cpu_us(fn, repeats: int) -> float:
-    fn()
-    t = time.process_time()
-    for _ in range(repeats):
-        fn()
-    return (time.process_time() - t) / repeats * 1e6
+    """Mean CPU µs per call of ``fn`` over ``repeats`` calls (after one untimed call)."""
+    from .profile_threads import best_us
+
+    return best_us(fn, repeats, 1, time.process_time)
 
 
 def profile(grains: int, friction_angle: float, repeats: int) -> dict:
