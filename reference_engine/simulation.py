@@ -305,17 +305,22 @@ def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> floa
     return e
 
 
-def prefer_openmp() -> None:
-    """Ask Numba for its OpenMP threading layer ahead of TBB, unless the user chose a layer or an order
-    (``NUMBA_THREADING_LAYER[_PRIORITY]``) or the thread pool already runs (the layer is fixed at launch).
+def prefer_openmp(threads: int = 2) -> None:
+    """Ask Numba for its OpenMP threading layer ahead of TBB when the machine has ``threads`` idle cores,
+    unless the user chose a layer or an order (``NUMBA_THREADING_LAYER[_PRIORITY]``) or the thread pool
+    already runs (the layer is fixed at launch).
 
     Why (``benchmarks/profile_threads.py`` on the idle 2-core machine, 2026-12-15 11:06–11:12): a step has two
     parallel regions of one block per thread; entering one cost 2–4 µs under OpenMP against 7–64 µs under
     TBB, and TBB's work stealing let the calling thread run both slab blocks itself whenever the worker was
     not awake yet, so the 2-thread whole step reached a parallel efficiency of 0.42 (5.7k grains) and 0.69
-    (52k) under TBB against 0.88 and 0.96 under OpenMP.  OpenMP hands each thread its block, so on a machine
-    whose cores are busy with other work it waits for a descheduled worker: there, use one thread.  The
-    layer does not change which thread sums which pairs, nor so any result."""
+    (52k) under TBB against 0.88 and 0.96 under OpenMP.  OpenMP hands each thread its block, so where another
+    process keeps a core busy it waits for a descheduled worker: the 5.7k bed on 2 threads beside one busy
+    process ran at 3.1e6 particle-steps/s under OpenMP with libgomp's default spinning, 5.6e6 with
+    ``GOMP_SPINCOUNT=10000`` and 7.4e6 under TBB (quiet: 1.37e7 / 1.39e7 / 1.15e7; 2026-12-15 11:20).  Hence:
+    TBB first when other processes leave fewer than ``threads`` cores idle (:func:`idle_cores`), and OpenMP with a
+    short spin (``GOMP_SPINCOUNT`` 10000 unless ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is set) otherwise.
+    The layer does not change which thread sums which pairs, nor so any result."""
     import os
 
     import numba
@@ -325,7 +330,33 @@ def prefer_openmp() -> None:
         "NUMBA_THREADING_LAYER_PRIORITY" in os.environ
     if chosen or parallel._is_initialized or numba.config.THREADING_LAYER != "default":
         return
+    if idle_cores() < threads - 0.5:         # a quiet machine reads ≈ 0.03 busy cores of noise
+        numba.config.THREADING_LAYER_PRIORITY = ["tbb", "omp", "workqueue"]
+        return
+    if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+        os.environ["GOMP_SPINCOUNT"] = "10000"      # read by libgomp when Numba loads it, i.e. after this
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+
+def idle_cores(interval: float = 0.1) -> float:
+    """Cores this process may use minus those other processes kept busy over the next ``interval`` seconds
+    (/proc/stat's busy time less this process's own CPU time; inf where /proc/stat is unreadable)."""
+    import os
+    import time
+
+    def busy() -> float:
+        with open("/proc/stat") as fh:
+            user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fh.readline().split()[1:9])
+        return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+    try:
+        cores = len(os.sched_getaffinity(0))
+        b0, own0, t0 = busy(), time.process_time(), time.perf_counter()
+        time.sleep(interval)
+        foreign = (busy() - b0 - (time.process_time() - own0)) / (time.perf_counter() - t0)
+        return cores - max(0.0, foreign)
+    except (AttributeError, OSError, ValueError):
+        return math.inf
 
 
 def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), body_states=False,
@@ -354,7 +385,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     n = len(system.radius)
     if threads > 1:
         import numba
-        prefer_openmp()
+        prefer_openmp(threads)
         threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
     sample_every = max(1, int(sample_every))
