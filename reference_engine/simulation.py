@@ -320,7 +320,10 @@ def prefer_openmp(threads: int = 2) -> None:
     ``GOMP_SPINCOUNT=10000`` and 7.4e6 under TBB (quiet: 1.37e7 / 1.39e7 / 1.15e7; 2026-12-15 11:20).  Hence:
     TBB first when other processes leave fewer than ``threads`` cores idle (:func:`idle_cores`), and OpenMP with a
     short spin (``GOMP_SPINCOUNT`` 10000 unless ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` is set) otherwise.
-    The layer does not change which thread sums which pairs, nor so any result."""
+    The layer does not change which thread sums which pairs, nor so any result.  GNU OpenMP is not fork-safe:
+    a process forked after its parent ran a threaded step cannot start threads of its own (Numba stops it
+    with a message); dragbench's sweep workers run one thread each, and ``NUMBA_THREADING_LAYER=tbb`` lifts
+    this for any other use."""
     import os
 
     import numba
