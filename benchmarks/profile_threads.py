@@ -1,9 +1,10 @@
 """Per-phase, per-thread-count profile of a reference-engine step: where the second thread's time goes.
 
-Run:  python -m benchmarks.profile_threads [--grains 5000,20000,50000] [--threads 1,2] [--friction-angle 15]
-                                           [--steps 600] [--rounds 5] [--out benchmarks/results]
+Run:  python -m benchmarks.profile_threads [--grains 5000,20000,50000 | --paper-bed DIR] [--threads 1,2]
+                                           [--friction-angle 15] [--steps 600] [--rounds 5] [--out benchmarks/results]
 
-On the benchmark bed (``benchmarks.throughput.bench_scene``, after 300 settling steps so the springs carry
+On the benchmark bed (``benchmarks.throughput.bench_scene``; or with ``--paper-bed`` the campaign's `paper` drag
+scene, ``benchmarks.paper_run.campaign_scene``; after 300 settling steps so the springs carry
 history) it times, at each thread count T, every phase of a step *separately* (wall clock, best of
 ``--rounds`` batches; on 1 thread the CPU time agrees with it):
 
@@ -249,22 +250,20 @@ def perf_counters() -> str:
     return "; ".join(lines)
 
 
-def profile_bed(grains: int, friction_angle: float, thread_counts, steps: int, rounds: int,
-                skin_scales=()) -> dict:
+def profile_bed(scene, friction_angle: float, thread_counts, steps: int, rounds: int,
+                skin_scales=(), label: str = "benchmark bed") -> dict:
+    """The profile of ``scene`` (a benchmark bed, or the campaign's paper scene: ``--paper-bed``)."""
     from reference_engine import integrate, neighbours
     from reference_engine import simulation as sim
     from reference_engine.forces import pair_forces, pair_forces_threaded
 
     from adapters.reference import system_from_scene
 
-    from .throughput import bench_scene
-
-    scene, _ = bench_scene(grains, friction_angle)
     system = system_from_scene(scene)
     sim.simulate(system, 300, sample_every=300, progress=False)
     n = len(system.radius)
     repeats = max(5, int(2e6 / n))          # about a second of pair passes per round at any size
-    out = {"particles": n, "friction_angle": friction_angle, "load_average_start": os.getloadavg()[0],
+    out = {"particles": n, "scene": label, "friction_angle": friction_angle, "load_average_start": os.getloadavg()[0],
            "threads": {}}
     for T in thread_counts:
         if T > 1:
@@ -448,6 +447,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=5, help="timed batches per phase; the best counts")
     ap.add_argument("--skin-scale", default="", help="also the 1-thread whole step with the list's skin scaled by "
                                                       "these factors (comma-separated, e.g. 1,0.5)")
+    ap.add_argument("--paper-bed", type=Path, help="profile the campaign's `paper` drag scene (R = 0.1 m, Fr = 1) "
+                    "on this settled bed directory (OUT/cache/beds/<key>) instead of the --grains benchmark beds")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     try:
@@ -467,7 +468,17 @@ def main(argv=None) -> int:
         ap.error(f"--skin-scale {args.skin_scale!r}: expected comma-separated numbers, e.g. 1,0.5")
     if any(x <= 0 for x in scales):
         ap.error(f"--skin-scale {args.skin_scale!r}: each factor must be > 0")
-    beds = [profile_bed(g, args.friction_angle, threads, args.steps, args.rounds, scales) for g in sizes]
+    if args.paper_bed is not None:
+        from .paper_run import campaign_scene
+
+        scene, _ = campaign_scene(args.paper_bed, None, 1.0, args.friction_angle, 0.1)
+        beds = [profile_bed(scene, args.friction_angle, threads, args.steps, args.rounds, scales,
+                            label=f"paper drag scene, Fr = 1 ({args.paper_bed})")]
+    else:
+        from .throughput import bench_scene
+
+        beds = [profile_bed(bench_scene(g, args.friction_angle)[0], args.friction_angle, threads, args.steps,
+                            args.rounds, scales) for g in sizes]
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
               "rounds": args.rounds, "steps": args.steps, "threading_layer": _layer(), "load_start": load_start,
               "load_end": os.getloadavg()[0], "perf": perf_counters(), "beds": beds}
