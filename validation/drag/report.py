@@ -879,9 +879,10 @@ def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
                                  f"{two_sig(d['wall_time'])} | {str(d['source_fingerprint'])[:8] or '—'} |")
             if not table.empty:
                 fits = table[table["quantity"] == "fit_slope"]
-                lines += ["", "| bed | fit slope dF̄/dFr (least squares over its Fr) | vs largest bed | wall s, all its runs |",
-                          "|---|---|---|---|"]
-                lines += [f"| {r['bed']} | {_fmt(r['value'])} | {_versus(r)} | {two_sig(r['wall_time'])} |"
+                lines += ["", "| bed | fit slope dF̄/dFr (least squares over the Fr both it and the largest bed ran) "
+                          "| over Fr | vs largest bed | wall s, all its runs |", "|---|---|---|---|---|"]
+                lines += [f"| {r['bed']} | {_fmt(r['value'])} | {r.get('fit_points') or '—'} | {_versus(r)} | "
+                          f"{two_sig(r['wall_time'])} |"
                           for r in fits.to_dict("records")]
             frames.append(pd.concat([table.assign(status="measured"), pd.DataFrame(missing)], ignore_index=True)
                           .assign(radius=radius))

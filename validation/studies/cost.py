@@ -506,7 +506,8 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
     that Fr (nan where only one bed was measured: nothing to compare) — ``error`` its magnitude, as every cost
     study's, ``difference`` signed (F/F_largest − 1) with ``difference_ci`` its 95 % half-width for the drag,
     ``is_reference`` on the largest bed's own rows; per bed: the fit slope dF̄/dFr over its
-    points against the largest bed's, and the bed's total wall time.  Wall time and steps are per run.
+    points that the largest bed also ran (``fit_points``), against the largest bed's over the same points, and the
+    bed's total wall time.  Wall time and steps are per run.
     """
     measured = [b for b, rows in beds.items() if rows]
     if not measured:
@@ -553,11 +554,15 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
                                 interval=ci, difference=diff, difference_ci=diff_ci, is_reference=bed == ref_bed,
                                 reference=f"{label} (relative difference; reference 95 % interval ±{rci:.2%})"
                                 if quantity == "mean_drag" else f"{label} (relative difference)", notes=note))
-        slope = fit_slope([r["froude"] for r in rows], [r["normalised_force"] for r in rows])
-        ref_slope = fit_slope([r["froude"] for r in beds[ref_bed]], [r["normalised_force"] for r in beds[ref_bed]])
-        points = ", ".join(f"{r['froude']:.3g}" for r in rows)
+        # both slopes over the Fr values both beds ran: a slope over other points is another quantity
+        shared = {round(r["froude"], 6) for r in rows} & set(ref)
+        mine = [r for r in rows if round(r["froude"], 6) in shared] if not alone else rows
+        theirs = [ref[f] for f in sorted(shared)]
+        slope = fit_slope([r["froude"] for r in mine], [r["normalised_force"] for r in mine])
+        ref_slope = fit_slope([r["froude"] for r in theirs], [r["normalised_force"] for r in theirs])
+        points = ", ".join(f"{r['froude']:.3g}" for r in mine)
         out.append(dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, fit over Fr",
-                        knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope,
+                        knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope, fit_points=points,
                         error=rel(slope, ref_slope), difference=signed(slope, math.nan, ref_slope, math.nan)[0]
                         if math.isfinite(slope) and math.isfinite(ref_slope) else math.nan, difference_ci=math.nan,
                         is_reference=bed == ref_bed, reference=f"{ref_bed} slope dF̄/dFr (relative difference)",

@@ -277,6 +277,17 @@ def test_size_rows_compare_each_bed_with_the_largest():
     assert rows.loc[("large, Fr = 2", "mean_drag"), "is_reference"] and not small["is_reference"]
 
 
+def test_size_rows_fit_both_slopes_over_the_froude_numbers_both_beds_ran():
+    """A bed that ran more points than the largest is compared over the shared ones only."""
+    beds = {"small": [_size_row(0.5, 20.0, 1.0, 0.5, 100), _size_row(1.0, 9.0, 1.1, 0.5, 100),
+                      _size_row(2.0, 12.0, 1.3, 0.5, 100)],
+            "large": [_size_row(1.0, 10.0, 1.0, 4.0, 800), _size_row(2.0, 16.0, 1.2, 4.0, 800)]}
+    rows = pd.DataFrame(cost.size_rows("reference", beds)).set_index(["setting", "quantity"])
+    small = rows.loc[("small, fit over Fr", "fit_slope")]
+    assert small["value"] == pytest.approx((6.0 - 4.5) / 1.0)        # F̄ = F/2 over Fr = 1, 2 only
+    assert small["fit_points"] == "1, 2" and small["difference"] == pytest.approx(1.5 / 3.0 - 1)
+
+
 def test_size_rows_of_one_bed_compare_nothing():
     rows = cost.size_rows("reference", {"small": [_size_row(0.5, 9.0, 1.1, 0.5, 100), _size_row(1.0, 10.0, 1.1, 0.5, 100)],
                                         "large": []})
