@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+from damaged import DAMAGES
+from damaged import damage as damage_file
 
 from validation.drag.bed import bed_cache_key, bed_checkpoint_dir, load_bed, prepare_bed, settling_engine
 from validation.drag.presets import preset
@@ -103,18 +105,12 @@ def test_a_killed_settle_resumes_and_stores_the_uninterrupted_bed(tmp_path, tiny
     assert json.loads((job / "measurement.json").read_text())["bed_key"] == key
 
 
-@pytest.mark.parametrize("damage", ["truncated", "flipped"])
+@pytest.mark.parametrize("damage", DAMAGES)
 def test_a_damaged_bed_checkpoint_is_refused_and_the_bed_settled_afresh(tmp_path, tiny_cache, damage):
     out, cache = tmp_path / "out", tmp_path / "cache"
     files = killed_while_settling(out, cache)
     for f in files:
-        data = bytearray(f.read_bytes())
-        if damage == "truncated":
-            data = data[: len(data) * 2 // 3]
-        else:
-            for k in range(len(data) // 2, len(data) // 2 + 16):
-                data[k] ^= 0x5A
-        f.write_bytes(bytes(data))
+        damage_file(f, damage)
     log = rerun(out, cache)
     for f in files:
         assert f"checkpoint {f} refused" in log

@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 
 import pytest
+from damaged import DAMAGES
+from damaged import damage as damage_file
 
 ROOT = Path(__file__).resolve().parents[3]
 ARGS = ["drag", "--preset", "ci-tiny", "--engines", "reference", "--workers", "0", "--branches", "0", "--no-report",
@@ -85,18 +87,12 @@ def test_a_killed_drag_run_resumes_with_the_same_result(tiny_cache, tmp_path, un
     assert meta["resumed_from"] == step
 
 
-@pytest.mark.parametrize("damage", ["truncated", "flipped"])
+@pytest.mark.parametrize("damage", DAMAGES)
 def test_a_damaged_checkpoint_is_refused_and_the_run_starts_over(tiny_cache, tmp_path, uninterrupted, damage):
     out = tmp_path / "out"
     files = killed_after_first_checkpoint(out, tiny_cache)
     for f in files:
-        data = bytearray(f.read_bytes())
-        if damage == "truncated":
-            data = data[: len(data) * 2 // 3]
-        else:
-            for k in range(len(data) // 2, len(data) // 2 + 16):
-                data[k] ^= 0x5A
-        f.write_bytes(bytes(data))
+        damage_file(f, damage)
     rerun = drag(out, tiny_cache)
     for f in files:
         assert f"checkpoint {f} refused" in rerun.stderr
