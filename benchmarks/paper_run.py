@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from .results_files import write_results
-from .throughput import busy_seconds, own_seconds
+from .throughput import timed_run
 
 
 def campaign_scene(bed_dir: Path | None, cache: Path, froude: float, friction_angle: float, radius: float):
@@ -46,14 +46,9 @@ def measure(scene, threads: int, steps: int) -> dict:
     engine = make_engine("reference", {**engine_options("reference", checkpoint_every=0), "threads": threads})
     n = scene.particles.count
     with tempfile.TemporaryDirectory(prefix=f"paper-run-{threads}-") as tmp:
-        def timed(k: int, tag: str):
-            busy0, own0, t0 = busy_seconds(), own_seconds(), time.perf_counter()
-            engine.run(scene.with_changes(duration=k * scene.dt), Path(tmp) / tag)
-            wall, own = time.perf_counter() - t0, own_seconds() - own0
-            return wall, own, max(0.0, busy_seconds() - busy0 - own)
-
-        timed(20, "warmup")                      # JIT cache loads and first list build outside the figure
-        short, long = timed(steps // 5, "short"), timed(steps, "long")
+        tmp = Path(tmp)
+        timed_run(engine, scene, 20, tmp / "warmup")     # JIT cache loads and first list build outside the figure
+        short, long = timed_run(engine, scene, steps // 5, tmp / "short"), timed_run(engine, scene, steps, tmp / "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
     return {"threads": threads, "particles": n, "steps": steps, "pst_wall": work / max(wall, 1e-9),

@@ -169,6 +169,15 @@ def contact_count(scene, np) -> int:
     return int(len(pi))
 
 
+def timed_run(engine, scene, steps: int, workdir: Path) -> tuple[float, float, float]:
+    """(wall s, this process's and its children's CPU s, other processes' CPU s) of ``engine`` running
+    ``scene`` for ``steps`` steps in ``workdir``."""
+    busy0, own0, t0 = busy_seconds(), own_seconds(), time.perf_counter()
+    engine.run(scene.with_changes(duration=steps * scene.dt), workdir)
+    wall, own = time.perf_counter() - t0, own_seconds() - own0
+    return wall, own, max(0.0, busy_seconds() - busy0 - own)
+
+
 def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
     """One configuration in this (fresh) process: throughput, CPU, foreign load, peak RSS."""
     from adapters import get_engine
@@ -181,17 +190,9 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
     with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp, DescendantPeak() as children:
         tmp = Path(tmp)
 
-        def timed(k, tag):
-            s = scene.with_changes(duration=k * scene.dt)
-            busy0, own0, t0 = busy_seconds(), own_seconds(), time.perf_counter()
-            engine.run(s, tmp / tag)
-            wall = time.perf_counter() - t0
-            own = own_seconds() - own0
-            return wall, own, max(0.0, busy_seconds() - busy0 - own)
-
-        timed(20, "warmup")                          # JIT, caches and file system outside the measurement
-        short = timed(steps // 5, "short")
-        long = timed(steps, "long")
+        timed_run(engine, scene, 20, tmp / "warmup")     # JIT, caches and file system outside the measurement
+        short = timed_run(engine, scene, steps // 5, tmp / "short")
+        long = timed_run(engine, scene, steps, tmp / "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
     # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest).
