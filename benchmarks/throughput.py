@@ -43,11 +43,10 @@ CONFIGS = {
 
 
 def busy_seconds() -> float:
-    """CPU-busy seconds of the whole machine since boot (user + nice + system + irq + softirq + steal)."""
-    with open("/proc/stat") as fh:
-        fields = fh.readline().split()[1:]
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
-    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+    """CPU-busy seconds of the whole machine since boot (reference_engine.simulation.busy_cpu_seconds)."""
+    from reference_engine.simulation import busy_cpu_seconds
+
+    return busy_cpu_seconds()
 
 
 def own_seconds() -> float:

@@ -341,22 +341,27 @@ def prefer_openmp(threads: int = 2) -> None:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
 
 
+def busy_cpu_seconds() -> float:
+    """CPU-busy seconds of the whole machine since boot (user + nice + system + irq + softirq + steal, from
+    /proc/stat; OSError where it cannot be read)."""
+    import os
+
+    with open("/proc/stat") as fh:
+        user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fh.readline().split()[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
 def idle_cores(interval: float = 0.1) -> float:
     """Cores this process may use minus those other processes kept busy over the next ``interval`` seconds
     (/proc/stat's busy time less this process's own CPU time; inf where /proc/stat is unreadable)."""
     import os
     import time
 
-    def busy() -> float:
-        with open("/proc/stat") as fh:
-            user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fh.readline().split()[1:9])
-        return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
-
     try:
         cores = len(os.sched_getaffinity(0))
-        b0, own0, t0 = busy(), time.process_time(), time.perf_counter()
+        b0, own0, t0 = busy_cpu_seconds(), time.process_time(), time.perf_counter()
         time.sleep(interval)
-        foreign = (busy() - b0 - (time.process_time() - own0)) / (time.perf_counter() - t0)
+        foreign = (busy_cpu_seconds() - b0 - (time.process_time() - own0)) / (time.perf_counter() - t0)
         return cores - max(0.0, foreign)
     except (AttributeError, OSError, ValueError):
         return math.inf
