@@ -13,6 +13,11 @@ a run of ``--steps`` and one of ``--steps``/5 (start-up, input writing and JIT d
 configurations alternate within each round and the best of ``--rounds`` counts, because the machine is
 shared: every measurement records the load average and the CPU that *other* processes used meanwhile
 (``foreign_cores``, from /proc/stat), and ratios are only meaningful between figures taken together.
+``--side-by-side`` adds, per engine, two 1-way workers of the same bed started together (they wait for each
+other after their warm-up, then time alike): each one's rate against the same configuration alone is what
+this machine gives two independent single-core jobs (shared caches, memory bandwidth, the host's sharing of
+its cores), the ceiling for a 2-way run of that engine's code; the summary sets each engine's 2-way
+efficiency against it.
 Writes ``throughput-<date>.json`` and ``.md`` (the table) into ``--out``.
 """
 from __future__ import annotations
@@ -40,6 +45,9 @@ CONFIGS = {
     "liggghts_2ranks": ("liggghts", {"mpi_ranks": 2}),
     "yade_1thread": ("yade", {"closest": True}),      # YADE has no total-displacement spring: nearest option
 }
+#: 1-way configurations run twice at once by ``--side-by-side`` (label of the pair: ``<label>_side_by_side``)
+SIDE_BY_SIDE = ("reference_1thread", "liggghts_1rank")
+SIDE_SUFFIX = "_side_by_side"
 
 
 def busy_seconds() -> float:
@@ -177,8 +185,23 @@ def timed_run(engine, scene, steps: int, workdir: Path) -> tuple[float, float, f
     return wall, own, max(0.0, busy_seconds() - busy0 - own)
 
 
-def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
-    """One configuration in this (fresh) process: throughput, CPU, foreign load, peak RSS."""
+def wait_for_peers(barrier: Path | None, peers: int, timeout: float = 600.0) -> None:
+    """Mark this worker ready in the directory ``barrier`` and wait until ``peers`` workers are (nothing when
+    ``barrier`` is None), so that side-by-side workers time the same stretch of wall clock."""
+    if barrier is None:
+        return
+    (barrier / f"ready-{os.getpid()}").touch()
+    deadline = time.monotonic() + timeout
+    while len(list(barrier.glob("ready-*"))) < peers:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"side-by-side barrier {barrier}: {peers} workers did not all get ready in {timeout:g} s")
+        time.sleep(0.01)
+
+
+def measure(label: str, grains: int, friction_angle: float, steps: int, barrier: Path | None = None,
+            peers: int = 1) -> dict:
+    """One configuration in this (fresh) process: throughput, CPU, foreign load, peak RSS.  With ``barrier``
+    the timing starts only once ``peers`` workers have finished their warm-up (:func:`wait_for_peers`)."""
     from adapters import get_engine
 
     name, options = CONFIGS[label]
@@ -190,6 +213,7 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
         tmp = Path(tmp)
 
         timed_run(engine, scene, 20, tmp / "warmup")     # JIT, caches and file system outside the measurement
+        wait_for_peers(barrier, peers)
         short = timed_run(engine, scene, steps // 5, tmp / "short")
         long = timed_run(engine, scene, steps, tmp / "long")
     work = n * (steps - steps // 5)
@@ -208,13 +232,38 @@ def measure(label: str, grains: int, friction_angle: float, steps: int) -> dict:
             "friction_angle": friction_angle}
 
 
+def worker_command(label, grains, friction_angle, steps, barrier: str = "", peers: int = 1) -> list[str]:
+    return [sys.executable, "-m", "benchmarks.throughput", "--worker", label, "--grains", str(grains),
+            "--friction-angle", str(friction_angle), "--steps", str(steps)] + (
+        ["--barrier", barrier, "--peers", str(peers)] if barrier else [])
+
+
+def worker_row(label: str, returncode: int, stdout: str, stderr: str) -> dict:
+    if returncode != 0:
+        return {"config": label, "error": stderr.strip().splitlines()[-1] if stderr.strip() else "failed"}
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
 def run_worker(label, grains, friction_angle, steps) -> dict:
-    cmd = [sys.executable, "-m", "benchmarks.throughput", "--worker", label, "--grains", str(grains),
-           "--friction-angle", str(friction_angle), "--steps", str(steps)]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        return {"config": label, "error": res.stderr.strip().splitlines()[-1] if res.stderr.strip() else "failed"}
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    res = subprocess.run(worker_command(label, grains, friction_angle, steps), capture_output=True, text=True)
+    return worker_row(label, res.returncode, res.stdout, res.stderr)
+
+
+def run_side_by_side(label, grains, friction_angle, steps, copies: int = 2) -> dict:
+    """``copies`` workers of ``label`` at once, timed over the same stretch (a barrier after their warm-up):
+    the row of ``<label>_side_by_side`` with each worker's rate and their mean as ``pst_wall``/``pst_cpu``."""
+    with tempfile.TemporaryDirectory(prefix="throughput-barrier-") as barrier:
+        procs = [subprocess.Popen(worker_command(label, grains, friction_angle, steps, barrier, copies),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(copies)]
+        outputs = [p.communicate() for p in procs]
+        rows = [worker_row(label, p.returncode, *out) for p, out in zip(procs, outputs)]
+    failed = [r for r in rows if "error" in r]
+    if failed:
+        return {"config": label + SIDE_SUFFIX, "error": failed[0]["error"]}
+    mean = lambda k: sum(r[k] for r in rows) / len(rows)
+    return {**rows[0], "config": label + SIDE_SUFFIX, "copies": copies,
+            "pst_wall": mean("pst_wall"), "pst_cpu": mean("pst_cpu"), "ns_per_contact_step": mean("ns_per_contact_step"),
+            "per_copy_pst_wall": [r["pst_wall"] for r in rows], "foreign_cores": mean("foreign_cores")}
 
 
 def startup_times() -> dict:
@@ -262,10 +311,21 @@ def summarize(best: dict[tuple[int, str], dict], measurements: list[dict] = ()) 
             s["reference_2threads_over_liggghts_2ranks"] = r2["pst_wall"] / l2["pst_wall"]
         if r1 and r2:
             s["reference_parallel_efficiency"] = r2["pst_wall"] / (2 * r1["pst_wall"])
+        if l1 and l2:
+            s["liggghts_parallel_efficiency"] = l2["pst_wall"] / (2 * l1["pst_wall"])
         if r2:
             s["paper_run_projected_minutes_2threads"] = PAPER_PARTICLE_STEPS / r2["pst_wall"] / 60
         if r1 and l1:
             s["reference_engine_rss_over_liggghts_rank"] = r1["engine_rss_bytes"] / l1["engine_rss_bytes"]
+        # 2-way efficiency set against the machine's ceiling: two independent 1-way copies side by side
+        for one, two, name in (("reference_1thread", "reference_2threads", "reference"),
+                               ("liggghts_1rank", "liggghts_2ranks", "liggghts")):
+            a, pair = row.get(one), best.get((grains, one + SIDE_SUFFIX))
+            if a and pair and "error" not in pair:
+                s[f"{name}_side_by_side_efficiency"] = pair["pst_wall"] / a["pst_wall"]
+                if row.get(two):
+                    s[f"{name}_2way_efficiency_over_side_by_side"] = (
+                        row[two]["pst_wall"] / (2 * a["pst_wall"]) / s[f"{name}_side_by_side_efficiency"])
         y1 = row.get("yade_1thread")
         if r1 and y1:
             s["reference_1thread_over_yade_1thread"] = r1["pst_wall"] / y1["pst_wall"]
@@ -296,6 +356,12 @@ def markdown(report: dict) -> str:
                      f"{m['ns_per_contact_step']:.0f} | {m['engine_rss_bytes'] / 2**20:.0f} | "
                      f"{m['engine_rss_bytes'] / m['particles']:.0f} | {2 * m['contacts'] / m['particles']:.2f} | "
                      f"{m['foreign_cores']:.2f} | {m['load_average']:.2f} |")
+    pairs = [m for m in report["measurements"] if "per_copy_pst_wall" in m]
+    if pairs:
+        lines += ["", f"`*{SIDE_SUFFIX}`: {pairs[0]['copies']} 1-way workers started together and timed over the "
+                  "same stretch; the rate is their mean per worker (each: "
+                  + "; ".join(f"{m['particles']} {m['config']} {', '.join(f'{x:.3g}' for x in m['per_copy_pst_wall'])}"
+                              for m in pairs) + ")."]
     lines += ["", "Engine RSS: the reference engine's rise in peak RSS over its process before the runs; LIGGGHTS "
               "and YADE: the peak RSS of the engine process (per MPI rank, the largest).",
               "", "| bed | ratio or projection | value |", "|---|---|---|"]
@@ -320,7 +386,12 @@ def main(argv=None) -> int:
     ap.add_argument("--configs", help=f"comma-separated subset of {', '.join(CONFIGS)} (default: reference and "
                                       "LIGGGHTS, 1 and 2 ways)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
+    ap.add_argument("--side-by-side", action="store_true",
+                    help=f"also two 1-way workers at once of {' and '.join(SIDE_BY_SIDE)}: the machine's own "
+                         "ceiling for a 2-way run")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--barrier", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--peers", type=int, default=1, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     try:
         sizes = [int(float(g)) for g in args.grains.split(",")]
@@ -329,7 +400,7 @@ def main(argv=None) -> int:
     if any(g < 100 for g in sizes) or args.steps < 10 or args.rounds < 1:
         ap.error("--grains must be >= 100 each, --steps >= 10, --rounds >= 1")
     if args.worker:
-        print(json.dumps(measure(args.worker, sizes[0], args.friction_angle, args.steps)))
+        print(json.dumps(measure(args.worker, sizes[0], args.friction_angle, args.steps, args.barrier, args.peers)))
         return 0
     for g in sizes:
         bench_scene(g, args.friction_angle)          # settle and cache the beds before any timing
@@ -347,9 +418,12 @@ def main(argv=None) -> int:
         for g in sizes:
             todo = configs + (["yade_1thread"] if args.yade and g == max(sizes) and rnd == 0 and available("yade")
                               else [])
+            if args.side_by_side:
+                todo += [c + SIDE_SUFFIX for c in SIDE_BY_SIDE if c in configs]
             for label in todo:
                 steps = args.steps if not label.startswith("yade") else max(10, args.steps // 10)
-                m = run_worker(label, g, args.friction_angle, steps)
+                m = (run_side_by_side(label[:-len(SIDE_SUFFIX)], g, args.friction_angle, steps)
+                     if label.endswith(SIDE_SUFFIX) else run_worker(label, g, args.friction_angle, steps))
                 m.setdefault("particles", g)
                 m["grains"] = g
                 m["round"] = rnd
