@@ -10,7 +10,9 @@ blow-up checks; no checkpoints), so its figure is the campaign's real price.  Th
 (a settled bed's directory, e.g. ``OUT/cache/beds/<key>``, whichever kernel settled it) or is loaded from,
 or settled into (≈ 10 min on one core), ``--cache``.  Per thread count the throughput is the difference of a
 run of ``--steps`` and one of ``--steps``/5 (set-up and list building do not count), best of ``--rounds``;
-every figure records the load average and the CPU other processes used meanwhile (``foreign_cores``).
+every figure records the load average and the CPU other processes used meanwhile (``foreign_cores``), with
+ns per contact-step and contacts per particle (counted as ``benchmarks.throughput`` counts them), which set
+this scene's rate against the tiled benchmark bed's.
 Projected: the full run (``total_time`` of the preset, 10 s) in minutes at that rate.
 Writes ``paper-run-<date>.json`` and ``.md`` into ``--out``.
 """
@@ -25,7 +27,7 @@ import time
 from pathlib import Path
 
 from .results_files import write_results
-from .throughput import timed_run
+from .throughput import contact_count, timed_run
 
 
 def campaign_scene(bed_dir: Path | None, cache: Path, froude: float, friction_angle: float, radius: float):
@@ -39,8 +41,9 @@ def campaign_scene(bed_dir: Path | None, cache: Path, froude: float, friction_an
     return drag_scene(bed, setup), setup
 
 
-def measure(scene, threads: int, steps: int) -> dict:
-    """One thread count: particle-steps per wall and per CPU second of a drag job's reference engine."""
+def measure(scene, threads: int, steps: int, contacts: int) -> dict:
+    """One thread count: particle-steps per wall and per CPU second of a drag job's reference engine, and wall
+    ns per contact-step (``contacts``: the scene's geometric contacts)."""
     from validation.drag.sweep import engine_options, make_engine
 
     engine = make_engine("reference", {**engine_options("reference", checkpoint_every=0), "threads": threads})
@@ -52,7 +55,8 @@ def measure(scene, threads: int, steps: int) -> dict:
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
     return {"threads": threads, "particles": n, "steps": steps, "pst_wall": work / max(wall, 1e-9),
-            "pst_cpu": work / max(cpu, 1e-9), "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
+            "pst_cpu": work / max(cpu, 1e-9), "contacts": contacts,
+            "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1), "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
             "load_average": os.getloadavg()[0]}
 
 
@@ -60,10 +64,12 @@ def markdown(report: dict) -> str:
     lines = [f"# One `paper` run, {report['date']} (Fr = {report['froude']:g}, θ = {report['friction_angle']:g}°, "
              f"R = {report['radius']:g} m, {report['particles']} bodies, {report['steps']} steps, best of "
              f"{report['rounds']} rounds, host {report['host_cores']} cores)", "",
-             "| threads | particle-steps/s (wall) | per CPU s | full run (10 s) projected, min | foreign cores | load |",
-             "|---|---|---|---|---|---|"]
+             "| threads | particle-steps/s (wall) | per CPU s | ns per contact-step | contacts/particle | "
+             "full run (10 s) projected, min | foreign cores | load |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in report["best"]:
-        lines.append(f"| {r['threads']} | {r['pst_wall']:.3g} | {r['pst_cpu']:.3g} | {r['projected_minutes']:.0f} | "
+        lines.append(f"| {r['threads']} | {r['pst_wall']:.3g} | {r['pst_cpu']:.3g} | {r['ns_per_contact_step']:.0f} | "
+                     f"{2 * r['contacts'] / r['particles']:.2f} | {r['projected_minutes']:.0f} | "
                      f"{r['foreign_cores']:.2f} | {r['load_average']:.2f} |")
     return "\n".join(lines) + "\n"
 
@@ -87,10 +93,13 @@ def main(argv=None) -> int:
                  "threads ≥ 1, steps ≥ 10, rounds ≥ 1")
     scene, setup = campaign_scene(args.bed, args.cache, args.froude, args.friction_angle, args.radius)
     full_steps = round(scene.duration / scene.dt)
+    import numpy as np
+
+    contacts = contact_count(scene, np)          # contacts/particle as in benchmarks.throughput's table
     best: dict[int, dict] = {}
     for _ in range(args.rounds):                   # thread counts alternate within a round (shared machine)
         for t in threads:
-            m = measure(scene, t, args.steps)
+            m = measure(scene, t, args.steps, contacts)
             if t not in best or m["pst_wall"] > best[t]["pst_wall"]:
                 best[t] = m
     for m in best.values():

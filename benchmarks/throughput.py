@@ -9,10 +9,13 @@ Every engine runs the identical scene: a settled bed (grains r = 25 mm ± 10 %, 
 of ~20k and ~50k grains are the settled ~5.7k bed tiled k × k (periodic, so seamless), as the paper-size bed.
 
 Each measurement runs in a fresh subprocess, so its peak RSS is its own; its throughput is the difference of
-a run of ``--steps`` and one of ``--steps``/5 (start-up, input writing and JIT do not count).  The
+a run of ``--steps`` and one of ``--steps``/5 (start-up, input writing and JIT do not count; a bed k times
+smaller than the largest runs k times the steps, so that every measurement lasts alike).  The
 configurations alternate within each round and the best of ``--rounds`` counts, because the machine is
 shared: every measurement records the load average and the CPU that *other* processes used meanwhile
-(``foreign_cores``, from /proc/stat), and ratios are only meaningful between figures taken together.
+(``foreign_cores``, from /proc/stat), and ratios are only meaningful between figures taken together.  Besides
+the ratio of two bests, the summary gives each ratio within a round, as median, smallest and largest over the
+rounds (``*_round_median`` …): this VM's speed drifts over minutes, so two figures of one round compare best.
 ``--side-by-side`` adds, per engine, two 1-way workers of the same bed started together (they wait for each
 other after their warm-up, then time alike): each one's rate against the same configuration alone is what
 this machine gives two independent single-core jobs (shared caches, memory bandwidth, the host's sharing of
@@ -330,7 +333,9 @@ def summarize(best: dict[tuple[int, str], dict], measurements: list[dict] = ()) 
         if r1 and y1:
             s["reference_1thread_over_yade_1thread"] = r1["pst_wall"] / y1["pst_wall"]
         out[grains] = s
-    sizes = sorted(out)
+    for grains, per_round in round_ratios(measurements).items():
+        out.setdefault(grains, {}).update(per_round)
+    sizes = sorted(k for k in out if k != "scaling")
     if len(sizes) > 1:
         for c in ("reference_1thread", "reference_2threads", "liggghts_1rank"):
             lo, hi = best.get((sizes[0], c)), best.get((sizes[-1], c))
@@ -342,8 +347,38 @@ def summarize(best: dict[tuple[int, str], dict], measurements: list[dict] = ()) 
     return out
 
 
+#: (name, numerator, denominator, factor): ratios taken within one round, whose spread over the rounds is the
+#: measurement's own noise (a ratio of two bests mixes the luck of two different rounds)
+ROUND_RATIOS = (("reference_1thread_over_liggghts_1rank", "reference_1thread", "liggghts_1rank", 1.0),
+                ("reference_2threads_over_liggghts_2ranks", "reference_2threads", "liggghts_2ranks", 1.0),
+                ("reference_parallel_efficiency", "reference_2threads", "reference_1thread", 0.5),
+                ("reference_side_by_side_efficiency", "reference_1thread" + SIDE_SUFFIX, "reference_1thread", 1.0))
+
+
+def round_ratios(measurements) -> dict:
+    """Per bed size, for each of :data:`ROUND_RATIOS` measured in at least one round: the median over the
+    rounds of the ratio within a round (wall rates), with its smallest and largest value."""
+    import numpy as np
+
+    rate: dict[tuple, float] = {}
+    for m in measurements:
+        if "error" not in m and "round" in m:
+            rate[(m["grains"], m["round"], m["config"])] = m["pst_wall"]
+    out: dict = {}
+    for grains in sorted({g for g, _, _ in rate}):
+        for name, num, den, factor in ROUND_RATIOS:
+            values = [factor * rate[(g, r, num)] / rate[(g, r, den)] for g, r, c in rate
+                      if g == grains and c == num and (g, r, den) in rate]
+            if values:
+                out.setdefault(grains, {}).update({f"{name}_round_median": float(np.median(values)),
+                                                   f"{name}_round_min": min(values),
+                                                   f"{name}_round_max": max(values)})
+    return out
+
+
 def markdown(report: dict) -> str:
-    lines = [f"# Throughput, {report['date']} (θ = {report['friction_angle']:g}°, {report['steps']} steps, "
+    lines = [f"# Throughput, {report['date']} (θ = {report['friction_angle']:g}°, "
+             f"{report['steps']} steps on the largest bed, "
              f"best of {report['rounds']} rounds, host {report['host_cores']} cores)", "",
              "| bed | configuration | particle-steps/s (wall) | per CPU s | ns per contact-step | engine RSS MB | "
              "RSS bytes/particle | contacts/particle | foreign cores | load |",
@@ -377,7 +412,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grains", default="5000", help="comma-separated approximate bed sizes (default 5000)")
     ap.add_argument("--friction-angle", type=float, default=15.0, help="θ in degrees (0: frictionless variant)")
-    ap.add_argument("--steps", type=int, default=1000, help="steps of the long run (the short one is 1/5)")
+    ap.add_argument("--steps", type=int, default=1000,
+                    help="steps of the long run on the largest bed (the short one is 1/5); a bed k times smaller "
+                         "runs k times as many, so every measurement does the same work")
     ap.add_argument("--rounds", type=int, default=2, help="alternating rounds; the best counts")
     ap.add_argument("--yade", action="store_true", help="also YADE -j1 on the largest bed (≈10× slower)")
     ap.add_argument("--startup", action="store_true",
@@ -421,7 +458,9 @@ def main(argv=None) -> int:
             if args.side_by_side:
                 todo += [c + SIDE_SUFFIX for c in SIDE_BY_SIDE if c in configs]
             for label in todo:
-                steps = args.steps if not label.startswith("yade") else max(10, args.steps // 10)
+                # the same work in every measurement: a short one is at the mercy of a few seconds of noise
+                steps = args.steps * max(1, round(max(sizes) / g))
+                steps = steps if not label.startswith("yade") else max(10, steps // 10)
                 m = (run_side_by_side(label[:-len(SIDE_SUFFIX)], g, args.friction_angle, steps)
                      if label.endswith(SIDE_SUFFIX) else run_worker(label, g, args.friction_angle, steps))
                 m.setdefault("particles", g)
