@@ -20,7 +20,9 @@ history) it times, at each thread count T, every phase of a step *separately* (w
                    over the rebuild interval seen in the whole-step run;
   step loop        ``integrate.run_steps[_threaded]`` alone, both passes back to back, no rebuild;
   whole step       ``simulation.simulate`` itself (sampling every 100 steps as the adapter does): a run of
-                   ``--steps`` minus one of ``--steps``/6, so start-up does not count.
+                   ``--steps`` minus one of ``--steps``/6, so start-up does not count; within the same runs,
+                   the wall time inside the compiled step loop, inside list rebuilds and in the driver's own
+                   Python between them (``CallClock``: the functions ``simulate`` calls, timed in place).
 
 From these it derives the serial fraction (cross-slab block, rebuild, and the driver's Python work between
 compiled calls), Amdahl's prediction of the 2-thread whole step, and compares it with the measured one: the
@@ -36,6 +38,7 @@ from __future__ import annotations
 import argparse
 import copy
 import os
+import queue
 import subprocess
 import sys
 import time
@@ -162,26 +165,81 @@ def pair_pass_1thread_us(s, repeats: int, rounds: int) -> float:
     return best_us(lambda: pair_forces(bodies, pairs, law, box), repeats, rounds, time.process_time)
 
 
+#: what ``simulate`` calls between its own Python lines: the compiled step loop and the list rebuild's parts
+COMPILED_STEP = ("run_steps", "run_steps_threaded", "finish_step", "finish_step_threaded")
+REBUILD_PARTS = ("wrap_positions", "build_pairs", "transfer_history", "_pairs")
+
+
+class CallClock:
+    """Wall seconds spent inside the named functions of ``reference_engine.simulation`` while in use: they are
+    swapped for timing wrappers (``simulate`` looks them up at each call), so what is left of a run's wall time
+    is the driver's own Python work — sampling, checks, bookkeeping — measured in the run, not as a difference
+    of separate timings."""
+
+    def __init__(self):
+        from reference_engine import simulation
+
+        self.module, self.seconds = simulation, {name: 0.0 for name in COMPILED_STEP + REBUILD_PARTS}
+
+    class _Timed:
+        """``fn`` that adds its wall time to ``seconds[name]``; other attributes (a dispatcher's
+        ``overloads``, which ``simulate`` reads) are ``fn``'s own."""
+
+        def __init__(self, fn, name, seconds):
+            self._fn, self._name, self._seconds = fn, name, seconds
+
+        def __call__(self, *args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return self._fn(*args, **kwargs)
+            finally:
+                self._seconds[self._name] += time.perf_counter() - t
+
+        def __getattr__(self, attr):
+            return getattr(self._fn, attr)
+
+    def __enter__(self):
+        self.saved = {name: getattr(self.module, name) for name in self.seconds}
+        for name, fn in self.saved.items():
+            setattr(self.module, name, self._Timed(fn, name, self.seconds))
+        return self
+
+    def __exit__(self, *exc):
+        for name, fn in self.saved.items():
+            setattr(self.module, name, fn)
+
+    def total(self, names) -> float:
+        return sum(self.seconds[n] for n in names)
+
+
 def whole_step(system, threads: int, steps: int, rounds: int) -> dict:
     """µs per step of ``simulate`` at ``threads`` (long run minus short run, best of ``rounds``; CPU time on
-    1 thread, wall time on more) and its rebuild interval."""
+    1 thread, wall time on more) and its rebuild interval; and, of the same runs' wall time, the share inside
+    the compiled step loop, inside list rebuilds and in the driver's Python between them (:class:`CallClock`)."""
     from reference_engine.simulation import simulate
 
     def run(k):
         s = copy.deepcopy(system)
-        t, c = time.perf_counter(), time.process_time()
-        _, _, stats = simulate(s, k, sample_every=SAMPLE_EVERY, progress=False, threads=threads)
-        return time.perf_counter() - t, time.process_time() - c, stats["rebuilds"]
+        with CallClock() as calls:
+            t, c = time.perf_counter(), time.process_time()
+            _, _, stats = simulate(s, k, sample_every=SAMPLE_EVERY, progress=False, threads=threads)
+            wall = time.perf_counter() - t
+        step_loop, rebuild = calls.total(COMPILED_STEP), calls.total(REBUILD_PARTS)
+        return wall, time.process_time() - c, stats["rebuilds"], step_loop, rebuild, wall - step_loop - rebuild
 
     run(SAMPLE_EVERY)                      # compile / load outside the timing
     k = steps - steps // 6
     wall = cpu = np.inf
+    split = None
     for _ in range(rounds):
         short, long = run(steps // 6), run(steps)
         wall, cpu = min(wall, long[0] - short[0]), min(cpu, long[1] - short[1])
+        if split is None or long[0] - short[0] <= wall:
+            split = [(a - b) / k * 1e6 for a, b in zip(long[3:], short[3:])]
     rebuilds = long[2] - short[2]
     return {"step_us": (cpu if threads == 1 else wall) / k * 1e6, "step_wall_us": wall / k * 1e6,
-            "step_cpu_us": cpu / k * 1e6, "rebuilds": rebuilds, "rebuild_every_steps": k / max(rebuilds, 1)}
+            "step_cpu_us": cpu / k * 1e6, "rebuilds": rebuilds, "rebuild_every_steps": k / max(rebuilds, 1),
+            "in_run_step_loop_us": split[0], "in_run_rebuild_us": split[1], "in_run_driver_us": split[2]}
 
 
 def more_slabs(system, threads: int, per_thread: int, repeats: int, rounds: int) -> dict:
@@ -312,7 +370,7 @@ def profile_bed(scene, friction_angle: float, thread_counts, steps: int, rounds:
         ph.update(whole_step(system, T, steps, max(2, rounds // 2)))
         ph["rebuild_per_step_us"] = ph["rebuild_us"] / ph["rebuild_every_steps"]
         ph["sum_of_phases_us"] = ph["pair_pass_us"] + ph["body_pass_us"] + ph["rebuild_per_step_us"]
-        ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]
+        ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]      # a residual; in_run_driver_us is measured
         ph["step_minus_loop_and_rebuild_us"] = ph["step_us"] - ph["step_loop_us"] - ph["rebuild_per_step_us"]
         out["threads"][T] = ph
     if 1 in out["threads"]:
@@ -350,13 +408,13 @@ def amdahl(one: dict, two: dict) -> dict:
     """Amdahl's prediction of the 2-thread step from the 1-thread phases, against the measured one.
 
     Serial on 2 threads: the cross-slab block, the rebuild (per step) and the driver's work between compiled
-    calls; parallel: the slab blocks (whose 2-thread time is the slower slab's) and the body pass.  Overhead:
+    calls (both as measured inside the 1-thread whole-step run, :class:`CallClock`); parallel: the slab blocks (whose 2-thread time is the slower slab's) and the body pass.  Overhead:
     two parallel-region entries per step (pair pass, body pass), at the cost measured after a serial gap."""
     # on 1 thread the list is one block: the cross cost is the 2-thread list's cross block timed alone
     cross = two["slabs"][-1]["one_thread_us"]
     slab_times = [b["one_thread_us"] for b in two["slabs"][:-1]]
     t1 = one["step_us"]
-    serial = cross + one["rebuild_per_step_us"] + max(one["driver_and_sampling_us"], 0.0)
+    serial = cross + one["in_run_rebuild_us"] + max(one["in_run_driver_us"], 0.0)
     parallel = t1 - serial
     f = serial / t1
     ideal = serial + parallel / 2
@@ -404,8 +462,11 @@ def markdown(report: dict) -> str:
         row("compiled step loop (no rebuild)", "step_loop_us")
         row("whole step (simulate)", "step_us")
         row("whole step, CPU µs", "step_cpu_us")
-        row("driver and sampling (rest)", "driver_and_sampling_us")
+        row("whole step − sum of phases", "driver_and_sampling_us")
         row("whole step − step loop − rebuild", "step_minus_loop_and_rebuild_us")
+        row("in the whole-step run: compiled step loop, wall", "in_run_step_loop_us")
+        row("in the whole-step run: list rebuilds, wall", "in_run_rebuild_us")
+        row("in the whole-step run: driver's Python (sampling, checks), wall", "in_run_driver_us")
         for t in ts:
             rb = th[t]["rebuild_parts"]
             lines.append(f"\nRebuild parts at {t} thread(s): " + ", ".join(f"{k[:-3]} {v:.0f} µs" for k, v in rb.items()))
@@ -431,11 +492,81 @@ def markdown(report: dict) -> str:
                           f"{bed['ns_per_contact_pair_pass_6000_body_prefix']:.1f} ns per contact over the list's "
                           "first ~6000 bodies; pair pass CPU µs by body "
                           "order: " + ", ".join(f"{k} {v:.0f}" for k, v in bed["pair_pass_cpu_us_by_body_order"].items())]
+        if "pair_pass_side_by_side" in bed:
+            sb = bed["pair_pass_side_by_side"]
+            lines.append(f"\nPair pass, 1 thread, mean CPU µs over {sb['calls']} passes: alone {sb['alone_us']:.0f}, "
+                         f"each of {sb['copies']} processes at once "
+                         + ", ".join(f"{u:.0f}" for u in sb["each_of_copies_us"])
+                         + f" (slow-down {sb['slow_down']:.2f}; the 2-thread pass's best speed-up is then "
+                           f"{sb['copies'] / sb['slow_down']:.2f})")
         for scale, r in bed.get("whole_step_1thread_by_skin_scale", {}).items():
             lines.append(f"\n1 thread, skin × {scale:g}: whole step {r['step_us']:.1f} CPU µs, a rebuild every "
                          f"{r['rebuild_every_steps']:.0f} steps")
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def spec_scene(spec, friction_angle: float):
+    """The scene of ``spec``: ("paper", bed directory) for the campaign's drag scene, ("grains", g) for the
+    benchmark bed of ~g grains (a spec, not a scene, so that a spawned process can rebuild it)."""
+    kind, value = spec
+    if kind == "paper":
+        from .paper_run import campaign_scene
+
+        return campaign_scene(Path(value), None, 1.0, friction_angle, 0.1)[0]
+    from .throughput import bench_scene
+
+    return bench_scene(int(value), friction_angle)[0]
+
+
+def _side_by_side_worker(spec, friction_angle, calls, barrier, results):
+    """One copy of the 1-thread pair pass: wait for the other copies, then its mean CPU µs per pass."""
+    from adapters.reference import system_from_scene
+    from reference_engine import simulation as sim
+    from reference_engine.forces import pair_forces
+
+    system = system_from_scene(spec_scene(spec, friction_angle))
+    sim.simulate(system, 300, sample_every=300, progress=False)
+    bodies, pairs, _, law, box = prepared(system, 1)
+    pair_forces(bodies, pairs, law, box)
+    barrier.wait(timeout=900)
+    t = time.process_time()
+    for _ in range(calls):
+        pair_forces(bodies, pairs, law, box)
+    results.put(1e6 * (time.process_time() - t) / calls)
+
+
+def pair_pass_side_by_side(spec, friction_angle: float, particles: int, copies: int = 2) -> dict:
+    """Mean CPU µs of the 1-thread pair pass alone, and in each of ``copies`` processes running it at the same
+    time (spawned, started together at a barrier): how much the machine itself — shared caches, memory
+    bandwidth, the host — slows two independent passes, against which the 2-thread pair pass's speed-up reads."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")           # a fork after GNU OpenMP has started is unsafe
+    calls = max(20, int(4e6 / particles))   # a few seconds per copy
+    out = {"calls": calls}
+    for k in (1, copies):
+        barrier, results = ctx.Barrier(k), ctx.Queue()
+        procs = [ctx.Process(target=_side_by_side_worker, args=(spec, friction_angle, calls, barrier, results))
+                 for _ in range(k)]
+        for pr in procs:
+            pr.start()
+        us = []
+        while len(us) < k:
+            try:
+                us.append(results.get(timeout=5))
+            except queue.Empty:
+                dead = [pr.exitcode for pr in procs if pr.exitcode not in (None, 0)]
+                if dead:
+                    for pr in procs:
+                        pr.terminate()
+                    raise RuntimeError(f"side-by-side pair-pass worker exited with status {dead[0]}")
+        for pr in procs:
+            pr.join()
+        out["alone_us" if k == 1 else "each_of_copies_us"] = us[0] if k == 1 else us
+    out["copies"] = copies
+    out["slow_down"] = float(np.mean(out["each_of_copies_us"])) / out["alone_us"]
+    return out
 
 
 def main(argv=None) -> int:
@@ -449,6 +580,9 @@ def main(argv=None) -> int:
                                                       "these factors (comma-separated, e.g. 1,0.5)")
     ap.add_argument("--paper-bed", type=Path, help="profile the campaign's `paper` drag scene (R = 0.1 m, Fr = 1) "
                     "on this settled bed directory (OUT/cache/beds/<key>) instead of the --grains benchmark beds")
+    ap.add_argument("--side-by-side", action="store_true",
+                    help="also the 1-thread pair pass in two processes at once against one alone (the machine's "
+                         "own slow-down of two independent passes)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
     try:
@@ -468,17 +602,15 @@ def main(argv=None) -> int:
         ap.error(f"--skin-scale {args.skin_scale!r}: expected comma-separated numbers, e.g. 1,0.5")
     if any(x <= 0 for x in scales):
         ap.error(f"--skin-scale {args.skin_scale!r}: each factor must be > 0")
-    if args.paper_bed is not None:
-        from .paper_run import campaign_scene
-
-        scene, _ = campaign_scene(args.paper_bed, None, 1.0, args.friction_angle, 0.1)
-        beds = [profile_bed(scene, args.friction_angle, threads, args.steps, args.rounds, scales,
-                            label=f"paper drag scene, Fr = 1 ({args.paper_bed})")]
-    else:
-        from .throughput import bench_scene
-
-        beds = [profile_bed(bench_scene(g, args.friction_angle)[0], args.friction_angle, threads, args.steps,
-                            args.rounds, scales) for g in sizes]
+    specs = [("paper", str(args.paper_bed))] if args.paper_bed is not None else [("grains", g) for g in sizes]
+    beds = []
+    for spec in specs:
+        label = f"paper drag scene, Fr = 1 ({args.paper_bed})" if spec[0] == "paper" else "benchmark bed"
+        bed = profile_bed(spec_scene(spec, args.friction_angle), args.friction_angle, threads, args.steps,
+                          args.rounds, scales, label=label)
+        if args.side_by_side:
+            bed["pair_pass_side_by_side"] = pair_pass_side_by_side(spec, args.friction_angle, bed["particles"])
+        beds.append(bed)
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
               "rounds": args.rounds, "steps": args.steps, "threading_layer": _layer(), "load_start": load_start,
               "load_end": os.getloadavg()[0], "perf": perf_counters(), "beds": beds}
