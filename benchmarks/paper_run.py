@@ -63,7 +63,8 @@ def measure(scene, threads: int, steps: int, contacts: int) -> dict:
 def markdown(report: dict) -> str:
     lines = [f"# One `paper` run, {report['date']} (Fr = {report['froude']:g}, θ = {report['friction_angle']:g}°, "
              f"R = {report['radius']:g} m, {report['particles']} bodies, {report['steps']} steps, best of "
-             f"{report['rounds']} rounds, host {report['host_cores']} cores)", "",
+             f"{report['rounds']} rounds, host {report['host_cores']} cores, threading layer "
+             f"{report.get('threading_layer', '?')})", "",
              "| threads | particle-steps/s (wall) | per CPU s | ns per contact-step | contacts/particle | "
              "full run (10 s) projected, min | foreign cores | load |",
              "|---|---|---|---|---|---|---|---|"]
@@ -104,7 +105,14 @@ def main(argv=None) -> int:
                 best[t] = m
     for m in best.values():
         m["projected_minutes"] = full_steps * m["particles"] / m["pst_wall"] / 60.0
+    import numba
+
+    try:
+        layer = numba.threading_layer()
+    except ValueError:                             # no parallel region ran (1 thread only)
+        layer = "none (1 thread)"
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "host_cores": os.cpu_count(), "froude": args.froude,
+              "threading_layer": layer,
               "friction_angle": args.friction_angle, "radius": args.radius, "particles": scene.particles.count,
               "steps": args.steps, "rounds": args.rounds, "full_run_steps": full_steps,
               "bed": str(args.bed) if args.bed else str(args.cache), "best": [best[t] for t in threads]}
