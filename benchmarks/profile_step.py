@@ -1,20 +1,22 @@
 """Where a reference-engine step spends its time, phase by phase, on a benchmark bed (CPU seconds).
 
-Run:  python -m benchmarks.profile_step [--grains 5000] [--friction-angle 15] [--repeats 200]
+Run:  python -m benchmarks.profile_step [--grains 5000,50000] [--friction-angle 15] [--repeats 200]
+                                         [--out benchmarks/results]
 
 Phases: the pair loop (``forces.pair_forces``), the body pass (plane forces, half kicks, drift, rebuild
 check: ``integrate.body_pass``), and one list rebuild (``neighbours.build_pairs``, ``transfer_history``, the
 slab order and per-pair constants), which a full run amortises over its steps between rebuilds.  Each is
 timed on the bed after 300 steps (so the tangential springs carry history), with and without friction and
 rotation, to show what each term costs per contact.  CPU time, so a loaded machine distorts it less than
-wall time would; run it on a quiet one anyway.
+wall time would; run it on a quiet one anyway.  Writes ``profile-step-<date>-theta<θ>.json`` and ``.md``.
 """
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -77,16 +79,38 @@ def profile(grains: int, friction_angle: float, repeats: int) -> dict:
     return out
 
 
+def markdown(report: dict) -> str:
+    beds = report["beds"]
+    keys = [k for k in beds[0] if isinstance(beds[0][k], (int, float)) and k != "friction_angle"]
+    lines = [f"# Step phases, {report['date']} (θ = {report['friction_angle']:g}°, CPU µs, mean of "
+             f"{report['repeats']} calls; load at start/end {report['load_start']:.2f}/{report['load_end']:.2f})", "",
+             "| quantity | " + " | ".join(f"{b['particles']} bodies" for b in beds) + " |",
+             "|---|" + "---|" * len(beds)]
+    for k in keys:
+        lines.append(f"| {k} | " + " | ".join(f"{b.get(k, float('nan')):.4g}" for b in beds) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grains", type=int, default=5000)
+    ap.add_argument("--grains", default="5000", help="comma-separated approximate bed sizes")
     ap.add_argument("--friction-angle", type=float, default=15.0)
     ap.add_argument("--repeats", type=int, default=200)
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     args = ap.parse_args(argv)
-    out = profile(args.grains, args.friction_angle, args.repeats)
-    for k, v in out.items():
-        print(f"{k:45s} {v:.4g}" if isinstance(v, float) else f"{k:45s} {v}")
-    print(json.dumps(out))
+    try:
+        sizes = [int(float(g)) for g in args.grains.split(",")]
+    except ValueError:
+        ap.error(f"--grains {args.grains!r}: expected comma-separated whole numbers, e.g. 5000,50000")
+    if any(g < 100 for g in sizes) or args.repeats < 1:
+        ap.error(f"--grains {args.grains!r}, --repeats {args.repeats}: grains >= 100 each, repeats >= 1")
+    from .results_files import write_results
+
+    load_start = os.getloadavg()[0]
+    beds = [profile(g, args.friction_angle, max(3, args.repeats * min(sizes) // g)) for g in sizes]
+    report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
+              "repeats": args.repeats, "load_start": load_start, "load_end": os.getloadavg()[0], "beds": beds}
+    write_results(args.out, f"profile-step-{{date}}-theta{args.friction_angle:g}", report, markdown(report))
     return 0
 
 
