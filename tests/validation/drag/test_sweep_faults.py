@@ -86,7 +86,17 @@ def test_bad_timeouts_are_refused_before_anything_runs(tmp_path, bad):
         run_sweep(setups(1), ["reference"], tmp_path, workers=0, timeout=bad)
 
 
-def test_ctrl_c_stops_an_in_process_sweep_at_once(tiny_cache, tmp_path, monkeypatch):
+@pytest.fixture
+def python_sigint():
+    """SIGINT handled as an interactive Python handles it (KeyboardInterrupt) for the test, whatever handler
+    the process holds before it (a shell without job control starts background commands with SIGINT
+    ignored; an ignored SIGINT rightly stays ignored through an engine run: adapters/base.py _HeldSignals)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_stops_an_in_process_sweep_at_once(tiny_cache, tmp_path, monkeypatch, python_sigint):
     """The engine's parent gets SIGINT (a Ctrl-C): KeyboardInterrupt reaches the caller, the engine's whole
     group is stopped, nothing is recorded as finished or failed, and a rerun cleans the work directory."""
     marks = tmp_path / "marks"
