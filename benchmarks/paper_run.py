@@ -51,13 +51,14 @@ def measure(scene, threads: int, steps: int, contacts: int) -> dict:
     with tempfile.TemporaryDirectory(prefix=f"paper-run-{threads}-") as tmp:
         tmp = Path(tmp)
         timed_run(engine, scene, 20, tmp / "warmup")     # JIT cache loads and first list build outside the figure
-        short, long = timed_run(engine, scene, steps // 5, tmp / "short"), timed_run(engine, scene, steps, tmp / "long")
+        short = timed_run(engine, scene, steps // 5, tmp / "short")
+        long = timed_run(engine, scene, steps, tmp / "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
     return {"threads": threads, "particles": n, "steps": steps, "pst_wall": work / max(wall, 1e-9),
             "pst_cpu": work / max(cpu, 1e-9), "contacts": contacts,
-            "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1), "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
-            "load_average": os.getloadavg()[0]}
+            "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1),
+            "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9), "load_average": os.getloadavg()[0]}
 
 
 def markdown(report: dict) -> str:
@@ -105,14 +106,10 @@ def main(argv=None) -> int:
                 best[t] = m
     for m in best.values():
         m["projected_minutes"] = full_steps * m["particles"] / m["pst_wall"] / 60.0
-    import numba
+    from .profile_threads import threading_layer_name
 
-    try:
-        layer = numba.threading_layer()
-    except ValueError:                             # no parallel region ran (1 thread only)
-        layer = "none (1 thread)"
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "host_cores": os.cpu_count(), "froude": args.froude,
-              "threading_layer": layer,
+              "threading_layer": threading_layer_name(),
               "friction_angle": args.friction_angle, "radius": args.radius, "particles": scene.particles.count,
               "steps": args.steps, "rounds": args.rounds, "full_run_steps": full_steps,
               "bed": str(args.bed) if args.bed else str(args.cache), "best": [best[t] for t in threads]}

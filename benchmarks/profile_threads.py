@@ -370,7 +370,8 @@ def profile_bed(scene, friction_angle: float, thread_counts, steps: int, rounds:
         ph.update(whole_step(system, T, steps, max(2, rounds // 2)))
         ph["rebuild_per_step_us"] = ph["rebuild_us"] / ph["rebuild_every_steps"]
         ph["sum_of_phases_us"] = ph["pair_pass_us"] + ph["body_pass_us"] + ph["rebuild_per_step_us"]
-        ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]      # a residual; in_run_driver_us is measured
+        # a residual of separate timings; in_run_driver_us is the driver measured in the run
+        ph["driver_and_sampling_us"] = ph["step_us"] - ph["sum_of_phases_us"]
         ph["step_minus_loop_and_rebuild_us"] = ph["step_us"] - ph["step_loop_us"] - ph["rebuild_per_step_us"]
         out["threads"][T] = ph
     if 1 in out["threads"]:
@@ -408,8 +409,9 @@ def amdahl(one: dict, two: dict) -> dict:
     """Amdahl's prediction of the 2-thread step from the 1-thread phases, against the measured one.
 
     Serial on 2 threads: the cross-slab block, the rebuild (per step) and the driver's work between compiled
-    calls (both as measured inside the 1-thread whole-step run, :class:`CallClock`); parallel: the slab blocks (whose 2-thread time is the slower slab's) and the body pass.  Overhead:
-    two parallel-region entries per step (pair pass, body pass), at the cost measured after a serial gap."""
+    calls (both as measured inside the 1-thread whole-step run, :class:`CallClock`); parallel: the slab blocks
+    (whose 2-thread time is the slower slab's) and the body pass.  Overhead: two parallel-region entries per
+    step (pair pass, body pass), at the cost measured after a serial gap."""
     # on 1 thread the list is one block: the cross cost is the 2-thread list's cross block timed alone
     cross = two["slabs"][-1]["one_thread_us"]
     slab_times = [b["one_thread_us"] for b in two["slabs"][:-1]]
@@ -612,13 +614,14 @@ def main(argv=None) -> int:
             bed["pair_pass_side_by_side"] = pair_pass_side_by_side(spec, args.friction_angle, bed["particles"])
         beds.append(bed)
     report = {"date": time.strftime("%Y-%m-%dT%H:%M:%S"), "friction_angle": args.friction_angle,
-              "rounds": args.rounds, "steps": args.steps, "threading_layer": _layer(), "load_start": load_start,
+              "rounds": args.rounds, "steps": args.steps, "threading_layer": threading_layer_name(), "load_start": load_start,
               "load_end": os.getloadavg()[0], "perf": perf_counters(), "beds": beds}
     write_results(args.out, f"profile-threads-{{date}}-theta{args.friction_angle:g}", report, markdown(report))
     return 0
 
 
-def _layer() -> str:
+def threading_layer_name() -> str:
+    """The Numba threading layer in use, or "none (1 thread)" before any parallel region has run."""
     try:
         return nb.threading_layer()
     except ValueError:          # no parallel region has run yet

@@ -265,7 +265,8 @@ def run_side_by_side(label, grains, friction_angle, steps, copies: int = 2) -> d
         return {"config": label + SIDE_SUFFIX, "error": failed[0]["error"]}
     mean = lambda k: sum(r[k] for r in rows) / len(rows)
     return {**rows[0], "config": label + SIDE_SUFFIX, "copies": copies,
-            "pst_wall": mean("pst_wall"), "pst_cpu": mean("pst_cpu"), "ns_per_contact_step": mean("ns_per_contact_step"),
+            "pst_wall": mean("pst_wall"), "pst_cpu": mean("pst_cpu"),
+            "ns_per_contact_step": mean("ns_per_contact_step"),
             "per_copy_pst_wall": [r["pst_wall"] for r in rows], "foreign_cores": mean("foreign_cores")}
 
 
@@ -335,7 +336,7 @@ def summarize(best: dict[tuple[int, str], dict], measurements: list[dict] = ()) 
         out[grains] = s
     for grains, per_round in round_ratios(measurements).items():
         out.setdefault(grains, {}).update(per_round)
-    sizes = sorted(k for k in out if k != "scaling")
+    sizes = sorted(out)
     if len(sizes) > 1:
         for c in ("reference_1thread", "reference_2threads", "liggghts_1rank"):
             lo, hi = best.get((sizes[0], c)), best.get((sizes[-1], c))
