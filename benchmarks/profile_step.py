@@ -5,7 +5,10 @@ Run:  python -m benchmarks.profile_step [--grains 5000,50000] [--friction-angle 
 
 Phases: the pair loop (``forces.pair_forces``), the body pass (plane forces, half kicks, drift, rebuild
 check: ``integrate.body_pass``), and one list rebuild (``neighbours.build_pairs``, ``transfer_history``, the
-slab order and per-pair constants), which a full run amortises over its steps between rebuilds.  Each is
+slab order and per-pair constants), which a full run amortises over its steps between rebuilds.  The pair
+loop is also split into its four passes (``forces.pair_block``: select the listed pairs in contact and forget
+the others' history, gather their state, the batched physics, add the forces), timed as runs of the first
+1, 2, 3 and 4 passes over the whole list: each pass's ns per contact is the difference of two of them.  Each is
 timed on the bed after 300 steps (so the tangential springs carry history), with and without friction and
 rotation, to show what each term costs per contact.  CPU time, so a loaded machine distorts it less than
 wall time would; run it on a quiet one anyway.  Writes ``profile-step-<date>-theta<θ>.json`` and ``.md``.
@@ -26,6 +29,50 @@ def cpu_us(fn, repeats: int) -> float:
     from .profile_threads import best_us
 
     return best_us(fn, repeats, 1, time.process_time)
+
+
+def pass_runner():
+    """A compiled run of the first ``passes`` (1–4) of ``forces.pair_block``'s four over list entries
+    [0, P), chunk by chunk as ``pair_block`` runs them (its loop, cut short; the accumulators are left as
+    the passes leave them, so run it on scratch force arrays).  Built on first use: only this profile needs it."""
+    import numba as nb
+
+    from reference_engine import forces as F
+
+    @nb.njit(error_model="numpy")
+    def first_passes(passes, bodies, pairs, law, box):
+        last = pairs.i.shape[0]
+        buf = np.empty(F._ROWS * F.CHUNK, bodies.pos.dtype)
+        slot = np.empty(F.CHUNK, np.int64)
+        run = np.zeros(64, bodies.pos.dtype)        # room for any version's open-run state
+        cur = -1
+        for start in range(0, last, F.CHUNK):
+            count = F._select_contacts(start, min(start + F.CHUNK, last), bodies, pairs, box, buf, slot)
+            if passes >= 2:
+                F._gather_contacts(count, bodies, pairs, buf, slot)
+            if passes >= 3:
+                F._contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
+            if passes >= 4:
+                cur = F._add_contacts(count, bodies, pairs, buf, slot, run, cur)
+        return cur
+    return first_passes
+
+
+PASSES = ("select", "gather", "batch", "add")
+
+
+def pass_breakdown(bodies, pairs, law, box, contacts: int, repeats: int) -> dict:
+    """ns per contact of each of the pair loop's passes (differences of cumulative runs, see the module
+    docstring), and of the select pass without the tangential history (what forgetting the history of the
+    pairs out of contact costs)."""
+    first_passes = pass_runner()
+    cumulative = [cpu_us(lambda: first_passes(k, bodies, pairs, law, box), repeats) for k in (1, 2, 3, 4)]
+    out = {f"pass_{name}_ns_per_contact": 1e3 * (cumulative[k] - (cumulative[k - 1] if k else 0.0)) / contacts
+           for k, name in enumerate(PASSES)}
+    if pairs.history is not None:
+        bare = cpu_us(lambda: first_passes(1, bodies, pairs._replace(history=None), law, box), repeats)
+        out["pass_select_without_history_ns_per_contact"] = 1e3 * bare / contacts
+    return out
 
 
 def profile(grains: int, friction_angle: float, repeats: int) -> dict:
@@ -60,6 +107,9 @@ def profile(grains: int, friction_angle: float, repeats: int) -> dict:
         b0 = bodies._replace(omega=None, torque=None)
         out["pair_loop_without_history_and_rotation_us"] = cpu_us(
             lambda: pair_forces(b0, pairs._replace(history=None), law, box), repeats)
+    scratch = bodies._replace(force=force.copy(), torque=None if torque is None else torque.copy(),
+                              contacts=contacts_n.copy())
+    out.update(pass_breakdown(scratch, pairs, law, box, max(in_contact, 1), repeats))
     saved = (s.pos.copy(), s.vel.copy(), None if s.omega is None else s.omega.copy())
     out["body_pass_us"] = cpu_us(lambda: integrate.body_pass(bodies, pairs, planes, law, True, True), repeats)
     s.pos[:], s.vel[:] = saved[0], saved[1]
