@@ -34,7 +34,8 @@ def cpu_us(fn, repeats: int) -> float:
 def pass_runner():
     """A compiled run of the first ``passes`` (1–4) of ``forces.pair_block``'s four over list entries
     [0, P), chunk by chunk as ``pair_block`` runs them (its loop, cut short; the accumulators are left as
-    the passes leave them, so run it on scratch force arrays).  Built on first use: only this profile needs it."""
+    the passes leave them, so run it on scratch force arrays).  ``tests/benchmarks/test_profile_step.py``
+    holds it to ``pair_block``: all four passes give its state bit for bit.  Built on first use: only this profile needs it."""
     import numba as nb
 
     from reference_engine import forces as F
@@ -44,7 +45,7 @@ def pass_runner():
         last = pairs.i.shape[0]
         buf = np.empty(F._ROWS * F.CHUNK, bodies.pos.dtype)
         slot = np.empty(F.CHUNK, np.int64)
-        run = np.zeros(64, bodies.pos.dtype)        # room for any version's open-run state
+        run = np.zeros(7, bodies.pos.dtype)         # the open run's −F on i, torque on i and contact count
         cur = -1
         for start in range(0, last, F.CHUNK):
             count = F._select_contacts(start, min(start + F.CHUNK, last), bodies, pairs, box, buf, slot)
@@ -54,6 +55,13 @@ def pass_runner():
                 F._contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
             if passes >= 4:
                 cur = F._add_contacts(count, bodies, pairs, buf, slot, run, cur)
+        if cur >= 0:
+            # the open run of i closes with the list, as at the end of ``pair_block``
+            bodies.force[cur, 0] += run[0]
+            bodies.force[cur, 1] += run[1]
+            bodies.force[cur, 2] += run[2]
+            F._add3(bodies.torque, cur, run[3], run[4], run[5])
+            bodies.contacts[cur] += int(run[6])
         return cur
     return first_passes
 

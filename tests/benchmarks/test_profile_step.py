@@ -1,0 +1,60 @@
+"""The step profile's pass runner (benchmarks/profile_step.py) runs the real pair loop, cut short: all four
+passes give the state ``forces.pair_forces`` gives, bit for bit, and fewer passes add no force."""
+import numpy as np
+import pytest
+
+from benchmarks.profile_step import pass_runner
+from reference_engine import neighbours
+from reference_engine import simulation as sim
+from reference_engine.contact import effective_shear, effective_young
+from reference_engine.forces import pair_forces
+from reference_engine.state import Box
+
+
+def jittered_bed(seed: int, friction: bool):
+    """6 × 6 × 4 grains on a jittered lattice (neighbours overlap up to ~20 % of r, many listed pairs just apart),
+    periodic in x and y, moving and spinning: several chunks of the pair list, runs of i across chunk ends."""
+    rng = np.random.default_rng(seed)
+    a = 1e-3
+    idx = np.stack(np.meshgrid(np.arange(6), np.arange(6), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx + 0.5) * a + rng.uniform(-0.05 * a, 0.05 * a, idx.shape)
+    radius = rng.uniform(0.46 * a, 0.56 * a, len(pos))
+    n = len(pos)
+    e, g = effective_young(1e8, 0.3, 1e8, 0.3), effective_shear(1e8, 0.3, 1e8, 0.3)
+    return sim.make_system(pos, radius, rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(-500, 500, (n, 3)),
+                           np.zeros(n, np.int64), np.zeros(n, np.int64), [2500.0], [[e]], [[g]], [[0.4]],
+                           [[0.5 if friction else 0.0]], ct_ratio=0.5, upper=(6 * a, 6 * a, 4 * a),
+                           periodic=(True, True, False))
+
+
+def state(bodies, pairs):
+    parts = [bodies.force, bodies.contacts] + [x for x in (bodies.torque, pairs.history) if x is not None]
+    return [p.copy() for p in parts]
+
+
+@pytest.mark.parametrize("friction", [True, False])
+def test_four_passes_are_the_pair_loop_and_fewer_add_no_force(friction):
+    s = jittered_bed(3, friction)
+    n = len(s.radius)
+    pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)
+    assert len(pi) > 3 * 64, "the list should span several chunks"
+
+    def fresh():
+        torque = np.zeros((n, 3)) if s.omega is not None else None
+        history = np.zeros((len(pi), 3)) if s.friction else None
+        bodies = sim._bodies(s, np.zeros((n, 3)), torque, np.zeros(n, np.int64))
+        return bodies, sim._pairs(s, pi, pj, history, 1, s.pos.copy())
+
+    law, box = sim._law(s), Box(s.lengths, s.periodic)
+    first_passes = pass_runner()
+    expected_bodies, expected_pairs = fresh()
+    pair_forces(expected_bodies, expected_pairs, law, box)
+    assert expected_bodies.contacts.sum() > 0
+    bodies, pairs = fresh()
+    first_passes(4, bodies, pairs, law, box)
+    for got, want in zip(state(bodies, pairs), state(expected_bodies, expected_pairs)):
+        np.testing.assert_array_equal(got, want)
+    for passes in (1, 2, 3):
+        bodies, pairs = fresh()
+        first_passes(passes, bodies, pairs, law, box)
+        assert not np.any(bodies.force) and not np.any(bodies.contacts)
