@@ -40,7 +40,7 @@ import numpy as np
 from adapters.identity import EngineIdentity, cache_key
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, owner_tag,
                          quarantine, read_sealed_json, remove_stale, seal)
-from adapters.scene import Domain, Material, Particles, Recording, Role, Scene, SceneError
+from adapters.scene import Domain, Particles, Recording, Role, Scene, SceneError
 
 from .presets import DragSetup, drag_restitution
 
@@ -180,11 +180,6 @@ def insert_grains(setup: DragSetup, rng: np.random.Generator) -> tuple[np.ndarra
     return pos[keep], radii[keep]
 
 
-def material(setup: DragSetup) -> Material:
-    return Material(young=setup.young, poisson=setup.poisson, density=setup.density,
-                    restitution=setup.restitution, friction_angle=setup.friction_angle, name="grain")
-
-
 def loose_scene(setup: DragSetup) -> tuple[Scene, int]:
     """The unsettled scene (grains at rest in the insertion lattice) and the intruder's index (the last)."""
     rng = np.random.default_rng(setup.seed)
@@ -195,7 +190,7 @@ def loose_scene(setup: DragSetup) -> tuple[Scene, int]:
     role = np.concatenate([np.full(len(base), Role.FROZEN), np.full(len(pos), Role.FREE), [Role.KINEMATIC]])
     top = float(positions[:, 2].max() + 4 * setup.grain_radius)
     scene = Scene(
-        materials=(material(setup),),
+        materials=(setup.grain_material(),),
         particles=Particles(positions, all_radii, role=role),
         domain=Domain((0.0, 0.0, 0.0), (setup.box_x, setup.box_y, max(top, setup.bed_height * 1.5)),
                       (True, True, False)),

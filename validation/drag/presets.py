@@ -49,7 +49,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from adapters.scene import ContactModel
+import numpy as np
+
+from adapters.scene import ContactModel, Material, SceneError, pwave_time_step
 from validation.paper import PAPER
 
 __all__ = ["DragSetup", "PRESETS", "preset", "froude", "drag_restitution", "RESTITUTION_MAPS"]
@@ -222,6 +224,19 @@ class DragSetup:
             raise ValueError(f"average_time = {self.average_time!r}: needs at least 4 samples of "
                              f"{self.sample_interval} s")
         self._validate_snapshots()
+        self._validate_time_step(self._validated_material())
+        for name, lo in (("bed_settle_time", self.dt), ("duration", self.dt)):
+            if getattr(self, name) < lo * (1 - 1e-9):
+                raise ValueError(f"{name} = {getattr(self, name)!r}: must be at least one time step (dt = {self.dt} s)")
+        for name in ("ke_threshold", "max_travel_fraction", "min_average_time"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} = {v!r}: must be a finite number >= 0")
+        if not (isinstance(self.packing_guess, (int, float)) and 0 < self.packing_guess < DENSEST_PACKING):
+            raise ValueError(f"packing_guess = {self.packing_guess!r}: allowed range is (0, {DENSEST_PACKING:.4f}) "
+                             "(the densest sphere packing, π/√18)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2 ** 63:
+            raise ValueError(f"seed = {self.seed!r}: must be a whole number in [0, 2^63)")
         need = 2.0 * self.intruder_radius + 8.0 * self.grain_radius
         for name in ("box_y", "box_x"):
             gap = getattr(self, name) - 2.0 * self.intruder_radius
@@ -239,6 +254,29 @@ class DragSetup:
                                  f"spacings 2 r̄ = {spacing} m")
         return self
 
+    def grain_material(self) -> Material:
+        """The grains' material (the intruder is made of it too)."""
+        return Material(young=self.young, poisson=self.poisson, density=self.density,
+                        restitution=self.restitution, friction_angle=self.friction_angle, name="grain")
+
+    def _validated_material(self) -> Material:
+        """:meth:`grain_material`, its errors named by this set-up's fields (``young``, not ``material.young``)."""
+        try:
+            return self.grain_material()
+        except SceneError as err:
+            field = err.field_name.removeprefix("material.")
+            raise ValueError(f"{field} = {err.value!r}: {err.allowed}") from None
+
+    def _validate_time_step(self, grain: Material) -> None:
+        """dt within the p-wave bound r_min/c_P that every scene of this set-up is held to
+        (``adapters.scene.Scene``), checked here before a bed is built: r_min = r̄(1 − spread), the smallest
+        radius the insertion can draw, so the bound is that of the smallest possible grain."""
+        r_min = self.grain_radius * (1.0 - self.radius_spread)
+        bound = pwave_time_step((grain,), np.array([r_min]), np.array([0]))
+        if self.dt > bound:
+            raise ValueError(f"dt = {self.dt!r}: exceeds the p-wave stability bound r_min/c_P = {bound:.4g} s of the "
+                             f"smallest grain (r_min = r̄(1 − radius_spread) = {r_min:.4g} m); allowed: dt <= {bound:.4g} s")
+
     def _validate_snapshots(self) -> None:
         """snapshot_interval: 0 (off), or between one time step (the engines record every round(Δ/Δt) steps)
         and the drag run's duration (else no frame would be recorded)."""
@@ -249,6 +287,9 @@ class DragSetup:
             raise ValueError(f"snapshot_interval = {v!r}: must be between dt = {self.dt} s and the drag run's "
                              f"duration {self.duration:.6g} s, or 0 (no snapshots)")
 
+
+#: the densest packing of equal spheres, π/√18 (Kepler; Hales 2005): the bound on a packing-fraction guess
+DENSEST_PACKING = math.pi / math.sqrt(18.0)
 
 PRESETS: dict[str, DragSetup] = {
     "paper": DragSetup(name="paper", transient_diameters=4.0),

@@ -1,6 +1,7 @@
 """Presets: the paper's Table I values, the scaled presets' checks."""
 import math
 
+import numpy as np
 import pytest
 
 from validation.drag.presets import PRESETS, DragSetup, froude, preset
@@ -36,6 +37,40 @@ def test_validate_refuses_an_intruder_too_wide_for_the_transverse_period():
 def test_validate_refuses_box_not_matching_the_base_lattice():
     with pytest.raises(ValueError, match="box_x = 1.01"):
         preset("paper-mini", box_x=1.01)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"young": -5.0}, r"^young = -5.0: must be > 0$"),
+    ({"poisson": 0.6}, r"^poisson = 0.6: allowed range is \(-1, 0.5\)$"),
+    ({"restitution": 0.0}, r"^restitution = 0.0: allowed range is \(0, 1\]$"),
+    ({"friction_angle": 95.0}, r"^friction_angle = 95.0: allowed range is \[0, 90\) degrees$"),
+    ({"bed_settle_time": 1e-7}, r"^bed_settle_time = 1e-07: must be at least one time step"),
+    ({"ke_threshold": -1.0}, r"^ke_threshold = -1.0: must be a finite number >= 0$"),
+    ({"max_travel_fraction": float("nan")}, r"^max_travel_fraction = nan: must be a finite number >= 0$"),
+    ({"packing_guess": 0.8}, r"^packing_guess = 0.8: allowed range is \(0, 0.7405\)"),
+    ({"seed": -1}, r"^seed = -1: must be a whole number"),
+    ({"seed": 1.5}, r"^seed = 1.5: must be a whole number"),
+])
+def test_validate_names_the_field_before_any_bed_is_built(change, message):
+    """Fields that only the bed's Scene (or numpy's RNG) used to refuse, once the sweep had started."""
+    with pytest.raises(ValueError, match=message):
+        preset("ci-tiny", **change)
+
+
+def test_validate_holds_dt_to_the_p_wave_bound_of_the_smallest_grain():
+    from adapters.scene import Material, pwave_time_step
+
+    p = preset("paper")
+    grain = Material(young=p.young, poisson=p.poisson, density=p.density)
+    r_min = p.grain_radius * (1 - p.radius_spread)
+    bound = pwave_time_step((grain,), np.array([r_min]), np.array([0]))
+    assert bound == pytest.approx(r_min / math.sqrt(p.young * 0.7 / (p.density * 1.3 * 0.4)))
+    assert preset("paper", dt=0.99 * bound).dt == 0.99 * bound
+    with pytest.raises(ValueError, match=r"^dt = .*exceeds the p-wave stability bound .*allowed: dt <= "):
+        preset("paper", dt=1.01 * bound)
+    # a stiffer grain lowers the bound: the check follows the material, not a fixed number
+    with pytest.raises(ValueError, match=r"^dt = 1e-05: exceeds"):
+        preset("paper", young=1e12)
 
 
 def test_unknown_preset():
