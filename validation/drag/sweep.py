@@ -307,24 +307,31 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
             who = named.settled_by.describe() if named.settled_by else "an unrecorded engine"
             log.warning("bed %s was settled by %s, not by today's kernel", bed, who)
         bed_dirs = {id(s): (named.key, str(Path(bed))) for s in setups}
+        loaded = {named.key: named}
     else:
         distinct = {}
         for s in setups:
             distinct.setdefault(bed_cache_key(s), s)
-        missing = {k: s for k, s in distinct.items() if not (cache_dir / "beds" / k / "bed.json").exists()}
+        loaded = {}
+        for k in distinct:
+            try:
+                loaded[k] = load_bed(cache_dir / "beds" / k, k)
+            except DamagedArtefact:
+                pass        # absent, or damaged: the bed job moves a damaged one aside and settles it again
+        missing = {k: s for k, s in distinct.items() if k not in loaded}
         if missing:
             # a bed's settle is checkpointed beside the drag jobs (out/checkpoints/bed-<key>), at their cadence
             _run_all(_Executor(workers, scheduler), _bed_job,
                      [(_setup_dict(s), str(cache_dir), str(out / CHECKPOINTS_DIR), checkpoint_every)
                       for s in missing.values()], "beds")
-        key_of = {k: k for k in distinct}
-        bed_dirs = {id(s): (key_of[k], str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
+            loaded.update({k: load_bed(cache_dir / "beds" / k, k) for k in missing})
+        bed_dirs = {id(s): (k, str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
     engines_made = {e: make_engine(e, engine_options(e, mpi, timeout, checkpoint_every)) for e in engines}
     identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
         bk, bdir = bed_dirs[id(s)]
-        scene = drag_scene(load_bed(Path(bdir)), s)
+        scene = drag_scene(loaded[bk], s)
         for e in engines:
             jobs.append(Job(e, s, engine_options(e, mpi, timeout, checkpoint_every), identities[e],
                             job_key(scene.content_hash, identities[e], s), bk, bdir))

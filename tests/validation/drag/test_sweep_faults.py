@@ -243,6 +243,36 @@ def test_a_damaged_bed_is_settled_again(tiny_cache, tmp_path, caplog):
     assert bed.info["intruder_depth"] < 1.0
 
 
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+
+
+@pytest.mark.parametrize("damage", ["truncated bed.json", "edited bed.json", "truncated scene file"])
+def test_a_sweep_on_a_damaged_cached_bed_settles_it_again_and_runs(tiny_cache, tmp_path, caplog, damage):
+    """The sweep's own plan meets the damaged bed first (it loads the cached beds to build the drag scenes)."""
+    import shutil
+
+    from validation.drag.bed import bed_cache_key
+
+    cache = tmp_path / "cache"
+    key = bed_cache_key(preset("ci-tiny"))
+    shutil.copytree(tiny_cache / "beds" / key, cache / "beds" / key)
+    bed_dir = cache / "beds" / key
+    if damage == "truncated bed.json":
+        _truncate(bed_dir / "bed.json")
+    elif damage == "edited bed.json":
+        info = bed_dir / "bed.json"
+        info.write_text(info.read_text().replace('"intruder_depth": ', '"intruder_depth": 1'))
+    else:
+        _truncate(max((p for p in (bed_dir / "scene").rglob("*") if p.is_file()), key=lambda p: p.stat().st_size))
+    out = tmp_path / "out"
+    with caplog.at_level("WARNING"):
+        outcome = run_sweep(setups(1), ["reference"], out, workers=0, cache_dir=cache)
+    assert outcome.failed == [] and len(load_rows(out)) == 1
+    assert f"damaged cache entry {bed_dir}" in caplog.text
+    assert list((cache / "beds").glob(f"{key}.damaged-*")), "the damaged bed is kept aside, not deleted"
+
+
 # ------------------------------------------------------------------------------------------- concurrency
 def test_concurrent_sweeps_compute_each_job_once(tiny_cache, tmp_path, monkeypatch):
     runs = []
