@@ -135,9 +135,10 @@ def file_digest(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def quarantine(path: str | os.PathLike, why: str) -> Path | None:
+def quarantine(path: str | os.PathLike, why: str, then: str = "recomputed") -> Path | None:
     """Move a damaged artefact (file or directory) aside to ``<path>.damaged-<UTC time>-<pid>`` and log one
-    line naming it; return the new path (None when it vanished meanwhile)."""
+    line naming it, why, and ``then``: what becomes of the entry (the caller knows); return the new path
+    (None when it vanished meanwhile)."""
     import logging
     import time
 
@@ -147,8 +148,8 @@ def quarantine(path: str | os.PathLike, why: str) -> Path | None:
         os.replace(path, aside)
     except FileNotFoundError:
         return None
-    logging.getLogger(__name__).warning("damaged cache entry %s: %s; moved to %s and recomputed", path, why,
-                                        aside.name)
+    logging.getLogger(__name__).warning("damaged cache entry %s: %s; moved to %s and %s", path, why, aside.name,
+                                        then)
     return aside
 
 

@@ -268,8 +268,9 @@ def report(args) -> int:
     from .drag.report import build_report
 
     if getattr(args, "store", None) is not None:
-        if not (args.store / "store.json").exists():
-            raise ValueError(f"store = {str(args.store)!r}: no store.json (not a results store; dragbench store add)")
+        from .drag.store import check_store_format
+
+        check_store_format(args.store)
         path = build_report(args.store, args.cache or args.store)     # the store keeps beds/<key>/bed.json
         print(path)
         return 0

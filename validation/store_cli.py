@@ -37,8 +37,9 @@ def add(args) -> int:
 
 
 def check(args) -> int:
-    from .drag.store import check_store
+    from .drag.store import check_store, check_store_format
 
+    check_store_format(args.store)
     if not (args.store / "jobs").is_dir():
         raise ValueError(f"store = {str(args.store)!r}: no jobs/ directory (not a results store)")
     bad = check_store(args.store)

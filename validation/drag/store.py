@@ -39,7 +39,7 @@ from .sweep import finished_job_dirs, job_complete, load_row
 log = logging.getLogger(__name__)
 
 __all__ = ["STORE_FORMAT", "MAX_SAMPLES", "StoreOutcome", "add_jobs", "reduced_series", "provenance",
-           "store_rows", "check_store", "size_of", "DEFAULT_STORE"]
+           "store_rows", "check_store", "check_store_format", "size_of", "DEFAULT_STORE"]
 
 STORE_FORMAT = 1
 DEFAULT_STORE = Path("results") / "campaign"     #: relative to the repository root (the working directory)
@@ -144,14 +144,26 @@ def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
     return outcome
 
 
-def _init_store(store: Path) -> None:
-    meta = store / "store.json"
-    if meta.exists():
+def check_store_format(store: str | os.PathLike) -> None:
+    """ValueError (one line) unless ``store/store.json`` says this is a results store of :data:`STORE_FORMAT`."""
+    meta = Path(store) / "store.json"
+    try:
         fmt = json.loads(meta.read_text()).get("format")
-        if fmt != STORE_FORMAT:
-            raise ValueError(f"store = {str(store)!r}: format {fmt!r}, this dragbench reads format {STORE_FORMAT}")
+    except FileNotFoundError:
+        raise ValueError(f"store = {str(store)!r}: no store.json (not a results store; dragbench store add "
+                         "creates one)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as exc:
+        raise ValueError(f"store = {str(store)!r}: store.json unreadable ({type(exc).__name__}); it should hold "
+                         f'{{"format": {STORE_FORMAT}}} (restore it from version control)') from None
+    if fmt != STORE_FORMAT:
+        raise ValueError(f"store = {str(store)!r}: format {fmt!r}, this dragbench reads format {STORE_FORMAT}")
+
+
+def _init_store(store: Path) -> None:
+    if (store / "store.json").exists():
+        check_store_format(store)
         return
-    atomic_write_json(meta, {"format": STORE_FORMAT})
+    atomic_write_json(store / "store.json", {"format": STORE_FORMAT})
 
 
 def _copy_bed(job: dict, store: Path) -> None:

@@ -571,14 +571,17 @@ def finished_job_dirs(out: str | os.PathLike) -> list[Path]:
 
 
 def load_rows(out: str | os.PathLike) -> list[dict]:
-    """Every finished job's row under ``out/jobs``; a damaged job is reported (one line with its path),
-    moved aside and left out, so the next sweep recomputes it."""
+    """Every finished job's row under ``out/jobs`` (a sweep's output or a results store); a damaged job is
+    reported (one line with its path), moved aside and left out: the next sweep into ``out`` recomputes it,
+    a store gets it back from its sweep's output (``dragbench store add``) or from version control."""
     rows = []
     for d in finished_job_dirs(out):
         try:
             rows.append(load_row(d))
         except DamagedArtefact as exc:
-            quarantine(d, f"{exc.path.name}: {exc.why}")
+            quarantine(d, f"{exc.path.name}: {exc.why}",
+                       then="left out (a sweep into this directory recomputes it; a store gets it back by "
+                            "`dragbench store add` or from version control)")
     return rows
 
 

@@ -104,3 +104,32 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
     args = _parser().parse_args(["report", "--store", str(tmp_path)])
     with pytest.raises(ValueError, match="not a results store"):
         args.func(args)
+
+
+@pytest.mark.parametrize("content, message", [
+    ('{"format": 1', r"store.json unreadable \(JSONDecodeError\)"),
+    ("[1, 2]", r"store.json unreadable \(AttributeError\)"),
+    ('{"format": 99}', r"format 99, this dragbench reads format 1"),
+])
+def test_a_damaged_store_json_is_a_one_line_error_for_add_check_and_report(tiny_sweep, tmp_path, content, message):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    (store / "store.json").write_text(content)
+    for argv in (["store", "add", str(tiny_sweep), "--store", str(store)], ["store", "check", "--store", str(store)],
+                 ["report", "--store", str(store)]):
+        args = _parser().parse_args(argv)
+        with pytest.raises(ValueError, match=rf"^store = '{store}': {message}"):
+            args.func(args)
+
+
+def test_a_damaged_stored_job_is_left_out_of_the_store_report_and_said_so(tiny_sweep, tmp_path, caplog):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    victim = sorted((store / "jobs").iterdir())[0]
+    (victim / "job.json").write_text("{")
+    args = _parser().parse_args(["report", "--store", str(store)])
+    with caplog.at_level("WARNING"):
+        assert args.func(args) == 0
+    assert f"damaged cache entry {victim}" in caplog.text and "left out" in caplog.text
+    assert "recomputed" not in caplog.text.split("left out")[0]
+    assert len(pd.read_csv(store / "report" / "results.csv")) == 1
