@@ -409,13 +409,35 @@ def _store3(buf, row, m, values):
     return store
 
 
+def to_forget(flags, k, touching):
+    """1 when entry k's tangential state must be forgotten now, else 0: without contact flags (None) every
+    entry apart; with them only one whose contact has just opened (its flag set, not touching now), and the
+    flag is set to ``touching`` (compile-time choice by the type of ``flags``)."""
+
+
+@overload(to_forget, inline="always")
+def _to_forget(flags, k, touching):
+    if isinstance(flags, types.NoneType):
+        return lambda flags, k, touching: 1 - touching
+
+    def opened(flags, k, touching):
+        was = flags[k]
+        flags[k] = touching
+        return was & (1 - touching)
+    return opened
+
+
 @nb.njit(**JIT)
 def _select_contacts(first, last, bodies, pairs, box, buf, slot):
     """Pass 1 over list entries first ≤ k < last (at most CHUNK): the entries in contact get the next slots
     m (slot[m] = k) with their separation x_j − x_i and radii; the others' tangential state is forgotten.
     Returns the number of contacts.  Branch-free selection: whether a listed pair touches is a coin toss
-    (about half of them do), which a branch would mispredict half the time."""
-    pos, radius, history = bodies.pos, bodies.radius, pairs.history
+    (about half of them do), which a branch would mispredict half the time.
+
+    With ``pairs.in_contact`` only the entries whose contact has just opened (flag set, not touching now)
+    are forgotten — a few per chunk — instead of reading the state of every entry apart to find the few that
+    are not zero: the same states, without half the list's history rows passing through the cache."""
+    pos, radius, history, flags = bodies.pos, bodies.radius, pairs.history, pairs.in_contact
     lx, ly, lz = box.lengths[0], box.lengths[1], box.lengths[2]
     px, py, pz = box.periodic[0], box.periodic[1], box.periodic[2]
     m = 0
@@ -439,7 +461,7 @@ def _select_contacts(first, last, bodies, pairs, box, buf, slot):
         slot[m] = k
         slot[apart - 1] = k
         m += touching
-        apart -= 1 - touching
+        apart -= to_forget(flags, k, touching)
     if history is not None:
         for q in range(apart, CHUNK):
             _forget(history, slot[q])
@@ -662,7 +684,7 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
     plane_point (Q,3), plane_normal (Q,3) or None, plane_mat (Q,), plane_history (N·Q, 3) or None
     (row i·Q + q; None whenever ``history`` is None).  radius_arm, twist: the Law switches of the same names.
     """
-    from .state import Bodies, Pairs, Planes
+    from .state import Bodies, Pairs, Planes, contact_flags
 
     force[:] = 0.0
     contacts[:] = 0
@@ -677,8 +699,8 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
     pair_i = np.asarray(pair_i, np.int32)
     pair_j = np.asarray(pair_j, np.int32)
     kn, kt, cn, mu_p = pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
-    pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, history, np.array([0, len(pair_i), len(pair_i)], np.int64),
-                  pos, dtype(0.0))
+    pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, history, contact_flags(history),
+                  np.array([0, len(pair_i), len(pair_i)], np.int64), pos, dtype(0.0))
     pair_forces(bodies, pairs, law, box)
     if plane_normal is not None:
         pkn, pkt, pcn, pmu = plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu)

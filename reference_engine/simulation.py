@@ -20,7 +20,7 @@ from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_fo
 from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
 from .progress import Progress, wants_bar
-from .state import Bodies, Box, Law, Pairs, Planes
+from .state import Bodies, Box, Law, Pairs, Planes, contact_flags
 
 log = logging.getLogger(__name__)
 
@@ -220,7 +220,8 @@ def _listed_pairs(system: System, pair_i, pair_j, history, blocks, built_at) -> 
     pair_j = pair_j.astype(np.int32)
     kn, kt, cn, mu = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
                                     system.g_star, system.alpha, system.mu)
-    return Pairs(pair_i, pair_j, kn, kt, cn, mu, history, blocks, built_at, system.dtype.type(system.skin))
+    return Pairs(pair_i, pair_j, kn, kt, cn, mu, history, contact_flags(history), blocks, built_at,
+                 system.dtype.type(system.skin))
 
 
 def _planes(system: System, history) -> Planes | None:
@@ -414,7 +415,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
         # the forces of the initial state; like LAMMPS/LIGGGHTS set-up, this evaluation must not advance the
         # tangential springs (contacts present at t = 0 would otherwise carry an extra k_t v_t Δt), hence copies
         history, plane_history = pairs.history, None if planes is None else planes.history
-        pair_forces(state, pairs._replace(history=None if history is None else history.copy()), law, box)
+        pair_forces(state, pairs._replace(history=None if history is None else history.copy(),
+                                          in_contact=contact_flags(history)), law, box)
         if planes is not None:
             all_plane_forces(state, planes._replace(history=None if plane_history is None else plane_history.copy()),
                              law)

@@ -16,7 +16,9 @@ Fields, all SI:
 ``Pairs`` — the Verlet list and what each entry carries
     i, j (P,) int32 with i < j; kn (P,) K_n = (4/3)E*√R* (Eq. 2); kt (P,) 8G*√R* (Eq. 5); cn (P,) α√(m*K_n)
     (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); history (P, 3) tangential state or None (no
-    friction); blocks (T + 2,) int64: entries blocks[t] ≤ k < blocks[t + 1] touch only bodies of slab t
+    friction); in_contact (P,) uint8 or None (no friction): 1 where the entry was in contact in the last
+    force pass — every row of ``history`` that is not zero has it set (see ``contact_flags``), so the pass
+    forgets the history of the entries whose contact has just opened without reading the others; blocks (T + 2,) int64: entries blocks[t] ≤ k < blocks[t + 1] touch only bodies of slab t
     (t < T, one per thread), blocks[T] ≤ k < blocks[T + 1] are the pairs across slabs; built_at (N, 3)
     positions at the last rebuild; skin: the list's margin [m].
 ``Planes`` — fixed planes (or the whole structure None: no planes)
@@ -41,11 +43,12 @@ from __future__ import annotations
 import itertools
 from collections import namedtuple
 
-__all__ = ["Bodies", "Pairs", "Planes", "Law", "Box"]
+__all__ = ["Bodies", "Pairs", "Planes", "Law", "Box", "contact_flags"]
 
 Bodies = namedtuple("Bodies", ["pos", "vel", "omega", "radius", "mass", "inv_mass", "inv_inertia", "role",
                                "force", "torque", "contacts", "gravity"])
-Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "blocks", "built_at", "skin"])
+Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "in_contact", "blocks", "built_at",
+                             "skin"])
 Planes = namedtuple("Planes", ["point", "normal", "kn", "kt", "cn", "mu", "history"])
 _LawFields = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "radius_arm", "twist", "dt"])
 
@@ -83,3 +86,12 @@ def _law_class(key: tuple) -> type:
 
 _LAW_CLASSES = {key: _law_class(key) for key in itertools.product((False, True), repeat=len(Law.SWITCHES))}
 Box = namedtuple("Box", ["lengths", "periodic"])
+
+
+def contact_flags(history):
+    """``Pairs.in_contact`` for a list whose tangential state is ``history`` (None: None): 1 where a row is not
+    zero.  An entry in contact with a zero state gets 0, which changes nothing: if it opens, its zero state
+    needs no forgetting, and if it stays in contact the next pass sets its flag."""
+    import numpy as np
+
+    return None if history is None else np.any(history != 0, axis=1).astype(np.uint8)
