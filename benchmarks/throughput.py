@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
 import resource
@@ -51,6 +52,8 @@ CONFIGS = {
 #: 1-way configurations run twice at once by ``--side-by-side`` (label of the pair: ``<label>_side_by_side``)
 SIDE_BY_SIDE = ("reference_1thread", "liggghts_1rank")
 SIDE_SUFFIX = "_side_by_side"
+
+log = logging.getLogger(__name__)
 
 
 def busy_seconds() -> float:
@@ -215,12 +218,21 @@ def measure(label: str, grains: int, friction_angle: float, steps: int, barrier:
     with tempfile.TemporaryDirectory(prefix=f"throughput-{label}-") as tmp, DescendantPeak() as children:
         tmp = Path(tmp)
 
-        timed_run(engine, scene, 20, tmp / "warmup")     # JIT, caches and file system outside the measurement
+        # JIT, caches and file system outside the measurement: as long as the short run, so that whatever the
+        # short run meets (a list rebuild's kernels, a thread pool) is compiled and started here — a compile
+        # inside the short run alone would shrink long − short and inflate the rate many times
+        timed_run(engine, scene, max(20, steps // 5), tmp / "warmup")
         wait_for_peers(barrier, peers)
         short = timed_run(engine, scene, steps // 5, tmp / "short")
         long = timed_run(engine, scene, steps, tmp / "long")
     work = n * (steps - steps // 5)
     wall, cpu = long[0] - short[0], long[1] - short[1]
+    # steady running costs the long run 5× the short one's steps, so about 5× its time; far from that, some
+    # one-off cost landed in one of them and the difference measures it, not the engine
+    step_time_ratio = (long[0] / max(steps, 1)) / max(short[0] / max(steps // 5, 1), 1e-12)
+    if not 0.5 <= step_time_ratio <= 2.0:
+        log.warning("%s at %d grains: the long run took %.2f× the short run's time per step; this measurement "
+                    "is not a steady rate", label, n, step_time_ratio)
     # the reference engine runs in this process; LIGGGHTS and YADE in children (per MPI rank: the largest).
     # The reference figure is the rise over the process before the runs (trimmed, see reset_peak_rss), which
     # already held the Python runtime and the benchmark's Scene objects — harness, not engine.
@@ -231,7 +243,7 @@ def measure(label: str, grains: int, friction_angle: float, steps: int, barrier:
             "ns_per_contact_step": 1e9 * wall / max((steps - steps // 5) * contacts, 1),
             "foreign_cores": (long[2] + short[2]) / max(long[0] + short[0], 1e-9),
             "load_average": os.getloadavg()[0], "peak_rss_bytes": peak, "python_rss_before_bytes": rss_before,
-            "engine_rss_bytes": engine_rss,
+            "engine_rss_bytes": engine_rss, "long_over_short_step_time": step_time_ratio,
             "friction_angle": friction_angle}
 
 
