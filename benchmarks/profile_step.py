@@ -55,13 +55,7 @@ def pass_runner():
                 F._contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
             if passes >= 4:
                 cur = F._add_contacts(count, bodies, pairs, buf, slot, run, cur)
-        if cur >= 0:
-            # the open run of i closes with the list, as at the end of ``pair_block``
-            bodies.force[cur, 0] += run[0]
-            bodies.force[cur, 1] += run[1]
-            bodies.force[cur, 2] += run[2]
-            F._add3(bodies.torque, cur, run[3], run[4], run[5])
-            bodies.contacts[cur] += int(run[6])
+        F.close_run(bodies, run, cur)
         return cur
     return first_passes
 

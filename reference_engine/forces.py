@@ -580,6 +580,13 @@ def pair_block(first, last, bodies, pairs, law, box):
         _gather_contacts(count, bodies, pairs, buf, slot)
         _contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
         cur = _add_contacts(count, bodies, pairs, buf, slot, run, cur)
+    close_run(bodies, run, cur)
+
+
+@nb.njit(**JIT)
+def close_run(bodies, run, cur):
+    """Add the open run's sums (``run``: −F on i, torque on i, contact count) to body ``cur`` (none: cur < 0),
+    when the list ends — the last write of pass 4 (``_add_contacts``)."""
     if cur >= 0:
         bodies.force[cur, 0] += run[0]
         bodies.force[cur, 1] += run[1]

@@ -18,8 +18,9 @@ Fields, all SI:
     (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); history (P, 3) tangential state or None (no
     friction); in_contact (P,) uint8 or None (no friction): 1 where the entry was in contact in the last
     force pass — every row of ``history`` that is not zero has it set (see ``contact_flags``), so the pass
-    forgets the history of the entries whose contact has just opened without reading the others; blocks (T + 2,) int64: entries blocks[t] ≤ k < blocks[t + 1] touch only bodies of slab t
-    (t < T, one per thread), blocks[T] ≤ k < blocks[T + 1] are the pairs across slabs; built_at (N, 3)
+    forgets the history of the entries whose contact has just opened without reading the others;
+    blocks (T + 2,) int64: entries blocks[t] ≤ k < blocks[t + 1] touch only bodies of slab t (t < T, one per
+    thread), blocks[T] ≤ k < blocks[T + 1] are the pairs across slabs; built_at (N, 3)
     positions at the last rebuild; skin: the list's margin [m].
 ``Planes`` — fixed planes (or the whole structure None: no planes)
     point, normal (Q, 3); kn, kt, cn (or None), mu (N·Q,) per (body, plane) row i·Q + q with R* = r and

@@ -6,25 +6,8 @@ import pytest
 from benchmarks.profile_step import pass_runner
 from reference_engine import neighbours
 from reference_engine import simulation as sim
-from reference_engine.contact import effective_shear, effective_young
 from reference_engine.forces import pair_forces
 from reference_engine.state import Box
-
-
-def jittered_bed(seed: int, friction: bool):
-    """6 × 6 × 4 grains on a jittered lattice (neighbours overlap up to ~20 % of r, many listed pairs just apart),
-    periodic in x and y, moving and spinning: several chunks of the pair list, runs of i across chunk ends."""
-    rng = np.random.default_rng(seed)
-    a = 1e-3
-    idx = np.stack(np.meshgrid(np.arange(6), np.arange(6), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
-    pos = (idx + 0.5) * a + rng.uniform(-0.05 * a, 0.05 * a, idx.shape)
-    radius = rng.uniform(0.46 * a, 0.56 * a, len(pos))
-    n = len(pos)
-    e, g = effective_young(1e8, 0.3, 1e8, 0.3), effective_shear(1e8, 0.3, 1e8, 0.3)
-    return sim.make_system(pos, radius, rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(-500, 500, (n, 3)),
-                           np.zeros(n, np.int64), np.zeros(n, np.int64), [2500.0], [[e]], [[g]], [[0.4]],
-                           [[0.5 if friction else 0.0]], ct_ratio=0.5, upper=(6 * a, 6 * a, 4 * a),
-                           periodic=(True, True, False))
 
 
 def state(bodies, pairs):
@@ -33,7 +16,7 @@ def state(bodies, pairs):
 
 
 @pytest.mark.parametrize("friction", [True, False])
-def test_four_passes_are_the_pair_loop_and_fewer_add_no_force(friction):
+def test_four_passes_are_the_pair_loop_and_fewer_add_no_force(friction, jittered_bed):
     s = jittered_bed(3, friction)
     n = len(s.radius)
     pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)

@@ -8,23 +8,8 @@ import pytest
 
 from reference_engine import neighbours
 from reference_engine import simulation as sim
-from reference_engine.contact import effective_shear, effective_young
 from reference_engine.forces import pair_forces, pair_forces_threaded
 from reference_engine.state import Box, contact_flags
-
-
-def jittered_bed(seed: int):
-    rng = np.random.default_rng(seed)
-    a = 1e-3
-    idx = np.stack(np.meshgrid(np.arange(6), np.arange(6), np.arange(4), indexing="ij"), -1).reshape(-1, 3)
-    pos = (idx + 0.5) * a + rng.uniform(-0.05 * a, 0.05 * a, idx.shape)
-    radius = rng.uniform(0.46 * a, 0.56 * a, len(pos))
-    n = len(pos)
-    e, g = effective_young(1e8, 0.3, 1e8, 0.3), effective_shear(1e8, 0.3, 1e8, 0.3)
-    return sim.make_system(pos, radius, rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(-500, 500, (n, 3)),
-                           np.zeros(n, np.int64), np.zeros(n, np.int64), [2500.0], [[e]], [[g]], [[0.4]], [[0.5]],
-                           ct_ratio=0.5, upper=(6 * a, 6 * a, 4 * a), periodic=(True, True, False),
-                           skin=0.2 * a)
 
 
 def test_contact_flags_mark_the_rows_with_a_state():
@@ -34,8 +19,9 @@ def test_contact_flags_mark_the_rows_with_a_state():
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_flagged_pass_forgets_exactly_what_the_unflagged_one_does_while_contacts_open_and_close(threads):
-    s = jittered_bed(5)
+def test_flagged_pass_forgets_exactly_what_the_unflagged_one_does_while_contacts_open_and_close(threads,
+                                                                                              jittered_bed):
+    s = jittered_bed(5, skin=0.2e-3)
     n = len(s.radius)
     rng = np.random.default_rng(8)
     pi, pj = neighbours.build_pairs(s.pos, s.radius, s.movable, s.large, s.lengths, s.lower, s.periodic, s.skin)

@@ -225,8 +225,8 @@ class DragSetup:
                              f"{self.sample_interval} s")
         self._validate_snapshots()
         self._validate_time_step(self._validated_material())
-        for name, lo in (("bed_settle_time", self.dt), ("duration", self.dt)):
-            if getattr(self, name) < lo * (1 - 1e-9):
+        for name in ("bed_settle_time", "duration"):
+            if getattr(self, name) < self.dt * (1 - 1e-9):
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be at least one time step (dt = {self.dt} s)")
         for name in ("ke_threshold", "max_travel_fraction", "min_average_time"):
             v = getattr(self, name)
