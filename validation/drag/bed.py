@@ -46,12 +46,14 @@ from .presets import DragSetup, drag_restitution
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene",
+__all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene", "depth_tolerance",
+           "misses_depth", "settled_packing", "target_grain_count",
            "settle", "settling_engine", "bed_checkpoint_dir", "prepare_bed", "load_bed", "drag_scene", "free_surface_height",
            "atomic_directory", "bed_is_current"]
 
-BED_FORMAT = 2
+BED_FORMAT = 3              #: 3: a bed that misses its intended depth is settled again with a corrected count
 LATTICE_GAP = 1.08          #: insertion lattice spacing as a multiple of the largest grain diameter
+MAX_SETTLES = 3             #: settles per bed at most: the first, then corrections of the grain count
 
 
 @dataclass(frozen=True)
@@ -126,15 +128,41 @@ def base_lattice(setup: DragSetup) -> np.ndarray:
     return np.column_stack([gx.ravel(), gy.ravel(), np.full(nx * ny, setup.grain_radius)])
 
 
-def target_grain_count(setup: DragSetup) -> int:
-    """N = φ (L_x L_y (H − 2r̄) − (4/3)πR³) / ((4/3)π r̄³ (1 + spread²/3)), φ = setup.packing_guess.
+def _fill_volume(setup: DragSetup, surface: float) -> float:
+    """Volume the grains fill up to a free surface at height ``surface``: L_x L_y (surface − 2r̄) − (4/3)πR³."""
+    v_bed = setup.box_x * setup.box_y * (surface - 2 * setup.grain_radius)
+    return v_bed - 4.0 / 3.0 * math.pi * setup.intruder_radius ** 3
 
-    (1 + spread²/3) is ⟨r³⟩/r̄³ to second order for radii uniform in r̄(1 ± spread).
-    """
-    v_bed = setup.box_x * setup.box_y * (setup.bed_height - 2 * setup.grain_radius)
-    v_bed -= 4.0 / 3.0 * math.pi * setup.intruder_radius ** 3
-    v_grain = 4.0 / 3.0 * math.pi * setup.grain_radius ** 3 * (1 + setup.radius_spread ** 2)
-    return int(round(setup.packing_guess * v_bed / v_grain))
+
+def _mean_grain_volume(setup: DragSetup) -> float:
+    """(4/3)π r̄³ (1 + spread²): ⟨r³⟩/r̄³ to second order for radii uniform in r̄(1 ± spread)."""
+    return 4.0 / 3.0 * math.pi * setup.grain_radius ** 3 * (1 + setup.radius_spread ** 2)
+
+
+def target_grain_count(setup: DragSetup) -> int:
+    """N = φ (L_x L_y (H − 2r̄) − (4/3)πR³) / ((4/3)π r̄³ (1 + spread²)), φ = setup.packing_guess, H the
+    intended surface height (above the frozen base's top at 2r̄)."""
+    return int(round(setup.packing_guess * _fill_volume(setup, setup.bed_height) / _mean_grain_volume(setup)))
+
+
+def depth_tolerance(setup: DragSetup) -> float:
+    """How far a settled bed's intruder depth may lie from the intended one: one mean grain radius r̄ [m].
+
+    The free surface is only defined to about that (:func:`free_surface_height` averages the top grain of
+    each column, and those tops differ by a grain radius from column to column)."""
+    return setup.grain_radius
+
+
+def misses_depth(setup: DragSetup, intruder_depth: float) -> bool:
+    """Whether a bed whose intruder lies ``intruder_depth`` below its surface misses the intended depth."""
+    return abs(intruder_depth - setup.intruder_depth) > depth_tolerance(setup)
+
+
+def settled_packing(setup: DragSetup, free_grains: int, surface: float) -> float:
+    """The packing fraction a settle reached: φ = N ⟨v⟩ / (L_x L_y (s − 2r̄) − (4/3)πR³) for N free grains
+    under a free surface at height s — the same volume model as :func:`target_grain_count`, so that
+    N' = target_grain_count(φ) fills the bed to the intended height if the grains pack as densely again."""
+    return free_grains * _mean_grain_volume(setup) / _fill_volume(setup, surface)
 
 
 def intruder_position(setup: DragSetup) -> np.ndarray:
@@ -265,9 +293,6 @@ def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = N
         "coordination": float(coordination[-1]) if len(coordination) else float("nan"),
         "settled_by": engine.identity().to_dict(),
     }
-    if abs(info["intruder_depth"] - setup.intruder_depth) > 2 * setup.grain_radius:
-        log.warning("bed: intruder depth %.3f m differs from the intended %.3f m by more than a grain diameter",
-                    info["intruder_depth"], setup.intruder_depth)
     return new, info
 
 
@@ -328,11 +353,7 @@ def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike, checkpoints: str
                 return bed
             except DamagedArtefact as exc:
                 quarantine(final, exc.why)
-        scene, intruder = loose_scene(setup)
-        log.info("bed %s: settling %d particles for up to %.3g s", key, scene.particles.count, scene.duration)
-        work = beds / f".{key}.{owner_tag()}.settle"
-        settled, info = settle(scene, setup, work, checkpoint_dir=saved, checkpoint_every=checkpoint_every)
-        shutil.rmtree(work, ignore_errors=True)
+        settled, intruder, info = _settle_to_depth(setup, key, beds, saved, checkpoint_every)
         info.update({"intruder": intruder, "setup": setup.bed_key(), "format": BED_FORMAT,
                      "particle_count": settled.particles.count, "scene_hash": settled.content_hash})
 
@@ -344,6 +365,44 @@ def prepare_bed(setup: DragSetup, cache_dir: str | os.PathLike, checkpoints: str
         if saved is not None:
             shutil.rmtree(saved, ignore_errors=True)             # the bed is stored: not needed
         return load_bed(final, key)
+
+
+def _settle_to_depth(setup: DragSetup, key: str, beds: Path, saved: Path | None, checkpoint_every):
+    """Settle the bed of ``setup`` until its intruder lies within :func:`depth_tolerance` of the intended depth.
+
+    The grain count comes from ``setup.packing_guess``; grains pack more densely without friction (≈ 0.63
+    at θ = 0° against ≈ 0.59 at θ = 15° here), so one guess cannot fill every bed to the intended height
+    (Table I: the intruder 0.7 m below the surface).  A settle that misses it gives the packing it reached
+    (:func:`settled_packing`), and a bed of the count that packing needs is inserted and settled afresh — the
+    paper's preparation, with a measured count — up to :data:`MAX_SETTLES` settles in all.  Returns (settled
+    Scene, intruder index, info); ``info["settles"]`` lists each settle's packing, grains, depth and wall time.
+    """
+    attempt = setup
+    passes = []
+    for n in range(1, MAX_SETTLES + 1):
+        scene, intruder = loose_scene(attempt)
+        log.info("bed %s: settling %d particles for up to %.3g s (packing guess %.4f, settle %d)", key,
+                 scene.particles.count, scene.duration, attempt.packing_guess, n)
+        work = beds / f".{key}.{owner_tag()}.settle"
+        checkpoints = None if saved is None else saved if n == 1 else saved / f"settle-{n}"
+        settled, info = settle(scene, setup, work, checkpoint_dir=checkpoints, checkpoint_every=checkpoint_every)
+        shutil.rmtree(work, ignore_errors=True)
+        passes.append({"packing_guess": attempt.packing_guess, "free_grains": info["free_grains"],
+                       "intruder_depth": info["intruder_depth"], "wall_time": info["wall_time"]})
+        if not misses_depth(setup, info["intruder_depth"]) or n == MAX_SETTLES:
+            break
+        reached = settled_packing(attempt, info["free_grains"], info["surface_height"])
+        guess = min(max(reached, 0.3), 0.7)
+        log.info("bed %s: intruder %.3f m deep, intended %.3f ± %.3f m; the grains packed to %.4f, settling "
+                 "again with that guess", key, info["intruder_depth"], setup.intruder_depth,
+                 depth_tolerance(setup), reached)
+        attempt = attempt.with_(packing_guess=guess)
+    info["settles"] = passes
+    info["wall_time"] = sum(p["wall_time"] for p in passes)
+    if misses_depth(setup, info["intruder_depth"]):
+        log.warning("bed %s: intruder depth %.3f m after %d settles, intended %.3f ± %.3f m", key,
+                    info["intruder_depth"], len(passes), setup.intruder_depth, depth_tolerance(setup))
+    return settled, intruder, info
 
 
 def drag_scene(bed: Bed, setup: DragSetup) -> Scene:

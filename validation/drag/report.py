@@ -79,20 +79,51 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     return df.sort_values(["engine", "friction_angle", "radius", "speed"]).reset_index(drop=True)
 
 
-def bed_size_label(preset: str, box_x: float, box_y: float, depth: float) -> str:
-    """A bed size as the report names it: preset, periodic box and the intruder's depth below the surface."""
-    return f"{preset} ({box_x:g} × {box_y:g} m, depth {depth:g} m)"
+def bed_size_label(preset: str, box_x: float, box_y: float, depth: float, intended: float | None = None) -> str:
+    """A bed size as the report names it: preset, periodic box and the intruder's depth below the surface —
+    the intended depth, or (``intended`` given) the depth the settled bed reached where it missed that."""
+    if intended is None:
+        return f"{preset} ({box_x:g} × {box_y:g} m, depth {depth:g} m)"
+    return f"{preset} ({box_x:g} × {box_y:g} m, depth {depth:.3f} m, intended {intended:g} m)"
+
+
+def _bed_info(out: Path, job: dict) -> dict | None:
+    """The bed.json of a job's bed: in the store (``out/beds/<key>``), the sweep's cache or the job's bed_dir."""
+    key = str(job.get("bed_key", ""))
+    for directory in (out / "beds" / key, out / "cache" / "beds" / key, Path(job.get("bed_dir") or out / "none")):
+        try:
+            return json.loads((directory / "bed.json").read_text())
+        except (OSError, ValueError):
+            continue
+    return None
 
 
 def _bed_size(out: Path, row: dict) -> dict:
-    """The bed-size columns of a row, from its job's set-up (job.json; checked with the row by load_rows)."""
+    """The bed-size columns of a row, from its job's set-up (job.json; checked with the row by load_rows).
+
+    A bed whose intruder missed the intended depth by more than validation.drag.bed.depth_tolerance (beds of
+    BED_FORMAT < 3, settled once from one packing guess) is another bed size, labelled by its real depth:
+    drag grows with depth, so its runs are never fitted with those of a bed at the intended depth."""
+    from .bed import misses_depth
+    from .presets import DragSetup
+
     try:
-        setup = json.loads((out / "jobs" / str(row.get("key", "")) / "job.json").read_text())["setup"]
+        job = json.loads((out / "jobs" / str(row.get("key", "")) / "job.json").read_text())
+        setup = job["setup"]
         bx, by, depth = float(setup["box_x"]), float(setup["box_y"]), float(setup["intruder_depth"])
     except (OSError, KeyError, TypeError, ValueError):
         return {}
     name = str(row.get("preset") or setup.get("name") or "unnamed")
-    return {"box_x": bx, "box_y": by, "box_area": bx * by, "bed_size": bed_size_label(name, bx, by, depth)}
+    label = bed_size_label(name, bx, by, depth)
+    bed = _bed_info(out, job)
+    try:
+        settled = float(bed["intruder_depth"])
+        intended = DragSetup(intruder_depth=depth, grain_radius=float(setup.get("grain_radius", DragSetup.grain_radius)))
+        if misses_depth(intended, settled):
+            label = bed_size_label(name, bx, by, settled, intended=depth)
+    except (TypeError, KeyError, ValueError):
+        pass
+    return {"box_x": bx, "box_y": by, "box_area": bx * by, "bed_size": label}
 
 
 def _steps_run(out: Path, row: dict) -> dict:

@@ -126,6 +126,47 @@ def test_settled_bed_is_at_rest_packed_and_at_the_intended_depth(tiny_cache):
     assert np.all(p.velocities[p.role != Role.FREE] == 0)
 
 
+def test_settled_packing_is_the_packing_that_the_grain_count_was_chosen_for():
+    """A bed of target_grain_count(φ) grains filled exactly to the intended height packed to φ (rounding of
+    the count aside), and a shallower surface means a denser packing."""
+    for name in ("ci-tiny", "paper-mini", "paper"):
+        s = preset(name)
+        n = target_grain_count(s)
+        assert bedmod.settled_packing(s, n, s.bed_height) == pytest.approx(s.packing_guess, rel=2 / n)
+        assert bedmod.settled_packing(s, n, s.bed_height - 0.05) > s.packing_guess
+        # the count for the packing reached fills the bed to the intended height again
+        reached = bedmod.settled_packing(s, n, s.bed_height - 0.05)
+        refill = target_grain_count(s.with_(packing_guess=reached))
+        assert bedmod.settled_packing(s, refill, s.bed_height) == pytest.approx(reached, rel=2 / n)
+
+
+def test_a_bed_that_misses_its_depth_is_settled_again_with_the_packing_it_reached(tmp_path):
+    """A packing guess far too low (0.45 against the ≈ 0.59 that ci-tiny's grains reach) leaves the intruder
+    ≈ 0.06 m too shallow; the second settle, with the count for the packing the first one reached, puts it
+    within a grain radius of the intended depth."""
+    s = preset("ci-tiny", packing_guess=0.45)
+    bed = prepare_bed(s, tmp_path)
+    first, last = bed.info["settles"][0], bed.info["settles"][-1]
+    assert bedmod.misses_depth(s, first["intruder_depth"]) and first["intruder_depth"] < s.intruder_depth
+    assert len(bed.info["settles"]) >= 2 and not bedmod.misses_depth(s, bed.info["intruder_depth"])
+    assert last["intruder_depth"] == bed.info["intruder_depth"]
+    assert last["free_grains"] == bed.info["free_grains"] > first["free_grains"]
+    assert last["packing_guess"] == pytest.approx(
+        bedmod.settled_packing(s.with_(packing_guess=first["packing_guess"]), first["free_grains"],
+                               s.intruder_height + first["intruder_depth"]), rel=1e-12)
+    assert bed.info["wall_time"] == pytest.approx(sum(p["wall_time"] for p in bed.info["settles"]))
+    # the bed is cached under the set-up's key: loading it does not settle again
+    assert load_bed(tmp_path / "beds" / bed_cache_key(s)).scene.content_hash == bed.scene.content_hash
+
+
+def test_settling_stops_after_the_last_allowed_settle_and_says_the_depth_is_missed(tmp_path, monkeypatch, caplog):
+    monkeypatch.setattr(bedmod, "depth_tolerance", lambda setup: 0.0)       # no bed is ever close enough
+    with caplog.at_level("WARNING"):
+        bed = prepare_bed(preset("ci-tiny"), tmp_path)
+    assert len(bed.info["settles"]) == bedmod.MAX_SETTLES
+    assert f"after {bedmod.MAX_SETTLES} settles" in caplog.text
+
+
 def test_bed_records_the_kernel_that_settled_it(tiny_cache):
     bed = load_bed(tiny_cache / "beds" / bed_cache_key(preset("ci-tiny")))
     assert bed.settled_by == bedmod.settling_engine().identity()

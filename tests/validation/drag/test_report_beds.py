@@ -133,6 +133,19 @@ def store(tmp_path):
     return store
 
 
+def test_a_bed_that_missed_its_intended_depth_is_a_bed_size_of_its_own(store):
+    """The stored bed of the paper runs lies 0.07 m shallower than intended (more than a grain radius): its
+    runs are labelled by the depth they had, and the stored paper-half bed, 0.02 m off, keeps its label."""
+    (store / "beds" / "bed-paper-0.1").mkdir(parents=True)
+    (store / "beds" / "bed-paper-0.1" / "bed.json").write_text(json.dumps({"intruder_depth": 0.63}))
+    (store / "beds" / "bed-paper-half-0.1").mkdir(parents=True)
+    (store / "beds" / "bed-paper-half-0.1" / "bed.json").write_text(json.dumps({"intruder_depth": 0.72}))
+    df = results_table(store)
+    assert set(df["bed_size"]) == {"paper-half (1 × 1 m, depth 0.7 m)",
+                                   "paper (2 × 2 m, depth 0.630 m, intended 0.7 m)",
+                                   "paper-mini (1 × 0.5 m, depth 0.35 m)"}
+
+
 def test_the_finite_size_table_comes_from_the_stored_rows(store):
     df = results_table(store)
     assert set(df["bed_size"]) == {"paper-half (1 × 1 m, depth 0.7 m)", "paper (2 × 2 m, depth 0.7 m)",
