@@ -47,12 +47,13 @@ def pass_runner():
         slot = np.empty(F.CHUNK, np.int64)
         run = np.zeros(7, bodies.pos.dtype)         # the open run's −F on i, torque on i and contact count
         cur = -1
+        uniform = F.uniform_constants(pairs.material, pairs.alpha)
         for start in range(0, last, F.CHUNK):
             count = F._select_contacts(start, min(start + F.CHUNK, last), bodies, pairs, box, buf, slot)
             if passes >= 2:
-                F._gather_contacts(count, bodies, pairs, buf, slot)
+                F._gather_contacts(count, bodies, pairs, uniform, buf, slot)
             if passes >= 3:
-                F._contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
+                F._contact_batch(count, buf, law, bodies.omega, uniform, pairs.cn, pairs.history)
             if passes >= 4:
                 cur = F._add_contacts(count, bodies, pairs, buf, slot, run, cur)
         F.close_run(bodies, run, cur)

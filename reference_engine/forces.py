@@ -11,7 +11,8 @@ The contact law's switches (clamp, spring type, cap, contact-point arm, twist) a
 type (:func:`switches`), so a switched-off branch leaves no code either.
 The state travels in the named structures of :mod:`reference_engine.state` (Bodies, Pairs, Planes, Law, Box).
 The pair loop (:func:`pair_block`) takes the list in chunks of :data:`CHUNK` entries, in four passes that meet
-in one buffer, so that the physics of a chunk's contacts runs as a vectorised loop.
+in one buffer, so that the physics of a chunk's contacts runs as a vectorised loop.  With one material the
+list stores no per-pair constants: the vectorised pass computes them from the two bodies (:func:`listed_constants`).
 Sign conventions: n points from i to j; δ = r_i + r_j − |x_j − x_i|; the relative velocity is that of j's contact
 point relative to i's; the stored tangential state (elastic force for the incremental spring, displacement ξ
 for the total spring) belongs to j, and i receives the opposite.
@@ -104,6 +105,7 @@ def _switches(law):
 
 
 __all__ = ["compute_forces", "contact_force", "velocity_arm", "twist_angle", "pair_constants", "plane_constants",
+           "listed_constants", "listed_normal_stiffness",
            "pair_forces", "pair_forces_threaded", "pair_block",
            "plane_forces_on", "max_overlap_ratio", "JIT"]
 
@@ -311,6 +313,27 @@ def pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
     return kn, kt, (None if alpha is None else cn), mu_p
 
 
+def listed_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu):
+    """The constants a Verlet list carries: (kn, kt, cn, mu, material, alpha) as the fields of ``state.Pairs``.
+
+    With several materials, :func:`pair_constants` per entry, material and alpha None; with one, the per-entry
+    arrays None, material = (E*, G*, μ) and alpha = (α,) (None: elastic) of its only pair: the pair loop
+    computes each contact's constants from its bodies' radii and masses (bit for bit those of
+    :func:`pair_constants`), so the list carries 4 numbers less per entry and a rebuild computes none."""
+    if e_star.shape == (1, 1):
+        material = np.array([e_star[0, 0], g_star[0, 0], mu[0, 0]], e_star.dtype)
+        return None, None, None, None, material, None if alpha is None else alpha[0].copy()
+    return (*pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu), None, None)
+
+
+def listed_normal_stiffness(pairs, radius):
+    """K_n = (4/3)E*√R* of every list entry (Eq. 2) as a float64 array, stored or (one material) computed."""
+    if pairs.material is None:
+        return pairs.kn.astype(np.float64)
+    ri, rj = radius[pairs.i].astype(np.float64), radius[pairs.j].astype(np.float64)
+    return 4.0 / 3.0 * float(pairs.material[0]) * np.sqrt(ri * rj / (ri + rj))
+
+
 @nb.njit(**JIT)
 def _plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
     n, q = radius.shape[0], plane_mat.shape[0]
@@ -342,8 +365,8 @@ def plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu):
 # passes meet in one buffer of rows of CHUNK slots (row r, slot m at r·CHUNK + m: constant distances between
 # rows, so LLVM proves the rows independent without run-time checks).
 CHUNK = 64
-(_DX, _DY, _DZ, _RI, _RJ, _VX, _VY, _VZ, _WIX, _WIY, _WIZ, _WJX, _WJY, _WJZ, _KN, _KT, _CN, _MU, _HX, _HY, _HZ,
- _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ, _NHX, _NHY, _NHZ, _ROWS) = range(34)
+(_DX, _DY, _DZ, _RI, _RJ, _VX, _VY, _VZ, _WIX, _WIY, _WIZ, _WJX, _WJY, _WJZ, _KN, _KT, _CN, _MU, _MI, _MJ, _HX,
+ _HY, _HZ, _FX, _FY, _FZ, _TIX, _TIY, _TIZ, _TJX, _TJY, _TJZ, _NHX, _NHY, _NHZ, _ROWS) = range(36)
 
 
 def load3(buf, row, m, like):
@@ -409,6 +432,80 @@ def _store3(buf, row, m, values):
     return store
 
 
+def uniform_constants(material, alpha):
+    """The one material's (E*, G*, α or None, μ) as scalars from ``Pairs.material`` and ``Pairs.alpha``, or
+    None when the list stores its constants per entry (compile-time choice).  Kept as arrays in Pairs because
+    a threaded loop's arguments cannot hold tuples."""
+
+
+@overload(uniform_constants, inline="always")
+def _uniform_constants(material, alpha):
+    if isinstance(material, types.NoneType):
+        return lambda material, alpha: None
+    if isinstance(alpha, types.NoneType):
+        return lambda material, alpha: (material[0], material[1], None, material[2])
+    return lambda material, alpha: (material[0], material[1], alpha[0], material[2])
+
+
+def gather_constants(buf, m, k, i, j, uniform, kn, kt, cn, mu, mass):
+    """Pass 2's share of the contact constants, into slot m: the stored K_n, 8G*√R*, α√(m*K_n) and μ of list
+    entry k, or with one material (``uniform``) only what pass 3 needs to compute them — the masses of i and
+    j when the contact is damped, nothing when it is elastic (R* comes from the radii already in the buffer)."""
+
+
+@overload(gather_constants, inline="always")
+def _gather_constants(buf, m, k, i, j, uniform, kn, kt, cn, mu, mass):
+    if isinstance(uniform, types.NoneType):
+        def stored(buf, m, k, i, j, uniform, kn, kt, cn, mu, mass):
+            buf[_KN * CHUNK + m] = kn[k]
+            buf[_KT * CHUNK + m] = kt[k]
+            store1(buf, _CN, m, entry(cn, k))
+            buf[_MU * CHUNK + m] = mu[k]
+        return stored
+    if isinstance(uniform.types[2], types.NoneType):
+        return lambda buf, m, k, i, j, uniform, kn, kt, cn, mu, mass: None
+
+    def masses(buf, m, k, i, j, uniform, kn, kt, cn, mu, mass):
+        buf[_MI * CHUNK + m] = mass[i]
+        buf[_MJ * CHUNK + m] = mass[j]
+    return masses
+
+
+# contact.py's formulas inlined into Numba's IR: called as compiled functions they keep LLVM from vectorising
+# pass 3's loop (measured: scalar code, 60 against 36 ns per contact)
+_inlined = {f.__name__: nb.njit(inline="always", **JIT)(f.py_func) for f in
+            (effective_radius, effective_mass, hertz_prefactor, mindlin_prefactor, damping_prefactor)}
+_r_star, _m_star = _inlined["effective_radius"], _inlined["effective_mass"]
+_kn_of, _kt_of, _cn_of = _inlined["hertz_prefactor"], _inlined["mindlin_prefactor"], _inlined["damping_prefactor"]
+
+
+def batch_constants(buf, m, ri, rj, uniform, cn):
+    """Pass 3's contact constants of slot m: (K_n, 8G*√R*, α√(m*K_n) or None (elastic), μ) — read from the
+    buffer, or with one material (``uniform`` = (E*, G*, α, μ)) computed from R* = r_i r_j/(r_i + r_j) and
+    m* as :func:`pair_constants` computes them (Eqs. 2, 3, 5), rounded to the buffer's precision as a
+    stored constant is, so both give the same bits."""
+
+
+@overload(batch_constants, inline="always")
+def _batch_constants(buf, m, ri, rj, uniform, cn):
+    if isinstance(uniform, types.NoneType):
+        return lambda buf, m, ri, rj, uniform, cn: (buf[_KN * CHUNK + m], buf[_KT * CHUNK + m],
+                                                     load1(buf, _CN, m, cn), buf[_MU * CHUNK + m])
+    real = nb.np.numpy_support.as_dtype(buf.dtype).type
+    if isinstance(uniform.types[2], types.NoneType):
+        def elastic(buf, m, ri, rj, uniform, cn):
+            r_star = _r_star(ri, rj)
+            return real(_kn_of(uniform[0], r_star)), real(_kt_of(uniform[1], r_star)), None, real(uniform[3])
+        return elastic
+
+    def damped(buf, m, ri, rj, uniform, cn):
+        r_star = _r_star(ri, rj)
+        k_n = real(_kn_of(uniform[0], r_star))
+        m_star = _m_star(buf[_MI * CHUNK + m], buf[_MJ * CHUNK + m])
+        return k_n, real(_kt_of(uniform[1], r_star)), real(_cn_of(uniform[2], m_star, k_n)), real(uniform[3])
+    return damped
+
+
 def to_forget(flags, k, touching):
     """1 when entry k's tangential state must be forgotten now, else 0: without contact flags (None) every
     entry apart; with them only one whose contact has just opened (its flag set, not touching now), and the
@@ -469,9 +566,10 @@ def _select_contacts(first, last, bodies, pairs, box, buf, slot):
 
 
 @nb.njit(**JIT)
-def _gather_contacts(count, bodies, pairs, buf, slot):
+def _gather_contacts(count, bodies, pairs, uniform, buf, slot):
     """Pass 2: the rest of what the physics of contacts 0 ≤ m < count needs — v_j − v_i, ω_i, ω_j, the
-    pair's constants and tangential state (rows absent with their terms)."""
+    pair's constants (or with one material, ``uniform``, what computes them) and tangential state (rows
+    absent with their terms)."""
     vel, omega = bodies.vel, bodies.omega
     for m in range(count):
         k = slot[m]
@@ -482,19 +580,17 @@ def _gather_contacts(count, bodies, pairs, buf, slot):
         buf[_VZ * CHUNK + m] = vel[j, 2] - vel[i, 2]
         store3(buf, _WIX, m, row3(omega, i))
         store3(buf, _WJX, m, row3(omega, j))
-        buf[_KN * CHUNK + m] = pairs.kn[k]
-        buf[_KT * CHUNK + m] = pairs.kt[k]
-        store1(buf, _CN, m, entry(pairs.cn, k))
-        buf[_MU * CHUNK + m] = pairs.mu[k]
+        gather_constants(buf, m, k, i, j, uniform, pairs.kn, pairs.kt, pairs.cn, pairs.mu, bodies.mass)
         store3(buf, _HX, m, row3(pairs.history, k))
 
 
 @nb.njit(**JIT)
-def _contact_batch(count, buf, law, omega, cn, history):
+def _contact_batch(count, buf, law, omega, uniform, cn, history):
     """Pass 3: the contact forces of slots 0 ≤ m < count, from the buffer into the buffer — only scalars and
     rows of one array, so LLVM vectorises it.  ``omega``, ``cn``, ``history`` only say (by their type) which
     terms exist.  Writes the force on j, the torques on i and j ((arm_i n) × (−F_t), (−arm_j n) × F_t) and the
-    new tangential state."""
+    new tangential state.  ``uniform`` and ``cn`` say where the contact constants come from (see
+    :func:`batch_constants`)."""
     clamp, spring_total, cap_total = switches(law)[:3]
     for m in range(count):
         dx, dy, dz = buf[_DX * CHUNK + m], buf[_DY * CHUNK + m], buf[_DZ * CHUNK + m]
@@ -509,10 +605,9 @@ def _contact_batch(count, buf, law, omega, cn, history):
         zero = 0.0 * dx
         rvx, rvy, rvz = relative_velocity((zero, zero, zero), load3(buf, _VX, m, dx), wi, wj, nx, ny, nz,
                                           velocity_arm(law, ri, arm_i), velocity_arm(law, rj, arm_j))
-        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, buf[_KN * CHUNK + m],
-                                                         buf[_KT * CHUNK + m], load1(buf, _CN, m, cn),
-                                                         buf[_MU * CHUNK + m],
-                                                         law.ct_ratio, clamp, spring_total, cap_total, law.dt,
+        k_n, kt_prefactor, damping, mu = batch_constants(buf, m, ri, rj, uniform, cn)
+        fx, fy, fz, tx, ty, tz, h = contact_force_inline(nx, ny, nz, delta, rvx, rvy, rvz, k_n, kt_prefactor,
+                                                         damping, mu, law.ct_ratio, clamp, spring_total, cap_total, law.dt,
                                                          twist_angle(law, wi, wj, nx, ny, nz),
                                                          load3(buf, _HX, m, history))
         buf[_FX * CHUNK + m] = fx
@@ -575,10 +670,11 @@ def pair_block(first, last, bodies, pairs, law, box):
     slot = np.empty(CHUNK, np.int64)
     run = np.zeros(7, dtype)                  # the open run's −F on i, torque on i and contact count
     cur = -1
+    uniform = uniform_constants(pairs.material, pairs.alpha)
     for start in range(first, last, CHUNK):
         count = _select_contacts(start, min(start + CHUNK, last), bodies, pairs, box, buf, slot)
-        _gather_contacts(count, bodies, pairs, buf, slot)
-        _contact_batch(count, buf, law, bodies.omega, pairs.cn, pairs.history)
+        _gather_contacts(count, bodies, pairs, uniform, buf, slot)
+        _contact_batch(count, buf, law, bodies.omega, uniform, pairs.cn, pairs.history)
         cur = _add_contacts(count, bodies, pairs, buf, slot, run, cur)
     close_run(bodies, run, cur)
 
@@ -705,8 +801,8 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
               bool(radius_arm), bool(twist), dtype(dt))
     pair_i = np.asarray(pair_i, np.int32)
     pair_j = np.asarray(pair_j, np.int32)
-    kn, kt, cn, mu_p = pair_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
-    pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, history, contact_flags(history),
+    kn, kt, cn, mu_p, one, one_alpha = listed_constants(pair_i, pair_j, radius, mass, mat, e_star, g_star, alpha, mu)
+    pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, one, one_alpha, history, contact_flags(history),
                   np.array([0, len(pair_i), len(pair_i)], np.int64), pos, dtype(0.0))
     pair_forces(bodies, pairs, law, box)
     if plane_normal is not None:

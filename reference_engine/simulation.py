@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checkpoint import Checkpointing, CheckpointMismatch, RunState, mismatch, system_fingerprint
-from .forces import all_plane_forces, max_overlap_ratio, pair_constants, pair_forces, plane_constants
+from .forces import (all_plane_forces, listed_constants, listed_normal_stiffness, max_overlap_ratio, pair_forces,
+                     plane_constants)
 from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
 from .progress import Progress, wants_bar
@@ -218,9 +219,9 @@ def _listed_pairs(system: System, pair_i, pair_j, history, blocks, built_at) -> 
     """The Pairs structure of a list already in its slab order (fresh, or restored from a checkpoint)."""
     pair_i = pair_i.astype(np.int32)
     pair_j = pair_j.astype(np.int32)
-    kn, kt, cn, mu = pair_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat, system.e_star,
-                                    system.g_star, system.alpha, system.mu)
-    return Pairs(pair_i, pair_j, kn, kt, cn, mu, history, contact_flags(history), blocks, built_at,
+    kn, kt, cn, mu, material, alpha = listed_constants(pair_i, pair_j, system.radius, system.mass_eff, system.mat,
+                                                       system.e_star, system.g_star, system.alpha, system.mu)
+    return Pairs(pair_i, pair_j, kn, kt, cn, mu, material, alpha, history, contact_flags(history), blocks, built_at,
                  system.dtype.type(system.skin))
 
 
@@ -288,7 +289,7 @@ def energy_scale(system: System, bodies: Bodies, pairs: Pairs, box: Box) -> floa
         lengths = system.lengths.astype(np.float64)
         d[:, per] -= lengths[per] * np.round(d[:, per] / lengths[per])
         delta = np.maximum(system.radius[i] + system.radius[j] - np.linalg.norm(d, axis=1), 0.0)
-        e += float(np.sum(0.4 * pairs.kn.astype(np.float64) * delta ** 2.5))
+        e += float(np.sum(0.4 * listed_normal_stiffness(pairs, system.radius) * delta ** 2.5))
     if system.gravity is not None:
         g = system.gravity.astype(np.float64)
         gn = float(np.linalg.norm(g))

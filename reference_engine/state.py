@@ -15,7 +15,11 @@ Fields, all SI:
     or None (no rotation), contacts (N,) int: the accumulators of the current state; gravity (3,) or None.
 ``Pairs`` — the Verlet list and what each entry carries
     i, j (P,) int32 with i < j; kn (P,) K_n = (4/3)E*√R* (Eq. 2); kt (P,) 8G*√R* (Eq. 5); cn (P,) α√(m*K_n)
-    (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); history (P, 3) tangential state or None (no
+    (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); material, alpha: None, or — in a scene of one material —
+    (E*, G*, μ) (3,) and (α,) (1,) (alpha None: elastic) of that material, and then kn, kt, cn, mu are None:
+    the pass computes each contact's constants from R* and m* of its two bodies instead of reading four stored
+    ones (the list carries 4 numbers less per entry; ``reference_engine.forces.listed_constants``); history (P, 3)
+    tangential state or None (no
     friction); in_contact (P,) uint8 or None (no friction): 1 where the entry was in contact in the last
     force pass — every row of ``history`` that is not zero has it set (see ``contact_flags``), so the pass
     forgets the history of the entries whose contact has just opened without reading the others;
@@ -48,8 +52,8 @@ __all__ = ["Bodies", "Pairs", "Planes", "Law", "Box", "contact_flags"]
 
 Bodies = namedtuple("Bodies", ["pos", "vel", "omega", "radius", "mass", "inv_mass", "inv_inertia", "role",
                                "force", "torque", "contacts", "gravity"])
-Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "history", "in_contact", "blocks", "built_at",
-                             "skin"])
+Pairs = namedtuple("Pairs", ["i", "j", "kn", "kt", "cn", "mu", "material", "alpha", "history", "in_contact",
+                             "blocks", "built_at", "skin"])
 Planes = namedtuple("Planes", ["point", "normal", "kn", "kt", "cn", "mu", "history"])
 _LawFields = namedtuple("Law", ["ct_ratio", "clamp", "spring_total", "cap_total", "radius_arm", "twist", "dt"])
 

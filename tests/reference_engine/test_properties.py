@@ -46,8 +46,11 @@ def two_body_contacts(draw, overlapping=True):
 
 
 def overlap(c):
-    """δ as the kernel sees it, from the rounded positions (c["delta"] is the intended value)."""
-    return float(c["radius"].sum() - np.linalg.norm(c["pos"][1] - c["pos"][0]))
+    """δ as the kernel sees it, from the rounded positions (c["delta"] is the intended value), by the kernel's
+    own sum √(dx² + dy² + dz²): at δ ~ 1e-9 r the last bit of |x_j − x_i| is a 1e-11 share of δ, which
+    np.linalg.norm (another summation) would put into every stiffness derived from it."""
+    d = c["pos"][1] - c["pos"][0]
+    return float(c["radius"][0] + c["radius"][1] - math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
 
 
 def forces_of(c, pos=None, vel=None, omega=None, history=None):
