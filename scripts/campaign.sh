@@ -3,7 +3,8 @@
 # per job and WORKERS jobs at once (default: one per core — two single-thread jobs side by side keep 0.95 of
 # their speed each on the 2-core machine, one 2-thread job 0.76: README "Performance"), adaptive run length to
 # a 3 % interval, checkpoints every 2 minutes.  Resumable: rerun it after a kill or in a later session with the
-# same OUT and finished jobs load from OUT, a killed one resumes from its checkpoint.
+# same OUT and finished jobs load from OUT, a killed one resumes from its checkpoint; on a new machine the jobs
+# that the results store already holds (same drag scene, set-up and options, any kernel) are taken from it.
 # Then: .venv/bin/dragbench store add OUT/<preset> && .venv/bin/dragbench report --store results/campaign
 #
 #   [WORKERS=N] scripts/campaign.sh [OUT]        (default OUT: dragbench-out/campaign)
@@ -15,7 +16,8 @@ WORKERS=${WORKERS:-$(nproc)}
 run() {  # preset, Froude numbers, friction angle
   echo "=== $(date -u +%FT%TZ) $1 Fr=$2 θ=$3 ($(git log --oneline -1 2>/dev/null || echo no git))"
   .venv/bin/dragbench drag --preset "$1" --engines reference --radii 0.1 --froude "$2" --friction "$3" \
-      --target-ci 0.03 --checkpoint-every 120 --out "$OUT/$1" --workers "$WORKERS" --json
+      --target-ci 0.03 --checkpoint-every 120 --out "$OUT/$1" --workers "$WORKERS" --json \
+      --skip-stored results/campaign
 }
 # the finite-size study's beds (θ = 15°, Fr = 0.5, 1, 2 first), then the curves; θ-major order within a call
 run paper-small 1,2,0.5 15

@@ -72,6 +72,10 @@ def register(sub) -> None:
     p.add_argument("--bed", type=Path,
                    help="a settled bed's directory to use for every job, e.g. one settled by an older kernel "
                         "(none: settle or reuse the cached bed of the current kernel)")
+    p.add_argument("--skip-stored", type=Path, metavar="STORE",
+                   help="a results store (or another sweep's OUT): its finished jobs that measured what a job of "
+                        "this sweep would (same engine, drag scene bit for bit, set-up and options; any kernel "
+                        "version) are copied into OUT instead of run again")
     p.add_argument("--no-report", action="store_true", help="do not rebuild the report after the sweep")
     p.add_argument("--json", action="store_true", help="print one JSON object per job as it finishes")
     p.set_defaults(func=drag)
@@ -216,7 +220,12 @@ def drag(args) -> int:
         check_scheduler(args.scheduler)
     engines = available_engines(_with_config_engines(args), "drag")
     out = JsonLines(enabled=args.json)
+    stored = getattr(args, "skip_stored", None)
+    if stored is not None and not (Path(stored) / "jobs").is_dir():
+        raise ValueError(f"skip_stored = {str(stored)!r}: no jobs/ directory there (expected a results store, "
+                         "e.g. results/campaign, or a sweep's OUT)")
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
+                 stored=stored,
                  checkpoint_every=getattr(args, "checkpoint_every", None), on_result=lambda row: out(job_summary(row)))
     if not getattr(args, "cluster", None):
         for flag in ("cluster_queue", "cluster_account"):

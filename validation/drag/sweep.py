@@ -105,6 +105,7 @@ class Job:
     bed_dir: str = ""         #: the settled bed's directory (in the bed cache, or a named bed)
     contact_model: dict | None = None   #: like-for-like jobs: the drag run's ContactModel fields (bed unchanged)
     label: str = ""                     #: the row's engine label when it differs from ``engine``
+    scene_hash: str = ""                #: content hash of the drag run's Scene (bed, intruder, run times)
 
     def to_dict(self) -> dict:
         d = {"engine": self.engine, "setup": _setup_dict(self.setup), "options": self.options,
@@ -334,7 +335,7 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
         scene = drag_scene(loaded[bk], s)
         for e in engines:
             jobs.append(Job(e, s, engine_options(e, mpi, timeout, checkpoint_every), identities[e],
-                            job_key(scene.content_hash, identities[e], s), bk, bdir))
+                            job_key(scene.content_hash, identities[e], s), bk, bdir, scene_hash=scene.content_hash))
     return jobs
 
 
@@ -606,7 +607,7 @@ class SweepOutcome:
     cached: list[str]         #: keys loaded from earlier runs
 
 
-def like_for_like_jobs(jobs: list[Job], out: Path) -> list[Job]:
+def like_for_like_jobs(jobs: list[Job], out: Path, where: dict[str, Path] | None = None) -> list[Job]:
     """Reference-engine jobs that run another engine's *realized* contact model on the same bed.
 
     For every finished job of an engine that ran a closest model (``deviations`` in its Result metadata),
@@ -614,7 +615,9 @@ def like_for_like_jobs(jobs: list[Job], out: Path) -> list[Job]:
     uses that engine's realized ContactModel (metadata['contact_model']), labelled
     ``reference (<engine> model)``.  Pairing it with the engine separates "same model, two codes" from
     "same code, two models" (the reference job with the requested model); see validation/drag/analysis.py.
+    ``where``: the directory of a finished job that is not ``out/jobs/<key>`` (one taken from a store).
     """
+    where = where or {}
     refs = {(j.bed_key, _setup_json(j.setup)): j for j in jobs if j.engine == "reference" and j.contact_model is None}
     extra = {}
     for j in jobs:
@@ -622,15 +625,71 @@ def like_for_like_jobs(jobs: list[Job], out: Path) -> list[Job]:
         if j.engine == "reference" or j.contact_model is not None or ref is None:
             continue
         try:
-            row, ref_row = load_row(out / "jobs" / j.key, j.key), load_row(out / "jobs" / ref.key, ref.key)
+            row = load_row(where.get(j.key, out / "jobs" / j.key))
+            ref_row = load_row(where.get(ref.key, out / "jobs" / ref.key))
         except DamagedArtefact:
             continue                         # not finished (failed or damaged): nothing to match yet
         model = json.loads(row.get("realized_model") or "{}")
         if not row.get("deviations") or not model:
             continue
         key = job_key(ref_row["scene_hash"], ref.identity, ref.setup, model)
-        extra[key] = dataclasses.replace(ref, contact_model=model, label=f"reference ({j.engine} model)", key=key)
+        extra[key] = dataclasses.replace(ref, contact_model=model, label=f"reference ({j.engine} model)", key=key,
+                                         scene_hash=ref_row["scene_hash"])
     return list(extra.values())
+
+
+#: engine options that change how a run is carried out, not what it computes
+RUN_ONLY_OPTIONS = ("progress", "timeout", "checkpoint_every", "checkpoint_dir")
+
+
+def measured_point(engine: str, scene_hash: str, setup: dict, contact_model: dict | None, options: dict) -> str:
+    """What a drag job measures, whatever kernel or binary version ran it: the engine, its drag Scene's content
+    hash (the settled bed bit for bit, the intruder, the run times), the set-up, the contact model of a
+    like-for-like job and the engine options that change the computation (``mpi_ranks``, ``closest``)."""
+    kept = {k: v for k, v in (options or {}).items() if k not in RUN_ONLY_OPTIONS}
+    return json.dumps([engine, scene_hash, setup, contact_model, kept], sort_keys=True, default=str)
+
+
+def stored_points(store: str | os.PathLike) -> dict[str, Path]:
+    """The finished jobs of a results store (or another sweep's output) by :func:`measured_point`; a damaged
+    one is logged and left out."""
+    index = {}
+    for d in finished_job_dirs(store):
+        try:
+            row = load_row(d)
+            job = read_sealed_json(d / "job.json", d.name)
+        except DamagedArtefact as exc:
+            log.warning("sweep: stored job %s left out: %s %s", d, exc.path.name, exc.why)
+            continue
+        index[measured_point(job["engine"], row.get("scene_hash", ""), job["setup"], job.get("contact_model"),
+                             job.get("options", {}))] = d
+    return index
+
+
+def take_stored(jobs: list[Job], done: dict, where: dict, out: Path, index: dict[str, Path]) -> list[str]:
+    """Jobs not finished in ``out`` that a store measured already: its job is copied into ``out/jobs`` under its
+    own key (atomically; its row then stands for the job in ``done``, its directory in ``where``).  Returns
+    the keys taken."""
+    taken = []
+    for j in jobs:
+        if j.key in done or not j.scene_hash:
+            continue
+        src = index.get(measured_point(j.engine, j.scene_hash, _setup_dict(j.setup), j.contact_model, j.options))
+        if src is None:
+            continue
+        dst = out / "jobs" / src.name
+        if not job_complete(src.name)(dst):
+            atomic_directory(dst, lambda tmp, src=src: shutil.copytree(src, tmp, dirs_exist_ok=True),
+                             complete=job_complete(src.name))
+        try:
+            done[j.key] = load_row(dst)
+        except DamagedArtefact as exc:
+            quarantine(dst, f"{exc.path.name}: {exc.why}")
+            continue
+        where[j.key] = dst
+        taken.append(j.key)
+        log.info("sweep: %s %s taken from %s (job %s)", j.engine, j.setup.name, src.parent.parent, src.name)
+    return taken
 
 
 def _setup_json(setup: DragSetup) -> str:
@@ -641,7 +700,7 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
               timeout: float | None = None, on_result=None, like_for_like: bool = True,
-              checkpoint_every: float | None = None) -> SweepOutcome:
+              checkpoint_every: float | None = None, stored: str | os.PathLike | None = None) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
 
     With ``like_for_like`` (default) a second pass runs the :func:`like_for_like_jobs` of the first.
@@ -652,6 +711,10 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     [s] per engine run (None: each engine's default for the scene); a run past it is a failed job
     (EngineTimeout) and the sweep goes on.  ``checkpoint_every`` [s] of wall time between two checkpoints of
     a reference-engine run (None: the engine's default, 300 s; 0: none), which a killed job resumes from.
+    ``stored``: a results store (or another sweep's output) whose finished jobs measured what a job would
+    (:func:`measured_point`: same engine, drag Scene bit for bit, set-up and options — any kernel version) are
+    copied into ``out`` and stand for it instead of running it again: a campaign resumes on a new machine
+    from its store, once its beds are settled again.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
@@ -676,8 +739,12 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
                 done[j.key] = load_row(out / "jobs" / j.key, j.key)
             except DamagedArtefact as exc:
                 quarantine(out / "jobs" / j.key, f"{exc.path.name}: {exc.why}")
+    where: dict[str, Path] = {}
+    index = stored_points(stored) if stored is not None else {}
+    take_stored(jobs, done, where, out, index)
     todo = [j for j in jobs if j.key not in done]
-    log.info("sweep: %d jobs, %d cached, %d to run", len(jobs), len(done), len(todo))
+    log.info("sweep: %d jobs, %d cached (%d from %s), %d to run", len(jobs), len(done), len(where),
+             stored or "no store", len(todo))
     if on_result is not None:
         for j in jobs:
             if j.key in done:
@@ -688,8 +755,13 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
         results = _run_all(_Executor(workers, scheduler), run_job,
                            [(j.to_dict(), str(out), str(cache_dir)) for j in todo], "drag", each)
     if like_for_like:
-        extra, more = like_for_like_jobs(jobs, out), []
+        extra, more = like_for_like_jobs(jobs, out, where), []
+        take_stored(extra, done, where, out, index)
         for j in extra:
+            if j.key in where:
+                if on_result is not None:
+                    on_result({**done[j.key], "cached": True})
+                continue
             if (out / "jobs" / j.key).exists():
                 try:
                     done[j.key] = load_row(out / "jobs" / j.key, j.key)
@@ -707,7 +779,7 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     rows = []
     for j in jobs:
         try:
-            rows.append(load_row(out / "jobs" / j.key, j.key))
+            rows.append(load_row(where.get(j.key, out / "jobs" / j.key)))
         except DamagedArtefact:
             continue
     failed = [r for r in results if r.get("status") == "failed"]

@@ -133,3 +133,54 @@ def test_a_damaged_stored_job_is_left_out_of_the_store_report_and_said_so(tiny_s
     assert f"damaged cache entry {victim}" in caplog.text and "left out" in caplog.text
     assert "recomputed" not in caplog.text.split("left out")[0]
     assert len(pd.read_csv(store / "report" / "results.csv")) == 1
+
+
+def test_a_sweep_on_another_kernel_takes_what_the_store_measured_and_runs_the_rest(tiny_sweep, tmp_path,
+                                                                                   monkeypatch, caplog):
+    """A campaign resumed on a new machine by a changed kernel: its bed is settled again (a new key, the same
+    bits), the two stored points are copied from the store instead of run, the new point runs, and a stored job
+    that is damaged is left out (said so) and run again."""
+    import shutil
+
+    import reference_engine
+    from adapters.reference import ReferenceEngine
+    from validation.drag import sweep as sweep_mod
+
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    stored = {r["speed"]: r for r in store_rows(store)}
+    copy = tmp_path / "reference_engine"
+    shutil.copytree(reference_engine.__path__[0], copy, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(copy / "forces.py", "a") as fh:
+        fh.write("\n# a kernel edit\n")
+    own = ReferenceEngine().source_paths()[0]
+    monkeypatch.setattr(ReferenceEngine, "source_paths", lambda self: (own, copy))
+    setups = grid(preset("ci-tiny"), [0.05], [0.5, 1.0, 1.5], [15.0])
+    out = tmp_path / "resumed"
+    res = run_sweep(setups, ["reference"], out, workers=0, stored=store)
+    assert not res.failed and len(res.ran) == 1 and len(res.cached) == 2 and len(res.rows) == 3
+    rows = {r["speed"]: r for r in res.rows}
+    for v in (0.5, 1.0):
+        assert rows[v]["key"] == stored[v]["key"] and rows[v]["mean_force"] == stored[v]["mean_force"]
+        assert (out / "jobs" / stored[v]["key"] / "measurement.json").exists()
+    assert rows[1.5]["key"] not in {r["key"] for r in stored.values()}
+    assert rows[1.5]["source_fingerprint"] != stored[0.5]["source_fingerprint"]      # run by the edited kernel
+    # again: nothing runs; the sweep's own output now holds all three
+    assert run_sweep(setups, ["reference"], out, workers=0, stored=store).ran == []
+    assert len(load_rows(out)) == 3
+    # a damaged stored job is not taken: it runs
+    victim = store / "jobs" / stored[0.5]["key"] / "measurement.json"
+    victim.write_text(victim.read_text().replace('"mean_force": ', '"mean_force": 1', 1))
+    with caplog.at_level("WARNING"):
+        again = run_sweep(setups[:1], ["reference"], tmp_path / "third", workers=0, stored=store)
+    assert len(again.ran) == 1 and "left out" in caplog.text and not again.failed
+    assert sweep_mod.measured_point("reference", "abc", {"a": 1}, None, {"closest": True, "progress": False}) == \
+        sweep_mod.measured_point("reference", "abc", {"a": 1}, None, {"closest": True, "checkpoint_every": 5.0})
+
+
+def test_skip_stored_must_be_a_store(tmp_path):
+    args = _parser().parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference", "--skip-stored",
+                                 str(tmp_path / "nowhere"), "--out", str(tmp_path / "out")])
+    with pytest.raises(ValueError, match=r"^skip_stored = '.*nowhere': no jobs/ directory there"):
+        args.func(args)
+    assert not (tmp_path / "out").exists()
