@@ -19,7 +19,8 @@ run() {  # preset, Froude numbers, friction angle
       --target-ci 0.03 --checkpoint-every 120 --out "$OUT/$1" --workers "$WORKERS" --json \
       --skip-stored results/campaign
 }
-# the finite-size study's beds (θ = 15°, Fr = 0.5, 1, 2 first), then the curves; θ-major order within a call
+# the paper-scale curves first (the campaign's point; θ-major order within a call), then the finite-size
+# study's smaller beds (θ = 15°; Fr = 0.5, 1, 2 are what the size table needs)
+run paper 1,2,0.5,0.25,0.75,1.5,3,4 15,0
 run paper-small 1,2,0.5 15
 run paper-half 1,2,0.5,3,4,0.25,0.75,1.5 15
-run paper 1,2,0.5,0.25,0.75,1.5,3,4 15,0
