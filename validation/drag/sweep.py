@@ -666,30 +666,39 @@ def stored_points(store: str | os.PathLike) -> dict[str, Path]:
     return index
 
 
-def take_stored(jobs: list[Job], done: dict, where: dict, out: Path, index: dict[str, Path]) -> list[str]:
-    """Jobs not finished in ``out`` that a store measured already: its job is copied into ``out/jobs`` under its
-    own key (atomically; its row then stands for the job in ``done``, its directory in ``where``).  Returns
-    the keys taken."""
-    taken = []
-    for j in jobs:
-        if j.key in done or not j.scene_hash:
-            continue
-        src = index.get(measured_point(j.engine, j.scene_hash, _setup_dict(j.setup), j.contact_model, j.options))
-        if src is None:
-            continue
-        dst = out / "jobs" / src.name
-        if not job_complete(src.name)(dst):
-            atomic_directory(dst, lambda tmp, src=src: shutil.copytree(src, tmp, dirs_exist_ok=True),
-                             complete=job_complete(src.name))
+def take_stored(j: Job, done: dict, where: dict, out: Path, index: dict[str, Path]) -> bool:
+    """Whether a store measured job ``j`` already (``index``: :func:`stored_points`): its job is then copied into
+    ``out/jobs`` under its own key (atomically), its row stands for ``j`` in ``done`` and its directory in
+    ``where``."""
+    src = index.get(measured_point(j.engine, j.scene_hash, _setup_dict(j.setup), j.contact_model, j.options)) \
+        if j.scene_hash else None
+    if src is None:
+        return False
+    dst = out / "jobs" / src.name
+    if not job_complete(src.name)(dst):
+        atomic_directory(dst, lambda tmp: shutil.copytree(src, tmp, dirs_exist_ok=True),
+                         complete=job_complete(src.name))
+    try:
+        done[j.key] = load_row(dst)
+    except DamagedArtefact as exc:
+        quarantine(dst, f"{exc.path.name}: {exc.why}")
+        return False
+    where[j.key] = dst
+    log.info("sweep: %s %s taken from %s (job %s)", j.engine, j.setup.name, src.parent.parent, src.name)
+    return True
+
+
+def finished(j: Job, done: dict, where: dict, out: Path, index: dict[str, Path]) -> bool:
+    """Whether job ``j`` is finished — in ``out`` (a damaged copy is moved aside) or else in the store
+    (:func:`take_stored`) — with its row put in ``done``."""
+    path = out / "jobs" / j.key
+    if path.exists():
         try:
-            done[j.key] = load_row(dst)
+            done[j.key] = load_row(path, j.key)
+            return True
         except DamagedArtefact as exc:
-            quarantine(dst, f"{exc.path.name}: {exc.why}")
-            continue
-        where[j.key] = dst
-        taken.append(j.key)
-        log.info("sweep: %s %s taken from %s (job %s)", j.engine, j.setup.name, src.parent.parent, src.name)
-    return taken
+            quarantine(path, f"{exc.path.name}: {exc.why}")
+    return take_stored(j, done, where, out, index)
 
 
 def _setup_json(setup: DragSetup) -> str:
@@ -733,15 +742,10 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
                 timeout=timeout, checkpoint_every=checkpoint_every)
     done: dict[str, dict] = {}
-    for j in jobs:
-        if (out / "jobs" / j.key).exists():
-            try:
-                done[j.key] = load_row(out / "jobs" / j.key, j.key)
-            except DamagedArtefact as exc:
-                quarantine(out / "jobs" / j.key, f"{exc.path.name}: {exc.why}")
-    where: dict[str, Path] = {}
+    where: dict[str, Path] = {}          # jobs taken from the store: their directories
     index = stored_points(stored) if stored is not None else {}
-    take_stored(jobs, done, where, out, index)
+    for j in jobs:
+        finished(j, done, where, out, index)
     todo = [j for j in jobs if j.key not in done]
     log.info("sweep: %d jobs, %d cached (%d from %s), %d to run", len(jobs), len(done), len(where),
              stored or "no store", len(todo))
@@ -756,21 +760,11 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
                            [(j.to_dict(), str(out), str(cache_dir)) for j in todo], "drag", each)
     if like_for_like:
         extra, more = like_for_like_jobs(jobs, out, where), []
-        take_stored(extra, done, where, out, index)
         for j in extra:
-            if j.key in where:
-                if on_result is not None:
-                    on_result({**done[j.key], "cached": True})
-                continue
-            if (out / "jobs" / j.key).exists():
-                try:
-                    done[j.key] = load_row(out / "jobs" / j.key, j.key)
-                    if on_result is not None:
-                        on_result({**done[j.key], "cached": True})
-                    continue
-                except DamagedArtefact as exc:
-                    quarantine(out / "jobs" / j.key, f"{exc.path.name}: {exc.why}")
-            more.append(j)
+            if not finished(j, done, where, out, index):
+                more.append(j)
+            elif on_result is not None:
+                on_result({**done[j.key], "cached": True})
         if more:
             log.info("sweep: %d like-for-like reference jobs", len(more))
             results += _run_all(_Executor(workers, scheduler), run_job,
