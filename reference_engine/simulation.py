@@ -91,6 +91,18 @@ class System:
         return self.pos.dtype
 
 
+def sphere_masses(radii: np.ndarray, densities: np.ndarray) -> np.ndarray:
+    """m = (4/3) π r³ ρ of each sphere (float64 in, float64 out).
+
+    r³ comes from the C library's ``pow``, one radius at a time, not from NumPy's power loop: NumPy picks
+    that loop by the CPU (its AVX-512 one differs from libm by an ulp for about 5 % of radii), and one ulp
+    in a mass is enough for a chaotic run of 10⁵ steps — a bed's settle — to end as another bed on another
+    machine.  libm's r³ is what NumPy's loop gives on CPUs without AVX-512, so beds settled there stay the
+    same; the exactly rounded cube would not (glibc's ``pow`` misses it for ≈ 0.1 % of radii)."""
+    cubes = np.array([math.pow(r, 3.0) for r in radii.tolist()], np.float64)
+    return 4.0 / 3.0 * np.pi * cubes * densities
+
+
 def make_system(positions, radii, velocities, angular_velocities, role, material, densities, e_star, g_star,
                 alpha, mu, *, gravity=None, ct_ratio=None, lower=(0, 0, 0), upper=(1, 1, 1),
                 periodic=(False, False, False), plane_point=None, plane_normal=None, plane_material=None,
@@ -109,8 +121,8 @@ def make_system(positions, radii, velocities, angular_velocities, role, material
     radii = np.array(radii, dtype)
     role = np.array(role, np.int64)
     material = np.array(material, np.int64)
-    mass = (4.0 / 3.0 * np.pi * radii.astype(np.float64) ** 3 * np.asarray(densities, float)[material]).astype(dtype)
-    inertia = (0.4 * mass.astype(np.float64) * radii.astype(np.float64) ** 2).astype(dtype)
+    mass = sphere_masses(radii.astype(np.float64), np.asarray(densities, float)[material]).astype(dtype)
+    inertia = (0.4 * mass.astype(np.float64) * np.square(radii.astype(np.float64))).astype(dtype)
     free = role == FREE
     mass_eff = np.where(free, mass, np.inf).astype(dtype)
     inv_mass = np.where(free, 1.0 / mass, 0.0).astype(dtype)
