@@ -90,9 +90,22 @@ def alpha_free_closed_form(e: float) -> float:
     return math.sqrt(5.0) * (-le) / math.sqrt(le * le + math.pi ** 2)
 
 
+#: significant digits α keeps (see :func:`alpha_from_restitution`)
+ALPHA_DIGITS = 11
+
+
 @functools.lru_cache(maxsize=256)
 def alpha_from_restitution(e: float, end_rule: str = "clamped") -> float:
-    """α such that a damped Hertz contact under ``end_rule`` rebounds with restitution ``e``."""
+    """α such that a damped Hertz contact under ``end_rule`` rebounds with restitution ``e``, to
+    :data:`ALPHA_DIGITS` significant digits.
+
+    The root's last bits depend on the BLAS kernel that SciPy's ODE solver reaches through NumPy (OpenBLAS
+    picks it by the CPU), and one ulp in α is enough for a settle of 10⁵ steps to end as another bed on
+    another machine.  Under ``clamped`` the Haswell, SkylakeX and Sandybridge kernels give roots within
+    2e-14 of each other for e = 0.05–0.99; the ODE is solved to rtol 1e-12, so the digits dropped carry
+    nothing, and rounded, α is the same on every machine unless the roots straddle a rounding boundary
+    (about 1 chance in 500 per e).  Under ``free`` the roots differ by up to 2e-10 (the overlap-zero end
+    is located less sharply), so its α can still differ between machines in the last digits kept."""
     if not 0.0 < e <= 1.0:
         raise ValueError(f"restitution = {e}: allowed range is (0, 1]")
     if e == 1.0:
@@ -103,4 +116,5 @@ def alpha_from_restitution(e: float, end_rule: str = "clamped") -> float:
     lo, hi = 0.5 * guess, 1.5 * guess + 0.05
     while restitution_from_alpha(hi, end_rule) > e:
         hi *= 2.0
-    return float(brentq(lambda a: restitution_from_alpha(a, end_rule) - e, lo, hi, xtol=1e-13, rtol=1e-12))
+    root = brentq(lambda a: restitution_from_alpha(a, end_rule) - e, lo, hi, xtol=1e-13, rtol=1e-12)
+    return float(f"{root:.{ALPHA_DIGITS}g}")

@@ -63,3 +63,29 @@ def test_bad_restitution_names_it(e):
 def test_bad_end_rule_names_it():
     with pytest.raises(ValueError, match="end_rule"):
         restitution_from_alpha(0.3, "sticky")
+
+
+ALPHA_SCRIPT = """
+from reference_engine.damping import alpha_from_restitution
+print(" ".join(alpha_from_restitution(e, "clamped").hex() for e in (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7,
+                                                                     0.8, 0.85, 0.9, 0.95)))
+"""
+
+
+@pytest.mark.parametrize("coretype", ["Prescott", "Sandybridge"])
+def test_alpha_is_the_same_whatever_blas_kernel(coretype):
+    """α's bits under the clamped rule (every preset's) do not depend on the BLAS kernel SciPy's ODE solver
+    reaches (OpenBLAS picks one by the CPU; unrounded, the roots differ by up to 2e-14 between kernels): the
+    kernel OpenBLAS picks here and two older ones that run on any x86-64 CPU give the same α's.  (The free
+    rule's roots differ by up to 2e-10, beyond what rounding can hide: see ``alpha_from_restitution``.)"""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    env.pop("OPENBLAS_CORETYPE", None)
+    run = [sys.executable, "-c", ALPHA_SCRIPT]
+    native = subprocess.run(run, env=env, capture_output=True, text=True, check=True).stdout
+    forced = subprocess.run(run, env={**env, "OPENBLAS_CORETYPE": coretype}, capture_output=True, text=True,
+                            check=True).stdout
+    assert forced == native and len(native.split()) == 12
