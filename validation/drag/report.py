@@ -938,13 +938,14 @@ def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
     for key in sorted(df["bed_key"].unique()):
         path = cache_dir / "beds" / key / "bed.json"
         if not path.exists():
-            lines.append(f"| {key} | (bed not in {cache_dir}) | | | | | | |")
+            lines.append(f"| {key} | (bed not in {cache_dir}) | | | | | | | | |")
             continue
         b = json.loads(path.read_text())
         met = "yes" if b.get("stopped") else "no (time cap)"
         lines.append(f"| {key} | {b['setup']['friction_angle']:g} | {b['setup']['intruder_radius']:g} | "
                      f"{b['free_grains']} | {b['settle_time']:.3g} | {b['ke_per_grain']:.2g} / {b['ke_threshold']:.2g} "
-                     f"({met}) | {b['surface_height']:.3f} | {b['intruder_depth']:.3f} | {b['coordination']:.3g} |")
+                     f"({met}) | {b['surface_height']:.3f} | {b['intruder_depth']:.3f} | {b['coordination']:.3g} | "
+                     f"{str(b.get('scene_hash') or '—')[:12]} |")
     return lines
 
 
@@ -1021,22 +1022,26 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if adaptive:
             lines += ["", "## Adaptive run length", ""] + adaptive
         lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
-        lines += ["", "## Runs", "", "| engine | bed | kernel | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
+        lines += ["", "## Runs", "", "| engine | bed | bed key | kernel | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"
                   " window [s] | wall s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         beds = bed_sizes(df)
         for i, r in zip(df.index, df.itertuples()):
-            lines.append(f"| {r.engine} | {beds[i]} | {str(getattr(r, 'source_fingerprint', '') or '—')[:8]} | "
+            lines.append(f"| {r.engine} | {beds[i]} | {str(getattr(r, 'bed_key', '') or '—')[:8]} | "
+                         f"{str(getattr(r, 'source_fingerprint', '') or '—')[:8]} | "
                          f"{r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {r.froude:.3g} | "
                          f"{_fmt(r.normalised_force, r.normalised_force_ci)} | {r.contacts:.3g} | {r.coordination:.3g} | "
                          f"{r.kappa:.3g} | {r.power_per_contact:.3g} | {r.tau:.3g} | {'yes' if r.converged else 'no'} | "
                          f"{_fmt(r.first_half_force, r.first_half_ci, 4)} / {_fmt(r.second_half_force, r.second_half_ci, 4)}"
                          f" | {'yes' if r.drifting else 'no'} (±{r.drift_ci:.2g}) | {r.transient:.3g} "
                          f"({r.transient_travel:.3g}) | {r.window:.3g} | {two_sig(r.wall_time)} |")
-        lines += ["", "## Beds", "", "| bed key | θ [°] | R [m] | free grains | settled for [s] | KE per grain / "
-                  "threshold [J] (met) | surface z [m] | intruder depth [m] | Z at end |",
-                  "|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir)
+        lines += ["", "## Beds", "", "Beds of one recipe (preset, θ, R, seed) settled by kernels or on machines that give other bits "
+                  "are other realizations of the same bed size, pooled by the claims above; the settled scene's hash "
+                  "tells them apart (equal hashes: the same grains bit for bit).", "",
+                  "| bed key | θ [°] | R [m] | free grains | settled for [s] | KE per grain / "
+                  "threshold [J] (met) | surface z [m] | intruder depth [m] | Z at end | settled scene |",
+                  "|---|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir)
         devs = sorted({d for d in df.get("deviations", pd.Series(dtype=str)).fillna("") if d})
         if devs:
             lines += ["", "## Contact-model deviations (closest realizable option)", ""] + [f"- {d}" for d in devs]
