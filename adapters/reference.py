@@ -266,9 +266,10 @@ class ReferenceEngine(Engine):
 def continued_scene(scene: Scene, result: Result, **changes) -> Scene:
     """``scene`` with its particles moved to the final state of a reference-engine ``result``.
 
-    Kinematic bodies keep their imposed velocities; ``changes`` replace other Scene fields.
+    Kinematic bodies keep their imposed velocities; ``changes`` replace other Scene fields.  The scene's
+    ``max_initial_overlap`` is raised to the state's largest overlap where that is larger (below a radius).
     """
-    from .scene import Particles, Role
+    from .scene import Particles, Role, largest_overlap
 
     p = scene.particles
     vel = result.snapshots["final_velocities"].copy()
@@ -277,4 +278,10 @@ def continued_scene(scene: Scene, result: Result, **changes) -> Scene:
     vel[kin] = p.velocities[kin]
     omega[kin] = p.angular_velocities[kin]
     particles = Particles(result.snapshots["final_positions"], p.radii, p.material, p.role, vel, omega)
+    # a state a run reached carries the overlaps of its contacts under load, which the insertion tolerance
+    # (max_initial_overlap, meant for placed grains) need not cover; an overlap of a radius or more is a
+    # blown-up state and is still refused
+    worst = largest_overlap(particles, scene.domain, scene.planes)
+    if scene.max_initial_overlap < worst < 1.0:
+        changes = {"max_initial_overlap": worst, **changes}
     return scene.with_changes(particles=particles, **changes)

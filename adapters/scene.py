@@ -375,6 +375,32 @@ LARGE_RADIUS_FACTOR = 2.5
 ALL_PAIRS_MAX = 256
 
 
+def pair_overlaps(particles: "Particles", domain: Domain):
+    """(i, j, |x_j − x_i|, δ / min(r_i, r_j)) of the overlapping pairs (:func:`near_pairs`); a pair of two
+    bodies that are not free gets 0 (fixed–fixed overlaps exert no force)."""
+    p = particles
+    i, j, dist = near_pairs(p.positions, p.radii, domain)
+    overlap = (p.radii[i] + p.radii[j] - dist) / np.minimum(p.radii[i], p.radii[j])
+    overlap[(p.role[i] != Role.FREE) & (p.role[j] != Role.FREE)] = 0.0
+    return i, j, dist, overlap
+
+
+def plane_overlaps(particles: "Particles", plane: "Plane"):
+    """(the centres' signed distances to ``plane``, δ / r of each free body against it, 0 for the others)."""
+    p = particles
+    gap = (p.positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+    return gap, np.where(p.role == Role.FREE, (p.radii - gap) / p.radii, 0.0)
+
+
+def largest_overlap(particles: "Particles", domain: Domain, planes=()) -> float:
+    """The largest overlap a state holds, as ``Scene`` measures it against ``max_initial_overlap``: δ / r_min
+    over sphere pairs with a free body, δ / r over free bodies and planes (0 without any)."""
+    worst = pair_overlaps(particles, domain)[3].max(initial=0.0)
+    for plane in planes:
+        worst = max(worst, plane_overlaps(particles, plane)[1].max(initial=0.0))
+    return float(max(worst, 0.0))
+
+
 def near_pairs(positions: np.ndarray, radii: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pairs (i < j) of overlapping spheres, δ = r_i + r_j − |x_j − x_i| > 0 (the paper's Eq. 1, minimum
     image on periodic axes), sorted by (i, j), with their centre distances |x_j − x_i|.
@@ -502,13 +528,12 @@ class Scene:
     def _check_planes(self):
         p = self.particles
         for k, plane in enumerate(self.planes):
-            gap = (p.positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+            gap, overlap = plane_overlaps(p, plane)
             behind = (gap < 0) & (p.role == Role.FREE)
             if np.any(behind):
                 i = int(np.argmax(behind))
                 raise SceneError(f"particles.positions[{i}]", p.positions[i].tolist(),
                                  f"lies behind planes[{k}] (centres must be on the side its normal points to)")
-            overlap = np.where(p.role == Role.FREE, (p.radii - gap) / p.radii, 0.0)
             i = int(np.argmax(overlap))
             if overlap[i] > self.max_initial_overlap:
                 raise SceneError(f"particles.positions[{i}]", f"overlap {overlap[i]:.4g} r with planes[{k}]",
@@ -522,18 +547,14 @@ class Scene:
 
     def _check_overlaps(self):
         p = self.particles
-        i, j, dist = near_pairs(p.positions, p.radii, self.domain)
+        i, j, dist, overlap = pair_overlaps(p, self.domain)
         if len(i) == 0:
             return
-        rmin = np.minimum(p.radii[i], p.radii[j])
-        coincident = dist <= 1e-9 * rmin
+        coincident = dist <= 1e-9 * np.minimum(p.radii[i], p.radii[j])
         if np.any(coincident):
             k = int(np.argmax(coincident))
             raise SceneError(f"particles.positions[{int(j[k])}]", p.positions[j[k]].tolist(),
                              f"coincides with the centre of particle {int(i[k])}; centres must be distinct")
-        overlap = (p.radii[i] + p.radii[j] - dist) / rmin
-        fixed = (p.role[i] != Role.FREE) & (p.role[j] != Role.FREE)  # fixed–fixed overlaps exert no force
-        overlap[fixed] = 0.0
         k = int(np.argmax(overlap))
         if overlap[k] > self.max_initial_overlap:
             raise SceneError(f"particles.positions[{int(i[k])}],[{int(j[k])}]", f"overlap {overlap[k]:.4g} r_min",

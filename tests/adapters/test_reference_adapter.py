@@ -171,3 +171,46 @@ def test_info():
     info = ReferenceEngine().info()
     assert info.available and info.name == "reference"
     assert info.precisions == ("float64", "float32")
+
+
+def _pair(depth: float, speed: float = 0.0, planes=(), tolerance: float = 0.5):
+    """Two free grains r = 1 mm overlapping by ``depth`` · r along x, approaching at ``speed`` each (no
+    gravity)."""
+    r = 1e-3
+    particles = Particles(np.array([[0.0, 0.0, 0.0], [2 * r - depth * r, 0.0, 0.0]]), np.array([r, r]),
+                          velocities=np.array([[speed, 0.0, 0.0], [-speed, 0.0, 0.0]]))
+    return Scene((Material(1e7, 0.3, 2500.0, restitution=0.9, friction_angle=0.0),), particles,
+                 Domain((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)), dt=1e-7, duration=4e-5,
+                 max_initial_overlap=tolerance, planes=planes)
+
+
+def test_a_continued_state_keeps_the_overlaps_its_run_reached(tmp_path):
+    """continued_scene raises max_initial_overlap to the state's largest overlap (a state under load is not
+    an insertion), keeps the scene's tolerance where the state is within it, and refuses a blown-up state."""
+    from adapters.reference import continued_scene
+    from adapters.scene import SceneError, largest_overlap
+
+    strict = _pair(0.0, speed=1.3, tolerance=0.05)       # touching, pressed together by the run
+    result = ReferenceEngine(progress=False).run(strict, tmp_path / "run")
+    with pytest.raises(SceneError, match="max_initial_overlap"):     # the same state as an insertion: refused
+        strict.with_changes(particles=Particles(result.snapshots["final_positions"], strict.particles.radii))
+    state = continued_scene(strict, result)
+    worst = largest_overlap(state.particles, state.domain)
+    assert 0.05 < worst < 0.5 and state.max_initial_overlap == worst
+    assert continued_scene(strict.with_changes(max_initial_overlap=0.5), result).max_initial_overlap == 0.5
+    blown = {**result.snapshots, "final_positions": np.array([[0.0, 0.0, 0.0], [1e-4, 0.0, 0.0]])}
+    with pytest.raises(SceneError, match="max_initial_overlap"):
+        continued_scene(strict, Result.from_rows([], [], {}, blown))
+
+
+def test_largest_overlap_counts_planes_and_skips_fixed_pairs():
+    from adapters.scene import largest_overlap
+
+    s = _pair(0.1, planes=(Plane((0.0, 0.0, -0.9e-3), (0.0, 0.0, 1.0)),))
+    assert largest_overlap(s.particles, s.domain, s.planes) == pytest.approx(0.1)       # the pair
+    assert largest_overlap(s.particles, s.domain, ()) == pytest.approx(0.1)
+    fixed = s.with_changes(particles=Particles(s.particles.positions, s.particles.radii,
+                                               role=np.array([Role.FROZEN, Role.FROZEN])), planes=())
+    assert largest_overlap(fixed.particles, fixed.domain) == 0.0
+    low = s.with_changes(planes=(Plane((0.0, 0.0, -0.7e-3), (0.0, 0.0, 1.0)),))
+    assert largest_overlap(low.particles, low.domain, low.planes) == pytest.approx(0.3)   # plane 0.3 r
