@@ -113,8 +113,9 @@ def test_setup_validates_the_target_and_keeps_the_bed():
 
 
 def test_a_reference_run_stops_at_the_target_and_the_sweep_keeps_it(tiny_cache, tmp_path):
-    # ci-tiny's drag fluctuates by ~±50 % of its mean over 0.5 s: a loose target is reached before 0.6 s
-    setup = preset("ci-tiny", total_time=0.6, target_ci=0.8, target_check=0.02)
+    # ci-tiny's drag fluctuates by about its mean: over 0.5 s its 95 % half-width is ≈ 1.2 × the mean, and a
+    # loose target (± 80 %) is reached near 1 s, well before the 2 s the set-up allows
+    setup = preset("ci-tiny", total_time=2.0, target_ci=0.8, target_check=0.02)
     out = run_sweep([setup], ["reference"], tmp_path, workers=0, cache_dir=tiny_cache, like_for_like=False)
     assert not out.failed and len(out.rows) == 1
     (row,) = out.rows
