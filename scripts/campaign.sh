@@ -4,7 +4,9 @@
 # their speed each on the 2-core machine, one 2-thread job 0.76: README "Performance"), adaptive run length to
 # a 3 % interval, checkpoints every 2 minutes.  Resumable: rerun it after a kill or in a later session with the
 # same OUT and finished jobs load from OUT, a killed one resumes from its checkpoint; on a new machine the jobs
-# that the results store already holds (same drag scene, set-up and options, any kernel) are taken from it.
+# that the results store already holds (same drag scene, set-up and options, any kernel) are taken from it —
+# only where the beds settle again bit for bit (results/campaign/README.md, "Beds and machines"); the store's
+# beds so far do not with the current code: there run the missing points by name instead of this queue.
 # Then: .venv/bin/dragbench store add OUT/<preset> && .venv/bin/dragbench report --store results/campaign
 #
 #   [WORKERS=N] scripts/campaign.sh [OUT]        (default OUT: dragbench-out/campaign)
