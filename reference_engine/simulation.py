@@ -97,8 +97,8 @@ def sphere_masses(radii: np.ndarray, densities: np.ndarray) -> np.ndarray:
     r³ comes from the C library's ``pow``, one radius at a time, not from NumPy's power loop: NumPy picks
     that loop by the CPU (its AVX-512 one differs from libm by an ulp for about 5 % of radii), and one ulp
     in a mass is enough for a chaotic run of 10⁵ steps — a bed's settle — to end as another bed on another
-    machine.  libm's r³ is what NumPy's loop gives on CPUs without AVX-512, so beds settled there stay the
-    same; the exactly rounded cube would not (glibc's ``pow`` misses it for ≈ 0.1 % of radii)."""
+    machine.  libm's r³ is also what NumPy's loop gives on CPUs without AVX-512 (the exactly rounded cube
+    is not: glibc's ``pow`` misses it for ≈ 0.1 % of radii)."""
     cubes = np.array([math.pow(r, 3.0) for r in radii.tolist()], np.float64)
     return 4.0 / 3.0 * np.pi * cubes * densities
 
