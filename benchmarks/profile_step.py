@@ -45,7 +45,7 @@ def pass_runner():
         last = pairs.i.shape[0]
         buf = np.empty(F._ROWS * F.CHUNK, bodies.pos.dtype)
         slot = np.empty(F.CHUNK, np.int64)
-        run = np.zeros(7, bodies.pos.dtype)         # the open run's −F on i, torque on i and contact count
+        run = np.zeros(6, bodies.pos.dtype)         # the open run's −F on i and torque on i
         cur = -1
         uniform = F.uniform_constants(pairs.material, pairs.alpha)
         for start in range(0, last, F.CHUNK):
@@ -82,7 +82,7 @@ def profile(grains: int, friction_angle: float, repeats: int) -> dict:
     from adapters.reference import system_from_scene
     from reference_engine import integrate, neighbours
     from reference_engine import simulation as sim
-    from reference_engine.forces import pair_forces
+    from reference_engine.forces import count_contacts, pair_forces
     from reference_engine.state import Box
 
     from .throughput import bench_scene
@@ -100,7 +100,8 @@ def profile(grains: int, friction_angle: float, repeats: int) -> dict:
     planes = sim._planes(s, None)
     law, box = sim._law(s), Box(s.lengths, s.periodic)
     pair_forces(bodies, pairs, law, box)
-    in_contact = int(contacts_n.sum() - (0 if planes is None else 0)) // 2
+    count_contacts(bodies, pairs, None, box)             # pairs only: planes are not pair contacts
+    in_contact = int(contacts_n.sum()) // 2
     out = {"particles": n, "listed_pairs": int(len(pi)), "contacts": in_contact, "friction_angle": friction_angle,
            "rebuild_every_steps": 300 / max(stats["rebuilds"], 1)}
     out["pair_loop_us"] = cpu_us(lambda: pair_forces(bodies, pairs, law, box), repeats)

@@ -525,6 +525,21 @@ def _to_forget(flags, k, touching):
 
 
 @nb.njit(**JIT)
+def pair_separation(pos, radius, i, j, lx, ly, lz, px, py, pz):
+    """(dx, dy, dz, r_i, r_j, touching): x_j − x_i at the nearest periodic image, the radii, and whether the
+    spheres overlap, |x_j − x_i|² < (r_i + r_j)² (δ > 0 without a square root).  The one contact test of the
+    force pass (:func:`_select_contacts`) and of :func:`count_contacts`.  Box lengths and periodic flags come as
+    scalars, not a (3,) array of half lengths: the caller reads them once per chunk, and an array is an allocation."""
+    dx = nearest_image(pos[j, 0] - pos[i, 0], lx, 0.5 * lx, px)
+    dy = nearest_image(pos[j, 1] - pos[i, 1], ly, 0.5 * ly, py)
+    dz = nearest_image(pos[j, 2] - pos[i, 2], lz, 0.5 * lz, pz)
+    ri = radius[i]
+    rj = radius[j]
+    rsum = ri + rj
+    return dx, dy, dz, ri, rj, dx * dx + dy * dy + dz * dz < rsum * rsum
+
+
+@nb.njit(**JIT)
 def _select_contacts(first, last, bodies, pairs, box, buf, slot):
     """Pass 1 over list entries first ≤ k < last (at most CHUNK): the entries in contact get the next slots
     m (slot[m] = k) with their separation x_j − x_i and radii; the others' tangential state is forgotten.
@@ -542,14 +557,7 @@ def _select_contacts(first, last, bodies, pairs, box, buf, slot):
     for k in range(first, last):
         i = pairs.i[k]
         j = pairs.j[k]
-        # scalars, not a (3,) array of half lengths: this runs once per chunk, and an array is an allocation
-        dx = nearest_image(pos[j, 0] - pos[i, 0], lx, 0.5 * lx, px)
-        dy = nearest_image(pos[j, 1] - pos[i, 1], ly, 0.5 * ly, py)
-        dz = nearest_image(pos[j, 2] - pos[i, 2], lz, 0.5 * lz, pz)
-        ri = radius[i]
-        rj = radius[j]
-        rsum = ri + rj
-        touching = dx * dx + dy * dy + dz * dz < rsum * rsum
+        dx, dy, dz, ri, rj, touching = pair_separation(pos, radius, i, j, lx, ly, lz, px, py, pz)
         buf[_DX * CHUNK + m] = dx
         buf[_DY * CHUNK + m] = dy
         buf[_DZ * CHUNK + m] = dz
@@ -626,11 +634,12 @@ def _contact_batch(count, buf, law, omega, uniform, cn, history):
 def _add_contacts(count, bodies, pairs, buf, slot, run, cur):
     """Pass 4: add the forces of slots 0 ≤ m < count to the bodies and store the new tangential states.
 
-    The list is sorted by i, so i's share (−F on i, its torque, its contact count) is summed over its run of
-    entries and written once, j's share goes straight to memory.  A run may go on in the next chunk: ``cur``
-    is the body of the open run, ``run`` its partial sums (F, T, count); returns the body of the open run."""
-    force, torque, contacts = bodies.force, bodies.torque, bodies.contacts
-    fix, fiy, fiz, tix, tiy, tiz, ci = run[0], run[1], run[2], run[3], run[4], run[5], run[6]
+    The list is sorted by i, so i's share (−F on i, its torque) is summed over its run of entries and written
+    once, j's share goes straight to memory.  A run may go on in the next chunk: ``cur`` is the body of the
+    open run, ``run`` its partial sums (F, T); returns the body of the open run.  Contacts are not counted
+    here: nothing in the dynamics reads the counts (:func:`count_contacts` gives them when a sample asks)."""
+    force, torque = bodies.force, bodies.torque
+    fix, fiy, fiz, tix, tiy, tiz = run[0], run[1], run[2], run[3], run[4], run[5]
     for m in range(count):
         k = slot[m]
         i = pairs.i[k]
@@ -640,9 +649,8 @@ def _add_contacts(count, bodies, pairs, buf, slot, run, cur):
                 force[cur, 1] += fiy
                 force[cur, 2] += fiz
                 _add3(torque, cur, tix, tiy, tiz)
-                contacts[cur] += int(ci)
             cur = i
-            fix = fiy = fiz = tix = tiy = tiz = ci = 0.0 * fix
+            fix = fiy = fiz = tix = tiy = tiz = 0.0 * fix
         j = pairs.j[k]
         fx, fy, fz = buf[_FX * CHUNK + m], buf[_FY * CHUNK + m], buf[_FZ * CHUNK + m]
         fix -= fx
@@ -653,10 +661,8 @@ def _add_contacts(count, bodies, pairs, buf, slot, run, cur):
         force[j, 2] += fz
         tix, tiy, tiz = add3((tix, tiy, tiz), load3(buf, _TIX, m, torque))
         put3(torque, j, add3(row3(torque, j), load3(buf, _TJX, m, torque)))
-        ci += 1.0
-        contacts[j] += 1
         put3(pairs.history, k, load3(buf, _NHX, m, pairs.history))
-    run[0], run[1], run[2], run[3], run[4], run[5], run[6] = fix, fiy, fiz, tix, tiy, tiz, ci
+    run[0], run[1], run[2], run[3], run[4], run[5] = fix, fiy, fiz, tix, tiy, tiz
     return cur
 
 
@@ -668,7 +674,7 @@ def pair_block(first, last, bodies, pairs, law, box):
     dtype = bodies.pos.dtype
     buf = np.empty(_ROWS * CHUNK, dtype)
     slot = np.empty(CHUNK, np.int64)
-    run = np.zeros(7, dtype)                  # the open run's −F on i, torque on i and contact count
+    run = np.zeros(6, dtype)                  # the open run's −F on i and torque on i
     cur = -1
     uniform = uniform_constants(pairs.material, pairs.alpha)
     for start in range(first, last, CHUNK):
@@ -681,14 +687,13 @@ def pair_block(first, last, bodies, pairs, law, box):
 
 @nb.njit(**JIT)
 def close_run(bodies, run, cur):
-    """Add the open run's sums (``run``: −F on i, torque on i, contact count) to body ``cur`` (none: cur < 0),
-    when the list ends — the last write of pass 4 (``_add_contacts``)."""
+    """Add the open run's sums (``run``: −F on i, torque on i) to body ``cur`` (none: cur < 0), when the list
+    ends — the last write of pass 4 (``_add_contacts``)."""
     if cur >= 0:
         bodies.force[cur, 0] += run[0]
         bodies.force[cur, 1] += run[1]
         bodies.force[cur, 2] += run[2]
         _add3(bodies.torque, cur, run[3], run[4], run[5])
-        bodies.contacts[cur] += int(run[6])
 
 
 @nb.njit(**JIT)
@@ -713,15 +718,23 @@ def pair_forces_threaded(bodies, pairs, law, box):
 
 
 @nb.njit(**JIT)
+def plane_overlap(pos, radius, i, normal, point, q):
+    """(n_x, n_y, n_z, δ) of sphere i against plane q: n = −(the plane's normal), pointing from the grain into
+    the plane as for a pair, and δ = r_i − (x_i − p_q)·normal_q (in contact when δ > 0).  The one plane test of
+    :func:`plane_forces_on` and :func:`count_contacts`."""
+    nx, ny, nz = -normal[q, 0], -normal[q, 1], -normal[q, 2]
+    gap = -((pos[i, 0] - point[q, 0]) * nx + (pos[i, 1] - point[q, 1]) * ny + (pos[i, 2] - point[q, 2]) * nz)
+    return nx, ny, nz, radius[i] - gap
+
+
+@nb.njit(**JIT)
 def plane_forces_on(i, bodies, planes, law):
     """Add the sphere–plane forces on body ``i`` (free grains only): the plane plays j, at rest, R* = r, m* = m."""
     pos, vel, omega, radius = bodies.pos, bodies.vel, bodies.omega, bodies.radius
     normal, point, history = planes.normal, planes.point, planes.history
     nplanes = normal.shape[0]
     for q in range(nplanes):
-        nx, ny, nz = -normal[q, 0], -normal[q, 1], -normal[q, 2]
-        gap = -((pos[i, 0] - point[q, 0]) * nx + (pos[i, 1] - point[q, 1]) * ny + (pos[i, 2] - point[q, 2]) * nz)
-        delta = radius[i] - gap
+        nx, ny, nz, delta = plane_overlap(pos, radius, i, normal, point, q)
         row = i * nplanes + q
         if delta <= 0.0:
             _forget(history, row)
@@ -744,7 +757,6 @@ def plane_forces_on(i, bodies, planes, law):
         cy = nz * tx - nx * tz
         cz = nx * ty - ny * tx
         _add3(bodies.torque, i, -arm_i * cx, -arm_i * cy, -arm_i * cz)
-        bodies.contacts[i] += 1
 
 
 @nb.njit(**JIT)
@@ -753,6 +765,31 @@ def all_plane_forces(bodies, planes, law):
     for i in range(bodies.pos.shape[0]):
         if bodies.role[i] == 0:
             plane_forces_on(i, bodies, planes, law)
+
+
+@nb.njit(**JIT)
+def count_contacts(bodies, pairs, planes, box):
+    """``bodies.contacts`` ← each body's number of contacts at the current positions: the listed pairs that
+    touch (one for each of the two bodies, whatever their roles) and the planes a free grain touches — the
+    contacts whose forces the force pass sums, by the same tests (:func:`pair_separation`, :func:`plane_overlap`).
+
+    Counted when a sample or a checkpoint asks, not in the force pass: nothing in the dynamics reads the
+    counts, and counting them at every step cost 4–6 % of the pair loop at 52 000 grains."""
+    pos, radius, contacts = bodies.pos, bodies.radius, bodies.contacts
+    lx, ly, lz = box.lengths[0], box.lengths[1], box.lengths[2]
+    px, py, pz = box.periodic[0], box.periodic[1], box.periodic[2]
+    contacts[:] = 0
+    for k in range(pairs.i.shape[0]):
+        i, j = pairs.i[k], pairs.j[k]
+        if pair_separation(pos, radius, i, j, lx, ly, lz, px, py, pz)[5]:
+            contacts[i] += 1
+            contacts[j] += 1
+    if planes is not None:
+        for i in range(pos.shape[0]):
+            if bodies.role[i] == 0:
+                for q in range(planes.normal.shape[0]):
+                    if plane_overlap(pos, radius, i, planes.normal, planes.point, q)[3] > 0.0:
+                        contacts[i] += 1
 
 
 @nb.njit(**JIT)
@@ -805,7 +842,10 @@ def compute_forces(pos, vel, omega, radius, mass, mat, pair_i, pair_j, history,
     pairs = Pairs(pair_i, pair_j, kn, kt, cn, mu_p, one, one_alpha, history, contact_flags(history),
                   np.array([0, len(pair_i), len(pair_i)], np.int64), pos, dtype(0.0))
     pair_forces(bodies, pairs, law, box)
+    planes = None
     if plane_normal is not None:
         pkn, pkt, pcn, pmu = plane_constants(radius, mass, mat, plane_mat, e_star, g_star, alpha, mu)
-        all_plane_forces(bodies, Planes(np.asarray(plane_point, pos.dtype), np.asarray(plane_normal, pos.dtype),
-                                        pkn, pkt, pcn, pmu, plane_history), law)
+        planes = Planes(np.asarray(plane_point, pos.dtype), np.asarray(plane_normal, pos.dtype),
+                        pkn, pkt, pcn, pmu, plane_history)
+        all_plane_forces(bodies, planes, law)
+    count_contacts(bodies, pairs, planes, box)

@@ -124,7 +124,6 @@ def _body_range(first, last, bodies, pairs, planes, law, close, open_):
             bodies.force[i, 1] = 0.0
             bodies.force[i, 2] = 0.0
             _zero3(bodies.torque, i)
-            bodies.contacts[i] = 0
     return moved
 
 

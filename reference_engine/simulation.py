@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checkpoint import Checkpointing, CheckpointMismatch, RunState, mismatch, system_fingerprint
-from .forces import (all_plane_forces, listed_constants, listed_normal_stiffness, max_overlap_ratio, pair_forces,
-                     plane_constants)
+from .forces import (all_plane_forces, count_contacts, listed_constants, listed_normal_stiffness, max_overlap_ratio,
+                     pair_forces, plane_constants)
 from .integrate import finish_step, finish_step_threaded, run_steps, run_steps_threaded, transfer_history
 from .neighbours import build_pairs, slab_order, split_small_large, wrap_positions
 from .progress import Progress, wants_bar
@@ -184,6 +184,11 @@ class Recorder:
     record_ke: bool
     record_coordination: bool
     rows: list = field(default_factory=list)
+
+    @property
+    def needs_contacts(self) -> bool:
+        """Whether a sample reads contact counts (coordination, or a tracked body's contacts)."""
+        return self.record_coordination or bool(self.bodies)
 
     def sample(self, t, system, force, contacts):
         row = {"time": t}
@@ -461,6 +466,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
         return (done // every + 1) * every if every else n_steps
 
     def captured() -> RunState:
+        count_contacts(state, pairs, planes, box)
         now = time.perf_counter()
         return RunState(
             pos=system.pos.copy(), vel=system.vel.copy(), omega=_copy(system.omega), images=system.images.copy(),
@@ -502,6 +508,8 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                 if reason:
                     raise BlowUp(done, done * system.dt, reason)
             if done % sample_every == 0:
+                if recorder.needs_contacts:
+                    count_contacts(state, pairs, planes, box)
                 recorder.sample(done * system.dt, system, force, contacts)
                 if first_sample is None:
                     first_sample = time.perf_counter()

@@ -12,7 +12,8 @@ Fields, all SI:
     pos, vel (N, 3); omega (N, 3) or None (no rotation); radius (N,); mass (N,) true mass where free,
     +inf for frozen and kinematic bodies (so m* against them is the free body's mass); inv_mass,
     inv_inertia (N,) 0 where not free; role (N,) 0 free, 1 frozen, 2 kinematic; force (N, 3), torque (N, 3)
-    or None (no rotation), contacts (N,) int: the accumulators of the current state; gravity (3,) or None.
+    or None (no rotation): the accumulators of the current state; contacts (N,) int: contact counts, written
+    only by ``forces.count_contacts`` (on demand: the force pass does not count); gravity (3,) or None.
 ``Pairs`` — the Verlet list and what each entry carries
     i, j (P,) int32 with i < j; kn (P,) K_n = (4/3)E*√R* (Eq. 2); kt (P,) 8G*√R* (Eq. 5); cn (P,) α√(m*K_n)
     (Eq. 3 without δ^{1/4}) or None (elastic); mu (P,); material, alpha: None, or — in a scene of one material —

@@ -11,7 +11,7 @@ from reference_engine.state import Box
 
 
 def state(bodies, pairs):
-    parts = [bodies.force, bodies.contacts] + [x for x in (bodies.torque, pairs.history) if x is not None]
+    parts = [bodies.force] + [x for x in (bodies.torque, pairs.history) if x is not None]
     return [p.copy() for p in parts]
 
 
@@ -32,7 +32,7 @@ def test_four_passes_are_the_pair_loop_and_fewer_add_no_force(friction, jittered
     first_passes = pass_runner()
     expected_bodies, expected_pairs = fresh()
     pair_forces(expected_bodies, expected_pairs, law, box)
-    assert expected_bodies.contacts.sum() > 0
+    assert np.any(expected_bodies.force)
     bodies, pairs = fresh()
     first_passes(4, bodies, pairs, law, box)
     for got, want in zip(state(bodies, pairs), state(expected_bodies, expected_pairs)):
@@ -40,4 +40,4 @@ def test_four_passes_are_the_pair_loop_and_fewer_add_no_force(friction, jittered
     for passes in (1, 2, 3):
         bodies, pairs = fresh()
         first_passes(passes, bodies, pairs, law, box)
-        assert not np.any(bodies.force) and not np.any(bodies.contacts)
+        assert not np.any(bodies.force)

@@ -213,7 +213,8 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
     """Velocity Verlet with :func:`naive_forces` (history kept per pair in dicts, never dropped while in contact).
 
     v += ½Δt(F/m + g), ω += ½Δt T/I (free); x += Δt v (free and kinematic); forces; v, ω += ½Δt … again.
-    Returns (pos, vel, omega) after ``n_steps``; frozen bodies never move, kinematic ones keep their velocity.
+    Returns (pos, vel, omega, contacts) after ``n_steps`` (contacts: each body's count in the last force
+    evaluation); frozen bodies never move, kinematic ones keep their velocity.
     """
     pos, vel = np.array(pos, float), np.array(vel, float)
     omega = np.array(omega, float) if rotation else None
@@ -222,6 +223,7 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
     g = np.zeros(3) if gravity is None else np.asarray(gravity, float)
     hist, plane_hist = ({}, {}) if friction else (None, None)
     m_eff = np.where(free, mass, np.inf)
+    counts = np.zeros(len(pos), int)
 
     def forces(advance_springs=True):
         nonlocal hist, plane_hist
@@ -230,6 +232,7 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
                            plane_normal, plane_mat, plane_hist, clamp, spring_total, cap_total, dt, radius_arm, twist)
         if friction and advance_springs:
             hist, plane_hist = out["history"], out["plane_history"]
+        counts[:] = out["contacts"]
         return out["force"], out["torque"]
 
     def kick(f, t):
@@ -243,4 +246,4 @@ def naive_run(n_steps, dt, pos, vel, omega, radius, mass, inertia, role, mat, gr
         pos[moving] += dt * vel[moving]
         f, t = forces()
         kick(f, t)
-    return pos, vel, omega
+    return pos, vel, omega, counts

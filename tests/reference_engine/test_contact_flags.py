@@ -8,7 +8,7 @@ import pytest
 
 from reference_engine import neighbours
 from reference_engine import simulation as sim
-from reference_engine.forces import pair_forces, pair_forces_threaded
+from reference_engine.forces import count_contacts, pair_forces, pair_forces_threaded
 from reference_engine.state import Box, contact_flags
 
 
@@ -42,6 +42,7 @@ def test_flagged_pass_forgets_exactly_what_the_unflagged_one_does_while_contacts
         for pairs in (flagged, plain):
             bodies = sim._bodies(s, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64))
             kernel(bodies, pairs, law, box)
+            count_contacts(bodies, pairs, None, box)
             results.append((bodies.force.copy(), bodies.torque.copy(), bodies.contacts.copy(), pairs.history.copy()))
         for got, want in zip(*results):
             np.testing.assert_array_equal(got, want)

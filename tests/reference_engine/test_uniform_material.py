@@ -9,8 +9,8 @@ import pytest
 from reference_engine import neighbours
 from reference_engine import simulation as sim
 from reference_engine.contact import effective_shear, effective_young
-from reference_engine.forces import (listed_constants, listed_normal_stiffness, pair_constants, pair_forces,
-                                     pair_forces_threaded)
+from reference_engine.forces import (count_contacts, listed_constants, listed_normal_stiffness, pair_constants,
+                                     pair_forces, pair_forces_threaded)
 from reference_engine.state import Box
 
 
@@ -51,6 +51,7 @@ def test_constants_from_the_bodies_give_the_bits_of_the_stored_ones(threads, dam
         bodies = sim._bodies(s, np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, np.int64))
         for _ in range(3):                                   # the states carry over: three passes
             kernel(bodies, pairs, law, box)
+        count_contacts(bodies, pairs, None, box)
         results.append((bodies.force, bodies.torque, bodies.contacts, pairs.history, pairs.in_contact))
     assert results[0][2].sum() > 0 and np.any(results[0][2][s.role == 1] > 0)       # frozen bodies in contact
     for got, want in zip(*results):

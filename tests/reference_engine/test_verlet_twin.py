@@ -47,12 +47,13 @@ def test_simulate_matches_naive_verlet(spring_total, cap_total, clamp, periodic)
                          b["g_star"], b["alpha"], b["mu"], gravity=(0, 0, -9.81), ct_ratio=0.8, lower=b["lower"],
                          upper=b["upper"], periodic=periodic, clamp=clamp, spring_total=spring_total,
                          cap_total=cap_total, dt=dt, skin=0.01 * SPACING, **planes)
-    rows, _, stats = simulate(system, steps, sample_every=10)
+    tracked = [int(np.flatnonzero(b["role"] == role)[0]) for role in (FREE, FROZEN, KINEMATIC)]
+    rows, _, stats = simulate(system, steps, sample_every=10, bodies=tracked, record_coordination=True)
     assert stats["rebuilds"] > 0, "the comparison should cross Verlet-list rebuilds"
     assert min(r["coordination"] for r in rows) > 0.5
     mass = 4 / 3 * np.pi * b["radius"] ** 3 * b["density"][b["mat"]]
     tables = dict(e_star=b["e_star"], g_star=b["g_star"], alpha=b["alpha"], mu=b["mu"], ct_ratio=0.8)
-    pos, vel, omega = naive_run(steps, dt, b["pos"], b["vel"], b["omega"], b["radius"], mass, 0.4 * mass * b["radius"] ** 2,
+    pos, vel, omega, counts = naive_run(steps, dt, b["pos"], b["vel"], b["omega"], b["radius"], mass, 0.4 * mass * b["radius"] ** 2,
                                 b["role"], b["mat"], (0, 0, -9.81), tables, b["upper"] - b["lower"], periodic,
                                 np.array(planes["plane_point"]), np.array(planes["plane_normal"]),
                                 np.array(planes["plane_material"]), clamp, spring_total, cap_total, True, True)
@@ -68,6 +69,10 @@ def test_simulate_matches_naive_verlet(spring_total, cap_total, clamp, periodic)
     kin = b["role"] == KINEMATIC
     np.testing.assert_array_equal(system.vel[kin], b["vel"][kin])
     np.testing.assert_array_equal(system.pos[b["role"] == FROZEN], b["pos"][b["role"] == FROZEN])
+    # the counts a sample records (counted on demand, not by the force pass): pairs and the plane, all roles
+    assert rows[-1]["coordination"] == pytest.approx(counts[b["role"] == FREE].mean(), abs=1e-12)
+    assert [rows[-1][f"contacts_{k}"] for k in tracked] == [counts[k] for k in tracked]
+    assert counts[tracked[1:]].sum() > 0, "the frozen or kinematic body should touch something"
 
 
 def test_adapter_passes_a_tangential_damping_ratio_of_one_half():
@@ -99,7 +104,7 @@ def test_adapter_passes_a_tangential_damping_ratio_of_one_half():
         _, v_one, w_one = run(1.0, f"{tmp}/one")
     tables = {**material_tables(scene), "ct_ratio": 0.5}
     cm = scene.contact_model
-    _, v_twin, w_twin = naive_run(steps, dt, pos, vel, np.zeros((2, 3)), np.array([r, r]), np.array([m, m]),
+    _, v_twin, w_twin, _ = naive_run(steps, dt, pos, vel, np.zeros((2, 3)), np.array([r, r]), np.array([m, m]),
                                   0.4 * m * r ** 2 * np.ones(2), np.zeros(2, int), np.zeros(2, int), None, tables,
                                   np.ones(3), np.zeros(3, bool), np.zeros((0, 3)), None, np.zeros(0, int),
                                   cm.damping_end == "clamped", cm.tangential_spring == "total",
