@@ -1,0 +1,81 @@
+"""Paired branches at the paper's scale: every engine restarted from K states of one reference run on a
+campaign bed, so that engines are compared on one trajectory (validation/drag/branches.py).
+
+    python scripts/paper_branches.py --froude 2,0.5 [--friction 15] [--radius 0.1] [--preset paper]
+        [--cache OUT/cache] [--out OUT/branches-paper] [--engines reference,liggghts,yade]
+        [--count 8] [--spacing 0.05] [--window 0.03] [--yade-branches 4] [--timeout 7200]
+
+The bed comes from ``--cache`` (a sweep's ``OUT/cache``: the campaign's settled bed, or settled there).
+LIGGGHTS gets a like-for-like partner: the reference engine running the model LIGGGHTS realizes
+(``adapters.liggghts.mapping.closest_contact_model``).  YADE runs only the first ``--yade-branches`` points
+(it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run [s], generously, so a
+paused run is not killed.  Writes ``<out>/fr<Fr>/branches.json`` per point and prints one line per
+comparison; ``dragbench drag --branches`` does the same inside a sweep, after the sweep's full runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
+from validation.drag.branches import paired_branches  # noqa: E402
+from validation.drag.presets import preset  # noqa: E402
+
+
+def liggghts_model(setup, cache) -> dict:
+    """The ContactModel fields LIGGGHTS realizes for this set-up's drag scene."""
+    from adapters.liggghts.mapping import closest_contact_model
+
+    return closest_contact_model(drag_scene(prepare_bed(setup, cache), setup)).to_dict()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--froude", required=True, help="comma-separated Froude numbers, Fr = 2v/√(gR)")
+    ap.add_argument("--friction", type=float, default=15.0, help="friction angle θ [°]")
+    ap.add_argument("--radius", type=float, default=0.1, help="intruder radius R [m]")
+    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--cache", type=Path, default=Path("dragbench-out/campaign/paper/cache"))
+    ap.add_argument("--out", type=Path, default=Path("dragbench-out/branches-paper"))
+    ap.add_argument("--engines", default="reference,liggghts,yade")
+    ap.add_argument("--count", type=int, default=8)
+    ap.add_argument("--spacing", type=float, default=0.05)
+    ap.add_argument("--window", type=float, default=0.03)
+    ap.add_argument("--yade-branches", type=int, default=4)
+    ap.add_argument("--timeout", type=float, default=7200.0)
+    args = ap.parse_args(argv)
+    try:
+        froude = [float(x) for x in args.froude.split(",")]
+    except ValueError:
+        ap.error(f"--froude = {args.froude!r}: must be comma-separated numbers > 0")
+    if any(not (math.isfinite(f) and f > 0) for f in froude):
+        ap.error(f"--froude = {args.froude!r}: every Froude number must be finite and > 0")
+    engines = [e for e in args.engines.split(",") if e]
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    base = preset(args.preset)
+    for fr in froude:
+        setup = base.with_(intruder_radius=args.radius, friction_angle=args.friction,
+                           speed=fr * math.sqrt(base.gravity * args.radius) / 2.0).validate()
+        models = {"liggghts": liggghts_model(setup, args.cache)} if "liggghts" in engines else None
+        work = args.out / f"fr{fr:g}"
+        start = time.time()
+        out = paired_branches(setup, args.cache, work, engines, count=args.count, spacing=args.spacing,
+                              window=args.window, models=models, counts={"yade": args.yade_branches},
+                              timeout=args.timeout)
+        logging.info("Fr = %g: %.0f s", fr, time.time() - start)
+        for c in out["comparisons"]:
+            print(json.dumps({"froude": fr, "engine": c["engine"], "reference": c["reference"],
+                              "branches": c["branches"], "ratio": c["ratio"], "ratio_ci": c["ratio_ci"],
+                              "unpaired_ratio_ci": c["unpaired_ratio_ci"], "verdict": c["verdict"]}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
