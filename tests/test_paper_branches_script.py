@@ -1,0 +1,53 @@
+"""scripts/paper_branches.py: refuses bad Froude numbers before anything runs, and hands each point's set-up,
+LIGGGHTS' realized model and the branch plan to validation.drag.branches.paired_branches."""
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "paper_branches.py"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("paper_branches", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("froude", ["2,x", "-1", "nan", "0"])
+def test_a_bad_froude_number_is_refused_in_one_line_before_anything_runs(froude, capsys, monkeypatch):
+    script = load_script()
+    monkeypatch.setattr(script, "paired_branches", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(script, "liggghts_model", lambda *a, **k: pytest.fail("ran"))
+    with pytest.raises(SystemExit) as stop:
+        script.main(["--froude", froude])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--froude" in err and repr(froude) in err
+
+
+def test_each_point_gets_its_speed_liggghts_model_and_plan(tmp_path, capsys, monkeypatch):
+    script = load_script()
+    calls = []
+
+    def fake_branches(setup, cache, work, engines, **plan):
+        calls.append((setup, Path(cache), Path(work), engines, plan))
+        return {"comparisons": [{"engine": "yade", "reference": "reference", "branches": 4, "ratio": 1.0,
+                                 "ratio_ci": 0.001, "unpaired_ratio_ci": 0.3, "verdict": "same"}]}
+
+    monkeypatch.setattr(script, "paired_branches", fake_branches)
+    monkeypatch.setattr(script, "liggghts_model", lambda setup, cache: {"tangential_spring": "total"})
+    assert script.main(["--froude", "2,0.5", "--cache", str(tmp_path / "c"), "--out", str(tmp_path / "o"),
+                        "--yade-branches", "3"]) == 0
+    assert [round(2 * s.speed / math.sqrt(s.gravity * s.intruder_radius), 12) for s, *_ in calls] == [2.0, 0.5]
+    setup, cache, work, engines, plan = calls[1]
+    assert (setup.friction_angle, setup.intruder_radius, cache, work) == (15.0, 0.1, tmp_path / "c",
+                                                                         tmp_path / "o" / "fr0.5")
+    assert engines == ["reference", "liggghts", "yade"]
+    assert plan["models"] == {"liggghts": {"tangential_spring": "total"}} and plan["counts"] == {"yade": 3}
+    assert (plan["count"], plan["spacing"], plan["window"]) == (8, 0.05, 0.03)
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [x["froude"] for x in lines] == [2.0, 0.5] and lines[0]["verdict"] == "same"
