@@ -757,7 +757,8 @@ def branch_verdict_lines(studies: list[dict]) -> list[str]:
              "\"different\" one that excludes 1):", ""]
     for st in studies:
         for c in st["comparisons"]:
-            lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; R = {st['radius']:g} m, v = "
+            where = f"`{st['preset']}`, " if st.get("preset") else ""
+            lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; {where}R = {st['radius']:g} m, v = "
                          f"{st['speed']:g} m/s, θ = {st['friction_angle']:g}°): **{_VERDICT_WORDS[c['verdict']]}** — "
                          f"ratio {c['ratio']:.5g} ± {c['ratio_ci']:.2g} over {c['branches']} branches of "
                          f"{st['window']:g} s (the same branches unpaired: ± {c['unpaired_ratio_ci']:.2g})")
