@@ -2,15 +2,17 @@
 campaign bed, so that engines are compared on one trajectory (validation/drag/branches.py).
 
     python scripts/paper_branches.py --froude 2,0.5 [--friction 15] [--radius 0.1] [--preset paper]
-        [--cache OUT/cache] [--out OUT/branches-paper] [--engines reference,liggghts,yade]
+        [--cache OUT/cache] [--out OUT] [--engines reference,liggghts,yade]
         [--count 8] [--spacing 0.05] [--window 0.03] [--yade-branches 4] [--timeout 7200]
 
 The bed comes from ``--cache`` (a sweep's ``OUT/cache``: the campaign's settled bed, or settled there).
 LIGGGHTS gets a like-for-like partner: the reference engine running the model LIGGGHTS realizes
 (``adapters.liggghts.mapping.closest_contact_model``).  YADE runs only the first ``--yade-branches`` points
 (it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run [s], generously, so a
-paused run is not killed.  Writes ``<out>/fr<Fr>/branches.json`` per point and prints one line per
-comparison; ``dragbench drag --branches`` does the same inside a sweep, after the sweep's full runs.
+paused run is not killed.  Per point the engines run in ``<out>/work/<name>``, and the study lands in
+``<out>/branches/<name>/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>, also its ``key``), the layout
+of a sweep's ``--branches`` studies, so ``dragbench store add <out>`` copies it into the results store;
+one JSON line per comparison on stdout.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from adapters.io import atomic_write_json  # noqa: E402
 from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
 from validation.drag.branches import paired_branches  # noqa: E402
 from validation.drag.presets import preset  # noqa: E402
@@ -64,12 +67,14 @@ def main(argv=None) -> int:
         setup = base.with_(intruder_radius=args.radius, friction_angle=args.friction,
                            speed=fr * math.sqrt(base.gravity * args.radius) / 2.0).validate()
         models = {"liggghts": liggghts_model(setup, args.cache)} if "liggghts" in engines else None
-        work = args.out / f"fr{fr:g}"
+        name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}"
         start = time.time()
-        out = paired_branches(setup, args.cache, work, engines, count=args.count, spacing=args.spacing,
-                              window=args.window, models=models, counts={"yade": args.yade_branches},
-                              timeout=args.timeout)
-        logging.info("Fr = %g: %.0f s", fr, time.time() - start)
+        out = paired_branches(setup, args.cache, args.out / "work" / name, engines, count=args.count,
+                              spacing=args.spacing, window=args.window, models=models,
+                              counts={"yade": args.yade_branches}, timeout=args.timeout)
+        out.update(key=name, wall_time=time.time() - start)
+        atomic_write_json(args.out / "branches" / name / "branches.json", out)
+        logging.info("Fr = %g: %.0f s", fr, out["wall_time"])
         for c in out["comparisons"]:
             print(json.dumps({"froude": fr, "engine": c["engine"], "reference": c["reference"],
                               "branches": c["branches"], "ratio": c["ratio"], "ratio_ci": c["ratio_ci"],

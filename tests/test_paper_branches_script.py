@@ -44,10 +44,12 @@ def test_each_point_gets_its_speed_liggghts_model_and_plan(tmp_path, capsys, mon
                         "--yade-branches", "3"]) == 0
     assert [round(2 * s.speed / math.sqrt(s.gravity * s.intruder_radius), 12) for s, *_ in calls] == [2.0, 0.5]
     setup, cache, work, engines, plan = calls[1]
-    assert (setup.friction_angle, setup.intruder_radius, cache, work) == (15.0, 0.1, tmp_path / "c",
-                                                                         tmp_path / "o" / "fr0.5")
+    assert (setup.friction_angle, setup.intruder_radius, cache) == (15.0, 0.1, tmp_path / "c")
+    assert work == tmp_path / "o" / "work" / "paper-R0.1-th15-fr0.5"
     assert engines == ["reference", "liggghts", "yade"]
     assert plan["models"] == {"liggghts": {"tangential_spring": "total"}} and plan["counts"] == {"yade": 3}
     assert (plan["count"], plan["spacing"], plan["window"]) == (8, 0.05, 0.03)
+    study = json.loads((tmp_path / "o" / "branches" / "paper-R0.1-th15-fr0.5" / "branches.json").read_text())
+    assert study["key"] == "paper-R0.1-th15-fr0.5" and study["wall_time"] >= 0     # the store's layout
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [x["froude"] for x in lines] == [2.0, 0.5] and lines[0]["verdict"] == "same"

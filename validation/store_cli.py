@@ -17,7 +17,8 @@ def register(sub) -> None:
                        description="Keep finished drag jobs in the repository's results store.")
     action = p.add_subparsers(dest="store_command", required=True, metavar="ACTION")
     a = action.add_parser("add", help="copy a sweep output's finished jobs into the store (checked by their seals)")
-    a.add_argument("out", type=Path, help="the sweep's output directory (--out of dragbench drag)")
+    a.add_argument("out", type=Path,
+                   help="the sweep's output directory (--out of dragbench drag, or of scripts/paper_branches.py)")
     a.add_argument("--store", type=Path, default=DEFAULT_STORE, help="the results store")
     a.set_defaults(func=add)
     c = action.add_parser("check", help="verify every stored job's seals and file digests")
@@ -29,11 +30,14 @@ def add(args) -> int:
     from .drag.store import add_jobs, size_of
 
     outcome = add_jobs(args.out, args.store)
+    studies = f", {len(outcome.branches_added)} branch studies added" if outcome.branches_added else ""
     print(f"{len(outcome.added)} added, {len(outcome.present)} already stored, {len(outcome.damaged)} damaged "
-          f"(left out); store {args.store}: {size_of(args.store) / 1e6:.2f} MB")
+          f"(left out){studies}; store {args.store}: {size_of(args.store) / 1e6:.2f} MB")
     for key in outcome.damaged:
         print(f"damaged: {args.out / 'jobs' / key}", file=sys.stderr)
-    return 1 if outcome.damaged else 0
+    for key in outcome.branches_damaged:
+        print(f"damaged: {args.out / 'branches' / key}", file=sys.stderr)
+    return 1 if outcome.damaged or outcome.branches_damaged else 0
 
 
 def check(args) -> int:

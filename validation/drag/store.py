@@ -12,6 +12,8 @@ so :func:`validation.drag.report.build_report` builds its report as it builds a 
                                     read), 7 significant digits; block-averaged only past MAX_SAMPLES rows
     jobs/<job key>/result/metadata.json    the engine's run metadata
     beds/<bed key>/bed.json         the settled bed's description (no particle state)
+    branches/<key>/branches.json    a paired-branch study (validation/drag/branches.py): its branch means
+                                    and comparisons, ``"key"`` its directory's name
 
 Nothing else is copied: no snapshots, checkpoints or settled particle states, so a paper-scale run costs a
 few hundred kB.  :func:`add_jobs` copies the finished jobs of a sweep output after checking their seals
@@ -52,6 +54,8 @@ class StoreOutcome:
     added: list[str] = field(default_factory=list)      #: keys copied now
     present: list[str] = field(default_factory=list)    #: keys already in the store (left as they are)
     damaged: list[str] = field(default_factory=list)    #: job directories of the sweep that failed their check
+    branches_added: list[str] = field(default_factory=list)    #: branch studies copied now
+    branches_damaged: list[str] = field(default_factory=list)  #: branch study directories that failed their check
 
 
 def reduced_series(timeseries: pd.DataFrame, intruder: int, max_samples: int = MAX_SAMPLES) -> pd.DataFrame:
@@ -116,13 +120,42 @@ def _fill_job(src: Path, key: str, row: dict):
     return fill, job
 
 
+def _add_branch_studies(out: Path, store: Path, outcome: StoreOutcome) -> None:
+    """Copy the finished branch studies under ``out/branches`` (their ``branches.json`` only: the engines' work
+    directories stay behind) into ``store/branches``; a study already there is left as it is."""
+    from .branches import _load_study
+
+    root = out / "branches"
+    for src in sorted(root.iterdir()) if root.is_dir() else []:
+        if not src.is_dir() or src.name.startswith("."):
+            continue
+        key = src.name
+        if _load_study(src, key) is None:
+            log.warning("store: %s left out: no readable branches.json with key %r", src, key)
+            outcome.branches_damaged.append(key)
+            continue
+        final = store / "branches" / key
+        if (final / "branches.json").is_file():
+            continue
+        source = (out / "branches" / key / "branches.json").read_bytes()
+        atomic_directory(final, lambda tmp: atomic_write_bytes(tmp / "branches.json", source),
+                         complete=lambda d: (d / "branches.json").is_file())
+        outcome.branches_added.append(key)
+
+
 def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
-    """Copy every finished, intact job of the sweep output ``out`` into ``store`` (see the module doc)."""
+    """Copy every finished, intact job of the sweep output ``out`` into ``store`` (see the module doc), and
+    its finished paired-branch studies (``out/branches/<key>/branches.json``: a sweep's ``--branches`` or
+    ``scripts/paper_branches.py``)."""
     out, store = Path(out), Path(store)
-    if not (out / "jobs").is_dir():
-        raise ValueError(f"out = {str(out)!r}: no jobs/ directory (not a drag sweep output)")
+    if not (out / "jobs").is_dir() and not (out / "branches").is_dir():
+        raise ValueError(f"out = {str(out)!r}: no jobs/ or branches/ directory (not a drag sweep or branch "
+                         f"study output)")
     _init_store(store)
     outcome = StoreOutcome()
+    _add_branch_studies(out, store, outcome)
+    if not (out / "jobs").is_dir():
+        return outcome
     for src in finished_job_dirs(out):
         key = src.name
         try:

@@ -99,7 +99,7 @@ def test_reduced_series_averages_blocks_past_the_limit():
 
 
 def test_bad_inputs_are_one_line_errors(tmp_path):
-    with pytest.raises(ValueError, match="no jobs/ directory"):
+    with pytest.raises(ValueError, match="no jobs/ or branches/ directory"):
         add_jobs(tmp_path, tmp_path / "store")
     args = _parser().parse_args(["report", "--store", str(tmp_path)])
     with pytest.raises(ValueError, match="not a results store"):
@@ -184,3 +184,46 @@ def test_skip_stored_must_be_a_store(tmp_path):
     with pytest.raises(ValueError, match=r"^skip_stored = '.*nowhere': no jobs/ directory there"):
         args.func(args)
     assert not (tmp_path / "out").exists()
+
+
+def _study(key, ratio=1.0001):
+    """A finished branch study as validation/drag/branches.py writes it (the fields the report reads)."""
+    return {"key": key, "preset": "paper", "radius": 0.1, "speed": 0.99, "friction_angle": 15.0, "froude": 2.0,
+            "count": 8, "spacing": 0.05, "window": 0.03, "skip": 0.0, "chain_wall_time": 10.0, "wall_time": 20.0,
+            "cpu_time": {"reference": 1.0, "yade": 5.0},
+            "comparisons": [{"engine": "yade", "reference": "reference", "branches": 8, "ratio": ratio,
+                             "ratio_ci": 0.001, "unpaired_ratio_ci": 0.3, "comparison": "same model, two codes",
+                             "verdict": "same"}]}
+
+
+def test_branch_studies_are_stored_checked_and_reported(tiny_sweep, tmp_path, capsys):
+    """A branch-study output (no jobs/) adds its studies, once; a damaged one is left out and said so; the
+    store's report lists the stored studies with the cross-engine verdicts."""
+    import shutil
+    out = tmp_path / "branch-out"
+    for key in ("paper-R0.1-th15-fr2", "paper-R0.1-th15-fr0.5"):
+        (out / "branches" / key).mkdir(parents=True)
+        (out / "branches" / key / "branches.json").write_text(json.dumps(_study(key)))
+    (out / "work" / "engine-run").mkdir(parents=True)                       # engine work: never copied
+    (out / "branches" / "paper-R0.1-th15-fr0.5" / "branches.json").write_text('{"key": "paper-R0.1-th1')
+    store = tmp_path / "store"
+    shutil.copytree(tiny_sweep, tmp_path / "sweep")
+    add_jobs(tmp_path / "sweep", store)
+    args = _parser().parse_args(["store", "add", str(out), "--store", str(store)])
+    assert args.func(args) == 1
+    captured = capsys.readouterr()
+    assert "1 branch studies added" in captured.out
+    assert f"damaged: {out / 'branches' / 'paper-R0.1-th15-fr0.5'}" in captured.err
+    assert sorted(p.name for p in (store / "branches").iterdir()) == ["paper-R0.1-th15-fr2"]
+    assert [p.name for p in (store / "branches" / "paper-R0.1-th15-fr2").iterdir()] == ["branches.json"]
+    assert not (store / "work").exists()
+    (out / "branches" / "paper-R0.1-th15-fr2" / "branches.json").write_text(
+        json.dumps(_study("paper-R0.1-th15-fr2", ratio=2.0)))                # a stored study is left as it is
+    again = add_jobs(out, store)
+    assert again.branches_added == [] and again.branches_damaged == ["paper-R0.1-th15-fr0.5"]
+    assert json.loads((store / "branches" / "paper-R0.1-th15-fr2" / "branches.json").read_text())[
+        "comparisons"][0]["ratio"] == 1.0001
+    report = _parser().parse_args(["report", "--store", str(store)])
+    assert report.func(report) == 0
+    text = (store / "report" / "report.md").read_text()
+    assert "yade vs reference (same model, two codes; `paper`, R = 0.1 m" in text and "ratio 1.0001" in text
