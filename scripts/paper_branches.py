@@ -3,7 +3,7 @@ campaign bed, so that engines are compared on one trajectory (validation/drag/br
 
     python scripts/paper_branches.py --froude 2,0.5 [--friction 15] [--radius 0.1] [--preset paper]
         [--cache OUT/cache] [--out OUT] [--engines reference,liggghts,yade]
-        [--count 8] [--spacing 0.05] [--window 0.03] [--yade-branches 4] [--timeout 7200]
+        [--count 8] [--spacing 0.05] [--window 0.03] [--yade-branches 4] [--timeout 7200] [--mpi-ranks N]
 
 The bed comes from ``--cache`` (a sweep's ``OUT/cache``: the campaign's settled bed, or settled there).
 LIGGGHTS gets a like-for-like partner: the reference engine running the model LIGGGHTS realizes
@@ -53,6 +53,7 @@ def main(argv=None) -> int:
     ap.add_argument("--window", type=float, default=0.03)
     ap.add_argument("--yade-branches", type=int, default=4)
     ap.add_argument("--timeout", type=float, default=7200.0)
+    ap.add_argument("--mpi-ranks", type=int, default=None, help="ranks for the engines that take them (LIGGGHTS)")
     args = ap.parse_args(argv)
     try:
         froude = [float(x) for x in args.froude.split(",")]
@@ -67,11 +68,12 @@ def main(argv=None) -> int:
         setup = base.with_(intruder_radius=args.radius, friction_angle=args.friction,
                            speed=fr * math.sqrt(base.gravity * args.radius) / 2.0).validate()
         models = {"liggghts": liggghts_model(setup, args.cache)} if "liggghts" in engines else None
-        name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}"
+        name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}" + (
+            f"-mpi{args.mpi_ranks}" if args.mpi_ranks else "")
         start = time.time()
         out = paired_branches(setup, args.cache, args.out / "work" / name, engines, count=args.count,
                               spacing=args.spacing, window=args.window, models=models,
-                              counts={"yade": args.yade_branches}, timeout=args.timeout)
+                              counts={"yade": args.yade_branches}, mpi=args.mpi_ranks, timeout=args.timeout)
         out.update(key=name, wall_time=time.time() - start)
         atomic_write_json(args.out / "branches" / name / "branches.json", out)
         logging.info("Fr = %g: %.0f s", fr, out["wall_time"])

@@ -53,3 +53,20 @@ def test_each_point_gets_its_speed_liggghts_model_and_plan(tmp_path, capsys, mon
     assert study["key"] == "paper-R0.1-th15-fr0.5" and study["wall_time"] >= 0     # the store's layout
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [x["froude"] for x in lines] == [2.0, 0.5] and lines[0]["verdict"] == "same"
+
+
+def test_mpi_ranks_reach_the_engines_and_name_the_study(tmp_path, monkeypatch):
+    script = load_script()
+    seen = {}
+
+    def fake_branches(setup, cache, work, engines, **plan):
+        seen.update(work=Path(work), mpi=plan["mpi"], engines=engines, models=plan["models"])
+        return {"comparisons": []}
+
+    monkeypatch.setattr(script, "paired_branches", fake_branches)
+    monkeypatch.setattr(script, "liggghts_model", lambda setup, cache: {})
+    assert script.main(["--froude", "0.5", "--engines", "reference,liggghts", "--mpi-ranks", "2",
+                        "--out", str(tmp_path)]) == 0
+    assert seen == {"work": tmp_path / "work" / "paper-R0.1-th15-fr0.5-mpi2", "mpi": 2,
+                    "engines": ["reference", "liggghts"], "models": {"liggghts": {}}}
+    assert (tmp_path / "branches" / "paper-R0.1-th15-fr0.5-mpi2" / "branches.json").is_file()
