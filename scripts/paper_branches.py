@@ -7,7 +7,7 @@ campaign bed, so that engines are compared on one trajectory (validation/drag/br
 
 The bed comes from ``--cache`` (a sweep's ``OUT/cache``: the campaign's settled bed, or settled there).
 LIGGGHTS gets a like-for-like partner: the reference engine running the model LIGGGHTS realizes
-(``adapters.liggghts.mapping.closest_contact_model``).  YADE runs only the first ``--yade-branches`` points
+(``adapters.liggghts.mapping.realized_contact_model``).  YADE runs only the first ``--yade-branches`` points
 (it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run [s], generously, so a
 paused run is not killed.  Per point the engines run in ``<out>/work/<name>``, and the study lands in
 ``<out>/branches/<name>/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>, also its ``key``), the layout
@@ -29,14 +29,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from adapters.io import atomic_write_json  # noqa: E402
 from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
 from validation.drag.branches import paired_branches  # noqa: E402
-from validation.drag.presets import preset  # noqa: E402
+from validation.drag.presets import preset, speed_for_froude  # noqa: E402
 
 
 def liggghts_model(setup, cache) -> dict:
     """The ContactModel fields LIGGGHTS realizes for this set-up's drag scene."""
-    from adapters.liggghts.mapping import closest_contact_model
+    from adapters.liggghts.mapping import realized_contact_model
 
-    return closest_contact_model(drag_scene(prepare_bed(setup, cache), setup)).to_dict()
+    return realized_contact_model(drag_scene(prepare_bed(setup, cache), setup))
 
 
 def main(argv=None) -> int:
@@ -66,7 +66,7 @@ def main(argv=None) -> int:
     base = preset(args.preset)
     for fr in froude:
         setup = base.with_(intruder_radius=args.radius, friction_angle=args.friction,
-                           speed=fr * math.sqrt(base.gravity * args.radius) / 2.0).validate()
+                           speed=speed_for_froude(fr, args.radius, base.gravity)).validate()
         models = {"liggghts": liggghts_model(setup, args.cache)} if "liggghts" in engines else None
         name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}" + (
             f"-mpi{args.mpi_ranks}" if args.mpi_ranks else "")

@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -95,6 +94,7 @@ def setups_from_args(args):
     """The set-ups named by the CLI flags and the --config sweep file (flags win): the base preset, then the
     file's [setup], then each --set; speeds from --speeds, or from --froude per radius."""
     from .drag.presets import froude as froude_number
+    from .drag.presets import speed_for_froude
     from .drag.sweep import grid
     from .scene_file import apply_settings, load_sweep_file, parse_setting
 
@@ -121,7 +121,7 @@ def setups_from_args(args):
     setups = []
     for radius in radii:
         if froude:
-            speeds = [fr * math.sqrt(base.gravity * radius) / 2.0 for fr in froude]
+            speeds = [speed_for_froude(fr, radius, base.gravity) for fr in froude]
         else:
             speeds = speeds_given or [base.speed]
         setups += grid(base, [radius], speeds, frictions)

@@ -37,7 +37,7 @@ from .presets import DragSetup
 log = logging.getLogger(__name__)
 
 __all__ = ["branch_points", "run_branches", "BranchComparison", "compare_branches", "shrinkage",
-           "paired_branches", "BranchPlan", "PRESET_BRANCHES", "branch_study", "load_branch_studies",
+           "paired_branches", "BranchPlan", "load_branch_study", "PRESET_BRANCHES", "branch_study", "load_branch_studies",
            "branch_comparison_kind"]
 
 
@@ -281,7 +281,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
                     models=models or {})
     final = Path(out) / "branches" / key
-    found = _load_study(final, key)
+    found = load_branch_study(final, key)
     if found is not None:
         return {**found, "cached": True}
 
@@ -296,11 +296,12 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
         result = {**result, "key": key, "engines": list(engines), "wall_time": time.perf_counter() - start}
         atomic_write_bytes(tmp / "branches.json", json.dumps(result, indent=2).encode())
 
-    atomic_directory(final, fill, complete=lambda d: _load_study(d, key) is not None)
-    return {**_load_study(final, key), "cached": False}
+    atomic_directory(final, fill, complete=lambda d: load_branch_study(d, key) is not None)
+    return {**load_branch_study(final, key), "cached": False}
 
 
-def _load_study(directory: Path, key: str) -> dict | None:
+def load_branch_study(directory: Path, key: str) -> dict | None:
+    """The study in ``directory/branches.json`` when it is readable and its ``key`` is ``key``; None otherwise."""
     try:
         data = json.loads((Path(directory) / "branches.json").read_text())
     except (OSError, ValueError):
@@ -313,5 +314,5 @@ def load_branch_studies(out) -> list[dict]:
     root = Path(out) / "branches"
     if not root.exists():
         return []
-    found = [_load_study(d, d.name) for d in sorted(root.iterdir()) if d.is_dir() and not d.name.startswith(".")]
+    found = [load_branch_study(d, d.name) for d in sorted(root.iterdir()) if d.is_dir() and not d.name.startswith(".")]
     return sorted((f for f in found if f is not None), key=lambda f: (f["friction_angle"], f["radius"], f["speed"]))

@@ -65,6 +65,12 @@ def froude(speed: float, intruder_radius: float, gravity: float = 9.8) -> float:
     return 2.0 * speed / math.sqrt(gravity * intruder_radius)
 
 
+def speed_for_froude(fr: float, intruder_radius: float, gravity: float = 9.8) -> float:
+    """v = Fr √(g R) / 2, the inverse of :func:`froude` (the one expression every set-up's speed uses, so that
+    a point named by Fr is the same scene, bit for bit, wherever it is built)."""
+    return fr * math.sqrt(gravity * intruder_radius) / 2.0
+
+
 def drag_restitution(e: float, restitution_map: str, end_rule: str) -> float:
     """The restitution the drag run's engines receive for the set-up's e.
 

@@ -123,14 +123,14 @@ def _fill_job(src: Path, key: str, row: dict):
 def _add_branch_studies(out: Path, store: Path, outcome: StoreOutcome) -> None:
     """Copy the finished branch studies under ``out/branches`` (their ``branches.json`` only: the engines' work
     directories stay behind) into ``store/branches``; a study already there is left as it is."""
-    from .branches import _load_study
+    from .branches import load_branch_study
 
     root = out / "branches"
     for src in sorted(root.iterdir()) if root.is_dir() else []:
         if not src.is_dir() or src.name.startswith("."):
             continue
         key = src.name
-        if _load_study(src, key) is None:
+        if load_branch_study(src, key) is None:
             log.warning("store: %s left out: no readable branches.json with key %r", src, key)
             outcome.branches_damaged.append(key)
             continue

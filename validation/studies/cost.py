@@ -460,10 +460,12 @@ SIZE_FRICTION = 15.0
 
 def size_point_refused(name: str, radius: float | None = None) -> str | None:
     """Why the bed ``name`` cannot run the drag-size point (its preset's one-line refusal), None when it can."""
+    from validation.drag.presets import speed_for_froude
+
     base = SIZE_BEDS[name]
     r = SIZE_RADIUS if radius is None else radius
     try:
-        base.with_(intruder_radius=r, speed=SIZE_FROUDE[0] * math.sqrt(base.gravity * r) / 2.0,
+        base.with_(intruder_radius=r, speed=speed_for_froude(SIZE_FROUDE[0], r, base.gravity),
                    friction_angle=SIZE_FRICTION).validate()
     except ValueError as exc:
         return str(exc)
@@ -578,6 +580,7 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
 def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
     """The ``drag-size`` study (module doc): one drag sweep per bed, then :func:`size_rows`."""
     from adapters.errors import EngineError
+    from validation.drag.presets import speed_for_froude
     from validation.drag.sweep import grid, run_sweep
 
     names = []
@@ -596,7 +599,7 @@ def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None) ->
         found = []
         for name in names:
             base = SIZE_BEDS[name]
-            speeds = [fr * math.sqrt(base.gravity * SIZE_RADIUS) / 2.0 for fr in SIZE_FROUDE]
+            speeds = [speed_for_froude(fr, SIZE_RADIUS, base.gravity) for fr in SIZE_FROUDE]
             setups = grid(base, [SIZE_RADIUS], speeds, [SIZE_FRICTION])
             res = run_sweep(setups, [engine], Path(bed_dir).parent / "drag-size" / name, workers=0,
                             cache_dir=bed_dir, like_for_like=False, timeout=(options or {}).get("timeout"))
