@@ -34,7 +34,7 @@ def leaf_commands():
 def test_every_command_is_reachable():
     names = {" ".join(path) for path, _ in leaf_commands()}
     assert names == {"collide", "engines", "drag", "report", "compare collisions", "compare contact-law",
-                     "hard-cases", "cost", "stability", "store add", "store check", "run"}
+                     "hard-cases", "cost", "stability", "store add", "store check", "store repair", "run"}
 
 
 def test_every_option_has_help_and_every_help_shows_the_defaults():

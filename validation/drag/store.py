@@ -11,14 +11,23 @@ so :func:`validation.drag.report.build_report` builds its report as it builds a 
                                     coordination (what the report's figures, paired intervals and spectra
                                     read), 7 significant digits; block-averaged only past MAX_SAMPLES rows
     jobs/<job key>/result/metadata.json    the engine's run metadata
-    beds/<bed key>/bed.json         the settled bed's description (no particle state)
+    jobs/<job key>/bed.json         the description of the job's settled bed (no particle state), sealed for the
+                                    job's bed key by validation/drag/bed.py: the job is whole on its own
+    beds/<bed key>/bed.json         the same description once per bed (an index: what a job lacks is mended
+                                    from here, and this from the jobs)
     branches/<key>/branches.json    a paired-branch study (validation/drag/branches.py): its branch means
                                     and comparisons, ``"key"`` its directory's name
 
 Nothing else is copied: no snapshots, checkpoints or settled particle states, so a paper-scale run costs a
 few hundred kB.  :func:`add_jobs` copies the finished jobs of a sweep output after checking their seals
-and digests (:func:`validation.drag.sweep.load_row`); each job directory is written atomically
-(:func:`adapters.io.atomic_directory`), and a job already in the store is left as it is.
+and digests (:func:`validation.drag.sweep.load_row`); each job directory, its bed description included, is
+written atomically (:func:`adapters.io.atomic_directory`), and a job already in the store is left as it is
+except that every add ends with :func:`repair_store`, which gives a stored job that lacks a sound bed
+description one (an add killed by an older dragbench between a job and its bed, a store from before the
+job's copy).  The store is self-contained: its report (validation/drag/report.py, :func:`bed_description`)
+and :func:`check_store` read nothing outside it — never the absolute ``bed_dir`` a job records of the
+machine that ran it — and every key read from a file is checked to be a cache key
+(:func:`adapters.identity.is_cache_key`) before it names a path.
 """
 from __future__ import annotations
 
@@ -33,20 +42,33 @@ from pathlib import Path
 
 import pandas as pd
 
-from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_bytes, atomic_write_json, file_digest,
-                         read_sealed_json, seal)
+from adapters.identity import is_cache_key
+from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_bytes, atomic_write_json, check_seal,
+                         file_digest, read_sealed_json, remove_stale, seal)
 
 from .sweep import finished_job_dirs, job_complete, load_row
 
 log = logging.getLogger(__name__)
 
 __all__ = ["STORE_FORMAT", "MAX_SAMPLES", "StoreOutcome", "add_jobs", "reduced_series", "provenance",
-           "store_rows", "check_store", "check_store_format", "size_of", "DEFAULT_STORE"]
+           "store_rows", "check_store", "check_store_format", "size_of", "DEFAULT_STORE", "repair_store",
+           "bed_description", "refuse_store_as_out", "STORE_ENTRIES", "JOB_FILES"]
 
 STORE_FORMAT = 1
 DEFAULT_STORE = Path("results") / "campaign"     #: relative to the repository root (the working directory)
 #: the paper's 10 s at the 1 ms sampling is 10 000 rows; longer series are averaged down in blocks to at most this
 MAX_SAMPLES = 20_000
+#: what a store's top level holds (the layout above; README.md and finite-size/, the drag-size study's table, are
+#: the campaign's notes): anything else is a stray entry for :func:`check_store`
+STORE_ENTRIES = frozenset({"store.json", "README.md", ".gitignore", "jobs", "beds", "branches", "report",
+                           "finite-size"})
+#: the files of a stored job, relative to its directory
+JOB_FILES = frozenset({"job.json", "measurement.json", "bed.json", "result/timeseries.csv", "result/metadata.json"})
+#: the provenance fields :func:`provenance` writes, which a job copied by ``dragbench store add`` has
+PROVENANCE_FIELDS = ("engine", "version", "source_fingerprint", "command", "finished", "machine")
+#: the files of a stored branch study: the study, its per-branch traces (validation/drag/branches.py TRACES) and
+#: the campaign's note of where and how it was run (results/campaign/README.md)
+BRANCH_FILES = frozenset({"branches.json", "traces.npz", "provenance.json"})
 
 
 @dataclass
@@ -56,6 +78,8 @@ class StoreOutcome:
     damaged: list[str] = field(default_factory=list)    #: job directories of the sweep that failed their check
     branches_added: list[str] = field(default_factory=list)    #: branch studies copied now
     branches_damaged: list[str] = field(default_factory=list)  #: branch study directories that failed their check
+    repaired: list[str] = field(default_factory=list)   #: stored jobs given back their bed description
+    bedless: list[str] = field(default_factory=list)    #: stored jobs whose bed description was found nowhere
 
 
 def reduced_series(timeseries: pd.DataFrame, intruder: int, max_samples: int = MAX_SAMPLES) -> pd.DataFrame:
@@ -100,8 +124,9 @@ def provenance(job: dict, metadata: dict, finished: float) -> dict:
     }
 
 
-def _fill_job(src: Path, key: str, row: dict):
-    job = read_sealed_json(src / "job.json", key)
+def _fill_job(src: Path, key: str, row: dict, job: dict, bed: bytes | None):
+    """``fill(tmp)`` for :func:`adapters.io.atomic_directory`: the stored job's files (module doc), its bed
+    description ``bed`` (bytes sealed for the job's bed key) among them when found."""
     metadata = json.loads((src / "result" / "metadata.json").read_text())
     ts = pd.read_csv(src / "result" / "timeseries.csv")
 
@@ -111,42 +136,134 @@ def _fill_job(src: Path, key: str, row: dict):
         atomic_write_bytes(tmp / "result" / "timeseries.csv", series.to_csv(index=False, float_format="%.7g").encode())
         atomic_write_bytes(tmp / "result" / "metadata.json", (src / "result" / "metadata.json").read_bytes())
         atomic_write_bytes(tmp / "measurement.json", (src / "measurement.json").read_bytes())
+        if bed is not None:
+            atomic_write_bytes(tmp / "bed.json", bed)
         files = {str(f.relative_to(tmp)): file_digest(f) for f in sorted((tmp / "result").iterdir())}
         body = {k: v for k, v in job.items() if k not in ("files", "checksum", "key")}
         atomic_write_json(tmp / "job.json", seal({**body, "files": files,
                                                   "provenance": provenance(job, metadata,
                                                                            (src / "measurement.json").stat().st_mtime)},
                                                  key))
-    return fill, job
+    return fill
+
+
+#: a bed description is a few kB; a file past this is not one (and is not read)
+MAX_BED_BYTES = 1 << 20
+
+
+def _job_bed_key(job: dict, path: Path) -> str:
+    """The job's ``bed_key`` when it is a cache key; DamagedArtefact naming ``path`` otherwise (a crafted
+    ``"../../x"`` would name a directory outside the store)."""
+    bed_key = job.get("bed_key")
+    if not is_cache_key(bed_key):
+        raise DamagedArtefact(path, f"bed_key = {bed_key!r} is not a cache key (24 lowercase hex digits)")
+    return bed_key
+
+
+def _bed_fault(path: Path, bed_key: str) -> str | None:
+    """None when ``path`` is a plain file (no link, no FIFO) of at most MAX_BED_BYTES holding a JSON object
+    sealed for ``bed_key`` (adapters.io.check_seal); else what is wrong with it."""
+    try:
+        if path.is_symlink():
+            return "a link (a store holds plain files only)"
+        if not path.exists():
+            return "missing"
+        if not path.is_file():
+            return "not a regular file"
+        if path.stat().st_size > MAX_BED_BYTES:
+            return f"{path.stat().st_size} bytes, more than a bed description's {MAX_BED_BYTES}"
+        record = json.loads(path.read_bytes())
+    except (OSError, ValueError) as exc:
+        return f"unreadable ({type(exc).__name__})"
+    try:
+        check_seal(record, bed_key, path)
+    except DamagedArtefact as exc:
+        return exc.why
+    return None
+
+
+def _first_sound_bed(paths, bed_key: str) -> tuple[Path, dict] | None:
+    """The first of ``paths`` that is a sound bed description for ``bed_key`` (:func:`_bed_fault`) and its
+    record; a damaged copy on the way is logged (a missing one is not: most candidates are absent)."""
+    for path in dict.fromkeys(Path(p) for p in paths):
+        why = _bed_fault(path, bed_key)
+        if why is None:
+            return path, json.loads(path.read_bytes())
+        if why != "missing":
+            log.warning("bed description %s left out: %s", path, why)
+    return None
+
+
+def bed_description(out: str | os.PathLike, bed_key, job_keys=(), cache_dir: str | os.PathLike | None = None,
+                    bed_dir: str | os.PathLike | None = None) -> tuple[dict | None, str]:
+    """The settled bed's description (``bed.json``, sealed for ``bed_key``) for a report of ``out``, and ``""``;
+    or None and why there is none.
+
+    Looked for in the jobs' own copies (``out/jobs/<job key>/bed.json`` for ``job_keys``), then in
+    ``out/beds/<bed key>``.  A results store (``out/store.json``) is self-contained: nothing else is read, never
+    a ``bed_dir`` a job recorded (an absolute path of the machine that ran it).  A sweep output also has its
+    bed cache: ``cache_dir/beds/<bed key>``, ``out/cache/beds/<bed key>``, and ``bed_dir`` (a named bed).
+    A copy that is damaged, edited or sealed for another bed is logged and passed over."""
+    if not is_cache_key(bed_key):
+        return None, f"bed key {bed_key!r} is not a cache key"
+    out = Path(out)
+    paths = [out / "jobs" / k / "bed.json" for k in job_keys if is_cache_key(k)] + [out / "beds" / bed_key / "bed.json"]
+    if not (out / "store.json").exists():
+        paths += [Path(d) / "beds" / bed_key / "bed.json" for d in (cache_dir, out / "cache") if d is not None]
+        paths += [Path(bed_dir) / "bed.json"] if bed_dir else []
+    found = _first_sound_bed(paths, bed_key)
+    if found is None:
+        return None, f"no sound description of bed {bed_key} in {out}"
+    return found[1], ""
 
 
 def _add_branch_studies(out: Path, store: Path, outcome: StoreOutcome) -> None:
-    """Copy the finished branch studies under ``out/branches`` (their ``branches.json`` only: the engines' work
-    directories stay behind) into ``store/branches``; a study already there is left as it is."""
-    from .branches import load_branch_study
+    """Copy the finished branch studies under ``out/branches`` (their ``branches.json`` and, where it records
+    them, the per-branch ``traces.npz``, checked against its SHA-256: the engines' work directories stay
+    behind) into ``store/branches``; a study already there is left as it is, one whose traces are missing or
+    damaged is left out."""
+    from .branches import TRACES, load_branch_study, load_branch_traces
 
     root = out / "branches"
     for src in sorted(root.iterdir()) if root.is_dir() else []:
         if not src.is_dir() or src.name.startswith("."):
             continue
         key = src.name
-        if load_branch_study(src, key) is None:
+        study = load_branch_study(src, key)
+        if study is None:
             log.warning("store: %s left out: no readable branches.json with key %r", src, key)
             outcome.branches_damaged.append(key)
             continue
+        if study.get("traces"):
+            try:
+                load_branch_traces(src, study)
+            except ValueError as exc:
+                log.warning("store: %s left out: %s", src, exc)
+                outcome.branches_damaged.append(key)
+                continue
         final = store / "branches" / key
         if (final / "branches.json").is_file():
             continue
         source = (out / "branches" / key / "branches.json").read_bytes()
-        atomic_directory(final, lambda tmp: atomic_write_bytes(tmp / "branches.json", source),
-                         complete=lambda d: (d / "branches.json").is_file())
+        traces = (src / TRACES).read_bytes() if study.get("traces") else None
+
+        def fill(tmp, source=source, traces=traces):
+            if traces is not None:
+                atomic_write_bytes(tmp / TRACES, traces)
+            atomic_write_bytes(tmp / "branches.json", source)
+        atomic_directory(final, fill, complete=lambda d: (d / "branches.json").is_file())
         outcome.branches_added.append(key)
 
 
 def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
     """Copy every finished, intact job of the sweep output ``out`` into ``store`` (see the module doc), and
     its finished paired-branch studies (``out/branches/<key>/branches.json``: a sweep's ``--branches`` or
-    ``scripts/paper_branches.py``)."""
+    ``scripts/paper_branches.py``); then :func:`repair_store`.
+
+    A job is left out (``damaged``) when its directory is not named by a cache key, fails its seals or
+    digests, or records a ``bed_key`` that is not a cache key.  Its bed description comes from the store, the
+    job's own copy, ``out/cache/beds/<bed key>`` (where the sweep's cache is, wherever ``out`` was moved) or
+    the ``bed_dir`` its job recorded, each checked by its seal for the bed key."""
     out, store = Path(out), Path(store)
     if not (out / "jobs").is_dir() and not (out / "branches").is_dir():
         raise ValueError(f"out = {str(out)!r}: no jobs/ or branches/ directory (not a drag sweep or branch "
@@ -154,27 +271,90 @@ def add_jobs(out: str | os.PathLike, store: str | os.PathLike) -> StoreOutcome:
     _init_store(store)
     outcome = StoreOutcome()
     _add_branch_studies(out, store, outcome)
-    if not (out / "jobs").is_dir():
-        return outcome
-    for src in finished_job_dirs(out):
+    sources: dict[str, list[Path]] = {}
+    for src in finished_job_dirs(out) if (out / "jobs").is_dir() else []:
         key = src.name
         try:
+            if not is_cache_key(key):
+                raise DamagedArtefact(src, "not named by a job key (24 lowercase hex digits)")
             row = load_row(src, key)
+            job = read_sealed_json(src / "job.json", key)
+            bed_key = _job_bed_key(job, src / "job.json")
         except DamagedArtefact as exc:
             log.warning("store: %s left out: %s %s", src, exc.path.name, exc.why)
             outcome.damaged.append(key)
             continue
+        mine = sources.setdefault(bed_key, [])
+        mine += [src / "bed.json", out / "cache" / "beds" / bed_key / "bed.json"]
+        mine += [Path(job["bed_dir"]) / "bed.json"] if job.get("bed_dir") else []
         final = store / "jobs" / key
         if final.exists() and job_complete(key)(final):
             outcome.present.append(key)
             continue
-        fill, job = _fill_job(src, key, row)
-        atomic_directory(final, fill, complete=job_complete(key))
-        _copy_bed(job, store)
+        found = _first_sound_bed([store / "beds" / bed_key / "bed.json", *mine], bed_key)
+        bed = found[0].read_bytes() if found else None
+        atomic_directory(final, _fill_job(src, key, row, job, bed), complete=job_complete(key))
         outcome.added.append(key)
-    log.info("store %s: %d added, %d already there, %d damaged", store, len(outcome.added), len(outcome.present),
-             len(outcome.damaged))
+    outcome.repaired, outcome.bedless = repair_store(store, sources)
+    log.info("store %s: %d added, %d already there, %d damaged, %d given back their bed description", store,
+             len(outcome.added), len(outcome.present), len(outcome.damaged), len(outcome.repaired))
     return outcome
+
+
+def repair_store(store: str | os.PathLike, sources: dict[str, list[Path]] | None = None) -> tuple[list[str], list[str]]:
+    """Mend what an interrupted or older ``store add`` left; return (job keys mended, job keys whose bed was
+    found nowhere).
+
+    Every sound stored job (its seals and digests checked) gets a bed description of its own,
+    ``jobs/<key>/bed.json``, and every bed key a ``beds/<bed key>/bed.json``: a missing or damaged one is
+    replaced, byte for byte, by a copy sealed for that bed key — a stored job's of the same bed, the store's
+    ``beds/`` or ``sources`` (bed key → more files: the sweep output's, when :func:`add_jobs` calls it).
+    Temporary directories of killed adds (``.<key>.<host>-<pid>.*.tmp``, their owner dead) are removed.
+    A job failing its own check is left for :func:`check_store` to report."""
+    store = Path(store)
+    sources = sources or {}
+    for sub in ("jobs", "beds", "branches"):
+        remove_stale(store / sub, ".*.tmp")
+    by_bed: dict[str, list[str]] = {}
+    for d in finished_job_dirs(store):
+        try:
+            if not is_cache_key(d.name):
+                continue
+            load_row(d, d.name)
+            bed_key = _job_bed_key(read_sealed_json(d / "job.json", d.name), d / "job.json")
+        except DamagedArtefact:
+            continue
+        by_bed.setdefault(bed_key, []).append(d.name)
+    repaired, bedless = [], []
+    for bed_key, keys in sorted(by_bed.items()):
+        index = store / "beds" / bed_key / "bed.json"
+        own = [store / "jobs" / k / "bed.json" for k in keys]
+        found = _first_sound_bed([*own, index, *sources.get(bed_key, [])], bed_key)
+        if found is None:
+            log.warning("store: bed %s of %d stored jobs (%s) found nowhere: the report lists it without its "
+                        "description; `dragbench store add OUT` of the sweep that settled it gives it back",
+                        bed_key, len(keys), ", ".join(keys))
+            bedless += keys
+            continue
+        data = found[0].read_bytes()
+        for k, path in zip(keys, own):
+            if _bed_fault(path, bed_key) is not None:
+                atomic_write_bytes(path, data)
+                repaired.append(k)
+        if _bed_fault(index, bed_key) is not None:
+            atomic_write_bytes(index, data)
+    if repaired:
+        log.info("store %s: %d jobs given back their bed description", store, len(repaired))
+    return repaired, bedless
+
+
+def refuse_store_as_out(out: str | os.PathLike, field: str = "out") -> None:
+    """ValueError (one line naming ``field``) when ``out`` holds ``store.json``: a sweep writes its cache, locks,
+    work directories and jobs without provenance into its output, which would pollute a results store (jobs
+    enter a store only through :func:`add_jobs`)."""
+    if (Path(out) / "store.json").exists():
+        raise ValueError(f"{field} = {str(out)!r}: is a results store (it holds store.json); give a sweep its own "
+                         "output directory and copy the finished jobs in with dragbench store add")
 
 
 def check_store_format(store: str | os.PathLike) -> None:
@@ -199,27 +379,103 @@ def _init_store(store: Path) -> None:
     atomic_write_json(store / "store.json", {"format": STORE_FORMAT})
 
 
-def _copy_bed(job: dict, store: Path) -> None:
-    """The bed's description (bed.json), for the report's bed table; the particle state stays out."""
-    src = Path(job.get("bed_dir") or "") / "bed.json"
-    dst = store / "beds" / job["bed_key"] / "bed.json"
-    if dst.exists():
-        return
-    if not src.is_file():
-        log.warning("store: bed %s not found at %s; the report lists it without its description", job["bed_key"], src)
-        return
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(dst, src.read_bytes())
+def _leftover(name: str) -> str | None:
+    """What a name left by an interrupted write is (adapters.io: ``.<name>.*.tmp``, ``*.damaged-*``), or None."""
+    if name.startswith(".") and name.endswith(".tmp"):
+        return "temporary file of an interrupted write (remove it)"
+    if ".damaged-" in name:
+        return "damaged copy moved aside (look at it, then remove it)"
+    return None
+
+
+def _job_faults(d: Path) -> list[str]:
+    """What is wrong with the stored job in ``d`` (see :func:`check_store`)."""
+    try:
+        load_row(d, d.name)
+        job = read_sealed_json(d / "job.json", d.name)
+    except DamagedArtefact as exc:
+        return [f"{exc.path.name}: {exc.why}"]
+    faults = []
+    prov = job.get("provenance")
+    if not isinstance(prov, dict) or any(f not in prov for f in PROVENANCE_FIELDS):
+        faults.append("job.json: no provenance (not copied by dragbench store add: a sweep's --out was the store?)")
+    try:
+        bed_key = _job_bed_key(job, d / "job.json")
+        why = _bed_fault(d / "bed.json", bed_key)
+        if why is not None:
+            faults.append(f"bed.json: {why}" + (" (dragbench store repair copies it from beds/)" if why == "missing"
+                                                else ""))
+    except DamagedArtefact as exc:
+        faults.append(f"job.json: {exc.why}")
+    for f in sorted(d.rglob("*")):
+        rel = f.relative_to(d)
+        if any(_leftover(part) for part in rel.parts):
+            continue                                         # reported as a leftover
+        if f.is_symlink():
+            faults.append(f"{rel.as_posix()}: a link (a store holds plain files only)")
+        elif f.is_dir() and rel.as_posix() != "result" or f.is_file() and rel.as_posix() not in JOB_FILES:
+            faults.append(f"{rel.as_posix()}: stray entry (a stored job holds {', '.join(sorted(JOB_FILES))})")
+    return faults
 
 
 def check_store(store: str | os.PathLike) -> list[tuple[str, str]]:
-    """(job key, what is wrong) for every stored job failing its seals or digests; empty when all are intact."""
-    bad = []
-    for d in finished_job_dirs(store):
-        try:
-            load_row(d, d.name)
-        except DamagedArtefact as exc:
-            bad.append((d.name, f"{exc.path.name}: {exc.why}"))
+    """(entry, what is wrong) for everything in ``store`` that is not a whole, sound part of it (the module
+    doc's layout); empty when all is.  Nothing outside the store is read.
+
+    The entry is a stored job's key for that job's faults: job.json or measurement.json not sealed for the key,
+    a result file failing its digest, no provenance (a job a sweep wrote straight into the store), a bed key
+    that is not a cache key, its own bed.json missing or not sealed for its bed key, a stray file.  Otherwise it
+    is the path relative to the store: a stray entry (not in :data:`STORE_ENTRIES`, or under jobs/ a name that
+    is not a job key), a temporary file or a quarantined copy anywhere, a damaged ``beds/<bed key>/bed.json``,
+    a branch study whose branches.json is unreadable or names another key, whose traces fail their SHA-256,
+    or which holds a file not in :data:`BRANCH_FILES`."""
+    from .branches import TRACES, load_branch_study, load_branch_traces
+
+    store = Path(store)
+    bad: list[tuple[str, str]] = []
+    for root, dirs, files in os.walk(store):
+        for name in sorted(dirs + files):
+            why = _leftover(name)
+            if why is not None:
+                bad.append(((Path(root) / name).relative_to(store).as_posix(), why))
+        dirs[:] = [d for d in dirs if _leftover(d) is None]
+    stray = "stray entry (not part of a results store: jobs enter one only by dragbench store add)"
+    for p in sorted(store.iterdir()):
+        if p.name not in STORE_ENTRIES and _leftover(p.name) is None:
+            bad.append((p.name, stray))
+    for p in sorted((store / "jobs").iterdir()) if (store / "jobs").is_dir() else []:
+        if _leftover(p.name) is not None:
+            continue
+        if p.is_symlink() or not p.is_dir() or not is_cache_key(p.name):
+            bad.append((f"jobs/{p.name}", f"{stray}; jobs/ holds directories named by a job key"))
+            continue
+        bad += [(p.name, why) for why in _job_faults(p)]
+    for p in sorted((store / "beds").iterdir()) if (store / "beds").is_dir() else []:
+        if _leftover(p.name) is not None:
+            continue
+        if p.is_symlink() or not p.is_dir() or not is_cache_key(p.name):
+            bad.append((f"beds/{p.name}", f"{stray}; beds/ holds directories named by a bed key"))
+            continue
+        why = _bed_fault(p / "bed.json", p.name)
+        if why is not None:
+            bad.append((f"beds/{p.name}/bed.json", why))
+        bad += [(f"beds/{p.name}/{f.name}", stray) for f in sorted(p.iterdir())
+                if f.name != "bed.json" and _leftover(f.name) is None]
+    for p in sorted((store / "branches").iterdir()) if (store / "branches").is_dir() else []:
+        if _leftover(p.name) is not None:
+            continue
+        study = None if p.is_symlink() or not p.is_dir() or (p / "branches.json").is_symlink() else \
+            load_branch_study(p, p.name)
+        if study is None:
+            bad.append((f"branches/{p.name}", "no readable branches.json with this key"))
+            continue
+        if study.get("traces"):
+            try:
+                load_branch_traces(p, study)
+            except (ValueError, OSError, KeyError) as exc:
+                bad.append((f"branches/{p.name}/{TRACES}", str(exc).split(": ", 1)[-1]))
+        bad += [(f"branches/{p.name}/{f.name}", stray) for f in sorted(p.iterdir())
+                if (f.name not in BRANCH_FILES or f.is_symlink() or not f.is_file()) and _leftover(f.name) is None]
     return bad
 
 

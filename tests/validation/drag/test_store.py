@@ -8,8 +8,13 @@ import pytest
 
 from validation import drag_cli, store_cli
 from validation.drag.presets import preset
+from adapters.io import read_sealed_json, seal
+from validation import cli
 from validation.drag.store import add_jobs, check_store, reduced_series, store_rows
 from validation.drag.sweep import grid, load_rows, run_sweep
+
+from damaged import DAMAGES
+from damaged import damage as damage_file
 
 
 @pytest.fixture(scope="module")
@@ -43,14 +48,17 @@ def test_add_copies_measurements_series_bed_and_provenance(tiny_sweep, tmp_path)
         assert prov["finished"].endswith("Z") and prov["machine"]["host"] and prov["version"]
         assert (store / "beds" / job["bed_key"] / "bed.json").exists()
         files = {p.name for p in (store / "jobs" / key).rglob("*") if p.is_file()}
-        assert files == {"job.json", "measurement.json", "timeseries.csv", "metadata.json"}   # no snapshots
+        assert files == {"job.json", "measurement.json", "timeseries.csv", "metadata.json", "bed.json"}   # no snapshots
+        assert (store / "jobs" / key / "bed.json").read_bytes() == (store / "beds" / job["bed_key"] / "bed.json"
+                                                                     ).read_bytes()
         full = pd.read_csv(tiny_sweep / "jobs" / key / "result" / "timeseries.csv")
         kept = pd.read_csv(store / "jobs" / key / "result" / "timeseries.csv")
         assert len(kept) == len(full) and len(kept.columns) < len(full.columns)
         col = next(c for c in kept.columns if c.startswith("fx_"))
         assert np.allclose(kept[col], full[col], rtol=1e-6)
     again = add_jobs(tiny_sweep, store)
-    assert not again.added and sorted(again.present) == sorted(outcome.added)
+    assert not again.added and sorted(again.present) == sorted(outcome.added) and not again.repaired
+    assert check_store(store) == []
 
 
 def test_report_from_the_store_matches_the_sweeps(tiny_sweep, tmp_path):
@@ -227,3 +235,248 @@ def test_branch_studies_are_stored_checked_and_reported(tiny_sweep, tmp_path, ca
     assert report.func(report) == 0
     text = (store / "report" / "report.md").read_text()
     assert "yade vs reference (same model, two codes; `paper`, R = 0.1 m" in text and "ratio 1.0001" in text
+
+
+# --- a store that is whole and self-contained -------------------------------------------------------------
+
+def _reseal(path, key, **changes):
+    """Rewrite the sealed JSON ``path`` with ``changes``, sealed again for ``key`` (what a crafted file does)."""
+    record = {k: v for k, v in json.loads(path.read_text()).items() if k != "checksum"}
+    path.write_text(json.dumps(seal({**record, **changes}, key)))
+
+
+def _moved_sweep(tiny_sweep, tiny_cache, dest):
+    """The tiny sweep as it lies after being moved from the machine that ran it: its bed cache in
+    ``dest/cache``, its jobs still recording the absolute ``bed_dir`` of that machine (gone)."""
+    import shutil
+    shutil.copytree(tiny_sweep, dest)
+    shutil.copytree(tiny_cache / "beds", dest / "cache" / "beds", ignore=shutil.ignore_patterns(".locks"))
+    for d in (dest / "jobs").iterdir():
+        bed_key = json.loads((d / "job.json").read_text())["bed_key"]
+        _reseal(d / "job.json", d.name, bed_dir=f"/nonexistent/old-machine/out/cache/beds/{bed_key}")
+    return dest
+
+
+def test_an_add_killed_before_the_beds_is_mended_by_the_next_add_of_a_moved_output(tiny_sweep, tiny_cache,
+                                                                                    tmp_path):
+    moved = _moved_sweep(tiny_sweep, tiny_cache, tmp_path / "moved")
+    store = tmp_path / "store"
+    first = add_jobs(moved, store)             # the bed found in the moved output's cache, not at bed_dir
+    assert len(first.added) == 2 and not first.bedless and check_store(store) == []
+    for d in (store / "jobs").iterdir():       # what an add killed between the jobs and their beds left
+        (d / "bed.json").unlink()
+    import shutil
+    shutil.rmtree(store / "beds")
+    assert sorted(k for k, why in check_store(store) if why.startswith("bed.json: missing")) == sorted(first.added)
+    again = add_jobs(moved, store)
+    assert sorted(again.repaired) == sorted(first.added) and sorted(again.present) == sorted(first.added)
+    assert check_store(store) == []
+    bed_key = json.loads(next((store / "jobs").iterdir()).joinpath("job.json").read_text())["bed_key"]
+    assert read_sealed_json(store / "beds" / bed_key / "bed.json", bed_key)
+    # `store repair` mends a store whose jobs lost their copies from the store's own beds/
+    for d in (store / "jobs").iterdir():
+        (d / "bed.json").unlink()
+    args = _parser().parse_args(["store", "repair", "--store", str(store)])
+    assert args.func(args) == 0 and check_store(store) == []
+
+
+def _far_bed(real, dest, bed_key):
+    """A sound-looking bed description of ``bed_key`` (sealed) whose intruder lies 1 m deeper than in ``real``."""
+    info = json.loads(real.read_text())
+    dest.mkdir(parents=True)
+    (dest / "bed.json").write_text(json.dumps(seal({k: v for k, v in info.items() if k != "checksum"}
+                                                   | {"intruder_depth": info["intruder_depth"] + 1.0}, bed_key)))
+    return dest
+
+
+def test_the_store_report_reads_no_bed_dir_outside_the_store(tiny_sweep, tmp_path):
+    """A store whose bed descriptions are gone: the report must not fall back on the absolute bed_dir its jobs
+    record (here a bed that would put every run into another bed size)."""
+    import shutil
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    keys = [d.name for d in (store / "jobs").iterdir()]
+    bed_key = json.loads((store / "jobs" / keys[0] / "job.json").read_text())["bed_key"]
+    elsewhere = _far_bed(store / "beds" / bed_key / "bed.json", tmp_path / "elsewhere" / bed_key, bed_key)
+    shutil.rmtree(store / "beds")
+    for k in keys:
+        (store / "jobs" / k / "bed.json").unlink(missing_ok=True)
+        _reseal(store / "jobs" / k / "job.json", k, bed_dir=str(elsewhere))
+    args = _parser().parse_args(["report", "--store", str(store)])
+    assert args.func(args) == 0
+    sizes = set(pd.read_csv(store / "report" / "results.csv")["bed_size"])
+    assert sizes and not any("intended" in s for s in sizes)
+    assert f"no sound description of bed {bed_key}" in (store / "report" / "report.md").read_text()
+
+
+def test_an_edited_bed_description_is_flagged_and_never_regroups_the_report(tiny_sweep, tmp_path, caplog):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    args = _parser().parse_args(["report", "--store", str(store)])
+    assert args.func(args) == 0
+    sizes = set(pd.read_csv(store / "report" / "results.csv")["bed_size"])
+    keys = sorted(d.name for d in (store / "jobs").iterdir())
+    bed_key = json.loads((store / "jobs" / keys[0] / "job.json").read_text())["bed_key"]
+    index = store / "beds" / bed_key / "bed.json"
+    info = json.loads(index.read_text())
+    index.write_text(json.dumps({**info, "intruder_depth": info["intruder_depth"] + 1.0}))      # seal now wrong
+    assert check_store(store) == [(f"beds/{bed_key}/bed.json", "checksum mismatch (edited or damaged)")]
+    assert args.func(args) == 0
+    assert set(pd.read_csv(store / "report" / "results.csv")["bed_size"]) == sizes      # the jobs' copies used
+    for k in keys:                                            # every copy edited: the report has no description
+        own = store / "jobs" / k / "bed.json"
+        own.write_text(own.read_text().replace('"intruder_depth": ', '"intruder_depth": 1', 1))
+    assert sorted(k for k, why in check_store(store) if why.startswith("bed.json: checksum mismatch")) == keys
+    with caplog.at_level("WARNING"):
+        assert args.func(args) == 0
+    for path in [index] + [store / "jobs" / k / "bed.json" for k in keys]:
+        assert f"bed description {path} left out: checksum mismatch" in caplog.text
+    assert set(pd.read_csv(store / "report" / "results.csv")["bed_size"]) == sizes
+    assert f"no sound description of bed {bed_key}" in (store / "report" / "report.md").read_text()
+    chk = _parser().parse_args(["store", "check", "--store", str(store)])
+    assert chk.func(chk) == 1
+
+
+def test_a_crafted_bed_key_never_names_a_path(tiny_sweep, tiny_cache, tmp_path):
+    """bed_key = "../../x", sealed again: store add leaves the job out (nothing written outside the store),
+    store check flags it in a store, and a named bed with that key is refused."""
+    import shutil
+
+    from adapters.io import DamagedArtefact
+    from validation.drag.bed import load_bed
+
+    copy = tmp_path / "sweep"
+    shutil.copytree(tiny_sweep, copy)
+    victim = sorted((copy / "jobs").iterdir())[0]
+    _reseal(victim / "job.json", victim.name, bed_key="../../x")
+    (copy / "jobs" / "notakey").mkdir()
+    store = tmp_path / "a" / "b" / "store"
+    outcome = add_jobs(copy, store)
+    assert sorted(outcome.damaged) == sorted([victim.name, "notakey"]) and len(outcome.added) == 1
+    assert not (tmp_path / "a" / "b" / "x").exists() and not (tmp_path / "a" / "x").exists()
+    stored = next((store / "jobs").iterdir())
+    _reseal(stored / "job.json", stored.name, bed_key="../../x")
+    assert check_store(store) == [(stored.name, "job.json: bed_key = '../../x' is not a cache key (24 lowercase "
+                                                "hex digits)")]
+    named = tmp_path / "named"
+    bed_dir = next(d for d in (tiny_cache / "beds").iterdir() if not d.name.startswith("."))
+    shutil.copytree(bed_dir, named)
+    _reseal(named / "bed.json", "../../x")
+    with pytest.raises(DamagedArtefact, match="is not a cache key"):
+        load_bed(named)
+
+
+def test_drag_into_a_results_store_is_refused_before_anything_runs(tiny_sweep, tiny_cache, tmp_path, capsys):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    before = sorted(p.relative_to(store) for p in store.rglob("*"))
+    assert cli.main(["drag", "--preset", "ci-tiny", "--engines", "reference", "--speeds", "0.5", "--no-report",
+                     "--cache", str(tiny_cache), "--out", str(store)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"dragbench drag: error: --out = '{store}': is a results store (it holds store.json); give a "
+                   "sweep its own output directory and copy the finished jobs in with dragbench store add")
+    with pytest.raises(ValueError, match=r"^out = .*: is a results store"):
+        run_sweep(grid(preset("ci-tiny"), [0.05], [0.5], [15.0]), ["reference"], store, workers=0,
+                  cache_dir=tiny_cache)
+    assert sorted(p.relative_to(store) for p in store.rglob("*")) == before
+
+
+def test_check_flags_jobs_without_provenance_stray_entries_and_temporary_files(tiny_sweep, tmp_path, capsys):
+    """What a sweep written straight into the store leaves: a job without provenance, its cache and locks, a
+    temporary directory of a killed write — each flagged, and the store is not called intact."""
+    import shutil
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    plain = sorted((tiny_sweep / "jobs").iterdir())[0]
+    shutil.rmtree(store / "jobs" / plain.name)
+    shutil.copytree(plain, store / "jobs" / plain.name)         # the sweep's own job: no provenance
+    shutil.copy(store / "beds" / json.loads((plain / "job.json").read_text())["bed_key"] / "bed.json",
+                store / "jobs" / plain.name / "bed.json")
+    (store / "cache" / "beds").mkdir(parents=True)
+    (store / "locks").mkdir()
+    tmp_job = store / "jobs" / f".{plain.name}.host-1.abc.tmp"
+    tmp_job.mkdir()
+    (store / "jobs" / "README").write_text("x")
+    other = next(d for d in (store / "jobs").iterdir() if d.name not in (plain.name, tmp_job.name, "README"))
+    (other / "snapshot.npz").write_bytes(b"")
+    bad = {}
+    for entry, why in check_store(store):
+        bad.setdefault(entry, []).append(why)
+    mine = bad.pop(plain.name)              # the sweep's job: no provenance, and its full series' extras
+    assert mine[0].startswith("job.json: no provenance") and all("stray entry" in w for w in mine[1:])
+    assert [w.split(":")[0] for w in bad.pop(other.name)] == ["snapshot.npz"]
+    assert bad.pop(f"jobs/{tmp_job.name}")[0].startswith("temporary file of an interrupted write")
+    assert all(bad.pop(k)[0].startswith("stray entry") for k in ("cache", "locks", "jobs/README"))
+    assert bad == {}
+    chk = _parser().parse_args(["store", "check", "--store", str(store)])
+    assert chk.func(chk) == 1
+    assert "0 of 2 stored jobs intact; 4 other entries not sound" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("how", DAMAGES)
+def test_a_damaged_bed_copy_of_a_job_is_flagged_and_mended_from_the_store(tiny_sweep, tmp_path, how, capsys):
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    key = sorted(d.name for d in (store / "jobs").iterdir())[0]
+    damage_file(store / "jobs" / key / "bed.json", how)
+    bad = check_store(store)
+    assert [k for k, _ in bad] == [key] and bad[0][1].startswith("bed.json: ")
+    chk = _parser().parse_args(["store", "check", "--store", str(store)])
+    assert chk.func(chk) == 1 and "1 of 2 stored jobs intact" in capsys.readouterr().out
+    rep = _parser().parse_args(["store", "repair", "--store", str(store)])
+    assert rep.func(rep) == 0
+    assert "1 stored jobs given back their bed description" in capsys.readouterr().out
+    assert check_store(store) == []
+
+
+def _traces_study(directory, key):
+    """A branch study with its traces.npz as validation/drag/branches.py stores them."""
+    import hashlib
+
+    from validation.drag.branches import _encode_traces
+
+    labels = ["reference", "yade"]
+    data = _encode_traces({label: [{"t": np.linspace(0.01, 0.05, 5), "drag": np.ones(5)}] for label in labels})
+    directory.mkdir(parents=True)
+    (directory / "traces.npz").write_bytes(data)
+    meta = {"file": "traces.npz", "sha256": hashlib.sha256(data).hexdigest(), "labels": labels}
+    (directory / "branches.json").write_text(json.dumps({**_study(key), "traces": meta}))
+
+
+def test_check_reads_stored_branch_studies_their_traces_and_their_notes(tiny_sweep, tmp_path):
+    """A stored study may keep its traces and the campaign's provenance.json note; traces that fail their
+    SHA-256, anything else in its directory, and a study whose key is not its directory's are flagged."""
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    study = store / "branches" / "paper-R0.1-th15-fr2"
+    _traces_study(study, study.name)
+    (study / "provenance.json").write_text('{"what": "paired branches"}')
+    assert check_store(store) == []
+    damage_file(study / "traces.npz", "flipped")
+    (study / "work.log").write_text("x")
+    (store / "branches" / "other").mkdir()
+    (store / "branches" / "other" / "branches.json").write_text(json.dumps(_study("paper-R0.1-th15-fr2")))
+    assert dict(check_store(store)) == {
+        "branches/paper-R0.1-th15-fr2/traces.npz": "SHA-256 differs from the one branches.json records (damaged or "
+                                                   "another study's)",
+        "branches/paper-R0.1-th15-fr2/work.log": "stray entry (not part of a results store: jobs enter one only by "
+                                                 "dragbench store add)",
+        "branches/other": "no readable branches.json with this key"}
+
+
+def test_renormalising_an_old_row_in_a_store_never_reads_the_jobs_bed_dir(tiny_sweep, tiny_cache, tmp_path,
+                                                                            monkeypatch):
+    """A row stored before its bed's mean grain weight was recorded is renormalised from the store's own bed
+    description; the bed_dir its job records (an existing bed cache here) is not opened."""
+    import validation.drag.bed as bed_mod
+    from validation.drag.report import by_mean_grain_weight
+
+    store = tmp_path / "store"
+    add_jobs(tiny_sweep, store)
+    row = {**store_rows(store)[0], "weight_grains": 0}
+    job = json.loads((store / "jobs" / row["key"] / "job.json").read_text())
+    assert job["bed_dir"] and (tiny_cache / "beds").is_dir()
+    opened = []
+    monkeypatch.setattr(bed_mod, "load_bed", lambda *a, **k: opened.append(a) or pytest.fail("bed_dir read"))
+    mended = by_mean_grain_weight(store, row)
+    assert not opened and mended["weight_grains"] > 0 and mended["grain_weight"] > 0
