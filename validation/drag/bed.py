@@ -4,7 +4,10 @@ The bed is prepared as the paper does: "a set of nonoverlapping particles" is cr
 already in place (held still: KINEMATIC with zero velocity) and left "to settle around the intruder under
 gravity" with the reference engine, until the kinetic energy per free grain falls below
 ``setup.ke_threshold · m̄ g r̄`` (checked every 0.01 s, never before half the free-fall time of the
-insertion column) or ``setup.bed_settle_time`` has passed.  Settling is an ordinary ``Engine.run`` with a
+insertion column) or ``setup.bed_settle_time`` has passed; a settle that reaches that cap above its threshold
+goes on from its final state for up to :data:`SETTLE_EXTENSION` × the cap more, and a bed still above it
+then is stored (its settle is not lost) but refused for drag runs (:class:`BedNotAtRest`, raised by
+:func:`drag_scene`): a bed still moving compacts while its drag is measured.  Settling is an ordinary ``Engine.run`` with a
 stop condition; the Result carries the final state, and ``continued_scene`` turns it into the settled
 :class:`~adapters.scene.Scene` (positions, velocities and spins), saved with ``Scene.save``; every engine's
 drag run starts from that same Scene.
@@ -37,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from adapters.identity import EngineIdentity, cache_key
+from adapters.identity import EngineIdentity, cache_key, is_cache_key
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, owner_tag,
                          quarantine, read_sealed_json, remove_stale, seal)
-from adapters.scene import Domain, Particles, Recording, Role, Scene, SceneError
+from adapters.scene import Domain, Particles, Recording, Role, Scene, SceneError, as_name
 
 from .presets import DragSetup, drag_restitution
 
@@ -49,11 +52,13 @@ log = logging.getLogger(__name__)
 __all__ = ["Bed", "BED_FORMAT", "bed_cache_key", "base_lattice", "insert_grains", "loose_scene", "depth_tolerance",
            "misses_depth", "settled_packing", "target_grain_count",
            "settle", "settling_engine", "bed_checkpoint_dir", "prepare_bed", "load_bed", "drag_scene", "free_surface_height",
-           "atomic_directory", "bed_is_current"]
+           "atomic_directory", "bed_is_current", "BedNotAtRest", "bed_at_rest", "require_at_rest",
+           "SETTLE_EXTENSION", "grain_radii", "recorded_grain_radii"]
 
 BED_FORMAT = 3              #: 3: a bed that misses its intended depth is settled again with a corrected count
 LATTICE_GAP = 1.08          #: insertion lattice spacing as a multiple of the largest grain diameter
 MAX_SETTLES = 3             #: settles per bed at most: the first, then corrections of the grain count
+SETTLE_EXTENSION = 1.0      #: a settle above its KE threshold at its cap goes on for this × the cap more
 
 
 @dataclass(frozen=True)
@@ -226,7 +231,7 @@ def loose_scene(setup: DragSetup) -> tuple[Scene, int]:
         contact_model=setup.contact_model,
         recording=Recording(bodies=(len(positions) - 1,), kinetic_energy=True, coordination=True,
                             sample_interval=0.01),
-        max_initial_overlap=0.05, name=f"{setup.name}-bed",
+        max_initial_overlap=0.05, name=as_name(setup.name, "-bed"),
     )
     return scene, len(positions) - 1
 
@@ -244,28 +249,12 @@ def free_surface_height(positions: np.ndarray, radii: np.ndarray, role: np.ndarr
     return float(np.mean(top[np.isfinite(top)]))
 
 
-def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = None, *,
-           checkpoint_dir: str | os.PathLike | None = None, checkpoint_every: float | None = None):
-    """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
-
-    Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 z_top / g) with z_top the
-    top of the insertion column, or at ``scene.duration``.  The run is ``settling_engine(stop).run`` in
-    ``workdir`` (a temporary directory when None, removed afterwards); the settled particles are the
-    Result's final state (``continued_scene``), wrapped into the periodic box, with non-free bodies at rest.
-    With ``checkpoint_dir`` the run writes checkpoints there every ``checkpoint_every`` s and resumes from
-    the newest sound one it finds (adapters/checkpoints.py), with the bits of the uninterrupted settle.
-    """
+def _rested_particles(scene: Scene, result) -> Particles:
+    """The final state of a settling ``result`` as Particles: positions wrapped into the periodic box,
+    non-free bodies at rest, grains that left the box through its open top or bottom dropped (none expected)."""
     from adapters.reference import continued_scene
 
-    threshold = setup.ke_threshold * setup.grain_mass * setup.gravity * setup.grain_radius
-    z = scene.particles.positions[:, 2]
-    t_min = 0.5 * math.sqrt(2.0 * float(z.max()) / setup.gravity)
-    stop = _SettlingStop(threshold, t_min, scene.sample_every * scene.dt)
-    engine = settling_engine(stop, checkpoint_dir, checkpoint_every)
-    with tempfile.TemporaryDirectory(prefix="dragbench-settle-") as tmp:
-        result = engine.run(scene, Path(workdir) if workdir is not None else Path(tmp))
     moved = continued_scene(scene, result).particles
-    meta = result.metadata
     p = scene.particles
     role = p.role
     vel = np.array(moved.velocities)
@@ -276,24 +265,126 @@ def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = N
     lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
     for axis in (0, 1):
         pos[:, axis] = lo[axis] + np.mod(pos[:, axis] - lo[axis], hi[axis] - lo[axis])
-    # grains that left the box through the open top or bottom are dropped (none expected)
     inside = (pos[:, 2] > lo[2]) & (pos[:, 2] < hi[2])
     if not np.all(inside):
         log.warning("bed: %d grains left the box while settling; dropped", int(np.sum(~inside)))
-    settled = Particles(pos[inside], p.radii[inside], p.material[inside], role[inside], vel[inside], omega[inside])
-    new = scene.with_changes(particles=settled, name=f"{setup.name}-settled-bed")
-    surface = free_surface_height(pos[inside], p.radii[inside], role[inside], setup.box_x, setup.box_y,
-                                  4 * setup.grain_radius)
-    coordination = result.timeseries["coordination"].to_numpy()
+    return Particles(pos[inside], p.radii[inside], p.material[inside], role[inside], vel[inside], omega[inside])
+
+
+def settle(scene: Scene, setup: DragSetup, workdir: str | os.PathLike | None = None, *,
+           checkpoint_dir: str | os.PathLike | None = None, checkpoint_every: float | None = None):
+    """Settle ``scene`` under gravity with the reference engine; return (settled Scene, info dict).
+
+    Stops when KE per free grain < ke_threshold · m̄ g r̄, not before t_min = ½ √(2 z_top / g) with z_top the
+    top of the insertion column, or at ``scene.duration`` (the first cap).  A settle that reaches that cap
+    above its threshold is settled further: it goes on from its final state (positions, velocities, spins;
+    tangential springs start afresh, as at insertion) under the same stop for up to
+    :data:`SETTLE_EXTENSION` × ``scene.duration`` more (the second cap).  ``info["at_rest"]`` says whether
+    the KE fell below its threshold; a bed that is not at rest is refused for drag runs
+    (:func:`require_at_rest`).  Each run is ``settling_engine(stop).run`` in ``workdir`` (the extension in
+    ``workdir/extension``; a temporary directory when None, removed afterwards); the settled particles are
+    the last Result's final state (``continued_scene``), wrapped into the periodic box, with non-free bodies
+    at rest.  With ``checkpoint_dir`` the runs write checkpoints there (the extension in
+    ``checkpoint_dir/extension``) every ``checkpoint_every`` s and resume from the newest sound one they
+    find (adapters/checkpoints.py), with the bits of the uninterrupted settle.
+    """
+    threshold = setup.ke_threshold * setup.grain_mass * setup.gravity * setup.grain_radius
+    z = scene.particles.positions[:, 2]
+    t_min = 0.5 * math.sqrt(2.0 * float(z.max()) / setup.gravity)
+    sample_time = scene.sample_every * scene.dt
+    stop = _SettlingStop(threshold, t_min, sample_time)
+    engine = settling_engine(stop, checkpoint_dir, checkpoint_every)
+    with tempfile.TemporaryDirectory(prefix="dragbench-settle-") as tmp:
+        work = Path(workdir) if workdir is not None else Path(tmp)
+        result = engine.run(scene, work)
+        meta = result.metadata
+        steps, wall, stopped, ke = int(meta["steps"]), float(meta["wall_time"]), meta["stopped"], stop.ke
+        coordination = result.timeseries["coordination"].to_numpy()
+        settled = scene.with_changes(particles=_rested_particles(scene, result))
+        extension = 0.0
+        if not stopped and SETTLE_EXTENSION > 0:
+            log.info("bed %s: KE per grain %.3g J = %.3g × its threshold at the %.3g s cap; settling on for up "
+                     "to %.3g s more", setup.name, ke, ke / threshold, scene.duration,
+                     SETTLE_EXTENSION * scene.duration)
+            more = settled.with_changes(duration=SETTLE_EXTENSION * scene.duration)
+            stop = _SettlingStop(threshold, 0.0, sample_time)       # t_min has passed in the first run
+            again = settling_engine(stop, None if checkpoint_dir is None else Path(checkpoint_dir) / "extension",
+                                    checkpoint_every)
+            result = again.run(more, work / "extension")
+            meta = result.metadata
+            extension = int(meta["steps"]) * scene.dt
+            steps, wall, stopped, ke = steps + int(meta["steps"]), wall + float(meta["wall_time"]), meta["stopped"], stop.ke
+            coordination = result.timeseries["coordination"].to_numpy()
+            settled = more.with_changes(particles=_rested_particles(more, result), duration=scene.duration)
+    new = settled.with_changes(name=as_name(setup.name, "-settled-bed"))
+    pos, radii, role = new.particles.positions, new.particles.radii, new.particles.role
+    surface = free_surface_height(pos, radii, role, setup.box_x, setup.box_y, 4 * setup.grain_radius)
     info = {
-        "settle_time": meta["steps"] * scene.dt, "stopped": meta["stopped"], "ke_per_grain": stop.ke,
-        "ke_threshold": threshold, "wall_time": meta["wall_time"], "steps": meta["steps"],
+        "settle_time": steps * scene.dt, "stopped": stopped, "ke_per_grain": ke,
+        "ke_threshold": threshold, "at_rest": bool(ke < threshold), "extension_time": extension,
+        "settle_cap": scene.duration * (1.0 + SETTLE_EXTENSION), "wall_time": wall, "steps": steps,
         "surface_height": surface, "intruder_depth": surface - setup.intruder_height,
-        "free_grains": int(np.sum(role[inside] == Role.FREE)), "frozen_grains": int(np.sum(role == Role.FROZEN)),
+        "free_grains": int(np.sum(role == Role.FREE)), "frozen_grains": int(np.sum(role == Role.FROZEN)),
         "coordination": float(coordination[-1]) if len(coordination) else float("nan"),
         "settled_by": engine.identity().to_dict(),
     }
+    if not info["at_rest"]:
+        log.warning("bed %s: not at rest after %.3g s (the second cap): KE per grain %.3g J = %.3g × its "
+                    "threshold; drag runs refuse it", setup.name, info["settle_time"], ke, ke / threshold)
     return new, info
+
+
+def grain_radii(bed: Bed) -> np.ndarray:
+    """The radii of the bed's free grains [m] (the frozen base and the intruder left out)."""
+    p = bed.scene.particles
+    return np.asarray(p.radii[p.role == Role.FREE], float)
+
+
+def recorded_grain_radii(setup: DragSetup, info: dict) -> np.ndarray:
+    """The free grains' radii of a bed recorded by ``info`` (its bed.json) for ``setup``, drawn again without
+    its scene: insertion is seeded (``setup.seed``, :func:`insert_grains`) and the last settle's packing guess
+    (``info["settles"][-1]``) fixes the count, and settling keeps every grain.  ValueError when the count
+    drawn differs from the bed's ``free_grains``."""
+    settles = info.get("settles") or [{}]
+    guess = settles[-1].get("packing_guess", setup.packing_guess)
+    scene, _ = loose_scene(setup.with_(packing_guess=guess))
+    p = scene.particles
+    radii = np.asarray(p.radii[p.role == Role.FREE], float)
+    if len(radii) != info.get("free_grains"):
+        raise ValueError(f"bed {info.get('key', '?')}: {len(radii)} grains drawn again for packing guess "
+                         f"{guess:.6g}, the bed recorded {info.get('free_grains')}; allowed: a bed.json of this set-up")
+    return radii
+
+
+class BedNotAtRest(ValueError):
+    """A bed whose settle ended at its cap with the kinetic energy per grain above its threshold."""
+
+
+def bed_at_rest(bed: Bed) -> bool:
+    """Whether the bed's settle ended with the kinetic energy per free grain below its threshold
+    (``info["ke_per_grain"] < info["ke_threshold"]``, the stop rule of :func:`settle`); False when the bed
+    did not record them."""
+    ke, threshold = bed.info.get("ke_per_grain"), bed.info.get("ke_threshold")
+    return ke is not None and threshold is not None and float(ke) < float(threshold)
+
+
+def require_at_rest(bed: Bed) -> None:
+    """BedNotAtRest, naming the bed, its KE per grain against the threshold and the settle's cap, unless
+    :func:`bed_at_rest`.  A bed still moving compacts under the drag run (its Z rises while it is measured),
+    so its drag is not the drag on a bed at rest."""
+    if bed_at_rest(bed):
+        return
+    info = bed.info
+    ke, threshold = info.get("ke_per_grain"), info.get("ke_threshold")
+    if ke is None or threshold is None:
+        raise BedNotAtRest(f"bed {info.get('key', '?')}: recorded no kinetic energy at the end of its settle, so "
+                           f"it cannot be shown to be at rest; settle it again (dragbench with a fresh bed cache)")
+    cap = info.get("settle_cap", info.get("setup", {}).get("bed_settle_time", float("nan")))
+    raise BedNotAtRest(
+        f"bed {info.get('key', '?')}: not at rest — KE per grain {float(ke):.3g} J = "
+        f"{float(ke) / float(threshold):.3g} × its threshold {float(threshold):.3g} J after "
+        f"{float(info.get('settle_time', float('nan'))):.3g} s, the settle's cap ({float(cap):.3g} s); "
+        f"allowed: a bed below its threshold — raise bed_settle_time")
 
 
 def load_bed(directory: Path, key: str | None = None) -> Bed:
@@ -302,6 +393,9 @@ def load_bed(directory: Path, key: str | None = None) -> Bed:
     (naming the file) otherwise."""
     directory = Path(directory)
     info = read_sealed_json(directory / "bed.json", key)
+    if not is_cache_key(info.get("key")):      # a named bed's key becomes its jobs' bed_key, a directory name
+        raise DamagedArtefact(directory / "bed.json", f"key {info.get('key')!r} is not a cache key (24 lowercase "
+                              "hex digits)")
     try:
         scene = Scene.load(directory / "scene")
     except SceneError as exc:
@@ -406,13 +500,16 @@ def _settle_to_depth(setup: DragSetup, key: str, beds: Path, saved: Path | None,
 
 
 def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
-    """The drag run: the settled bed with the intruder moving at ``setup.speed`` along +x.
+    """The drag run: the settled bed with the intruder moving at ``setup.speed`` along +x; BedNotAtRest for
+    a :class:`Bed` whose settle ended above its KE threshold (:func:`require_at_rest`).
 
     Duration = setup.duration (transient + averaging window); x-force, contacts and state of the intruder,
     KE and coordination sampled every ``setup.sample_interval``; every particle's position and velocity every
     ``setup.snapshot_interval`` when it is > 0 (the sweep exports them, :func:`validation.drag.sweep.
     export_particles`).
     """
+    if isinstance(bed, Bed):           # a settled bed (not an unsettled preview, validation/drag/cluster.py)
+        require_at_rest(bed)
     p = bed.scene.particles
     vel = np.array(p.velocities)
     vel[bed.intruder] = (setup.speed, 0.0, 0.0)
@@ -425,4 +522,4 @@ def drag_scene(bed: Bed, setup: DragSetup) -> Scene:
         particles=particles, duration=setup.duration, materials=materials,
         recording=Recording(bodies=(bed.intruder,), body_states=False, kinetic_energy=True, coordination=True,
                             sample_interval=setup.sample_interval, snapshot_interval=setup.snapshot_interval),
-        name=f"{setup.name}-R{setup.intruder_radius:g}-v{setup.speed:g}-th{setup.friction_angle:g}")
+        name=as_name(setup.name, f"-R{setup.intruder_radius:g}-v{setup.speed:g}-th{setup.friction_angle:g}"))

@@ -106,7 +106,9 @@ def test_measure_run_takes_drag_as_minus_fx_after_the_transient():
     m = measure_run(df, 7, t_start=1.0, intruder_radius=0.1, speed=0.5, grain_radius=0.025, density=2700.0,
                     gravity=9.8)
     assert m.mean_force == pytest.approx(200.0, abs=3 * m.stderr + 1e-9)
-    assert 0 < m.mean_force_ci < 10
+    # the window's exact standard error (3.65 N), not a fixed bound the t quantile of few blocks can cross
+    exact = 20 * ar1_stderr(0.9, 3000)
+    assert 0.5 * exact < m.stderr < 2 * exact and 0 < m.mean_force_ci < 3.5 * m.stderr
     assert m.contacts == 6 and m.coordination == 4.0
     assert m.normalised_force == pytest.approx(m.mean_force / grain_weight(0.025, 2700, 9.8))
     assert m.kappa == pytest.approx(static_contacts(4.0, 0.1, 0.025) / 6)
@@ -134,3 +136,42 @@ def test_measure_run_reports_both_halves_and_flags_a_drifting_window():
     assert calm.transient == 1.0 and calm.transient_travel == pytest.approx(0.5)
     ramp = measure_run(pd.DataFrame({**base, "fx_7": -(200.0 + 20 * t + noise)}), 7, t_start=1.0, **kw)
     assert ramp.drifting and ramp.second_half_force - ramp.first_half_force > ramp.drift_ci
+
+
+def test_the_drag_is_normalised_by_the_mean_weight_of_the_beds_grains():
+    """⟨m⟩g = (4/3)πρg⟨r³⟩ over the grains, not the weight of the mean grain: for radii uniform in
+    r̄(1 ± 0.1), ⟨r³⟩ = r̄³(1 + 0.01), so F/(m(r̄)g) reads 1 % high."""
+    from validation.drag.measure import paper_normalised_force, renormalised
+
+    rng = np.random.default_rng(2)
+    radii = 0.025 * (1 + rng.uniform(-0.1, 0.1, 200_000))
+    w = grain_weight(radii, 2700.0, 9.8)
+    assert w == pytest.approx(4 / 3 * math.pi * np.mean(radii ** 3) * 2700 * 9.8)
+    assert w / grain_weight(0.025, 2700.0, 9.8) == pytest.approx(1.01, abs=5e-4)
+    assert normalised_force(1000.0, radii, 2700.0, 9.8) == pytest.approx(1000.0 / w)
+    # two grains by hand: radii 1 and 2 → ⟨r³⟩ = 4.5
+    assert grain_weight([1.0, 2.0], 1.0, 1.0) == pytest.approx(4 / 3 * math.pi * 4.5)
+    assert paper_normalised_force(100.0, 0.025, 2700.0) == pytest.approx(100 / (4 * math.pi * 2700 * 0.025 ** 2))
+    with pytest.raises(ValueError, match=r"grain radii: -0.1; allowed: one or more radii > 0 m"):
+        grain_weight([0.02, -0.1], 2700.0, 9.8)
+    with pytest.raises(ValueError, match="grain radii: none"):
+        grain_weight([], 2700.0, 9.8)
+    row = {"mean_force": 500.0, "mean_force_ci": 10.0, "stderr": 5.0, "normalised_force": 1.0}
+    again = renormalised(row, radii, 0.025, 2700.0, 9.8)
+    assert again["normalised_force"] == pytest.approx(500.0 / w) and again["normalised_stderr"] == pytest.approx(5.0 / w)
+    assert again["weight_grains"] == len(radii) and again["grain_weight"] == w
+
+
+def test_measure_run_normalises_by_the_radii_it_is_given():
+    rng = np.random.default_rng(4)
+    t = np.arange(1, 3001) * 1e-3
+    df = pd.DataFrame({"time": t, "fx_7": -(200.0 + 20 * ar1(0.5, len(t), rng)), "contacts_7": 6, "coordination": 4.0})
+    kw = dict(t_start=1.0, intruder_radius=0.1, speed=0.5, grain_radius=0.025, density=2700.0, gravity=9.8)
+    radii = np.array([0.0225, 0.025, 0.0275])
+    m = measure_run(df, 7, grain_radii=radii, **kw)
+    assert m.grain_weight == pytest.approx(grain_weight(radii, 2700.0, 9.8)) and m.weight_grains == 3
+    assert m.normalised_force == pytest.approx(m.mean_force / m.grain_weight)
+    assert m.paper_normalised_force == pytest.approx(m.mean_force / (4 * math.pi * 2700 * 0.025 ** 2))
+    old = measure_run(df, 7, **kw)
+    assert old.weight_grains == 0 and old.normalised_force == pytest.approx(m.normalised_force * m.grain_weight
+                                                                          / grain_weight(0.025, 2700.0, 9.8))
