@@ -34,10 +34,10 @@ def test_plateau_detected_for_a_flat_then_rising_curve_and_not_for_a_line():
     assert plateau_test(fr, flat_then_line)["plateau"] is True
     line = 40 + 20 * fr + rng.normal(0, 0.5, len(fr))
     out = plateau_test(fr, line)
-    assert out["plateau"] is False and out["below"]["slope"] == pytest.approx(20, abs=5)
+    assert out["plateau"] is False and out["below"]["estimate"] == pytest.approx(20, abs=5)
 
 
-def test_plateau_needs_two_points_below():
+def test_plateau_needs_two_points_up_to_the_hinge():
     assert plateau_test([0.5, 2, 3], [1, 2, 3])["plateau"] is None
 
 
@@ -54,8 +54,9 @@ def test_kappa_fit_against_the_paper_line():
     fr = np.linspace(0.2, 4, 10)
     out = kappa_fit(fr, 1 + fr / 5 + rng.normal(0, 0.02, len(fr)))
     assert out["intercept_is_1"] and out["slope_is_0.2"] and out["rms_from_paper"] < 0.05
-    off = kappa_fit(fr, 1.5 + fr / 2)
-    assert not off["intercept_is_1"] and not off["slope_is_0.2"]
+    assert out["verdict"] == "reproduced"
+    off = kappa_fit(fr, 1.5 + fr / 2 + rng.normal(0, 0.02, len(fr)))
+    assert off["intercept_is_1"] is False and off["slope_is_0.2"] is False and off["verdict"].startswith("not reproduced (")
 
 
 def test_power_fit_alpha_beta():
@@ -121,10 +122,21 @@ def test_weighted_fit_scales_errors_by_the_birge_ratio():
     fit = linear_fit(x, 1 + 2 * x + scatter, sigma)
     ols = linear_fit(x, 1 + 2 * x + scatter)
     assert fit.chi2_red > 100
-    assert fit.slope_ci == pytest.approx(ols.slope_ci, rel=1e-6)   # equal weights: scaled WLS = OLS
+    # equal weights: the scaled WLS standard error is OLS's; the dof is the Satterthwaite sum of the exact σ
+    # part and the Birge excess on n − 2 = 4 dof, ν = 4 (S²/(S² − 1))², a little above OLS's 4
+    s2 = fit.chi2_red
+    assert fit.slope_dof == pytest.approx(4 * (s2 / (s2 - 1)) ** 2)
+    se = ols.slope_ci / stats.t.ppf(0.975, 4)
+    assert fit.slope_ci == pytest.approx(stats.t.ppf(0.975, fit.slope_dof) * se, rel=1e-9)
+    assert 0.99 * ols.slope_ci < fit.slope_ci < ols.slope_ci
     honest = linear_fit(x, 1 + 2 * x + scatter, np.full(6, 1.0))   # errors larger than the scatter: kept
-    assert honest.chi2_red < 1
+    assert honest.chi2_red < 1 and honest.birge == 1.0
+    # exact σ (no dof given): z; the points' own dof ν_i = 4 each: Satterthwaite ν = 4 for equal weights
     assert honest.slope_ci == pytest.approx(stats.norm.ppf(0.975) * 1.0 / math.sqrt(np.sum((x - x.mean()) ** 2)))
+    four = linear_fit(x, 1 + 2 * x + scatter, np.full(6, 1.0), np.full(6, 4.0))
+    g = (x - x.mean()) / np.sum((x - x.mean()) ** 2)                # the slope's data weights
+    assert four.slope_dof == pytest.approx(np.sum(g ** 2) ** 2 / np.sum(g ** 4 / 4.0))
+    assert four.slope_ci == pytest.approx(stats.t.ppf(0.975, four.slope_dof) / math.sqrt(np.sum((x - x.mean()) ** 2)))
 
 
 def test_analyse_runs_every_fit_on_a_small_table():
@@ -142,10 +154,31 @@ def test_analyse_runs_every_fit_on_a_small_table():
     assert out["groups"][0]["unconverged"] == 1 and out["groups"][0]["drifting"] == 0
 
 
-@pytest.mark.parametrize("ratio, ci, expected", [(1.001, 0.0046, "same"), (1.009, 0.007, "different"),
-                                                 (1.009, 0.07, "undecided"), (1.0, 0.0201, "undecided"),
-                                                 (1.0, 0.0199, "same"), (1.0201, 0.02, "different")])
-def test_pair_verdict_needs_an_interval_narrow_enough_to_detect_two_percent(ratio, ci, expected):
+@pytest.mark.parametrize("ratio, ci, dof, expected", [
+    (1.001, 0.0046, 1e6, "equivalent within ±2 %"),       # 90 %: ± 0.0039, inside; 95 % contains 1
+    (1.009, 0.007, 1e6, "different but within 2 %"),      # 95 % excludes 1; 90 % up to 1.0149 < 1.02
+    (0.99859, 0.00034, 7, "different but within 2 %"),    # the stored LIGGGHTS/reference branch ratio
+    (1.009, 0.07, 1e6, "undecided"),                      # too wide for anything
+    (1.0, 0.0201, 1e6, "equivalent within ±2 %"),          # 95 % wider than ± 2 %, but the 90 % (± 0.0169) inside
+    (1.015, 0.0065, 1e6, "undecided"),                    # excludes 1, 90 % reaches 1.0205 > 1.02
+    (1.0201, 0.02, 1e6, "undecided"),                     # straddles the margin
+    (1.03, 0.005, 1e6, "different beyond 2 %"),           # whole 95 % interval above 1.02
+    (0.95, 0.02, 3, "different beyond 2 %"),
+    (1.0, math.nan, 5, "undecided"),
+    (1.0, 0.0, math.nan, "equivalent within ±2 %"),       # identical traces: exact, no dof needed
+    (1.01, 0.0, math.nan, "different but within 2 %"),
+    (1.0, 0.001, math.nan, "undecided")])                 # an interval without its dof cannot be read
+def test_pair_verdict_two_one_sided_tests_at_two_percent(ratio, ci, dof, expected):
     from validation.drag.analysis import pair_verdict
 
-    assert pair_verdict(ratio, ci) == expected
+    assert pair_verdict(ratio, ci, dof) == expected
+
+
+def test_pair_verdict_uses_the_t_quantiles_of_its_dof():
+    from validation.drag.analysis import pair_verdict
+
+    # 95 % half-width 0.015 on 3 dof: se = 0.015 / 3.182, 90 % half-width 2.353 se = 0.0111 → inside ± 2 %
+    assert pair_verdict(1.008, 0.015, 3) == "equivalent within ±2 %"
+    # the same 95 % half-width read as z (ν = ∞): 90 % = 0.0126, 1.008 + 0.0126 = 1.0206 > 1.02
+    assert pair_verdict(1.008, 0.015, math.inf) == "undecided"
+    assert pair_verdict(1.0, 0.001, 5, margin=0.001 / 2) == "undecided"

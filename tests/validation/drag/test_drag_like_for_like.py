@@ -9,8 +9,9 @@ from validation.drag.analysis import cross_engine
 from validation.drag.presets import preset
 from validation.drag.sweep import grid, run_sweep
 
+# with YADE's twist of the springs, which its branch partner always runs (branches.partner_models)
 CLOSEST = {"damping_end": "clamped", "tangential_spring": "total", "coulomb_cap": "elastic",
-           "tangential_damping_ratio": 0.5}
+           "tangential_damping_ratio": 0.5, "twist_rotation": True}
 
 
 class ClosestModelEngine:
@@ -92,15 +93,18 @@ def test_cli_json_lines_give_every_engine_pair_unpaired_and_paired(tiny_cache, t
         assert {"ratio", "ratio_ci", "paired_ratio", "paired_ratio_ci", "trace_correlation", "decorrelation_time",
                 "rms_difference", "verdict"} <= set(p)
     same = next(p for p in pairs if p["reference"] == "reference (yade model)")
-    assert same["paired_ratio"] == 1.0 and same["verdict"] == "same" and same["interval_gain"] is None
+    assert same["paired_ratio"] == 1.0 and same["verdict"] == "equivalent within ±2 %" and same["interval_gain"] is None
     assert len([r for r in records if r.get("status") in ("done", "cached")]) == 3
     # ci-tiny's main job also runs paired branches by default: one record per engine pair, strict JSON
     branches = [r for r in records if r.get("record") == "branch_pair"]
-    assert {(b["engine"], b["reference"]) for b in branches} == {("yade", "reference"), ("yade", "reference (yade model)")}
+    # "yade" runs reset-then-skip (branches.HISTORY_ENGINES): against the reference engine's zero-spring
+    # branches, and those against its branches with carried springs
+    assert {(b["engine"], b["reference"]) for b in branches} == {
+        ("yade", "reference (reset)"), ("yade", "reference (yade model)"), ("reference (reset)", "reference")}
     lfl = next(b for b in branches if b["reference"] == "reference (yade model)")
-    assert lfl["comparison"] == "same model, two codes" and lfl["branches"] == 8
-    assert lfl["ratio"] == pytest.approx(1.0, abs=1e-12) and lfl["verdict"] == "same"
-    cross_model = next(b for b in branches if b["reference"] == "reference")
+    assert lfl["comparison"] == "same model, two codes (reference with twist_rotation = true)" and lfl["branches"] == 8
+    assert lfl["ratio"] == pytest.approx(1.0, abs=1e-12) and lfl["verdict"] == "equivalent within ±2 %"
+    cross_model = next(b for b in branches if b["reference"] == "reference (reset)")
     assert cross_model["comparison"] == "two codes, two models"
     report = (tmp_path / "report" / "report.md").read_text()
     top = report.split("## Paper claims")[0]

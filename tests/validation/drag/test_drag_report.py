@@ -34,7 +34,9 @@ def test_a_paper_like_table_reproduces_every_claim():
     v = verdicts(paper_like(noise=0.05))
     assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "reproduced"
     assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "reproduced"
-    assert v["Frictionless bed: no plateau below Fr = 1"] == "reproduced"
+    # the hinge does not describe a √Fr curve (χ²_red = 2.96 on 5 dof): its Birge-scaled interval on d = 13.8 ± 3.2
+    # covers 0.916 of the parametric bootstrap's draws, and the report says so beside the (clear) verdict
+    assert v["Frictionless bed: no plateau below Fr = 1"] == "reproduced (bootstrap disagrees on 1 fit: see numbers)"
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "reproduced"
     assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"] == "reproduced"
     assert v["F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)"] == "reproduced"
@@ -52,9 +54,12 @@ def test_a_table_against_the_paper_is_reported_as_not_reproduced():
     df.loc[~frictional, "normalised_force"] = 80 - 5 * fr[~frictional]            # falling drag
     v = verdicts(df)
     assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == "not reproduced"
-    assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"] == "not reproduced"
+    # one hinge over all points: the ±15 scatter above Fr = 1 widens its joint interval (Birge factor) so much
+    # that the slope below cannot be told from half the slope above — the honest verdict is inconclusive
+    # (tests/validation/drag/test_fit_rules.py: a straight line through Fr = 1 is "not reproduced")
+    assert v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"].startswith("inconclusive")
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"] == "not reproduced"
-    assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"] == "not reproduced"
+    assert v["κ = 1 + 0.2·Fr (Fig. 6; κ by Eq. 6 as printed)"].startswith("not reproduced")
 
 
 def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive():
@@ -126,3 +131,39 @@ def test_rows_of_another_engine_identity_or_bed_are_kept_apart():
     # one identity and one bed per point: nothing changes
     same = separate_origins(df.iloc[[1, 3, 4]].reset_index(drop=True), finished.iloc[[1, 3, 4]].reset_index(drop=True))
     assert list(same["engine"]) == ["reference", "yade", "yade"] and same.attrs["separated"] == []
+
+
+def test_pair_verdicts_use_the_same_three_words_in_the_report_the_json_and_the_cli(tmp_path):
+    """A paired cross-engine row and a stored branch comparison on synthetic ratios: report.md bullets, the
+    --json records and the CLI's branch line (drag_cli.run_branch_studies prints report.branch_verdict) all say
+    analysis.pair_verdict's words — never the former "same" / "different"."""
+    import json
+
+    from validation.drag.analysis import PAIR_RULE, pair_verdict
+    from validation.drag.report import branch_verdict, branch_verdict_lines, pair_summaries, verdict_lines
+
+    cases = [(0.99859, 0.00034, 7, "different but within 2 %"), (0.99999, 0.00017, 7, "equivalent within ±2 %"),
+             (0.95, 0.004, 7, "different beyond 2 %"), (0.98751, 0.033, 22.4, "undecided")]
+    cross = pd.DataFrame([{"engine": f"e{k}", "reference": "reference", "comparison": "two codes, two models",
+                           "radius": 0.1, "speed": 0.25, "friction_angle": 15.0, "paired_ratio": r,
+                           "paired_ratio_ci": ci, "paired_ratio_dof": dof, "ratio": r, "ratio_ci": 0.2,
+                           "verdict": pair_verdict(r, ci, dof), "rule": PAIR_RULE}
+                          for k, (r, ci, dof, _) in enumerate(cases)])
+    text = "\n".join(verdict_lines(cross))
+    for k, (*_, words) in enumerate(cases):
+        assert f"- e{k} vs reference" in text and f"**{words}**" in text.split(f"- e{k} vs reference")[1].split("\n")[0]
+    assert PAIR_RULE in text and "the same drag" not in text and "different drag" not in text
+    (tmp_path / "report").mkdir()
+    (tmp_path / "report" / "analysis.json").write_text(json.dumps({"cross_engine": cross.to_dict("records")}))
+    assert [p["verdict"] for p in pair_summaries(tmp_path)] == [c[3] for c in cases]
+    assert all(p["rule"] == PAIR_RULE for p in pair_summaries(tmp_path))
+    # a branch study stored before the words changed ("same") is judged again from its ratio and K − 1 dof
+    comps = [{"engine": f"e{k}", "reference": "reference", "comparison": "two codes, two models", "ratio": r,
+              "ratio_ci": ci, "branches": dof + 1, "unpaired_ratio_ci": 0.2, "verdict": "same"}
+             for k, (r, ci, dof, _) in enumerate(cases[:3])]
+    study = {"preset": "paper", "radius": 0.1, "speed": 0.25, "friction_angle": 15.0, "window": 0.03, "count": 8,
+             "spacing": 0.05, "cpu_time": {"reference": 1.0}, "chain_wall_time": 1.0, "wall_time": 2.0,
+             "comparisons": comps}
+    lines = branch_verdict_lines([study])
+    for c, (*_, words) in zip(comps, cases):
+        assert branch_verdict(c) == words and any(f"- {c['engine']} vs" in x and f"**{words}**" in x for x in lines)

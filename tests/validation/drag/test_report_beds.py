@@ -1,5 +1,6 @@
 """The campaign report: verdicts per bed size (never pooled), the kernels a verdict rests on, and the finite-size
 table built from a results store's rows."""
+import hashlib
 import json
 import math
 
@@ -7,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from adapters.identity import KEY_DIGITS
 from adapters.io import file_digest, seal
 from validation.drag.analysis import analyse
 from validation.drag.presets import PRESETS
@@ -56,8 +58,10 @@ def test_the_verdict_differs_per_bed():
     # a two-point line has no interval on α and β: the power law is undecided there, not refuted
     power = next(c for c in per_bed["paper"] if c.startswith("F√(gR)/n"))
     assert per_bed["paper"][power] == "inconclusive (2 points: no interval)"
+    # the two-point line above Fr = 1 is weighted by the points' σ: its intercept has an interval from them
+    # (analysis.fit_model), 90 ± 1 here, so the nonzero intercept is decided
     zero = next(c for c in per_bed["paper"] if c.startswith("Nonzero drag"))
-    assert per_bed["paper"][zero] == "inconclusive (2 points: no interval)"
+    assert per_bed["paper"][zero] == "reproduced"
     assert per_bed["paper-half"][power] in ("reproduced", "partly", "not reproduced")
 
 
@@ -93,6 +97,11 @@ BASE = {"code": "reference", "realized_model": "{}", "version": "dragbench test"
         "window": 0.4, "transient": 0.1, "transient_travel": 0.2, "deviations": "", "intruder": 7}
 
 
+def bed_key(preset, radius) -> str:
+    """A bed key as adapters.identity.cache_key makes them (hex digits: a report reads only such keys)."""
+    return hashlib.sha256(f"bed-{preset}-{radius}".encode()).hexdigest()[:KEY_DIGITS]
+
+
 def add_job(store, key, preset, radius, froude, force, kappa, fingerprint="aaaa1111", wall=100.0):
     """A sealed stored job (measurement, job and series files as validation/drag/store.py writes them)."""
     setup = PRESETS[preset]
@@ -111,7 +120,7 @@ def add_job(store, key, preset, radius, froude, force, kappa, fingerprint="aaaa1
            "power_per_contact": force / 12, "first_half_force": force, "second_half_force": force,
            "wall_time": wall, "job_time": wall, "particle_count": {"paper-mini": 2908, "paper-half": 11300,
                                                                     "paper": 50000}[preset],
-           "steps": 100000, "bed_key": f"bed-{preset}-{radius}", "scene_hash": key, "source_fingerprint": fingerprint}
+           "steps": 100000, "bed_key": bed_key(preset, radius), "scene_hash": key, "source_fingerprint": fingerprint}
     (job / "measurement.json").write_text(json.dumps(seal(row, key)))
     files = {name: file_digest(job / name) for name in ("result/metadata.json", "result/timeseries.csv")}
     spec = {"name": preset, "box_x": setup.box_x, "box_y": setup.box_y, "intruder_depth": setup.intruder_depth}
@@ -136,10 +145,10 @@ def store(tmp_path):
 def test_a_bed_that_missed_its_intended_depth_is_a_bed_size_of_its_own(store):
     """The stored bed of the paper runs lies 0.07 m shallower than intended (more than a grain radius): its
     runs are labelled by the depth they had, and the stored paper-half bed, 0.02 m off, keeps its label."""
-    (store / "beds" / "bed-paper-0.1").mkdir(parents=True)
-    (store / "beds" / "bed-paper-0.1" / "bed.json").write_text(json.dumps({"intruder_depth": 0.63}))
-    (store / "beds" / "bed-paper-half-0.1").mkdir(parents=True)
-    (store / "beds" / "bed-paper-half-0.1" / "bed.json").write_text(json.dumps({"intruder_depth": 0.72}))
+    for preset, depth in (("paper", 0.63), ("paper-half", 0.72)):        # sealed for its key, as the store keeps it
+        key = bed_key(preset, 0.1)
+        (store / "beds" / key).mkdir(parents=True)
+        (store / "beds" / key / "bed.json").write_text(json.dumps(seal({"intruder_depth": depth}, key)))
     df = results_table(store)
     assert set(df["bed_size"]) == {"paper-half (1 × 1 m, depth 0.7 m)",
                                    "paper (2 × 2 m, depth 0.630 m, intended 0.7 m)",
@@ -189,3 +198,13 @@ def test_the_store_report_has_a_verdict_per_bed_the_paper_column_and_the_size_cs
     csv = pd.read_csv(store / "report" / "finite_size.csv")
     assert {"paper-half, Fr = 1", "paper, fit over Fr"} <= set(csv["setting"].dropna())
     assert (store / "report" / "fig6_kappa.png").exists()
+    # claims.json carries the report's verdicts word for word, each decided one with its statistic's rule
+    saved = json.loads((store / "report" / "claims.json").read_text())
+    section = text.split("## Paper claims, per bed size")[1].split("\n## ")[0]
+    assert set(saved) == {line[4:] for line in section.splitlines() if line.startswith("### ")} and len(saved) == 3
+    for cs in saved.values():
+        for c in cs:
+            assert f"| {c['claim']} | {c['verdict']} |" in text
+            assert c["rule"] or c["verdict"].startswith(("not tested", "yes", "no"))
+    plateau = next(c for c in saved["paper-half (1 × 1 m, depth 0.7 m)"] if "plateau below" in c["claim"])
+    assert "b_below − 0.5·b_above" in plateau["numbers"] and "hinge at Fr = 1" in plateau["rule"]
