@@ -3,16 +3,23 @@ campaign bed, so that engines are compared on one trajectory (validation/drag/br
 
     python scripts/paper_branches.py --froude 2,0.5 [--friction 15] [--radius 0.1] [--preset paper]
         [--cache OUT/cache] [--out OUT] [--engines reference,liggghts,yade]
-        [--count 8] [--spacing 0.05] [--window 0.03] [--yade-branches 4] [--timeout 7200] [--mpi-ranks N]
+        [--count 8] [--span 1.0] [--window 0.03] [--skip 0.025] [--reset-check] [--yade-branches 4]
+        [--timeout 7200] [--mpi-ranks N]
 
 The bed comes from ``--cache`` (a sweep's ``OUT/cache``: the campaign's settled bed, or settled there).
+The ``--count`` branch points span ``--span`` metres of travel after the preset's transient
+(``BranchPlan``); the reference engine's branches carry the chain's contact springs, the others start
+from zero springs and skip ``--skip`` seconds (the measured re-loading time, ``branches.RELOAD_SKIP``),
+``--reset-check`` compares reference-engine reset branches with its history branches even without such an
+engine (how the re-loading time is measured: read ``ratio_by_time`` of that comparison).
 LIGGGHTS gets a like-for-like partner: the reference engine running the model LIGGGHTS realizes
-(``adapters.liggghts.mapping.realized_contact_model``).  YADE runs only the first ``--yade-branches`` points
-(it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run [s], generously, so a
-paused run is not killed.  Per point the engines run in ``<out>/work/<name>``, and the study lands in
+(``adapters.liggghts.mapping.realized_contact_model``); YADE one running YADE's realized model with
+``twist_rotation = true`` (``adapters.yade.partner_contact_model``).  YADE runs only the first
+``--yade-branches`` points (it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run
+[s], generously, so a paused run is not killed.  Per point the engines run in ``<out>/work/<name>``, and the study lands in
 ``<out>/branches/<name>/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>, also its ``key``), the layout
 of a sweep's ``--branches`` studies, so ``dragbench store add <out>`` copies it into the results store;
-one JSON line per comparison on stdout.
+beside its per-branch traces ``traces.npz``; one JSON line per comparison on stdout.
 """
 from __future__ import annotations
 
@@ -26,9 +33,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adapters.io import atomic_write_json  # noqa: E402
+from adapters.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
-from validation.drag.branches import paired_branches  # noqa: E402
+from validation.drag.branches import RELOAD_SKIP, TRACES, BranchPlan, paired_branches  # noqa: E402
 from validation.drag.presets import preset, speed_for_froude  # noqa: E402
 
 
@@ -49,8 +56,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("dragbench-out/branches-paper"))
     ap.add_argument("--engines", default="reference,liggghts,yade")
     ap.add_argument("--count", type=int, default=8)
-    ap.add_argument("--spacing", type=float, default=0.05)
-    ap.add_argument("--window", type=float, default=0.03)
+    ap.add_argument("--span", type=float, default=1.0, help="travel from the first to the last branch point [m]")
+    ap.add_argument("--window", type=float, default=0.03, help="each branch's measured window [s]")
+    ap.add_argument("--skip", type=float, default=RELOAD_SKIP,
+                    help="the start of a zero-spring branch left out of its mean [s]")
+    ap.add_argument("--reset-check", action="store_true",
+                    help="also run reference-engine branches with zero springs and compare them with its history ones")
     ap.add_argument("--yade-branches", type=int, default=4)
     ap.add_argument("--timeout", type=float, default=7200.0)
     ap.add_argument("--mpi-ranks", type=int, default=None, help="ranks for the engines that take them (LIGGGHTS)")
@@ -62,6 +73,11 @@ def main(argv=None) -> int:
     if any(not (math.isfinite(f) and f > 0) for f in froude):
         ap.error(f"--froude = {args.froude!r}: every Froude number must be finite and > 0")
     engines = [e for e in args.engines.split(",") if e]
+    plan = BranchPlan(count=args.count, span=args.span, window=args.window, skip=args.skip)
+    try:
+        plan.validate()
+    except ValueError as exc:
+        ap.error(str(exc))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     base = preset(args.preset)
     for fr in froude:
@@ -71,10 +87,13 @@ def main(argv=None) -> int:
         name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}" + (
             f"-mpi{args.mpi_ranks}" if args.mpi_ranks else "")
         start = time.time()
-        out = paired_branches(setup, args.cache, args.out / "work" / name, engines, count=args.count,
-                              spacing=args.spacing, window=args.window, models=models,
-                              counts={"yade": args.yade_branches}, mpi=args.mpi_ranks, timeout=args.timeout)
+        work = args.out / "work" / name
+        out = paired_branches(setup, args.cache, work, engines, plan=plan, models=models,
+                              counts={"yade": args.yade_branches}, mpi=args.mpi_ranks, timeout=args.timeout,
+                              reset_check=args.reset_check)
         out.update(key=name, wall_time=time.time() - start)
+        if (work / TRACES).is_file():               # the traces first: a branches.json always finds its own
+            atomic_write_bytes(args.out / "branches" / name / TRACES, (work / TRACES).read_bytes())
         atomic_write_json(args.out / "branches" / name / "branches.json", out)
         logging.info("Fr = %g: %.0f s", fr, out["wall_time"])
         for c in out["comparisons"]:

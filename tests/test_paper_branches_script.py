@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from validation.drag.branches import RELOAD_SKIP, BranchPlan
+
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "paper_branches.py"
 
 
@@ -48,7 +50,8 @@ def test_each_point_gets_its_speed_liggghts_model_and_plan(tmp_path, capsys, mon
     assert work == tmp_path / "o" / "work" / "paper-R0.1-th15-fr0.5"
     assert engines == ["reference", "liggghts", "yade"]
     assert plan["models"] == {"liggghts": {"tangential_spring": "total"}} and plan["counts"] == {"yade": 3}
-    assert (plan["count"], plan["spacing"], plan["window"]) == (8, 0.05, 0.03)
+    assert plan["plan"] == BranchPlan(count=8, span=1.0, window=0.03, skip=RELOAD_SKIP)
+    assert plan["reset_check"] is False
     study = json.loads((tmp_path / "o" / "branches" / "paper-R0.1-th15-fr0.5" / "branches.json").read_text())
     assert study["key"] == "paper-R0.1-th15-fr0.5" and study["wall_time"] >= 0     # the store's layout
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
@@ -70,3 +73,31 @@ def test_mpi_ranks_reach_the_engines_and_name_the_study(tmp_path, monkeypatch):
     assert seen == {"work": tmp_path / "work" / "paper-R0.1-th15-fr0.5-mpi2", "mpi": 2,
                     "engines": ["reference", "liggghts"], "models": {"liggghts": {}}}
     assert (tmp_path / "branches" / "paper-R0.1-th15-fr0.5-mpi2" / "branches.json").is_file()
+
+
+@pytest.mark.parametrize("flag, value", [("--span", "0"), ("--window", "nan"), ("--skip", "-0.01"), ("--count", "1")])
+def test_a_bad_branch_plan_is_refused_in_one_line_before_anything_runs(flag, value, capsys, monkeypatch):
+    script = load_script()
+    monkeypatch.setattr(script, "paired_branches", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(script, "liggghts_model", lambda *a, **k: pytest.fail("ran"))
+    with pytest.raises(SystemExit) as stop:
+        script.main(["--froude", "1", flag, value])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert value in err and ("branch" in err)
+
+
+def test_the_study_directory_gets_the_traces_beside_branches_json(tmp_path, monkeypatch):
+    script = load_script()
+
+    def fake_branches(setup, cache, work, engines, **plan):
+        Path(work).mkdir(parents=True, exist_ok=True)
+        (Path(work) / "traces.npz").write_bytes(b"traces")
+        return {"comparisons": [], "traces": {"file": "traces.npz"}}
+
+    monkeypatch.setattr(script, "paired_branches", fake_branches)
+    monkeypatch.setattr(script, "liggghts_model", lambda setup, cache: {})
+    assert script.main(["--froude", "1", "--engines", "reference,liggghts", "--out", str(tmp_path),
+                        "--reset-check"]) == 0
+    study = tmp_path / "branches" / "paper-R0.1-th15-fr1"
+    assert (study / "traces.npz").read_bytes() == b"traces" and (study / "branches.json").is_file()

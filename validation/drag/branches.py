@@ -3,23 +3,52 @@
 Two engines started from one state track each other only for a decorrelation time (paired.py), so a
 long run's paired interval is barely narrower than the unpaired one.  Instead:
 
-1. run the reference engine from the settled bed through the transient, then on for ``count`` stretches
-   of ``spacing`` seconds, keeping the full state (positions, velocities, spins) at the end of each —
-   the *branch points*, spaced further apart than the drag's correlation time so branches are independent;
-2. start every engine from each branch point for ``window`` seconds (shorter than the measured
-   decorrelation time), so each branch is a paired comparison on one trajectory;
-3. per branch k, the window means ā_k, b̄_k of the two engines' drag; over the K branches the ratio
-   R = Σā_k / Σb̄_k with the ratio-estimator error se_R = s(z)/(√K · mean b̄), z_k = ā_k − R b̄_k
-   (Cochran, *Sampling Techniques*, 3rd ed., §6.3), Student t on K − 1 degrees of freedom; and the mean
-   difference D = ⟨ā_k − b̄_k⟩ ± t s(ā − b̄)/√K.
+1. run the reference engine from the settled bed through the set-up's transient (``DragSetup.transient``),
+   then on over ``span`` metres of travel, keeping its whole state (positions, velocities, spins, the pair
+   list with its tangential springs, the plane springs) at ``count`` *branch points* ``spacing =
+   span / (count − 1) / v`` apart (:class:`BranchPlan`, on the sample grid) — one continuous trajectory:
+   the chain's segments continue one another bit for bit (``adapters.reference.ReferenceEngine.run_from``);
+2. start every engine from each branch point for a short run, so each branch is a paired comparison on
+   one trajectory;
+3. per branch k, the window means ā_k, b̄_k of the two engines' drag (:func:`window_mean`); over the K
+   branches the ratio R = Σā_k / Σb̄_k with the ratio-estimator error se_R = s(z)/(√K · mean b̄),
+   z_k = ā_k − R b̄_k (Cochran, *Sampling Techniques*, 3rd ed., §6.3), Student t on K − 1 degrees of
+   freedom; and the mean difference D = ⟨ā_k − b̄_k⟩ ± t s(ā − b̄)/√K.
 
-Every branch starts with zero tangential springs (a state carries no contact history; saved beds do the
-same), identically in every engine, so the branches' short re-loading transient is common to both
-traces; the chain of reference runs that generates the branch points restarts the same way, which only
-perturbs the generator.  :func:`shrinkage` gives the interval as a function of the number of branches.
+Contact history (:data:`CONTACT_HISTORY`, also recorded per run in the study's ``contact_history``).
+An engine in :data:`HISTORY_ENGINES` starts each branch from the chain's state *with* its springs: it
+measures steady state from the first sample, and its window is (0, window] after the restart.  The others
+cannot take the reference engine's springs today:
+
+- LIGGGHTS and LAMMPS keep them in fix ``contacthistory`` / the granular pair style's history, which only
+  their own binary restart files restore (``read_restart``; a data file carries positions and velocities
+  only), so a state made by another code cannot enter;
+- YADE could: a preset ``MindlinPhys.shearElastic`` is kept and applied (YADE 2023.02a, two touching
+  spheres: the preset 0.05 N appears in the next step's force on body 2 and stays), and its driver already
+  presets it after a force-only step (adapters/yade/driver.py ``pre_step``, which zeroes the step-0
+  increment).  Not built yet: the Scene carries no per-contact state, and the reference engine's stored
+  elastic force on j (reference_engine/forces.py; incremental spring, YADE's realized model) would have to
+  reach the driver pair by pair — sign by YADE's id order, minus ``pre_step``'s step-0 increment, and the
+  plane history for the wall contacts.
+
+They run **reset-then-skip**: both partners of such a pair — the engine and a reference-engine run
+labelled ``reference (reset)`` — start with zero springs, and the window is (skip, skip + window],
+``skip`` at least the measured re-loading time of the springs (:data:`RELOAD_SKIP`), ``window`` near the
+engines' decorrelation time.  When any engine runs reset, ``reference (reset)`` is also compared with
+``reference`` (history) over the same window: the check that the two kinds of branch measure the same
+steady state.
+
+Each study stores its per-branch traces (drag against time since the restart, per run and branch) in
+``traces.npz`` beside ``branches.json``, which records the file's SHA-256 (checked by
+:func:`load_branch_traces`), and reports every comparison's ratio in bins of :data:`RATIO_BIN` seconds
+since the restart (``ratio_by_time``), which shows the re-loading transient.  :func:`shrinkage` gives
+the interval as a function of the number of branches; :func:`superseded` says why an older study does
+not measure steady state.
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import logging
 import math
@@ -37,43 +66,114 @@ from .presets import DragSetup
 log = logging.getLogger(__name__)
 
 __all__ = ["branch_points", "run_branches", "BranchComparison", "compare_branches", "shrinkage",
-           "paired_branches", "BranchPlan", "load_branch_study", "PRESET_BRANCHES", "branch_study", "load_branch_studies",
-           "branch_comparison_kind"]
+           "paired_branches", "BranchPlan", "load_branch_study", "PRESET_BRANCHES", "branch_study",
+           "load_branch_studies", "branch_comparison_kind", "window_slice", "window_mean", "branch_means",
+           "ratio_by_time", "load_branch_traces", "superseded", "partner_models", "HISTORY_ENGINES",
+           "CONTACT_HISTORY", "RELOAD_SKIP", "RATIO_BIN", "RESET", "TRACES"]
+
+#: engines whose branches start from the chain's state with its contact springs (see the module doc)
+HISTORY_ENGINES = ("reference",)
+#: how each engine's branches start (see the module doc), recorded per run in a study's ``contact_history``
+CONTACT_HISTORY = {
+    "reference": "carried: the chain's RunState with its tangential and plane springs (ReferenceEngine.run_from)",
+    "liggghts": "reset-then-skip: fix contacthistory is restored only from LIGGGHTS' own binary restart files",
+    "lammps": "reset-then-skip: the granular pair style's history is restored only from LAMMPS' own restart files",
+    "yade": "reset-then-skip: YADE keeps a preset MindlinPhys.shearElastic, but passing the reference engine's "
+            "springs to its driver is not built",
+}
+#: label suffix of the reference engine's zero-spring partner of the engines that run reset-then-skip
+RESET = "reset"
+#: the part of a zero-spring branch left out of its mean [s]: the springs' re-loading time, measured as the
+#: ratio of reference-engine reset to history branches in 5 ms bins since the restart (``reset_check``,
+#: ``ratio_by_time``).  ci-tiny, 16 branches 0.025 s apart: 1.0048 ± 0.0064 (0–5 ms), 1.0033 ± 0.0028
+#: (5–10 ms), 0.9964 ± 0.0051 (10–15 ms); later bins scatter both ways (0.985 ± 0.004 at 15–20 ms, ± 2–35 %
+#: after 20 ms) as the two kinds of branch become different trajectories, and over (25, 55] ms the ratio is
+#: 1.025 ± 0.062; the independent re-analysis of results/campaign found on a small bed +0.4–0.75 % per
+#: 5 ms, ≈ 0 after 25 ms.  25 ms covers both
+RELOAD_SKIP = 0.025
+#: bin width [s] of a comparison's ratio against time since the restart (``ratio_by_time``)
+RATIO_BIN = 0.005
+#: the study's per-branch traces, beside its branches.json
+TRACES = "traces.npz"
 
 
 @dataclass(frozen=True)
 class BranchPlan:
-    """How many branches, how far apart and how long (see :func:`paired_branches`)."""
+    """How many branches, over how much travel, and how long (see the module doc).
+
+    The branch points start at the set-up's transient and are ``spacing(v) = span / (count − 1) / v`` apart
+    (rounded to the sample grid).  Each branch runs ``window`` seconds — plus ``skip`` when some engine of
+    the study runs reset-then-skip, whose mean leaves out its first ``skip`` seconds."""
     count: int = 8             #: branch points K (≥ 2)
-    spacing: float = 0.03      #: simulated time between branch points [s] (≥ the drag's correlation time)
-    window: float = 0.03       #: each branch's run [s] (shorter than the engines' decorrelation time)
-    skip: float = 0.0          #: the start of each window left out of its mean [s]
+    span: float = 1.0          #: travel from the first to the last branch point [m]
+    window: float = 0.03       #: each branch's measured window [s] (near the engines' decorrelation time)
+    skip: float = RELOAD_SKIP  #: the start of a zero-spring branch left out of its mean [s]
 
     def validate(self) -> "BranchPlan":
-        if int(self.count) != self.count or self.count < 2:
+        if isinstance(self.count, bool) or int(self.count) != self.count or self.count < 2:
             raise ValueError(f"branches = {self.count!r}: must be a whole number >= 2 (0: no branches)")
-        for name in ("spacing", "window"):
+        for name, unit in (("span", "travel [m]"), ("window", "time [s]")):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"branch {name} = {v!r}: must be a finite time > 0 [s]")
-        if not (math.isfinite(self.skip) and 0 <= self.skip < self.window):
-            raise ValueError(f"branch skip = {self.skip!r}: must be in [0, window = {self.window})")
+                raise ValueError(f"branch {name} = {v!r}: must be a finite {unit} > 0")
+        if not (isinstance(self.skip, (int, float)) and math.isfinite(self.skip) and self.skip >= 0):
+            raise ValueError(f"branch skip = {self.skip!r}: must be a finite time >= 0 [s]")
         return self
 
+    def spacing(self, speed: float) -> float:
+        """Simulated time between two branch points [s]: span / (count − 1) / v."""
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed = {speed!r}: branch points by travel need a finite speed > 0 [m/s]")
+        return self.span / (self.count - 1) / speed
 
-#: the presets whose drag job runs paired branches by default: ci-tiny's engines decorrelate after
-#: 0.13–0.18 s (validation/drag/README.md), so 0.03 s windows stay on one trajectory, and 8 branches
-#: 0.03 s apart (its drag's correlation time is ≈ 8 samples = 4 ms) give ±0.1 % to ±1 % on the ratios in ≈ 40 s
-PRESET_BRANCHES: dict[str, BranchPlan] = {"ci-tiny": BranchPlan(count=8, spacing=0.03, window=0.03)}
+
+#: the presets whose drag job runs paired branches by default.  ci-tiny (v = 0.5 m/s, a 0.4 m periodic box)
+#: is a plumbing bed whose run travels 0.035 m: its plan spans 0.105 m of travel (8 points 0.03 s apart,
+#: after its 0.02 s transient), not the ≥ 1 m of a steady-state study (the paper presets' default
+#: BranchPlan); 0.03 s windows stay on one trajectory (its engines decorrelate after 0.13–0.18 s,
+#: validation/drag/README.md) and its drag's correlation time is ≈ 4 ms, so the points are independent;
+#: its zero-spring branches skip 10 ms, the re-loading time measured on that bed (:data:`RELOAD_SKIP`)
+PRESET_BRANCHES: dict[str, BranchPlan] = {"ci-tiny": BranchPlan(count=8, span=0.105, window=0.03, skip=0.01)}
 
 
-def branch_comparison_kind(engine: str, reference: str, models: dict | None) -> str:
-    """What differs in a branch comparison: the reference engine running ``engine``'s realized model is
-    "same model, two codes"; against the requested model, an engine that ran a closest model is "two codes,
-    two models", one that realized it is "same model, two codes"."""
-    if reference.startswith("reference (") or engine not in (models or {}):
-        return "same model, two codes"
-    return "two codes, two models"
+def _whole_samples(value: float, sample_interval: float, name: str) -> int:
+    """``value`` [s] as a whole number of samples; ValueError when it is not one (to 1e-6 of a sample)."""
+    x = float(value) / float(sample_interval)
+    k = int(round(x))
+    if not (math.isfinite(x) and abs(x - k) <= 1e-6 * max(1.0, abs(x)) and k >= 0):
+        raise ValueError(f"{name} = {value!r} s: must be a whole number >= 0 of samples "
+                         f"(sample interval {sample_interval:g} s)")
+    return k
+
+
+def window_slice(t, start: float, length: float, sample_interval: float) -> np.ndarray:
+    """Indices of a branch trace's samples in the window (start, start + length] since the restart.
+
+    A sample at time t since the restart is sample number m = round(t/Δs) (m = 1 is the first sample after
+    the restart, m = 0 a sample at the restart itself, which some engines write); the window holds
+    m = n₀ + 1 … n₀ + n with n₀ = start/Δs and n = length/Δs, both whole numbers of samples.  ValueError when
+    they are not, or when the trace lacks any of those n samples."""
+    n0 = _whole_samples(start, sample_interval, "window start")
+    n = _whole_samples(length, sample_interval, "window length")
+    if n < 1:
+        raise ValueError(f"window length = {length!r} s: must hold at least one sample of {sample_interval:g} s")
+    m = np.rint(np.asarray(t, float) / sample_interval).astype(np.int64)
+    idx = np.flatnonzero((m > n0) & (m <= n0 + n))
+    if len(idx) != n or len(np.unique(m[idx])) != n:
+        raise ValueError(f"window ({start:g}, {start + length:g}] s: the trace holds {len(idx)} of its {n} samples "
+                         f"(it runs to {float(np.max(t)) if len(m) else 0.0:g} s)")
+    return idx
+
+
+def window_mean(t, drag, start: float, length: float, sample_interval: float) -> float:
+    """Mean of ``drag`` over the window (start, start + length] since the restart (:func:`window_slice`)."""
+    return float(np.mean(np.asarray(drag, float)[window_slice(t, start, length, sample_interval)]))
+
+
+def branch_means(runs, start: float, length: float, sample_interval: float) -> np.ndarray:
+    """Per branch, the :func:`window_mean` of its drag over (start, start + length] since its restart;
+    ``runs``: [{"t", "drag"}] (as :func:`run_branches` returns them per label)."""
+    return np.array([window_mean(r["t"], r["drag"], start, length, sample_interval) for r in runs])
 
 
 def _reference(timeout: float | None = None):
@@ -83,39 +183,46 @@ def _reference(timeout: float | None = None):
 
 
 def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: float,
-                  start: float | None = None, timeout: float | None = None) -> list[tuple[float, object]]:
-    """[(time since the drag started, Scene at that state)] for ``count`` branch points.
+                  start: float | None = None, timeout: float | None = None) -> list[tuple[float, object, object]]:
+    """[(time since the drag started, Scene at that state, the reference engine's RunState there)] for
+    ``count`` branch points, from one continuous reference run.
 
-    The first is at ``start`` (default: the set-up's transient), the others ``spacing`` apart; each Scene
-    is the drag scene with the particles moved to that state (reference engine, adapters.reference's
-    ``continued_scene``).  ``timeout``: the longest run of one chain segment [s] (None: the engine's own).
+    The first is at ``start`` (default: the set-up's transient) rounded up to the sample grid, the others
+    ``spacing`` apart rounded to it (at least one sample).  The chain runs in two segments — to the first
+    point, then on from its state with its springs (``ReferenceEngine.run_from``, which continues bit for
+    bit) — each one sample past its last kept state.  ``timeout``: the longest run of one segment [s]
+    (None: the engine's own).
     """
-    from adapters.reference import continued_scene
+    from adapters.reference import scene_at
 
     if count < 2 or not spacing > 0:
         raise ValueError(f"count = {count!r}, spacing = {spacing!r}: need count >= 2 and spacing > 0")
     bed = prepare_bed(setup, cache_dir)
     scene = drag_scene(bed, setup)
     engine = _reference(timeout)
-    t = setup.transient if start is None else float(start)
-    state = continued_scene(scene, engine.run(scene.with_changes(duration=t), Path(workdir) / "chain-0"))
-    points = [(t, state)]
-    for k in range(1, count):
-        state = continued_scene(state, engine.run(state.with_changes(duration=spacing), Path(workdir) / f"chain-{k}"))
-        t += spacing
-        points.append((t, state))
-    return points
+    every, dt = scene.sample_every, scene.dt
+    t_start = setup.transient if start is None else float(start)
+    n0 = max(1, math.ceil(t_start / dt / every - 1e-9)) * every
+    ns = max(1, int(round(spacing / dt / every))) * every
+    _, kept = engine.run_from(scene.with_changes(duration=(n0 + every) * dt), Path(workdir) / "chain-0",
+                              keep_steps=[n0])
+    first = kept[n0]
+    steps = [k * ns for k in range(1, count)]
+    _, kept = engine.run_from(scene_at(scene, first, duration=(steps[-1] + every) * dt), Path(workdir) / "chain-1",
+                              start=first, keep_steps=steps)
+    states = [first] + [kept[s] for s in steps]
+    return [((n0 + k * ns) * dt, scene_at(scene, st), st) for k, st in enumerate(states)]
 
 
-def run_branches(points, engines: list[str], window: float, workdir, intruder: int,
-                 models: dict[str, dict] | None = None, threads: int = 2,
+def run_branches(points, runs_for, duration: float, workdir, intruder: int, threads: int = 2,
                  counts: dict[str, int] | None = None, mpi: int | None = None,
                  timeout: float | None = None) -> dict[str, list[dict]]:
-    """{label: [{"time", "drag" (array), "wall_time"} per branch]}: every engine from every branch point.
+    """{label: [{"time" (branch point), "t" (times since the restart), "drag" (array), "wall_time"} per
+    branch]}: every run of ``runs_for`` — (label, engine, ContactModel or None, history) — from every branch
+    point for ``duration`` seconds; with ``history`` from the point's RunState (the reference engine's
+    ``run_from``), else from its Scene (zero springs).
 
-    ``models``: {engine: realized ContactModel fields} adds a reference-engine run of that model on every
-    branch, labelled ``reference (<engine> model)`` (the like-for-like partner, see sweep.like_for_like_jobs).
-    ``threads`` engines run at once (one thread each, engines that run as subprocesses first): an external
+    ``threads`` runs at once (one thread each, engines that run as subprocesses first): an external
     engine's process then runs beside the in-process reference engine, on another core; every run is the
     same as when run alone.  ``counts``: {label: K} runs that engine from the first K points only (a slow
     engine, e.g. YADE at ≈ 5× the reference engine's cost).  ``mpi``: ranks for the engines that take them
@@ -124,14 +231,11 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from adapters.scene import ContactModel
-
-    runs_for = [(name, name, None) for name in engines]
-    runs_for += [(f"reference ({e} model)", "reference", ContactModel(**m)) for e, m in (models or {}).items()]
-    runs_for.sort(key=lambda r: r[1] == "reference")          # stable: subprocess engines start first
+    runs_for = sorted(runs_for, key=lambda r: r[1] == "reference")     # stable: subprocess engines start first
     counts = counts or {}
-    jobs = [(points[:counts.get(label, len(points))], name, model, label, window, workdir, intruder, mpi, timeout)
-            for label, name, model in runs_for]
+    jobs = [(points[:counts.get(label, len(points))], name, model, label, duration, workdir, intruder, mpi, timeout,
+             history)
+            for label, name, model, history in runs_for]
     if threads <= 1:
         return {job[3]: _engine_branches(*job) for job in jobs}
     from adapters.base import stop_live_engines
@@ -149,21 +253,28 @@ def run_branches(points, engines: list[str], window: float, workdir, intruder: i
         pool.shutdown(wait=True)
 
 
-def _engine_branches(points, name: str, model, label: str, window: float, workdir, intruder: int,
-                     mpi: int | None = None, timeout: float | None = None) -> list[dict]:
+def _engine_branches(points, name: str, model, label: str, duration: float, workdir, intruder: int,
+                     mpi: int | None = None, timeout: float | None = None, history: bool = False) -> list[dict]:
     """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
+    from adapters.scene import as_name
+
     from .sweep import engine_options, make_engine
 
     engine = make_engine(name, engine_options(name, mpi, timeout))
+    if history and not callable(getattr(engine, "run_from", None)):
+        raise ValueError(f"engine = {name!r}: cannot start a branch from a state with contact history "
+                         f"(engines that can: {', '.join(HISTORY_ENGINES)})")
     runs = []
-    for k, (t0, scene) in enumerate(points):
+    for k, (t0, scene, state) in enumerate(points):
         start = time.perf_counter()
-        branch = scene.with_changes(duration=window, name=f"{scene.name}-branch{k}")
+        branch = scene.with_changes(duration=duration, name=as_name(scene.name, f"-branch{k}"))
         if model is not None:
             branch = branch.with_changes(contact_model=model)
-        res = engine.run(branch, Path(workdir) / f"{label.replace(' ', '_')}-{k}")
+        where = Path(workdir) / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-{k}"
+        res = engine.run_from(branch, where, start=state)[0] if history else engine.run(branch, where)
         wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
-        runs.append({"time": t0, "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
+        runs.append({"time": t0, "t": res.timeseries["time"].to_numpy(float),
+                     "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
     return runs
 
 
@@ -205,49 +316,202 @@ def shrinkage(a_means, b_means) -> list[dict]:
             for k in range(2, len(a_means) + 1) for c in [compare_branches(a_means[:k], b_means[:k])]]
 
 
-def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], *, count: int, spacing: float,
-                    window: float, skip: float = 0.0, reference: str = "reference",
-                    models: dict[str, dict] | None = None, counts: dict[str, int] | None = None,
-                    mpi: int | None = None, timeout: float | None = None) -> dict:
-    """Branch points, every engine on every branch (or on the first ``counts[engine]``, see
-    :func:`run_branches`; its comparisons then use the partner's first ones), and per engine ≠ ``reference`` the comparison with the
-    reference engine and, for engines in ``models`` (see :func:`run_branches`), with the reference engine
-    running that engine's realized model (like-for-like).
+def ratio_by_time(a_runs, b_runs, duration: float, sample_interval: float, width: float = RATIO_BIN) -> list[dict]:
+    """[{"t_start", "t_end", "ratio", "ratio_ci"}]: :func:`compare_branches` of the branch means in each bin
+    (t_start, t_end] of ``width`` seconds since the restart (rounded to whole samples), over ``duration``:
+    the ratio against time since the restart (e.g. the re-loading of zero springs).  ``a_runs``/``b_runs``:
+    per-branch {"t", "drag"}, the first min(len) of each."""
+    k = min(len(a_runs), len(b_runs))
+    n = max(1, int(round(width / sample_interval)))
+    bins = int(round(duration / sample_interval)) // n
+    out = []
+    for j in range(bins):
+        lo, length = j * n * sample_interval, n * sample_interval
+        try:
+            a = branch_means(a_runs[:k], lo, length, sample_interval)
+            b = branch_means(b_runs[:k], lo, length, sample_interval)
+        except ValueError:                       # a run that stopped short: no such bin
+            break
+        c = compare_branches(a, b)
+        out.append({"t_start": lo, "t_end": lo + length, "ratio": c.ratio, "ratio_ci": c.ratio_ci})
+    return out
 
-    ``skip`` [s] drops the first part of each branch window (the common re-loading transient) from the
-    means.  Returns a JSON-ready dict: set-up summary, branch times, per-engine CPU time, comparisons with
-    their :func:`shrinkage`; also written atomically to ``workdir/branches.json``.
+
+def branch_comparison_kind(engine: str, reference: str, models: dict | None) -> str:
+    """What differs in a branch comparison: the reference engine running ``engine``'s realized model is
+    "same model, two codes" (with the partner's ``twist_rotation = true`` named, YADE's twist of the springs);
+    against the reference engine's own model, an engine that ran another model is "two codes, two models",
+    one that realized it is "same model, two codes"; ``reference (reset)`` against ``reference`` is "one code,
+    zero springs against carried springs"."""
+    if engine == f"reference ({RESET})":
+        return "one code, zero springs against carried springs"
+    model = (models or {}).get(engine)
+    if reference.startswith("reference (") and reference != f"reference ({RESET})":
+        return "same model, two codes" + (" (reference with twist_rotation = true)"
+                                          if model and model.get("twist_rotation") else "")
+    if model is None:
+        return "same model, two codes"
+    return "two codes, two models"
+
+
+def partner_models(scene, engines, models: dict | None = None) -> dict[str, dict]:
+    """``models`` with YADE's like-for-like partner when ``engines`` runs YADE: the model given for it (e.g.
+    the one its sweep job realized), else ``adapters.yade.partner_contact_model``'s realized model, and in
+    both cases that function's ``twist_rotation`` (true wherever friction is on: YADE always turns its shear
+    force about the normal, which the reference engine does only with that option)."""
+    out = dict(models or {})
+    if "yade" in engines:
+        from adapters.yade import partner_contact_model
+
+        partner = partner_contact_model(scene)
+        out["yade"] = ({**out["yade"], "twist_rotation": bool(partner.get("twist_rotation", False))}
+                       if out.get("yade") is not None else partner)
+    return out
+
+
+def _runs_plan(engines: list[str], reference: str, models: dict, reset_check: bool):
+    """(runs: [(label, engine, ContactModel or None, history)], reset label or None)."""
+    from adapters.scene import ContactModel
+
+    history = {e: e in HISTORY_ENGINES for e in engines}
+    reset = f"{reference} ({RESET})" if reset_check or not all(history.values()) else None
+    runs = [(reference, reference, None, history.get(reference, False))]
+    if reset is not None:
+        runs.append((reset, reference, None, False))
+    runs += [(e, e, None, history[e]) for e in engines if e != reference]
+    runs += [(f"{reference} ({e} model)", reference, ContactModel(**m), history.get(e, False))
+             for e, m in models.items() if e in engines]
+    return runs, reset
+
+
+def _history_note(label: str, engine: str, history: bool) -> str:
+    """How the run ``label`` of ``engine`` starts its branches, and why (:data:`CONTACT_HISTORY`)."""
+    if history:
+        return CONTACT_HISTORY["reference"] if engine == "reference" else f"carried ({engine})"
+    if engine != "reference":
+        return CONTACT_HISTORY.get(engine, f"reset-then-skip: {engine} cannot start from another code's springs")
+    return "reset-then-skip: zero springs, the partner of the engines that cannot take the chain's springs"
+
+
+def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], plan: BranchPlan, *,
+                    reference: str = "reference", models: dict[str, dict] | None = None,
+                    counts: dict[str, int] | None = None, mpi: int | None = None, timeout: float | None = None,
+                    reset_check: bool = False) -> dict:
+    """Branch points over ``plan.span`` metres of travel after the transient, every engine on every branch
+    (or on the first ``counts[engine]``, see :func:`run_branches`; its comparisons then use the partner's
+    first ones), and per engine ≠ ``reference`` the comparison with the reference engine and, for engines
+    in ``models`` ({engine: realized ContactModel fields}, plus YADE's partner, :func:`partner_models`), with
+    the reference engine running that model, labelled ``reference (<engine> model)`` (like-for-like).
+
+    An engine in :data:`HISTORY_ENGINES` and its partners start from the chain's states with their springs
+    and are averaged over (0, window]; the others and their partners (``reference (reset)`` for the
+    reference engine itself) from zero springs, averaged over (skip, skip + window]; with any reset run (or
+    ``reset_check``) ``reference (reset)`` is also compared with ``reference`` over that window.  Returns a
+    JSON-ready dict: set-up summary, plan, branch times, per-run CPU time and branch means, the comparisons
+    with their window, :func:`shrinkage` and :func:`ratio_by_time`, and ``traces`` (the file and SHA-256 of
+    the per-branch traces, :func:`load_branch_traces`); written atomically to ``workdir/branches.json`` and
+    ``workdir/traces.npz``.
     """
     from adapters.scene import atomic_write_bytes
 
+    plan = plan.validate()
     if reference not in engines:
         engines = [reference, *engines]
     bed = prepare_bed(setup, cache_dir)
+    models = partner_models(drag_scene(bed, setup), engines, models)
+    runs_for, reset = _runs_plan(engines, reference, models, reset_check)
+    dt_s = setup.sample_interval
+    skip = dt_s * _whole_samples(plan.skip, dt_s, "branch skip") if reset is not None else 0.0
+    window = dt_s * _whole_samples(plan.window, dt_s, "branch window")
+    duration = skip + window
     start = time.perf_counter()
-    points = branch_points(setup, cache_dir, workdir, count=count, spacing=spacing, timeout=timeout)
+    points = branch_points(setup, cache_dir, workdir, count=plan.count, spacing=plan.spacing(setup.speed),
+                           timeout=timeout)
     chain_wall = time.perf_counter() - start
-    runs = run_branches(points, engines, window, workdir, bed.intruder, models, counts=counts, mpi=mpi,
-                        timeout=timeout)
-    n_skip = int(round(skip / setup.sample_interval))
-    means = {e: np.array([float(np.mean(r["drag"][n_skip:])) for r in rs]) for e, rs in runs.items()}
+    runs = run_branches(points, runs_for, duration, workdir, bed.intruder, counts=counts, mpi=mpi, timeout=timeout)
+    history = {label: h for label, _, _, h in runs_for}
+
+    def means(label: str, lo: float) -> np.ndarray:
+        return branch_means(runs[label], lo, window, dt_s)
+
+    times = [t for t, _, _ in points]
     out = {"preset": setup.name, "radius": setup.intruder_radius, "speed": setup.speed, "froude": setup.froude,
-           "friction_angle": setup.friction_angle, "count": count, "spacing": spacing, "window": window,
-           "skip": skip, "branch_times": [t for t, _ in points], "chain_wall_time": chain_wall,
+           "friction_angle": setup.friction_angle, "count": plan.count, "span": plan.span,
+           "spacing": times[1] - times[0], "window": window, "skip": skip, "transient": setup.transient,
+           "travel": [setup.speed * times[0], setup.speed * times[-1]], "branch_times": times,
+           "history": history,
+           "contact_history": {label: _history_note(label, name, h) for label, name, _, h in runs_for},
+           "chain_wall_time": chain_wall,
            "cpu_time": {e: float(sum(r["wall_time"] for r in rs)) for e, rs in runs.items()},
-           "branch_means": {e: m.tolist() for e, m in means.items()}, "comparisons": []}
+           # each run's own window: (0, window] with carried springs, (skip, skip + window] without; a
+           # comparison of a history run with a reset one uses the later window for both (its window_start)
+           "branch_window_start": {e: 0.0 if history[e] else skip for e in runs},
+           "branch_means": {e: means(e, 0.0 if history[e] else skip).tolist() for e in runs}, "comparisons": []}
+    pairs = []
     for e in engines:
         if e == reference:
             continue
-        for den in (reference, f"{reference} ({e} model)"):
-            if den in means:
-                k = min(len(means[e]), len(means[den]))
-                c = compare_branches(means[e][:k], means[den][:k])
-                out["comparisons"].append({"engine": e, "reference": den, **c.to_dict(),
-                                           "comparison": branch_comparison_kind(e, den, models),
-                                           "verdict": pair_verdict(c.ratio, c.ratio_ci),
-                                           "shrinkage": shrinkage(means[e][:k], means[den][:k])})
+        base = reference if history[e] else reset
+        pairs += [(e, den) for den in (base, f"{reference} ({e} model)") if den in runs]
+    if reset is not None:
+        pairs.append((reset, reference))
+    for num, den in pairs:
+        lo = 0.0 if history[num] and history[den] else skip
+        a, b = means(num, lo), means(den, lo)
+        k = min(len(a), len(b))
+        c = compare_branches(a[:k], b[:k])
+        out["comparisons"].append({"engine": num, "reference": den, **c.to_dict(),
+                                   "comparison": branch_comparison_kind(num, den, models),
+                                   "history": bool(history[num] and history[den]), "window_start": lo,
+                                   "verdict": pair_verdict(c.ratio, c.ratio_ci, c.branches - 1),
+                                   "shrinkage": shrinkage(a[:k], b[:k]),
+                                   "ratio_by_time": ratio_by_time(runs[num][:k], runs[den][:k], duration, dt_s)})
     Path(workdir).mkdir(parents=True, exist_ok=True)
+    data = _encode_traces(runs)
+    atomic_write_bytes(Path(workdir) / TRACES, data)
+    out["traces"] = {"file": TRACES, "sha256": hashlib.sha256(data).hexdigest(), "labels": list(runs)}
     atomic_write_bytes(Path(workdir) / "branches.json", json.dumps(out, indent=2).encode())
+    return out
+
+
+def _encode_traces(runs: dict[str, list[dict]]) -> bytes:
+    """The ``.npz`` bytes of every run's per-branch traces: ``t.<j>.<k>`` and ``drag.<j>.<k>`` for run j
+    (in the order of ``labels``, a JSON array stored as UTF-8) and branch k."""
+    arrays = {"labels": np.frombuffer(json.dumps(list(runs)).encode(), np.uint8)}
+    for j, rs in enumerate(runs.values()):
+        for k, r in enumerate(rs):
+            arrays[f"t.{j}.{k}"] = np.asarray(r["t"], np.float64)
+            arrays[f"drag.{j}.{k}"] = np.asarray(r["drag"], np.float64)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def load_branch_traces(directory, study: dict) -> dict[str, list[dict]]:
+    """{label: [{"t", "drag"} per branch]} of a study's ``traces.npz`` (times since the restart), checked
+    against the SHA-256 and labels its ``branches.json`` records; ValueError naming the file and why when it
+    is missing, damaged or not this study's (a study made before traces were stored has none)."""
+    meta = study.get("traces")
+    path = Path(directory) / (meta or {}).get("file", TRACES)
+    if not meta:
+        raise ValueError(f"{path}: this study stores no traces (made before branch traces were stored)")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{path}: unreadable ({exc.strerror or exc})") from None
+    if hashlib.sha256(data).hexdigest() != meta.get("sha256"):
+        raise ValueError(f"{path}: SHA-256 differs from the one branches.json records (damaged or another study's)")
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        labels = json.loads(npz["labels"].tobytes().decode())
+        if labels != meta.get("labels"):
+            raise ValueError(f"{path}: runs {labels} differ from branches.json's {meta.get('labels')}")
+        out = {}
+        for j, label in enumerate(labels):
+            k, rows = 0, []
+            while f"t.{j}.{k}" in npz.files:
+                rows.append({"t": npz[f"t.{j}.{k}"], "drag": npz[f"drag.{j}.{k}"]})
+                k += 1
+            out[label] = rows
     return out
 
 
@@ -257,8 +521,9 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     """:func:`paired_branches` of ``setup`` for a sweep's engines, cached in ``out/branches/<key>/``.
 
     The key is :func:`adapters.identity.cache_key` of every engine's identity (editing an adapter or the
-    kernel reruns it), the set-up, the plan and the like-for-like ``models``; the directory is filled in a
-    temporary sibling and renamed (engine work directories removed), so an interrupted study leaves none.
+    kernel reruns it), the set-up, the plan and the like-for-like ``models`` (YADE's partner included,
+    :func:`partner_models`); the directory is filled in a temporary sibling and renamed (engine work
+    directories removed; ``branches.json`` and ``traces.npz`` kept), so an interrupted study leaves none.
     None when the sweep has no pair with the reference engine.  The result carries ``key`` and
     ``wall_time`` (the whole study, chain included).  ``timeout`` [s] bounds every engine run of the study
     (it is not part of the key: a run either finishes, with the same result, or fails).
@@ -277,6 +542,8 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     # particle snapshots are exported by the sweep's own job (sweep.export_particles), never by a branch:
     # they must neither be recorded in the branch runs nor make a new study of the same physics
     setup = setup.with_(snapshot_interval=0.0)
+    if "yade" in engines:
+        models = partner_models(drag_scene(prepare_bed(setup, cache_dir), setup), engines, models)
     identities = {e: make_engine(e, engine_options(e, mpi)).identity().to_dict() for e in engines}
     key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
                     models=models or {})
@@ -287,8 +554,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
 
     def fill(tmp: Path):
         start = time.perf_counter()
-        result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference],
-                                 count=plan.count, spacing=plan.spacing, window=plan.window, skip=plan.skip,
+        result = paired_branches(setup, cache_dir, tmp, [e for e in engines if e != reference], plan,
                                  reference=reference, models=models, mpi=mpi, timeout=timeout)
         for child in tmp.iterdir():                    # engine inputs and logs: not part of the result
             if child.is_dir():
@@ -309,10 +575,43 @@ def load_branch_study(directory: Path, key: str) -> dict | None:
     return data if isinstance(data, dict) and data.get("key") == key else None
 
 
+def superseded(study: dict) -> str:
+    """Why a branch study does not measure steady state ('' when it does), by two rules:
+
+    - its first branch point lies before the transient of its preset by travel (``DragSetup.transient`` of
+      ``validation.drag.presets.preset(study["preset"])`` at its R, v and θ; the preset as defined now), so
+      its windows sat inside the transient;
+    - its branches started with zero springs and no part of the window was skipped (a study made before
+      branches carried contact history records no ``history``): its ratios are those of young springs.
+    """
+    from .presets import PRESETS
+
+    why = []
+    times = study.get("branch_times") or []
+    name = study.get("preset")
+    if times and name in PRESETS:
+        try:
+            setup = PRESETS[name].with_(intruder_radius=float(study["radius"]), speed=float(study["speed"]),
+                                        friction_angle=float(study["friction_angle"]))
+            transient = setup.transient
+        except (KeyError, TypeError, ValueError):
+            transient = None
+        if transient is not None and min(times) < transient * (1 - 1e-9):
+            why.append(f"branch points from t = {min(times):.3g} s, inside the {name} transient "
+                       f"({transient:.3g} s, {setup.speed * transient:.3g} m of travel)")
+    history = study.get("history")
+    reset = [label for label, h in (history or {}).items() if not h] if history is not None else ["every run"]
+    if reset and not (study.get("skip") or 0) > 0:
+        why.append("branches started with zero springs and no re-loading time skipped")
+    return "; ".join(why)
+
+
 def load_branch_studies(out) -> list[dict]:
-    """Every finished branch study under ``out/branches`` (sorted by set-up), for the report."""
+    """Every finished branch study under ``out/branches`` (sorted by set-up), for the report; each with
+    ``superseded`` (:func:`superseded`: '' for a study that measures steady state)."""
     root = Path(out) / "branches"
     if not root.exists():
         return []
     found = [load_branch_study(d, d.name) for d in sorted(root.iterdir()) if d.is_dir() and not d.name.startswith(".")]
-    return sorted((f for f in found if f is not None), key=lambda f: (f["friction_angle"], f["radius"], f["speed"]))
+    return sorted(({**f, "superseded": superseded(f)} for f in found if f is not None),
+                  key=lambda f: (f["friction_angle"], f["radius"], f["speed"]))

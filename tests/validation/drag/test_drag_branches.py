@@ -36,47 +36,77 @@ def test_branch_statistics_formulae():
         compare_branches([1.0], [1.0])
 
 
-def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
-    # a second "engine" that is the reference engine itself: every branch pair is identical, ratio 1 exactly
+def _fake_yade(monkeypatch):
+    """A second "engine" that is the reference engine itself, run as an engine without contact history."""
     real = sweepmod.make_engine
     monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda name, opts: real("reference", {"progress": False}) if name == "yade" else real(name, opts))
+                        lambda name, opts: real("reference", {**opts, "progress": False}) if name == "yade"
+                        else real(name, opts))
+
+
+def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
+    # "yade" (the reference engine, run reset-then-skip) against the reference engine's reset branches: every
+    # branch pair is identical, ratio 1 exactly
+    from validation.drag.branches import BranchPlan, load_branch_traces
+
+    _fake_yade(monkeypatch)
     setup = preset("ci-tiny")
     model = {"damping_end": "clamped", "tangential_spring": "total", "coulomb_cap": "elastic",
              "tangential_damping_ratio": 0.5}
-    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], count=3, spacing=0.01, window=0.01,
-                          models={"yade": model})
+    plan = BranchPlan(count=3, span=0.01, window=0.01, skip=0.005)          # 0.01 s apart at 0.5 m/s
+    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], plan, models={"yade": model})
     assert out["branch_times"] == pytest.approx([setup.transient, setup.transient + 0.01, setup.transient + 0.02])
-    c, lfl = out["comparisons"]
-    assert c["engine"] == "yade" and c["reference"] == "reference" and c["branches"] == 3
+    assert out["spacing"] == pytest.approx(0.01) and out["skip"] == pytest.approx(0.005)
+    assert out["history"] == {"reference": True, "reference (reset)": False, "yade": False,
+                              "reference (yade model)": False}
+    notes = out["contact_history"]                       # which engine does which, and why, in the record
+    assert notes["reference"].startswith("carried") and "run_from" in notes["reference"]
+    assert notes["yade"].startswith("reset-then-skip") and "shearElastic" in notes["yade"]
+    assert notes["reference (reset)"].startswith("reset-then-skip")
+    c, lfl, check = out["comparisons"]
+    assert c["engine"] == "yade" and c["reference"] == "reference (reset)" and c["branches"] == 3
+    assert c["window_start"] == pytest.approx(0.005) and not c["history"]
     assert lfl["reference"] == "reference (yade model)" and lfl["ratio"] != pytest.approx(1.0, abs=1e-9)
     assert c["ratio"] == pytest.approx(1.0, abs=1e-12) and c["ratio_ci"] == pytest.approx(0.0, abs=1e-9)
+    assert check["engine"] == "reference (reset)" and check["reference"] == "reference"
+    assert check["comparison"] == "one code, zero springs against carried springs"
     means = out["branch_means"]["reference"]
     assert len(set(np.round(means, 6))) == 3               # the branches start from different states
     assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
-    assert set(out["cpu_time"]) == {"reference", "yade", "reference (yade model)"}
+    assert set(out["cpu_time"]) == {"reference", "reference (reset)", "yade", "reference (yade model)"}
+    # the traces, by time since the restart, give back the branch means; the ratio by 5 ms bins
+    traces = load_branch_traces(tmp_path, out)
+    assert len(traces["yade"]) == 3 and traces["yade"][0]["t"][0] == pytest.approx(setup.sample_interval)
+    skip_n, win_n = 10, 20                                  # 0.005 s and 0.01 s at 0.5 ms
+    assert [float(np.mean(r["drag"][skip_n:skip_n + win_n])) for r in traces["yade"]] == \
+        pytest.approx(out["branch_means"]["yade"], rel=1e-12)
+    assert [b["t_end"] for b in c["ratio_by_time"]] == pytest.approx([0.005, 0.01, 0.015])
     # a slow engine on the first branches only: compared with the reference's first ones
-    few = paired_branches(setup, tiny_cache, tmp_path / "few", ["yade"], count=3, spacing=0.01, window=0.01,
+    few = paired_branches(setup, tiny_cache, tmp_path / "few", ["yade"], BranchPlan(count=3, span=0.01, window=0.01),
                           counts={"yade": 2})
-    (c2,) = few["comparisons"]
-    assert c2["branches"] == 2 and len(few["branch_means"]["yade"]) == 2 and len(few["branch_means"]["reference"]) == 3
+    (c2, _, _) = few["comparisons"]
+    assert c2["branches"] == 2 and len(few["branch_means"]["yade"]) == 2
+    assert len(few["branch_means"]["reference (reset)"]) == 3
     assert c2["ratio"] == pytest.approx(1.0, abs=1e-12)
+    # YADE's like-for-like partner, when none is given, runs twist_rotation = true and says so
+    lfl2 = few["comparisons"][1]
+    assert lfl2["reference"] == "reference (yade model)"
+    assert lfl2["comparison"] == "same model, two codes (reference with twist_rotation = true)"
 
 
 def test_branch_study_is_cached_by_engines_setup_and_plan(tiny_cache, tmp_path, monkeypatch):
     from validation.drag.branches import BranchPlan, branch_study, load_branch_studies
 
-    real = sweepmod.make_engine
-    monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda name, opts: real("reference", {"progress": False}) if name == "yade" else real(name, opts))
-    setup, plan = preset("ci-tiny"), BranchPlan(count=2, spacing=0.01, window=0.01)
+    _fake_yade(monkeypatch)
+    setup, plan = preset("ci-tiny"), BranchPlan(count=2, span=0.005, window=0.01)
     first = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan)
-    assert not first["cached"] and first["count"] == 2 and first["comparisons"][0]["verdict"] == "same"
+    assert not first["cached"] and first["count"] == 2
+    assert first["comparisons"][0]["verdict"] == "equivalent within ±2 %"
     (study,) = (tmp_path / "branches").iterdir()
-    assert [p.name for p in study.iterdir()] == ["branches.json"]          # engine work directories removed
+    assert sorted(p.name for p in study.iterdir()) == ["branches.json", "traces.npz"]   # work dirs removed
     again = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan)
     assert again["cached"] and again["key"] == first["key"]
-    other = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, BranchPlan(count=3, spacing=0.01, window=0.01))
+    other = branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, BranchPlan(count=3, span=0.01, window=0.01))
     assert other["key"] != first["key"] and len(load_branch_studies(tmp_path)) == 2
     assert branch_study(setup, ["yade"], tmp_path, tiny_cache, plan) is None     # no reference: nothing to pair
     with pytest.raises(ValueError, match="branches = 1"):
@@ -116,7 +146,7 @@ def test_branch_study_passes_the_timeout_to_every_engine_run(tiny_cache, tmp_pat
         return real("reference", {**opts, "progress": False}) if name == "yade" else real(name, opts)
 
     monkeypatch.setattr(sweepmod, "make_engine", spy)
-    setup, plan = preset("ci-tiny"), BranchPlan(count=2, spacing=0.01, window=0.01)
+    setup, plan = preset("ci-tiny"), BranchPlan(count=2, span=0.005, window=0.01)
     with pytest.raises(EngineTimeout):
         branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan, timeout=1e-9)
     assert ("reference", 1e-9) in seen

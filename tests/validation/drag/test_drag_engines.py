@@ -59,8 +59,8 @@ def test_mpi_flag_runs_liggghts_on_two_ranks(tiny_cache, tmp_path, capsys):
     metas = [json.loads(p.read_text()) for p in (tmp_path / "jobs").glob("*/job.json")]
     (study,) = (tmp_path / "branches").iterdir()         # ci-tiny runs its paired branches too
     assert json.loads((study / "branches.json").read_text())["comparisons"]
-    assert {r["reference"] for r in records if r.get("record") == "branch_pair"} == {
-        "reference", "reference (liggghts model)"}
+    assert {(r["engine"], r["reference"]) for r in records if r.get("record") == "branch_pair"} == {
+        ("liggghts", "reference (reset)"), ("liggghts", "reference (liggghts model)"), ("reference (reset)", "reference")}
     assert {m["engine"]: m["options"].get("mpi_ranks") for m in metas}["liggghts"] == 2
     ref, lig = jobs["reference"], jobs["liggghts"]
     assert lig["mean_force"] > 0
