@@ -9,6 +9,7 @@ are snapshots) and ``metadata.json`` (written last: it marks the result complete
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
@@ -22,7 +23,8 @@ import numpy as np
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "jsonable", "npz_bytes",
            "save_scene", "load_scene", "save_result", "load_result", "SCENE_JSON", "PARTICLES_NPZ",
            "DamagedArtefact", "seal", "check_seal", "read_sealed_json", "file_digest", "quarantine",
-           "atomic_directory", "exclusive_lock", "owner_tag", "owner_alive", "remove_stale"]
+           "atomic_directory", "exclusive_lock", "owner_tag", "owner_alive", "remove_stale", "write_figure",
+           "open_nofollow", "fresh_workdir", "DISK_FAULTS", "is_disk_fault", "WORKDIR_MARK", "WorkdirNotFresh"]
 
 SCENE_JSON = "scene.json"
 PARTICLES_NPZ = "particles.npz"
@@ -32,22 +34,129 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file and rename, so readers never see half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        # write() and fsync() name no file, mkstemp() and rename() the temporary one: a full or read-only
+        # disk is reported for the file the caller asked for (OSError(errno, ...) keeps the errno's subclass)
+        if isinstance(exc, OSError) and exc.errno is not None and (exc.filename is None or _is_temporary(
+                exc.filename, path)):
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
+
+
+def _is_temporary(name, path: Path) -> bool:
+    """Whether ``name`` is one of :func:`atomic_write_bytes`'s temporary files for ``path``."""
+    name = Path(os.fsdecode(name)) if isinstance(name, (str, bytes, os.PathLike)) else None
+    return (name is not None and name.parent == path.parent and name.name.startswith(f".{path.name}.")
+            and name.name.endswith(".tmp"))
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """:func:`atomic_write_bytes` of UTF-8 text."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+#: the errno values of a disk that refuses a write: full, read-only, over quota, a file over the size limit
+DISK_FAULTS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EFBIG})
+
+
+def is_disk_fault(exc: BaseException) -> bool:
+    """Whether ``exc`` is a write the disk refused (:data:`DISK_FAULTS`): not the data's or the run's fault,
+    and every further write there fails the same way — a command stops with one line naming the path
+    (validation/cli.py) instead of failing job after job."""
+    return isinstance(exc, OSError) and exc.errno in DISK_FAULTS
+
+
+def write_figure(fig, path: str | os.PathLike, **savefig_options) -> Path:
+    """Save the Matplotlib figure ``fig`` to ``path`` atomically: rendered into memory (``fig.savefig`` of a
+    buffer, in the format of the path's suffix unless ``format`` is given), then :func:`atomic_write_bytes` —
+    so a symlink planted at ``path`` is replaced, never followed, and a reader never sees half an image."""
+    path = Path(path)
+    buf = io.BytesIO()
+    fmt = savefig_options.pop("format", None) or path.suffix.lstrip(".") or None
+    fig.savefig(buf, format=fmt, **savefig_options)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def open_nofollow(path: str | os.PathLike, mode: str = "w"):
+    """``path`` opened for writing from empty (``mode`` ``"w"`` text or ``"wb"`` binary), never through a
+    symlink: a symlink at ``path`` is removed first (the link, not its target), then the file is opened with
+    ``O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW`` (a link planted in between makes the open fail with ELOOP)."""
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode = {mode!r}: allowed: w, wb")
+    path = Path(path)
+    if path.is_symlink():
+        path.unlink()
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+    return os.fdopen(fd, mode)
+
+
+#: the file :func:`fresh_workdir` leaves in every work directory it prepares: a directory holding it was made for
+#: an engine run and may be emptied again; any other non-empty directory (``dragbench collide --out .``, a
+#: user's folder) is refused rather than emptied
+WORKDIR_MARK = ".dragbench-workdir"
+
+
+class WorkdirNotFresh(ValueError):
+    """A non-empty directory that no engine run prepared was given as a work directory: it is not emptied."""
+
+
+def fresh_workdir(workdir: str | os.PathLike, keep=()) -> Path:
+    """Make ``workdir`` an empty real directory for a new engine run (but for :data:`WORKDIR_MARK` and ``keep``),
+    and return it.
+
+    A run must see only the files it writes itself: a reused ``--out`` may hold a previous run's outputs,
+    modules an engine's Python would import (a ``traceback.py``), or symlinks to files elsewhere that a write
+    would go through.  So the entries of a directory a previous run prepared (it holds :data:`WORKDIR_MARK`)
+    are removed, never following a symlink: a symlink (to a file or a directory) is unlinked, a real
+    subdirectory removed with ``shutil.rmtree`` (which does not follow the symlinks inside it); a symlink at
+    ``workdir`` itself is replaced by a new directory (its target left alone).  Entries that are, or contain, a
+    path of ``keep`` (e.g. a checkpoint directory inside the work directory) are left.  A non-empty directory
+    without the mark was not made for a run (a user's folder given as ``--out``): WorkdirNotFresh, one line,
+    and nothing is removed.
+    """
+    import logging
+    import shutil
+
+    workdir = Path(workdir)
+    if workdir.is_symlink():
+        logging.getLogger(__name__).info("work directory %s is a symlink: replaced by a directory (its target is "
+                                         "left alone)", workdir)
+        workdir.unlink()
+    workdir.mkdir(parents=True, exist_ok=True)
+    kept = [Path(os.path.abspath(k)) for k in keep]
+    mark = workdir / WORKDIR_MARK
+    with os.scandir(workdir) as entries:
+        stale = [e for e in entries if e.name != WORKDIR_MARK
+                 and not any(k == Path(os.path.abspath(e.path)) or Path(os.path.abspath(e.path)) in k.parents
+                             for k in kept)]
+    ours = mark.is_file() and not mark.is_symlink()
+    if stale and not ours:
+        raise WorkdirNotFresh(f"work directory {workdir} holds {len(stale)} entries and was not prepared by an engine "
+                              f"run (no {WORKDIR_MARK}): allowed: a new or empty directory, or one a previous run "
+                              "used (nothing was removed)")
+    for entry in stale:
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path)
+        else:
+            os.unlink(entry.path)
+    if not ours:
+        if mark.is_symlink() or mark.is_dir():
+            shutil.rmtree(mark) if mark.is_dir() and not mark.is_symlink() else mark.unlink()
+        atomic_write_text(mark, "a dragbench engine work directory: emptied before each run\n")
+    if stale:
+        logging.getLogger(__name__).info("cleared %d entries left in the work directory %s", len(stale), workdir)
+    return workdir
 
 
 def jsonable(obj):
@@ -343,6 +452,7 @@ def load_scene(directory: str | os.PathLike):
             bool_fields=("body_states", "kinetic_energy", "coordination")),
             "bodies": tuple(_Fields(recording, path, "recording").integers("bodies"))}),
         allow_unstable_dt=f.boolean("allow_unstable_dt"), max_initial_overlap=f.number("max_initial_overlap"),
+        **f.take(bool_fields=("allow_long_run",), optional=True),      # written only when set (Scene.to_dict)
     )
     stored = meta.get("content_hash")
     if stored is not None and stored != scene.content_hash:

@@ -5,13 +5,16 @@ Each sub-command lives in its own module exposing ``register(subparsers)``; the 
 sub-commands share (engines, output directory, JSON Lines) are in :mod:`validation.cli_common`.
 
 Exit status: 0 success; 1 a check or job failed; 2 bad input (one line naming the field); 3 an engine is
-unavailable; 4 an engine run failed (the line names EngineTimeout or EngineDiverged); 130 interrupted.
+unavailable; 4 an engine run failed (the line names EngineTimeout or EngineDiverged); 5 the disk refused a
+write (full, read-only, over quota: the line names the path); 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import logging
+import os
 import sys
 
 #: each sub-command and the module whose ``register`` adds it, in the order ``dragbench --help`` lists them.
@@ -106,11 +109,29 @@ def configure_logging(verbose: int) -> None:
     logging.getLogger("adapters.checkpoints").setLevel(min(level, logging.INFO))   # resuming, run progress
 
 
+def honour_sigint() -> None:
+    """Make SIGINT raise KeyboardInterrupt even where this process was started with it ignored.
+
+    A shell without job control (a script's ``cmd &``, ``setsid``, many batch and CI runners) starts a
+    background command with SIGINT set to SIG_IGN (POSIX, Shell Command Language, 2.11 "Signals and Error
+    Handling"), which Python keeps (Python docs, ``signal``: SIGINT becomes KeyboardInterrupt only "if the
+    parent process has not changed it"); a long sweep would then go on
+    through an explicit ``kill -INT`` or a Ctrl-C sent to its process group.  dragbench's clean stop (cancel
+    the queued jobs, checkpoint and stop the running ones, exit 130) hangs on KeyboardInterrupt, so the
+    command takes SIGINT back (only in the main thread, where handlers can be set)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
+    honour_sigint()
     from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
     from adapters.scene import SceneError
 
@@ -134,6 +155,20 @@ def main(argv: list[str] | None = None) -> int:
         kind = "" if type(exc) is EngineError else f" ({type(exc).__name__})"     # EngineTimeout, EngineDiverged
         print(f"{name}: engine failed{kind}: {_first_line(exc)}", file=sys.stderr)
         return 4
+    except OSError as exc:
+        from adapters.io import is_disk_fault
+
+        if not is_disk_fault(exc):       # a disk that refuses writes (adapters.io.DISK_FAULTS): one line, status 5
+            raise
+        print(f"{name}: error: {disk_fault_line(exc, getattr(args, 'out', None))}", file=sys.stderr)
+        return 5
+
+
+def disk_fault_line(exc: OSError, out=None) -> str:
+    """``<path>: <strerror> (<ERRNO>)``: the file the write was refused for, or — where the error does not
+    name one — the output directory the command was writing under."""
+    where = exc.filename or (f"writing under {out}" if out is not None else "writing a file")
+    return f"{where}: {exc.strerror or os.strerror(exc.errno)} ({errno.errorcode.get(exc.errno, exc.errno)})"
 
 
 def _first_line(exc: BaseException) -> str:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from adapters import get_engine
-from adapters.errors import EngineDiverged, EngineError, EngineTimeout, EngineUnavailable
+from adapters.errors import EngineDiverged, EngineError, EngineInputMismatch, EngineTimeout, EngineUnavailable
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Scene
 
 DATA = Path(__file__).parent / "data"
@@ -102,8 +102,11 @@ def test_an_engine_that_prints_garbage_is_an_engine_error(tmp_path, engine, head
     binary = fake(tmp_path, engine, garbage, header)
     with pytest.raises(EngineError) as err:
         get_engine(engine, binary=binary, timeout=10).run(pair(), tmp_path / "w")
-    assert type(err.value) is EngineError
-    assert "did not finish" in str(err.value) or "atoms" in str(err.value)
+    # not a timeout or a blow-up: a run that finished nothing, or (LAMMPS family) a log showing no simulation
+    # box, which the adapter refuses before reading anything (adapters/lammps_family/parse.py)
+    assert type(err.value) in (EngineError, EngineInputMismatch)
+    assert ("did not finish" in str(err.value) or "atoms" in str(err.value)
+            or "reported no simulation box" in str(err.value))
 
 
 def test_an_engine_that_dies_part_way_is_an_engine_error(tmp_path):
@@ -223,3 +226,51 @@ def test_a_scene_too_big_for_memory_is_refused_before_anything_runs(tmp_path):
     with pytest.raises(SceneNotSupported, match="needs about"):
         get_engine("reference").run(many_samples, tmp_path / "w")
     assert not (tmp_path / "w").exists()
+
+
+_ASKED: list = []
+
+
+def _ask_once_at_third_sample(system, samples):
+    """A stop request at the third sample of the first run only (a module function: stop_if is part of the
+    engine's identity, so of its checkpoints' owner)."""
+    from adapters import checkpoints as ck
+
+    if len(samples) == 3 and not _ASKED:
+        _ASKED.append(ck.request_stop())
+    return ""
+
+
+def test_a_stop_whose_checkpoint_the_disk_refuses_names_the_newest_one_written(tmp_path, monkeypatch, caplog):
+    """Disk full after the first checkpoint, then a stop request (a sweep's SIGTERM): the run still stops,
+    with one warning for the refused write, and RunInterrupted names the earlier checkpoint, which resumes it."""
+    import errno
+    import logging
+
+    from adapters import checkpoints as ck
+    from adapters.reference import ReferenceEngine
+
+    scene = pair().with_changes(duration=0.05, recording=Recording(sample_interval=1e-3))
+    real, written = ck.atomic_write_bytes, []
+
+    def write(path, data):
+        if written:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        written.append(Path(path))
+        real(path, data)
+
+    monkeypatch.setattr(ck, "atomic_write_bytes", write)
+    _ASKED.clear()
+    engine = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", checkpoint_every=1e-9,
+                             stop_if=_ask_once_at_third_sample)
+    with caplog.at_level(logging.WARNING, logger="adapters.checkpoints"), pytest.raises(ck.RunInterrupted) as info:
+        engine.run(scene, tmp_path / "first")
+    assert _ASKED == [True] and info.value.step == 3 * scene.sample_every
+    assert info.value.checkpoint == written[0] and written[0].exists()      # not the refused one at the stop
+    assert any("not written" in r.getMessage() and "No space left on device" in r.getMessage()
+               for r in caplog.records)
+    monkeypatch.undo()
+    again = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", stop_if=_ask_once_at_third_sample)
+    result = again.run(scene, tmp_path / "again")
+    assert result.metadata["resumed_from"] == int(written[0].name[5:-4]) > 0
+    assert result.metadata["steps"] == scene.n_steps

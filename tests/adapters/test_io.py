@@ -163,3 +163,27 @@ def test_contact_point_options_round_trip_and_older_files_read_as_the_defaults(t
     (tmp_path / "plain" / io.SCENE_JSON).write_text(json.dumps(meta))
     with pytest.raises(SceneError, match="contact_model.twist_rotation = 'no': must be true or false"):
         Scene.load(tmp_path / "plain")
+
+
+@pytest.mark.parametrize("where", ["fsync", "mkstemp", "replace"])
+@pytest.mark.parametrize("code", ["ENOSPC", "EROFS"])
+def test_a_disk_fault_in_an_atomic_write_names_the_file_asked_for(tmp_path, monkeypatch, where, code):
+    """write()/fsync() raise without a file name and mkstemp()/rename() name the temporary file: the error
+    that reaches the user (validation/cli.py prints its path) names the target, and nothing is left behind."""
+    import errno
+    import tempfile
+
+    target = tmp_path / "report" / "results.csv"
+    target.parent.mkdir()
+    number = getattr(errno, code)
+
+    def refuse(*args, **kwargs):
+        name = {"fsync": None, "mkstemp": str(target.parent / ".results.csv.x.tmp"),
+                "replace": str(args[0]) if args else None}[where]
+        raise OSError(number, os.strerror(number), name) if name else OSError(number, os.strerror(number))
+
+    monkeypatch.setattr(tempfile if where == "mkstemp" else os, where, refuse)
+    with pytest.raises(OSError) as info:
+        io.atomic_write_bytes(target, b"data")
+    assert (info.value.errno, info.value.filename, info.value.strerror) == (number, str(target), os.strerror(number))
+    assert list(target.parent.iterdir()) == []

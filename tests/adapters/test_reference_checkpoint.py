@@ -130,3 +130,147 @@ def test_only_the_last_two_are_kept_and_leftovers_are_removed(tmp_path):
     assert isinstance(store, CheckpointDirectory)
     store.remove()
     assert not store.path.exists()
+
+
+# ------------------------------------------------------------------ a run started from another run's state
+def _split(tmp_path, cut_samples=4, threads=1):
+    """The state of ``scene()`` at ``cut_samples`` samples, kept in memory by run_from (the run goes one
+    sample further, since no state is handed out at a run's last step)."""
+    sc = scene()
+    k = cut_samples * sc.sample_every
+    engine = ReferenceEngine(progress=False, threads=threads)
+    _, kept = engine.run_from(sc.with_changes(duration=(k + sc.sample_every) * sc.dt), tmp_path / "chain",
+                              keep_steps=[k])
+    return sc, k, kept[k]
+
+
+def test_a_run_started_from_a_kept_state_continues_bit_for_bit(tmp_path, whole):
+    from adapters.reference import scene_at
+
+    sc, k, state = _split(tmp_path)
+    assert state.step == k and state.history is not None and np.abs(state.history).max() > 0   # springs loaded
+    rest = scene_at(sc, state, duration=(sc.n_steps - k) * sc.dt)
+    branch, _ = ReferenceEngine(progress=False).run_from(rest, tmp_path / "branch", start=state)
+    cut = k // sc.sample_every
+    tail = whole.timeseries.iloc[cut:].reset_index(drop=True)
+    np.testing.assert_array_equal(branch.timeseries.drop(columns="time").to_numpy(),
+                                  tail.drop(columns="time").to_numpy())
+    np.testing.assert_allclose(branch.timeseries["time"] + k * sc.dt, tail["time"], rtol=0, atol=1e-12)
+    for name in ("final_positions", "final_velocities", "final_angular_velocities"):
+        np.testing.assert_array_equal(branch.snapshots[name], whole.snapshots[name], err_msg=name)
+    # the same state without its contact history (zero springs, a fresh list): another trajectory
+    reset = ReferenceEngine(progress=False).run(rest, tmp_path / "reset")
+    assert not np.array_equal(reset.snapshots["final_velocities"], whole.snapshots["final_velocities"])
+
+
+def test_a_started_run_with_another_contact_model_carries_the_springs(tmp_path):
+    """YADE's twist of the springs (twist_rotation) is a small change of law: started from one state with
+    its springs, the two runs begin together and part slowly (started_state)."""
+    import dataclasses
+
+    from adapters.reference import scene_at, simulate_options, started_state, system_from_scene
+
+    sc, k, state = _split(tmp_path)
+    rest = scene_at(sc, state, duration=10 * sc.dt * sc.sample_every)
+    twisted = rest.with_changes(contact_model=dataclasses.replace(sc.contact_model, twist_rotation=True))
+    other, _ = ReferenceEngine(progress=False).run_from(twisted, tmp_path / "other", start=state)
+    same, _ = ReferenceEngine(progress=False).run_from(rest, tmp_path / "same", start=state)
+    a, b = other.timeseries.drop(columns="time").to_numpy(), same.timeseries.drop(columns="time").to_numpy()
+    assert not np.array_equal(a, b)
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-3, atol=1e-3 * np.abs(b[0]).max())
+    system = system_from_scene(twisted)
+    begun = started_state(system, state, simulate_options(twisted, system, 1))
+    assert begun.step == 0 and begun.rows == [] and begun.options["n_steps"] == twisted.n_steps
+    assert begun.system != state.system
+    for name in ("history", "pair_i", "force", "built_at"):                # the springs carried as they were
+        np.testing.assert_array_equal(getattr(begun, name), getattr(state, name), err_msg=name)
+
+
+def test_run_from_refuses_a_start_state_of_other_threads_and_keep_steps_out_of_the_run(tmp_path):
+    from adapters.errors import EngineError
+    from adapters.reference import scene_at
+
+    sc, k, state = _split(tmp_path)
+    rest = scene_at(sc, state, duration=5 * sc.dt * sc.sample_every)
+    with pytest.raises((EngineError, ValueError), match="ordered for 1 threads"):
+        ReferenceEngine(progress=False, threads=2).run_from(rest, tmp_path / "t2", start=state)
+    with pytest.raises(ValueError, match="keep_steps = 1 … 500: must lie in 1 … 499"):
+        ReferenceEngine(progress=False).run_from(sc.with_changes(duration=500 * sc.dt), tmp_path / "k",
+                                                 keep_steps=[1, 500])
+
+
+# ------------------------------------------------------------------ disk faults and stop requests
+def _failing_writes(monkeypatch, fail_from: int, code: int):
+    """``adapters.checkpoints.atomic_write_bytes`` failing with ``code`` from the ``fail_from``-th call on
+    (0: every call), as a full or read-only disk fails it; returns the list of attempted paths."""
+    import errno as _errno  # noqa: F401  (codes come from the caller)
+    import os
+
+    import adapters.checkpoints as ck
+
+    real, tried = ck.atomic_write_bytes, []
+
+    def write(path, data):
+        tried.append(path)
+        if len(tried) > fail_from:
+            raise OSError(code, os.strerror(code))
+        real(path, data)
+    monkeypatch.setattr(ck, "atomic_write_bytes", write)
+    return tried
+
+
+@pytest.mark.parametrize("code", ["ENOSPC", "EROFS"])
+def test_a_checkpoint_the_disk_refuses_is_skipped_with_a_warning_and_the_run_goes_on(tmp_path, whole, caplog,
+                                                                                     monkeypatch, code):
+    import errno
+
+    tried = _failing_writes(monkeypatch, 2, getattr(errno, code))
+    caplog.set_level(logging.WARNING, logger="adapters.checkpoints")
+    engine, run = checkpointed(tmp_path)
+    assert_same(whole, run)                           # the run finished, with the bits of the plain run
+    failed = tried[2:]
+    assert failed, "no checkpoint write failed: the test did not test"
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == len(failed)               # one line per skipped checkpoint, naming its file
+    assert str(failed[0]) in warnings[0] and "not written" in warnings[0] and "the run goes on" in warnings[0]
+    # the two good checkpoints are kept (a failed write never prunes) and still resume the run
+    assert engine.checkpoints(scene()).files() == tried[:2]
+    monkeypatch.undo()
+    again = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt").run(scene(), tmp_path / "again")
+    assert again.metadata["resumed_from"] == int(tried[1].name[5:-4])
+    assert_same(whole, again)
+
+
+def test_a_stop_request_checkpoints_the_run_at_its_next_step_boundary(tmp_path, whole):
+    """request_stop (what a sweep's pool worker does on SIGTERM): the run writes its state and raises
+    RunInterrupted, naming the checkpoint; a rerun resumes from that state with the uninterrupted bits."""
+    from adapters import checkpoints as ck
+
+    sc = scene()
+    stop_at = 3 * sc.sample_every
+
+    def ask(system, samples):                        # stands in for the signal arriving mid-run
+        if len(samples) * sc.sample_every == stop_at:
+            assert ck.request_stop() and not ck.request_stop()     # asked once; a second ask is refused
+        return ""
+
+    engine = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", stop_if=ask)
+    with pytest.raises(ck.RunInterrupted) as info:
+        engine.run(sc, tmp_path / "first")
+    assert info.value.step == stop_at and info.value.checkpoint == tmp_path / "ckpt" / f"step-{stop_at:012d}.npz"
+    assert info.value.checkpoint.exists() and not ck.stop_requested() and not ck.request_stop()  # no run now
+    # the same engine (its stop_if is part of its identity, so of the checkpoint's owner); past stop_at it
+    # asks nothing more
+    again = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", stop_if=ask).run(sc, tmp_path / "again")
+    assert again.metadata["resumed_from"] == stop_at
+    assert_same(whole, again)
+
+
+def test_a_stop_request_without_checkpoints_still_stops_the_run(tmp_path):
+    from adapters import checkpoints as ck
+
+    sc = scene()
+    engine = ReferenceEngine(progress=False, stop_if=lambda system, samples: (ck.request_stop(), "")[1])
+    with pytest.raises(ck.RunInterrupted, match="no checkpoint written") as info:
+        engine.run(sc, tmp_path / "first")
+    assert info.value.step == sc.sample_every and info.value.checkpoint is None

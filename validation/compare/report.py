@@ -85,13 +85,11 @@ def _figure(rows: int, cols: int, size=(4.2, 3.2)):
 
 
 def _save(plt, fig, path: Path) -> Path:
-    import io
+    from adapters.io import write_figure
 
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    write_figure(fig, path, format="png", dpi=110)       # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -371,22 +369,33 @@ def contact_law_figures(outcome, out: Path) -> list[Path]:
 
 
 def write_collision_report(outcome, out: str | Path) -> list[Path]:
-    """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``."""
-    out = Path(out)
-    files = write_tables(outcome.table, out, "collisions", "dragbench compare collisions")
-    files += write_agreement(collision_agreement(outcome), out, "collisions_agreement",
-                             "dragbench compare collisions: pairwise engine agreement")
-    files += collision_figures(outcome, out)
+    """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``, built in a
+    temporary directory and moved in together (:func:`validation.staged.commit_files`): a build that fails
+    midway (a full disk) leaves the previous report's files as they were."""
+    from ..staged import commit_files
+
+    def build(tmp: Path) -> list[Path]:
+        files = write_tables(outcome.table, tmp, "collisions", "dragbench compare collisions")
+        files += write_agreement(collision_agreement(outcome), tmp, "collisions_agreement",
+                                 "dragbench compare collisions: pairwise engine agreement")
+        return files + collision_figures(outcome, tmp)
+
+    files = commit_files(out, build)
     log.info("collision report: %s", ", ".join(str(f) for f in files))
     return files
 
 
 def write_contact_law_report(outcome, out: str | Path) -> list[Path]:
-    """contact_law.csv, contact_law.md and the contact-law figures of an outcome, in ``out``."""
-    out = Path(out)
-    files = write_tables(outcome.table, out, "contact_law", "dragbench compare contact-law")
-    files += write_agreement(contact_law_agreement(outcome), out, "contact_law_agreement",
-                             "dragbench compare contact-law: pairwise engine agreement")
-    files += contact_law_figures(outcome, out)
+    """contact_law.csv, contact_law.md and the contact-law figures of an outcome, in ``out``, built and moved
+    in together like :func:`write_collision_report`'s."""
+    from ..staged import commit_files
+
+    def build(tmp: Path) -> list[Path]:
+        files = write_tables(outcome.table, tmp, "contact_law", "dragbench compare contact-law")
+        files += write_agreement(contact_law_agreement(outcome), tmp, "contact_law_agreement",
+                                 "dragbench compare contact-law: pairwise engine agreement")
+        return files + contact_law_figures(outcome, tmp)
+
+    files = commit_files(out, build)
     log.info("contact-law report: %s", ", ".join(str(f) for f in files))
     return files

@@ -20,9 +20,11 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from adapters.io import write_figure
 from adapters.scene import atomic_write_bytes
 
-from .analysis import analyse, bed_sizes, origins
+from .analysis import (FIT_RULE, LACK_OF_FIT_RULE, PAIR_RULE, LineFit, analyse, bed_sizes, coverage_tolerance,
+                       origins, pair_verdict)
 from .branches import load_branch_studies
 from .measure import cumulative_average
 from .fluctuations import fluctuation_table
@@ -38,7 +40,7 @@ __all__ = ["results_table", "build_report", "claims", "bed_claims", "Claim", "fi
 PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "speed", "friction_angle", "froude", "ratio",
                   "ratio_ci", "overlap", "converged", "paired_ratio", "paired_ratio_ci", "paired_difference",
                   "paired_difference_ci", "trace_correlation", "decorrelation_time", "decorrelated",
-                  "rms_difference", "interval_gain", "verdict")
+                  "rms_difference", "interval_gain", "verdict", "rule")
 
 MARKERS = "osD^vP*X"
 
@@ -59,6 +61,39 @@ def remeasure(out: str | os.PathLike, row: dict) -> dict:
     return {"code": row["engine"], **row, **m.to_dict()}
 
 
+def by_mean_grain_weight(out: str | os.PathLike, row: dict) -> dict:
+    """A row normalised by m(r̄) g (``weight_grains`` 0 or absent: stored before the bed's mean grain weight
+    was recorded) renormalised by ⟨m⟩ g over its bed's grains (validation/drag/measure.py ``renormalised``):
+    in a sweep output the bed's scene where the job's bed directory still holds it, else the radii drawn
+    again from its bed.json (validation.drag.store.bed_description, seal checked; validation/drag/bed.py
+    ``recorded_grain_radii``).  A results store is self-contained: the job's ``bed_dir`` (a path of the
+    machine that ran it) is never read there.  The row unchanged (and a warning) when neither is found."""
+    from adapters.io import DamagedArtefact
+    from .bed import grain_radii, load_bed, recorded_grain_radii
+    from .measure import renormalised
+    from .store import bed_description
+    from .sweep import setup_from_dict
+
+    if row.get("weight_grains"):
+        return row
+    try:
+        job = json.loads((Path(out) / "jobs" / row["key"] / "job.json").read_text())
+        setup = setup_from_dict(job["setup"])
+        try:
+            if (Path(out) / "store.json").exists() or not job.get("bed_dir"):
+                raise FileNotFoundError("no bed directory to read")
+            radii = grain_radii(load_bed(Path(job["bed_dir"]), row["bed_key"]))
+        except (DamagedArtefact, OSError):
+            info, why = bed_description(out, row["bed_key"], [row["key"]])
+            if info is None:
+                raise ValueError(why) from None
+            radii = recorded_grain_radii(setup, info)
+    except (DamagedArtefact, OSError, KeyError, TypeError, ValueError) as exc:
+        log.warning("report: job %s stays normalised by m(r̄)g (its bed's grains not found: %s)", row.get("key"), exc)
+        return row
+    return renormalised(row, radii, setup.grain_radius, setup.density, setup.gravity)
+
+
 def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFrame:
     """The tidy table: one row per finished job, sorted by engine, θ, R, v (older rows re-measured), with its
     bed size (``box_x``, ``box_y``, ``box_area`` from its job's set-up and the label ``bed_size``).
@@ -70,6 +105,7 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     """
     out = Path(out)
     rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
+    rows = [by_mean_grain_weight(out, r) for r in rows]
     if not rows:
         return pd.DataFrame()
     rows = [{**r, **_bed_size(out, r), **_steps_run(out, r)} for r in rows]
@@ -87,15 +123,13 @@ def bed_size_label(preset: str, box_x: float, box_y: float, depth: float, intend
     return f"{preset} ({box_x:g} × {box_y:g} m, depth {depth:.3f} m, intended {intended:g} m)"
 
 
-def _bed_info(out: Path, job: dict) -> dict | None:
-    """The bed.json of a job's bed: in the store (``out/beds/<key>``), the sweep's cache or the job's bed_dir."""
-    key = str(job.get("bed_key", ""))
-    for directory in (out / "beds" / key, out / "cache" / "beds" / key, Path(job.get("bed_dir") or out / "none")):
-        try:
-            return json.loads((directory / "bed.json").read_text())
-        except (OSError, ValueError):
-            continue
-    return None
+def _bed_info(out: Path, job: dict, key: str = "") -> dict | None:
+    """The bed.json of job ``key``'s bed, sealed for its bed key (validation.drag.store.bed_description): in a
+    results store the job's own copy or ``out/beds/<bed key>``, never a path a file records; in a sweep output
+    also its bed cache and the job's ``bed_dir``."""
+    from .store import bed_description
+
+    return bed_description(out, job.get("bed_key"), [key] if key else [], bed_dir=job.get("bed_dir"))[0]
 
 
 def _bed_size(out: Path, row: dict) -> dict:
@@ -115,7 +149,7 @@ def _bed_size(out: Path, row: dict) -> dict:
         return {}
     name = str(row.get("preset") or setup.get("name") or "unnamed")
     label = bed_size_label(name, bx, by, depth)
-    bed = _bed_info(out, job)
+    bed = _bed_info(out, job, str(row.get("key", "")))
     try:
         settled = float(bed["intruder_depth"])
         intended = DragSetup(intruder_depth=depth, grain_radius=float(setup.get("grain_radius", DragSetup.grain_radius)))
@@ -276,8 +310,10 @@ def showcase_point(df: pd.DataFrame) -> pd.DataFrame:
 
 def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     """Stick–slip content on the showcase point, per engine: power spectrum (Welch) and the complementary
-    cumulative distribution of force-drop sizes (validation/drag/fluctuations.py)."""
-    from .fluctuations import MIN_DROP_FRACTION, force_drops, power_spectrum
+    cumulative distribution of force-drop sizes (validation/drag/fluctuations.py).  Each spectrum shows its
+    low-frequency level G(0⁺) (dashed) and a marker only at a peak that stands above it; a red spectrum is
+    labelled so, and a window shorter than one Welch segment is named in the legend without a curve."""
+    from .fluctuations import MIN_DROP_FRACTION, force_drops, spectrum
 
     if df.empty:
         return None
@@ -287,8 +323,15 @@ def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
         t, f = load_drag_series(out, row)
         keep = t > float(row["transient"])
         dt = float(np.median(np.diff(t)))
-        freq, psd = power_spectrum(f[keep], dt)
-        ax1.loglog(freq[1:], psd[1:], label=row["engine"])
+        sp = spectrum(f[keep], dt)
+        if sp.segments == 0:
+            ax1.plot([], [], label=f"{row['engine']}: no spectrum ({int(np.sum(keep))} samples)")
+        else:
+            kind = "red" if sp.red else "no peak" if np.isnan(sp.peak) else f"peak {sp.peak:.3g} Hz"
+            (line,) = ax1.loglog(sp.frequencies[1:], sp.psd[1:], label=f"{row['engine']} ({kind})")
+            ax1.axhline(sp.low_level, color=line.get_color(), ls="--", lw=0.8)
+            if not np.isnan(sp.peak):
+                ax1.plot([sp.peak], [sp.psd[np.searchsorted(sp.frequencies, sp.peak)]], "v", color=line.get_color())
         sizes, _ = force_drops(f[keep], dt, MIN_DROP_FRACTION * float(np.std(f[keep])))
         if len(sizes):
             s = np.sort(sizes)[::-1]
@@ -304,27 +347,85 @@ def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     for ax in (ax1, ax2):
         _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
 
 def fluctuation_lines(fl: dict) -> list[str]:
     """Markdown: per-run drop statistics and spectra, then the KS test per engine pair."""
+    from .fluctuations import MIN_SEGMENT
+
     lines = ["Force drops are maximal runs of falling samples larger than 5 % of the window's standard deviation; "
-             "spectra are Welch estimates over the averaging window (validation/drag/fluctuations.py). The KS "
-             "p-value assumes independent drops: engines still on one trajectory share their drops.", "",
+             f"spectra are Welch estimates over the averaging window in half-overlapping {MIN_SEGMENT}-sample "
+             "segments (validation/drag/fluctuations.py). A PSD peak is given only where one stands above the "
+             "low-frequency level; a spectrum highest at its lowest bins is red (slow wandering, no stick–slip "
+             "period). σ from S(0) = √(G(0⁺)/2T), from the one-sided level G(0⁺), cross-checks the mean's "
+             "standard error (blocking / Sokal): a ratio far from 1 says one of them misjudges the correlation. "
+             "The KS p-value assumes independent drops: engines still on one trajectory share their drops.", "",
              "| engine | R [m] | v [m/s] | θ [°] | drops | per s | mean / median / max drop [N] | mean duration [s] |"
-             " PSD peak [Hz] | spectral centroid [Hz] |", "|---|---|---|---|---|---|---|---|---|---|"]
+             " PSD peak [Hz] | spectral centroid [Hz] | segments | σ from S(0) / stderr [N] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in fl["runs"]:
+        peak = _fmt(r["spectral_peak"]) if not np.isnan(r["spectral_peak"]) else (
+            "red" if r.get("red_spectrum") else "none")
+        if not r.get("spectrum_segments"):
+            peak = "no spectrum: " + str(r.get("spectrum_note", ""))
+        ratio = r.get("spectral_to_stderr", float("nan"))
+        cross = (f"{_fmt(r.get('spectral_stderr', float('nan')))} / {_fmt(r.get('stderr', float('nan')))}"
+                 + (f" ({ratio:.2f})" if ratio == ratio else ""))
         lines.append(f"| {r['engine']} | {r['radius']:g} | {r['speed']:g} | {r['friction_angle']:g} | {r['drops']} | "
                      f"{r['drop_rate']:.3g} | {_fmt(r['mean_drop'])} / {_fmt(r['median_drop'])} / {_fmt(r['max_drop'])} | "
-                     f"{_fmt(r['mean_drop_duration'])} | {_fmt(r['spectral_peak'])} | {_fmt(r['spectral_centroid'])} |")
+                     f"{_fmt(r['mean_drop_duration'])} | {peak} | {_fmt(r['spectral_centroid'])} | "
+                     f"{r.get('spectrum_segments', 0)} | {cross} |")
     if fl["pairs"]:
         lines += ["", "| engine / reference | R [m] | v [m/s] | θ [°] | drops | KS D | KS p |", "|---|---|---|---|---|---|---|"]
         for p in fl["pairs"]:
             lines.append(f"| {p['engine']} / {p['reference']} | {p['radius']:g} | {p['speed']:g} | {p['friction_angle']:g}"
                          f" | {p['drops']} / {p['reference_drops']} | {_fmt(p['ks_statistic'])} | {_fmt(p['ks_pvalue'])} |")
+    return lines
+
+
+def normalisation_lines(df: pd.DataFrame) -> list[str]:
+    """Markdown: per run F̄ = F/(⟨m⟩g) with ⟨m⟩g over the bed's grains, beside the paper's printed F/(4πρr̄²)
+    (validation/drag/measure.py, module doc: why the two differ and why the printed one is not dimensionless)."""
+    lines = ["F̄ divides the mean drag by the mean weight of the bed's grains ⟨m⟩g = (4/3)πρg⟨r³⟩, \"the average "
+             "weight of a particle in the bed\" (Hilton & Tordesillas 2013, §III); the paper prints F̄ = F/(4πρr²), "
+             "which has units m²/s², shown beside it. The weight of the mean grain m(r̄)g is ≈ 1 % lower for radii "
+             "uniform in r̄(1 ± 0.1) (⟨r³⟩ = r̄³(1 + s²)); a row marked m(r̄)g had no bed grains to average.", "",
+             "| engine | θ [°] | R [m] | v [m/s] | F [N] | ⟨m⟩g [N] (grains) | F̄ = F/⟨m⟩g | F/(4πρr̄²) [m²/s²] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in df.itertuples():
+        grains = int(getattr(r, "weight_grains", 0) or 0)
+        w = getattr(r, "grain_weight", float("nan"))
+        basis = f"{_fmt(w, digits=4)} ({grains})" if grains else f"{_fmt(w, digits=4)} (m(r̄)g)"
+        lines.append(f"| {r.engine} | {r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {_fmt(r.mean_force, digits=4)} | "
+                     f"{basis} | {_fmt(r.normalised_force, r.normalised_force_ci, 4)} | "
+                     f"{_fmt(getattr(r, 'paper_normalised_force', float('nan')), digits=4)} |")
+    return lines
+
+
+def coordination_lines(df: pd.DataFrame) -> list[str]:
+    """Markdown: per run Z in shells around the intruder and in the bulk (rattlers and surface grains left out),
+    at the run's start and end (validation/drag/coordination.py, module doc: the rules); "—" for a row stored
+    before they were recorded."""
+    from .coordination import RATTLER_CONTACTS, SHELLS, SURFACE_LAYER
+
+    def z(r, field):
+        a, b = (getattr(r, f"{field}_{when}", float("nan")) for when in ("start", "end"))
+        return "—" if a != a and b != b else f"{_fmt(a)} → {_fmt(b)}"
+
+    lines = [f"Contacts counted from each run's first and last state: shells of one mean grain diameter d from the "
+             f"intruder's surface (shell 1 holds the grains touching it), and the bulk beyond {SHELLS}d and more than "
+             f"{SURFACE_LAYER:g}d below the free surface without rattlers (< {RATTLER_CONTACTS} contacts). The engine's "
+             "own Z is over all grains. A bulk Z rising from start to end: the bed compacted during the run.", "",
+             "| engine | θ [°] | R [m] | v [m/s] | Z engine (all) | "
+             + " | ".join(f"Z shell {k}" for k in range(1, SHELLS + 1)) + " | Z bulk | bulk rattlers |",
+             "|---|---|---|---|---|" + "---|" * (SHELLS + 2)]
+    for r in df.itertuples():
+        lines.append(f"| {r.engine} | {r.friction_angle:g} | {r.radius:g} | {r.speed:g} | {_fmt(r.coordination)} | "
+                     + " | ".join(z(r, f"z_shell_{k}") for k in range(1, SHELLS + 1))
+                     + f" | {z(r, 'z_bulk')} | {z(r, 'rattler_fraction')} |")
     return lines
 
 
@@ -352,7 +453,7 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     ax.set_ylabel("drag −F_x [N]")
     _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
@@ -401,7 +502,7 @@ def _force_panels(df, analysis, path, frictional: bool):
         ax.set_ylabel("F̄ = F / (m̄ g)")
         _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
@@ -436,7 +537,7 @@ def fig_kappa(df, path):
     ax.set_ylabel("κ = Z (R+r)² / (n 2√3 r²)")
     _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
@@ -463,7 +564,7 @@ def fig_power(df, analysis, path):
     ax.set_ylabel("F √(gR) / n [W]")
     _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
@@ -495,7 +596,7 @@ def fig_cross(cross: pd.DataFrame, path):
         ax.set_title(title, fontsize=9)
         _legend(ax)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
     return path
 
@@ -519,6 +620,7 @@ class Claim(NamedTuple):
     numbers: str
     paper: str
     rests_on: str
+    rule: str = ""     #: the statistic's rule: what decided the verdict, and the interval it used
 
 
 def rests_on(entries) -> str:
@@ -542,6 +644,85 @@ def _one_bed(df: pd.DataFrame, analysis: dict, bed: str | None) -> tuple[pd.Data
     return sub, {k: [e for e in analysis.get(k, []) if e.get("bed_size", bed) == bed] for k in ("groups", "power", "kappa")}
 
 
+def _who(g) -> str:
+    """Which fit a number belongs to: engine, θ and (for force curves) R."""
+    return f"{g['engine']} θ={g['friction_angle']:g}°" + (f" R={g['radius']:g}" if "radius" in g else "")
+
+
+def _line(d: dict) -> dict:
+    """The LineFit fields of a fit record (a record may carry its bootstrap beside them)."""
+    return {k: v for k, v in d.items() if k in LineFit.__dataclass_fields__}
+
+
+def _ci_above(c: dict) -> bool:
+    return c.get("ci") is not None and math.isfinite(c["ci"]) and c["estimate"] - c["ci"] > 0
+
+
+def _lof(fit: dict) -> str:
+    """The lack-of-fit numbers of a line: weighted χ²_red with its p and the curvature term with its interval."""
+    parts = []
+    if math.isfinite(fit.get("p_lack_of_fit", math.nan)):
+        parts.append(f"lack of fit χ²_red = {fit['chi2_red']:.3g} (p = {fit['p_lack_of_fit']:.2g})")
+    if math.isfinite(fit.get("curvature_ci", math.nan)):
+        parts.append(f"curvature {_fmt(fit['curvature'], fit['curvature_ci'])}")
+    return ", ".join(parts) or "no lack-of-fit test (unweighted or too few points)"
+
+
+def _bent(fit: dict) -> str:
+    """Why a line was rejected: its χ² p-value (the lack-of-fit test) and how it bends (the curvature term)."""
+    lf = LineFit(**_line(fit))
+    test = f"χ² p = {lf.p_lack_of_fit:.2g}" if math.isfinite(lf.p_lack_of_fit) else "curvature term"
+    return f"{test}, {lf.shape if lf.shape != 'straight' else 'no bend beyond the curvature interval'}"
+
+
+def _hinge(p: dict) -> str:
+    """A hinge fit's statistic, slopes and lack of fit, for a claim's numbers."""
+    d, b1, b2 = p["statistic"], p["below"], p["above"]
+    ci = d["ci"] if d["ci"] is not None else math.inf
+    dof = f", ν = {d['dof']:.3g}" if d.get("dof") is not None and math.isfinite(d["dof"]) else ""
+    lof = (f", hinge χ²_red = {p['chi2_red']:.3g} (p = {p['p_lack_of_fit']:.2g})"
+           if p.get("p_lack_of_fit") is not None and math.isfinite(p["p_lack_of_fit"]) else "")
+    return (f"b_below − {p['flatness']:g}·b_above = {_fmt(d['estimate'], ci)}{dof} (b_below = "
+            f"{_fmt(b1['estimate'], b1['ci'] if b1['ci'] is not None else math.inf)}, b_above = "
+            f"{_fmt(b2['estimate'], b2['ci'] if b2['ci'] is not None else math.inf)}; "
+            f"{p['points']} points{lof}; plateau: {p.get('plateau')})")
+
+
+def _plateau_flip(p: dict):
+    """A function of a half-width h: the plateau decision with d ± h in place of d's analytic interval."""
+    d, lo = p["statistic"], p["lower_statistic"]
+
+    def decide(h: float):
+        if d["estimate"] + h < 0 and lo["estimate"] - (lo["ci"] or 0.0) > 0:
+            return True
+        if d["estimate"] - h > 0 or lo["estimate"] + (lo["ci"] or 0.0) < 0:
+            return False
+        return None
+    return lambda h: decide(h) != decide(d["ci"] if d["ci"] is not None else math.inf)
+
+
+def _boot(b: dict | None, name: str, flips=None) -> tuple[str, bool]:
+    """(" ; bootstrap …" text, disagrees) for the parametric bootstrap of statistic ``name`` (analysis.bootstrap_check):
+    they disagree when the rule's coverage on the draws is off 0.95 by more than analysis.coverage_tolerance or, with
+    ``flips`` (a function of a half-width), when the verdict under the bootstrap half-width differs."""
+    if not b or name not in b:
+        return "", False
+    s = b[name]
+    flip = bool(flips(s["bootstrap"])) if flips is not None else False
+    bad = (not s["agree"]) or flip
+    tol = coverage_tolerance(s["draws"])
+    what = ("verdict flips under the bootstrap half-width" if flip else
+            f"the rule's coverage is off 0.95 ± {tol:.2g}") if bad else "agree"
+    return (f"; bootstrap ({s['draws']} draws, σ redrawn from its χ²): ± {s['bootstrap']:.3g} vs analytic ± "
+            f"{s['analytic']:.3g}, coverage of the rule {s['coverage']:.3f} — {what}"), bad
+
+
+def _flagged(verdict: str, notes) -> str:
+    """The verdict, with a note when a fit's bootstrap disagrees with its analytic interval."""
+    n = sum(1 for _, bad in notes if bad)
+    return verdict + (f" (bootstrap disagrees on {n} fit{'s' if n > 1 else ''}: see numbers)" if n else "")
+
+
 def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Claim]:
     """The paper's claims, each with its verdict on one bed size (``bed``: a :func:`bed_sizes` label; None
     when the table holds a single bed size — ValueError when it holds more: verdicts are never pooled)."""
@@ -552,74 +733,97 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
     lin = PAPER_CLAIMS["linear_above"].values
     out: list[Claim] = []
 
-    def add(key, text, verdict, nums, entries=()):
-        out.append(Claim(text, verdict, nums, paper.get(key, ""), rests_on(entries)))
+    def add(key, text, verdict, nums, entries=(), rule=""):
+        out.append(Claim(text, verdict, nums, paper.get(key, ""), rests_on(entries), rule))
 
     fr_groups = [g for g in analysis["groups"] if g["friction_angle"] > 0]
     fl_groups = [g for g in analysis["groups"] if g["friction_angle"] == 0]
-    # 1. linear above Fr = 1, R² > 0.99 (Sec. III, Fig. 4)
+    # 1. linear above Fr = 1, R² > 0.99 (Sec. III, Fig. 4), with a lack-of-fit test beside R²
     text = f"Frictional beds: F̄ linear in Fr above Fr = {lin['fr_split']:g} with R² > {lin['r2_min']:g}"
     lines = [g for g in fr_groups if g.get("linear_above") and "r2" in g["linear_above"]]
+    rule = f"R² > {lin['r2_min']:g} (paper) and {LACK_OF_FIT_RULE}; {FIT_RULE}"
     if lines:
         decisive = [g for g in lines if g["linear_above"]["n"] >= 3]
-        ok = [g for g in decisive if g["linear_above"]["r2"] > lin["r2_min"]]
-        nums = "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: slope "
-                         f"{_fmt(g['linear_above']['slope'], g['linear_above']['slope_ci'])}, intercept "
-                         f"{_fmt(g['linear_above']['intercept'], g['linear_above']['intercept_ci'])}, "
-                         f"R² = {g['linear_above']['r2']:.4f} (n = {g['linear_above']['n']})" for g in lines)
-        verdict = (f"not tested (fewer than 3 points above Fr = {lin['fr_split']:g})" if not decisive else "reproduced"
-                   if len(ok) == len(decisive) else ("partly" if ok else "not reproduced"))
-        add("linear_above", text, gate(verdict, lines), nums, lines)
+        by_r2 = [g for g in decisive if g["linear_above"]["r2"] > lin["r2_min"]]
+        ok = [g for g in by_r2 if not LineFit(**_line(g["linear_above"])).lack_of_fit]
+        nums = "; ".join(f"{_who(g)}: slope {_fmt(g['linear_above']['slope'], g['linear_above']['slope_ci'])}, "
+                         f"intercept {_fmt(g['linear_above']['intercept'], g['linear_above']['intercept_ci'])}, "
+                         f"R² = {g['linear_above']['r2']:.4f} (n = {g['linear_above']['n']}), "
+                         + _lof(g["linear_above"]) + _boot(g["linear_above"].get("bootstrap"), "curvature")[0]
+                         for g in lines)
+        if not decisive:
+            verdict = f"not tested (fewer than 3 points above Fr = {lin['fr_split']:g})"
+        elif len(ok) == len(decisive):
+            verdict = "reproduced"
+        elif len(by_r2) == len(decisive):
+            verdict = "partly (R² > 0.99, but a lack-of-fit test rejects the straight line)"
+        else:
+            verdict = "partly" if ok else "not reproduced"
+        add("linear_above", text, gate(verdict, lines), nums, lines, rule)
     else:
         add("linear_above", text, "not tested", f"fewer than 2 frictional points with Fr ≥ {lin['fr_split']:g}")
-    # 2. plateau below Fr = 1 in frictional beds
+    # 2. plateau below Fr = 1 in frictional beds: one hinge over all points
     text = "Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"
-    pl = [g for g in fr_groups if "below" in g["plateau"]]
+    pl = [g for g in fr_groups if "statistic" in (g.get("plateau") or {})]
     if pl:
         decided = [g for g in pl if g["plateau"].get("plateau") is not None]
         ok = [g for g in decided if g["plateau"]["plateau"]]
-        nums = "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: slope below "
-                         f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
-                         + (f" vs above {_fmt(g['plateau']['above']['slope'], g['plateau']['above']['slope_ci'])}"
-                            if "above" in g["plateau"] else "")
-                         + f" (weighted by the points' intervals; plateau: {g['plateau'].get('plateau')})"
-                         for g in pl)
-        verdict = ("inconclusive (intervals too wide)" if not decided else "reproduced" if len(ok) == len(decided)
-                   else ("partly" if ok else "not reproduced"))
-        add("plateau", text, gate(verdict, pl), nums, pl)
+        notes = [_boot(g["plateau"].get("bootstrap"), "statistic", _plateau_flip(g["plateau"])) for g in pl]
+        nums = "; ".join(f"{_who(g)}: {_hinge(g['plateau'])}{note}" for g, (note, _) in zip(pl, notes))
+        verdict = ("inconclusive (the interval of b_below − ½ b_above straddles 0)" if not decided
+                   else "reproduced" if len(ok) == len(decided) else ("partly" if ok else "not reproduced"))
+        add("plateau", text, _flagged(gate(verdict, pl), notes), nums, pl, pl[0]["plateau"]["rule"])
     else:
-        add("plateau", text, "not tested", "fewer than 2 points below Fr = 1")
-    # 3. frictionless: no plateau, sqrt form (Fig. 5)
+        add("plateau", text, "not tested", "fewer than 2 points below Fr = 1 or none above")
+    # 3. frictionless: no plateau (the same hinge), √Fr form (joint model c + a√Fr + b Fr) (Fig. 5)
     sq = [g for g in fl_groups if g.get("sqrt") and "sqrt" in g["sqrt"]]
     text = "Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"
     if sq:
-        nums = "; ".join(f"{g['engine']} R={g['radius']:g}: slope below Fr = 1 "
-                         + (f"{_fmt(g['plateau']['below']['slope'], g['plateau']['below']['slope_ci'])}"
-                            if "below" in g["plateau"] else "n/a")
-                         + (f" vs above {_fmt(g['plateau']['above']['slope'], g['plateau']['above']['slope_ci'])}"
-                            if "above" in g["plateau"] else "")
-                         + f" (plateau: {g['plateau'].get('plateau')})" for g in sq)
-        decided = [g for g in sq if g["plateau"].get("plateau") is not None]
+        hs = [g for g in sq if "statistic" in (g.get("plateau") or {})]
+        notes = [_boot(g["plateau"].get("bootstrap"), "statistic", _plateau_flip(g["plateau"])) for g in hs]
+        nums = "; ".join(f"{_who(g)}: {_hinge(g['plateau'])}{note}" for g, (note, _) in zip(hs, notes))
+        decided = [g for g in hs if g["plateau"].get("plateau") is not None]
         ok = [g for g in decided if g["plateau"]["plateau"] is False]
+        verdict = ("inconclusive (no hinge fit)" if not hs else "inconclusive (the interval of b_below − ½ b_above "
+                   "straddles 0)" if not decided else "reproduced" if len(ok) == len(decided)
+                   else ("partly" if ok else "not reproduced"))
         add("frictionless_no_plateau", "Frictionless bed: no plateau below Fr = 1",
-            gate("inconclusive" if not decided else "reproduced" if len(ok) == len(decided)
-                 else ("partly" if ok else "not reproduced"), sq), nums, sq)
-        nums = "; ".join(f"{g['engine']} R={g['radius']:g}: F̄ = {_fmt(g['sqrt']['sqrt']['intercept'])} + "
+            _flagged(gate(verdict, hs or sq), notes),
+            nums or "; ".join(f"{_who(g)}: no hinge fit ({(g.get('plateau') or {}).get('reason', 'no points')})"
+                              for g in sq), hs or sq,
+            hs[0]["plateau"]["rule"].replace("plateau when", "no plateau when d > 0 beyond its interval; plateau when")
+            if hs else FIT_RULE)
+        notes = [_boot(g["sqrt"].get("bootstrap"), "joint_sqrt") for g in sq]
+        nums = "; ".join(f"{_who(g)}: F̄ = {_fmt(g['sqrt']['sqrt']['intercept'])} + "
                          f"{_fmt(g['sqrt']['sqrt']['slope'], g['sqrt']['sqrt']['slope_ci'])}·√Fr, R² = "
-                         f"{g['sqrt']['sqrt']['r2']:.4f}; straight line in Fr: R² = {g['sqrt']['linear']['r2']:.4f}"
-                         for g in sq)
-        fits = [g for g in sq if g["sqrt"]["sqrt"]["r2"] > 0.95 and g["sqrt"]["sqrt"]["slope"] > 0]
-        better = [g for g in fits if g["sqrt"]["sqrt_better"]]
+                         f"{g['sqrt']['sqrt']['r2']:.4f}, " + _lof(g["sqrt"]["sqrt"]) + "; straight line in Fr: "
+                         f"R² = {g['sqrt']['linear']['r2']:.4f}, " + _lof(g["sqrt"]["linear"])
+                         + (f"; joint c + a√Fr + b·Fr: a = {_fmt(g['sqrt']['joint_sqrt']['estimate'], g['sqrt']['joint_sqrt']['ci'])}, "
+                            f"b = {_fmt(g['sqrt']['joint_linear']['estimate'], g['sqrt']['joint_linear']['ci'])}"
+                            if "joint_sqrt" in g["sqrt"] else "") + note
+                         for g, (note, _) in zip(sq, notes))
+        fits = [g for g in sq if g["sqrt"]["sqrt"]["slope"] - g["sqrt"]["sqrt"]["slope_ci"] > 0
+                and not LineFit(**_line(g["sqrt"]["sqrt"])).lack_of_fit]
+        better = [g for g in fits if "joint_sqrt" in g["sqrt"] and _ci_above(g["sqrt"]["joint_sqrt"])]
         verdict = ("reproduced" if len(better) == len(sq) else
-                   "partly (the √Fr form fits, but a straight line in Fr fits better)" if fits else "not reproduced")
-        add("frictionless_sqrt", text, gate(verdict, sq), nums, sq)
+                   "partly (the √Fr form fits, but the joint model cannot tell it from a straight line in Fr)"
+                   if len(fits) == len(sq) else "partly" if fits else "not reproduced")
+        add("frictionless_sqrt", text, _flagged(gate(verdict, sq), notes), nums, sq,
+            f"√Fr line: slope > 0 beyond its interval and {LACK_OF_FIT_RULE}; "
+            f"better than a straight line: a of the joint c + a√Fr + b·Fr > 0 beyond its interval; {FIT_RULE}")
     else:
         add("frictionless_sqrt", text, "not tested", "no frictionless points")
-    # 4. nonzero drag as Fr → 0
-    fits4 = [(g, g["sqrt"]["sqrt"] if g["friction_angle"] == 0 else (g["linear_above"] or {}))
-             for g in analysis["groups"] if g.get("sqrt") and "sqrt" in g["sqrt"]]
-    ints = [(g, f["intercept"], f.get("intercept_ci", math.inf)) for g, f in fits4
-            if f.get("intercept") is not None and math.isfinite(f["intercept"])]
+    # 4. nonzero drag as Fr → 0: the hinge's a (frictional) or the √Fr line's c (frictionless), the drag at Fr = 0
+    ints = []
+    for g in analysis["groups"]:
+        if g["friction_angle"] == 0 and g.get("sqrt") and "sqrt" in g["sqrt"]:
+            ints.append((g, g["sqrt"]["sqrt"]["intercept"], g["sqrt"]["sqrt"]["intercept_ci"]))
+        elif g["friction_angle"] > 0 and "intercept" in (g.get("plateau") or {}):
+            c = g["plateau"]["intercept"]
+            ints.append((g, c["estimate"], c["ci"] if c["ci"] is not None else math.inf))
+        elif g["friction_angle"] > 0 and "intercept" in (g.get("linear_above") or {}):   # no hinge: the line above
+            ints.append((g, g["linear_above"]["intercept"], g["linear_above"]["intercept_ci"]))
+    ints = [(g, c, ci) for g, c, ci in ints if c is not None and math.isfinite(c)]
     if ints:
         # decided only beyond the intercept's interval (a two-point line has none)
         if any(c + ci < 0 for _, c, ci in ints):
@@ -631,41 +835,60 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
                        else "inconclusive (an intercept's interval includes 0)")
         add("nonzero_intercept", "Nonzero drag as Fr → 0 (fitted intercept > 0 beyond its interval)",
             gate(verdict, [g for g, _, _ in ints]),
-            "; ".join(f"{g['engine']} θ={g['friction_angle']:g}° R={g['radius']:g}: {_fmt(c, ci)}" for g, c, ci in ints),
-            [g for g, _, _ in ints])
-    # 5. kappa (Fig. 6)
+            "; ".join(f"{_who(g)}: {_fmt(c, ci)} ({'√Fr line c' if g['friction_angle'] == 0 else 'hinge a' if 'intercept' in (g.get('plateau') or {}) else 'line above Fr = 1, extrapolated'})"
+                      for g, c, ci in ints),
+            [g for g, _, _ in ints], f"drag at Fr = 0 of the claim's joint model (frictional: hinge a, or the line above "
+                                     f"Fr = 1 without points below; frictionless: c of c + a√Fr) > 0 beyond its 95 % interval; {FIT_RULE}")
+    # 5. kappa (Fig. 6): a stated tolerance, lines over Fr ≤ 2 and all points, curvature
     kp = PAPER_CLAIMS["kappa"].values
     text = f"κ = {kp['intercept']:g} + {kp['slope']:g}·Fr (Fig. 6; κ by Eq. 6 as printed)"
-    ks = [k for k in analysis["kappa"] if k.get("fit") and "fit" in k["fit"]]
+    ks = [k for k in analysis["kappa"] if k.get("fit") and "verdict" in k["fit"]]
     if ks:
-        nums = "; ".join(f"{k['engine']} θ={k['friction_angle']:g}°: κ = {_fmt(k['fit']['fit']['intercept'], k['fit']['fit']['intercept_ci'])}"
-                         f" + {_fmt(k['fit']['fit']['slope'], k['fit']['fit']['slope_ci'])}·Fr, RMS from the paper's "
-                         f"line = {k['fit']['rms_from_paper']:.3g}" for k in ks)
-        ks = [k for k in ks if math.isfinite(k["fit"]["fit"]["slope_ci"])] or ks
-        ok = [k for k in ks if k["fit"]["intercept_is_1"] and k["fit"]["slope_is_0.2"]
-              and math.isfinite(k["fit"]["fit"]["slope_ci"])]
-        verdict = ("inconclusive (2 points: no interval)" if not math.isfinite(ks[0]["fit"]["fit"]["slope_ci"])
-                   else "reproduced" if len(ok) == len(ks) else ("partly" if ok else "not reproduced"))
-        add("kappa", text, gate(verdict, ks), nums, ks)
-    # 6. power per contact (Fig. 7, Eq. 7)
+        notes = [_boot(k["fit"].get("bootstrap"), "slope") for k in ks]
+        nums = "; ".join(f"{_who(k)}: all points κ = {_fmt(k['fit']['fit']['intercept'], k['fit']['fit']['intercept_ci'])}"
+                         f" + {_fmt(k['fit']['fit']['slope'], k['fit']['fit']['slope_ci'])}·Fr, {_lof(k['fit']['fit'])}"
+                         + (f"; Fr ≤ {k['fit']['fr_max']:g}: κ = {_fmt(k['fit']['low']['intercept'], k['fit']['low']['intercept_ci'])}"
+                            f" + {_fmt(k['fit']['low']['slope'], k['fit']['low']['slope_ci'])}·Fr" if "low" in k["fit"] else "")
+                         + f"; RMS from the paper's line = {k['fit']['rms_from_paper']:.3g} → {k['fit']['verdict']}{note}"
+                         for k, (note, _) in zip(ks, notes))
+        each = [k["fit"]["verdict"] for k in ks]
+        heads = {_short(v) for v in each}
+        if len(each) == 1 or len(set(each)) == 1:
+            verdict = each[0]
+        elif heads == {"inconclusive"}:
+            verdict = "inconclusive"
+        elif heads & {"reproduced", "partly"}:
+            verdict = "partly (" + "; ".join(f"θ = {k['friction_angle']:g}°: {v}" for k, v in zip(ks, each)) + ")"
+        else:
+            verdict = "not reproduced"
+        add("kappa", text, _flagged(gate(verdict, ks), notes), nums, ks, ks[0]["fit"]["rule"])
+    # 6. power per contact (Fig. 7, Eq. 7): α, β > 0 beyond their intervals, and linear by R² and lack of fit
     ps = [p for p in analysis["power"] if p.get("fit") and "slope" in p["fit"]]
     if ps:
-        nums = "; ".join(f"{p['engine']} θ={p['friction_angle']:g}°: α = {_fmt(p['fit']['intercept'], p['fit']['intercept_ci'])} W,"
-                         f" β = {_fmt(p['fit']['slope'], p['fit']['slope_ci'])} N, R² = {p['fit']['r2']:.4f}" for p in ps)
+        notes = [_boot(p["fit"].get("bootstrap"), "curvature") for p in ps]
+        nums = "; ".join(f"{_who(p)}: α = {_fmt(p['fit']['intercept'], p['fit']['intercept_ci'])} W,"
+                         f" β = {_fmt(p['fit']['slope'], p['fit']['slope_ci'])} N, R² = {p['fit']['r2']:.4f}, "
+                         + _lof(p["fit"]) + note for p, (note, _) in zip(ps, notes))
         # a two-point line has no interval on α or β: "beyond their intervals" cannot be decided from it
         decided = [p for p in ps if math.isfinite(p["fit"]["slope_ci"]) and math.isfinite(p["fit"]["intercept_ci"])]
-        ok = [p for p in decided if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
-              and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
+        signs = [p for p in decided if p["fit"]["r2"] > 0.95 and p["fit"]["slope"] - p["fit"]["slope_ci"] > 0
+                 and p["fit"]["intercept"] - p["fit"]["intercept_ci"] > 0]
+        ok = [p for p in signs if not LineFit(**_line(p["fit"])).lack_of_fit]
         if not decided:
             verdict = "inconclusive (2 points: no interval)"
-        elif len(ok) < len(decided):
-            verdict = "partly" if ok else "not reproduced"
+        elif len(signs) < len(decided):
+            verdict = "partly" if signs else "not reproduced"
+        elif len(ok) < len(signs):
+            bent = [p for p in signs if p not in ok]
+            verdict = ("partly: α, β > 0 and R² > 0.95, but the lack-of-fit test rejects the line at "
+                       + ", ".join(f"θ = {p['friction_angle']:g}° ({_bent(p['fit'])})" for p in bent))
         elif len(decided) < len(ps):
             verdict = f"inconclusive ({len(ps) - len(decided)} of {len(ps)} fits have 2 points: no interval)"
         else:
             verdict = "reproduced"
         add("power", "F√(gR)/n = α + βv (R² > 0.95), α > 0 and β > 0 beyond their intervals, every θ (θ = 0 included)",
-            gate(verdict, decided or ps), nums, ps)
+            _flagged(gate(verdict, decided or ps), notes), nums, ps,
+            f"α, β > 0 beyond their 95 % intervals, R² > 0.95 and {LACK_OF_FIT_RULE}; {FIT_RULE}")
     # 7. convergence and stationarity of the means
     if not df.empty:
         conv = int(df["converged"].sum())
@@ -723,23 +946,27 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
     return lines
 
 
-_VERDICT_WORDS = {"same": "the same drag", "different": "different drag", "undecided": "undecided at ± 2 %"}
-
-
 def verdict_lines(cross: pd.DataFrame) -> list[str]:
-    """Markdown bullets: per engine pair, do the two compute the same drag on this bed (paired, at 2 %)?"""
+    """Markdown bullets: per engine pair, do the two compute the same drag on this bed (paired, at ±2 %)?
+    The verdict is analysis.pair_verdict's, named with its statistic and interval."""
     if "verdict" not in cross:
         return []
-    lines = ["On one trajectory, paired over the run's window (the paired ratio's 95 % interval must exclude 1 "
-             "for \"different\", and be narrower than ± 2 % and contain 1 for \"the same\"; valid while the "
-             "traces track each other, see the decorrelation times below):", ""]
+    lines = [f"On one trajectory, paired over the run's window ({PAIR_RULE}; valid while the traces track each "
+             "other, see the decorrelation times below):", ""]
     for r in cross.to_dict("records"):
         if not isinstance(r.get("verdict"), str):
             continue
         lines.append(f"- {r['engine']} vs {r['reference']} ({r['comparison']}; R = {r['radius']:g} m, v = "
-                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{_VERDICT_WORDS[r['verdict']]}** — paired ratio "
-                     f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} (unpaired {_fmt(r['ratio'], r['ratio_ci'])})")
+                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{r['verdict']}** — paired ratio "
+                     f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} (95 %, ν = "
+                     f"{r.get('paired_ratio_dof', math.nan):.3g}; unpaired {_fmt(r['ratio'], r['ratio_ci'])})")
     return lines + [""]
+
+
+def branch_verdict(c: dict) -> str:
+    """A stored branch comparison's verdict, derived again by analysis.pair_verdict from its ratio, 95 %
+    half-width and K − 1 dof (a study stored before the four verdicts carries an older word)."""
+    return pair_verdict(c["ratio"], c["ratio_ci"], c["branches"] - 1)
 
 
 #: per branch comparison, the keys a --json consumer gets
@@ -753,15 +980,21 @@ def branch_verdict_lines(studies: list[dict]) -> list[str]:
         return []
     lines = ["Steady state, paired branches (every engine restarted from K states of one reference run, each "
              "for a window shorter than the engines' decorrelation time; the ratio of the branch means has K − 1 "
-             "degrees of freedom; \"the same\" needs a 95 % interval narrower than ± 2 % that contains 1, "
-             "\"different\" one that excludes 1):", ""]
+             f"degrees of freedom; {PAIR_RULE}):", ""]
     for st in studies:
         for c in st["comparisons"]:
             where = f"`{st['preset']}`, " if st.get("preset") else ""
             lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; {where}R = {st['radius']:g} m, v = "
-                         f"{st['speed']:g} m/s, θ = {st['friction_angle']:g}°): **{_VERDICT_WORDS[c['verdict']]}** — "
-                         f"ratio {c['ratio']:.5g} ± {c['ratio_ci']:.2g} over {c['branches']} branches of "
+                         f"{st['speed']:g} m/s, θ = {st['friction_angle']:g}°): **{branch_verdict(c)}** — "
+                         f"ratio {c['ratio']:.5g} ± {c['ratio_ci']:.2g} (95 %, ν = {c['branches'] - 1}) over "
+                         f"{c['branches']} branches of "
                          f"{st['window']:g} s (the same branches unpaired: ± {c['unpaired_ratio_ci']:.2g})")
+        if st.get("superseded"):               # branches.superseded: windows in the transient, or young springs
+            lines.append(f"- **superseded** (not steady state): {st['superseded']}")
+        elif st.get("history") is not None:
+            lines.append(f"- branch points over {st['travel'][0]:.3g}–{st['travel'][1]:.3g} m of travel (transient "
+                         f"{st['transient']:.3g} s); reference-engine branches carry the chain's springs, the others "
+                         f"start from zero springs and skip their first {st['skip']:g} s")
         cpu = ", ".join(f"{e} {two_sig(t)} s" for e, t in st["cpu_time"].items())
         lines.append(f"- cost: {st['count']} branches {st['spacing']:g} s apart; engine time {cpu}; chain "
                      f"{two_sig(st['chain_wall_time'])} s; study {two_sig(st.get('wall_time'))} s")
@@ -771,7 +1004,8 @@ def branch_verdict_lines(studies: list[dict]) -> list[str]:
 def branch_summaries(out: str | os.PathLike) -> list[dict]:
     """Per branch comparison, the :data:`BRANCH_JSON_KEYS` (for ``--json``)."""
     return [{**{k: st.get(k) for k in ("radius", "speed", "friction_angle", "froude")},
-             **{k: c.get(k) for k in BRANCH_JSON_KEYS if k in c}}
+             **{k: c.get(k) for k in BRANCH_JSON_KEYS if k in c}, "verdict": branch_verdict(c), "rule": PAIR_RULE,
+             "superseded": st.get("superseded", ""), "ratio_by_time": c.get("ratio_by_time")}
             for st in load_branch_studies(out) for c in st["comparisons"]]
 
 
@@ -785,13 +1019,109 @@ def pair_summaries(out: str | os.PathLike) -> list[dict]:
     return [{k: plain(r.get(k)) for k in PAIR_JSON_KEYS} for r in analysis.get("cross_engine", [])]
 
 
+#: travel-bin width of the steady-state section [m]: 2.5 R at R = 0.1 m, 8–60 drag autocorrelation times
+STEADY_BIN = 0.25
+
+
+def steady_state_runs(out: str | os.PathLike, engine: str = "reference") -> dict[tuple, list[dict]]:
+    """Every stored job of ``engine`` grouped by (preset, θ, R): its drag binned by travel v·t
+    (:func:`validation.drag.statistics.travel_bins`, :data:`STEADY_BIN`) and the slope of drag against travel
+    over its averaging window (:func:`validation.drag.statistics.linear_trend`)."""
+    from .statistics import linear_trend, travel_bins
+
+    groups: dict[tuple, list[dict]] = {}
+    from adapters.identity import is_cache_key
+
+    for job in sorted((Path(out) / "jobs").glob("*/job.json")):
+        if not is_cache_key(job.parent.name):          # a quarantined copy (<key>.damaged-…) or a stray entry
+            continue
+        try:
+            spec = json.loads(job.read_text())
+        except (OSError, ValueError):                  # a damaged job: load_rows reports it and leaves it out
+            continue
+        if spec.get("engine") != engine:
+            continue
+        s = spec["setup"]
+        ts = pd.read_csv(job.parent / "result" / "timeseries.csv")
+        fx = [c for c in ts.columns if c.startswith("fx_")]
+        if len(fx) != 1 or len(ts) < 16:
+            continue
+        t, drag = ts["time"].to_numpy(float), -ts[fx[0]].to_numpy(float)
+        travel = float(s["speed"]) * t
+        from .sweep import setup_from_dict
+        keep = t > setup_from_dict(s).transient
+        run = {"key": job.parent.name, "speed": float(s["speed"]), "bins": travel_bins(travel, drag, STEADY_BIN),
+               "trend": linear_trend(travel[keep], drag[keep]) if keep.sum() >= 16 else None}
+        groups.setdefault((s["name"], float(s["friction_angle"]), float(s["intruder_radius"])), []).append(run)
+    return groups
+
+
+def _bin_means(bins, first: int = 6, fmt: str = ".4g") -> str:
+    """The first ``first`` bin means with their 95 % half-widths (t on each bin's dof), then how many more."""
+    from .statistics import t_halfwidth
+
+    text = " ".join(f"{m:{fmt}}±{two_sig(t_halfwidth(s, nu))}" for m, s, nu in
+                    zip(bins.means[:first], bins.stderr[:first], bins.dof[:first]))
+    return text + (f" … (+{len(bins.means) - first})" if len(bins.means) > first else "")
+
+
+def steady_state_lines(out: str | os.PathLike) -> list[str]:
+    """The *Steady state by travel* section: per (preset, θ, R) where the pooled running drag stops changing
+    (:func:`validation.drag.statistics.steady_start` on :func:`~validation.drag.statistics.pool_bins`, with the
+    rule's bootstrap interval) beside the preset's transient; per run the slope of drag against travel over
+    its window with its 95 % interval and the rise it detects with power 0.8 (not two halves)."""
+    from .presets import PRESETS
+    from .statistics import pool_bins, steady_start, steady_start_interval
+
+    groups = steady_state_runs(out)
+    if not groups:
+        return []
+    lines = [f"Reference-engine runs binned by travel ({STEADY_BIN:g} m), each divided by the mean of its later "
+             "half of bins and pooled bin by bin; steady from the first bin after which no slope is left and the "
+             "next two bins agree with the rest (95 %, `validation.drag.statistics.steady_start`; interval: "
+             "parametric bootstrap of the rule).", "",
+             "| preset | θ [°] | R [m] | runs | steady from [m] (95 % of the rule) | preset transient [m] | "
+             "pooled bin means (each ± 95 %) |", "|---|---|---|---|---|---|---|"]
+    for (name, theta, radius), runs in sorted(groups.items()):
+        bins = [r["bins"] for r in runs if len(r["bins"].means) >= 2]
+        if not bins:
+            continue
+        pooled = pool_bins(bins)
+        st = steady_start(pooled)
+        preset = f"{PRESETS[name].with_(intruder_radius=radius).transient_travel:.3g}" if name in PRESETS else "—"
+        if st.found:
+            lo, hi = steady_start_interval(pooled)
+            found = f"{st.start:.3g} ({lo:.3g} – {hi:.3g})"
+        else:
+            found = f"not within {pooled.edges[-1]:.3g} m"
+        lines.append(f"| {name} | {theta:g} | {radius:g} | {len(bins)} | {found} | {preset} | "
+                     f"{_bin_means(pooled, 8, '.3f')} |")
+    lines += ["", "Per run, over its averaging window: least-squares slope of drag against travel with a "
+              "Newey–West interval (`linear_trend`), the rise over the window it gives, and the rise the test "
+              "detects with power 0.8.", "",
+              "| preset | θ [°] | R [m] | v [m/s] | job | window travel [m] | rise over window | detectable rise | "
+              f"drifting | drag per {STEADY_BIN:g} m of travel from 0 [N] (± 95 %) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for (name, theta, radius), runs in sorted(groups.items()):
+        for r in sorted(runs, key=lambda r: r["speed"]):
+            tr = r["trend"]
+            if tr is None:
+                continue
+            lines.append(f"| {name} | {theta:g} | {radius:g} | {r['speed']:.3g} | {r['key'][:8]} | {tr.span:.3g} | "
+                         f"{tr.rise:+.1%} ± {tr.rise_ci:.1%} | {tr.detectable:.1%} | "
+                         f"{'yes' if tr.drifting else 'no'} | {_bin_means(r['bins'])} |")
+    return lines
+
+
 def target_lines(df: pd.DataFrame) -> list[str]:
     """Markdown: the adaptive run length of every run that had a target (``--target-ci``), [] when none."""
     if "target_ci" not in df or not (df["target_ci"].fillna(0) > 0).any():
         return []
     lines = ["Each reference-engine run stopped once the 95 % half-width of its mean drag was below the target "
-             "fraction of the mean (checked at a fixed cadence of simulated time, and only once the window held "
-             "30 autocorrelation times), or at the set-up's duration. YADE, LIGGGHTS and LAMMPS cannot check "
+             "fraction of the mean at two consecutive checks (a fixed cadence of simulated time, and only once the "
+             "window held 30 autocorrelation times; runs stored before that rule stopped at the first such check), "
+             "or at the set-up's duration; the half-width shown is the measurement's, the fixed-length rule over "
+             "the whole window (validation/drag/adaptive.py). YADE, LIGGGHTS and LAMMPS cannot check "
              "their samples while they run: they ran the full duration, so **the target is reference-only**.", "",
              "| engine | θ [°] | R [m] | v [m/s] | Fr | target | achieved half-width | simulated time [s] (of) | "
              "stopped by the target | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -808,7 +1138,8 @@ def target_lines(df: pd.DataFrame) -> list[str]:
 
 def _short(verdict: str) -> str:
     """A verdict's first words for the per-bed matrix (the block below gives it in full)."""
-    for head in ("not reproduced", "reproduced", "partly", "inconclusive", "not tested", "yes", "no"):
+    for head in ("not reproduced", "reproduced", "partly", "inconclusive", "not tested", "yes", "no",
+                 "equivalent within", "different but within", "different beyond", "undecided"):
         if verdict.startswith(head):
             return head
     return verdict
@@ -834,9 +1165,10 @@ def claims_lines(per_bed: dict[str, list[Claim]], runs: dict[str, int]) -> list[
             cells.append(_short(c.verdict) if c else "not tested")
         lines.append(f"| {name} | {paper.get(name) or '—'} | " + " | ".join(cells) + " |")
     for b in beds:
-        lines += ["", f"### {b}", "", "| claim | verdict | numbers (95 % intervals) | runs by kernel (fingerprint) |",
-                  "|---|---|---|---|"]
-        lines += [f"| {c.claim} | {c.verdict} | {c.numbers} | {c.rests_on or '—'} |" for c in per_bed[b]]
+        lines += ["", f"### {b}", "", "| claim | verdict | numbers (95 % intervals) | rule | runs by kernel (fingerprint) |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {c.claim} | {c.verdict} | {c.numbers} | {c.rule or '—'} | {c.rests_on or '—'} |"
+                  for c in per_bed[b]]
     return lines
 
 
@@ -933,16 +1265,22 @@ def _versus(row) -> str:
     return f"{100 * diff:+.1f} %" + (f" ± {100 * ci:.1f} %" if math.isfinite(ci) else "")
 
 
-def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
-    """Markdown rows describing each bed used (settling outcome, surface, intruder depth)."""
+def bed_table(df: pd.DataFrame, cache_dir: Path, out: Path | None = None) -> list[str]:
+    """Markdown rows describing each bed used (settling outcome, surface, intruder depth), from its description
+    sealed for its key (validation.drag.store.bed_description: in the results store or sweep output ``out``
+    the jobs' own copies first; a sweep's bed cache ``cache_dir``)."""
+    from .store import bed_description
+
     lines = []
     for key in sorted(df["bed_key"].unique()):
-        path = cache_dir / "beds" / key / "bed.json"
-        if not path.exists():
-            lines.append(f"| {key} | (bed not in {cache_dir}) | | | | | | | | |")
+        jobs = list(df.loc[df["bed_key"] == key, "key"].astype(str)) if "key" in df else []
+        b, why = bed_description(Path(out) if out is not None else Path(cache_dir), key, jobs, cache_dir=cache_dir)
+        if b is None:
+            lines.append(f"| {key} | ({why}) | | | | | | | | |")
             continue
-        b = json.loads(path.read_text())
-        met = "yes" if b.get("stopped") else "no (time cap)"
+        # at rest by the KE rule itself (validation/drag/bed.py bed_at_rest): a settle extended past its first
+        # cap ends "stopped" only by its extension, and a bed not at rest is refused for drag runs
+        met = "yes" if b["ke_per_grain"] < b["ke_threshold"] else "no (time cap): not at rest, refused for drag runs"
         lines.append(f"| {key} | {b['setup']['friction_angle']:g} | {b['setup']['intruder_radius']:g} | "
                      f"{b['free_grains']} | {b['settle_time']:.3g} | {b['ke_per_grain']:.2g} / {b['ke_threshold']:.2g} "
                      f"({met}) | {b['surface_height']:.3f} | {b['intruder_depth']:.3f} | {b['coordination']:.3g} | "
@@ -951,11 +1289,22 @@ def bed_table(df: pd.DataFrame, cache_dir: Path) -> list[str]:
 
 
 def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = None) -> Path:
-    """Rebuild ``out/report`` from the finished jobs (beds described from ``cache_dir``, default out/cache)."""
+    """Rebuild ``out/report`` from the finished jobs (beds described from ``cache_dir``, default out/cache);
+    return its ``report.md``.
+
+    The report is built whole in a temporary sibling directory and swapped in only once every table, figure
+    and the Markdown are written (:func:`validation.staged.replace_directory`): a build that fails midway (a
+    full disk) leaves the previous report as it was, never a new ``results.csv`` beside an old ``report.md``."""
+    from ..staged import replace_directory
+
     out = Path(out)
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
-    rep = out / "report"
-    rep.mkdir(parents=True, exist_ok=True)
+    final = replace_directory(out / "report", lambda tmp: _write_report(out, cache_dir, tmp))
+    return final / "report.md"
+
+
+def _write_report(out: Path, cache_dir: Path, rep: Path) -> Path:
+    """Every file of the report of ``out`` into the (empty) directory ``rep``; the path of its report.md."""
     df = results_table(out)
     analysis = analyse(df, paired=paired_table(out, df))
     analysis["fluctuations"] = fluctuation_table(out, df)
@@ -1011,7 +1360,11 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
                   "κ = Z(R+r)²/(n·2√3 r²), which equals 1 in the paper's stated static limit.", "",
                   "## Paper claims, per bed size", ""]
         runs = bed_sizes(df).value_counts().to_dict()
-        lines += claims_lines(bed_claims(df, analysis), runs)
+        per_bed = bed_claims(df, analysis)
+        # the same verdict words as report.md, for a --json consumer or a before/after table
+        atomic_write_bytes(rep / "claims.json", json.dumps(
+            {bed: [c._asdict() for c in cs] for bed, cs in per_bed.items()}, indent=2, ensure_ascii=False).encode())
+        lines += claims_lines(per_bed, runs)
         lines += ["", "## What the paper states", ""] + paper_lines()
         lines += ["", "## What bed size costs", ""] + size_lines
         lines += ["", "## Cross-engine comparison", ""]
@@ -1023,6 +1376,11 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
         if adaptive:
             lines += ["", "## Adaptive run length", ""] + adaptive
         lines += ["", "## Fluctuations", ""] + fluctuation_lines(analysis["fluctuations"])
+        lines += ["", "## Normalisation", ""] + normalisation_lines(df)
+        lines += ["", "## Coordination around the intruder", ""] + coordination_lines(df)
+        steady = steady_state_lines(out)
+        if steady:
+            lines += ["", "## Steady state by travel", ""] + steady
         lines += ["", "## Runs", "", "| engine | bed | bed key | kernel | θ [°] | R [m] | v [m/s] | Fr | F̄ | n | Z | κ | F√(gR)/n [W] |"
                   " τ [samples] | converged | first / second half drag [N] | drifting | transient [s] (travel [m]) |"
                   " window [s] | wall s |",
@@ -1042,7 +1400,7 @@ def build_report(out: str | os.PathLike, cache_dir: str | os.PathLike | None = N
                   "tells them apart (equal hashes: the same grains bit for bit).", "",
                   "| bed key | θ [°] | R [m] | free grains | settled for [s] | KE per grain / "
                   "threshold [J] (met) | surface z [m] | intruder depth [m] | Z at end | settled scene |",
-                  "|---|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir)
+                  "|---|---|---|---|---|---|---|---|---|---|"] + bed_table(df, cache_dir, out)
         devs = sorted({d for d in df.get("deviations", pd.Series(dtype=str)).fillna("") if d})
         if devs:
             lines += ["", "## Contact-model deviations (closest realizable option)", ""] + [f"- {d}" for d in devs]

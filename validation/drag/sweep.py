@@ -6,6 +6,8 @@ Layout under ``out``::
     jobs/<job key>/                  one finished job: job.json, measurement.json, result/ (Result.save) and,
                                      with ``snapshot_interval`` > 0, particles/ (:func:`export_particles`)
     failed/<job key>.json            the last failure of a job: error text and the kept work directory
+    interrupted/<job key>.json       a job stopped mid-run (Ctrl-C, SIGTERM): the checkpoint a rerun resumes
+                                     from (reference engine); removed when the job finishes
     work/<job key>-<host>-<pid>-<n>/ one attempt's engine work directory (inputs, logs), removed after success
     checkpoints/<job key>/           the running job's last two checkpoints (engines that write them: the
                                      reference engine), kept across killed attempts, removed after success
@@ -47,7 +49,7 @@ from pathlib import Path
 from adapters.identity import EngineIdentity, cache_key
 from adapters.scene import ContactModel
 from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
-                         owner_tag, quarantine, read_sealed_json, remove_stale, seal)
+                         is_disk_fault, owner_tag, quarantine, read_sealed_json, remove_stale, seal)
 
 from .adaptive import RunTarget, TargetInterval, stopped_on_target
 from .bed import drag_scene, prepare_bed
@@ -150,18 +152,52 @@ def _bed_job(setup_dict: dict, cache_dir: str, checkpoints: str | None = None,
 
 def _worker_init() -> None:
     """In each pool worker: on SIGTERM (the sweep stopping, or this worker's parent dying — PR_SET_PDEATHSIG)
-    stop the engine process groups this worker started and exit at once."""
+    stop at once.  A reference-engine run stepping in this worker is asked to stop
+    (:func:`adapters.checkpoints.request_stop`): at its next step boundary (milliseconds to a second) it writes
+    its checkpoint and raises RunInterrupted, :func:`run_job` records the job as interrupted and
+    :func:`_in_worker` exits (a further SIGTERM meanwhile is ignored); otherwise (an external engine running)
+    the engine process groups this worker started are stopped and it exits now.  SIGINT is ignored: a Ctrl-C
+    reaches the whole process group, and the parent, which takes it, stops its workers this way.  The parent
+    kills a worker that is still alive :data:`STOP_GRACE` seconds after its SIGTERM."""
     import signal
 
     from adapters.base import die_with_parent, stop_live_engines
+    from adapters.checkpoints import request_stop, stop_pending
 
     def stop(signum, frame):
+        # a repeated SIGTERM (the pool's own clean-up terminates every worker once another one has exited)
+        # must not cut short the checkpoint of a run that is already stopping
+        if request_stop() or stop_pending():
+            return
         stop_live_engines()
         os._exit(128 + signum)
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle; it then stops us
     die_with_parent()
+
+
+#: seconds a stopping sweep gives its pool workers, after their SIGTERM, to checkpoint and exit before SIGKILL
+STOP_GRACE = 5.0
+
+
+def _in_worker(fn, *args):
+    """``fn(*args)`` in a pool worker; the worker exits (status 128 + SIGTERM) once ``fn`` ends on a stop
+    request (:func:`_worker_init`) instead of taking the next queued call of a sweep that is stopping."""
+    import signal
+
+    from adapters.base import stop_live_engines
+    from adapters.checkpoints import RunInterrupted, stop_requested
+
+    try:
+        return fn(*args)
+    except RunInterrupted:
+        stop_live_engines()
+        os._exit(128 + signal.SIGTERM)
+    finally:
+        if stop_requested():               # asked while the run was on its last steps: it finished, stop now
+            stop_live_engines()
+            os._exit(128 + signal.SIGTERM)
 
 
 class _Executor:
@@ -183,7 +219,7 @@ class _Executor:
         if self.client is not None:
             return self.client.submit(fn, *args, pure=False)
         if self.pool is not None:
-            return self.pool.submit(fn, *args)
+            return self.pool.submit(_in_worker, fn, *args)
         return _Lazy(fn, args)
 
     def as_completed(self, futures):
@@ -203,7 +239,9 @@ class _Executor:
 
     def stop(self, futures=()) -> None:
         """Cancel queued calls and stop running ones now: terminate the pool's workers (their SIGTERM handler
-        stops their engines), stop this process's own engines, close the scheduler connection."""
+        stops their engines, or checkpoints their reference-engine run: :func:`_worker_init`), SIGKILL those
+        still alive :data:`STOP_GRACE` seconds later, stop this process's own engines, close the scheduler
+        connection."""
         from adapters.base import stop_live_engines
 
         if self.client is not None:
@@ -214,9 +252,12 @@ class _Executor:
             self.pool.shutdown(wait=False, cancel_futures=True)
             for proc in processes:
                 proc.terminate()
+            deadline = time.monotonic() + STOP_GRACE
             for proc in processes:
-                proc.join(timeout=5)
+                proc.join(timeout=max(0.0, deadline - time.monotonic()))
+            for proc in processes:
                 if proc.is_alive():
+                    log.warning("worker %s did not stop within %g s of SIGTERM: killed", proc.pid, STOP_GRACE)
                     proc.kill()
                     proc.join(timeout=5)
         stop_live_engines()
@@ -282,8 +323,9 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
                 results.append(value)
                 if on_each is not None:
                     on_each(value)
-    except BaseException:
-        log.warning("%s: interrupted; cancelling queued jobs and stopping running engines", desc)
+    except BaseException as exc:
+        why = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"stopped by {type(exc).__name__}: {exc}"
+        log.warning("%s: %s; cancelling queued jobs and stopping running engines", desc, why)
         executor.stop(futures)
         raise
     executor.close()
@@ -407,6 +449,7 @@ def target_fields(engine: str, setup: DragSetup, result, m) -> dict:
 
 JOB_FILES = ("job.json", "measurement.json")
 CHECKPOINTS_DIR = "checkpoints"  #: under the sweep's output directory: one directory of checkpoints per job key
+INTERRUPTED_DIR = "interrupted"  #: under the sweep's output directory: the record of each job stopped mid-run
 PARTICLES_DIR = "particles"      #: a job's exported snapshots, inside its directory
 PARTICLES_PREFIX = "drag"        #: their file names: drag.pvd, drag_<step>.vtu, drag.dump
 
@@ -450,13 +493,16 @@ def checkpoint_options(engine: str, out: Path, key: str) -> dict:
 def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
     """Run one job (in any process); return its tidy row, or a failure record.
 
-    Never raises for a failed run (it is recorded in ``out/failed/<key>.json``); Ctrl-C and SIGTERM
-    propagate.  One process runs a given job at a time (a lock per key in ``out/locks``); a job another
+    Never raises for a failed run (it is recorded in ``out/failed/<key>.json``; a record the disk refuses is
+    one warning, the row still says why the job failed); Ctrl-C and SIGTERM propagate (the job is recorded in
+    ``out/interrupted/<key>.json``), and so does a write the disk refuses (``adapters.io.is_disk_fault``),
+    which stops the sweep.  One process runs a given job at a time (a lock per key in ``out/locks``); a job another
     sweep finished meanwhile is loaded, not rerun; a damaged finished job is moved aside and rerun.  A run
     killed before it finished resumes from the checkpoints in ``out/checkpoints/<key>``, which are removed
     once the job is kept (a failed run keeps them: a rerun with a longer ``--timeout`` goes on from there).
     """
-    from .bed import load_bed
+    from .bed import grain_radii, load_bed
+    from .coordination import run_coordination
 
     out, cache_dir = Path(out), Path(cache_dir)
     key = job_dict["key"]
@@ -486,7 +532,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             check_complete(result, scene)
             m = measure_run(result.timeseries, bed.intruder, t_start=setup.transient,
                             intruder_radius=setup.intruder_radius, speed=setup.speed,
-                            grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
+                            grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity,
+                            grain_radii=grain_radii(bed))
             row = {
                 "key": key, "engine": job_dict.get("label") or job_dict["engine"], "code": job_dict["engine"],
                 "realized_model": json.dumps(result.metadata.get("contact_model", {}), sort_keys=True),
@@ -502,6 +549,8 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
                 "source_fingerprint": (job_dict.get("identity") or {}).get("source_fingerprint", ""),
                 "bed_settled_by": bed.settled_by.describe() if bed.settled_by else "unrecorded",
                 **target_fields(job_dict["engine"], setup, result, m),
+                # Z in shells around the intruder and in the bulk at start, end (and over snapshots)
+                **run_coordination(scene, bed.intruder, result, setup.transient),
                 "restitution_map": setup.restitution_map, "drag_restitution": scene.materials[0].restitution,
                 "snapshot_interval": setup.snapshot_interval,
                 # relative to the sweep's output directory, so the row stays true when that directory moves
@@ -522,18 +571,52 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             shutil.rmtree(workdir, ignore_errors=True)
             shutil.rmtree(out / CHECKPOINTS_DIR / key, ignore_errors=True)    # the job is kept: not needed
             (out / "failed" / f"{key}.json").unlink(missing_ok=True)
+            (out / INTERRUPTED_DIR / f"{key}.json").unlink(missing_ok=True)
             return {**load_row(final, key), "status": "done"}
+        except KeyboardInterrupt as exc:        # Ctrl-C in this process, or a stop request (RunInterrupted)
+            checkpoint = getattr(exc, "checkpoint", None)
+            if checkpoint is None:      # a plain KeyboardInterrupt mid-run: the newest periodic one, if any
+                found = sorted((out / CHECKPOINTS_DIR / key).glob("step-*.npz"))   # zero-padded: by step
+                checkpoint = found[-1] if found else None
+            record = {"key": key, "status": "interrupted", "engine": job_dict["engine"],
+                      "checkpoint": str(checkpoint) if checkpoint is not None else "",
+                      "step": getattr(exc, "step", None), "workdir": str(workdir),
+                      "radius": setup.intruder_radius, "speed": setup.speed, "friction_angle": setup.friction_angle,
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            log.warning("job %s (%s R=%g v=%g θ=%g) interrupted%s; a rerun of the sweep %s", key,
+                        job_dict["engine"], setup.intruder_radius, setup.speed, setup.friction_angle,
+                        f" at step {record['step']}" if record["step"] is not None else "",
+                        f"resumes it from {checkpoint.name}" if checkpoint is not None else "runs it again")
+            _write_record(out / INTERRUPTED_DIR / f"{key}.json", record, key)
+            raise
         except Exception as exc:  # noqa: BLE001 - a failed job is recorded, the sweep goes on
+            if is_disk_fault(exc):      # the disk, not the job: every further job would fail the same way
+                log.warning("job %s: the disk refused a write (%s: %s); the sweep stops, a rerun goes on from "
+                            "the job's checkpoints, if any", key, exc.filename, exc.strerror)
+                raise
             text = f"{type(exc).__name__}: {exc}"
             record = {"key": key, "status": "failed", "engine": job_dict["engine"], "error": text,
                       "error_type": type(exc).__name__, "traceback": traceback.format_exc(),
                       "workdir": str(workdir), "radius": setup.intruder_radius, "speed": setup.speed,
                       "friction_angle": setup.friction_angle,
                       "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-            atomic_write_json(out / "failed" / f"{key}.json", seal(record, key))
             log.warning("job %s (%s R=%g v=%g θ=%g) failed: %s", key, job_dict["engine"], setup.intruder_radius,
                         setup.speed, setup.friction_angle, text.splitlines()[0])
+            _write_record(out / "failed" / f"{key}.json", record, key)
+            (out / INTERRUPTED_DIR / f"{key}.json").unlink(missing_ok=True)     # superseded by the failure
             return record
+
+
+def _write_record(path: Path, record: dict, key: str) -> bool:
+    """Write a job's sealed failure or interruption record; a disk fault (ENOSPC, EROFS, ...) is logged in one
+    line naming the path and skipped — the job's status travels on in its returned row, and the sweep goes on."""
+    try:
+        atomic_write_json(path, seal(record, key))
+        return True
+    except OSError as exc:
+        log.warning("job %s: its %s record %s could not be written (%s); the sweep goes on", key,
+                    record.get("status", ""), exc.filename or path, exc.strerror or exc)
+        return False
 
 
 def _in_cache(path: Path, cache_dir: Path) -> bool:
@@ -729,7 +812,10 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
     and a rerun goes on from there.
     """
+    from .store import refuse_store_as_out
+
     out = Path(out)
+    refuse_store_as_out(out)          # a results store takes jobs only through dragbench store add
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
     _Executor(workers, None)          # check the executor options before anything runs
     clean_leftovers(out)

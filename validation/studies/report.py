@@ -4,7 +4,6 @@ Everything is written atomically (temporary file + rename), so a reader never se
 """
 from __future__ import annotations
 
-import io
 import logging
 import math
 from pathlib import Path
@@ -12,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from adapters.io import write_figure
 from adapters.scene import atomic_write_bytes
 
 from .cost import TARGETS, cheapest
@@ -69,11 +69,8 @@ def pareto_plots(frame: pd.DataFrame, directory: Path) -> list[Path]:
         ax.set_title(f"{study}: {engine}", fontsize=9)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
+        path = write_figure(fig, directory / f"pareto_{study}_{engine}_{quantity}.png", format="png", dpi=110)
         plt.close(fig)
-        path = directory / f"pareto_{study}_{engine}_{quantity}.png"
-        atomic_write_bytes(path, buf.getvalue())
         paths.append(path)
     return paths
 
@@ -130,12 +127,20 @@ def cost_summary(frame: pd.DataFrame, study: str, command: str = "") -> str:
 
 
 def write_cost_report(frame: pd.DataFrame, study: str, out: Path, command: str = "") -> dict[str, Path]:
-    """cost_<study>.csv, the Pareto plots and the Markdown summary of one cost study in ``out``."""
+    """cost_<study>.csv, the Pareto plots and the Markdown summary of one cost study in ``out``, all built
+    in a temporary directory first and moved in together (:func:`validation.staged.commit_files`): a build
+    that fails midway (a full disk) leaves the previous report's files as they were."""
+    from ..staged import commit_files
+
     out = Path(out)
-    csv = write_table(frame, out / f"cost_{study}.csv")
-    plots = pareto_plots(frame, out / "plots")
-    md = out / f"cost_{study}.md"
-    atomic_write_bytes(md, cost_summary(frame, study, command).encode())
+
+    def build(tmp: Path) -> list[Path]:
+        csv = write_table(frame, tmp / f"cost_{study}.csv")
+        md = tmp / f"cost_{study}.md"
+        atomic_write_bytes(md, cost_summary(frame, study, command).encode())
+        return [csv, md, *pareto_plots(frame, tmp / "plots")]
+
+    csv, md, *plots = commit_files(out, build)
     return {"csv": csv, "summary": md, "plots": plots}
 
 

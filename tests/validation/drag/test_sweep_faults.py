@@ -168,6 +168,79 @@ def test_killing_the_sweep_leaves_no_orphaned_worker_or_engine(tiny_cache, tmp_p
     assert not survivors, f"orphans: {survivors}"
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return any(alive(int(p)) for p in os.listdir("/proc") if p.isdigit() and _pgid(int(p)) == pgid)
+
+
+def _pgid(pid: int) -> int:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return -1
+
+
+def test_ctrl_c_stops_a_pool_sweep_whose_workers_are_inside_reference_runs(tiny_cache, tmp_path):
+    """``dragbench drag --workers 2``, both workers stepping reference-engine runs (each has written a
+    checkpoint), SIGINT to the whole process group as a Ctrl-C sends it: the parent and both workers stop
+    within seconds, each run writes its checkpoint and is recorded as interrupted (not failed), the command
+    ends with one line and status 130, and a rerun resumes both runs from those checkpoints.  The command is
+    started with SIGINT ignored, as a shell without job control starts a background command."""
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "validation.cli", "drag", "--preset", "ci-tiny", "--engines", "reference",
+            "--radii", "0.05", "--speeds", "0.05,0.1", "--friction", "15", "--workers", "2",
+            "--cache", str(tiny_cache), "--out", str(out), "--no-report", "--checkpoint-every", "1",
+            "--set", "total_time=3"]                                   # minutes of work: never done in the test
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    ignore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)   # noqa: E731
+    proc = subprocess.Popen(argv, env=env, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True, preexec_fn=ignore_sigint)
+    try:
+        _interrupt_and_check(proc, argv, env, out)
+    finally:
+        if _group_alive(proc.pid):                                   # a failed check: leave nothing running
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+
+
+def _interrupt_and_check(proc, argv, env, out: Path) -> None:
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("checkpoints/*/step-*.npz"))) < 2 or \
+            len({p.parent for p in out.glob("checkpoints/*/step-*.npz")}) < 2:
+        assert proc.poll() is None, proc.communicate()[1].decode()
+        assert time.monotonic() < deadline, "the two runs never wrote a checkpoint"
+        time.sleep(0.1)
+    seen = {p.parent.name: int(p.name[5:-4]) for p in out.glob("checkpoints/*/step-*.npz")}
+    start = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    stopped = time.monotonic() - start
+    err = err.decode()
+    assert proc.returncode == 130, err
+    assert stopped < 15, f"took {stopped:.1f} s to stop"
+    assert err.strip().splitlines()[-1] == "dragbench drag: interrupted" and "Traceback" not in err, err
+    deadline = time.monotonic() + 10
+    while _group_alive(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _group_alive(proc.pid), "a worker outlived the sweep"
+    assert not (out / "failed").exists() and not list(out.glob("jobs/*/measurement.json"))
+    records = {p.stem: json.loads(p.read_text()) for p in (out / "interrupted").glob("*.json")}
+    assert sorted(records) == sorted(seen)
+    for key, record in records.items():
+        assert record["status"] == "interrupted" and record["step"] > seen[key]     # written at the stop
+        assert Path(record["checkpoint"]) == out / "checkpoints" / key / f"step-{record['step']:012d}.npz"
+        assert Path(record["checkpoint"]).exists()
+    # the rerun resumes both runs from those steps (a 1 s timeout ends it soon after)
+    again = subprocess.run(argv + ["--timeout", "1"], env=env, cwd=ROOT, capture_output=True, timeout=120)
+    text = again.stderr.decode()
+    for key, record in records.items():
+        assert f"resuming {key} from step {record['step']} of" in text, text
+    assert not list((out / "interrupted").glob("*.json"))            # superseded by the rerun's outcome
+
+
 # ------------------------------------------------------------------------------------------- cache
 @pytest.fixture
 def finished(tiny_cache, tmp_path):
@@ -334,3 +407,138 @@ def test_a_scene_error_in_a_worker_arrives_as_the_same_error(tmp_path):
     bad = [preset("ci-tiny").with_(friction_angle=90.0)]
     with pytest.raises(SceneError, match=r"^material.friction_angle = 90.0"):
         run_sweep(bad, ["reference"], tmp_path / "out", workers=1)
+
+
+# ------------------------------------------------------------------------------------------- disk faults
+def _disk_full(path) -> OSError:
+    import errno
+
+    return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+
+def test_a_failure_record_the_disk_refuses_never_masks_the_jobs_own_error(tiny_cache, tmp_path, monkeypatch,
+                                                                          caplog):
+    """The job fails (its timeout), then failed/<key>.json cannot be written: the sweep goes on and reports
+    the job's own error; the record's write is one warning naming its path."""
+    real = sweepmod.atomic_write_json
+
+    def write(path, obj):
+        if Path(path).parent.name == "failed":
+            raise _disk_full(path)
+        real(path, obj)
+
+    monkeypatch.setattr(sweepmod, "atomic_write_json", write)
+    out = tmp_path / "out"
+    with caplog.at_level("WARNING", logger="validation.drag.sweep"):
+        outcome = run_sweep(setups(2), ["reference"], out, workers=0, cache_dir=tiny_cache, timeout=1e-3)
+    assert [f["error_type"] for f in outcome.failed] == ["EngineTimeout"] * 2     # both jobs tried, own errors
+    refused = [r.getMessage() for r in caplog.records if "could not be written" in r.getMessage()]
+    assert len(refused) == 2 and all("No space left on device" in m and "the sweep goes on" in m for m in refused)
+    assert str(out / "failed" / f"{outcome.failed[0]['key']}.json") in refused[0]
+    assert not (out / "failed").exists() or not list((out / "failed").glob("*.json"))
+
+
+def test_a_checkpoint_the_disk_refuses_never_fails_the_job_or_the_sweep(tiny_cache, tmp_path, monkeypatch, caplog):
+    """Disk full at every checkpoint (``checkpoint_every`` below a sample): each is skipped with a warning and
+    both jobs are done, with the forces of a sweep that wrote no checkpoint."""
+    import adapters.checkpoints as ck
+
+    plain = run_sweep(setups(2), ["reference"], tmp_path / "plain", workers=0, cache_dir=tiny_cache)
+
+    def refuse(path, data):
+        raise _disk_full(path)
+
+    monkeypatch.setattr(ck, "atomic_write_bytes", refuse)
+    with caplog.at_level("WARNING", logger="adapters.checkpoints"):
+        outcome = run_sweep(setups(2), ["reference"], tmp_path / "out", workers=0, cache_dir=tiny_cache,
+                            checkpoint_every=1e-9)
+    assert outcome.failed == [] and len(outcome.rows) == 2
+    skipped = [r.getMessage() for r in caplog.records if "not written" in r.getMessage()]
+    assert skipped and all("No space left on device" in m and "the run goes on" in m for m in skipped)
+    assert {r["key"]: r["mean_force"] for r in outcome.rows} == {r["key"]: r["mean_force"] for r in plain.rows}
+
+
+def _files(directory: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(directory)): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def test_a_report_is_swapped_in_whole_and_a_planted_link_is_replaced(finished, tiny_cache, tmp_path, monkeypatch):
+    """Disk full while rebuilding the report (at its Fig. 4, after results.csv and Fig. 3 were written): the
+    old report stays whole and no temporary directory is left; a symlink planted at report/fig3_force_history.png
+    is then replaced by the figure, its target untouched."""
+    from validation.drag import report as reportmod
+
+    out, _ = finished
+    report = out / "report"
+    reportmod.build_report(out, tiny_cache)
+    (report / "results.csv").write_text("the old report's table\n")      # tell the old report from a new one
+    before = _files(report)
+    real = reportmod.write_figure
+
+    def figure(fig, path, **options):
+        if Path(path).name == "fig4_force_frictional.png":
+            raise _disk_full(path)
+        return real(fig, path, **options)
+
+    monkeypatch.setattr(reportmod, "write_figure", figure)
+    with pytest.raises(OSError, match="No space left on device") as info:
+        reportmod.build_report(out, tiny_cache)
+    assert info.value.filename == str(report / "fig4_force_frictional.png")
+    assert _files(report) == before                                     # never a new csv beside an old report.md
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".report.")]
+    monkeypatch.undo()
+
+    precious = tmp_path / "precious.txt"
+    precious.write_text("precious\n")
+    (report / "fig3_force_history.png").unlink()
+    (report / "fig3_force_history.png").symlink_to(precious)
+    reportmod.build_report(out, tiny_cache)
+    fig3 = report / "fig3_force_history.png"
+    assert not fig3.is_symlink() and fig3.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert precious.read_text() == "precious\n"
+    assert (report / "results.csv").read_text() != "the old report's table\n"
+
+
+def test_a_full_disk_in_a_command_is_one_line_naming_the_path(finished, tiny_cache, monkeypatch, capsys):
+    """ENOSPC from fsync (which names no file), while ``dragbench report`` writes: exit status 5 and one line
+    naming the report's file, no traceback."""
+    import errno
+
+    from validation.cli import main
+
+    out, _ = finished
+
+    def fsync(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    assert main(["report", str(out), "--cache", str(tiny_cache)]) == 5
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"dragbench report: error: {out / 'report' / 'results.csv'}: No space left on device (ENOSPC)"]
+    assert not (out / "report").exists()
+
+
+def test_a_read_only_output_stops_the_sweep_with_one_line_naming_the_path(tiny_cache, tmp_path, monkeypatch,
+                                                                           capsys):
+    """EROFS when the first job is stored: the sweep stops there (every further job would be refused the
+    same way) with exit status 5 and one line naming the file; the job is not recorded as failed."""
+    import errno
+
+    from validation.cli import main
+
+    real = sweepmod.atomic_write_json
+
+    def write(path, obj):
+        if Path(path).name == "job.json":
+            raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path))
+        real(path, obj)
+
+    monkeypatch.setattr(sweepmod, "atomic_write_json", write)
+    out = tmp_path / "out"
+    code = main(["drag", "--preset", "ci-tiny", "--engines", "reference", "--radii", "0.05", "--speeds", "0.5,1.0",
+                 "--friction", "15", "--workers", "0", "--cache", str(tiny_cache), "--out", str(out), "--no-report"])
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if "dragbench drag:" in line]
+    assert code == 5, err
+    assert len(err) == 1 and err[0].startswith(f"dragbench drag: error: {out / 'jobs'}") and \
+        err[0].endswith("job.json: Read-only file system (EROFS)"), err
+    assert not (out / "failed").exists() and not list((out / "jobs").glob("*/job.json"))
