@@ -12,16 +12,19 @@ Presets
 ``paper``
     The paper's set-up: 2 × 2 m box, bed about 1.3 m deep (≈ 50 000 grains), intruder centred 0.6 m above
     the base and 0.7 m below the free surface, Δt = 1e-5 s, 1 s of transient then averaging for 9 s;
-    the transient lasts longer where the intruder needs more than 1 s to travel 4 grain diameters (0.2 m).
+    the transient lasts longer where the intruder needs more than 1 s to travel 25 grain diameters (1.25 m,
+    measured: see *Transient by travel* below).
     At ≈ 5e6 particle-steps/s one run is ≈ 3 h on this machine (see validation/drag/README.md).
 ``paper-half``
     The paper's bed at a quarter of its area: 1 × 1 m box, the paper's full depth (intruder 0.6 m above the
-    base and 0.7 m below the surface, ≈ 11 300 free grains) and run times (1 s transient, or the time to travel 4
-    grain diameters, then averaging to 10 s; the intruder cycles through the periodic box as in the paper).
+    base and 0.7 m below the surface, ≈ 11 300 free grains) and run times (1 s transient, or the time to travel 5
+    grain diameters (1.25 m, as ``paper``), then averaging for 9 s; the intruder cycles through the periodic box
+    as in the paper).
     The middle bed of the finite-size study (``dragbench cost --study drag-size``): between ``paper-mini``
     and ``paper`` in area, at the paper's overburden.
 ``paper-small``
-    The paper's depth and run times in a 0.6 × 0.6 m box (≈ 4 200 free grains): the smallest square box
+    The paper's depth and run times (transient as ``paper``) in a 0.6 × 0.6 m box
+    (≈ 4 200 free grains): the smallest square box
     that still gives R = 0.1 m (the paper's main intruder) its periodic clearance of 2R + 4 grain diameters.
     With ``paper-half`` and ``paper`` it is the finite-size study's row of beds that differ only in lateral
     size (same overburden, same intruder), so a change of drag between them is the box, not the depth.
@@ -42,6 +45,36 @@ Presets
     travel rule (1 cm of travel), because this preset compares engines on one trajectory, and pairing is
     sharpest before the engines' trajectories decorrelate (≈ 0.15 s), not in a steady state; its drag job also
     runs 8 paired branches (validation/drag/branches.py, ``PRESET_BRANCHES``) for steady-state verdicts.
+
+Transient by travel (measured)
+------------------------------
+The averaging window starts where the pooled running drag stops changing, read off the stored paper-scale
+runs of ``results/campaign/`` (reference engine): each run's drag binned by travel v·t into 0.25 m bins
+(2.5 R at R = 0.1 m; 8–60 autocorrelation times τ of the stored runs), divided by the mean of its later
+half of bins, pooled bin by bin
+(:func:`validation.drag.statistics.pool_bins`) and read by :func:`validation.drag.statistics.steady_start`
+(no slope left and the first two bins agreeing with the rest, 95 %); in brackets the rule's 95 % bootstrap
+interval (:func:`validation.drag.statistics.steady_start_interval`):
+
+============  =====  ======  ==================================  ==============================
+preset        θ [°]  runs    steady from [m]                     preset transient (travel)
+============  =====  ======  ==================================  ==============================
+paper         0      14      1.25 (0.0 – 1.5)                    25 grain diameters = 1.25 m
+paper         15     8       0.75 (0.25 – 2.25)                  (the larger of the two θ)
+paper-half    15     5       0.25 (0.0 – 1.75)                   as ``paper`` (one row of beds)
+paper-small   15     3       0.25 (0.25 – 1.25)                  as ``paper`` (one row of beds)
+paper-mini    15     3       not measurable: records ≤ 1 m       4 grain diameters = 0.2 m (kept)
+============  =====  ======  ==================================  ==============================
+
+``paper-half`` and ``paper-small`` are steady sooner, but the three beds of the finite-size row keep one
+transient and one window (same run times: a change of drag between them is the box, not the window), so
+they take the largest measured start.  All measured beds hold R = 0.1 m, so the data cannot say whether
+the transient scales with R; it is kept as a travel in grain diameters (max(k · 2r̄, R)).  In the paper bed
+the first 0.25 m sit 11 % low and the next 0.5 m 3 % low (θ = 15°); at θ = 0° the record dips 3 % at
+0.25–0.5 m and overshoots 2 % at 1.0–1.25 m; the smaller boxes' first bin is off by 7–14 %, the rest flat
+within their errors (±2–4 %).  The table is the output of ``dragbench report --store results/campaign``
+(section *Steady state by travel*, validation/drag/report.py ``steady_state_lines``); the bootstrap
+intervals are percentiles of 400 draws.
 """
 from __future__ import annotations
 
@@ -202,6 +235,12 @@ class DragSetup:
             out[f.name] = v.to_dict() if hasattr(v, "to_dict") else dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
         return out
 
+    def __post_init__(self):
+        # checked where it is built: the name labels results and derived scene names (adapters.scene.check_name)
+        from adapters.scene import check_name
+
+        check_name("name", self.name)
+
     def validate(self) -> "DragSetup":
         """Raise ValueError (one line: field, value, what is allowed) for an unusable set-up."""
         positive = ("box_x", "box_y", "intruder_height", "intruder_depth", "grain_radius", "density",
@@ -298,9 +337,10 @@ class DragSetup:
 DENSEST_PACKING = math.pi / math.sqrt(18.0)
 
 PRESETS: dict[str, DragSetup] = {
-    "paper": DragSetup(name="paper", transient_diameters=4.0),
-    "paper-half": DragSetup(name="paper-half", box_x=1.0, box_y=1.0, transient_diameters=4.0),
-    "paper-small": DragSetup(name="paper-small", box_x=0.6, box_y=0.6, transient_diameters=4.0),
+    # transients by travel measured on the stored runs (module docstring, *Transient by travel*)
+    "paper": DragSetup(name="paper", transient_diameters=25.0),
+    "paper-half": DragSetup(name="paper-half", box_x=1.0, box_y=1.0, transient_diameters=25.0),
+    "paper-small": DragSetup(name="paper-small", box_x=0.6, box_y=0.6, transient_diameters=25.0),
     "paper-mini": DragSetup(
         name="paper-mini", box_x=1.0, box_y=0.5, intruder_height=0.3, intruder_depth=0.35,
         intruder_radius=0.075, settle_time=0.2, transient_diameters=4.0, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,

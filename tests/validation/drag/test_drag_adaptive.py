@@ -1,11 +1,13 @@
 """The adaptive stop condition on synthetic drag rows with a known mean and correlation."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from validation.drag.adaptive import TargetInterval
+from validation.drag.adaptive import TargetInterval, stop_count, target_met
+from validation.drag.statistics import estimate_mean
 
 
 def rows_from(drag, dt=1e-3, intruder=3):
@@ -35,9 +37,10 @@ def test_stops_once_the_half_width_is_below_the_target_and_not_before():
     est = cond.last
     assert est.converged and est.ci95 < 0.03 * est.mean
     assert abs(est.mean - 200) < 3 * est.ci95
-    # one check earlier the target was not met
-    earlier = TargetInterval(3, t_start=0.5, target=0.03, cadence=200)
-    assert earlier(rows[:k - 200]) == "" and not (earlier.last.converged and earlier.last.ci95 < 0.03 * earlier.last.mean)
+    # the target held at this check and at the one before; one check earlier it had not held twice
+    assert cond.met(rows, k)[0] and cond.met(rows, k - 200)[0]
+    assert not (cond.met(rows, k - 200)[0] and cond.met(rows, k - 400)[0])
+    assert k == stop_count(drag[500:], 0.03, 200, transient=500)   # the array form stops at the same sample
 
 
 def test_a_tighter_target_runs_longer_and_transient_samples_are_ignored():
@@ -52,7 +55,9 @@ def test_checks_only_at_the_cadence_and_refuses_bad_targets():
     cond = TargetInterval(3, 0.0, 0.5, cadence=100, min_samples=8)
     rows = rows_from(np.full(99, 10.0))
     assert cond(rows) == "" and cond.last is None          # 99 samples: no check yet
-    assert cond(rows_from(np.full(100, 10.0))).startswith("target interval reached")
+    assert cond(rows_from(np.full(100, 10.0))) == ""       # met at the first check: not yet twice
+    assert cond.last is not None and cond.met(rows_from(np.full(100, 10.0)), 100)[0]
+    assert cond(rows_from(np.full(200, 10.0))).startswith("target interval reached")
     with pytest.raises(ValueError, match="target = 0"):
         TargetInterval(3, 0.0, 0.0)
 
@@ -99,7 +104,10 @@ def test_run_target_checks_the_samples_the_engine_passes_at_its_cadence():
     rows = [{"time": (k + 1) * 1e-3, "fx_3": -100.0 + rng.normal()} for k in range(400)]
     stop = RunTarget(TargetInterval(3, 0.0, 0.01, cadence=100))
     assert stop(None, rows[:99]) == ""                     # before the first check: no work, no stop
-    assert stop(None, rows[:100]).startswith(TARGET_REASON)   # white noise, σ/√100 ≪ 1 % of 100 N
+    assert stop(None, rows[:100]) == ""                    # white noise, σ/√100 ≪ 1 % of 100 N: met once …
+    assert stop(None, rows[:200]).startswith(TARGET_REASON)   # … and at the next check: stop
+    fresh = RunTarget(TargetInterval(3, 0.0, 0.01, cadence=100))
+    assert fresh(None, rows[:200]).startswith(TARGET_REASON)  # a resumed run recomputes the check before
     strict = RunTarget(TargetInterval(3, 0.0, 1e-5, cadence=100))
     assert strict(None, rows) == ""                        # 1e-5 of the mean is out of reach
 
@@ -132,9 +140,9 @@ def test_a_reference_run_stops_at_the_target_and_the_sweep_keeps_it(tiny_cache, 
     drag = -ts[f"fx_{row['intruder']}"].to_numpy()[ts["time"].to_numpy() > setup.transient]
     est = estimate_mean(drag)
     assert est.mean == pytest.approx(row["mean_force"]) and est.ci95 == pytest.approx(row["mean_force_ci"])
-    # one check earlier the target was not met (the run did not stop late)
-    earlier = estimate_mean(drag[:-40])
-    assert not (earlier.converged and earlier.ci95 < 0.8 * abs(earlier.mean))
+    # the target held at the last two checks, and not at both of the two before (the run did not stop late)
+    assert target_met(drag, 0.8)[0] and target_met(drag[:-40], 0.8)[0]
+    assert not (target_met(drag[:-40], 0.8)[0] and target_met(drag[:-80], 0.8)[0])
     text = build_report(tmp_path, tiny_cache).read_text()
     assert "## Adaptive run length" in text and "reference-only" in text
 
@@ -154,3 +162,64 @@ def test_cli_target_flag_reaches_every_setup_and_the_json():
     assert summary["target_applied"] is False and summary["achieved_ci"] == 0.1
     assert "reference-only" in drag_cli.target_note(row)
     json.dumps(summary, allow_nan=False)
+
+
+# ------------------------------------------------- a stop that does not pick its luck: coverage at stop time
+def ar_batch(coeffs, n, reps, seed, burn=500):
+    """``reps`` AR(p) series x_t = Σ φ_k x_{t−k} + ε_t, ε ~ N(0, 1), true mean 0 (started ``burn`` samples early)."""
+    e = np.random.default_rng(seed).standard_normal((reps, n + burn))
+    return lfilter([1.0], np.r_[1.0, -np.asarray(coeffs)], e, axis=1)[:, burn:]
+
+
+def block_bootstrap(x, n, reps, seed, block):
+    """Circular block-bootstrap surrogates of ``x`` (Politis & Romano 1992): ``reps`` series of ``n`` samples
+    made of blocks of ``block`` consecutive samples from uniform random starts; their true mean is mean(x)."""
+    starts = np.random.default_rng(seed).integers(0, len(x), (reps, -(-n // block)))
+    idx = (starts[:, :, None] + np.arange(block)) % len(x)
+    return x[idx].reshape(reps, -1)[:, :n]
+
+
+def at_stop(series, mean, target, cadence):
+    """(coverage, mean bias in standard errors, runs stopped) of the interval a run reports when the adaptive
+    rule stops it: the fixed-length estimate (estimate_mean over the whole window, as measure_run reports)."""
+    covered, z = [], []
+    for x in series:
+        count = stop_count(x, target, cadence)
+        if count is None:
+            continue
+        est = estimate_mean(x[:count])
+        covered.append(abs(est.mean - mean) <= est.ci95)
+        z.append((est.mean - mean) / est.stderr)
+    return float(np.mean(covered)), float(np.mean(z)), len(z)
+
+
+STORED = Path(__file__).parent / "data" / "drag_paper_t15_fr05.csv"     # provenance in its header
+
+
+@pytest.mark.parametrize("coeffs, target, cadence", [((0.8,), 0.06, 50), ((0.5, 0.3), 0.08, 50)],
+                         ids=["AR1", "AR2"])
+def test_the_interval_at_stop_time_covers_on_autoregressive_series(coeffs, target, cadence):
+    # stops fall at ≈ 40–60 τ, just past the 30 τ convergence floor, where picking a lucky σ would show
+    cov, bias, stopped = at_stop(10.0 + ar_batch(coeffs, 4000, 600, seed=len(coeffs)), 10.0, target, cadence)
+    assert stopped >= 590
+    assert cov >= 0.95
+    assert abs(bias) <= 0.1
+
+
+@pytest.mark.parametrize("target", [0.025, 0.035])
+def test_the_interval_at_stop_time_covers_on_surrogates_of_a_stored_run(target):
+    x = np.loadtxt(STORED)
+    assert len(x) == 1025
+    cov, bias, stopped = at_stop(block_bootstrap(x, 3000, 400, seed=4, block=64), float(x.mean()), target, 50)
+    assert stopped >= 390
+    assert cov >= 0.95
+    assert abs(bias) <= 0.1
+
+
+def test_one_lucky_check_does_not_stop_a_run():
+    # the target holds at exactly one check (a low-scatter stretch), not at the next: no stop there
+    rng = np.random.default_rng(3)
+    noisy, calm = 100 + 30 * rng.standard_normal(200), 100 + 0.3 * rng.standard_normal(100)
+    drag = np.concatenate([calm, noisy, noisy])
+    assert target_met(drag[:100], 0.01)[0] and not target_met(drag[:200], 0.01)[0]
+    assert stop_count(drag, 0.01, 100) != 100

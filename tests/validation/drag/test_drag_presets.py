@@ -102,10 +102,18 @@ def test_transient_lasts_until_the_intruder_has_travelled_several_grain_diameter
 
 
 def test_paper_keeps_its_one_second_where_that_is_longer():
-    p = preset("paper")                                # v = 1 m/s: 0.2 m of travel takes 0.2 s < 1 s
+    p = preset("paper", speed=2.0)                     # 1.25 m of travel takes 0.625 s < 1 s
     assert p.transient == 1.0
     slow = preset("paper", speed=0.1)
-    assert slow.transient == pytest.approx(0.2 / 0.1)
+    assert slow.transient == pytest.approx(1.25 / 0.1)
+
+
+def test_paper_depth_beds_share_the_transient_measured_on_the_store():
+    # 1.25 m: where the pooled stored paper runs stop changing (presets module docstring, *Transient by travel*)
+    for name in ("paper", "paper-half", "paper-small"):
+        assert preset(name).transient_travel == pytest.approx(1.25)
+        assert preset(name).transient == pytest.approx(1.25)          # v = 1 m/s
+    assert preset("paper-mini").transient_travel == pytest.approx(0.2)   # its records are too short to measure
 
 
 def test_transient_rule_off_and_bad_values():

@@ -119,3 +119,57 @@ def test_series_far_shorter_than_their_correlation_are_flagged():
     for n in (60, 2000):
         for x in (np.arange(n, dtype=float), np.sin(np.arange(n) / n * 3.0)):
             assert estimate_mean(x).unconverged
+
+
+# ------------------------------------------------- the interval rule itself: dof, t half-width, the wider wins
+def test_blocking_dof_is_blocks_minus_one_and_its_half_width_is_that_t():
+    from scipy import stats
+
+    from validation.drag.statistics import block_average
+    for seed in range(5):
+        x = ar1_batch(0.8, 3000 + 217 * seed, 1, seed=seed)[0]
+        b = block_average(x)
+        assert b.dof == b.blocks - 1 and b.blocks >= 8
+        assert b.ci95 == pytest.approx(stats.t.ppf(0.975, b.blocks - 1) * b.stderr, rel=1e-12)
+        e = estimate_mean(x)
+        if e.method == "blocking":
+            assert e.dof == b.blocks - 1 and e.ci95 == pytest.approx(b.ci95, rel=1e-12)
+
+
+def test_blocking_takes_the_largest_error_over_the_plateau_levels():
+    # the error is the maximum over the eligible levels at or above the first one passing Lee et al.'s rule
+    from validation.drag.statistics import block_average, block_levels
+    for seed in range(10):
+        x = ar1_batch(0.9, 4096, 1, seed=20 + seed)[0]
+        b = block_average(x)
+        levels = [lv for lv in block_levels(x) if lv[1] >= 8]
+        n, s1 = len(x), levels[0][2]
+        first = next(i for i, lv in enumerate(levels) if lv[0] ** 3 > 2 * n * (lv[2] / s1) ** 4)
+        assert b.converged and b.stderr == max(lv[2] for lv in levels[first:])
+        assert b.stderr >= levels[first][2]
+
+
+def test_the_reported_interval_is_the_wider_of_blocking_and_sokal_and_each_wins_somewhere():
+    from validation.drag.statistics import block_average
+    winners = set()
+    for seed in range(60):
+        x = ar1_batch(0.7, 1500, 1, seed=100 + seed)[0]
+        e = estimate_mean(x)
+        blk = block_average(x).ci95
+        tau, window = integrated_time(x)
+        sokal = t_halfwidth(math.sqrt(tau * np.var(x, ddof=1) / len(x)), max(len(x) / (2 * window + 1), 1))
+        assert e.ci95 == pytest.approx(max(blk, sokal), rel=1e-12)
+        assert e.method == ("blocking" if blk >= sokal else "autocorrelation")
+        winners.add(e.method)
+    assert winners == {"blocking", "autocorrelation"}
+
+
+def test_integrated_time_undoes_the_mean_subtraction_bias():
+    phi = 0.9
+    batch = ar1_batch(phi, 600, 300, seed=11)               # 32 τ: the bias (2M + 1)/N is ≈ 20 %
+    raw = np.array([integrated_time(x, bias_corrected=False) for x in batch])
+    fixed = np.array([integrated_time(x)[0] for x in batch])
+    assert fixed == pytest.approx(raw[:, 0] / (1 - (2 * raw[:, 1] + 1) / 600), rel=1e-12)
+    true = ar1_tau(phi)                                     # τ̂ is right-skewed: compare medians
+    assert np.median(raw[:, 0]) < 0.75 * true                # without the correction: ≈ 30 % low
+    assert np.median(fixed) == pytest.approx(true, rel=0.1)
