@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import EngineError, EngineTimeout, EngineUnavailable
 from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
+from .io import fresh_workdir, open_nofollow
 from .progress import LogProgress, follow_log
 from .result import Result
 from .scene import Scene
@@ -202,7 +203,8 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     logfile = workdir / log_name
     start = time.perf_counter()
     full_env = {**os.environ, **(env or {})}
-    with open(logfile, "w") as fh, _HeldSignals() as held:
+    # never through a symlink planted at the log's name (adapters.io.open_nofollow)
+    with open_nofollow(logfile) as fh, _HeldSignals() as held:
         try:
             proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
                                     stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=die_with_parent)
@@ -385,7 +387,8 @@ class Engine(abc.ABC):
         """Parse the engine's outputs into a Result; raise EngineError for an unfinished run."""
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
-        """Run ``scene`` in ``workdir`` (created; inputs, log and outputs stay there) and return its Result.
+        """Run ``scene`` in ``workdir`` (created, or emptied: :func:`adapters.io.fresh_workdir`; inputs, log and
+        outputs stay there) and return its Result.
 
         Raises EngineUnavailable (binary missing), UnrealizableOption or SceneNotSupported (before running),
         EngineTimeout, EngineDiverged or EngineError (a failed run; its inputs and log are kept)."""
@@ -394,8 +397,10 @@ class Engine(abc.ABC):
             raise EngineUnavailable(f"{self.name} is not available: {info.reason}")
         self.check(scene)
         self.check_memory(scene)
-        workdir = Path(workdir)
-        workdir.mkdir(parents=True, exist_ok=True)
+        # a fresh directory: what a previous run (a reused --out) or anyone else left there is removed, never
+        # following a symlink; a checkpoint directory inside it is kept (adapters.io.fresh_workdir)
+        checkpoints = getattr(self, "checkpoint_dir", None)
+        workdir = fresh_workdir(workdir, keep=[checkpoints] if checkpoints is not None else [])
         scene.save(workdir / "scene")
         files = self.write_input(scene, workdir)
         log.info("%s: running %s (%d particles, %d steps) in %s", self.name, scene.name,

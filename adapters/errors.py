@@ -44,6 +44,19 @@ class EngineDiverged(EngineError):
     (kinetic-energy growth, overlaps beyond a fraction of a radius, lost atoms) stopped it."""
 
 
+class GrainsLeftDomain(EngineError):
+    """Free grains left the domain through a face that is neither periodic nor closed by a plane, and
+    fell on beyond it (the reference engine's kinetic-energy check, which would otherwise read the fall as a
+    blow-up; LAMMPS and LIGGGHTS stop on the same scene with "Lost atoms").  The scene, not the numerics, is
+    at fault: close the face or make the axis periodic."""
+
+
+class EngineInputMismatch(EngineError):
+    """The engine's log shows it set up something other than the scene it was given: a triclinic (tilted) box,
+    or box bounds that differ from the scene's domain (e.g. a data file whose header was altered).  The run
+    is refused, never returned as a Result; its inputs and log are kept."""
+
+
 class UnrealizableOption(ValueError):
     """The engine cannot realize a scene option exactly (and closest-option fallback was not requested)."""
 

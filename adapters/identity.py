@@ -15,7 +15,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["EngineIdentity", "cache_key", "source_fingerprint", "COMMON_SOURCES", "ADAPTERS_DIR"]
+__all__ = ["EngineIdentity", "cache_key", "is_cache_key", "source_fingerprint", "COMMON_SOURCES", "ADAPTERS_DIR"]
 
 ADAPTERS_DIR = Path(__file__).resolve().parent
 #: adapter modules every engine's results pass through (scene contract, run template, result I/O, policy)
@@ -112,3 +112,10 @@ def cache_key(kind: str, identity: EngineIdentity | None, **parts) -> str:
     payload = {"kind": kind, "identity": identity.to_dict() if identity else None, "parts": parts}
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=_default)
     return hashlib.sha256(text.encode()).hexdigest()[:KEY_DIGITS]
+
+
+def is_cache_key(text) -> bool:
+    """Whether ``text`` is a key as :func:`cache_key` makes them: exactly KEY_DIGITS lowercase hexadecimal
+    digits.  A key read back from a file names a directory (``jobs/<key>``, ``beds/<key>``), so anything
+    else — ``"../../x"``, a slash, an empty string — must be refused before it is joined to a path."""
+    return isinstance(text, str) and len(text) == KEY_DIGITS and all(c in "0123456789abcdef" for c in text)

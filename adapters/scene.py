@@ -17,6 +17,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -28,10 +29,17 @@ from .io import atomic_write_bytes  # noqa: F401
 
 __all__ = [
     "SceneError", "Material", "ContactModel", "Plane", "Domain", "Particles", "Recording", "Scene",
-    "Effect", "Role", "pwave_time_step", "rayleigh_time_step", "near_pairs",
+    "Effect", "Role", "pwave_time_step", "rayleigh_time_step", "near_pairs", "NAME_CHARS", "NAME_MAX",
+    "check_name", "as_name",
 ]
 
 SCENE_FORMAT_VERSION = 1
+
+#: the most steps (duration / dt) a scene may ask for unless ``allow_long_run``: 10⁹ steps take the reference
+#: engine about 20 minutes for a 2-grain scene (~1 µs a step) and days for the 5 000-grain benchmark bed
+#: (6.5e6 particle-steps/s, README "Benchmarks"), 10³ times a paper-scale drag run's 10⁶ steps; a count above it
+#: is almost surely a mistyped dt (dt = 1e-300 asks for 10²⁹⁷ steps), refused before anything runs
+MAX_STEPS = 10**9
 
 
 class SceneError(ValueError):
@@ -71,6 +79,33 @@ class Effect(str, enum.Enum):
     KINEMATIC = "kinematic"
 
 
+#: the characters a name (Scene, Material, DragSetup) may hold, and its length: a name is a label for people,
+#: logs and file listings; it never reaches an engine's input files (adapters/lammps_family/inputs.py writes a
+#: constant data-file title, adapters/yade/params.py fixed material labels)
+NAME_CHARS = "A-Za-z0-9 _.+-"
+NAME_MAX = 64
+_NAME = re.compile(f"[{NAME_CHARS}]{{1,{NAME_MAX}}}")
+_NOT_NAME_CHAR = re.compile(f"[^{NAME_CHARS}]")
+
+
+def check_name(field_name: str, value) -> str:
+    """``value`` if it is a name: a string of 1–NAME_MAX characters from ``[A-Za-z0-9 _.+-]``; else a one-line
+    SceneError naming ``field_name`` (no newline, quote, ``#``, ``$`` or other character an engine input or a
+    shell could read as syntax)."""
+    if not isinstance(value, str) or _NAME.fullmatch(value) is None:
+        raise SceneError(field_name, value, f"must be 1-{NAME_MAX} characters from [{NAME_CHARS}]")
+    return value
+
+
+def as_name(text: str, suffix: str = "") -> str:
+    """A valid name (:func:`check_name`) made from other text, for names the project derives (a file's stem, a
+    case label, a set-up's name plus a suffix): each character outside ``[A-Za-z0-9 _.+-]`` becomes ``_`` and
+    ``text`` is cut so that ``text + suffix`` holds at most NAME_MAX characters (``suffix`` kept whole)."""
+    suffix = _NOT_NAME_CHAR.sub("_", str(suffix))[:NAME_MAX - 1]
+    head = _NOT_NAME_CHAR.sub("_", str(text))[:NAME_MAX - len(suffix)]
+    return check_name("name", head + suffix or "_")
+
+
 def _finite(name: str, value: float) -> float:
     try:
         value = float(value)
@@ -108,6 +143,7 @@ class Material:
     name: str = "grain"
 
     def __post_init__(self):
+        check_name("material.name", self.name)
         _positive("material.young", self.young)
         nu = _finite("material.poisson", self.poisson)
         if not -1.0 < nu < 0.5:
@@ -468,8 +504,10 @@ class Scene:
     allow_unstable_dt: bool = False              #: permit dt above the p-wave bound (for stability studies)
     max_initial_overlap: float = 0.01            #: largest initial overlap allowed, as a fraction of the smaller radius
     name: str = "scene"
+    allow_long_run: bool = False                 #: permit more than MAX_STEPS steps (duration / dt)
 
     def __post_init__(self):
+        check_name("name", self.name)
         mats = tuple(self.materials) if not isinstance(self.materials, Material) else (self.materials,)
         if not mats or not all(isinstance(m, Material) for m in mats):
             raise SceneError("materials", self.materials, "must be a non-empty sequence of Material")
@@ -480,6 +518,7 @@ class Scene:
         _positive("duration", self.duration)
         if self.duration < self.dt:
             raise SceneError("duration", self.duration, f"must be at least one time step (dt = {self.dt})")
+        self._check_steps()
         tol = _finite("max_initial_overlap", self.max_initial_overlap)
         if not 0 <= tol < 1:
             raise SceneError("max_initial_overlap", tol, "allowed range is [0, 1) (fraction of the smaller radius)")
@@ -538,6 +577,20 @@ class Scene:
             if overlap[i] > self.max_initial_overlap:
                 raise SceneError(f"particles.positions[{i}]", f"overlap {overlap[i]:.4g} r with planes[{k}]",
                                  f"initial overlaps must not exceed max_initial_overlap = {self.max_initial_overlap} r")
+
+    def _check_steps(self):
+        """duration / dt at most MAX_STEPS steps unless ``allow_long_run``, and a snapshot interval, when
+        given, of at least dt/2 (it is rounded to whole steps: below dt/2 it would round to no snapshots)."""
+        if not isinstance(self.allow_long_run, bool):
+            raise SceneError("allow_long_run", self.allow_long_run, "must be true or false")
+        steps = self.duration / self.dt
+        if steps > MAX_STEPS and not self.allow_long_run:
+            raise SceneError("dt", self.dt, f"duration {self.duration:.6g} s / dt = {steps:.3g} steps exceeds the "
+                             f"cap of {MAX_STEPS:.0e} steps per run (set allow_long_run=True to run it anyway)")
+        snap = _finite("recording.snapshot_interval", self.recording.snapshot_interval)
+        if 0 < snap < 0.5 * self.dt:
+            raise SceneError("recording.snapshot_interval", snap, f"must be 0 (none) or at least dt/2 = "
+                             f"{0.5 * self.dt:.6g} s (it is rounded to whole time steps)")
 
     def _check_time_step(self):
         bound = self.stability_time_step
@@ -627,6 +680,8 @@ class Scene:
             "allow_unstable_dt": self.allow_unstable_dt,
             "max_initial_overlap": self.max_initial_overlap,
             "particle_count": self.particles.count,
+            # written only when set, so that the content hash of every other scene stays what it was
+            **({"allow_long_run": True} if self.allow_long_run else {}),
         }
 
     def particle_arrays(self) -> dict[str, np.ndarray]:

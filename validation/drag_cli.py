@@ -186,6 +186,7 @@ def realized_models(rows: list[dict], setup) -> dict[str, dict]:
 def run_branch_studies(setups, engines, args, rows, out) -> int:
     """Paired branches (validation/drag/branches.py) for every set-up; returns the number that failed."""
     from .drag.branches import branch_study
+    from .drag.report import branch_verdict
 
     plan = branch_plan(args, setups)
     if plan is None:
@@ -204,7 +205,7 @@ def run_branch_studies(setups, engines, args, rows, out) -> int:
         if study is not None and not args.json:
             for c in study["comparisons"]:
                 print(f"branches  {c['engine']} / {c['reference']} ({c['comparison']}): ratio {c['ratio']:.5g} ± "
-                      f"{c['ratio_ci']:.2g} over {c['branches']} branches: {c['verdict']}")
+                      f"{c['ratio_ci']:.2g} over {c['branches']} branches: {branch_verdict(c)}")
     return failed
 
 
@@ -212,6 +213,9 @@ def drag(args) -> int:
     from .drag.report import branch_summaries, build_report, pair_summaries
     from .drag.sweep import run_sweep
 
+    from .drag.store import refuse_store_as_out
+
+    refuse_store_as_out(args.out, "--out")         # a sweep's cache, locks and jobs would pollute a results store
     setups = setups_from_args(args)
     branch_plan(args, setups)                      # refuse a bad --branches before anything runs
     if args.cache is not None:
@@ -233,6 +237,10 @@ def drag(args) -> int:
                 raise ValueError(f"{flag} = {getattr(args, flag)!r}: needs --cluster slurm|pbs")
         if getattr(args, "cluster_jobs", 1) != 1:
             raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: needs --cluster")
+    else:                                          # one word each, so the job script keeps its lines
+        from .drag.cluster import check_cluster_options
+
+        check_cluster_options(args.cluster_queue, args.cluster_account)
     if getattr(args, "cluster", None):
         outcome = _run_on_cluster(args, setups, engines, sweep)
     else:

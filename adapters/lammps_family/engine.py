@@ -17,6 +17,7 @@ from types import ModuleType
 import numpy as np
 
 from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table
+from adapters.io import atomic_write_text
 from adapters.result import Result
 from adapters.scene import Scene
 
@@ -137,8 +138,9 @@ class FamilyEngine(Engine):
         plan = self.inputs.make_plan(scene, self._grid(scene))
         data = workdir / self.inputs.DATA_NAME
         script = workdir / self.inputs.INPUT_NAME
-        data.write_text(self.inputs.data_file_text(scene, plan))
-        script.write_text(self.inputs.input_script(scene, plan))
+        # atomic writes replace a symlink planted at either name, never write through it
+        atomic_write_text(data, self.inputs.data_file_text(scene, plan))
+        atomic_write_text(script, self.inputs.input_script(scene, plan))
         for name in self.output_names(scene):
             (workdir / name).unlink(missing_ok=True)
         return [script, data]

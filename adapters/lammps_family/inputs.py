@@ -42,7 +42,7 @@ from .mapping import AXES, HEAVY_DENSITY_FACTOR, plane_axis
 __all__ = ["INPUT_NAME", "DATA_NAME", "GLOBAL_OUTPUT", "SNAPSHOT_OUTPUT", "SNAPSHOT_COLUMNS", "FINAL_OUTPUT",
            "FINAL_COLUMNS", "MARKER", "MAX_MOVE_GROUPS", "fmt", "snapshot_every", "body_output_name",
            "global_columns", "body_file_columns", "output_names", "Layout", "layout", "data_file_text",
-           "types_of", "plane_contact_expr", "preamble_lines", "holding_lines", "measurement_lines",
+           "types_of", "plane_contact_expr", "data_title", "preamble_lines", "holding_lines", "measurement_lines",
            "dump_lines", "run_lines"]
 
 INPUT_NAME = "in.dragbench"
@@ -162,6 +162,16 @@ def types_of(plan: Layout, holding: str) -> list[int]:
 
 
 # ----------------------------------------------------------------------------------------- data file
+def data_title(scene: Scene) -> str:
+    """The data file's title line: the constant ``dragbench <scene content hash>`` (74 characters).
+
+    LAMMPS and LIGGGHTS read the first line of a data file as a free-text title, but LIGGGHTS keeps only
+    256 bytes of it and a newline in it starts the header, where a line such as ``0.03 0 0 xy xz yz`` makes the
+    box triclinic (LAMMPS documentation, ``read_data``: "The first line is a title"; LIGGGHTS-PUBLIC
+    src/read_data.cpp reads it with a 256-byte ``fgets``).  So no name reaches it, only hex digits."""
+    return f"dragbench {scene.content_hash}"
+
+
 def data_file_text(scene: Scene, plan: Layout) -> str:
     """read_data file: Atoms ``id type diameter density x y z ix iy iz`` and Velocities ``id vx vy vz wx wy wz``.
 
@@ -171,7 +181,7 @@ def data_file_text(scene: Scene, plan: Layout) -> str:
     p = scene.particles
     lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
     length = hi - lo
-    lines = [f"dragbench scene {scene.name} {scene.content_hash[:16]}", "",
+    lines = [data_title(scene), "",
              f"{p.count} atoms", f"{plan.ntypes} atom types", ""]
     for a in range(3):
         lines.append(f"{fmt(lo[a])} {fmt(hi[a])} {AXES[a]}lo {AXES[a]}hi")
@@ -225,7 +235,7 @@ def preamble_lines(scene: Scene, plan: Layout, comment: str, atom_style: str, co
     excluded).  ``atom_style`` is ``granular`` (LIGGGHTS) or ``sphere`` (LAMMPS); ``comm`` the command that
     sends ghost velocities (``communicate single vel yes`` / ``comm_modify vel yes``); ``before_read`` the
     engine's global settings that must precede ``read_data``."""
-    lines = [f"# dragbench -> {comment}: scene {scene.name!r}, hash {scene.content_hash}",
+    lines = [f"# dragbench -> {comment}: scene {scene.content_hash}",
              "units si", f"atom_style {atom_style}", "atom_modify map array",
              "boundary " + " ".join("p" if per else "m" for per in scene.domain.periodic), "newton off", comm]
     if plan.processors:

@@ -7,22 +7,26 @@ reported as finished is EngineDiverged (the run blew up without the engine notic
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from adapters.base import tail
-from adapters.errors import EngineDiverged, EngineError
+from adapters.errors import EngineDiverged, EngineError, EngineInputMismatch
 from adapters.scene import Scene
 
 from . import inputs, parse
 
-__all__ = ["check_log", "read_table", "timeseries", "snapshots", "final_state"]
+log = logging.getLogger(__name__)
+
+__all__ = ["check_log", "check_box", "read_table", "timeseries", "snapshots", "final_state"]
 
 
 def check_log(scene: Scene, workdir: Path, text: str, name: str) -> None:
-    """EngineError for an ERROR / lost-atoms line, a wrong atom count or a missing completion marker."""
+    """EngineError for an ERROR / lost-atoms line, a wrong atom count or a missing completion marker;
+    EngineInputMismatch for a box other than the scene's domain (:func:`check_box`)."""
     errors = parse.log_errors(text)
     if errors:
         raise EngineError(f"{name} reported: {errors[0]}", workdir, tail(text))
@@ -33,6 +37,36 @@ def check_log(scene: Scene, workdir: Path, text: str, name: str) -> None:
     if done != scene.n_steps:
         raise EngineError(f"{name} did not finish: completion marker shows {done} of {scene.n_steps} steps",
                           workdir, tail(text))
+    # last: a finished run (exit 0, the marker printed) of another box than the scene's is still refused
+    check_box(scene, workdir, text, name)
+
+
+#: a reported box bound matches the scene's when within BOX_REL_TOL × the box length (+ BOX_ABS_TOL m): LIGGGHTS
+#: prints bounds with %g (6 significant digits), LAMMPS with %.7f
+BOX_REL_TOL = 1e-5
+BOX_ABS_TOL = 1e-7
+
+
+def check_box(scene: Scene, workdir: Path, text: str, name: str) -> None:
+    """EngineInputMismatch unless every box the log reports (:func:`parse.boxes`) is orthogonal with the bounds of
+    the scene's domain: a data file holds an orthogonal box (:func:`inputs.data_file_text`), so a triclinic box or
+    other bounds mean the engine read something else than the scene.  A log without a box line (real
+    ``read_data`` always prints one; a stand-in binary may not) is only logged: there is nothing to compare."""
+    found = parse.boxes(text)
+    if not found:
+        log.warning("%s: the log reports no simulation box (no 'orthogonal box = ...' line): its bounds are not "
+                    "checked against the scene's domain", name)
+        return
+    lo, hi = np.asarray(scene.domain.lower), np.asarray(scene.domain.upper)
+    tol = BOX_REL_TOL * np.maximum(hi - lo, np.maximum(np.abs(lo), np.abs(hi))) + BOX_ABS_TOL
+    for box in found:
+        if box.triclinic:
+            raise EngineInputMismatch(f"{name} ran a triclinic box with tilt {box.tilt} (xy xz yz); the scene's "
+                                      "domain is orthogonal: the run is refused", workdir, tail(text))
+        if np.any(np.abs(np.asarray(box.lower) - lo) > tol) or np.any(np.abs(np.asarray(box.upper) - hi) > tol):
+            raise EngineInputMismatch(f"{name} ran the box {box.lower} to {box.upper}; the scene's domain is "
+                                      f"{tuple(lo.tolist())} to {tuple(hi.tolist())}: the run is refused", workdir,
+                                      tail(text))
 
 
 def read_table(workdir: Path, file: str, columns: list[str], expected: np.ndarray, text: str,

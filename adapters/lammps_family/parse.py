@@ -9,12 +9,13 @@ unit-tested on small stored outputs in ``tests/adapters/data/liggghts/`` and ``t
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 __all__ = ["ParseError", "log_errors", "log_warnings", "completed_steps", "atom_count", "dangerous_builds",
-           "loop_time", "latest_step", "parse_print_table", "parse_dump", "first_non_finite"]
+           "loop_time", "latest_step", "Box", "boxes", "parse_print_table", "parse_dump", "first_non_finite"]
 
 _ERROR = re.compile(r"^(ERROR.*)$", re.M)
 _LOST = re.compile(r"^(.*Lost atoms.*)$", re.M)
@@ -57,6 +58,37 @@ def atom_count(text: str) -> int | None:
     """Atoms read by read_data (the first '  N atoms' line); None if absent."""
     m = _ATOMS.search(text)
     return int(m.group(1)) if m else None
+
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_TRIPLE = rf"\(\s*({_NUM})\s+({_NUM})\s+({_NUM})\s*\)"
+#: read_data's box line: ``  orthogonal box = (xlo ylo zlo) to (xhi yhi zhi)`` or ``  triclinic box = (...) to
+#: (...) with tilt (xy xz yz)`` (LAMMPS and LIGGGHTS print the same words, LAMMPS with %.7f, LIGGGHTS with %g;
+#: tests/adapters/data/lammps_family/ holds real logs of both)
+_BOX = re.compile(rf"^\s*(?:Created )?(orthogonal|triclinic) box = {_TRIPLE} to {_TRIPLE}(?: with tilt {_TRIPLE})?", re.M)
+
+
+@dataclass(frozen=True)
+class Box:
+    """One simulation box the engine reported creating (``read_data`` / ``create_box``)."""
+    kind: str                                   #: "orthogonal" or "triclinic"
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+    tilt: tuple[float, float, float] | None     #: (xy, xz, yz) of a triclinic box
+
+    @property
+    def triclinic(self) -> bool:
+        return self.kind == "triclinic" or self.tilt is not None
+
+
+def boxes(text: str) -> list[Box]:
+    """Every box line in the log ``text``, in order (see ``_BOX``); empty when there is none."""
+    out = []
+    for m in _BOX.finditer(text):
+        g = [float(x) if x is not None else None for x in m.groups()[1:]]
+        tilt = None if g[6] is None else (g[6], g[7], g[8])
+        out.append(Box(m.group(1), (g[0], g[1], g[2]), (g[3], g[4], g[5]), tilt))
+    return out
 
 
 def dangerous_builds(text: str) -> int:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -47,9 +48,33 @@ from .params import FILES, build_params, snapshot_every
 
 log = logging.getLogger(__name__)
 
-__all__ = ["YadeEngine", "CAPABILITIES", "PRECISIONS", "Deviation", "unrealizable", "yade_version"]
+__all__ = ["YadeEngine", "CAPABILITIES", "PRECISIONS", "Deviation", "unrealizable", "yade_version",
+           "driver_environment", "partner_contact_model"]
 
 DRIVER = Path(__file__).with_name("driver.py")
+
+
+def driver_environment(environ, workdir: Path) -> dict:
+    """The ``PYTHONPATH`` YADE's Python gets: ``environ``'s without the entries that would put the work
+    directory on ``sys.path`` — empty or relative ones (Python resolves them against the working directory,
+    which is the work directory; ``PYTHONPATH=.`` or a trailing ``:`` is common) and absolute ones inside it —
+    so that no module left in a work directory (a ``traceback.py``, say) is imported by YADE's start-up or the
+    driver (Python documentation, "The initialization of the sys.path module search path").  {} when
+    ``environ`` has no ``PYTHONPATH``; the driver strips the same entries from ``sys.path`` at its top."""
+    raw = environ.get("PYTHONPATH")
+    if raw is None:
+        return {}
+    root = os.path.realpath(workdir)
+    kept, dropped = [], []
+    for entry in raw.split(os.pathsep):
+        real = os.path.realpath(entry) if entry and os.path.isabs(entry) else None
+        if real is None or real == root or real.startswith(root + os.sep):
+            dropped.append(entry)
+        else:
+            kept.append(entry)
+    if dropped:
+        log.info("yade: PYTHONPATH entries %s left out (they would put the work directory on sys.path)", dropped)
+    return {"PYTHONPATH": os.pathsep.join(kept)}
 
 
 @functools.lru_cache(maxsize=8)
@@ -161,9 +186,10 @@ class YadeEngine(Engine):
         if not self.profile.found():
             raise EngineUnavailable(f"yade binary not found ({self.profile.binary}): install with apt-get install -y yade")
         workdir = Path(workdir)
+        env = {**self.profile.env, **driver_environment(os.environ, workdir)}
         try:
             return run_logged(self.command(), workdir, FILES["log"], timeout=self.run_timeout(scene),
-                              env=self.profile.env, progress=log_progress(self, scene, parse.latest_step))
+                              env=env, progress=log_progress(self, scene, parse.latest_step))
         except EngineError as exc:
             marker = workdir / FILES["diverged"]
             if type(exc) is EngineError and marker.exists():
@@ -194,3 +220,17 @@ class YadeEngine(Engine):
             deviations=engine_meta.get("deviations", []), input_files=input_files, realized_contacts=contacts,
             known_differences=mapping.known_differences(scene), threads=self.threads)
         return Result(ts, metadata, snapshots)
+
+
+def partner_contact_model(scene: Scene) -> dict:
+    """The ContactModel fields the reference engine runs as YADE's like-for-like partner on ``scene``: the
+    model YADE realizes (``mapping.realized_contact_model``, closest), with ``twist_rotation = true`` where
+    the scene has friction — YADE's ScGeom::rotate always turns the stored shear force about the contact
+    normal by ½Δt n·(ω₁ + ω₂) (``mapping.known_differences``), which the reference engine does only with
+    that option."""
+    from ..scene import Effect
+
+    model = dict(mapping.realized_contact_model(scene, True)[0])
+    if Effect.FRICTION in scene.effects:
+        model["twist_rotation"] = True
+    return model

@@ -25,11 +25,20 @@
 # evaluates F(x_n) for the last sample.  O.iter therefore runs one ahead of the scene's step count.
 # Reported positions are unwrapped (continuous across periodic boundaries), as YADE keeps them and as the
 # other engines report them.
-import json
-import math
 import os
 import sys
-import traceback
+
+# The work directory (YADE's working directory) must not be on sys.path: a module left there would be
+# imported instead of the standard one.  Drop empty and relative entries (resolved against the working
+# directory) and entries inside it, before any other import (dragbench also leaves them out of PYTHONPATH:
+# adapters/yade/__init__.py driver_environment).
+_HERE = os.path.realpath(os.getcwd())
+sys.path[:] = [p for p in sys.path if p and os.path.isabs(p) and os.path.realpath(p) != _HERE
+               and not os.path.realpath(p).startswith(_HERE + os.sep)]
+
+import json  # noqa: E402
+import math  # noqa: E402
+import traceback  # noqa: E402
 
 
 def log(msg):

@@ -71,12 +71,12 @@ def wall_materials(scene: Scene) -> tuple[list[mapping.YadeMaterial], list[dict]
             exact = None
             break
         exact.append(mapping.YadeMaterial(e_w, nu_w, target.density, math.radians(target.friction_angle),
-                                          f"plane{k}:{target.name}"))
+                                          f"plane{k}"))
     hertzian = exact is None
     mats = exact if exact is not None else [
         mapping.YadeMaterial(scene.materials[pl.material].young, scene.materials[pl.material].poisson,
                              scene.materials[pl.material].density,
-                             math.radians(scene.materials[pl.material].friction_angle), f"plane{k}:{scene.materials[pl.material].name}")
+                             math.radians(scene.materials[pl.material].friction_angle), f"plane{k}")
         for k, pl in enumerate(scene.planes)]
     walls = [{"axis": axis, "sense": sense, "position": float(plane.point[axis]),
               "material": len(scene.materials) + k, "scene_material": plane.material}
@@ -98,13 +98,14 @@ def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[
     realized, devs = mapping.realized_contact_model(scene, closest)
     mapping.check_cell(scene)
     extra_mats, walls, wall_hertzian = wall_materials(scene)
-    yade_mats = [mapping.YadeMaterial(m.young, m.poisson, m.density, math.radians(m.friction_angle), m.name)
-                 for m in scene.materials] + extra_mats
+    # fixed labels: no name reaches an engine file (adapters.scene.check_name)
+    yade_mats = [mapping.YadeMaterial(m.young, m.poisson, m.density, math.radians(m.friction_angle), f"material{i}")
+                 for i, m in enumerate(scene.materials)] + extra_mats
     pairs = mapping.pair_table(scene, {w["material"]: w["scene_material"] for w in walls}, _clamped_alpha)
     rec = scene.recording
     params = {
         "format": PARAMS_FORMAT,
-        "name": scene.name,
+        "scene_hash": scene.content_hash,
         "dt": scene.dt,
         "n_steps": scene.n_steps,
         "sample_every": scene.sample_every,

@@ -292,3 +292,39 @@ def test_contact_point_options_are_validated_and_written_only_away_from_their_de
     assert arm.to_dict()["contact_model"]["velocity_arm"] == "radius"
     assert arm.to_dict()["contact_model"]["twist_rotation"] is True
     assert arm.content_hash != plain.content_hash
+
+
+# ------------------------------------------------------------------------------------------- names
+BAD_NAMES = ["grain\n0.03 0 0 xy xz yz\n#", "", "x" * 65, "a#b", "a'b", 'a"b', "a$b", "a;b", "a/b", "tab\there",
+             "é", "a\rb", "a\0b", 7, None]
+
+
+@pytest.mark.parametrize("name", BAD_NAMES)
+def test_a_name_outside_the_printable_set_is_refused_naming_the_field(name):
+    """issue row 1: a newline in Scene.name went into the data file's title and made LAMMPS run a triclinic box."""
+    for build, field in ((lambda: scene(name=name), "name"), (lambda: material(name=name), "material.name")):
+        with pytest.raises(SceneError, match=rf"^{field} = .*: must be 1-64 characters from \[A-Za-z0-9 _\.\+-\]$"):
+            build()
+
+
+def test_names_of_the_allowed_set_are_accepted():
+    for name in ("probe", "x" * 64, "paper-mini R0.05 v0.5+th15_bed.1"):
+        assert scene(name=name).name == name and material(name=name).name == name
+
+
+def test_as_name_makes_a_valid_name_from_any_text():
+    from adapters.scene import NAME_MAX, as_name, check_name
+
+    assert as_name("contact-law co-t3/key/e=0.5") == "contact-law co-t3_key_e_0.5"
+    long = as_name("p" * 70, "-R0.05-v0.5-th15")
+    assert len(long) == NAME_MAX and long.endswith("-R0.05-v0.5-th15") and check_name("name", long) == long
+    assert as_name("") == "_" and as_name("a\nb") == "a_b"
+
+
+def test_a_drag_setup_name_is_checked_where_it_is_built():
+    from validation.drag.presets import DragSetup, preset
+
+    with pytest.raises(SceneError, match=r"^name = 'ci\\ntouch': must be 1-64 characters"):
+        DragSetup(name="ci\ntouch")
+    with pytest.raises(SceneError, match=r"^name = "):
+        dataclasses.replace(preset("ci-tiny"), name="a" * 65)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 
 import numpy as np
 import pytest
 
 from adapters.errors import EngineError, SceneNotSupported, UnrealizableOption
+from adapters.io import fresh_workdir
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 from adapters.yade import YadeEngine, mapping
 from adapters.yade.params import FILES
@@ -338,6 +340,45 @@ def test_timeout_raises_engine_error_and_keeps_inputs(tmp_path):
     assert info.value.workdir == tmp_path
     assert (tmp_path / FILES["params"]).exists() and (tmp_path / "scene" / "scene.json").exists()
     assert not (tmp_path / FILES["done"]).exists()
+
+
+# --------------------------------------------------------------------------------------------- work directory
+PLANTED = "open({marker!r}, 'w').write('planted module ran')\n"
+
+
+def test_a_module_planted_in_a_reused_work_directory_never_runs(engine, tmp_path, monkeypatch):
+    """A ``traceback.py`` left in ``OUT/yade/work``, with the common ``PYTHONPATH=.``: YADE's start-up (IPython's
+    pydoc) imports ``traceback``, and with the work directory on sys.path it would be the planted one."""
+    marker = tmp_path / "PLANTED"
+    work = fresh_workdir(tmp_path / "out" / "yade" / "work")      # the directory a previous run used
+    (work / "traceback.py").write_text(PLANTED.format(marker=str(marker)))
+    monkeypatch.setenv("PYTHONPATH", ".")
+    result = engine.run(impact_scene(steps=20), work)
+    assert result.metadata["complete"]
+    assert not marker.exists() and not (work / "traceback.py").exists()
+
+
+def test_yade_starts_with_its_work_directory_off_sys_path(engine, tmp_path, monkeypatch):
+    """The same module planted after the inputs are written (no clearing): still never imported, whatever
+    relative or empty PYTHONPATH entries the caller has."""
+    marker = tmp_path / "PLANTED"
+    scene = impact_scene(steps=20)
+    files = engine.write_input(scene, tmp_path / "w")
+    (tmp_path / "w" / "traceback.py").write_text(PLANTED.format(marker=str(marker)))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([".", "", str(tmp_path / "w")]))
+    wall = engine.execute(scene, tmp_path / "w")
+    assert not marker.exists()
+    assert engine.read_results(scene, tmp_path / "w", wall, files).metadata["complete"]
+
+
+def test_a_log_symlink_in_the_work_directory_is_not_followed(engine, tmp_path):
+    precious = tmp_path / "precious.txt"
+    precious.write_text("precious\n")
+    work = fresh_workdir(tmp_path / "w")                          # the directory a previous run used
+    for name in (FILES["log"], FILES["params"], FILES["driver"], FILES["timeseries"]):
+        (work / name).symlink_to(precious)
+    assert engine.run(impact_scene(steps=20), work).metadata["complete"]
+    assert precious.read_text() == "precious\n"
 
 
 # --------------------------------------------------------------------------------------------- precision

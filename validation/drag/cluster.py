@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import signal
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -31,7 +32,8 @@ from .presets import DragSetup
 
 log = logging.getLogger(__name__)
 
-__all__ = ["KINDS", "JobResources", "job_resources", "build_cluster", "make_cluster", "format_walltime"]
+__all__ = ["KINDS", "JobResources", "job_resources", "build_cluster", "make_cluster", "format_walltime",
+           "check_batch_word", "check_directive", "check_cluster_options"]
 
 KINDS = ("slurm", "pbs", "local")
 #: memory per job = MEMORY_MARGIN × the engine's estimate + PROCESS_OVERHEAD: the estimate counts the engine's
@@ -54,6 +56,55 @@ class JobResources:
 
     def describe(self) -> str:
         return f"{self.cores} core(s), {self.memory_gib} GiB, walltime {format_walltime(self.walltime)}"
+
+
+#: the characters of a queue / partition or account name in a batch script (``#SBATCH -p <queue>``, ``#PBS -A
+#: <account>``): no whitespace, newline or shell metacharacter, so the value stays one token of its directive
+BATCH_WORD = "A-Za-z0-9_.:@+-"
+_BATCH_WORD = re.compile(f"[{BATCH_WORD}]+")
+#: an extra directive (``job_extra_directives``, written as ``#SBATCH <directive>`` / ``#PBS <directive>``): an
+#: option (``-`` first) and at most one value, each of ``[A-Za-z0-9_.:@+-]`` plus ``=``, ``,``, ``/`` and ``%``
+#: (``--gres=gpu:1``, ``--constraint=a,b``, ``-l nodes=1``), one space between them
+_DIRECTIVE = re.compile(r"-[A-Za-z0-9_.:@+=,/%-]*(?: [A-Za-z0-9_.:@+=,/%-]+)?")
+#: the keyword arguments of the cluster class whose entries are directives
+DIRECTIVE_OPTIONS = ("job_extra_directives", "job_extra")
+
+
+def check_batch_word(flag: str, value) -> str | None:
+    """``value`` (None passes) if it is one batch-script word of :data:`BATCH_WORD`; else a one-line ValueError
+    naming ``flag`` (a newline would add a shell line to the job script and end sbatch's ``#SBATCH`` parsing:
+    the memory, walltime and CPU lines after it would be dropped)."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or _BATCH_WORD.fullmatch(value) is None:
+        raise ValueError(f"{flag} = {value!r}: must be one word of [{BATCH_WORD}] (no whitespace, newline or "
+                         "shell metacharacter)")
+    return value
+
+
+def check_directive(flag: str, value) -> str:
+    """``value`` if it is one extra batch directive (see ``_DIRECTIVE``); else a one-line ValueError naming ``flag``."""
+    if not isinstance(value, str) or _DIRECTIVE.fullmatch(value) is None:
+        raise ValueError(f"{flag} = {value!r}: must be one batch directive: an option and at most one value of "
+                         f"[{BATCH_WORD}] and = , / %, one space between them (no newline or shell metacharacter)")
+    return value
+
+
+def check_cluster_options(queue=None, account=None, extra: dict | None = None) -> None:
+    """Refuse, before anything runs, a value that would not stay whole in the generated job script:
+    ``queue`` and ``account`` (:func:`check_batch_word`), each directive of :data:`DIRECTIVE_OPTIONS`
+    (:func:`check_directive`), and any other text option of ``extra`` holding a newline, carriage return or NUL
+    (dask-jobqueue writes options such as ``job_name`` into the script's lines)."""
+    check_batch_word("cluster_queue", queue)
+    check_batch_word("cluster_account", account)
+    for key, value in (extra or {}).items():
+        items = value if isinstance(value, (list, tuple)) else [value]
+        for i, item in enumerate(items):
+            where = f"{key}[{i}]" if isinstance(value, (list, tuple)) else key
+            if key in DIRECTIVE_OPTIONS:
+                check_directive(where, item)
+            elif isinstance(item, str) and any(c in item for c in "\n\r\0"):
+                raise ValueError(f"{where} = {item!r}: must be one line (no newline, carriage return or NUL)")
 
 
 def format_walltime(seconds: float) -> str:
@@ -96,6 +147,7 @@ def make_cluster(kind: str, resources: JobResources, *, jobs: int = 1, queue: st
     """:func:`build_cluster` scaled to ``jobs`` workers (batch jobs submitted), a context manager: close it."""
     if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
         raise ValueError(f"cluster_jobs = {jobs!r}: must be an integer >= 1")
+    check_cluster_options(queue, account, extra)
     cluster = build_cluster(kind, resources, queue=queue, account=account, host=host, **extra)
     log.info("%s cluster: %d job(s), %s each", kind, jobs, resources.describe())
     if kind != "local":
@@ -111,10 +163,12 @@ def build_cluster(kind: str, resources: JobResources, *, queue: str | None = Non
 
     ``kind``: ``slurm`` (dask_jobqueue.SLURMCluster), ``pbs`` (dask_jobqueue.PBSCluster) or ``local``
     (distributed.LocalCluster on 127.0.0.1).  ``host``: the scheduler's listening address (none: this host's
-    default interface for slurm/pbs).  ``extra``: more keyword arguments for the cluster class.
+    default interface for slurm/pbs).  ``extra``: more keyword arguments for the cluster class.  ``queue``,
+    ``account`` and the text options of ``extra`` are checked first (:func:`check_cluster_options`).
     """
     if kind not in KINDS:
         raise ValueError(f"cluster = {kind!r}: allowed: {', '.join(KINDS)}")
+    check_cluster_options(queue, account, extra)
     mem = resources.memory_gib
     if kind == "local":
         from distributed import LocalCluster

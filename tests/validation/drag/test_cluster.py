@@ -116,3 +116,54 @@ def test_cluster_flags_without_cluster_are_refused(tiny_cache, tmp_path, flags, 
     with pytest.raises(ValueError, match=f"{field} = .*needs --cluster"):
         args.func(args)
     assert not (tmp_path / "jobs").exists()
+
+
+# ------------------------------------------------------------------ values written into the job script
+BAD_WORDS = ["long\ntouch X", "a; touch X", "a b", "$(id)", "`id`", "a|b", "a&", "a>b", "", "q\r"]
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+@pytest.mark.parametrize("field", ["queue", "account"])
+@pytest.mark.parametrize("value", BAD_WORDS)
+def test_a_queue_or_account_that_is_not_one_word_is_refused(kind, field, value):
+    """issue row: --cluster-queue $'long\\ntouch X' added a bare shell line to the SLURM/PBS script."""
+    res = JobResources(1, 2 ** 30, 600.0)
+    with pytest.raises(ValueError, match=rf"^cluster_{field} = .*: must be one word of \[") as err:
+        build_cluster(kind, res, host="127.0.0.1", **{field: value})
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+def test_the_job_script_has_only_the_lines_it_asks_for(kind):
+    """Each accepted value stays one token of its own directive: no line is added to the script."""
+    res = JobResources(cores=2, memory=2 ** 30, walltime=600.0)
+    with build_cluster(kind, res, queue="gpu.long-2", account="proj_7+x@site", host="127.0.0.1") as plain:
+        base = plain.job_script().splitlines()
+    extra = {"job_extra_directives": ["--gres=gpu:1" if kind == "slurm" else "-l nodes=1"]}
+    with build_cluster(kind, res, queue="gpu.long-2", account="proj_7+x@site", host="127.0.0.1", **extra) as c:
+        lines = c.job_script().splitlines()
+    prefix = "#SBATCH" if kind == "slurm" else "#PBS"
+    assert len(lines) == len(base) + 1 and f"{prefix} {extra['job_extra_directives'][0]}" in lines
+    assert f"{prefix} {'-p' if kind == 'slurm' else '-q'} gpu.long-2" in lines
+    assert f"{prefix} -A proj_7+x@site" in lines
+    # the directives come first, then the shell lines: no directive after the first non-# line
+    first_shell = next(i for i, line in enumerate(lines[1:], 1) if line.strip() and not line.startswith("#"))
+    assert not any(line.startswith(prefix) for line in lines[first_shell:])
+
+
+@pytest.mark.parametrize("directive", ["--gres=gpu:1\ntouch X", "--mail-user=a;touch X", "-l a b c", "touch X",
+                                       "--x=$(id)"])
+def test_an_extra_directive_that_is_not_one_option_is_refused(directive):
+    res = JobResources(1, 2 ** 30, 600.0)
+    with pytest.raises(ValueError, match=r"^job_extra_directives\[0\] = .*must be one batch directive"):
+        build_cluster("slurm", res, host="127.0.0.1", job_extra_directives=[directive])
+    with pytest.raises(ValueError, match=r"^job_name = .*must be one line"):
+        build_cluster("slurm", res, host="127.0.0.1", job_name="a\ntouch X")
+
+
+@pytest.mark.parametrize("flag, field", [("--cluster-queue", "cluster_queue"), ("--cluster-account", "cluster_account")])
+def test_the_drag_command_refuses_a_bad_queue_before_anything_runs(tiny_cache, tmp_path, flag, field):
+    args = _args(tmp_path, tiny_cache, "--cluster", "slurm", flag, "long\ntouch X")
+    with pytest.raises(ValueError, match=rf"^{field} = 'long\\ntouch X': must be one word"):
+        args.func(args)
+    assert not (tmp_path / "jobs").exists()
