@@ -180,7 +180,8 @@ class DragSetup:
 
     @property
     def grain_weight(self) -> float:
-        """Mean grain weight m̄ g = (4/3)π r̄³ ρ g [N], the drag normalisation."""
+        """Weight of a grain of the mean radius, m(r̄) g = (4/3)π r̄³ ρ g [N] (the drag is normalised by the bed's
+        mean grain weight ⟨m⟩g instead: validation/drag/measure.py ``grain_weight``, 1–2 % larger)."""
         return self.grain_mass * self.gravity
 
     @property

@@ -45,20 +45,79 @@ PAIR_JSON_KEYS = ("engine", "reference", "comparison", "bed_key", "radius", "spe
 MARKERS = "osD^vP*X"
 
 
-def remeasure(out: str | os.PathLike, row: dict) -> dict:
-    """A job row written before the current measurement fields (no ``dof``), measured again from its saved
-    drag series with the current statistics, over the window its own set-up defined (job.json)."""
+def steady_window_start(setup) -> float:
+    """Start of a run's averaging window under today's steady-state rule [s]: the later of the run's own
+    transient (its job.json set-up) and the transient today's preset of the same name gives at the run's
+    speed (``presets.DragSetup.transient``: since the stored paper-scale series were measured, 1.25 m of
+    travel for the paper-depth presets, where the pooled running drag stops rising; it was 0.2 m).  A set-up
+    whose name is no preset keeps its own transient."""
+    import dataclasses
+
+    from .presets import PRESETS, preset
+
+    own = setup.transient
+    if setup.name not in PRESETS:
+        return own
+    rule = preset(setup.name)
+    today = dataclasses.replace(setup, settle_time=rule.settle_time,
+                                transient_diameters=rule.transient_diameters).transient
+    return max(own, today)
+
+
+def window_change_lines(df: pd.DataFrame) -> list[str]:
+    """Markdown: the runs whose averaging window today's steady-state rule moved, with the stored mean (its
+    window from the run's own transient) beside the mean over today's window, both with 95 % intervals."""
+    moved = df[df["window_start"] > df["stored_window_start"] + 1e-9]
+    lines = ["## Averaging windows moved by today's steady-state rule", "",
+             "Stored runs averaged from their own transient (at most 0.2 m of travel) are measured again from "
+             "today's (`steady_window_start`); the fits below use the new means.", "",
+             "| engine | bed | θ [°] | Fr | window from [s]: stored → today | mean drag [N]: stored → today |",
+             "|---|---|---|---|---|---|"]
+    for r in moved.itertuples():
+        lines.append(f"| {r.engine} | {r.bed_size} | {r.friction_angle:g} | {r.froude:.3g} | "
+                     f"{r.stored_window_start:.3g} → {r.window_start:.3g} | "
+                     f"{r.stored_mean_force:.4g} ± {r.stored_mean_force_ci:.2g} → {r.mean_force:.4g} ± {r.mean_force_ci:.2g} |")
+    return lines + [""]
+
+
+def remeasure(out: str | os.PathLike, row: dict, force: bool = False) -> dict:
+    """A job row measured again from its saved drag series with the current statistics, over the window
+    today's steady-state rule gives (:func:`steady_window_start`): done for a row written before the current
+    measurement fields (no ``dof``) and, with ``force``, for any row (a results store, whose runs were
+    averaged under earlier rules).  The row's stored mean and window start stay beside the new ones as
+    ``stored_mean_force``, ``stored_mean_force_ci`` and ``stored_window_start``; a run too short for the
+    new window (fewer than 8 samples after it) keeps its stored measurement, with a warning."""
     from .measure import measure_run
     from .sweep import setup_from_dict
 
     job = Path(out) / "jobs" / row["key"]
-    setup = setup_from_dict(json.loads((job / "job.json").read_text())["setup"])
+    try:
+        setup = setup_from_dict(json.loads((job / "job.json").read_text())["setup"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        if "dof" not in row:
+            raise
+        # a row whose set-up cannot be read again keeps its measurement (load_rows checked it with its job)
+        log.warning("report: job %s keeps its stored measurement (its set-up: %s)", row.get("key"), exc)
+        return row
+    start = steady_window_start(setup)
+    stored = {"stored_mean_force": row.get("mean_force", math.nan),
+              "stored_mean_force_ci": row.get("mean_force_ci", math.nan), "stored_window_start": setup.transient,
+              "window_start": start}
+    if "dof" in row and not (force and start > setup.transient):
+        return {**row, **stored, "window_start": setup.transient}
     ts = pd.read_csv(job / "result" / "timeseries.csv")
-    m = measure_run(ts, int(row["intruder"]), t_start=setup.transient, intruder_radius=setup.intruder_radius,
-                    speed=setup.speed, grain_radius=setup.grain_radius, density=setup.density,
-                    gravity=setup.gravity)
-    log.info("report: job %s measured again with the current statistics", row["key"])
-    return {"code": row["engine"], **row, **m.to_dict()}
+    try:
+        m = measure_run(ts, int(row["intruder"]), t_start=start, intruder_radius=setup.intruder_radius,
+                        speed=setup.speed, grain_radius=setup.grain_radius, density=setup.density,
+                        gravity=setup.gravity)
+    except ValueError as exc:
+        # the run ended inside today's transient: it has no steady window, and is left out of every fit
+        log.warning("report: job %s has no steady window under today's rule (%s): left out of the fits",
+                    row["key"], exc)
+        return {**row, **stored, "steady_window": False}
+    log.info("report: job %s measured again with the current statistics from t = %.3g s", row["key"], start)
+    # the new measurement is normalised by m(r̄)g; by_mean_grain_weight renormalises it by ⟨m⟩g
+    return {"code": row["engine"], **row, **m.to_dict(), **stored}
 
 
 def by_mean_grain_weight(out: str | os.PathLike, row: dict) -> dict:
@@ -104,7 +163,10 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     changed while it ran, False for a sweep output).
     """
     out = Path(out)
-    rows = [r if "dof" in r else remeasure(out, r) for r in load_rows(out)]
+    # a results store's runs were averaged under the rules of their day: measured again under today's
+    # steady-state rule (their stored means kept beside, for the before/after table)
+    in_store = (out / "store.json").exists()
+    rows = [remeasure(out, r, force=in_store) if in_store or "dof" not in r else r for r in load_rows(out)]
     rows = [by_mean_grain_weight(out, r) for r in rows]
     if not rows:
         return pd.DataFrame()
@@ -112,7 +174,16 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")
     pool = (out / "store.json").exists() if pool is None else pool
     df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index), pool=pool)
-    return df.sort_values(["engine", "friction_angle", "radius", "speed"]).reset_index(drop=True)
+    df = df.sort_values(["engine", "friction_angle", "radius", "speed"]).reset_index(drop=True)
+    attrs = dict(df.attrs)
+    if "steady_window" in df:
+        short = df["steady_window"].eq(False)
+        attrs["no_steady_window"] = [
+            f"{r.engine} {r.preset} θ = {r.friction_angle:g}°, Fr = {r.froude:.3g} (job {r.key}): the run ended "
+            f"before today's window start {r.window_start:.3g} s" for r in df[short].itertuples()]
+        df = df[~short].drop(columns=["steady_window"]).reset_index(drop=True)
+    df.attrs.update(attrs)
+    return df
 
 
 def bed_size_label(preset: str, box_x: float, box_y: float, depth: float, intended: float | None = None) -> str:
@@ -1340,6 +1411,13 @@ def _write_report(out: Path, cache_dir: Path, rep: Path) -> Path:
     if df.attrs.get("separated"):
         lines += ["## Runs kept apart", "", "These runs were not pooled with the others of their engine:", ""]
         lines += [f"- {note}" for note in df.attrs["separated"]] + [""]
+    if df.attrs.get("no_steady_window"):
+        lines += ["## Runs without a steady window", "", "These stored runs ended before the averaging window "
+                  "today's steady-state rule gives them (``steady_window_start``: the preset's transient by travel) "
+                  "and are left out of every fit:", ""]
+        lines += [f"- {note}" for note in df.attrs["no_steady_window"]] + [""]
+    if "stored_window_start" in df and (df["window_start"] > df["stored_window_start"] + 1e-9).any():
+        lines += window_change_lines(df)
     if df.attrs.get("pooled"):
         lines += ["## Engine identities pooled", "", "A results store's campaign outlives kernel versions (the "
                   "physics the same to round-off): these engines' runs of different identities are fitted together, "
@@ -1351,8 +1429,11 @@ def _write_report(out: Path, cache_dir: Path, rep: Path) -> Path:
         lines += [f"{len(df)} finished runs; engines: {', '.join(sorted(df['engine'].unique()))}; presets: "
                   f"{', '.join(sorted(df['preset'].unique()))}.",
                   "",
-                  "F̄ = F/(m̄ g) with m̄ g = (4/3)πr̄³ρg, the mean grain weight (the paper prints F/(4πρr²), "
-                  "which has units m²/s² and is not dimensionless). Drag = −⟨F_x⟩ over the averaging window; "
+                  "F̄ = F/(⟨m⟩g) with ⟨m⟩g = (4/3)πρg⟨r³⟩ over the bed's free grains, the mean grain weight "
+                  "(1.007–1.02 × the weight m(r̄)g of a grain of the mean radius for these ±10 % beds; the paper "
+                  "prints F/(4πρr²), which has units m²/s² and is not dimensionless; the tables give it beside). "
+                  "The averaging window starts where today's steady-state rule says (the preset's transient by "
+                  "travel). Drag = −⟨F_x⟩ over the averaging window; "
                   "intervals are 95 % Student t, from the more conservative of block averaging and Sokal's "
                   "integrated autocorrelation time of the correlated samples; a mean is unconverged when its window "
                   "holds fewer than 30 autocorrelation times τ, and a claim resting on one is inconclusive. "
