@@ -59,7 +59,7 @@ import numpy as np
 import pandas as pd
 
 from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
-from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene
+from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene, as_name
 
 from ..checks import Check, CheckedOutcome, RecordSink, emit
 from ..paper import PAPER
@@ -369,7 +369,7 @@ def law_scene(spec: ContactLawSpec, case: LawCase) -> Scene:
                                    case.tangential_damping_ratio, case.velocity_arm, case.twist),
         recording=Recording(bodies=(0, 1), body_states=True, kinetic_energy=False, coordination=False,
                             sample_interval=every * spec.dt),
-        max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=f"contact-law {case.name}")
+        max_initial_overlap=min(0.5, 2.0 * spec.overlap / r), name=as_name(f"contact-law {case.name}"))
 
 
 # ----------------------------------------------------------------------------------------- closed forms
