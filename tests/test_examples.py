@@ -38,7 +38,10 @@ def test_the_readme_python_api_block_runs_on_the_reference_engine(tmp_path, monk
     monkeypatch.chdir(tmp_path)
     namespace = {"__name__": "readme"}
     exec(compile(code.replace('("reference", "liggghts")', '("reference",)'), "README.md", "exec"), namespace)
-    assert "reference" in namespace["results"]
+    ts = namespace["results"]["reference"].timeseries
+    # the example must make contacts, or its comparison is of zero forces (NaN ratios, infinite intervals)
+    assert ts["contacts_0"].max() >= 1 and (ts["fz_0"].abs() > 0).sum() >= 5
+    assert namespace["scene"].duration >= 1.5 * 0.033    # the grains land after ~0.033 s
 
 
 def test_every_public_name_the_readme_uses_has_a_docstring():
