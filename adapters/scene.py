@@ -37,7 +37,7 @@ SCENE_FORMAT_VERSION = 1
 
 #: the most steps (duration / dt) a scene may ask for unless ``allow_long_run``: 10⁹ steps take the reference
 #: engine about 20 minutes for a 2-grain scene (~1 µs a step) and days for the 5 000-grain benchmark bed
-#: (6.5e6 particle-steps/s, README "Benchmarks"), 10³ times a paper-scale drag run's 10⁶ steps; a count above it
+#: (6.5e6 particle-steps/s, benchmarks/README.md), 10³ times a paper-scale drag run's 10⁶ steps; a count above it
 #: is almost surely a mistyped dt (dt = 1e-300 asks for 10²⁹⁷ steps), refused before anything runs
 MAX_STEPS = 10**9
 
@@ -174,7 +174,7 @@ VELOCITY_ARMS = ("deformed", "radius")
 
 @dataclass(frozen=True)
 class ContactModel:
-    """Hertz–Mindlin options the paper leaves open (see README, "Contact model").
+    """Hertz–Mindlin options the paper leaves open (see docs/guide/engines.md, "The options the paper leaves open").
 
     damping_end: ``clamped`` sets the total normal force to max(F_n, 0) (YADE; LIGGGHTS limitForce on);
         ``free`` lets the damped force turn attractive near the end of contact (LIGGGHTS default).

@@ -1,6 +1,6 @@
 """Start-up: a plain ``dragbench collide`` (and the reference engine's import path) must not import the heavy
 libraries it does not use — pandas, matplotlib, tqdm, and scipy's solvers, statistics and k-d trees — since
-their imports were most of its start-up time (README, "Performance").  scipy itself is not on the list:
+their imports were most of its start-up time (benchmarks/README.md, "Start-up and memory").  scipy itself is not on the list:
 Numba imports ``scipy.linalg`` to find BLAS.  Checked in a fresh interpreter, so nothing this test process
 imported counts; timings live in benchmarks/startup.py, not here."""
 from __future__ import annotations

@@ -156,7 +156,7 @@ def collide(args) -> int:
     spec = spec_from_args(args)
     snapshots = None
     if args.snapshots is not None:
-        # only here: run_cli imports pandas, which a plain collide never needs (start-up, README "Performance")
+        # only here: run_cli imports pandas, which a plain collide never needs (start-up, benchmarks/README.md, "Start-up and memory")
         from .collisions import collision_scene
         from .run_cli import with_snapshots
 

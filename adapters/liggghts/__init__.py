@@ -39,8 +39,8 @@ class LiggghtsEngine(FamilyEngine):
     """LIGGGHTS-PUBLIC 3.8.0 (Debian) behind the dragbench Engine interface.  Immutable configuration.
 
     Default timeout: 60 s (start-up, MPI launch) plus the scene's particle-steps at 3e5 particle-steps/s,
-    about 20× below the 5.7e6 per CPU second measured on the 5 000-grain benchmark bed (README,
-    "Benchmarks"); on timeout the whole process group (mpirun and its ranks) is stopped.
+    about 20× below the 5.7e6 per CPU second measured on the 5 000-grain benchmark bed
+    (benchmarks/README.md); on timeout the whole process group (mpirun and its ranks) is stopped.
     """
 
     name = "liggghts"
