@@ -21,11 +21,20 @@ Every file is written atomically (:mod:`adapters.io`).
 
 A bad file or argument is a one-line :class:`ParticleFileError` naming the file, the key (a line or column),
 the value and what is allowed.
+
+What a reader accepts (:func:`read_text_file`): a regular file (never a FIFO, a device or a /proc or /sys
+pseudo-file, which reports no size), of 1 byte to :data:`MAX_PARTICLE_FILE_BYTES`, read at most that far;
+particle types and matIds finite whole numbers in range (LAMMPS types 1..the header's ``atom types``, YADE
+matIds and CSV types 0..2³¹−1), atom ids whole and > 0, image flags whole with |i| ≤ :data:`MAX_IMAGE`,
+each data-file section once.  Values quoted in errors are cut to 40 printable characters.
 """
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import logging
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -37,12 +46,21 @@ from .scene import Domain, Particles, Plane, Role, SceneError, near_pairs
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ParticleFileError", "ParticleTable", "LENGTH_UNITS", "read_lammps_data", "read_yade_text", "read_csv",
+__all__ = ["ParticleFileError", "ParticleTable", "LENGTH_UNITS", "MAX_PARTICLE_FILE_BYTES", "MAX_IMAGE", "MAX_TYPE",
+           "read_text_file", "unquoted", "NOT_QUOTED", "read_lammps_data", "read_yade_text", "read_csv",
            "read_particles", "FORMATS", "Frame", "contact_counts", "frames_of_result", "write_vtu", "write_pvd",
            "write_lammps_dump", "export_frames", "export_result", "EXPORT_FORMATS"]
 
 #: length unit name → metres
 LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6}
+#: the largest particle file read: 5·10⁶ grains at ~100 bytes each (a 10-number Atoms row and a 7-number
+#: Velocities row at full precision), 100× the largest bed dragbench runs (52k grains, benchmarks/README.md)
+MAX_PARTICLE_FILE_BYTES = 512 * 2**20
+#: image flags as LAMMPS stores them: 10 bits per axis in its default ``imageint`` (``IMGMAX = 512`` in
+#: LAMMPS' src/lmptype.h), so a write_data file holds |i| <= 512
+MAX_IMAGE = 512
+#: the largest particle type or matId taken (a C int, what LAMMPS and YADE keep them in)
+MAX_TYPE = 2**31 - 1
 ROLE_NAMES = {r.name.lower(): r for r in Role}
 
 
@@ -55,6 +73,90 @@ class ParticleFileError(SceneError):
 
     def __reduce__(self):
         return type(self), (self.path, self.key, self.value, self.allowed)
+
+
+#: False inside :func:`unquoted`: errors then quote nothing of a file's content
+_QUOTE = contextvars.ContextVar("dragbench_quote_file_content", default=True)
+NOT_QUOTED = "(not quoted: a file outside the scene file's directory)"
+
+
+@contextlib.contextmanager
+def unquoted():
+    """Read a file whose content no error may echo (one outside the scene file's directory, e.g. a
+    ``/etc`` file a scene names with ``particles.allow_outside_dir = true``): a ParticleFileError raised
+    inside keeps its file, key and rule, but its value, and any file text in its rule, read
+    :data:`NOT_QUOTED` (what the reader found wrong about the file itself, key ``file`` — a FIFO, its size,
+    a byte that is not UTF-8 — is not content and is kept)."""
+    token = _QUOTE.set(False)
+    try:
+        yield
+    except ParticleFileError as exc:
+        if exc.key == "file":
+            raise
+        raise type(exc)(exc.path, exc.key, NOT_QUOTED, exc.allowed) from None
+    finally:
+        _QUOTE.reset(token)
+
+
+def _snippet(text) -> str:
+    """At most 40 characters of file content for an error, non-printable ones as ``?`` (none inside
+    :func:`unquoted`)."""
+    if not _QUOTE.get():
+        return NOT_QUOTED
+    text = str(text)
+    return "".join(c if c.isprintable() else "?" for c in text[:40]) + ("..." if len(text) > 40 else "")
+
+
+def read_text_file(path: str | os.PathLike, limit: int | None = None, what: str = "particle file",
+                   error=None) -> str:
+    """The text of ``path``, read boundedly: it must be a regular file (opened without blocking, so a FIFO is
+    refused rather than waited on; devices refused) holding 1 to ``limit`` bytes (default
+    :data:`MAX_PARTICLE_FILE_BYTES`) by its size (a /proc or
+    /sys pseudo-file reports size 0 and is refused), decoded as UTF-8; no more than ``limit`` bytes are ever
+    read.  Anything else is a one-line ``error`` (default :class:`ParticleFileError`) on key ``file``."""
+    error = error or ParticleFileError
+    limit = MAX_PARTICLE_FILE_BYTES if limit is None else int(limit)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else "a directory" if stat.S_ISDIR(info.st_mode)
+                    else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "not a file")
+            raise error(path, "file", kind, f"must be a regular file ({what})")
+        if info.st_size == 0:
+            raise error(path, "file", "empty", f"must be a regular {what} with data (a /proc or /sys pseudo-file "
+                        "reports no size)")
+        if info.st_size > limit:
+            raise error(path, "file", f"{info.st_size} bytes", f"a {what} holds at most {limit} bytes")
+        chunks, left = [], min(info.st_size, limit)
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 24))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+    except OSError as exc:
+        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(path, "file", f"byte {exc.start}", f"must be a UTF-8 text {what}") from None
+
+
+def _whole(path, key: str, values, lo: int, hi: int, what: str) -> np.ndarray:
+    """``values`` as int64 when every one is a finite whole number in [lo, hi]; else a ParticleFileError
+    naming the first bad one (NaN, inf, 1.7, −3 and 1e30 never reach the int cast)."""
+    values = np.asarray(values, float)
+    bad = ~(np.isfinite(values) & (values == np.round(values)) & (values >= lo) & (values <= hi))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ParticleFileError(path, f"particle {k + 1} {key}", float(values[k]), f"{what} are whole numbers {lo}..{hi}")
+    return values.astype(np.int64)
 
 
 def _scale(path, length_unit: str) -> float:
@@ -144,11 +246,8 @@ def read_lammps_data(path: str | os.PathLike, length_unit: str = "m") -> Particl
     are skipped.  Units: LAMMPS ``units si`` when ``length_unit`` is m (velocities scale with it)."""
     path = Path(path)
     scale = _scale(path, length_unit)
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParticleFileError(path, "file", "unreadable", f"must be a readable text data file ({exc})") from None
-    count = None
+    lines = read_text_file(path, what="LAMMPS data file").splitlines()
+    count = n_types = None
     bounds = {}
     k = 1                                                     # line 1 is the title
     while k < len(lines):
@@ -161,8 +260,10 @@ def read_lammps_data(path: str | os.PathLike, length_unit: str = "m") -> Particl
         words = text.split()
         if text.endswith("atoms"):
             count = _int(path, k, words[0])
+        elif text.endswith("atom types"):
+            n_types = _int(path, k, words[0])
         elif text.endswith("xy xz yz"):
-            raise ParticleFileError(path, f"line {k + 1}", text, "a triclinic box is not supported (orthogonal only)")
+            raise ParticleFileError(path, f"line {k + 1}", _snippet(text), "a triclinic box is not supported (orthogonal only)")
         elif text[-7:] in ("xlo xhi", "ylo yhi", "zlo zhi"):
             bounds[text[-7]] = (_float(path, k, words[0]), _float(path, k, words[1]))
         k += 1
@@ -176,18 +277,42 @@ def read_lammps_data(path: str | os.PathLike, length_unit: str = "m") -> Particl
         raise ParticleFileError(path, "Atoms", "missing", "a read_data file needs an Atoms section")
     style, start, rows = sections["Atoms"]
     if style not in ("", "granular", "sphere"):
-        raise ParticleFileError(path, "Atoms", f"# {style}", "allowed atom styles: granular, sphere")
+        raise ParticleFileError(path, "Atoms", _snippet(f"# {style}"), "allowed atom styles: granular, sphere")
     atoms = _rows(path, start, rows, count, (7, 10), "Atoms")
     lo = np.array([bounds[a][0] for a in "xyz"])
     hi = np.array([bounds[a][1] for a in "xyz"])
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+        raise ParticleFileError(path, "header", f"box {lo.tolist()} .. {hi.tolist()}", "needs finite lo < hi on every axis")
     order = np.argsort(atoms[:, 0], kind="stable")
     atoms = atoms[order]
     ids = atoms[:, 0]
+    _whole(path, "id", ids, 1, 2**63 - 1024, "atom ids")
     if len(np.unique(ids)) != len(ids):
         raise ParticleFileError(path, "Atoms", "repeated atom id", "each id once")
-    positions = atoms[:, 4:7].copy()
+    types = _whole(path, "type", atoms[:, 1], 1, n_types if n_types is not None else MAX_TYPE,
+                   "atom types (1..the header's atom types)" if n_types is not None else "atom types")
+    density = atoms[:, 3]
+    if not np.all(np.isfinite(density) & (density > 0)):
+        k = int(np.argmax(~(np.isfinite(density) & (density > 0))))
+        raise ParticleFileError(path, f"particle {k + 1} density", float(density[k]), "must be finite and > 0")
+    stored = atoms[:, 4:7]
+    # write_data writes each centre inside the box (the image flags carry the rest); LAMMPS' read_data maps
+    # a centre back across a periodic face, so up to a box length beyond it is taken, anything farther is
+    # another file's (or another unit's) coordinates
+    far = ~np.isfinite(stored) | (stored < lo - (hi - lo)) | (stored > hi + (hi - lo))
+    if far.any():
+        k = int(np.argwhere(far)[0][0])
+        raise ParticleFileError(path, f"particle {k + 1} position", stored[k].tolist(),
+                                f"lies more than a box length outside the file's box {lo.tolist()} .. {hi.tolist()}")
+    positions = stored.copy()
     if atoms.shape[1] == 10:
-        positions += atoms[:, 7:10] * (hi - lo)
+        images = atoms[:, 7:10]
+        bad = ~(np.isfinite(images) & (images == np.round(images)) & (np.abs(images) <= MAX_IMAGE))
+        if bad.any():
+            k = int(np.argwhere(bad)[0][0])
+            raise ParticleFileError(path, f"particle {k + 1} image flags", images[k].tolist(),
+                                    f"are whole numbers with |i| <= {MAX_IMAGE} (LAMMPS' imageint)")
+        positions += images * (hi - lo)
     velocities = omega = None
     if "Velocities" in sections:
         _, vstart, vrows = sections["Velocities"]
@@ -196,11 +321,8 @@ def read_lammps_data(path: str | os.PathLike, length_unit: str = "m") -> Particl
         if np.any(vel[:, 0] != ids):
             raise ParticleFileError(path, "Velocities", "ids", "must list the same atom ids as Atoms")
         velocities, omega = vel[:, 1:4] * scale, vel[:, 4:7]
-    types = atoms[:, 1]
-    if np.any(types != np.round(types)):
-        raise ParticleFileError(path, "Atoms type", "non-integer", "atom types are whole numbers")
-    return _table(path, positions * scale, atoms[:, 2] * 0.5 * scale, types.astype(np.int64), velocities, omega,
-                  density=atoms[:, 3] / scale ** 3,
+    return _table(path, positions * scale, atoms[:, 2] * 0.5 * scale, types, velocities, omega,
+                  density=density / scale ** 3,
                   box=(tuple(float(x) for x in lo * scale), tuple(float(x) for x in hi * scale)))
 
 
@@ -208,14 +330,14 @@ def _int(path, k, word) -> int:
     try:
         return int(word)
     except ValueError:
-        raise ParticleFileError(path, f"line {k + 1}", word, "must be a whole number") from None
+        raise ParticleFileError(path, f"line {k + 1}", _snippet(word), "must be a whole number") from None
 
 
 def _float(path, k, word) -> float:
     try:
         return float(word)
     except ValueError:
-        raise ParticleFileError(path, f"line {k + 1}", word, "must be a number") from None
+        raise ParticleFileError(path, f"line {k + 1}", _snippet(word), "must be a number") from None
 
 
 def _sections(path, lines, k) -> dict[str, tuple[str, int, list[tuple[int, str]]]]:
@@ -227,11 +349,15 @@ def _sections(path, lines, k) -> dict[str, tuple[str, int, list[tuple[int, str]]
         text = raw.split("#")[0].strip()
         if text and text[0].isalpha():
             name = text
+            if name in out:
+                raise ParticleFileError(path, f"line {k + 1}", _snippet(name),
+                                        f"a second {_snippet(name)} section (the first is at line {out[name][1] + 1}); "
+                                        "each section once")
             style = raw.split("#", 1)[1].strip() if "#" in raw else ""
             out[name] = (style, k, [])
         elif text:
             if name is None:
-                raise ParticleFileError(path, f"line {k + 1}", text[:40], "expected a section name (Atoms, Velocities)")
+                raise ParticleFileError(path, f"line {k + 1}", _snippet(text), "expected a section name (Atoms, Velocities)")
             out[name][2].append((k, text))
         k += 1
     return out
@@ -242,13 +368,13 @@ def _rows(path, start, rows, count, widths, section) -> np.ndarray:
         raise ParticleFileError(path, section, f"{len(rows)} rows", f"the header states {count} atoms")
     width = len(rows[0][1].split())
     if width not in widths:
-        raise ParticleFileError(path, f"line {rows[0][0] + 1}", rows[0][1][:60],
+        raise ParticleFileError(path, f"line {rows[0][0] + 1}", _snippet(rows[0][1]),
                                 f"{section} rows have {' or '.join(map(str, widths))} columns (atom_style granular/sphere)")
     data = np.empty((count, width))
     for r, (k, text) in enumerate(rows):
         words = text.split()
         if len(words) != width:
-            raise ParticleFileError(path, f"line {k + 1}", text[:60], f"every {section} row has {width} columns")
+            raise ParticleFileError(path, f"line {k + 1}", _snippet(text), f"every {section} row has {width} columns")
         data[r] = [_float(path, k, w) for w in words]
     return data
 
@@ -263,14 +389,11 @@ def read_yade_text(path: str | os.PathLike, length_unit: str = "m") -> ParticleT
     the type (1 when absent); textExt stores no velocities, so they are zero."""
     path = Path(path)
     scale = _scale(path, length_unit)
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParticleFileError(path, "file", "unreadable", f"must be a readable textExt file ({exc})") from None
+    lines = read_text_file(path, what="YADE textExt file").splitlines()
     head = lines[0].strip() if lines else ""
     fmt = head[len("#format"):].strip() if head.startswith("#format") else None
     if fmt not in _YADE_FORMATS:
-        raise ParticleFileError(path, "line 1", head[:40], "must be '#format x_y_z_r' or '#format x_y_z_r_matId'")
+        raise ParticleFileError(path, "line 1", _snippet(head), "must be '#format x_y_z_r' or '#format x_y_z_r_matId'")
     width = _YADE_FORMATS[fmt]
     rows = []
     for k, line in enumerate(lines[1:], start=1):
@@ -279,10 +402,10 @@ def read_yade_text(path: str | os.PathLike, length_unit: str = "m") -> ParticleT
             continue
         words = text.split()
         if len(words) != width:
-            raise ParticleFileError(path, f"line {k + 1}", text[:60], f"format {fmt} has {width} columns")
+            raise ParticleFileError(path, f"line {k + 1}", _snippet(text), f"format {fmt} has {width} columns")
         rows.append([_float(path, k, w) for w in words])
     data = np.asarray(rows, float).reshape(-1, width)
-    types = data[:, 4].astype(np.int64) if width == 5 else np.ones(len(data), np.int64)
+    types = _whole(path, "matId", data[:, 4], 0, MAX_TYPE, "matIds") if width == 5 else np.ones(len(data), np.int64)
     return _table(path, data[:, :3] * scale, data[:, 3] * scale, types)
 
 
@@ -294,6 +417,8 @@ def read_csv(path: str | os.PathLike, columns: Mapping[str, str] | None = None, 
     """A CSV with a header row.  ``columns`` maps a field (x y z, r or d, optional vx vy vz wx wy wz type) to
     its column name; a field left out is looked up under its own name.  Lengths in ``length_unit``,
     velocities in length_unit/s, angular velocities in rad/s."""
+    import io
+
     import pandas as pd
 
     path = Path(path)
@@ -302,22 +427,25 @@ def read_csv(path: str | os.PathLike, columns: Mapping[str, str] | None = None, 
     for field in columns:
         if field not in CSV_FIELDS:
             raise ParticleFileError(path, f"columns.{field}", columns[field], f"fields: {', '.join(CSV_FIELDS)}")
+    text = read_text_file(path, what="CSV file")
     try:
-        frame = pd.read_csv(path, skipinitialspace=True)
-    except (OSError, ValueError, pd.errors.ParserError) as exc:
-        raise ParticleFileError(path, "file", "unreadable", f"must be a CSV file with a header ({exc})") from None
+        frame = pd.read_csv(io.StringIO(text), skipinitialspace=True)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise ParticleFileError(path, "file", "unreadable", f"must be a CSV file with a header "
+                                f"({_snippet(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)})") from None
     frame.columns = [str(c).strip() for c in frame.columns]
+    header = _snippet(", ".join(frame.columns))
 
     def column(field: str, required: bool):
         name = columns.get(field, field)
         if name not in frame.columns:
             if required or field in columns:
-                raise ParticleFileError(path, f"columns.{field}", name, f"the header has {', '.join(frame.columns)}")
+                raise ParticleFileError(path, f"columns.{field}", name, f"the header has {header}")
             return None
         values = pd.to_numeric(frame[name], errors="coerce").to_numpy(float)
         if np.any(np.isnan(values)):
             k = int(np.argmax(np.isnan(values)))
-            raise ParticleFileError(path, f"row {k + 2} column {name}", frame[name].iloc[k], "must be a number")
+            raise ParticleFileError(path, f"row {k + 2} column {name}", _snippet(frame[name].iloc[k]), "must be a number")
         return values
 
     xyz = np.column_stack([column(a, True) for a in "xyz"])
@@ -326,7 +454,7 @@ def read_csv(path: str | os.PathLike, columns: Mapping[str, str] | None = None, 
     elif "d" in columns or "d" in frame.columns:
         radii = 0.5 * column("d", True)
     else:
-        raise ParticleFileError(path, "columns.r", "missing", f"give r or d; the header has {', '.join(frame.columns)}")
+        raise ParticleFileError(path, "columns.r", "missing", f"give r or d; the header has {header}")
 
     def triple(names):
         got = [column(a, False) for a in names]
@@ -338,8 +466,8 @@ def read_csv(path: str | os.PathLike, columns: Mapping[str, str] | None = None, 
 
     vel, omega = triple(("vx", "vy", "vz")), triple(("wx", "wy", "wz"))
     types = column("type", False)
-    if types is not None and np.any(types != np.round(types)):
-        raise ParticleFileError(path, f"columns.type", columns.get("type", "type"), "types are whole numbers")
+    if types is not None:
+        types = _whole(path, f"column {columns.get('type', 'type')}", types, 0, MAX_TYPE, "types")
     return _table(path, xyz * scale, radii * scale, np.ones(len(xyz), np.int64) if types is None else types,
                   None if vel is None else vel * scale, omega)
 
@@ -512,6 +640,9 @@ def export_frames(frames: list[Frame], scene, directory: str | os.PathLike, pref
     for f in formats:
         if f not in EXPORT_FORMATS:
             raise ParticleFileError(directory, "formats", f, f"allowed: {', '.join(EXPORT_FORMATS)}")
+    frames = list(frames)
+    if not frames:
+        raise ParticleFileError(directory, "frames", "[]", "give at least one Frame to export")
     directory = Path(directory)
     p = scene.particles
     contacts = [contact_counts(fr.positions, p.radii, p.role, scene.domain, scene.planes) for fr in frames]

@@ -15,10 +15,10 @@ import numpy as np
 
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
-from reference_engine.simulation import BlowUp, make_system, simulate
+from reference_engine.simulation import BlowUp, LeftDomain, make_system, simulate
 
 from .base import Engine, EngineInfo
-from .errors import EngineDiverged
+from .errors import EngineDiverged, GrainsLeftDomain
 from .result import Result, body_columns
 from .scene import Effect, Scene
 
@@ -86,21 +86,27 @@ def timeseries_columns(scene: Scene) -> list[str]:
 
 class _Deadline:
     """The stop condition of a timed run: the timeout reason once ``limit`` seconds have passed since the
-    first sample, else the user's own ``stop_if`` (checked at every sample).  Counting from the first sample
-    leaves out the kernels' compilation on a cold cache (minutes, once), which is not the run's.  A resumed
-    run has already used ``spent`` of those seconds (its checkpoint's ``sampling_time``), so a run killed and
-    resumed times out where the uninterrupted run would have."""
+    clock's first look, else the user's own ``stop_if`` (checked at every sample).  The clock is looked at
+    at every sample and, through :meth:`clock` (``simulate``'s ``deadline``), at least every
+    ``reference_engine.simulation.DEADLINE_EVERY`` steps whatever the sampling; its first look comes after
+    the first chunk of steps, which leaves out the kernels' compilation on a cold cache (minutes, once),
+    which is not the run's.  A resumed run has already used ``spent`` of those seconds (its checkpoint's
+    ``sampling_time``), so a run killed and resumed times out where the uninterrupted run would have."""
 
     REASON = "timeout"
 
     def __init__(self, limit: float, inner=None, spent: float = 0.0):
         self.limit, self.inner, self.deadline, self.spent = limit, inner, None, spent
 
-    def __call__(self, system, samples) -> str:
+    def clock(self) -> str:
+        """The timeout reason once the limit has passed, else ''."""
         now = time.monotonic()
         if self.deadline is None:
             self.deadline = now + self.limit - self.spent
-        if now > self.deadline:
+        return self.REASON if now > self.deadline else ""
+
+    def __call__(self, system, samples) -> str:
+        if self.clock():
             return self.REASON
         return (self.inner(system, samples) or "") if self.inner is not None else ""
 
@@ -109,9 +115,10 @@ class ReferenceEngine(Engine):
     """dragbench's own Hertz–Mindlin engine (NumPy/Numba), in-process.
 
     Default timeout: 600 s plus the scene's particle-steps at 3e5 particle-steps/s, 20× below the 6.5e6 per
-    CPU second measured on the 5 000-grain benchmark bed (README, "Benchmarks").  The timeout counts from
-    the first sample (after any kernel compilation) and is checked at every sample; a run past it raises
-    EngineTimeout.
+    CPU second measured on the 5 000-grain benchmark bed (benchmarks/README.md).  The timeout counts from
+    the end of the first chunk of steps (after any kernel compilation) and is checked at every sample and
+    at least every ``reference_engine.simulation.DEADLINE_EVERY`` steps whatever the sampling; a run past it
+    raises EngineTimeout.
 
     Checkpoints: with ``checkpoint_dir``, the run's whole state is written there every ``checkpoint_every``
     wall seconds (adapters/checkpoints.py; the last two kept), and a run that finds a sound checkpoint of its
@@ -210,6 +217,37 @@ class ReferenceEngine(Engine):
                     "precision": self.precision, "threads": self.threads}
         return CheckpointDirectory(self.checkpoint_dir, identity)
 
+    def run_from(self, scene: Scene, workdir: str | Path, start=None, keep_steps=()) -> tuple[Result, dict]:
+        """(Result, {step: RunState}): :meth:`run` of ``scene``, begun from ``start`` and handing out states.
+
+        ``start`` (a ``reference_engine.checkpoint.RunState``, e.g. one this method kept from another run):
+        the run begins at step 0 from its positions, velocities, spins, image counters, pair list with its
+        tangential history, plane history and neighbour-list origin (:func:`started_state`), so contacts
+        carry their springs.  ``scene`` must hold the same particles (radii, roles, materials) — moved to
+        that state by :func:`scene_at` — and may change the contact model, precision or duration.  With the
+        same system as the run that saved it (same contact model, precision, Δt and skin), the run continues
+        bit for bit as that run did.  ``keep_steps``: the steps (1 … n_steps − 1) whose whole state is kept in
+        memory, through the checkpoint hook at every multiple of their greatest common divisor (a state at
+        the run's last step is never handed out: run one sample longer); disk checkpoints are off then.
+        """
+        import copy
+
+        from reference_engine.checkpoint import Checkpointing
+
+        wanted = sorted({int(s) for s in keep_steps})
+        if wanted and not 1 <= wanted[0] <= wanted[-1] < scene.n_steps:
+            raise ValueError(f"keep_steps = {wanted[0]} … {wanted[-1]}: must lie in 1 … {scene.n_steps - 1} "
+                             f"(the scene's n_steps - 1)")
+        kept: dict = {}
+        engine = copy.copy(self)
+        engine._start = start
+        if wanted:
+            chosen = set(wanted)
+            engine._keep = Checkpointing(lambda state: kept.update({state.step: state}) if state.step in chosen
+                                         else None, every_steps=math.gcd(*wanted))
+        result = engine.run(scene, workdir)
+        return result, kept
+
     def execute(self, scene: Scene, workdir: Path) -> float:
         # imported here, not at the top, so that this file's import block stays as it is
         from reference_engine.checkpoint import CheckpointMismatch, Checkpointing
@@ -226,22 +264,38 @@ class ReferenceEngine(Engine):
         checkpoint = None
         if store is not None and self.checkpoint_every > 0:
             checkpoint = Checkpointing(store.writer(label, scene.n_steps, resume), every_seconds=self.checkpoint_every)
+        start = getattr(self, "_start", None)           # run_from: a state (with contact history) to begin from
+        if getattr(self, "_keep", None) is not None:     # run_from: states handed out in memory instead
+            checkpoint = self._keep
+        # a stop request (a pool worker's SIGTERM, adapters/checkpoints.py) writes a checkpoint at the next
+        # step boundary and raises RunInterrupted, so a stopped sweep resumes the run from there
+        from .checkpoints import StoppableCheckpointing, stoppable_run
+        checkpoint = StoppableCheckpointing.around(checkpoint, label,
+                                                   store if getattr(self, "_keep", None) is None else None)
 
         def run(resume):
             system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
-            return system, simulate(system, scene.n_steps, sample_every=scene.sample_every, bodies=rec.bodies,
-                                    body_states=rec.body_states, record_ke=rec.kinetic_energy,
-                                    record_coordination=rec.coordination, snapshot_every=snapshot_every,
-                                    progress=self.progress, stop_if=self.stop_if, threads=self.threads,
-                                    checkpoint=checkpoint, resume=resume)
+            if resume is None and start is not None:
+                resume = started_state(system, start, simulate_options(scene, system, self.threads))
+            with stoppable_run():
+                return system, simulate(system, scene.n_steps, sample_every=scene.sample_every,
+                                        bodies=rec.bodies, body_states=rec.body_states, record_ke=rec.kinetic_energy,
+                                        record_coordination=rec.coordination, snapshot_every=snapshot_every,
+                                        progress=self.progress, stop_if=self.stop_if, threads=self.threads,
+                                        checkpoint=checkpoint, resume=resume,
+                                        deadline=self.stop_if.clock if isinstance(self.stop_if, _Deadline) else None)
         try:
             try:
                 system, (rows, snaps, stats) = run(resume)
             except CheckpointMismatch as exc:        # raised before any step: nothing is lost by starting over
+                if start is not None and resume is None:    # the given start state itself: never dropped silently
+                    raise
                 log.warning("checkpoint of %s refused: %s; starting from scratch", label, exc)
                 if isinstance(self.stop_if, _Deadline):
                     self.stop_if.spent = 0.0
                 system, (rows, snaps, stats) = run(None)
+        except LeftDomain as exc:
+            raise GrainsLeftDomain(f"{scene.name or 'scene'}: {exc}", workdir) from exc
         except BlowUp as exc:
             raise EngineDiverged(f"{scene.name or 'scene'}: {exc}", workdir) from exc
         # the final state travels with the result, so a run can be continued (e.g. a settled bed)
@@ -269,15 +323,22 @@ def continued_scene(scene: Scene, result: Result, **changes) -> Scene:
     Kinematic bodies keep their imposed velocities; ``changes`` replace other Scene fields.  The scene's
     ``max_initial_overlap`` is raised to the state's largest overlap where that is larger (below a radius).
     """
+    return _moved(scene, result.snapshots["final_positions"], result.snapshots["final_velocities"],
+                  result.snapshots["final_angular_velocities"], changes)
+
+
+def _moved(scene: Scene, positions, velocities, angular_velocities, changes: dict) -> Scene:
+    """``scene`` with its particles at ``positions`` with these velocities and spins (None: the scene's),
+    kinematic bodies keeping their imposed ones, the overlap tolerance raised as :func:`continued_scene` says."""
     from .scene import Particles, Role, largest_overlap
 
     p = scene.particles
-    vel = result.snapshots["final_velocities"].copy()
-    omega = result.snapshots["final_angular_velocities"].copy()
+    vel = np.array(velocities, np.float64)
+    omega = np.array(p.angular_velocities if angular_velocities is None else angular_velocities, np.float64)
     kin = p.role == Role.KINEMATIC
     vel[kin] = p.velocities[kin]
     omega[kin] = p.angular_velocities[kin]
-    particles = Particles(result.snapshots["final_positions"], p.radii, p.material, p.role, vel, omega)
+    particles = Particles(np.array(positions, np.float64), p.radii, p.material, p.role, vel, omega)
     # a state a run reached carries the overlaps of its contacts under load, which the insertion tolerance
     # (max_initial_overlap, meant for placed grains) need not cover; an overlap of a radius or more is a
     # blown-up state and is still refused
@@ -285,3 +346,61 @@ def continued_scene(scene: Scene, result: Result, **changes) -> Scene:
     if scene.max_initial_overlap < worst < 1.0:
         changes = {"max_initial_overlap": worst, **changes}
     return scene.with_changes(particles=particles, **changes)
+
+
+def scene_at(scene: Scene, state, **changes) -> Scene:
+    """``scene`` with its particles moved to a reference-engine ``RunState`` (positions unwrapped with the
+    state's image counters, velocities, spins); kinematic bodies keep their imposed velocities, and the rest
+    is as :func:`continued_scene`."""
+    lengths = np.asarray(scene.domain.upper, float) - np.asarray(scene.domain.lower, float)
+    pos = np.asarray(state.pos, np.float64) + np.asarray(state.images, np.float64) * lengths
+    omega = None if state.omega is None else np.asarray(state.omega, np.float64)
+    return _moved(scene, pos, np.asarray(state.vel, np.float64), omega, changes)
+
+
+def simulate_options(scene: Scene, system, threads: int) -> dict:
+    """The run options ``simulate`` records for a run of ``scene`` by :meth:`ReferenceEngine.execute` (the
+    ``options`` of its states, ``reference_engine.checkpoint.mismatch``): the scene's step count, cadences
+    and recorded quantities, the kernel's default checks (read from ``simulate``'s signature), the thread
+    count ``simulate`` runs (at most Numba's), the precision and Δt."""
+    import inspect
+
+    defaults = {k: p.default for k, p in inspect.signature(simulate).parameters.items()}
+    rec = scene.recording
+    if threads > 1:
+        import numba
+        threads = min(int(threads), numba.config.NUMBA_NUM_THREADS)
+    return {"n_steps": int(scene.n_steps), "sample_every": max(1, int(scene.sample_every)),
+            "snapshot_every": int(round(rec.snapshot_interval / scene.dt)) if rec.snapshot_interval else 0,
+            "check_every": int(defaults["check_every"]), "bodies": [int(b) for b in rec.bodies],
+            "body_states": bool(rec.body_states), "record_ke": bool(rec.kinetic_energy),
+            "record_coordination": bool(rec.coordination), "energy_growth": float(defaults["energy_growth"]),
+            "max_overlap": float(defaults["max_overlap"]), "threads": int(threads), "dtype": system.dtype.str,
+            "dt": float(system.dt)}
+
+
+def started_state(system, start, options: dict):
+    """The RunState at step 0 of a new run of ``system`` (with ``options``) that begins from ``start``'s
+    dynamic state: positions, velocities, spins, images, the pair list in its order and slab blocks with
+    its tangential history, the plane history, the list's origin ``built_at`` and the force accumulators;
+    no rows, snapshots or time spent; the blow-up limit of the run that saved it.
+
+    The first half kick uses the forces the saving run computed at that state from those springs (the
+    velocity-Verlet step's F(x_n), ``reference_engine.integrate.run_steps``).  With the same system
+    (``reference_engine.checkpoint.system_fingerprint``: contact law, precision, Δt, skin) the run therefore
+    continues bit for bit as the saved one.  Under another law they are still that state's forces wherever
+    the law maps a spring to a force the same way (a twist of the springs, a precision): evaluating them
+    again is no better, since the kernel's force pass always advances the springs by one k_t v_t Δt first.
+    A thread count other than the one the saved pair list's slab blocks are ordered for is refused
+    (CheckpointMismatch)."""
+    import dataclasses
+
+    from reference_engine.checkpoint import CheckpointMismatch, system_fingerprint
+
+    saved_threads = len(start.blocks) - 2            # slab blocks 0 … T−1, then the pairs across slabs
+    if saved_threads != max(1, int(options["threads"])):
+        raise CheckpointMismatch(f"the start state's pair list is ordered for {saved_threads} threads, this run "
+                                 f"has {options['threads']}")
+    return dataclasses.replace(start, step=0, rebuilds=0, wall_time=0.0, sampling_time=0.0, rows=[],
+                               snapshots={"times": [], "positions": [], "velocities": []}, options=dict(options),
+                               system=system_fingerprint(system))

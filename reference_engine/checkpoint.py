@@ -87,7 +87,7 @@ class RunState:
     rebuilds: int
     limit_ke: float                 #: the blow-up check's kinetic-energy limit [J] (inf: check off)
     wall_time: float                #: wall seconds of the run so far, every attempt together
-    sampling_time: float            #: of those, the seconds since the first sample (what a timeout counts)
+    sampling_time: float            #: of those, the seconds since the first chunk of steps (what a timeout counts)
     rows: list = field(default_factory=list)
     snapshots: dict = field(default_factory=lambda: {"times": [], "positions": [], "velocities": []})
     options: dict = field(default_factory=dict)    #: the run options it belongs to (see ``simulate``)

@@ -25,11 +25,18 @@ from .state import Bodies, Box, Law, Pairs, Planes, contact_flags
 
 log = logging.getLogger(__name__)
 
-__all__ = ["System", "make_system", "simulate", "kinetic_energy", "BlowUp", "kernels_cached",
-           "COMPILE_SECONDS", "Checkpointing", "CheckpointMismatch", "RunState"]
+__all__ = ["System", "make_system", "simulate", "kinetic_energy", "BlowUp", "LeftDomain", "kernels_cached",
+           "COMPILE_SECONDS", "DEADLINE_EVERY", "Checkpointing", "CheckpointMismatch", "RunState"]
 
 # measured cold compile of one effect combination's step kernel on the 2-core development machine
 COMPILE_SECONDS = 30
+
+#: most steps between two looks at a run's ``deadline``, whatever its sampling (the blow-up check's
+#: ``check_every`` = 500 chunks usually come first).  One more chunk boundary per DEADLINE_EVERY steps costs
+#: one kernel dispatch: 2·10⁶ steps of a 2-grain scene with ``check_every=0`` ran at 635–910 ns/step without
+#: a deadline and 647–991 ns/step with one (3 runs each, 2026-12-25 on the shared 2-core machine: no difference
+#: above its noise); 1 000 steps of the 5 000-grain benchmark bed take about 1 s at 6.5e6 particle-steps/s
+DEADLINE_EVERY = 1000
 
 FREE, FROZEN, KINEMATIC = 0, 1, 2
 
@@ -174,7 +181,24 @@ class BlowUp(RuntimeError):
 
     def __init__(self, step: int, time: float, reason: str):
         self.step, self.time, self.reason = step, time, reason
-        super().__init__(f"reference engine blew up at step {step} (t = {time:.6g} s): {reason}")
+        super().__init__(self.describe())
+
+    def describe(self) -> str:
+        return f"reference engine blew up at step {self.step} (t = {self.time:.6g} s): {self.reason}"
+
+
+class LeftDomain(BlowUp):
+    """Not a divergence: free grains left the domain through an open (non-periodic, plane-less) face, and
+    the kinetic energy above the blow-up limit is what their fall beyond the domain supplied (see
+    :func:`left_domain_reason`).  ``faces`` maps a face name (``z_min``, ``x_max``, …) to the number of free
+    grains whose centres lie beyond it."""
+
+    def __init__(self, step: int, time: float, reason: str, faces: dict[str, int]):
+        self.faces = dict(faces)
+        super().__init__(step, time, reason)
+
+    def describe(self) -> str:
+        return f"reference engine stopped at step {self.step} (t = {self.time:.6g} s): {self.reason}"
 
 
 @dataclass
@@ -389,7 +413,8 @@ def idle_cores(interval: float = 0.1) -> float:
 def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), body_states=False,
              record_ke=True, record_coordination=True, snapshot_every: int = 0, progress: bool | None = None,
              stop_if=None, threads: int = 1, check_every: int = 500, energy_growth: float = 100.0,
-             max_overlap: float = 0.5, checkpoint: Checkpointing | None = None, resume: RunState | None = None):
+             max_overlap: float = 0.5, checkpoint: Checkpointing | None = None, resume: RunState | None = None,
+             deadline=None):
     """Run ``n_steps`` steps; return (rows, snapshots, stats).
 
     rows: one dict per sample after steps m, 2m, …; snapshots: {"times", "positions", "velocities"} when
@@ -399,7 +424,13 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     returns) returning a reason string ends the run early; the reason is reported in stats["stopped"].
     Blow-up check, every ``check_every`` steps and at the end: a non-finite position or velocity, a kinetic
     energy above ``energy_growth`` × :func:`energy_scale`, or an overlap above ``max_overlap`` × the smaller
-    radius raises :class:`BlowUp` (``check_every`` 0 turns it off).
+    radius raises :class:`BlowUp` (``check_every`` 0 turns it off) — or :class:`LeftDomain` where the energy
+    above the limit is that of free grains falling out through an open face (:func:`left_domain_reason`).
+
+    ``deadline()`` (no arguments, returning a stop reason or '') is looked at after every chunk of steps and
+    at least every :data:`DEADLINE_EVERY` steps whatever ``sample_every``, so a run sampled once in 10⁶ steps
+    still stops within one such chunk of its wall-clock limit; a reason ends the run like ``stop_if``'s.
+    Extra chunk boundaries do not change the result (the step kernel's state carries across calls).
 
     ``checkpoint`` (:class:`reference_engine.checkpoint.Checkpointing`) hands the run's whole state to its
     writer at its cadence; ``resume`` (a :class:`~reference_engine.checkpoint.RunState` of a run of the same
@@ -457,7 +488,7 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
     force, contacts, built_at = state.force, state.contacts, pairs.built_at
     resumed_from = done
     start = time.perf_counter()
-    first_sample = None                 # wall clock of this attempt's first sample
+    first_sample = None                 # wall clock at the end of this attempt's first chunk of steps
     stopped = ""
     bar = Progress("reference", n_steps, system.dt, bar=True, start_step=done) if wants_bar(progress, n, n_steps) \
         else None
@@ -479,11 +510,12 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
             options=options, system=system_fingerprint(system))
 
     every_steps = checkpoint.every_steps if checkpoint is not None else 0
+    deadline_every = DEADLINE_EVERY if deadline is not None else 0
     written_step, written_at = done, start
     try:
         while done < n_steps:
             target = min(n_steps, next_multiple(sample_every), next_multiple(snapshot_every),
-                         next_multiple(check_every), next_multiple(every_steps))
+                         next_multiple(check_every), next_multiple(every_steps), next_multiple(deadline_every))
             left = target - done
             while left:
                 completed, stale = step(left, state, pairs, planes, law, box)
@@ -503,16 +535,19 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
             if bar is not None:
                 bar.update(target)
             done = target
+            if first_sample is None:    # where a timeout's clock starts (adapters/reference.py _Deadline),
+                first_sample = time.perf_counter()      # after any compilation, however coarse the sampling
             if check_every and (done % check_every == 0 or done == n_steps):
                 reason = blow_up_reason(system, state, pairs, box, limit_ke, max_overlap)
                 if reason:
+                    fell, faces = left_domain_reason(system, limit_ke, energy_growth)
+                    if fell and reason.startswith("kinetic energy"):
+                        raise LeftDomain(done, done * system.dt, fell, faces)
                     raise BlowUp(done, done * system.dt, reason)
             if done % sample_every == 0:
                 if recorder.needs_contacts:
                     count_contacts(state, pairs, planes, box)
                 recorder.sample(done * system.dt, system, force, contacts)
-                if first_sample is None:
-                    first_sample = time.perf_counter()
                 if stop_if is not None:
                     stopped = stop_if(system, recorder.rows) or ""
                     if stopped:
@@ -526,6 +561,10 @@ def simulate(system: System, n_steps: int, *, sample_every: int = 1, bodies=(), 
                 if checkpoint.due(done - written_step, now - written_at):
                     checkpoint.write(captured())
                     written_step, written_at = done, time.perf_counter()
+            if deadline is not None and done < n_steps:
+                stopped = deadline() or ""
+                if stopped:
+                    break
     finally:
         if bar is not None:
             bar.close()
@@ -576,3 +615,56 @@ def blow_up_reason(system: System, bodies: Bodies, pairs: Pairs, box: Box, limit
     if worst > max_overlap:
         return f"overlap {worst:.3g} × the smaller radius (limit {max_overlap:g})"
     return ""
+
+
+#: slack on the energy account of grains that left the domain (:func:`left_domain_reason`): a free fall
+#: conserves energy to rounding (velocity Verlet is exact under constant gravity), elastic contacts to O(dt²)
+LEFT_DOMAIN_MARGIN = 1.5
+
+
+def left_domain_reason(system: System, limit_ke: float, energy_growth: float) -> tuple[str, dict[str, int]]:
+    """Why a kinetic energy above ``limit_ke`` is grains leaving the domain, not a blow-up ('' and {} when
+    it is not): free grains lie with their centres beyond a non-periodic face of the box, and the kinetic
+    energy is within LEFT_DOMAIN_MARGIN × the energy the scene can supply once the grains' fall beyond the
+    box is counted,
+
+        KE <= LEFT_DOMAIN_MARGIN × (E + Σ m_i |g| d_i),    E = limit_ke / energy_growth (:func:`energy_scale`),
+
+    d_i being how far grain i's centre lies beyond the box along g (0 without gravity, and for a grain that
+    left upwards or sideways).  :func:`energy_scale` lets a grain fall only the height of the box, so a grain
+    falling out through an open floor passes ``limit_ke`` after a while of free fall, with its energy all
+    accounted for; a diverging contact creates energy that no fall explains, and stays a blow-up."""
+    free = system.free_index
+    pos = system.pos[free].astype(np.float64)
+    lower = system.lower.astype(np.float64)
+    upper = lower + system.lengths.astype(np.float64)
+    open_axes = ~np.asarray(system.periodic, bool)
+    below = (pos < lower) & open_axes
+    above = (pos > upper) & open_axes
+    outside = below.any(axis=1) | above.any(axis=1)
+    if not outside.any():
+        return "", {}
+    extra = 0.0
+    if system.gravity is not None:
+        g = system.gravity.astype(np.float64)
+        gn = float(np.linalg.norm(g))
+        if gn > 0:
+            unit = g / gn
+            # how far each grain lies beyond the box along g: past the box's farthest corner along g
+            far = float(np.sum(np.where(unit > 0, upper, lower) * unit))
+            depth = np.maximum(pos[outside] @ unit - far, 0.0)
+            extra = gn * float(np.sum(system.mass[free][outside].astype(np.float64) * depth))
+    ke = kinetic_energy(system)
+    supplied = (limit_ke / energy_growth if energy_growth > 0 else 0.0) + extra
+    if not ke <= LEFT_DOMAIN_MARGIN * supplied:
+        return "", {}
+    faces: dict[str, int] = {}
+    for a in range(3):
+        for side, mask in (("min", below[:, a]), ("max", above[:, a])):
+            if mask.any():
+                faces[f"{'xyz'[a]}_{side}"] = int(mask.sum())
+    count = int(outside.sum())
+    where = ", ".join(f"{n} through {face}" for face, n in faces.items())
+    return (f"{count} of {len(free)} free grains left the domain through a non-periodic face ({where}); "
+            f"their fall beyond it explains the kinetic energy {ke:.3g} J above the {limit_ke:.3g} J blow-up limit "
+            "(not a blow-up): close that face with a plane or make the axis periodic"), faces

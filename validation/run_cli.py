@@ -36,7 +36,9 @@ def register(sub) -> None:
     add_out_arg(p, "run", "output directory (per engine: work/, result/, particles/; comparison.csv)")
     add_engine_flags(p)
     p.add_argument("--snapshots", type=float, metavar="DT",
-                   help="export a frame every DT seconds (none: the file's recording.snapshot_interval)")
+                   help="export a frame every DT seconds, at least dt/2 (none: the file's recording.snapshot_interval)")
+    p.add_argument("--allow-long-run", action="store_true",
+                   help="run a scene of more than 1e9 steps (duration / dt; refused without it, as a likely typo)")
     p.add_argument("--export", default="vtk,dump", help="particle formats to write: vtk, dump (comma-separated), or none")
     p.add_argument("--tolerance", type=number(0, lo_open=True),
                    help="fail (exit 1) when a quantity's relative RMS difference from the first engine exceeds "
@@ -47,11 +49,15 @@ def register(sub) -> None:
 
 
 def with_snapshots(scene, interval: float | None):
-    """``scene`` with ``recording.snapshot_interval = interval`` (unchanged when None)."""
+    """``scene`` with ``recording.snapshot_interval = interval`` (unchanged when None).  The interval is
+    rounded to whole time steps, so one below dt/2 (no frame between the first and the last) is refused."""
     if interval is None:
         return scene
     if not (math.isfinite(interval) and interval > 0):
         raise ValueError(f"snapshots = {interval!r}: must be a time interval > 0 s")
+    if interval < 0.5 * scene.dt:
+        raise ValueError(f"snapshots = {interval!r}: must be at least dt/2 = {0.5 * scene.dt:.6g} s (frames are taken "
+                         f"every round(DT / dt) steps; dt = {scene.dt:g} s)")
     return scene.with_changes(recording=dataclasses.replace(scene.recording, snapshot_interval=float(interval)))
 
 
@@ -115,7 +121,8 @@ def run(args) -> int:
         raise ValueError(f"tolerance = {args.tolerance!r}: must be a finite number >= 0")
     if not (math.isfinite(args.t_start) and args.t_start >= 0):
         raise ValueError(f"t_start = {args.t_start!r}: must be a time >= 0 s")
-    scene = with_snapshots(load_scene_file(args.scene), args.snapshots)
+    scene = with_snapshots(load_scene_file(args.scene, allow_long_run=getattr(args, "allow_long_run", False)),
+                           args.snapshots)
     engines = build_engines(args, "run")
     for engine in engines.values():         # every refusal before any engine runs
         engine.check(scene)

@@ -7,6 +7,7 @@ A **scene file** describes a :class:`~adapters.scene.Scene` (SI units; paths rel
     duration = 0.02                 # [s]
     gravity = [0.0, 0.0, -9.81]     # optional, default 0
     allow_unstable_dt = false       # optional
+    allow_long_run = false          # optional: more than adapters.scene.MAX_STEPS (10⁹) steps
     max_initial_overlap = 0.01      # optional
 
     [[materials]]                   # one table per material; index 0 first
@@ -18,6 +19,7 @@ A **scene file** describes a :class:`~adapters.scene.Scene` (SI units; paths rel
 
     [particles]
     file = "pile.data"              # or inline: positions = [[x, y, z], ...], radii = [...], velocities = ...
+    allow_outside_dir = false       # a file outside this file's directory (absolute, ../, a link) needs true
     format = "lammps-data"          # lammps-data | yade-text | csv
     length_unit = "m"               # m | cm | mm | um
     columns = { x = "X", r = "radius" }   # csv only: field -> column name
@@ -51,10 +53,17 @@ the grid and the engines::
     froude = [0.2, 0.5]
 
 Every problem is one line naming the file, the key, the value and what is allowed
-(:class:`SceneFileError`), before anything runs.
+(:class:`SceneFileError`), before anything runs: a TOML file is a regular file of at most
+:data:`MAX_TOML_BYTES` (read boundedly, :func:`adapters.particles.read_text_file`), nested no deeper than the
+parser can go, every value of its key's type.  A particle file must resolve (links followed) inside the
+scene file's directory unless ``particles.allow_outside_dir = true``: a scene file from elsewhere cannot
+make dragbench read, or quote in an error, a file such as ``/proc/self/environ`` or ``../../etc/passwd``; one
+read with the flag must still be a regular file, and its errors quote none of its content
+(:func:`adapters.particles.unquoted`).
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -65,8 +74,9 @@ from typing import Any
 
 import numpy as np
 
-from adapters.particles import FORMATS, LENGTH_UNITS, ParticleFileError, read_particles
-from adapters.scene import (ContactModel, Domain, Material, Particles, Plane, Recording, Scene, SceneError)
+from adapters.particles import FORMATS, LENGTH_UNITS, ParticleFileError, read_particles, read_text_file, unquoted
+from adapters.scene import (ContactModel, Domain, Material, Particles, Plane, Recording, Scene, SceneError,
+                            as_name)
 
 __all__ = ["SceneFileError", "load_scene_file", "scene_from_toml", "SweepFile", "load_sweep_file", "parse_setting",
            "apply_settings", "setup_fields"]
@@ -76,15 +86,20 @@ class SceneFileError(ParticleFileError):
     """A bad scene or sweep file, or a bad ``--set``: ``<file>: <key> = <value>: <allowed>``."""
 
 
+#: the largest scene or sweep file read: a scene file with inline particles holds ~100 bytes a grain, so
+#: 16 MiB is 1.6·10⁵ inline grains, 3× the largest bed dragbench runs (larger beds belong in a particle file)
+MAX_TOML_BYTES = 16 * 2**20
+
+
 def _read_toml(path: Path) -> dict:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SceneFileError(path, "file", "unreadable", f"must be a readable TOML file ({exc.strerror})") from None
+    text = read_text_file(path, MAX_TOML_BYTES, "TOML file", SceneFileError)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneFileError(path, "file", "invalid TOML", str(exc)) from None
+    except RecursionError:
+        raise SceneFileError(path, "file", "nested too deeply", "arrays and tables nest a few levels at most "
+                             "(the TOML parser ran out of recursion)") from None
 
 
 class _Table:
@@ -169,10 +184,10 @@ def _rethrow(path, exc: SceneError):
 
 
 # ----------------------------------------------------------------------------------------------- scene files
-SCENE_KEYS = ("name", "dt", "duration", "gravity", "allow_unstable_dt", "max_initial_overlap", "materials",
-              "particles", "domain", "planes", "contact_model", "recording")
-PARTICLE_KEYS = ("file", "format", "length_unit", "columns", "roles", "materials", "check_density", "positions",
-                 "radii", "velocities", "angular_velocities", "role", "material")
+SCENE_KEYS = ("name", "dt", "duration", "gravity", "allow_unstable_dt", "allow_long_run", "max_initial_overlap",
+              "materials", "particles", "domain", "planes", "contact_model", "recording")
+PARTICLE_KEYS = ("file", "format", "length_unit", "columns", "roles", "materials", "check_density", "allow_outside_dir",
+                 "positions", "radii", "velocities", "angular_velocities", "role", "material")
 MATERIAL_KEYS = tuple(f.name for f in dataclasses.fields(Material))
 CONTACT_KEYS = tuple(f.name for f in dataclasses.fields(ContactModel))
 #: each contact-model option's scene-file type, from the ContactModel field's annotation
@@ -181,14 +196,16 @@ CONTACT_KINDS = {f.name: {"float": "number", "bool": "boolean"}.get(str(f.type),
 RECORDING_KEYS = tuple(f.name for f in dataclasses.fields(Recording))
 
 
-def load_scene_file(path: str | os.PathLike) -> Scene:
-    """The validated Scene a TOML scene file describes (see the module docstring)."""
+def load_scene_file(path: str | os.PathLike, allow_long_run: bool = False) -> Scene:
+    """The validated Scene a TOML scene file describes (see the module docstring); ``allow_long_run`` (the
+    CLI's ``--allow-long-run``) sets the file's allow_long_run."""
     path = Path(path)
-    return scene_from_toml(_read_toml(path), path)
+    return scene_from_toml(_read_toml(path), path, allow_long_run)
 
 
-def scene_from_toml(data: dict, path: Path) -> Scene:
-    """The Scene of a parsed scene file ``data``; ``path`` names the file in errors and anchors relative paths."""
+def scene_from_toml(data: dict, path: Path, allow_long_run: bool = False) -> Scene:
+    """The Scene of a parsed scene file ``data``; ``path`` names the file in errors and anchors relative paths;
+    ``allow_long_run`` True overrides the file's allow_long_run."""
     top = _Table(data, path, "", SCENE_KEYS)
     try:
         materials = _materials(top, path)
@@ -200,13 +217,16 @@ def scene_from_toml(data: dict, path: Path) -> Scene:
         rec = _Table(top.get("recording", "table", {}), path, "recording", RECORDING_KEYS)
         kinds = {"bodies": "list", "body_states": "boolean", "kinetic_energy": "boolean", "coordination": "boolean",
                  "sample_interval": "number", "snapshot_interval": "number"}
+        for i, b in enumerate(rec.get("bodies", "list", [])):
+            _typed(path, f"recording.bodies[{i}]", b, "integer")
         recording = Recording(**{k: rec.get(k, kinds[k]) for k in rec.data})
         return Scene(materials=materials, particles=particles, domain=domain, dt=top.get("dt", "number"),
                      duration=top.get("duration", "number"), gravity=top.get("gravity", "vector", (0.0, 0.0, 0.0)),
                      planes=planes, contact_model=contact_model, recording=recording,
                      allow_unstable_dt=top.get("allow_unstable_dt", "boolean", False),
+                     allow_long_run=top.get("allow_long_run", "boolean", False) or bool(allow_long_run),
                      max_initial_overlap=top.get("max_initial_overlap", "number", 0.01),
-                     name=top.get("name", "string", path.stem))
+                     name=top.get("name", "string", as_name(path.stem)))
     except SceneError as exc:
         _rethrow(path, exc)
 
@@ -218,6 +238,9 @@ def _materials(top: _Table, path: Path) -> tuple[Material, ...]:
     out = []
     for i, m in enumerate(raw):
         t = _Table(m, path, f"materials[{i}]", MATERIAL_KEYS)
+        for f in dataclasses.fields(Material):               # the fields without a default are required
+            if f.default is dataclasses.MISSING and not t.has(f.name):
+                raise SceneFileError(path, t.name(f.name), "missing", "is required (young, poisson, density)")
         out.append(Material(**{k: t.get(k, "string" if k == "name" else "number") for k in t.data}))
     return tuple(out)
 
@@ -250,20 +273,50 @@ def _particles(top: _Table, path: Path, materials) -> tuple[Particles, tuple | N
         columns = t.get("columns", "table", None)
         if columns is not None:
             columns = {k: _typed(path, f"particles.columns.{k}", v, "string") for k, v in columns.items()}
-        file = (path.parent / t.get("file", "string")).resolve()
-        table = read_particles(file, fmt, unit, columns)
+        file = _particle_path(path, t.get("file", "string"), t.get("allow_outside_dir", "boolean", False))
+        # a file elsewhere (allowed by the flag) may hold anything (/etc/passwd): its errors quote none of it
+        outside = not file.is_relative_to(path.parent.resolve())
+        with unquoted() if outside else contextlib.nullcontext():
+            table = read_particles(file, fmt, unit, columns)
         roles = _type_map(path, "roles", t.get("roles", "table", {}), "string")
         mats = _type_map(path, "materials", t.get("materials", "table", {}), "integer")
         particles = table.to_particles(roles, mats)
         if table.density is not None and t.get("check_density", "boolean", True):
             _check_density(path, table, particles, materials)
         return particles, table.box
-    for key in ("format", "length_unit", "columns", "roles", "materials", "check_density"):
+    for key in ("format", "length_unit", "columns", "roles", "materials", "check_density", "allow_outside_dir"):
         if t.has(key):
             raise SceneFileError(path, f"particles.{key}", t.data[key], "applies to a particle file only (give file)")
     if not (t.has("positions") and t.has("radii")):
         raise SceneFileError(path, "particles", sorted(t.data), "give file = ..., or positions and radii")
-    return Particles(**{k: np.asarray(t.data[k]) for k in inline}), None
+    shapes = {"positions": "vectors", "velocities": "vectors", "angular_velocities": "vectors", "radii": "numbers",
+              "role": "numbers", "material": "numbers"}
+    return Particles(**{k: np.asarray(_array(path, f"particles.{k}", t.data[k], shapes[k])) for k in inline}), None
+
+
+def _array(path, key: str, v, kind: str) -> list:
+    """An inline particle array: ``numbers`` (a list of numbers) or ``vectors`` (a list of 3-number lists)."""
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    if not isinstance(v, list) or not v:
+        raise SceneFileError(path, key, v, "must be a non-empty list")
+    for i, x in enumerate(v):
+        ok = number(x) if kind == "numbers" else (isinstance(x, list) and len(x) == 3 and all(number(c) for c in x))
+        if not ok:
+            raise SceneFileError(path, f"{key}[{i}]", x, "must be a number" if kind == "numbers" else "must be 3 numbers [x, y, z]")
+    return v
+
+
+def _particle_path(path: Path, name: str, allow_outside: bool) -> Path:
+    """The particle file ``name`` names, relative to the scene file ``path``'s directory, resolved (links
+    followed); outside that directory only with ``allow_outside`` (particles.allow_outside_dir = true)."""
+    base = path.parent.resolve()
+    file = (path.parent / name).resolve()
+    if not allow_outside and not file.is_relative_to(base):
+        raise SceneFileError(path, "particles.file", name, f"resolves to {file}, outside the scene file's directory "
+                             f"{base}; set particles.allow_outside_dir = true to read a file elsewhere")
+    return file
 
 
 def _check_density(path, table, particles, materials) -> None:

@@ -91,3 +91,11 @@ def test_an_unknown_export_format_is_refused(exported, tmp_path):
     scene, result, _, _ = exported
     with pytest.raises(ParticleFileError, match=r"formats = 'xyz': allowed: vtk, dump"):
         export_result(result, scene, tmp_path, formats=("xyz",))
+
+
+def test_no_frames_is_a_one_line_error_not_a_traceback(tmp_path):
+    from adapters.particles import export_frames
+
+    with pytest.raises(ParticleFileError, match=r"frames = '\[\]': give at least one Frame to export"):
+        export_frames([], drop_scene(), tmp_path)
+    assert not any(tmp_path.iterdir())

@@ -1,6 +1,7 @@
 """ReferenceEngine.run: the documented Result columns and metadata, float32 runs, Result files."""
 from __future__ import annotations
 
+import math
 
 import numpy as np
 import pandas as pd
@@ -214,3 +215,106 @@ def test_largest_overlap_counts_planes_and_skips_fixed_pairs():
     assert largest_overlap(fixed.particles, fixed.domain) == 0.0
     low = s.with_changes(planes=(Plane((0.0, 0.0, -0.7e-3), (0.0, 0.0, 1.0)),))
     assert largest_overlap(low.particles, low.domain, low.planes) == pytest.approx(0.3)   # plane 0.3 r
+
+
+# ----------------------------------------------------------------------------------------------- limits that hold
+LONG = """name = "long"
+dt = 1e-6
+duration = {duration}
+gravity = {gravity}
+[[materials]]
+young = 1e7
+poisson = 0.3
+density = 2500.0
+[particles]
+positions = [[-0.005, 0.0, 0.0], [0.005, 0.0, 0.0]]
+radii = [0.001, 0.001]
+[domain]
+lower = [-0.01, -0.01, -0.01]
+upper = [0.01, 0.01, 0.01]
+periodic = [true, true, false]
+[recording]
+sample_interval = {sample}
+"""
+
+
+def _far_pair(duration: float, gravity=(0.0, 0.0, 0.0), dt: float = 1e-6, **kw) -> Scene:
+    """Two grains 10 mm apart that never touch, sampled once at the end: a run of duration / dt steps that
+    takes no sample before its last step."""
+    return Scene((Material(1e7, 0.3, 2500.0),), Particles(np.array([[-0.005, 0.0, 0.0], [0.005, 0.0, 0.0]]),
+                                                          np.array([R, R])),
+                 Domain((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01), (True, True, False)), dt=dt,
+                 duration=duration, gravity=gravity, recording=Recording(sample_interval=duration), name="far", **kw)
+
+
+def test_a_coarse_sampled_long_run_stops_at_its_timeout(tmp_path):
+    """3e7 steps sampled once: the deadline is looked at every DEADLINE_EVERY steps, not only at samples
+    (the old engine was still running 300 s into a 5 s timeout)."""
+    import time
+
+    from adapters.errors import EngineTimeout
+
+    ReferenceEngine().run(_far_pair(1e-3), tmp_path / "warm")           # the kernel compiled, off the clock
+    start = time.monotonic()
+    with pytest.raises(EngineTimeout, match=r"timed out after 1.5 s at step \d+ of 30000000") as err:
+        ReferenceEngine(timeout=1.5).run(_far_pair(30.0), tmp_path / "long")
+    assert time.monotonic() - start < 1.5 + 3.0
+    from reference_engine.simulation import DEADLINE_EVERY
+
+    step = int(str(err.value).split("at step ")[1].split()[0])
+    # stopped at a chunk boundary: the deadline's, or the blow-up check's every 500 steps (simulate's check_every)
+    assert 0 < step < 30_000_000 and step % math.gcd(500, DEADLINE_EVERY) == 0
+
+
+def test_dragbench_run_timeout_holds_with_coarse_sampling(tmp_path, capsys):
+    import time
+
+    from validation.cli import main
+
+    scene = tmp_path / "long.toml"
+    scene.write_text(LONG.format(duration=30.0, gravity="[0.0, 0.0, 0.0]", sample=30.0))
+    warm = tmp_path / "warm.toml"
+    warm.write_text(LONG.format(duration=1e-3, gravity="[0.0, 0.0, 0.0]", sample=1e-3))
+    assert main(["run", str(warm), "--engines", "reference", "--out", str(tmp_path / "w"), "--export", "none"]) == 0
+    start = time.monotonic()
+    assert main(["run", str(scene), "--engines", "reference", "--timeout", "2", "--out", str(tmp_path / "o"),
+                 "--export", "none"]) == 4
+    assert time.monotonic() - start < 2 + 3.0
+    assert "engine failed (EngineTimeout)" in capsys.readouterr().err
+
+
+def test_a_step_count_above_the_cap_is_refused_unless_allowed(tmp_path, capsys):
+    """dt = 1e-300 asks for 1e297 steps: refused before anything runs; --allow-long-run lets a long run
+    through (here it then times out)."""
+    from adapters.scene import MAX_STEPS, SceneError
+    from validation.cli import main
+
+    with pytest.raises(SceneError, match=r"dt = 1e-300: duration 1 s / dt = 1e\+300 steps exceeds the cap of 1e\+09"):
+        _far_pair(1.0, dt=1e-300)
+    with pytest.raises(SceneError, match=r"dt = 1e-06: duration 2000 s / dt = 2e\+09 steps exceeds the cap"):
+        _far_pair(2000.0)
+    assert _far_pair(2000.0, allow_long_run=True).n_steps > MAX_STEPS
+    scene = tmp_path / "long.toml"
+    scene.write_text(LONG.format(duration=2000.0, gravity="[0.0, 0.0, 0.0]", sample=2000.0))   # 2e9 steps
+    args = ["run", str(scene), "--engines", "reference", "--out", str(tmp_path / "o"), "--export", "none"]
+    assert main(args) == 2
+    assert "exceeds the cap of 1e+09 steps per run" in capsys.readouterr().err
+    assert main(args + ["--allow-long-run", "--timeout", "1"]) == 4
+    assert "EngineTimeout" in capsys.readouterr().err
+
+
+def test_grains_falling_out_of_an_open_box_are_reported_as_leaving_it(tmp_path, capsys):
+    """The issue's 2-grain scene, no floor, gravity on: GrainsLeftDomain naming the face, not EngineDiverged."""
+    from adapters.errors import EngineDiverged, GrainsLeftDomain
+    from validation.cli import main
+
+    scene = _far_pair(2.0, gravity=(0.0, 0.0, -9.81), dt=1e-5)
+    with pytest.raises(GrainsLeftDomain, match=r"far: reference engine stopped at step \d+ .*2 of 2 free grains left "
+                                               r"the domain through a non-periodic face \(2 through z_min\)") as err:
+        ReferenceEngine().run(scene, tmp_path / "run")
+    assert not isinstance(err.value, EngineDiverged)
+    toml = tmp_path / "fall.toml"
+    toml.write_text(LONG.format(duration=2.0, gravity="[0.0, 0.0, -9.81]", sample=0.1).replace("dt = 1e-6", "dt = 1e-5"))
+    assert main(["run", str(toml), "--engines", "reference", "--out", str(tmp_path / "o"), "--export", "none"]) == 4
+    err = capsys.readouterr().err
+    assert "engine failed (GrainsLeftDomain)" in err and "left the domain" in err and "blew up" not in err

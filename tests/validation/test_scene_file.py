@@ -164,3 +164,131 @@ def test_scene_file_takes_the_contact_point_options(tmp_path):
     assert (cm.velocity_arm, cm.twist_rotation) == ("radius", True)
     with pytest.raises(SceneFileError, match="twist_rotation"):
         load_scene_file(write(tmp_path, SMALL + "[contact_model]\ntwist_rotation = 'yes'\n"))
+
+
+# ----------------------------------------------------------------------------------------------- limits and types
+def test_a_particle_file_outside_the_scene_files_directory_is_refused_unread(tmp_path, monkeypatch):
+    """Neither /proc/self/environ nor ../../etc/passwd is read, so no error can quote their first line."""
+    import adapters.particles as particles
+
+    opened = []
+    real = particles.read_text_file
+    monkeypatch.setattr(particles, "read_text_file", lambda path, *a, **k: opened.append(path) or real(path, *a, **k))
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    (tmp_path / "outside.txt").write_text("#format x_y_z_r\n0 0 0 0.01\n")
+    (scenes / "link.txt").symlink_to(tmp_path / "outside.txt")
+    for name, fmt in (("/proc/self/environ", "csv"), ("../../../../etc/passwd", "yade-text"), ("../outside.txt", "yade-text"),
+                      ("link.txt", "yade-text"), (str(tmp_path / "outside.txt"), "yade-text")):
+        text = SMALL.split("[particles]")[0] + f'[particles]\nfile = "{name}"\nformat = "{fmt}"\n' + SMALL.split("radii = [0.01, 0.01]\n")[1]
+        with pytest.raises(SceneFileError, match=r"particles.file = .*: resolves to .*, outside the scene file's directory "
+                                                 r".*; set particles.allow_outside_dir = true") as err:
+            load_scene_file(write(scenes, text))
+        assert "root:" not in str(err.value) and "PATH=" not in str(err.value) and "\n" not in str(err.value)
+    assert opened == []
+    allowed = SMALL.split("[particles]")[0] + ('[particles]\nfile = "../outside.txt"\nformat = "yade-text"\n'
+                                              'allow_outside_dir = true\n') + SMALL.split("radii = [0.01, 0.01]\n")[1]
+    assert load_scene_file(write(scenes, allowed)).particles.count == 1
+    environ = allowed.replace("../outside.txt", "/proc/self/environ").replace("yade-text", "csv")
+    with pytest.raises(SceneFileError, match=r"environ: file = 'empty': .*pseudo-file") as err:
+        load_scene_file(write(scenes, environ))             # allowed outside, a pseudo-file is still refused
+    assert "PATH=" not in str(err.value)
+
+
+def test_fifos_devices_and_oversized_scene_files_are_refused_without_hanging(tmp_path, monkeypatch):
+    import os
+
+    import validation.scene_file as scene_file
+
+    fifo = tmp_path / "scene.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(SceneFileError, match=r"scene.toml: file = 'a FIFO': must be a regular file \(TOML file\)"):
+        load_scene_file(fifo)
+    data = tmp_path / "grains.csv"
+    os.mkfifo(data)
+    text = SMALL.split("[particles]")[0] + '[particles]\nfile = "grains.csv"\nformat = "csv"\n' + SMALL.split("radii = [0.01, 0.01]\n")[1]
+    with pytest.raises(SceneFileError, match=r"grains.csv: file = 'a FIFO': must be a regular file"):
+        load_scene_file(write(tmp_path, text, "s.toml"))
+    zero = SMALL.split("[particles]")[0] + '[particles]\nfile = "/dev/zero"\nformat = "csv"\nallow_outside_dir = true\n' \
+        + SMALL.split("radii = [0.01, 0.01]\n")[1]
+    with pytest.raises(SceneFileError, match=r"/dev/zero: file = 'a device'"):
+        load_scene_file(write(tmp_path, zero, "z.toml"))
+    assert scene_file.MAX_TOML_BYTES == 16 * 2**20
+    monkeypatch.setattr(scene_file, "MAX_TOML_BYTES", 200)
+    big = write(tmp_path, SMALL + "#" * 300 + "\n", "big.toml")
+    with pytest.raises(SceneFileError, match=r"big.toml: file = '\d+ bytes': a TOML file holds at most 200 bytes"):
+        load_scene_file(big)
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda t: "a = " + "[" * 5000 + "]" * 5000 + "\n", r"scene.toml: file = 'nested too deeply'"),
+    (lambda t: t + "[recording]\nbodies = [{a = 1}]\n", r"scene.toml: recording.bodies\[0\] = \{'a': 1\}: must be a whole number"),
+    (lambda t: t + "[recording]\nbodies = 3\n", r"scene.toml: recording.bodies = 3: must be a list"),
+    (lambda t: t.replace("young = 1e7\npoisson = 0.3\ndensity = 2500.0\n", ""),
+     r"scene.toml: materials\[0\].young = 'missing': is required"),
+    (lambda t: t.replace("young = 1e7\n", ""), r"scene.toml: materials\[0\].young = 'missing': is required"),
+    (lambda t: t.replace("radii = [0.01, 0.01]", "radii = [0.01, {a = 1}]"), r"particles.radii\[1\] = \{'a': 1\}: must be a number"),
+    (lambda t: t.replace("positions = [[0.0, 0.0, 0.0], [0.05, 0.0, 0.0]]", "positions = [[0.0, 0.0], [0.05, 0.0, 0.0]]"),
+     r"particles.positions\[0\] = \[0.0, 0.0\]: must be 3 numbers"),
+    (lambda t: t.replace("dt = 1e-5", "dt = 1e-300"),
+     r"scene.toml: dt = 1e-300: duration 0.001 s / dt = 1e\+297 steps exceeds the cap of 1e\+09 steps per run"),
+    (lambda t: t.replace("dt = 1e-5", "dt = 1e-5\nallow_long_run = 1"), r"allow_long_run = 1: must be true or false"),
+    (lambda t: t + "[recording]\nsnapshot_interval = 4e-6\n",
+     r"recording.snapshot_interval = 4e-06: must be 0 \(none\) or at least dt/2 = 5e-06 s"),
+])
+def test_type_depth_and_limit_errors_are_one_line_naming_the_file_and_key(tmp_path, edit, match):
+    with pytest.raises(SceneFileError, match=match) as err:
+        load_scene_file(write(tmp_path, edit(SMALL)))
+    assert "\n" not in str(err.value)
+
+
+def test_a_long_run_is_taken_when_the_file_or_the_caller_allows_it(tmp_path):
+    from adapters.scene import MAX_STEPS
+
+    long = SMALL.replace("dt = 1e-5", "dt = 1e-14")            # 1e11 steps
+    with pytest.raises(SceneFileError, match="cap of 1e"):
+        load_scene_file(write(tmp_path, long))
+    scene = load_scene_file(write(tmp_path, long.replace("dt = 1e-14", "dt = 1e-14\nallow_long_run = true")))
+    assert scene.allow_long_run and scene.n_steps > MAX_STEPS
+    assert load_scene_file(write(tmp_path, long), allow_long_run=True).allow_long_run
+    again = scene.save(tmp_path / "saved")
+    from adapters.scene import Scene
+
+    assert Scene.load(again.parent if again.is_file() else again).allow_long_run
+    # a scene that does not set it hashes as before (the key is written only when set)
+    plain = load_scene_file(write(tmp_path, SMALL))
+    assert "allow_long_run" not in plain.to_dict()
+    assert plain.content_hash != plain.with_changes(allow_long_run=True).content_hash
+
+
+@pytest.mark.parametrize("key", ["speeds", "froude", "radii", "friction"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_a_sweep_grid_with_a_non_finite_number_is_refused_naming_the_file_and_key(tmp_path, key, value):
+    path = write(tmp_path, f"[grid]\n{key} = [0.2, {value}]\n", "sweep.toml")
+    with pytest.raises(SceneFileError, match=rf"sweep.toml: grid.{key} = \[0.2, {value.replace('+', '')}\]: must be finite numbers"):
+        load_sweep_file(path)
+
+
+@pytest.mark.parametrize("content, fmt", [("SECRET=hunter2\n0 0 0 0.01\n", "yade-text"),
+                                          ("#format x_y_z_r\n0 0 0 SECRET=hunter2\n", "yade-text"),
+                                          ("SECRET=hunter2,b\n1,2\n", "csv"),
+                                          ("title\n\n1 atoms\n9SECRET=hunter2 atom types\n", "lammps-data")])
+def test_errors_on_a_file_outside_the_scene_files_directory_quote_none_of_it(tmp_path, content, fmt):
+    """Allowed with allow_outside_dir, such a file (e.g. one under /etc) is read, but no error echoes it;
+    the same file inside the directory is quoted (40 characters at most)."""
+    from adapters.particles import NOT_QUOTED
+
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    for where, name, flag in ((tmp_path, "../secret.txt", "allow_outside_dir = true\n"), (scenes, "secret.txt", "")):
+        (where / "secret.txt").write_text(content)
+        text = SMALL.split("[particles]")[0] + f'[particles]\nfile = "{name}"\nformat = "{fmt}"\n{flag}' \
+            + SMALL.split("radii = [0.01, 0.01]\n")[1]
+        with pytest.raises(SceneFileError) as err:
+            load_scene_file(write(scenes, text))
+        message = str(err.value)
+        assert "\n" not in message and "secret.txt" in message
+        if where is tmp_path:
+            assert "SECRET" not in message and "hunter2" not in message and NOT_QUOTED in message
+        else:
+            assert "SECRET" in message and NOT_QUOTED not in message
