@@ -662,10 +662,14 @@ def _safe(fn, *args):
 
 def unsettled(g: pd.DataFrame) -> dict:
     """Points of a group whose mean a verdict cannot rest on: ``unconverged`` (the window holds fewer
-    than 30 autocorrelation times) and ``drifting`` (the window's halves differ beyond their error)."""
+    than 30 autocorrelation times), ``drifting`` (the drag's slope against time is non-zero beyond its
+    interval, validation/drag/measure.py) and ``not_at_rest`` (run on a bed that ended settling above its
+    kinetic-energy threshold, which kept compacting under the intruder: validation/drag/bed.py
+    ``bed_at_rest``; the column ``bed_at_rest`` False)."""
     unconv = int((~g["converged"].astype(bool)).sum()) if "converged" in g else 0
     drift = int(g["drifting"].astype(bool).sum()) if "drifting" in g else 0
-    return {"unconverged": unconv, "drifting": drift}
+    restless = int(g["bed_at_rest"].eq(False).sum()) if "bed_at_rest" in g else 0
+    return {"unconverged": unconv, "drifting": drift, "not_at_rest": restless}
 
 
 def origins(g: pd.DataFrame) -> dict:

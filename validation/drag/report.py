@@ -103,8 +103,8 @@ def remeasure(out: str | os.PathLike, row: dict, force: bool = False) -> dict:
     stored = {"stored_mean_force": row.get("mean_force", math.nan),
               "stored_mean_force_ci": row.get("mean_force_ci", math.nan), "stored_window_start": setup.transient,
               "window_start": start}
-    if "dof" in row and not (force and start > setup.transient):
-        return {**row, **stored, "window_start": setup.transient}
+    if "dof" in row and not force:
+        return row
     ts = pd.read_csv(job / "result" / "timeseries.csv")
     try:
         m = measure_run(ts, int(row["intruder"]), t_start=start, intruder_radius=setup.intruder_radius,
@@ -170,7 +170,7 @@ def results_table(out: str | os.PathLike, pool: bool | None = None) -> pd.DataFr
     rows = [by_mean_grain_weight(out, r) for r in rows]
     if not rows:
         return pd.DataFrame()
-    rows = [{**r, **_bed_size(out, r), **_steps_run(out, r)} for r in rows]
+    rows = [{**r, **_bed_size(out, r), **_steps_run(out, r), **_bed_rest(out, r)} for r in rows]
     df = pd.DataFrame(rows).drop(columns=["status"], errors="ignore")
     pool = (out / "store.json").exists() if pool is None else pool
     df = separate_origins(df, finished=pd.Series([_finished_at(out, r) for r in rows], index=df.index), pool=pool)
@@ -229,6 +229,19 @@ def _bed_size(out: Path, row: dict) -> dict:
     except (TypeError, KeyError, ValueError):
         pass
     return {"box_x": bx, "box_y": by, "box_area": bx * by, "bed_size": label}
+
+
+def _bed_rest(out: Path, row: dict) -> dict:
+    """``bed_at_rest``: whether the row's bed ended settling below its kinetic-energy threshold (its sealed
+    description, :func:`_bed_info`; validation/drag/bed.py ``bed_at_rest``); {} when no description is found."""
+    try:
+        job = json.loads((out / "jobs" / str(row["key"]) / "job.json").read_text())
+    except (OSError, ValueError, KeyError):
+        return {}
+    info = _bed_info(out, {**job, "bed_key": row.get("bed_key", job.get("bed_key"))}, str(row["key"]))
+    if not info or "ke_per_grain" not in info or "ke_threshold" not in info:
+        return {}
+    return {"bed_at_rest": bool(info["ke_per_grain"] < info["ke_threshold"])}
 
 
 def _steps_run(out: Path, row: dict) -> dict:
@@ -674,13 +687,15 @@ def fig_cross(cross: pd.DataFrame, path):
 
 def gate(verdict: str, entries) -> str:
     """A decided verdict becomes ``inconclusive`` when any fit it rests on holds an unconverged or drifting
-    mean (counts from analysis.unsettled); "not tested" and already-inconclusive verdicts pass through."""
+    mean, or one run on a bed not at rest (counts from analysis.unsettled); "not tested" and already-inconclusive verdicts pass through."""
     unconv = sum(int(e.get("unconverged", 0)) for e in entries)
     drift = sum(int(e.get("drifting", 0)) for e in entries)
-    if not (unconv or drift) or verdict.startswith(("not tested", "inconclusive")):
+    restless = sum(int(e.get("not_at_rest", 0)) for e in entries)
+    if not (unconv or drift or restless) or verdict.startswith(("not tested", "inconclusive")):
         return verdict
-    parts = [f"{unconv} unconverged" if unconv else "", f"{drift} drifting" if drift else ""]
-    return f"inconclusive (would be '{verdict}'; rests on {' and '.join(p for p in parts if p)} means)"
+    parts = [f"{unconv} unconverged means" if unconv else "", f"{drift} drifting means" if drift else "",
+             f"{restless} means on beds not at rest" if restless else ""]
+    return f"inconclusive (would be '{verdict}'; rests on {' and '.join(p for p in parts if p)})"
 
 
 class Claim(NamedTuple):
@@ -968,8 +983,13 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
         add("", "(method) every mean converged: window ≥ 30 autocorrelation times",
             "yes" if conv == len(df) else "no", f"{conv} of {len(df)} runs converged; verdicts resting on "
             "the others are inconclusive", every)
-        add("", "(method) no run drifts: first- and second-half means agree within their combined error",
+        add("", "(method) no run drifts: the drag's slope against time is zero within its 95 % interval",
             "yes" if drift == 0 else "no", f"{drift} of {len(df)} runs drifting", every)
+        if "bed_at_rest" in df:
+            restless = int(df["bed_at_rest"].eq(False).sum())
+            add("", "(method) every bed at rest: settling ended below its kinetic-energy threshold",
+                "yes" if restless == 0 else "no", f"{len(df) - restless} of {len(df)} runs on beds at rest; "
+                "verdicts resting on the others are inconclusive", every)
     return out
 
 

@@ -73,7 +73,24 @@ def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive()
     assert v["Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"].startswith("inconclusive")
     assert "1 drifting" in v["Frictionless bed: no plateau below Fr = 1"]
     assert v["(method) every mean converged: window ≥ 30 autocorrelation times"] == "no"
-    assert v["(method) no run drifts: first- and second-half means agree within their combined error"] == "no"
+    assert v["(method) no run drifts: the drag's slope against time is zero within its 95 % interval"] == "no"
+
+
+def test_a_verdict_resting_on_a_bed_not_at_rest_is_inconclusive_and_says_so():
+    """A run on a bed that ended settling above its kinetic-energy threshold (it kept compacting under the
+    intruder) decides no claim; the claims on the other beds' points are unaffected."""
+    df = paper_like(noise=0.05)
+    df["bed_at_rest"] = True
+    decided = verdicts(df)
+    df.loc[df["friction_angle"] == 0, "bed_at_rest"] = False
+    v = verdicts(df)
+    frictionless = "Frictionless bed: F̄ − c ∝ √Fr (and better than a straight line)"
+    assert v[frictionless] == f"inconclusive (would be '{decided[frictionless]}'; rests on " \
+        f"{int((df['friction_angle'] == 0).sum())} means on beds not at rest)"
+    assert v["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"] == \
+        decided["Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"]
+    assert v["(method) every bed at rest: settling ended below its kinetic-energy threshold"] == "no"
+    assert decided["(method) every bed at rest: settling ended below its kinetic-energy threshold"] == "yes"
 
 
 def test_wall_times_have_two_significant_figures():
