@@ -583,7 +583,7 @@ def _force_panels(df, analysis, path, frictional: bool):
             ax.plot([], [], " ", label=f"paper (Fig. 5): {sq.stated}\n(no constants printed)")
         ax.set_title(f"θ = {th:g}° (95 % intervals)", fontsize=9)
         ax.set_xlabel("Fr = 2v/√(gR)")
-        ax.set_ylabel("F̄ = F / (m̄ g)")
+        ax.set_ylabel("F̄ = F / (⟨m⟩g)")
         _legend(ax)
     fig.tight_layout()
     write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
