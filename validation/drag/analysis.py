@@ -741,6 +741,8 @@ def analyse(table: pd.DataFrame, fr_split: float = 1.0, paired: list[dict] | Non
 
         entry["linear_above"] = (_safe(linear_fit, fr[above], f[above], sub(above, sigma), sub(above, dof))
                                  if above.sum() >= 2 and np.ptp(fr[above]) > 0 else None)
+        # the claim on the points above the split rests on those points only
+        entry["above_unsettled"] = unsettled(g[above])
         if entry["linear_above"] and "slope" in entry["linear_above"] and above.sum() >= 3:
             entry["linear_above"]["bootstrap"] = line_bootstrap(fr[above], f[above], sub(above, sigma),
                                                                 sub(above, dof), bootstrap)

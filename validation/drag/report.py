@@ -845,7 +845,8 @@ def claims(df: pd.DataFrame, analysis: dict, bed: str | None = None) -> list[Cla
             verdict = "partly (R² > 0.99, but a lack-of-fit test rejects the straight line)"
         else:
             verdict = "partly" if ok else "not reproduced"
-        add("linear_above", text, gate(verdict, lines), nums, lines, rule)
+        add("linear_above", text, gate(verdict, [{**g, **g.get("above_unsettled", {})} for g in lines]), nums,
+            lines, rule)
     else:
         add("linear_above", text, "not tested", f"fewer than 2 frictional points with Fr ≥ {lin['fr_split']:g}")
     # 2. plateau below Fr = 1 in frictional beds: one hinge over all points

@@ -76,6 +76,17 @@ def test_a_verdict_resting_on_an_unconverged_or_drifting_point_is_inconclusive()
     assert v["(method) no run drifts: the drag's slope against time is zero within its 95 % interval"] == "no"
 
 
+def test_the_line_above_fr_1_rests_only_on_its_own_points():
+    """An unconverged mean below Fr = 1 withholds the plateau verdict, not the line fitted above Fr = 1."""
+    df = paper_like(noise=0.05)
+    decided = verdicts(df)
+    df.loc[(df["friction_angle"] > 0) & (df["froude"] == 0.5), "converged"] = False
+    v = verdicts(df)
+    line = "Frictional beds: F̄ linear in Fr above Fr = 1 with R² > 0.99"
+    assert v[line] == decided[line] == "reproduced"
+    assert "1 unconverged" in v["Frictional beds: plateau below Fr = 1 (slope there < half the slope above)"]
+
+
 def test_a_verdict_resting_on_a_bed_not_at_rest_is_inconclusive_and_says_so():
     """A run on a bed that ended settling above its kinetic-energy threshold (it kept compacting under the
     intruder) decides no claim; the claims on the other beds' points are unaffected."""
