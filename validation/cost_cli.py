@@ -1,9 +1,12 @@
 """``dragbench cost``: one accuracy-versus-cost study (validation.studies.cost) → CSV, Pareto plots, summary.
 
-``--json`` prints one object per measured setting (``"record": "setting"``, the rows of the table) and then
-one per engine and quantity with the cheapest setting that meets its target (``"record": "cheapest"``), then
-one per engine that failed (``"record": "failure"``).  An engine that fails (a crashed, hung or diverged run)
-is recorded and the study goes on with the others; the report is written and the exit status is 1.
+``--json`` prints one object per measured setting (``"record": "setting"``, the rows of the table, the drag
+rows with their paired or unpaired difference and cost per simulated second) and then one per engine and
+quantity with the cheapest setting that meets its target (``"record": "cheapest"``; for the priced mean drag,
+one per target ±0.5 % and ±1 %, the whole 95 % interval inside the band), then one per engine that failed
+(``"record": "failure"``).  ``--preset`` picks the bed of the drag rows (ci-tiny, paper-half, paper).  An
+engine that fails (a crashed, hung or diverged run) is recorded and the study goes on with the others; the
+report is written and the exit status is 1.
 Engines, output and ``--timeout`` follow :mod:`validation.cli_common`.
 """
 from __future__ import annotations
@@ -11,7 +14,7 @@ from __future__ import annotations
 import sys
 
 from .cli_common import JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines, engine_options
-from .studies.cost import STUDIES
+from .studies.cost import DRAG_PRESETS, STUDIES
 
 
 def register(sub) -> None:
@@ -22,6 +25,8 @@ def register(sub) -> None:
     add_out_arg(p, "cost", "output directory (table, plots, summary, cache)")
     add_timeout_arg(p)
     p.add_argument("--quick", action="store_true", help="fewer settings and shorter drag runs")
+    p.add_argument("--preset", default="ci-tiny", choices=DRAG_PRESETS,
+                   help="the bed of the drag rows (paired branches; every branch cached, so a run resumes)")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object per measured setting, then one per cheapest setting")
     p.set_defaults(func=cost)
@@ -33,10 +38,11 @@ def cost(args) -> int:
 
     engines = available_engines(args, "cost")
     out = JsonLines(enabled=args.json)
+    preset = getattr(args, "preset", "ci-tiny")
     frame = run_study(args.study, engines, args.out, quick=args.quick, engine_options=engine_options(args),
-                      on_record=lambda row: out({"record": "setting", **row}))
-    command = "dragbench cost --study {} --engines {}{}{} --out {}".format(
-        args.study, ",".join(engines), " --quick" if args.quick else "",
+                      on_record=lambda row: out({"record": "setting", **row}), preset=preset)
+    command = "dragbench cost --study {} --engines {} --preset {}{}{} --out {}".format(
+        args.study, ",".join(engines), preset, " --quick" if args.quick else "",
         f" --timeout {args.timeout:g}" if args.timeout is not None else "", args.out)
     paths = write_cost_report(frame, args.study, args.out, command)
     best = cheapest(frame)

@@ -233,9 +233,11 @@ def run_branches(points, runs_for, duration: float, workdir, intruder: int, thre
 
     runs_for = sorted(runs_for, key=lambda r: r[1] == "reference")     # stable: subprocess engines start first
     counts = counts or {}
+    # an optional fifth field {"transform": Scene -> Scene, "options": factory options} branches with another
+    # setting (validation/studies/drag_cost.py: Δt, precision, skin, effects, threads on one chain)
     jobs = [(points[:counts.get(label, len(points))], name, model, label, duration, workdir, intruder, mpi, timeout,
-             history)
-            for label, name, model, history in runs_for]
+             history, *variant[:1])
+            for label, name, model, history, *variant in runs_for]
     if threads <= 1:
         return {job[3]: _engine_branches(*job) for job in jobs}
     from adapters.base import stop_live_engines
@@ -254,13 +256,21 @@ def run_branches(points, runs_for, duration: float, workdir, intruder: int, thre
 
 
 def _engine_branches(points, name: str, model, label: str, duration: float, workdir, intruder: int,
-                     mpi: int | None = None, timeout: float | None = None, history: bool = False) -> list[dict]:
-    """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point."""
+                     mpi: int | None = None, timeout: float | None = None, history: bool = False,
+                     variant: dict | None = None) -> list[dict]:
+    """One engine (``model``: a ContactModel replacing the scene's, or None) from every branch point;
+    ``variant``: {"transform": Scene -> Scene applied to each branch's scene, "options": factory options
+    beside the drag runs' own} (see :func:`run_branches`).  Each branch records the engine's wall time, and
+    over its whole run (scene to Result) the wall time (``run_wall_time``) and the CPU time of this process
+    and its children (``cpu_time``: that run's alone when runs do not overlap)."""
+    import resource
+
     from adapters.scene import as_name
 
     from .sweep import engine_options, make_engine
 
-    engine = make_engine(name, engine_options(name, mpi, timeout))
+    variant = variant or {}
+    engine = make_engine(name, {**engine_options(name, mpi, timeout), **variant.get("options", {})})
     if history and not callable(getattr(engine, "run_from", None)):
         raise ValueError(f"engine = {name!r}: cannot start a branch from a state with contact history "
                          f"(engines that can: {', '.join(HISTORY_ENGINES)})")
@@ -270,11 +280,20 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
         branch = scene.with_changes(duration=duration, name=as_name(scene.name, f"-branch{k}"))
         if model is not None:
             branch = branch.with_changes(contact_model=model)
+        if variant.get("transform") is not None:
+            branch = variant["transform"](branch)
         where = Path(workdir) / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-{k}"
+        cpu0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
         res = engine.run_from(branch, where, start=state)[0] if history else engine.run(branch, where)
-        wall = float(res.metadata.get("wall_time", time.perf_counter() - start))
-        runs.append({"time": t0, "t": res.timeseries["time"].to_numpy(float),
-                     "drag": -res.timeseries[f"fx_{intruder}"].to_numpy(float), "wall_time": wall})
+        cpu = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - cpu0
+        span = time.perf_counter() - start
+        wall = float(res.metadata.get("wall_time", span))
+        ts = res.timeseries
+        runs.append({"time": t0, "t": ts["time"].to_numpy(float), "drag": -ts[f"fx_{intruder}"].to_numpy(float),
+                     "wall_time": wall, "cpu_time": cpu, "run_wall_time": span,
+                     **{key: ts[col].to_numpy(float) for key, col in (("contacts", f"contacts_{intruder}"),
+                                                                      ("coordination", "coordination"))
+                        if col in ts.columns}})
     return runs
 
 

@@ -11,16 +11,20 @@ Studies (``run_study(name, ...)``):
     Collisions (paper grains r = 25 mm, E = 1e9 Pa, ν = 0.3, ρ = 2700 kg/m³, 0.5 m/s head-on): Δt a
     fraction of the Rayleigh and of the p-wave bound; elastic peak force, max overlap and contact time
     against the Hertz closed form, restitution (elastic, and e = 0.5 with the clamped end rule) against its
-    target.  Mean drag on ``ci-tiny`` against the run at the smallest Δt of the sweep (a converged
-    small-Δt run), with the block-averaging interval of that reference beside it.
+    target.  Mean drag by paired branches (validation/studies/drag_cost.py) on the preset's bed: Δt from
+    0.025 of the Rayleigh time (the reference) to the largest stable fraction the stability finder gives on
+    the ``intruder`` case (validation/studies/stability.py), with the steps per contact at the intruder's
+    speed; reference engine only (its branches carry the chain's springs).
 ``precision``
     The same collisions at t_c/200 on reference float32/float64 and YADE double/longdouble/float128/mpfr150:
     error against closed form, and against the engine's most precise build at the same Δt (round-off alone).
+    Mean drag: reference float32 against float64 by paired branches.
 ``stiffness``
     E, E/10, E/100 with Δt scaled by (E₀/E)^{2/5} (the Hertz contact time's scaling): collision quantities
     against the closed form at the *true* E (what softening changes), and mean drag on ``ci-tiny`` at E/10 and
     E/30 (each with its own settled bed; E/100 beds settle with 7 % overlaps, above the bed builder's 5 %
-    limit) against the true-E run.
+    limit) against the true-E run: **unpaired** (another bed is another realization), the difference with
+    the first-order interval of two independent means, and also for n and κ.
 ``size``
     The interval on mean drag (95 % half-width / mean, block averaging) against the simulated averaging
     window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
@@ -41,7 +45,16 @@ Studies (``run_study(name, ...)``):
 ``effects``
     Reference engine only, the same settled ``ci-tiny`` bed and intruder: wall time per step with friction
     history, normal damping, rotation each switched off, and the neighbour-list skin from 0.05 to 0.8 r̄;
-    the change in mean drag against the full-physics run is the "error" of dropping the effect.
+    the change in mean drag against the full-physics run is the "error" of dropping the effect.  Then, by
+    paired branches, the drag-level price of dropping friction (with its spring history) or damping, of the
+    skin at 0.1 and 0.4 r̄ and of 2 threads (both round-off only), and a planted control (friction +1°).
+
+Drag rows of the paired and unpaired knobs carry :data:`validation.studies.drag_cost.PRICE_COLUMNS`: the
+signed relative difference with its 95 % half-width, the verdict, ``paired``, the cost in wall and CPU seconds
+per simulated second and its ratio to the reference setting's; :func:`cheapest` adds, per study, the cheapest
+setting whose whole interval lies inside ±0.5 % and ±1 % (:func:`validation.studies.drag_cost.cheapest_within`).
+``preset`` (``run_study``): the bed of the drag rows, ``ci-tiny`` (default), ``paper-half`` or ``paper``;
+every branch is cached, so a study at paper size resumes where it stopped.
 """
 from __future__ import annotations
 
@@ -67,10 +80,14 @@ log = logging.getLogger(__name__)
 
 __all__ = ["COLUMNS", "STUDIES", "TARGETS", "EFFECT_VARIANTS", "run_study", "collision_errors",
            "drag_measurement", "windowed_intervals", "effect_timings", "cheapest", "SIZE_BEDS", "SIZE_RADIUS",
-           "SIZE_FROUDE", "SIZE_FRICTION", "size_beds", "size_rows", "size_point_refused"]
+           "SIZE_FROUDE", "SIZE_FRICTION", "size_beds", "size_rows", "size_point_refused", "DRAG_PRESETS",
+           "DRAG_DT_FRACTIONS", "stable_fraction", "drag_dt_rows"]
 
 COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "value", "error", "reference",
-           "wall_time", "steps", "particles", "pairs", "notes"]
+           "wall_time", "steps", "particles", "pairs", "notes", "difference", "difference_ci", "verdict", "paired",
+           "branches", "wall_per_sim_s", "cpu_per_sim_s", "cost_ratio", "cost_ratio_hi"]
+#: the presets a cost study's drag rows run on (``--preset``)
+DRAG_PRESETS = ("ci-tiny", "paper-half", "paper")
 
 #: target error per quantity for the "cheapest setting" summary
 TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "restitution_elastic": 1e-3,
@@ -111,12 +128,16 @@ def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, en
     hit = cache.get(key)
     if hit is not None:
         return hit
+    import resource
+
     workdir = work / key
     if workdir.exists():
         shutil.rmtree(workdir)
     start = time.perf_counter()
+    cpu0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
     result = engine.run(scene, workdir)
     elapsed = time.perf_counter() - start
+    cpu = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - cpu0
     expected = scene.n_steps // scene.sample_every
     if len(result.timeseries) != expected or result.metadata.get("complete") is False:
         from adapters.errors import EngineError
@@ -124,7 +145,8 @@ def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, en
     out = dict(measure(result))
     out.update(wall_time=float(result.metadata.get("wall_time") or elapsed), steps=int(scene.n_steps),
                particles=int(scene.particles.count), pairs=result.metadata.get("pairs"),
-               rebuilds=result.metadata.get("neighbour_rebuilds"), version=info.version)
+               rebuilds=result.metadata.get("neighbour_rebuilds"), version=info.version, cpu_time=cpu,
+               simulated_time=float(scene.n_steps * scene.dt))
     shutil.rmtree(workdir, ignore_errors=True)
     return cache.put(key, out)
 
@@ -183,7 +205,8 @@ def drag_measurement(timeseries: pd.DataFrame, intruder: int, setup) -> dict:
 
     m = measure_run(timeseries, intruder, t_start=setup.settle_time, intruder_radius=setup.intruder_radius,
                     speed=setup.speed, grain_radius=setup.grain_radius, density=setup.density, gravity=setup.gravity)
-    return {"mean_drag": m.mean_force, "ci95": m.mean_force_ci, "samples": m.samples, "window": m.window}
+    return {"mean_drag": m.mean_force, "ci95": m.mean_force_ci, "samples": m.samples, "window": m.window,
+            "contacts": m.contacts, "contacts_ci": m.contacts_ci, "coordination": m.coordination, "kappa": m.kappa}
 
 
 def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = None, precision=None,
@@ -206,24 +229,79 @@ def _drag(cache, work, bed_dir: Path, setup, engine: str, dt: float | None = Non
                        measured={"setup": dataclasses.asdict(setup), "intruder": bed.intruder})
 
 
-def _drag_setup(quick: bool, **changes):
+def _drag_setup(quick: bool, preset_name: str = "ci-tiny", **changes):
+    """The drag rows' set-up: ``preset_name`` (:data:`DRAG_PRESETS`); ci-tiny runs 0.07 s (``quick``) or 0.22 s
+    for its unpaired runs, a paper preset its own duration."""
     from validation.drag.presets import preset
 
-    base = {"total_time": 0.07} if quick else {"total_time": 0.22}
-    return preset("ci-tiny", **{**base, **changes})
+    if preset_name not in DRAG_PRESETS:
+        raise ValueError(f"preset = {preset_name!r}: allowed: {', '.join(DRAG_PRESETS)}")
+    base = ({"total_time": 0.07} if quick else {"total_time": 0.22}) if preset_name == "ci-tiny" else {}
+    return preset(preset_name, **{**base, **changes})
 
 
-def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> dict:
-    err = abs(meas["mean_drag"] / ref["mean_drag"] - 1) if ref["mean_drag"] else math.nan
+def _branch_plan(setup):
+    """The preset's branch plan (validation/drag/branches.py ``PRESET_BRANCHES``; the paper presets: 8 points
+    over 1 m of travel, the default BranchPlan)."""
+    from validation.drag.branches import PRESET_BRANCHES, BranchPlan
+
+    return PRESET_BRANCHES.get(setup.name, BranchPlan())
+
+
+def _priced(study: str, setup, bed_dir: Path, work: Path, cache, settings, options=None, notes: str = ""):
+    """The paired rows of ``settings`` (the first the reference) on the preset's bed (drag_cost.price_settings)."""
+    from .drag_cost import price_settings, priced_rows
+
+    priced = price_settings(setup, bed_dir, work / f"priced-{study}", settings, _branch_plan(setup), cache,
+                            timeout=(options or {}).get("timeout"))
+    return priced_rows(study, priced, setup, notes)
+
+
+def _reference_row(study, engine, knob, setting, value, ref) -> dict:
+    """The unpaired study's reference run as a priced row (difference 0 ± 0): the price list's cheapest is
+    never worse than the reference, and its cost is in the same columns."""
+    sim = ref.get("simulated_time") or math.nan
     return dict(study=study, engine=engine, knob=knob, setting=setting, knob_value=value, quantity="mean_drag",
-                value=meas["mean_drag"], error=err,
-                reference=f"{ref['label']} (relative error; reference 95 % interval ±{ref['ci95'] / ref['mean_drag']:.2%})",
-                wall_time=meas["wall_time"], steps=meas["steps"], particles=meas["particles"], pairs=meas.get("pairs"),
-                notes=notes + f"; this run ±{meas['ci95'] / meas['mean_drag']:.2%}" if meas["mean_drag"] else notes)
+                value=ref["mean_drag"], error=0.0, difference=0.0, difference_ci=0.0, paired=False, branches=0,
+                verdict="reference", reference=f"{ref['label']} (the study's reference setting)",
+                wall_time=ref["wall_time"], steps=ref["steps"], particles=ref["particles"], pairs=ref.get("pairs"),
+                wall_per_sim_s=ref["wall_time"] / sim, cpu_per_sim_s=(ref.get("cpu_time") or math.nan) / sim,
+                cost_ratio=1.0, cost_ratio_hi=1.0, notes=f"this run ±{ref['ci95'] / ref['mean_drag']:.2%}" if ref["mean_drag"] else "")
+
+
+def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> list[dict]:
+    """Unpaired rows of one independent run against the reference run: mean drag, and n and κ where measured,
+    each with the relative difference and its first-order interval (drag_cost.unpaired_difference); cost per
+    simulated second from the run's own wall and CPU time."""
+    from validation.drag.analysis import pair_verdict
+
+    from .drag_cost import unpaired_difference
+
+    sim = meas.get("simulated_time") or math.nan
+    cost = dict(wall_per_sim_s=meas["wall_time"] / sim, cpu_per_sim_s=(meas.get("cpu_time") or math.nan) / sim,
+                cost_ratio=((meas.get("cpu_time") or math.nan) / sim) / ((ref.get("cpu_time") or math.nan)
+                                                                         / (ref.get("simulated_time") or math.nan)),
+                cost_ratio_hi=math.nan)          # one run each: no interval on the cost ratio
+    rows = []
+    for q, ci_key in (("mean_drag", "ci95"), ("contacts", "contacts_ci"), ("kappa", None)):
+        if meas.get(q) is None or ref.get(q) is None:
+            continue
+        d, dci = unpaired_difference(meas[q], meas.get(ci_key, math.nan) if ci_key else math.nan, ref[q],
+                                     ref.get(ci_key, math.nan) if ci_key else math.nan)
+        rel_ci = f"; reference 95 % interval ±{ref[ci_key] / ref[q]:.2%}" if ci_key and ref[q] else ""
+        rows.append(dict(study=study, engine=engine, knob=knob, setting=setting, knob_value=value, quantity=q,
+                         value=meas[q], error=abs(d), difference=d, difference_ci=dci, paired=False, branches=0,
+                         verdict=pair_verdict(1.0 + d, dci, math.inf) if math.isfinite(dci) else "unpaired, no interval",
+                         reference=f"{ref['label']} (unpaired relative difference{rel_ci})",
+                         wall_time=meas["wall_time"], steps=meas["steps"], particles=meas["particles"],
+                         pairs=meas.get("pairs"), **cost,
+                         notes=f"unpaired: independent runs; {notes}" + (f"; this run ±{meas[ci_key] / meas[q]:.2%}"
+                                                                         if ci_key and meas[q] else "")))
+    return rows
 
 
 # ------------------------------------------------------------------------------------------- studies
-def study_dt(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
+def study_dt(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
     base = CollisionSpec(**PAPER)
     tc = base.hertz().contact_time
@@ -240,20 +318,47 @@ def study_dt(engines, cache, work, bed_dir, quick: bool, options=None) -> list[d
                     meas = _collision(cache, work, spec, engine, options=options)
                     rows += _collision_rows("dt", engine, f"dt/{bound}", f"{f:g} x {bound}", dt, spec, meas,
                                             notes=f"{tc / dt:.1f} steps per contact")
-    # mean drag vs a converged small-dt run (ci-tiny)
-    setup = _drag_setup(quick)
-    ray = bounds["rayleigh"]
-    fracs = (0.0125, 0.025, 0.05, 0.1, 0.2) if not quick else (0.025, 0.05, 0.1)
-    for engine in engines:
-        runs = {f: _drag(cache, work, bed_dir, setup, engine, dt=f * ray, options=options) for f in fracs}
-        ref = {**runs[fracs[0]], "label": f"{engine} ci-tiny at dt = {fracs[0]:g} x Rayleigh"}
-        for f in fracs[1:]:
-            rows.append(_drag_rows("dt", engine, "dt/rayleigh", f"{f:g} x rayleigh", f * ray, runs[f], ref,
-                                   notes=f"ci-tiny, window {setup.average_time:g} s"))
+    if "reference" in engines:
+        rows += drag_dt_rows(cache, work, bed_dir, quick, options, preset)
     return rows
 
 
-def study_precision(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
+#: Δt fractions of the Rayleigh time priced in mean drag (the first, the most conservative, is the reference),
+#: beside the preset's own Δt (1e-5 s = 0.049 of the Rayleigh time of the paper grains) and the stable limit
+DRAG_DT_FRACTIONS = {True: (0.025, 0.1, 0.2), False: (0.025, 0.1, 0.2, 0.3, 0.4)}
+
+
+def stable_fraction(cache, work, options=None) -> float:
+    """The largest stable Δt over the Rayleigh time of the reference engine on the stability finder's
+    ``intruder`` case (validation/studies/stability.py, cached): the upper end of the Δt knob."""
+    from .stability import CASES, critical_time_step
+
+    res = critical_time_step(CASES["intruder"], "reference", Path(work) / "stability", cache=cache,
+                             options={k: v for k, v in (options or {}).items() if k != "timeout"})
+    if res.critical_dt is None:
+        raise ValueError("stability finder: no stable dt found on the intruder case (reference engine)")
+    return res.critical_dt / res.rayleigh_dt
+
+
+def drag_dt_rows(cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
+    """Mean drag against Δt by paired branches (reference engine, carried springs), the steps per contact
+    at the intruder's speed in each row's notes."""
+    from validation.drag.bed import drag_scene
+
+    from .drag_cost import dt_settings, steps_per_contact
+
+    setup = _drag_setup(quick, preset)
+    scene = drag_scene(_bed(setup, bed_dir), setup)
+    limit = stable_fraction(cache, work, options)
+    settings = dt_settings(scene, setup.sample_interval, DRAG_DT_FRACTIONS[bool(quick)], limit)
+    settings = [dataclasses.replace(
+        s, notes=f"{s.notes}; {steps_per_contact(scene, setup.speed, setup.intruder_radius, s.value):.0f} steps per "
+                 f"contact at {setup.speed:g} m/s; stable limit {limit:.3g} x Rayleigh (intruder case)")
+        for s in settings]
+    return _priced("dt", setup, bed_dir, work, cache, settings, options)
+
+
+def study_precision(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
     for engine in engines:
         precisions = PRECISIONS.get(engine, ())
@@ -277,12 +382,9 @@ def study_precision(engines, cache, work, bed_dir, quick: bool, options=None) ->
                                      wall_time=m["wall_time"], steps=m["steps"], particles=m["particles"],
                                      pairs=m.get("pairs"), notes="round-off alone"))
     if "reference" in engines:
-        setup = _drag_setup(True)
-        runs = {p: _drag(cache, work, bed_dir, setup, "reference", precision=p, options=options)
-                for p in ("float64", "float32")}
-        ref = {**runs["float64"], "label": "reference float64 ci-tiny"}
-        rows.append(_drag_rows("precision", "reference", "precision", "float32", 24, runs["float32"], ref,
-                               notes="ci-tiny"))
+        from .drag_cost import precision_settings
+
+        rows += _priced("precision", _drag_setup(True, preset), bed_dir, work, cache, precision_settings(), options)
     return rows
 
 
@@ -302,7 +404,7 @@ def _most_precise(engine: str, available: list[str]) -> str | None:
     return max(available, key=_bits) if available else None
 
 
-def study_stiffness(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
+def study_stiffness(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
     softening = (1, 10, 100)
     for engine in engines:
@@ -314,7 +416,7 @@ def study_stiffness(engines, cache, work, bed_dir, quick: bool, options=None) ->
                 rows += _collision_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, spec, meas,
                                         notes=f"dt = {spec.time_step:.3g} s (x{s ** 0.4:.2f})",
                                         reference="Hertz closed form at the true E (relative error)")
-    setup0 = _drag_setup(quick)
+    setup0 = _drag_setup(quick, preset)
     # E/100 beds settle with overlaps of ~7 % r (static overlap ∝ E^{-2/3}), above the 5 % the bed builder
     # allows, so the drag part softens to E/10 and E/30 only
     for engine in engines:
@@ -322,10 +424,11 @@ def study_stiffness(engines, cache, work, bed_dir, quick: bool, options=None) ->
         for s in DRAG_SOFTENING:
             setup = setup0.with_(young=setup0.young / s, dt=setup0.dt * s ** 0.4).validate()
             runs[s] = _drag(cache, work, bed_dir, setup, engine, options=options)
-        ref = {**runs[1], "label": f"{engine} ci-tiny at the true E"}
+        ref = {**runs[1], "label": f"{engine} {setup0.name} at the true E"}
+        rows.append(_reference_row("stiffness", engine, "E/E0", "E/1", 1.0, ref))
         for s in DRAG_SOFTENING[1:]:
-            rows.append(_drag_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, runs[s], ref,
-                                   notes=f"own settled bed, dt x{s ** 0.4:.2f}"))
+            rows += _drag_rows("stiffness", engine, "E/E0", f"E/{s}", 1.0 / s, runs[s], ref,
+                               notes=f"own settled bed, dt x{s ** 0.4:.2f}")
     return rows
 
 
@@ -345,13 +448,13 @@ def windowed_intervals(time: np.ndarray, drag: np.ndarray, t_start: float, windo
     return out
 
 
-def study_size(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
+def study_size(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
     boxes = (0.4,) if quick else (0.4, 0.6)
     total = 0.22 if quick else 0.52
     for engine in engines:
         for box in boxes:
-            setup = _drag_setup(quick, total_time=total, box_x=box, box_y=box)
+            setup = _drag_setup(quick, total_time=total, box_x=box, box_y=box)     # ci-tiny boxes (module doc)
             meas = _drag(cache, work, bed_dir, setup, engine, options=options)
             t = np.asarray(meas["time_series"])
             windows = [w for w in (0.025, 0.05, 0.1, 0.2, 0.5) if w <= setup.average_time + 1e-9]
@@ -363,7 +466,9 @@ def study_size(engines, cache, work, bed_dir, quick: bool, options=None) -> list
                                  error=iv["ci95"] / abs(iv["mean"]) if iv["mean"] else math.nan,
                                  reference="95 % half-width / mean drag (block averaging)",
                                  wall_time=per_step * steps, steps=steps, particles=meas["particles"],
-                                 pairs=meas.get("pairs"),
+                                 pairs=meas.get("pairs"), wall_per_sim_s=per_step / setup.dt,
+                                 cpu_per_sim_s=(meas.get("cpu_time") or math.nan) / meas["steps"] / setup.dt,
+                                 paired=False,
                                  notes=f"box {box:g} m; {iv['samples']} samples; blocking "
                                        f"{'converged' if iv['converged'] else 'not converged (interval a lower bound)'}; "
                                        "wall time pro rata of one long run"))
@@ -414,7 +519,7 @@ def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats:
     return out
 
 
-def study_effects(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
+def study_effects(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     from validation.drag.bed import drag_scene
 
     if "reference" not in engines:
@@ -442,6 +547,16 @@ def study_effects(engines, cache, work, bed_dir, quick: bool, options=None) -> l
                          wall_time=t["wall_time"], steps=t["steps"], particles=t["particles"], pairs=t["pairs"],
                          notes=f"{t['rebuilds']} neighbour rebuilds; {t['pairs']} pairs listed; "
                                f"{t['wall_per_step'] * 1e6:.1f} us/step"))
+    from .drag_cost import effect_settings
+
+    dsetup = _drag_setup(True, preset)
+    dscene = drag_scene(_bed(dsetup, bed_dir), dsetup)
+    # --quick leaves out the 2-thread setting: on a loaded machine (more runnable processes than cores) the
+    # reference engine's 2-thread kernel of this 423-grain bed ran 35-800x slower than one thread (ci-tiny,
+    # measured beside other test runs on 2 cores), so its price is measured by the full study only
+    rows += _priced("effects", dsetup, bed_dir, work, cache,
+                    effect_settings(dscene, control_friction=dsetup.friction_angle + 1.0,
+                                    threads=() if quick else (2,)), options)
     return rows
 
 
@@ -577,8 +692,9 @@ def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
     return out
 
 
-def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None) -> list[dict]:
-    """The ``drag-size`` study (module doc): one drag sweep per bed, then :func:`size_rows`."""
+def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
+    """The ``drag-size`` study (module doc): one drag sweep per bed, then :func:`size_rows` (its beds are its
+    own: ``preset`` is not used)."""
     from adapters.errors import EngineError
     from validation.drag.presets import speed_for_froude
     from validation.drag.sweep import grid, run_sweep
@@ -618,7 +734,7 @@ _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_sti
 
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None,
-              engine_options: dict | None = None) -> pd.DataFrame:
+              engine_options: dict | None = None, preset: str = "ci-tiny") -> pd.DataFrame:
     """Run one study on ``engines``; return the tidy table (also cached run by run under ``out/cache``).
 
     ``on_record(row)`` gets each row as soon as its engine's part of the study has run (the engines' parts are
@@ -633,6 +749,8 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False, on_recor
 
     if name not in _RUNNERS:
         raise ValueError(f"study = {name!r}: allowed: {', '.join(STUDIES)}")
+    if preset not in DRAG_PRESETS:
+        raise ValueError(f"preset = {preset!r}: allowed: {', '.join(DRAG_PRESETS)}")
     out = Path(out)
     cache = MeasurementCache(out / "cache" / "measurements")
     work = out / "work"
@@ -640,7 +758,7 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False, on_recor
     for engine in engines:
         try:
             options = {k: v for k, v in (engine_options or {}).items() if k in accepted_options(engine)}
-            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick, options),
+            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick, options, preset=preset),
                                 columns=COLUMNS)
         except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
             first = str(exc).splitlines()[0]
@@ -667,10 +785,21 @@ def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
     Cheapest: fewest particle-steps for the studies in :data:`RANK_BY_WORK`, least wall time otherwise.
     ``resolved`` is False where the reference's own 95 % interval is wider than the target (the noted
     ``reference 95 % interval ±x %`` of a drag reference): the comparison cannot resolve the target there.
+
+    Mean-drag rows priced with an interval (``paired`` set: paired branches or unpaired runs) follow the price
+    list's rule instead (:func:`validation.studies.drag_cost.cheapest_within`): per study and engine, for
+    ±0.5 % and ±1 %, the setting of least CPU per simulated second whose whole 95 % interval lies inside the
+    band (``error``: |Δ| + its half-width, ``wall_time``: wall seconds per simulated second).
     """
+    from .drag_cost import cheapest_within, priced_drag_rows
+
     targets = {**TARGETS, **(targets or {})}
     out = []
-    for (study, engine, quantity), g in frame.groupby(["study", "engine", "quantity"], sort=True):
+    # every row priced with an interval (mean drag and its n, Z, κ) leaves the per-quantity rule: the drag is
+    # ranked by the interval rule below, n, Z and κ are reported beside it
+    priced = priced_drag_rows(frame, quantity=None)
+    rest = frame.drop(index=priced.index) if len(priced) else frame
+    for (study, engine, quantity), g in rest.groupby(["study", "engine", "quantity"], sort=True):
         target = targets.get(quantity)
         if quantity.startswith("roundoff"):
             target = 1e-6
@@ -692,6 +821,9 @@ def cheapest(frame: pd.DataFrame, targets: dict | None = None) -> pd.DataFrame:
                     "reference_interval": ref_ci,
                     "resolved": not (math.isfinite(ref_ci) and ref_ci > target),
                     "settings_tried": len(g)})
+    for c in cheapest_within(frame):
+        out.append({**c, "error": abs(c["difference"]) + c["difference_ci"], "wall_time": c["wall_per_sim_s"],
+                    "particle_steps": math.nan, "reference_interval": math.nan, "resolved": True})
     return pd.DataFrame(out)
 
 

@@ -103,6 +103,11 @@ def cost_summary(frame: pd.DataFrame, study: str, command: str = "") -> str:
     lines += ["", "\"Resolvable: no\" marks a comparison whose reference run has a 95 % interval wider than the "
               "target: the error there is mostly noise (chaotic trajectories), and a longer window or a bigger "
               "bed is needed before the target can be judged."]
+    from .drag_cost import price_markdown
+
+    prices = price_markdown(frame)        # the drag rows priced with an interval (validation/studies/drag_cost.py)
+    if prices:
+        lines += ["", prices.rstrip("\n"), "", f"![price list](plots/price_list_{study}.png)"]
     eff = frame[frame["quantity"] == "wall_per_step"]
     if len(eff):
         base = eff[eff["setting"] == "all effects"]
@@ -138,7 +143,10 @@ def write_cost_report(frame: pd.DataFrame, study: str, out: Path, command: str =
         csv = write_table(frame, tmp / f"cost_{study}.csv")
         md = tmp / f"cost_{study}.md"
         atomic_write_bytes(md, cost_summary(frame, study, command).encode())
-        return [csv, md, *pareto_plots(frame, tmp / "plots")]
+        from .drag_cost import price_figure
+
+        price = price_figure(frame, tmp / "plots" / f"price_list_{study}.png")
+        return [csv, md, *pareto_plots(frame, tmp / "plots"), *([price] if price is not None else [])]
 
     csv, md, *plots = commit_files(out, build)
     return {"csv": csv, "summary": md, "plots": plots}

@@ -166,20 +166,28 @@ def test_cost_cli_effects_end_to_end(tmp_path, capsys):
                                  str(tmp_path), "--json"])
     assert args.func(args) == 0
     table = pd.read_csv(tmp_path / "cost_effects.csv")
-    per = table.set_index("setting")["value"]
+    per = table[table["quantity"] == "wall_per_step"].set_index("setting")["value"]
     assert {"all effects", "no friction history", "no damping", "no rotation", "skin 0.2 r"} <= set(per.index)
     assert (per > 0).all()
     # a neighbour-list skin changes the cost, never the physics
-    skins = table[table["knob"] == "skin"]
+    skins = table[(table["knob"] == "skin") & (table["quantity"] == "wall_per_step")]
     assert skins["error"].max() < 1e-9
     # the pair list grows with the skin; rebuilds get rarer
     pairs = skins.sort_values("knob_value")["pairs"].to_numpy()
     assert np.all(np.diff(pairs) > 0)
     out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [r["setting"] for r in out if r["record"] == "setting"] == list(table["setting"])
+    # the per-step timings name no cheapest effect; the drag-level price list names, per target, the cheapest
+    # setting whose whole paired interval lies inside the band, never the planted control (friction +1°)
     cheapest = [r for r in out if r["record"] == "cheapest"]
-    assert cheapest == [], "dropping an effect changes the physics: no cheapest effect may be named"
-    assert "Cost per step, relative to all effects on" in (tmp_path / "cost_effects.md").read_text()
+    assert [c["target"] for c in cheapest] == [0.005, 0.01] and all(c["rule"] for c in cheapest)
+    assert not any("control" in c["cheapest_setting"] for c in cheapest)
+    priced = table[(table["quantity"] == "mean_drag") & (table["paired"] == True)].set_index("setting")  # noqa: E712
+    assert priced.loc["skin 0.4 r", "verdict"] == "equivalent within ±2 %"
+    assert priced.loc["control: friction 16 deg", "verdict"].startswith("different")
+    assert "2 threads" not in priced.index                        # --quick: threads by the full study only
+    md = (tmp_path / "cost_effects.md").read_text()
+    assert "Cost per step, relative to all effects on" in md and "## Price list" in md
 
 
 @pytest.mark.parametrize("damage", ["truncate", "edit", "misplace"])
@@ -210,7 +218,7 @@ def test_a_failing_engine_is_recorded_and_the_study_goes_on(tmp_path, monkeypatc
     fake.write_text("#!/bin/sh\ncase \"$*\" in *--version*) echo 'Yade version: 2023.02a'; exit 0;; esac\nexit 1\n")
     fake.chmod(0o755)
     monkeypatch.setenv("DRAGBENCH_YADE", str(fake))
-    monkeypatch.setattr(cost, "study_dt", lambda engines, cache, work, bed_dir, quick, options=None: [
+    monkeypatch.setattr(cost, "study_dt", lambda engines, cache, work, bed_dir, quick, options=None, preset="ci-tiny": [
         row for e in engines for row in cost._collision_rows(
             "dt", e, "dt", "t_c/30", 1.0, PAPER, cost._collision(cache, work, dataclasses.replace(
                 PAPER, steps_per_contact=30), e, options=options))])
@@ -233,7 +241,7 @@ def test_engine_options_reach_every_run_of_the_study(tmp_path, monkeypatch):
 
     monkeypatch.setattr(cost, "_engine", spy)
     spec = dataclasses.replace(PAPER, steps_per_contact=30)
-    monkeypatch.setitem(cost._RUNNERS, "dt", lambda engines, cache, work, bed_dir, quick, options=None: [
+    monkeypatch.setitem(cost._RUNNERS, "dt", lambda engines, cache, work, bed_dir, quick, options=None, preset="ci-tiny": [
         row for e in engines for row in cost._collision_rows(
             "dt", e, "dt", "t_c/30", 1.0, PAPER, cost._collision(cache, work, spec, e, options=options))])
     first = cost.run_study("dt", ["reference"], tmp_path / "out", engine_options={"timeout": 123.0})
