@@ -693,8 +693,12 @@ def gate(verdict: str, entries) -> str:
     restless = sum(int(e.get("not_at_rest", 0)) for e in entries)
     if not (unconv or drift or restless) or verdict.startswith(("not tested", "inconclusive")):
         return verdict
-    parts = [f"{unconv} unconverged means" if unconv else "", f"{drift} drifting means" if drift else "",
-             f"{restless} means on beds not at rest" if restless else ""]
+    def means(n):
+        return "mean" if n == 1 else "means"
+
+    parts = [f"{unconv} unconverged {means(unconv)}" if unconv else "",
+             f"{drift} drifting {means(drift)}" if drift else "",
+             f"{restless} {means(restless)} on beds not at rest" if restless else ""]
     return f"inconclusive (would be '{verdict}'; rests on {' and '.join(p for p in parts if p)})"
 
 
