@@ -71,6 +71,9 @@ def register(sub) -> None:
     p.add_argument("--bed", type=Path,
                    help="a settled bed's directory to use for every job, e.g. one settled by an older kernel "
                         "(none: settle or reuse the cached bed of the current kernel)")
+    p.add_argument("--bed-from-store", type=Path, metavar="STORE",
+                   help="run on the results store's settled beds (beds/<key>/scene) instead of settling: each "
+                        "set-up on the stored bed of its bed-defining fields (none: settle or reuse the cache)")
     p.add_argument("--skip-stored", type=Path, metavar="STORE",
                    help="a results store (or another sweep's OUT): its finished jobs that measured what a job of "
                         "this sweep would (same engine, drag scene bit for bit, set-up and options; any kernel "
@@ -217,6 +220,12 @@ def drag(args) -> int:
 
     refuse_store_as_out(args.out, "--out")         # a sweep's cache, locks and jobs would pollute a results store
     setups = setups_from_args(args)
+    if getattr(args, "bed_from_store", None) is not None:
+        # a branch study settles its own bed (validation/drag/branches.py), not the stored one
+        if getattr(args, "branches", None):
+            raise ValueError(f"branches = {args.branches}: paired branches run on a bed they settle, not on "
+                             "--bed-from-store's; allowed with it: --branches 0 (the default there)")
+        args.branches = 0
     branch_plan(args, setups)                      # refuse a bad --branches before anything runs
     if args.cache is not None:
         check_out_dir(args.cache, "--cache")
@@ -229,7 +238,7 @@ def drag(args) -> int:
         raise ValueError(f"skip_stored = {str(stored)!r}: no jobs/ directory there (expected a results store, "
                          "e.g. results/campaign, or a sweep's OUT)")
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
-                 stored=stored,
+                 stored=stored, bed_store=getattr(args, "bed_from_store", None),
                  checkpoint_every=getattr(args, "checkpoint_every", None), on_result=lambda row: out(job_summary(row)))
     if not getattr(args, "cluster", None):
         for flag in ("cluster_queue", "cluster_account"):

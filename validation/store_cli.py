@@ -4,15 +4,17 @@
 results/campaign), each with its bed description, and mends what an earlier add left incomplete;
 ``dragbench store repair`` does the mending alone (a job's missing bed description copied from the store's
 ``beds/``); ``dragbench store check`` verifies every stored job's seals, digests, provenance and bed
-description and flags stray entries and temporary files.  The store's report is
-``dragbench report --store results/campaign``.
+description (and a bed's particles, where kept) and flags stray entries and temporary files;
+``dragbench store verify --rerun KEY`` reruns a stored job's first steps from its stored bed and compares
+them with its stored series.  The store's report is ``dragbench report --store results/campaign``.
 """
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from .drag.store import DEFAULT_STORE
+from .cli_common import number
+from .drag.store import DEFAULT_RERUN_STEPS, DEFAULT_STORE
 
 
 def register(sub) -> None:
@@ -32,6 +34,14 @@ def register(sub) -> None:
                                          "store's beds/ or another job of the same bed)")
     r.add_argument("--store", type=Path, default=DEFAULT_STORE, help="the results store")
     r.set_defaults(func=repair)
+    v = action.add_parser("verify", help="rerun stored jobs' first steps from their stored beds and compare them "
+                                         "with the stored series (7 significant digits)")
+    v.add_argument("--rerun", nargs="+", required=True, metavar="KEY", help="the stored jobs' keys")
+    v.add_argument("--steps", type=number(1, integer=True), default=DEFAULT_RERUN_STEPS, metavar="N",
+                   help="steps to rerun (a shorter job: all of it)")
+    v.add_argument("--store", type=Path, default=DEFAULT_STORE, help="the results store")
+    v.add_argument("--json", action="store_true", help="print one JSON object per job")
+    v.set_defaults(func=verify)
 
 
 def add(args) -> int:
@@ -40,6 +50,7 @@ def add(args) -> int:
     outcome = add_jobs(args.out, args.store)
     studies = f", {len(outcome.branches_added)} branch studies added" if outcome.branches_added else ""
     mended = f", {len(outcome.repaired)} given back their bed description" if outcome.repaired else ""
+    mended += f", {len(outcome.beds_added)} beds' particles copied" if outcome.beds_added else ""
     print(f"{len(outcome.added)} added, {len(outcome.present)} already stored, {len(outcome.damaged)} damaged "
           f"(left out){studies}{mended}; store {args.store}: {size_of(args.store) / 1e6:.2f} MB")
     for key in outcome.damaged:
@@ -67,7 +78,7 @@ def repair(args) -> int:
 def check(args) -> int:
     from adapters.identity import is_cache_key
 
-    from .drag.store import check_store, check_store_format
+    from .drag.store import bed_kinds, check_store, check_store_format
     from .drag.sweep import finished_job_dirs
 
     check_store_format(args.store)
@@ -79,6 +90,43 @@ def check(args) -> int:
         print(f"{'damaged' if entry in jobs else 'not part of the store'}: {entry}: {why}", file=sys.stderr)
     broken = {entry for entry, _ in bad if entry in jobs}
     others = len(bad) - sum(entry in jobs for entry, _ in bad)
+    kinds = list(bed_kinds(args.store).values())
     print(f"{len(jobs) - len(broken)} of {len(jobs)} stored jobs intact"
-          + (f"; {others} other entries not sound (listed above)" if others else ""))
+          + (f"; {others} other entries not sound (listed above)" if others else "")
+          + f"; beds: {kinds.count('particles')} with particles, {kinds.count('description only')} description only")
     return 1 if bad else 0
+
+
+def verify(args) -> int:
+    """One line (or JSON object) per key: identical, the first divergent sample, or why it cannot be rerun."""
+    from .cli_common import JsonLines
+    from .drag.store import check_store_format, rerun_job
+
+    check_store_format(args.store)
+    out = JsonLines(enabled=args.json)
+    failed = 0
+    for key in args.rerun:
+        try:
+            rec = rerun_job(args.store, key, args.steps)
+        except ValueError as exc:
+            failed += 1
+            out({"record": "rerun", "key": key, "refused": str(exc)})
+            if not args.json:
+                print(f"{key}: {exc}", file=sys.stderr)
+            continue
+        failed += not rec["identical"]
+        out(rec)
+        if args.json:
+            continue
+        arith = "same arithmetic" if rec["same_arithmetic"] else "another kernel or binary than the stored job's"
+        head = (f"{key} {rec['engine']} R={rec['radius']:g} v={rec['speed']:g} θ={rec['friction_angle']:g}: "
+                f"{rec['steps']} steps, {rec['samples']} samples")
+        div = rec["first_divergence"]
+        if rec["identical"]:
+            print(f"{head} identical to 7 significant digits ({arith})")
+        elif div is None:
+            print(f"{head}: nothing to compare ({arith})")
+        else:
+            print(f"{head}: first divergence at sample {div['sample']} (step {div['step']}, t = {div['time']:g} s), "
+                  f"{div['column']} stored {div['stored']}, rerun {div['rerun']} ({arith})")
+    return 1 if failed else 0

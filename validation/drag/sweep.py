@@ -334,15 +334,27 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
 
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
          workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None,
-         timeout: float | None = None, checkpoint_every: float | None = None) -> list[Job]:
+         timeout: float | None = None, checkpoint_every: float | None = None,
+         bed_store: str | os.PathLike | None = None) -> list[Job]:
     """Settle the distinct beds (through the executor) and return the keyed jobs.
 
     ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
     settled by an older kernel, kept as a named input); its bed-defining fields must match each set-up's.
+    ``bed_store``: a results store whose stored beds (with particles) the set-ups run on instead of settling
+    (validation.drag.store.stored_bed_dir: the bed of each set-up's bed-defining fields); ValueError naming
+    a set-up the store holds no such bed for, before anything runs.
     """
     from .bed import bed_cache_key, bed_is_current, load_bed
 
-    if bed is not None:
+    if bed is not None and bed_store is not None:
+        raise ValueError(f"bed = {str(bed)!r} and bed_from_store = {str(bed_store)!r}: give one of them")
+    if bed_store is not None:
+        from .store import stored_bed_dir
+
+        dirs = {id(s): stored_bed_dir(bed_store, s) for s in setups}
+        loaded = {d.name: load_bed(d, d.name) for d in set(dirs.values())}
+        bed_dirs = {i: (d.name, str(d)) for i, d in dirs.items()}
+    elif bed is not None:
         named = load_bed(Path(bed))
         for s in setups:
             _check_named_bed(named, s, bed)
@@ -792,7 +804,8 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
               timeout: float | None = None, on_result=None, like_for_like: bool = True,
-              checkpoint_every: float | None = None, stored: str | os.PathLike | None = None) -> SweepOutcome:
+              checkpoint_every: float | None = None, stored: str | os.PathLike | None = None,
+              bed_store: str | os.PathLike | None = None) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
 
     With ``like_for_like`` (default) a second pass runs the :func:`like_for_like_jobs` of the first.
@@ -806,7 +819,8 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     ``stored``: a results store (or another sweep's output) whose finished jobs measured what a job would
     (:func:`measured_point`: same engine, drag Scene bit for bit, set-up and options — any kernel version) are
     copied into ``out`` and stand for it instead of running it again: a campaign resumes on a new machine
-    from its store, once its beds are settled again.
+    from its store, once its beds are settled again.  ``bed_store``: run on that store's beds instead of
+    settling (see :func:`plan`): new engines or points on a stored bed, bit for bit the bed its jobs used.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
@@ -826,7 +840,7 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
         raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a finite number of seconds >= 0 "
                          "(0: no checkpoints), or None")
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
-                timeout=timeout, checkpoint_every=checkpoint_every)
+                timeout=timeout, checkpoint_every=checkpoint_every, bed_store=bed_store)
     done: dict[str, dict] = {}
     where: dict[str, Path] = {}          # jobs taken from the store: their directories
     index = stored_points(stored) if stored is not None else {}
