@@ -128,7 +128,8 @@ def add_timeout_arg(p: argparse.ArgumentParser, default: float | None = None, wh
     """``--timeout`` [s] per engine run, > 0 and finite; ``default`` None is the engine's own default for the
     scene (:meth:`adapters.base.Engine.default_timeout`: a floor plus the scene's particle-steps at a
     conservative speed)."""
-    said = (f"default: {default:g} s" if default is not None else
+    # %(default)g: the formatter then shows the default here only, not again as "(default: 60.0)" at the end
+    said = ("default: %(default)g s" if default is not None else
             "default: the engine's own for the scene, a floor plus its particle-steps at a conservative speed")
     p.add_argument("--timeout", dest="timeout", type=seconds, default=default,
                    help=f"longest engine run [s], > 0 ({said}{'; ' + why if why else ''}); a run past it is "

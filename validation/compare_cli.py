@@ -15,6 +15,10 @@ from pathlib import Path
 
 from .cli_common import JsonLines, add_engine_flags, add_engines_arg, add_out_arg, build_engines, number
 
+#: validation.compare.baseline.DEFAULT_TOLERANCE, written out for the help text: importing that module here
+#: would load pandas on every CLI start (tests/validation/test_cli_common.py checks the two agree)
+BASELINE_TOLERANCE = 1e-6
+
 COMMANDS = {
     "collisions": "two-particle collision suite and Chung & Ooi (2011) tests 1-8 on every engine",
     "contact-law": "one contact through prescribed normal ramps and a tangential cycle, per term",
@@ -38,7 +42,7 @@ def register(sub) -> None:
                        help="compare the figures with the baseline FILE; exit 1 on a regression")
         q.add_argument("--baseline-tolerance", type=number(0), default=None,
                        help="relative tolerance stored with each figure by --save-baseline "
-                            "(none: validation.compare.baseline.DEFAULT_TOLERANCE)")
+                            f"(none: {BASELINE_TOLERANCE:g})")
         q.set_defaults(func=collisions if name == "collisions" else contact_law)
 
 
@@ -60,6 +64,11 @@ def _finish(kind: str, outcome, files: list, started: float, json_out: bool) -> 
         for r in failed.to_dict("records"):
             if r["quantity"] == "run":          # the run itself failed: its note says how
                 print(f"  FAILED {r['engine']} {r['case']}: {r['note']}")
+                continue
+            if kind == "contact-law":           # value is max |Δ| of the term's scale, not a figure to match
+                from .compare.contact_law import failure_line
+
+                print(f"  FAILED {r['engine']} {r['case']} {r['quantity']}: {failure_line(r)}")
                 continue
             print(f"  FAILED {r['engine']} {r['case']} {r['quantity']}: {r['value']:.6g} vs {r['reference']:.6g} "
                   f"(error {r['rel_error']:.3g} > {r['tolerance']:.3g})")

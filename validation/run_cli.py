@@ -31,7 +31,8 @@ def register(sub) -> None:
     p = sub.add_parser("run", help="run a TOML scene file on engines, export the particles, compare the results",
                        description="Run a TOML scene file on engines, export the particles for ParaView/OVITO "
                                    "and compare the engines' results.")
-    p.add_argument("scene", type=Path, help="the TOML scene file (see validation/scene_file.py)")
+    p.add_argument("scene", type=Path, help="the TOML scene file: materials, particles (inline or a LAMMPS data, YADE text or "
+                                        "CSV file), domain, planes, contact_model, recording (docs/guide/scene-files.md)")
     add_engines_arg(p, default=("reference",))
     add_out_arg(p, "run", "output directory (per engine: work/, result/, particles/; comparison.csv)")
     add_engine_flags(p)

@@ -18,7 +18,8 @@ A **scene file** describes a :class:`~adapters.scene.Scene` (SI units; paths rel
     friction_angle = 20.0           # optional (0) [degrees]
 
     [particles]
-    file = "pile.data"              # or inline: positions = [[x, y, z], ...], radii = [...], velocities = ...
+    file = "pile.data"              # or inline: positions = [[x, y, z], ...], radii = [...], velocities = ...,
+                                    #   role = ["free", "frozen", ...] (free | frozen | kinematic), material = [0, ...]
     allow_outside_dir = false       # a file outside this file's directory (absolute, ../, a link) needs true
     format = "lammps-data"          # lammps-data | yade-text | csv
     length_unit = "m"               # m | cm | mm | um
@@ -67,6 +68,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,8 +76,9 @@ from typing import Any
 
 import numpy as np
 
-from adapters.particles import FORMATS, LENGTH_UNITS, ParticleFileError, read_particles, read_text_file, unquoted
-from adapters.scene import (ContactModel, Domain, Material, Particles, Plane, Recording, Scene, SceneError,
+from adapters.particles import (FORMATS, LENGTH_UNITS, ROLE_NAMES, ParticleFileError, read_particles, read_text_file,
+                                unquoted)
+from adapters.scene import (ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene, SceneError,
                             as_name)
 
 __all__ = ["SceneFileError", "load_scene_file", "scene_from_toml", "SweepFile", "load_sweep_file", "parse_setting",
@@ -177,10 +180,16 @@ def _typed(path, key: str, v, kind: str):
 
 
 def _rethrow(path, exc: SceneError):
-    """A Scene constructor's error, re-raised naming the file."""
+    """A Scene constructor's error, re-raised naming the file, its fix phrased in TOML (:func:`as_toml_fix`)."""
     if isinstance(exc, SceneFileError):
         raise exc
-    raise SceneFileError(path, exc.field_name, exc.value, exc.allowed) from None
+    raise SceneFileError(path, exc.field_name, exc.value, as_toml_fix(exc.allowed)) from None
+
+
+def as_toml_fix(message: str) -> str:
+    """``message`` with the Scene's Python keyword fixes written as a scene file sets them:
+    ``allow_unstable_dt=True`` → ``allow_unstable_dt = true`` (the Scene API speaks Python, a file TOML)."""
+    return re.sub(r"\b(\w+)=(True|False)\b", lambda m: f"{m[1]} = {m[2].lower()}", message)
 
 
 # ----------------------------------------------------------------------------------------------- scene files
@@ -290,17 +299,31 @@ def _particles(top: _Table, path: Path, materials) -> tuple[Particles, tuple | N
     if not (t.has("positions") and t.has("radii")):
         raise SceneFileError(path, "particles", sorted(t.data), "give file = ..., or positions and radii")
     shapes = {"positions": "vectors", "velocities": "vectors", "angular_velocities": "vectors", "radii": "numbers",
-              "role": "numbers", "material": "numbers"}
+              "role": "roles", "material": "numbers"}
     return Particles(**{k: np.asarray(_array(path, f"particles.{k}", t.data[k], shapes[k])) for k in inline}), None
 
 
+def _role_value(path, key: str, x) -> int:
+    """One inline role: a name as the file form's ``roles`` map takes (free | frozen | kinematic), or its
+    :class:`~adapters.scene.Role` number."""
+    if isinstance(x, str) and x in ROLE_NAMES:
+        return int(ROLE_NAMES[x])
+    if isinstance(x, int) and not isinstance(x, bool) and x in {int(r) for r in Role}:
+        return x
+    allowed = ", ".join(f'"{name}" ({int(r)})' for name, r in ROLE_NAMES.items())
+    raise SceneFileError(path, key, x, f"allowed: {allowed}")
+
+
 def _array(path, key: str, v, kind: str) -> list:
-    """An inline particle array: ``numbers`` (a list of numbers) or ``vectors`` (a list of 3-number lists)."""
+    """An inline particle array: ``numbers`` (a list of numbers), ``vectors`` (a list of 3-number lists) or
+    ``roles`` (role names or numbers, :func:`_role_value`, returned as numbers)."""
     def number(x):
         return isinstance(x, (int, float)) and not isinstance(x, bool)
 
     if not isinstance(v, list) or not v:
         raise SceneFileError(path, key, v, "must be a non-empty list")
+    if kind == "roles":
+        return [_role_value(path, f"{key}[{i}]", x) for i, x in enumerate(v)]
     for i, x in enumerate(v):
         ok = number(x) if kind == "numbers" else (isinstance(x, list) and len(x) == 3 and all(number(c) for c in x))
         if not ok:

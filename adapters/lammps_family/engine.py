@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 from types import ModuleType
 
@@ -183,6 +184,21 @@ class FamilyEngine(Engine):
             warnings=parse.log_warnings(text), loop_time=loop[0] if loop else None,
             dangerous_builds=parse.dangerous_builds(text), log_version=self.parse.parse_version(text))
         if deviations:
-            logging.getLogger(type(self).__module__).warning("%s ran the closest contact model: %s", self.name,
-                                                              "; ".join(deviations))
+            _warn_closest_once(logging.getLogger(type(self).__module__), self.name, deviations)
         return Result(frame, metadata, snaps)
+
+
+#: (engine, deviations) already warned about in this process; the lock: branch studies run engines in threads
+_WARNED_CLOSEST: set[tuple[str, tuple[str, ...]]] = set()
+_WARNED_LOCK = threading.Lock()
+
+
+def _warn_closest_once(logger: logging.Logger, engine: str, deviations: list[str]) -> None:
+    """The closest-model WARNING once per engine and model in a process (a sweep runs the same model on every
+    branch: the same line 8 times says nothing new); later runs of it at DEBUG.  Each result's
+    ``metadata['deviations']`` keeps the list regardless."""
+    key = (engine, tuple(deviations))
+    with _WARNED_LOCK:
+        level = logging.DEBUG if key in _WARNED_CLOSEST else logging.WARNING
+        _WARNED_CLOSEST.add(key)
+    logger.log(level, "%s ran the closest contact model: %s", engine, "; ".join(deviations))

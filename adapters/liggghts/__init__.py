@@ -23,6 +23,7 @@ from adapters.base import run_logged, tail
 from adapters.errors import EngineDiverged, EngineError
 from adapters.lammps_family.engine import FamilyEngine
 from adapters.lammps_family.parse import log_errors
+from adapters.progress import line_buffered_env
 from adapters.scene import Scene
 
 from . import inputs, mapping, parse
@@ -61,8 +62,9 @@ class LiggghtsEngine(FamilyEngine):
     def execute(self, scene: Scene, workdir: Path) -> float:
         """Run LIGGGHTS; EngineDiverged when its divergence check or a lost-atoms error stopped the run."""
         try:
+            # line-buffered: LIGGGHTS' screen output to a file comes in 4 kB blocks otherwise (adapters/progress.py)
             return run_logged(self.command(), Path(workdir), LOG_NAME, timeout=self.run_timeout(scene),
-                              env=self.profile.env, progress=self.run_progress(scene))
+                              env={**line_buffered_env(), **self.profile.env}, progress=self.run_progress(scene))
         except EngineDiverged:
             raise
         except EngineError as exc:

@@ -243,3 +243,104 @@ def test_how_progress_is_shown_is_part_of_no_engine_fingerprint():
     for name in ("reference", "liggghts", "lammps", "yade"):
         files = {Path(f).resolve() for f in _files(tuple(get_engine(name).source_paths()) + COMMON_SOURCES)}
         assert module not in files and files
+
+
+# ------------------------------------------------------------------------------------- progress that moves
+def test_the_first_line_comes_after_a_few_seconds_then_the_usual_cadence(tmp_path, caplog, monkeypatch):
+    """A run shorter than LOG_EVERY used to show no line at all; now one after FIRST_LINE s (here 0.3 s of a
+    1.6 s fake run), and the next only LOG_EVERY s later (here never)."""
+    monkeypatch.setattr(progress, "POLL", 0.05)
+    monkeypatch.setattr(progress, "FIRST_LINE", 0.3)
+    monkeypatch.setattr(progress, "LOG_EVERY", 100.0)
+    header, body = FAKES["liggghts"]
+    binary = fake(tmp_path, "liggghts", body, header)
+    with caplog.at_level(logging.INFO), pytest.raises(EngineError):
+        get_engine("liggghts", binary=binary, timeout=30, progress=False).run(pair(), tmp_path / "w")
+    lines = progress_lines(caplog)
+    assert len(lines) == 1 and 4 <= lines[0]["step"] < 40, [r.getMessage() for r in caplog.records]
+
+
+def test_the_line_buffering_environment_is_stdbufs(tmp_path):
+    import os
+    import shutil
+
+    env = progress.line_buffered_env()
+    if shutil.which("stdbuf") is None:
+        assert env == {}
+        return
+    assert env["_STDBUF_O"] == "L" and "libstdbuf" in env["LD_PRELOAD"]
+    # a C-stdio program writing to a file under it flushes at each newline: the first line is there at once
+    out = tmp_path / "out"
+    script = 'BEGIN { print "first"; system("sleep 2"); print "second" }'
+    with open(out, "wb") as fh:
+        proc = subprocess.Popen(["awk", script], stdout=fh, env={**os.environ, **env})
+        try:
+            deadline = time.monotonic() + 1.5
+            while time.monotonic() < deadline and not out.read_bytes():
+                time.sleep(0.05)
+            assert out.read_bytes() == b"first\n"
+        finally:
+            proc.wait(timeout=10)
+    assert out.read_bytes() == b"first\nsecond\n"
+
+
+def test_the_closest_model_warning_is_given_once_per_engine_and_model(caplog):
+    from adapters.lammps_family import engine as family
+
+    family._WARNED_CLOSEST.clear()
+    logger = logging.getLogger("adapters.liggghts")
+    with caplog.at_level(logging.DEBUG, logger="adapters.liggghts"):
+        for _ in range(8):                                   # eight branches of one sweep
+            family._warn_closest_once(logger, "liggghts", ["coulomb_cap: total -> elastic"])
+        family._warn_closest_once(logger, "lammps", ["coulomb_cap: total -> elastic"])
+        family._warn_closest_once(logger, "liggghts", ["damping_end: free -> clamped"])
+    warned = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert warned == ["liggghts ran the closest contact model: coulomb_cap: total -> elastic",
+                      "lammps ran the closest contact model: coulomb_cap: total -> elastic",
+                      "liggghts ran the closest contact model: damping_end: free -> clamped"]
+    assert sum(r.levelno == logging.DEBUG for r in caplog.records) == 7
+
+
+def lattice_pile(n_side: int, n_steps: int) -> Scene:
+    """n_side³ grains on a cubic lattice falling onto a floor, periodic in x and y: many particles per step,
+    so the thermo rows come slowly (a 4 kB block of them takes most of the run)."""
+    from adapters.scene import Plane
+
+    r, gap, dt = 0.005, 0.0125, 1e-5
+    g = (np.arange(n_side) + 0.5) * gap
+    pos = np.column_stack([a.ravel() for a in np.meshgrid(g, g, g, indexing="ij")])
+    side = n_side * gap
+    return Scene((Material(1e7, 0.3, 2500.0, restitution=0.5),), Particles(pos, np.full(len(pos), r)),
+                 Domain((0.0, 0.0, 0.0), (side, side, 2 * side), periodic=(True, True, False)), dt=dt,
+                 duration=n_steps * dt, gravity=(0.0, 0.0, -9.81), planes=(Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),),
+                 contact_model=ContactModel("clamped", "total", "elastic", 0.9075), name="lattice-pile")
+
+
+@pytest.mark.liggghts
+def test_a_liggghts_run_of_seconds_shows_its_progress_as_it_goes(tmp_path, caplog, quick_polls):
+    """1728 grains × 40 000 steps (≈ 10–20 s): block-buffered, every row reached the log at the end in one or
+    two 4 kB blocks; line-buffered, the rows come as they are printed."""
+    eng = get_engine("liggghts", closest=True, progress=False)
+    if not eng.info().available:
+        pytest.skip(eng.info().reason)
+    seen = []
+
+    class Clock(logging.Handler):
+        def emit(self, record):
+            if record.name == "reference_engine.progress" and LINE.match(record.getMessage()):
+                seen.append(time.perf_counter())
+
+    handler = Clock()
+    logging.getLogger("reference_engine.progress").addHandler(handler)
+    try:
+        start = time.perf_counter()
+        with caplog.at_level(logging.INFO):
+            result = eng.run(lattice_pile(12, 40_000), tmp_path / "w")
+        wall = time.perf_counter() - start
+    finally:
+        logging.getLogger("reference_engine.progress").removeHandler(handler)
+    steps = [x["step"] for x in progress_lines(caplog)]
+    assert result.metadata["steps"] == 40_000 and len(steps) >= 3, steps
+    assert steps == sorted(set(steps))
+    # the updates are spread over the run, not bunched at its end: one in its first half
+    assert seen[0] - start < 0.5 * wall, (seen[0] - start, wall)

@@ -356,3 +356,33 @@ def test_every_argparse_error_is_one_line_for_every_command(capsys):
     for path, _ in leaf_commands():
         line = _refused(capsys, [*path, *required.get(path, []), "--no-such-flag"])
         assert "--no-such-flag" in line, path
+
+
+def _option_help(path: str, flag: str) -> str:
+    """The flattened help paragraph of ``flag`` in ``dragbench path --help`` (up to the next option's line)."""
+    parser = dict(all_parsers())[tuple(path.split())]
+    lines = parser.format_help().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"  {flag} ") or line == f"  {flag}")
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("  -") or not lines[i].strip()),
+               len(lines))
+    return " ".join(" ".join(lines[start:end]).split())
+
+
+def test_a_default_the_help_already_states_is_not_repeated():
+    """stability --timeout said "default: 60 s" and the formatter added "(default: 60.0)" after it."""
+    said = _option_help("stability", "--timeout")
+    assert said.count("default") == 1 and "default: 60 s" in said, said
+
+
+def test_the_baseline_tolerance_default_is_a_number_not_a_symbol():
+    from validation.compare.baseline import DEFAULT_TOLERANCE
+
+    for path in ("compare collisions", "compare contact-law"):
+        said = _option_help(path, "--baseline-tolerance")
+        assert f"(none: {DEFAULT_TOLERANCE:g})" in said and "DEFAULT_TOLERANCE" not in said, said
+
+
+def test_run_help_describes_the_scene_format_not_the_source():
+    parser = dict(all_parsers())[("run",)]
+    text = " ".join(parser.format_help().split())
+    assert "docs/guide/scene-files.md" in text and ".py" not in text

@@ -292,3 +292,28 @@ def test_errors_on_a_file_outside_the_scene_files_directory_quote_none_of_it(tmp
             assert "SECRET" not in message and "hunter2" not in message and NOT_QUOTED in message
         else:
             assert "SECRET" in message and NOT_QUOTED not in message
+
+
+def test_inline_roles_take_the_names_the_file_form_takes(tmp_path):
+    scene = load_scene_file(write(tmp_path, SMALL.replace("radii = [0.01, 0.01]",
+                                                          'radii = [0.01, 0.01]\nrole = ["frozen", "free"]')))
+    assert scene.particles.role.tolist() == [Role.FROZEN, Role.FREE]
+    numbers = load_scene_file(write(tmp_path, SMALL.replace("radii = [0.01, 0.01]", "radii = [0.01, 0.01]\nrole = [2, 0]")))
+    assert numbers.particles.role.tolist() == [Role.KINEMATIC, Role.FREE]
+
+
+@pytest.mark.parametrize("role", ['["free", "stuck"]', '["free", 7]', '["free", true]'])
+def test_a_bad_inline_role_lists_every_allowed_value(tmp_path, role):
+    with pytest.raises(SceneFileError, match=r"particles.role\[1\] = .*: allowed: \"free\" \(0\), \"frozen\" \(1\), "
+                                             r"\"kinematic\" \(2\)$") as err:
+        load_scene_file(write(tmp_path, SMALL.replace("radii = [0.01, 0.01]", f"radii = [0.01, 0.01]\nrole = {role}")))
+    assert "int64" not in str(err.value)
+
+
+def test_fixes_are_phrased_as_a_scene_file_sets_them(tmp_path):
+    unstable = SMALL.replace("dt = 1e-5", "dt = 1e-2").replace("duration = 1e-3", "duration = 1e-1")
+    with pytest.raises(SceneFileError, match=r"set allow_unstable_dt = true to run it anyway") as err:
+        load_scene_file(write(tmp_path, unstable))
+    assert "=True" not in str(err.value)
+    with pytest.raises(SceneFileError, match=r"set allow_long_run = true to run it anyway"):
+        load_scene_file(write(tmp_path, SMALL.replace("dt = 1e-5", "dt = 1e-14")))

@@ -67,7 +67,7 @@ from ..theory import alpha_for, contact_history
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
+__all__ = ["failure_line", "UNITS", "ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
            "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES", "CONTACT_POINT_CONVENTIONS",
            "realizes_twist", "engine_case"]
@@ -86,6 +86,32 @@ TOLERANCES = {
     "tangential_varying_overlap": 1e-3,
     "trajectory": 1e-5,
 }
+#: each term's unit: every term compares a force but the trajectory (an overlap)
+UNITS = {**{q: "N" for q in TOLERANCES}, "trajectory": "m"}
+
+
+def failure_line(row) -> str:
+    """One failed term as a reader weighs it: the largest difference *of* the term's scale, then the ratio
+    against the tolerance, e.g. ``max |Δ| 5.18 N of scale 51.8 N (0.10 > 1e-4)`` (``row``: a tidy-table row or
+    a :class:`~validation.checks.Check`; value = max |Δ|, reference = the scale, rel_error = their ratio)."""
+    get = row.get if isinstance(row, dict) else lambda k: getattr(row, k)
+    unit = UNITS.get(get("quantity"), "")
+    unit = f" {unit}" if unit else ""
+    return (f"max |Δ| {get('value'):.3g}{unit} of scale {get('reference'):.3g}{unit} "
+            f"({_short(get('rel_error'), 2)} > {_short(get('tolerance'), None)})")
+
+
+def _short(x: float, digits: int | None) -> str:
+    """``x`` to ``digits`` significant digits with trailing zeros kept (0.10), or exactly (``digits`` None:
+    a tolerance, 2.5e-3); a small one as 1e-4, not 0.0001 or 1e-04."""
+    if not math.isfinite(x) or x == 0:
+        return f"{x:g}"
+    if 1e-2 <= abs(x) < 1e4:
+        return f"{x:g}" if digits is None else f"{x:#.{digits}g}".rstrip(".")
+    mantissa, exponent = (f"{x:.12e}" if digits is None else f"{x:.{digits - 1}e}").split("e")
+    if digits is None:
+        mantissa = mantissa.rstrip("0").rstrip(".")
+    return f"{mantissa}e{int(exponent)}"
 
 
 # ----------------------------------------------------------------------------------------- specification

@@ -29,6 +29,7 @@ from .branches import load_branch_studies
 from .measure import cumulative_average
 from .fluctuations import fluctuation_table
 from .paired import load_drag_series, paired_table
+from .presets import froude
 from .sweep import load_rows
 
 log = logging.getLogger(__name__)
@@ -259,6 +260,25 @@ def _steps_run(out: Path, row: dict) -> dict:
 POINT_COLUMNS = ("bed_size", "preset", "radius", "speed", "friction_angle")
 
 
+def point_text(columns, values) -> str:
+    """A set-up point as a reader names it, never a Python dict: "`paper` bed paper (2 × 2 m, depth 0.7 m),
+    R = 0.1 m, Fr = 1 (v = 0.495 m/s), θ = 0°" (Fr = 2v/√(gR), presets.froude, from R and v when both given)."""
+    d = dict(zip(columns, values))
+    parts = []
+    if d.get("preset") is not None:
+        parts.append(f"`{d['preset']}`")
+    if d.get("bed_size") is not None:
+        parts.append(f"bed {d['bed_size']}")
+    if d.get("radius") is not None:
+        parts.append(f"R = {d['radius']:g} m")
+    if d.get("speed") is not None:
+        v = float(d["speed"])
+        parts.append(f"Fr = {froude(v, d['radius']):.3g} (v = {v:.3g} m/s)" if d.get("radius") else f"v = {v:.3g} m/s")
+    if d.get("friction_angle") is not None:
+        parts.append(f"θ = {d['friction_angle']:g}°")
+    return ", ".join(parts) if parts else "every point"
+
+
 def _finished_at(out, row) -> float:
     """When a job finished: the modification time of its sealed job directory (0 when unknown)."""
     try:
@@ -312,7 +332,7 @@ def separate_origins(df: pd.DataFrame, finished: pd.Series | None = None, pool: 
             for bed in sorted(set(group["bed_key"]) - {newest}):
                 idx = group.index[group["bed_key"] == bed]
                 df.loc[idx, "engine"] = f"{engine} [bed {str(bed)[:8]}]"
-                notes.append(f"{len(idx)} {engine} run(s) at {dict(zip(points, point))} on another bed "
+                notes.append(f"{len(idx)} {engine} run(s) at {point_text(points, point)} on another bed "
                              f"({bed}) shown as '{engine} [bed {str(bed)[:8]}]'")
     for note in notes:
         log.warning("report: %s", note)
@@ -333,7 +353,7 @@ def _pool_origins(df: pd.DataFrame, order: pd.Series, origin: list[str], notes: 
                 tag = (f"bed {str(df.at[idx, 'bed_key'])[:8]}" if same and "bed_key" in df
                        else str(df.at[idx, origin[-1]])[:8] if origin else f"run {idx}")
                 df.at[idx, "engine"] = f"{engine} [{tag}]"
-                notes.append(f"1 {engine} run at {dict(zip(points, point))} also run later (that one is used) "
+                notes.append(f"1 {engine} run at {point_text(points, point)} also run later (that one is used) "
                              f"shown as '{engine} [{tag}]'")
     pooled = []
     if origin:
@@ -392,6 +412,26 @@ def showcase_point(df: pd.DataFrame) -> pd.DataFrame:
               & (df["friction_angle"] == best["friction_angle"])]
 
 
+def _bed_of(row) -> str:
+    """A row's bed as a figure names it: its size label and key prefix (what is known of them)."""
+    size = row.get("bed_size") if isinstance(row.get("bed_size"), str) else ""
+    key = str(row.get("bed_key"))[:8] if isinstance(row.get("bed_key"), str) else ""
+    return f"{size} [{key}]" if size and key else size or (f"bed {key}" if key else "")
+
+
+def by_bed(rows: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """``rows`` split by bed (:func:`_bed_of`), the bed with the most engines first (ties: the most rows), so
+    that no figure draws two beds' runs under one engine's name."""
+    beds = rows.apply(_bed_of, axis=1) if len(rows) else pd.Series([], dtype=str)
+    groups = [(bed, rows[beds == bed]) for bed in dict.fromkeys(beds)]
+    return sorted(groups, key=lambda g: (-g[1]["engine"].nunique(), -len(g[1])))
+
+
+def _point_title(row) -> str:
+    return (f"R = {row['radius']:g} m, Fr = {row['froude']:.3g} (v = {row['speed']:.3g} m/s), "
+            f"θ = {row['friction_angle']:g}°")
+
+
 def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     """Stick–slip content on the showcase point, per engine: power spectrum (Welch) and the complementary
     cumulative distribution of force-drop sizes (validation/drag/fluctuations.py).  Each spectrum shows its
@@ -403,7 +443,9 @@ def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
         return None
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    for _, row in showcase_point(df).iterrows():
+    bed, rows = by_bed(showcase_point(df))[0]          # one bed: each engine's curve is one run
+    fig.suptitle(f"{_point_title(rows.iloc[0])}{', bed ' + bed if bed else ''}", fontsize=9)
+    for _, row in rows.iterrows():
         t, f = load_drag_series(out, row)
         keep = t > float(row["transient"])
         dt = float(np.median(np.diff(t)))
@@ -424,7 +466,7 @@ def fig_fluctuations(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     ax1.set_ylabel("drag PSD [N²/Hz]")
     from matplotlib.ticker import NullFormatter
 
-    for axis in (ax2.xaxis, ax2.yaxis):        # minor labels of a short log axis overprint each other
+    for axis in (ax1.xaxis, ax1.yaxis, ax2.xaxis, ax2.yaxis):   # minor labels of a log axis overprint
         axis.set_minor_formatter(NullFormatter())
     ax2.set_xlabel("force-drop size ΔF [N]")
     ax2.set_ylabel("fraction of drops ≥ ΔF")
@@ -517,25 +559,25 @@ def fig_history(df: pd.DataFrame, out: Path, path: Path) -> Path | None:
     """Fig. 3: instantaneous drag and its cumulative average after the transient.
 
     Shows the (R, v, θ) point run by the most engines (ties: the one closest to the median Fr), once per
-    engine, so engines are compared on the same run.
+    engine, so engines are compared on the same run; one panel per bed that point was run on (:func:`by_bed`).
     """
     if df.empty:
         return None
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    chosen = showcase_point(df)
-    best = chosen.iloc[0]
-    for _, row in chosen.iterrows():
-        engine = row["engine"]
-        t, f = load_drag_series(out, row)
-        ax.plot(t, f, lw=0.5, alpha=0.5, label=f"{engine}: instantaneous")
-        tc, fc = cumulative_average(t, f, float(row["transient"]))
-        ax.plot(tc, fc, lw=2, label=f"{engine}: cumulative average")
-    ax.axvline(float(chosen["transient"].max()), color="k", lw=0.6, ls=":", label="end of transient")
-    ax.set_title(f"R = {best['radius']:g} m, v = {best['speed']:g} m/s, θ = {best['friction_angle']:g}°", fontsize=9)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("drag −F_x [N]")
-    _legend(ax)
+    beds = by_bed(showcase_point(df))                  # one panel per bed: never two beds under one name
+    fig, axes = plt.subplots(len(beds), 1, figsize=(9, 3.2 * len(beds) + 0.8), squeeze=False, sharex=True)
+    for ax, (bed, chosen) in zip(axes[:, 0], beds):
+        for _, row in chosen.iterrows():
+            engine = row["engine"]
+            t, f = load_drag_series(out, row)
+            ax.plot(t, f, lw=0.5, alpha=0.5, label=f"{engine}: instantaneous")
+            tc, fc = cumulative_average(t, f, float(row["transient"]))
+            ax.plot(tc, fc, lw=2, label=f"{engine}: cumulative average")
+        ax.axvline(float(chosen["transient"].max()), color="k", lw=0.6, ls=":", label="end of transient")
+        ax.set_title(f"{_point_title(chosen.iloc[0])}{'; bed ' + bed if bed else ''}", fontsize=9)
+        ax.set_ylabel("drag −F_x [N]")
+        _legend(ax)
+    axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
     write_figure(fig, path, dpi=120)          # atomic: a symlink at path is replaced, not followed
     plt.close(fig)
@@ -653,15 +695,63 @@ def fig_power(df, analysis, path):
     return path
 
 
-def fig_cross(cross: pd.DataFrame, path):
-    """Cross-engine drag ratios per engine pair: the unpaired ratio of means and, beside it (shifted right),
-    the paired ratio, each with its 95 % interval; a second panel shows the paired intervals alone, since
-    they are often too narrow to see on the first panel's scale."""
-    if cross.empty:
+def branch_ratio_points(studies: list[dict], out: str | os.PathLike | None = None) -> pd.DataFrame:
+    """One row per branch comparison of the steady-state studies (superseded ones included, flagged): Fr,
+    the pair's label (engine / reference, with the engine's run options where recorded), same_model
+    (the comparison is "same model, two codes"), the ratio and its 95 % half-width."""
+    rows = []
+    for st in studies:
+        context = branch_context(out, st)
+        fr = st.get("froude")
+        fr = froude(st["speed"], st["radius"]) if fr is None else fr
+        for c in st["comparisons"]:
+            options = engine_settings(context.get("engines", ""), c["engine"].split(" (")[0])
+            rows.append({"froude": fr, "pair": f"{c['engine']} / {c['reference']}" + (f" ({options})" if options else ""),
+                         "same_model": str(c.get("comparison", "")).startswith("same model"), "ratio": c["ratio"],
+                         "ratio_ci": c["ratio_ci"], "superseded": bool(st.get("superseded"))})
+    return pd.DataFrame(rows, columns=["froude", "pair", "same_model", "ratio", "ratio_ci", "superseded"])
+
+
+def _branch_panel(ax, points: pd.DataFrame) -> None:
+    """The branch studies' ratios per Fr and engine pair with 95 % intervals: filled markers for same-model
+    pairs, open for two-model ones, the ±2 % band of the equivalence rule shaded."""
+    ax.axhspan(0.98, 1.02, color="0.9", zorder=0, label="±2 % (equivalence band)")
+    pairs = list(dict.fromkeys(points["pair"]))
+    span = float(np.ptp(points["froude"])) if len(points) > 1 else 0.0
+    dx = 0.02 * (span or 1.0)
+    for k, pair in enumerate(pairs):
+        g = points[points["pair"] == pair]
+        same = bool(g["same_model"].iloc[0])
+        ax.errorbar(g["froude"] + (k - 0.5 * (len(pairs) - 1)) * dx, g["ratio"], yerr=g["ratio_ci"],
+                    fmt=MARKERS[k % len(MARKERS)], mfc=None if same else "none", capsize=3,
+                    label=f"{pair} ({'same model' if same else 'two models'})")
+    ax.axhline(1.0, color="k", lw=0.8)
+    ax.set_xlabel("Fr (engine pairs offset for legibility)")
+    ax.set_ylabel("branch-mean drag ratio (95 % interval)")
+    ax.set_title("paired branches (steady-state verdicts)", fontsize=9)
+    _legend(ax)
+
+
+def fig_cross(cross: pd.DataFrame, path, branches: pd.DataFrame | None = None):
+    """Cross-engine drag ratios per engine pair: first the branch studies' ratios (:func:`_branch_panel`, what
+    the headline verdicts rest on), then the full runs' unpaired ratio of means and, beside it (shifted right),
+    the paired ratio, each with its 95 % interval, and the full runs' paired intervals alone, since they are
+    often too narrow to see on the previous panel's scale."""
+    has_branches = branches is not None and not branches.empty
+    if cross.empty and not has_branches:
         return None
     plt = _plt()
-    has_paired = "paired_ratio" in cross and cross["paired_ratio"].notna().any()
-    fig, axes = plt.subplots(1, 2 if has_paired else 1, figsize=(11 if has_paired else 7, 4), squeeze=False)
+    has_paired = not cross.empty and "paired_ratio" in cross and cross["paired_ratio"].notna().any()
+    n = int(has_branches) + (0 if cross.empty else 2 if has_paired else 1)
+    fig, all_axes = plt.subplots(n, 1, figsize=(9, 3.6 * n), squeeze=False)
+    if has_branches:
+        _branch_panel(all_axes[0][0], branches)
+    if cross.empty:
+        fig.tight_layout()
+        write_figure(fig, path, dpi=120)
+        plt.close(fig)
+        return path
+    axes = [[ax for ax in all_axes[int(has_branches):, 0]]]
     span = float(np.ptp(cross["froude"])) if len(cross) > 1 else 0.0
     dx = 0.015 * (span or 1.0)
     for k, ((eng, ref), g) in enumerate(cross.groupby(["engine", "reference"])):
@@ -673,7 +763,7 @@ def fig_cross(cross: pd.DataFrame, path):
                 ax.errorbar(g["froude"] + off + (dx if ax is axes[0][0] else 0), g["paired_ratio"],
                             yerr=g["paired_ratio_ci"], fmt=MARKERS[k % len(MARKERS)], color=line.get_color(),
                             capsize=3, label=f"{eng} / {ref}: paired" if lab else f"{eng} / {ref}")
-    for ax, title in zip(axes[0], ("unpaired and paired", "paired only")):
+    for ax, title in zip(axes[0], ("full runs: unpaired and paired", "full runs: paired only")):
         ax.axhline(1.0, color="k", lw=0.8)
         ax.set_xlabel("Fr (engine pairs offset for legibility)")
         ax.set_ylabel("mean drag ratio (95 % interval)")
@@ -775,7 +865,11 @@ def _hinge(p: dict) -> str:
     return (f"b_below − {p['flatness']:g}·b_above = {_fmt(d['estimate'], ci)}{dof} (b_below = "
             f"{_fmt(b1['estimate'], b1['ci'] if b1['ci'] is not None else math.inf)}, b_above = "
             f"{_fmt(b2['estimate'], b2['ci'] if b2['ci'] is not None else math.inf)}; "
-            f"{p['points']} points{lof}; plateau: {p.get('plateau')})")
+            f"{p['points']} points{lof}; plateau: {PLATEAU_WORDS[p.get('plateau')]})")
+
+
+#: the hinge test's decision (analysis.plateau_test: True, False, None) in words
+PLATEAU_WORDS = {True: "yes", False: "no", None: "undecided"}
 
 
 def _plateau_flip(p: dict):
@@ -1042,9 +1136,10 @@ def cross_engine_lines(cross: pd.DataFrame) -> list[str]:
     return lines
 
 
-def verdict_lines(cross: pd.DataFrame) -> list[str]:
+def verdict_lines(cross: pd.DataFrame, beds: dict | None = None) -> list[str]:
     """Markdown bullets: per engine pair, do the two compute the same drag on this bed (paired, at ±2 %)?
-    The verdict is analysis.pair_verdict's, named with its statistic and interval."""
+    The verdict is analysis.pair_verdict's, named with its statistic and interval, its bed (``beds``: bed
+    key → size), Fr, and the engines' options where the run recorded them."""
     if "verdict" not in cross:
         return []
     lines = [f"On one trajectory, paired over the run's window ({PAIR_RULE}; valid while the traces track each "
@@ -1052,11 +1147,23 @@ def verdict_lines(cross: pd.DataFrame) -> list[str]:
     for r in cross.to_dict("records"):
         if not isinstance(r.get("verdict"), str):
             continue
-        lines.append(f"- {r['engine']} vs {r['reference']} ({r['comparison']}; R = {r['radius']:g} m, v = "
-                     f"{r['speed']:g} m/s, θ = {r['friction_angle']:g}°): **{r['verdict']}** — paired ratio "
+        key = str(r.get("bed_key") or "")
+        bed = (f"bed {(beds or {})[key]} [{key[:8]}], " if key in (beds or {}) else f"bed {key[:8]}, " if key else "")
+        fr = r.get("froude")
+        fr = froude(r["speed"], r["radius"]) if fr is None or fr != fr else fr
+        lines.append(f"- {r['engine']} vs {r['reference']} ({r['comparison']}; {bed}Fr = {fr:.3g} (R = "
+                     f"{r['radius']:g} m, v = {r['speed']:.3g} m/s), θ = {r['friction_angle']:g}°"
+                     f"{_run_options(r)}): **{r['verdict']}** — paired ratio "
                      f"{r['paired_ratio']:.5g} ± {r['paired_ratio_ci']:.2g} (95 %, ν = "
                      f"{r.get('paired_ratio_dof', math.nan):.3g}; unpaired {_fmt(r['ratio'], r['ratio_ci'])})")
     return lines + [""]
+
+
+def _run_options(row: dict) -> str:
+    """"; engine on 2 MPI ranks" from a cross-engine row's options columns, where the table has them."""
+    said = [f"{n:g} MPI ranks" for n in [row.get("mpi_ranks")] if isinstance(n, (int, float)) and n == n and n > 1]
+    said += [f"{n:g} threads" for n in [row.get("threads")] if isinstance(n, (int, float)) and n == n and n > 1]
+    return f"; {row['engine']} on {', '.join(said)}" if said else ""
 
 
 def branch_verdict(c: dict) -> str:
@@ -1070,18 +1177,65 @@ BRANCH_JSON_KEYS = ("engine", "reference", "comparison", "radius", "speed", "fri
                     "ratio", "ratio_ci", "difference", "difference_ci", "unpaired_ratio_ci", "verdict")
 
 
-def branch_verdict_lines(studies: list[dict]) -> list[str]:
-    """Markdown bullets: per engine pair, the steady-state verdict from paired branches (branches.py)."""
+def engine_settings(engines_text: str, engine: str) -> str:
+    """The run options (MPI ranks, threads) a provenance's engines line gives ``engine``, e.g. "2 MPI ranks"
+    from "…, LIGGGHTS-PUBLIC 3.8.0 (Debian package, 2 MPI ranks)"; '' when it names none."""
+    import re
+
+    for part in re.findall(r"([^,()]+)\(([^()]*)\)", engines_text or ""):
+        name, inside = part[0].strip().lower(), part[1]
+        if name.startswith(engine.lower()) or name.split(" ")[0].startswith(engine.lower()):
+            found = re.findall(r"\d+ MPI ranks?|\d+ threads?|-j\s?\d+", inside)
+            # YADE's "-jN" is its thread count
+            found = [re.sub(r"-j\s?(\d+)", lambda m: f"{m[1]} thread{'s' if m[1] != '1' else ''}", f) for f in found]
+            return ", ".join(found)
+    return ""
+
+
+def branch_context(out: str | os.PathLike | None, study: dict, beds: dict | None = None) -> dict:
+    """What a branch study's verdict lines name beside its set-up: ``bed`` (its bed key, with the size the
+    results table gives that key in ``beds``) and ``engines`` (the provenance's engines line), from the
+    study's ``provenance.json`` in a results store ({} of each where there is none, as in a sweep's output)."""
+    prov = {}
+    if out is not None and study.get("key"):
+        try:
+            prov = json.loads((Path(out) / "branches" / study["key"] / "provenance.json").read_text())
+        except (OSError, ValueError):
+            prov = {}
+    key = prov.get("bed_key") or study.get("bed_key")
+    size = (beds or {}).get(key)
+    bed = f"bed {size} [{str(key)[:8]}]" if key and size else f"bed {str(key)[:8]}" if key else ""
+    return {"bed": bed, "engines": prov.get("engines", "")}
+
+
+def _study_where(study: dict, context: dict, engine: str) -> str:
+    """Preset, bed, Fr (with R and v), θ and ``engine``'s run options of one branch study, for its verdict line."""
+    fr = study.get("froude")
+    fr = froude(study["speed"], study["radius"]) if fr is None else fr
+    where = [f"`{study['preset']}`" if study.get("preset") else "", context.get("bed", ""),
+             f"Fr = {fr:.3g} (R = {study['radius']:g} m, v = {study['speed']:.3g} m/s)",
+             f"θ = {study['friction_angle']:g}°"]
+    options = engine_settings(context.get("engines", ""), engine)
+    where.append(f"{engine} on {options}" if options else
+                 "engine options not recorded" if not context.get("engines") else f"{engine} with its defaults")
+    return ", ".join(w for w in where if w)
+
+
+def branch_verdict_lines(studies: list[dict], out: str | os.PathLike | None = None,
+                         beds: dict | None = None) -> list[str]:
+    """Markdown bullets: per engine pair, the steady-state verdict from paired branches (branches.py), each
+    naming its preset, bed, Fr and the engine's run options (:func:`branch_context`)."""
     if not studies:
         return []
     lines = ["Steady state, paired branches (every engine restarted from K states of one reference run, each "
              "for a window shorter than the engines' decorrelation time; the ratio of the branch means has K − 1 "
              f"degrees of freedom; {PAIR_RULE}):", ""]
     for st in studies:
+        context = branch_context(out, st, beds)
         for c in st["comparisons"]:
-            where = f"`{st['preset']}`, " if st.get("preset") else ""
-            lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; {where}R = {st['radius']:g} m, v = "
-                         f"{st['speed']:g} m/s, θ = {st['friction_angle']:g}°): **{branch_verdict(c)}** — "
+            engine = c["engine"].split(" (")[0]
+            lines.append(f"- {c['engine']} vs {c['reference']} ({c['comparison']}; {_study_where(st, context, engine)}): "
+                         f"**{branch_verdict(c)}** — "
                          f"ratio {c['ratio']:.5g} ± {c['ratio_ci']:.2g} (95 %, ν = {c['branches'] - 1}) over "
                          f"{c['branches']} branches of "
                          f"{st['window']:g} s (the same branches unpaired: ± {c['unpaired_ratio_ci']:.2g})")
@@ -1219,12 +1373,14 @@ def target_lines(df: pd.DataFrame) -> list[str]:
              "or at the set-up's duration; the half-width shown is the measurement's, the fixed-length rule over "
              "the whole window (validation/drag/adaptive.py). YADE, LIGGGHTS and LAMMPS cannot check "
              "their samples while they run: they ran the full duration, so **the target is reference-only**.", "",
-             "| engine | θ [°] | R [m] | v [m/s] | Fr | target | achieved half-width | simulated time [s] (of) | "
-             "stopped by the target | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| engine | bed | θ [°] | R [m] | v [m/s] | Fr | target | achieved half-width | simulated time [s] (of) | "
+             "stopped by the target | wall s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df[df["target_ci"].fillna(0) > 0].to_dict("records"):
         how = ("yes" if r["target_reached"] else "no (duration reached)") if r["target_applied"] else \
             "no (reference-only target)"
-        lines.append(f"| {r['engine']} | {r['friction_angle']:g} | {r['radius']:g} | {r['speed']:g} | {r['froude']:.3g} | "
+        bed = r.get("bed_size") if isinstance(r.get("bed_size"), str) else r.get("preset", "")
+        lines.append(f"| {r['engine']} | {bed} | {r['friction_angle']:g} | {r['radius']:g} | {r['speed']:.3g} | "
+                     f"{r['froude']:.3g} | "
                      f"±{r['target_ci']:.1%} | ±{r['achieved_ci']:.2%} | {r['simulated_time']:.3g} "
                      f"({r['planned_time']:.3g}) | {how} | {two_sig(r['wall_time'])} |")
     return lines + [""]
@@ -1426,11 +1582,14 @@ def _write_report(out: Path, cache_dir: Path, rep: Path) -> Path:
         "Fig. 5 — F̄ vs Fr, frictionless": _force_panels(df, analysis, rep / "fig5_force_frictionless.png", False),
         "Fig. 6 — κ vs Fr": fig_kappa(df, rep / "fig6_kappa.png"),
         "Fig. 7 — power per contact vs v": fig_power(df, analysis, rep / "fig7_power.png"),
-        "Cross-engine drag ratios": fig_cross(cross, rep / "cross_engine.png"),
+        "Cross-engine drag ratios": fig_cross(cross, rep / "cross_engine.png",
+                                              branch_ratio_points(load_branch_studies(out), out)),
         "Drag fluctuations — spectra and force drops": fig_fluctuations(df, out, rep / "fluctuations.png"),
     }
     lines = [f"# Intruder drag: {'campaign report (results store)' if (out / 'store.json').exists() else 'sweep report'}", ""]
-    top = branch_verdict_lines(load_branch_studies(out)) + ([] if cross.empty else verdict_lines(cross))
+    beds = (dict(zip(df["bed_key"].astype(str), df["bed_size"].astype(str)))
+            if {"bed_key", "bed_size"} <= set(df.columns) else {})
+    top = branch_verdict_lines(load_branch_studies(out), out, beds) + ([] if cross.empty else verdict_lines(cross, beds))
     if top:
         lines += ["## Verdicts: do the engines compute the same drag on the same bed?", ""] + top
     if df.attrs.get("separated"):

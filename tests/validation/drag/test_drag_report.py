@@ -195,3 +195,100 @@ def test_pair_verdicts_use_the_same_three_words_in_the_report_the_json_and_the_c
     lines = branch_verdict_lines([study])
     for c, (*_, words) in zip(comps, cases):
         assert branch_verdict(c) == words and any(f"- {c['engine']} vs" in x and f"**{words}**" in x for x in lines)
+
+
+def test_every_verdict_line_names_preset_bed_froude_and_engine_options(tmp_path):
+    """Two studies at Fr = 0.5, one with LIGGGHTS on 2 MPI ranks: the lines differ by the ranks and say Fr,
+    not only v; the bed is named from the study's provenance (a results store's) with its size."""
+    import json
+
+    from validation.drag.report import branch_verdict_lines, verdict_lines
+
+    comp = {"engine": "liggghts", "reference": "reference", "comparison": "two codes, two models", "ratio": 0.9986,
+            "ratio_ci": 0.0003, "branches": 8, "unpaired_ratio_ci": 0.2}
+    base = {"preset": "paper", "radius": 0.1, "speed": 0.24748737341529164, "froude": 0.5, "friction_angle": 15.0,
+            "window": 0.03, "count": 8, "spacing": 0.05, "cpu_time": {"reference": 1.0}, "chain_wall_time": 1.0,
+            "wall_time": 2.0, "comparisons": [comp]}
+    for key, engines in (("one", "reference (NumPy/Numba), LIGGGHTS-PUBLIC 3.8.0 (Debian package, 1 MPI rank), "
+                                 "YADE 2023.02a (Debian package, -j1)"),
+                         ("two", "reference (NumPy/Numba), LIGGGHTS-PUBLIC 3.8.0 (Debian package, 2 MPI ranks)")):
+        (tmp_path / "branches" / key).mkdir(parents=True)
+        (tmp_path / "branches" / key / "provenance.json").write_text(
+            json.dumps({"bed_key": "b6fd70050568", "engines": engines}))
+    beds = {"b6fd70050568": "paper (2 × 2 m, depth 0.7 m)"}
+    lines = [x for x in branch_verdict_lines([{**base, "key": "one"}, {**base, "key": "two"}], tmp_path, beds)
+             if x.startswith("- liggghts vs")]
+    assert len(lines) == 2 and lines[0] != lines[1]
+    for line, ranks in zip(lines, ("1 MPI rank", "2 MPI ranks")):
+        assert ("`paper`, bed paper (2 × 2 m, depth 0.7 m) [b6fd7005], Fr = 0.5 (R = 0.1 m, v = 0.247 m/s), "
+                f"θ = 15°, liggghts on {ranks})") in line, line
+        assert "0.247487" not in line
+    # without provenance (a sweep's own output) the line says the options are not recorded
+    (bare,) = [x for x in branch_verdict_lines([base]) if x.startswith("- liggghts vs")]
+    assert "Fr = 0.5" in bare and "engine options not recorded" in bare
+    cross = pd.DataFrame([{"engine": "liggghts", "reference": "reference", "comparison": "two codes, two models",
+                           "bed_key": "b6fd70050568", "radius": 0.1, "speed": 0.9899494936611666, "froude": 2.0,
+                           "friction_angle": 15.0, "paired_ratio": 0.99, "paired_ratio_ci": 0.04,
+                           "paired_ratio_dof": 17.6, "ratio": 0.99, "ratio_ci": 0.04, "verdict": "undecided"}])
+    (line,) = [x for x in verdict_lines(cross, beds) if x.startswith("- liggghts")]
+    assert "bed paper (2 × 2 m, depth 0.7 m) [b6fd7005], Fr = 2 (R = 0.1 m, v = 0.99 m/s)" in line, line
+
+
+def test_notes_and_numbers_carry_no_python_reprs():
+    from validation.drag.report import PLATEAU_WORDS, _hinge, point_text, separate_origins
+
+    text = point_text(("bed_size", "preset", "radius", "speed", "friction_angle"),
+                      ("paper (2 × 2 m, depth 0.7 m)", "paper", 0.1, 0.4949747468305833, 0.0))
+    assert text == "`paper`, bed paper (2 × 2 m, depth 0.7 m), R = 0.1 m, Fr = 1 (v = 0.495 m/s), θ = 0°"
+    base = dict(preset="ci-tiny", radius=0.05, friction_angle=15.0, version="v1", bed_size="ci-tiny (1 × 1 m)")
+    df = pd.DataFrame([{**base, "engine": "yade", "speed": 0.5, "source_fingerprint": "c", "bed_key": "bed1"},
+                       {**base, "engine": "yade", "speed": 0.5, "source_fingerprint": "c", "bed_key": "bed2"}])
+    for pool in (False, True):
+        notes = separate_origins(df.copy(), pd.Series([1.0, 2.0]), pool=pool).attrs["separated"]
+        assert notes and not any("{" in n or "'speed'" in n for n in notes), notes
+    est = {"estimate": 1.0, "ci": 2.0, "dof": 5.0}
+    fit = {"statistic": est, "below": est, "above": est, "flatness": 0.5, "points": 3, "plateau": None}
+    assert "plateau: undecided" in _hinge(fit) and "None" not in _hinge(fit)
+    assert PLATEAU_WORDS == {True: "yes", False: "no", None: "undecided"}
+
+
+def test_the_adaptive_run_table_has_a_bed_column():
+    from validation.drag.report import target_lines
+
+    row = dict(engine="reference", friction_angle=15.0, radius=0.1, speed=0.2475, froude=0.5, target_ci=0.01,
+               achieved_ci=0.009, simulated_time=2.0, planned_time=4.0, target_applied=True, target_reached=True,
+               wall_time=10.0)
+    lines = target_lines(pd.DataFrame([{**row, "bed_size": "paper (2 × 2 m, depth 0.7 m)"},
+                                       {**row, "bed_size": "ci-tiny (0.3 × 0.3 m, depth 0.1 m)"}]))
+    header = next(x for x in lines if x.startswith("| engine"))
+    assert header.split(" | ")[1] == "bed"
+    assert any("| paper (2 × 2 m, depth 0.7 m) |" in x for x in lines)
+    assert any("| ci-tiny (0.3 × 0.3 m, depth 0.1 m) |" in x for x in lines)
+
+
+def test_cross_engine_figure_is_drawn_from_the_branch_studies(tmp_path):
+    from validation.drag.report import branch_ratio_points, fig_cross
+
+    comps = [{"engine": "liggghts", "reference": "reference", "comparison": "two codes, two models", "ratio": 0.9986,
+              "ratio_ci": 0.0003, "branches": 8},
+             {"engine": "liggghts", "reference": "reference (liggghts model)", "comparison": "same model, two codes",
+              "ratio": 1.0, "ratio_ci": 0.0002, "branches": 8}]
+    studies = [{"preset": "paper", "radius": 0.1, "speed": s, "froude": fr, "friction_angle": 15.0, "comparisons": comps}
+               for s, fr in ((0.2475, 0.5), (0.99, 2.0))]
+    points = branch_ratio_points(studies)
+    assert points["froude"].tolist() == [0.5, 0.5, 2.0, 2.0]
+    assert points["same_model"].tolist() == [False, True, False, True]
+    path = fig_cross(pd.DataFrame(), tmp_path / "cross.png", points)       # no full-run pair: branches alone
+    assert path is not None and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_figure_point_is_split_by_bed():
+    from validation.drag.report import by_bed
+
+    row = dict(radius=0.1, speed=0.99, friction_angle=15.0, froude=2.0)
+    rows = pd.DataFrame([{**row, "engine": "reference", "bed_size": "paper (2 × 2 m)", "bed_key": "aaaa1111xx"},
+                         {**row, "engine": "liggghts", "bed_size": "paper (2 × 2 m)", "bed_key": "aaaa1111xx"},
+                         {**row, "engine": "reference", "bed_size": "paper-small (0.6 × 0.6 m)", "bed_key": "bbbb2222"}])
+    beds = by_bed(rows)
+    assert [b for b, _ in beds] == ["paper (2 × 2 m) [aaaa1111]", "paper-small (0.6 × 0.6 m) [bbbb2222]"]
+    assert all(g["engine"].is_unique for _, g in beds)

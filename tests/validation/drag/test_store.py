@@ -234,7 +234,8 @@ def test_branch_studies_are_stored_checked_and_reported(tiny_sweep, tmp_path, ca
     report = _parser().parse_args(["report", "--store", str(store)])
     assert report.func(report) == 0
     text = (store / "report" / "report.md").read_text()
-    assert "yade vs reference (same model, two codes; `paper`, R = 0.1 m" in text and "ratio 1.0001" in text
+    assert "yade vs reference (same model, two codes; `paper`, " in text and "ratio 1.0001" in text
+    assert "Fr = 2 (R = 0.1 m, v = 0.99 m/s), θ = 15°" in text          # the verdict line names Fr, not only v
 
 
 # --- a store that is whole and self-contained -------------------------------------------------------------
