@@ -728,7 +728,9 @@ def _branch_panel(ax, points: pd.DataFrame) -> None:
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("Fr (engine pairs offset for legibility)")
     ax.set_ylabel("branch-mean drag ratio (95 % interval)")
-    ax.set_title("paired branches (steady-state verdicts)", fontsize=9)
+    stale = int(points["superseded"].sum()) if "superseded" in points else 0
+    ax.set_title("paired branches" + (f" ({stale} of {len(points)} ratios from superseded studies: not steady "
+                                      "state)" if stale else " (steady-state verdicts)"), fontsize=9)
     _legend(ax)
 
 
