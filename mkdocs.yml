@@ -28,5 +28,6 @@ nav:
       - Statistics and verdicts: guide/statistics.md
       - The campaign: guide/campaign.md
       - Writing a plug-in engine: guide/plugin-engine.md
+      - Certifying an engine: guide/certify.md
   - Checks reference: checks.md
   - Python API: api.md

@@ -31,6 +31,7 @@ COMMANDS = {
     "cost": "validation.cost_cli",
     "stability": "validation.stability_cli",
     "store": "validation.store_cli",
+    "certify": "validation.certify_cli",
 }
 
 

@@ -35,7 +35,7 @@ def test_every_command_is_reachable():
     names = {" ".join(path) for path, _ in leaf_commands()}
     assert names == {"collide", "engines", "drag", "report", "compare collisions", "compare contact-law",
                      "hard-cases", "cost", "stability", "store add", "store check", "store repair", "store verify",
-                     "run"}
+                     "run", "certify"}
 
 
 def test_every_option_has_help_and_every_help_shows_the_defaults():
@@ -352,7 +352,8 @@ def test_every_engine_running_command_has_the_same_timeout_flag():
 
 
 def test_every_argparse_error_is_one_line_for_every_command(capsys):
-    required = {("run",): ["x.toml"], ("cost",): ["--study", "dt"], ("store", "add"): ["x"], ("store", "verify"): ["--rerun", "x"]}
+    required = {("run",): ["x.toml"], ("cost",): ["--study", "dt"], ("store", "add"): ["x"], ("store", "verify"): ["--rerun", "x"],
+                ("certify",): ["--engine", "reference"]}
     for path, _ in leaf_commands():
         line = _refused(capsys, [*path, *required.get(path, []), "--no-such-flag"])
         assert "--no-such-flag" in line, path
