@@ -60,7 +60,7 @@ def register(sub) -> None:
     p.add_argument("--cluster-jobs", type=number(1, integer=True), default=1,
                    help="batch jobs (Dask workers) for --cluster")
     p.add_argument("--mpi-ranks", "--mpi", dest="mpi_ranks", type=number(1, integer=True),
-                   help="LIGGGHTS MPI ranks per run (none: 1)")
+                   help="MPI ranks per run for the engines that take them (LIGGGHTS, LAMMPS; the others ignore it) (none: 1)")
     add_timeout_arg(p)
     p.add_argument("--checkpoint-every", type=number(0, 1e7, unit="s"), metavar="SECONDS",
                    help="wall seconds between two checkpoints of a reference-engine run, in OUT/checkpoints/<job> "
