@@ -73,6 +73,8 @@ def test_the_wheel_holds_the_packages_data_markers_licence_and_entry_points(tmp_
     names = set(_build_wheel(tmp_path, setuptools_pin).namelist())
     wheel = zipfile.ZipFile(next((tmp_path / "wheel").glob("*.whl")))
     data = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "validation" / "data").glob("*.yaml"))
+    data += sorted(str(p.relative_to(ROOT)) for p in (ROOT / "validation" / "data" / "baselines").glob("*.yaml"))
+    assert any("/baselines/" in d for d in data)
     assert data and set(data) <= names, sorted(set(data) - names)
     assert {f"{p}/py.typed" for p in PACKAGES} <= names
     assert {f"{p}/__init__.py" for p in PACKAGES} <= names

@@ -39,7 +39,8 @@ def register(sub) -> None:
         q.add_argument("--save-baseline", type=Path, metavar="FILE",
                        help="write the measured figures, engine identities and provenance to FILE (YAML)")
         q.add_argument("--against", type=Path, metavar="FILE",
-                       help="compare the figures with the baseline FILE; exit 1 on a regression")
+                       help="compare the figures with the baseline FILE, or a shipped one named builtin:collisions-quick-<engine>; "
+                            "exit 1 on a regression")
         q.add_argument("--baseline-tolerance", type=number(0), default=None,
                        help="relative tolerance stored with each figure by --save-baseline "
                             f"(none: {BASELINE_TOLERANCE:g})")

@@ -90,34 +90,59 @@ def save_baseline(path: str | os.PathLike, record: dict) -> Path:
     return path
 
 
+#: the baselines shipped with the package (validation/data/baselines/<name>.yaml), named ``builtin:<name>``
+BUILTIN_PREFIX = "builtin:"
+BUILTIN_DIR = Path(__file__).resolve().parents[1] / "data" / "baselines"
+
+
+def builtin_baselines() -> list[str]:
+    """The names of the shipped baselines, ``builtin:collisions-quick-yade`` and so on, sorted."""
+    return sorted(f"{BUILTIN_PREFIX}{p.stem}" for p in BUILTIN_DIR.glob("*.yaml"))
+
+
+def baseline_path(path: str | os.PathLike) -> Path:
+    """The file ``path`` names: a path as given, or ``builtin:<name>`` for a shipped baseline (BaselineError
+    naming the allowed names when there is no such one)."""
+    text = str(path)
+    if not text.startswith(BUILTIN_PREFIX):
+        return Path(path)
+    name = text[len(BUILTIN_PREFIX):]
+    found = BUILTIN_DIR / f"{name}.yaml"
+    if "/" in name or "\\" in name or not found.is_file():
+        raise BaselineError(f"against = {text!r}: no such built-in baseline; allowed: {', '.join(builtin_baselines())}")
+    return found
+
+
 def load_baseline(path: str | os.PathLike, suite: str, quick: bool) -> dict:
-    """The baseline in ``path``, checked: its format, suite and quick flag must match this run."""
+    """The baseline in ``path`` (a file, or ``builtin:<name>``: :func:`baseline_path`), checked: its format,
+    suite and quick flag must match this run."""
     import yaml
 
-    path = Path(path)
+    shown = str(path)
+    path = baseline_path(path)
     try:
         data = yaml.safe_load(path.read_text())
     except OSError as exc:
-        raise BaselineError(f"against = {str(path)!r}: unreadable ({exc.strerror})") from None
+        raise BaselineError(f"against = {shown!r}: unreadable ({exc.strerror})") from None
     except yaml.YAMLError as exc:
-        raise BaselineError(f"against = {str(path)!r}: not YAML ({' '.join(str(exc).split())})") from None
+        raise BaselineError(f"against = {shown!r}: not YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(data, dict) or data.get("format") != BASELINE_FORMAT:
-        raise BaselineError(f"against = {str(path)!r}: format = {data.get('format') if isinstance(data, dict) else None!r}:"
+        raise BaselineError(f"against = {shown!r}: format = {data.get('format') if isinstance(data, dict) else None!r}:"
                             f" this dragbench reads {BASELINE_FORMAT!r}")
     if data.get("suite") != suite:
-        raise BaselineError(f"against = {str(path)!r}: suite = {data.get('suite')!r}: this run is compare {suite}")
+        raise BaselineError(f"against = {shown!r}: suite = {data.get('suite')!r}: this run is compare {suite}")
     if bool(data.get("quick")) != bool(quick):
-        raise BaselineError(f"against = {str(path)!r}: quick = {data.get('quick')!r}: this run has quick = {quick}; "
+        raise BaselineError(f"against = {shown!r}: quick = {data.get('quick')!r}: this run has quick = {quick}; "
                             "run with the same --quick")
     figures = data.get("figures")
     if not isinstance(figures, list) or not isinstance(data.get("engines"), dict):
-        raise BaselineError(f"against = {str(path)!r}: needs 'engines' (a mapping) and 'figures' (a list)")
+        raise BaselineError(f"against = {shown!r}: needs 'engines' (a mapping) and 'figures' (a list)")
     for i, f in enumerate(figures):
         if not isinstance(f, dict) or any(k not in f for k in (*KEY, "value", "tolerance")):
-            raise BaselineError(f"against = {str(path)!r}: figures[{i}] = {f!r}: needs {', '.join((*KEY, 'value', 'tolerance'))}")
+            raise BaselineError(f"against = {shown!r}: figures[{i}] = {f!r}: needs {', '.join((*KEY, 'value', 'tolerance'))}")
         tol = f["tolerance"]
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol >= 0):
-            raise BaselineError(f"against = {str(path)!r}: figures[{i}].tolerance = {tol!r}: must be a number >= 0")
+            raise BaselineError(f"against = {shown!r}: figures[{i}].tolerance = {tol!r}: must be a number >= 0")
     return data
 
 

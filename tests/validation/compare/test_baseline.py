@@ -9,10 +9,11 @@ import yaml
 from adapters import get_engine
 from validation.checks import TIDY_COLUMNS
 from validation.cli import main
-from validation.compare.baseline import (BaselineError, baseline_record, load_baseline, regression_checks,
-                                         save_baseline)
+from validation.compare.baseline import (BUILTIN_DIR, BaselineError, baseline_record, builtin_baselines,
+                                         load_baseline, regression_checks, save_baseline)
 
-BASELINES = Path(__file__).parent / "data" / "baselines"
+# the baselines ship with the package (validation/data/baselines), reachable as builtin:<name>
+BASELINES = Path(__file__).resolve().parents[3] / "validation" / "data" / "baselines"
 
 
 def table(rows):
@@ -66,7 +67,7 @@ def perturbed(tmp_path, engine: str) -> Path:
 
 def test_reference_quick_collisions_pass_the_stored_baseline_and_fail_a_perturbed_one(tmp_path, capsys):
     args = ["compare", "collisions", "--quick", "--engines", "reference", "--out", str(tmp_path / "out")]
-    assert main(args + ["--against", str(BASELINES / "collisions-quick-reference.yaml")]) == 0
+    assert main(args + ["--against", "builtin:collisions-quick-reference"]) == 0
     assert "0 regressed" in capsys.readouterr().out
     assert main(args + ["--against", str(perturbed(tmp_path, "reference"))]) == 1
     out = capsys.readouterr().out
@@ -79,6 +80,10 @@ def test_baseline_flags_are_checked_before_anything_runs(tmp_path, capsys):
     args = ["compare", "collisions", "--quick", "--engines", "reference", "--out", str(tmp_path / "out")]
     assert main(args + ["--against", str(BASELINES / "collisions-quick-reference.yaml").replace("quick", "full")]) == 2
     assert "unreadable" in capsys.readouterr().err
+    assert main(args + ["--against", "builtin:collisions-quick-nobody"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["dragbench compare collisions: error: against = 'builtin:collisions-quick-nobody': no such built-in baseline; "
+                   f"allowed: {', '.join(builtin_baselines())}"]
     assert main(args + ["--baseline-tolerance", "1e-3"]) == 2
     assert "applies with --save-baseline only" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
@@ -93,3 +98,12 @@ def test_each_engine_still_gives_its_stored_quick_collision_figures(tmp_path, ca
                  "--against", str(stored)]) == 0, capsys.readouterr().out
     result = pd.read_csv(tmp_path / "out" / "baseline.csv")
     assert len(result) == len(yaml.safe_load(stored.read_text())["figures"]) and result["passed"].all()
+
+
+def test_the_built_in_baselines_are_the_shipped_files_one_per_engine():
+    assert BUILTIN_DIR == BASELINES
+    assert builtin_baselines() == [f"builtin:collisions-quick-{e}" for e in ("lammps", "liggghts", "reference", "yade")]
+    for name in builtin_baselines():
+        assert load_baseline(name, "collisions", True)["suite"] == "collisions"
+    with pytest.raises(BaselineError, match="no such built-in baseline"):
+        load_baseline("builtin:../../pyproject", "collisions", True)
