@@ -368,34 +368,31 @@ def contact_law_figures(outcome, out: Path) -> list[Path]:
     return files
 
 
-def write_collision_report(outcome, out: str | Path) -> list[Path]:
-    """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``, built in a
+def _write_staged_report(outcome, out: str | Path, name: str, command: str, agreement, figures) -> list[Path]:
+    """``<name>.csv``, ``<name>.md``, the pairwise agreement and the figures of an outcome, in ``out``, built in a
     temporary directory and moved in together (:func:`validation.staged.commit_files`): a build that fails
     midway (a full disk) leaves the previous report's files as they were."""
     from ..staged import commit_files
 
     def build(tmp: Path) -> list[Path]:
-        files = write_tables(outcome.table, tmp, "collisions", "dragbench compare collisions")
-        files += write_agreement(collision_agreement(outcome), tmp, "collisions_agreement",
-                                 "dragbench compare collisions: pairwise engine agreement")
-        return files + collision_figures(outcome, tmp)
+        files = write_tables(outcome.table, tmp, name, command)
+        files += write_agreement(agreement(outcome), tmp, f"{name}_agreement", f"{command}: pairwise engine agreement")
+        return files + figures(outcome, tmp)
 
     files = commit_files(out, build)
-    log.info("collision report: %s", ", ".join(str(f) for f in files))
+    log.info("%s report: %s", name, ", ".join(str(f) for f in files))
     return files
+
+
+def write_collision_report(outcome, out: str | Path) -> list[Path]:
+    """collisions.csv, collisions.md and the collision figures of a suite outcome, in ``out``, built and moved
+    in together (:func:`_write_staged_report`)."""
+    return _write_staged_report(outcome, out, "collisions", "dragbench compare collisions", collision_agreement,
+                                collision_figures)
 
 
 def write_contact_law_report(outcome, out: str | Path) -> list[Path]:
     """contact_law.csv, contact_law.md and the contact-law figures of an outcome, in ``out``, built and moved
-    in together like :func:`write_collision_report`'s."""
-    from ..staged import commit_files
-
-    def build(tmp: Path) -> list[Path]:
-        files = write_tables(outcome.table, tmp, "contact_law", "dragbench compare contact-law")
-        files += write_agreement(contact_law_agreement(outcome), tmp, "contact_law_agreement",
-                                 "dragbench compare contact-law: pairwise engine agreement")
-        return files + contact_law_figures(outcome, tmp)
-
-    files = commit_files(out, build)
-    log.info("contact-law report: %s", ", ".join(str(f) for f in files))
-    return files
+    in together (:func:`_write_staged_report`)."""
+    return _write_staged_report(outcome, out, "contact_law", "dragbench compare contact-law", contact_law_agreement,
+                                contact_law_figures)
