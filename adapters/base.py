@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import abc
+import dataclasses
 import logging
 import shutil
 import subprocess
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from .errors import EngineError, EngineTimeout, EngineUnavailable
 from .identity import COMMON_SOURCES, EngineIdentity, source_fingerprint
-from .io import fresh_workdir, open_nofollow
+from .files import fresh_workdir, open_nofollow
 from .progress import LogProgress, follow_log
 from .result import Result
 from .scene import Scene
@@ -28,7 +29,8 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
                  "particle_count", "scene_hash", "scene_name", "contact_model", "effects", "deviations",
                  "complete", "input_files")
 
-__all__ = ["METADATA_KEYS", "EngineInfo", "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
+__all__ = ["METADATA_KEYS", "EngineInfo", "EngineConventions", "engine_conventions", "assumed_conventions",
+           "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
            "tail", "read_partial_table", "stop_process_group", "stop_live_engines", "die_with_parent",
            "available_memory"]
 
@@ -61,6 +63,128 @@ class EngineInfo:
     version: str = ""
     reason: str = ""                               #: why it is unavailable, with the install command
     precisions: tuple[str, ...] = ()               #: precision builds found (e.g. double, longdouble)
+
+
+@dataclass(frozen=True)
+class EngineConventions:
+    """The conventions where DEM codes differ, as an engine states them (``Engine.conventions``); every check
+    reads them through :func:`engine_conventions`, never a table keyed by engine names.
+
+    A field left None is not stated: the checks assume its default (:data:`EngineConventions.DEFAULTS`) and
+    :func:`engine_conventions` logs one notice per assumed field, once per engine per process.
+
+    - ``tangential_springs``: the tangential spring families it realizes (``ContactModel.tangential_spring``):
+      'incremental' (ΔF_t = −k_t Δξ) and/or 'total' (F_t = −k_t ξ).  Its frictional checks run in these
+      families only, each against its own family's closed form or the reference engine's run of that family;
+      ``()``: no tangential force at all, every frictional check is not realizable.  Default: both.
+    - ``coulomb_caps``: the Coulomb caps it realizes (``ContactModel.coulomb_cap``): 'elastic'
+      (|F_el| ≤ μF_n) and/or 'total' (|F_el − C_t v_t| ≤ μF_n, Eq. 4 as printed); they differ only with a
+      viscous tangential force, where a cap not stated is not realizable (``()``: none, a frictionless
+      engine).  Default: both.
+    - ``twist``: whether its incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j)
+      each step (YADE's ScGeom::rotate; ``ContactModel.twist_rotation``): ``(True,)`` always, ``(False,)``
+      never, ``(False, True)`` as the scene asks.  The spinning contact-law cycle is compared with the closed
+      form of each value stated.  Default: ``(False,)``.
+    - ``velocity_arm``: the arm its frictional contacts take the contact-point velocity with
+      (``ContactModel.velocity_arm``): 'deformed' (r − δ/2, the ContactModel default) or 'radius' (the full
+      radii, LAMMPS' pair_granular.cpp).  Its frictional checks run with it, and the reference engine runs
+      the same cases with it for the cross-engine rows.  Default: 'deformed'.
+    - ``precisions``: the precision builds its ``precision`` option names, the default build first (the
+      cost study's ``precision`` knob compares them).  Default: ``('double',)``.
+    """
+    tangential_springs: tuple[str, ...] | None = None
+    coulomb_caps: tuple[str, ...] | None = None
+    twist: tuple[bool, ...] | None = None
+    velocity_arm: str | None = None
+    precisions: tuple[str, ...] | None = None
+
+    #: what an engine that states nothing is assumed to realize (the ContactModel defaults, both families)
+    DEFAULTS = {"tangential_springs": ("incremental", "total"), "coulomb_caps": ("elastic", "total"),
+                "twist": (False,), "velocity_arm": "deformed", "precisions": ("double",)}
+
+    def __post_init__(self):
+        from .scene import COULOMB_CAPS, TANGENTIAL_SPRINGS, VELOCITY_ARMS
+
+        for name, allowed, empty_ok in (("tangential_springs", TANGENTIAL_SPRINGS, True),
+                                        ("coulomb_caps", COULOMB_CAPS, True), ("twist", (False, True), False)):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if (isinstance(value, (str, bool)) or not isinstance(value, (tuple, list))
+                    or any(v not in allowed or (name == "twist") != isinstance(v, bool) for v in value)
+                    or len(set(value)) != len(value) or not (value or empty_ok)):
+                raise ValueError(f"conventions.{name} = {value!r}: allowed: a tuple of distinct values from "
+                                 f"{', '.join(map(str, allowed))}{' (or empty)' if empty_ok else ''}")
+            object.__setattr__(self, name, tuple(value))
+        if self.velocity_arm is not None and self.velocity_arm not in VELOCITY_ARMS:
+            raise ValueError(f"conventions.velocity_arm = {self.velocity_arm!r}: allowed: {', '.join(VELOCITY_ARMS)}")
+        if self.precisions is not None:
+            p = self.precisions
+            if (isinstance(p, str) or not isinstance(p, (tuple, list)) or not p
+                    or not all(isinstance(v, str) and v for v in p) or len(set(p)) != len(p)):
+                raise ValueError(f"conventions.precisions = {p!r}: allowed: a non-empty tuple of distinct "
+                                 "precision names")
+            object.__setattr__(self, "precisions", tuple(p))
+
+    @classmethod
+    def from_capabilities(cls, capabilities: dict, **stated) -> "EngineConventions":
+        """The conventions an adapter's ``CAPABILITIES`` table (adapters.policy) already holds — its realizable
+        ``tangential_spring``, ``coulomb_cap``, ``twist_rotation`` and (first) ``velocity_arm`` values where
+        they are a fixed tuple — with ``stated`` fields (what the table does not hold) on top; so each fact
+        is written once, in the table the engine's own option resolution reads."""
+        from_table = {"tangential_springs": "tangential_spring", "coulomb_caps": "coulomb_cap",
+                      "twist": "twist_rotation", "velocity_arm": "velocity_arm"}
+        fields = {}
+        for name, option in from_table.items():
+            cap = capabilities.get(option)
+            if cap is not None and isinstance(cap.realizable, tuple):
+                fields[name] = cap.realizable[0] if name == "velocity_arm" else cap.realizable
+        return cls(**{**fields, **stated})
+
+    def unstated(self) -> tuple[str, ...]:
+        """The fields left None, in declaration order."""
+        return tuple(f for f in self.DEFAULTS if getattr(self, f) is None)
+
+    def with_defaults(self) -> "EngineConventions":
+        """Every unstated field replaced by its default."""
+        return dataclasses.replace(self, **{f: self.DEFAULTS[f] for f in self.unstated()})
+
+
+#: (engine name, field) of the defaults already noticed in this process
+_NOTICED: set = set()
+
+
+def _declared(engine) -> EngineConventions:
+    declared = getattr(engine, "conventions", None)
+    if declared is None:
+        return EngineConventions()
+    if not isinstance(declared, EngineConventions):
+        raise TypeError(f"{getattr(engine, 'name', engine)}.conventions = {declared!r}: must be an "
+                        "adapters.base.EngineConventions (or None)")
+    return declared
+
+
+def engine_conventions(engine) -> EngineConventions:
+    """The conventions of ``engine`` (an Engine, its class, or anything with ``name`` and ``conventions``)
+    with every field filled: what it states, the default for the rest — each default assumed logged once per
+    engine per process (a warning naming the field and the value assumed)."""
+    declared = _declared(engine)
+    name = getattr(engine, "name", type(engine).__name__)
+    for f in declared.unstated():
+        if (name, f) not in _NOTICED:
+            _NOTICED.add((name, f))
+            log.warning("%s states no conventions.%s: assuming %r (adapters.base.EngineConventions)", name, f,
+                        EngineConventions.DEFAULTS[f])
+    return declared.with_defaults()
+
+
+def assumed_conventions(engine) -> list[str]:
+    """``field = default`` for each convention ``engine`` leaves unstated (nothing logged)."""
+    return [f"{f} = {_show(EngineConventions.DEFAULTS[f])}" for f in _declared(engine).unstated()]
+
+
+def _show(value) -> str:
+    return " | ".join(map(str, value)) if isinstance(value, tuple) else str(value)
 
 
 @dataclass(frozen=True)
@@ -203,7 +327,7 @@ def run_logged(argv: list[str], workdir: Path, log_name: str, timeout: float | N
     logfile = workdir / log_name
     start = time.perf_counter()
     full_env = {**os.environ, **(env or {})}
-    # never through a symlink planted at the log's name (adapters.io.open_nofollow)
+    # never through a symlink planted at the log's name (adapters.files.open_nofollow)
     with open_nofollow(logfile) as fh, _HeldSignals() as held:
         try:
             proc = subprocess.Popen(argv, cwd=workdir, stdout=fh, stderr=subprocess.STDOUT, env=full_env,
@@ -270,6 +394,9 @@ class Engine(abc.ABC):
     """
 
     name: str = "engine"
+    #: the conventions it realizes, read by every check (:class:`EngineConventions`; None or a field left
+    #: None: the default, with a notice — :func:`engine_conventions`)
+    conventions: EngineConventions | None = None
     timeout: float | None = None
     #: a progress bar while a run goes (None: for runs longer than a few seconds; False: a log line every
     #: 30 s; adapters/progress.py)
@@ -387,7 +514,7 @@ class Engine(abc.ABC):
         """Parse the engine's outputs into a Result; raise EngineError for an unfinished run."""
 
     def run(self, scene: Scene, workdir: str | Path) -> Result:
-        """Run ``scene`` in ``workdir`` (created, or emptied: :func:`adapters.io.fresh_workdir`; inputs, log and
+        """Run ``scene`` in ``workdir`` (created, or emptied: :func:`adapters.files.fresh_workdir`; inputs, log and
         outputs stay there) and return its Result.
 
         Raises EngineUnavailable (binary missing), UnrealizableOption or SceneNotSupported (before running),
@@ -398,7 +525,7 @@ class Engine(abc.ABC):
         self.check(scene)
         self.check_memory(scene)
         # a fresh directory: what a previous run (a reused --out) or anyone else left there is removed, never
-        # following a symlink; a checkpoint directory inside it is kept (adapters.io.fresh_workdir)
+        # following a symlink; a checkpoint directory inside it is kept (adapters.files.fresh_workdir)
         checkpoints = getattr(self, "checkpoint_dir", None)
         workdir = fresh_workdir(workdir, keep=[checkpoints] if checkpoints is not None else [])
         scene.save(workdir / "scene")

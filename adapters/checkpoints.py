@@ -2,7 +2,7 @@
 good one found again after a kill.
 
 Each checkpoint is one file ``step-<step>.npz`` in the format of :mod:`reference_engine.checkpoint` (state,
-owner identity, digest), written through :func:`adapters.io.atomic_write_bytes`, so a kill mid-write leaves
+owner identity, digest), written through :func:`adapters.files.atomic_write_bytes`, so a kill mid-write leaves
 the previous files intact and at most a temporary file behind.  After each write only the two newest are
 kept: if the newest turns out unreadable (a disk fault, a damaged copy), the one before it still resumes the
 run.  :meth:`CheckpointDirectory.latest` tries them newest first; a damaged or foreign file is logged (file
@@ -25,7 +25,7 @@ from pathlib import Path
 from reference_engine.checkpoint import Checkpointing, DamagedCheckpoint, RunState, decode, encode
 from reference_engine.progress import progress_line, rate_and_eta
 
-from .io import atomic_write_bytes
+from .files import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 

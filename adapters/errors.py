@@ -4,6 +4,24 @@ from __future__ import annotations
 from pathlib import Path
 
 
+class SceneError(ValueError):
+    """Invalid scene input (adapters/scene.py, a saved scene's files); the message names the field, the value and
+    what is allowed."""
+
+    def __init__(self, field_name: str, value, allowed: str):
+        self.field_name, self.value, self.allowed = field_name, value, allowed
+        super().__init__(f"{field_name} = {_short(value)}: {allowed}")
+
+    def __reduce__(self):
+        # rebuilt from its fields when it crosses a process boundary (a worker's error reaches the sweep)
+        return type(self), (self.field_name, self.value, self.allowed)
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 class EngineUnavailable(RuntimeError):
     """The engine's binary is missing or unusable; the message says how to install it."""
 

@@ -18,9 +18,10 @@ from pathlib import Path
 __all__ = ["EngineIdentity", "cache_key", "is_cache_key", "source_fingerprint", "COMMON_SOURCES", "ADAPTERS_DIR"]
 
 ADAPTERS_DIR = Path(__file__).resolve().parent
-#: adapter modules every engine's results pass through (scene contract, run template, result I/O, policy)
+#: adapter modules every engine's results pass through (scene contract, run template, result files, policy)
 COMMON_SOURCES: tuple[Path, ...] = tuple(ADAPTERS_DIR / name for name in
-                                         ("base.py", "scene.py", "result.py", "errors.py", "io.py", "policy.py"))
+                                         ("base.py", "scene.py", "result.py", "errors.py", "formats.py", "files.py",
+                                          "policy.py"))
 FINGERPRINT_DIGITS = 16
 KEY_DIGITS = 24
 

@@ -17,7 +17,7 @@ Export (:func:`export_frames`, or :func:`export_result` for an engine's Result):
 (one ``.vtu`` per frame, inline binary float64, with point arrays radius, velocity, angular_velocity, role, material, contacts, id,
 and the step and time as field data) tied together by a ``.pvd`` time series, and LAMMPS dump text
 (``ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz contacts role``), the format OVITO reads.
-Every file is written atomically (:mod:`adapters.io`).
+Every file is written atomically (:mod:`adapters.files`).
 
 A bad file or argument is a one-line :class:`ParticleFileError` naming the file, the key (a line or column),
 the value and what is allowed.
@@ -34,14 +34,13 @@ import contextlib
 import contextvars
 import logging
 import os
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import numpy as np
 
-from .io import atomic_write_text
+from .files import atomic_write_text, read_bounded_text
 from .scene import Domain, Particles, Plane, Role, SceneError, near_pairs
 
 log = logging.getLogger(__name__)
@@ -109,43 +108,11 @@ def _snippet(text) -> str:
 
 def read_text_file(path: str | os.PathLike, limit: int | None = None, what: str = "particle file",
                    error=None) -> str:
-    """The text of ``path``, read boundedly: it must be a regular file (opened without blocking, so a FIFO is
-    refused rather than waited on; devices refused) holding 1 to ``limit`` bytes (default
-    :data:`MAX_PARTICLE_FILE_BYTES`) by its size (a /proc or
-    /sys pseudo-file reports size 0 and is refused), decoded as UTF-8; no more than ``limit`` bytes are ever
-    read.  Anything else is a one-line ``error`` (default :class:`ParticleFileError`) on key ``file``."""
-    error = error or ParticleFileError
-    limit = MAX_PARTICLE_FILE_BYTES if limit is None else int(limit)
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else "a directory" if stat.S_ISDIR(info.st_mode)
-                    else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "not a file")
-            raise error(path, "file", kind, f"must be a regular file ({what})")
-        if info.st_size == 0:
-            raise error(path, "file", "empty", f"must be a regular {what} with data (a /proc or /sys pseudo-file "
-                        "reports no size)")
-        if info.st_size > limit:
-            raise error(path, "file", f"{info.st_size} bytes", f"a {what} holds at most {limit} bytes")
-        chunks, left = [], min(info.st_size, limit)
-        while left > 0:
-            chunk = os.read(fd, min(left, 1 << 24))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            left -= len(chunk)
-    except OSError as exc:
-        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
-    finally:
-        os.close(fd)
-    try:
-        return b"".join(chunks).decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise error(path, "file", f"byte {exc.start}", f"must be a UTF-8 text {what}") from None
+    """The text of ``path`` read boundedly (:func:`adapters.files.read_bounded_text`), with the particle readers'
+    defaults: at most ``limit`` bytes (default :data:`MAX_PARTICLE_FILE_BYTES`), anything else a one-line
+    ``error`` (default :class:`ParticleFileError`) on key ``file``."""
+    return read_bounded_text(path, MAX_PARTICLE_FILE_BYTES if limit is None else limit, what,
+                             error or ParticleFileError)
 
 
 def _whole(path, key: str, values, lo: int, hi: int, what: str) -> np.ndarray:

@@ -17,7 +17,7 @@ from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
 from reference_engine.simulation import BlowUp, LeftDomain, make_system, simulate
 
-from .base import Engine, EngineInfo
+from .base import Engine, EngineConventions, EngineInfo
 from .errors import EngineDiverged, GrainsLeftDomain
 from .result import Result, body_columns
 from .scene import Effect, Scene
@@ -128,6 +128,9 @@ class ReferenceEngine(Engine):
     """
 
     name = "reference"
+    #: it realizes every ContactModel option, so it runs every family, cap and twist the checks compare
+    conventions = EngineConventions(tangential_springs=("incremental", "total"), coulomb_caps=("elastic", "total"),
+                                    twist=(False, True), velocity_arm="deformed", precisions=tuple(PRECISIONS))
     TIMEOUT_FLOOR = 600.0
     MIN_SPEED = 3e5
 

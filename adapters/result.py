@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .formats import read_result, write_result
+
 if TYPE_CHECKING:                 # pandas costs ≈ 0.25 s to import: only a run that reads the DataFrame pays it
     import pandas as pd
 
@@ -107,17 +109,13 @@ class Result:
                 f"snapshots={sorted(self.snapshots)!r})")
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write the result's files atomically (see :func:`adapters.io.save_result`)."""
-        from .io import save_result
-
-        return save_result(self, directory)
+        """Write the result's files atomically (:func:`adapters.formats.write_result`)."""
+        return write_result(directory, self.timeseries.to_csv(index=False), self.metadata, self.snapshots)
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Result":
-        """The Result saved in ``directory`` by :meth:`save` (see :func:`adapters.io.load_result`)."""
-        from .io import load_result
-
-        return load_result(directory)
+        """The Result saved in ``directory`` by :meth:`save` (:func:`adapters.formats.read_result`)."""
+        return cls(*read_result(directory))
 
 
 class _Series(Mapping):

@@ -24,8 +24,8 @@ from typing import Iterable
 
 import numpy as np
 
-# re-exported: atomic writes live in adapters.io (callers may import either name)
-from .io import atomic_write_bytes  # noqa: F401
+from .errors import SceneError
+from .formats import PARTICLES_NPZ, SCENE_JSON, Fields, read_scene, write_scene
 
 __all__ = [
     "SceneError", "Material", "ContactModel", "Plane", "Domain", "Particles", "Recording", "Scene",
@@ -40,23 +40,6 @@ SCENE_FORMAT_VERSION = 1
 #: (6.5e6 particle-steps/s, benchmarks/README.md), 10³ times a paper-scale drag run's 10⁶ steps; a count above it
 #: is almost surely a mistyped dt (dt = 1e-300 asks for 10²⁹⁷ steps), refused before anything runs
 MAX_STEPS = 10**9
-
-
-class SceneError(ValueError):
-    """Invalid scene input; the message names the field, the value and what is allowed."""
-
-    def __init__(self, field_name: str, value, allowed: str):
-        self.field_name, self.value, self.allowed = field_name, value, allowed
-        super().__init__(f"{field_name} = {_short(value)}: {allowed}")
-
-    def __reduce__(self):
-        # rebuilt from its fields when it crosses a process boundary (a worker's error reaches the sweep)
-        return type(self), (self.field_name, self.value, self.allowed)
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 class Role(enum.IntEnum):
@@ -702,14 +685,69 @@ class Scene:
         return h.hexdigest()
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write ``scene.json`` and ``particles.npz`` into ``directory`` (see :func:`adapters.io.save_scene`)."""
-        from .io import save_scene
-
-        return save_scene(self, directory)
+        """Write ``scene.json`` (:meth:`to_dict` with the content hash) and ``particles.npz`` into
+        ``directory``, each atomically (:func:`adapters.formats.write_scene`)."""
+        return write_scene(directory, {**self.to_dict(), "content_hash": self.content_hash}, self.particle_arrays())
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "Scene":
-        """The Scene saved in ``directory``, validated (see :func:`adapters.io.load_scene`)."""
-        from .io import load_scene
+        """The Scene saved in ``directory`` by :meth:`save`, validated like the constructor.
 
-        return load_scene(directory)
+        Every problem is a one-line SceneError naming the file and the field: a missing or unreadable file,
+        truncated or non-object JSON (:func:`adapters.formats.read_scene`), missing or mistyped fields (strings
+        for numbers, numbers for booleans), a particle count that disagrees with the particle file, and a
+        stored content hash that disagrees with the loaded scene (an edited or damaged file).
+        """
+        directory = Path(directory)
+        meta, arrays = read_scene(directory)
+        scene = cls.from_dict(meta, arrays, directory)
+        stored = meta.get("content_hash")
+        if stored is not None and stored != scene.content_hash:
+            raise SceneError("content_hash", stored, f"does not match the scene in {directory} "
+                             f"({scene.content_hash[:12]}...): an edited or damaged file")
+        return scene
+
+    @classmethod
+    def from_dict(cls, meta: dict, raw: dict[str, np.ndarray], directory: str | os.PathLike = ".") -> "Scene":
+        """The Scene of a :meth:`to_dict` object ``meta`` and its :meth:`particle_arrays` ``raw``, every field
+        type-checked (:class:`adapters.formats.Fields`) and then validated by the constructors; errors name
+        the files of the scene ``directory`` they came from."""
+        directory = Path(directory)
+        path = directory / SCENE_JSON
+        if meta.get("format_version") != SCENE_FORMAT_VERSION:
+            raise SceneError("format_version", meta.get("format_version"), f"this dragbench reads {SCENE_FORMAT_VERSION}")
+        f = Fields(meta, path)
+        count = f.integer("particle_count")
+        if len(raw["radii"]) != count:
+            raise SceneError("particle_count", count, f"{directory / PARTICLES_NPZ} holds {len(raw['radii'])} particles")
+        particles = Particles(**{k: raw[k] for k in ("positions", "radii", "material", "role", "velocities",
+                                                     "angular_velocities") if k in raw})
+        domain = f.obj("domain")
+        recording = f.obj("recording")
+        return cls(
+            name=f.string("name"),
+            materials=tuple(Material(**Fields(m, path, f"materials[{i}]").take(
+                float_fields=("young", "poisson", "density", "restitution", "friction_angle"), str_fields=("name",)))
+                for i, m in enumerate(f.list("materials"))),
+            particles=particles,
+            domain=Domain(tuple(Fields(domain, path, "domain").numbers("lower", 3)),
+                          tuple(Fields(domain, path, "domain").numbers("upper", 3)),
+                          tuple(Fields(domain, path, "domain").booleans("periodic", 3))),
+            dt=f.number("dt"), duration=f.number("duration"), gravity=tuple(f.numbers("gravity", 3)),
+            planes=tuple(Plane(tuple(Fields(pl, path, f"planes[{i}]").numbers("point", 3)),
+                               tuple(Fields(pl, path, f"planes[{i}]").numbers("normal", 3)),
+                               Fields(pl, path, f"planes[{i}]").integer("material"))
+                         for i, pl in enumerate(f.list("planes"))),
+            contact_model=ContactModel(
+                **Fields(f.obj("contact_model"), path, "contact_model").take(
+                    float_fields=("tangential_damping_ratio",), str_fields=("damping_end", "tangential_spring", "coulomb_cap")),
+                # written only away from their defaults (ContactModel.LATER_OPTIONS)
+                **Fields(f.obj("contact_model"), path, "contact_model").take(
+                    str_fields=("velocity_arm",), bool_fields=("twist_rotation",), optional=True)),
+            recording=Recording(**{**Fields(recording, path, "recording").take(
+                float_fields=("sample_interval", "snapshot_interval"),
+                bool_fields=("body_states", "kinetic_energy", "coordination")),
+                "bodies": tuple(Fields(recording, path, "recording").integers("bodies"))}),
+            allow_unstable_dt=f.boolean("allow_unstable_dt"), max_initial_overlap=f.number("max_initial_overlap"),
+            **f.take(bool_fields=("allow_long_run",), optional=True),      # written only when set (Scene.to_dict)
+        )

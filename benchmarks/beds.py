@@ -4,6 +4,9 @@ Grains r = 25 mm ± 10 % (uniform), E = 1e9 Pa, ν = 0.3, e = 0.5, θ = 15°, ρ
 frozen square-lattice floor, periodic in x and y, with a kinematic intruder R = 0.1 m moving at 1 m/s along x.
 The bed is poured from a jittered cubic lattice and settled with the reference engine; the settled state is
 cached under ``.dragbench-cache/benchmarks`` by content hash.
+
+:func:`campaign_scene` is the other bed the benchmarks run on: the campaign's `paper` drag scene
+(benchmarks/paper_run.py, ``profile_threads --paper-bed``).
 """
 from __future__ import annotations
 
@@ -102,3 +105,14 @@ def with_intruder(bed: Scene, radius: float = 0.1, speed: float = 1.0) -> Scene:
     n = len(radii)
     return bed.with_changes(particles=Particles(pos, radii, role=role, velocities=vel),
                             recording=Recording(bodies=(n - 1,), sample_interval=1e-3), name="benchmark-intruder")
+
+
+def campaign_scene(bed_dir: Path | None, cache: Path, froude: float, friction_angle: float, radius: float):
+    """(scene, setup) of the campaign's `paper` drag run at ``froude``."""
+    from validation.drag.bed import drag_scene, load_bed, prepare_bed
+    from validation.drag.presets import preset, speed_for_froude
+
+    setup = preset("paper", intruder_radius=radius, friction_angle=friction_angle)
+    setup = setup.with_(speed=speed_for_froude(froude, radius, setup.gravity))      # Fr = 2v/√(gR) (Sec. I)
+    bed = load_bed(bed_dir, None) if bed_dir is not None else prepare_bed(setup, cache)
+    return drag_scene(bed, setup), setup

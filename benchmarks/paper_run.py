@@ -25,19 +25,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from .beds import campaign_scene
 from .results_files import write_results
 from .throughput import contact_count, timed_run
-
-
-def campaign_scene(bed_dir: Path | None, cache: Path, froude: float, friction_angle: float, radius: float):
-    """(scene, setup) of the campaign's `paper` drag run at ``froude``."""
-    from validation.drag.bed import drag_scene, load_bed, prepare_bed
-    from validation.drag.presets import preset, speed_for_froude
-
-    setup = preset("paper", intruder_radius=radius, friction_angle=friction_angle)
-    setup = setup.with_(speed=speed_for_froude(froude, radius, setup.gravity))      # Fr = 2v/√(gR) (Sec. I)
-    bed = load_bed(bed_dir, None) if bed_dir is not None else prepare_bed(setup, cache)
-    return drag_scene(bed, setup), setup
 
 
 def measure(scene, threads: int, steps: int, contacts: int) -> dict:

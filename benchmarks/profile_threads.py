@@ -4,7 +4,7 @@ Run:  python -m benchmarks.profile_threads [--grains 5000,20000,50000 | --paper-
                                            [--friction-angle 15] [--steps 600] [--rounds 5] [--out benchmarks/results]
 
 On the benchmark bed (``benchmarks.throughput.bench_scene``; or with ``--paper-bed`` the campaign's `paper` drag
-scene, ``benchmarks.paper_run.campaign_scene``; after 300 settling steps so the springs carry
+scene, ``benchmarks.beds.campaign_scene``; after 300 settling steps so the springs carry
 history) it times, at each thread count T, every phase of a step *separately* (wall clock, best of
 ``--rounds`` batches; on 1 thread the CPU time agrees with it):
 
@@ -513,7 +513,7 @@ def spec_scene(spec, friction_angle: float):
     benchmark bed of ~g grains (a spec, not a scene, so that a spawned process can rebuild it)."""
     kind, value = spec
     if kind == "paper":
-        from .paper_run import campaign_scene
+        from .beds import campaign_scene
 
         return campaign_scene(Path(value), None, 1.0, friction_angle, 0.1)[0]
     from .throughput import bench_scene

@@ -2,16 +2,10 @@
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary sibling and ``os.replace``: a reader never sees half a file."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+from adapters.files import atomic_write_text
 
 
 def write_results(out: Path, name: str, report: dict, markdown: str) -> Path:
@@ -20,8 +14,8 @@ def write_results(out: Path, name: str, report: dict, markdown: str) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     stem = out / (name.format(date=stamp) if "{date}" in name else f"{name}-{stamp}")
-    atomic_write(stem.with_suffix(".json"), json.dumps(report, indent=2))
-    atomic_write(stem.with_suffix(".md"), markdown)
+    atomic_write_text(stem.with_suffix(".json"), json.dumps(report, indent=2))
+    atomic_write_text(stem.with_suffix(".md"), markdown)
     print(markdown)
     print(f"written {stem}.json and .md")
     return stem

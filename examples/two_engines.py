@@ -13,7 +13,7 @@ import numpy as np
 
 from adapters import Domain, Material, Particles, Recording, Role, Scene, get_engine
 from adapters.particles import export_result
-from validation.run_cli import compare_results
+from validation.compare.results import compare_results
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "dragbench-out/example")
 engines = sys.argv[2:] or ["reference", "liggghts"]

@@ -33,7 +33,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from adapters.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from adapters.files import atomic_write_bytes, atomic_write_json  # noqa: E402
 from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
 from validation.drag.branches import RELOAD_SKIP, TRACES, BranchPlan, paired_branches  # noqa: E402
 from validation.drag.presets import preset, speed_for_froude  # noqa: E402

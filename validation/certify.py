@@ -7,7 +7,7 @@ A family is one of the project's existing check runners, called as its own comma
   reference engine's run of the same case (``(vs reference)`` rows);
 - ``contact-law``: one contact term by term against its closed form
   (:func:`validation.compare.contact_law.run_contact_law`);
-- ``hard-cases``: :data:`validation.studies.hard_cases.HARD_CASES` through :func:`validation.hard_cases_cli.run_one`;
+- ``hard-cases``: :data:`validation.studies.hard_cases.HARD_CASES` through :func:`validation.studies.hard_cases.case_checks`;
 - ``stability``: the critical Δt by bisection (:func:`validation.studies.stability.critical_time_step`): found
   (bracketed), and for an engine other than the reference not below the reference engine's beyond the
   bisection's resolution (:func:`stability_checks`); its ratio to the Rayleigh step informative;
@@ -20,7 +20,11 @@ A family is one of the project's existing check runners, called as its own comma
 ``quick`` is the reduced case set the commands offer (``--quick`` of compare; :data:`QUICK_HARD_CASES`,
 :data:`QUICK_STABILITY`); ``full`` is everything.  Every row is the project's one check record
 (:class:`validation.checks.Check`); a :class:`Scorecard` writes ``scorecard.md``, ``scorecard.json``, JUnit XML
-``scorecard.xml`` and ``scorecard.png`` atomically (:mod:`adapters.io`).
+``scorecard.xml`` and ``scorecard.png`` atomically (:mod:`adapters.files`).
+
+The checks read what the engine states of its conventions (tangential families, Coulomb caps, twist,
+contact-point arm, precisions: :class:`adapters.base.EngineConventions`); each one it leaves unstated is
+assumed at its default with a log notice, and listed on the scorecard's first line.
 """
 from __future__ import annotations
 
@@ -165,11 +169,10 @@ def _contact_law(name, engine, reference, workdir: Path, quick: bool) -> list[En
 
 
 def _hard_cases(name, engine, reference, workdir: Path, quick: bool) -> list[Entry]:
-    from .hard_cases_cli import run_one
-    from .studies.hard_cases import HARD_CASES
+    from .studies.hard_cases import HARD_CASES, case_checks
 
     cases = QUICK_HARD_CASES if quick else tuple(HARD_CASES)
-    return [Entry("hard-cases", c) for case in cases for c in run_one(name, engine, case, workdir)]
+    return [Entry("hard-cases", c) for case in cases for c in case_checks(name, engine, case, workdir)]
 
 
 def stability_checks(engine: str, res, partner=None) -> list[Check]:
@@ -299,6 +302,8 @@ class Scorecard:
     wall_time: dict[str, float] = field(default_factory=dict)    #: family → seconds
     families: list[str] = field(default_factory=list)
     runs: int = 0                 #: engine runs whose realized model was recorded
+    #: ``field = default`` of each convention the engine leaves unstated (adapters.base.assumed_conventions)
+    assumed: list[str] = field(default_factory=list)
 
     @property
     def failed(self) -> list[Entry]:
@@ -341,12 +346,14 @@ class Scorecard:
     def header_lines(self) -> list[str]:
         models = "; ".join(self.models) or "none recorded (no run reported its model)"
         devs = "; ".join(self.deviations) or "none"
-        return [f"Realized contact model (over {self.runs} runs): {models}",
+        assumed = ([f"Conventions assumed (the engine states none; adapters.base.EngineConventions): "
+                    f"{'; '.join(self.assumed)}"] if self.assumed else [])
+        return [*assumed, f"Realized contact model (over {self.runs} runs): {models}",
                 f"Deviations from the requested scenes: {devs}"]
 
     def to_json(self) -> dict:
         return {"engine": self.engine, "level": self.level, "passed": self.passed, "models": self.models,
-                "runs": self.runs,
+                "runs": self.runs, "assumed_conventions": self.assumed,
                 "deviations": self.deviations, "wall_time": self.wall_time, "families": self.family_rows(),
                 "checks": [{"key": k, "family": e.family, "outcome": e.outcome, "margin": _finite(margin(e.check)),
                             "interval": e.interval, **e.check.to_json()} for k, e in self.keyed().items()]}
@@ -487,6 +494,7 @@ def certify(name: str, level: str = "quick", out: str | Path = "certify", famili
     """Every family (or ``families``) on engine ``name`` at ``level``; each Entry goes to ``on_entry`` as its
     family finishes.  ``engine``/``reference``: the Engine objects (default: from the factory)."""
     from adapters import get_engine
+    from adapters.base import assumed_conventions
 
     if level not in LEVELS:
         raise ValueError(f"level = {level!r}: allowed: {', '.join(LEVELS)}")
@@ -499,7 +507,7 @@ def certify(name: str, level: str = "quick", out: str | Path = "certify", famili
     recording = _Recording(engine if engine is not None else get_engine(name))
     if name != "reference" and reference is None:
         reference = get_engine("reference")
-    card = Scorecard(name, level, families=families)
+    card = Scorecard(name, level, families=families, assumed=assumed_conventions(recording))
     sink = on_entry or (lambda e: None)
     out = Path(out)
     closest = _ClosestModelLog(name)
@@ -524,7 +532,7 @@ def certify(name: str, level: str = "quick", out: str | Path = "certify", famili
 
 def write_scorecard(card: Scorecard, out: str | Path) -> list[Path]:
     """scorecard.md, .json, .xml and .png under ``out``, each written atomically."""
-    from adapters.io import atomic_write_bytes, atomic_write_json, write_figure
+    from adapters.files import atomic_write_bytes, atomic_write_json, write_figure
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

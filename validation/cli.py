@@ -17,6 +17,8 @@ import logging
 import os
 import sys
 
+from . import version
+
 #: each sub-command and the module whose ``register`` adds it, in the order ``dragbench --help`` lists them.
 #: A run imports only its own sub-command's module (:func:`command_modules`): the others pull in pandas,
 #: scipy and the drag machinery, which would cost most of a short command's start-up.
@@ -54,16 +56,6 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
-
-
-def version() -> str:
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as package_version
-
-    try:
-        return package_version("dragbench")
-    except PackageNotFoundError:          # run from a source tree that was never installed
-        return "unknown (not installed)"
 
 
 class _VersionAction(argparse.Action):
@@ -157,9 +149,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: engine failed{kind}: {_first_line(exc)}", file=sys.stderr)
         return 4
     except OSError as exc:
-        from adapters.io import is_disk_fault
+        from adapters.files import is_disk_fault
 
-        if not is_disk_fault(exc):       # a disk that refuses writes (adapters.io.DISK_FAULTS): one line, status 5
+        if not is_disk_fault(exc):       # a disk that refuses writes (adapters.files.DISK_FAULTS): one line, status 5
             raise
         print(f"{name}: error: {disk_fault_line(exc, getattr(args, 'out', None))}", file=sys.stderr)
         return 5

@@ -385,8 +385,8 @@ def _finite_or_none(value):
 
 def json_line(record) -> str:
     """One strict-JSON line of ``record``: a dict, or a record with ``to_json()`` (a validation Check);
-    NumPy values and paths through :func:`adapters.io.jsonable`, NaN and infinities as null."""
-    from adapters.io import jsonable
+    NumPy values and paths through :func:`adapters.files.jsonable`, NaN and infinities as null."""
+    from adapters.files import jsonable
 
     data = jsonable(record.to_json() if hasattr(record, "to_json") else record)
     return json.dumps(_finite_or_none(data), allow_nan=False, default=str)

@@ -4,7 +4,11 @@
 rows with their paired or unpaired difference and cost per simulated second) and then one per engine and
 quantity with the cheapest setting that meets its target (``"record": "cheapest"``; for the priced mean drag,
 one per target ±0.5 % and ±1 %, the whole 95 % interval inside the band), then one per engine that failed
-(``"record": "failure"``).  ``--preset`` picks the bed of the drag rows (ci-tiny, paper-half, paper).  An
+(``"record": "failure"``).  The joint studies (``engines``: each engine against the reference engine running
+the model it realizes; ``mpi``: 1 and 2 MPI ranks of the engines that take them) price every chosen engine in
+one round robin of paired branches, and a chosen engine that is not installed is a row "not available:
+<reason>" (``--require-all`` stops instead).  ``--mpi-ranks`` sets the ranks of the engines study's engines.
+``--preset`` picks the bed of the drag rows (ci-tiny, paper-half, paper).  An
 engine that fails (a crashed, hung or diverged run) is recorded and the study goes on with the others; the
 report is written and the exit status is 1.
 Engines, output and ``--timeout`` follow :mod:`validation.cli_common`.
@@ -13,17 +17,21 @@ from __future__ import annotations
 
 import sys
 
-from .cli_common import JsonLines, add_engines_arg, add_out_arg, add_timeout_arg, available_engines, engine_options
-from .studies.cost import DRAG_PRESETS, STUDIES
+from .cli_common import (JsonLines, add_engine_flags, add_engines_arg, add_out_arg, add_timeout_arg, available_engines,
+                         engine_names, engine_options)
+from .studies.cost import DRAG_PRESETS, JOINT_STUDIES, STUDIES
 
 
 def register(sub) -> None:
     p = sub.add_parser("cost", help="accuracy against wall time, one knob at a time, per engine",
                        description="Accuracy against wall time, one knob at a time, per engine.")
-    p.add_argument("--study", required=True, choices=STUDIES, help="the knob to turn")
+    p.add_argument("--study", required=True, choices=STUDIES,
+                   help="the knob to turn (engines: each engine against the reference engine running its model; "
+                        "mpi: 1 and 2 MPI ranks)")
     add_engines_arg(p)
     add_out_arg(p, "cost", "output directory (table, plots, summary, cache)")
     add_timeout_arg(p)
+    add_engine_flags(p, ["mpi-ranks"])
     p.add_argument("--quick", action="store_true", help="fewer settings and shorter drag runs")
     p.add_argument("--preset", default="ci-tiny", choices=DRAG_PRESETS,
                    help="the bed of the drag rows (paired branches; every branch cached, so a run resumes)")
@@ -36,7 +44,11 @@ def cost(args) -> int:
     from .studies.cost import cheapest, run_study
     from .studies.report import write_cost_report
 
-    engines = available_engines(args, "cost")
+    if args.study in JOINT_STUDIES and not getattr(args, "require_all", False):
+        # an engine of a joint study that is not installed is a row of its own ("not available: <reason>")
+        engines = engine_names(args.engines) if isinstance(args.engines, str) else list(args.engines)
+    else:
+        engines = available_engines(args, "cost")
     out = JsonLines(enabled=args.json)
     preset = getattr(args, "preset", "ci-tiny")
     frame = run_study(args.study, engines, args.out, quick=args.quick, engine_options=engine_options(args),

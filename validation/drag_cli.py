@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 from pathlib import Path
@@ -214,9 +215,8 @@ def run_branch_studies(setups, engines, args, rows, out) -> int:
 
 def drag(args) -> int:
     from .drag.report import branch_summaries, build_report, pair_summaries
-    from .drag.sweep import run_sweep
-
-    from .drag.store import refuse_store_as_out
+    from .drag.store import stored_bed_dir
+    from .drag.sweep import refuse_store_as_out, run_sweep
 
     refuse_store_as_out(args.out, "--out")         # a sweep's cache, locks and jobs would pollute a results store
     setups = setups_from_args(args)
@@ -238,7 +238,8 @@ def drag(args) -> int:
         raise ValueError(f"skip_stored = {str(stored)!r}: no jobs/ directory there (expected a results store, "
                          "e.g. results/campaign, or a sweep's OUT)")
     sweep = dict(workers=args.workers, mpi=args.mpi_ranks, cache_dir=args.cache, bed=args.bed, timeout=args.timeout,
-                 stored=stored, bed_store=getattr(args, "bed_from_store", None),
+                 stored=stored, stored_bed=(functools.partial(stored_bed_dir, args.bed_from_store)
+                                            if getattr(args, "bed_from_store", None) is not None else None),
                  checkpoint_every=getattr(args, "checkpoint_every", None), on_result=lambda row: out(job_summary(row)))
     if not getattr(args, "cluster", None):
         for flag in ("cluster_queue", "cluster_account"):
@@ -283,10 +284,10 @@ def _run_on_cluster(args, setups, engines, sweep: dict):
         raise ValueError(f"cluster = {args.cluster!r}: give --cluster or --scheduler, not both")
     if args.cluster_jobs < 1:
         raise ValueError(f"cluster_jobs = {args.cluster_jobs!r}: must be an integer >= 1")
-    resources = job_resources(setups, engines, mpi=args.mpi_ranks)
+    resources = job_resources(setups, engines, mpi=args.mpi_ranks, timeout=args.timeout)
     print(f"{args.cluster} cluster: {args.cluster_jobs} job(s), {resources.describe()} each", file=sys.stderr)
     with make_cluster(args.cluster, resources, jobs=args.cluster_jobs, queue=args.cluster_queue,
-                      account=args.cluster_account) as cluster:
+                      account=args.cluster_account, log_directory=Path(args.out) / "cluster-logs") as cluster:
         return run_sweep(setups, engines, args.out, scheduler=cluster, **sweep)
 
 

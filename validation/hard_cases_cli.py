@@ -25,34 +25,18 @@ def register(sub) -> None:
     p.set_defaults(func=hard_cases)
 
 
-def run_one(name: str, engine, case_name: str, out, on_record=None) -> list:
-    """The checks of one case on one engine (also handed to ``on_record`` as they are made)."""
-    from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
-
-    from .checks import Check, emit
-    from .studies.hard_cases import HARD_CASES, run_hard_case
-
-    case = HARD_CASES[case_name]()
-    try:
-        return run_hard_case(case, engine, out / "runs" / name / case_name, on_record)[1]
-    except (SceneNotSupported, UnrealizableOption) as exc:
-        record = Check.not_realizable(name, case_name, "", str(exc).splitlines()[0])
-    except (EngineError, EngineUnavailable) as exc:
-        record = Check.engine_failed(name, case_name, exc)
-    return [emit(record, [], on_record)]
-
-
 def hard_cases(args) -> int:
-    from adapters.io import atomic_write_bytes
+    from adapters.files import atomic_write_bytes
 
     from .checks import checks_frame, failure_lines
+    from .studies.hard_cases import case_checks
 
     engines = build_engines(args, "hard-cases")
     out = JsonLines(enabled=args.json)
     records, failed_cases, not_run = [], 0, 0
     for name, engine in engines.items():
         for case_name in args.cases:
-            checks = run_one(name, engine, case_name, args.out, out)
+            checks = case_checks(name, engine, case_name, args.out, out)
             records += checks
             failures = failure_lines(checks)
             refused = [c.note for c in checks if c.quantity == "run" and c.passed is None]

@@ -55,7 +55,7 @@ the grid and the engines::
 
 Every problem is one line naming the file, the key, the value and what is allowed
 (:class:`SceneFileError`), before anything runs: a TOML file is a regular file of at most
-:data:`MAX_TOML_BYTES` (read boundedly, :func:`adapters.particles.read_text_file`), nested no deeper than the
+:data:`MAX_TOML_BYTES` (read boundedly, :func:`adapters.files.read_bounded_text`), nested no deeper than the
 parser can go, every value of its key's type.  A particle file must resolve (links followed) inside the
 scene file's directory unless ``particles.allow_outside_dir = true``: a scene file from elsewhere cannot
 make dragbench read, or quote in an error, a file such as ``/proc/self/environ`` or ``../../etc/passwd``; one
@@ -76,8 +76,8 @@ from typing import Any
 
 import numpy as np
 
-from adapters.particles import (FORMATS, LENGTH_UNITS, ROLE_NAMES, ParticleFileError, read_particles, read_text_file,
-                                unquoted)
+from adapters.files import read_bounded_text
+from adapters.particles import FORMATS, LENGTH_UNITS, ROLE_NAMES, ParticleFileError, read_particles, unquoted
 from adapters.scene import (ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene, SceneError,
                             as_name)
 
@@ -95,7 +95,7 @@ MAX_TOML_BYTES = 16 * 2**20
 
 
 def _read_toml(path: Path) -> dict:
-    text = read_text_file(path, MAX_TOML_BYTES, "TOML file", SceneFileError)
+    text = read_bounded_text(path, MAX_TOML_BYTES, "TOML file", SceneFileError)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -28,7 +28,7 @@ def register(sub) -> None:
 
 
 def stability(args) -> int:
-    from adapters.io import atomic_write_bytes
+    from adapters.files import atomic_write_bytes
 
     from .studies.cache import MeasurementCache
     from .studies.report import stability_markdown, stability_table

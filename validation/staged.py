@@ -13,8 +13,8 @@ within one file system, which is why the temporary directory is a sibling of the
   ``--out`` of ``dragbench compare`` and ``dragbench cost``, beside their ``runs/``), the Markdown summaries
   last, so a summary never names a table or figure that is not in place.
 
-Temporary directories are named ``.<name>.<host>-<pid>.*.tmp`` (:func:`adapters.io.owner_tag`); those whose
-process died are removed by the next build (:func:`adapters.io.remove_stale`).
+Temporary directories are named ``.<name>.<host>-<pid>.*.tmp`` (:func:`adapters.files.owner_tag`); those whose
+process died are removed by the next build (:func:`adapters.files.remove_stale`).
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from adapters.io import owner_tag, remove_stale
+from adapters.files import owner_tag, remove_stale
 
 log = logging.getLogger(__name__)
 

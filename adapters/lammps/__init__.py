@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adapters.base import run_logged, tail
+from adapters.base import EngineConventions, run_logged, tail
 from adapters.errors import EngineError, EngineTimeout
 from adapters.lammps_family.engine import FamilyEngine
 from adapters.lammps_family.parse import log_errors
@@ -39,6 +39,8 @@ class LammpsEngine(FamilyEngine):
     """LAMMPS ``pair_style granular`` behind the dragbench Engine interface.  Immutable configuration."""
 
     name = "lammps"
+    #: spring, cap, twist and arm as its CAPABILITIES table states them (adapters/lammps/mapping.py)
+    conventions = EngineConventions.from_capabilities(mapping.CAPABILITIES, precisions=("double",))
     LABEL = "LAMMPS"
     DEFAULT_BINARY = DEFAULT_BINARY
     BINARY_ENV = BINARY_ENV

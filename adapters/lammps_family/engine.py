@@ -18,7 +18,7 @@ from types import ModuleType
 import numpy as np
 
 from adapters.base import Engine, EngineInfo, EngineProfile, read_partial_table
-from adapters.io import atomic_write_text
+from adapters.files import atomic_write_text
 from adapters.result import Result
 from adapters.scene import Scene
 

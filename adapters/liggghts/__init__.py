@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from adapters.base import run_logged, tail
+from adapters.base import EngineConventions, run_logged, tail
 from adapters.errors import EngineDiverged, EngineError
 from adapters.lammps_family.engine import FamilyEngine
 from adapters.lammps_family.parse import log_errors
@@ -45,6 +45,8 @@ class LiggghtsEngine(FamilyEngine):
     """
 
     name = "liggghts"
+    #: spring, cap, twist and arm as its CAPABILITIES table states them (adapters/liggghts/mapping.py)
+    conventions = EngineConventions.from_capabilities(mapping.CAPABILITIES, precisions=("double",))
     LABEL = "LIGGGHTS"
     DEFAULT_BINARY = "liggghts"
     BINARY_ENV = BINARY_ENV

@@ -6,6 +6,8 @@ Layers (ASE-style): :class:`YadeEngine` is the stateless template (``write_input
 - ``particles.npz``  the scene's exact particle table (float64; read by the driver with numpy),
 - ``params.json``    everything else the driver needs (materials, per-pair β_n, β_s, friction, walls, cell),
 - ``driver.py``      the static driver shipped with this package (runs in YADE's own Python),
+- ``history.npz``    only for :meth:`YadeEngine.run_from`: a reference-engine state's contact springs and forces
+                     (``params.history_arrays``; SHA-256 in ``params.json``), preset before the first step;
 - ``yade.log``, ``timeseries.csv``, ``contacts.json`` and the ``DONE <steps>`` marker after a run.
 
 Physics (see :mod:`adapters.yade.mapping`): Hertz–Mindlin with ``betan = α/√6`` (α the clamped Tsuji
@@ -36,15 +38,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base import Engine, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
+from ..base import Engine, EngineConventions, EngineInfo, EngineProfile, read_partial_table, run_logged, tail
 from ..errors import EngineDiverged, EngineError, EngineUnavailable
 from ..result import Result
-from ..io import atomic_write_bytes
+from ..files import atomic_write_bytes
 from ..progress import log_progress
 from ..scene import Scene
 from . import mapping, parse
 from .mapping import CAPABILITIES, PRECISIONS, Deviation, unrealizable
-from .params import FILES, build_params, snapshot_every
+from .params import FILES, build_params, encode_history, history_arrays, history_entry, snapshot_every
 
 log = logging.getLogger(__name__)
 
@@ -109,6 +111,9 @@ class YadeEngine(Engine):
     """
 
     name = "yade"
+    #: CAPABILITIES' spring, cap and arm; twist always (ScGeom::rotate turns the shear force about the normal,
+    #: which CAPABILITIES leaves out: known_differences names it)
+    conventions = EngineConventions.from_capabilities(CAPABILITIES, twist=(True,), precisions=tuple(PRECISIONS))
     #: default timeout: 60 s (YADE's start-up imports) plus the scene's particle-steps at 5e4 per second, a
     #: generous bound below what YADE's Python-driven loop sustains on a drag bed (per-sample recording in
     #: the driver included)
@@ -167,12 +172,36 @@ class YadeEngine(Engine):
         buf = io.BytesIO()
         np.savez(buf, **scene.particle_arrays())
         files = [workdir / FILES["particles"], workdir / FILES["params"], workdir / FILES["driver"]]
+        (workdir / FILES["history"]).unlink(missing_ok=True)
+        start = getattr(self, "_start", None)           # run_from: the reference engine's state with its springs
+        params["history"] = None
+        if start is not None:
+            arrays = history_arrays(scene, start)
+            data = encode_history(arrays)
+            params["history"] = history_entry(data, arrays)
+            files.append(workdir / FILES["history"])
+            atomic_write_bytes(files[-1], data)
         atomic_write_bytes(files[0], buf.getvalue())
         atomic_write_bytes(files[1], json.dumps(params, indent=1).encode())
         atomic_write_bytes(files[2], DRIVER.read_bytes())
         for stale in (FILES["done"], FILES["timeseries"], FILES["contacts"], FILES["snapshots"], FILES["diverged"]):
             (workdir / stale).unlink(missing_ok=True)
         return files
+
+    def run_from(self, scene: Scene, workdir: str | Path, start=None, keep_steps=()) -> tuple[Result, dict]:
+        """(Result, {}): :meth:`run` of ``scene`` begun from a reference-engine ``start`` state
+        (``reference_engine.checkpoint.RunState``, e.g. a branch point of validation/drag/branches.py) with its
+        contact springs: ``scene`` holds that state's particles (``adapters.reference.scene_at``) and the law
+        that made it; the driver presets every live spring as its contact's ``shearElastic`` and starts the
+        leap-frog from the state's forces (:func:`adapters.yade.params.history_arrays`, driver.py
+        ``preset_history``).  None: as :meth:`run`.  YADE hands out no states: ``keep_steps`` must be empty."""
+        import copy
+
+        if tuple(keep_steps):
+            raise ValueError(f"keep_steps = {tuple(keep_steps)!r}: YADE runs hand out no states (allowed: none)")
+        engine = copy.copy(self)
+        engine._start = start
+        return engine.run(scene, workdir), {}
 
     def partial_timeseries(self, workdir: str | Path):
         """The driver's ``timeseries.csv`` rows written so far (CSV, header ``step,kinetic_energy,...``)."""

@@ -14,6 +14,8 @@
 #   DIVERGED        "<step> <reason>" when the divergence guard stopped the run (exit status 4): every
 #                   params["divergence"]["every"] steps, the kinetic energy of all bodies non-finite or above
 #                   the limit, or a sphere-sphere overlap ratio u_N/(2R*) above overlap_fraction
+# When params["history"] names one, it also reads history.npz (a reference-engine state's springs and forces,
+# adapters/yade/params.py history_arrays, SHA-256 checked) and starts from it (pre_step, preset_history).
 #
 # Time convention.  YADE integrates with leap-frog: within step k the InteractionLoop computes F(x_k)
 # from positions x_k and velocities v_{k-1/2}, then NewtonIntegrator sets v_{k+1/2} and x_{k+1}.  The
@@ -315,14 +317,117 @@ def force_only_step(O):
     restore_state(O, saved)
 
 
-def pre_step(O, roles):
+def load_history(params, n_spheres):
+    """The contact-history hand-over (adapters/yade/params.py history_arrays) named by params["history"], or
+    None: its SHA-256 and array shapes checked before anything uses it."""
+    import hashlib
+    import io
+    import numpy as np
+
+    entry = params.get("history")
+    if not entry:
+        return None
+    with open(entry["file"], "rb") as fh:
+        data = fh.read()
+    if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+        raise RuntimeError("%s: SHA-256 differs from the one params.json records" % entry["file"])
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        out = {k: z[k] for k in ("ids", "shear", "force", "torque")}
+    m = int(entry["springs"])
+    shapes = {"ids": (m, 2), "shear": (m, 3), "force": (n_spheres, 3), "torque": (n_spheres, 3)}
+    for k, shape in shapes.items():
+        if out[k].shape != shape or not np.all(np.isfinite(out[k])):
+            raise RuntimeError("%s: %s of shape %s (expected %s, finite)" % (entry["file"], k, out[k].shape, shape))
+    return out
+
+
+#: a handed-over spring within this fraction of YADE's mu F_n at step 0 is taken as sliding (at its cap) in the
+#: reference engine: the two codes' damped normal forces differ by ~1e-12 relative (measured 1.4e-12 on the
+#: ci-tiny bed), so a capped spring may fall just inside YADE's cap
+SLIDING_TOLERANCE = 1e-9
+
+
+def preset_history(O, history):
+    """Preset every contact at t = 0 so that after scene step 0's InteractionLoop its shearElastic is the
+    handed-over spring T (0 for a contact the reference engine had no spring for); RuntimeError when a
+    handed-over contact is not a real YADE interaction at x_0.
+
+    Step 0 evaluates x_0 again, after the force-only step that made the interactions: the Law2 sets
+    shearElastic <- rotate(P) - k_s v_t dt (pkg/dem/HertzMindlin.cpp, Law2_ScGeom_MindlinPhys_Mindlin::go),
+    with ScGeom::rotate(P) = P - P x o - P x (theta n) (pkg/dem/ScGeom.cpp): o = n_prev x n = 0 at the same
+    positions, theta = dt/2 n.(w1 + w2) with the spins of v_{-1/2}.  So P solves (I + [a]x) P = T - S with
+    a = theta n and S = -k_s v_t dt, the increment of step 0:
+        P = q - (a x q)/(1 + |a|^2) + (a x (a x q))/(1 + |a|^2),   q = T - S
+    ((I + A)^-1 = I - (A - A^2)/(1 + |a|^2) for A = [a]x, since A^3 = -|a|^2 A).  S is measured by a
+    force-only step from zero springs with the friction cap lifted (tangensOfFrictionAngle = inf for that
+    step), so a contact whose increment alone exceeds mu F_n is measured too.  T's sign follows YADE's
+    order of the contact: shearElastic acts on id2 (see history_arrays).
+
+    Two cases follow the reference engine's step rather than its stored spring.  A spring at its Coulomb
+    limit (within SLIDING_TOLERANCE) is preset just outside it, so YADE's |Fs| > mu F_n test caps it as the
+    reference engine did, with no viscous part (inside, by round-off, YADE would add c_s v_t: 27 N on a
+    2 N contact of the ci-tiny bed).  A contact with no spring there (its damped normal force clamped to 0,
+    which caps the spring to 0) is left at zero: step 0's increment is then capped to 0 as well."""
+    from yade.minieigenHP import Vector3
+
+    real = {}
+    for I in O.interactions:
+        if I.isReal:
+            real[(min(I.id1, I.id2), max(I.id1, I.id2))] = I
+    targets, missing = {}, []
+    for (a, b), s in zip(history["ids"].tolist(), history["shear"].tolist()):
+        I = real.get((min(a, b), max(a, b)))
+        if I is None:
+            missing.append((a, b))
+            continue
+        sign = 1.0 if I.id2 == b else -1.0
+        targets[(min(a, b), max(a, b))] = Vector3(sign * s[0], sign * s[1], sign * s[2])
+    if missing:
+        raise RuntimeError("%d handed-over springs have no YADE contact at the start state (first: bodies %d-%d)"
+                           % (len(missing), missing[0][0], missing[0][1]))
+    caps = {}
+    for key, I in real.items():
+        I.phys.shearElastic = Vector3(0, 0, 0)
+        caps[key] = I.phys.tangensOfFrictionAngle
+        I.phys.tangensOfFrictionAngle = float("inf")
+    force_only_step(O)
+    sliding = 0
+    for key, I in real.items():
+        I.phys.tangensOfFrictionAngle = caps[key]
+        target = targets.get(key)
+        if target is None:
+            # no spring in the reference engine: apart there, or its damped normal force clamped to 0, which
+            # capped the spring to 0 and left no tangential force.  A preset giving exactly 0 would fail YADE's
+            # |Fs| > mu Fn test and add a viscous force at F_n = 0; from zero the step's increment S is capped
+            I.phys.shearElastic = Vector3(0, 0, 0)
+            continue
+        limit = caps[key] * I.phys.normalForce.norm()     # mu F_n at step 0: the same x_0 and v_{-1/2}
+        if target.squaredNorm() >= (limit * (1.0 - SLIDING_TOLERANCE)) ** 2:
+            # sliding in the reference engine (spring at its cap, no viscous part): put outside the cap, so
+            # that YADE's test sees it sliding and caps it to its mu F_n rather than add a viscous part because
+            # its F_n came out a few 1e-12 above the reference engine's
+            target = target * (1.0 + SLIDING_TOLERANCE)
+            sliding += 1
+        q = target - Vector3(I.phys.shearElastic)
+        n = Vector3(I.geom.normal)
+        w = O.bodies[I.id1].state.angVel + O.bodies[I.id2].state.angVel
+        a = n * (0.5 * O.dt * n.dot(w))
+        I.phys.shearElastic = q + (a.cross(a.cross(q)) - a.cross(q)) / (1.0 + a.squaredNorm())
+    log("history: preset %d springs (%d contacts at t = 0, %d at their Coulomb limit)"
+        % (len(targets), len(real), sliding))
+
+
+def pre_step(O, roles, history=None):
     """Start the leap-frog from the scene's v(0): returns O.iter of scene step 0.
 
-    1. A force-only step at x_0 gives a_0; free bodies then get v_{-1/2} = v_0 - dt/2 a_0.
+    1. A force-only step at x_0 gives a_0; free bodies then get v_{-1/2} = v_0 - dt/2 a_0.  With a
+       contact-history hand-over a_0 comes from the reference engine's force and torque at that state
+       instead (its F(x_0) from the carried springs, and so its own v_{-1/2}).
     2. Scene step 0 evaluates forces at x_0 again and would add a shear increment S_2 = -k_s Δu(v_{-1/2}) to
        contacts present at t = 0.  The other engines' evaluation at t = 0 leaves the springs untouched (as
        LAMMPS/LIGGGHTS set-up does), so a second force-only step from zero history measures S_2 and the
-       history is preset to -S_2: after step 0's InteractionLoop it is exactly 0, as in the other engines.
+       history is preset to -S_2: after step 0's InteractionLoop it is exactly 0, as in the other engines;
+       with a hand-over, it is the handed-over spring (preset_history).
     """
     from yade.minieigenHP import Vector3
     force_only_step(O)
@@ -333,11 +438,16 @@ def pre_step(O, roles):
         if int(r) != 0:
             continue
         st = O.bodies[i].state
-        f, t = O.forces.f(i), O.forces.t(i)
+        if history is None:
+            f, t = O.forces.f(i), O.forces.t(i)
+        else:
+            f, t = Vector3(*history["force"][i].tolist()), Vector3(*history["torque"][i].tolist())
         st.vel = st.vel - f * (h / st.mass) - g * h
         inertia = st.inertia
         st.angVel = st.angVel - Vector3(t[0] * h / inertia[0], t[1] * h / inertia[1], t[2] * h / inertia[2])
-    if has_contacts:
+    if history is not None:
+        preset_history(O, history)
+    elif has_contacts:
         for I in O.interactions:
             if I.isReal:
                 I.phys.shearElastic = Vector3(0, 0, 0)
@@ -373,7 +483,7 @@ def main(argv):
         __main__._dragbench_guard = guard
         reporter = Reporter(O, params)
         __main__._dragbench_progress = reporter
-        sampler.offset = pre_step(O, arrays["role"])
+        sampler.offset = pre_step(O, arrays["role"], load_history(params, len(arrays["radii"])))
         guard.offset = reporter.offset = sampler.offset
         runner = O.engines[3]
         runner.iterLast = O.iter      # sample every sample_every steps counted from scene step 0

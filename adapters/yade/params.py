@@ -6,6 +6,8 @@ never imports dragbench).  Particle arrays travel separately in ``particles.npz`
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import io
 import logging
 import math
 
@@ -21,7 +23,8 @@ from . import mapping
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PARAMS_FORMAT", "FILES", "build_params", "wall_materials", "snapshot_every"]
+__all__ = ["PARAMS_FORMAT", "FILES", "build_params", "wall_materials", "snapshot_every", "history_arrays",
+           "encode_history", "history_entry", "HISTORY_ARRAYS"]
 
 PARAMS_FORMAT = 1
 
@@ -36,7 +39,11 @@ FILES = {
     "snapshots": "snapshots.npz",
     "log": "yade.log",
     "diverged": "DIVERGED",
+    "history": "history.npz",
 }
+
+#: the arrays of a contact-history hand-over file (:func:`history_arrays`), which the driver checks by name
+HISTORY_ARRAYS = ("ids", "shear", "force", "torque")
 
 
 def _clamped_alpha(e: float) -> float:
@@ -129,3 +136,76 @@ def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[
         "divergence": dataclasses.asdict(divergence_limits(scene)),
     }
     return params, realized, devs
+
+
+def history_arrays(scene: Scene, state) -> dict[str, np.ndarray]:
+    """The contact state of a reference-engine ``state`` (``reference_engine.checkpoint.RunState`` of
+    ``scene``'s particles, ``scene.contact_model`` the law that made it) as the YADE driver takes it
+    (``driver.py`` ``preset_history``), one row per live spring:
+
+    - ``ids`` (M, 2) int64: the contact's bodies (a, b) in YADE's numbering — body id = particle index, the
+      wall of scene plane q is body N + q (``build_params``' walls follow the planes) — b the body the spring
+      acts on: the pair's j, or the plane of a grain–plane contact ("the plane plays j",
+      reference_engine/forces.py ``plane_forces_on``; plane history row i·Q + q);
+    - ``shear`` (M, 3) float64: that spring, the elastic tangential force on b (forces.py: the incremental
+      spring's stored state is the elastic force and belongs to j).  YADE's ``MindlinPhys.shearElastic`` is
+      the same quantity on its id2: ``Law2_ScGeom_MindlinPhys_Mindlin::go`` applies −normalForce − shearForce
+      to id1 and the opposite to id2 and increments shearElastic by −k_s v_t Δt, v_t the velocity of id2's
+      contact point relative to id1's (pkg/dem/HertzMindlin.cpp; ``ScGeom::getIncidentVel``,
+      pkg/dem/ScGeom.cpp, yade/trunk) — the reference's definitions with (i, j) = (id1, id2).  So
+      shearElastic = +shear when YADE orders the contact (a, b) and −shear when it orders it (b, a);
+    - ``force``, ``torque`` (N, 3): the contact force and torque on every body at the state (the accumulators
+      the reference's next half kick uses; zero torque without rotation): the driver starts its leap-frog
+      from them, v(−Δt/2) = v₀ − ½Δt (F/m + g), ω(−Δt/2) = ω₀ − ½Δt T/I, the chain's own half-step velocities.
+
+    The realized Hertz–Mindlin law keeps nothing else that changes its force: ``usElastic``/``usTotal`` feed
+    only its energy tally (``calcEnergy``, off), and its moments (``includeMoment``, off) are not used.
+    Rows whose spring is zero (pairs apart: their state is forgotten) are left out.  ValueError when the
+    state is not of the scene's particles, or when the scene's law stores a displacement (``total`` spring)."""
+    n = scene.particles.count
+    pos = np.asarray(state.pos)
+    if pos.shape != (n, 3):
+        raise ValueError(f"start state: positions of shape {pos.shape}, the scene has {n} particles")
+    if state.history is not None and scene.contact_model.tangential_spring != "incremental":
+        raise ValueError(f"contact_model.tangential_spring = {scene.contact_model.tangential_spring!r}: the state's "
+                         "springs are displacements, YADE's shearElastic takes the elastic force of an "
+                         "incremental spring (allowed: 'incremental')")
+    ids, shear = [np.zeros((0, 2), np.int64)], [np.zeros((0, 3), np.float64)]
+    if state.history is not None:
+        h = np.asarray(state.history, np.float64)
+        live = np.flatnonzero(np.any(h != 0.0, axis=1))
+        ids.append(np.stack([np.asarray(state.pair_i, np.int64)[live], np.asarray(state.pair_j, np.int64)[live]], 1))
+        shear.append(h[live])
+    if state.plane_history is not None and scene.planes:
+        q = len(scene.planes)
+        h = np.asarray(state.plane_history, np.float64)
+        if h.shape != (n * q, 3):
+            raise ValueError(f"start state: plane history of shape {h.shape}, the scene needs ({n * q}, 3)")
+        live = np.flatnonzero(np.any(h != 0.0, axis=1))
+        ids.append(np.stack([live // q, n + live % q], 1).astype(np.int64))
+        shear.append(h[live])
+    ids_all = np.concatenate(ids)
+    if len(ids_all) and (ids_all.min() < 0 or ids_all.max() >= n + len(scene.planes)):
+        raise ValueError(f"start state: a contact names body {int(ids_all.max())}, the scene has {n} particles and "
+                         f"{len(scene.planes)} planes")
+    force = np.asarray(state.force, np.float64).reshape(n, 3)
+    torque = (np.zeros((n, 3)) if state.torque is None else np.asarray(state.torque, np.float64).reshape(n, 3))
+    out = {"ids": ids_all, "shear": np.concatenate(shear), "force": force, "torque": torque}
+    for name, a in out.items():
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"start state: non-finite values in its {name}")
+    return out
+
+
+def encode_history(arrays: dict[str, np.ndarray]) -> bytes:
+    """The ``history.npz`` bytes of :func:`history_arrays` (uncompressed; the driver checks its SHA-256)."""
+    buf = io.BytesIO()
+    np.savez(buf, **{k: arrays[k] for k in HISTORY_ARRAYS})
+    return buf.getvalue()
+
+
+def history_entry(data: bytes, arrays: dict[str, np.ndarray]) -> dict:
+    """``params["history"]``: the hand-over file, its SHA-256 and sizes, which the driver checks before use."""
+    ids = arrays["ids"]
+    return {"file": FILES["history"], "sha256": hashlib.sha256(data).hexdigest(), "springs": int(len(ids)),
+            "bodies": int(len(arrays["force"]))}

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PLACEHOLDER = "<!-- api-reference -->"
 #: the modules a user of the Python API touches, in reading order
 MODULES = ("adapters", "adapters.base", "adapters.particles", "validation.scene_file", "validation.checks",
-           "validation.run_cli", "validation.drag.statistics", "reference_engine.damping")
+           "validation.compare.results", "validation.drag.statistics", "reference_engine.damping")
 
 
 def _text(doc: str | None) -> list[str]:

@@ -143,10 +143,14 @@ def _table(rows: list[dict], columns: list[tuple[str, str]]) -> list[str]:
 def markdown() -> str:
     """The whole generated reference."""
     _on_path()
-    from validation.compare.contact_law import FAMILIES, TWIST_ENGINES
+    from adapters.base import engine_conventions
+    from adapters.factory import REGISTRY, engine_class
 
+    # the built-in engines' stated conventions (adapters.base.EngineConventions), as the checks read them
+    stated = {name: engine_conventions(engine_class(name)) for name in REGISTRY}
     coll, law, hard = collision_rows(), contact_law_rows(), hard_case_rows()
-    families = ", ".join(e + " " + "/".join(f) for e, f in FAMILIES.items())
+    families = ", ".join(e + " " + "/".join(c.tangential_springs) for e, c in stated.items())
+    twisting = [e for e, c in stated.items() if c.twist == (True,)]
     asserted = [r for r in coll if not r["tolerance"].startswith("informative")]
     lines = [f"## Collision checks ({len(coll)} rows over {len({r['case'] for r in coll})} cases)", "",
              "`dragbench compare collisions` (`validation/compare/suite.py`): every engine runs each case; a row "
@@ -163,7 +167,7 @@ def markdown() -> str:
               "prescribed kinematics, each term against its closed form on the same kinematics; the error is "
               "max |engine − closed form| over the samples named, divided by the scale named. Each engine runs "
               "the cases of its tangential families; the spinning cycle's 'twist' closed form is run by "
-              f"{', '.join(TWIST_ENGINES)} (and the reference engine), the 'no-twist' one by the others.", ""]
+              f"{', '.join(twisting)} (and the reference engine), the 'no-twist' one by the others.", ""]
     lines += _table(law, [("case", "case"), ("model", "model"), ("quantity", "term"),
                           ("compared", "compared (max |Δ| over the scale)"), ("tolerance", "tolerance")])
     lines += ["", f"## Hard cases ({len(hard)})", "",

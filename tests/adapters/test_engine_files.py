@@ -6,7 +6,7 @@
   (EngineInputMismatch), read from the stored real logs of tests/adapters/data/lammps_family/ (made by
   make_triclinic_logs.py there) and injected into real runs;
 - work directories a previous run prepared are emptied before a run without following symlinks, any other
-  non-empty folder is refused (adapters.io.fresh_workdir), and inputs, logs and figures are written atomically
+  non-empty folder is refused (adapters.files.fresh_workdir), and inputs, logs and figures are written atomically
   or with O_NOFOLLOW: a symlink planted at any of their names never redirects a write to its target;
 - YADE's driver keeps its work directory off sys.path (real YADE runs with planted modules:
   tests/adapters/test_yade_engine.py).
@@ -24,7 +24,7 @@ import pytest
 from adapters import get_engine
 from adapters.base import run_logged
 from adapters.errors import EngineInputMismatch
-from adapters.io import WORKDIR_MARK, WorkdirNotFresh, fresh_workdir, open_nofollow, write_figure
+from adapters.files import WORKDIR_MARK, WorkdirNotFresh, fresh_workdir, open_nofollow, write_figure
 from adapters.lammps_family import inputs, outputs, parse
 from adapters.scene import Material, SceneError
 from lammps_family import LAMMPS, LIGGGHTS

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from adapters.errors import EngineError, SceneNotSupported, UnrealizableOption
-from adapters.io import fresh_workdir
+from adapters.files import fresh_workdir
 from adapters.scene import ContactModel, Domain, Material, Particles, Plane, Recording, Role, Scene
 from adapters.yade import YadeEngine, mapping
 from adapters.yade.params import FILES

@@ -19,6 +19,14 @@ from validation.cli import main
 from validation.studies.stability import StabilityResult
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the Jenkins/Ant-style JUnit schema CI servers read (its provenance in the file)
+JUNIT_XSD = Path(__file__).resolve().parent / "data" / "junit.xsd"
+
+
+def junit_schema():
+    import xmlschema
+
+    return xmlschema.XMLSchema(str(JUNIT_XSD))
 
 # the reference engine with Young's modulus × 1.1, registered as a third-party engine would be: an entry point
 # of the dragbench.engines group in a dist-info on sys.path
@@ -129,6 +137,23 @@ def test_the_junit_xml_has_one_testcase_per_check_failures_and_skips_and_no_info
     assert suites["dragbench.drag-branches"].findall("testcase") == []
 
 
+def test_the_junit_xml_validates_against_the_junit_schema_ci_servers_read():
+    schema = junit_schema()
+    xml = _card([PASS, FAIL, NOT_REAL, INFO], wall_time={"collisions": 1.5}).junit()
+    schema.validate(xml.decode())
+    # the schema has teeth: a suite without its test count, or a count that is not a whole number, is refused
+    root = ET.fromstring(xml)
+    suite = root.find("testsuite")
+    del suite.attrib["tests"]
+    assert not schema.is_valid(ET.tostring(root, encoding="unicode"))
+    suite.set("tests", "2")
+    suite.set("failures", "one")
+    assert not schema.is_valid(ET.tostring(root, encoding="unicode"))
+    root.find("testsuite").set("failures", "1")
+    root.set("skipped", "1")                      # testsuites takes no skipped count
+    assert not schema.is_valid(ET.tostring(root, encoding="unicode"))
+
+
 def test_the_markdown_starts_with_the_model_and_deviations_and_names_each_failure():
     card = _card([PASS, FAIL, NOT_REAL, INFO], models=["tangential_spring = total"], deviations=["damping ignored"])
     lines = card.markdown().splitlines()
@@ -175,6 +200,7 @@ def test_certify_reference_quick_exits_0_with_the_scorecard_files_and_json_lines
     assert set(fams) == {"collisions", "contact-law", "hard-cases", "stability"}     # the partner runs no branches
     assert all(r["passed"] > 0 and r["failed"] == 0 for r in fams.values())
     assert card["models"] and card["runs"] > 0
+    junit_schema().validate(str(out / "scorecard.xml"))
     root = ET.parse(out / "scorecard.xml").getroot()
     assert int(root.get("tests")) == sum(r["passed"] + r["failed"] + r["not_realizable"] for r in fams.values())
     # against itself nothing changed; against a card with one outcome flipped, that check is listed
@@ -231,6 +257,7 @@ def test_the_pytest_plugin_runs_one_test_per_check_on_the_reference_engine(tmp_p
     proc = _pytest(["--dragbench-engine", "reference", "--dragbench-out", str(tmp_path / "runs"),
                     f"--junitxml={tmp_path / 'junit.xml'}"], tmp_path)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    junit_schema().validate(str(tmp_path / "junit.xml"))          # pytest's own --junitxml, the plugin's ids
     tests, failures, skipped, cases = _junit_counts(tmp_path / "junit.xml")
     assert failures == 0
     classes = Counter(c.get("classname") for c in cases)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from adapters.io import atomic_write_text
+from adapters.files import atomic_write_text
 from validation.staged import commit_files, replace_directory
 
 

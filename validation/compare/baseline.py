@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from adapters.io import atomic_write_text
+from adapters.files import atomic_write_text
 
 from ..checks import Check
 
@@ -48,7 +48,7 @@ class BaselineError(ValueError):
 
 
 def _provenance() -> dict:
-    from validation.cli import version
+    from .. import version
 
     try:
         user = getpass.getuser()

@@ -34,9 +34,9 @@ Cases (probe at the origin, driver on the −x side, n = +x from driver to probe
 - ``tangential-cycle-spinning`` (incremental with and without twist, total without): the cycle with the driver
   spinning at ``SPIN`` about the normal.  Its contact point also moves with ω × (r − δ/2)n, and YADE's
   incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step (ScGeom::rotate,
-  pkg/dem/ScGeom.cpp), which the reference engine's does not: YADE is compared with the 'twist' closed form
-  (:data:`TWIST_ENGINES`), the other engines with the 'no-twist' one, and the informative ``twist_difference``
-  row gives the size of the effect.
+  pkg/dem/ScGeom.cpp), which the reference engine's does not: each engine is compared with the closed form of
+  the twist it states (``EngineConventions.twist``: YADE 'twist', the others 'no-twist', the reference engine
+  both), and the informative ``twist_difference`` row gives the size of the effect.
 - ``oblique-ramp`` (per family): the normal ramp with a tangential parabola that turns round at T/3, so k_t(δ)
   changes while ξ loads, unloads and reverses — where the incremental spring (ΔF = −k_t Δξ, YADE) and the
   total-displacement spring (F = −k_t ξ, LIGGGHTS) differ.
@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from adapters.base import engine_conventions
 from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 from adapters.scene import ContactModel, Domain, Material, Particles, Recording, Role, Scene, as_name
 
@@ -69,12 +70,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["failure_line", "UNITS", "ContactLawSpec", "LawCase", "Kinematics", "LAW_CASES", "law_cases", "kinematics", "engine_curve",
            "family_checks", "law_scene", "closed_form", "compare_law_run", "run_contact_law", "ContactLawOutcome",
-           "TOLERANCES", "FAMILIES", "natural_ratio", "SPIN", "TWIST_ENGINES", "CONTACT_POINT_CONVENTIONS",
-           "realizes_twist", "engine_case"]
-
-#: which reference-engine tangential family each engine realizes (LAMMPS: ``mindlin/force`` and ``mindlin``)
-FAMILIES = {"yade": ("incremental",), "liggghts": ("total",), "lammps": ("incremental", "total"),
-            "reference": ("incremental", "total")}
+           "TOLERANCES", "natural_ratio", "SPIN", "realizes_twist", "engine_case", "spring_refusal", "declared_refusal"]
 
 #: per-term tolerances on max |engine − closed form| / scale (see :func:`compare_law_run`)
 TOLERANCES = {
@@ -268,28 +264,42 @@ LAW_CASES = (
     LawCase("tangential-cycle", tangential_spring="total", spin=SPIN),
 )
 
-#: engines whose incremental spring turns the stored force about the normal by ½Δt n·(ω_i + ω_j) each step
-#: (YADE: ScGeom::rotate, pkg/dem/ScGeom.cpp); they run the spinning cycle's 'twist' closed form, the others
-#: its 'no-twist' one, and the reference engine both (ContactModel.twist_rotation)
-TWIST_ENGINES = ("yade",)
-
-#: engines whose contact-point convention differs from the ContactModel default: the options their frictional
-#: cases run with (LAMMPS pair_granular.cpp: the relative velocity has the full radii r_i w_i + r_j w_j)
-CONTACT_POINT_CONVENTIONS = {
-    "lammps": {"velocity_arm": "radius"},
-}
+def realizes_twist(engine, twist: bool) -> bool:
+    """Whether ``engine`` (an Engine or its class) runs the spinning cycle with (``twist``) or without YADE's
+    twist rotation: the values its ``EngineConventions.twist`` states (YADE always, the reference engine as
+    the scene asks, the others never)."""
+    return twist in engine_conventions(engine).twist
 
 
-def realizes_twist(engine: str, twist: bool) -> bool:
-    """Whether ``engine`` runs the spinning cycle with (``twist``) or without YADE's twist rotation."""
-    return engine == "reference" or twist == (engine in TWIST_ENGINES)
+def engine_case(engine, case: LawCase) -> LawCase:
+    """``case`` with ``engine``'s contact-point arm (``EngineConventions.velocity_arm``) where it is frictional
+    (LAMMPS pair_granular.cpp: the relative velocity has the full radii r_i w_i + r_j w_j)."""
+    arm = engine_conventions(engine).velocity_arm
+    return dataclasses.replace(case, velocity_arm=arm) if case.frictional and arm != case.velocity_arm else case
 
 
-def engine_case(engine: str, case: LawCase) -> LawCase:
-    """``case`` with ``engine``'s contact-point convention (:data:`CONTACT_POINT_CONVENTIONS`) where it is
-    frictional."""
-    options = CONTACT_POINT_CONVENTIONS.get(engine, {}) if case.frictional else {}
-    return dataclasses.replace(case, **options) if options else case
+def spring_refusal(engine) -> str | None:
+    """Why no frictional check can run on ``engine``: it states no tangential spring family; None when it
+    states one (the collision suite's frictional cases read it too)."""
+    if engine_conventions(engine).tangential_springs:
+        return None
+    return (f"{getattr(engine, 'name', type(engine).__name__)} states no tangential spring "
+            "(conventions.tangential_springs = ())")
+
+
+def declared_refusal(engine, case: LawCase) -> str | None:
+    """Why ``engine``'s stated conventions leave ``case`` out of its reach, or None: a frictional case with no
+    tangential spring stated (:func:`spring_refusal`), or a damped cycle (the one case where the caps differ)
+    with a cap not stated."""
+    conv = engine_conventions(engine)
+    name = getattr(engine, "name", type(engine).__name__)
+    refused = spring_refusal(engine) if case.frictional else None
+    if refused is not None:
+        return refused
+    if case.damped_tangential and case.coulomb_cap not in conv.coulomb_caps:
+        return (f"{name} states coulomb_caps = {', '.join(conv.coulomb_caps)}: the {case.coulomb_cap} cap is "
+                "not among them")
+    return None
 
 
 def law_cases(quick: bool = False) -> tuple[LawCase, ...]:
@@ -570,9 +580,10 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
     to ``on_record`` as it is made and into the outcome.
 
     An engine that cannot realize a case's options gives one record with quantity ``run``, ``passed`` None and
-    the engine's reason in ``note`` ('not realizable: ...').  ``cases`` overrides the (``quick``) case list.
-    YADE runs only the incremental family and LIGGGHTS only the total one (the reference engine both), so each
-    is compared with its own family's closed form.
+    the engine's reason in ``note`` ('not realizable: ...'), as does a case its stated conventions leave out
+    (:func:`declared_refusal`).  ``cases`` overrides the (``quick``) case list.  Each engine runs the frictional
+    cases of the tangential families it states (``EngineConventions.tangential_springs``: YADE incremental,
+    LIGGGHTS total, the reference engine both), so each is compared with its own family's closed form.
     """
     spec = spec or ContactLawSpec()
     cases = tuple(cases) if cases is not None else law_cases(quick)
@@ -582,12 +593,17 @@ def run_contact_law(engines: dict, spec: ContactLawSpec | None = None, workdir: 
         emit(c, outcome.records, on_record)
     workdir = Path(workdir)
     for name, engine in engines.items():
+        families = engine_conventions(engine).tangential_springs
         for case in cases:
-            if case.frictional and case.tangential_spring not in FAMILIES.get(name, ("incremental", "total")):
+            if families and case.frictional and case.tangential_spring not in families:
                 continue          # compared in its own family instead
-            if case.spin and not realizes_twist(name, case.twist):
+            if case.spin and not realizes_twist(engine, case.twist):
                 continue          # compared with the closed form of its own spring rotation
-            case = engine_case(name, case)
+            case = engine_case(engine, case)
+            refused = declared_refusal(engine, case)
+            if refused is not None:
+                emit(Check.not_realizable(name, case.name, case.model, refused), outcome.records, on_record)
+                continue
             if case.name not in forms:          # a convention that enters the closed form (spin with another arm)
                 forms[case.name] = closed_form(spec, case)
             scene = law_scene(spec, case)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.scene import atomic_write_bytes
+from adapters.files import atomic_write_bytes
 
 from .cases import model_label
 
@@ -85,7 +85,7 @@ def _figure(rows: int, cols: int, size=(4.2, 3.2)):
 
 
 def _save(plt, fig, path: Path) -> Path:
-    from adapters.io import write_figure
+    from adapters.files import write_figure
 
     fig.tight_layout()
     write_figure(fig, path, format="png", dpi=110)       # atomic: a symlink at path is replaced, not followed

@@ -3,9 +3,10 @@
 Cases: head-on elastic and damped impacts of two equal spheres (Hertz closed form; damped: the exact scaled
 damped-Hertz ODE, both end rules where the engine can), a sphere on a frozen grain (m* = m), a sphere on a
 frozen grain layer (:func:`validation.theory.layer_reduction`), and Chung & Ooi (2011) tests 1–8
-(:mod:`validation.compare.chung_ooi`).  Each engine runs frictional cases with its own tangential family
-(YADE incremental, LIGGGHTS total; the reference engine both), so partial-slip oblique impacts, which depend
-on the family, are compared engine against reference engine of the same family.
+(:mod:`validation.compare.chung_ooi`).  Each engine runs frictional cases with the tangential families it
+states (``adapters.base.EngineConventions.tangential_springs``: YADE incremental, LIGGGHTS total; the
+reference engine both), so partial-slip oblique impacts, which depend on the family, are compared engine
+against reference engine of the same family; an engine that states none has them not realizable.
 
 YADE's precision builds (``yade-longdouble``, ``-float128``, ``-mpfr150``, where installed) run the head-on
 cases beside the double build (engine column ``yade-<precision>``): their own checks, and each quantity against
@@ -16,7 +17,7 @@ the round-off sign of that δ decides whether a contact exists, and the Tsuji da
 impulse.  They run at t_c/200 (the cost study's resolution, ``/t_c-200``), and the ``/mid-step`` variant starts
 first touch half a step into the contact, where the builds agree to round-off (see :mod:`adapters.yade.mapping`).
 
-LAMMPS' contact-point velocity uses the full radii (:data:`CONTACT_POINT_CONVENTIONS`): it runs the frictional
+LAMMPS' contact-point velocity uses the full radii (``EngineConventions.velocity_arm``): it runs the frictional
 cases with ``velocity_arm = 'radius'``, and its rows are asserted against a reference-engine run of the same
 case with the same option (run for that comparison only, not a row of its own).
 
@@ -37,6 +38,7 @@ from typing import Iterator
 import numpy as np
 import pandas as pd
 
+from adapters.base import engine_conventions
 from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
 from adapters.scene import Domain, Particles, Recording, Role, Scene
 
@@ -45,7 +47,7 @@ from ..collisions import CollisionSpec, parabolic_peak, zero_crossings
 from ..theory import headon_reduction, layer_reduction
 from . import chung_ooi
 from .cases import SuiteCase, model_label
-from .contact_law import CONTACT_POINT_CONVENTIONS, FAMILIES
+from .contact_law import spring_refusal
 
 log = logging.getLogger(__name__)
 
@@ -53,7 +55,7 @@ __all__ = ["SuiteOutcome", "headon_cases", "layer_cases", "layer_spec_reduction"
            "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite",
            "cross_engine_checks", "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED",
            "precision_engines", "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL",
-           "PRECISION_TOUCH_TOL", "PRECISION_STEPS", "CONTACT_POINT_CONVENTIONS"]
+           "PRECISION_TOUCH_TOL", "PRECISION_STEPS", "convention"]
 
 #: damped impacts converge at first order in dt (the damping force sees the half-step velocity and δ^{1/4} is
 #: singular at first touch): peak force 6.7e-3, 1.4e-3, 5.3e-4 off the ODE at 100, 400, 1000 steps per contact
@@ -70,9 +72,6 @@ PRECISION_TOUCH_TOL = 1e-5
 PRECISION_CASES = ("headon-elastic", "headon-damped/clamped")
 #: ... at t_c/200, the cost study's resolution, where the first-touch difference was found
 PRECISION_STEPS = 200.0
-# CONTACT_POINT_CONVENTIONS (contact_law): the options an engine's frictional cases run with; the reference
-# engine runs the same cases with them for that engine's cross-engine rows (partial slip depends on the
-# velocity arm at the 1e-3 level)
 
 
 # ----------------------------------------------------------------------------------------- cases
@@ -204,10 +203,13 @@ class CaseRun:
     error: BaseException | None = None      #: the engine's failure (crash, timeout, divergence, unavailable)
 
 
-def convention(engine_name: str, case: SuiteCase) -> dict:
-    """The ContactModel options ``engine_name`` runs ``case`` with (:data:`CONTACT_POINT_CONVENTIONS`; only
-    frictional cases, where the contact point's velocity matters)."""
-    return dict(CONTACT_POINT_CONVENTIONS.get(engine_name, {})) if case.frictional else {}
+def convention(engine, case: SuiteCase) -> dict:
+    """The ContactModel options ``engine`` runs ``case`` with: its stated contact-point arm
+    (``EngineConventions.velocity_arm``) where it is not the default, only in frictional cases, where the
+    contact point's velocity matters.  The reference engine runs the same cases with them for that engine's
+    cross-engine rows (partial slip depends on the velocity arm at the 1e-3 level)."""
+    arm = engine_conventions(engine).velocity_arm
+    return {"velocity_arm": arm} if case.frictional and arm != case.spec.velocity_arm else {}
 
 
 def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workdir: Path,
@@ -241,7 +243,7 @@ def suite_checks(run: CaseRun) -> list[Check]:
 
 
 def _conventions(spec: CollisionSpec) -> dict:
-    """The contact-point options of ``spec`` (those :data:`CONTACT_POINT_CONVENTIONS` may set)."""
+    """The contact-point options of ``spec`` (those an engine's conventions may set, :func:`convention`)."""
     return {"velocity_arm": spec.velocity_arm, "twist_rotation": spec.twist_rotation}
 
 
@@ -282,10 +284,14 @@ class SuiteOutcome(CheckedOutcome):
         return {k: (r.spec, r.values) for k, r in self.runs.items() if r.values is not None}
 
 
-def _families(engine_name: str, case: SuiteCase) -> tuple[str, ...]:
+def _families(engine, case: SuiteCase) -> tuple[str, ...]:
+    """The families ``engine`` runs ``case`` in: its stated ones when frictional (every family when it states
+    none: each is then not realizable, see :func:`iter_suite`)."""
     if not case.frictional:
         return (case.spec.tangential_spring,)
-    return FAMILIES.get(engine_name, ("incremental", "total"))
+    from adapters.scene import TANGENTIAL_SPRINGS
+
+    return engine_conventions(engine).tangential_springs or TANGENTIAL_SPRINGS
 
 
 def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase],
@@ -298,10 +304,15 @@ def iter_suite(engines: dict, workdir: Path, cases: list[SuiteCase],
     matched: dict = {}      # reference runs with an engine's convention, for its cross-engine rows only
     for name in order:
         for case in cases:
-            for family in _families(name, case):
+            for family in _families(engines[name], case):
                 tag = case.name.replace("/", "-") + (f"-{family}" if case.frictional else "")
-                options = convention(name, case)
-                run = run_suite_case(name, engines[name], case, family, workdir / name / tag, options)
+                options = convention(engines[name], case)
+                refused = spring_refusal(engines[name]) if case.frictional else None
+                if refused is not None:           # not run: the engine states no tangential spring
+                    spec = dataclasses.replace(case.spec, tangential_spring=family, **options)
+                    run = CaseRun(name, case, family, spec, None, reason=refused)
+                else:
+                    run = run_suite_case(name, engines[name], case, family, workdir / name / tag, options)
                 done[(name, case.name, family)] = run
                 checks = suite_checks(run)
                 ref = done.get(("reference", case.name, family))

@@ -41,8 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from adapters.identity import EngineIdentity, cache_key, is_cache_key
-from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, owner_tag,
-                         quarantine, read_sealed_json, remove_stale, seal)
+from adapters.files import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, owner_tag, quarantine,
+                            read_sealed_json, remove_stale, seal)
 from adapters.scene import Domain, Particles, Recording, Role, Scene, SceneError, as_name
 
 from .presets import DragSetup, drag_restitution

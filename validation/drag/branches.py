@@ -17,19 +17,30 @@ long run's paired interval is barely narrower than the unpaired one.  Instead:
 
 Contact history (:data:`CONTACT_HISTORY`, also recorded per run in the study's ``contact_history``).
 An engine in :data:`HISTORY_ENGINES` starts each branch from the chain's state *with* its springs: it
-measures steady state from the first sample, and its window is (0, window] after the restart.  The others
-cannot take the reference engine's springs today:
+measures steady state from the first sample, and its window is (0, window] after the restart:
 
-- LIGGGHTS and LAMMPS keep them in fix ``contacthistory`` / the granular pair style's history, which only
-  their own binary restart files restore (``read_restart``; a data file carries positions and velocities
-  only), so a state made by another code cannot enter;
-- YADE could: a preset ``MindlinPhys.shearElastic`` is kept and applied (YADE 2023.02a, two touching
-  spheres: the preset 0.05 N appears in the next step's force on body 2 and stays), and its driver already
-  presets it after a force-only step (adapters/yade/driver.py ``pre_step``, which zeroes the step-0
-  increment).  Not built yet: the Scene carries no per-contact state, and the reference engine's stored
-  elastic force on j (reference_engine/forces.py; incremental spring, YADE's realized model) would have to
-  reach the driver pair by pair — sign by YADE's id order, minus ``pre_step``'s step-0 increment, and the
-  plane history for the wall contacts.
+- the reference engine (and its ``reference (<engine> model)`` partners) from the chain's RunState;
+- YADE (``YadeEngine.run_from``) from the same RunState: every live spring — the reference engine's stored
+  elastic tangential force on j of each grain–grain and grain–plane contact — travels in a checked array file
+  beside the scene (adapters/yade/params.py ``history_arrays``) and is preset as that contact's
+  ``MindlinPhys.shearElastic`` (signed by YADE's id order, the step-0 increment and twist compensated:
+  adapters/yade/driver.py ``preset_history``), and the leap-frog starts from the chain's forces.  The chain's
+  springs are those of YADE's realized model — both incremental, an elastic force in the tangent plane; what
+  differs is only how each code turns a spring from step to step (YADE's ScGeom::rotate also twists it about
+  the normal), which the partner ``reference (yade model)`` runs too (``twist_rotation = true``), from the
+  same state.  Measured on two touching, spinning spheres: YADE's first two forces after the hand-over equal
+  the reference engine's (twist on) to 4e-16 relative, 3e-13 over the next steps (the two rules of turning a
+  spring into a new tangent plane differ at second order); without the springs they differ by 480 %.  On
+  ci-tiny (8 branches, 30 ms windows from the restart) YADE's drag at the first samples equals its partner's
+  to ≤ 1e-8, the ratio is 0.999993 ± 0.000012, 1.000000 ± 0.000000 in each 5 ms bin to 15 ms (1.000001 ±
+  0.000002 at 15–20 ms) — no re-loading transient; reset-then-skip (10 ms skipped) gave 1.00018 ± 0.00018.
+  A chain whose law stores a displacement (``tangential_spring = total``) is not carried
+  (:func:`carried_engines`: YADE then runs reset-then-skip).
+
+The others cannot take the reference engine's springs: LIGGGHTS and LAMMPS keep them in fix
+``contacthistory`` / the granular pair style's history, which only their own binary restart files restore
+(``read_restart``; a data file carries positions and velocities only), so a state made by another code
+cannot enter.
 
 They run **reset-then-skip**: both partners of such a pair — the engine and a reference-engine run
 labelled ``reference (reset)`` — start with zero springs, and the window is (skip, skip + window],
@@ -69,18 +80,21 @@ __all__ = ["branch_points", "run_branches", "BranchComparison", "compare_branche
            "paired_branches", "BranchPlan", "load_branch_study", "PRESET_BRANCHES", "branch_study",
            "load_branch_studies", "branch_comparison_kind", "window_slice", "window_mean", "branch_means",
            "ratio_by_time", "load_branch_traces", "superseded", "partner_models", "HISTORY_ENGINES",
-           "CONTACT_HISTORY", "RELOAD_SKIP", "RATIO_BIN", "RESET", "TRACES"]
+           "CONTACT_HISTORY", "carried_engines", "YADE_TOTAL_SPRING", "RELOAD_SKIP", "RATIO_BIN", "RESET", "TRACES"]
 
 #: engines whose branches start from the chain's state with its contact springs (see the module doc)
-HISTORY_ENGINES = ("reference",)
+HISTORY_ENGINES = ("reference", "yade")
 #: how each engine's branches start (see the module doc), recorded per run in a study's ``contact_history``
 CONTACT_HISTORY = {
     "reference": "carried: the chain's RunState with its tangential and plane springs (ReferenceEngine.run_from)",
     "liggghts": "reset-then-skip: fix contacthistory is restored only from LIGGGHTS' own binary restart files",
     "lammps": "reset-then-skip: the granular pair style's history is restored only from LAMMPS' own restart files",
-    "yade": "reset-then-skip: YADE keeps a preset MindlinPhys.shearElastic, but passing the reference engine's "
-            "springs to its driver is not built",
+    "yade": "carried: the chain's springs preset as MindlinPhys.shearElastic, the leap-frog started from its "
+            "forces (YadeEngine.run_from, adapters/yade/driver.py preset_history)",
 }
+#: why YADE runs reset-then-skip on a chain whose springs are displacements (see :func:`carried_engines`)
+YADE_TOTAL_SPRING = ("reset-then-skip: the chain's law stores a displacement (tangential_spring = total), YADE's "
+                     "shearElastic the elastic force of an incremental spring")
 #: label suffix of the reference engine's zero-spring partner of the engines that run reset-then-skip
 RESET = "reset"
 #: the part of a zero-spring branch left out of its mean [s]: the springs' re-loading time, measured as the
@@ -388,11 +402,23 @@ def partner_models(scene, engines, models: dict | None = None) -> dict[str, dict
     return out
 
 
-def _runs_plan(engines: list[str], reference: str, models: dict, reset_check: bool):
-    """(runs: [(label, engine, ContactModel or None, history)], reset label or None)."""
+def carried_engines(scene) -> tuple[str, ...]:
+    """The engines of :data:`HISTORY_ENGINES` that can start from a chain of ``scene``'s law with its springs:
+    YADE only where the chain's spring is incremental — its stored state is then the elastic force, the
+    quantity ``MindlinPhys.shearElastic`` holds; a ``total`` spring stores a displacement ξ, whose force
+    −k_t(δ)ξ an incremental spring would carry on differently (:data:`YADE_TOTAL_SPRING`)."""
+    if scene.contact_model.tangential_spring == "incremental":
+        return HISTORY_ENGINES
+    return tuple(e for e in HISTORY_ENGINES if e != "yade")
+
+
+def _runs_plan(engines: list[str], reference: str, models: dict, reset_check: bool,
+               carried: tuple[str, ...] = HISTORY_ENGINES):
+    """(runs: [(label, engine, ContactModel or None, history)], reset label or None); ``carried``: the
+    engines that start from the chain's springs (:func:`carried_engines`)."""
     from adapters.scene import ContactModel
 
-    history = {e: e in HISTORY_ENGINES for e in engines}
+    history = {e: e in carried for e in engines}
     reset = f"{reference} ({RESET})" if reset_check or not all(history.values()) else None
     runs = [(reference, reference, None, history.get(reference, False))]
     if reset is not None:
@@ -406,7 +432,9 @@ def _runs_plan(engines: list[str], reference: str, models: dict, reset_check: bo
 def _history_note(label: str, engine: str, history: bool) -> str:
     """How the run ``label`` of ``engine`` starts its branches, and why (:data:`CONTACT_HISTORY`)."""
     if history:
-        return CONTACT_HISTORY["reference"] if engine == "reference" else f"carried ({engine})"
+        return CONTACT_HISTORY.get(engine, f"carried ({engine})")
+    if engine == "yade":
+        return YADE_TOTAL_SPRING
     if engine != "reference":
         return CONTACT_HISTORY.get(engine, f"reset-then-skip: {engine} cannot start from another code's springs")
     return "reset-then-skip: zero springs, the partner of the engines that cannot take the chain's springs"
@@ -431,14 +459,15 @@ def paired_branches(setup: DragSetup, cache_dir, workdir, engines: list[str], pl
     the per-branch traces, :func:`load_branch_traces`); written atomically to ``workdir/branches.json`` and
     ``workdir/traces.npz``.
     """
-    from adapters.scene import atomic_write_bytes
+    from adapters.files import atomic_write_bytes
 
     plan = plan.validate()
     if reference not in engines:
         engines = [reference, *engines]
     bed = prepare_bed(setup, cache_dir)
-    models = partner_models(drag_scene(bed, setup), engines, models)
-    runs_for, reset = _runs_plan(engines, reference, models, reset_check)
+    scene = drag_scene(bed, setup)
+    models = partner_models(scene, engines, models)
+    runs_for, reset = _runs_plan(engines, reference, models, reset_check, carried_engines(scene))
     dt_s = setup.sample_interval
     skip = dt_s * _whole_samples(plan.skip, dt_s, "branch skip") if reset is not None else 0.0
     window = dt_s * _whole_samples(plan.window, dt_s, "branch window")
@@ -550,8 +579,8 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     import shutil
 
     from adapters.identity import cache_key
-    from adapters.io import atomic_directory
-    from adapters.scene import atomic_write_bytes
+    from adapters.files import atomic_directory
+    from adapters.files import atomic_write_bytes
 
     from .sweep import _setup_dict, engine_options, make_engine
 

@@ -20,8 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from adapters.io import write_figure
-from adapters.scene import atomic_write_bytes
+from adapters.files import atomic_write_bytes, write_figure
 
 from .analysis import (FIT_RULE, LACK_OF_FIT_RULE, PAIR_RULE, LineFit, analyse, bed_sizes, coverage_tolerance,
                        origins, pair_verdict)
@@ -128,7 +127,7 @@ def by_mean_grain_weight(out: str | os.PathLike, row: dict) -> dict:
     again from its bed.json (validation.drag.store.bed_description, seal checked; validation/drag/bed.py
     ``recorded_grain_radii``).  A results store is self-contained: the job's ``bed_dir`` (a path of the
     machine that ran it) is never read there.  The row unchanged (and a warning) when neither is found."""
-    from adapters.io import DamagedArtefact
+    from adapters.files import DamagedArtefact
     from .bed import grain_radii, load_bed, recorded_grain_radii
     from .measure import renormalised
     from .store import bed_description
@@ -1244,9 +1243,12 @@ def branch_verdict_lines(studies: list[dict], out: str | os.PathLike | None = No
         if st.get("superseded"):               # branches.superseded: windows in the transient, or young springs
             lines.append(f"- **superseded** (not steady state): {st['superseded']}")
         elif st.get("history") is not None:
+            reset = [label for label, h in st["history"].items() if not h]
             lines.append(f"- branch points over {st['travel'][0]:.3g}–{st['travel'][1]:.3g} m of travel (transient "
-                         f"{st['transient']:.3g} s); reference-engine branches carry the chain's springs, the others "
-                         f"start from zero springs and skip their first {st['skip']:g} s")
+                         f"{st['transient']:.3g} s); "
+                         f"{', '.join(label for label, h in st['history'].items() if h)} carry the chain's springs"
+                         + (f"; {', '.join(reset)} start from zero springs and skip their first {st['skip']:g} s"
+                            if reset else ""))
         cpu = ", ".join(f"{e} {two_sig(t)} s" for e, t in st["cpu_time"].items())
         lines.append(f"- cost: {st['count']} branches {st['spacing']:g} s apart; engine time {cpu}; chain "
                      f"{two_sig(st['chain_wall_time'])} s; study {two_sig(st.get('wall_time'))} s")
@@ -1444,14 +1446,14 @@ def paper_lines() -> list[str]:
 
 
 def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
-    """The finite-size study from the table's own rows (validation.studies.cost.size_beds / size_rows: the
+    """The finite-size study from the table's own rows (validation.drag.finite_size.size_beds / size_rows: the
     same table ``dragbench cost --study drag-size`` builds from a fresh sweep): per bed of the study, smallest
     first, each run at θ = 15°, Fr = 0.5, 1, 2 with particles, steps, wall time, its interval and the largest
     bed's comparison; a bed without runs is "not run yet" (or refused by its preset).  The study's radius comes
     first; rows at other radii of that point set are listed apart, each against its own largest bed.  Returns
     (tidy frame for the CSV, Markdown lines)."""
-    from validation.studies.cost import (SIZE_BEDS, SIZE_FRICTION, SIZE_FROUDE, SIZE_RADIUS, size_beds,
-                                         size_point_refused, size_rows)
+    from .finite_size import (SIZE_BEDS, SIZE_FRICTION, SIZE_FROUDE, SIZE_RADIUS, size_beds, size_point_refused,
+                              size_rows)
 
     plain = df[~df["engine"].astype(str).str.contains(" [", regex=False)] if not df.empty else df
     rows = plain.to_dict("records")
@@ -1462,7 +1464,7 @@ def finite_size(df: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
              f"beds {', '.join(f'`{b}`' for b in SIZE_BEDS)} (smallest first), each against the largest bed measured "
              "(signed relative difference F/F_largest − 1 with its 95 % half-width, the two runs taken as independent; "
              "\"reference\" on the largest bed itself). Built from the stored runs by the same code as "
-             "`dragbench cost --study drag-size` (validation/studies/cost.py, size_rows); also in "
+             "`dragbench cost --study drag-size` (validation/drag/finite_size.py, size_rows); also in "
              "`finite_size.csv`. Wall time and steps are per run; a run's interval is its 95 % half-width."]
     for radius in [SIZE_RADIUS, *others]:
         engines = sorted({r["engine"] for r in rows if any(size_beds([r], radius=radius).values())}) or ["reference"]

@@ -5,7 +5,7 @@ so :func:`validation.drag.report.build_report` builds its report as it builds a 
 
     store.json                      {"format": STORE_FORMAT}
     jobs/<job key>/job.json         the job (engine, set-up, identity, bed key), the digests of its files and
-                                    its provenance; sealed for the key (adapters.io.seal)
+                                    its provenance; sealed for the key (adapters.files.seal)
     jobs/<job key>/measurement.json the sweep's measured row, byte for byte (sealed by the sweep)
     jobs/<job key>/result/timeseries.csv   the drag series: time, the intruder's x-force and contacts, the
                                     coordination (what the report's figures, paired intervals and spectra
@@ -30,7 +30,7 @@ bed a few MB once.  A stored bed with particles lets anyone rerun a stored job (
 :func:`stored_bed_dir`): a settle is chaotic, so a bed settled again elsewhere is another bed.
 :func:`add_jobs` copies the finished jobs of a sweep output after checking their seals and digests
 (:func:`validation.drag.sweep.load_row`), and their beds' particles from its bed cache (:func:`add_bed_particles`);
-each job directory, its bed description included, is written atomically (:func:`adapters.io.atomic_directory`),
+each job directory, its bed description included, is written atomically (:func:`adapters.files.atomic_directory`),
 and a job already in the store is left as it is except that every add ends with :func:`repair_store`, which
 gives a stored job that lacks a sound bed description one (an add killed by an older dragbench between a job
 and its bed, a store from before the job's copy).  The store is self-contained: its report (validation/drag/report.py, :func:`bed_description`)
@@ -54,8 +54,8 @@ import numpy as np
 import pandas as pd
 
 from adapters.identity import is_cache_key
-from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_bytes, atomic_write_json, check_seal,
-                         file_digest, npz_bytes, read_sealed_json, remove_stale, seal)
+from adapters.files import (DamagedArtefact, atomic_directory, atomic_write_bytes, atomic_write_json, check_seal,
+                            file_digest, npz_bytes, read_sealed_json, remove_stale, seal)
 
 from .sweep import finished_job_dirs, job_complete, load_row
 
@@ -63,7 +63,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["STORE_FORMAT", "MAX_SAMPLES", "StoreOutcome", "add_jobs", "reduced_series", "provenance",
            "store_rows", "check_store", "check_store_format", "size_of", "DEFAULT_STORE", "repair_store",
-           "bed_description", "refuse_store_as_out", "STORE_ENTRIES", "JOB_FILES", "BED_SCENE", "SCENE_FILES",
+           "bed_description", "STORE_ENTRIES", "JOB_FILES", "BED_SCENE", "SCENE_FILES",
            "stored_bed", "stored_bed_dir", "bed_kinds", "add_bed_particles", "rerun_job", "series_csv",
            "DEFAULT_RERUN_STEPS", "CSV_PRECISION"]
 
@@ -82,7 +82,7 @@ PROVENANCE_FIELDS = ("engine", "version", "source_fingerprint", "command", "fini
 #: the files of a stored branch study: the study, its per-branch traces (validation/drag/branches.py TRACES) and
 #: the campaign's note of where and how it was run (results/campaign/README.md)
 BRANCH_FILES = frozenset({"branches.json", "traces.npz", "provenance.json"})
-#: a stored bed's particle directory and its files (the bed cache's layout, adapters.io.save_scene)
+#: a stored bed's particle directory and its files (the bed cache's layout, adapters.formats.write_scene)
 BED_SCENE = "scene"
 SCENE_FILES = frozenset({"scene.json", "particles.npz"})
 #: the stored series' printed precision (:func:`series_csv`): a rerun is compared at this precision
@@ -154,7 +154,7 @@ def provenance(job: dict, metadata: dict, finished: float) -> dict:
 
 
 def _fill_job(src: Path, key: str, row: dict, job: dict, bed: bytes | None):
-    """``fill(tmp)`` for :func:`adapters.io.atomic_directory`: the stored job's files (module doc), its bed
+    """``fill(tmp)`` for :func:`adapters.files.atomic_directory`: the stored job's files (module doc), its bed
     description ``bed`` (bytes sealed for the job's bed key) among them when found."""
     metadata = json.loads((src / "result" / "metadata.json").read_text())
     ts = pd.read_csv(src / "result" / "timeseries.csv")
@@ -191,7 +191,7 @@ def _job_bed_key(job: dict, path: Path) -> str:
 
 def _bed_fault(path: Path, bed_key: str) -> str | None:
     """None when ``path`` is a plain file (no link, no FIFO) of at most MAX_BED_BYTES holding a JSON object
-    sealed for ``bed_key`` (adapters.io.check_seal); else what is wrong with it."""
+    sealed for ``bed_key`` (adapters.files.check_seal); else what is wrong with it."""
     try:
         if path.is_symlink():
             return "a link (a store holds plain files only)"
@@ -391,7 +391,7 @@ def add_bed_particles(store: str | os.PathLike, bed_key: str, candidates) -> boo
     for the key and whose bed.json seals the store's ``scene_hash``; return whether it was copied now.
 
     The scene's fields are copied byte for byte and its particle arrays written compressed (a few MB for a
-    paper-scale bed), into a temporary directory moved into place (:func:`adapters.io.atomic_directory`) and
+    paper-scale bed), into a temporary directory moved into place (:func:`adapters.files.atomic_directory`) and
     accepted only when the store's bed then loads.  A store bed already holding particles is left as it is."""
     from .bed import load_bed
 
@@ -511,15 +511,6 @@ def repair_store(store: str | os.PathLike, sources: dict[str, list[Path]] | None
     return repaired, bedless
 
 
-def refuse_store_as_out(out: str | os.PathLike, field: str = "out") -> None:
-    """ValueError (one line naming ``field``) when ``out`` holds ``store.json``: a sweep writes its cache, locks,
-    work directories and jobs without provenance into its output, which would pollute a results store (jobs
-    enter a store only through :func:`add_jobs`)."""
-    if (Path(out) / "store.json").exists():
-        raise ValueError(f"{field} = {str(out)!r}: is a results store (it holds store.json); give a sweep its own "
-                         "output directory and copy the finished jobs in with dragbench store add")
-
-
 def check_store_format(store: str | os.PathLike) -> None:
     """ValueError (one line) unless ``store/store.json`` says this is a results store of :data:`STORE_FORMAT`."""
     meta = Path(store) / "store.json"
@@ -543,7 +534,7 @@ def _init_store(store: Path) -> None:
 
 
 def _leftover(name: str) -> str | None:
-    """What a name left by an interrupted write is (adapters.io: ``.<name>.*.tmp``, ``*.damaged-*``), or None."""
+    """What a name left by an interrupted write is (adapters.files: ``.<name>.*.tmp``, ``*.damaged-*``), or None."""
     if name.startswith(".") and name.endswith(".tmp"):
         return "temporary file of an interrupted write (remove it)"
     if ".damaged-" in name:

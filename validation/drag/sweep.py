@@ -45,11 +45,12 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from adapters.identity import EngineIdentity, cache_key
 from adapters.scene import ContactModel
-from adapters.io import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
-                         is_disk_fault, owner_tag, quarantine, read_sealed_json, remove_stale, seal)
+from adapters.files import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
+                            is_disk_fault, owner_tag, quarantine, read_sealed_json, remove_stale, seal)
 
 from .adaptive import RunTarget, TargetInterval, stopped_on_target
 from .bed import drag_scene, prepare_bed
@@ -175,6 +176,11 @@ def _worker_init() -> None:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle; it then stops us
     die_with_parent()
+    _STOP_HANDLER["installed"] = True
+
+
+#: whether :func:`_worker_init` set this process's SIGTERM handler (a pool worker, a batch job's Dask worker)
+_STOP_HANDLER = {"installed": False}
 
 
 #: seconds a stopping sweep gives its pool workers, after their SIGTERM, to checkpoint and exit before SIGKILL
@@ -183,12 +189,15 @@ STOP_GRACE = 5.0
 
 def _in_worker(fn, *args):
     """``fn(*args)`` in a pool worker; the worker exits (status 128 + SIGTERM) once ``fn`` ends on a stop
-    request (:func:`_worker_init`) instead of taking the next queued call of a sweep that is stopping."""
+    request (:func:`_worker_init`) instead of taking the next queued call of a sweep that is stopping.  In a
+    process without that handler (an in-process Dask worker, a ``--scheduler`` worker) a plain call."""
     import signal
 
     from adapters.base import stop_live_engines
     from adapters.checkpoints import RunInterrupted, stop_requested
 
+    if not _STOP_HANDLER["installed"]:
+        return fn(*args)
     try:
         return fn(*args)
     except RunInterrupted:
@@ -217,7 +226,9 @@ class _Executor:
 
     def submit(self, fn, *args):
         if self.client is not None:
-            return self.client.submit(fn, *args, pure=False)
+            # a batch job's worker stopped by SIGTERM exits like a pool worker (validation/drag/cluster.py,
+            # dask_setup), so the scheduler hands its interrupted job to the next worker, which resumes it
+            return self.client.submit(_in_worker, fn, *args, pure=False)
         if self.pool is not None:
             return self.pool.submit(_in_worker, fn, *args)
         return _Lazy(fn, args)
@@ -335,23 +346,22 @@ def _run_all(executor: _Executor, fn, argsets, desc: str, on_each=None) -> list:
 def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path, *, mpi: int | None = None,
          workers: int = 0, scheduler: str | None = None, bed: str | os.PathLike | None = None,
          timeout: float | None = None, checkpoint_every: float | None = None,
-         bed_store: str | os.PathLike | None = None) -> list[Job]:
+         stored_bed: Callable[[DragSetup], Path] | None = None) -> list[Job]:
     """Settle the distinct beds (through the executor) and return the keyed jobs.
 
     ``bed``: a settled bed's directory to use for every set-up instead of the bed cache (e.g. a bed
     settled by an older kernel, kept as a named input); its bed-defining fields must match each set-up's.
-    ``bed_store``: a results store whose stored beds (with particles) the set-ups run on instead of settling
-    (validation.drag.store.stored_bed_dir: the bed of each set-up's bed-defining fields); ValueError naming
-    a set-up the store holds no such bed for, before anything runs.
+    ``stored_bed``: set-up → the directory of the stored bed it runs on instead of settling (``dragbench drag
+    --bed-from-store``: :func:`validation.drag.store.stored_bed_dir` of a results store, which raises
+    ValueError naming a set-up the store holds no such bed for, before anything runs).  It is handed in, not
+    looked up here: the store builds on the sweep's jobs, so the sweep does not import it.
     """
     from .bed import bed_cache_key, bed_is_current, load_bed
 
-    if bed is not None and bed_store is not None:
-        raise ValueError(f"bed = {str(bed)!r} and bed_from_store = {str(bed_store)!r}: give one of them")
-    if bed_store is not None:
-        from .store import stored_bed_dir
-
-        dirs = {id(s): stored_bed_dir(bed_store, s) for s in setups}
+    if bed is not None and stored_bed is not None:
+        raise ValueError(f"bed = {str(bed)!r} and a stored bed (bed_from_store): give one of them")
+    if stored_bed is not None:
+        dirs = {id(s): Path(stored_bed(s)) for s in setups}
         loaded = {d.name: load_bed(d, d.name) for d in set(dirs.values())}
         bed_dirs = {i: (d.name, str(d)) for i, d in dirs.items()}
     elif bed is not None:
@@ -507,7 +517,7 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
 
     Never raises for a failed run (it is recorded in ``out/failed/<key>.json``; a record the disk refuses is
     one warning, the row still says why the job failed); Ctrl-C and SIGTERM propagate (the job is recorded in
-    ``out/interrupted/<key>.json``), and so does a write the disk refuses (``adapters.io.is_disk_fault``),
+    ``out/interrupted/<key>.json``), and so does a write the disk refuses (``adapters.files.is_disk_fault``),
     which stops the sweep.  One process runs a given job at a time (a lock per key in ``out/locks``); a job another
     sweep finished meanwhile is loaded, not rerun; a damaged finished job is moved aside and rerun.  A run
     killed before it finished resumes from the checkpoints in ``out/checkpoints/<key>``, which are removed
@@ -800,12 +810,22 @@ def _setup_json(setup: DragSetup) -> str:
     return json.dumps(_setup_dict(setup), sort_keys=True, default=str)
 
 
+def refuse_store_as_out(out: str | os.PathLike, field: str = "out") -> None:
+    """ValueError (one line naming ``field``) when ``out`` holds ``store.json`` (the mark of a results store,
+    validation/drag/store.py): a sweep writes its cache, locks, work directories and jobs without provenance
+    into its output, which would pollute a results store (jobs enter a store only through
+    :func:`validation.drag.store.add_jobs`)."""
+    if (Path(out) / "store.json").exists():
+        raise ValueError(f"{field} = {str(out)!r}: is a results store (it holds store.json); give a sweep its own "
+                         "output directory and copy the finished jobs in with dragbench store add")
+
+
 def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLike, *, workers: int = 1,
               scheduler: str | None = None, mpi: int | None = None,
               cache_dir: str | os.PathLike | None = None, bed: str | os.PathLike | None = None,
               timeout: float | None = None, on_result=None, like_for_like: bool = True,
               checkpoint_every: float | None = None, stored: str | os.PathLike | None = None,
-              bed_store: str | os.PathLike | None = None) -> SweepOutcome:
+              stored_bed: Callable[[DragSetup], Path] | None = None) -> SweepOutcome:
     """Run every (set-up, engine) job not finished yet; return rows, failures and what ran.
 
     With ``like_for_like`` (default) a second pass runs the :func:`like_for_like_jobs` of the first.
@@ -819,15 +839,13 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
     ``stored``: a results store (or another sweep's output) whose finished jobs measured what a job would
     (:func:`measured_point`: same engine, drag Scene bit for bit, set-up and options — any kernel version) are
     copied into ``out`` and stand for it instead of running it again: a campaign resumes on a new machine
-    from its store, once its beds are settled again.  ``bed_store``: run on that store's beds instead of
+    from its store, once its beds are settled again.  ``stored_bed``: run on a store's beds instead of
     settling (see :func:`plan`): new engines or points on a stored bed, bit for bit the bed its jobs used.
 
     Ctrl-C (KeyboardInterrupt) or SIGTERM stops the sweep at once: queued jobs are cancelled, running
     engines and worker processes are stopped, and KeyboardInterrupt propagates; finished jobs stay cached
     and a rerun goes on from there.
     """
-    from .store import refuse_store_as_out
-
     out = Path(out)
     refuse_store_as_out(out)          # a results store takes jobs only through dragbench store add
     cache_dir = Path(cache_dir) if cache_dir else out / "cache"
@@ -840,7 +858,7 @@ def run_sweep(setups: list[DragSetup], engines: list[str], out: str | os.PathLik
         raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a finite number of seconds >= 0 "
                          "(0: no checkpoints), or None")
     jobs = plan(setups, engines, out, cache_dir, mpi=mpi, workers=workers, scheduler=scheduler, bed=bed,
-                timeout=timeout, checkpoint_every=checkpoint_every, bed_store=bed_store)
+                timeout=timeout, checkpoint_every=checkpoint_every, stored_bed=stored_bed)
     done: dict[str, dict] = {}
     where: dict[str, Path] = {}          # jobs taken from the store: their directories
     index = stored_points(stored) if stored is not None else {}

@@ -10,7 +10,7 @@ import json
 import logging
 from pathlib import Path
 
-from adapters.io import DamagedArtefact, atomic_write_json, quarantine, read_sealed_json, seal
+from adapters.files import DamagedArtefact, atomic_write_json, quarantine, read_sealed_json, seal
 
 log = logging.getLogger(__name__)
 

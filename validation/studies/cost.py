@@ -28,7 +28,9 @@ Studies (``run_study(name, ...)``):
 ``size``
     The interval on mean drag (95 % half-width / mean, block averaging) against the simulated averaging
     window and the wall time it costs — windows cut from one long ``ci-tiny`` run — for two bed sizes
-    (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).
+    (box 0.4 m and 0.6 m; ``--quick``: 0.4 m only).  Priced in mean drag, **unpaired**
+    (:func:`unpaired_size_rows`): each shorter window of the largest box against its longest, and the smaller
+    box against the largest at that window, with the same cost columns.
 ``drag-size``
     What bed size costs: mean drag, κ and the slope of F̄ against Fr at θ = 15°, R = 0.1 m, Fr = 0.5, 1 and 2
     on the ``paper-small`` (0.6 × 0.6 m), ``paper-half`` (1 × 1 m) and ``paper`` (2 × 2 m) beds, which differ
@@ -41,13 +43,21 @@ Studies (``run_study(name, ...)``):
     The runs are ordinary drag-sweep jobs (validation/drag/sweep.py) under ``<out>/drag-size/<preset>`` with
     the bed cache ``<out>/cache``: a ``dragbench drag`` sweep with that --out and --cache is reused, and its
     jobs can go into the results store (``dragbench store add``), whose report builds the same table from
-    the stored rows (:func:`size_beds`, :func:`size_rows`).
+    the stored rows (validation/drag/finite_size.py: :func:`size_beds`, :func:`size_rows`).
 ``effects``
     Reference engine only, the same settled ``ci-tiny`` bed and intruder: wall time per step with friction
     history, normal damping, rotation each switched off, and the neighbour-list skin from 0.05 to 0.8 r̄;
     the change in mean drag against the full-physics run is the "error" of dropping the effect.  Then, by
     paired branches, the drag-level price of dropping friction (with its spring history) or damping, of the
     skin at 0.1 and 0.4 r̄ and of 2 threads (both round-off only), and a planted control (friction +1°).
+``engines``
+    The cost of the same answer in each engine, by paired branches on the preset's bed: every chosen engine
+    against the reference engine running the model it realizes (both reset-then-skip), in one round robin
+    (validation/studies/drag_cost.py, ``engine_settings``); an engine not installed is a row "not
+    available: <reason>".
+``mpi``
+    Each chosen engine that takes MPI ranks (LIGGGHTS, LAMMPS) at 1 and 2 ranks, paired (round-off only:
+    the ratio); the machine's load in the notes.
 
 Drag rows of the paired and unpaired knobs carry :data:`validation.studies.drag_cost.PRICE_COLUMNS`: the
 signed relative difference with its 95 % half-width, the verdict, ``paired``, the cost in wall and CPU seconds
@@ -79,9 +89,9 @@ from .cache import MeasurementCache
 log = logging.getLogger(__name__)
 
 __all__ = ["COLUMNS", "STUDIES", "TARGETS", "EFFECT_VARIANTS", "run_study", "collision_errors",
-           "drag_measurement", "windowed_intervals", "effect_timings", "cheapest", "SIZE_BEDS", "SIZE_RADIUS",
-           "SIZE_FROUDE", "SIZE_FRICTION", "size_beds", "size_rows", "size_point_refused", "DRAG_PRESETS",
-           "DRAG_DT_FRACTIONS", "stable_fraction", "drag_dt_rows"]
+           "drag_measurement", "windowed_intervals", "effect_timings", "cheapest", "DRAG_PRESETS",
+           "DRAG_DT_FRACTIONS", "stable_fraction", "drag_dt_rows", "JOINT_STUDIES", "MPI_RANKS", "window_measurements",
+           "unpaired_size_rows"]
 
 COLUMNS = ["study", "engine", "knob", "setting", "knob_value", "quantity", "value", "error", "reference",
            "wall_time", "steps", "particles", "pairs", "notes", "difference", "difference_ci", "verdict", "paired",
@@ -94,10 +104,18 @@ TARGETS = {"peak_force": 1e-2, "max_overlap": 1e-2, "contact_time": 1e-2, "resti
            "restitution_damped": 1e-3, "mean_drag": 2e-2, "drag_interval": 2e-2, "kappa": 2e-2, "fit_slope": 5e-2}
 
 PAPER = dict(**PAPER_TABLE1.elastic(), radius=PAPER_TABLE1.grain_radius, speed=0.5)
-STUDIES = ("dt", "precision", "stiffness", "size", "drag-size", "effects")
+STUDIES = ("dt", "precision", "stiffness", "size", "drag-size", "effects", "engines", "mpi")
+#: studies that price every engine in one run of paired branches (round robin): run_study calls their runner once
+JOINT_STUDIES = ("engines", "mpi")
 DRAG_SOFTENING = (1, 10, 30)
-PRECISIONS = {"reference": ("float64", "float32"), "yade": ("double", "longdouble", "float128", "mpfr150"),
-              "liggghts": ("double",)}
+
+
+def precisions_of(engine: str) -> tuple[str, ...]:
+    """The precision builds engine ``engine`` states (``adapters.base.EngineConventions.precisions``)."""
+    from adapters.base import engine_conventions
+    from adapters.factory import engine_class
+
+    return engine_conventions(engine_class(engine)).precisions
 
 
 def _engine(name: str, precision: str | None = None, **options):
@@ -248,11 +266,13 @@ def _branch_plan(setup):
     return PRESET_BRANCHES.get(setup.name, BranchPlan())
 
 
-def _priced(study: str, setup, bed_dir: Path, work: Path, cache, settings, options=None, notes: str = ""):
-    """The paired rows of ``settings`` (the first the reference) on the preset's bed (drag_cost.price_settings)."""
+def _priced(study: str, setup, bed_dir: Path, work: Path, cache, settings, options=None, notes: str = "",
+            tag: str = ""):
+    """The paired rows of ``settings`` (the first the reference) on the preset's bed (drag_cost.price_settings);
+    ``tag`` names the work directory of one of a study's several price lists."""
     from .drag_cost import price_settings, priced_rows
 
-    priced = price_settings(setup, bed_dir, work / f"priced-{study}", settings, _branch_plan(setup), cache,
+    priced = price_settings(setup, bed_dir, work / f"priced-{study}{tag}", settings, _branch_plan(setup), cache,
                             timeout=(options or {}).get("timeout"))
     return priced_rows(study, priced, setup, notes)
 
@@ -275,7 +295,7 @@ def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> list
     simulated second from the run's own wall and CPU time."""
     from validation.drag.analysis import pair_verdict
 
-    from .drag_cost import unpaired_difference
+    from .drag_cost import unpaired_difference, unpaired_verdict
 
     sim = meas.get("simulated_time") or math.nan
     cost = dict(wall_per_sim_s=meas["wall_time"] / sim, cpu_per_sim_s=(meas.get("cpu_time") or math.nan) / sim,
@@ -291,7 +311,8 @@ def _drag_rows(study, engine, knob, setting, value, meas, ref, notes="") -> list
         rel_ci = f"; reference 95 % interval ±{ref[ci_key] / ref[q]:.2%}" if ci_key and ref[q] else ""
         rows.append(dict(study=study, engine=engine, knob=knob, setting=setting, knob_value=value, quantity=q,
                          value=meas[q], error=abs(d), difference=d, difference_ci=dci, paired=False, branches=0,
-                         verdict=pair_verdict(1.0 + d, dci, math.inf) if math.isfinite(dci) else "unpaired, no interval",
+                         verdict=unpaired_verdict(meas[q], meas.get(ci_key, math.nan) if ci_key else math.nan,
+                                                  ref[q], ref.get(ci_key, math.nan) if ci_key else math.nan),
                          reference=f"{ref['label']} (unpaired relative difference{rel_ci})",
                          wall_time=meas["wall_time"], steps=meas["steps"], particles=meas["particles"],
                          pairs=meas.get("pairs"), **cost,
@@ -361,7 +382,7 @@ def drag_dt_rows(cache, work, bed_dir, quick: bool, options=None, preset: str = 
 def study_precision(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
     for engine in engines:
-        precisions = PRECISIONS.get(engine, ())
+        precisions = precisions_of(engine)
         if len(precisions) < 2:
             log.info("precision: %s has one precision build (%s); skipped", engine, ", ".join(precisions))
             continue
@@ -389,8 +410,7 @@ def study_precision(engines, cache, work, bed_dir, quick: bool, options=None, pr
 
 
 def _available_precisions(engine: str) -> tuple[str, ...]:
-    if engine == "reference":
-        return PRECISIONS["reference"]
+    """The precision builds the engine finds installed (EngineInfo.precisions)."""
     from adapters import get_engine
     return get_engine(engine).info().precisions or ("double",)
 
@@ -450,10 +470,12 @@ def windowed_intervals(time: np.ndarray, drag: np.ndarray, t_start: float, windo
 
 def study_size(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
-    boxes = (0.4,) if quick else (0.4, 0.6)
-    total = 0.22 if quick else 0.52
+    # run length per box: the 0.6 m box's reference-engine run blows up at t = 0.27 s (EngineDiverged: an
+    # overlap of 0.505 r; ci-tiny, measured), so it runs to 0.26 s, and the bed knob compares at T = 0.2 s
+    totals = {0.4: 0.22} if quick else {0.4: 0.52, 0.6: 0.26}
     for engine in engines:
-        for box in boxes:
+        cuts = {}
+        for box, total in totals.items():
             setup = _drag_setup(quick, total_time=total, box_x=box, box_y=box)     # ci-tiny boxes (module doc)
             meas = _drag(cache, work, bed_dir, setup, engine, options=options)
             t = np.asarray(meas["time_series"])
@@ -472,6 +494,53 @@ def study_size(engines, cache, work, bed_dir, quick: bool, options=None, preset:
                                  notes=f"box {box:g} m; {iv['samples']} samples; blocking "
                                        f"{'converged' if iv['converged'] else 'not converged (interval a lower bound)'}; "
                                        "wall time pro rata of one long run"))
+            cuts[box] = window_measurements(meas, setup, windows)
+        rows += unpaired_size_rows(engine, cuts)
+    return rows
+
+
+def window_measurements(meas: dict, setup, windows) -> dict[float, dict]:
+    """{T: the measurement of mean drag over the averaging window T} cut from one run ``meas`` (``_drag``):
+    mean and 95 % half-width by block averaging (:func:`windowed_intervals`), and the wall and CPU time of a
+    run to the end of that window, pro rata of the run's (a run is deterministic: a shorter run is the long
+    one's beginning, bit for bit)."""
+    per_step = meas["wall_time"] / meas["steps"]
+    cpu_per_step = (meas.get("cpu_time") or math.nan) / meas["steps"]
+    out = {}
+    for iv in windowed_intervals(np.asarray(meas["time_series"]), np.asarray(meas["drag_series"]), setup.settle_time,
+                                 windows):
+        steps = int(round((setup.settle_time + iv["window"]) / setup.dt))
+        out[iv["window"]] = {"mean_drag": iv["mean"], "ci95": iv["ci95"], "wall_time": per_step * steps,
+                             "cpu_time": cpu_per_step * steps, "steps": steps, "particles": meas["particles"],
+                             "pairs": meas.get("pairs"), "simulated_time": steps * setup.dt,
+                             "converged": iv["converged"]}
+    return out
+
+
+def unpaired_size_rows(engine: str, cuts: dict[float, dict[float, dict]]) -> list[dict]:
+    """The unpaired price rows of the averaging window and the bed size (``cuts``: {box: {T: measurement}},
+    :func:`window_measurements`) against one reference, the largest box at its longest window: each shorter
+    window of that box, and each smaller box at the same window, by :func:`_drag_rows` (the first-order
+    interval of two independent means, labelled unpaired).  A window's cost is its run's CPU and wall time
+    per simulated second *of the reference's run*, so that the price list ranks what the shorter run saves.
+    The window rows are cut from one run, so their two means overlap: the interval of two independent means
+    is an upper bound there (nested means of a stationary series: Var(a − b) = Var(a) − Var(b) to first order)."""
+    if not cuts or not cuts[max(cuts)]:
+        return []
+    big = max(cuts)
+    t_ref = max(cuts[big])
+    ref = {**cuts[big][t_ref], "label": f"{engine} box {big:g} m, T = {t_ref:g} s"}
+    rows = [_reference_row("size", engine, "window", f"box {big:g} m, T = {t_ref:g} s", t_ref, ref)]
+    for t, m in sorted(cuts[big].items()):
+        if t != t_ref:
+            rows += _drag_rows("size", engine, "window", f"box {big:g} m, T = {t:g} s", t,
+                               {**m, "simulated_time": ref["simulated_time"]}, ref,
+                               notes=f"window cut from the reference's run; cost per simulated second of the "
+                                     f"reference's {ref['simulated_time']:g} s run")
+    for box in sorted(b for b in cuts if b != big):
+        if t_ref in cuts[box]:
+            rows += _drag_rows("size", engine, "box", f"box {box:g} m, T = {t_ref:g} s", box, cuts[box][t_ref], ref,
+                               notes=f"its own settled bed ({box:g} m box)")
     return rows
 
 
@@ -560,177 +629,99 @@ def study_effects(engines, cache, work, bed_dir, quick: bool, options=None, pres
     return rows
 
 
-def _size_beds() -> dict:
-    from validation.drag.presets import PRESETS
+def study_engines(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
+    """The ``engines`` study: the cost of the same answer in each engine, by paired branches on one chain
+    (drag_cost.engine_settings: each engine against the reference engine running the model it realizes,
+    reset-then-skip), every engine of ``engines`` in one round robin; an engine not installed is a row
+    "not available: <reason>".  ``options["mpi_ranks"]``: ranks for the engines that take them."""
+    from validation.drag.bed import drag_scene
 
-    return {name: PRESETS[name] for name in ("paper-mini", "paper-small", "paper-half", "paper")}
+    from .drag_cost import engine_settings
 
-
-#: the drag-size study's beds (smallest first), point and friction angle
-SIZE_BEDS = _size_beds()
-SIZE_FROUDE = (0.5, 1.0, 2.0)
-SIZE_RADIUS = 0.1
-SIZE_FRICTION = 15.0
-
-
-def size_point_refused(name: str, radius: float | None = None) -> str | None:
-    """Why the bed ``name`` cannot run the drag-size point (its preset's one-line refusal), None when it can."""
-    from validation.drag.presets import speed_for_froude
-
-    base = SIZE_BEDS[name]
-    r = SIZE_RADIUS if radius is None else radius
-    try:
-        base.with_(intruder_radius=r, speed=speed_for_froude(SIZE_FROUDE[0], r, base.gravity),
-                   friction_angle=SIZE_FRICTION).validate()
-    except ValueError as exc:
-        return str(exc)
-    return None
+    if not [e for e in engines if e != "reference"]:
+        raise ValueError(f"engines = {','.join(engines)}: the engines study needs an engine beside the reference "
+                         "(e.g. --engines reference,liggghts)")
+    setup = _drag_setup(True, preset)
+    scene = drag_scene(_bed(setup, bed_dir), setup)
+    return _priced("engines", setup, bed_dir, work, cache,
+                   engine_settings(scene, engines, mpi=(options or {}).get("mpi_ranks")), options)
 
 
-def size_beds(rows, radius: float | None = None, names=None) -> dict[str, list[dict]]:
-    """The drag-size point set among finished sweep rows (a fresh sweep's or the results store's): per bed of
-    :data:`SIZE_BEDS` (smallest first; ``names``: those beds only), its rows at θ = SIZE_FRICTION, R = ``radius``
-    (default SIZE_RADIUS) and Fr in SIZE_FROUDE, each with ``box_area`` (its own box when the row carries
-    ``box_x``/``box_y``, else its preset's) — the input of :func:`size_rows`.  A bed with none maps to []."""
-    r0 = SIZE_RADIUS if radius is None else radius
-    out = {name: [] for name in (SIZE_BEDS if names is None else names)}
-    for r in rows:
-        name = r.get("preset")
-        if name not in out or not math.isclose(float(r["radius"]), r0, rel_tol=1e-9) \
-                or not math.isclose(float(r["friction_angle"]), SIZE_FRICTION, abs_tol=1e-9) \
-                or not any(math.isclose(float(r["froude"]), fr, rel_tol=1e-6) for fr in SIZE_FROUDE):
+#: MPI ranks of the ``mpi`` study (the first the reference)
+MPI_RANKS = (1, 2)
+
+
+def study_mpi(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny",
+              ranks=MPI_RANKS) -> list[dict]:
+    """The ``mpi`` study: each engine of ``engines`` that takes MPI ranks at each of ``ranks``, paired against
+    its first (drag_cost.mpi_settings, round-off only: the ratio), one chain per engine; an engine not
+    installed is a row "not available: <reason>"; the machine's load is in each row's notes (two ranks on
+    a loaded two-core machine wait for each other)."""
+    from adapters.factory import accepted_options
+
+    from .drag_cost import mpi_settings
+
+    takes = [e for e in engines if "mpi_ranks" in accepted_options(e)]
+    if not takes:
+        raise ValueError(f"engines = {','.join(engines)}: the mpi study needs an engine that takes MPI ranks "
+                         "(liggghts, lammps)")
+    setup = _drag_setup(True, preset)
+    rows = []
+    for engine in engines:
+        if "mpi_ranks" not in accepted_options(engine):
+            log.info("mpi: %s takes no MPI ranks; skipped", engine)
             continue
-        box = (r.get("box_x"), r.get("box_y"))
-        area = (float(box[0]) * float(box[1]) if all(b is not None and b == b for b in box)
-                else SIZE_BEDS[name].box_x * SIZE_BEDS[name].box_y)
-        out[name].append({**r, "box_area": area})
-    return out
-
-
-def fit_slope(froude, force) -> float:
-    """Least-squares slope b of F̄ = a + b Fr over the points given (the paper's linear law above Fr = 1, Fig. 4);
-    nan with fewer than two distinct Fr."""
-    fr, f = np.asarray(froude, float), np.asarray(force, float)
-    if len(np.unique(fr)) < 2:
-        return math.nan
-    return float(np.polyfit(fr, f, 1)[0])
-
-
-def size_rows(engine: str, beds: dict[str, list[dict]]) -> list[dict]:
-    """The drag-size table of one engine from its finished sweep rows per bed (name → rows, smallest bed first).
-
-    Per bed and Fr: mean drag F [N] and κ, each with its relative difference from the largest bed measured at
-    that Fr (nan where only one bed was measured: nothing to compare) — ``error`` its magnitude, as every cost
-    study's, ``difference`` signed (F/F_largest − 1) with ``difference_ci`` its 95 % half-width for the drag,
-    ``is_reference`` on the largest bed's own rows; per bed: the fit slope dF̄/dFr over its
-    points that the largest bed also ran (``fit_points``), against the largest bed's over the same points, and the
-    bed's total wall time.  Wall time and steps are per run.
-    """
-    measured = [b for b, rows in beds.items() if rows]
-    if not measured:
-        return []
-    ref_bed = measured[-1]
-    ref = {round(r["froude"], 6): r for r in beds[ref_bed]}
-    alone = len(measured) == 1
-    out = []
-
-    def rel(value, reference):
-        return abs(value / reference - 1) if not alone and reference else math.nan
-
-    def signed(value, ci, reference, reference_ci):
-        """(a/b − 1, its 95 % half-width) of two independent runs (different beds are independent
-        realizations): δ(a/b) ≈ √((δa/b)² + (a δb/b²)²), first order; nan where nothing is compared."""
-        if alone or not reference:
-            return math.nan, math.nan
-        spread = math.hypot(ci / reference, value * reference_ci / reference ** 2) \
-            if math.isfinite(ci) and math.isfinite(reference_ci) else math.nan
-        return value / reference - 1, spread
-
-    for bed in measured:
-        rows = sorted(beds[bed], key=lambda r: r["froude"])
-        for r in rows:
-            base = ref.get(round(r["froude"], 6))
-            area = r["box_area"]
-            common = dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, Fr = {r['froude']:.3g}",
-                          knob_value=area, wall_time=r["wall_time"], steps=r["steps"],
-                          particles=r["particle_count"], pairs=r.get("pairs"),
-                          # beside COLUMNS, for a report's table (run_study keeps COLUMNS only)
-                          bed=bed, froude=r["froude"], source_fingerprint=r.get("source_fingerprint", ""),
-                          converged=bool(r.get("converged", True)))
-            note = (f"{bed} ({area:g} m² box, {r['particle_count']} particles); Fr = {r['froude']:.3g}, "
-                    f"v = {r['speed']:.4g} m/s; this run ±{r['mean_force_ci'] / r['mean_force']:.2%}, "
-                    f"{'converged' if r.get('converged', True) else 'unconverged'}")
-            label = f"{ref_bed} at the same Fr (largest bed measured)"
-            for quantity, value in (("mean_drag", r["mean_force"]), ("kappa", r["kappa"])):
-                rb = base[{"mean_drag": "mean_force", "kappa": "kappa"}[quantity]] if base else math.nan
-                rci = (base["mean_force_ci"] / base["mean_force"]) if base and quantity == "mean_drag" else math.nan
-                ci = r["mean_force_ci"] if quantity == "mean_drag" else math.nan
-                diff, diff_ci = signed(value, ci, rb, base["mean_force_ci"] if quantity == "mean_drag" else math.nan) \
-                    if base else (math.nan, math.nan)
-                out.append(dict(common, quantity=quantity, value=value, error=rel(value, rb) if base else math.nan,
-                                interval=ci, difference=diff, difference_ci=diff_ci, is_reference=bed == ref_bed,
-                                reference=f"{label} (relative difference; reference 95 % interval ±{rci:.2%})"
-                                if quantity == "mean_drag" else f"{label} (relative difference)", notes=note))
-        # both slopes over the Fr values both beds ran: a slope over other points is another quantity
-        shared = {round(r["froude"], 6) for r in rows} & set(ref)
-        mine = [r for r in rows if round(r["froude"], 6) in shared] if not alone else rows
-        theirs = [ref[f] for f in sorted(shared)]
-        slope = fit_slope([r["froude"] for r in mine], [r["normalised_force"] for r in mine])
-        ref_slope = fit_slope([r["froude"] for r in theirs], [r["normalised_force"] for r in theirs])
-        points = ", ".join(f"{r['froude']:.3g}" for r in mine)
-        out.append(dict(study="drag-size", engine=engine, knob="bed", setting=f"{bed}, fit over Fr",
-                        knob_value=rows[0]["box_area"], quantity="fit_slope", value=slope, fit_points=points,
-                        error=rel(slope, ref_slope), difference=signed(slope, math.nan, ref_slope, math.nan)[0]
-                        if math.isfinite(slope) and math.isfinite(ref_slope) else math.nan, difference_ci=math.nan,
-                        is_reference=bed == ref_bed, reference=f"{ref_bed} slope dF̄/dFr (relative difference)",
-                        wall_time=float(sum(r["wall_time"] for r in rows)), steps=int(sum(r["steps"] for r in rows)),
-                        particles=rows[0]["particle_count"], pairs=None, bed=bed, froude=math.nan, interval=math.nan,
-                        source_fingerprint=", ".join(sorted({str(r.get("source_fingerprint", "")) for r in rows})),
-                        converged=all(bool(r.get("converged", True)) for r in rows),
-                        notes=f"F̄ = a + b Fr least squares over Fr = {points}; "
-                              "wall time: all the bed's runs"))
-    return out
+        settings = mpi_settings(engine, ranks)
+        if settings[0].unavailable:
+            rows += [dict(study="mpi", engine=engine, knob=s.knob, setting=s.label, knob_value=s.value,
+                          quantity="mean_drag", verdict=s.unavailable, paired=True, branches=0,
+                          notes=s.notes) for s in settings]
+            continue
+        rows += _priced("mpi", setup, bed_dir, work, cache, settings, options, tag=f"-{engine}")
+    return rows
 
 
 def study_drag_size(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
-    """The ``drag-size`` study (module doc): one drag sweep per bed, then :func:`size_rows` (its beds are its
-    own: ``preset`` is not used)."""
+    """The ``drag-size`` study (module doc): one drag sweep per bed, then
+    :func:`validation.drag.finite_size.size_rows` (its beds are its own: ``preset`` is not used)."""
     from adapters.errors import EngineError
+    from validation.drag import finite_size as fs
     from validation.drag.presets import speed_for_froude
     from validation.drag.sweep import grid, run_sweep
 
     names = []
-    for name in SIZE_BEDS:
-        why = size_point_refused(name)
+    for name in fs.SIZE_BEDS:
+        why = fs.size_point_refused(name)
         if why:
-            log.warning("drag-size: %s cannot run R = %g m, θ = %g°: %s; skipped", name, SIZE_RADIUS, SIZE_FRICTION, why)
+            log.warning("drag-size: %s cannot run R = %g m, θ = %g°: %s; skipped", name, fs.SIZE_RADIUS,
+                        fs.SIZE_FRICTION, why)
         else:
             names.append(name)
     if not names:
-        raise ValueError(f"drag-size: no bed of {', '.join(SIZE_BEDS)} holds R = {SIZE_RADIUS:g} m "
+        raise ValueError(f"drag-size: no bed of {', '.join(fs.SIZE_BEDS)} holds R = {fs.SIZE_RADIUS:g} m "
                          "(each preset refuses it; see the warnings)")
     names = names[:1] if quick else names
     rows = []
     for engine in engines:
         found = []
         for name in names:
-            base = SIZE_BEDS[name]
-            speeds = [speed_for_froude(fr, SIZE_RADIUS, base.gravity) for fr in SIZE_FROUDE]
-            setups = grid(base, [SIZE_RADIUS], speeds, [SIZE_FRICTION])
+            base = fs.SIZE_BEDS[name]
+            speeds = [speed_for_froude(fr, fs.SIZE_RADIUS, base.gravity) for fr in fs.SIZE_FROUDE]
+            setups = grid(base, [fs.SIZE_RADIUS], speeds, [fs.SIZE_FRICTION])
             res = run_sweep(setups, [engine], Path(bed_dir).parent / "drag-size" / name, workers=0,
                             cache_dir=bed_dir, like_for_like=False, timeout=(options or {}).get("timeout"))
             for f in res.failed:
                 log.warning("drag-size: %s on %s, v = %g failed: %s", engine, name, f["speed"], f["error"].splitlines()[0])
             found += res.rows
-        beds = size_beds(found, names=names)
+        beds = fs.size_beds(found, names=names)
         if not any(beds.values()):
             raise EngineError(f"{engine}: every drag-size run failed")
-        rows += size_rows(engine, beds)
+        rows += fs.size_rows(engine, beds)
     return rows
 
 
 _RUNNERS = {"dt": study_dt, "precision": study_precision, "stiffness": study_stiffness, "size": study_size,
-            "drag-size": study_drag_size, "effects": study_effects}
+            "drag-size": study_drag_size, "effects": study_effects, "engines": study_engines, "mpi": study_mpi}
 
 
 def run_study(name: str, engines, out: str | Path, quick: bool = False, on_record=None,
@@ -755,10 +746,13 @@ def run_study(name: str, engines, out: str | Path, quick: bool = False, on_recor
     cache = MeasurementCache(out / "cache" / "measurements")
     work = out / "work"
     rows, failures = [], []
-    for engine in engines:
+    # a joint study prices every engine in one round robin (an engine that fails there is a row of its own)
+    groups = [list(engines)] if name in JOINT_STUDIES else [[e] for e in engines]
+    for group in groups:
+        engine = ",".join(group)
         try:
-            options = {k: v for k, v in (engine_options or {}).items() if k in accepted_options(engine)}
-            part = pd.DataFrame(_RUNNERS[name]([engine], cache, work, out / "cache", quick, options, preset=preset),
+            options = {k: v for k, v in (engine_options or {}).items() if any(k in accepted_options(e) for e in group)}
+            part = pd.DataFrame(_RUNNERS[name](group, cache, work, out / "cache", quick, options, preset=preset),
                                 columns=COLUMNS)
         except (EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption) as exc:
             first = str(exc).splitlines()[0]

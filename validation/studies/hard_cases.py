@@ -59,7 +59,7 @@ log = logging.getLogger(__name__)
 __all__ = ["HardCase", "hcp_packing", "collision_case", "stiff", "high_speed",
            "low_restitution", "mu_one_sliding", "mu_one_energy", "polydisperse", "resting_packing",
            "fast_intruder", "grazing", "periodic_contact", "zero_overlap", "packing_at", "rejected_inputs",
-           "HARD_CASES", "run_hard_case", "finite_failures", "finite_checks", "kinetic_energy", "packing_scene",
+           "HARD_CASES", "run_hard_case", "case_checks", "finite_failures", "finite_checks", "kinetic_energy", "packing_scene",
            "packing_energy_scale", "GRAIN_RADIUS"]
 
 GRAIN_RADIUS = PAPER.grain_radius  #: the paper's bed grains (validation/data/paper_table1.yaml)
@@ -558,3 +558,20 @@ def run_hard_case(case: HardCase, engine, workdir: str | Path,
     for c in case.check(result):
         emit(dataclasses.replace(c, engine=engine.name, case=c.case or case.name), checks, on_record)
     return result, checks
+
+
+def case_checks(name: str, engine, case_name: str, out: str | Path, on_record: RecordSink | None = None) -> list[Check]:
+    """The checks of the hard case ``case_name`` on the engine ``name`` (run in ``out/runs/<name>/<case>``),
+    also handed to ``on_record`` as they are made: a scene the engine refuses before running is one
+    not-realizable record, a run that crashes or times out one failed ``run`` check (``dragbench hard-cases``,
+    ``dragbench certify``)."""
+    from adapters.errors import EngineError, EngineUnavailable, SceneNotSupported, UnrealizableOption
+
+    case = HARD_CASES[case_name]()
+    try:
+        return run_hard_case(case, engine, Path(out) / "runs" / name / case_name, on_record)[1]
+    except (SceneNotSupported, UnrealizableOption) as exc:
+        record = Check.not_realizable(name, case_name, "", str(exc).splitlines()[0])
+    except (EngineError, EngineUnavailable) as exc:
+        record = Check.engine_failed(name, case_name, exc)
+    return [emit(record, [], on_record)]

@@ -11,8 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from adapters.io import write_figure
-from adapters.scene import atomic_write_bytes
+from adapters.files import atomic_write_bytes, write_figure
 
 from .cost import TARGETS, cheapest
 

@@ -13,6 +13,10 @@ realizable", never failed:
 - more than :attr:`NumpyHertzEngine.MAX_PARTICLES` particles: it tries every pair at every step —
   SceneNotSupported.
 
+It also states its conventions (:attr:`NumpyHertzEngine.conventions`, an
+:class:`adapters.base.EngineConventions`): no tangential spring family and no Coulomb cap, so dragbench's
+frictional checks list it not realizable without running it, and no default is assumed for it.
+
 Everything else a frictionless scene holds it realizes: Hertz normal force with Tsuji damping
 (:mod:`numpy_hertz_engine.physics`), gravity, planes, periodic axes (minimum image), frozen and
 kinematic bodies, and spins (constant: no contact exerts a torque).
@@ -26,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from adapters.base import Engine, EngineInfo
+from adapters.base import Engine, EngineConventions, EngineInfo
 from adapters.errors import EngineDiverged, EngineTimeout, SceneNotSupported
 from adapters.policy import OptionCapability, resolve
 from adapters.result import Result, body_columns
@@ -163,6 +167,11 @@ class NumpyHertzEngine(Engine):
     #: every pair is tried at every step: beyond this many bodies a run would take hours
     MAX_PARTICLES = 400
     PRECISIONS = ("float64",)
+    #: what dragbench's checks read (adapters.base.EngineConventions): no tangential spring and so no Coulomb
+    #: cap — every frictional check is not realizable without a run; the arm and twist are moot, stated so
+    #: that no default is assumed
+    conventions = EngineConventions(tangential_springs=(), coulomb_caps=(), twist=(False,), velocity_arm="deformed",
+                                    precisions=PRECISIONS)
     #: the contact-model options it realizes (adapters.policy); the tangential ones are moot, friction is refused
     CAPABILITIES = {"damping_end": OptionCapability(("free",), Effect.NORMAL_DAMPING,
                                                     "its damping force acts until the overlap ends, attractive or not")}

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from adapters import get_engine
+from adapters.factory import engine_class
 from adapters.errors import EngineError, UnrealizableOption
 from adapters.result import Result
 from adapters.scene import Role
@@ -278,8 +279,8 @@ def test_reference_engine_twist_option_follows_the_twist_closed_form(tmp_path):
     from validation.compare.contact_law import SPIN, compare_law_run, engine_curve, law_scene, realizes_twist
     twist = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN, twist=True)
     plain = dataclasses.replace(twist, twist=False)
-    assert law_scene(SPEC, twist).contact_model.twist_rotation and realizes_twist("reference", True)
-    assert not realizes_twist("liggghts", True) and not realizes_twist("yade", False)
+    assert law_scene(SPEC, twist).contact_model.twist_rotation and realizes_twist(engine_class("reference"), True)
+    assert not realizes_twist(engine_class("liggghts"), True) and not realizes_twist(engine_class("yade"), False)
     for ran in (twist, plain):
         res = get_engine("reference").run(law_scene(SPEC, ran), tmp_path / ran.name.replace("/", "-"))
         for case in (twist, plain):
@@ -293,9 +294,10 @@ def test_reference_engine_twist_option_follows_the_twist_closed_form(tmp_path):
 def test_lammps_spinning_case_takes_its_full_radius_arm_in_the_closed_form():
     from validation.compare.contact_law import SPIN, engine_case
     plain = LawCase("tangential-cycle", tangential_spring="incremental", spin=SPIN)
-    lmp = engine_case("lammps", plain)
+    lmp = engine_case(engine_class("lammps"), plain)
     assert lmp.velocity_arm == "radius" and lmp.name == plain.name + "/radius-arm"
-    assert engine_case("yade", plain) is plain and engine_case("lammps", LawCase("normal-elastic")).velocity_arm == "deformed"
+    assert engine_case(engine_class("yade"), plain) is plain
+    assert engine_case(engine_class("lammps"), LawCase("normal-elastic")).velocity_arm == "deformed"
     assert law_scene(SPEC, lmp).contact_model.velocity_arm == "radius"
     a, b = closed_form(SPEC, plain), closed_form(SPEC, lmp)
     diff = np.abs(a["ft_y"] - b["ft_y"]).max() + np.abs(a["ft_z"] - b["ft_z"]).max()
@@ -340,7 +342,7 @@ def test_twist_turns_the_stored_force_about_the_normal_by_phi_per_step():
 
 
 def test_spinning_cycle_closed_forms_measure_the_twist():
-    from validation.compare.contact_law import SPIN, TWIST_ENGINES, family_checks
+    from validation.compare.contact_law import SPIN, family_checks, realizes_twist
     spinning = [c for c in LAW_CASES if c.spin]
     assert {c.name for c in spinning} == {"tangential-cycle-spinning/incremental/twist",
                                           "tangential-cycle-spinning/incremental/no-twist",
@@ -350,4 +352,5 @@ def test_spinning_cycle_closed_forms_measure_the_twist():
     rows, forms = family_checks(SPEC, spinning)
     twist = {r.quantity: r.rel_error for r in rows}["twist_difference"]
     assert 0.03 < twist < 0.15                       # F_t turned by ~½ω t: several percent at 300 rad/s over 1 ms
-    assert TWIST_ENGINES == ("yade",)
+    twisting = [n for n in ("reference", "yade", "liggghts", "lammps") if realizes_twist(engine_class(n), True)]
+    assert twisting == ["reference", "yade"] and realizes_twist(engine_class("reference"), False)

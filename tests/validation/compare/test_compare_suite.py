@@ -287,6 +287,7 @@ def test_an_engine_with_a_convention_is_compared_with_a_reference_run_of_that_co
     against (an extra run, not a row of its own); frictionless cases keep the default."""
     import dataclasses
 
+    from adapters.factory import engine_class
     from validation.compare import suite
     cases = [c for c in chung_ooi_cases(load_data()) if c.name in ("co-t4/theta=5", "co-t1/glass")]
     assert len(cases) == 2 and any(c.frictional for c in cases)
@@ -299,7 +300,9 @@ def test_an_engine_with_a_convention_is_compared_with_a_reference_run_of_that_co
         return CaseRun(engine_name, case, family, spec, {q: 1.0 for q in case.cross_engine})
 
     monkeypatch.setattr(suite, "run_suite_case", fake_run)
-    rows = list(suite.iter_suite({"reference": object(), "lammps": object()}, tmp_path, cases))
+    # the engines' classes: the suite reads their stated conventions (LAMMPS: velocity_arm = radius)
+    rows = list(suite.iter_suite({"reference": engine_class("reference"), "lammps": engine_class("lammps")},
+                                 tmp_path, cases))
     for case in cases:
         arm = "radius" if case.frictional else "deformed"
         assert ("lammps", case.name, arm) in seen and ("reference", case.name, "deformed") in seen

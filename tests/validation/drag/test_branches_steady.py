@@ -179,3 +179,24 @@ def test_the_store_copies_a_study_with_its_traces_and_leaves_out_damaged_traces(
     got = load_branch_traces(store / "branches" / "good", stored)
     assert [float(r["drag"].mean()) for r in got["reference"]] == [1.0, 2.0]
     assert math.isclose(got["reference"][1]["t"][-1], 4 * DS)
+
+
+@pytest.mark.yade
+def test_yade_branches_carry_the_chains_springs_on_the_tiny_bed(tiny_cache, tmp_path):
+    """Real YADE from the chain's states with its springs (YadeEngine.run_from) against the reference engine
+    running YADE's model from the same states: the first samples agree to 1e-8 of the drag (measured ≤ 1e-8;
+    a spring lost or a capped spring given a viscous part by round-off makes it 0.5–1.3 %), so the two codes
+    share one trajectory from the restart — no re-loading transient, the 5 ms bins agree to 1e-6."""
+    setup = preset("ci-tiny")
+    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], BranchPlan(count=2, span=0.005, window=0.005))
+    assert out["history"] == {"reference": True, "yade": True, "reference (yade model)": True}
+    assert out["skip"] == 0.0 and out["contact_history"]["yade"].startswith("carried")
+    traces = load_branch_traces(tmp_path, out)
+    for yade, partner in zip(traces["yade"], traces["reference (yade model)"]):
+        scale = float(np.mean(np.abs(partner["drag"])))
+        assert np.abs(yade["drag"][:3] - partner["drag"][:3]).max() <= 1e-8 * scale
+    (lfl,) = [c for c in out["comparisons"] if c["reference"] == "reference (yade model)"]
+    assert lfl["history"] and lfl["window_start"] == 0.0
+    assert [abs(b["ratio"] - 1.0) for b in lfl["ratio_by_time"]] == pytest.approx([0.0], abs=1e-6)
+    for run in (tmp_path / "yade-0", tmp_path / "yade-1"):
+        assert "history: preset" in (run / "yade.log").read_text()

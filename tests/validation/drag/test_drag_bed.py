@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from adapters import io
+from adapters import files
 from adapters.scene import Role
 from validation.drag import bed as bedmod
 from validation.drag.bed import (atomic_directory, base_lattice, bed_cache_key, drag_scene, insert_grains,
@@ -203,7 +203,7 @@ def test_a_bed_from_an_older_kernel_is_a_named_input_and_says_so(tiny_cache, tmp
     shutil.copytree(tiny_cache / "beds" / bed_cache_key(s), old)
     info = json.loads((old / "bed.json").read_text())
     info["settled_by"]["source_fingerprint"] = "0123456789abcdef"      # as an older kernel wrote it
-    (old / "bed.json").write_text(json.dumps(io.seal(info, info["key"])))
+    (old / "bed.json").write_text(json.dumps(files.seal(info, info["key"])))
     bed = load_bed(old)
     assert not bedmod.bed_is_current(bed) and bed.settled_by.source_fingerprint == "0123456789abcdef"
     setups = [s.with_(speed=0.5)]

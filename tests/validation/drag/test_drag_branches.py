@@ -36,62 +36,90 @@ def test_branch_statistics_formulae():
         compare_branches([1.0], [1.0])
 
 
-def _fake_yade(monkeypatch):
-    """A second "engine" that is the reference engine itself, run as an engine without contact history."""
+def _fake_yade(monkeypatch, name="yade"):
+    """A second "engine" ``name`` that is the reference engine itself (with contact history where ``name``
+    carries it, :data:`validation.drag.branches.HISTORY_ENGINES`)."""
     real = sweepmod.make_engine
     monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda name, opts: real("reference", {**opts, "progress": False}) if name == "yade"
-                        else real(name, opts))
+                        lambda engine, opts: real("reference", {**opts, "progress": False}) if engine == name
+                        else real(engine, opts))
 
 
 def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
-    # "yade" (the reference engine, run reset-then-skip) against the reference engine's reset branches: every
-    # branch pair is identical, ratio 1 exactly
+    # "liggghts" (the reference engine, run reset-then-skip) against the reference engine's reset branches:
+    # every branch pair is identical, ratio 1 exactly
     from validation.drag.branches import BranchPlan, load_branch_traces
 
-    _fake_yade(monkeypatch)
+    _fake_yade(monkeypatch, "liggghts")
     setup = preset("ci-tiny")
     model = {"damping_end": "clamped", "tangential_spring": "total", "coulomb_cap": "elastic",
              "tangential_damping_ratio": 0.5}
     plan = BranchPlan(count=3, span=0.01, window=0.01, skip=0.005)          # 0.01 s apart at 0.5 m/s
-    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], plan, models={"yade": model})
+    out = paired_branches(setup, tiny_cache, tmp_path, ["liggghts"], plan, models={"liggghts": model})
     assert out["branch_times"] == pytest.approx([setup.transient, setup.transient + 0.01, setup.transient + 0.02])
     assert out["spacing"] == pytest.approx(0.01) and out["skip"] == pytest.approx(0.005)
-    assert out["history"] == {"reference": True, "reference (reset)": False, "yade": False,
-                              "reference (yade model)": False}
+    assert out["history"] == {"reference": True, "reference (reset)": False, "liggghts": False,
+                              "reference (liggghts model)": False}
     notes = out["contact_history"]                       # which engine does which, and why, in the record
     assert notes["reference"].startswith("carried") and "run_from" in notes["reference"]
-    assert notes["yade"].startswith("reset-then-skip") and "shearElastic" in notes["yade"]
+    assert notes["liggghts"].startswith("reset-then-skip") and "restart" in notes["liggghts"]
     assert notes["reference (reset)"].startswith("reset-then-skip")
     c, lfl, check = out["comparisons"]
-    assert c["engine"] == "yade" and c["reference"] == "reference (reset)" and c["branches"] == 3
+    assert c["engine"] == "liggghts" and c["reference"] == "reference (reset)" and c["branches"] == 3
     assert c["window_start"] == pytest.approx(0.005) and not c["history"]
-    assert lfl["reference"] == "reference (yade model)" and lfl["ratio"] != pytest.approx(1.0, abs=1e-9)
+    assert lfl["reference"] == "reference (liggghts model)" and lfl["ratio"] != pytest.approx(1.0, abs=1e-9)
     assert c["ratio"] == pytest.approx(1.0, abs=1e-12) and c["ratio_ci"] == pytest.approx(0.0, abs=1e-9)
     assert check["engine"] == "reference (reset)" and check["reference"] == "reference"
     assert check["comparison"] == "one code, zero springs against carried springs"
     means = out["branch_means"]["reference"]
     assert len(set(np.round(means, 6))) == 3               # the branches start from different states
     assert json.loads((tmp_path / "branches.json").read_text())["count"] == 3
-    assert set(out["cpu_time"]) == {"reference", "reference (reset)", "yade", "reference (yade model)"}
+    assert set(out["cpu_time"]) == {"reference", "reference (reset)", "liggghts", "reference (liggghts model)"}
     # the traces, by time since the restart, give back the branch means; the ratio by 5 ms bins
     traces = load_branch_traces(tmp_path, out)
-    assert len(traces["yade"]) == 3 and traces["yade"][0]["t"][0] == pytest.approx(setup.sample_interval)
+    assert len(traces["liggghts"]) == 3 and traces["liggghts"][0]["t"][0] == pytest.approx(setup.sample_interval)
     skip_n, win_n = 10, 20                                  # 0.005 s and 0.01 s at 0.5 ms
-    assert [float(np.mean(r["drag"][skip_n:skip_n + win_n])) for r in traces["yade"]] == \
-        pytest.approx(out["branch_means"]["yade"], rel=1e-12)
+    assert [float(np.mean(r["drag"][skip_n:skip_n + win_n])) for r in traces["liggghts"]] == \
+        pytest.approx(out["branch_means"]["liggghts"], rel=1e-12)
     assert [b["t_end"] for b in c["ratio_by_time"]] == pytest.approx([0.005, 0.01, 0.015])
     # a slow engine on the first branches only: compared with the reference's first ones
-    few = paired_branches(setup, tiny_cache, tmp_path / "few", ["yade"], BranchPlan(count=3, span=0.01, window=0.01),
-                          counts={"yade": 2})
-    (c2, _, _) = few["comparisons"]
-    assert c2["branches"] == 2 and len(few["branch_means"]["yade"]) == 2
+    few = paired_branches(setup, tiny_cache, tmp_path / "few", ["liggghts"],
+                          BranchPlan(count=3, span=0.01, window=0.01), counts={"liggghts": 2})
+    (c2, _) = few["comparisons"]
+    assert c2["branches"] == 2 and len(few["branch_means"]["liggghts"]) == 2
     assert len(few["branch_means"]["reference (reset)"]) == 3
     assert c2["ratio"] == pytest.approx(1.0, abs=1e-12)
-    # YADE's like-for-like partner, when none is given, runs twist_rotation = true and says so
-    lfl2 = few["comparisons"][1]
-    assert lfl2["reference"] == "reference (yade model)"
-    assert lfl2["comparison"] == "same model, two codes (reference with twist_rotation = true)"
+
+
+def test_yade_branches_carry_the_chains_springs(tiny_cache, tmp_path, monkeypatch):
+    # "yade" (the reference engine under YADE's name) starts from the chain's states with their springs, as
+    # YadeEngine.run_from does: no zero-spring partner, windows from the restart, the chain continued exactly
+    from adapters.scene import ContactModel
+    from validation.drag.bed import drag_scene, prepare_bed
+    from validation.drag.branches import (YADE_TOTAL_SPRING, BranchPlan, _history_note, carried_engines)
+
+    _fake_yade(monkeypatch)
+    setup = preset("ci-tiny")
+    out = paired_branches(setup, tiny_cache, tmp_path, ["yade"], BranchPlan(count=3, span=0.01, window=0.01,
+                                                                            skip=0.005), counts={"yade": 2})
+    assert out["history"] == {"reference": True, "yade": True, "reference (yade model)": True}
+    assert out["skip"] == 0.0 and "reference (reset)" not in out["branch_means"]
+    notes = out["contact_history"]
+    assert notes["yade"].startswith("carried") and "shearElastic" in notes["yade"]
+    c, lfl = out["comparisons"]
+    assert (c["engine"], c["reference"], c["branches"], c["window_start"], c["history"]) == \
+        ("yade", "reference", 2, 0.0, True)
+    assert c["ratio"] == pytest.approx(1.0, abs=1e-12)          # the chain continued bit for bit
+    # YADE's like-for-like partner, when none is given, runs twist_rotation = true from the same springs
+    assert lfl["reference"] == "reference (yade model)" and lfl["history"]
+    assert lfl["comparison"] == "same model, two codes (reference with twist_rotation = true)"
+    assert [b["t_end"] for b in lfl["ratio_by_time"]] == pytest.approx([0.005, 0.01])
+    # a chain whose springs are displacements (total spring) is not handed to YADE: reset-then-skip, said so
+    scene = drag_scene(prepare_bed(setup, tiny_cache), setup)
+    assert carried_engines(scene) == ("reference", "yade")
+    total = scene.with_changes(contact_model=ContactModel(tangential_spring="total"))
+    assert carried_engines(total) == ("reference",)
+    assert _history_note("yade", "yade", False) == YADE_TOTAL_SPRING
 
 
 def test_branch_study_is_cached_by_engines_setup_and_plan(tiny_cache, tmp_path, monkeypatch):

@@ -121,7 +121,7 @@ def test_rows_from_an_older_measurement_are_measured_again(tmp_path):
     del setup["transient_diameters"]                      # a job.json written before the travel rule
     job = tmp_path / "jobs" / "old"
     (job / "result").mkdir(parents=True)
-    from adapters.io import seal
+    from adapters.files import seal
 
     (job / "job.json").write_text(json.dumps(seal({"setup": setup}, "old")))
     t = (np.arange(140) + 1) * 5e-4

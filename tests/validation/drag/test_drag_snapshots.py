@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from adapters import Result
-from adapters.io import read_sealed_json
+from adapters.files import read_sealed_json
 from validation.cli import main
 from validation.drag.bed import bed_cache_key, drag_scene, load_bed
 from validation.drag.presets import preset

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from adapters.identity import KEY_DIGITS
-from adapters.io import file_digest, seal
+from adapters.files import file_digest, seal
 from validation.drag.analysis import analyse
 from validation.drag.presets import PRESETS
 from validation.drag.report import bed_claims, build_report, claims, finite_size, results_table, separate_origins

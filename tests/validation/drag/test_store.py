@@ -8,7 +8,7 @@ import pytest
 
 from validation import drag_cli, store_cli
 from validation.drag.presets import preset
-from adapters.io import read_sealed_json, seal
+from adapters.files import read_sealed_json, seal
 from validation import cli
 from validation.drag.store import add_jobs, check_store, reduced_series, store_rows
 from validation.drag.sweep import grid, load_rows, run_sweep
@@ -343,7 +343,7 @@ def test_a_crafted_bed_key_never_names_a_path(tiny_sweep, tiny_cache, tmp_path):
     store check flags it in a store, and a named bed with that key is refused."""
     import shutil
 
-    from adapters.io import DamagedArtefact
+    from adapters.files import DamagedArtefact
     from validation.drag.bed import load_bed
 
     copy = tmp_path / "sweep"

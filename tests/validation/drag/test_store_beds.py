@@ -5,12 +5,13 @@ import io
 import json
 import shutil
 import zipfile
+from functools import partial
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from adapters.io import DamagedArtefact, file_digest, seal
+from adapters.files import DamagedArtefact, file_digest, seal
 from validation import drag_cli, store_cli
 from validation.drag.bed import load_bed
 from validation.drag.presets import preset
@@ -143,7 +144,7 @@ def test_drag_on_a_stored_bed_runs_the_stored_jobs_scene_and_settles_nothing(bed
     store, key, _ = bed_store
     cache = tmp_path / "cache"
     res = run_sweep(grid(preset("ci-tiny"), [0.05], [0.5, 1.0], [15.0]), ["reference"], tmp_path / "out",
-                    workers=0, cache_dir=cache, bed_store=store, like_for_like=False)
+                    workers=0, cache_dir=cache, stored_bed=partial(stored_bed_dir, store), like_for_like=False)
     assert not res.failed and len(res.rows) == 2
     assert key in [r["key"] for r in res.rows]                  # the stored point: the same drag scene, bit for bit
     assert not (cache / "beds").exists()                        # no bed was settled
@@ -152,10 +153,10 @@ def test_drag_on_a_stored_bed_runs_the_stored_jobs_scene_and_settles_nothing(bed
         assert job["bed_key"] == _bed_key(store, key) and job["bed_dir"] == str(store / "beds" / job["bed_key"])
     with pytest.raises(ValueError, match="no stored bed with particles for set-up 'ci-tiny'.*θ = 0°"):
         run_sweep(grid(preset("ci-tiny"), [0.05], [0.5], [0.0]), ["reference"], tmp_path / "out0", workers=0,
-                  cache_dir=cache, bed_store=store)
+                  cache_dir=cache, stored_bed=partial(stored_bed_dir, store))
     with pytest.raises(ValueError, match="give one of them"):
         run_sweep(grid(preset("ci-tiny"), [0.05], [0.5], [15.0]), ["reference"], tmp_path / "out1", workers=0,
-                  cache_dir=cache, bed_store=store, bed=store / "beds" / job["bed_key"])
+                  cache_dir=cache, stored_bed=partial(stored_bed_dir, store), bed=store / "beds" / job["bed_key"])
     parser = argparse.ArgumentParser(prog="dragbench")
     drag_cli.register(parser.add_subparsers(dest="command"))
     assert parser.parse_args(["drag", "--bed-from-store", str(store)]).bed_from_store == store

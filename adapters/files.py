@@ -1,11 +1,12 @@
-"""File I/O for adapters: atomic writes, and the Scene and Result directory formats.
+"""Durable files: atomic writes, sealed records, quarantine, locks, owner-tagged directories, bounded reads.
 
 Every file is written into a temporary sibling and renamed into place (``os.replace``), so a reader never
-sees half a file, and a killed writer leaves at most a ``.<name>.*.tmp`` file behind.
+sees half a file, and a killed writer leaves at most a ``.<name>.*.tmp`` file behind.  A cached record is
+sealed (:func:`seal`: the key it was made for and a SHA-256 of its canonical JSON) and checked on reading;
+one that fails is a :class:`DamagedArtefact`, moved aside by :func:`quarantine`.
 
-Scene directory: ``scene.json`` (the scalar part, :meth:`Scene.to_dict`, plus its ``content_hash``) and
-``particles.npz`` (the particle table).  Result directory: ``timeseries.csv``, ``snapshots.npz`` (when there
-are snapshots) and ``metadata.json`` (written last: it marks the result complete).
+Nothing here knows a Scene or a Result: this is the bottom of the adapters layer (the file formats,
+adapters/formats.py, the caches and the reports build on it; tests/test_architecture.py holds it to that).
 """
 from __future__ import annotations
 
@@ -14,21 +15,16 @@ import hashlib
 import io
 import json
 import os
+import stat
 import tempfile
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "atomic_write_json", "jsonable", "npz_bytes",
-           "save_scene", "load_scene", "save_result", "load_result", "SCENE_JSON", "PARTICLES_NPZ",
            "DamagedArtefact", "seal", "check_seal", "read_sealed_json", "file_digest", "quarantine",
            "atomic_directory", "exclusive_lock", "owner_tag", "owner_alive", "remove_stale", "write_figure",
-           "open_nofollow", "fresh_workdir", "DISK_FAULTS", "is_disk_fault", "WORKDIR_MARK", "WorkdirNotFresh"]
-
-SCENE_JSON = "scene.json"
-PARTICLES_NPZ = "particles.npz"
-
+           "open_nofollow", "read_bounded_text", "fresh_workdir", "DISK_FAULTS", "is_disk_fault", "WORKDIR_MARK", "WorkdirNotFresh"]
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file and rename, so readers never see half a file."""
@@ -99,6 +95,45 @@ def open_nofollow(path: str | os.PathLike, mode: str = "w"):
         path.unlink()
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
     return os.fdopen(fd, mode)
+
+
+def read_bounded_text(path: str | os.PathLike, limit: int, what: str, error) -> str:
+    """The text of ``path``, read boundedly: it must be a regular file (opened without blocking, so a FIFO is
+    refused rather than waited on; devices refused) holding 1 to ``limit`` bytes by its size (a /proc or /sys
+    pseudo-file reports size 0 and is refused), decoded as UTF-8; no more than ``limit`` bytes are ever read.
+    Anything else raises ``error(path, "file", value, allowed)``, the caller's one-line typed error (a
+    particle file's ParticleFileError, a scene file's SceneFileError); ``what`` names the file in it."""
+    limit = int(limit)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else "a directory" if stat.S_ISDIR(info.st_mode)
+                    else "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "not a file")
+            raise error(path, "file", kind, f"must be a regular file ({what})")
+        if info.st_size == 0:
+            raise error(path, "file", "empty", f"must be a regular {what} with data (a /proc or /sys pseudo-file "
+                        "reports no size)")
+        if info.st_size > limit:
+            raise error(path, "file", f"{info.st_size} bytes", f"a {what} holds at most {limit} bytes")
+        chunks, left = [], min(info.st_size, limit)
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 24))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+    except OSError as exc:
+        raise error(path, "file", "unreadable", f"must be a readable {what} ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(path, "file", f"byte {exc.start}", f"must be a UTF-8 text {what}") from None
 
 
 #: the file :func:`fresh_workdir` leaves in every work directory it prepares: a directory holding it was made for
@@ -371,206 +406,3 @@ class exclusive_lock:
         os.close(self._fd)
         self._fd = None
         return False
-
-
-# ----------------------------------------------------------------------------------------------- Scene
-def save_scene(scene, directory: str | os.PathLike) -> Path:
-    """Write ``scene.json`` (with the content hash) and ``particles.npz`` into ``directory``, each atomically
-    (particles first, so a reader that finds scene.json finds its particles)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(directory / PARTICLES_NPZ, npz_bytes(scene.particle_arrays()))
-    atomic_write_json(directory / SCENE_JSON, {**scene.to_dict(), "content_hash": scene.content_hash})
-    return directory
-
-
-def load_scene(directory: str | os.PathLike):
-    """The Scene saved in ``directory`` (see :func:`save_scene`), validated like the constructor.
-
-    Every problem is a one-line SceneError naming the file and the field: a missing or unreadable file,
-    truncated or non-object JSON, missing or mistyped fields (strings for numbers, numbers for booleans), a
-    particle count that disagrees with the particle file, and a stored content hash that disagrees with
-    the loaded scene (an edited or damaged file).
-    """
-    from .scene import (SCENE_FORMAT_VERSION, ContactModel, Domain, Material, Particles, Plane, Recording,
-                        Scene, SceneError)
-
-    directory = Path(directory)
-    path = directory / SCENE_JSON
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SceneError(str(path), "unreadable", f"a saved scene needs {SCENE_JSON} ({exc.strerror})") from None
-    try:
-        meta = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SceneError(str(path), f"invalid JSON at line {exc.lineno}", "must be a complete JSON object "
-                         "(truncated or damaged file?)") from None
-    if not isinstance(meta, dict):
-        raise SceneError(str(path), type(meta).__name__, "must hold a JSON object")
-    if meta.get("format_version") != SCENE_FORMAT_VERSION:
-        raise SceneError("format_version", meta.get("format_version"), f"this dragbench reads {SCENE_FORMAT_VERSION}")
-    f = _Fields(meta, path)
-    try:
-        with np.load(directory / PARTICLES_NPZ) as arrays:
-            raw = {k: arrays[k] for k in arrays.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise SceneError(str(directory / PARTICLES_NPZ), "unreadable", f"must be the scene's particle file ({exc})") \
-            from None
-    missing = {"positions", "radii"} - set(raw)
-    if missing:
-        raise SceneError(str(directory / PARTICLES_NPZ), sorted(raw), f"lacks {', '.join(sorted(missing))}")
-    count = f.integer("particle_count")
-    if len(raw["radii"]) != count:
-        raise SceneError("particle_count", count, f"{directory / PARTICLES_NPZ} holds {len(raw['radii'])} particles")
-    particles = Particles(**{k: raw[k] for k in ("positions", "radii", "material", "role", "velocities",
-                                                 "angular_velocities") if k in raw})
-    domain = f.obj("domain")
-    recording = f.obj("recording")
-    scene = Scene(
-        name=f.string("name"),
-        materials=tuple(Material(**_Fields(m, path, f"materials[{i}]").take(
-            float_fields=("young", "poisson", "density", "restitution", "friction_angle"), str_fields=("name",)))
-            for i, m in enumerate(f.list("materials"))),
-        particles=particles,
-        domain=Domain(tuple(_Fields(domain, path, "domain").numbers("lower", 3)),
-                      tuple(_Fields(domain, path, "domain").numbers("upper", 3)),
-                      tuple(_Fields(domain, path, "domain").booleans("periodic", 3))),
-        dt=f.number("dt"), duration=f.number("duration"), gravity=tuple(f.numbers("gravity", 3)),
-        planes=tuple(Plane(tuple(_Fields(pl, path, f"planes[{i}]").numbers("point", 3)),
-                           tuple(_Fields(pl, path, f"planes[{i}]").numbers("normal", 3)),
-                           _Fields(pl, path, f"planes[{i}]").integer("material"))
-                     for i, pl in enumerate(f.list("planes"))),
-        contact_model=ContactModel(
-            **_Fields(f.obj("contact_model"), path, "contact_model").take(
-                float_fields=("tangential_damping_ratio",), str_fields=("damping_end", "tangential_spring", "coulomb_cap")),
-            # written only away from their defaults (ContactModel.LATER_OPTIONS)
-            **_Fields(f.obj("contact_model"), path, "contact_model").take(
-                str_fields=("velocity_arm",), bool_fields=("twist_rotation",), optional=True)),
-        recording=Recording(**{**_Fields(recording, path, "recording").take(
-            float_fields=("sample_interval", "snapshot_interval"),
-            bool_fields=("body_states", "kinetic_energy", "coordination")),
-            "bodies": tuple(_Fields(recording, path, "recording").integers("bodies"))}),
-        allow_unstable_dt=f.boolean("allow_unstable_dt"), max_initial_overlap=f.number("max_initial_overlap"),
-        **f.take(bool_fields=("allow_long_run",), optional=True),      # written only when set (Scene.to_dict)
-    )
-    stored = meta.get("content_hash")
-    if stored is not None and stored != scene.content_hash:
-        raise SceneError("content_hash", stored, f"does not match the scene in {directory} ({scene.content_hash[:12]}...):"
-                         " an edited or damaged file")
-    return scene
-
-
-class _Fields:
-    """Typed access to one JSON object of a saved scene; a wrong or missing field is a SceneError naming it."""
-
-    def __init__(self, obj, path: Path, prefix: str = ""):
-        from .scene import SceneError
-
-        self._error = SceneError
-        self.path, self.prefix = path, prefix
-        if not isinstance(obj, dict):
-            raise SceneError(self._name(""), obj, f"must be a JSON object (in {path})")
-        self._data = obj
-
-    def _name(self, key: str) -> str:
-        return ".".join(x for x in (self.prefix, key) if x) or str(self.path)
-
-    def _get(self, key: str):
-        if key not in self._data:
-            raise self._error(self._name(key), "missing", f"is required in {self.path}")
-        return self._data[key]
-
-    def number(self, key: str) -> float:
-        v = self._get(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self._error(self._name(key), v, f"must be a number (in {self.path})")
-        return float(v)
-
-    def integer(self, key: str) -> int:
-        v = self._get(key)
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise self._error(self._name(key), v, f"must be a whole number (in {self.path})")
-        return v
-
-    def boolean(self, key: str) -> bool:
-        v = self._get(key)
-        if not isinstance(v, bool):
-            raise self._error(self._name(key), v, f"must be true or false (in {self.path})")
-        return v
-
-    def string(self, key: str) -> str:
-        v = self._get(key)
-        if not isinstance(v, str):
-            raise self._error(self._name(key), v, f"must be a string (in {self.path})")
-        return v
-
-    def list(self, key: str) -> list:
-        v = self._get(key)
-        if not isinstance(v, list):
-            raise self._error(self._name(key), v, f"must be a list (in {self.path})")
-        return v
-
-    def obj(self, key: str) -> dict:
-        v = self._get(key)
-        if not isinstance(v, dict):
-            raise self._error(self._name(key), v, f"must be a JSON object (in {self.path})")
-        return v
-
-    def _items(self, key: str, n: int | None, check, one: str, many: str) -> list:
-        v = self.list(key)
-        if n is not None and len(v) != n:
-            raise self._error(self._name(key), v, f"must be {n} {many} (in {self.path})")
-        for i, x in enumerate(v):
-            if not check(x):
-                raise self._error(f"{self._name(key)}[{i}]", x, f"must be {one} (in {self.path})")
-        return v
-
-    def numbers(self, key: str, n: int | None = None) -> list[float]:
-        return [float(x) for x in self._items(key, n, lambda x: isinstance(x, (int, float)) and not isinstance(x, bool),
-                                                  "a number", "numbers")]
-
-    def integers(self, key: str, n: int | None = None) -> list[int]:
-        return self._items(key, n, lambda x: isinstance(x, int) and not isinstance(x, bool), "a whole number",
-                           "whole numbers")
-
-    def booleans(self, key: str, n: int | None = None) -> list[bool]:
-        return self._items(key, n, lambda x: isinstance(x, bool), "a boolean", "booleans")
-
-    def take(self, float_fields=(), str_fields=(), bool_fields=(), optional: bool = False) -> dict:
-        """The named fields, type-checked; all are required, as :func:`save_scene` writes them all, unless
-        ``optional`` (fields written only away from their defaults): then the absent ones are left out."""
-        def present(keys):
-            return [k for k in keys if not optional or k in self._data]
-        out = {k: self.number(k) for k in present(float_fields)}
-        out.update({k: self.string(k) for k in present(str_fields)})
-        out.update({k: self.boolean(k) for k in present(bool_fields)})
-        return out
-
-
-# ----------------------------------------------------------------------------------------------- Result
-def save_result(result, directory: str | os.PathLike) -> Path:
-    """Write timeseries.csv, snapshots.npz and metadata.json atomically; metadata last marks completion."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(directory / "timeseries.csv", result.timeseries.to_csv(index=False))
-    if result.snapshots:
-        atomic_write_bytes(directory / "snapshots.npz", npz_bytes(result.snapshots, compressed=True))
-    atomic_write_json(directory / "metadata.json", result.metadata)
-    return directory
-
-
-def load_result(directory: str | os.PathLike):
-    """The Result saved in ``directory`` (see :func:`save_result`)."""
-    import pandas as pd
-
-    from .result import Result
-
-    directory = Path(directory)
-    metadata = json.loads((directory / "metadata.json").read_text())
-    timeseries = pd.read_csv(directory / "timeseries.csv")
-    snapshots = {}
-    if (directory / "snapshots.npz").exists():
-        with np.load(directory / "snapshots.npz") as z:
-            snapshots = {k: z[k] for k in z.files}
-    return Result(timeseries, metadata, snapshots)

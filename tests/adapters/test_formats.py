@@ -1,13 +1,13 @@
-"""adapters.io: atomic writes, and saved scenes validated on load like the constructor."""
+"""adapters.formats: saved scenes validated on load like the constructor (Scene.save/Scene.load), and typed
+errors that survive a process pool."""
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
 
-from adapters import io
+from adapters import files, formats
 from adapters.scene import Domain, Material, Particles, Recording, Scene, SceneError
 
 
@@ -26,14 +26,14 @@ def saved(tmp_path):
 
 
 def _edit(directory, change):
-    meta = json.loads((directory / io.SCENE_JSON).read_text())
+    meta = json.loads((directory / formats.SCENE_JSON).read_text())
     change(meta)
-    (directory / io.SCENE_JSON).write_text(json.dumps(meta))
+    (directory / formats.SCENE_JSON).write_text(json.dumps(meta))
 
 
 def test_round_trip_keeps_the_content_hash_and_stores_it(saved):
     scene, d = saved
-    assert json.loads((d / io.SCENE_JSON).read_text())["content_hash"] == scene.content_hash
+    assert json.loads((d / formats.SCENE_JSON).read_text())["content_hash"] == scene.content_hash
     assert Scene.load(d).content_hash == scene.content_hash
     assert not [p for p in d.iterdir() if p.name.endswith(".tmp")]
 
@@ -67,7 +67,7 @@ def test_edited_particles_are_caught_by_the_stored_content_hash(saved):
     scene, d = saved
     arrays = dict(scene.particle_arrays())
     arrays["radii"] = arrays["radii"] * 1.01
-    (d / io.PARTICLES_NPZ).write_bytes(io.npz_bytes(arrays))
+    (d / formats.PARTICLES_NPZ).write_bytes(files.npz_bytes(arrays))
     with pytest.raises(SceneError, match="content_hash"):
         Scene.load(d)
 
@@ -76,14 +76,14 @@ def test_edited_particles_are_caught_by_the_stored_content_hash(saved):
                                         ("[1, 2]", "must hold a JSON object")])
 def test_truncated_or_non_object_json_is_a_scene_error(saved, text, match):
     _, d = saved
-    (d / io.SCENE_JSON).write_text(text)
+    (d / formats.SCENE_JSON).write_text(text)
     with pytest.raises(SceneError, match=match):
         Scene.load(d)
 
 
 def test_missing_or_damaged_files_are_scene_errors(saved, tmp_path):
     _, d = saved
-    (d / io.PARTICLES_NPZ).write_bytes(b"PK\x03\x04 not a zip")
+    (d / formats.PARTICLES_NPZ).write_bytes(b"PK\x03\x04 not a zip")
     with pytest.raises(SceneError, match="particles.npz"):
         Scene.load(d)
     with pytest.raises(SceneError, match="scene.json"):
@@ -94,21 +94,6 @@ def test_a_scene_saved_without_a_hash_still_loads(saved):
     scene, d = saved
     _edit(d, lambda m: m.pop("content_hash"))
     assert Scene.load(d).content_hash == scene.content_hash
-
-
-def test_atomic_write_leaves_no_temporary_file_when_writing_fails(tmp_path, monkeypatch):
-    target = tmp_path / "a" / "x.json"
-    io.atomic_write_json(target, {"a": np.float64(1.5), "b": np.arange(2)})
-    assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1]}
-
-    def boom(*a):
-        raise OSError("disk full")
-
-    monkeypatch.setattr(os, "replace", boom)
-    with pytest.raises(OSError, match="disk full"):
-        io.atomic_write_text(target, "new")
-    assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1]}
-    assert sorted(p.name for p in target.parent.iterdir()) == ["x.json"]
 
 
 def test_typed_errors_survive_pickling_across_processes():
@@ -140,7 +125,7 @@ def test_a_particle_outside_the_domain_is_refused_by_constructor_and_load(saved)
     with pytest.raises(SceneError, match=r"^particles.positions\[1\] = .*outside the domain along z"):
         Particles(pos, arrays["radii"]) and scene.with_changes(particles=Particles(pos, arrays["radii"]))
     arrays["positions"] = pos
-    (d / io.PARTICLES_NPZ).write_bytes(io.npz_bytes(arrays))
+    (d / formats.PARTICLES_NPZ).write_bytes(files.npz_bytes(arrays))
     with pytest.raises(SceneError, match="outside the domain"):
         Scene.load(d)
     # periodic axes hold unwrapped positions (continued runs): allowed there
@@ -156,34 +141,10 @@ def test_contact_point_options_round_trip_and_older_files_read_as_the_defaults(t
     back = Scene.load(tmp_path / "arm")
     assert back.contact_model == scene.contact_model and back.content_hash == scene.content_hash
     small_scene().save(tmp_path / "plain")         # written without the two options, as before they existed
-    meta = json.loads((tmp_path / "plain" / io.SCENE_JSON).read_text())
+    meta = json.loads((tmp_path / "plain" / formats.SCENE_JSON).read_text())
     assert "velocity_arm" not in meta["contact_model"]
     assert Scene.load(tmp_path / "plain").contact_model == ContactModel()
     meta["contact_model"]["twist_rotation"] = "no"
-    (tmp_path / "plain" / io.SCENE_JSON).write_text(json.dumps(meta))
+    (tmp_path / "plain" / formats.SCENE_JSON).write_text(json.dumps(meta))
     with pytest.raises(SceneError, match="contact_model.twist_rotation = 'no': must be true or false"):
         Scene.load(tmp_path / "plain")
-
-
-@pytest.mark.parametrize("where", ["fsync", "mkstemp", "replace"])
-@pytest.mark.parametrize("code", ["ENOSPC", "EROFS"])
-def test_a_disk_fault_in_an_atomic_write_names_the_file_asked_for(tmp_path, monkeypatch, where, code):
-    """write()/fsync() raise without a file name and mkstemp()/rename() name the temporary file: the error
-    that reaches the user (validation/cli.py prints its path) names the target, and nothing is left behind."""
-    import errno
-    import tempfile
-
-    target = tmp_path / "report" / "results.csv"
-    target.parent.mkdir()
-    number = getattr(errno, code)
-
-    def refuse(*args, **kwargs):
-        name = {"fsync": None, "mkstemp": str(target.parent / ".results.csv.x.tmp"),
-                "replace": str(args[0]) if args else None}[where]
-        raise OSError(number, os.strerror(number), name) if name else OSError(number, os.strerror(number))
-
-    monkeypatch.setattr(tempfile if where == "mkstemp" else os, where, refuse)
-    with pytest.raises(OSError) as info:
-        io.atomic_write_bytes(target, b"data")
-    assert (info.value.errno, info.value.filename, info.value.strerror) == (number, str(target), os.strerror(number))
-    assert list(target.parent.iterdir()) == []
