@@ -32,7 +32,7 @@ METADATA_KEYS = ("engine", "version", "precision", "options", "source_fingerprin
 __all__ = ["METADATA_KEYS", "EngineInfo", "EngineConventions", "engine_conventions", "assumed_conventions",
            "EngineProfile", "Engine", "EngineIdentity", "Deviation", "run_logged",
            "tail", "read_partial_table", "stop_process_group", "stop_live_engines", "die_with_parent",
-           "available_memory"]
+           "available_memory", "cpu_seconds"]
 
 
 @dataclass(frozen=True)
@@ -199,6 +199,17 @@ class EngineProfile:
 
     def found(self) -> bool:
         return shutil.which(self.binary) is not None
+
+
+def cpu_seconds() -> float:
+    """CPU seconds used so far by this process (user + system, every thread) and by its terminated, waited-for
+    children (user + system: an engine run as a subprocess is one).  The difference over a run is that run's
+    CPU cost when nothing else runs in this process at the same time.  ``getrusage(2)``: a child's times are
+    added to ``RUSAGE_CHILDREN`` once it has been waited for."""
+    import resource
+
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + children.ru_utime + children.ru_stime
 
 
 def tail(text: str, lines: int = 40) -> str:

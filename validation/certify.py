@@ -257,8 +257,9 @@ def branch_checks(engine: str, study: dict) -> list[Entry]:
         ratio = cpu[engine] / cpu["reference"]
         out.append(Entry("drag-branches", Check(
             engine, study["preset"], "cpu time / reference cpu time", ratio, 1.0, ratio - 1.0, None, None, "",
-            f"{cpu[engine]:.3g} s against the reference engine's {cpu['reference']:.3g} s on the same branches "
-            "(informative)")))
+            f"{cpu[engine]:.3g} s against the reference engine's {cpu['reference']:.3g} s on the same branches: "
+            "the engines' own wall times, each run on one core beside the other (the study's cpu_time record; "
+            "informative)")))
     return out
 
 

@@ -277,8 +277,7 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
     beside the drag runs' own} (see :func:`run_branches`).  Each branch records the engine's wall time, and
     over its whole run (scene to Result) the wall time (``run_wall_time``) and the CPU time of this process
     and its children (``cpu_time``: that run's alone when runs do not overlap)."""
-    import resource
-
+    from adapters.base import cpu_seconds
     from adapters.scene import as_name
 
     from .sweep import engine_options, make_engine
@@ -297,9 +296,9 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
         if variant.get("transform") is not None:
             branch = variant["transform"](branch)
         where = Path(workdir) / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-{k}"
-        cpu0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+        cpu0 = cpu_seconds()
         res = engine.run_from(branch, where, start=state)[0] if history else engine.run(branch, where)
-        cpu = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - cpu0
+        cpu = cpu_seconds() - cpu0
         span = time.perf_counter() - start
         wall = float(res.metadata.get("wall_time", span))
         ts = res.timeseries

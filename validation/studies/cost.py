@@ -146,16 +146,16 @@ def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, en
     hit = cache.get(key)
     if hit is not None:
         return hit
-    import resource
+    from adapters.base import cpu_seconds
 
     workdir = work / key
     if workdir.exists():
         shutil.rmtree(workdir)
     start = time.perf_counter()
-    cpu0 = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+    cpu0 = cpu_seconds()
     result = engine.run(scene, workdir)
     elapsed = time.perf_counter() - start
-    cpu = time.process_time() + resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - cpu0
+    cpu = cpu_seconds() - cpu0
     expected = scene.n_steps // scene.sample_every
     if len(result.timeseries) != expected or result.metadata.get("complete") is False:
         from adapters.errors import EngineError

@@ -31,9 +31,9 @@ Engines and MPI ranks (:func:`engine_settings`, :func:`mpi_settings`): a setting
 engine running the model that engine realizes (:func:`realized_model`; labels and partners as
 validation/drag/branches.py's ``_runs_plan``), both reset-then-skip (those engines start with zero springs),
 and that partner against the reference's zero-spring run (what the model change itself does); the MPI study
-an engine at 1 and 2 ranks.  An external engine's CPU time is its child process's (``cpu_time`` counts
-terminated children: ``RUSAGE_CHILDREN``, user time only — their system time, 15–35 % more on ci-tiny
-branches, mostly start-up, is not counted, so its CPU ratio is a lower bound); an engine
+an engine at 1 and 2 ranks.  An external engine's CPU time is its child process's (``cpu_time``:
+:func:`adapters.base.cpu_seconds`, this process and its terminated children, user and system time — the
+children's system time, mostly start-up, is 15–35 % of their user time on ci-tiny branches); an engine
 that is not installed is a setting ``unavailable`` ("not available: <reason>"), a row that runs nothing.  The
 machine's load before and after (:func:`machine_load`) goes into every row's notes.
 
