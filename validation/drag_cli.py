@@ -258,7 +258,7 @@ def drag(args) -> int:
     failed_studies = run_branch_studies(setups, engines, args, outcome.rows, out)
     if not args.no_report:
         build_report(args.out, args.cache)
-        for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report.py)
+        for pair in pair_summaries(args.out):    # per engine pair, unpaired beside paired (drag/report/pairs.py)
             out({"record": "engine_pair", **pair})
     for pair in branch_summaries(args.out):      # steady state: paired branches (drag/branches.py)
         out({"record": "branch_pair", **pair})

@@ -4,7 +4,7 @@ One point set — θ = :data:`SIZE_FRICTION`, R = :data:`SIZE_RADIUS`, Fr in :da
 :data:`SIZE_BEDS`, which differ only in lateral size (validation/drag/presets.py; smallest first), each bed
 compared with the largest one measured (:func:`size_rows`).  The rows come from ordinary drag-sweep jobs: a
 fresh sweep's (``dragbench cost --study drag-size``, validation/studies/cost.py) or a results store's
-(``dragbench report --store``, validation/drag/report.py); :func:`size_beds` picks the point set out of any
+(``dragbench report --store``, validation/drag/report/tables.py); :func:`size_beds` picks the point set out of any
 rows, so both build the same table.
 """
 from __future__ import annotations

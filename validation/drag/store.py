@@ -33,7 +33,7 @@ bed a few MB once.  A stored bed with particles lets anyone rerun a stored job (
 each job directory, its bed description included, is written atomically (:func:`adapters.files.atomic_directory`),
 and a job already in the store is left as it is except that every add ends with :func:`repair_store`, which
 gives a stored job that lacks a sound bed description one (an add killed by an older dragbench between a job
-and its bed, a store from before the job's copy).  The store is self-contained: its report (validation/drag/report.py, :func:`bed_description`)
+and its bed, a store from before the job's copy).  The store is self-contained: its report (validation/drag/report/, :func:`bed_description`)
 and :func:`check_store` read nothing outside it — never the absolute ``bed_dir`` a job records of the
 machine that ran it — and every key read from a file is checked to be a cache key
 (:func:`adapters.identity.is_cache_key`) before it names a path.

@@ -235,7 +235,8 @@ def test_every_verdict_line_names_preset_bed_froude_and_engine_options(tmp_path)
 
 
 def test_notes_and_numbers_carry_no_python_reprs():
-    from validation.drag.report import PLATEAU_WORDS, _hinge, point_text, separate_origins
+    from validation.drag.report import PLATEAU_WORDS, point_text, separate_origins
+    from validation.drag.report.claims import _hinge
 
     text = point_text(("bed_size", "preset", "radius", "speed", "friction_angle"),
                       ("paper (2 × 2 m, depth 0.7 m)", "paper", 0.1, 0.4949747468305833, 0.0))

@@ -467,20 +467,21 @@ def test_a_report_is_swapped_in_whole_and_a_planted_link_is_replaced(finished, t
     old report stays whole and no temporary directory is left; a symlink planted at report/fig3_force_history.png
     is then replaced by the figure, its target untouched."""
     from validation.drag import report as reportmod
+    from validation.drag.report import figures
 
     out, _ = finished
     report = out / "report"
     reportmod.build_report(out, tiny_cache)
     (report / "results.csv").write_text("the old report's table\n")      # tell the old report from a new one
     before = _files(report)
-    real = reportmod.write_figure
+    real = figures.write_figure
 
     def figure(fig, path, **options):
         if Path(path).name == "fig4_force_frictional.png":
             raise _disk_full(path)
         return real(fig, path, **options)
 
-    monkeypatch.setattr(reportmod, "write_figure", figure)
+    monkeypatch.setattr(figures, "write_figure", figure)          # the one writer of every figure
     with pytest.raises(OSError, match="No space left on device") as info:
         reportmod.build_report(out, tiny_cache)
     assert info.value.filename == str(report / "fig4_force_frictional.png")
