@@ -26,7 +26,9 @@ nav:
       - The command line: guide/cli.md
       - Engines and contact-model options: guide/engines.md
       - Statistics and verdicts: guide/statistics.md
+      - What accuracy costs: guide/cost.md
       - The campaign: guide/campaign.md
+      - The campaign on a Slurm site: guide/slurm.md
       - Writing a plug-in engine: guide/plugin-engine.md
       - Certifying an engine: guide/certify.md
   - Checks reference: checks.md

@@ -1,7 +1,15 @@
 #!/usr/bin/env bash
 # One-shot set-up on a fresh Debian/Ubuntu machine: engines from apt, dragbench into .venv.
+# --cluster-test: also Slurm and munge from apt, for tests/validation/drag/test_slurm.py (scripts/slurm_single_node.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+CLUSTER_TEST=0
+for arg in "$@"; do
+  case "$arg" in
+    --cluster-test) CLUSTER_TEST=1 ;;
+    *) echo "setup: unknown option '$arg' (allowed: --cluster-test)" >&2; exit 2 ;;
+  esac
+done
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 need=""
@@ -14,6 +22,9 @@ if [ -n "$need" ]; then
   echo "setup: installing$need with apt" >&2
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $need >/dev/null
+fi
+if [ "$CLUSTER_TEST" -eq 1 ]; then
+  $SUDO ./scripts/slurm_single_node.sh install
 fi
 PY="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then

@@ -3,6 +3,8 @@ import argparse
 import json
 import re
 import signal
+import sys
+import time
 
 import pytest
 
@@ -67,6 +69,69 @@ def test_job_script_asks_for_the_resources(kind):
     assert re.search(r"--nthreads 1\b", script)
     # importing dask_jobqueue (its runner sets SIGINT to sys.exit) must leave Ctrl-C a KeyboardInterrupt
     assert signal.getsignal(signal.SIGINT) is handler
+
+
+@pytest.mark.parametrize("kind", ["slurm", "pbs"])
+def test_the_worker_checkpoints_on_sigterm_with_this_python_and_logs_under_out(kind, tmp_path):
+    """A nanny would kill the worker on the batch system's SIGTERM before its run checkpoints; the preload
+    installs the sweep's stop handler (dask_setup); the worker is this interpreter (the venv), and the batch
+    job's output goes to the given directory, not the submitting one."""
+    res = JobResources(cores=1, memory=2 ** 30, walltime=600.0)
+    with build_cluster(kind, res, host="127.0.0.1", log_directory=tmp_path / "logs") as cluster:
+        script = cluster.job_script()
+    assert "--no-nanny" in script and "--preload validation.drag.cluster" in script
+    assert re.search(rf"^{re.escape(sys.executable)} -m distributed\.cli\.dask_worker ", script, re.M)
+    prefix = "#SBATCH" if kind == "slurm" else "#PBS"
+    assert f"{prefix} -e {tmp_path / 'logs'}/" in script and f"{prefix} -o {tmp_path / 'logs'}/" in script
+    with pytest.raises(ValueError, match=r"^cluster log_directory = '.*a b/logs' \(OUT/cluster-logs\): must hold no "):
+        build_cluster(kind, res, host="127.0.0.1", log_directory=tmp_path / "a b" / "logs")
+
+
+@pytest.fixture
+def lost_worker_timeout():
+    """keep_jobs_submitted shortens distributed's lost-worker timeout for the process: restored after the test."""
+    import dask
+    import distributed  # noqa: F401 - its defaults enter dask's config at import
+
+    key = "distributed.deploy.lost-worker-timeout"
+    before = dask.config.get(key)
+    yield
+    dask.config.set({key: before})
+
+
+def test_a_lost_worker_is_submitted_again(lost_worker_timeout):
+    """A batch job that ends (walltime, preemption, scancel) is replaced while the cluster is open: without
+    keep_jobs_submitted a SpecCluster forgets the lost worker and starts none in its place."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        clustermod.keep_jobs_submitted(cluster, every=0.2)
+        cluster.scale(1)
+        with Client(cluster) as client:
+            client.wait_for_workers(1, timeout=30)
+            (first,) = client.scheduler_info()["workers"]
+            client.retire_workers([first])
+            deadline = time.monotonic() + 30
+            while set(client.scheduler_info()["workers"]) in (set(), {first}):
+                assert time.monotonic() < deadline, "the lost worker was not replaced within 30 s"
+                time.sleep(0.1)
+            assert len(client.scheduler_info()["workers"]) == 1
+
+
+def test_the_drag_command_sizes_the_walltime_by_its_timeout(tiny_cache, tmp_path, monkeypatch):
+    """--timeout is the longest engine run: the batch job's walltime follows it (plus the start-up margin)."""
+    asked = {}
+
+    def fake_make_cluster(kind, resources, **kw):
+        asked.update(kind=kind, resources=resources, **kw)
+        raise RuntimeError("no cluster in this test")
+
+    monkeypatch.setattr(clustermod, "make_cluster", fake_make_cluster)
+    args = _args(tmp_path, tiny_cache, "--cluster", "slurm", "--timeout", "50000")
+    with pytest.raises(RuntimeError, match="no cluster"):
+        args.func(args)
+    assert asked["resources"].walltime == pytest.approx(50_000.0 + clustermod.STARTUP_MARGIN)
+    assert asked["log_directory"] == tmp_path / "cluster-logs"
 
 
 def test_unknown_kind_and_bad_job_counts_are_refused():
