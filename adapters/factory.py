@@ -23,6 +23,9 @@ Common options (``None`` = the engine's own default; only the ones given are pas
 
 Engine-specific extras (reference: ``skin``, ``stop_if``; LIGGGHTS: ``processors``; every built-in engine:
 ``progress``, a bar or — False — a log line every 30 s while a run goes) pass through unchanged.
+
+:func:`batch_engine` is the engine for a non-interactive run (the drag sweep, the branch runs, the cost
+and stability studies): :func:`batch_options` added to ``get_engine``'s.
 """
 from __future__ import annotations
 
@@ -34,7 +37,7 @@ import sys
 log = logging.getLogger(__name__)
 
 __all__ = ["REGISTRY", "ENTRY_POINT_GROUP", "ENGINE_NAMES", "COMMON_OPTIONS", "registry", "get_engine",
-           "engine_class", "accepted_options"]
+           "engine_class", "accepted_options", "batch_options", "batch_engine", "WHERE_TAKEN"]
 
 ENTRY_POINT_GROUP = "dragbench.engines"
 
@@ -114,3 +117,40 @@ def get_engine(name: str, *, closest: bool = False, timeout: float | None = None
             raise ValueError(f"{option} = {value!r}: the {name} engine does not take it{hint} "
                              f"(takes: {', '.join(takes)})")
     return cls(**options)
+
+
+#: batch options given to an engine only where it takes them, so one sweep or study can set them for all
+WHERE_TAKEN = ("progress", "mpi_ranks", "checkpoint_every", "stop_if")
+
+
+def batch_options(name: str, *, closest: bool = True, timeout: float | None = None, mpi_ranks: int | None = None,
+                  checkpoint_every: float | None = None, stop_if=None, **options) -> dict:
+    """The factory options of a non-interactive run of engine ``name`` (what :func:`batch_engine` builds and
+    what a sweep records in its job files; applying it to its own result gives the same dict).
+
+    ``closest`` (default True): every batch run takes the closest realizable contact model and records the
+    deviations (YADE, LIGGGHTS and LAMMPS cannot realize every option of the reference engine); no progress
+    bar (``progress = False``: a log line every 30 s); ``timeout`` [s] per run (None: the engine's default
+    for the scene); ``mpi_ranks`` (above 1 only), ``checkpoint_every`` [s] between two checkpoints (0: none)
+    and the blow-up stop ``stop_if`` only for the engines that take them (:data:`WHERE_TAKEN`: the reference
+    engine takes no ranks, the external engines no checkpoints or stop condition).  Other ``options`` pass
+    through unchanged (an explicit ``progress`` among them wins); the factory refuses one the engine does
+    not take.
+    """
+    takes = accepted_options(name)
+    # the key order of the drag sweep's job files (job.json) before this helper existed
+    given = {"progress": False, "mpi_ranks": int(mpi_ranks) if mpi_ranks is not None and mpi_ranks > 1 else None,
+             "timeout": timeout, "checkpoint_every": None if checkpoint_every is None else float(checkpoint_every),
+             "stop_if": stop_if}
+    opts: dict = {"closest": bool(closest)}
+    opts.update({k: v for k, v in given.items() if v is not None and (k == "timeout" or k in takes)})
+    opts.update(options)
+    return opts
+
+
+def batch_engine(name: str, **options):
+    """The Engine for a non-interactive run: ``get_engine(name, **batch_options(name, **options))``.
+
+    The one seam where tests substitute the engine of a sweep, a branch run or a study (monkeypatch
+    ``adapters.factory.batch_engine``; callers look it up at call time)."""
+    return get_engine(name, **batch_options(name, **options))

@@ -33,9 +33,9 @@ from .throughput import contact_count, timed_run
 def measure(scene, threads: int, steps: int, contacts: int) -> dict:
     """One thread count: particle-steps per wall and per CPU second of a drag job's reference engine, and wall
     ns per contact-step (``contacts``: the scene's geometric contacts)."""
-    from validation.drag.sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
-    engine = make_engine("reference", {**engine_options("reference", checkpoint_every=0), "threads": threads})
+    engine = batch_engine("reference", checkpoint_every=0, threads=threads)
     n = scene.particles.count
     with tempfile.TemporaryDirectory(prefix=f"paper-run-{threads}-") as tmp:
         tmp = Path(tmp)

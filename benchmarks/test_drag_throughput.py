@@ -24,7 +24,7 @@ import pytest
 
 from validation.drag.bed import drag_scene, prepare_bed
 from validation.drag.presets import preset
-from validation.drag.sweep import engine_options, make_engine
+from adapters.factory import batch_engine
 
 PRESET = os.environ.get("DRAG_BENCH_PRESET", "ci-tiny")
 STEPS = int(os.environ.get("DRAG_BENCH_STEPS", "2000"))
@@ -57,7 +57,7 @@ def test_drag_throughput(benchmark, engine_name, scene_and_bed):
     if engine_name != "reference" and shutil.which(engine_name) is None:
         pytest.skip(f"{engine_name} binary not found: install with apt-get install -y {engine_name}")
     scene, bed = scene_and_bed
-    engine = make_engine(engine_name, engine_options(engine_name))
+    engine = batch_engine(engine_name)
     info = {}
 
     def run():

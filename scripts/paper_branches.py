@@ -43,7 +43,7 @@ def liggghts_model(setup, cache) -> dict:
     """The ContactModel fields LIGGGHTS realizes for this set-up's drag scene."""
     from adapters.liggghts.mapping import realized_contact_model
 
-    return realized_contact_model(drag_scene(prepare_bed(setup, cache), setup))
+    return realized_contact_model(drag_scene(prepare_bed(setup, cache), setup), closest=True)[0]
 
 
 def main(argv=None) -> int:

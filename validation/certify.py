@@ -121,7 +121,7 @@ class _Recording:
 
 class _ClosestModelLog(logging.Handler):
     """The deviations of runs that certify does not make itself (the drag branches build their own engines,
-    validation/drag/sweep.py ``make_engine``, with the closest model): the adapters' "<engine> ran the closest
+    ``adapters.factory.batch_engine``, with the closest model): the adapters' "<engine> ran the closest
     contact model: a; b" warning (adapters/lammps_family/engine.py), the deviations of ``engine`` counted."""
     MARK = " ran the closest contact model: "
 

@@ -34,7 +34,7 @@ from adapters import ENGINE_NAMES
 __all__ = ["UsageError", "number", "number_list", "seconds", "LENGTH", "MODULUS", "DENSITY", "SPEED",
            "check_out_dir", "check_scheduler", "add_timeout_arg", "OUT_ROOT", "default_out", "add_out_arg",
            "name_list", "engine_names", "add_engines_arg", "add_engine_arg",
-           "ENGINE_FLAGS", "add_engine_flags", "engine_options", "available_engines", "build_engines",
+           "ENGINE_FLAGS", "add_engine_flags", "options_from_flags", "available_engines", "build_engines",
            "JsonLines", "json_line", "engine_binary"]
 
 
@@ -283,7 +283,7 @@ def add_engine_flags(p: argparse.ArgumentParser, flags: Iterable[str] = tuple(EN
             p.add_argument(f"--{flag}", dest=option, **kwargs)
 
 
-def engine_options(args) -> dict:
+def options_from_flags(args) -> dict:
     """The engine flags given on the command line, as factory options (flags left at their default omitted)."""
     opts = {}
     for option, _ in ENGINE_FLAGS.values():
@@ -327,9 +327,11 @@ def _skip_or_stop(command: str, unavailable: dict[str, str], names: list[str], r
         print(f"dragbench {command}: skipping {n}: {why}", file=sys.stderr, flush=True)
 
 
-def _engine(name: str, options: dict):
-    """``get_engine(name, **options)``; an option value the engine refuses ("precision = 'float16': ...") is
-    reported under the flag the user typed ("--precision = 'float16': ...")."""
+def _engine_from_flags(name: str, options: dict):
+    """``get_engine(name, **options)`` for an interactive command (progress bar, ``--closest`` only when
+    given; the batch runs of sweeps and studies build theirs with ``adapters.factory.batch_engine``); an
+    option value the engine refuses ("precision = 'float16': ...") is reported under the flag the user typed
+    ("--precision = 'float16': ...")."""
     from adapters import get_engine
 
     try:
@@ -345,8 +347,8 @@ def _engine(name: str, options: dict):
 def build_engines(args, command: str) -> dict:
     """name → Engine for the chosen engines that are available (see the module docstring for the rule)."""
     names = _names(args)
-    options = engine_options(args)
-    engines = {n: _engine(n, _options_for(n, options, names)) for n in names}
+    options = options_from_flags(args)
+    engines = {n: _engine_from_flags(n, _options_for(n, options, names)) for n in names}
     unavailable = {}
     for n, engine in engines.items():
         info = engine.info()

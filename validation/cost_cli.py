@@ -18,7 +18,7 @@ from __future__ import annotations
 import sys
 
 from .cli_common import (JsonLines, add_engine_flags, add_engines_arg, add_out_arg, add_timeout_arg, available_engines,
-                         engine_names, engine_options)
+                         engine_names, options_from_flags)
 from .studies.cost import DRAG_PRESETS, JOINT_STUDIES, STUDIES
 
 
@@ -51,7 +51,7 @@ def cost(args) -> int:
         engines = available_engines(args, "cost")
     out = JsonLines(enabled=args.json)
     preset = getattr(args, "preset", "ci-tiny")
-    frame = run_study(args.study, engines, args.out, quick=args.quick, engine_options=engine_options(args),
+    frame = run_study(args.study, engines, args.out, quick=args.quick, engine_options=options_from_flags(args),
                       on_record=lambda row: out({"record": "setting", **row}), preset=preset)
     command = "dragbench cost --study {} --engines {} --preset {}{}{} --out {}".format(
         args.study, ",".join(engines), preset, " --quick" if args.quick else "",

@@ -183,9 +183,13 @@ def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
     return resolve(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LAMMPS")[0]
 
 
-def realized_contact_model(scene: Scene) -> dict:
-    """metadata['contact_model']: the ContactModel fields LAMMPS realized (see closest_contact_model)."""
-    return closest_contact_model(scene).to_dict()
+def realized_contact_model(scene: Scene, *, closest: bool = False) -> tuple[dict, list[Deviation]]:
+    """The contact model LAMMPS runs on ``scene`` — "realized": the requested ContactModel with each option the
+    scene exercises set to what LAMMPS can do (options the scene does not exercise kept as requested) — as
+    (ContactModel fields, the deviations from the request); UnrealizableOption instead when ``closest`` is
+    False and an exercised option differs (adapters.policy.resolve).  The fields are metadata['contact_model']."""
+    realized, devs = resolve(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LAMMPS")
+    return realized.to_dict(), devs
 
 
 # ----------------------------------------------------------------------------------------- support

@@ -174,11 +174,13 @@ class FamilyEngine(Engine):
         snaps = {**outputs.snapshots(scene, workdir, text, self.name),
                  **outputs.final_state(scene, workdir, text, self.name)}
         plan = self.inputs.make_plan(scene, self._grid(scene))
-        deviations = [d.describe() for d in self.mapping.unrealizable(scene)]
+        # the model that ran: run() refused an unrealizable one unless closest, so it is the closest one
+        realized, devs = self.mapping.realized_contact_model(scene, closest=True)
+        deviations = [d.describe() for d in devs]
         loop = parse.loop_time(text)
         metadata = self.run_metadata(
             scene, wall_time=wall_time, steps=scene.n_steps,
-            contact_model=self.mapping.realized_contact_model(scene), deviations=deviations,
+            contact_model=realized, deviations=deviations,
             input_files=[Path(f).name for f in input_files], **self.engine_metadata(scene, plan),
             mpi_ranks=self.mpi_ranks, processors=list(plan.processors or (1, 1, 1)), notes=plan.notes,
             warnings=parse.log_warnings(text), loop_time=loop[0] if loop else None,

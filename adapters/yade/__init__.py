@@ -259,7 +259,7 @@ def partner_contact_model(scene: Scene) -> dict:
     that option."""
     from ..scene import Effect
 
-    model = dict(mapping.realized_contact_model(scene, True)[0])
+    model = dict(mapping.realized_contact_model(scene, closest=True)[0])
     if Effect.FRICTION in scene.effects:
         model["twist_rotation"] = True
     return model

@@ -186,9 +186,11 @@ def unrealizable(scene: Scene) -> list[Deviation]:
     return resolve(scene, CAPABILITIES, engine="yade", closest=True, label="YADE")[1]
 
 
-def realized_contact_model(scene: Scene, closest: bool) -> tuple[dict, list[Deviation]]:
-    """The options YADE will run (a ContactModel dict) and the deviations; UnrealizableOption unless
-    ``closest`` (see adapters.policy.resolve)."""
+def realized_contact_model(scene: Scene, *, closest: bool = False) -> tuple[dict, list[Deviation]]:
+    """The contact model YADE runs on ``scene`` — "realized": the requested ContactModel with each option the
+    scene exercises set to what YADE can do (options the scene does not exercise kept as requested) — as
+    (ContactModel fields, the deviations from the request); UnrealizableOption instead when ``closest`` is
+    False and an exercised option differs (adapters.policy.resolve).  The fields are metadata['contact_model']."""
     realized, devs = resolve(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
     return realized.to_dict(), devs
 

@@ -102,7 +102,7 @@ def build_params(scene: Scene, closest: bool = False) -> tuple[dict, dict, list[
 
     Raises UnrealizableOption (unless closest) and SceneNotSupported before anything runs.
     """
-    realized, devs = mapping.realized_contact_model(scene, closest)
+    realized, devs = mapping.realized_contact_model(scene, closest=closest)
     mapping.check_cell(scene)
     extra_mats, walls, wall_hertzian = wall_materials(scene)
     # fixed labels: no name reaches an engine file (adapters.scene.check_name)

@@ -49,6 +49,36 @@ def test_closest_is_accepted_by_every_engine(name):
     assert get_engine(name, closest=True).closest is True
 
 
+def test_batch_options_per_engine():
+    """A batch run: the closest model, no bar; ranks, checkpoints and the stop condition only where taken."""
+    from adapters.factory import batch_options
+
+    assert batch_options("reference") == {"closest": True, "progress": False}
+    assert batch_options("reference", mpi_ranks=4) == {"closest": True, "progress": False}    # takes no mpi_ranks
+    assert batch_options("yade") == {"closest": True, "progress": False}      # a log line every 30 s, no bar
+    assert batch_options("liggghts", mpi_ranks=4) == {"closest": True, "progress": False, "mpi_ranks": 4}
+    assert "mpi_ranks" not in batch_options("liggghts", mpi_ranks=1)
+    assert batch_options("yade", timeout=5.0, checkpoint_every=60, stop_if=print) == {
+        "closest": True, "progress": False, "timeout": 5.0}
+    assert batch_options("reference", checkpoint_every=60, stop_if=print, precision="float32") == {
+        "closest": True, "progress": False, "checkpoint_every": 60.0, "stop_if": print, "precision": "float32"}
+    with pytest.raises(ValueError, match="engine = 'nonesuch'"):
+        batch_options("nonesuch")
+
+
+def test_batch_engine_is_get_engine_with_the_batch_options_and_they_are_a_fixed_point():
+    from adapters.factory import batch_engine, batch_options
+
+    for name, given in [("reference", {"timeout": 5.0, "checkpoint_every": 0}), ("liggghts", {"mpi_ranks": 2})]:
+        opts = batch_options(name, **given)
+        assert batch_options(name, **opts) == opts              # a sweep's job file rebuilds the same engine
+        assert batch_engine(name, **given).identity() == get_engine(name, **opts).identity()
+    ref = batch_engine("reference", timeout=5.0, stop_if=print, progress=True)
+    assert (ref.closest, ref.timeout, ref.stop_if, ref.progress) == (True, 5.0, print, True)
+    with pytest.raises(ValueError, match="^skin = 0.1: the yade engine does not take it"):
+        batch_engine("yade", skin=0.1)              # other options pass through to the factory's check
+
+
 def test_none_means_the_engine_default_and_values_reach_the_engine():
     ref = get_engine("reference", precision=None, threads=None, timeout=None)
     assert (ref.precision, ref.threads, ref.timeout) == ("float64", 1, None)

@@ -92,7 +92,10 @@ def test_elastic_cap_is_the_one_unrealizable_option():
     sc = pair_scene(cm=ContactModel("clamped", "incremental", "elastic", 1.0, "radius"))
     devs = mapping.unrealizable(sc)
     assert [(d.option, d.requested, d.closest) for d in devs] == [("coulomb_cap", "elastic", "total")]
-    assert mapping.realized_contact_model(sc)["coulomb_cap"] == "total"
+    realized, closest_devs = mapping.realized_contact_model(sc, closest=True)
+    assert realized["coulomb_cap"] == "total" and closest_devs == devs
+    with pytest.raises(UnrealizableOption, match="coulomb_cap"):
+        mapping.realized_contact_model(sc)                  # the factory's default: refuse, as the engine does
     with pytest.raises(UnrealizableOption, match="coulomb_cap"):
         LammpsEngine().check(sc)
     LammpsEngine(closest=True).check(sc)
@@ -148,7 +151,7 @@ def test_contact_point_arms_r_minus_half_delta_are_unrealizable_where_friction_a
         ("velocity_arm", "deformed", "radius")]
     with pytest.raises(UnrealizableOption, match="velocity_arm = 'deformed'.*full radii"):
         LammpsEngine().check(deformed)
-    assert mapping.realized_contact_model(deformed)["velocity_arm"] == "radius"
+    assert mapping.realized_contact_model(deformed, closest=True)[0]["velocity_arm"] == "radius"
     frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
     assert mapping.unrealizable(pair_scene((frictionless,), cm=ContactModel())) == []
     twist = pair_scene(cm=ContactModel("clamped", "incremental", "total", 1.0, "radius", twist_rotation=True))

@@ -98,8 +98,8 @@ def test_liggghts_native_model_is_realizable():
     cm = ContactModel("clamped", "total", "elastic", 0.9075)
     assert mapping.unrealizable(pair_scene(contact_model=cm)) == []
     assert mapping.unrealizable(pair_scene(contact_model=ContactModel("free", "total", "elastic", 0.0))) == []
-    realized = mapping.realized_contact_model(pair_scene(contact_model=cm))
-    assert realized["tangential_damping_ratio"] == pytest.approx(math.sqrt(1.4 / 1.7), rel=1e-12)
+    realized, devs = mapping.realized_contact_model(pair_scene(contact_model=cm))     # closest=False: no refusal
+    assert devs == [] and realized["tangential_damping_ratio"] == pytest.approx(math.sqrt(1.4 / 1.7), rel=1e-12)
     assert mapping.model_settings(pair_scene(contact_model=cm)) == {"limitForce": "on", "tangential_damping": "on"}
     off = pair_scene(contact_model=ContactModel("free", "total", "elastic", 0.0))
     assert mapping.model_settings(off) == {"limitForce": "off", "tangential_damping": "off"}
@@ -109,7 +109,7 @@ def test_options_a_scene_does_not_exercise_are_never_refused():
     frictionless = Material(1e9, 0.3, 2700.0, restitution=0.5)
     scene = pair_scene(material=frictionless, contact_model=ContactModel("clamped", "incremental", "total", 1.0))
     assert mapping.unrealizable(scene) == []
-    assert mapping.realized_contact_model(scene)["tangential_spring"] == "incremental"
+    assert mapping.realized_contact_model(scene) == (scene.contact_model.to_dict(), [])     # kept as requested
 
 
 def test_coulomb_cap_total_is_unrealizable():

@@ -168,12 +168,12 @@ def test_an_engine_option_value_the_factory_refuses_is_named_by_its_flag():
         cli_common.build_engines(_args(engines=["reference"], precision="float16"), "demo")
 
 
-def test_engine_options_leave_out_flags_left_at_their_default():
+def test_options_from_flags_leave_out_flags_left_at_their_default():
     parser = build_parser()
     args = parser.parse_args(["collide"])
-    assert cli_common.engine_options(args) == {}
+    assert cli_common.options_from_flags(args) == {}
     args = parser.parse_args(["collide", "--closest", "--timeout", "5", "--threads", "2"])
-    assert cli_common.engine_options(args) == {"closest": True, "timeout": 5.0, "threads": 2}
+    assert cli_common.options_from_flags(args) == {"closest": True, "timeout": 5.0, "threads": 2}
 
 
 # ------------------------------------------------------------------------------------------- JSON Lines

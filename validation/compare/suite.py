@@ -17,9 +17,10 @@ the round-off sign of that δ decides whether a contact exists, and the Tsuji da
 impulse.  They run at t_c/200 (the cost study's resolution, ``/t_c-200``), and the ``/mid-step`` variant starts
 first touch half a step into the contact, where the builds agree to round-off (see :mod:`adapters.yade.mapping`).
 
-LAMMPS' contact-point velocity uses the full radii (``EngineConventions.velocity_arm``): it runs the frictional
-cases with ``velocity_arm = 'radius'``, and its rows are asserted against a reference-engine run of the same
-case with the same option (run for that comparison only, not a row of its own).
+LAMMPS' contact-point velocity uses the full radii (``EngineConventions.velocity_arm``) and it caps the total
+tangential force only (``EngineConventions.coulomb_caps``): it runs the frictional cases with
+``velocity_arm = 'radius'`` and ``coulomb_cap = 'total'``, and its rows are asserted against a reference-engine
+run of the same case with the same options (run for that comparison only, not a row of its own).
 
 Output: :class:`validation.checks.Check` records, one at a time (``on_record``), gathered in a
 :class:`SuiteOutcome` whose ``table`` is the tidy table.  A combination an engine cannot realize gives one
@@ -204,12 +205,23 @@ class CaseRun:
 
 
 def convention(engine, case: SuiteCase) -> dict:
-    """The ContactModel options ``engine`` runs ``case`` with: its stated contact-point arm
-    (``EngineConventions.velocity_arm``) where it is not the default, only in frictional cases, where the
-    contact point's velocity matters.  The reference engine runs the same cases with them for that engine's
-    cross-engine rows (partial slip depends on the velocity arm at the 1e-3 level)."""
-    arm = engine_conventions(engine).velocity_arm
-    return {"velocity_arm": arm} if case.frictional and arm != case.spec.velocity_arm else {}
+    """The ContactModel options ``engine`` runs ``case`` with, only in frictional cases (where the contact
+    point's velocity and the tangential cap matter): its stated contact-point arm
+    (``EngineConventions.velocity_arm``) where it is not the case's, and its stated Coulomb cap
+    (``EngineConventions.coulomb_caps``, the first) where the case's is not among them.  The reference
+    engine runs the same cases with the same options for that engine's cross-engine rows, so that each is
+    compared like with like: partial slip depends on the velocity arm at the 1e-3 level, and with a viscous
+    tangential force on the cap at the 1e-2 level (LAMMPS, total cap only, in Chung & Ooi test 4 at 5°:
+    ω 2 % off an elastic-cap reference run)."""
+    if not case.frictional:
+        return {}
+    stated = engine_conventions(engine)
+    options = {}
+    if stated.velocity_arm != case.spec.velocity_arm:
+        options["velocity_arm"] = stated.velocity_arm
+    if stated.coulomb_caps and case.spec.coulomb_cap not in stated.coulomb_caps:
+        options["coulomb_cap"] = stated.coulomb_caps[0]
+    return options
 
 
 def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workdir: Path,
@@ -243,8 +255,9 @@ def suite_checks(run: CaseRun) -> list[Check]:
 
 
 def _conventions(spec: CollisionSpec) -> dict:
-    """The contact-point options of ``spec`` (those an engine's conventions may set, :func:`convention`)."""
-    return {"velocity_arm": spec.velocity_arm, "twist_rotation": spec.twist_rotation}
+    """The contact-point and cap options of ``spec`` (those an engine's conventions may set, :func:`convention`)."""
+    return {"velocity_arm": spec.velocity_arm, "twist_rotation": spec.twist_rotation,
+            "coulomb_cap": spec.coulomb_cap}
 
 
 def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:

@@ -191,9 +191,9 @@ def branch_means(runs, start: float, length: float, sample_interval: float) -> n
 
 
 def _reference(timeout: float | None = None):
-    from .sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
-    return make_engine("reference", engine_options("reference", timeout=timeout))
+    return batch_engine("reference", timeout=timeout)
 
 
 def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: float,
@@ -280,10 +280,10 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
     from adapters.base import cpu_seconds
     from adapters.scene import as_name
 
-    from .sweep import engine_options, make_engine
+    from adapters.factory import batch_engine, batch_options
 
     variant = variant or {}
-    engine = make_engine(name, {**engine_options(name, mpi, timeout), **variant.get("options", {})})
+    engine = batch_engine(name, **{**batch_options(name, mpi_ranks=mpi, timeout=timeout), **variant.get("options", {})})
     if history and not callable(getattr(engine, "run_from", None)):
         raise ValueError(f"engine = {name!r}: cannot start a branch from a state with contact history "
                          f"(engines that can: {', '.join(HISTORY_ENGINES)})")
@@ -581,7 +581,9 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     from adapters.files import atomic_directory
     from adapters.files import atomic_write_bytes
 
-    from .sweep import _setup_dict, engine_options, make_engine
+    from adapters.factory import batch_engine
+
+    from .sweep import _setup_dict
 
     plan.validate()
     if reference not in engines or len(engines) < 2:
@@ -591,7 +593,7 @@ def branch_study(setup: DragSetup, engines: list[str], out, cache_dir, plan: Bra
     setup = setup.with_(snapshot_interval=0.0)
     if "yade" in engines:
         models = partner_models(drag_scene(prepare_bed(setup, cache_dir), setup), engines, models)
-    identities = {e: make_engine(e, engine_options(e, mpi)).identity().to_dict() for e in engines}
+    identities = {e: batch_engine(e, mpi_ranks=mpi).identity().to_dict() for e in engines}
     key = cache_key("drag-branches", None, engines=identities, setup=_setup_dict(setup), plan=asdict(plan),
                     models=models or {})
     final = Path(out) / "branches" / key

@@ -146,11 +146,12 @@ def job_resources(setups: list[DragSetup], engines: list[str], *, mpi: int | Non
                   timeout: float | None = None) -> JobResources:
     """The resources one job of the sweep needs: the largest over set-ups and engines (see the module doc)."""
     from .bed import settling_engine
-    from .sweep import engine_options, make_engine
+    from adapters.factory import batch_engine, batch_options
 
     if not setups or not engines:
         raise ValueError("job_resources: needs at least one set-up and one engine")
-    made = {e: (make_engine(e, engine_options(e, mpi, timeout)), engine_options(e, mpi, timeout)) for e in engines}
+    options = {e: batch_options(e, mpi_ranks=mpi, timeout=timeout) for e in engines}
+    made = {e: (batch_engine(e, **opts), opts) for e, opts in options.items()}
     settler = settling_engine()
     cores = max(int(opts.get("mpi_ranks") or opts.get("threads") or getattr(eng, "threads", 1) or 1)
                 for eng, opts in made.values())

@@ -181,13 +181,13 @@ def precision_comparison(setup, cache_dir, workdir, engine: str = "reference",
     the precisions and each run's wall time.
     """
     from .bed import drag_scene, prepare_bed
-    from .sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
     bed = prepare_bed(setup, cache_dir)
     scene = drag_scene(bed, setup)
     runs = {}
     for p in precisions:
-        result = make_engine(engine, {**engine_options(engine), "precision": p}).run(scene, Path(workdir) / p)
+        result = batch_engine(engine, precision=p).run(scene, Path(workdir) / p)
         runs[p] = result
     (pa, pb) = precisions
     ta, fa = runs[pa].timeseries["time"].to_numpy(float), -runs[pa].timeseries[f"fx_{bed.intruder}"].to_numpy(float)

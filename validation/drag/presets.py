@@ -40,7 +40,8 @@ Presets
     so R = 0.1 m is refused in this box.  Shallower depth means less overburden, so absolute drag is
     smaller than the paper's; the trends are what it tests.
 ``ci-tiny``
-    Seconds: 0.4 × 0.4 m box, bed 0.3 m deep (≈ 360 grains), R = 50 mm, settling capped at 0.5 s,
+    Seconds: 0.4 × 0.4 m box, bed 0.35 m deep (≈ 390 grains; the intruder 2 grain diameters above the frozen
+    base, :meth:`DragSetup.base_clearance`), R = 50 mm, settling capped at 0.5 s,
     0.02 s transient and 0.05 s of averaging.  Small but real: finite drag and contacts, not physics; no
     travel rule (1 cm of travel), because this preset compares engines on one trajectory, and pairing is
     sharpest before the engines' trajectories decorrelate (≈ 0.15 s), not in a steady state; its drag job also
@@ -73,7 +74,7 @@ the transient scales with R; it is kept as a travel in grain diameters (max(k ·
 the first 0.25 m sit 11 % low and the next 0.5 m 3 % low (θ = 15°); at θ = 0° the record dips 3 % at
 0.25–0.5 m and overshoots 2 % at 1.0–1.25 m; the smaller boxes' first bin is off by 7–14 %, the rest flat
 within their errors (±2–4 %).  The table is the output of ``dragbench report --store results/campaign``
-(section *Steady state by travel*, validation/drag/report.py ``steady_state_lines``); the bootstrap
+(section *Steady state by travel*, validation/drag/report/steady.py ``steady_state_lines``); the bootstrap
 intervals are percentiles of 400 draws.
 """
 from __future__ import annotations
@@ -219,6 +220,16 @@ class DragSetup:
         """Surface-to-surface gap between the intruder and its nearest periodic image: min(L_x, L_y) − 2R [m]."""
         return min(self.box_x, self.box_y) - 2.0 * self.intruder_radius
 
+    def base_clearance(self) -> float:
+        """Gap between the intruder's bottom and the frozen base's top: intruder_height − R − 2r̄ [m] (the base
+        is a layer of grains of radius r̄ centred at z = r̄, :func:`validation.drag.bed.base_lattice`).
+
+        :meth:`validate` asks for 2 grain diameters, 4r̄.  The intruder is kinematic (any force holds its
+        speed) and the base frozen, so a grain that cannot get out from under it is crushed: with 2r̄ (ci-tiny
+        at intruder_height = 0.15 m) a grain of r = 1.07 r̄ on one seated in a base hollow was pressed to an
+        overlap of 0.5 r (drag 29 kN; ≈ 250 N at 4r̄) and the 0.6 m box's run diverged at t = 0.27 s."""
+        return self.intruder_height - self.intruder_radius - 2.0 * self.grain_radius
+
     def with_(self, **changes) -> "DragSetup":
         return dataclasses.replace(self, **changes)
 
@@ -289,9 +300,12 @@ class DragSetup:
             if gap < need * (1 - 1e-9):
                 raise ValueError(f"{name} = {getattr(self, name)!r}: the intruder (R = {self.intruder_radius}) must "
                                  f"clear its periodic image by 2R + 4 grain diameters = {need:.3g} m (gap {gap:.3g} m)")
-        if self.intruder_height - self.intruder_radius < 4.0 * self.grain_radius * (1 - 1e-9):
-            raise ValueError(f"intruder_height = {self.intruder_height!r}: the intruder must sit >= 2 grain "
-                             f"diameters above the frozen base (R = {self.intruder_radius})")
+        # from the base's top (z = 2r̄), not z = 0: why, in base_clearance
+        lowest = self.intruder_radius + 6.0 * self.grain_radius
+        if self.base_clearance() < 4.0 * self.grain_radius * (1 - 1e-9):
+            raise ValueError(f"intruder_height = {self.intruder_height!r}: the intruder (R = {self.intruder_radius}) "
+                             f"must sit >= 2 grain diameters above the frozen base's top at 2 r̄ = "
+                             f"{2 * self.grain_radius:g} m; allowed: intruder_height >= R + 6 r̄ = {lowest:.4g} m")
         spacing = 2.0 * self.grain_radius
         for name in ("box_x", "box_y"):
             cells = getattr(self, name) / spacing
@@ -347,7 +361,7 @@ PRESETS: dict[str, DragSetup] = {
         intruder_radius=0.075, settle_time=0.2, transient_diameters=4.0, total_time=2.2, max_travel_fraction=0.9, min_average_time=0.3,
         sample_interval=1e-3, bed_settle_time=2.5),
     "ci-tiny": DragSetup(
-        name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.15, intruder_depth=0.15,
+        name="ci-tiny", box_x=0.4, box_y=0.4, intruder_height=0.2, intruder_depth=0.15,
         intruder_radius=0.05, speed=0.5, settle_time=0.02, total_time=0.07, sample_interval=5e-4,
         bed_settle_time=0.5, ke_threshold=1e-2),
 }

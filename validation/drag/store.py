@@ -684,7 +684,9 @@ def rerun_job(store: str | os.PathLike, key: str, steps: int = DEFAULT_RERUN_STE
     from adapters.scene import ContactModel
 
     from .bed import drag_scene
-    from .sweep import make_engine, setup_from_dict
+    from adapters.factory import batch_engine
+
+    from .sweep import setup_from_dict
 
     store = Path(store)
     if not is_cache_key(key):
@@ -715,7 +717,7 @@ def rerun_job(store: str | os.PathLike, key: str, steps: int = DEFAULT_RERUN_STE
     n = min(steps, scene.n_steps)
     short = scene.with_changes(duration=n * scene.dt)
     options = {k: v for k, v in (job.get("options") or {}).items() if k != "checkpoint_dir"}
-    engine = make_engine(job["engine"], options)
+    engine = batch_engine(job["engine"], **options)
     same = engine.identity().to_dict() == job.get("identity")
     with tempfile.TemporaryDirectory(prefix="dragbench-rerun-") as tmp:
         result = engine.run(short, Path(tmp) / "work")

@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from adapters import factory
 from adapters.identity import EngineIdentity, cache_key
 from adapters.scene import ContactModel
 from adapters.files import (DamagedArtefact, atomic_directory, atomic_write_json, exclusive_lock, file_digest,
@@ -59,41 +60,8 @@ from .presets import DragSetup
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Job", "engine_options", "make_engine", "plan", "run_job", "run_sweep", "load_rows", "job_key",
+__all__ = ["Job", "plan", "run_job", "run_sweep", "load_rows", "job_key",
            "SweepOutcome", "export_particles"]
-
-
-def engine_options(engine: str, mpi: int | None = None, timeout: float | None = None,
-                   checkpoint_every: float | None = None) -> dict:
-    """Factory options (:func:`adapters.get_engine`) for drag runs on ``engine``.
-
-    Every engine runs the closest realizable contact-model option (YADE and LIGGGHTS cannot realize every
-    option of the reference, e.g. C_t = C_n or an incremental spring) and records the differences in
-    ``metadata['deviations']``; ``mpi`` sets ``mpi_ranks`` for the engines that take it (it is ignored by
-    the others, so one sweep can run LIGGGHTS under MPI beside the reference engine); ``timeout`` [s] per
-    run (None: the engine's default for the scene, see ``Engine.default_timeout``); ``checkpoint_every`` [s]
-    between two checkpoints of a run, for the engines that write them (None: the engine's default, 0: none).
-    """
-    from adapters.factory import accepted_options
-
-    takes = accepted_options(engine)
-    opts: dict = {"closest": True}
-    if "progress" in takes:
-        opts["progress"] = False
-    if mpi is not None and mpi > 1 and "mpi_ranks" in takes:
-        opts["mpi_ranks"] = int(mpi)
-    if timeout is not None:
-        opts["timeout"] = timeout
-    if checkpoint_every is not None and "checkpoint_every" in takes:
-        opts["checkpoint_every"] = float(checkpoint_every)
-    return opts
-
-
-def make_engine(name: str, options: dict):
-    """The Engine for a job (module-level so that tests can substitute it)."""
-    from adapters import get_engine
-
-    return get_engine(name, **options)
 
 
 @dataclass(frozen=True)
@@ -391,14 +359,17 @@ def plan(setups: list[DragSetup], engines: list[str], out: Path, cache_dir: Path
                       for s in missing.values()], "beds")
             loaded.update({k: load_bed(cache_dir / "beds" / k, k) for k in missing})
         bed_dirs = {id(s): (k, str(cache_dir / "beds" / k)) for s in setups for k in [bed_cache_key(s)]}
-    engines_made = {e: make_engine(e, engine_options(e, mpi, timeout, checkpoint_every)) for e in engines}
+    # every drag run: the closest model, no bar, ranks where taken (adapters.factory.batch_options)
+    options = {e: factory.batch_options(e, mpi_ranks=mpi, timeout=timeout, checkpoint_every=checkpoint_every)
+               for e in engines}
+    engines_made = {e: factory.batch_engine(e, **options[e]) for e in engines}
     identities = {e: eng.identity() for e, eng in engines_made.items()}
     jobs = []
     for s in setups:
         bk, bdir = bed_dirs[id(s)]
         scene = drag_scene(loaded[bk], s)
         for e in engines:
-            jobs.append(Job(e, s, engine_options(e, mpi, timeout, checkpoint_every), identities[e],
+            jobs.append(Job(e, s, dict(options[e]), identities[e],
                             job_key(scene.content_hash, identities[e], s), bk, bdir, scene_hash=scene.content_hash))
     return jobs
 
@@ -545,9 +516,10 @@ def run_job(job_dict: dict, out: str, cache_dir: str) -> dict:
             scene = drag_scene(bed, setup)
             if job_dict.get("contact_model") is not None:       # a like-for-like job (like_for_like_jobs)
                 scene = scene.with_changes(contact_model=ContactModel(**job_dict["contact_model"]))
-            engine = make_engine(job_dict["engine"], {**job_dict["options"],
-                                                      **target_options(job_dict["engine"], setup, bed.intruder),
-                                                      **checkpoint_options(job_dict["engine"], out, key)})
+            name = job_dict["engine"]
+            options = {**job_dict["options"], **target_options(name, setup, bed.intruder),
+                       **checkpoint_options(name, out, key)}
+            engine = factory.batch_engine(name, **options)
             start = time.perf_counter()
             result = engine.run(scene, workdir)
             elapsed = time.perf_counter() - start

@@ -118,17 +118,6 @@ def precisions_of(engine: str) -> tuple[str, ...]:
     return engine_conventions(engine_class(engine)).precisions
 
 
-def _engine(name: str, precision: str | None = None, **options):
-    """The study's engine: the closest realizable contact model, no progress bar (factory options)."""
-    from adapters import get_engine
-    from adapters.factory import accepted_options
-
-    opts = {"closest": True, **options}
-    if "progress" in accepted_options(name):
-        opts.setdefault("progress", False)
-    return get_engine(name, precision=precision, **opts)
-
-
 def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, engine_name: str, measure,
                 precision: str | None = None, options: dict | None = None, measured: dict | None = None) -> dict:
     """Run ``scene`` once (cached): ``measure(result) -> dict`` plus wall_time, steps, particles, pairs.
@@ -136,8 +125,11 @@ def _run_cached(cache: MeasurementCache, work: Path, kind: str, scene: Scene, en
     The key is :func:`cache_key` of ``kind``, the engine's identity, the scene's content hash and
     ``measured`` (whatever else shapes the numbers ``measure`` returns, e.g. the closed form it compares to).
     """
+    from adapters.factory import batch_engine
+
     options = dict(options or {})
-    engine = _engine(engine_name, precision, **options)
+    # the closest realizable contact model, no progress bar (adapters.factory.batch_options)
+    engine = batch_engine(engine_name, precision=precision, **options)
     info = engine.info()
     if not info.available:
         from adapters.errors import EngineUnavailable
@@ -470,9 +462,9 @@ def windowed_intervals(time: np.ndarray, drag: np.ndarray, t_start: float, windo
 
 def study_size(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
     rows = []
-    # run length per box: the 0.6 m box's reference-engine run blows up at t = 0.27 s (EngineDiverged: an
-    # overlap of 0.505 r; ci-tiny, measured), so it runs to 0.26 s, and the bed knob compares at T = 0.2 s
-    totals = {0.4: 0.22} if quick else {0.4: 0.52, 0.6: 0.26}
+    # run length per box: both to 0.52 s (T up to 0.5 s); the 0.6 m box ran stable once ci-tiny's intruder sat
+    # 2 grain diameters above the frozen base (DragSetup.base_clearance: at 1 it crushed a grain, t = 0.27 s)
+    totals = {0.4: 0.22} if quick else {0.4: 0.52, 0.6: 0.52}
     for engine in engines:
         cuts = {}
         for box, total in totals.items():
@@ -589,6 +581,7 @@ def effect_timings(scene: Scene, steps: int, variants: dict[str, dict], repeats:
 
 
 def study_effects(engines, cache, work, bed_dir, quick: bool, options=None, preset: str = "ci-tiny") -> list[dict]:
+    from adapters.factory import batch_engine
     from validation.drag.bed import drag_scene
 
     if "reference" not in engines:
@@ -602,7 +595,7 @@ def study_effects(engines, cache, work, bed_dir, quick: bool, options=None, pres
     variants = {name: {"drop": drop} for name, drop in EFFECT_VARIANTS.items()}
     for f in (0.05, 0.1, 0.2, 0.4, 0.8):
         variants[f"skin {f:g} r"] = {"skin": f * r_med}
-    key = cache_key("effects", _engine("reference").identity(), scene=scene.content_hash, steps=steps,
+    key = cache_key("effects", batch_engine("reference").identity(), scene=scene.content_hash, steps=steps,
                     variants=variants, repeats=repeats)
     timings = cache.get(key) or cache.put(key, effect_timings(scene, steps, variants, repeats=repeats))
     base = timings["all effects"]

@@ -213,10 +213,10 @@ def effect_settings(scene, control_friction: float | None = None, threads: tuple
 
 def engine_availability(engine: str) -> str:
     """'' when ``engine`` can run here, else "not available: <its reason>" (``Engine.info``)."""
-    from validation.drag.sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
     try:
-        info = make_engine(engine, engine_options(engine)).info()
+        info = batch_engine(engine).info()
     except (ImportError, ValueError) as exc:           # not a registered engine, or one that cannot be built
         return f"not available: {str(exc).splitlines()[0]}"
     return "" if info.available else f"not available: {info.reason}"
@@ -228,16 +228,16 @@ def realized_model(engine: str, scene) -> dict | None:
     :func:`validation.drag.branches.partner_models` (with the twist of its springs); an engine of the LAMMPS
     family: its mapping's ``realized_contact_model``, the model its Result records."""
     from validation.drag.branches import partner_models
-    from validation.drag.sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
     if engine == "reference":
         return None
     if engine == "yade":
         model = partner_models(scene, ["yade"])["yade"]
     else:
-        mapping = getattr(make_engine(engine, engine_options(engine)), "mapping", None)
+        mapping = getattr(batch_engine(engine), "mapping", None)
         realize = getattr(mapping, "realized_contact_model", None)
-        model = realize(scene) if callable(realize) else None
+        model = realize(scene, closest=True)[0] if callable(realize) else None
     return None if model is None or model == scene.contact_model.to_dict() else dict(model)
 
 
@@ -346,7 +346,7 @@ def price_settings(setup, cache_dir, workdir, settings: list[Setting], plan, cac
     from validation.drag.analysis import pair_verdict
     from validation.drag.bed import drag_scene, prepare_bed
     from validation.drag.branches import _whole_samples, branch_points, run_branches
-    from validation.drag.sweep import engine_options, make_engine
+    from adapters.factory import batch_engine
 
     plan = plan.validate()
     if len(settings) < 2:
@@ -377,7 +377,7 @@ def price_settings(setup, cache_dir, workdir, settings: list[Setting], plan, cac
     duration = skip + window
     bed = prepare_bed(setup, cache_dir)
     scene = drag_scene(bed, setup)
-    identities = {e: make_engine(e, engine_options(e)).identity()
+    identities = {e: batch_engine(e).identity()
                   for e in {s.engine for s in runs_of if not s.unavailable}}
     keys = {s.label: [_branch_key(identities[s.engine], scene.content_hash, setup, plan, k, s, duration)
                       for k in range(plan.count)] for s in runs_of if not s.unavailable}

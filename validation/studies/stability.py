@@ -52,7 +52,7 @@ from .cache import MeasurementCache
 log = logging.getLogger(__name__)
 
 __all__ = ["Criteria", "StabilityCase", "Probe", "StabilityResult", "CASES", "blowup_reason", "diverged_error",
-           "partial_kinetic_energy", "probe", "critical_time_step", "make_engine", "overlap_fraction_max"]
+           "partial_kinetic_energy", "probe", "critical_time_step", "overlap_fraction_max"]
 
 DIVERGENCE_PATTERNS = (r"lost atoms", r"out of range atoms", r"non-finite", r"not finite", r"\bnan\b",
                        r"\binf\b", r"missing values", r"diverg", r"blew up")
@@ -257,17 +257,6 @@ def partial_kinetic_energy(engine, workdir: Path) -> np.ndarray | None:
 
 
 # ------------------------------------------------------------------------------------------- probing
-def make_engine(name: str, timeout: float | None = None, stop_if=None, **options):
-    """An engine for stability probes (factory options): the closest contact model, a timeout, and the
-    blow-up stop condition where the engine takes one (the reference engine)."""
-    from adapters import get_engine
-    from adapters.factory import accepted_options
-
-    takes = accepted_options(name)
-    extra = {k: v for k, v in (("progress", False), ("stop_if", stop_if)) if k in takes and v is not None}
-    return get_engine(name, closest=True, timeout=timeout, **extra, **options)
-
-
 def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, timeout: float = 60.0,
           options: dict | None = None, cache: MeasurementCache | None = None) -> Probe:
     """Run ``case`` at ``dt`` on one engine and classify it (see the module docstring)."""
@@ -285,7 +274,10 @@ def probe(case: StabilityCase, engine_name: str, dt: float, workdir: Path, *, ti
             return f"kinetic energy {ke:.3g} J > {case.criteria.ke_factor:g} × {scale:.3g} J"
         return ""
 
-    engine = make_engine(engine_name, timeout=timeout, stop_if=stop_if, **options)
+    from adapters.factory import batch_engine
+
+    # the closest contact model, a timeout, the blow-up stop where the engine takes one (the reference engine)
+    engine = batch_engine(engine_name, timeout=timeout, stop_if=stop_if, **options)
     key = cache_key("stability-probe", engine.identity(), scene=scene.content_hash,
                     criteria=asdict(case.criteria), scale=scale)
     if cache is not None and (hit := cache.get(key)) is not None:

@@ -283,20 +283,22 @@ def test_frictional_rows_are_asserted_only_against_a_reference_run_with_the_same
 
 
 def test_an_engine_with_a_convention_is_compared_with_a_reference_run_of_that_convention(tmp_path, monkeypatch):
-    """LAMMPS' frictional cases run with velocity_arm = radius, and so does the reference run they are checked
-    against (an extra run, not a row of its own); frictionless cases keep the default."""
+    """LAMMPS' frictional cases run with velocity_arm = radius and its one Coulomb cap (total), and so does the
+    reference run they are checked against (an extra run, not a row of its own); frictionless cases keep the
+    default."""
     import dataclasses
 
     from adapters.factory import engine_class
     from validation.compare import suite
     cases = [c for c in chung_ooi_cases(load_data()) if c.name in ("co-t4/theta=5", "co-t1/glass")]
     assert len(cases) == 2 and any(c.frictional for c in cases)
-    seen = []
+    seen, caps = [], []
 
     def fake_run(engine_name, engine, case, family, workdir, options=None):
         spec = dataclasses.replace(case.spec, tangential_spring=family) if case.frictional else case.spec
         spec = dataclasses.replace(spec, **(options or {}))
         seen.append((engine_name, case.name, spec.velocity_arm))
+        caps.append((engine_name, case.name, spec.velocity_arm, spec.coulomb_cap))
         return CaseRun(engine_name, case, family, spec, {q: 1.0 for q in case.cross_engine})
 
     monkeypatch.setattr(suite, "run_suite_case", fake_run)
@@ -310,6 +312,12 @@ def test_an_engine_with_a_convention_is_compared_with_a_reference_run_of_that_co
     cross = [c for _, checks in rows for c in checks if c.engine == "lammps" and "(vs reference)" in c.quantity]
     assert cross and all(c.passed for c in cross)
     assert not any(r.engine == "reference" and r.spec.velocity_arm == "radius" for r, _ in rows)
+    # the cap: the case asks for an elastic one, LAMMPS states only 'total'; its partner runs 'total' too
+    frictional = next(c for c in cases if c.frictional)
+    assert frictional.spec.coulomb_cap == "elastic"
+    assert ("lammps", frictional.name, "radius", "total") in caps
+    assert ("reference", frictional.name, "radius", "total") in caps
+    assert ("reference", frictional.name, "deformed", "elastic") in caps
 
 
 def test_precision_engines_need_yade():

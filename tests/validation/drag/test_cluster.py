@@ -8,11 +8,12 @@ import time
 
 import pytest
 
+from adapters.factory import batch_engine
 from validation import drag_cli
 from validation.drag import cluster as clustermod
 from validation.drag.cluster import JobResources, build_cluster, format_walltime, job_resources
 from validation.drag.presets import preset
-from validation.drag.sweep import engine_options, grid, make_engine
+from validation.drag.sweep import grid
 
 pytest.importorskip("distributed")
 
@@ -24,7 +25,7 @@ def tiny_setups():
 def test_resources_follow_the_scene_estimates():
     setups = grid(preset("paper-mini"), [0.075], [1.0, 0.2], [15.0])
     res = job_resources(setups, ["reference"])
-    eng = make_engine("reference", engine_options("reference"))
+    eng = batch_engine("reference")
     drags = [clustermod._scenes(s)[0] for s in setups]
     # the slowest set-up runs longest (the travel cap shortens the fast one): walltime follows it, not the first
     longest = max(eng.run_timeout(d) for d in drags)

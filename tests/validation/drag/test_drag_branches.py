@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from validation.drag import sweep as sweepmod
+from adapters import factory
 from validation.drag.branches import compare_branches, paired_branches, shrinkage
 from validation.drag.presets import preset
 
@@ -39,10 +39,10 @@ def test_branch_statistics_formulae():
 def _fake_yade(monkeypatch, name="yade"):
     """A second "engine" ``name`` that is the reference engine itself (with contact history where ``name``
     carries it, :data:`validation.drag.branches.HISTORY_ENGINES`)."""
-    real = sweepmod.make_engine
-    monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda engine, opts: real("reference", {**opts, "progress": False}) if engine == name
-                        else real(engine, opts))
+    real = factory.batch_engine
+    monkeypatch.setattr(factory, "batch_engine",
+                        lambda engine, **opts: real("reference", **{**opts, "progress": False}) if engine == name
+                        else real(engine, **opts))
 
 
 def test_paired_branches_on_a_tiny_bed(tiny_cache, tmp_path, monkeypatch):
@@ -167,13 +167,13 @@ def test_branch_study_passes_the_timeout_to_every_engine_run(tiny_cache, tmp_pat
     from validation.drag.branches import BranchPlan, branch_study
 
     seen = []
-    real = sweepmod.make_engine
+    real = factory.batch_engine
 
-    def spy(name, opts):
+    def spy(name, **opts):
         seen.append((name, opts.get("timeout")))
-        return real("reference", {**opts, "progress": False}) if name == "yade" else real(name, opts)
+        return real("reference", **{**opts, "progress": False}) if name == "yade" else real(name, **opts)
 
-    monkeypatch.setattr(sweepmod, "make_engine", spy)
+    monkeypatch.setattr(factory, "batch_engine", spy)
     setup, plan = preset("ci-tiny"), BranchPlan(count=2, span=0.005, window=0.01)
     with pytest.raises(EngineTimeout):
         branch_study(setup, ["reference", "yade"], tmp_path, tiny_cache, plan, timeout=1e-9)

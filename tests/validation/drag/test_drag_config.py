@@ -53,7 +53,7 @@ def test_set_reaches_a_field_no_flag_has():
     with pytest.raises(ValueError, match=r"^box_y = 0.5: the intruder \(R = 0.2\) must clear"):
         drag_cli.setups_from_args(parse("--preset", "paper-mini", "--radii", "0.2"))
     (s,) = drag_cli.setups_from_args(parse("--preset", "paper-mini", "--radii", "0.2", "--set", "box_y=1.0",
-                                           "--set", "contact_model.damping_end=free"))
+                                           "--set", "intruder_height=0.35", "--set", "contact_model.damping_end=free"))
     assert s.box_y == 1.0 and s.intruder_radius == 0.2 and s.contact_model.damping_end == "free"
     with pytest.raises(SceneFileError, match=r"^--set: box_z = 1: not a DragSetup field"):
         drag_cli.setups_from_args(parse("--set", "box_z=1"))

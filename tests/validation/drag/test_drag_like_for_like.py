@@ -4,7 +4,7 @@ import json
 import pandas as pd
 import pytest
 
-from validation.drag import sweep as sweepmod
+from adapters import factory
 from validation.drag.analysis import cross_engine
 from validation.drag.presets import preset
 from validation.drag.sweep import grid, run_sweep
@@ -38,10 +38,10 @@ class ClosestModelEngine:
 
 
 def test_a_closest_model_engine_gets_a_reference_run_of_its_realized_model(tiny_cache, tmp_path, monkeypatch):
-    real = sweepmod.make_engine
-    monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda name, opts: ClosestModelEngine(real("reference", {"progress": False}))
-                        if name == "yade" else real(name, opts))
+    real = factory.batch_engine
+    monkeypatch.setattr(factory, "batch_engine",
+                        lambda name, **opts: ClosestModelEngine(real("reference", progress=False))
+                        if name == "yade" else real(name, **opts))
     setups = grid(preset("ci-tiny"), [0.05], [0.5], [15.0])
     out = run_sweep(setups, ["reference", "yade"], tmp_path, workers=0, cache_dir=tiny_cache)
     assert not out.failed and len(out.rows) == 3 and len(out.ran) == 3
@@ -73,10 +73,15 @@ def test_cli_json_lines_give_every_engine_pair_unpaired_and_paired(tiny_cache, t
 
     from validation import drag_cli
 
-    real = sweepmod.make_engine
-    monkeypatch.setattr(sweepmod, "make_engine",
-                        lambda name, opts: ClosestModelEngine(real("reference", {"progress": False}))
-                        if name == "yade" else real(name, opts))
+    from validation.drag import branches as branches_module
+
+    real = factory.batch_engine
+    monkeypatch.setattr(factory, "batch_engine",
+                        lambda name, **opts: ClosestModelEngine(real("reference", progress=False))
+                        if name == "yade" else real(name, **opts))
+    # the stand-in has no run_from: it cannot take the chain's springs, so its branches run reset-then-skip,
+    # as LIGGGHTS' and LAMMPS' do (the real YADE carries them: tests/adapters/test_yade_history.py)
+    monkeypatch.setattr(branches_module, "HISTORY_ENGINES", ("reference",))
     parser = argparse.ArgumentParser(prog="dragbench")
     drag_cli.register(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["drag", "--preset", "ci-tiny", "--engines", "reference,yade", "--radii", "0.05",
@@ -97,7 +102,7 @@ def test_cli_json_lines_give_every_engine_pair_unpaired_and_paired(tiny_cache, t
     assert len([r for r in records if r.get("status") in ("done", "cached")]) == 3
     # ci-tiny's main job also runs paired branches by default: one record per engine pair, strict JSON
     branches = [r for r in records if r.get("record") == "branch_pair"]
-    # "yade" runs reset-then-skip (branches.HISTORY_ENGINES): against the reference engine's zero-spring
+    # the stand-in "yade" runs reset-then-skip (not in HISTORY_ENGINES here): against the reference engine's zero-spring
     # branches, and those against its branches with carried springs
     assert {(b["engine"], b["reference"]) for b in branches} == {
         ("yade", "reference (reset)"), ("yade", "reference (yade model)"), ("reference (reset)", "reference")}

@@ -165,3 +165,54 @@ def test_finite_size_beds_differ_only_in_lateral_size_and_all_hold_the_paper_int
         assert (b.duration, b.transient) == (beds[-1].duration, beds[-1].transient)
     with pytest.raises(ValueError, match="box_y = 0.55"):
         preset("paper-small", intruder_radius=0.1, box_x=0.55, box_y=0.55)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_preset_lets_its_largest_grain_pass_under_the_intruder(name):
+    """2 grain diameters between the intruder's bottom and the frozen base's top (at 2r̄), more than the
+    largest grain's diameter 2r̄(1 + spread)."""
+    p = preset(name)
+    assert p.base_clearance() >= 4 * p.grain_radius * (1 - 1e-9)
+    assert p.base_clearance() > 2 * p.grain_radius * (1 + p.radius_spread)
+
+
+def test_validate_measures_the_intruder_height_from_the_frozen_base_top():
+    """The old rule measured from z = 0 and let ci-tiny sit its intruder 1 grain diameter above the base's
+    top (intruder_height = 0.15 m), where the 0.6 m box's drag run diverged."""
+    with pytest.raises(ValueError, match=r"^intruder_height = 0.15: the intruder \(R = 0.05\) must sit >= 2 grain "
+                                         r"diameters above the frozen base's top at 2 r̄ = 0.05 m; allowed: "
+                                         r"intruder_height >= R \+ 6 r̄ = 0.2 m$"):
+        preset("ci-tiny", intruder_height=0.15)
+    assert preset("ci-tiny", intruder_height=0.2).base_clearance() == pytest.approx(0.1)
+    with pytest.raises(ValueError, match=r"^intruder_height = 0.3: .* >= R \+ 6 r̄ = 0.35 m$"):
+        preset("paper-mini", intruder_radius=0.2, box_y=1.0)
+
+
+@pytest.mark.slow
+def test_ci_tiny_in_a_larger_box_drags_to_the_end_without_crushing_a_grain(tmp_path):
+    """ci-tiny in a 0.6 m box for 0.52 s on the reference engine (≈ 20 s): with the intruder 1 grain diameter
+    above the base (intruder_height = 0.15 m) a grain under it was crushed to an overlap of 0.505 r at
+    t = 0.27 s (EngineDiverged), the drag rising to 29 kN; at 2 diameters the run ends with a drag peak of
+    832 N against a mean of 252 N and overlaps below 0.03 r (measured, seed 20131210)."""
+    from scipy.spatial import cKDTree
+
+    from adapters import get_engine
+    from validation.drag.bed import drag_scene, prepare_bed
+
+    setup = preset("ci-tiny", box_x=0.6, box_y=0.6, total_time=0.52)
+    bed = prepare_bed(setup, tmp_path / "cache")
+    scene = drag_scene(bed, setup)
+    result = get_engine("reference", progress=False).run(scene, tmp_path / "run")
+    ts = result.timeseries
+    assert ts["time"].iloc[-1] == pytest.approx(0.52)
+    drag = -ts[f"fx_{bed.intruder}"].to_numpy()
+    assert drag.max() < 10 * drag[ts["time"].to_numpy() > setup.settle_time].mean()
+    pos, r = result.snapshots["final_positions"], scene.particles.radii
+    box = (setup.box_x, setup.box_y)
+    wrapped = np.column_stack([pos[:, 0] % box[0], pos[:, 1] % box[1], pos[:, 2]])
+    pairs = cKDTree(wrapped, boxsize=[box[0], box[1], 1e6]).query_pairs(2 * r.max(), output_type="ndarray")
+    d = wrapped[pairs[:, 1]] - wrapped[pairs[:, 0]]
+    for a in (0, 1):
+        d[:, a] -= box[a] * np.round(d[:, a] / box[a])
+    overlap = (r[pairs[:, 0]] + r[pairs[:, 1]] - np.linalg.norm(d, axis=1)) / np.minimum(r[pairs[:, 0]], r[pairs[:, 1]])
+    assert overlap.max() < 0.1

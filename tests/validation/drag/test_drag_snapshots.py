@@ -125,8 +125,8 @@ def test_bad_snapshot_interval_is_refused_before_anything_runs(tmp_path, capsys,
 
 def test_branch_studies_ignore_the_snapshot_interval(tmp_path, monkeypatch):
     """Snapshots are the sweep job's export: a branch study neither records them nor is keyed by them."""
-    from adapters import get_engine
-    from validation.drag import branches, sweep
+    from adapters import factory, get_engine
+    from validation.drag import branches
 
     seen = []
 
@@ -136,7 +136,7 @@ def test_branch_studies_ignore_the_snapshot_interval(tmp_path, monkeypatch):
 
     monkeypatch.setattr(branches, "paired_branches", fake_paired_branches)
     # identities without an engine binary: every engine reports the reference engine's identity here
-    monkeypatch.setattr(sweep, "make_engine", lambda name, options: get_engine("reference"))
+    monkeypatch.setattr(factory, "batch_engine", lambda name, **options: get_engine("reference"))
     engines, plan = ["reference", "liggghts"], branches.PRESET_BRANCHES["ci-tiny"]
     plain = branches.branch_study(short_setup(), engines, tmp_path, tmp_path, plan)
     snapped = branches.branch_study(short_setup(snapshot_interval=DT), engines, tmp_path, tmp_path, plan)

@@ -7,6 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from adapters import factory
 from validation import drag_cli
 from validation.drag import sweep as sweepmod
 from validation.drag.presets import preset
@@ -60,8 +61,8 @@ class FailingEngine:
 
 
 def test_failed_job_is_recorded_and_only_missing_or_failed_jobs_rerun(tiny_cache, tmp_path, monkeypatch):
-    real = sweepmod.make_engine
-    monkeypatch.setattr(sweepmod, "make_engine", lambda name, opts: FailingEngine(real(name, opts), 1.0))
+    real = factory.batch_engine
+    monkeypatch.setattr(factory, "batch_engine", lambda name, **opts: FailingEngine(real(name, **opts), 1.0))
     first = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
     assert len(first.rows) == 1 and len(first.failed) == 1
     record = json.loads(next((tmp_path / "failed").glob("*.json")).read_text())
@@ -70,7 +71,7 @@ def test_failed_job_is_recorded_and_only_missing_or_failed_jobs_rerun(tiny_cache
     assert Path(record["workdir"]).parent == tmp_path / "work"
     # an interrupted writer leaves only a temporary directory, which never counts as finished
     (tmp_path / "jobs" / f".{record['key']}.x.tmp").mkdir()
-    monkeypatch.setattr(sweepmod, "make_engine", real)
+    monkeypatch.setattr(factory, "batch_engine", real)
     second = run_sweep(tiny_setups(), ["reference"], tmp_path, workers=0, cache_dir=tiny_cache)
     assert second.ran == [record["key"]] and len(second.cached) == 1
     assert len(second.rows) == 2 and not second.failed
@@ -128,18 +129,6 @@ def test_cli_froude_flag_sets_speeds_per_radius():
 def test_cli_rejects_unknown_engine():
     with pytest.raises(SystemExit):
         _parser().parse_args(["drag", "--engines", "nonesuch"])
-
-
-def test_engine_options_per_engine():
-    from validation.drag.sweep import engine_options
-
-    assert engine_options("reference") == {"closest": True, "progress": False}
-    assert engine_options("reference", 4) == {"closest": True, "progress": False}    # takes no mpi_ranks
-    assert engine_options("yade") == {"closest": True, "progress": False}      # a log line every 30 s, no bar
-    assert engine_options("liggghts", 4) == {"closest": True, "progress": False, "mpi_ranks": 4}
-    assert "mpi_ranks" not in engine_options("liggghts", 1)
-    with pytest.raises(ValueError, match="engine = 'nonesuch'"):
-        engine_options("nonesuch")
 
 
 def test_editing_an_adapter_changes_its_jobs_keys(tiny_cache, tmp_path, monkeypatch):

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from adapters import factory
 from adapters.errors import EngineDiverged
 from validation.drag import sweep as sweepmod
 from validation.drag.presets import preset
@@ -349,7 +350,7 @@ def test_a_sweep_on_a_damaged_cached_bed_settles_it_again_and_runs(tiny_cache, t
 # ------------------------------------------------------------------------------------------- concurrency
 def test_concurrent_sweeps_compute_each_job_once(tiny_cache, tmp_path, monkeypatch):
     runs = []
-    real = sweepmod.make_engine
+    real = factory.batch_engine
 
     class Counting:
         def __init__(self, inner):
@@ -362,7 +363,7 @@ def test_concurrent_sweeps_compute_each_job_once(tiny_cache, tmp_path, monkeypat
             runs.append(scene.content_hash)
             return self.inner.run(scene, workdir)
 
-    monkeypatch.setattr(sweepmod, "make_engine", lambda name, opts: Counting(real(name, opts)))
+    monkeypatch.setattr(factory, "batch_engine", lambda name, **opts: Counting(real(name, **opts)))
     out = tmp_path / "out"
     results = []
     threads = [threading.Thread(target=lambda: results.append(
@@ -377,7 +378,7 @@ def test_concurrent_sweeps_compute_each_job_once(tiny_cache, tmp_path, monkeypat
 
 # ------------------------------------------------------------------------------------------- bad numbers
 def test_an_engine_writing_nan_is_a_failed_job_never_a_result(tiny_cache, tmp_path, monkeypatch):
-    real = sweepmod.make_engine
+    real = factory.batch_engine
 
     class NaNForces:
         def __init__(self, inner):
@@ -392,7 +393,7 @@ def test_an_engine_writing_nan_is_a_failed_job_never_a_result(tiny_cache, tmp_pa
             result.timeseries.loc[len(result.timeseries) // 2, col] = float("nan")
             return result
 
-    monkeypatch.setattr(sweepmod, "make_engine", lambda name, opts: NaNForces(real(name, opts)))
+    monkeypatch.setattr(factory, "batch_engine", lambda name, **opts: NaNForces(real(name, **opts)))
     out = run_sweep(setups(1), ["reference"], tmp_path / "out", workers=0, cache_dir=tiny_cache)
     assert out.rows == [] and out.failed[0]["error_type"] == EngineDiverged.__name__
     assert "non-finite fx_" in out.failed[0]["error"]

@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from adapters import get_engine
+from adapters import factory, get_engine
+from adapters.factory import batch_engine
 from validation import cost_cli
 from validation.collisions import CollisionSpec, collision_scene
 from validation.drag import finite_size
@@ -24,7 +25,7 @@ PAPER = CollisionSpec(**cost.PAPER)
 
 def _errors(spec, engine="reference", precision=None, tmp=None):
     scene = collision_scene(spec)
-    res = cost._engine(engine, precision).run(scene, tmp)
+    res = batch_engine(engine, precision=precision).run(scene, tmp)
     return cost.collision_errors(spec, res.timeseries, scene)
 
 
@@ -234,13 +235,13 @@ def test_engine_options_reach_every_run_of_the_study(tmp_path, monkeypatch):
     """run_study(engine_options={'timeout': ...}) builds every engine of the study with that timeout (the
     engines that take it), and the cached results' keys do not depend on it."""
     made = []
-    real = cost._engine
+    real = factory.batch_engine
 
-    def spy(name, precision=None, **options):
+    def spy(name, **options):
         made.append((name, options.get("timeout")))
-        return real(name, precision, **options)
+        return real(name, **options)
 
-    monkeypatch.setattr(cost, "_engine", spy)
+    monkeypatch.setattr(factory, "batch_engine", spy)
     spec = dataclasses.replace(PAPER, steps_per_contact=30)
     monkeypatch.setitem(cost._RUNNERS, "dt", lambda engines, cache, work, bed_dir, quick, options=None, preset="ci-tiny": [
         row for e in engines for row in cost._collision_rows(

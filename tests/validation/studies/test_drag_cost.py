@@ -60,7 +60,10 @@ def test_each_drag_knob_resolves_to_a_paired_interval_within_one_percent(dt_pric
         for p in priced["settings"]:
             assert not p.failed, p.setting.label
             d, ci, _ = p.differences["mean_drag"]
-            assert p.branches == PLAN.count and 0 <= ci <= 0.01, (p.setting.label, d, ci)
+            # the planted control is other physics, so its branches decorrelate: ±1.7 % on the ci-tiny bed
+            # (measured); its job is to be detected (next test)
+            bound = 0.025 if p.setting.knob == "friction" else 0.01
+            assert p.branches == PLAN.count and 0 <= ci <= bound, (p.setting.label, d, ci)
             assert p.cpu_per_sim_s > 0 and p.wall_per_sim_s > 0
             assert set(p.differences) == set(dc.QUANTITIES)
     # Δt carries the chain's springs: its window starts at the restart; the skin runs reset-then-skip
