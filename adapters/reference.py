@@ -218,6 +218,9 @@ class ReferenceEngine(Engine):
             return None
         identity = {"scene_hash": scene.content_hash, "engine": self.identity().to_dict(),
                     "precision": self.precision, "threads": self.threads}
+        start = getattr(self, "_start", None)
+        if start is not None:     # run_from: the scene's hash does not cover the springs it starts from
+            identity["start"] = state_digest(start)
         return CheckpointDirectory(self.checkpoint_dir, identity)
 
     def run_from(self, scene: Scene, workdir: str | Path, start=None, keep_steps=()) -> tuple[Result, dict]:
@@ -229,9 +232,18 @@ class ReferenceEngine(Engine):
         carry their springs.  ``scene`` must hold the same particles (radii, roles, materials) — moved to
         that state by :func:`scene_at` — and may change the contact model, precision or duration.  With the
         same system as the run that saved it (same contact model, precision, Δt and skin), the run continues
-        bit for bit as that run did.  ``keep_steps``: the steps (1 … n_steps − 1) whose whole state is kept in
-        memory, through the checkpoint hook at every multiple of their greatest common divisor (a state at
-        the run's last step is never handed out: run one sample longer); disk checkpoints are off then.
+        bit for bit as that run did.  ``keep_steps``: the steps (1 … n_steps − 1) whose whole state is kept,
+        through the checkpoint hook at every multiple of their greatest common divisor (a state at the run's
+        last step is never handed out: run one sample longer).
+
+        Without ``checkpoint_dir`` the states are kept in memory only and no disk checkpoint is written.
+        With it, the run also writes its periodic checkpoints there (``checkpoint_every``) and each kept state
+        as a sealed file ``kept/step-<step>.npz`` (:func:`reference_engine.checkpoint.encode`, atomic) as it
+        passes it, and the owner identity of both includes a digest of ``start`` (:func:`state_digest`).  A
+        rerun of the same call after a kill reads the kept states back from disk, bit for bit, and resumes
+        from the newest sound state (periodic checkpoint or kept state) before the first kept step that has
+        no sound file; a kept file that fails its check (:func:`~reference_engine.checkpoint.decode`) is
+        renamed ``<name>.refused`` and its state recomputed from before it, never used.
         """
         import copy
 
@@ -244,12 +256,19 @@ class ReferenceEngine(Engine):
         kept: dict = {}
         engine = copy.copy(self)
         engine._start = start
-        if wanted:
+        store = engine.checkpoints(scene)
+        if wanted and store is None:
             chosen = set(wanted)
             engine._keep = Checkpointing(lambda state: kept.update({state.step: state}) if state.step in chosen
                                          else None, every_steps=math.gcd(*wanted))
+        elif wanted:
+            resume = _kept_on_disk(store, wanted, kept)
+            engine._resume = resume
+            engine._keep = Checkpointing(_keeping_writer(store, wanted, kept, resume, scene.n_steps,
+                                                         self.checkpoint_every),
+                                         every_steps=math.gcd(*wanted), every_seconds=self.checkpoint_every)
         result = engine.run(scene, workdir)
-        return result, kept
+        return result, {s: kept[s] for s in wanted if s in kept}
 
     def execute(self, scene: Scene, workdir: Path) -> float:
         # imported here, not at the top, so that this file's import block stays as it is
@@ -258,7 +277,9 @@ class ReferenceEngine(Engine):
         rec = scene.recording
         snapshot_every = int(round(rec.snapshot_interval / scene.dt)) if rec.snapshot_interval else 0
         store = self.checkpoints(scene)
-        resume = store.latest() if store is not None else None
+        resume = getattr(self, "_resume", _LATEST)      # run_from with kept states on disk chose it
+        if resume is _LATEST:
+            resume = store.latest() if store is not None else None
         label = store.path.name if store is not None else scene.name
         if resume is not None:
             store.log_resume(label, resume, scene.n_steps)
@@ -268,13 +289,12 @@ class ReferenceEngine(Engine):
         if store is not None and self.checkpoint_every > 0:
             checkpoint = Checkpointing(store.writer(label, scene.n_steps, resume), every_seconds=self.checkpoint_every)
         start = getattr(self, "_start", None)           # run_from: a state (with contact history) to begin from
-        if getattr(self, "_keep", None) is not None:     # run_from: states handed out in memory instead
+        if getattr(self, "_keep", None) is not None:     # run_from: its writer keeps states (and checkpoints)
             checkpoint = self._keep
         # a stop request (a pool worker's SIGTERM, adapters/checkpoints.py) writes a checkpoint at the next
         # step boundary and raises RunInterrupted, so a stopped sweep resumes the run from there
         from .checkpoints import StoppableCheckpointing, stoppable_run
-        checkpoint = StoppableCheckpointing.around(checkpoint, label,
-                                                   store if getattr(self, "_keep", None) is None else None)
+        checkpoint = StoppableCheckpointing.around(checkpoint, label, store)
 
         def run(resume):
             system = system_from_scene(scene, PRECISIONS[self.precision], self.skin)
@@ -318,6 +338,115 @@ class ReferenceEngine(Engine):
             input_files=input_files, threads=self.threads, neighbour_rebuilds=stats["rebuilds"], resumed_from=stats["resumed_from"],
             stopped=stats["stopped"], pairs=stats.get("pairs"))
         return Result.from_rows(rows, timeseries_columns(scene), metadata, snaps)
+
+
+#: execute's default: resume from the checkpoint directory's newest sound checkpoint
+_LATEST = object()
+#: run_from's kept states, in this subdirectory of the checkpoint directory
+KEPT = "kept"
+
+
+def state_digest(state) -> str:
+    """SHA-256 of a RunState's arrays (name, dtype, shape, bytes; absent ones named absent) and its step: what
+    a run started from it depends on, whatever the wall times it recorded."""
+    import hashlib
+
+    from reference_engine.checkpoint import ARRAYS
+
+    h = hashlib.sha256(f"step {int(state.step)}\0".encode())
+    for name in ARRAYS:
+        a = getattr(state, name)
+        if a is None:
+            h.update(f"{name}\0absent\0".encode())
+            continue
+        a = np.ascontiguousarray(a)
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _kept_file(store, step: int) -> Path:
+    """The sealed file of run_from's kept state at ``step`` (beside the periodic checkpoints)."""
+    return store.path / KEPT / f"step-{step:012d}.npz"
+
+
+def _kept_on_disk(store, wanted: list[int], kept: dict):
+    """Fill ``kept`` with the sound kept states of ``wanted`` on disk, in order up to the first one without a
+    sound file, and return the RunState to resume from (None: from the start): the newest of those and of the
+    periodic checkpoints that lies before that first missing step.  A kept file that fails its check is
+    logged and renamed ``<name>.refused``; periodic checkpoints at or past the first missing step are
+    removed, so the run goes back before it and recomputes it."""
+    import os
+
+    from reference_engine.checkpoint import DamagedCheckpoint, decode
+
+    folder = store.path / KEPT
+    if folder.is_dir():                     # what a writer killed mid-write left (atomic_write_bytes)
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+    missing = None
+    for step in wanted:
+        path = _kept_file(store, step)
+        if not path.exists():
+            missing = step
+            break
+        try:
+            state = decode(path.read_bytes(), store.identity, str(path))
+            why = "" if state.step == step else f"holds step {state.step}, not {step}"
+        except OSError as exc:
+            why = f"unreadable ({exc.strerror or exc})"
+        except DamagedCheckpoint as exc:
+            why = exc.why
+        if why:
+            log.warning("kept state %s refused: %s; recomputing it", path, why)
+            try:
+                os.replace(path, path.with_name(path.name + ".refused"))
+            except OSError:
+                pass
+            missing = step
+            break
+        kept[step] = state
+    if missing is not None:
+        for path in store.files():
+            if int(path.name[5:-4]) >= missing:
+                log.info("checkpoint %s is past the kept state at step %d that must be recomputed: removed",
+                         path, missing)
+                path.unlink(missing_ok=True)
+    periodic = store.latest()
+    newest = kept[max(kept)] if kept else None
+    if periodic is None or (newest is not None and newest.step >= periodic.step):
+        return newest
+    return periodic
+
+
+def _keeping_writer(store, wanted: list[int], kept: dict, resume, n_steps: int, every: float):
+    """``write(state)`` for run_from's Checkpointing with a checkpoint directory: a state at a kept step goes
+    into ``kept`` and, sealed and atomic, into its file (a write the disk refuses is logged and skipped: a
+    rerun recomputes it); a periodic checkpoint (:meth:`CheckpointDirectory.writer`) is written once
+    ``every`` wall seconds have passed since the last (0: never), and on a stop request."""
+    from reference_engine.checkpoint import encode
+
+    from .checkpoints import stop_requested
+    from .files import atomic_write_bytes
+
+    chosen = set(wanted)
+    periodic = store.writer(store.path.name, n_steps, resume)
+    last = [resume.wall_time if resume is not None else 0.0]
+
+    def write(state) -> None:
+        if state.step in chosen:
+            kept[state.step] = state
+            target = _kept_file(store, state.step)
+            try:
+                atomic_write_bytes(target, encode(state, store.identity))
+            except OSError as exc:
+                log.warning("kept state at step %d not written to %s: %s; kept in memory (a rerun recomputes it)",
+                            state.step, exc.filename or target, exc.strerror or exc)
+        # the hook also runs at every kept-step multiple, so the time since the last checkpoint is its own
+        if stop_requested() or (every > 0 and state.wall_time - last[0] >= every):
+            periodic(state)
+            last[0] = state.wall_time
+    return write
 
 
 def continued_scene(scene: Scene, result: Result, **changes) -> Scene:

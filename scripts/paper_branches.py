@@ -20,6 +20,13 @@ LIGGGHTS gets a like-for-like partner: the reference engine running the model LI
 ``<out>/branches/<name>/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>, also its ``key``), the layout
 of a sweep's ``--branches`` studies, so ``dragbench store add <out>`` copies it into the results store;
 beside its per-branch traces ``traces.npz``; one JSON line per comparison on stdout.
+
+A killed study resumes: rerun it with the same arguments.  The chain checkpoints every
+``checkpoint_every`` (300 s) into ``<out>/work/<name>/chain-<i>/checkpoints`` and keeps each branch point's
+state there as it passes it; every finished branch run is kept in ``<out>/work/<name>/records``
+(``validation.drag.branches.branch_points`` / ``run_branches``).  The rerun goes on from the chain's newest
+checkpoint, reads the points and branches already done back from disk (the same bits) and runs only the
+rest.  Remove ``<out>/work/<name>`` to start a point over.
 """
 from __future__ import annotations
 

@@ -274,3 +274,135 @@ def test_a_stop_request_without_checkpoints_still_stops_the_run(tmp_path):
     with pytest.raises(ck.RunInterrupted, match="no checkpoint written") as info:
         engine.run(sc, tmp_path / "first")
     assert info.value.step == sc.sample_every and info.value.checkpoint is None
+
+
+# ------------------------------------------------------ run_from's kept states on disk: a killed chain resumes
+KEPT_STEPS = [100, 250, 400]                  # of scene()'s 500 steps (samples every 50)
+STATE_FIELDS = ("pos", "vel", "omega", "images", "force", "torque", "contacts", "pair_i", "pair_j", "blocks",
+                "history", "built_at", "plane_history")
+
+
+class Killed(Exception):
+    """What a kill looks like to the test: the run ends mid-way, after a checkpoint."""
+
+
+@pytest.fixture(scope="module")
+def kept_whole(tmp_path_factory):
+    """run_from of scene() keeping KEPT_STEPS in memory (no checkpoint directory): the uninterrupted chain."""
+    return ReferenceEngine(progress=False).run_from(scene(), tmp_path_factory.mktemp("kept"), keep_steps=KEPT_STEPS)
+
+
+def assert_same_state(a, b):
+    assert a.step == b.step and a.rows == b.rows
+    for name in STATE_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+            assert x.dtype == y.dtype, name
+
+
+def killed_chain(tmp_path, monkeypatch, after: int):
+    """run_from with a checkpoint directory, killed right after its first periodic checkpoint at or past
+    step ``after``."""
+    real = CheckpointDirectory.save
+
+    def save(self, state):
+        path = real(self, state)
+        if state.step >= after:
+            raise Killed(state.step)
+        return path
+
+    engine = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", checkpoint_every=1e-9)
+    with monkeypatch.context() as m:
+        m.setattr(CheckpointDirectory, "save", save)
+        with pytest.raises(Killed):
+            engine.run_from(scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    return engine
+
+
+def test_a_killed_chain_resumes_and_returns_every_kept_state_bit_for_bit(tmp_path, monkeypatch, kept_whole):
+    whole, states = kept_whole
+    engine = killed_chain(tmp_path, monkeypatch, after=300)
+    kept_dir = tmp_path / "ckpt" / "kept"
+    assert sorted(p.name for p in kept_dir.iterdir()) == ["step-000000000100.npz", "step-000000000250.npz"]
+    again, resumed = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt").run_from(
+        scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    assert again.metadata["resumed_from"] >= 300          # 100 and 250 were read back, not recomputed
+    assert sorted(resumed) == KEPT_STEPS
+    for step in KEPT_STEPS:
+        assert_same_state(resumed[step], states[step])
+    assert_same(whole, again)
+    # a rerun of the finished chain resumes from its last kept state and hands out the same states
+    third, once_more = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt").run_from(
+        scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    assert third.metadata["resumed_from"] >= 400
+    for step in KEPT_STEPS:
+        assert_same_state(once_more[step], states[step])
+    assert engine.checkpoints(scene()).path == tmp_path / "ckpt"
+
+
+def test_a_damaged_kept_state_is_recomputed_never_used(tmp_path, monkeypatch, kept_whole, caplog):
+    whole, states = kept_whole
+    killed_chain(tmp_path, monkeypatch, after=450)
+    damaged = tmp_path / "ckpt" / "kept" / "step-000000000250.npz"
+    data = bytearray(damaged.read_bytes())
+    data[len(data) // 2: len(data) // 2 + 4] = b"\xff\x00\xff\x00"
+    damaged.write_bytes(bytes(data))
+    caplog.set_level(logging.INFO)
+    again, resumed = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt").run_from(
+        scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    assert f"kept state {damaged} refused: " in caplog.text and "recomputing it" in caplog.text
+    assert again.metadata["resumed_from"] == 100          # from the kept state before it, not a later checkpoint
+    assert damaged.with_name(damaged.name + ".refused").exists() and damaged.exists()   # rewritten
+    for step in KEPT_STEPS:
+        assert_same_state(resumed[step], states[step])
+    assert_same(whole, again)
+
+
+def test_kept_states_of_another_start_are_not_resumed(tmp_path, kept_whole):
+    """The owner identity of a started chain holds a digest of its start state: the scene's hash does not
+    cover the springs it starts from."""
+    import dataclasses
+
+    from adapters.reference import scene_at, state_digest
+
+    _, states = kept_whole
+    start = states[100]
+    rest = scene_at(scene(), start, duration=300 * scene().dt)
+    engine = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt")
+    _, first = engine.run_from(rest, tmp_path / "a", start=start, keep_steps=[100])
+    springless = dataclasses.replace(start, history=np.zeros_like(start.history))
+    assert state_digest(springless) != state_digest(start)
+    assert state_digest(dataclasses.replace(start, wall_time=5.0)) == state_digest(start)
+    res, other = engine.run_from(rest, tmp_path / "b", start=springless, keep_steps=[100])
+    assert res.metadata["resumed_from"] == 0               # another owner: its kept files are not this run's
+    assert not np.array_equal(other[100].vel, first[100].vel)
+
+
+def test_a_chain_stopped_on_request_checkpoints_and_resumes(tmp_path, monkeypatch, kept_whole):
+    """A pool worker's SIGTERM (request_stop) during run_from: the next step boundary writes a checkpoint
+    and raises RunInterrupted naming it; the rerun resumes there with the kept states of the whole run."""
+    import reference_engine.checkpoint as rc
+
+    from adapters.checkpoints import RunInterrupted, request_stop
+
+    whole, states = kept_whole
+    real = rc.encode
+
+    def encode(state, identity):
+        if state.step == 250:
+            assert request_stop()
+        return real(state, identity)
+
+    engine = ReferenceEngine(progress=False, checkpoint_dir=tmp_path / "ckpt", checkpoint_every=0)
+    with monkeypatch.context() as m:
+        m.setattr(rc, "encode", encode)
+        with pytest.raises(RunInterrupted) as stop:
+            engine.run_from(scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    assert stop.value.step == 300 and stop.value.checkpoint == tmp_path / "ckpt" / "step-000000000300.npz"
+    again, resumed = engine.run_from(scene(), tmp_path / "chain", keep_steps=KEPT_STEPS)
+    assert again.metadata["resumed_from"] == 300
+    for step in KEPT_STEPS:
+        assert_same_state(resumed[step], states[step])
+    assert_same(whole, again)

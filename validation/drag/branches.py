@@ -206,7 +206,14 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
     point, then on from its state with its springs (``ReferenceEngine.run_from``, which continues bit for
     bit) — each one sample past its last kept state.  ``timeout``: the longest run of one segment [s]
     (None: the engine's own).
+
+    Each segment checkpoints into ``<workdir>/chain-<i>/checkpoints`` (the engine's ``checkpoint_every``) and
+    keeps its branch-point states there as it passes them, so a rerun with the same arguments after a kill
+    resumes the chain from its newest checkpoint and reads the points already passed back from disk, bit for
+    bit (``ReferenceEngine.run_from``).  The directories stay until the caller removes ``workdir``.
     """
+    import copy
+
     from adapters.reference import scene_at
 
     if count < 2 or not spacing > 0:
@@ -214,16 +221,24 @@ def branch_points(setup: DragSetup, cache_dir, workdir, *, count: int, spacing: 
     bed = prepare_bed(setup, cache_dir)
     scene = drag_scene(bed, setup)
     engine = _reference(timeout)
+
+    def segment(name: str):
+        """The chain's engine checkpointing (and keeping its states) under ``workdir/name/checkpoints``."""
+        seg = copy.copy(engine)
+        seg.checkpoint_dir = Path(workdir) / name / "checkpoints"
+        return seg, Path(workdir) / name
+
     every, dt = scene.sample_every, scene.dt
     t_start = setup.transient if start is None else float(start)
     n0 = max(1, math.ceil(t_start / dt / every - 1e-9)) * every
     ns = max(1, int(round(spacing / dt / every))) * every
-    _, kept = engine.run_from(scene.with_changes(duration=(n0 + every) * dt), Path(workdir) / "chain-0",
-                              keep_steps=[n0])
+    seg, where = segment("chain-0")
+    _, kept = seg.run_from(scene.with_changes(duration=(n0 + every) * dt), where, keep_steps=[n0])
     first = kept[n0]
     steps = [k * ns for k in range(1, count)]
-    _, kept = engine.run_from(scene_at(scene, first, duration=(steps[-1] + every) * dt), Path(workdir) / "chain-1",
-                              start=first, keep_steps=steps)
+    seg, where = segment("chain-1")
+    _, kept = seg.run_from(scene_at(scene, first, duration=(steps[-1] + every) * dt), where,
+                           start=first, keep_steps=steps)
     states = [first] + [kept[s] for s in steps]
     return [((n0 + k * ns) * dt, scene_at(scene, st), st) for k, st in enumerate(states)]
 
@@ -242,6 +257,12 @@ def run_branches(points, runs_for, duration: float, workdir, intruder: int, thre
     engine, e.g. YADE at ≈ 5× the reference engine's cost).  ``mpi``: ranks for the engines that take them
     (as ``dragbench drag --mpi-ranks``); ``timeout``: the longest branch run [s] of any engine (None: each
     engine's own for the scene, as ``dragbench drag --timeout``).
+
+    Each finished branch run's record is kept in ``workdir/records/<label>-<k>.json`` (sealed, the scalars
+    and the SHA-256 of its arrays) beside ``.npz`` (the arrays), keyed by :func:`branch_record_key` (label,
+    point index, the branch scene's content hash, the start state, the engine's identity): a rerun after a
+    kill reads those back and runs only the branches that had not finished; a damaged record is moved aside
+    (``adapters.files.quarantine``) and its branch run again.
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -288,6 +309,8 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
         raise ValueError(f"engine = {name!r}: cannot start a branch from a state with contact history "
                          f"(engines that can: {', '.join(HISTORY_ENGINES)})")
     runs = []
+    identity = engine.identity().to_dict()
+    slug = label.replace(' ', '_').replace('(', '').replace(')', '')
     for k, (t0, scene, state) in enumerate(points):
         start = time.perf_counter()
         branch = scene.with_changes(duration=duration, name=as_name(scene.name, f"-branch{k}"))
@@ -295,7 +318,14 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
             branch = branch.with_changes(contact_model=model)
         if variant.get("transform") is not None:
             branch = variant["transform"](branch)
-        where = Path(workdir) / f"{label.replace(' ', '_').replace('(', '').replace(')', '')}-{k}"
+        key = branch_record_key(label, k, branch, state if history else None, identity, intruder)
+        record = Path(workdir) / "records" / f"{slug}-{k}.json"
+        found = _read_branch_record(record, key)
+        if found is not None:
+            log.info("branch %d of %s: finished before, read back from %s", k, label, record)
+            runs.append(found)
+            continue
+        where = Path(workdir) / f"{slug}-{k}"
         cpu0 = cpu_seconds()
         res = engine.run_from(branch, where, start=state)[0] if history else engine.run(branch, where)
         cpu = cpu_seconds() - cpu0
@@ -307,7 +337,64 @@ def _engine_branches(points, name: str, model, label: str, duration: float, work
                      **{key: ts[col].to_numpy(float) for key, col in (("contacts", f"contacts_{intruder}"),
                                                                       ("coordination", "coordination"))
                         if col in ts.columns}})
+        _write_branch_record(record, key, runs[-1])
     return runs
+
+
+#: the array entries of a branch run's record (the rest are JSON scalars)
+_RECORD_ARRAYS = ("t", "drag", "contacts", "coordination")
+
+
+def branch_record_key(label: str, k: int, branch, state, identity: dict, intruder: int) -> str:
+    """SHA-256 naming a finished branch run: its label, point index ``k``, the branch scene's content hash
+    (state, duration, model and any variant's change), the digest of the RunState it starts from with its
+    springs (``adapters.reference.state_digest``; None for a zero-spring branch), the engine's identity and
+    the intruder whose drag it records."""
+    from adapters.reference import state_digest
+
+    body = {"label": label, "point": int(k), "scene_hash": branch.content_hash,
+            "start": None if state is None else state_digest(state), "engine": identity, "intruder": int(intruder)}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _write_branch_record(path: Path, key: str, run: dict) -> None:
+    """Keep a finished branch run: its arrays as ``<path>.npz``, then the sealed JSON of the rest and of the
+    arrays' SHA-256 at ``path`` (both atomic; the JSON last, so a record is complete or absent)."""
+    from adapters.files import atomic_write_bytes, atomic_write_json, npz_bytes, seal
+
+    arrays = {name: np.asarray(run[name], np.float64) for name in _RECORD_ARRAYS if name in run}
+    data = npz_bytes(arrays)
+    atomic_write_bytes(path.with_suffix(".npz"), data)
+    scalars = {name: value for name, value in run.items() if name not in arrays}
+    atomic_write_json(path, seal({"run": scalars, "arrays": sorted(arrays),
+                                  "arrays_sha256": hashlib.sha256(data).hexdigest()}, key))
+
+
+def _read_branch_record(path: Path, key: str) -> dict | None:
+    """The branch run kept at ``path`` for ``key`` (:func:`_write_branch_record`); None when there is none, or
+    when it fails its check (moved aside with ``adapters.files.quarantine``: the branch runs again)."""
+    from adapters.files import DamagedArtefact, quarantine, read_sealed_json
+
+    if not path.exists():
+        return None
+    arrays_path = path.with_suffix(".npz")
+    try:
+        record = read_sealed_json(path, key)
+        try:
+            data = arrays_path.read_bytes()
+        except OSError as exc:
+            raise DamagedArtefact(arrays_path, f"unreadable ({exc.strerror or exc})") from None
+        if hashlib.sha256(data).hexdigest() != record.get("arrays_sha256"):
+            raise DamagedArtefact(arrays_path, "SHA-256 differs from the one its record holds")
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            if sorted(npz.files) != record.get("arrays"):
+                raise DamagedArtefact(arrays_path, f"holds {sorted(npz.files)}, not {record.get('arrays')}")
+            return {**record["run"], **{name: npz[name] for name in npz.files}}
+    except DamagedArtefact as exc:
+        for p in (path, arrays_path):
+            if p.exists():
+                quarantine(p, exc.why, then="the branch runs again")
+        return None
 
 
 @dataclass(frozen=True)

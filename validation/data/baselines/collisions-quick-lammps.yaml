@@ -4,11 +4,11 @@ quick: true
 provenance:
   dragbench: 0.1.0
   python: 3.11.7
-  platform: Linux-6.18.44-fc-v1782-x86_64-with-glibc2.36
+  platform: Linux-7.3.0-fc-v793-x86_64-with-glibc2.36
   host: vm
   user: root
-  command: dragbench compare collisions --quick --engines lammps --out /tmp/bl-lammps --save-baseline tests/validation/compare/data/baselines/collisions-quick-lammps.yaml
-  created: '2026-12-15T05:12:03+00:00'
+  command: dragbench compare collisions --quick --engines lammps --out /tmp/bl-lammps --save-baseline validation/data/baselines/collisions-quick-lammps.yaml
+  created: '2026-12-25T15:50:46+00:00'
 engines:
   lammps:
     version: 29 Sep 2021 update 2
@@ -18,7 +18,7 @@ engines:
       mpi_ranks: 1
       processors: null
       binary: /usr/bin/lmp
-    source_fingerprint: ad154ac1111c49dd
+    source_fingerprint: 0f568b3805e59bd3
 figures:
 - engine: lammps
   case: headon-elastic
@@ -56,7 +56,7 @@ figures:
   case: headon-damped/clamped
   quantity: peak_force
   model: clamped
-  value: 125.17576325670451
+  value: 125.17576325666357
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -64,7 +64,7 @@ figures:
   case: headon-damped/clamped
   quantity: max_overlap
   model: clamped
-  value: 0.00012318922751584612
+  value: 0.00012318922751573325
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -72,7 +72,7 @@ figures:
   case: headon-damped/clamped
   quantity: contact_time
   model: clamped
-  value: 0.001057390887018762
+  value: 0.0010573908870188241
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -80,7 +80,7 @@ figures:
   case: headon-damped/clamped
   quantity: restitution
   model: clamped
-  value: 0.49996755530247405
+  value: 0.499967555301976
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
@@ -88,7 +88,7 @@ figures:
   case: frozen-grain/clamped
   quantity: peak_force
   model: clamped
-  value: 189.7309780937767
+  value: 189.7309780937305
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -96,7 +96,7 @@ figures:
   case: frozen-grain/clamped
   quantity: max_overlap
   model: clamped
-  value: 0.00016254916022922518
+  value: 0.00016254916022916273
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -104,7 +104,7 @@ figures:
   case: frozen-grain/clamped
   quantity: contact_time
   model: clamped
-  value: 0.0013952356402040377
+  value: 0.0013952356402043085
   tolerance: 1.0e-06
   check_passed: true
   note: damped-Hertz ODE (clamped), 1000 steps per contact; relative error
@@ -112,7 +112,7 @@ figures:
   case: frozen-grain/clamped
   quantity: restitution
   model: clamped
-  value: 0.499967555302922
+  value: 0.49996755530242
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
@@ -120,7 +120,7 @@ figures:
   case: frozen-layer/clamped
   quantity: peak_force
   model: clamped
-  value: 14.309755585477223
+  value: 14.309755585479232
   tolerance: 1.0e-06
   check_passed: true
   note: 'four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha (clamped); 1000 steps per contact; relative
@@ -138,7 +138,7 @@ figures:
   case: frozen-layer/clamped
   quantity: contact_time
   model: clamped
-  value: 0.0018861485381834941
+  value: 0.0018861485381822503
   tolerance: 1.0e-06
   check_passed: true
   note: 'four contacts at 45 deg: damped-Hertz ODE with m/2 and sqrt(2) alpha (clamped); 1000 steps per contact; relative
@@ -147,7 +147,7 @@ figures:
   case: frozen-layer/clamped
   quantity: restitution
   model: clamped
-  value: 0.394448150716808
+  value: 0.394448150716422
   tolerance: 1.0e-06
   check_passed: true
   note: restitution of sqrt(2) alpha (clamped), e_in = 0.5; absolute error
@@ -219,78 +219,78 @@ figures:
   case: co-t3/al_oxide/e=0.5/clamped
   quantity: restitution
   model: clamped
-  value: 0.500241466566259
+  value: 0.5002414665657539
   tolerance: 1.0e-06
   check_passed: true
   note: 'Chung & Ooi T3: e_out = e_in; absolute error'
 - engine: lammps
   case: co-t4/theta=60
   quantity: restitution
-  model: clamped/incremental/elastic-cap
-  value: 0.9800587067809331
+  model: clamped/incremental/total-cap
+  value: 0.9800587067802818
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t4/theta=60
   quantity: coulomb_excess
-  model: clamped/incremental/elastic-cap
-  value: 3.552713678800501e-15
+  model: clamped/incremental/total-cap
+  value: 1.1102230246251565e-15
   tolerance: 1.0e-06
   check_passed: true
   note: 'Coulomb bound: tangential impulse <= mu x normal impulse (measured excess over it); absolute error'
 - engine: lammps
   case: co-t4/theta=60
   quantity: tangential_restitution
-  model: clamped/incremental/elastic-cap
-  value: 0.8948267566818461
+  model: clamped/incremental/total-cap
+  value: 0.8948267566818816
   tolerance: 1.0e-06
   check_passed: true
   note: impulse theory, gross sliding; relative error
 - engine: lammps
   case: co-t4/theta=60
   quantity: angular_velocity
-  model: clamped/incremental/elastic-cap
-  value: -355.2225319965
+  model: clamped/incremental/total-cap
+  value: -355.222531996383
   tolerance: 1.0e-06
   check_passed: true
   note: impulse theory, gross sliding; relative error
 - engine: lammps
   case: co-t4/theta=60
   quantity: restitution
-  model: clamped/total/elastic-cap
-  value: 0.9800587067809331
+  model: clamped/total/total-cap
+  value: 0.9800587067802818
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t4/theta=60
   quantity: coulomb_excess
-  model: clamped/total/elastic-cap
-  value: 3.552713678800501e-15
+  model: clamped/total/total-cap
+  value: 1.1102230246251565e-15
   tolerance: 1.0e-06
   check_passed: true
   note: 'Coulomb bound: tangential impulse <= mu x normal impulse (measured excess over it); absolute error'
 - engine: lammps
   case: co-t4/theta=60
   quantity: tangential_restitution
-  model: clamped/total/elastic-cap
-  value: 0.8948267566818461
+  model: clamped/total/total-cap
+  value: 0.8948267566818816
   tolerance: 1.0e-06
   check_passed: true
   note: impulse theory, gross sliding; relative error
 - engine: lammps
   case: co-t4/theta=60
   quantity: angular_velocity
-  model: clamped/total/elastic-cap
-  value: -355.2225319965
+  model: clamped/total/total-cap
+  value: -355.222531996383
   tolerance: 1.0e-06
   check_passed: true
   note: impulse theory, gross sliding; relative error
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: spin_0
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: 2.0
   tolerance: 1.0e-06
   check_passed: true
@@ -298,7 +298,7 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: spin_1
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: -2.0
   tolerance: 1.0e-06
   check_passed: true
@@ -306,7 +306,7 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: tangential_velocity
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: 0.0
   tolerance: 1.0e-06
   check_passed: true
@@ -314,15 +314,15 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: restitution
-  model: clamped/incremental/elastic-cap
-  value: 0.5002414665664895
+  model: clamped/incremental/total-cap
+  value: 0.5002414665658306
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: spin_0
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: 2.0
   tolerance: 1.0e-06
   check_passed: true
@@ -330,7 +330,7 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: spin_1
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: -2.0
   tolerance: 1.0e-06
   check_passed: true
@@ -338,7 +338,7 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: tangential_velocity
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: 0.0
   tolerance: 1.0e-06
   check_passed: true
@@ -346,15 +346,15 @@ figures:
 - engine: lammps
   case: co-t7/al_alloy_t7/omega=2
   quantity: restitution
-  model: clamped/total/elastic-cap
-  value: 0.5002414665664895
+  model: clamped/total/total-cap
+  value: 0.5002414665658306
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: restitution
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: 1.00000029862316
   tolerance: 1.0e-06
   check_passed: true
@@ -362,7 +362,7 @@ figures:
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: tangential_restitution
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: 0.91428570148758
   tolerance: 1.0e-06
   check_passed: true
@@ -370,7 +370,7 @@ figures:
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: angular_velocity
-  model: clamped/incremental/elastic-cap
+  model: clamped/incremental/total-cap
   value: -750.000111983684
   tolerance: 1.0e-06
   check_passed: true
@@ -379,7 +379,7 @@ figures:
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: restitution
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: 1.00000029862316
   tolerance: 1.0e-06
   check_passed: true
@@ -387,7 +387,7 @@ figures:
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: tangential_restitution
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: 0.91428570148758
   tolerance: 1.0e-06
   check_passed: true
@@ -395,7 +395,7 @@ figures:
 - engine: lammps
   case: co-t5/steel/vt=35
   quantity: angular_velocity
-  model: clamped/total/elastic-cap
+  model: clamped/total/total-cap
   value: -750.000111983684
   tolerance: 1.0e-06
   check_passed: true
@@ -404,128 +404,128 @@ figures:
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: restitution
-  model: clamped/incremental/elastic-cap
-  value: 0.50024146656628
+  model: clamped/incremental/total-cap
+  value: 0.50024146656576
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: beta
-  model: clamped/incremental/elastic-cap
-  value: -0.5035674520701761
+  model: clamped/incremental/total-cap
+  value: -0.5035674520703668
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: spin_change
-  model: clamped/incremental/elastic-cap
-  value: 0.9928650958596468
+  model: clamped/incremental/total-cap
+  value: 0.9928650958592666
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: tangential_impulse
-  model: clamped/incremental/elastic-cap
-  value: 0.9928650958596499
+  model: clamped/incremental/total-cap
+  value: 0.9928650958592664
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: restitution
-  model: clamped/total/elastic-cap
-  value: 0.50024146656628
+  model: clamped/total/total-cap
+  value: 0.50024146656576
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: beta
-  model: clamped/total/elastic-cap
-  value: -0.501009637551625
+  model: clamped/total/total-cap
+  value: -0.5010096375518036
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: spin_change
-  model: clamped/total/elastic-cap
-  value: 0.99798072489675
+  model: clamped/total/total-cap
+  value: 0.9979807248963933
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t6/al_alloy_t7/x=0.5
   quantity: tangential_impulse
-  model: clamped/total/elastic-cap
-  value: 0.9979807248967498
+  model: clamped/total/total-cap
+  value: 0.9979807248963914
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: restitution
-  model: clamped/incremental/elastic-cap
-  value: 0.50020480987173
+  model: clamped/incremental/total-cap
+  value: 0.50020480987129
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: beta
-  model: clamped/incremental/elastic-cap
-  value: -0.5036395477548404
+  model: clamped/incremental/total-cap
+  value: -0.5036395477550024
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: spin_change
-  model: clamped/incremental/elastic-cap
-  value: 0.9926482787226834
+  model: clamped/incremental/total-cap
+  value: 0.9926482787223601
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: tangential_impulse
-  model: clamped/incremental/elastic-cap
-  value: 0.9929024689094081
+  model: clamped/incremental/total-cap
+  value: 0.9929024689090832
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: restitution
-  model: clamped/total/elastic-cap
-  value: 0.500204633317765
+  model: clamped/total/total-cap
+  value: 0.5002046333172699
   tolerance: 1.0e-06
   check_passed: true
   note: e_out = e_in; absolute error
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: beta
-  model: clamped/total/elastic-cap
-  value: -0.5028866715889964
+  model: clamped/total/total-cap
+  value: -0.5028866715891702
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): beta = x - 1; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: spin_change
-  model: clamped/total/elastic-cap
-  value: 0.9941539471669169
+  model: clamped/total/total-cap
+  value: 0.99415394716657
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): R(w - w'') = 2.5 mu (1+e) V_n; absolute error'
 - engine: lammps
   case: co-t8/al_alloy_t7/x=0.5
   quantity: tangential_impulse
-  model: clamped/total/elastic-cap
-  value: 0.9944084309597332
+  model: clamped/total/total-cap
+  value: 0.9944084309593831
   tolerance: 1.0e-06
   check_passed: true
   note: 'impulse theory, gross sliding (x = 0.5 < 1): V_t'' = -mu (1+e) V_n; absolute error'
