@@ -17,7 +17,8 @@ LIGGGHTS gets a like-for-like partner: the reference engine running the model LI
 ``twist_rotation = true`` (``adapters.yade.partner_contact_model``).  YADE runs only the first
 ``--yade-branches`` points (it is ≈ 25× slower per particle-step).  ``--timeout`` bounds each engine run
 [s], generously, so a paused run is not killed.  Per point the engines run in ``<out>/work/<name>``, and the study lands in
-``<out>/branches/<name>/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>, also its ``key``), the layout
+``<out>/branches/<name>-steady/branches.json`` (``name`` = preset-R<R>-th<θ>-fr<Fr>; ``<name>-steady`` is its
+``key``, apart from the store's older studies of the same point, which measured inside the transient), the layout
 of a sweep's ``--branches`` studies, so ``dragbench store add <out>`` copies it into the results store;
 beside its per-branch traces ``traces.npz``; one JSON line per comparison on stdout.
 
@@ -44,6 +45,10 @@ from adapters.files import atomic_write_bytes, atomic_write_json  # noqa: E402
 from validation.drag.bed import drag_scene, prepare_bed  # noqa: E402
 from validation.drag.branches import RELOAD_SKIP, TRACES, BranchPlan, paired_branches  # noqa: E402
 from validation.drag.presets import preset, speed_for_froude  # noqa: E402
+
+
+#: suffix of every study key this script writes (``<preset>-R<R>-th<θ>-fr<Fr>[-mpi<N>]-steady``)
+STEADY_SUFFIX = "-steady"
 
 
 def liggghts_model(setup, cache) -> dict:
@@ -93,15 +98,18 @@ def main(argv=None) -> int:
         models = {"liggghts": liggghts_model(setup, args.cache)} if "liggghts" in engines else None
         name = f"{args.preset}-R{args.radius:g}-th{args.friction:g}-fr{fr:g}" + (
             f"-mpi{args.mpi_ranks}" if args.mpi_ranks else "")
+        # the study's key: its branch points start after the preset's transient (BranchPlan), a steady-state
+        # study, kept apart from the store's superseded studies of the same point that measured inside it
+        key = f"{name}{STEADY_SUFFIX}"
         start = time.time()
         work = args.out / "work" / name
         out = paired_branches(setup, args.cache, work, engines, plan=plan, models=models,
                               counts={"yade": args.yade_branches}, mpi=args.mpi_ranks, timeout=args.timeout,
                               reset_check=args.reset_check)
-        out.update(key=name, wall_time=time.time() - start)
+        out.update(key=key, wall_time=time.time() - start)
         if (work / TRACES).is_file():               # the traces first: a branches.json always finds its own
-            atomic_write_bytes(args.out / "branches" / name / TRACES, (work / TRACES).read_bytes())
-        atomic_write_json(args.out / "branches" / name / "branches.json", out)
+            atomic_write_bytes(args.out / "branches" / key / TRACES, (work / TRACES).read_bytes())
+        atomic_write_json(args.out / "branches" / key / "branches.json", out)
         logging.info("Fr = %g: %.0f s", fr, out["wall_time"])
         for c in out["comparisons"]:
             print(json.dumps({"froude": fr, "engine": c["engine"], "reference": c["reference"],

@@ -52,8 +52,8 @@ def test_each_point_gets_its_speed_liggghts_model_and_plan(tmp_path, capsys, mon
     assert plan["models"] == {"liggghts": {"tangential_spring": "total"}} and plan["counts"] == {"yade": 3}
     assert plan["plan"] == BranchPlan(count=8, span=1.0, window=0.03, skip=RELOAD_SKIP)
     assert plan["reset_check"] is False
-    study = json.loads((tmp_path / "o" / "branches" / "paper-R0.1-th15-fr0.5" / "branches.json").read_text())
-    assert study["key"] == "paper-R0.1-th15-fr0.5" and study["wall_time"] >= 0     # the store's layout
+    study = json.loads((tmp_path / "o" / "branches" / "paper-R0.1-th15-fr0.5-steady" / "branches.json").read_text())
+    assert study["key"] == "paper-R0.1-th15-fr0.5-steady" and study["wall_time"] >= 0     # the store's layout
     lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [x["froude"] for x in lines] == [2.0, 0.5] and lines[0]["verdict"] == "same"
 
@@ -72,7 +72,7 @@ def test_mpi_ranks_reach_the_engines_and_name_the_study(tmp_path, monkeypatch):
                         "--out", str(tmp_path)]) == 0
     assert seen == {"work": tmp_path / "work" / "paper-R0.1-th15-fr0.5-mpi2", "mpi": 2,
                     "engines": ["reference", "liggghts"], "models": {"liggghts": {}}}
-    assert (tmp_path / "branches" / "paper-R0.1-th15-fr0.5-mpi2" / "branches.json").is_file()
+    assert (tmp_path / "branches" / "paper-R0.1-th15-fr0.5-mpi2-steady" / "branches.json").is_file()
 
 
 @pytest.mark.parametrize("flag, value", [("--span", "0"), ("--window", "nan"), ("--skip", "-0.01"), ("--count", "1")])
@@ -99,5 +99,5 @@ def test_the_study_directory_gets_the_traces_beside_branches_json(tmp_path, monk
     monkeypatch.setattr(script, "liggghts_model", lambda setup, cache: {})
     assert script.main(["--froude", "1", "--engines", "reference,liggghts", "--out", str(tmp_path),
                         "--reset-check"]) == 0
-    study = tmp_path / "branches" / "paper-R0.1-th15-fr1"
+    study = tmp_path / "branches" / "paper-R0.1-th15-fr1-steady"
     assert (study / "traces.npz").read_bytes() == b"traces" and (study / "branches.json").is_file()
