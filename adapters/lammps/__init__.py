@@ -67,4 +67,5 @@ class LammpsEngine(FamilyEngine):
 
     def engine_metadata(self, scene: Scene, plan: inputs.Plan) -> dict:
         return {"lammps_pair_coeff": {f"{a} {b}": c.as_dict() for (a, b), c in sorted(plan.coeffs.items())},
-                "known_differences": mapping.known_differences(scene)}
+                "known_differences": mapping.known_differences(scene),
+                "plane_torque_arm": mapping.PLANE_TORQUE_ARM}

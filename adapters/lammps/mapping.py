@@ -54,6 +54,7 @@ __all__ = [
     "ENGINE", "CAPABILITIES", "UNREALIZABLE", "known_differences", "HEAVY_DENSITY_FACTOR", "TSUJI_COEFFS", "alpha_poly",
     "TSUJI_ROOT", "tsuji_input", "PairCoeff", "pair_coeff", "wall_coeff", "used_material_pairs", "unrealizable", "closest_contact_model",
     "realized_contact_model", "check_supported", "plane_axis", "holding_modes", "processor_grid",
+    "PLANE_TORQUE_ARM", "PLANE_TORQUE_ARM_NOTE",
 ]
 
 ENGINE = "lammps"
@@ -193,6 +194,17 @@ def realized_contact_model(scene: Scene, *, closest: bool = False) -> tuple[dict
 
 
 # ----------------------------------------------------------------------------------------- support
+#: The torque arm of a plane contact (Result metadata ``plane_torque_arm``): fix_wall_gran.cpp's granular()
+#: (LAMMPS 2021-22, the Debian build) applies ``torque -= radius*(n x F_t)``, the full radius r, where
+#: pair_granular.cpp uses dist_to_contact = r - delta/2 as the reference engine does for both.  No keyword
+#: selects it (later LAMMPS, granular_model.cpp, uses r - delta/2 for walls too).
+PLANE_TORQUE_ARM = "radius"
+PLANE_TORQUE_ARM_NOTE = ("plane contacts (fix wall/gran): torque arm r, not r - delta/2 (the reference engine's "
+                         "and pair_granular's), so the sphere gets delta/2 x F_t more torque; fix wall/gran also "
+                         "counts delta = 0 as a contact (its test is rsq > r^2), so a first touch exactly on a "
+                         "step starts the spring one step early")
+
+
 def plane_axis(normal: tuple[float, float, float]) -> int:
     """Index of the axis an axis-aligned plane normal points along; SceneNotSupported otherwise."""
     return _plane_axis(normal, "LAMMPS")
@@ -205,6 +217,8 @@ def known_differences(scene: Scene) -> list[str]:
     if Effect.FRICTION not in scene.effects:
         return []
     out = []
+    if scene.planes:
+        out.append(PLANE_TORQUE_ARM_NOTE)
     if scene.contact_model.tangential_spring == "total":
         out.append("the total-displacement history is rescaled to its length after the projection on the new "
                    "tangent plane (the reference engine only projects it): second order in the normal's "

@@ -20,7 +20,10 @@ first touch half a step into the contact, where the builds agree to round-off (s
 LAMMPS' contact-point velocity uses the full radii (``EngineConventions.velocity_arm``) and it caps the total
 tangential force only (``EngineConventions.coulomb_caps``): it runs the frictional cases with
 ``velocity_arm = 'radius'`` and ``coulomb_cap = 'total'``, and its rows are asserted against a reference-engine
-run of the same case with the same options (run for that comparison only, not a row of its own).
+run of the same case with the same options (run for that comparison only, not a row of its own).  Its plane
+contacts (fix wall/gran) take the torque with arm r, not r − δ/2 (Result metadata ``plane_torque_arm``), which
+no option selects: on sphere–plane cases its spin rows against the reference are informative
+(:func:`torque_arm_note`), the other engines' stay asserted.
 
 Output: :class:`validation.checks.Check` records, one at a time (``on_record``), gathered in a
 :class:`SuiteOutcome` whose ``table`` is the tidy table.  A combination an engine cannot realize gives one
@@ -56,7 +59,7 @@ __all__ = ["SuiteOutcome", "headon_cases", "layer_cases", "layer_spec_reduction"
            "layer_curve", "suite_cases", "CaseRun", "run_suite_case", "iter_suite", "suite_checks", "run_suite",
            "cross_engine_checks", "DAMPED_STEPS_PER_CONTACT", "CROSS_HEADON_TOL", "LAYER_TOL", "LAYER_SPEED",
            "precision_engines", "precision_cases", "precision_checks", "midstep_scene", "PRECISION_TOL",
-           "PRECISION_TOUCH_TOL", "PRECISION_STEPS", "convention"]
+           "PRECISION_TOUCH_TOL", "PRECISION_STEPS", "convention", "TORQUE_ARM_QUANTITIES", "torque_arm_note"]
 
 #: damped impacts converge at first order in dt (the damping force sees the half-step velocity and δ^{1/4} is
 #: singular at first touch): peak force 6.7e-3, 1.4e-3, 5.3e-4 off the ODE at 100, 400, 1000 steps per contact
@@ -202,6 +205,9 @@ class CaseRun:
     curve: pd.DataFrame | None = None
     reason: str = ""
     error: BaseException | None = None      #: the engine's failure (crash, timeout, divergence, unavailable)
+    #: the torque arm of its plane contacts: 'deformed' (r − δ/2, the reference engine's) unless the engine's
+    #: Result metadata states another (``plane_torque_arm``; LAMMPS' fix wall/gran: 'radius', the full r)
+    plane_torque_arm: str = "deformed"
 
 
 def convention(engine, case: SuiteCase) -> dict:
@@ -211,8 +217,8 @@ def convention(engine, case: SuiteCase) -> dict:
     (``EngineConventions.coulomb_caps``, the first) where the case's is not among them.  The reference
     engine runs the same cases with the same options for that engine's cross-engine rows, so that each is
     compared like with like: partial slip depends on the velocity arm at the 1e-3 level, and with a viscous
-    tangential force on the cap at the 1e-2 level (LAMMPS, total cap only, in Chung & Ooi test 4 at 5°:
-    ω 2 % off an elastic-cap reference run)."""
+    tangential force on the cap.  (LAMMPS' ω in Chung & Ooi test 4 at 5°, 2 % off even with both options
+    matched, is its plane contacts' torque arm r, not an option: :func:`torque_arm_note`.)"""
     if not case.frictional:
         return {}
     stated = engine_conventions(engine)
@@ -241,7 +247,9 @@ def run_suite_case(engine_name: str, engine, case: SuiteCase, family: str, workd
     except (EngineError, EngineUnavailable) as exc:
         log.warning("collision %s on %s (%s) failed: %s", case.name, engine_name, family, str(exc).splitlines()[0])
         return CaseRun(engine_name, case, family, spec, None, reason=str(exc).splitlines()[0], error=exc)
-    return CaseRun(engine_name, case, family, spec, values, case.impact_curve(spec, scene, result.timeseries))
+    arm = str(result.metadata.get("plane_torque_arm", "deformed")) if scene.planes else "deformed"
+    return CaseRun(engine_name, case, family, spec, values, case.impact_curve(spec, scene, result.timeseries),
+                   plane_torque_arm=arm)
 
 
 def suite_checks(run: CaseRun) -> list[Check]:
@@ -274,10 +282,32 @@ def cross_engine_checks(run: CaseRun, reference: CaseRun) -> list[Check]:
         tol, why = None, f"relative difference, informative: {mine} here, {theirs} in the reference run"
     elif case.frictional:
         why += f" (both {', '.join(f'{k} = {v}' for k, v in mine.items())})"
-    return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q], tol,
-                     model_label(run.spec, case.frictional),
-                     f"against the reference engine, {run.family} spring (model-specific, no closed form); {why}")
+    arms = case.frictional and run.plane_torque_arm != reference.plane_torque_arm
+    return [Check.of(run.engine, case.name, f"{q} (vs reference)", run.values[q], reference.values[q],
+                     None if arms and q in TORQUE_ARM_QUANTITIES else tol, model_label(run.spec, case.frictional),
+                     f"against the reference engine, {run.family} spring (model-specific, no closed form); "
+                     + (torque_arm_note(run.plane_torque_arm, reference.plane_torque_arm)
+                        if arms and q in TORQUE_ARM_QUANTITIES else why))
             for q in case.cross_engine if q in run.values and q in reference.values]
+
+
+#: the cross-engine quantities a plane contact's torque arm acts on directly (the spin; the tangential
+#: restitution only through the spin's feedback on the spring: 1e-3 at Chung & Ooi T4 5°, it stays asserted)
+TORQUE_ARM_QUANTITIES = ("angular_velocity",)
+
+
+def torque_arm_note(mine: str, theirs: str) -> str:
+    """Why a spin row is informative: the plane contact's torque arm differs (``mine`` here, ``theirs`` in
+    the reference run).  T = arm n × F_t with arm r (``radius``) or r − δ/2 (``deformed``): arm r gives δ/2 × |F_t|
+    more torque, Δω/ω = ⟨δ⟩_F/(2r) in gross sliding (1.1e-3 on T4 at 40°) and amplified where the spin reverses
+    in partial slip (T4 at 5°: ω 1.9e-2 off with the total spring, 5.6e-3 incremental); the same case against a
+    frozen sphere (both arms r − δ/2) agrees to 1e-13."""
+    return (f"relative difference, informative: plane torque arm {_ARMS.get(mine, mine)} here, "
+            f"{_ARMS.get(theirs, theirs)} in the reference run (torque = arm n x F_t: arm r gives delta/2 x "
+            f"|F_t| more, d_omega/omega = <delta>_F/(2r) in gross sliding, amplified where the spin reverses)")
+
+
+_ARMS = {"radius": "r", "deformed": "r - delta/2"}
 
 
 @dataclass

@@ -112,7 +112,8 @@ def test_lammps_quick_suite_with_chung_ooi_5_6_8_agrees(tmp_path):
     assert failed(t).empty, failed(t).to_string()
     lmp = t[t.engine == "lammps"]
     assert not (lmp.quantity == "run").any()                         # every option realized (both families)
-    assert set(lmp["model"]) >= {"free", "clamped/incremental/elastic-cap", "clamped/total/elastic-cap"}
+    # frictional cases run with LAMMPS' one cap, 'total' (suite.convention)
+    assert set(lmp["model"]) >= {"free", "clamped/incremental/total-cap", "clamped/total/total-cap"}
     assert lmp[lmp.quantity.isin(["beta", "spin_change", "tangential_impulse"])]["passed"].all()
 
 

@@ -346,3 +346,47 @@ def test_agreement_table_pairs_engines_of_the_same_model_with_their_digits():
     assert ("liggghts", "yade") not in w.index and ("reference", "reference") not in w.index  # other family
     summ = agreement_summary(table).set_index(["engine_a", "engine_b"])
     assert summ.loc[("lammps", "yade"), "worst_digits"] == pytest.approx(-__import__("math").log10(0.09 / 100.1))
+
+
+def test_spin_rows_against_a_reference_with_another_plane_torque_arm_are_informative_and_say_why():
+    """LAMMPS' fix wall/gran takes the plane contact's torque with arm r (the reference engine: r − δ/2), which
+    no option selects: its spin row against the reference is informative, naming the arm and the formula; the
+    tangential restitution, and every row where the arms agree, stay asserted at the case's tolerance."""
+    import dataclasses
+    case = next(c for c in chung_ooi_cases(load_data()) if c.name == "co-t4/theta=5")
+    spec = dataclasses.replace(case.spec, velocity_arm="radius", coulomb_cap="total")
+
+    def run(engine, arm, w, et=0.95):
+        return CaseRun(engine, case, "total", spec, {"angular_velocity": w, "tangential_restitution": et},
+                       plane_torque_arm=arm)
+    ref = run("reference", "deformed", -16.2799)
+    rows = {c.quantity: c for c in cross_engine_checks(run("lammps", "radius", -15.9633), ref)}
+    spin, et = rows["angular_velocity (vs reference)"], rows["tangential_restitution (vs reference)"]
+    assert spin.passed is None and spin.tolerance is None and spin.rel_error == pytest.approx(0.01944, rel=1e-3)
+    assert "torque arm r here, r - delta/2 in the reference run" in spin.note and "<delta>_F/(2r)" in spin.note
+    assert et.passed is True and et.tolerance == case.cross_tolerance
+    assert not cross_engine_checks(run("lammps", "radius", 0.0, et=0.9), ref)[1].passed     # e_t still fails
+    same = {c.quantity: c.passed for c in cross_engine_checks(run("yade", "deformed", -15.9633), ref)}
+    assert same["angular_velocity (vs reference)"] is False                                  # arms agree: asserted
+
+
+def test_run_suite_case_records_the_plane_torque_arm_the_engine_states(tmp_path):
+    """The arm comes from the Result metadata (``plane_torque_arm``) on plane cases; unstated: r − δ/2."""
+    import dataclasses
+
+    from adapters.lammps import mapping
+    from adapters.result import Result
+    from validation.compare.suite import run_suite_case
+    case = next(c for c in chung_ooi_cases(load_data()) if c.name == "co-t4/theta=5")
+    ref = get_engine("reference")
+
+    class Stating:
+        def run(self, scene, workdir):
+            r = ref.run(scene, workdir)
+            return Result(r.timeseries, {**r.metadata, "plane_torque_arm": mapping.PLANE_TORQUE_ARM})
+    stated = run_suite_case("lammps-like", Stating(), case, "total", tmp_path / "a")
+    plain = run_suite_case("reference", ref, case, "total", tmp_path / "b")
+    assert stated.plane_torque_arm == "radius" and plain.plane_torque_arm == "deformed"
+    assert stated.values == plain.values
+    spec = dataclasses.replace(case.spec, velocity_arm="radius", coulomb_cap="total")
+    assert mapping.PLANE_TORQUE_ARM_NOTE in mapping.known_differences(case.scene(spec))
