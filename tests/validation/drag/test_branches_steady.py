@@ -102,7 +102,7 @@ def test_superseded_names_windows_in_the_transient_and_young_springs():
     assert superseded({**new, "history": {"reference": True, "reference (yade model)": True}, "skip": 0.0}) == ""
 
 
-def test_the_stored_campaign_branch_studies_are_superseded():
+def test_the_stored_campaign_branch_studies_inside_the_transient_are_superseded_and_the_reruns_are_not():
     from pathlib import Path
 
     from validation.drag.branches import load_branch_studies
@@ -111,7 +111,12 @@ def test_the_stored_campaign_branch_studies_are_superseded():
     studies = load_branch_studies(store)
     if not studies:
         pytest.skip("no branch studies in results/campaign")
-    assert all("zero springs" in st["superseded"] for st in studies)
+    old = [st for st in studies if not st["key"].endswith("-steady")]
+    reruns = [st for st in studies if st["key"].endswith("-steady")]     # scripts/paper_branches.py STEADY_SUFFIX
+    assert old and all("zero springs" in st["superseded"] for st in old)
+    assert reruns and all(st["superseded"] == "" for st in reruns)
+    for st in reruns:        # steady state: every branch point after the preset's transient
+        assert min(st["branch_times"]) >= st["transient"] - 1e-9
 
 
 def test_yade_partner_runs_twist_rotation_and_is_labelled_so(tiny_cache):
