@@ -19,7 +19,7 @@ from .base import Deviation
 from .errors import UnrealizableOption
 from .scene import ContactModel, Effect, Material, Scene
 
-__all__ = ["OptionCapability", "Capabilities", "resolve", "effective_young",
+__all__ = ["OptionCapability", "Capabilities", "resolve", "realized_fields", "effective_young",
            "effective_shear", "DivergenceLimits", "divergence_limits", "initial_elastic_energy"]
 
 Realizable = Union[tuple, Callable[[Scene], tuple], None]
@@ -100,6 +100,17 @@ def resolve(scene: Scene, capabilities: Capabilities, *, engine: str, closest: b
             raise UnrealizableOption(engine, f"contact_model.{option}", requested, f"{reason}; closest is {value!r}")
         deviations.append(Deviation(option, requested, value, reason, label if label is not None else engine.upper()))
     return dataclasses.replace(cm, **realized), deviations
+
+
+def realized_fields(scene: Scene, capabilities: Capabilities, *, engine: str, closest: bool = False,
+                    label: str | None = None) -> tuple[dict, list[Deviation]]:
+    """The contact model an engine runs on ``scene`` — "realized": the requested ContactModel with each option
+    the scene exercises set to what the engine can do (options the scene does not exercise kept as
+    requested) — as (ContactModel fields, the deviations from the request); UnrealizableOption instead when
+    ``closest`` is False and an exercised option differs (:func:`resolve`).  Every adapter's
+    ``realized_contact_model`` is this with its own capabilities; the fields are metadata['contact_model']."""
+    realized, deviations = resolve(scene, capabilities, engine=engine, closest=closest, label=label)
+    return realized.to_dict(), deviations
 
 
 def effective_young(a: Material, b: Material) -> float:

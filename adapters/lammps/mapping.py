@@ -40,7 +40,7 @@ from scipy.optimize import brentq
 
 from adapters.base import Deviation
 from adapters.errors import SceneNotSupported
-from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
+from adapters.policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve, realized_fields
 from adapters.scene import ContactModel, Effect, Material, Scene
 from reference_engine import contact
 from reference_engine.damping import alpha_from_restitution
@@ -185,12 +185,8 @@ def closest_contact_model(scene: Scene, closest: bool = True) -> ContactModel:
 
 
 def realized_contact_model(scene: Scene, *, closest: bool = False) -> tuple[dict, list[Deviation]]:
-    """The contact model LAMMPS runs on ``scene`` — "realized": the requested ContactModel with each option the
-    scene exercises set to what LAMMPS can do (options the scene does not exercise kept as requested) — as
-    (ContactModel fields, the deviations from the request); UnrealizableOption instead when ``closest`` is
-    False and an exercised option differs (adapters.policy.resolve).  The fields are metadata['contact_model']."""
-    realized, devs = resolve(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LAMMPS")
-    return realized.to_dict(), devs
+    """The contact model LAMMPS runs on ``scene``: (ContactModel fields, deviations), adapters.policy.realized_fields."""
+    return realized_fields(scene, CAPABILITIES, engine=ENGINE, closest=closest, label="LAMMPS")
 
 
 # ----------------------------------------------------------------------------------------- support

@@ -51,7 +51,7 @@ from reference_engine import contact
 
 from ..base import Deviation
 from ..errors import SceneNotSupported
-from ..policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve
+from ..policy import Capabilities, OptionCapability, effective_shear, effective_young, resolve, realized_fields
 from ..scene import Effect, Material, Role, Scene
 
 __all__ = [
@@ -187,12 +187,8 @@ def unrealizable(scene: Scene) -> list[Deviation]:
 
 
 def realized_contact_model(scene: Scene, *, closest: bool = False) -> tuple[dict, list[Deviation]]:
-    """The contact model YADE runs on ``scene`` — "realized": the requested ContactModel with each option the
-    scene exercises set to what YADE can do (options the scene does not exercise kept as requested) — as
-    (ContactModel fields, the deviations from the request); UnrealizableOption instead when ``closest`` is
-    False and an exercised option differs (adapters.policy.resolve).  The fields are metadata['contact_model']."""
-    realized, devs = resolve(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
-    return realized.to_dict(), devs
+    """The contact model YADE runs on ``scene``: (ContactModel fields, deviations), adapters.policy.realized_fields."""
+    return realized_fields(scene, CAPABILITIES, engine="yade", closest=closest, label="YADE")
 
 
 def known_differences(scene: Scene) -> list[str]:
